@@ -1,0 +1,187 @@
+"""Command-line interface: argument parsing only; the work is done by the public API."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+import numpy as np
+
+import mpmkit
+from mpmkit.errors import MpmkitError, ScenarioError
+
+__all__ = ["main"]
+
+
+def _parse_sigmas(text: str, flag: str) -> dict[str, float]:
+    out: dict[str, float] = {}
+    if not text:
+        return out
+    for part in text.split(","):
+        name, sep, value = part.partition("=")
+        try:
+            if not sep:
+                raise ValueError
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise ScenarioError(f"{flag} {text!r}: expected NAME=VALUE[,NAME=VALUE…]") from None
+    return out
+
+
+def _model(name: str) -> mpmkit.ProcessModel:
+    if name == "mill":
+        return mpmkit.mill()
+    raise ScenarioError(f"--model {name!r}: only the built-in 'mill' is available")
+
+
+def _summary_lines(rec: mpmkit.Record) -> list[str]:
+    m = rec.model
+    lines = [f"{'variable':<10}{'unit':<10}{'min':>12}{'mean':>12}{'max':>12}{'limits':>22}"]
+    for arr, vars_ in ((rec.u, m.inputs), (rec.y, m.outputs)):
+        for j, v in enumerate(vars_):
+            col = arr[:, j]
+            lim = f"[{v.low:g}, {v.high:g}]"
+            lines.append(
+                f"{v.name:<10}{v.unit:<10}{col.min():>12.5g}{col.mean():>12.5g}"
+                f"{col.max():>12.5g}{lim:>22}"
+            )
+    return lines
+
+
+def _check_out(path: str) -> None:
+    if not path.lower().endswith((".csv", ".parquet", ".pq")):
+        raise ScenarioError(f"--out {path!r}: output must end in .csv or .parquet")
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    _check_out(args.out)
+    model = _model(args.model)
+    scenario = mpmkit.simulation.check_scenario_file(args.scenario, model)
+    if args.excitation == "step":
+        excitation = mpmkit.Excitation.step()
+    else:
+        sigma = _parse_sigmas(args.dither, "--dither") if args.dither else None
+        excitation = (
+            mpmkit.Excitation(kind=args.excitation, sigma=sigma)
+            if sigma is not None
+            else mpmkit.Excitation(kind=args.excitation)
+        )
+    disturbances = [mpmkit.Disturbance.parse(d) for d in args.disturbance]
+    progress = sys.stderr.isatty() if args.progress is None else args.progress
+    rec = mpmkit.simulate(
+        model,
+        scenario=scenario,
+        excitation=excitation,
+        hours=args.hours,
+        seed=args.seed,
+        noise=_parse_sigmas(args.noise, "--noise"),
+        disturbances=disturbances,
+        progress=progress,
+    )
+    rec.meta["command"] = "mpmkit " + " ".join(sys.argv[1:])
+    path = rec.write(args.out)
+    wall = rec.meta["wall_seconds"]
+    rate = rec.n_samples / wall if wall > 0 else float("inf")
+    print(
+        f"simulated {rec.meta['hours']:g} {model.time_unit} ({rec.n_samples} samples of "
+        f"{model.sample_time * 3600:g} s), scenario {scenario.name}, "
+        f"excitation {excitation.kind}, seed {args.seed}: {wall:.2f} s, {rate:,.0f} steps/s"
+    )
+    for line in _summary_lines(rec):
+        print(line)
+    if rec.meta["soft_limit_steps"]:
+        print(f"note: a CV limit was violated (softly) at {rec.meta['soft_limit_steps']} steps")
+    print(f"wrote {path}")
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    model = mpmkit.mill()
+    rec = mpmkit.simulate(model, "paper", "dither", seed=args.seed, progress=True)
+    print(
+        f"mill circuit, paper mismatch scenario, set-point dither, {rec.meta['hours']:g} h, "
+        f"seed {args.seed}: simulated in {rec.meta['wall_seconds']:.2f} s"
+    )
+    for line in _summary_lines(rec):
+        print(line)
+    dev = np.abs(rec.y - rec.r).max(axis=0)
+    print(
+        "largest |CV − SP|: "
+        + ", ".join(f"{v.name} {d:.4g} {v.unit}" for v, d in zip(model.outputs, dev, strict=True))
+    )
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mpmkit",
+        description="Model-plant mismatch detection for MPC from closed-loop data.",
+    )
+    parser.add_argument("--version", action="version", version=f"mpmkit {mpmkit.__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    sim = sub.add_parser("simulate", help="simulate the plant under MPC and record the data")
+    sim.add_argument("--model", default="mill", help="controller model (default: mill)")
+    sim.add_argument(
+        "--scenario", default="paper", help="mismatch: paper, none or a TOML file (default: paper)"
+    )
+    sim.add_argument(
+        "--excitation",
+        default="dither",
+        choices=["dither", "step", "prbs"],
+        help="set-point profile (default: dither)",
+    )
+    sim.add_argument(
+        "--hours",
+        type=float,
+        default=None,
+        help="run length, model time unit (default: 60 for dither/prbs, 10 for step)",
+    )
+    sim.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    sim.add_argument(
+        "--noise",
+        default="",
+        help="measurement noise σ per CV, model units: PSE=0.0005,JT=0.0005,SLEV=0.05",
+    )
+    sim.add_argument(
+        "--dither",
+        default="",
+        help="dither σ per CV, model units (default PSE=0.001,JT=0.001,SLEV=0.1)",
+    )
+    sim.add_argument(
+        "--disturbance",
+        action="append",
+        default=[],
+        help="unmeasured output disturbance CV:step@T=SIZE or CV:drift@T=RATE (repeatable)",
+    )
+    sim.add_argument("--out", required=True, help="output file, .csv or .parquet")
+    sim.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="progress bar (default: when stderr is a terminal)",
+    )
+    sim.set_defaults(func=_cmd_simulate)
+
+    demo = sub.add_parser("demo", help="run the grinding mill case study")
+    demo.add_argument("--seed", type=int, default=7)
+    demo.set_defaults(func=_cmd_demo)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except MpmkitError as exc:
+        print(f"mpmkit: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"mpmkit: error: {exc.filename or ''}: {exc.strerror}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

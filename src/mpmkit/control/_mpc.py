@@ -1,0 +1,243 @@
+"""Constrained linear MPC in internal-model form (paper eq. 1, Fig. 2; SPEC §2).
+
+The condensed QP over the move sequence ΔU = (Δu_k, …, Δu_{k+Nc−1}) is built once:
+
+    min ½ ΔUᵀ H ΔU + fᵀ ΔU,   H = 2(ΘᵀQ̄Θ + R̄),   f = 2ΘᵀQ̄ (p − E r)
+
+where p = Φ x̂_k + S̄ u_{k−1} + E d̂ is the predicted free response over N_P samples with
+the constant output-disturbance correction d̂ = y − ŷ of the internal model. Per step only
+f and the bounds change; daqp keeps its workspace and warm-starts from the last active set.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import daqp
+import numpy as np
+
+from mpmkit.errors import ModelError, SolverError
+from mpmkit.models import ProcessModel
+
+__all__ = ["MPC", "MPCTuning", "QPSolution"]
+
+_SOFT = 8  # daqp sense flag: soft constraint
+_EXIT_MEANING = {
+    1: "optimal",
+    2: "optimal with soft constraints violated",
+    -1: "infeasible",
+    -2: "cycling",
+    -3: "unbounded",
+    -4: "iteration limit",
+    -5: "non-convex problem",
+    -6: "initial working set overdetermined",
+}
+
+
+@dataclass(frozen=True)
+class MPCTuning:
+    """MPC settings. Weights are relative: Q_i = q_i / range_i², R_j = r_j / range_j².
+
+    Parameters
+    ----------
+    horizon : int
+        Prediction horizon N_P in samples (paper: 20).
+    control_horizon : int
+        Control horizon N_C in samples (paper: 5).
+    q : tuple of float or None
+        Per-CV tracking weights before range scaling (default all 1).
+    r : tuple of float or None
+        Per-MV move weights before range scaling (default all 0.1).
+    rate_limits : tuple of float or None
+        Largest |Δu| per sample for each MV, engineering units; None for no rate bounds.
+    soft_constraints : bool
+        Keep the CV limits as soft constraints over the horizon.
+    """
+
+    horizon: int = 20
+    control_horizon: int = 5
+    q: tuple[float, ...] | None = None
+    r: tuple[float, ...] | None = None
+    rate_limits: tuple[float, ...] | None = None
+    soft_constraints: bool = True
+
+    def __post_init__(self) -> None:
+        if self.horizon < 1 or self.control_horizon < 1:
+            raise ModelError("horizons must be at least 1 sample")
+        if self.control_horizon > self.horizon:
+            raise ModelError(
+                f"control_horizon={self.control_horizon} exceeds horizon={self.horizon}"
+            )
+
+    def weights(self, model: ProcessModel) -> tuple[np.ndarray, np.ndarray]:
+        """Diagonals of Q (per CV) and R (per MV), scaled by the variables' ranges."""
+        ny, nu = len(model.outputs), len(model.inputs)
+        q = np.ones(ny) if self.q is None else np.asarray(self.q, dtype=float)
+        r = np.full(nu, 0.1) if self.r is None else np.asarray(self.r, dtype=float)
+        if q.shape != (ny,) or r.shape != (nu,):
+            raise ModelError(f"q needs {ny} values and r needs {nu} values")
+        if (
+            np.any(q < 0)
+            or np.any(r <= 0)
+            or not (np.all(np.isfinite(q)) and np.all(np.isfinite(r)))
+        ):
+            raise ModelError("q must be >= 0 and r > 0, all finite")
+        ranges_y = np.array([v.range for v in model.outputs])
+        ranges_u = np.array([v.range for v in model.inputs])
+        return q / ranges_y**2, r / ranges_u**2
+
+    def to_dict(self) -> dict:
+        return {
+            "horizon": self.horizon,
+            "control_horizon": self.control_horizon,
+            "q": None if self.q is None else list(self.q),
+            "r": None if self.r is None else list(self.r),
+            "rate_limits": None if self.rate_limits is None else list(self.rate_limits),
+            "soft_constraints": self.soft_constraints,
+        }
+
+
+@dataclass(frozen=True)
+class QPSolution:
+    """First move of the optimal sequence, the whole sequence and the solver's report."""
+
+    du: np.ndarray
+    dU: np.ndarray
+    exitflag: int
+    iterations: int
+
+    @property
+    def status(self) -> str:
+        return _EXIT_MEANING.get(self.exitflag, f"exit flag {self.exitflag}")
+
+
+@dataclass
+class MPC:
+    """Constrained MPC for ``model`` with ``tuning``; everything in deviation variables.
+
+    Attributes (built in the constructor, never changed)
+    ----------------------------------------------------
+    H : (nU, nU) Hessian of the condensed QP.
+    Theta : (N_P·ny, N_C·nu) dynamic matrix of step-response coefficients.
+    P : (N_P·ny, nx + nu + ny) map from (x̂, u_{k−1}, d̂) to the predicted free response p.
+    """
+
+    model: ProcessModel
+    tuning: MPCTuning = field(default_factory=MPCTuning)
+
+    def __post_init__(self) -> None:
+        m, t = self.model, self.tuning
+        ss = m.G.realize(m.sample_time)
+        self.ss = ss
+        ny, nu, nx = ss.C.shape[0], ss.B.shape[1], ss.n_states
+        Np, Nc = t.horizon, t.control_horizon
+        self.ny, self.nu, self.nx = ny, nu, nx
+        # free-response and step-response coefficients
+        Phi = np.empty((Np, ny, nx))
+        S = np.zeros((Np + 1, ny, nu))  # S[j] = sum_{i<j} C A^i B
+        CA = ss.C.copy()
+        for j in range(1, Np + 1):
+            S[j] = S[j - 1] + CA @ ss.B
+            CA = CA @ ss.A
+            Phi[j - 1] = CA
+        Theta = np.zeros((Np * ny, Nc * nu))
+        for j in range(1, Np + 1):
+            for lag in range(min(j, Nc)):
+                Theta[(j - 1) * ny : j * ny, lag * nu : (lag + 1) * nu] = S[j - lag]
+        E = np.tile(np.eye(ny), (Np, 1))
+        self.Theta = Theta
+        self.P = np.hstack([Phi.reshape(Np * ny, nx), S[1:].reshape(Np * ny, nu), E])
+        qd, rd = t.weights(m)
+        Qbar = np.tile(qd, Np)
+        Rbar = np.tile(rd, Nc)
+        self.H = 2.0 * (Theta.T @ (Qbar[:, None] * Theta) + np.diag(Rbar))
+        self.Fp = 2.0 * Theta.T * Qbar  # f = Fp @ (p - E r)
+        self.Fr = self.Fp @ E  # so f = Fp @ p - Fr @ r
+        # constraints: [rate bounds (simple)] + input bounds + soft CV limits
+        self.u_low = np.array([v.low for v in m.inputs]) - m.u_op
+        self.u_high = np.array([v.high for v in m.inputs]) - m.u_op
+        self.y_low = np.array([v.low for v in m.outputs]) - m.y_op
+        self.y_high = np.array([v.high for v in m.outputs]) - m.y_op
+        Lam = np.kron(np.tril(np.ones((Nc, Nc))), np.eye(nu))
+        blocks = [Lam]
+        scale_y = 1.0 / np.tile([v.range for v in m.outputs], Np)
+        if t.soft_constraints:
+            blocks.append(Theta * scale_y[:, None])
+        self.A_con = np.vstack(blocks)
+        self._scale_y = scale_y
+        if t.rate_limits is not None:
+            rl = np.asarray(t.rate_limits, dtype=float)
+            if rl.shape != (nu,) or np.any(rl <= 0):
+                raise ModelError(f"rate_limits needs {nu} positive values")
+            self._rate = np.tile(rl, Nc)
+        else:
+            self._rate = None
+        n_simple = 0 if self._rate is None else Nc * nu
+        n_rows = self.A_con.shape[0]
+        self.sense = np.zeros(n_simple + n_rows, dtype=np.int32)
+        if t.soft_constraints:
+            self.sense[n_simple + Nc * nu :] = _SOFT
+        self._n_simple = n_simple
+        self._Nc = Nc
+        self._solver = daqp.Model()
+        lo, hi = self.bounds(np.zeros(nu), np.zeros(Np * ny))
+        flag, _ = self._solver.setup(self.H, np.zeros(Nc * nu), self.A_con, hi, lo, self.sense)
+        if flag < 0:
+            raise SolverError(f"daqp setup failed with exit flag {flag}")
+
+    # -- the pieces of one step -----------------------------------------------------------
+    def free_response(
+        self, x_hat: np.ndarray, u_prev: np.ndarray, d_hat: np.ndarray
+    ) -> np.ndarray:
+        """Predicted outputs over the horizon with inputs held at u_{k−1}: p (N_P·ny,)."""
+        return self.P @ np.concatenate([x_hat, u_prev, d_hat])
+
+    def linear_term(self, p: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """f = 2ΘᵀQ̄(p − E r) for set-point ``r`` held over the horizon."""
+        return self.Fp @ p - self.Fr @ r
+
+    def bounds(self, u_prev: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds (simple bounds first, then the rows of ``A_con``)."""
+        lo = [np.tile(self.u_low - u_prev, self._Nc)]
+        hi = [np.tile(self.u_high - u_prev, self._Nc)]
+        if self.tuning.soft_constraints:
+            n = p.size // self.ny
+            lo.append((np.tile(self.y_low, n) - p) * self._scale_y)
+            hi.append((np.tile(self.y_high, n) - p) * self._scale_y)
+        if self._rate is not None:
+            lo.insert(0, -self._rate)
+            hi.insert(0, self._rate)
+        return np.concatenate(lo), np.concatenate(hi)
+
+    def unconstrained(self, f: np.ndarray) -> np.ndarray:
+        """Analytic least-squares move sequence ΔU = −H⁻¹ f (no constraint active)."""
+        return -np.linalg.solve(self.H, f)
+
+    def solve(
+        self,
+        x_hat: np.ndarray,
+        u_prev: np.ndarray,
+        d_hat: np.ndarray,
+        r: np.ndarray,
+        step: int = -1,
+    ) -> QPSolution:
+        """Solve the QP for one control step; raise `SolverError` if daqp fails."""
+        p = self.free_response(x_hat, u_prev, d_hat)
+        f = self.linear_term(p, r)
+        lo, hi = self.bounds(u_prev, p)
+        return self.solve_qp(f, lo, hi, step)
+
+    def solve_qp(
+        self, f: np.ndarray, lo: np.ndarray, hi: np.ndarray, step: int = -1
+    ) -> QPSolution:
+        """Update daqp's warm workspace with ``f`` and bounds, and solve."""
+        self._solver.update(f=f, bupper=hi, blower=lo)
+        x, _, flag, info = self._solver.solve()
+        if flag <= 0:
+            raise SolverError(
+                f"daqp failed at control step {step}: {_EXIT_MEANING.get(flag, flag)} "
+                f"(exit flag {flag})"
+            )
+        return QPSolution(
+            du=x[: self.nu], dU=x, exitflag=int(flag), iterations=int(info["iterations"])
+        )

@@ -1,0 +1,36 @@
+"""Exception hierarchy of mpmkit.
+
+Every error raised on bad input is one of these, and its message names the problem
+(file, line, column, key or value), so the CLI can print it and exit non-zero without a
+traceback.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "DataError",
+    "ModelError",
+    "MpmkitError",
+    "ScenarioError",
+    "SolverError",
+]
+
+
+class MpmkitError(Exception):
+    """Base class of every error mpmkit raises on purpose."""
+
+
+class ModelError(MpmkitError, ValueError):
+    """A model (element, matrix or model file) has invalid values or structure."""
+
+
+class ScenarioError(MpmkitError, ValueError):
+    """A mismatch scenario (built-in name or TOML file) is invalid."""
+
+
+class DataError(MpmkitError, ValueError):
+    """Recorded data (a CSV or Parquet file) cannot be used as asked."""
+
+
+class SolverError(MpmkitError, RuntimeError):
+    """The QP solver failed; the message carries its exit flag and the control step."""

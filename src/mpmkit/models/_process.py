@@ -1,0 +1,216 @@
+"""A process model: the transfer matrix plus what an engineer knows of each variable."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mpmkit.errors import ModelError
+from mpmkit.models._matrix import TransferMatrix
+
+__all__ = ["ProcessModel", "Variable", "model_from_dict", "model_to_dict"]
+
+
+@dataclass(frozen=True)
+class Variable:
+    """A manipulated or controlled variable in engineering units.
+
+    Parameters
+    ----------
+    name : str
+        Tag used everywhere (data columns, scenario files, reports).
+    unit : str
+        Engineering unit of the model's values (e.g. ``"m³/h"``, ``"fraction"``).
+    op : float
+        Operating point: the model works in deviations from it.
+    low, high : float
+        Operating limits (input bounds for an MV, soft output limits for a CV).
+    description : str
+        One line for people.
+    """
+
+    name: str
+    unit: str
+    op: float
+    low: float
+    high: float
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.name or not self.name.replace("_", "").isalnum():
+            raise ModelError(f"variable name {self.name!r} must be a non-empty alphanumeric tag")
+        for key in ("op", "low", "high"):
+            v = getattr(self, key)
+            if not math.isfinite(float(v)):
+                raise ModelError(f"variable {self.name}: {key}={v!r} must be finite")
+        if not self.low < self.high:
+            raise ModelError(
+                f"variable {self.name}: low={self.low} must be below high={self.high}"
+            )
+        if not self.low <= self.op <= self.high:
+            raise ModelError(
+                f"variable {self.name}: op={self.op} lies outside [{self.low}, {self.high}]"
+            )
+
+    @property
+    def range(self) -> float:
+        return self.high - self.low
+
+    @property
+    def label(self) -> str:
+        return f"{self.name} [{self.unit}]"
+
+
+@dataclass(frozen=True)
+class ProcessModel:
+    """The controller's model of the plant, in deviation variables around ``op``.
+
+    Parameters
+    ----------
+    name : str
+        Short name (``"mill"`` for the built-in case).
+    inputs, outputs : tuple of Variable
+        MVs (columns of ``G``) and CVs (rows of ``G``).
+    G : TransferMatrix
+        Transfer matrix, time in ``time_unit``.
+    time_unit : str
+        Unit of time of every delay, pole and gain (``"h"`` for the mill).
+    sample_time : float
+        Controller and data sample time, in ``time_unit``.
+    """
+
+    name: str
+    inputs: tuple[Variable, ...]
+    outputs: tuple[Variable, ...]
+    G: TransferMatrix
+    time_unit: str
+    sample_time: float
+    description: str = ""
+    meta: dict = field(default_factory=dict, compare=False)
+
+    def __post_init__(self) -> None:
+        n_out, n_in = self.G.shape
+        if len(self.inputs) != n_in or len(self.outputs) != n_out:
+            raise ModelError(
+                f"model {self.name}: {len(self.outputs)} outputs × {len(self.inputs)} inputs "
+                f"named, but G is {n_out} × {n_in}"
+            )
+        names = [v.name for v in (*self.inputs, *self.outputs)]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ModelError(f"model {self.name}: variable names repeat: {', '.join(dup)}")
+        if not (math.isfinite(self.sample_time) and self.sample_time > 0):
+            raise ModelError(f"model {self.name}: sample_time={self.sample_time!r} must be > 0")
+
+    @property
+    def input_names(self) -> list[str]:
+        return [v.name for v in self.inputs]
+
+    @property
+    def output_names(self) -> list[str]:
+        return [v.name for v in self.outputs]
+
+    def input_index(self, name: str) -> int:
+        try:
+            return self.input_names.index(name)
+        except ValueError:
+            raise ModelError(
+                f"{name!r} is not an input of model {self.name} "
+                f"(inputs: {', '.join(self.input_names)})"
+            ) from None
+
+    def output_index(self, name: str) -> int:
+        try:
+            return self.output_names.index(name)
+        except ValueError:
+            raise ModelError(
+                f"{name!r} is not an output of model {self.name} "
+                f"(outputs: {', '.join(self.output_names)})"
+            ) from None
+
+    @property
+    def u_op(self) -> np.ndarray:
+        return np.array([v.op for v in self.inputs])
+
+    @property
+    def y_op(self) -> np.ndarray:
+        return np.array([v.op for v in self.outputs])
+
+    def with_G(self, G: TransferMatrix, name: str | None = None) -> ProcessModel:
+        """The same variables with another transfer matrix (e.g. a mismatched plant)."""
+        return ProcessModel(
+            name=name or self.name,
+            inputs=self.inputs,
+            outputs=self.outputs,
+            G=G,
+            time_unit=self.time_unit,
+            sample_time=self.sample_time,
+            description=self.description,
+            meta=dict(self.meta),
+        )
+
+
+def model_to_dict(model: ProcessModel) -> dict:
+    """A plain, JSON-ready description of ``model`` (what data files carry as metadata)."""
+
+    def var(v: Variable) -> dict:
+        return {
+            "name": v.name,
+            "unit": v.unit,
+            "op": v.op,
+            "low": v.low,
+            "high": v.high,
+            "description": v.description,
+        }
+
+    elements = []
+    for i, j, e in model.G:
+        if e is not None:
+            elements.append(
+                {
+                    "output": model.outputs[i].name,
+                    "input": model.inputs[j].name,
+                    "k": e.k,
+                    "alpha": e.alpha,
+                    "theta": e.theta,
+                }
+            )
+    return {
+        "name": model.name,
+        "description": model.description,
+        "time_unit": model.time_unit,
+        "sample_time": model.sample_time,
+        "inputs": [var(v) for v in model.inputs],
+        "outputs": [var(v) for v in model.outputs],
+        "elements": elements,
+    }
+
+
+def model_from_dict(d: dict) -> ProcessModel:
+    """Inverse of `model_to_dict`; raises `ModelError` naming what is missing or wrong."""
+    from mpmkit.models._element import Element
+
+    try:
+        inputs = tuple(Variable(**v) for v in d["inputs"])
+        outputs = tuple(Variable(**v) for v in d["outputs"])
+        names_in = [v.name for v in inputs]
+        names_out = [v.name for v in outputs]
+        rows: list[list[Element | None]] = [[None] * len(inputs) for _ in outputs]
+        for e in d["elements"]:
+            i, j = names_out.index(e["output"]), names_in.index(e["input"])
+            rows[i][j] = Element(e["k"], e.get("alpha", 0.0), e.get("theta", 0.0))
+        return ProcessModel(
+            name=d["name"],
+            inputs=inputs,
+            outputs=outputs,
+            G=TransferMatrix(rows),
+            time_unit=d["time_unit"],
+            sample_time=float(d["sample_time"]),
+            description=d.get("description", ""),
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        if isinstance(exc, ModelError):
+            raise
+        raise ModelError(f"model description is incomplete or wrong: {exc!r}") from None

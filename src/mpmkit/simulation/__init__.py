@@ -1,0 +1,24 @@
+"""Closed loop: mismatch scenarios, excitation signals and the simulator."""
+
+from mpmkit.simulation._closed_loop import DEFAULT_HOURS, simulate
+from mpmkit.simulation._excitation import DEFAULT_DITHER, Disturbance, Excitation
+from mpmkit.simulation._scenario import (
+    BUILTIN_SCENARIOS,
+    ChannelMismatch,
+    Scenario,
+    check_scenario_file,
+    load_scenario,
+)
+
+__all__ = [
+    "BUILTIN_SCENARIOS",
+    "DEFAULT_DITHER",
+    "DEFAULT_HOURS",
+    "ChannelMismatch",
+    "Disturbance",
+    "Excitation",
+    "Scenario",
+    "check_scenario_file",
+    "load_scenario",
+    "simulate",
+]

@@ -1,0 +1,256 @@
+"""Mismatch scenarios: the plant is the model with some parameters changed (SPEC §3)."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from mpmkit.errors import ScenarioError
+from mpmkit.models import Element, ProcessModel
+
+__all__ = ["BUILTIN_SCENARIOS", "ChannelMismatch", "Scenario", "load_scenario"]
+
+_CHANNEL_KEYS = ("output", "input", "gain", "pole", "delay", "delay_shift")
+_TOP_KEYS = ("name", "description", "channel")
+
+
+@dataclass(frozen=True)
+class ChannelMismatch:
+    """Plant element (output, input) = model element with k·gain, α·pole, θ·delay + delay_shift.
+
+    ``delay_shift`` is in the model's time unit. A negative ``gain`` inverts the channel.
+    """
+
+    output: str
+    input: str
+    gain: float = 1.0
+    pole: float = 1.0
+    delay: float = 1.0
+    delay_shift: float = 0.0
+
+    def __post_init__(self) -> None:
+        for key in ("gain", "pole", "delay", "delay_shift"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise ScenarioError(
+                    f"channel {self.output}/{self.input}: {key}={v!r} is not a finite number"
+                )
+        if self.gain == 0:
+            raise ScenarioError(f"channel {self.output}/{self.input}: gain=0 removes the channel")
+        if self.pole < 0 or self.delay < 0:
+            raise ScenarioError(
+                f"channel {self.output}/{self.input}: pole and delay multipliers must be >= 0"
+            )
+
+    @property
+    def is_identity(self) -> bool:
+        return (self.gain, self.pole, self.delay, self.delay_shift) == (1.0, 1.0, 1.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A named set of channel mismatches; channels not listed are exact."""
+
+    name: str
+    channels: tuple[ChannelMismatch, ...] = ()
+    description: str = ""
+
+    def check(self, model: ProcessModel) -> None:
+        """Raise `ScenarioError` if a channel names a variable the model does not have."""
+        seen = set()
+        for c in self.channels:
+            if c.output not in model.output_names:
+                raise ScenarioError(
+                    f"scenario {self.name}: output {c.output!r} is not in model {model.name} "
+                    f"(outputs: {', '.join(model.output_names)})"
+                )
+            if c.input not in model.input_names:
+                raise ScenarioError(
+                    f"scenario {self.name}: input {c.input!r} is not in model {model.name} "
+                    f"(inputs: {', '.join(model.input_names)})"
+                )
+            i, j = model.output_index(c.output), model.input_index(c.input)
+            if model.G[i, j] is None:
+                raise ScenarioError(
+                    f"scenario {self.name}: model has no element {c.output}/{c.input}"
+                )
+            if (i, j) in seen:
+                raise ScenarioError(
+                    f"scenario {self.name}: channel {c.output}/{c.input} listed twice"
+                )
+            seen.add((i, j))
+            if model.G[i, j].theta * c.delay + c.delay_shift < 0:
+                raise ScenarioError(
+                    f"scenario {self.name}: channel {c.output}/{c.input} "
+                    "would get a negative delay"
+                )
+
+    def multipliers(self, model: ProcessModel) -> dict[tuple[int, int], ChannelMismatch]:
+        self.check(model)
+        return {
+            (model.output_index(c.output), model.input_index(c.input)): c for c in self.channels
+        }
+
+    def plant(self, model: ProcessModel) -> ProcessModel:
+        """The plant: the model with this scenario's changes applied."""
+        changes = self.multipliers(model)
+
+        def change(i: int, j: int, e: Element) -> Element:
+            c = changes.get((i, j))
+            if c is None:
+                return e
+            return e.scaled(gain=c.gain, pole=c.pole, delay=c.delay, delay_shift=c.delay_shift)
+
+        return model.with_G(model.G.map(change), name=f"{model.name}+{self.name}")
+
+    def true_ratio(self, model: ProcessModel, omega: np.ndarray) -> np.ndarray:
+        """Analytic plant-model ratio Π_ij(jω) = G_ij/Ĝ_ij (paper eq. 11), (n_out, n_in, n_ω)."""
+        plant = self.plant(model).G.freqresp(omega)
+        mod = model.G.freqresp(omega)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(mod != 0, plant / np.where(mod != 0, mod, 1), np.nan)
+
+    def to_toml(self) -> str:
+        lines = [f'name = "{self.name}"']
+        if self.description:
+            lines.append(f'description = "{self.description}"')
+        for c in self.channels:
+            lines += [
+                "",
+                "[[channel]]",
+                f'output = "{c.output}"',
+                f'input = "{c.input}"',
+                f"gain = {c.gain!r}",
+                f"pole = {c.pole!r}",
+                f"delay = {c.delay!r}",
+                f"delay_shift = {c.delay_shift!r}",
+            ]
+        return "\n".join(lines) + "\n"
+
+
+def _paper() -> Scenario:
+    gain = {"PSE": (1.31, 1.14, 1.31), "JT": (0.35, 0.89, 0.84)}
+    pole = {"PSE": (1.18, 1.0, 1.19), "JT": (0.60, 1.0, 0.40)}
+    channels = []
+    for out in ("PSE", "JT"):
+        for j, inp in enumerate(("CFF", "MFO", "SFW")):
+            channels.append(
+                ChannelMismatch(
+                    out,
+                    inp,
+                    gain=gain[out][j],
+                    pole=pole[out][j],
+                    delay=1.27 if (out, inp) == ("PSE", "CFF") else 1.0,
+                )
+            )
+    return Scenario(
+        "paper",
+        tuple(channels),
+        "paper eq. 18: rows PSE and JT of k and alpha changed, theta_11 x 1.27 (SPEC §3)",
+    )
+
+
+BUILTIN_SCENARIOS = {
+    "paper": _paper(),
+    "none": Scenario("none", (), "plant equals model"),
+}
+
+
+def _line_of(text: str, block: int | None, key: str) -> int | None:
+    """1-based line of ``key`` in the ``block``-th [[channel]] table (or top level)."""
+    lines = text.splitlines()
+    headers = [n for n, ln in enumerate(lines) if ln.strip().startswith("[[channel]]")]
+    if block is None:
+        start, stop = 0, headers[0] if headers else len(lines)
+    else:
+        start = headers[block]
+        stop = headers[block + 1] if block + 1 < len(headers) else len(lines)
+    for n in range(start, stop):
+        stripped = lines[n].strip()
+        if stripped.split("=")[0].strip().strip('"') == key:
+            return n + 1
+    return start + 1 if block is not None else None
+
+
+def load_scenario(spec: str | Path) -> Scenario:
+    """A built-in scenario by name (``paper``, ``none``) or a TOML file.
+
+    The file has optional top-level ``name`` and ``description`` and one ``[[channel]]`` table
+    per changed channel with keys ``output``, ``input`` (model names) and optional ``gain``,
+    ``pole``, ``delay`` (multipliers, default 1) and ``delay_shift`` (model time unit,
+    default 0). Unknown keys and wrong types are errors naming the file and line.
+    """
+    if isinstance(spec, str) and spec in BUILTIN_SCENARIOS:
+        return BUILTIN_SCENARIOS[spec]
+    path = Path(spec)
+    if not path.exists():
+        raise ScenarioError(
+            f"scenario {str(spec)!r} is neither a built-in ({', '.join(BUILTIN_SCENARIOS)}) "
+            "nor an existing file"
+        )
+    text = path.read_text(encoding="utf-8")
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    for key in doc:
+        if key not in _TOP_KEYS:
+            line = _line_of(text, None, key)
+            raise ScenarioError(
+                f"{path}:{line or '?'}: unknown top-level key {key!r} "
+                f"(allowed: {', '.join(_TOP_KEYS)})"
+            )
+    tables = doc.get("channel", [])
+    if not isinstance(tables, list):
+        raise ScenarioError(f"{path}: 'channel' must be an array of tables ([[channel]])")
+    channels = []
+    for n, table in enumerate(tables):
+        for key in table:
+            if key not in _CHANNEL_KEYS:
+                raise ScenarioError(
+                    f"{path}:{_line_of(text, n, key)}: unknown key {key!r} in channel {n + 1} "
+                    f"(allowed: {', '.join(_CHANNEL_KEYS)})"
+                )
+        for key in ("output", "input"):
+            if not isinstance(table.get(key), str):
+                raise ScenarioError(
+                    f'{path}:{_line_of(text, n, key)}: channel {n + 1} needs {key} = "NAME"'
+                )
+        values = {}
+        for key in ("gain", "pole", "delay", "delay_shift"):
+            if key in table:
+                v = table[key]
+                if isinstance(v, bool) or not isinstance(v, int | float):
+                    raise ScenarioError(
+                        f"{path}:{_line_of(text, n, key)}: {key} = {v!r} is not a number"
+                    )
+                values[key] = float(v)
+        try:
+            channels.append(ChannelMismatch(table["output"], table["input"], **values))
+        except ScenarioError as exc:
+            raise ScenarioError(f"{path}:{_line_of(text, n, 'output')}: {exc}") from None
+    name = doc.get("name", path.stem)
+    return Scenario(str(name), tuple(channels), str(doc.get("description", "")))
+
+
+def check_scenario_file(spec: str | Path, model: ProcessModel) -> Scenario:
+    """`load_scenario` then `Scenario.check`, with the file's lines in name errors."""
+    scenario = load_scenario(spec)
+    try:
+        scenario.check(model)
+    except ScenarioError as exc:
+        if isinstance(spec, str) and spec in BUILTIN_SCENARIOS:
+            raise
+        path = Path(spec)
+        text = path.read_text(encoding="utf-8")
+        for n, c in enumerate(scenario.channels):
+            if c.output not in model.output_names:
+                raise ScenarioError(f"{path}:{_line_of(text, n, 'output')}: {exc}") from None
+            if c.input not in model.input_names:
+                raise ScenarioError(f"{path}:{_line_of(text, n, 'input')}: {exc}") from None
+        raise ScenarioError(f"{path}: {exc}") from None
+    return scenario

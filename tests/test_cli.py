@@ -1,0 +1,58 @@
+"""The command line: files as documented, errors as one line and a non-zero exit."""
+
+import json
+
+import pandas as pd
+
+from mpmkit.cli import main
+
+
+def test_simulate_writes_named_columns_and_metadata(tmp_path, capsys):
+    out = tmp_path / "run.csv"
+    assert (
+        main(
+            [
+                "simulate",
+                "--hours",
+                "0.5",
+                "--seed",
+                "3",
+                "--noise",
+                "JT=0.0005",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    first = out.read_text().splitlines()[0]
+    meta = json.loads(first.split(": ", 1)[1])
+    assert meta["seed"] == 3 and meta["scenario"]["name"] == "paper"
+    assert meta["excitation"]["kind"] == "dither" and meta["noise"] == {"JT": 0.0005}
+    assert meta["model"]["name"] == "mill"
+    df = pd.read_csv(out, skiprows=1)
+    assert list(df.columns) == [
+        "time",
+        "CFF",
+        "MFO",
+        "SFW",
+        "PSE",
+        "JT",
+        "SLEV",
+        "PSE_SP",
+        "JT_SP",
+        "SLEV_SP",
+    ]
+    assert len(df) == 180
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_bad_arguments_give_one_line_errors(tmp_path, capsys):
+    assert main(["simulate", "--scenario", "nosuch", "--out", str(tmp_path / "x.csv")]) == 2
+    assert "neither a built-in" in capsys.readouterr().err
+    assert main(["simulate", "--noise", "JT", "--out", str(tmp_path / "x.csv")]) == 2
+    assert "NAME=VALUE" in capsys.readouterr().err
+    assert main(["simulate", "--noise", "XX=1", "--out", str(tmp_path / "x.csv")]) == 2
+    assert "'XX' is not an output" in capsys.readouterr().err
+    assert main(["simulate", "--out", str(tmp_path / "x.txt"), "--hours", "0.1"]) == 2
+    assert ".csv or .parquet" in capsys.readouterr().err

@@ -1,0 +1,102 @@
+"""Closed loop: constraints that must hold, the JT step, reproducibility, scenario `none`."""
+
+import numpy as np
+import pytest
+
+import mpmkit
+from mpmkit.control import MPCTuning
+
+
+def settling_time(rec, cv, target, band):
+    """First time after which |cv − target| stays within band, in hours (inf if never)."""
+    y = rec.y[:, rec.model.output_index(cv)]
+    outside = np.flatnonzero(np.abs(y - target) > band)
+    if outside.size == 0:
+        return rec.time[0]
+    if outside[-1] == y.size - 1:
+        return np.inf
+    return rec.time[outside[-1] + 1]
+
+
+def assert_within_input_bounds(rec):
+    for j, v in enumerate(rec.model.inputs):
+        tol = 1e-6 * v.range
+        assert rec.u[:, j].min() >= v.low - tol, v.name
+        assert rec.u[:, j].max() <= v.high + tol, v.name
+
+
+@pytest.mark.parametrize("scenario", ["none", "paper"])
+def test_jt_step_settles_within_band_without_oscillation(scenario):
+    rec = mpmkit.simulate(scenario=scenario, excitation="step", hours=10, seed=0)
+    t_settle = settling_time(rec, "JT", 0.50, 0.005)
+    assert t_settle - 1.0 < 1.0  # step at 1 h; within 0.005 inside an hour
+    # no sustained oscillation: the last 4 h stay within 0.1 % of the set-point
+    i = rec.model.output_index("JT")
+    late = rec.y[rec.time > 6.0, i]
+    assert np.max(np.abs(late - 0.50)) < 1e-3
+    assert_within_input_bounds(rec)
+    # the step drives MFO to its limit: the bounds are really exercised
+    assert rec.u[:, 1].max() == pytest.approx(200.0, abs=1e-4)
+
+
+def test_input_bounds_never_violated_under_dither_and_disturbance():
+    rec = mpmkit.simulate(
+        scenario="paper",
+        excitation=mpmkit.Excitation(kind="dither", sigma={"PSE": 0.01, "JT": 0.01, "SLEV": 1.0}),
+        hours=20,
+        seed=3,
+        noise={"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05},
+        disturbances=[mpmkit.Disturbance("PSE", "step", 5.0, -0.02)],
+    )
+    assert_within_input_bounds(rec)
+    assert any(
+        np.isclose(rec.u[:, j], v.low, atol=1e-4).any()
+        or np.isclose(rec.u[:, j], v.high, atol=1e-4).any()
+        for j, v in enumerate(rec.model.inputs)
+    )
+
+
+def test_soft_output_limit_holds_when_set_point_is_beyond_it():
+    exc = mpmkit.Excitation.step(cv="JT", to=0.55, at=0.5)  # limit is 0.50
+    rec = mpmkit.simulate(scenario="none", excitation=exc, hours=5)
+    i = rec.model.output_index("JT")
+    assert rec.y[:, i].max() < 0.50 + 1e-3
+    assert rec.y[-1, i] == pytest.approx(0.50, abs=2e-3)
+
+
+def test_rate_limits_hold_in_closed_loop():
+    rec = mpmkit.simulate(
+        scenario="paper",
+        excitation="step",
+        hours=3,
+        tuning=MPCTuning(rate_limits=(10.0, 2.0, 10.0)),
+    )
+    assert np.all(np.abs(np.diff(rec.u, axis=0)) <= np.array([10.0, 2.0, 10.0]) + 1e-6)
+
+
+def test_scenario_none_plant_output_equals_model_output(mill):
+    rec = mpmkit.simulate(mill, "none", "dither", hours=5, seed=2)
+    yhat = mill.G.channel_outputs(rec.du, mill.sample_time).sum(axis=1).T
+    np.testing.assert_allclose(rec.dy, yhat, rtol=0, atol=1e-12 * np.abs(yhat).max())
+
+
+def test_runs_are_reproducible_from_the_seed():
+    a = mpmkit.simulate(hours=2, seed=11)
+    b = mpmkit.simulate(hours=2, seed=11)
+    c = mpmkit.simulate(hours=2, seed=12)
+    np.testing.assert_array_equal(a.u, b.u)
+    np.testing.assert_array_equal(a.r, b.r)
+    assert not np.array_equal(a.r, c.r)
+    assert a.meta["seed"] == 11
+
+
+def test_dither_has_the_specified_standard_deviation(paper_dither):
+    sd = (paper_dither.r - paper_dither.model.y_op).std(axis=0)
+    np.testing.assert_allclose(sd, [0.001, 0.001, 0.1], rtol=0.03)
+
+
+def test_measurement_noise_enters_the_record():
+    clean = mpmkit.simulate(scenario="none", hours=2, seed=4)
+    noisy = mpmkit.simulate(scenario="none", hours=2, seed=4, noise={"SLEV": 0.05})
+    i = clean.model.output_index("SLEV")
+    assert 0.02 < np.std(noisy.y[:, i] - clean.y[:, i]) < 0.2

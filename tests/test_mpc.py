@@ -1,0 +1,65 @@
+"""Constrained MPC: the QP solution against least squares, bounds that must hold."""
+
+import numpy as np
+import pytest
+
+from mpmkit.control import MPC, MPCTuning
+from mpmkit.errors import SolverError
+
+
+def lstsq_moves(mpc, p, r):
+    """Minimise Σ‖Q^½(ΘΔU + p − Er)‖² + ‖R^½ΔU‖² by stacked least squares (no H, no f)."""
+    qd, rd = mpc.tuning.weights(mpc.model)
+    Np, Nc = mpc.tuning.horizon, mpc.tuning.control_horizon
+    sq = np.sqrt(np.tile(qd, Np))
+    sr = np.sqrt(np.tile(rd, Nc))
+    A = np.vstack([sq[:, None] * mpc.Theta, np.diag(sr)])
+    b = np.concatenate([-sq * (p - np.tile(r, Np)), np.zeros(Nc * mpc.nu)])
+    return np.linalg.lstsq(A, b, rcond=None)[0]
+
+
+def test_unconstrained_move_equals_least_squares(mill):
+    mpc = MPC(mill)
+    rng = np.random.default_rng(0)
+    x_hat = rng.standard_normal(mpc.nx) * 1e-3
+    u_prev = np.array([5.0, -2.0, 3.0])
+    d_hat = np.array([1e-3, -5e-4, 0.05])
+    r = np.array([0.002, 0.001, 0.1])
+    p = mpc.free_response(x_hat, u_prev, d_hat)
+    ref = lstsq_moves(mpc, p, r)
+    sol = mpc.solve(x_hat, u_prev, d_hat, r)
+    assert sol.exitflag == 1
+    np.testing.assert_allclose(sol.dU, ref, rtol=1e-6, atol=1e-9 * np.abs(ref).max())
+    np.testing.assert_allclose(mpc.unconstrained(mpc.linear_term(p, r)), ref, rtol=1e-8)
+
+
+def test_input_bounds_bind_when_the_unconstrained_move_exceeds_them(mill):
+    mpc = MPC(mill)
+    z = np.zeros(mpc.nx)
+    r = np.array([0.0, 0.05, 0.0])  # JT +5 %: least squares asks for far more MFO than 200 t/h
+    p = mpc.free_response(z, np.zeros(3), np.zeros(3))
+    free = lstsq_moves(mpc, p, r)
+    u_free = np.cumsum(free.reshape(-1, 3), axis=0)
+    assert np.any(u_free > mpc.u_high + 1) or np.any(u_free < mpc.u_low - 1)
+    sol = mpc.solve(z, np.zeros(3), np.zeros(3), r)
+    u = np.cumsum(sol.dU.reshape(-1, 3), axis=0)
+    assert np.all(u <= mpc.u_high + 1e-6) and np.all(u >= mpc.u_low - 1e-6)
+
+
+def test_rate_bounds_hold(mill):
+    mpc = MPC(mill, MPCTuning(rate_limits=(5.0, 2.0, 5.0)))
+    sol = mpc.solve(np.zeros(mpc.nx), np.zeros(3), np.zeros(3), np.array([0.0, 0.05, 0.0]))
+    assert np.all(np.abs(sol.dU.reshape(-1, 3)) <= np.array([5.0, 2.0, 5.0]) + 1e-6)
+
+
+def test_solver_failure_is_reported(mill):
+    mpc = MPC(mill)
+    mpc._solver.settings = {"iter_limit": 1}
+    with pytest.raises(SolverError, match="exit flag"):
+        mpc.solve(np.zeros(mpc.nx), np.zeros(3), np.zeros(3), np.array([0.0, 0.05, 0.0]))
+
+
+def test_weights_scale_with_ranges(mill):
+    q, r = MPCTuning().weights(mill)
+    np.testing.assert_allclose(q, 1 / np.array([0.3, 0.2, 7.5]) ** 2)
+    np.testing.assert_allclose(r, 0.1 / np.array([800.0, 200.0, 400.0]) ** 2)

@@ -56,3 +56,29 @@ def test_bad_arguments_give_one_line_errors(tmp_path, capsys):
     assert "'XX' is not an output" in capsys.readouterr().err
     assert main(["simulate", "--out", str(tmp_path / "x.txt"), "--hours", "0.1"]) == 2
     assert ".csv or .parquet" in capsys.readouterr().err
+
+
+def test_diagnose_needs_no_other_flag_and_writes_json_and_plots(tmp_path, capsys):
+    data = tmp_path / "run.parquet"
+    assert main(["simulate", "--hours", "20", "--seed", "7", "--out", str(data)]) == 0
+    out = tmp_path / "diag.json"
+    png = tmp_path / "pmr.png"
+    assert main(["diagnose", str(data), "--json", str(out), "--plot", str(png)]) == 0
+    text = capsys.readouterr().out
+    assert "PSE/CFF" in text and "SLEV/SFW" in text
+    doc = json.loads(out.read_text())
+    assert doc["method"] == "pmr"
+    assert {(c["output"], c["input"]) for c in doc["channels"]} == {
+        (o, i) for o in ("PSE", "JT", "SLEV") for i in ("CFF", "MFO", "SFW")
+    }
+    c = doc["channels"][0]
+    assert c["mismatch"] in ("yes", "no", "inconclusive")
+    assert set(c["gain"]) >= {"verdict", "ratio", "ci"}
+    assert set(c["dynamics"]) >= {"verdict", "ci"}
+    assert set(c["delay"]) >= {"verdict", "difference", "ci"}
+    assert png.stat().st_size > 10_000 and (tmp_path / "pmr-phase.png").stat().st_size > 10_000
+
+
+def test_diagnose_reports_a_missing_file(tmp_path, capsys):
+    assert main(["diagnose", str(tmp_path / "none.parquet")]) == 2
+    assert "no such file" in capsys.readouterr().err

@@ -9,6 +9,7 @@ from collections.abc import Sequence
 import numpy as np
 
 import mpmkit
+import mpmkit.simulation
 from mpmkit.errors import MpmkitError, ScenarioError
 
 __all__ = ["main"]
@@ -96,6 +97,51 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _truth(result, record) -> np.ndarray | None:
+    """Analytic Π(ω) when the record says which scenario made it and the model is its own."""
+    scenario = mpmkit.simulation.scenario_from_meta(record.meta)
+    if scenario is None:
+        return None
+    try:
+        return scenario.true_ratio(record.model, result.omega)
+    except MpmkitError:
+        return None
+
+
+def _cmd_diagnose(args: argparse.Namespace) -> int:
+    import json
+    import warnings
+    from pathlib import Path
+
+    import mpmkit.detection
+
+    model = None if args.model is None else _model(args.model)
+    record = mpmkit.read_record(args.data, model=model)
+    tol = mpmkit.detection.Tolerances(confidence=args.confidence)
+    settings = mpmkit.detection.PMRSettings(
+        nperseg=args.nperseg, estimator=args.estimator, tolerances=tol
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", mpmkit.detection.MismatchWarning)
+        result = mpmkit.detection.estimate_pmr(record, settings)
+    print(result.summary().as_text())
+    if args.json:
+        doc = {**result.to_dict(), "data": str(args.data)}
+        Path(args.json).write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+        print(f"wrote {args.json}")
+    if args.plot:
+        out = Path(args.plot)
+        truth = _truth(result, record)
+        for kind, path in (
+            ("magnitude", out),
+            ("phase", out.with_name(out.stem + "-phase" + (out.suffix or ".png"))),
+        ):
+            fig = result.plot(kind, truth=truth)
+            fig.savefig(path, dpi=110)
+            print(f"wrote {path}")
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     model = mpmkit.mill()
     rec = mpmkit.simulate(model, "paper", "dither", seed=args.seed, progress=True)
@@ -163,6 +209,26 @@ def build_parser() -> argparse.ArgumentParser:
         help="progress bar (default: when stderr is a terminal)",
     )
     sim.set_defaults(func=_cmd_simulate)
+
+    dia = sub.add_parser("diagnose", help="diagnose model-plant mismatch from recorded data")
+    dia.add_argument("data", help="recorded data, .csv or .parquet (as written by simulate)")
+    dia.add_argument(
+        "--model", default=None, help="controller model (default: the model stored in DATA)"
+    )
+    dia.add_argument("--method", default="pmr", choices=["pmr"], help="method (default: pmr)")
+    dia.add_argument(
+        "--estimator",
+        default="auto",
+        choices=["auto", "direct", "setpoint"],
+        help="PMR estimator (default: auto = set-point instrumented when set-points move)",
+    )
+    dia.add_argument("--nperseg", type=int, default=None, help="Welch segment length, samples")
+    dia.add_argument(
+        "--confidence", type=float, default=0.95, help="confidence level of intervals"
+    )
+    dia.add_argument("--json", default=None, help="write the diagnosis as JSON here")
+    dia.add_argument("--plot", default=None, help="write M(ω) here and ΔP(ω) beside it (PNG)")
+    dia.set_defaults(func=_cmd_diagnose)
 
     demo = sub.add_parser("demo", help="run the grinding mill case study")
     demo.add_argument("--seed", type=int, default=7)

@@ -6,7 +6,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
 from mpmkit.errors import ModelError
 from mpmkit.models._element import DiscreteElement, Element
@@ -163,6 +162,8 @@ class TransferMatrix:
         Returns an array (n_out, n_in, n_samples); zero where no element. Each element is
         run as the exact discrete filter ``z^{-d-1}(b0 + b1 z^{-1}) / (1 − a z^{-1})``.
         """
+        from scipy import signal  # imported here: it is slow to import and only needed here
+
         u = np.asarray(u, dtype=float)
         n_out, n_in = self.shape
         if u.ndim != 2 or u.shape[1] != n_in:

@@ -8,6 +8,7 @@ from mpmkit.simulation._scenario import (
     Scenario,
     check_scenario_file,
     load_scenario,
+    scenario_from_meta,
 )
 
 __all__ = [
@@ -20,5 +21,6 @@ __all__ = [
     "Scenario",
     "check_scenario_file",
     "load_scenario",
+    "scenario_from_meta",
     "simulate",
 ]

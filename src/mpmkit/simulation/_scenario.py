@@ -12,7 +12,14 @@ import numpy as np
 from mpmkit.errors import ScenarioError
 from mpmkit.models import Element, ProcessModel
 
-__all__ = ["BUILTIN_SCENARIOS", "ChannelMismatch", "Scenario", "load_scenario"]
+__all__ = [
+    "BUILTIN_SCENARIOS",
+    "ChannelMismatch",
+    "Scenario",
+    "check_scenario_file",
+    "load_scenario",
+    "scenario_from_meta",
+]
 
 _CHANNEL_KEYS = ("output", "input", "gain", "pole", "delay", "delay_shift")
 _TOP_KEYS = ("name", "description", "channel")
@@ -158,6 +165,18 @@ BUILTIN_SCENARIOS = {
     "paper": _paper(),
     "none": Scenario("none", (), "plant equals model"),
 }
+
+
+def scenario_from_meta(meta: dict) -> Scenario | None:
+    """The scenario a simulated record was made with (its ``scenario`` metadata), if any."""
+    sc = meta.get("scenario")
+    if not isinstance(sc, dict) or "channels" not in sc:
+        return None
+    try:
+        channels = tuple(ChannelMismatch(**c) for c in sc["channels"])
+    except (TypeError, ScenarioError):
+        return None
+    return Scenario(str(sc.get("name", "recorded")), channels)
 
 
 def _line_of(text: str, block: int | None, key: str) -> int | None:

@@ -1,0 +1,91 @@
+"""Plots of detection results: 3 × 3 grids of the plant-model ratio (paper Figs 4–5)."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+__all__ = ["plot_pmr"]
+
+
+def _log_spaced(k: np.ndarray, w: np.ndarray, n: int = 300) -> np.ndarray:
+    """At most ``n`` of the indices ``k``, evenly spaced in log ω (what a log axis shows)."""
+    if k.size <= n:
+        return k
+    targets = np.geomspace(w[k[0]], w[k[-1]], n)
+    pick = np.unique(np.searchsorted(w[k], targets).clip(0, k.size - 1))
+    return k[pick]
+
+
+def plot_pmr(result, kind: Literal["magnitude", "phase"] = "magnitude", truth=None):
+    """M(ω) or ΔP(ω) of every channel with its confidence band and, if given, the truth.
+
+    Parameters
+    ----------
+    result : PMRResult
+    kind : {"magnitude", "phase"}
+    truth : (n_out, n_in, n_f) complex array, optional
+        Analytic Π(ω) at ``result.omega`` (for simulated data with a known mismatch).
+    """
+    if kind not in ("magnitude", "phase"):
+        raise ValueError(f"{kind=} must be 'magnitude' or 'phase'")
+    m = result.model
+    n_out, n_in = m.G.shape
+    fig, axes = plt.subplots(
+        n_out, n_in, figsize=(3.6 * n_in, 2.6 * n_out), sharex=True, squeeze=False
+    )
+    w = result.omega
+    bands = result.bands()
+    est = result.magnitude if kind == "magnitude" else result.phase
+    lo = bands["M_low"] if kind == "magnitude" else bands["P_low"]
+    hi = bands["M_high"] if kind == "magnitude" else bands["P_high"]
+    unit = m.time_unit
+    for i in range(n_out):
+        band = result.coherent[i]
+        for j in range(n_in):
+            ax = axes[i][j]
+            ax.set_xscale("log")
+            if m.G[i, j] is None:
+                ax.set_axis_off()
+                continue
+            k = _log_spaced(np.flatnonzero(band & (w > 0)), w)
+            ax.fill_between(w[k], lo[i, j, k], hi[i, j, k], color="C1", alpha=0.25, lw=0)
+            ax.plot(w[k], est[i, j, k], color="C1", lw=0.8, label="estimate")
+            fit = result.fits[i][j]
+            if fit is not None and np.isfinite(fit.rho):
+                pred = fit.predict(m.G[i, j], w[k], m.sample_time)
+                val = np.abs(pred) if kind == "magnitude" else np.unwrap(np.angle(pred))
+                ax.plot(w[k], val, color="C0", lw=1.2, ls="--", label="fit")
+            if truth is not None:
+                t = truth[i, j, k]
+                val = np.abs(t) if kind == "magnitude" else np.unwrap(np.angle(t))
+                ax.plot(w[k], val, color="k", lw=1.0, label="truth")
+            if k.size:
+                # a flat curve (an exact channel) still gets a readable axis
+                ys = np.concatenate([lo[i, j, k], hi[i, j, k], est[i, j, k]])
+                ys = ys[np.isfinite(ys)]
+                if ys.size:
+                    y0, y1 = np.percentile(ys, [2, 98])  # a few wild bins do not set the scale
+                    mid, span = 0.5 * (y0 + y1), y1 - y0
+                    half = max(0.55 * span, 0.02 * max(abs(mid), 1.0))
+                    ax.set_ylim(mid - half, mid + half)
+            ax.set_title(f"{m.outputs[i].name} / {m.inputs[j].name}", fontsize=9)
+            ax.grid(True, which="both", alpha=0.3)
+            ax.tick_params(labelsize=7)
+            if j == 0:
+                ax.set_ylabel("M(ω) [-]" if kind == "magnitude" else "ΔP(ω) [rad]", fontsize=8)
+            if i == n_out - 1:
+                ax.set_xlabel(f"ω [rad/{unit}]", fontsize=8)
+    axes[0][0].legend(fontsize=7, loc="best")
+    fig.suptitle(
+        "Plant-model ratio magnitude M(ω)" if kind == "magnitude" else "Phase difference ΔP(ω)",
+        fontsize=11,
+    )
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,235 @@
+"""Spectral core: the full cross-spectral matrix of many signals in one FFT pass.
+
+Convention (that of ``scipy.signal.csd``): ``S[a, b](f) = E[X_a(f)* X_b(f)]``, so
+``S[a, b] == scipy.signal.csd(x[a], x[b], ...)``. Swapping the arguments conjugates.
+
+All functions take the frequency axis last and return arrays, never tuples whose length
+depends on flags.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from scipy import signal
+
+from mpmkit.errors import DataError
+
+__all__ = [
+    "CrossSpectra",
+    "coherence",
+    "conditioned_spectra",
+    "cross_spectral_matrix",
+    "multiple_coherence",
+    "partial_coherence",
+    "regression_frf",
+]
+
+Detrend = Literal["constant", "linear", False]
+
+
+@dataclass(frozen=True)
+class CrossSpectra:
+    """Welch estimate of the cross-spectral matrix of ``n`` signals.
+
+    Attributes
+    ----------
+    freqs : (n_f,) frequencies, cycles per time unit.
+    S : (n, n, n_f) cross-spectral densities, ``S[a, b] = E[X_a* X_b]``.
+    n_averages : number of segments averaged (over every record segment).
+    nperseg : segment length in samples.
+    enbw : equivalent noise bandwidth of the window, in bins (1.5 for Hann).
+    segments : (n_avg, n, n_f) windowed FFTs, kept for the regression statistics.
+    """
+
+    freqs: np.ndarray
+    S: np.ndarray
+    n_averages: int
+    nperseg: int
+    enbw: float
+    segments: np.ndarray
+
+    @property
+    def omega(self) -> np.ndarray:
+        """Angular frequencies, rad per time unit."""
+        return 2 * np.pi * self.freqs
+
+
+def cross_spectral_matrix(
+    x: np.ndarray | list[np.ndarray],
+    fs: float,
+    nperseg: int,
+    noverlap: int | None = None,
+    window: str = "hann",
+    detrend: Detrend = "linear",
+) -> CrossSpectra:
+    """Welch cross-spectral matrix of every pair of rows of ``x``, one FFT pass.
+
+    Parameters
+    ----------
+    x : (n, n_samples) array, or a list of such arrays
+        The signals. A list holds record segments (split at gaps): each is cut into
+        Welch segments and all of them are averaged together; nothing is joined across.
+    fs : float
+        Sampling frequency, samples per time unit.
+    nperseg : int
+        Welch segment length in samples.
+    noverlap : int, optional
+        Overlap in samples (default ``nperseg // 2``).
+    window : str
+        Window name for `scipy.signal.get_window`.
+    detrend : {"constant", "linear", False}
+        Detrending of each segment before windowing.
+
+    Returns
+    -------
+    CrossSpectra
+        Densities scaled like ``scipy.signal.csd(..., scaling="density")`` (one-sided).
+    """
+    records = [
+        np.atleast_2d(np.asarray(r, dtype=float)) for r in (x if isinstance(x, list) else [x])
+    ]
+    noverlap = nperseg // 2 if noverlap is None else noverlap
+    if not 0 <= noverlap < nperseg:
+        raise DataError(f"{noverlap=} must be at least 0 and less than {nperseg=}")
+    step = nperseg - noverlap
+    win = signal.get_window(window, nperseg)
+    scale = 1.0 / (fs * np.sum(win**2))
+    chunks = []
+    for rec in records:
+        if rec.shape[1] < nperseg:
+            continue
+        starts = np.arange(0, rec.shape[1] - nperseg + 1, step)
+        idx = starts[:, None] + np.arange(nperseg)
+        seg = rec[:, idx].transpose(1, 0, 2)  # (n_seg, n, nperseg)
+        if detrend:
+            seg = signal.detrend(seg, axis=-1, type=detrend)
+        chunks.append(np.fft.rfft(seg * win, axis=-1))
+    if not chunks:
+        longest = max(r.shape[1] for r in records)
+        raise DataError(
+            f"too little data: the longest segment has {longest} samples, "
+            f"one spectral segment needs {nperseg}"
+        )
+    F = np.concatenate(chunks, axis=0)
+    S = np.einsum("saf,sbf->abf", F.conj(), F) * (scale / F.shape[0])
+    # one-sided density: double all but DC (and Nyquist for even nperseg)
+    S[..., 1 : None if nperseg % 2 else -1] *= 2.0
+    freqs = np.fft.rfftfreq(nperseg, d=1.0 / fs)
+    enbw = nperseg * np.sum(win**2) / np.sum(win) ** 2
+    return CrossSpectra(freqs, S, F.shape[0], nperseg, float(enbw), F)
+
+
+def coherence(S: np.ndarray, a: int, b: int) -> np.ndarray:
+    """Magnitude-squared coherence |S_ab|² / (S_aa S_bb)."""
+    den = S[a, a].real * S[b, b].real
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(den > 0, np.abs(S[a, b]) ** 2 / den, 0.0)
+
+
+def conditioned_spectra(S: np.ndarray, keep: list[int], given: list[int]) -> np.ndarray:
+    """Partial cross-spectral matrix of ``keep`` given ``given`` (paper eq. 13–16).
+
+    ``S_{kk|z} = S_kk − S_kz S_zz⁻¹ S_zk`` per frequency: eq. 16 with a vector z, the CSD
+    of the residuals of eq. 13 after the optimal (two-sided) filters of eq. 15.
+    """
+    Skk = S[np.ix_(keep, keep)].transpose(2, 0, 1)
+    if not given:
+        return Skk.transpose(1, 2, 0)
+    Skz = S[np.ix_(keep, given)].transpose(2, 0, 1)
+    Szz = S[np.ix_(given, given)].transpose(2, 0, 1)
+    Szk = S[np.ix_(given, keep)].transpose(2, 0, 1)
+    out = Skk - Skz @ np.linalg.solve(Szz, Szk)
+    return out.transpose(1, 2, 0)
+
+
+def partial_coherence(S: np.ndarray, a: int, b: int, given: list[int]) -> np.ndarray:
+    """Partial coherence of a and b given ``given``: coherence of the conditioned spectra."""
+    return coherence(conditioned_spectra(S, [a, b], given), 0, 1)
+
+
+def multiple_coherence(S: np.ndarray, inputs: list[int], output: int) -> np.ndarray:
+    """γ²_{y:X} = s_Xyᴴ S_XX⁻¹ s_Xy / S_yy: share of the output's power the inputs explain."""
+    Sxx = S[np.ix_(inputs, inputs)].transpose(2, 0, 1)
+    sxy = S[inputs, output].T[..., None]
+    syy = S[output, output].real
+    num = np.real(np.swapaxes(sxy.conj(), -1, -2) @ np.linalg.solve(Sxx, sxy))[..., 0, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(syy > 0, np.clip(num / syy, 0.0, 1.0), 0.0)
+
+
+@dataclass(frozen=True)
+class FRFEstimate:
+    """Multi-input frequency-response estimate ``H`` (n_f, n_in) and its standard errors."""
+
+    H: np.ndarray
+    stderr: np.ndarray
+    residual: np.ndarray
+    dof: int
+
+
+def regression_frf(
+    spectra: CrossSpectra,
+    inputs: list[int],
+    output: int,
+    instruments: list[int] | None = None,
+    rcond: float = 1e-12,
+) -> FRFEstimate:
+    """Multi-input FRF ``H = S_XX⁻¹ s_Xy`` per frequency, or its instrumented form.
+
+    With ``instruments`` R the estimate is ``H = (S_RX)⁻¹ s_Ry`` (least squares when there are
+    more instruments than inputs), unbiased when noise on y feeds back into X.
+
+    The standard error of each entry is that of complex least squares over the segments:
+    Var(Ĥ_j) = σ²·[(Σ XᴴX)⁻¹]_jj with σ² the residual power per segment, times the window's
+    equivalent-noise bandwidth for the correlation between overlapping segments. The
+    estimate of each entry equals the PCSD ratio of eq. 17 (Schur complement).
+    """
+    F = spectra.segments  # (n_seg, n_sig, n_f)
+    X = F[:, inputs, :].transpose(2, 0, 1)  # (n_f, n_seg, n_in)
+    y = F[:, output, :].T[..., None]  # (n_f, n_seg, 1)
+    n_seg, n_in = X.shape[1], X.shape[2]
+    if instruments is None:
+        A = np.swapaxes(X.conj(), 1, 2) @ X
+        b = np.swapaxes(X.conj(), 1, 2) @ y
+        scale = np.max(np.abs(A), axis=(1, 2), keepdims=True)
+        scale = np.where(scale > 0, scale, 1.0)
+        An = A / scale
+        H = _solve(An, b / scale, rcond)
+        resid = y - X @ H
+        dof = max(n_seg - n_in, 1)
+        sigma2 = np.sum(np.abs(resid) ** 2, axis=(1, 2)) / dof
+        inv_diag = np.real(np.einsum("fjj->fj", _pinv(An, rcond))) / scale[:, 0]
+        var = sigma2[:, None] * inv_diag
+    else:
+        Z = F[:, instruments, :].transpose(2, 0, 1)  # (n_f, n_seg, n_r)
+        ZX = np.swapaxes(Z.conj(), 1, 2) @ X
+        Zy = np.swapaxes(Z.conj(), 1, 2) @ y
+        ZZ = np.swapaxes(Z.conj(), 1, 2) @ Z
+        # two-stage least squares: W = (ZX)ᴴ ZZ⁻¹ (ZX)
+        W = np.swapaxes(ZX.conj(), 1, 2) @ np.linalg.solve(ZZ, ZX)
+        v = np.swapaxes(ZX.conj(), 1, 2) @ np.linalg.solve(ZZ, Zy)
+        scale = np.max(np.abs(W), axis=(1, 2), keepdims=True)
+        scale = np.where(scale > 0, scale, 1.0)
+        H = _solve(W / scale, v / scale, rcond)
+        resid = y - X @ H
+        dof = max(n_seg - n_in, 1)
+        sigma2 = np.sum(np.abs(resid) ** 2, axis=(1, 2)) / dof
+        var = (
+            sigma2[:, None] * np.real(np.einsum("fjj->fj", _pinv(W / scale, rcond))) / scale[:, 0]
+        )
+    stderr = np.sqrt(np.maximum(var, 0.0) * spectra.enbw)
+    return FRFEstimate(H=H[..., 0], stderr=stderr, residual=sigma2, dof=dof)
+
+
+def _solve(A: np.ndarray, b: np.ndarray, rcond: float) -> np.ndarray:
+    try:
+        return np.linalg.solve(A, b)
+    except np.linalg.LinAlgError:
+        return _pinv(A, rcond) @ b
+
+
+def _pinv(A: np.ndarray, rcond: float) -> np.ndarray:
+    return np.linalg.pinv(A, rcond=rcond, hermitian=True)

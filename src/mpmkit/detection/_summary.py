@@ -1,0 +1,112 @@
+"""Summary tables of diagnosis results: one object, rendered as text, HTML or CSV."""
+
+from __future__ import annotations
+
+import html
+import io
+import math
+from dataclasses import dataclass, field
+
+__all__ = ["Summary", "pmr_summary"]
+
+_SECONDS_PER = {"s": 1.0, "min": 60.0, "h": 3600.0, "d": 86400.0}
+
+
+@dataclass(frozen=True)
+class Summary:
+    """A titled table with notes; the terminal and the report render the same object."""
+
+    title: str
+    header: tuple[str, ...]
+    rows: tuple[tuple[str, ...], ...]
+    notes: tuple[str, ...] = field(default=())
+
+    def as_text(self) -> str:
+        widths = [max(len(h), *(len(r[k]) for r in self.rows)) for k, h in enumerate(self.header)]
+        line = "  ".join(h.ljust(w) for h, w in zip(self.header, widths, strict=True))
+        out = [self.title, line, "-" * len(line)]
+        out += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in self.rows]
+        out += self.notes
+        return "\n".join(out)
+
+    def as_html(self) -> str:
+        head = "".join(f"<th>{html.escape(h)}</th>" for h in self.header)
+        body = "".join(
+            "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in self.rows
+        )
+        notes = "".join(f"<p class='note'>{html.escape(n)}</p>" for n in self.notes)
+        return (
+            f"<table class='summary'><caption>{html.escape(self.title)}</caption>"
+            f"<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>{notes}"
+        )
+
+    def as_csv(self) -> str:
+        import csv
+
+        buf = io.StringIO()
+        w = csv.writer(buf)
+        w.writerow(self.header)
+        w.writerows(self.rows)
+        return buf.getvalue()
+
+    def __str__(self) -> str:
+        return self.as_text()
+
+
+def _num(v: float | None, fmt: str = ".3f") -> str:
+    return "—" if v is None or not math.isfinite(v) else format(v, fmt)
+
+
+def _cell(d: dict, key: str, scale: float = 1.0, fmt: str = ".3f") -> str:
+    v = d.get(key)
+    lo, hi = d["ci"]
+
+    def s(x: float | None) -> float | None:
+        return None if x is None else x * scale
+
+    return f"{d['verdict']} {_num(s(v), fmt)} [{_num(s(lo), fmt)}, {_num(s(hi), fmt)}]"
+
+
+def pmr_summary(result) -> Summary:
+    """The channel table of a `PMRResult`: verdict, estimate and CI per parameter."""
+    unit = result.model.time_unit
+    to_s = _SECONDS_PER.get(unit)
+    delay_head = "delay Δθ [s]" if to_s else f"delay Δθ [{unit}]"
+    conf = f"{result.settings.tolerances.confidence:.0%}"
+    rows = []
+    for c in result.channels():
+        dyn = c["dynamics"]
+        if c["integrating"]:
+            dyn_cell = _cell(dyn, "plant_pole", fmt=".3g") + f" α_p [1/{unit}]"
+        else:
+            dyn_cell = _cell(dyn, "time_constant_ratio")
+        rows.append(
+            (
+                f"{c['output']}/{c['input']}",
+                c["mismatch"],
+                _cell(c["gain"], "ratio"),
+                dyn_cell,
+                _cell(c["delay"], "difference", scale=to_s or 1.0, fmt=".2f" if to_s else ".4g"),
+            )
+        )
+    t = result.settings.tolerances
+    notes = [
+        f"Ratios are plant/model; intervals are {conf}. Gain: static-gain ratio K_p/K_m "
+        f"(integrator-gain ratio for integrating channels). Dynamics: τ_p/τ_m "
+        f"(plant pole α_p for integrating channels).",
+        f"A direction needs the whole interval beyond the tolerance (gain ±{t.gain:.0%}, "
+        f"τ ±{t.time_constant:.0%}, delay ±{t.delay_samples:g} sample); 'none' needs it "
+        "within; otherwise 'inconclusive'.",
+        f"Estimator {result.estimator}, {result.n_samples} samples, Welch segments of "
+        f"{result.nperseg} samples, {result.n_averages} averages.",
+    ]
+    for c in result.channels():
+        if "reason" in c:
+            notes.append(f"{c['output']}/{c['input']}: {c['reason']}")
+    notes += [f"warning: {w}" for w in result.warnings]
+    return Summary(
+        title="Plant-model ratio diagnosis (paper §5, Table 2)",
+        header=("channel", "mismatch", "gain K_p/K_m", "dynamics τ_p/τ_m", delay_head),
+        rows=tuple(rows),
+        notes=tuple(notes),
+    )

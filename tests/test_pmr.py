@@ -1,0 +1,188 @@
+"""Plant-model ratio against the analytic ratio of known mismatches (SPEC §3, §5)."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import mpmkit
+from mpmkit.detection import PMRSettings, estimate_pmr
+from mpmkit.simulation import ChannelMismatch, Scenario, load_scenario
+
+# SPEC §3 truth table: (gain, dynamics, delay); None = "none" or "inconclusive"
+TRUTH = {
+    ("PSE", "CFF"): ("higher", "faster", "longer"),
+    ("PSE", "MFO"): ("higher", "none", "none"),
+    ("PSE", "SFW"): ("higher", "faster", "none"),
+    ("JT", "CFF"): ("lower", None, "none"),
+    ("JT", "MFO"): ("lower", None, "none"),
+    ("JT", "SFW"): ("lower", None, "none"),
+    ("SLEV", "CFF"): ("none", "none", "none"),
+    ("SLEV", "MFO"): ("none", "none", "none"),
+    ("SLEV", "SFW"): ("none", "none", "none"),
+}
+
+
+def diagnose(rec, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return estimate_pmr(rec, PMRSettings(**kw))
+
+
+@pytest.fixture(scope="module")
+def paper_result(paper_dither):
+    return diagnose(paper_dither)
+
+
+def discrete_truth(model, scenario, w):
+    """Ratio of the exact ZOH responses of plant and model elements (what sampled data show)."""
+    plant = scenario.plant(model)
+    ts = model.sample_time
+    return np.array(
+        [
+            [
+                plant.G[i, j].discretize(ts).freqresp(w) / model.G[i, j].discretize(ts).freqresp(w)
+                for j in range(3)
+            ]
+            for i in range(3)
+        ]
+    )
+
+
+def test_all_36_verdicts_of_the_paper_scenario(paper_result):
+    got = {(c["output"], c["input"]): c for c in paper_result.channels()}
+    assert len(got) == 9
+    for key, expected in TRUTH.items():
+        c = got[key]
+        assert c["mismatch"] == ("yes" if any(e not in (None, "none") for e in expected) else "no")
+        for part, want in zip(("gain", "dynamics", "delay"), expected, strict=True):
+            v = c[part]["verdict"]
+            assert v in ("none", "inconclusive") if want is None else v == want, (key, part, v)
+
+
+def test_estimate_lies_in_its_band_around_the_analytic_ratio(paper_result, mill):
+    r = paper_result
+    truth = discrete_truth(mill, load_scenario("paper"), r.omega)
+    z = r.settings.tolerances.z
+    for i in range(3):
+        b = r.coherent[i]
+        assert b.sum() > 100
+        inside = np.abs(r.Pi[i][:, b] - truth[i][:, b]) <= z * r.stderr[i][:, b]
+        assert np.all(inside.mean(axis=1) > 0.9), (i, inside.mean(axis=1))
+
+
+def test_rows_jt_slev_within_2_percent_pse_within_10_percent_at_low_frequency(paper_result, mill):
+    r = paper_result
+    cont = load_scenario("paper").true_ratio(mill, r.omega)  # continuous analytic Π (SPEC §5)
+    for i in (1, 2):
+        b = r.coherent[i]
+        assert np.max(np.abs(r.Pi[i][:, b] / cont[i][:, b] - 1)) < 0.02
+    low = r.coherent[0] & (r.omega < 10.0)
+    err = np.median(np.abs(r.Pi[0][:, low] / cont[0][:, low] - 1), axis=1)
+    assert np.all(err < 0.10), err
+
+
+def test_fitted_parameters_match_the_scenario(paper_result, mill):
+    fits = paper_result.fits
+    # static-gain ratios (SPEC §3 table) and integrator-gain ratios
+    np.testing.assert_allclose(
+        [fits[0][j].gain.estimate for j in range(3)], [1.31 / 1.18, 1.14, 1.31 / 1.19], rtol=0.02
+    )
+    np.testing.assert_allclose(
+        [fits[1][j].gain.estimate for j in range(3)], [0.35, 0.89, 0.84], rtol=0.01
+    )
+    np.testing.assert_allclose(fits[0][0].dynamics.estimate, 1 / 1.18, rtol=0.03)
+    np.testing.assert_allclose(fits[0][0].delay.estimate, 0.011 * 0.27, rtol=0.05)
+    lo, hi = fits[0][0].delay.ci
+    assert lo <= 0.011 * 0.27 * 1.001 and hi >= 0.011 * 0.27 * 0.999
+
+
+def test_swapped_cross_spectrum_conjugates_pi_and_flips_the_phase(paper_result):
+    """Π = S_XX⁻¹ s_Xy with s_Xy = csd(ŷ, y); csd(y, ŷ) would give conj(Π): ΔP flips sign."""
+    r = paper_result
+    b = r.coherent[0] & (r.omega > 50)
+    # plant delay longer on PSE/CFF: ΔP falls with ω at high frequency (SPEC §5)
+    slope = np.polyfit(r.omega[b], r.phase[0, 0, b], 1)[0]
+    assert slope < 0
+    assert np.polyfit(r.omega[b], np.unwrap(np.angle(np.conj(r.Pi[0, 0, b]))), 1)[0] > 0
+
+
+@pytest.mark.parametrize("estimator", ["direct", "setpoint"])
+def test_both_estimators_agree_on_noise_free_data(paper_dither, estimator):
+    r = diagnose(paper_dither, estimator=estimator)
+    assert r.estimator == estimator
+    got = {(c["output"], c["input"]): c["gain"]["verdict"] for c in r.channels()}
+    assert got == {k: v[0] for k, v in TRUTH.items()}
+
+
+SINGLE = [
+    (("PSE", "CFF", {"gain": 1.3}), ("higher", "none", "none")),
+    (("PSE", "CFF", {"gain": 0.7}), ("lower", "none", "none")),
+    (("PSE", "CFF", {"pole": 0.7}), ("higher", "slower", "none")),  # τ up: K = k/α up too
+    (("PSE", "CFF", {"pole": 1.4}), ("lower", "faster", "none")),
+    (("PSE", "CFF", {"delay_shift": 0.003}), ("none", "none", "longer")),
+    (("PSE", "SFW", {"delay_shift": -0.005}), ("none", "none", "shorter")),
+    (("PSE", "MFO", {"gain": -1.0}), ("inverted", "none", "none")),
+    (("JT", "SFW", {"gain": -1.0}), ("inverted", "none", "none")),
+    (("JT", "MFO", {"gain": 0.7}), ("lower", "none", "none")),
+    (("SLEV", "SFW", {"gain": 1.3}), ("higher", "none", "none")),
+    (("JT", "CFF", {"delay_shift": 0.003}), ("none", "none", "longer")),
+]
+
+
+@pytest.mark.parametrize(
+    ("change", "expected"), SINGLE, ids=[f"{c[0]}-{c[1]}-{c[2]}" for c, _ in SINGLE]
+)
+def test_single_channel_mismatch_is_isolated_with_its_direction(change, expected):
+    out, inp, kw = change
+    rec = mpmkit.simulate(scenario=Scenario("one", (ChannelMismatch(out, inp, **kw),)), seed=3)
+    r = diagnose(rec)
+    for c in r.channels():
+        if (c["output"], c["input"]) == (out, inp):
+            assert c["mismatch"] == "yes"
+            got = tuple(c[p]["verdict"] for p in ("gain", "dynamics", "delay"))
+            assert got == expected
+        else:
+            assert c["mismatch"] != "yes", c
+
+
+@pytest.mark.parametrize(
+    "noise", [None, {"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}], ids=["clean", "noisy"]
+)
+def test_scenario_none_raises_few_false_alarms(noise):
+    seeds = range(100, 105)
+    yes = total = 0
+    for s in seeds:
+        r = diagnose(mpmkit.simulate(scenario="none", seed=s, noise=noise))
+        yes += sum(c["mismatch"] == "yes" for c in r.channels())
+        total += 9
+    assert yes / total <= 0.05
+
+
+def test_an_mv_that_never_moves_makes_its_channels_inconclusive(paper_dither):
+    rec = paper_dither
+    u = rec.u.copy()
+    u[:, 1] = rec.model.u_op[1]  # MFO frozen at its operating point
+    frozen = mpmkit.Record(rec.time, u, rec.y, rec.r, rec.model, rec.meta)
+    with pytest.warns(UserWarning, match="MFO never moves"):
+        r = estimate_pmr(frozen)
+    for c in r.channels():
+        if c["input"] == "MFO":
+            assert c["mismatch"] == "inconclusive"
+            assert all(c[p]["verdict"] == "inconclusive" for p in ("gain", "dynamics", "delay"))
+
+
+def test_too_little_data_is_an_error_naming_the_need():
+    rec = mpmkit.simulate(hours=0.5)
+    with pytest.raises(mpmkit.DataError, match="too little data"):
+        estimate_pmr(rec, PMRSettings(nperseg=4096))
+
+
+def test_result_tables_and_plots(paper_result):
+    df = paper_result.to_pandas()
+    assert len(df) == 9 and {"gain", "gain_ratio", "delay_ci_low"} <= set(df.columns)
+    text = paper_result.summary().as_text()
+    assert "PSE/CFF" in text and "higher" in text and "Δθ [s]" in text
+    assert "<table" in paper_result.summary().as_html()
+    fig = paper_result.plot("phase")
+    assert len([a for a in fig.axes if a.lines]) == 9

@@ -1,0 +1,106 @@
+"""Spectral core against scipy.signal and analytic facts (paper eq. 13–17)."""
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from mpmkit.detection import (
+    coherence,
+    conditioned_spectra,
+    cross_spectral_matrix,
+    multiple_coherence,
+    partial_coherence,
+    regression_frf,
+)
+
+
+@pytest.fixture(scope="module")
+def two_input_system():
+    """y = h1 * x1 + h2 * x2 with correlated inputs (short FIRs: no leakage to speak of)."""
+    rng = np.random.default_rng(0)
+    n = 2**15
+    e = rng.standard_normal((2, n))
+    x1 = e[0]
+    x2 = 0.8 * e[0] + 0.6 * signal.lfilter([1.0], [1.0, -0.5], e[1])  # correlated with x1
+    h1, h2 = np.array([0.0, 1.0, 0.5]), np.array([2.0, -1.0])
+    y = signal.lfilter(h1, [1.0], x1) + signal.lfilter(h2, [1.0], x2)
+    return np.vstack([x1, x2, y]), h1, h2
+
+
+def test_cross_spectral_matrix_equals_scipy_csd_for_every_pair():
+    rng = np.random.default_rng(1)
+    x = rng.standard_normal((3, 5000))
+    x[1] += 0.5 * x[0]
+    cs = cross_spectral_matrix(x, fs=2.0, nperseg=256, detrend="constant")
+    for a in range(3):
+        for b in range(3):
+            f, ref = signal.csd(x[a], x[b], fs=2.0, nperseg=256, detrend="constant")
+            np.testing.assert_allclose(cs.freqs, f)
+            np.testing.assert_allclose(cs.S[a, b], ref, rtol=1e-10, atol=1e-14)
+    # swapping the arguments conjugates (scipy: csd(a, b) = E[A* B])
+    np.testing.assert_allclose(cs.S[1, 0], cs.S[0, 1].conj())
+
+
+def test_coherence_of_a_signal_with_itself_is_one_and_of_independent_noise_small():
+    rng = np.random.default_rng(2)
+    x = rng.standard_normal((2, 2**14))
+    cs = cross_spectral_matrix(x, fs=1.0, nperseg=256)
+    np.testing.assert_allclose(coherence(cs.S, 0, 0), 1.0)
+    # E[γ²] of independent signals is about 1/n_averages
+    assert np.mean(coherence(cs.S, 0, 1)) < 3.0 / cs.n_averages
+
+
+def test_multi_input_frf_recovers_both_filters(two_input_system):
+    x, h1, h2 = two_input_system
+    cs = cross_spectral_matrix(x, fs=1.0, nperseg=512, detrend=False)
+    est = regression_frf(cs, [0, 1], 2)
+    w = cs.omega
+    for k, h in enumerate((h1, h2)):
+        _, true = signal.freqz(h, worN=w)
+        np.testing.assert_allclose(est.H[:, k], true, rtol=0, atol=5e-3 * np.abs(true).max())
+    assert np.all(multiple_coherence(cs.S, [0, 1], 2) > 0.999)
+
+
+def test_pcsd_ratio_of_eq_17_equals_the_multi_input_entry(two_input_system):
+    x, _, _ = two_input_system
+    cs = cross_spectral_matrix(x, fs=1.0, nperseg=512)
+    est = regression_frf(cs, [0, 1], 2)
+    for j, other in ((0, [1]), (1, [0])):
+        C = conditioned_spectra(cs.S, [j, 2], other)  # eq. 16 given Z = the other input
+        np.testing.assert_allclose(C[0, 1] / C[0, 0].real, est.H[:, j], rtol=1e-9)
+
+
+def test_partial_coherence_removes_a_shared_confounder():
+    rng = np.random.default_rng(3)
+    n = 2**15
+    z = rng.standard_normal(n)
+    a = z + 0.3 * rng.standard_normal(n)
+    b = signal.lfilter([0.5, 0.5], [1.0], z) + 0.3 * rng.standard_normal(n)
+    cs = cross_spectral_matrix(np.vstack([a, b, z]), fs=1.0, nperseg=256)
+    assert np.median(coherence(cs.S, 0, 1)) > 0.6
+    assert np.median(partial_coherence(cs.S, 0, 1, [2])) < 3.0 / cs.n_averages
+
+
+def test_instrumented_frf_is_unbiased_when_noise_feeds_back():
+    """y = 2 x + v with x = r − 0.5 v (feedback of the noise): direct LS is biased, IV not."""
+    rng = np.random.default_rng(4)
+    n = 2**16
+    r, v = rng.standard_normal((2, n))
+    x = r - 0.5 * v
+    y = 2.0 * x + v
+    cs = cross_spectral_matrix(np.vstack([x, y, r]), fs=1.0, nperseg=256)
+    direct = regression_frf(cs, [0], 1)
+    iv = regression_frf(cs, [0], 1, instruments=[2])
+    assert abs(np.median(direct.H[:, 0].real) - 2.0) > 0.3  # analytic bias: −0.5/1.25 = −0.4
+    assert abs(np.median(iv.H[:, 0].real) - 2.0) < 0.02
+    inside = np.abs(iv.H[:, 0] - 2.0) <= 1.96 * iv.stderr[:, 0]
+    assert inside.mean() > 0.9
+
+
+def test_segments_split_at_gaps_are_averaged_not_joined():
+    rng = np.random.default_rng(5)
+    x = rng.standard_normal((2, 4000))
+    whole = cross_spectral_matrix(x, fs=1.0, nperseg=256)
+    parts = cross_spectral_matrix([x[:, :2000], x[:, 2000:]], fs=1.0, nperseg=256)
+    assert parts.n_averages < whole.n_averages  # no segment straddles the split
+    np.testing.assert_allclose(parts.S[0, 0].mean(), whole.S[0, 0].mean(), rtol=0.1)

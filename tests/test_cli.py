@@ -82,3 +82,19 @@ def test_diagnose_needs_no_other_flag_and_writes_json_and_plots(tmp_path, capsys
 def test_diagnose_reports_a_missing_file(tmp_path, capsys):
     assert main(["diagnose", str(tmp_path / "none.parquet")]) == 2
     assert "no such file" in capsys.readouterr().err
+
+
+def test_diagnose_both_methods_json_and_side_by_side_table(tmp_path, capsys):
+    data = tmp_path / "step.csv"
+    assert main(["simulate", "--excitation", "step", "--seed", "1", "--out", str(data)]) == 0
+    out = tmp_path / "both.json"
+    assert main(["diagnose", str(data), "--method", "both", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "plant-model ratio beside partial correlation" in text
+    doc = json.loads(out.read_text())
+    assert set(doc) >= {"pmr", "pcc"}
+    assert doc["pcc"]["method"] == "pcc"
+    c = doc["pcc"]["channels"][0]
+    assert set(c) >= {"output", "input", "mismatch", "average_partial_correlation"}
+    # a step is no excitation for PMR: it must say so, not guess
+    assert all(ch["mismatch"] == "inconclusive" for ch in doc["pmr"]["channels"])

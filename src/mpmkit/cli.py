@@ -121,22 +121,47 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
     settings = mpmkit.detection.PMRSettings(
         nperseg=args.nperseg, estimator=args.estimator, tolerances=tol
     )
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", mpmkit.detection.MismatchWarning)
-        result = mpmkit.detection.estimate_pmr(record, settings)
-    print(result.summary().as_text())
+    pmr = pcc = None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", mpmkit.detection.MismatchWarning)
+        if args.method in ("pmr", "both"):
+            pmr = mpmkit.detection.estimate_pmr(record, settings)
+        if args.method in ("pcc", "both"):
+            pcc = mpmkit.detection.partial_correlation(
+                record,
+                mpmkit.detection.PCCSettings(mv_signal=args.mv_signal, confidence=args.confidence),
+            )
+    for w in caught:
+        print(f"warning: {w.message}", file=sys.stderr)
+    if pmr is not None and pcc is not None:
+        print(mpmkit.detection.comparison_summary(pmr, pcc).as_text())
+        print()
+    for result in (pmr, pcc):
+        if result is not None:
+            print(result.summary().as_text())
+            print()
     if args.json:
-        doc = {**result.to_dict(), "data": str(args.data)}
+        if pmr is not None and pcc is not None:
+            doc = {"pmr": pmr.to_dict(), "pcc": pcc.to_dict()}
+        else:
+            doc = (pmr or pcc).to_dict()
+        doc["data"] = str(args.data)
         Path(args.json).write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
         print(f"wrote {args.json}")
     if args.plot:
         out = Path(args.plot)
-        truth = _truth(result, record)
-        for kind, path in (
-            ("magnitude", out),
-            ("phase", out.with_name(out.stem + "-phase" + (out.suffix or ".png"))),
-        ):
-            fig = result.plot(kind, truth=truth)
+        suffix = out.suffix or ".png"
+        figures = []
+        if pmr is not None:
+            truth = _truth(pmr, record)
+            figures += [
+                (pmr.plot("magnitude", truth=truth), out),
+                (pmr.plot("phase", truth=truth), out.with_name(out.stem + "-phase" + suffix)),
+            ]
+        if pcc is not None:
+            path = out if pmr is None else out.with_name(out.stem + "-pcc" + suffix)
+            figures.append((pcc.plot(), path))
+        for fig, path in figures:
             fig.savefig(path, dpi=110)
             print(f"wrote {path}")
     return 0
@@ -215,7 +240,18 @@ def build_parser() -> argparse.ArgumentParser:
     dia.add_argument(
         "--model", default=None, help="controller model (default: the model stored in DATA)"
     )
-    dia.add_argument("--method", default="pmr", choices=["pmr"], help="method (default: pmr)")
+    dia.add_argument(
+        "--method",
+        default="pmr",
+        choices=["pmr", "pcc", "both"],
+        help="plant-model ratio, partial correlation, or both (default: pmr)",
+    )
+    dia.add_argument(
+        "--mv-signal",
+        default="measured",
+        choices=["measured", "setpoint"],
+        help="partial correlation: recorded MVs or their set-point-driven part û^r",
+    )
     dia.add_argument(
         "--estimator",
         default="auto",

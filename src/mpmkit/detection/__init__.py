@@ -1,6 +1,12 @@
 """Mismatch detection: spectral core, plant-model ratio, parametric fit and verdicts."""
 
 from mpmkit.detection._fit import ChannelFit, Tolerances, Verdict, fit_channel
+from mpmkit.detection._pcc import (
+    PCCResult,
+    PCCSettings,
+    partial_correlation,
+    partial_cross_correlation,
+)
 from mpmkit.detection._pmr import MismatchWarning, PMRResult, PMRSettings, estimate_pmr
 from mpmkit.detection._spectral import (
     CrossSpectra,
@@ -11,21 +17,28 @@ from mpmkit.detection._spectral import (
     partial_coherence,
     regression_frf,
 )
+from mpmkit.detection._summary import Summary, comparison_summary
 
 __all__ = [
     "ChannelFit",
     "CrossSpectra",
     "MismatchWarning",
+    "PCCResult",
+    "PCCSettings",
     "PMRResult",
     "PMRSettings",
+    "Summary",
     "Tolerances",
     "Verdict",
     "coherence",
+    "comparison_summary",
     "conditioned_spectra",
     "cross_spectral_matrix",
     "estimate_pmr",
     "fit_channel",
     "multiple_coherence",
     "partial_coherence",
+    "partial_correlation",
+    "partial_cross_correlation",
     "regression_frf",
 ]

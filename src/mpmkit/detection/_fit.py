@@ -143,6 +143,21 @@ def inconclusive_fit(integrating: bool, reason: str) -> ChannelFit:
     )
 
 
+def withhold(fit: ChannelFit, reason: str) -> ChannelFit:
+    """The same fit with every verdict ``inconclusive`` (estimates kept) and a reason."""
+    held = [Verdict("inconclusive", v.estimate, v.ci) for v in (fit.gain, fit.dynamics, fit.delay)]
+    return ChannelFit(
+        **{
+            **fit.__dict__,
+            "gain": held[0],
+            "dynamics": held[1],
+            "delay": held[2],
+            "mismatch": "inconclusive",
+            "reason": "; ".join(r for r in (fit.reason, reason) if r),
+        }
+    )
+
+
 def _interval_verdict(
     lo: float, hi: float, center: float, tol: float, above: str, below: str
 ) -> str:
@@ -301,15 +316,6 @@ def fit_channel(
     delay = Verdict(
         _interval_verdict(*d_ci, 0.0, tol.delay_samples * ts, "longer", "shorter"), dtheta, d_ci
     )
-    reason = ""
-    if weak:
-        # too weakly excited to diagnose: keep the estimates, withhold the verdicts
-        reason = (
-            f"weak excitation: {weak} (relative standard error above {tol.max_relative_error:.0%})"
-        )
-        gain, dynamics, delay = (
-            Verdict("inconclusive", v.estimate, v.ci) for v in (gain, dynamics, delay)
-        )
     verdicts = (gain.verdict, dynamics.verdict, delay.verdict)
     if any(v not in ("none", "inconclusive") for v in verdicts):
         mismatch = "yes"
@@ -317,7 +323,7 @@ def fit_channel(
         mismatch = "no"
     else:
         mismatch = "inconclusive"
-    return ChannelFit(
+    fit = ChannelFit(
         integrating=integrating,
         rho=float(rho),
         alpha_p=float(alpha_p),
@@ -329,5 +335,12 @@ def fit_channel(
         dynamics=dynamics,
         delay=delay,
         mismatch=mismatch,
-        reason=reason,
     )
+    if weak:
+        # too weakly excited to diagnose: keep the estimates, withhold the verdicts
+        return withhold(
+            fit,
+            f"weak excitation: {weak} (relative standard error above "
+            f"{tol.max_relative_error:.0%})",
+        )
+    return fit

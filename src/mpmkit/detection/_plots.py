@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-__all__ = ["plot_pmr"]
+__all__ = ["plot_pcc", "plot_pmr"]
 
 
 def _log_spaced(k: np.ndarray, w: np.ndarray, n: int = 300) -> np.ndarray:
@@ -87,5 +87,40 @@ def plot_pmr(result, kind: Literal["magnitude", "phase"] = "magnitude", truth=No
         "Plant-model ratio magnitude M(ω)" if kind == "magnitude" else "Phase difference ΔP(ω)",
         fontsize=11,
     )
+    fig.tight_layout()
+    return fig
+
+
+def plot_pcc(result):
+    """Partial cross-correlation against lag for every channel, with bands (paper Fig. 3)."""
+    m = result.model
+    n_out, n_in = m.G.shape
+    fig, axes = plt.subplots(
+        n_out, n_in, figsize=(3.6 * n_in, 2.4 * n_out), sharex=True, sharey=True, squeeze=False
+    )
+    lags = result.lags
+    for j in range(n_out):
+        for i in range(n_in):
+            ax = axes[j][i]
+            if m.G[j, i] is None:
+                ax.set_axis_off()
+                continue
+            ax.axhspan(-result.band[j, i], result.band[j, i], color="0.85", lw=0, label="band")
+            ax.axhline(result.settings.threshold, color="C3", lw=0.6, ls=":", label="±0.01")
+            ax.axhline(-result.settings.threshold, color="C3", lw=0.6, ls=":")
+            ax.plot(lags, result.corr[j, i], color="C0", lw=1.0, label="ρ(k)")
+            ax.axhline(result.mean[j, i], color="C1", lw=1.0, ls="--", label="mean")
+            ax.set_title(
+                f"ε_e {m.outputs[j].name} / ε_u {m.inputs[i].name}: {result.verdict[j, i]}",
+                fontsize=9,
+            )
+            ax.grid(True, alpha=0.3)
+            ax.tick_params(labelsize=7)
+            if i == 0:
+                ax.set_ylabel("partial correlation [-]", fontsize=8)
+            if j == n_out - 1:
+                ax.set_xlabel("lag [samples]", fontsize=8)
+    axes[0][0].legend(fontsize=7, loc="best")
+    fig.suptitle("Partial cross-correlation of ε_u and ε_e", fontsize=11)
     fig.tight_layout()
     return fig

@@ -21,7 +21,13 @@ from typing import Literal, get_args
 import numpy as np
 
 from mpmkit.data import Record
-from mpmkit.detection._fit import ChannelFit, Tolerances, fit_channel, inconclusive_fit
+from mpmkit.detection._fit import (
+    ChannelFit,
+    Tolerances,
+    fit_channel,
+    inconclusive_fit,
+    withhold,
+)
 from mpmkit.detection._spectral import (
     cross_spectral_matrix,
     multiple_coherence,
@@ -63,6 +69,10 @@ class PMRSettings:
         recorded MVs has not forgotten its initial state. Default: 0 for records that
         start at rest (simulator output), else 3 × the slowest finite model time constant,
         at most 10 % of the record.
+    max_segment_share : float
+        A channel whose model output has more than this share of its power in one Welch
+        segment (or more than 3 / n_averages) is not broadband-excited: its verdicts are
+        withheld as ``inconclusive``.
     tolerances : Tolerances
         Practical tolerances and confidence level of the verdicts.
     """
@@ -72,6 +82,7 @@ class PMRSettings:
     coherence_min: float = 0.5
     max_frequency: float = 0.9
     warmup: float | None = None
+    max_segment_share: float = 0.4
     tolerances: Tolerances = field(default_factory=Tolerances)
 
     def __post_init__(self) -> None:
@@ -319,6 +330,13 @@ def estimate_pmr(record: Record, settings: PMRSettings | None = None) -> PMRResu
     i_y = n_out * n_in
     i_r = list(range(i_y + n_out, i_y + n_out + len(moving_r)))
 
+    # PMR needs broadband, stationary excitation (paper §5.3, item 1): a channel output whose
+    # power sits in one Welch segment (a single step) cannot support a verdict.
+    seg_power = np.sum(np.abs(spectra.segments) ** 2, axis=2)  # (n_seg, n_signals)
+    total = seg_power.sum(axis=0)
+    share = np.where(total > 0, seg_power.max(axis=0) / np.where(total > 0, total, 1.0), 0.0)
+    share_limit = max(settings.max_segment_share, 3.0 / spectra.n_averages)
+
     nf = omega.size
     Pi = np.full((n_out, n_in, nf), np.nan + 0j)
     se = np.full((n_out, n_in, nf), np.nan)
@@ -369,6 +387,15 @@ def estimate_pmr(record: Record, settings: PMRSettings | None = None) -> PMRResu
                 settings.tolerances,
                 omega_min=float(omega[1]),
             )
+        for c, j in enumerate(cols):
+            if share[idx[c]] > share_limit:
+                row_fits[j] = withhold(
+                    row_fits[j],
+                    f"excitation not stationary: {share[idx[c]]:.0%} of the power of "
+                    f"ŷ_{model.outputs[i].name},{model.inputs[j].name} lies in one of "
+                    f"{spectra.n_averages} segments (PMR needs broadband excitation such as "
+                    "set-point dither)",
+                )
         for j in still:
             if model.G[i, j] is not None:
                 row_fits[j] = inconclusive_fit(False, "MV never moves")

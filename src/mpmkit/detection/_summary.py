@@ -7,7 +7,7 @@ import io
 import math
 from dataclasses import dataclass, field
 
-__all__ = ["Summary", "pmr_summary"]
+__all__ = ["Summary", "comparison_summary", "pmr_summary"]
 
 _SECONDS_PER = {"s": 1.0, "min": 60.0, "h": 3600.0, "d": 86400.0}
 
@@ -109,4 +109,43 @@ def pmr_summary(result) -> Summary:
         header=("channel", "mismatch", "gain K_p/K_m", "dynamics τ_p/τ_m", delay_head),
         rows=tuple(rows),
         notes=tuple(notes),
+    )
+
+
+def comparison_summary(pmr, pcc) -> Summary:
+    """Both methods side by side, one row per channel (the same verdicts as each alone)."""
+    by_channel = {(c["output"], c["input"]): c for c in pcc.channels()}
+    rows = []
+    for c in pmr.channels():
+        p = by_channel.get((c["output"], c["input"]))
+        rows.append(
+            (
+                f"{c['output']}/{c['input']}",
+                c["mismatch"],
+                c["gain"]["verdict"],
+                c["dynamics"]["verdict"],
+                c["delay"]["verdict"],
+                "—" if p is None else p["mismatch"],
+                "—" if p is None else f"{p['average_partial_correlation']:+.3f}",
+                "—" if p is None else p["mismatch_paper_rule"],
+            )
+        )
+    return Summary(
+        title="Model-plant mismatch: plant-model ratio beside partial correlation",
+        header=(
+            "channel",
+            "PMR mismatch",
+            "gain",
+            "dynamics",
+            "delay",
+            "PCC mismatch",
+            "PCC mean ρ [-]",
+            "PCC 0.01 rule",
+        ),
+        rows=tuple(rows),
+        notes=(
+            "PMR: directions are plant relative to model (paper Table 2). PCC: significance "
+            "test on the mean partial correlation over lags 0…50; the paper's |mean| > 0.01 "
+            "rule beside it.",
+        ),
     )

@@ -1,0 +1,351 @@
+"""Partial correlation analysis of model residuals and MVs (paper §4; Badwe et al. 2009).
+
+For MV u_i and CV y_j, with model residual e_j = y_j − ŷ_j (paper eq. 3):
+
+    ε_ui = u_i − G_ui ũ      (eq. 5–6)
+    ε_ej = e_j − G_ej ũ      (eq. 7)
+
+where ũ holds every MV but u_i and G_ui, G_ej are two-sided FIR filters over lags
+−L … L fitted by least squares. A correlation of ε_ui with ε_ej at lags 0 … 50 samples
+means the u_i → y_j channel is mismatched.
+
+Two verdicts per channel: the paper's rule |mean over lags| > 0.01, and a significance
+test, |mean| > z·σ with σ from Bartlett's formula for the variance of a cross-correlation
+of two autocorrelated series under independence, Var r(k) ≈ (1/N) Σ_m r_uu(m) r_ee(m).
+Residuals of step experiments are strongly autocorrelated, so ±2/√N (white noise) is far
+too narrow for them; the mean over lags has a variance no larger than a single lag's.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from scipy import stats
+
+from mpmkit.data import Record
+from mpmkit.errors import DataError
+from mpmkit.models import ProcessModel
+
+__all__ = ["PCCResult", "PCCSettings", "partial_correlation", "partial_cross_correlation"]
+
+MVSignal = Literal["measured", "setpoint"]
+Prefilter = Literal["difference", "none"]
+
+
+@dataclass(frozen=True)
+class PCCSettings:
+    """Settings of the partial correlation analysis.
+
+    Parameters
+    ----------
+    max_lag : int
+        Largest lag of the correlation, samples (paper: 50).
+    fir_lags : int
+        The regressions on the other MVs use lags −fir_lags … fir_lags (two-sided FIR).
+    mv_signal : {"measured", "setpoint"}
+        ``measured``: the recorded MVs. ``setpoint``: their set-point-driven part û^r, the
+        least-squares projection of each MV on lags 0 … ``setpoint_lags`` of every moving
+        set-point (paper §4, for data with disturbances or noise). û^r needs at least as
+        many independently moving set-points as there are MVs; with a single set-point step
+        the MVs' set-point-driven parts are collinear.
+    setpoint_lags : int
+        Lags of the set-point projection, samples.
+    prefilter : {"difference", "none"}
+        ``difference`` (default) applies 1 − q⁻¹ to the MVs and the residuals alike before
+        the regressions: residuals of integrating channels are ramps, and correlation
+        analysis needs stationary signals; a common filter leaves the u → e relation
+        (ΔG, paper eq. 3) unchanged.
+    threshold : float
+        The paper's empirical threshold on |mean partial correlation| (0.01).
+    confidence : float
+        Confidence level of the significance test.
+    """
+
+    max_lag: int = 50
+    fir_lags: int = 10
+    mv_signal: MVSignal = "measured"
+    setpoint_lags: int = 120
+    prefilter: Prefilter = "difference"
+    threshold: float = 0.01
+    confidence: float = 0.95
+
+    def __post_init__(self) -> None:
+        if self.max_lag < 0 or self.fir_lags < 0 or self.setpoint_lags < 0:
+            raise DataError("lags must be >= 0")
+        if self.mv_signal not in ("measured", "setpoint"):
+            raise DataError(f"mv_signal={self.mv_signal!r} must be 'measured' or 'setpoint'")
+        if self.prefilter not in ("difference", "none"):
+            raise DataError(f"prefilter={self.prefilter!r} must be 'difference' or 'none'")
+        if not 0 < self.confidence < 1:
+            raise DataError(f"confidence={self.confidence} must be in (0, 1)")
+
+
+def _lagged(x: np.ndarray, lags: range) -> np.ndarray:
+    """Columns x(t − k) for k in ``lags`` (zero outside the record), x of shape (n, m)."""
+    n = x.shape[0]
+    cols = []
+    for k in lags:
+        shifted = np.zeros_like(x)
+        if k >= 0:
+            shifted[k:] = x[: n - k] if k < n else 0.0
+        else:
+            shifted[:k] = x[-k:]
+        cols.append(shifted)
+    return np.hstack(cols) if cols else np.zeros((n, 0))
+
+
+def _residual(target: np.ndarray, regressors: np.ndarray) -> np.ndarray:
+    """Least-squares residual of target (n, m) on regressors (n, p) with an intercept."""
+    X = np.hstack([np.ones((regressors.shape[0], 1)), regressors])
+    coef, *_ = np.linalg.lstsq(X, target, rcond=None)
+    return target - X @ coef
+
+
+def _xcorr(a: np.ndarray, b: np.ndarray, max_lag: int) -> np.ndarray:
+    """r(k) = Σ_t a(t) b(t + k) / (N σ_a σ_b), k = 0 … max_lag (zero when one is flat)."""
+    n = a.size
+    a = a - a.mean()
+    b = b - b.mean()
+    den = n * a.std() * b.std()
+    if den == 0 or not math.isfinite(den):
+        return np.zeros(max_lag + 1)
+    return np.array([np.dot(a[: n - k], b[k:]) for k in range(max_lag + 1)]) / den
+
+
+def _acf(a: np.ndarray, max_lag: int) -> np.ndarray:
+    a = a - a.mean()
+    n = a.size
+    nfft = 1 << (2 * n - 1).bit_length()
+    f = np.fft.rfft(a, nfft)
+    r = np.fft.irfft(f * np.conj(f), nfft)[: max_lag + 1]
+    return r / r[0] if r[0] > 0 else np.zeros(max_lag + 1)
+
+
+def _bartlett_sd(a: np.ndarray, b: np.ndarray) -> float:
+    """sd of a cross-correlation estimate of independent a, b (Bartlett), with a floor 1/√N."""
+    n = a.size
+    m = min(n - 1, max(50, n // 4))
+    ra, rb = _acf(a, m), _acf(b, m)
+    var = (1.0 + 2.0 * np.sum(ra[1:] * rb[1:])) / n
+    return math.sqrt(max(var, 1.0 / n))
+
+
+def partial_cross_correlation(
+    x: np.ndarray,
+    y: np.ndarray,
+    z: np.ndarray,
+    max_lag: int = 50,
+    fir_lags: int = 10,
+    confidence: float = 0.95,
+) -> tuple[np.ndarray, float]:
+    """Cross-correlation of x and y after removing two-sided FIR fits on z (eq. 5–7).
+
+    Parameters
+    ----------
+    x, y : (n,) arrays
+        The two signals (ε_u from x, ε_e from y).
+    z : (n, m) array
+        Conditioning signals, each entering over lags −fir_lags … fir_lags.
+    max_lag : int
+        Correlation at lags 0 … max_lag of x(t) with y(t + k).
+    confidence : float
+        Level of the Bartlett significance band.
+
+    Returns
+    -------
+    corr : (max_lag + 1,) array
+    band : float
+        Half-width of the significance band of one lag (and of their mean).
+    """
+    z = np.asarray(z, dtype=float).reshape(len(x), -1)
+    Z = _lagged(z, range(-fir_lags, fir_lags + 1))
+    ex = _residual(np.asarray(x, dtype=float)[:, None], Z)[:, 0]
+    ey = _residual(np.asarray(y, dtype=float)[:, None], Z)[:, 0]
+    zq = float(stats.norm.ppf(0.5 + confidence / 2))
+    return _xcorr(ex, ey, max_lag), zq * _bartlett_sd(ex, ey)
+
+
+@dataclass(frozen=True)
+class PCCResult:
+    """Partial cross-correlations of every channel, their means and verdicts.
+
+    Arrays are (n_out, n_in, …): ``corr[j, i, k]`` correlates ε_ui(t) with ε_ej(t + k).
+    """
+
+    model: ProcessModel
+    lags: np.ndarray
+    corr: np.ndarray
+    mean: np.ndarray
+    band: np.ndarray
+    verdict: np.ndarray
+    verdict_paper: np.ndarray
+    settings: PCCSettings
+    n_samples: int
+    mv_signal: str
+    method: str = "pcc"
+
+    def channels(self) -> list[dict]:
+        out = []
+        for j, yv in enumerate(self.model.outputs):
+            for i, uv in enumerate(self.model.inputs):
+                if self.model.G[j, i] is None:
+                    continue
+                out.append(
+                    {
+                        "output": yv.name,
+                        "input": uv.name,
+                        "mismatch": str(self.verdict[j, i]),
+                        "average_partial_correlation": float(self.mean[j, i]),
+                        "significance_band": float(self.band[j, i]),
+                        "mismatch_paper_rule": str(self.verdict_paper[j, i]),
+                        "rules_agree": bool(self.verdict[j, i] == self.verdict_paper[j, i]),
+                    }
+                )
+        return out
+
+    def to_dict(self) -> dict:
+        return {
+            "method": self.method,
+            "mv_signal": self.mv_signal,
+            "n_samples": self.n_samples,
+            "max_lag": self.settings.max_lag,
+            "fir_lags": self.settings.fir_lags,
+            "threshold_paper": self.settings.threshold,
+            "confidence": self.settings.confidence,
+            "channels": self.channels(),
+        }
+
+    def to_pandas(self):
+        import pandas as pd
+
+        return pd.DataFrame(self.channels())
+
+    def table3(self):
+        """The paper's Table 3 layout: rows ε_e (CVs), columns ε_u (MVs), signed means."""
+        import pandas as pd
+
+        return pd.DataFrame(
+            self.mean,
+            index=[f"e_{v.name}" for v in self.model.outputs],
+            columns=[f"u_{v.name}" for v in self.model.inputs],
+        )
+
+    def summary(self):
+        from mpmkit.detection._summary import Summary
+
+        rows = []
+        disagree = []
+        for c in self.channels():
+            rows.append(
+                (
+                    f"{c['output']}/{c['input']}",
+                    c["mismatch"],
+                    f"{c['average_partial_correlation']:+.3f}",
+                    f"±{c['significance_band']:.3f}",
+                    c["mismatch_paper_rule"],
+                )
+            )
+            if not c["rules_agree"]:
+                disagree.append(f"{c['output']}/{c['input']}")
+        conf = f"{self.settings.confidence:.0%}"
+        notes = [
+            f"Mean of the partial cross-correlation of ε_u and ε_e over lags 0…"
+            f"{self.settings.max_lag} samples (paper Table 3). 'mismatch' is the significance "
+            f"test (|mean| beyond the {conf} Bartlett band); the paper's rule is "
+            f"|mean| > {self.settings.threshold:g}.",
+            f"MV signal: {self.mv_signal}, prefilter {self.settings.prefilter}; "
+            f"regressions on the other MVs over lags "
+            f"±{self.settings.fir_lags} samples; {self.n_samples} samples.",
+        ]
+        if disagree:
+            notes.append("The two rules disagree on: " + ", ".join(disagree))
+        return Summary(
+            title="Partial correlation analysis (paper §4, Table 3)",
+            header=("channel", "mismatch", "mean ρ [-]", "band [-]", "paper rule (0.01)"),
+            rows=tuple(rows),
+            notes=tuple(notes),
+        )
+
+    def plot(self):
+        """3 × 3 grid of partial cross-correlation against lag (paper Fig. 3)."""
+        from mpmkit.detection._plots import plot_pcc
+
+        return plot_pcc(self)
+
+
+def partial_correlation(record: Record, settings: PCCSettings | None = None) -> PCCResult:
+    """Partial correlation analysis of every channel (paper eq. 3, 5–7).
+
+    Parameters
+    ----------
+    record : Record
+        Recorded MVs and CVs (and set-points for ``mv_signal="setpoint"``) with the model.
+    settings : PCCSettings, optional
+
+    Returns
+    -------
+    PCCResult
+    """
+    settings = settings or PCCSettings()
+    model = record.model
+    n_out, n_in = model.G.shape
+    n = record.n_samples
+    if n < 4 * (settings.max_lag + 2 * settings.fir_lags + 1):
+        raise DataError(
+            f"too little data for partial correlation: {n} samples; need at least "
+            f"{4 * (settings.max_lag + 2 * settings.fir_lags + 1)}"
+        )
+    du = record.du
+    yhat = model.G.channel_outputs(du, model.sample_time).sum(axis=1).T  # (n, n_out)
+    e = record.dy - yhat  # eq. 3
+    if settings.mv_signal == "setpoint":
+        if record.r is None:
+            raise DataError("mv_signal='setpoint' needs recorded set-points")
+        dr = record.dr
+        moving = [k for k in range(n_out) if np.std(dr[:, k]) > 1e-9 * model.outputs[k].range]
+        if len(moving) < n_in:
+            raise DataError(
+                f"mv_signal='setpoint' needs at least {n_in} moving set-points; "
+                f"the record has {len(moving)}"
+            )
+        R = _lagged(dr[:, moving], range(settings.setpoint_lags + 1))
+        u_sig = du - _residual(du, R)  # projection of u on the set-points: û^r
+    else:
+        u_sig = du
+    if settings.prefilter == "difference":
+        u_sig = np.diff(u_sig, axis=0)
+        e = np.diff(e, axis=0)
+    lags = range(-settings.fir_lags, settings.fir_lags + 1)
+    z = float(stats.norm.ppf(0.5 + settings.confidence / 2))
+    corr = np.zeros((n_out, n_in, settings.max_lag + 1))
+    band = np.zeros((n_out, n_in))
+    e_scale = np.array([v.range for v in model.outputs])
+    for i in range(n_in):
+        others = [k for k in range(n_in) if k != i]
+        Z = _lagged(u_sig[:, others], lags)
+        eps_u = _residual(u_sig[:, [i]], Z)[:, 0]  # eq. 6
+        eps_e = _residual(e, Z)  # eq. 7, every CV at once
+        for j in range(n_out):
+            ej = eps_e[:, j]
+            if np.std(e[:, j]) <= 1e-12 * e_scale[j]:
+                ej = np.zeros_like(ej)  # the model is exact on this CV: no correlation
+            corr[j, i] = _xcorr(eps_u, ej, settings.max_lag)
+            band[j, i] = z * _bartlett_sd(eps_u, ej) if np.any(ej) else 0.0
+    mean = corr.mean(axis=-1)
+    verdict = np.where(np.abs(mean) > np.maximum(band, 1e-12), "yes", "no")
+    verdict_paper = np.where(np.abs(mean) > settings.threshold, "yes", "no")
+    return PCCResult(
+        model=model,
+        lags=np.arange(settings.max_lag + 1),
+        corr=corr,
+        mean=mean,
+        band=band,
+        verdict=verdict,
+        verdict_paper=verdict_paper,
+        settings=settings,
+        n_samples=n,
+        mv_signal=settings.mv_signal,
+    )

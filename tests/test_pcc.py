@@ -1,0 +1,95 @@
+"""Partial correlation analysis (paper §4): analytic partial correlations and the step run."""
+
+import numpy as np
+import pytest
+
+import mpmkit
+from mpmkit.detection import PCCSettings, partial_correlation, partial_cross_correlation
+
+
+def test_independent_white_signals_stay_inside_the_band():
+    rng = np.random.default_rng(0)
+    inside = []
+    for _ in range(20):
+        x, y = rng.standard_normal((2, 4000))
+        z = rng.standard_normal((4000, 2))
+        corr, band = partial_cross_correlation(x, y, z, max_lag=50, fir_lags=5)
+        assert band == pytest.approx(1.96 / np.sqrt(4000), rel=0.1)
+        inside.append(np.mean(np.abs(corr) <= band))
+    assert np.mean(inside) > 0.93  # ~95 % of lags inside a 95 % band
+
+
+def test_known_linear_dependence_gives_its_analytic_partial_correlation():
+    """y = a x + n with x, n white and unit variance: ρ(0) = a / √(a² + 1), other lags 0."""
+    rng = np.random.default_rng(1)
+    n = 20000
+    x, noise = rng.standard_normal((2, n))
+    z = rng.standard_normal((n, 1))
+    a = 0.75
+    corr, band = partial_cross_correlation(x, a * x + noise, z, max_lag=10, fir_lags=3)
+    assert corr[0] == pytest.approx(a / np.sqrt(a**2 + 1), abs=0.02)
+    assert np.all(np.abs(corr[1:]) < 3 * band)
+
+
+def test_a_confounder_shared_by_both_signals_is_removed():
+    rng = np.random.default_rng(2)
+    n = 20000
+    z = rng.standard_normal(n)
+    x = z + 0.5 * rng.standard_normal(n)
+    y = np.convolve(z, [0.5, 0.5])[:n] + 0.5 * rng.standard_normal(n)
+    plain = np.corrcoef(x, y)[0, 1]
+    assert plain > 0.5
+    corr, band = partial_cross_correlation(x, y, z[:, None], max_lag=5, fir_lags=3)
+    assert np.all(np.abs(corr) < 3 * band)
+
+
+@pytest.fixture(scope="module")
+def pcc_paper(paper_step):
+    return partial_correlation(paper_step)
+
+
+def test_paper_step_flags_rows_pse_and_jt_and_clears_slev(pcc_paper):
+    v = {(c["output"], c["input"]): c["mismatch"] for c in pcc_paper.channels()}
+    for (out, _), verdict in v.items():
+        assert verdict == ("no" if out == "SLEV" else "yes"), (out, verdict)
+
+
+def test_no_mismatch_step_flags_nothing(none_step):
+    r = partial_correlation(none_step)
+    assert all(c["mismatch"] == "no" for c in r.channels())
+    assert np.all(r.mean == 0)
+
+
+def test_both_rules_are_reported_and_disagreements_named():
+    rec = mpmkit.simulate(
+        scenario="none", excitation="step", seed=1, noise={"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}
+    )
+    r = partial_correlation(rec)
+    for c in r.channels():
+        assert c["mismatch_paper_rule"] == (
+            "yes" if abs(c["average_partial_correlation"]) > 0.01 else "no"
+        )
+        assert c["mismatch"] == (
+            "yes" if abs(c["average_partial_correlation"]) > c["significance_band"] else "no"
+        )
+    if any(not c["rules_agree"] for c in r.channels()):
+        assert "disagree" in r.summary().as_text()
+
+
+def test_setpoint_driven_mvs_need_several_moving_setpoints(paper_step, paper_dither):
+    with pytest.raises(mpmkit.DataError, match="moving set-points"):
+        partial_correlation(paper_step, PCCSettings(mv_signal="setpoint"))
+    r = partial_correlation(paper_dither, PCCSettings(mv_signal="setpoint"))
+    assert r.mv_signal == "setpoint" and r.corr.shape == (3, 3, 51)
+
+
+def test_table3_layout_and_plot(pcc_paper):
+    t = pcc_paper.table3()
+    assert list(t.index) == ["e_PSE", "e_JT", "e_SLEV"] and list(t.columns) == [
+        "u_CFF",
+        "u_MFO",
+        "u_SFW",
+    ]
+    fig = pcc_paper.plot()
+    assert len([a for a in fig.axes if a.lines]) == 9
+    assert len(pcc_paper.to_pandas()) == 9

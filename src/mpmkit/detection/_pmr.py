@@ -69,10 +69,11 @@ class PMRSettings:
         recorded MVs has not forgotten its initial state. Default: 0 for records that
         start at rest (simulator output), else 3 × the slowest finite model time constant,
         at most 10 % of the record.
-    max_segment_share : float
-        A channel whose model output has more than this share of its power in one Welch
-        segment (or more than 3 / n_averages) is not broadband-excited: its verdicts are
-        withheld as ``inconclusive``.
+    stationarity_factor : float
+        A channel whose model output holds, in the median frequency bin, more than this
+        many times the stationary share H_n/n of its power in one of the n Welch segments
+        is not broadband-excited (a step test): its verdicts are withheld as
+        ``inconclusive``.
     tolerances : Tolerances
         Practical tolerances and confidence level of the verdicts.
     """
@@ -82,7 +83,7 @@ class PMRSettings:
     coherence_min: float = 0.5
     max_frequency: float = 0.9
     warmup: float | None = None
-    max_segment_share: float = 0.4
+    stationarity_factor: float = 1.8
     tolerances: Tolerances = field(default_factory=Tolerances)
 
     def __post_init__(self) -> None:
@@ -330,12 +331,15 @@ def estimate_pmr(record: Record, settings: PMRSettings | None = None) -> PMRResu
     i_y = n_out * n_in
     i_r = list(range(i_y + n_out, i_y + n_out + len(moving_r)))
 
-    # PMR needs broadband, stationary excitation (paper §5.3, item 1): a channel output whose
-    # power sits in one Welch segment (a single step) cannot support a verdict.
-    seg_power = np.sum(np.abs(spectra.segments) ** 2, axis=2)  # (n_seg, n_signals)
-    total = seg_power.sum(axis=0)
-    share = np.where(total > 0, seg_power.max(axis=0) / np.where(total > 0, total, 1.0), 0.0)
-    share_limit = max(settings.max_segment_share, 3.0 / spectra.n_averages)
+    # PMR needs broadband, stationary excitation (paper §5.3, item 1). For stationary
+    # signals the largest of n segment periodograms holds on average H_n / n of a bin's
+    # power (H_n the harmonic number); a single step puts most of it in one segment.
+    pw = np.abs(spectra.segments[:, :, 1:]) ** 2  # (n_seg, n_signals, n_f − 1)
+    tot = pw.sum(axis=0)
+    share = np.median(np.where(tot > 0, pw.max(axis=0) / np.where(tot > 0, tot, 1.0), 0.0), axis=1)
+    n_avg = spectra.n_averages
+    share_expected = sum(1.0 / k for k in range(1, n_avg + 1)) / n_avg
+    share_limit = settings.stationarity_factor * share_expected
 
     nf = omega.size
     Pi = np.full((n_out, n_in, nf), np.nan + 0j)
@@ -391,10 +395,10 @@ def estimate_pmr(record: Record, settings: PMRSettings | None = None) -> PMRResu
             if share[idx[c]] > share_limit:
                 row_fits[j] = withhold(
                     row_fits[j],
-                    f"excitation not stationary: {share[idx[c]]:.0%} of the power of "
-                    f"ŷ_{model.outputs[i].name},{model.inputs[j].name} lies in one of "
-                    f"{spectra.n_averages} segments (PMR needs broadband excitation such as "
-                    "set-point dither)",
+                    f"excitation not stationary: one of {n_avg} segments holds "
+                    f"{share[idx[c]]:.0%} of the power of ŷ_{model.outputs[i].name},"
+                    f"{model.inputs[j].name} (stationary: {share_expected:.0%}); PMR needs "
+                    "broadband excitation such as set-point dither",
                 )
         for j in still:
             if model.G[i, j] is not None:

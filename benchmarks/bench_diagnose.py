@@ -60,16 +60,14 @@ def main() -> None:
         warnings.simplefilter("ignore")
         t_pmr = best(lambda: estimate_pmr(rec), args.repeat)
         t_pcc = best(lambda: partial_correlation(rec), args.repeat)
-    print(
-        f"mill, paper scenario, dither, {args.hours:g} h = {rec.n_samples} samples; best of {args.repeat}"
-    )
+    print(f"mill, paper scenario, dither, {args.hours:g} h = {rec.n_samples} samples")
+    print(f"best of {args.repeat} runs")
     print(f"  estimate_pmr (whole diagnosis)      {t_pmr:7.3f} s")
     print(f"  partial_correlation                 {t_pcc:7.3f} s")
     print(f"  cross-spectral matrix, 15 signals   {t_ours * 1e3:7.1f} ms (one FFT pass)")
     print(f"  same by scipy.signal.csd per pair   {t_pair * 1e3:7.1f} ms (225 calls)")
-    print(
-        f"  ratio per-pair / one pass           {t_pair / t_ours:7.1f}x  (max rel. difference {diff:.1e})"
-    )
+    print(f"  ratio per-pair / one pass           {t_pair / t_ours:7.1f}x")
+    print(f"  largest relative difference         {diff:.1e}")
 
 
 if __name__ == "__main__":

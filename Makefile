@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/mpmkit demo
+	$(BIN)/mpmkit reproduce
 
 test: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks

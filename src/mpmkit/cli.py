@@ -167,20 +167,22 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_demo(args: argparse.Namespace) -> int:
-    model = mpmkit.mill()
-    rec = mpmkit.simulate(model, "paper", "dither", seed=args.seed, progress=True)
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    import mpmkit.detection
+    from mpmkit.report import reproduce
+
+    def say(msg: str) -> None:
+        print(msg, file=sys.stderr, flush=True)
+
+    case = reproduce(args.out, seed=args.seed, progress=say, show_bars=sys.stderr.isatty())
+    print(mpmkit.detection.comparison_summary(case.pmr, case.pcc).as_text())
+    print()
     print(
-        f"mill circuit, paper mismatch scenario, set-point dither, {rec.meta['hours']:g} h, "
-        f"seed {args.seed}: simulated in {rec.meta['wall_seconds']:.2f} s"
+        f"case study done in {case.timings['total']:.1f} s "
+        f"(PMR on {case.settings['hours_dither']:g} h of dither, partial correlation on "
+        f"{case.settings['hours_step']:g} h around the JT step)"
     )
-    for line in _summary_lines(rec):
-        print(line)
-    dev = np.abs(rec.y - rec.r).max(axis=0)
-    print(
-        "largest |CV − SP|: "
-        + ", ".join(f"{v.name} {d:.4g} {v.unit}" for v, d in zip(model.outputs, dev, strict=True))
-    )
+    print(f"report: {case.report}")
     return 0
 
 
@@ -266,9 +268,12 @@ def build_parser() -> argparse.ArgumentParser:
     dia.add_argument("--plot", default=None, help="write M(ω) here and ΔP(ω) beside it (PNG)")
     dia.set_defaults(func=_cmd_diagnose)
 
-    demo = sub.add_parser("demo", help="run the grinding mill case study")
-    demo.add_argument("--seed", type=int, default=7)
-    demo.set_defaults(func=_cmd_demo)
+    rep = sub.add_parser(
+        "reproduce", help="run the grinding mill case study end to end and write the report"
+    )
+    rep.add_argument("--out", default="results", help="output folder (default: results)")
+    rep.add_argument("--seed", type=int, default=7, help="seed of the dither run (default: 7)")
+    rep.set_defaults(func=_cmd_reproduce)
     return parser
 
 

@@ -1,5 +1,7 @@
-"""Figures and reports built from the results of the detection methods."""
+"""The case study and its report: figures, tables and the self-contained HTML page."""
 
-from mpmkit.detection._plots import plot_pmr
+from mpmkit.detection._plots import plot_pcc, plot_pmr
+from mpmkit.report._case_study import CaseStudy, reproduce, table4
+from mpmkit.report._trajectories import plot_trajectories
 
-__all__ = ["plot_pmr"]
+__all__ = ["CaseStudy", "plot_pcc", "plot_pmr", "plot_trajectories", "reproduce", "table4"]

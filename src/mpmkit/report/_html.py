@@ -1,0 +1,264 @@
+"""The self-contained HTML report of the case study (figures embedded, no network)."""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import math
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+
+from mpmkit.report._paper import PAPER_TABLE3
+
+__all__ = ["render_report"]
+
+_CSS = """
+body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1150px; color: #222;
+       line-height: 1.45; padding: 0 1em; }
+h1 { font-size: 1.6em; } h2 { border-bottom: 1px solid #ccc; padding-bottom: .2em; }
+table { border-collapse: collapse; margin: .8em 0; font-size: .88em; }
+th, td { border: 1px solid #ccc; padding: .25em .55em; text-align: left; vertical-align: top; }
+th { background: #f2f2f2; } caption { text-align: left; font-weight: 600; padding: .3em 0; }
+td.yes { background: #fde2e1; } td.no { background: #e3f4e1; }
+td.inconclusive { background: #fff4d6; } td.wrong { outline: 2px solid #c00; }
+figure { margin: 1em 0; } figure img { max-width: 100%; border: 1px solid #ddd; }
+figcaption { font-size: .85em; color: #555; } .note { font-size: .85em; color: #444; }
+code, pre { background: #f6f6f6; padding: .1em .3em; } pre { padding: .6em; overflow-x: auto; }
+"""
+
+_CHECK_IMAGES = """
+window.addEventListener('load', function () {
+  var imgs = document.images, ok = 0;
+  for (var k = 0; k < imgs.length; k++) {
+    if (imgs[k].complete && imgs[k].naturalWidth > 0) { ok++; }
+    else { imgs[k].alt = 'figure failed to load: ' + imgs[k].alt; }
+  }
+  document.body.setAttribute('data-images-loaded', ok + '/' + imgs.length);
+});
+"""
+
+
+def _img(path: Path, caption: str) -> str:
+    data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
+    alt = html.escape(caption)
+    return (
+        f"<figure><img src='data:image/png;base64,{data}' alt='{alt}'>"
+        f"<figcaption>{alt} (also <code>{html.escape(Path(path).name)}</code>)</figcaption>"
+        "</figure>"
+    )
+
+
+def _fmt(v: float, digits: int = 3) -> str:
+    if v is None or not math.isfinite(v):
+        return "—"
+    if v != 0 and (abs(v) < 1e-3 or abs(v) >= 1e4):
+        return f"{v:.{digits}e}"
+    return f"{v:.{digits}f}"
+
+
+def _cell(text: str, cls: str = "") -> str:
+    return (
+        f"<td class='{cls}'>{html.escape(text)}</td>" if cls else f"<td>{html.escape(text)}</td>"
+    )
+
+
+def _verdict_cls(v: str) -> str:
+    if v in ("yes", "no", "inconclusive"):
+        return v
+    return "" if v == "none" else "yes"
+
+
+def _diagnosis_table(case) -> str:
+    from mpmkit.report._case_study import TRUTH
+
+    pcc = {(c["output"], c["input"]): c for c in case.pcc.channels()}
+    head = (
+        "<tr><th rowspan=2>channel</th><th rowspan=2>truth (SPEC §3)<br>gain / dynamics / delay"
+        "</th><th colspan=4>plant-model ratio (dither run)</th>"
+        "<th colspan=3>partial correlation (step run)</th></tr>"
+        "<tr><th>mismatch</th><th>gain K<sub>p</sub>/K<sub>m</sub> [95% CI]</th>"
+        "<th>dynamics τ<sub>p</sub>/τ<sub>m</sub> or α<sub>p</sub> [1/h]</th>"
+        "<th>delay θ<sub>p</sub>−θ<sub>m</sub> [s]</th>"
+        "<th>mismatch</th><th>mean ρ [-]</th><th>0.01 rule</th></tr>"
+    )
+    rows = []
+    for c in case.pmr.channels():
+        key = (c["output"], c["input"])
+        want = TRUTH.get(key, (None, None, None))
+        cells = [_cell(f"{key[0]}/{key[1]}"), _cell(" / ".join(w or "not visible" for w in want))]
+        flag = "yes" if any(w not in (None, "none") for w in want) else "no"
+        cls = _verdict_cls(c["mismatch"]) + (
+            " wrong" if c["mismatch"] not in (flag, "inconclusive") else ""
+        )
+        cells.append(_cell(c["mismatch"], cls))
+        for part, scale, want_v in zip(
+            ("gain", "dynamics", "delay"), (1.0, 1.0, 3600.0), want, strict=True
+        ):
+            d = c[part]
+            (name,) = [k for k in d if k not in ("verdict", "ci")]
+            est = d[name]
+            lo, hi = d["ci"]
+            est, lo, hi = (None if x is None else x * scale for x in (est, lo, hi))
+            text = f"{d['verdict']} {_fmt(est)} [{_fmt(lo)}, {_fmt(hi)}]"
+            ok = (
+                d["verdict"] in ("none", "inconclusive")
+                if want_v is None
+                else d["verdict"] == want_v
+            )
+            cells.append(_cell(text, _verdict_cls(d["verdict"]) + ("" if ok else " wrong")))
+        p = pcc.get(key)
+        if p:
+            cells.append(
+                _cell(
+                    p["mismatch"],
+                    _verdict_cls(p["mismatch"]) + ("" if p["mismatch"] == flag else " wrong"),
+                )
+            )
+            cells.append(
+                _cell(
+                    f"{p['average_partial_correlation']:+.3f} (band ±{p['significance_band']:.3f})"
+                )
+            )
+            cells.append(_cell(p["mismatch_paper_rule"], _verdict_cls(p["mismatch_paper_rule"])))
+        else:
+            cells += [_cell("—")] * 3
+        rows.append("<tr>" + "".join(cells) + "</tr>")
+    return (
+        "<table><caption>Diagnosis per channel, both methods side by side (plant relative to "
+        "model). A red outline marks a verdict that disagrees with the truth.</caption>"
+        f"<thead>{head}</thead><tbody>{''.join(rows)}</tbody></table>"
+    )
+
+
+def _matrix_table(title: str, model, blocks: list[tuple[str, np.ndarray]], digits=3) -> str:
+    cvs, mvs = model.output_names, model.input_names
+    head = (
+        "<tr><th>CV \\ MV</th>"
+        + "".join(
+            f"<th>{html.escape(name)}<br>{html.escape(mv)}</th>"
+            for name, _ in blocks
+            for mv in mvs
+        )
+        + "</tr>"
+    )
+    rows = []
+    for i, cv in enumerate(cvs):
+        cells = [f"<th>{html.escape(cv)}</th>"]
+        for _, arr in blocks:
+            cells += [_cell(_fmt(arr[i][j], digits)) for j in range(len(mvs))]
+        rows.append("<tr>" + "".join(cells) + "</tr>")
+    body = "".join(rows)
+    return (
+        f"<table><caption>{html.escape(title)}</caption><thead>{head}</thead>"
+        f"<tbody>{body}</tbody></table>"
+    )
+
+
+def render_report(case, figures: dict[str, Path]) -> str:
+    """The whole report as one HTML string."""
+    model = case.pmr.model
+    s = case.settings
+    t4 = case.table4
+    when = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    pcc_mean = case.pcc.mean
+    paper_rule = np.abs(pcc_mean) > case.pcc.settings.threshold
+    flagged = ", ".join(
+        f"{model.output_names[i]}/{model.input_names[j]}"
+        for i, j in zip(*np.nonzero(paper_rule), strict=True)
+    )
+    parts = [
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
+        "<title>mpmkit — grinding mill case study</title>",
+        f"<style>{_CSS}</style></head><body>",
+        "<h1>Model-plant mismatch in the grinding mill circuit under MPC</h1>",
+        "<p>The controller's model of the run-of-mine ore grinding mill circuit (paper eq. 2) "
+        "is compared with a plant that differs from it as in the paper's eq. 18 (SPEC §3): "
+        "gains and poles of rows PSE and JT changed, the PSE/CFF delay 27 % longer, row SLEV "
+        "exact. Two experiments are simulated under constrained MPC, as in paper §6: a JT "
+        "set-point step analysed by partial correlation, and white-noise set-point dither "
+        "analysed by the plant-model ratio (PMR). Every verdict below is what "
+        "<code>mpmkit diagnose</code> says of the data files written next to this report.</p>",
+        f"<p class='note'>Generated {when} by mpmkit {html.escape(s['versions']['mpmkit'])} "
+        f"in {case.timings['total']:.1f} s.</p>",
+        "<h2>1. Diagnosis</h2>",
+        _diagnosis_table(case),
+        "<p class='note'>How to read: <b>mismatch</b> is <i>yes</i> when at least one parameter "
+        "shows a direction, <i>no</i> when all three are within tolerance, <i>inconclusive</i> "
+        "when the data cannot decide. PMR gives a direction only when the whole 95 % interval "
+        "lies beyond the tolerance (gain ±5 %, time constant ±5 %, delay ±0.3 sample) and "
+        "<i>none</i> only when it lies within. For the integrating rows JT and SLEV "
+        "(poles at 1e-6 1/h) the gain is the integrator gain and the dynamics column gives the "
+        "plant pole α<sub>p</sub>: the pole changes of row JT act on a pole no finite record "
+        "can see, so <i>none</i> there means 'not visible'. Partial correlation finds the "
+        "channel but says nothing of parameter or direction.</p>",
+        "<h2>2. Experiment 1 — JT set-point step, partial correlation (paper §6.1)</h2>",
+        _img(figures["trajectories_step"], "Closed loop during the JT step (step run)"),
+        _img(
+            figures["fig3_partial_correlation"],
+            "Fig. 3 analogue: partial cross-correlation of ε_u and ε_e at lags 0–50 samples",
+        ),
+        _matrix_table(
+            "Table 3: mean partial cross-correlation over lags 0–50 (rows ε_e, columns ε_u)",
+            model,
+            [("ours", pcc_mean), ("paper", PAPER_TABLE3)],
+        ),
+        f"<p class='note'>Our verdict is a significance test of the mean against Bartlett's "
+        f"band for autocorrelated residuals; the paper's rule |mean| &gt; 0.01 gives "
+        f"<b>{int(paper_rule.sum())} of 9</b> channels <i>yes</i> on these data "
+        f"({flagged or 'none'}). "
+        "Row SLEV is exact in this scenario, so its residual is zero and its correlations are "
+        "0; the paper's own Table 3 has 0.026 there, above its threshold, yet calls row 3 "
+        "clean (SPEC §7). Signs and sizes differ from the paper's: the paper does not give "
+        "its regression lags, and with one step the MVs CFF and SFW move almost together "
+        "(correlation ≈ 0.999), which leaves little of either that the other does not "
+        "explain. Residuals and MVs are differenced before the regressions (integrating "
+        "rows give ramp-like residuals).</p>",
+        "<h2>3. Experiment 2 — set-point dither, plant-model ratio (paper §6.2)</h2>",
+        _img(figures["trajectories_dither"], "Closed loop under set-point dither (dither run)"),
+        _img(
+            figures["fig4_pmr_magnitude"],
+            "Fig. 4 analogue: M(ω) = |Π(ω)| with its 95 % band (orange), the fitted ratio "
+            "(dashed) and the analytic truth (black), over each row's coherent band",
+        ),
+        _img(
+            figures["fig5_pmr_phase"],
+            "Fig. 5 analogue: ΔP(ω) = arg Π(ω) [rad], same curves",
+        ),
+        _matrix_table(
+            "Table 4, step 1: M(0) — static-gain ratio (integrator-gain ratio for rows JT, SLEV)",
+            model,
+            [(k, t4["M(0)"][k]) for k in ("paper", "truth", "ours")],
+        ),
+        _matrix_table(
+            "Table 4, step 2: slope of M(ω) over 0–2 rad/h [1/(rad/h)]",
+            model,
+            [(k, t4["M slope"][k]) for k in ("paper", "truth", "ours")],
+        ),
+        _matrix_table(
+            "Table 4, step 3: slope of ΔP(ω) over 10–300 rad/h [rad/(rad/h) = h]",
+            model,
+            [(k, t4["dP slope"][k]) for k in ("paper", "truth", "ours")],
+        ),
+        "<p class='note'>Why the columns differ (SPEC §7): the paper's step-1 rows repeat "
+        "Π<sub>12</sub> and Π<sub>22</sub> across each row (1.144, 0.89), where the truth "
+        "is 1.110 / 1.140 / 1.101 and 0.35 / 0.89 / 0.84. The paper credits the positive "
+        "low-frequency ΔP<sub>11</sub> slope to the delay; by §5's signatures it comes from "
+        "the faster pole, and the longer delay shows as a <i>negative</i> slope at high "
+        "frequency, as in our step-3 column. The paper's slope units are not stated; ours "
+        "are given in the captions. Our numbers are never adjusted toward the paper's.</p>",
+        "<h2>4. Settings</h2>",
+        "<pre>" + html.escape(json.dumps(s, indent=2)) + "</pre>",
+        "<p class='note'>Timings [s]: "
+        + html.escape(", ".join(f"{k} {v:.2f}" for k, v in case.timings.items()))
+        + ". Files next to this report: "
+        + html.escape(
+            ", ".join(sorted(p.name for p in case.files.values() if p.name != "report.html"))
+        )
+        + ".</p>",
+        f"<script>{_CHECK_IMAGES}</script>",
+        "</body></html>",
+    ]
+    return "\n".join(parts)

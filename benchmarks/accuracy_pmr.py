@@ -107,8 +107,9 @@ def main() -> None:
     print(f"\nscenario none, 60 h, {args.null_seeds} seeds: channels saying 'yes'")
     for n, (yes, tot) in null.items():
         print(f"  {n + ' noise':<16} {yes}/{tot} = {100 * yes / tot:.1f} %")
-    times = [r[-1] for r in results if r[0][1] == 60.0]
-    print(f"\ndiagnosis time of 60 h records: median {sorted(times)[len(times) // 2]:.2f} s")
+    times = sorted(r[-1] for r in results if r[0][1] == 60.0)
+    if times:
+        print(f"\ndiagnosis time of 60 h records: median {times[len(times) // 2]:.2f} s")
     print(f"wall time {time.perf_counter() - t0:.0f} s with {args.workers} workers")
 
 

@@ -9,6 +9,8 @@ from collections.abc import Sequence
 import numpy as np
 
 import mpmkit
+import mpmkit.data
+import mpmkit.models
 import mpmkit.simulation
 from mpmkit.errors import MpmkitError, ScenarioError
 
@@ -30,10 +32,27 @@ def _parse_sigmas(text: str, flag: str) -> dict[str, float]:
     return out
 
 
-def _model(name: str) -> mpmkit.ProcessModel:
-    if name == "mill":
-        return mpmkit.mill()
-    raise ScenarioError(f"--model {name!r}: only the built-in 'mill' is available")
+def _spec(name: str) -> mpmkit.models.ModelSpec:
+    return mpmkit.models.load_model(name)
+
+
+def _tuning(spec: mpmkit.models.ModelSpec) -> mpmkit.MPCTuning:
+    try:
+        return mpmkit.MPCTuning(
+            **{k: tuple(v) if isinstance(v, list) else v for k, v in spec.mpc.items()}
+        )
+    except (TypeError, ValueError) as exc:
+        raise mpmkit.ModelError(f"{spec.source}: [mpc]: {exc}") from None
+
+
+def _columns(spec: mpmkit.models.ModelSpec | None, flags: list[str]) -> dict[str, str]:
+    out = dict(spec.columns) if spec else {}
+    for item in flags:
+        tag, sep, name = item.partition("=")
+        if not sep or not tag or not name:
+            raise mpmkit.DataError(f"--column {item!r}: expected TAG=NAME")
+        out[tag] = name
+    return out
 
 
 def _summary_lines(rec: mpmkit.Record) -> list[str]:
@@ -50,6 +69,10 @@ def _summary_lines(rec: mpmkit.Record) -> list[str]:
     return lines
 
 
+def _seconds(model: mpmkit.ProcessModel) -> float:
+    return model.sample_time * mpmkit.data.TIME_UNITS.get(model.time_unit, float("nan"))
+
+
 def _check_out(path: str) -> None:
     if not path.lower().endswith((".csv", ".parquet", ".pq")):
         raise ScenarioError(f"--out {path!r}: output must end in .csv or .parquet")
@@ -57,7 +80,8 @@ def _check_out(path: str) -> None:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     _check_out(args.out)
-    model = _model(args.model)
+    spec = _spec(args.model)
+    model = spec.model
     scenario = mpmkit.simulation.check_scenario_file(args.scenario, model)
     if args.excitation == "step":
         excitation = mpmkit.Excitation.step()
@@ -78,6 +102,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         seed=args.seed,
         noise=_parse_sigmas(args.noise, "--noise"),
         disturbances=disturbances,
+        tuning=_tuning(spec),
         progress=progress,
     )
     rec.meta["command"] = "mpmkit " + " ".join(sys.argv[1:])
@@ -86,7 +111,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     rate = rec.n_samples / wall if wall > 0 else float("inf")
     print(
         f"simulated {rec.meta['hours']:g} {model.time_unit} ({rec.n_samples} samples of "
-        f"{model.sample_time * 3600:g} s), scenario {scenario.name}, "
+        f"{_seconds(model):g} s), scenario {scenario.name}, "
         f"excitation {excitation.kind}, seed {args.seed}: {wall:.2f} s, {rate:,.0f} steps/s"
     )
     for line in _summary_lines(rec):
@@ -115,8 +140,18 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
 
     import mpmkit.detection
 
-    model = None if args.model is None else _model(args.model)
-    record = mpmkit.read_record(args.data, model=model)
+    spec = None if args.model is None else _spec(args.model)
+    with warnings.catch_warnings(record=True) as data_notes:
+        warnings.simplefilter("always", mpmkit.data.DataWarning)
+        record = mpmkit.read_record(
+            args.data,
+            model=None if spec is None else spec.model,
+            columns=_columns(spec, args.column),
+            time_column=args.time_column,
+            time_unit=args.time_unit,
+        )
+    for w in data_notes:
+        print(f"warning: {w.message}", file=sys.stderr)
     tol = mpmkit.detection.Tolerances(confidence=args.confidence)
     settings = mpmkit.detection.PMRSettings(
         nperseg=args.nperseg, estimator=args.estimator, tolerances=tol
@@ -164,6 +199,17 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
         for fig, path in figures:
             fig.savefig(path, dpi=110)
             print(f"wrote {path}")
+    return 0
+
+
+def _cmd_model_show(args: argparse.Namespace) -> int:
+    spec = _spec(args.name)
+    mpc = spec.mpc or {
+        k: v
+        for k, v in mpmkit.MPCTuning().to_dict().items()
+        if k in ("horizon", "control_horizon")
+    }
+    print(mpmkit.models.model_to_toml(spec.model, mpc), end="")
     return 0
 
 
@@ -260,6 +306,20 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["auto", "direct", "setpoint"],
         help="PMR estimator (default: auto = set-point instrumented when set-points move)",
     )
+    dia.add_argument(
+        "--column",
+        action="append",
+        default=[],
+        metavar="TAG=NAME",
+        help="map a data column to a model variable (repeatable; adds to the model file's map)",
+    )
+    dia.add_argument("--time-column", default="time", help="time column (default: time)")
+    dia.add_argument(
+        "--time-unit",
+        default=None,
+        choices=["s", "min", "h", "d"],
+        help="unit of a numeric time column (default: the model's)",
+    )
     dia.add_argument("--nperseg", type=int, default=None, help="Welch segment length, samples")
     dia.add_argument(
         "--confidence", type=float, default=0.95, help="confidence level of intervals"
@@ -267,6 +327,12 @@ def build_parser() -> argparse.ArgumentParser:
     dia.add_argument("--json", default=None, help="write the diagnosis as JSON here")
     dia.add_argument("--plot", default=None, help="write M(ω) here and ΔP(ω) beside it (PNG)")
     dia.set_defaults(func=_cmd_diagnose)
+
+    mod = sub.add_parser("model", help="model files")
+    mod_sub = mod.add_subparsers(dest="model_command", required=True)
+    show = mod_sub.add_parser("show", help="print a model as a model file (a template)")
+    show.add_argument("name", help="built-in model (mill) or a model file")
+    show.set_defaults(func=_cmd_model_show)
 
     rep = sub.add_parser(
         "reproduce", help="run the grinding mill case study end to end and write the report"

@@ -8,6 +8,7 @@ a Parquet file stores the same JSON under the key-value metadata key ``mpmkit``.
 
 from __future__ import annotations
 
+import itertools
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -53,9 +54,17 @@ class Record:
     r: np.ndarray | None
     model: ProcessModel
     meta: dict = field(default_factory=dict)
+    segments: tuple[int, ...] = (0,)
 
     def __post_init__(self) -> None:
         n = self.time.shape[0]
+        if (
+            not self.segments
+            or self.segments[0] != 0
+            or any(b <= a for a, b in zip(self.segments, self.segments[1:], strict=False))
+            or self.segments[-1] >= max(n, 1)
+        ):
+            raise DataError(f"segment starts {self.segments} do not fit {n} samples")
         nu, ny = len(self.model.inputs), len(self.model.outputs)
         if self.u.shape != (n, nu) or self.y.shape != (n, ny):
             raise DataError(
@@ -68,6 +77,11 @@ class Record:
     @property
     def n_samples(self) -> int:
         return self.time.shape[0]
+
+    def segment_slices(self) -> list[slice]:
+        """One slice per gap-free segment of the record."""
+        bounds = [*self.segments, self.n_samples]
+        return [slice(a, b) for a, b in itertools.pairwise(bounds)]
 
     @property
     def du(self) -> np.ndarray:
@@ -134,26 +148,18 @@ def _read_meta_csv(path: Path) -> dict:
     return {}
 
 
-def read_record(path: str | Path, model: ProcessModel | None = None) -> Record:
-    """Read a file written by `Record.write` (or any file with the same columns).
-
-    Parameters
-    ----------
-    path : path
-        CSV or Parquet file.
-    model : ProcessModel, optional
-        The model to judge the data against; default the model stored in the file.
-    """
-    path = Path(path)
+def _read_table(path: Path) -> tuple[pd.DataFrame, dict]:
     if not path.exists():
         raise DataError(f"{path}: no such file")
+    if path.is_dir():
+        raise DataError(f"{path}: is a folder, not a data file")
     if path.stat().st_size == 0:
         raise DataError(f"{path}: file is empty")
     suffix = path.suffix.lower()
     try:
         if suffix == ".csv":
             meta = _read_meta_csv(path)
-            df = pd.read_csv(path, comment=None, skiprows=1 if meta else 0)
+            df = pd.read_csv(path, skiprows=1 if meta else 0)
         elif suffix in (".parquet", ".pq"):
             table = pq.read_table(path)
             raw = (table.schema.metadata or {}).get(_META_KEY.encode())
@@ -161,10 +167,52 @@ def read_record(path: str | Path, model: ProcessModel | None = None) -> Record:
             df = table.to_pandas()
         else:
             raise DataError(f"{path}: unknown file type {suffix!r} (use .csv or .parquet)")
-    except (pd.errors.ParserError, pa.ArrowInvalid, UnicodeDecodeError) as exc:
+    except (pd.errors.ParserError, pa.ArrowInvalid, UnicodeDecodeError, OSError) as exc:
         raise DataError(f"{path}: cannot be read: {exc}") from None
     except pd.errors.EmptyDataError:
         raise DataError(f"{path}: file has no data rows") from None
+    if len(df) == 0:
+        raise DataError(f"{path}: file has no data rows")
+    return df, meta
+
+
+def read_record(
+    path: str | Path,
+    model: ProcessModel | None = None,
+    columns: dict[str, str] | None = None,
+    time_column: str = "time",
+    time_unit: str | None = None,
+    tolerance: float = 0.01,
+) -> Record:
+    """Read recorded data: a file written by `Record.write`, or a historian export.
+
+    Parameters
+    ----------
+    path : path
+        CSV or Parquet file.
+    model : ProcessModel, optional
+        The model to judge the data against; default the model stored in the file.
+    columns : dict, optional
+        Map from the file's tag names to the model's variable names (``<CV>_SP`` for
+        set-points).
+    time_column : str
+        Column holding time: timestamps, or numbers in ``time_unit``.
+    time_unit : str, optional
+        Unit of a numeric time column (``s``, ``min``, ``h``, ``d``); default the model's.
+    tolerance : float
+        Relative tolerance on the sample interval.
+
+    Notes
+    -----
+    Rows with a missing or non-finite value, and jumps in time of more than 1.5 sample
+    intervals, are gaps: the record is split into segments there (never interpolated
+    across), with a warning. Data sampled faster than the model are averaged into blocks of
+    the model's sample time; data sampled slower are an error.
+    """
+    from mpmkit.data._historian import to_record
+
+    path = Path(path)
+    df, meta = _read_table(path)
     if model is None:
         if "model" not in meta:
             raise DataError(f"{path}: file carries no model metadata; name the model with --model")
@@ -172,33 +220,8 @@ def read_record(path: str | Path, model: ProcessModel | None = None) -> Record:
             model = model_from_dict(meta["model"])
         except ModelError as exc:
             raise DataError(f"{path}: stored model is unusable: {exc}") from None
-    if len(df) == 0:
-        raise DataError(f"{path}: file has no data rows")
-    if "time" not in df.columns:
-        raise DataError(f"{path}: missing column 'time'")
-    needed = [*model.input_names, *model.output_names]
-    missing = [c for c in needed if c not in df.columns]
-    if missing:
-        raise DataError(f"{path}: missing column(s) {', '.join(missing)} of model {model.name}")
-
-    def numeric(cols: list[str]) -> np.ndarray:
-        out = np.empty((len(df), len(cols)))
-        for n, c in enumerate(cols):
-            values = pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float)
-            bad = np.flatnonzero(np.isnan(values) & df[c].notna().to_numpy())
-            if bad.size:
-                raise DataError(
-                    f"{path}: column {c!r} row {bad[0] + 1}: "
-                    f"non-numeric value {df[c].iloc[bad[0]]!r}"
-                )
-            out[:, n] = values
-        return out
-
-    time = numeric(["time"])[:, 0]
-    u = numeric(model.input_names)
-    y = numeric(model.output_names)
-    sp_cols = [c + SETPOINT_SUFFIX for c in model.output_names]
-    r = numeric(sp_cols) if all(c in df.columns for c in sp_cols) else None
+        if time_unit is None:
+            time_unit = meta.get("time_unit", model.time_unit)
     meta = {k: v for k, v in meta.items() if k not in ("model", "time_unit")}
     meta["source"] = str(path)
-    return Record(time=time, u=u, y=y, r=r, model=model, meta=meta)
+    return to_record(df, model, meta, str(path), columns or {}, time_column, time_unit, tolerance)

@@ -19,6 +19,7 @@ too narrow for them; the mean over lags has a variance no larger than a single l
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Literal
 
@@ -292,6 +293,24 @@ def partial_correlation(record: Record, settings: PCCSettings | None = None) -> 
     settings = settings or PCCSettings()
     model = record.model
     n_out, n_in = model.G.shape
+    segs = record.segment_slices()
+    if len(segs) > 1:
+        # the lagged regressions need one gap-free run: use the longest segment
+        seg = max(segs, key=lambda s: s.stop - s.start)
+        warnings.warn(
+            f"record has {len(segs)} segments; partial correlation uses the longest "
+            f"({seg.stop - seg.start} samples)",
+            UserWarning,
+            stacklevel=2,
+        )
+        record = Record(
+            record.time[seg],
+            record.u[seg],
+            record.y[seg],
+            None if record.r is None else record.r[seg],
+            model,
+            record.meta,
+        )
     n = record.n_samples
     if n < 4 * (settings.max_lag + 2 * settings.fir_lags + 1):
         raise DataError(

@@ -248,24 +248,24 @@ def _finite(v: float) -> float | None:
 def _check_sampling(record: Record) -> None:
     t = record.time
     ts = record.model.sample_time
+    where = record.meta.get("source", "record")
     if t.size < 2:
-        raise DataError(f"{record.meta.get('source', 'record')}: fewer than 2 samples")
-    dt = np.diff(t)
-    bad = np.flatnonzero(np.abs(dt - ts) > 1e-6 * ts + 1e-9 * abs(t).max())
-    if bad.size:
-        k = bad[0]
-        raise DataError(
-            f"{record.meta.get('source', 'record')}: sample interval {dt[k]:.6g} "
-            f"{record.model.time_unit} at row {k + 2} differs from the model's sample time "
-            f"{ts:.6g} {record.model.time_unit}"
-        )
+        raise DataError(f"{where}: fewer than 2 samples")
+    for seg in record.segment_slices():
+        dt = np.diff(t[seg])
+        bad = np.flatnonzero(np.abs(dt - ts) > 1e-6 * ts + 1e-9 * abs(t).max())
+        if bad.size:
+            k = bad[0] + (seg.start or 0)
+            raise DataError(
+                f"{where}: sample interval {dt[bad[0]]:.6g} {record.model.time_unit} at row "
+                f"{k + 2} differs from the model's sample time {ts:.6g} "
+                f"{record.model.time_unit}"
+            )
     for name, arr in (("MV", record.u), ("CV", record.y)):
         if not np.all(np.isfinite(arr)):
             r, c = np.argwhere(~np.isfinite(arr))[0]
             names = record.model.input_names if name == "MV" else record.model.output_names
-            raise DataError(
-                f"{record.meta.get('source', 'record')}: non-finite {names[c]} at row {r + 1}"
-            )
+            raise DataError(f"{where}: non-finite {names[c]} at row {r + 1}")
 
 
 def estimate_pmr(record: Record, settings: PMRSettings | None = None) -> PMRResult:
@@ -291,42 +291,64 @@ def estimate_pmr(record: Record, settings: PMRSettings | None = None) -> PMRResu
     n_out, n_in = model.G.shape
     notes: list[str] = []
 
-    yhat = model.G.channel_outputs(record.du, ts)  # (n_out, n_in, N), model run on recorded u
-    dy = record.dy.T
-    dr = record.dr.T if record.r is not None else None
-
     warmup = settings.warmup
     if warmup is None:
-        if record.meta.get("initial_state") == "rest" or record.meta.get(
-            "generator", ""
-        ).startswith("mpmkit"):
+        simulated = record.meta.get("generator", "").startswith("mpmkit")
+        if record.meta.get("initial_state") == "rest" or simulated:
             warmup = 0.0
         else:
             taus = [e.time_constant for _, _, e in model.G if e is not None and e.alpha > 0]
             finite = [t for t in taus if t * 10 < record.n_samples * ts]
             warmup = min(3 * max(finite, default=0.0), 0.1 * record.n_samples * ts)
     k0 = round(warmup / ts)
-    n = record.n_samples - k0
-    nperseg = settings.nperseg or _default_nperseg(n)
-    if n < 2 * nperseg:
+
+    # per gap-free segment: the model run from rest on the recorded MVs (eq. 10), the
+    # warm-up dropped; spectra are averaged over all segments, never joined across a gap
+    du, dy = record.du, record.dy
+    dr = record.dr
+    parts = []
+    for seg in record.segment_slices():
+        yh = model.G.channel_outputs(du[seg], ts)[..., k0:]  # (n_out, n_in, n_seg)
+        rows = [yh.reshape(n_out * n_in, -1), dy[seg][k0:].T]
+        if dr is not None:
+            rows.append(dr[seg][k0:].T)
+        if rows[1].shape[1] > 0:
+            parts.append(np.vstack(rows))
+    n = sum(p.shape[1] for p in parts)
+    longest = max((p.shape[1] for p in parts), default=0)
+    nperseg = settings.nperseg or _default_nperseg(longest)
+    if n < 2 * nperseg or longest < nperseg:
         raise DataError(
-            f"too little data for PMR: {n} samples after a warm-up of {k0}; "
-            f"need at least {2 * nperseg} (two segments of {nperseg})"
+            f"too little data for PMR: {n} samples after a warm-up of {k0} per segment "
+            f"(longest segment {longest}); need at least {2 * nperseg} in segments of "
+            f"{nperseg} or more"
         )
+    if len(parts) > 1:
+        short = sum(p.shape[1] < nperseg for p in parts)
+        if short:
+            notes.append(f"{short} of {len(parts)} segments are shorter than {nperseg} samples")
 
     # which MVs move at all
-    still = [j for j, v in enumerate(model.inputs) if np.std(record.u[k0:, j]) <= 1e-9 * v.range]
+    used = np.hstack([p for p in parts if p.shape[1] >= nperseg])
+    still = [
+        j
+        for j, v in enumerate(model.inputs)
+        if np.std(np.concatenate([record.u[s][k0:, j] for s in record.segment_slices()]))
+        <= 1e-9 * v.range
+    ]
     for j in still:
         notes.append(f"MV {model.inputs[j].name} never moves: its channels are inconclusive")
-
-    # one FFT pass over every signal: ŷ (row-major), y, r
-    sig = [yhat[i, j, k0:] for i in range(n_out) for j in range(n_in)]
-    sig += [dy[i, k0:] for i in range(n_out)]
+    i_y0 = n_out * n_in
     moving_r: list[int] = []
     if dr is not None:
-        moving_r = [i for i in range(n_out) if np.std(dr[i, k0:]) > 1e-9 * model.outputs[i].range]
-        sig += [dr[i, k0:] for i in moving_r]
-    spectra = cross_spectral_matrix(np.vstack(sig), fs=1.0 / ts, nperseg=nperseg)
+        moving_r = [
+            i
+            for i in range(n_out)
+            if np.std(used[i_y0 + n_out + i]) > 1e-9 * model.outputs[i].range
+        ]
+    keep = list(range(i_y0 + n_out)) + [i_y0 + n_out + i for i in moving_r]
+    sig = [p[keep] for p in parts]
+    spectra = cross_spectral_matrix(sig, fs=1.0 / ts, nperseg=nperseg)
     omega = spectra.omega
     i_y = n_out * n_in
     i_r = list(range(i_y + n_out, i_y + n_out + len(moving_r)))

@@ -232,7 +232,7 @@ def reproduce(
         "seed_step": seed + 1,
         "hours_dither": dither_rec.meta["hours"],
         "hours_step": step_rec.meta["hours"],
-        "step": Excitation.step().to_dict(),
+        "step": Excitation.step().to_dict(model),
         "dither_sigma": dict(DEFAULT_DITHER),
         "sample_time_s": model.sample_time * 3600,
         "time_unit": model.time_unit,

@@ -1,6 +1,6 @@
 """Closed loop: mismatch scenarios, excitation signals and the simulator."""
 
-from mpmkit.simulation._closed_loop import DEFAULT_HOURS, simulate
+from mpmkit.simulation._closed_loop import DEFAULT_HOURS, DEFAULT_SAMPLES, simulate
 from mpmkit.simulation._excitation import DEFAULT_DITHER, Disturbance, Excitation
 from mpmkit.simulation._scenario import (
     BUILTIN_SCENARIOS,
@@ -15,6 +15,7 @@ __all__ = [
     "BUILTIN_SCENARIOS",
     "DEFAULT_DITHER",
     "DEFAULT_HOURS",
+    "DEFAULT_SAMPLES",
     "ChannelMismatch",
     "Disturbance",
     "Excitation",

@@ -27,10 +27,13 @@ from mpmkit.models import ProcessModel, mill
 from mpmkit.simulation._excitation import Disturbance, Excitation
 from mpmkit.simulation._scenario import Scenario, load_scenario
 
-__all__ = ["DEFAULT_HOURS", "simulate"]
+__all__ = ["DEFAULT_HOURS", "DEFAULT_SAMPLES", "simulate"]
 
-#: Default run length per excitation, hours (see the accuracy-vs-length study in the README).
-DEFAULT_HOURS = {"dither": 60.0, "step": 10.0, "prbs": 60.0}
+#: Default run length per excitation, in samples: 60 h of dither and 10 h around the step
+#: for the mill (see the accuracy-vs-length study in the README).
+DEFAULT_SAMPLES = {"dither": 21600, "step": 3600, "prbs": 21600}
+#: The same for the mill's 10 s sample time, in hours.
+DEFAULT_HOURS = {k: v * 10.0 / 3600.0 for k, v in DEFAULT_SAMPLES.items()}
 
 _PROGRESS_CHUNK = 2000
 
@@ -57,7 +60,7 @@ def simulate(
     excitation : Excitation or {"dither", "step", "prbs"}
         Set-point profile (SPEC §4).
     hours : float, optional
-        Run length in the model's time unit (default `DEFAULT_HOURS` of the excitation).
+        Run length in the model's time unit (default `DEFAULT_SAMPLES` of the excitation).
     seed : int
         Seed of every random stream (dither, PRBS, measurement noise).
     noise : dict, optional
@@ -75,8 +78,8 @@ def simulate(
     if isinstance(excitation, str):
         excitation = Excitation(kind=excitation) if excitation != "step" else Excitation.step()
     tuning = tuning or MPCTuning()
-    hours = DEFAULT_HOURS[excitation.kind] if hours is None else float(hours)
     ts = model.sample_time
+    hours = DEFAULT_SAMPLES[excitation.kind] * ts if hours is None else float(hours)
     n = round(hours / ts)
     if n < 2:
         raise ScenarioError(f"hours={hours} gives {n} samples; need at least 2")
@@ -201,7 +204,7 @@ def simulate(
             "name": scenario.name,
             "channels": [c.__dict__ for c in scenario.channels],
         },
-        "excitation": excitation.to_dict(),
+        "excitation": excitation.to_dict(model),
         "seed": seed,
         "hours": hours,
         "sample_time": ts,

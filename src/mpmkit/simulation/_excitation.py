@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal, get_args
 
 import numpy as np
@@ -14,9 +14,12 @@ __all__ = ["DEFAULT_DITHER", "Disturbance", "Excitation", "ExcitationKind"]
 
 ExcitationKind = Literal["step", "dither", "prbs"]
 
-#: Dither standard deviations per CV, model units: "signal power 0.01" in display units
-#: (%, %, m³) read as σ = 0.1 %, 0.1 %, 0.1 m³ (SPEC §4, an assumption).
+#: Dither standard deviations per CV of the mill, model units: "signal power 0.01" in
+#: display units (%, %, m³) read as σ = 0.1 %, 0.1 %, 0.1 m³ (SPEC §4, an assumption).
 DEFAULT_DITHER = {"PSE": 0.001, "JT": 0.001, "SLEV": 0.1}
+
+#: For a CV the defaults do not name: σ as this share of the CV's range.
+DEFAULT_DITHER_SHARE = 0.005
 
 
 @dataclass(frozen=True)
@@ -30,16 +33,19 @@ class Excitation:
         ``dither``: independent white noise of standard deviation ``sigma[cv]`` added to each
         set-point, held one sample. ``prbs``: ± ``sigma[cv]`` switching at random, held at
         least ``prbs_hold`` samples.
-    sigma : dict
+    sigma : dict, optional
         Per-CV amplitude for dither and PRBS, model units; CVs not named get none.
+        Default: `DEFAULT_DITHER` for the mill's CVs, else 0.5 % of each CV's range.
     step_cv, step_to, step_at :
-        The stepped CV, its new set-point (engineering units) and the step time (time unit).
+        The stepped CV (default: JT if the model has it, else the first CV), its new
+        set-point in engineering units (default: 0.50 for JT, else the operating point plus
+        10 % of the range) and the step time in the model's time unit.
     """
 
     kind: ExcitationKind = "dither"
-    sigma: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_DITHER))
-    step_cv: str = "JT"
-    step_to: float = 0.50
+    sigma: dict[str, float] | None = None
+    step_cv: str | None = None
+    step_to: float | None = None
     step_at: float = 1.0
     prbs_hold: int = 6
 
@@ -48,28 +54,48 @@ class Excitation:
             raise ScenarioError(
                 f"excitation {self.kind!r} is not one of {', '.join(get_args(ExcitationKind))}"
             )
-        for cv, s in self.sigma.items():
+        for cv, s in (self.sigma or {}).items():
             if not np.isfinite(s) or s < 0:
                 raise ScenarioError(f"excitation sigma for {cv}={s!r} must be finite and >= 0")
         if self.prbs_hold < 1:
             raise ScenarioError(f"prbs_hold={self.prbs_hold} must be >= 1 sample")
 
     @classmethod
-    def step(cls, cv: str = "JT", to: float = 0.50, at: float = 1.0) -> Excitation:
+    def step(cls, cv: str | None = None, to: float | None = None, at: float = 1.0) -> Excitation:
         return cls(kind="step", sigma={}, step_cv=cv, step_to=to, step_at=at)
+
+    def sigmas(self, model: ProcessModel) -> dict[str, float]:
+        """The dither / PRBS amplitude of every CV of ``model``, model units."""
+        if self.sigma is not None:
+            for cv in self.sigma:
+                model.output_index(cv)  # names must exist
+            return {v.name: float(self.sigma.get(v.name, 0.0)) for v in model.outputs}
+        return {
+            v.name: DEFAULT_DITHER.get(v.name, DEFAULT_DITHER_SHARE * v.range)
+            for v in model.outputs
+        }
+
+    def step_target(self, model: ProcessModel) -> tuple[str, float]:
+        """(stepped CV, new set-point in engineering units) for ``model``."""
+        names = model.output_names
+        cv = self.step_cv or ("JT" if "JT" in names else names[0])
+        var = model.outputs[model.output_index(cv)]
+        if self.step_to is not None:
+            return cv, float(self.step_to)
+        if cv == "JT" and model.name == "mill":
+            return cv, 0.50  # paper §6.1
+        return cv, min(var.op + 0.1 * var.range, var.high)
 
     def setpoints(self, model: ProcessModel, n: int, rng: np.random.Generator) -> np.ndarray:
         """Set-points (n, ny) in engineering units."""
         ny = len(model.outputs)
         r = np.tile(model.y_op, (n, 1))
         if self.kind == "step":
-            i = model.output_index(self.step_cv)
+            cv, to = self.step_target(model)
             k0 = round(self.step_at / model.sample_time)
-            r[k0:, i] = self.step_to
+            r[k0:, model.output_index(cv)] = to
             return r
-        for cv in self.sigma:
-            model.output_index(cv)  # names must exist
-        sig = np.array([self.sigma.get(v.name, 0.0) for v in model.outputs])
+        sig = np.array(list(self.sigmas(model).values()))
         if self.kind == "dither":
             return r + rng.standard_normal((n, ny)) * sig
         # prbs: random sign, changed with probability 1/2 at multiples of the hold time
@@ -77,12 +103,14 @@ class Excitation:
         signs = rng.choice([-1.0, 1.0], size=(n_blocks, ny))
         return r + np.repeat(signs, self.prbs_hold, axis=0)[:n] * sig
 
-    def to_dict(self) -> dict:
-        d = {"kind": self.kind}
+    def to_dict(self, model: ProcessModel | None = None) -> dict:
+        """Settings as recorded in data files (resolved for ``model`` when given)."""
+        d: dict = {"kind": self.kind}
         if self.kind == "step":
-            d.update(cv=self.step_cv, to=self.step_to, at=self.step_at)
+            cv, to = self.step_target(model) if model else (self.step_cv, self.step_to)
+            d.update(cv=cv, to=to, at=self.step_at)
         else:
-            d["sigma"] = dict(self.sigma)
+            d["sigma"] = self.sigmas(model) if model else self.sigma
             if self.kind == "prbs":
                 d["hold"] = self.prbs_hold
         return d

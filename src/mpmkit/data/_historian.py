@@ -1,0 +1,194 @@
+"""From a table as a historian exports it to a validated `Record` on the model's time grid."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pandas as pd
+
+from mpmkit.data._record import SETPOINT_SUFFIX, Record
+from mpmkit.errors import DataError
+from mpmkit.models import ProcessModel
+
+__all__ = ["TIME_UNITS", "DataWarning", "to_record"]
+
+#: Seconds per time unit.
+TIME_UNITS = {"s": 1.0, "min": 60.0, "h": 3600.0, "d": 86400.0}
+
+#: A jump in time larger than this many sample intervals is a gap.
+_GAP_FACTOR = 1.5
+
+
+class DataWarning(UserWarning):
+    """Data that were used with a change: gaps split, rows dropped, resampled."""
+
+
+def _unit_factor(unit: str, to: str, where: str) -> float:
+    if unit not in TIME_UNITS or to not in TIME_UNITS:
+        bad = unit if unit not in TIME_UNITS else to
+        raise DataError(f"{where}: unknown time unit {bad!r} (use {', '.join(TIME_UNITS)})")
+    return TIME_UNITS[unit] / TIME_UNITS[to]
+
+
+def _time_values(col: pd.Series, unit: str, model: ProcessModel, where: str) -> np.ndarray:
+    """Time in the model's unit: timestamps relative to the first, or numbers in ``unit``."""
+    if pd.api.types.is_datetime64_any_dtype(col):
+        stamps = pd.to_datetime(col)
+    elif pd.api.types.is_numeric_dtype(col):
+        values = col.to_numpy(dtype=float)
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            raise DataError(f"{where}: time row {bad[0] + 1}: value {col.iloc[bad[0]]!r}")
+        return values * _unit_factor(unit, model.time_unit, where)
+    else:
+        try:
+            stamps = pd.to_datetime(col, format="mixed")
+        except (ValueError, TypeError):
+            nums = pd.to_numeric(col, errors="coerce")
+            bad = np.flatnonzero(nums.isna().to_numpy())
+            raise DataError(
+                f"{where}: time row {bad[0] + 1 if bad.size else '?'}: "
+                f"{col.iloc[bad[0]] if bad.size else ''!r} is neither a number nor a timestamp"
+            ) from None
+    if stamps.isna().any():
+        k = int(np.flatnonzero(stamps.isna().to_numpy())[0])
+        raise DataError(f"{where}: time row {k + 1}: missing timestamp")
+    seconds = (stamps - stamps.iloc[0]).dt.total_seconds().to_numpy()
+    return seconds * _unit_factor("s", model.time_unit, where)
+
+
+def to_record(
+    df: pd.DataFrame,
+    model: ProcessModel,
+    meta: dict,
+    where: str,
+    columns: dict[str, str],
+    time_column: str,
+    time_unit: str | None,
+    tolerance: float,
+) -> Record:
+    """Validate, split at gaps and resample a table into a `Record` (see `read_record`)."""
+    if columns:
+        # a tag the file lacks is fine when the file already uses the model's name
+        df = df.rename(columns={tag: name for tag, name in columns.items() if tag in df.columns})
+    dup = df.columns[df.columns.duplicated()].tolist()
+    if dup:
+        raise DataError(f"{where}: column(s) {', '.join(map(str, dup))} appear twice")
+    if time_column not in df.columns:
+        raise DataError(
+            f"{where}: missing time column {time_column!r} "
+            f"(columns: {', '.join(map(str, df.columns[:12]))})"
+        )
+    needed = [*model.input_names, *model.output_names]
+    missing = [c for c in needed if c not in df.columns]
+    if missing:
+        mapped = {name: tag for tag, name in columns.items()}
+        missing = [f"{c} (mapped from {mapped[c]})" if c in mapped else c for c in missing]
+        hint = "; map tags with [columns] in the model file or --column TAG=NAME"
+        raise DataError(
+            f"{where}: missing column(s) {', '.join(missing)} of model {model.name}{hint}"
+        )
+
+    def numeric(cols: list[str]) -> np.ndarray:
+        out = np.empty((len(df), len(cols)))
+        for n, c in enumerate(cols):
+            values = pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float)
+            bad = np.flatnonzero(np.isnan(values) & df[c].notna().to_numpy())
+            if bad.size:
+                raise DataError(
+                    f"{where}: column {c!r} row {bad[0] + 1}: "
+                    f"non-numeric value {df[c].iloc[bad[0]]!r}"
+                )
+            out[:, n] = values
+        return out
+
+    t = _time_values(df[time_column], time_unit or model.time_unit, model, where)
+    dt_all = np.diff(t)
+    if t.size >= 2:
+        same = np.flatnonzero(dt_all == 0)
+        if same.size:
+            raise DataError(f"{where}: duplicate timestamp at row {same[0] + 2}")
+        back = np.flatnonzero(dt_all < 0)
+        if back.size:
+            raise DataError(f"{where}: time decreases at row {back[0] + 2}")
+    u = numeric(model.input_names)
+    y = numeric(model.output_names)
+    sp_cols = [c + SETPOINT_SUFFIX for c in model.output_names]
+    r = numeric(sp_cols) if all(c in df.columns for c in sp_cols) else None
+    values = np.hstack([u, y] + ([r] if r is not None else []))
+    ts = model.sample_time
+
+    # sample interval: the median of the steps; steps far above it are gaps
+    if t.size < 2:
+        raise DataError(f"{where}: fewer than 2 rows of data")
+    dt = float(np.median(dt_all))
+    is_gap = dt_all > _GAP_FACTOR * dt
+    off = np.flatnonzero(~is_gap & (np.abs(dt_all - dt) > tolerance * dt))
+    if off.size:
+        k = off[0]
+        raise DataError(
+            f"{where}: non-uniform sampling at row {k + 2}: interval {dt_all[k]:.6g} "
+            f"{model.time_unit} differs from the usual {dt:.6g} by more than {tolerance:.0%}"
+        )
+    bad_rows = ~np.all(np.isfinite(values), axis=1)
+    notes = []
+    if bad_rows.any():
+        k = int(np.flatnonzero(bad_rows)[0])
+        notes.append(
+            f"{int(bad_rows.sum())} row(s) with missing or non-finite values (first: row "
+            f"{k + 1}) are gaps: the record is split there"
+        )
+    if is_gap.any():
+        notes.append(f"{int(is_gap.sum())} jump(s) in time split the record into segments")
+
+    # segments: maximal runs of finite rows with no time gap between them
+    ok = ~bad_rows
+    cut = np.r_[True, is_gap]
+    first = ok & (cut | np.r_[True, ~ok[:-1]])
+    piece = np.cumsum(first)
+    pieces = [np.flatnonzero(ok & (piece == k)) for k in range(1, int(piece.max()) + 1)]
+
+    # resample every piece onto the model's grid
+    ratio = ts / dt
+    if ratio < 1 - tolerance:
+        raise DataError(
+            f"{where}: data are sampled every {dt:.6g} {model.time_unit}, slower than the "
+            f"model's sample time {ts:.6g} {model.time_unit}; use a model with a longer "
+            "sample time"
+        )
+    factor = round(ratio)
+    if abs(ratio - factor) > tolerance * max(factor, 1):
+        raise DataError(
+            f"{where}: the model's sample time {ts:.6g} {model.time_unit} is not a whole "
+            f"multiple of the data's {dt:.6g} {model.time_unit}"
+        )
+    if factor > 1:
+        notes.append(f"averaged blocks of {factor} samples onto the model's sample time")
+    times, vals, starts = [], [], []
+    n_total = 0
+    for rows in pieces:
+        m = rows.size // factor
+        if m < 1:
+            continue
+        block = values[rows[: m * factor]].reshape(m, factor, -1).mean(axis=1)
+        starts.append(n_total)
+        times.append(t[rows[0]] + np.arange(m) * ts)
+        vals.append(block)
+        n_total += m
+    if not vals:
+        raise DataError(f"{where}: no usable rows of data")
+    for note in notes:
+        warnings.warn(f"{where}: {note}", DataWarning, stacklevel=3)
+    V = np.vstack(vals)
+    nu, ny = len(model.inputs), len(model.outputs)
+    meta = {**meta, "data_notes": notes} if notes else meta
+    return Record(
+        time=np.concatenate(times),
+        u=V[:, :nu],
+        y=V[:, nu : nu + ny],
+        r=V[:, nu + ny :] if r is not None else None,
+        model=model,
+        meta=meta,
+        segments=tuple(starts),
+    )

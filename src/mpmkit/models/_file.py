@@ -1,0 +1,316 @@
+"""Model files (TOML): any n×m matrix of delayed first-order elements, with its variables.
+
+```toml
+name = "mill"
+time_unit = "h"            # unit of every pole, delay and gain rate
+sample_time = 0.00277778   # optional, in time_unit
+
+[[input]]                  # one table per MV, in column order
+name = "CFF"
+unit = "m³/h"
+op = 400.0                 # operating point (the model works in deviations from it)
+low = 0.0                  # limits
+high = 800.0
+
+[[output]]                 # one table per CV, in row order
+name = "PSE"
+...
+
+[[element]]                # one table per non-zero channel, one of three forms:
+output = "PSE"
+input = "CFF"
+k = -2.4e-4                # k e^{-θs}/(s + α)          (paper eq. 2b)
+alpha = 0.5882
+theta = 0.011
+# or:  gain = …, time_constant = …, delay = …      K e^{-θs}/(τs + 1)
+# or:  k = …, integrator = true, theta = …          k e^{-θs}/s
+
+[mpc]                      # optional MPC tuning (defaults: scaled by the ranges)
+horizon = 20
+control_horizon = 5
+
+[columns]                  # optional map from data-file tags to model names
+"FIC-101.PV" = "CFF"
+```
+Every error names the file and line.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mpmkit.errors import ModelError
+from mpmkit.models._element import Element
+from mpmkit.models._matrix import TransferMatrix
+from mpmkit.models._mill import mill
+from mpmkit.models._process import ProcessModel, Variable
+
+__all__ = ["BUILTIN_MODELS", "ModelSpec", "load_model", "model_to_toml"]
+
+BUILTIN_MODELS = {"mill": mill}
+
+_TOP = (
+    "name",
+    "description",
+    "time_unit",
+    "sample_time",
+    "input",
+    "output",
+    "element",
+    "mpc",
+    "columns",
+)
+_VAR = ("name", "unit", "op", "low", "high", "description")
+_ELEM = ("output", "input", "k", "alpha", "theta", "gain", "time_constant", "delay", "integrator")
+_MPC = ("horizon", "control_horizon", "q", "r", "rate_limits", "soft_constraints")
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """A model with what its file may add: MPC tuning (as keyword arguments) and a column map."""
+
+    model: ProcessModel
+    mpc: dict = field(default_factory=dict)
+    columns: dict[str, str] = field(default_factory=dict)
+    source: str = ""
+
+
+def _line(text: str, table: str | None, index: int, key: str) -> int | None:
+    """1-based line of ``key`` inside the ``index``-th ``[[table]]`` (top level if None)."""
+    lines = text.splitlines()
+    if table is None:
+        start, stop = 0, len(lines)
+        for n, ln in enumerate(lines):
+            if ln.strip().startswith("["):
+                stop = n
+                break
+    else:
+        heads = [
+            n
+            for n, ln in enumerate(lines)
+            if ln.strip().replace(" ", "") in (f"[[{table}]]", f"[{table}]")
+        ]
+        if index >= len(heads):
+            return None
+        start = heads[index]
+        stop = next(
+            (n for n in range(start + 1, len(lines)) if lines[n].strip().startswith("[")),
+            len(lines),
+        )
+    for n in range(start, stop):
+        if lines[n].split("=")[0].strip().strip('"') == key:
+            return n + 1
+    return start + 1 if table is not None else None
+
+
+def _number(path: Path, text: str, table: str, index: int, key: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ModelError(
+            f"{path}:{_line(text, table, index, key)}: {key} = {value!r} is not a finite number"
+        )
+    return float(value)
+
+
+def _element(path: Path, text: str, n: int, t: dict) -> Element:
+    def num(key: str) -> float:
+        return _number(path, text, "element", n, key, t[key])
+
+    where = f"{path}:{_line(text, 'element', n, 'output')}"
+    try:
+        if "gain" in t or "time_constant" in t:
+            for bad in ("k", "alpha", "integrator"):
+                if bad in t:
+                    raise ModelError(f"{bad!r} cannot be combined with gain/time_constant")
+            if "time_constant" not in t or "gain" not in t:
+                raise ModelError("the K/(τs+1) form needs both gain and time_constant")
+            if num("gain") == 0:
+                raise ModelError("gain = 0 is not an element; leave the channel out")
+            return Element.fotd(
+                num("gain"), num("time_constant"), num("delay") if "delay" in t else 0.0
+            )
+        if "k" not in t:
+            raise ModelError("needs k (and alpha, theta), or gain and time_constant")
+        theta = num("theta") if "theta" in t else (num("delay") if "delay" in t else 0.0)
+        if t.get("integrator", False):
+            if "alpha" in t:
+                raise ModelError("an integrator has no alpha")
+            return Element.integrator(num("k"), theta)
+        return Element(num("k"), num("alpha") if "alpha" in t else 0.0, theta)
+    except ModelError as exc:
+        if str(exc).startswith(str(path)):
+            raise  # already names its line
+        raise ModelError(f"{where}: element {t.get('output')}/{t.get('input')}: {exc}") from None
+
+
+def load_model(spec: str | Path) -> ModelSpec:
+    """A built-in model by name (``mill``) or a TOML model file."""
+    if isinstance(spec, str) and spec in BUILTIN_MODELS:
+        return ModelSpec(BUILTIN_MODELS[spec](), source=spec)
+    path = Path(spec)
+    if not path.exists():
+        raise ModelError(
+            f"model {str(spec)!r} is neither a built-in ({', '.join(BUILTIN_MODELS)}) "
+            "nor an existing file"
+        )
+    text = path.read_text(encoding="utf-8")
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ModelError(f"{path}: not valid TOML: {exc}") from None
+    for key in doc:
+        if key not in _TOP:
+            raise ModelError(
+                f"{path}:{_line(text, None, 0, key) or '?'}: unknown key {key!r} "
+                f"(allowed: {', '.join(_TOP)})"
+            )
+    for key in ("input", "output", "element"):
+        if not isinstance(doc.get(key), list) or not doc[key]:
+            raise ModelError(f"{path}: needs at least one [[{key}]] table")
+
+    def variables(kind: str) -> tuple[Variable, ...]:
+        out = []
+        for n, t in enumerate(doc[kind]):
+            for key in t:
+                if key not in _VAR:
+                    raise ModelError(
+                        f"{path}:{_line(text, kind, n, key)}: unknown key {key!r} in {kind} "
+                        f"{n + 1} (allowed: {', '.join(_VAR)})"
+                    )
+            for key in ("name", "op", "low", "high"):
+                if key not in t:
+                    raise ModelError(
+                        f"{path}:{_line(text, kind, n, 'name')}: {kind} {n + 1} needs {key}"
+                    )
+            try:
+                out.append(
+                    Variable(
+                        name=str(t["name"]),
+                        unit=str(t.get("unit", "")),
+                        op=_number(path, text, kind, n, "op", t["op"]),
+                        low=_number(path, text, kind, n, "low", t["low"]),
+                        high=_number(path, text, kind, n, "high", t["high"]),
+                        description=str(t.get("description", "")),
+                    )
+                )
+            except ModelError as exc:
+                if str(exc).startswith(str(path)):
+                    raise
+                raise ModelError(f"{path}:{_line(text, kind, n, 'name')}: {exc}") from None
+        return tuple(out)
+
+    inputs, outputs = variables("input"), variables("output")
+    in_names = [v.name for v in inputs]
+    out_names = [v.name for v in outputs]
+    rows: list[list[Element | None]] = [[None] * len(inputs) for _ in outputs]
+    for n, t in enumerate(doc["element"]):
+        for key in t:
+            if key not in _ELEM:
+                raise ModelError(
+                    f"{path}:{_line(text, 'element', n, key)}: unknown key {key!r} in element "
+                    f"{n + 1} (allowed: {', '.join(_ELEM)})"
+                )
+        for key, names in (("output", out_names), ("input", in_names)):
+            if t.get(key) not in names:
+                raise ModelError(
+                    f"{path}:{_line(text, 'element', n, key)}: element {n + 1}: {key} "
+                    f"{t.get(key)!r} is not one of {', '.join(names)}"
+                )
+        i, j = out_names.index(t["output"]), in_names.index(t["input"])
+        if rows[i][j] is not None:
+            raise ModelError(
+                f"{path}:{_line(text, 'element', n, 'output')}: element {t['output']}/"
+                f"{t['input']} is given twice"
+            )
+        rows[i][j] = _element(path, text, n, t)
+    time_unit = str(doc.get("time_unit", ""))
+    if not time_unit:
+        raise ModelError(f'{path}: needs time_unit (e.g. "h", "min", "s")')
+    sample_time = doc.get("sample_time")
+    if sample_time is None:
+        raise ModelError(f"{path}: needs sample_time (in {time_unit})")
+    st = _number(path, text, None, 0, "sample_time", sample_time)  # type: ignore[arg-type]
+    if st <= 0:
+        raise ModelError(f"{path}:{_line(text, None, 0, 'sample_time')}: sample_time must be > 0")
+    mpc = dict(doc.get("mpc", {}))
+    for key in mpc:
+        if key not in _MPC:
+            raise ModelError(
+                f"{path}:{_line(text, 'mpc', 0, key)}: unknown key {key!r} in [mpc] "
+                f"(allowed: {', '.join(_MPC)})"
+            )
+    columns = {str(k): str(v) for k, v in dict(doc.get("columns", {})).items()}
+    for tag, name in columns.items():
+        if name not in in_names + out_names and not name.endswith("_SP"):
+            raise ModelError(
+                f"{path}:{_line(text, 'columns', 0, tag)}: column {tag!r} maps to {name!r}, "
+                "which is not a variable of the model"
+            )
+    model = ProcessModel(
+        name=str(doc.get("name", path.stem)),
+        inputs=inputs,
+        outputs=outputs,
+        G=TransferMatrix(rows),
+        time_unit=time_unit,
+        sample_time=st,
+        description=str(doc.get("description", "")),
+    )
+    return ModelSpec(model, mpc, columns, str(path))
+
+
+def _q(s: str) -> str:
+    return json.dumps(s, ensure_ascii=False)
+
+
+def model_to_toml(model: ProcessModel, mpc: dict | None = None) -> str:
+    """The model as a model file (a template to copy: comments say what each part is)."""
+    out = [
+        f"# mpmkit model file: {model.description or model.name}",
+        f"name = {_q(model.name)}",
+        f"description = {_q(model.description)}",
+        f"time_unit = {_q(model.time_unit)}          # unit of every pole, delay and rate",
+        f"sample_time = {model.sample_time!r}   # in {model.time_unit}",
+    ]
+    for kind, vars_ in (("input", model.inputs), ("output", model.outputs)):
+        out.append("")
+        out.append(f"# {'MVs (columns of G)' if kind == 'input' else 'CVs (rows of G)'}")
+        for v in vars_:
+            out += [
+                f"[[{kind}]]",
+                f"name = {_q(v.name)}",
+                f"unit = {_q(v.unit)}",
+                f"op = {v.op!r}          # operating point",
+                f"low = {v.low!r}",
+                f"high = {v.high!r}",
+                f"description = {_q(v.description)}",
+                "",
+            ]
+    out.append("# elements k e^{-theta s}/(s + alpha); also gain/time_constant/delay, or")
+    out.append("# k with integrator = true")
+    for i, j, e in model.G:
+        if e is None:
+            continue
+        out += [
+            "[[element]]",
+            f"output = {_q(model.outputs[i].name)}",
+            f"input = {_q(model.inputs[j].name)}",
+            f"k = {e.k!r}",
+            f"alpha = {e.alpha!r}",
+            f"theta = {e.theta!r}",
+            "",
+        ]
+    if mpc:
+        out.append("[mpc]")
+        for k, v in mpc.items():
+            if v is not None:
+                out.append(f"{k} = {json.dumps(v)}")
+        out.append("")
+    out += [
+        "# optional: map data-file tags to model names",
+        "# [columns]",
+        '# "FIC-101.PV" = "CFF"',
+    ]
+    return "\n".join(out) + "\n"

@@ -1,0 +1,294 @@
+"""The user's own plant: model files, historian exports, and errors that name the problem."""
+
+import json
+import warnings
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import mpmkit
+from mpmkit.cli import main
+from mpmkit.data import DataWarning, read_record
+from mpmkit.detection import estimate_pmr
+from mpmkit.errors import DataError, ModelError
+from mpmkit.models import load_model, model_to_toml
+
+HEATER = """
+name = "heater"
+description = "a 2 x 2 heater: steam and bypass valves, outlet temperature and level"
+time_unit = "min"
+sample_time = 0.5
+
+[[input]]
+name = "STEAM"
+unit = "%"
+op = 50.0
+low = 0.0
+high = 100.0
+
+[[input]]
+name = "BYPASS"
+unit = "%"
+op = 30.0
+low = 0.0
+high = 100.0
+
+[[output]]
+name = "TOUT"
+unit = "°C"
+op = 80.0
+low = 60.0
+high = 95.0
+
+[[output]]
+name = "LEVEL"
+unit = "%"
+op = 50.0
+low = 10.0
+high = 90.0
+
+[[element]]
+output = "TOUT"
+input = "STEAM"
+gain = 0.8
+time_constant = 6.0
+delay = 1.2
+
+[[element]]
+output = "TOUT"
+input = "BYPASS"
+gain = -0.3
+time_constant = 3.0
+delay = 0.5
+
+[[element]]
+output = "LEVEL"
+input = "STEAM"
+k = 0.01
+integrator = true
+
+[[element]]
+output = "LEVEL"
+input = "BYPASS"
+k = -0.02
+integrator = true
+theta = 0.25
+
+[mpc]
+horizon = 30
+control_horizon = 5
+
+[columns]
+"TI-201.PV" = "TOUT"
+"""
+
+
+@pytest.fixture
+def heater_file(tmp_path):
+    f = tmp_path / "heater.toml"
+    f.write_text(HEATER, encoding="utf-8")
+    return f
+
+
+def test_builtin_mill_as_a_model_file_reads_back_identical(tmp_path, capsys):
+    assert main(["model", "show", "mill"]) == 0
+    f = tmp_path / "mill.toml"
+    f.write_text(capsys.readouterr().out, encoding="utf-8")
+    spec = load_model(f)
+    assert spec.model == mpmkit.mill()
+    assert spec.mpc == {"horizon": 20, "control_horizon": 5}
+
+
+def test_heater_file_gives_its_elements(heater_file):
+    spec = load_model(heater_file)
+    m = spec.model
+    assert m.input_names == ["STEAM", "BYPASS"] and m.output_names == ["TOUT", "LEVEL"]
+    assert m.G[0, 0].static_gain == pytest.approx(0.8)
+    assert m.G[0, 0].time_constant == pytest.approx(6.0)
+    assert m.G[1, 0].alpha == 0 and m.G[1, 1].theta == 0.25
+    assert spec.columns == {"TI-201.PV": "TOUT"}
+    assert load_model(_write(heater_file.parent, model_to_toml(m))).model == m
+
+
+def _write(folder, text, name="m.toml"):
+    f = folder / name
+    f.write_text(text, encoding="utf-8")
+    return f
+
+
+@pytest.mark.parametrize(
+    ("change", "pattern"),
+    [
+        (("gain = 0.8", "gain = 0.0"), r"heater\.toml:\d+: element TOUT/STEAM: gain = 0"),
+        (("delay = 1.2", "delay = -1.2"), r"element TOUT/STEAM: theta=-1.2"),
+        (("gain = -0.3", "gain = nan"), r"heater\.toml:\d+: gain = nan is not a finite number"),
+        (
+            ("time_constant = 6.0", "time_constnt = 6.0"),
+            r"heater\.toml:\d+: unknown key 'time_constnt'",
+        ),
+        (
+            ('output = "LEVEL"\ninput = "STEAM"', 'output = "LEVL"\ninput = "STEAM"'),
+            r"output 'LEVL' is not one of",
+        ),
+        (('time_unit = "min"', ""), r"needs time_unit"),
+        (("low = 60.0", "low = 99.0"), r"low=99.0 must be below high=95.0"),
+        (('"TI-201.PV" = "TOUT"', '"TI-201.PV" = "TEMP"'), r"maps to 'TEMP'"),
+    ],
+)
+def test_invalid_model_files_name_file_line_and_value(tmp_path, change, pattern):
+    text = HEATER.replace(*change)
+    with pytest.raises(ModelError, match=pattern):
+        load_model(_write(tmp_path, text, "heater.toml"))
+
+
+def test_a_different_plant_simulates_and_diagnoses_end_to_end(heater_file, tmp_path, capsys):
+    scen = _write(
+        tmp_path, '[[channel]]\noutput = "TOUT"\ninput = "STEAM"\ngain = 1.3\n', "s.toml"
+    )
+    data = tmp_path / "heater.parquet"
+    args = ["simulate", "--model", str(heater_file), "--scenario", str(scen), "--seed", "2"]
+    assert main([*args, "--out", str(data)]) == 0
+    assert "samples of 30 s" in capsys.readouterr().out
+    out = tmp_path / "d.json"
+    assert main(["diagnose", str(data), "--json", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    got = {(c["output"], c["input"]): c for c in doc["channels"]}
+    assert got[("TOUT", "STEAM")]["mismatch"] == "yes"
+    assert got[("TOUT", "STEAM")]["gain"]["verdict"] == "higher"
+    assert got[("TOUT", "STEAM")]["gain"]["ratio"] == pytest.approx(1.3, rel=0.02)
+    assert all(c["mismatch"] != "yes" for k, c in got.items() if k != ("TOUT", "STEAM"))
+    assert doc["time_unit"] == "min"
+
+
+@pytest.fixture(scope="module")
+def export(tmp_path_factory):
+    """The paper run as a historian would export it: timestamps, tag names, no metadata."""
+    rec = mpmkit.simulate(scenario="paper", seed=7)
+    df = rec.to_pandas()
+    df["time"] = pd.Timestamp("2026-03-01 06:00") + pd.to_timedelta(df["time"], unit="h")
+    df = df.rename(columns={"CFF": "FIC-100.PV", "PSE": "AI-300.PV"})
+    return rec, df
+
+
+COLS = {"FIC-100.PV": "CFF", "AI-300.PV": "PSE"}
+
+
+def test_historian_export_with_timestamps_and_tag_map_gives_the_same_verdicts(
+    export, tmp_path, mill
+):
+    rec, df = export
+    path = tmp_path / "export.csv"
+    df.to_csv(path, index=False)
+    back = read_record(path, model=mill, columns=COLS)
+    np.testing.assert_allclose(back.time, rec.time, atol=1e-9)
+    np.testing.assert_allclose(back.u, rec.u, rtol=1e-9)
+    ours = [c["gain"]["verdict"] for c in estimate_pmr(back).channels()]
+    assert ours == [c["gain"]["verdict"] for c in estimate_pmr(rec).channels()]
+
+
+def test_faster_data_are_averaged_onto_the_model_grid(tmp_path, mill):
+    t = np.arange(0, 3600 * 0.5, 1.0)  # 30 min at 1 s
+    df = pd.DataFrame({"time": t})
+    for v in (*mill.inputs, *mill.outputs):
+        df[v.name] = v.op + 0.001 * v.range * np.sin(t / 300.0)
+    path = tmp_path / "fast.csv"
+    df.to_csv(path, index=False)
+    with pytest.warns(DataWarning, match="averaged blocks of 10"):
+        rec = read_record(path, model=mill, time_unit="s")
+    assert rec.n_samples == 180
+    assert rec.u[0, 1] == pytest.approx(df["MFO"].iloc[:10].mean())
+
+
+def test_gaps_split_the_record_and_pmr_averages_over_segments(export, tmp_path, mill):
+    _, df = export
+    df = df.copy()
+    df.loc[10000:10005, "JT"] = np.nan  # a gap of 6 rows
+    df = df.drop(index=range(15000, 15100))  # a hole in time
+    path = tmp_path / "gaps.parquet"
+    df.to_parquet(path)
+    with pytest.warns(DataWarning, match="gaps"):
+        back = read_record(path, model=mill, columns=COLS)
+    assert back.segments == (0, 10000, 10000 + 4994)
+    res = estimate_pmr(back)
+    assert res.channels()[0]["gain"]["verdict"] == "higher"
+
+
+def _frame(mill, n=50):
+    df = pd.DataFrame({"time": np.arange(n) * mill.sample_time})
+    for v in (*mill.inputs, *mill.outputs):
+        df[v.name] = v.op
+    return df
+
+
+@pytest.mark.parametrize(
+    ("edit", "pattern"),
+    [
+        (lambda d: d.drop(columns="SFW"), r"missing column\(s\) SFW of model mill; map tags"),
+        (lambda d: d.drop(columns="time"), r"missing time column 'time'"),
+        (
+            lambda d: d.assign(JT=d["JT"].astype(object).where(d.index != 7, "bad")),
+            r"column 'JT' row 8: non-numeric value 'bad'",
+        ),
+        (
+            lambda d: d.assign(time=d["time"].where(d.index != 5, d["time"][4])),
+            r"duplicate timestamp at row 6",
+        ),
+        (
+            lambda d: d.assign(time=d["time"].where(d.index != 5, d["time"][3])),
+            r"time decreases at row 6",
+        ),
+        (
+            lambda d: d.assign(time=d["time"] + np.where(d.index == 20, 0.0005, 0.0)),
+            r"non-uniform sampling at row 21",
+        ),
+        (lambda d: d.assign(time=d["time"] * 2), r"slower than the model's sample time"),
+        (lambda d: d.assign(time=d["time"] * 0.4), r"not a whole multiple"),
+        (lambda d: d.iloc[:1], r"fewer than 2 rows"),
+    ],
+)
+def test_broken_data_files_name_the_problem(tmp_path, mill, edit, pattern):
+    path = tmp_path / "broken.csv"
+    edit(_frame(mill)).to_csv(path, index=False)
+    with pytest.raises(DataError, match=pattern):
+        read_record(path, model=mill)
+
+
+def test_empty_missing_and_unknown_files(tmp_path, mill):
+    with pytest.raises(DataError, match="no such file"):
+        read_record(tmp_path / "x.csv", model=mill)
+    (tmp_path / "e.csv").write_text("")
+    with pytest.raises(DataError, match="file is empty"):
+        read_record(tmp_path / "e.csv", model=mill)
+    (tmp_path / "h.csv").write_text("time,CFF\n")
+    with pytest.raises(DataError, match="no data rows"):
+        read_record(tmp_path / "h.csv", model=mill)
+    (tmp_path / "x.xlsx").write_text("x")
+    with pytest.raises(DataError, match="unknown file type"):
+        read_record(tmp_path / "x.xlsx", model=mill)
+
+
+def test_unmapped_tag_and_too_little_data(tmp_path, mill):
+    path = tmp_path / "d.csv"
+    _frame(mill).to_csv(path, index=False)
+    renamed = tmp_path / "r.csv"
+    _frame(mill).rename(columns={"CFF": "FI-7"}).to_csv(renamed, index=False)
+    with pytest.raises(DataError, match=r"missing column\(s\) CFF \(mapped from FI-9\)"):
+        read_record(renamed, model=mill, columns={"FI-9": "CFF"})
+    rec = read_record(path, model=mill)
+    with pytest.raises(DataError, match="too little data for PMR"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            estimate_pmr(rec)
+
+
+def test_model_and_data_name_mismatch_exits_non_zero(tmp_path, heater_file, capsys):
+    data = tmp_path / "mill.csv"
+    assert main(["simulate", "--hours", "1", "--out", str(data)]) == 0
+    assert main(["diagnose", str(data), "--model", str(heater_file)]) == 2
+    err = capsys.readouterr().err
+    assert (
+        "missing column(s) STEAM, BYPASS, TOUT (mapped from TI-201.PV), LEVEL of model heater"
+        in err
+    )
+    assert "Traceback" not in err

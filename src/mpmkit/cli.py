@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -202,6 +203,53 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_campaign(args: argparse.Namespace) -> int:
+    from mpmkit.campaign import campaign_report, read_campaign, run_campaign
+
+    if args.campaign_args and args.campaign_args[0] == "report":
+        if len(args.campaign_args) != 2:
+            raise mpmkit.DataError("usage: mpmkit campaign report FILE.parquet [--html OUT]")
+        file = args.campaign_args[1]
+        if not os.path.exists(file):
+            raise mpmkit.DataError(f"{file}: no such file")
+        df = read_campaign(file)
+        if df.empty:
+            raise mpmkit.DataError(f"{file}: no campaign rows")
+        rep = campaign_report(df)
+        print(rep.as_text())
+        if args.html:
+            with open(args.html, "w", encoding="utf-8") as fh:
+                fh.write(rep.as_html())
+            print(f"wrote {args.html}")
+        return 0
+    if args.campaign_args:
+        raise mpmkit.DataError(f"unexpected argument(s): {' '.join(args.campaign_args)}")
+    if args.cases is None or args.out is None:
+        raise mpmkit.DataError("mpmkit campaign needs --cases N and --out FILE.parquet")
+    try:
+        hours = [float(h) for h in args.hours.split(",")]
+    except ValueError:
+        raise mpmkit.DataError(f"--hours {args.hours!r}: expected H[,H…]") from None
+    noise = _parse_sigmas(args.noise, "--noise") if args.noise not in ("", "none") else None
+    df = run_campaign(
+        args.cases,
+        args.seed,
+        args.out,
+        hours=hours,
+        noise=noise,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        null_share=args.null_share,
+        progress=not args.quiet,
+    )
+    errors = int(df.loc[df["error"].notna(), "key"].nunique())
+    print(f"{df['key'].nunique()} cases in {args.out} ({errors} with errors)")
+    if errors:
+        first = df.loc[df["error"].notna(), ["case", "method", "error"]].iloc[0]
+        print(f"first error: case {first['case']} {first['method']}: {first['error']}")
+    return 0
+
+
 def _cmd_model_show(args: argparse.Namespace) -> int:
     spec = _spec(args.name)
     mpc = spec.mpc or {
@@ -327,6 +375,27 @@ def build_parser() -> argparse.ArgumentParser:
     dia.add_argument("--json", default=None, help="write the diagnosis as JSON here")
     dia.add_argument("--plot", default=None, help="write M(ω) here and ΔP(ω) beside it (PNG)")
     dia.set_defaults(func=_cmd_diagnose)
+
+    camp = sub.add_parser(
+        "campaign",
+        help="Monte Carlo campaign of random mismatches (or: campaign report FILE [--html OUT])",
+    )
+    camp.add_argument("campaign_args", nargs="*", help="'report FILE' to summarise a campaign")
+    camp.add_argument("--cases", type=int, default=None, help="number of cases")
+    camp.add_argument("--seed", type=int, default=0, help="campaign seed (default: 0)")
+    camp.add_argument("--hours", default="60", help="run length(s), h: 60 or 24,60,200")
+    camp.add_argument("--noise", default="none", help="measurement noise σ per CV, or none")
+    camp.add_argument("--null-share", type=float, default=0.2, help="share of null cases")
+    camp.add_argument(
+        "--workers", type=int, default=None, help="local processes (default: all cores)"
+    )
+    camp.add_argument(
+        "--scheduler", default=None, help="Dask scheduler address (tcp://host:port)"
+    )
+    camp.add_argument("--html", default=None, help="with 'report': write the report as HTML")
+    camp.add_argument("--out", default=None, help="results, .parquet (resumable)")
+    camp.add_argument("--quiet", action="store_true", help="no progress bar")
+    camp.set_defaults(func=_cmd_campaign)
 
     mod = sub.add_parser("model", help="model files")
     mod_sub = mod.add_subparsers(dest="model_command", required=True)

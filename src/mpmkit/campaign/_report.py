@@ -1,0 +1,203 @@
+"""How often is each method right? Rates, ROC and accuracy tables of a campaign file."""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from mpmkit.detection import Summary
+
+__all__ = ["CampaignReport", "campaign_report"]
+
+PARTS = ("gain", "dynamics", "delay")
+_SCORE_NOTE = (
+    "ROC score: for PMR the largest Wald statistic of the three fitted parameters against "
+    "'no change'; for partial correlation |mean| over its standard error."
+)
+
+
+def _long(df: pd.DataFrame) -> pd.DataFrame:
+    """One row per case × method × channel (from the wide campaign rows)."""
+    ok = df[df["error"].isna()]
+    channels = sorted({c.split(".")[0] for c in ok.columns if c.endswith(".truth_mismatch")})
+    frames = []
+    for ch in channels:
+        cols = [c for c in ok.columns if c.startswith(ch + ".")]
+        part = ok[["key", "case", "hours", "noise", "method", *cols]].copy()
+        part.columns = [c.split(".", 1)[1] if c.startswith(ch + ".") else c for c in part.columns]
+        part["channel"] = ch
+        frames.append(part)
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def _rate(mask: pd.Series) -> float:
+    return float(mask.mean()) if len(mask) else float("nan")
+
+
+def _roc(scores: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """FPR and TPR as the threshold sweeps over the scores; AUC by the trapezoid rule."""
+    if truth.all() or not truth.any():
+        return np.array([0.0, 1.0]), np.array([0.0, 1.0]), float("nan")
+    order = np.argsort(-scores, kind="stable")
+    t = truth[order]
+    tpr = np.r_[0.0, np.cumsum(t) / t.sum()]
+    fpr = np.r_[0.0, np.cumsum(~t) / (~t).sum()]
+    return fpr, tpr, float(np.trapezoid(tpr, fpr))
+
+
+@dataclass(frozen=True)
+class CampaignReport:
+    """Tables and curves of one campaign file."""
+
+    overview: Summary
+    directions: Summary
+    by_condition: Summary
+    roc: dict[str, tuple[np.ndarray, np.ndarray, float]]
+    n_cases: int
+    n_errors: int
+
+    def as_text(self) -> str:
+        return "\n\n".join(
+            s.as_text() for s in (self.overview, self.directions, self.by_condition)
+        )
+
+    def plot(self):
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(5, 4.5))
+        for method, (fpr, tpr, auc) in self.roc.items():
+            ax.plot(fpr, tpr, lw=1.5, label=f"{method.upper()} (AUC {auc:.3f})")
+        ax.plot([0, 1], [0, 1], color="0.6", lw=0.8, ls=":")
+        ax.set_xlabel("false-alarm rate [-]")
+        ax.set_ylabel("detection rate [-]")
+        ax.set_title("Channel-level ROC over the decision threshold", fontsize=10)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        return fig
+
+    def as_html(self) -> str:
+        buf = io.BytesIO()
+        self.plot().savefig(buf, format="png", dpi=100)
+        img = base64.b64encode(buf.getvalue()).decode("ascii")
+        body = "".join(s.as_html() for s in (self.overview, self.directions, self.by_condition))
+        return (
+            "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
+            "<title>mpmkit campaign report</title><style>body{font-family:system-ui,sans-serif;"
+            "max-width:1000px;margin:2em auto}table{border-collapse:collapse;margin:1em 0}"
+            "td,th{border:1px solid #ccc;padding:.2em .5em}caption{font-weight:600;"
+            "text-align:left}</style></head><body><h1>Monte Carlo campaign</h1>"
+            f"<p>{self.n_cases} cases, {self.n_errors} with errors.</p>{body}"
+            f"<img alt='ROC curves' src='data:image/png;base64,{img}'>"
+            f"<p>{html.escape(_SCORE_NOTE)}</p>"
+            "</body></html>"
+        )
+
+
+def campaign_report(df: pd.DataFrame) -> CampaignReport:
+    """Per method: detection, false-alarm, inconclusive and isolation rates, direction
+    accuracy per parameter (PMR), ROC over the decision threshold, and the same against
+    data length and noise."""
+    if df.empty:
+        raise ValueError("the campaign file has no rows")
+    n_cases = df["key"].nunique()
+    n_err = int(df.loc[df["error"].notna(), "key"].nunique())
+    long = _long(df)
+    rows = []
+    roc = {}
+    for method, g in long.groupby("method", sort=False):
+        pos = g["truth_mismatch"] == "yes"
+        yes = g["mismatch"] == "yes"
+        # isolation: the flagged set of channels equals the truly mismatched set
+        per_case = g.groupby("key").apply(
+            lambda c: bool(((c["mismatch"] == "yes") == (c["truth_mismatch"] == "yes")).all()),
+            include_groups=False,
+        )
+        rows.append(
+            (
+                method.upper(),
+                f"{_rate(yes[pos]):.3f}",
+                f"{_rate(yes[~pos]):.3f}",
+                f"{_rate(g['mismatch'][pos] == 'inconclusive'):.3f}",
+                f"{per_case.mean():.3f}",
+                f"{int(pos.sum())} / {int((~pos).sum())}",
+            )
+        )
+        roc[method] = _roc(g["score"].fillna(0).to_numpy(float), pos.to_numpy())
+    overview = Summary(
+        title="Channel-level rates per method",
+        header=(
+            "method",
+            "detection",
+            "false alarm",
+            "inconclusive (true yes)",
+            "isolation (case)",
+            "channels yes / no",
+        ),
+        rows=tuple(rows),
+        notes=(
+            "detection: share of truly mismatched channels said 'yes'; false alarm: share of "
+            "exact channels said 'yes'; isolation: share of cases whose flagged set equals "
+            "the true set.",
+            "AUC of the ROC: " + ", ".join(f"{m.upper()} {v[2]:.3f}" for m, v in roc.items()),
+        ),
+    )
+    drows = []
+    pmr = long[long["method"] == "pmr"]
+    for part in PARTS:
+        if pmr.empty or f"truth_{part}" not in pmr:
+            continue
+        t = pmr[f"truth_{part}"]
+        has_dir = t.notna() & (t != "none")
+        v = pmr[part]
+        wrong = (v != t) & (v != "inconclusive") & (v != "none")
+        drows.append(
+            (
+                part,
+                str(int(has_dir.sum())),
+                f"{_rate(v[has_dir] == t[has_dir]):.3f}",
+                f"{_rate(wrong[has_dir]):.3f}",
+                f"{_rate(v[has_dir] == 'inconclusive'):.3f}",
+                f"{_rate(v[t == 'none'] == 'none'):.3f}",
+            )
+        )
+    directions = Summary(
+        title="PMR direction accuracy per parameter kind",
+        header=(
+            "parameter",
+            "channels with a change",
+            "right direction",
+            "wrong direction",
+            "inconclusive",
+            "'none' right when unchanged",
+        ),
+        rows=tuple(drows),
+    )
+    crows = []
+    for (method, hours, noise), g in long.groupby(["method", "hours", "noise"], sort=True):
+        pos = g["truth_mismatch"] == "yes"
+        yes = g["mismatch"] == "yes"
+        crows.append(
+            (
+                method.upper(),
+                f"{hours:g}",
+                noise,
+                str(g["key"].nunique()),
+                f"{_rate(yes[pos]):.3f}",
+                f"{_rate(yes[~pos]):.3f}",
+            )
+        )
+    by_condition = Summary(
+        title="Rates against data length and noise",
+        header=("method", "length", "noise", "cases", "detection", "false alarm"),
+        rows=tuple(crows),
+    )
+    return CampaignReport(overview, directions, by_condition, roc, n_cases, n_err)

@@ -1,0 +1,113 @@
+"""One campaign case: simulate, diagnose by both methods, and flatten into table rows."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+import traceback
+import warnings
+
+from mpmkit.campaign._draw import CaseSpec, truth_of
+from mpmkit.detection import estimate_pmr, partial_correlation
+from mpmkit.models import mill
+from mpmkit.simulation import Excitation, simulate
+
+__all__ = ["METHODS", "case_key", "run_case"]
+
+METHODS = ("pmr", "pcc")
+_Z95 = 1.959963984540054
+
+
+def case_key(spec: CaseSpec) -> str:
+    return f"{spec.seed}|{spec.case}|{spec.hours:g}|{spec.noise_label}"
+
+
+def _base(spec: CaseSpec, method: str) -> dict:
+    return {
+        "key": case_key(spec),
+        "case": spec.case,
+        "seed": spec.seed,
+        "hours": spec.hours,
+        "noise": spec.noise_label,
+        "null_case": spec.null,
+        "scenario": json.dumps([c.__dict__ for c in spec.scenario.channels]),
+        "method": method,
+        "error": None,
+    }
+
+
+def _wald(v: dict, key: str, null: float) -> float:
+    est, (lo, hi) = v.get(key), v["ci"]
+    if est is None or lo is None or hi is None or hi <= lo:
+        return 0.0
+    return abs(est - null) / ((hi - lo) / (2 * _Z95))
+
+
+def _pmr_fields(ch: dict) -> dict:
+    dyn_key = "plant_pole" if ch["integrating"] else "time_constant_ratio"
+    score = max(
+        _wald(ch["gain"], "ratio", 1.0),
+        0.0 if ch["integrating"] else _wald(ch["dynamics"], dyn_key, 1.0),
+        _wald(ch["delay"], "difference", 0.0),
+    )
+    return {
+        "mismatch": ch["mismatch"],
+        "gain": ch["gain"]["verdict"],
+        "dynamics": ch["dynamics"]["verdict"],
+        "delay": ch["delay"]["verdict"],
+        "gain_ratio": ch["gain"]["ratio"],
+        "dynamics_estimate": ch["dynamics"][dyn_key],
+        "delay_difference": ch["delay"]["difference"],
+        "score": score if math.isfinite(score) else 0.0,
+    }
+
+
+def _pcc_fields(ch: dict) -> dict:
+    band = ch["significance_band"]
+    mean = ch["average_partial_correlation"]
+    return {
+        "mismatch": ch["mismatch"],
+        "mismatch_paper_rule": ch["mismatch_paper_rule"],
+        "average_partial_correlation": mean,
+        "score": abs(mean) * _Z95 / band if band > 0 else 0.0,
+    }
+
+
+def run_case(spec: CaseSpec) -> list[dict]:
+    """Rows (one per method) for one case; an exception becomes the rows' ``error``."""
+    model = mill()
+    rows = []
+    try:
+        truth = truth_of(spec, model)
+    except Exception as exc:  # pragma: no cover - a broken scenario
+        return [{**_base(spec, m), "error": f"{type(exc).__name__}: {exc}"} for m in METHODS]
+    noise = dict(spec.noise) or None
+    for method in METHODS:
+        row = _base(spec, method)
+        t0 = time.perf_counter()
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                if method == "pmr":
+                    rec = simulate(model, spec.scenario, "dither", spec.hours, spec.seed, noise)
+                    channels = estimate_pmr(rec).channels()
+                    fields = _pmr_fields
+                else:
+                    rec = simulate(
+                        model, spec.scenario, Excitation.step(), spec.hours, spec.seed, noise
+                    )
+                    channels = partial_correlation(rec).channels()
+                    fields = _pcc_fields
+            for ch in channels:
+                name = f"{ch['output']}/{ch['input']}"
+                for k, v in truth[(ch["output"], ch["input"])].items():
+                    row[f"{name}.truth_{k}"] = v
+                for k, v in fields(ch).items():
+                    row[f"{name}.{k}"] = v
+        except Exception as exc:
+            row["error"] = f"{type(exc).__name__}: {exc}"
+            row["traceback"] = traceback.format_exc(limit=3)
+        row["wall_s"] = time.perf_counter() - t0
+        rows.append(row)
+    return rows

@@ -1,0 +1,169 @@
+"""Campaigns: the same rows locally and on a real Dask cluster, resume, errors recorded."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mpmkit.campaign import (
+    campaign_report,
+    draw_case,
+    read_campaign,
+    run_campaign,
+    run_case,
+    truth_of,
+)
+from mpmkit.campaign._campaign import _write_part
+from mpmkit.simulation import ChannelMismatch, Scenario
+
+VOLATILE = ["wall_s", "traceback"]
+
+
+def comparable(df):
+    return (
+        df.drop(columns=[c for c in VOLATILE if c in df])
+        .sort_values(["key", "method"])
+        .reset_index(drop=True)
+    )
+
+
+def test_drawn_cases_are_reproducible_and_within_the_uncertainty():
+    a = [draw_case(k, 5, 12.0, None) for k in range(30)]
+    b = [draw_case(k, 5, 12.0, None) for k in range(30)]
+    assert a == b
+    assert 0 < sum(c.null for c in a) < 15
+    for c in a:
+        for ch in c.scenario.channels:
+            assert 0.2 - 1e-12 <= ch.gain <= 2.0 and ch.delay >= 0.2 - 1e-12
+
+
+def test_truth_follows_the_analytic_ratios(mill):
+    spec = draw_case(0, 0, 12.0, None)
+    spec = type(spec)(
+        0,
+        1,
+        12.0,
+        (),
+        Scenario(
+            "t",
+            (
+                ChannelMismatch("PSE", "CFF", gain=1.3, pole=1.0 / 0.8, delay=1.2),
+                ChannelMismatch("JT", "SFW", gain=0.9, pole=2.0),
+            ),
+        ),
+    )
+    t = truth_of(spec, mill)
+    # PSE/CFF: K ratio = 1.3 × 0.8 = 1.04 (higher), τ ratio 0.8 (faster), θ longer
+    assert t[("PSE", "CFF")] == {
+        "mismatch": "yes",
+        "gain": "higher",
+        "dynamics": "faster",
+        "delay": "longer",
+    }
+    # integrating channel: the pole change is invisible, the integrator gain is lower
+    assert t[("JT", "SFW")] == {
+        "mismatch": "yes",
+        "gain": "lower",
+        "dynamics": None,
+        "delay": "none",
+    }
+    assert t[("SLEV", "MFO")]["mismatch"] == "no"
+
+
+@pytest.fixture(scope="module")
+def local_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("local") / "c.parquet"
+    return run_campaign(3, seed=11, out=out, hours=(12.0,), workers=2, progress=False)
+
+
+def test_dask_local_cluster_gives_the_same_rows_as_the_local_pool(local_run, tmp_path):
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        with Client(cluster) as client:
+            dask_rows = run_campaign(
+                3,
+                seed=11,
+                out=tmp_path / "d.parquet",
+                hours=(12.0,),
+                scheduler=client,
+                progress=False,
+            )
+    assert len(dask_rows) == 6
+    pd.testing.assert_frame_equal(comparable(dask_rows), comparable(local_run))
+
+
+def test_resume_skips_finished_cases_and_keeps_their_rows(tmp_path):
+    out = tmp_path / "r.parquet"
+    first = run_campaign(2, seed=3, out=out, hours=(12.0,), workers=1, progress=False)
+    second = run_campaign(3, seed=3, out=out, hours=(12.0,), workers=1, progress=False)
+    assert second["key"].nunique() == 3
+    kept = second[second["key"].isin(first["key"])].sort_values(["key", "method"])
+    np.testing.assert_array_equal(
+        kept["wall_s"].to_numpy(), first.sort_values(["key", "method"])["wall_s"].to_numpy()
+    )
+
+
+def test_an_interrupted_run_loses_nothing_written(tmp_path):
+    out = tmp_path / "i.parquet"
+    spec = draw_case(0, 9, 12.0, None)
+    rows = run_case(spec)
+    _write_part(out, rows)  # as if the run had been killed after its first case
+    assert len(read_campaign(out)) == 2 and not out.exists()
+    df = run_campaign(2, seed=9, out=out, hours=(12.0,), workers=1, progress=False)
+    again = df[df["case"] == 0].sort_values("method")
+    np.testing.assert_array_equal(
+        again["wall_s"].to_numpy(), pd.DataFrame(rows).sort_values("method")["wall_s"].to_numpy()
+    )
+    assert out.exists() and not (tmp_path / "i.parquet.parts").exists()
+
+
+def test_a_failing_case_is_recorded_and_the_campaign_goes_on(tmp_path):
+    # case 0 runs 0.3 h: too little data for either method; case 1 is fine
+    df = run_campaign(
+        2, seed=4, out=tmp_path / "e.parquet", hours=(0.3, 12.0), workers=2, progress=False
+    )
+    bad = df[df["case"] == 0]
+    good = df[df["case"] == 1]
+    assert bad["error"].str.contains("too little data").all()
+    assert good["error"].isna().all()
+    rep = campaign_report(df)
+    assert rep.n_errors == 1 and rep.n_cases == 2
+
+
+def _synthetic():
+    """Two cases, one channel each: PMR right on both, PCC a miss and a false alarm."""
+    rows = []
+    for key, truth in (("a", "yes"), ("b", "no")):
+        for method, said in (("pmr", truth), ("pcc", "no" if truth == "yes" else "yes")):
+            rows.append(
+                {
+                    "key": key,
+                    "case": 0 if key == "a" else 1,
+                    "hours": 12.0,
+                    "noise": "none",
+                    "method": method,
+                    "error": None,
+                    "X/U.truth_mismatch": truth,
+                    "X/U.truth_gain": "higher" if truth == "yes" else "none",
+                    "X/U.truth_dynamics": "none",
+                    "X/U.truth_delay": "none",
+                    "X/U.mismatch": said,
+                    "X/U.gain": "higher" if said == "yes" else "none",
+                    "X/U.dynamics": "none",
+                    "X/U.delay": "none",
+                    "X/U.score": 5.0 if said == "yes" else 0.1,
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def test_report_rates_on_a_campaign_with_known_answers():
+    rep = campaign_report(_synthetic())
+    rows = {r[0]: r for r in rep.overview.rows}
+    assert rows["PMR"][1:5] == ("1.000", "0.000", "0.000", "1.000")
+    assert rows["PCC"][1:5] == ("0.000", "1.000", "0.000", "0.000")
+    assert rep.roc["pmr"][2] == pytest.approx(1.0)
+    assert rep.roc["pcc"][2] == pytest.approx(0.0)
+    assert "<img" in rep.as_html()

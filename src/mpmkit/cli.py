@@ -389,9 +389,7 @@ def build_parser() -> argparse.ArgumentParser:
     camp.add_argument(
         "--workers", type=int, default=None, help="local processes (default: all cores)"
     )
-    camp.add_argument(
-        "--scheduler", default=None, help="Dask scheduler address (tcp://host:port)"
-    )
+    camp.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:port)")
     camp.add_argument("--html", default=None, help="with 'report': write the report as HTML")
     camp.add_argument("--out", default=None, help="results, .parquet (resumable)")
     camp.add_argument("--quiet", action="store_true", help="no progress bar")

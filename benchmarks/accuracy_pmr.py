@@ -18,18 +18,13 @@ from concurrent.futures import ProcessPoolExecutor
 
 import mpmkit
 from mpmkit.detection import estimate_pmr
+from mpmkit.simulation import load_scenario
 
 NOISE = {"none": None, "realistic": {"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}}
+# SPEC §3: what the data can show, plant relative to model (None: not visible)
 TRUTH = {
-    ("PSE", "CFF"): ("higher", "faster", "longer"),
-    ("PSE", "MFO"): ("higher", "none", "none"),
-    ("PSE", "SFW"): ("higher", "faster", "none"),
-    ("JT", "CFF"): ("lower", None, "none"),
-    ("JT", "MFO"): ("lower", None, "none"),
-    ("JT", "SFW"): ("lower", None, "none"),
-    ("SLEV", "CFF"): ("none", "none", "none"),
-    ("SLEV", "MFO"): ("none", "none", "none"),
-    ("SLEV", "SFW"): ("none", "none", "none"),
+    k: (v["gain"], v["dynamics"], v["delay"])
+    for k, v in load_scenario("paper").visible_truth(mpmkit.mill()).items()
 }
 
 

@@ -86,32 +86,5 @@ def draw_case(
 
 
 def truth_of(spec: CaseSpec, model) -> dict[tuple[str, str], dict[str, str | None]]:
-    """What the data can show per channel: gain/dynamics/delay direction or None (invisible).
-
-    Gain: static-gain ratio (integrator gain for integrating channels); dynamics: τ ratio
-    (pole changes of integrating channels cannot be seen: None); delay: θ difference.
-    """
-    plant = spec.scenario.plant(model)
-    out: dict[tuple[str, str], dict[str, str | None]] = {}
-    for i, j, e in model.G:
-        if e is None:
-            continue
-        p = plant.G[i, j]
-        integrating = e.alpha < 1e-3
-        g = p.k / e.k if integrating else p.static_gain / e.static_gain
-        gain = "none" if abs(g - 1) < 1e-12 else ("higher" if g > 1 else "lower")
-        if integrating:
-            dyn = None if p.alpha != e.alpha else "none"
-        else:
-            t = e.alpha / p.alpha
-            dyn = "none" if abs(t - 1) < 1e-12 else ("slower" if t > 1 else "faster")
-        d = p.theta - e.theta
-        delay = "none" if abs(d) < 1e-12 else ("longer" if d > 0 else "shorter")
-        mism = "yes" if any(v not in (None, "none") for v in (gain, dyn, delay)) else "no"
-        out[(model.outputs[i].name, model.inputs[j].name)] = {
-            "mismatch": mism,
-            "gain": gain,
-            "dynamics": dyn,
-            "delay": delay,
-        }
-    return out
+    """What the data of this case can show per channel (`Scenario.visible_truth`)."""
+    return spec.scenario.visible_truth(model)

@@ -79,7 +79,7 @@ class ModelSpec:
     source: str = ""
 
 
-def _line(text: str, table: str | None, index: int, key: str) -> int | None:
+def toml_line(text: str, table: str | None, index: int, key: str) -> int | None:
     """1-based line of ``key`` inside the ``index``-th ``[[table]]`` (top level if None)."""
     lines = text.splitlines()
     if table is None:
@@ -110,7 +110,8 @@ def _line(text: str, table: str | None, index: int, key: str) -> int | None:
 def _number(path: Path, text: str, table: str, index: int, key: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise ModelError(
-            f"{path}:{_line(text, table, index, key)}: {key} = {value!r} is not a finite number"
+            f"{path}:{toml_line(text, table, index, key)}: "
+            f"{key} = {value!r} is not a finite number"
         )
     return float(value)
 
@@ -119,7 +120,7 @@ def _element(path: Path, text: str, n: int, t: dict) -> Element:
     def num(key: str) -> float:
         return _number(path, text, "element", n, key, t[key])
 
-    where = f"{path}:{_line(text, 'element', n, 'output')}"
+    where = f"{path}:{toml_line(text, 'element', n, 'output')}"
     try:
         if "gain" in t or "time_constant" in t:
             for bad in ("k", "alpha", "integrator"):
@@ -164,7 +165,7 @@ def load_model(spec: str | Path) -> ModelSpec:
     for key in doc:
         if key not in _TOP:
             raise ModelError(
-                f"{path}:{_line(text, None, 0, key) or '?'}: unknown key {key!r} "
+                f"{path}:{toml_line(text, None, 0, key) or '?'}: unknown key {key!r} "
                 f"(allowed: {', '.join(_TOP)})"
             )
     for key in ("input", "output", "element"):
@@ -177,13 +178,13 @@ def load_model(spec: str | Path) -> ModelSpec:
             for key in t:
                 if key not in _VAR:
                     raise ModelError(
-                        f"{path}:{_line(text, kind, n, key)}: unknown key {key!r} in {kind} "
+                        f"{path}:{toml_line(text, kind, n, key)}: unknown key {key!r} in {kind} "
                         f"{n + 1} (allowed: {', '.join(_VAR)})"
                     )
             for key in ("name", "op", "low", "high"):
                 if key not in t:
                     raise ModelError(
-                        f"{path}:{_line(text, kind, n, 'name')}: {kind} {n + 1} needs {key}"
+                        f"{path}:{toml_line(text, kind, n, 'name')}: {kind} {n + 1} needs {key}"
                     )
             try:
                 out.append(
@@ -199,7 +200,7 @@ def load_model(spec: str | Path) -> ModelSpec:
             except ModelError as exc:
                 if str(exc).startswith(str(path)):
                     raise
-                raise ModelError(f"{path}:{_line(text, kind, n, 'name')}: {exc}") from None
+                raise ModelError(f"{path}:{toml_line(text, kind, n, 'name')}: {exc}") from None
         return tuple(out)
 
     inputs, outputs = variables("input"), variables("output")
@@ -210,19 +211,19 @@ def load_model(spec: str | Path) -> ModelSpec:
         for key in t:
             if key not in _ELEM:
                 raise ModelError(
-                    f"{path}:{_line(text, 'element', n, key)}: unknown key {key!r} in element "
+                    f"{path}:{toml_line(text, 'element', n, key)}: unknown key {key!r} in element "
                     f"{n + 1} (allowed: {', '.join(_ELEM)})"
                 )
         for key, names in (("output", out_names), ("input", in_names)):
             if t.get(key) not in names:
                 raise ModelError(
-                    f"{path}:{_line(text, 'element', n, key)}: element {n + 1}: {key} "
+                    f"{path}:{toml_line(text, 'element', n, key)}: element {n + 1}: {key} "
                     f"{t.get(key)!r} is not one of {', '.join(names)}"
                 )
         i, j = out_names.index(t["output"]), in_names.index(t["input"])
         if rows[i][j] is not None:
             raise ModelError(
-                f"{path}:{_line(text, 'element', n, 'output')}: element {t['output']}/"
+                f"{path}:{toml_line(text, 'element', n, 'output')}: element {t['output']}/"
                 f"{t['input']} is given twice"
             )
         rows[i][j] = _element(path, text, n, t)
@@ -234,19 +235,21 @@ def load_model(spec: str | Path) -> ModelSpec:
         raise ModelError(f"{path}: needs sample_time (in {time_unit})")
     st = _number(path, text, None, 0, "sample_time", sample_time)  # type: ignore[arg-type]
     if st <= 0:
-        raise ModelError(f"{path}:{_line(text, None, 0, 'sample_time')}: sample_time must be > 0")
+        raise ModelError(
+            f"{path}:{toml_line(text, None, 0, 'sample_time')}: sample_time must be > 0"
+        )
     mpc = dict(doc.get("mpc", {}))
     for key in mpc:
         if key not in _MPC:
             raise ModelError(
-                f"{path}:{_line(text, 'mpc', 0, key)}: unknown key {key!r} in [mpc] "
+                f"{path}:{toml_line(text, 'mpc', 0, key)}: unknown key {key!r} in [mpc] "
                 f"(allowed: {', '.join(_MPC)})"
             )
     columns = {str(k): str(v) for k, v in dict(doc.get("columns", {})).items()}
     for tag, name in columns.items():
         if name not in in_names + out_names and not name.endswith("_SP"):
             raise ModelError(
-                f"{path}:{_line(text, 'columns', 0, tag)}: column {tag!r} maps to {name!r}, "
+                f"{path}:{toml_line(text, 'columns', 0, tag)}: column {tag!r} maps to {name!r}, "
                 "which is not a variable of the model"
             )
     model = ProcessModel(

@@ -37,19 +37,6 @@ from mpmkit.simulation import DEFAULT_DITHER, DEFAULT_HOURS, Excitation, load_sc
 
 __all__ = ["CaseStudy", "reproduce", "table4"]
 
-#: SPEC §3 truth per channel: (gain, dynamics, delay); None = not visible in data.
-TRUTH = {
-    ("PSE", "CFF"): ("higher", "faster", "longer"),
-    ("PSE", "MFO"): ("higher", "none", "none"),
-    ("PSE", "SFW"): ("higher", "faster", "none"),
-    ("JT", "CFF"): ("lower", None, "none"),
-    ("JT", "MFO"): ("lower", None, "none"),
-    ("JT", "SFW"): ("lower", None, "none"),
-    ("SLEV", "CFF"): ("none", "none", "none"),
-    ("SLEV", "MFO"): ("none", "none", "none"),
-    ("SLEV", "SFW"): ("none", "none", "none"),
-}
-
 LOW_BAND = (0.0, 2.0)  # rad/h, for the "initial slope" of M(ω) (paper Table 4, step 2)
 HIGH_BAND = (10.0, 300.0)  # rad/h, for the slope of ΔP(ω) (paper Table 4, step 3)
 
@@ -64,6 +51,7 @@ class CaseStudy:
     table4: dict
     files: dict[str, Path]
     settings: dict
+    truth: dict = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
 
     @property
@@ -275,7 +263,8 @@ def reproduce(
     pcc.to_pandas().to_csv(files["pcc csv"], index=False)
     timings[name] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_all
-    case = CaseStudy(out, pmr, pcc, t4, files, settings, timings)
+    truth_table = scenario.visible_truth(model)
+    case = CaseStudy(out, pmr, pcc, t4, files, settings, truth_table, timings)
     files["report"] = out / "report.html"
     files["report"].write_text(render_report(case, figures=files), encoding="utf-8")
     return case

@@ -72,8 +72,7 @@ def _verdict_cls(v: str) -> str:
 
 
 def _diagnosis_table(case) -> str:
-    from mpmkit.report._case_study import TRUTH
-
+    truth = case.truth
     pcc = {(c["output"], c["input"]): c for c in case.pcc.channels()}
     head = (
         "<tr><th rowspan=2>channel</th><th rowspan=2>truth (SPEC §3)<br>gain / dynamics / delay"
@@ -87,7 +86,8 @@ def _diagnosis_table(case) -> str:
     rows = []
     for c in case.pmr.channels():
         key = (c["output"], c["input"])
-        want = TRUTH.get(key, (None, None, None))
+        t = truth.get(key, {})
+        want = tuple(t.get(p) for p in ("gain", "dynamics", "delay"))
         cells = [_cell(f"{key[0]}/{key[1]}"), _cell(" / ".join(w or "not visible" for w in want))]
         flag = "yes" if any(w not in (None, "none") for w in want) else "no"
         cls = _verdict_cls(c["mismatch"]) + (

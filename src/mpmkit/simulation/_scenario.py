@@ -11,6 +11,7 @@ import numpy as np
 
 from mpmkit.errors import ScenarioError
 from mpmkit.models import Element, ProcessModel
+from mpmkit.models._file import toml_line
 
 __all__ = [
     "BUILTIN_SCENARIOS",
@@ -121,6 +122,41 @@ class Scenario:
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.where(mod != 0, plant / np.where(mod != 0, mod, 1), np.nan)
 
+    def visible_truth(self, model: ProcessModel) -> dict[tuple[str, str], dict]:
+        """What data can show per channel, plant relative to model (SPEC §3 table).
+
+        ``gain``: direction of the static-gain ratio (integrator gain for channels whose
+        model pole is below 1e-3 per time unit); ``dynamics``: of the time-constant ratio,
+        None where an integrating channel's pole moves (no finite record can see it);
+        ``delay``: of θ_p − θ_m; ``mismatch``: ``yes`` when any is a direction.
+        """
+        plant = self.plant(model)
+        out: dict[tuple[str, str], dict] = {}
+        for i, j, e in model.G:
+            if e is None:
+                continue
+            p = plant.G[i, j]
+            integrating = e.alpha < 1e-3
+            g = p.k / e.k if integrating else p.static_gain / e.static_gain
+            gain = "none" if abs(g - 1) < 1e-12 else ("higher" if g > 1 else "lower")
+            if g < 0:
+                gain = "inverted"
+            if integrating:
+                dyn = None if p.alpha != e.alpha else "none"
+            else:
+                t = e.alpha / p.alpha
+                dyn = "none" if abs(t - 1) < 1e-12 else ("slower" if t > 1 else "faster")
+            d = p.theta - e.theta
+            delay = "none" if abs(d) < 1e-12 else ("longer" if d > 0 else "shorter")
+            mism = "yes" if any(v not in (None, "none") for v in (gain, dyn, delay)) else "no"
+            out[(model.outputs[i].name, model.inputs[j].name)] = {
+                "mismatch": mism,
+                "gain": gain,
+                "dynamics": dyn,
+                "delay": delay,
+            }
+        return out
+
     def to_toml(self) -> str:
         lines = [f'name = "{self.name}"']
         if self.description:
@@ -181,18 +217,7 @@ def scenario_from_meta(meta: dict) -> Scenario | None:
 
 def _line_of(text: str, block: int | None, key: str) -> int | None:
     """1-based line of ``key`` in the ``block``-th [[channel]] table (or top level)."""
-    lines = text.splitlines()
-    headers = [n for n, ln in enumerate(lines) if ln.strip().startswith("[[channel]]")]
-    if block is None:
-        start, stop = 0, headers[0] if headers else len(lines)
-    else:
-        start = headers[block]
-        stop = headers[block + 1] if block + 1 < len(headers) else len(lines)
-    for n in range(start, stop):
-        stripped = lines[n].strip()
-        if stripped.split("=")[0].strip().strip('"') == key:
-            return n + 1
-    return start + 1 if block is not None else None
+    return toml_line(text, None if block is None else "channel", block or 0, key)
 
 
 def load_scenario(spec: str | Path) -> Scenario:

@@ -88,11 +88,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         excitation = mpmkit.Excitation.step()
     else:
         sigma = _parse_sigmas(args.dither, "--dither") if args.dither else None
-        excitation = (
-            mpmkit.Excitation(kind=args.excitation, sigma=sigma)
-            if sigma is not None
-            else mpmkit.Excitation(kind=args.excitation)
-        )
+        excitation = mpmkit.Excitation(kind=args.excitation, sigma=sigma)
     disturbances = [mpmkit.Disturbance.parse(d) for d in args.disturbance]
     progress = sys.stderr.isatty() if args.progress is None else args.progress
     rec = mpmkit.simulate(
@@ -303,7 +299,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--hours",
         type=float,
         default=None,
-        help="run length, model time unit (default: 60 for dither/prbs, 10 for step)",
+        help="run length, model time unit (default: 21600 samples of dither or PRBS, "
+        "3600 for a step: 60 h and 10 h for the mill)",
     )
     sim.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     sim.add_argument(
@@ -314,7 +311,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--dither",
         default="",
-        help="dither σ per CV, model units (default PSE=0.001,JT=0.001,SLEV=0.1)",
+        help="dither σ per CV, model units (mill default PSE=0.001,JT=0.001,SLEV=0.1; "
+        "other models 0.5 %% of each CV range)",
     )
     sim.add_argument(
         "--disturbance",

@@ -7,9 +7,9 @@ import io
 import math
 from dataclasses import dataclass, field
 
-__all__ = ["Summary", "comparison_summary", "pmr_summary"]
+from mpmkit.data import TIME_UNITS
 
-_SECONDS_PER = {"s": 1.0, "min": 60.0, "h": 3600.0, "d": 86400.0}
+__all__ = ["Summary", "comparison_summary", "pmr_summary"]
 
 
 @dataclass(frozen=True)
@@ -70,7 +70,7 @@ def _cell(d: dict, key: str, scale: float = 1.0, fmt: str = ".3f") -> str:
 def pmr_summary(result) -> Summary:
     """The channel table of a `PMRResult`: verdict, estimate and CI per parameter."""
     unit = result.model.time_unit
-    to_s = _SECONDS_PER.get(unit)
+    to_s = TIME_UNITS.get(unit)
     delay_head = "delay Δθ [s]" if to_s else f"delay Δθ [{unit}]"
     conf = f"{result.settings.tolerances.confidence:.0%}"
     rows = []

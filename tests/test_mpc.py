@@ -54,7 +54,7 @@ def test_rate_bounds_hold(mill):
 
 def test_solver_failure_is_reported(mill):
     mpc = MPC(mill)
-    mpc._solver.settings = {"iter_limit": 1}
+    mpc.solver.settings = {"iter_limit": 1}
     with pytest.raises(SolverError, match="exit flag"):
         mpc.solve(np.zeros(mpc.nx), np.zeros(3), np.zeros(3), np.array([0.0, 0.05, 0.0]))
 

@@ -120,6 +120,9 @@ class MPC:
     H : (nU, nU) Hessian of the condensed QP.
     Theta : (N_P·ny, N_C·nu) dynamic matrix of step-response coefficients.
     P : (N_P·ny, nx + nu + ny) map from (x̂, u_{k−1}, d̂) to the predicted free response p.
+    output_scale : (N_P·ny,) 1/range scaling of the soft CV-limit rows.
+    rate_bounds : (N_C·nu,) largest |Δu| per move, or None.
+    solver : the daqp workspace, set up once and warm-started by every solve.
     """
 
     model: ProcessModel
@@ -164,24 +167,24 @@ class MPC:
         if t.soft_constraints:
             blocks.append(Theta * scale_y[:, None])
         self.A_con = np.vstack(blocks)
-        self._scale_y = scale_y
+        self.output_scale = scale_y
         if t.rate_limits is not None:
             rl = np.asarray(t.rate_limits, dtype=float)
             if rl.shape != (nu,) or np.any(rl <= 0):
                 raise ModelError(f"rate_limits needs {nu} positive values")
-            self._rate = np.tile(rl, Nc)
+            self.rate_bounds = np.tile(rl, Nc)
         else:
-            self._rate = None
-        n_simple = 0 if self._rate is None else Nc * nu
+            self.rate_bounds = None
+        n_simple = 0 if self.rate_bounds is None else Nc * nu
         n_rows = self.A_con.shape[0]
         self.sense = np.zeros(n_simple + n_rows, dtype=np.int32)
         if t.soft_constraints:
             self.sense[n_simple + Nc * nu :] = _SOFT
         self._n_simple = n_simple
         self._Nc = Nc
-        self._solver = daqp.Model()
+        self.solver = daqp.Model()
         lo, hi = self.bounds(np.zeros(nu), np.zeros(Np * ny))
-        flag, _ = self._solver.setup(self.H, np.zeros(Nc * nu), self.A_con, hi, lo, self.sense)
+        flag, _ = self.solver.setup(self.H, np.zeros(Nc * nu), self.A_con, hi, lo, self.sense)
         if flag < 0:
             raise SolverError(f"daqp setup failed with exit flag {flag}")
 
@@ -202,11 +205,11 @@ class MPC:
         hi = [np.tile(self.u_high - u_prev, self._Nc)]
         if self.tuning.soft_constraints:
             n = p.size // self.ny
-            lo.append((np.tile(self.y_low, n) - p) * self._scale_y)
-            hi.append((np.tile(self.y_high, n) - p) * self._scale_y)
-        if self._rate is not None:
-            lo.insert(0, -self._rate)
-            hi.insert(0, self._rate)
+            lo.append((np.tile(self.y_low, n) - p) * self.output_scale)
+            hi.append((np.tile(self.y_high, n) - p) * self.output_scale)
+        if self.rate_bounds is not None:
+            lo.insert(0, -self.rate_bounds)
+            hi.insert(0, self.rate_bounds)
         return np.concatenate(lo), np.concatenate(hi)
 
     def unconstrained(self, f: np.ndarray) -> np.ndarray:
@@ -231,8 +234,8 @@ class MPC:
         self, f: np.ndarray, lo: np.ndarray, hi: np.ndarray, step: int = -1
     ) -> QPSolution:
         """Update daqp's warm workspace with ``f`` and bounds, and solve."""
-        self._solver.update(f=f, bupper=hi, blower=lo)
-        x, _, flag, info = self._solver.solve()
+        self.solver.update(f=f, bupper=hi, blower=lo)
+        x, _, flag, info = self.solver.solve()
         if flag <= 0:
             raise SolverError(
                 f"daqp failed at control step {step}: {_EXIT_MEANING.get(flag, flag)} "

@@ -106,9 +106,9 @@ def simulate(
     for d in disturbances:
         v[:, model.output_index(d.cv)] += d.signal(t)
 
-    # Fold plant, model and the QP into two matrices built once. The loop state is
-    # s = [x_p, x̂, u_prev]; one product M @ s gives f (less its per-step known part), the
-    # plant output and the parts of the bounds that move, and s⁺ = A_s s + B_s Δu.
+    # Fold plant, model and the QP into one matrix built once. The loop state is
+    # s = [x_p, x̂, u_prev]; M @ s gives f (less its per-step known part), the plant output
+    # and the parts of the bounds that move; s⁺ = A_s s + B_s Δu.
     npx, nmx = ssp.n_states, ssm.n_states
     ns = npx + nmx + nu
     Px, Pu, Pd = np.split(mpc.P, [nmx, nmx + nu], axis=1)
@@ -116,31 +116,21 @@ def simulate(
     P_s = np.hstack([Pd @ ssp.C, Px - Pd @ ssm.C, Pu])
     Nc, Np = tuning.control_horizon, tuning.horizon
     n_du = Nc * nu
-    soft = tuning.soft_constraints
     tile_u = np.hstack([np.zeros((n_du, npx + nmx)), np.tile(np.eye(nu), (Nc, 1))])
     rows = [mpc.Fp @ P_s, np.hstack([ssp.C, np.zeros((ny, nmx + nu))]), tile_u]
-    c_lo = [np.tile(mpc.u_low, Nc)]
-    c_hi = [np.tile(mpc.u_high, Nc)]
     pv = v @ Pd.T  # measurement part of p, all steps at once
-    if soft:
-        s_y = mpc._scale_y
-        rows.append(P_s * s_y[:, None])
-        c_lo.append(np.tile(mpc.y_low, Np) * s_y)
-        c_hi.append(np.tile(mpc.y_high, Np) * s_y)
-        pvs = pv * s_y
+    moving_v = False
+    if tuning.soft_constraints:
+        rows.append(P_s * mpc.output_scale[:, None])
+        pvs = pv * mpc.output_scale
         moving_v = bool(np.any(pvs))
-    else:
-        moving_v = False
     M = np.vstack(rows)
     g = pv @ mpc.Fp.T - r @ mpc.Fr.T  # per-step known part of f
-    rate = mpc._rate
-    n_rate = 0 if rate is None else rate.size
-    lo = np.empty(n_rate + M.shape[0] - n_du - ny)
-    hi = np.empty_like(lo)
-    if rate is not None:
-        lo[:n_rate], hi[:n_rate] = -rate, rate
-    c_lo = np.concatenate(c_lo)
-    c_hi = np.concatenate(c_hi)
+    # constant parts of the bounds: MPC.bounds at u_prev = 0, p = 0 (rate bounds first)
+    c_lo, c_hi = mpc.bounds(np.zeros(nu), np.zeros(Np * ny))
+    n_rate = 0 if mpc.rate_bounds is None else mpc.rate_bounds.size
+    lo, hi = c_lo.copy(), c_hi.copy()
+    c_lo, c_hi = c_lo[n_rate:], c_hi[n_rate:]
     lo_mv, hi_mv = lo[n_rate:], hi[n_rate:]
     lo_y, hi_y = lo[n_rate + n_du :], hi[n_rate + n_du :]
     A_s = np.zeros((ns, ns))
@@ -153,7 +143,7 @@ def simulate(
     # One product per step: z = [s_{k-1}, Δu_{k-1}] ↦ [s_k, M s_k].
     AB = np.hstack([A_s, B_s])
     K = np.vstack([AB, M @ AB])
-    solver = mpc._solver
+    solver = mpc.solver
     i_f = slice(ns, ns + n_du)
     i_y = slice(ns + n_du, ns + n_du + ny)
     i_w = slice(ns + n_du + ny, None)

@@ -54,10 +54,6 @@ class ChannelMismatch:
                 f"channel {self.output}/{self.input}: pole and delay multipliers must be >= 0"
             )
 
-    @property
-    def is_identity(self) -> bool:
-        return (self.gain, self.pole, self.delay, self.delay_shift) == (1.0, 1.0, 1.0, 0.0)
-
 
 @dataclass(frozen=True)
 class Scenario:

@@ -4,7 +4,14 @@ from importlib.metadata import version as _version
 
 from mpmkit.control import MPC, MPCTuning
 from mpmkit.data import Record, read_record
-from mpmkit.errors import DataError, ModelError, MpmkitError, ScenarioError, SolverError
+from mpmkit.errors import (
+    DataError,
+    ModelError,
+    MpmkitError,
+    ScenarioError,
+    SettingsError,
+    SolverError,
+)
 from mpmkit.models import Element, ProcessModel, TransferMatrix, Variable, mill
 from mpmkit.simulation import Disturbance, Excitation, Scenario, load_scenario, simulate
 
@@ -23,6 +30,7 @@ __all__ = [
     "Record",
     "Scenario",
     "ScenarioError",
+    "SettingsError",
     "SolverError",
     "TransferMatrix",
     "Variable",

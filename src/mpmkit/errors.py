@@ -12,6 +12,7 @@ __all__ = [
     "ModelError",
     "MpmkitError",
     "ScenarioError",
+    "SettingsError",
     "SolverError",
 ]
 
@@ -30,6 +31,13 @@ class ScenarioError(MpmkitError, ValueError):
 
 class DataError(MpmkitError, ValueError):
     """Recorded data (a CSV or Parquet file) cannot be used as asked."""
+
+
+class SettingsError(MpmkitError, ValueError):
+    """A setting (a parameter of an estimator, a simulation or a report) is out of range.
+
+    The message names the parameter as the library calls it; the CLI adds the flag.
+    """
 
 
 class SolverError(MpmkitError, RuntimeError):

@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from mpmkit.detection import Summary
+from mpmkit.errors import DataError
 
 __all__ = ["CampaignReport", "campaign_report"]
 
@@ -107,7 +108,7 @@ def campaign_report(df: pd.DataFrame) -> CampaignReport:
     accuracy per parameter (PMR), ROC over the decision threshold, and the same against
     data length and noise."""
     if df.empty:
-        raise ValueError("the campaign file has no rows")
+        raise DataError("the campaign file has no rows")
     n_cases = df["key"].nunique()
     n_err = int(df.loc[df["error"].notna(), "key"].nunique())
     long = _long(df)

@@ -1,10 +1,11 @@
 """Random mismatch scenarios from the Craig & MacLeod uncertainty description (SPEC §3).
 
 Paper eq. 18 gives the relative standard deviation of each mill parameter fitted to real
-data: k of rows PSE and JT, τ of PSE/CFF, PSE/SFW, JT/CFF, JT/SFW, θ of PSE/CFF. A drawn case
-changes one to three of those channels; each uncertain parameter of a chosen channel moves
-by ±(0.5 … 1.5)·σ with a random sign (τ through the pole: α × 1/(1 + δ)). A share of the
-cases is null (plant = model) so false alarms can be counted.
+data (`mpmkit.models.UNCERTAINTY`, kept with the mill case study): k of rows PSE and JT,
+τ of PSE/CFF, PSE/SFW, JT/CFF, JT/SFW, θ of PSE/CFF. A drawn case changes one to three of
+those channels; each uncertain parameter of a chosen channel moves by ±(0.5 … 1.5)·σ with a
+random sign (τ through the pole: α × 1/(1 + δ)). A share of the cases is null (plant =
+model) so false alarms can be counted.
 """
 
 from __future__ import annotations
@@ -13,19 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mpmkit.models import UNCERTAINTY
 from mpmkit.simulation import ChannelMismatch, Scenario
 
 __all__ = ["UNCERTAINTY", "CaseSpec", "draw_case", "truth_of"]
-
-#: Relative standard deviations (paper eq. 18a–c): (output, input) → {parameter: σ}.
-UNCERTAINTY: dict[tuple[str, str], dict[str, float]] = {
-    ("PSE", "CFF"): {"gain": 0.31, "tau": 0.18, "delay": 0.27},
-    ("PSE", "MFO"): {"gain": 0.14},
-    ("PSE", "SFW"): {"gain": 0.31, "tau": 0.19},
-    ("JT", "CFF"): {"gain": 0.65, "tau": 0.40},
-    ("JT", "MFO"): {"gain": 0.11},
-    ("JT", "SFW"): {"gain": 0.16, "tau": 0.60},
-}
 
 
 @dataclass(frozen=True)

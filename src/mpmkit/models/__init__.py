@@ -1,24 +1,62 @@
-"""Transfer-function models with delays, their discretisation, and the mill case study."""
+"""Transfer-function models with delays, their discretisation, units of time, and the mill
+case study (`mpmkit.models._mill`: model, experiment defaults, paper scenario, eq. 18)."""
 
 from mpmkit.models._element import DiscreteElement, Element
-from mpmkit.models._file import BUILTIN_MODELS, ModelSpec, load_model, model_to_toml
+from mpmkit.models._file import (
+    BUILTIN_MODELS,
+    ModelSpec,
+    load_model,
+    model_to_toml,
+)
 from mpmkit.models._matrix import StateSpace, TransferMatrix
-from mpmkit.models._mill import MILL_SAMPLE_TIME, mill
-from mpmkit.models._process import ProcessModel, Variable, model_from_dict, model_to_dict
+from mpmkit.models._mill import (
+    DEFAULT_SAMPLES,
+    MILL_DEFAULT_HOURS,
+    MILL_DITHER,
+    MILL_EXPERIMENT,
+    MILL_SAMPLE_TIME,
+    PAPER_DESCRIPTION,
+    PAPER_MISMATCH,
+    UNCERTAINTY,
+    mill,
+)
+from mpmkit.models._process import (
+    ExperimentDefaults,
+    ProcessModel,
+    Variable,
+    model_from_dict,
+    model_to_dict,
+)
+from mpmkit.models._toml import TomlSource, load_builtin_or_file, toml_line
+from mpmkit.models._units import TIME_UNITS, convert_time, parse_duration
 
 __all__ = [
     "BUILTIN_MODELS",
+    "DEFAULT_SAMPLES",
+    "MILL_DEFAULT_HOURS",
+    "MILL_DITHER",
+    "MILL_EXPERIMENT",
     "MILL_SAMPLE_TIME",
+    "PAPER_DESCRIPTION",
+    "PAPER_MISMATCH",
+    "TIME_UNITS",
+    "UNCERTAINTY",
     "DiscreteElement",
     "Element",
+    "ExperimentDefaults",
     "ModelSpec",
     "ProcessModel",
     "StateSpace",
+    "TomlSource",
     "TransferMatrix",
     "Variable",
+    "convert_time",
+    "load_builtin_or_file",
     "load_model",
     "mill",
     "model_from_dict",
     "model_to_dict",
     "model_to_toml",
+    "parse_duration",
+    "toml_line",
 ]

@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import json
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -48,6 +47,7 @@ from mpmkit.models._element import Element
 from mpmkit.models._matrix import TransferMatrix
 from mpmkit.models._mill import mill
 from mpmkit.models._process import ProcessModel, Variable
+from mpmkit.models._toml import TomlSource, load_builtin_or_file, toml_line
 
 __all__ = ["BUILTIN_MODELS", "ModelSpec", "load_model", "model_to_toml"]
 
@@ -77,34 +77,6 @@ class ModelSpec:
     mpc: dict = field(default_factory=dict)
     columns: dict[str, str] = field(default_factory=dict)
     source: str = ""
-
-
-def toml_line(text: str, table: str | None, index: int, key: str) -> int | None:
-    """1-based line of ``key`` inside the ``index``-th ``[[table]]`` (top level if None)."""
-    lines = text.splitlines()
-    if table is None:
-        start, stop = 0, len(lines)
-        for n, ln in enumerate(lines):
-            if ln.strip().startswith("["):
-                stop = n
-                break
-    else:
-        heads = [
-            n
-            for n, ln in enumerate(lines)
-            if ln.strip().replace(" ", "") in (f"[[{table}]]", f"[{table}]")
-        ]
-        if index >= len(heads):
-            return None
-        start = heads[index]
-        stop = next(
-            (n for n in range(start + 1, len(lines)) if lines[n].strip().startswith("[")),
-            len(lines),
-        )
-    for n in range(start, stop):
-        if lines[n].split("=")[0].strip().strip('"') == key:
-            return n + 1
-    return start + 1 if table is not None else None
 
 
 def _number(path: Path, text: str, table: str, index: int, key: str, value) -> float:
@@ -149,19 +121,10 @@ def _element(path: Path, text: str, n: int, t: dict) -> Element:
 
 def load_model(spec: str | Path) -> ModelSpec:
     """A built-in model by name (``mill``) or a TOML model file."""
-    if isinstance(spec, str) and spec in BUILTIN_MODELS:
-        return ModelSpec(BUILTIN_MODELS[spec](), source=spec)
-    path = Path(spec)
-    if not path.exists():
-        raise ModelError(
-            f"model {str(spec)!r} is neither a built-in ({', '.join(BUILTIN_MODELS)}) "
-            "nor an existing file"
-        )
-    text = path.read_text(encoding="utf-8")
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ModelError(f"{path}: not valid TOML: {exc}") from None
+    src = load_builtin_or_file(spec, BUILTIN_MODELS, "model", ModelError)
+    if not isinstance(src, TomlSource):
+        return ModelSpec(src(), source=str(spec))
+    path, text, doc = src.path, src.text, src.doc
     for key in doc:
         if key not in _TOP:
             raise ModelError(

@@ -1,18 +1,80 @@
-"""The run-of-mine ore grinding mill circuit (paper eq. 2, Table 1; SPEC §2)."""
+"""The grinding mill case study, all of it in one place (paper eq. 2, Table 1, §6, eq. 18).
+
+- `mill`: the run-of-mine ore grinding mill circuit model (SPEC §2), carrying its
+  experiment defaults (`MILL_EXPERIMENT`: the dither σ per CV and the JT step to 0.50);
+- `MILL_DEFAULT_HOURS`: default run length per excitation (60 h of dither, 10 h of step);
+- `PAPER_MISMATCH`: the paper's mismatch scenario (eq. 18 values; built as the ``paper``
+  scenario by `mpmkit.simulation`);
+- `UNCERTAINTY`: the relative standard deviations of eq. 18a–c that campaigns draw from.
+
+Generic code never looks at a model's name: what is the mill's lives here and travels with
+the model (`ProcessModel.experiment`) or is passed by the mill's own callers.
+"""
 
 from __future__ import annotations
 
 from mpmkit.models._element import Element
 from mpmkit.models._matrix import TransferMatrix
-from mpmkit.models._process import ProcessModel, Variable
+from mpmkit.models._process import ExperimentDefaults, ProcessModel, Variable
 
-__all__ = ["MILL_SAMPLE_TIME", "mill"]
+__all__ = [
+    "DEFAULT_SAMPLES",
+    "MILL_DEFAULT_HOURS",
+    "MILL_DITHER",
+    "MILL_EXPERIMENT",
+    "MILL_SAMPLE_TIME",
+    "PAPER_DESCRIPTION",
+    "PAPER_MISMATCH",
+    "UNCERTAINTY",
+    "mill",
+]
 
 #: Sample time of the case study: 10 s, in hours (SPEC §2, an assumption of the project).
 MILL_SAMPLE_TIME = 10.0 / 3600.0
 
 #: Pole of the near-integrating rows 2 and 3 (paper eq. 2c), 1/h.
 NEAR_INTEGRATOR = 1e-6
+
+#: Default run length per excitation, in samples (any model): for the mill 60 h of dither
+#: or PRBS and 10 h around the step (see the accuracy-vs-length study in the README).
+DEFAULT_SAMPLES = {"dither": 21600, "step": 3600, "prbs": 21600}
+#: The same in hours at the mill's 10 s sample time.
+MILL_DEFAULT_HOURS = {k: v * MILL_SAMPLE_TIME for k, v in DEFAULT_SAMPLES.items()}
+
+#: Dither standard deviations per CV of the mill, model units: "signal power 0.01" in
+#: display units (%, %, m³) read as σ = 0.1 %, 0.1 %, 0.1 m³ (SPEC §4, an assumption).
+MILL_DITHER = {"PSE": 0.001, "JT": 0.001, "SLEV": 0.1}
+
+#: The mill's experiments: that dither, and the JT set-point step to 0.50 (paper §6.1).
+MILL_EXPERIMENT = ExperimentDefaults(dither=MILL_DITHER, step_cv="JT", step_to=0.50)
+
+#: Paper eq. 18 scenario: (output, input) → multipliers of k, α, θ (SPEC §3). Rows PSE and
+#: JT of k and α changed, θ of PSE/CFF × 1.27, row SLEV exact.
+PAPER_MISMATCH: dict[tuple[str, str], dict[str, float]] = {
+    (out, inp): {
+        "gain": gain,
+        "pole": pole,
+        "delay": 1.27 if (out, inp) == ("PSE", "CFF") else 1.0,
+    }
+    for out, gains, poles in (
+        ("PSE", (1.31, 1.14, 1.31), (1.18, 1.0, 1.19)),
+        ("JT", (0.35, 0.89, 0.84), (0.60, 1.0, 0.40)),
+    )
+    for inp, gain, pole in zip(("CFF", "MFO", "SFW"), gains, poles, strict=True)
+}
+PAPER_DESCRIPTION = (
+    "paper eq. 18: rows PSE and JT of k and alpha changed, theta_11 x 1.27 (SPEC §3)"
+)
+
+#: Relative standard deviations (paper eq. 18a–c): (output, input) → {parameter: σ}.
+UNCERTAINTY: dict[tuple[str, str], dict[str, float]] = {
+    ("PSE", "CFF"): {"gain": 0.31, "tau": 0.18, "delay": 0.27},
+    ("PSE", "MFO"): {"gain": 0.14},
+    ("PSE", "SFW"): {"gain": 0.31, "tau": 0.19},
+    ("JT", "CFF"): {"gain": 0.65, "tau": 0.40},
+    ("JT", "MFO"): {"gain": 0.11},
+    ("JT", "SFW"): {"gain": 0.16, "tau": 0.60},
+}
 
 _K1 = (-2.4e-4, -5.99e-4, 1.45e-3)
 _ALPHA1 = (0.5882, 1.353, 2.216)
@@ -51,4 +113,5 @@ def mill() -> ProcessModel:
         time_unit="h",
         sample_time=MILL_SAMPLE_TIME,
         description="run-of-mine ore grinding mill circuit, paper eq. 2",
+        experiment=MILL_EXPERIMENT,
     )

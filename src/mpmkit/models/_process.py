@@ -10,7 +10,13 @@ import numpy as np
 from mpmkit.errors import ModelError
 from mpmkit.models._matrix import TransferMatrix
 
-__all__ = ["ProcessModel", "Variable", "model_from_dict", "model_to_dict"]
+__all__ = [
+    "ExperimentDefaults",
+    "ProcessModel",
+    "Variable",
+    "model_from_dict",
+    "model_to_dict",
+]
 
 
 @dataclass(frozen=True)
@@ -64,6 +70,27 @@ class Variable:
 
 
 @dataclass(frozen=True)
+class ExperimentDefaults:
+    """Set-point experiments a model's case study prescribes (used when a run names none).
+
+    Parameters
+    ----------
+    dither : dict
+        Dither / PRBS amplitude σ per CV, model units; CVs not named get the generic default.
+    step_cv, step_to : str and float, optional
+        The CV a set-point step moves by default and its new set-point, engineering units.
+    """
+
+    dither: dict[str, float] = field(default_factory=dict)
+    step_cv: str | None = None
+    step_to: float | None = None
+
+    def check(self, model: ProcessModel) -> None:
+        for cv in (*self.dither, *([self.step_cv] if self.step_cv else [])):
+            model.output_index(cv)
+
+
+@dataclass(frozen=True)
 class ProcessModel:
     """The controller's model of the plant, in deviation variables around ``op``.
 
@@ -79,6 +106,8 @@ class ProcessModel:
         Unit of time of every delay, pole and gain (``"h"`` for the mill).
     sample_time : float
         Controller and data sample time, in ``time_unit``.
+    experiment : ExperimentDefaults, optional
+        The case study's default dither and set-point step (the mill's: `MILL_EXPERIMENT`).
     """
 
     name: str
@@ -89,6 +118,7 @@ class ProcessModel:
     sample_time: float
     description: str = ""
     meta: dict = field(default_factory=dict, compare=False)
+    experiment: ExperimentDefaults | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         n_out, n_in = self.G.shape
@@ -103,6 +133,8 @@ class ProcessModel:
             raise ModelError(f"model {self.name}: variable names repeat: {', '.join(dup)}")
         if not (math.isfinite(self.sample_time) and self.sample_time > 0):
             raise ModelError(f"model {self.name}: sample_time={self.sample_time!r} must be > 0")
+        if self.experiment is not None:
+            self.experiment.check(self)
 
     @property
     def input_names(self) -> list[str]:
@@ -149,6 +181,7 @@ class ProcessModel:
             sample_time=self.sample_time,
             description=self.description,
             meta=dict(self.meta),
+            experiment=self.experiment,
         )
 
 

@@ -8,17 +8,17 @@ from typing import Literal, get_args
 import numpy as np
 
 from mpmkit.errors import ScenarioError
-from mpmkit.models import ProcessModel
+from mpmkit.models import MILL_DITHER, ProcessModel
 
 __all__ = ["DEFAULT_DITHER", "Disturbance", "Excitation", "ExcitationKind"]
 
 ExcitationKind = Literal["step", "dither", "prbs"]
 
-#: Dither standard deviations per CV of the mill, model units: "signal power 0.01" in
-#: display units (%, %, m³) read as σ = 0.1 %, 0.1 %, 0.1 m³ (SPEC §4, an assumption).
-DEFAULT_DITHER = {"PSE": 0.001, "JT": 0.001, "SLEV": 0.1}
+#: The mill's dither σ per CV (kept here under its old name; it lives in the mill case study,
+#: `mpmkit.models.MILL_DITHER`, and reaches runs through `ProcessModel.experiment`).
+DEFAULT_DITHER = MILL_DITHER
 
-#: For a CV the defaults do not name: σ as this share of the CV's range.
+#: For a CV the model's experiment defaults do not name: σ as this share of the CV's range.
 DEFAULT_DITHER_SHARE = 0.005
 
 
@@ -35,11 +35,12 @@ class Excitation:
         least ``prbs_hold`` samples.
     sigma : dict, optional
         Per-CV amplitude for dither and PRBS, model units; CVs not named get none.
-        Default: `DEFAULT_DITHER` for the mill's CVs, else 0.5 % of each CV's range.
+        Default: the model's `ProcessModel.experiment` dither (the mill's: 0.001, 0.001,
+        0.1), else 0.5 % of each CV's range.
     step_cv, step_to, step_at :
-        The stepped CV (default: JT if the model has it, else the first CV), its new
-        set-point in engineering units (default: 0.50 for JT, else the operating point plus
-        10 % of the range) and the step time in the model's time unit.
+        The stepped CV and its new set-point in engineering units (default: the model's
+        experiment step, the mill's JT to 0.50; else the first CV to its operating point
+        plus 10 % of the range) and the step time in the model's time unit.
     """
 
     kind: ExcitationKind = "dither"
@@ -70,20 +71,18 @@ class Excitation:
             for cv in self.sigma:
                 model.output_index(cv)  # names must exist
             return {v.name: float(self.sigma.get(v.name, 0.0)) for v in model.outputs}
-        return {
-            v.name: DEFAULT_DITHER.get(v.name, DEFAULT_DITHER_SHARE * v.range)
-            for v in model.outputs
-        }
+        given = model.experiment.dither if model.experiment else {}
+        return {v.name: given.get(v.name, DEFAULT_DITHER_SHARE * v.range) for v in model.outputs}
 
     def step_target(self, model: ProcessModel) -> tuple[str, float]:
         """(stepped CV, new set-point in engineering units) for ``model``."""
-        names = model.output_names
-        cv = self.step_cv or ("JT" if "JT" in names else names[0])
+        exp = model.experiment
+        cv = self.step_cv or (exp and exp.step_cv) or model.output_names[0]
         var = model.outputs[model.output_index(cv)]
         if self.step_to is not None:
             return cv, float(self.step_to)
-        if cv == "JT" and model.name == "mill":
-            return cv, 0.50  # paper §6.1
+        if exp is not None and exp.step_cv == cv and exp.step_to is not None:
+            return cv, float(exp.step_to)
         return cv, min(var.op + 0.1 * var.range, var.high)
 
     def setpoints(self, model: ProcessModel, n: int, rng: np.random.Generator) -> np.ndarray:

@@ -3,15 +3,20 @@
 from __future__ import annotations
 
 import math
-import tomllib
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
 from mpmkit.errors import ScenarioError
-from mpmkit.models import Element, ProcessModel
-from mpmkit.models._file import toml_line
+from mpmkit.models import (
+    PAPER_DESCRIPTION,
+    PAPER_MISMATCH,
+    Element,
+    ProcessModel,
+    TomlSource,
+    load_builtin_or_file,
+)
 
 __all__ = [
     "BUILTIN_SCENARIOS",
@@ -53,6 +58,20 @@ class ChannelMismatch:
             raise ScenarioError(
                 f"channel {self.output}/{self.input}: pole and delay multipliers must be >= 0"
             )
+
+    def to_dict(self) -> dict:
+        """The one serialisation of a channel (data-file metadata, campaign rows, TOML)."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> ChannelMismatch:
+        """Inverse of `to_dict`; raises `ScenarioError` on unknown or missing keys."""
+        unknown = set(d) - set(_CHANNEL_KEYS)
+        if unknown or "output" not in d or "input" not in d:
+            raise ScenarioError(
+                f"channel {d!r}: needs output and input, allows {', '.join(_CHANNEL_KEYS)}"
+            )
+        return cls(**d)
 
 
 @dataclass(frozen=True)
@@ -153,44 +172,38 @@ class Scenario:
             }
         return out
 
-    def to_toml(self) -> str:
-        lines = [f'name = "{self.name}"']
+    def to_dict(self) -> dict:
+        """The one serialisation of a scenario: what data files and campaigns record."""
+        d: dict = {"name": self.name}
         if self.description:
-            lines.append(f'description = "{self.description}"')
-        for c in self.channels:
-            lines += [
-                "",
-                "[[channel]]",
-                f'output = "{c.output}"',
-                f'input = "{c.input}"',
-                f"gain = {c.gain!r}",
-                f"pole = {c.pole!r}",
-                f"delay = {c.delay!r}",
-                f"delay_shift = {c.delay_shift!r}",
-            ]
+            d["description"] = self.description
+        d["channels"] = [c.to_dict() for c in self.channels]
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Scenario:
+        """Inverse of `to_dict`; raises `ScenarioError` on a malformed channel."""
+        channels = tuple(ChannelMismatch.from_dict(c) for c in d.get("channels", ()))
+        return cls(str(d.get("name", "recorded")), channels, str(d.get("description", "")))
+
+    def to_toml(self) -> str:
+        """`to_dict` as a scenario file (`load_scenario` reads it back)."""
+        d = self.to_dict()
+        lines = [f"{k} = {_toml_value(d[k])}" for k in ("name", "description") if k in d]
+        for c in d["channels"]:
+            lines += ["", "[[channel]]", *(f"{k} = {_toml_value(v)}" for k, v in c.items())]
         return "\n".join(lines) + "\n"
 
 
+def _toml_value(v: object) -> str:
+    return f'"{v}"' if isinstance(v, str) else repr(v)
+
+
 def _paper() -> Scenario:
-    gain = {"PSE": (1.31, 1.14, 1.31), "JT": (0.35, 0.89, 0.84)}
-    pole = {"PSE": (1.18, 1.0, 1.19), "JT": (0.60, 1.0, 0.40)}
-    channels = []
-    for out in ("PSE", "JT"):
-        for j, inp in enumerate(("CFF", "MFO", "SFW")):
-            channels.append(
-                ChannelMismatch(
-                    out,
-                    inp,
-                    gain=gain[out][j],
-                    pole=pole[out][j],
-                    delay=1.27 if (out, inp) == ("PSE", "CFF") else 1.0,
-                )
-            )
-    return Scenario(
-        "paper",
-        tuple(channels),
-        "paper eq. 18: rows PSE and JT of k and alpha changed, theta_11 x 1.27 (SPEC §3)",
+    channels = tuple(
+        ChannelMismatch(out, inp, **mult) for (out, inp), mult in PAPER_MISMATCH.items()
     )
+    return Scenario("paper", channels, PAPER_DESCRIPTION)
 
 
 BUILTIN_SCENARIOS = {
@@ -205,15 +218,14 @@ def scenario_from_meta(meta: dict) -> Scenario | None:
     if not isinstance(sc, dict) or "channels" not in sc:
         return None
     try:
-        channels = tuple(ChannelMismatch(**c) for c in sc["channels"])
+        return Scenario.from_dict(sc)
     except (TypeError, ScenarioError):
         return None
-    return Scenario(str(sc.get("name", "recorded")), channels)
 
 
-def _line_of(text: str, block: int | None, key: str) -> int | None:
+def _line_of(src: TomlSource, block: int | None, key: str) -> int | None:
     """1-based line of ``key`` in the ``block``-th [[channel]] table (or top level)."""
-    return toml_line(text, None if block is None else "channel", block or 0, key)
+    return src.line(None if block is None else "channel", block or 0, key)
 
 
 def load_scenario(spec: str | Path) -> Scenario:
@@ -224,22 +236,13 @@ def load_scenario(spec: str | Path) -> Scenario:
     ``pole``, ``delay`` (multipliers, default 1) and ``delay_shift`` (model time unit,
     default 0). Unknown keys and wrong types are errors naming the file and line.
     """
-    if isinstance(spec, str) and spec in BUILTIN_SCENARIOS:
-        return BUILTIN_SCENARIOS[spec]
-    path = Path(spec)
-    if not path.exists():
-        raise ScenarioError(
-            f"scenario {str(spec)!r} is neither a built-in ({', '.join(BUILTIN_SCENARIOS)}) "
-            "nor an existing file"
-        )
-    text = path.read_text(encoding="utf-8")
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    src = load_builtin_or_file(spec, BUILTIN_SCENARIOS, "scenario", ScenarioError)
+    if not isinstance(src, TomlSource):
+        return src
+    path, doc = src.path, src.doc
     for key in doc:
         if key not in _TOP_KEYS:
-            line = _line_of(text, None, key)
+            line = _line_of(src, None, key)
             raise ScenarioError(
                 f"{path}:{line or '?'}: unknown top-level key {key!r} "
                 f"(allowed: {', '.join(_TOP_KEYS)})"
@@ -252,13 +255,13 @@ def load_scenario(spec: str | Path) -> Scenario:
         for key in table:
             if key not in _CHANNEL_KEYS:
                 raise ScenarioError(
-                    f"{path}:{_line_of(text, n, key)}: unknown key {key!r} in channel {n + 1} "
+                    f"{path}:{_line_of(src, n, key)}: unknown key {key!r} in channel {n + 1} "
                     f"(allowed: {', '.join(_CHANNEL_KEYS)})"
                 )
         for key in ("output", "input"):
             if not isinstance(table.get(key), str):
                 raise ScenarioError(
-                    f'{path}:{_line_of(text, n, key)}: channel {n + 1} needs {key} = "NAME"'
+                    f'{path}:{_line_of(src, n, key)}: channel {n + 1} needs {key} = "NAME"'
                 )
         values = {}
         for key in ("gain", "pole", "delay", "delay_shift"):
@@ -266,13 +269,13 @@ def load_scenario(spec: str | Path) -> Scenario:
                 v = table[key]
                 if isinstance(v, bool) or not isinstance(v, int | float):
                     raise ScenarioError(
-                        f"{path}:{_line_of(text, n, key)}: {key} = {v!r} is not a number"
+                        f"{path}:{_line_of(src, n, key)}: {key} = {v!r} is not a number"
                     )
                 values[key] = float(v)
         try:
             channels.append(ChannelMismatch(table["output"], table["input"], **values))
         except ScenarioError as exc:
-            raise ScenarioError(f"{path}:{_line_of(text, n, 'output')}: {exc}") from None
+            raise ScenarioError(f"{path}:{_line_of(src, n, 'output')}: {exc}") from None
     name = doc.get("name", path.stem)
     return Scenario(str(name), tuple(channels), str(doc.get("description", "")))
 
@@ -286,11 +289,11 @@ def check_scenario_file(spec: str | Path, model: ProcessModel) -> Scenario:
         if isinstance(spec, str) and spec in BUILTIN_SCENARIOS:
             raise
         path = Path(spec)
-        text = path.read_text(encoding="utf-8")
+        src = TomlSource(path, path.read_text(encoding="utf-8"), {})
         for n, c in enumerate(scenario.channels):
             if c.output not in model.output_names:
-                raise ScenarioError(f"{path}:{_line_of(text, n, 'output')}: {exc}") from None
+                raise ScenarioError(f"{path}:{_line_of(src, n, 'output')}: {exc}") from None
             if c.input not in model.input_names:
-                raise ScenarioError(f"{path}:{_line_of(text, n, 'input')}: {exc}") from None
+                raise ScenarioError(f"{path}:{_line_of(src, n, 'input')}: {exc}") from None
         raise ScenarioError(f"{path}: {exc}") from None
     return scenario

@@ -1,0 +1,79 @@
+"""TOML input files: "a built-in name or a file" in one place, and lines for error messages."""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TypeVar
+
+from mpmkit.errors import MpmkitError
+
+__all__ = ["TomlSource", "load_builtin_or_file", "toml_line"]
+
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class TomlSource:
+    """A parsed TOML file: its path, its text (for line numbers) and its content."""
+
+    path: Path
+    text: str
+    doc: dict
+
+    def line(self, table: str | None, index: int, key: str) -> int | None:
+        """`toml_line` in this file."""
+        return toml_line(self.text, table, index, key)
+
+
+def load_builtin_or_file(
+    spec: str | Path, builtins: Mapping[str, T], what: str, error: type[MpmkitError]
+) -> T | TomlSource:
+    """``builtins[spec]`` when ``spec`` names a built-in, else the parsed TOML file ``spec``.
+
+    Raises ``error`` (a `MpmkitError` subclass) when it is neither, or not valid TOML.
+    """
+    if isinstance(spec, str) and spec in builtins:
+        return builtins[spec]
+    path = Path(spec)
+    if not path.exists():
+        raise error(
+            f"{what} {str(spec)!r} is neither a built-in ({', '.join(builtins)}) "
+            "nor an existing file"
+        )
+    text = path.read_text(encoding="utf-8")
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: not valid TOML: {exc}") from None
+    return TomlSource(path, text, doc)
+
+
+def toml_line(text: str, table: str | None, index: int, key: str) -> int | None:
+    """1-based line of ``key`` inside the ``index``-th ``[[table]]`` (top level if None)."""
+    lines = text.splitlines()
+    if table is None:
+        start, stop = 0, len(lines)
+        for n, ln in enumerate(lines):
+            if ln.strip().startswith("["):
+                stop = n
+                break
+    else:
+        heads = [
+            n
+            for n, ln in enumerate(lines)
+            if ln.strip().replace(" ", "") in (f"[[{table}]]", f"[{table}]")
+        ]
+        if index >= len(heads):
+            return None
+        start = heads[index]
+        stop = next(
+            (n for n in range(start + 1, len(lines)) if lines[n].strip().startswith("[")),
+            len(lines),
+        )
+    for n in range(start, stop):
+        if lines[n].split("=")[0].strip().strip('"') == key:
+            return n + 1
+    return start + 1 if table is not None else None

@@ -1,0 +1,43 @@
+"""Units of time: the one table, and durations written with a unit (``24h``, ``1440min``)."""
+
+from __future__ import annotations
+
+import math
+import re
+
+from mpmkit.errors import SettingsError
+
+__all__ = ["TIME_UNITS", "convert_time", "parse_duration"]
+
+#: Seconds per time unit.
+TIME_UNITS = {"s": 1.0, "min": 60.0, "h": 3600.0, "d": 86400.0}
+
+_DURATION = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*([a-z]*)\s*$")
+
+
+def convert_time(value: float, unit: str, to: str) -> float:
+    """``value`` in ``unit`` expressed in ``to`` (both keys of `TIME_UNITS`)."""
+    for u in (unit, to):
+        if u not in TIME_UNITS:
+            raise SettingsError(f"unknown time unit {u!r} (use {', '.join(TIME_UNITS)})")
+    if unit == to:
+        return float(value)
+    return value * TIME_UNITS[unit] / TIME_UNITS[to]
+
+
+def parse_duration(text: str | float, unit: str, name: str = "duration") -> float:
+    """A duration in time unit ``unit``: a plain number is already in ``unit``; a number
+    with a unit of `TIME_UNITS` (``24h``, ``1440min``, ``2d``, ``90s``) is converted."""
+    if isinstance(text, int | float):
+        value, given = float(text), unit
+    else:
+        m = _DURATION.match(text)
+        if m is None or (m.group(2) and m.group(2) not in TIME_UNITS):
+            raise SettingsError(
+                f"{name}={text!r} is not a number with an optional unit "
+                f"({', '.join(TIME_UNITS)}), e.g. 24h"
+            )
+        value, given = float(m.group(1)), m.group(2) or unit
+    if not (math.isfinite(value) and value > 0):
+        raise SettingsError(f"{name}={text!r} must be a positive duration")
+    return convert_time(value, given, unit)

@@ -63,3 +63,50 @@ def test_weights_scale_with_ranges(mill):
     q, r = MPCTuning().weights(mill)
     np.testing.assert_allclose(q, 1 / np.array([0.3, 0.2, 7.5]) ** 2)
     np.testing.assert_allclose(r, 0.1 / np.array([800.0, 200.0, 400.0]) ** 2)
+
+
+def step_by_step(mpc, plant, r, v):
+    """The readable loop: measure, correct, `MPC.solve`, advance plant and model."""
+    ssm = mpc.ss
+    xp, xm, u = np.zeros(plant.n_states), np.zeros(ssm.n_states), np.zeros(mpc.nu)
+    du_all, y_all = [], []
+    for k in range(r.shape[0]):
+        y = plant.C @ xp
+        d_hat = y + v[k] - ssm.C @ xm
+        du = mpc.solve(xm, u, d_hat, r[k], k).du
+        u = u + du
+        du_all.append(du)
+        y_all.append(y)
+        xp = plant.A @ xp + plant.B @ u
+        xm = ssm.A @ xm + ssm.B @ u
+    return np.array(du_all), np.array(y_all)
+
+
+@pytest.mark.parametrize(
+    "tuning",
+    [MPCTuning(), MPCTuning(rate_limits=(20.0, 5.0, 10.0)), MPCTuning(soft_constraints=False)],
+    ids=["default", "rate-limits", "hard-outputs"],
+)
+def test_fused_closed_loop_equals_solve_step_by_step(mill, tuning):
+    """`MPC.closed_loop` (one product per step) is `MPC.solve` in a loop, on a run whose
+    JT step drives MFO to its upper bound, with noise and a disturbance in the measurement."""
+    from mpmkit.simulation import Excitation, load_scenario
+
+    plant = load_scenario("paper").plant(mill).G.realize(mill.sample_time)
+    n = 900  # 2.5 h: the step at 1 h saturates MFO
+    r = Excitation.step(at=1.0).setpoints(mill, n, np.random.default_rng(0)) - mill.y_op
+    rng = np.random.default_rng(1)
+    v = rng.standard_normal((n, 3)) * np.array([2e-4, 2e-4, 0.02])
+    v[n // 2 :, 0] += 0.005
+    fused = MPC(mill, tuning).closed_loop(plant).run(r, v)
+    du, y = step_by_step(MPC(mill, tuning), plant, r, v)
+    u = np.cumsum(du, axis=0) + mill.u_op
+    if tuning.rate_limits is None:  # MFO at its bound
+        assert u[:, 1].max() == pytest.approx(mill.inputs[1].high, abs=1e-6)
+    else:  # MFO at its rate limit
+        assert np.abs(du[:, 1]).max() == pytest.approx(tuning.rate_limits[1], abs=1e-6)
+    # moves as fractions of each MV's range (CFF spans 800 m³/h): warm-started daqp on two
+    # workspaces differs in the last digits only
+    ranges = np.array([v.range for v in mill.inputs])
+    np.testing.assert_allclose(fused.du / ranges, du / ranges, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(fused.y, y, rtol=0, atol=1e-10)

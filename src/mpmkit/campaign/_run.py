@@ -31,7 +31,7 @@ def _base(spec: CaseSpec, method: str) -> dict:
         "hours": spec.hours,
         "noise": spec.noise_label,
         "null_case": spec.null,
-        "scenario": json.dumps([c.__dict__ for c in spec.scenario.channels]),
+        "scenario": json.dumps(spec.scenario.to_dict()["channels"]),
         "method": method,
         "error": None,
     }
@@ -75,7 +75,10 @@ def _pcc_fields(ch: dict) -> dict:
 
 
 def run_case(spec: CaseSpec) -> list[dict]:
-    """Rows (one per method) for one case; an exception becomes the rows' ``error``."""
+    """Rows (one per method) for one case; an exception becomes the rows' ``error``.
+
+    Campaigns are of the mill case study: its model, its eq. 18 uncertainty (`draw_case`)
+    and run lengths in hours."""
     model = mill()
     rows = []
     try:
@@ -90,12 +93,20 @@ def run_case(spec: CaseSpec) -> list[dict]:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 if method == "pmr":
-                    rec = simulate(model, spec.scenario, "dither", spec.hours, spec.seed, noise)
+                    rec = simulate(
+                        model, spec.scenario, "dither", None, spec.seed, noise, hours=spec.hours
+                    )
                     channels = estimate_pmr(rec).channels()
                     fields = _pmr_fields
                 else:
                     rec = simulate(
-                        model, spec.scenario, Excitation.step(), spec.hours, spec.seed, noise
+                        model,
+                        spec.scenario,
+                        Excitation.step(),
+                        None,
+                        spec.seed,
+                        noise,
+                        hours=spec.hours,
                     )
                     channels = partial_correlation(rec).channels()
                     fields = _pcc_fields

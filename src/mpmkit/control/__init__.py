@@ -1,5 +1,6 @@
-"""Constrained linear MPC on a warm-started QP solver (daqp)."""
+"""Constrained linear MPC on a warm-started QP solver (daqp), and its fused closed loop."""
 
+from mpmkit.control._loop import ClosedLoop, LoopResult
 from mpmkit.control._mpc import MPC, MPCTuning, QPSolution
 
-__all__ = ["MPC", "MPCTuning", "QPSolution"]
+__all__ = ["MPC", "ClosedLoop", "LoopResult", "MPCTuning", "QPSolution"]

@@ -16,8 +16,9 @@ from dataclasses import dataclass, field
 import daqp
 import numpy as np
 
+from mpmkit.control._loop import ClosedLoop
 from mpmkit.errors import ModelError, SolverError
-from mpmkit.models import ProcessModel
+from mpmkit.models import ProcessModel, StateSpace
 
 __all__ = ["MPC", "MPCTuning", "QPSolution"]
 
@@ -85,6 +86,15 @@ class MPCTuning:
         ranges_y = np.array([v.range for v in model.outputs])
         ranges_u = np.array([v.range for v in model.inputs])
         return q / ranges_y**2, r / ranges_u**2
+
+    @classmethod
+    def from_dict(cls, d: dict, where: str = "tuning") -> MPCTuning:
+        """Settings from `to_dict` or a model file's ``[mpc]`` table (lists become tuples);
+        a wrong key or value raises `ModelError` prefixed with ``where``."""
+        try:
+            return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+        except (TypeError, ValueError) as exc:
+            raise ModelError(f"{where}: {exc}") from None
 
     def to_dict(self) -> dict:
         return {
@@ -215,6 +225,11 @@ class MPC:
     def unconstrained(self, f: np.ndarray) -> np.ndarray:
         """Analytic least-squares move sequence ΔU = −H⁻¹ f (no constraint active)."""
         return -np.linalg.solve(self.H, f)
+
+    def closed_loop(self, plant: StateSpace) -> ClosedLoop:
+        """This controller on the discrete ``plant``, fused into one product per step (the
+        fast form of calling `solve` every step; `ClosedLoop.run` runs it)."""
+        return ClosedLoop(self, plant)
 
     def solve(
         self,

@@ -1,0 +1,128 @@
+"""The closed-loop kernel: plant, internal model and QP folded into one product per step.
+
+`MPC.solve` is the readable control step: free response p, linear term f, bounds, QP. Over a
+whole run the same step can be fused with the plant: the loop state is s = [x_p, x̂, u_{k−1}],
+and one matrix K maps z = [s_{k−1}, Δu_{k−1}] to [s_k, f_k (less its known part), y_k, the
+moving parts of the input bounds, the soft-limit rows]. Each step is then one matrix-vector
+product, two subtractions and a warm-started daqp solve on `MPC.solver`.
+``tests/test_mpc.py`` checks that this equals `MPC.solve` step by step on a constrained run.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from mpmkit.errors import SolverError
+from mpmkit.models import StateSpace
+
+if TYPE_CHECKING:
+    from mpmkit.control._mpc import MPC
+
+__all__ = ["ClosedLoop", "LoopResult"]
+
+
+@dataclass(frozen=True)
+class LoopResult:
+    """Moves Δu_k (n, nu) and noise-free plant outputs y_k − v_k (n, ny), deviation variables;
+    ``soft_steps``: steps at which daqp reported a soft CV limit violated."""
+
+    du: np.ndarray
+    y: np.ndarray
+    soft_steps: int
+
+
+class ClosedLoop:
+    """``mpc`` controlling the discrete plant ``plant`` (same inputs and outputs)."""
+
+    def __init__(self, mpc: MPC, plant: StateSpace) -> None:
+        self.mpc, self.plant = mpc, plant
+        ssm, ny, nu = mpc.ss, mpc.ny, mpc.nu
+        npx, nmx = plant.n_states, ssm.n_states
+        ns = npx + nmx + nu
+        Px, Pu, Pd = np.split(mpc.P, [nmx, nmx + nu], axis=1)
+        # p = Px x̂ + Pu u_prev + Pd (C_p x_p + v − C x̂) = P_s s + Pd v
+        P_s = np.hstack([Pd @ plant.C, Px - Pd @ ssm.C, Pu])
+        n_du = mpc.Fp.shape[0]
+        nc = n_du // nu
+        tile_u = np.hstack([np.zeros((n_du, npx + nmx)), np.tile(np.eye(nu), (nc, 1))])
+        rows = [mpc.Fp @ P_s, np.hstack([plant.C, np.zeros((ny, nmx + nu))]), tile_u]
+        if mpc.tuning.soft_constraints:
+            rows.append(P_s * mpc.output_scale[:, None])
+        M = np.vstack(rows)
+        A_s = np.zeros((ns, ns))
+        A_s[:npx, :npx] = plant.A
+        A_s[npx : npx + nmx, npx : npx + nmx] = ssm.A
+        A_s[:npx, npx + nmx :] = plant.B
+        A_s[npx : npx + nmx, npx + nmx :] = ssm.B
+        A_s[npx + nmx :, npx + nmx :] = np.eye(nu)
+        B_s = np.vstack([plant.B, ssm.B, np.eye(nu)])
+        # One product per step: z = [s_{k-1}, Δu_{k-1}] ↦ [s_k, M s_k].
+        AB = np.hstack([A_s, B_s])
+        self.K = np.vstack([AB, M @ AB])
+        self.Pd = Pd
+        self.ns, self.n_du = ns, n_du
+
+    def run(
+        self,
+        r: np.ndarray,
+        v: np.ndarray,
+        progress: Callable[[int], None] | None = None,
+        chunk: int = 2000,
+    ) -> LoopResult:
+        """Run n = len(r) steps from rest for set-points ``r`` and output noise ``v`` (n, ny),
+        both deviation variables; ``progress(k)`` is called every ``chunk`` steps."""
+        mpc, ns, n_du = self.mpc, self.ns, self.n_du
+        ny, nu = mpc.ny, mpc.nu
+        n = r.shape[0]
+        pv = v @ self.Pd.T  # measurement part of p, all steps at once
+        g = pv @ mpc.Fp.T - r @ mpc.Fr.T  # per-step known part of f
+        moving_v = False
+        if mpc.tuning.soft_constraints:
+            pvs = pv * mpc.output_scale
+            moving_v = bool(np.any(pvs))
+        # constant parts of the bounds: MPC.bounds at u_prev = 0, p = 0 (rate bounds first)
+        c_lo, c_hi = mpc.bounds(np.zeros(nu), np.zeros(mpc.Fp.shape[1]))
+        n_rate = 0 if mpc.rate_bounds is None else mpc.rate_bounds.size
+        lo, hi = c_lo.copy(), c_hi.copy()
+        c_lo, c_hi = c_lo[n_rate:], c_hi[n_rate:]
+        lo_mv, hi_mv = lo[n_rate:], hi[n_rate:]
+        lo_y, hi_y = lo[n_rate + n_du :], hi[n_rate + n_du :]
+        K, solver = self.K, mpc.solver
+        i_f = slice(ns, ns + n_du)
+        i_y = slice(ns + n_du, ns + n_du + ny)
+        i_w = slice(ns + n_du + ny, None)
+        z = np.zeros(ns + nu)
+        buf = np.empty(K.shape[0])
+        DU = np.empty((n, nu))
+        Y = np.empty((n, ny))
+        n_soft = 0
+        for k in range(n):
+            np.dot(K, z, out=buf)
+            z[:ns] = buf[:ns]
+            Y[k] = buf[i_y]
+            w = buf[i_w]
+            np.subtract(c_lo, w, out=lo_mv)
+            np.subtract(c_hi, w, out=hi_mv)
+            if moving_v:
+                lo_y -= pvs[k]
+                hi_y -= pvs[k]
+            f = buf[i_f]
+            f += g[k]
+            solver.update(f=f, bupper=hi, blower=lo)
+            x, _, flag, _ = solver.solve()
+            if flag <= 0:
+                m = mpc.model
+                raise SolverError(
+                    f"daqp failed at step {k} (t = {k * m.sample_time:.4f} {m.time_unit}): "
+                    f"exit flag {flag}"
+                )
+            if flag == 2:
+                n_soft += 1
+            DU[k] = z[ns:] = x[:nu]
+            if progress is not None and k % chunk == chunk - 1:
+                progress(k + 1)
+        return LoopResult(du=DU, y=Y, soft_steps=n_soft)

@@ -9,12 +9,10 @@ import pandas as pd
 
 from mpmkit.data._record import SETPOINT_SUFFIX, Record
 from mpmkit.errors import DataError
-from mpmkit.models import ProcessModel
+from mpmkit.models import TIME_UNITS, ProcessModel
 
 __all__ = ["TIME_UNITS", "DataWarning", "to_record"]
 
-#: Seconds per time unit.
-TIME_UNITS = {"s": 1.0, "min": 60.0, "h": 3600.0, "d": 86400.0}
 
 #: A jump in time larger than this many sample intervals is a gap.
 _GAP_FACTOR = 1.5

@@ -98,3 +98,28 @@ def test_diagnose_both_methods_json_and_side_by_side_table(tmp_path, capsys):
     assert set(c) >= {"output", "input", "mismatch", "average_partial_correlation"}
     # a step is no excitation for PMR: it must say so, not guess
     assert all(ch["mismatch"] == "inconclusive" for ch in doc["pmr"]["channels"])
+
+
+def test_duration_takes_a_unit_and_hours_stay_hours(tmp_path, capsys):
+    out = tmp_path / "run.parquet"
+    assert main(["simulate", "--duration", "30min", "--out", str(out)]) == 0
+    assert "simulated 0.5 h (180 samples of 10 s)" in capsys.readouterr().out
+    assert main(["simulate", "--duration", "0.25", "--out", str(out)]) == 0
+    assert "simulated 0.25 h (90 samples" in capsys.readouterr().out
+    assert main(["simulate", "--duration", "2x", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("mpmkit: error: --duration: duration='2x' is not a number")
+
+
+def test_campaign_report_is_a_subcommand(tmp_path, capsys):
+    out = tmp_path / "camp.parquet"
+    run = ["campaign", "--cases", "1", "--hours", "2", "--workers", "1", "--quiet"]
+    assert main([*run, "--out", str(out)]) == 0
+    assert f"1 cases in {out} (0 with errors)" in capsys.readouterr().out
+    html = tmp_path / "camp.html"
+    assert main(["campaign", "report", str(out), "--html", str(html)]) == 0
+    assert "wrote" in capsys.readouterr().out and html.read_text().startswith("<")
+    assert main(["campaign", "report", str(tmp_path / "none.parquet")]) == 2
+    assert "no such file" in capsys.readouterr().err
+    assert main(["campaign", "--cases", "0", "--out", str(out)]) == 2
+    assert capsys.readouterr().err.startswith("mpmkit: error: --cases: n_cases=0")

@@ -18,7 +18,15 @@ __all__ = [
 
 
 class MpmkitError(Exception):
-    """Base class of every error mpmkit raises on purpose."""
+    """Base class of every error mpmkit raises on purpose.
+
+    ``parameter`` (optional) names the library parameter at fault, so a front end can name
+    its own spelling of it (the CLI adds the flag); the message itself names the parameter.
+    """
+
+    def __init__(self, *args: object, parameter: str | None = None) -> None:
+        super().__init__(*args)
+        self.parameter = parameter
 
 
 class ModelError(MpmkitError, ValueError):

@@ -20,9 +20,9 @@ from tqdm import tqdm
 
 from mpmkit.campaign._draw import CaseSpec, draw_case
 from mpmkit.campaign._run import METHODS, _base, case_key, run_case
-from mpmkit.errors import DataError
+from mpmkit.errors import DataError, SettingsError
 
-__all__ = ["plan", "read_campaign", "run_campaign"]
+__all__ = ["campaign_summary", "plan", "read_campaign", "run_campaign"]
 
 
 def plan(
@@ -35,9 +35,9 @@ def plan(
     """The campaign's cases: case k draws its scenario from (seed, k) and its length from
     ``hours`` in turn."""
     if n_cases < 1:
-        raise DataError(f"--cases {n_cases}: need at least one case")
+        raise SettingsError(f"n_cases={n_cases}: need at least one case", parameter="n_cases")
     if not hours or any(h <= 0 for h in hours):
-        raise DataError(f"--hours {list(hours)}: lengths must be > 0")
+        raise SettingsError(f"hours={list(hours)}: lengths must be > 0", parameter="hours")
     return [draw_case(k, seed, hours[k % len(hours)], noise, null_share) for k in range(n_cases)]
 
 
@@ -121,7 +121,9 @@ def run_campaign(
     """
     out = Path(out)
     if out.suffix.lower() not in (".parquet", ".pq"):
-        raise DataError(f"--out {out}: a campaign is written as .parquet")
+        raise SettingsError(
+            f"out={str(out)!r}: a campaign is written as .parquet", parameter="out"
+        )
     out.parent.mkdir(parents=True, exist_ok=True)
     specs = plan(n_cases, seed, hours, noise, null_share)
     done = read_campaign(out)
@@ -182,3 +184,16 @@ def run_campaign(
                     finish(spec, rows)
     bar.close()
     return _merge(out)
+
+
+def campaign_summary(df: pd.DataFrame) -> str:
+    """What a campaign table holds: cases, cases with errors, and the first error."""
+    if df.empty:
+        return "0 cases"
+    failed = df.loc[df["error"].notna()]
+    errors = int(failed["key"].nunique())
+    text = f"{df['key'].nunique()} cases ({errors} with errors)"
+    if errors:
+        first = failed[["case", "method", "error"]].iloc[0]
+        text += f"\nfirst error: case {first['case']} {first['method']}: {first['error']}"
+    return text

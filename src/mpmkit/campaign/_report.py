@@ -6,10 +6,12 @@ import base64
 import html
 import io
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from mpmkit.campaign._campaign import read_campaign
 from mpmkit.detection import Summary
 from mpmkit.errors import DataError
 
@@ -62,6 +64,13 @@ class CampaignReport:
     n_cases: int
     n_errors: int
 
+    def summary(self) -> str:
+        """The report as text (`as_text`)."""
+        return self.as_text()
+
+    def _repr_html_(self) -> str:
+        return self.as_html()
+
     def as_text(self) -> str:
         return "\n\n".join(
             s.as_text() for s in (self.overview, self.directions, self.by_condition)
@@ -101,6 +110,17 @@ class CampaignReport:
             f"<p>{html.escape(_SCORE_NOTE)}</p>"
             "</body></html>"
         )
+
+
+def report_file(path: str | Path) -> CampaignReport:
+    """`campaign_report` of the campaign file ``path`` (merged file and unfinished parts)."""
+    path = Path(path)
+    if not path.exists():
+        raise DataError(f"{path}: no such file")
+    df = read_campaign(path)
+    if df.empty:
+        raise DataError(f"{path}: no campaign rows")
+    return campaign_report(df)
 
 
 def campaign_report(df: pd.DataFrame) -> CampaignReport:

@@ -93,7 +93,9 @@ def read_record(
     df, meta = _read_table(path)
     if model is None:
         if "model" not in meta:
-            raise DataError(f"{path}: file carries no model metadata; name the model (model=)")
+            raise DataError(
+                f"{path}: file carries no model metadata; name the model", parameter="model"
+            )
         try:
             model = model_from_dict(meta["model"])
         except ModelError as exc:

@@ -8,6 +8,7 @@ a Parquet file stores the same JSON under the key-value metadata key ``mpmkit``.
 
 from __future__ import annotations
 
+import html
 import itertools
 import json
 from dataclasses import dataclass, field
@@ -108,6 +109,28 @@ class Record:
             for i, v in enumerate(self.model.outputs):
                 cols[v.name + SETPOINT_SUFFIX] = self.r[:, i]
         return pd.DataFrame(cols)
+
+    def summary(self) -> str:
+        """Per variable: unit, min, mean, max and limits (a text table, one line each)."""
+        m = self.model
+        lines = [f"{'variable':<10}{'unit':<10}{'min':>12}{'mean':>12}{'max':>12}{'limits':>22}"]
+        for arr, vars_ in ((self.u, m.inputs), (self.y, m.outputs)):
+            for j, v in enumerate(vars_):
+                col = arr[:, j]
+                lim = f"[{v.low:g}, {v.high:g}]"
+                lines.append(
+                    f"{v.name:<10}{v.unit:<10}{col.min():>12.5g}{col.mean():>12.5g}"
+                    f"{col.max():>12.5g}{lim:>22}"
+                )
+        return "\n".join(lines)
+
+    def _repr_html_(self) -> str:
+        head = (
+            f"<p>Record of model {html.escape(self.model.name)}: {self.n_samples} samples of "
+            f"{self.model.sample_time:g} {html.escape(self.model.time_unit)}, "
+            f"{len(self.segments)} segment(s)</p>"
+        )
+        return f"{head}<pre>{html.escape(self.summary())}</pre>"
 
     def metadata(self) -> dict:
         return {**self.meta, "model": model_to_dict(self.model), "time_unit": self.model.time_unit}

@@ -35,9 +35,10 @@ def parse_duration(text: str | float, unit: str, name: str = "duration") -> floa
         if m is None or (m.group(2) and m.group(2) not in TIME_UNITS):
             raise SettingsError(
                 f"{name}={text!r} is not a number with an optional unit "
-                f"({', '.join(TIME_UNITS)}), e.g. 24h"
+                f"({', '.join(TIME_UNITS)}), e.g. 24h",
+                parameter=name,
             )
         value, given = float(m.group(1)), m.group(2) or unit
     if not (math.isfinite(value) and value > 0):
-        raise SettingsError(f"{name}={text!r} must be a positive duration")
+        raise SettingsError(f"{name}={text!r} must be a positive duration", parameter=name)
     return convert_time(value, given, unit)

@@ -2,6 +2,16 @@
 
 from mpmkit.detection._plots import plot_pcc, plot_pmr
 from mpmkit.report._case_study import CaseStudy, reproduce, table4
+from mpmkit.report._diagnosis import Diagnosis, diagnose_record
 from mpmkit.report._trajectories import plot_trajectories
 
-__all__ = ["CaseStudy", "plot_pcc", "plot_pmr", "plot_trajectories", "reproduce", "table4"]
+__all__ = [
+    "CaseStudy",
+    "Diagnosis",
+    "diagnose_record",
+    "plot_pcc",
+    "plot_pmr",
+    "plot_trajectories",
+    "reproduce",
+    "table4",
+]

@@ -58,17 +58,20 @@ def run_length(
     the excitation ``kind``.
     """
     if duration is not None and hours is not None:
-        raise SettingsError("give duration or hours, not both")
+        raise SettingsError("give duration or hours, not both", parameter="duration")
     if hours is not None:
         duration = convert_time(parse_duration(hours, "h", "hours"), "h", model.time_unit)
+        name = "hours"
     elif duration is not None:
         duration = parse_duration(duration, model.time_unit)
+        name = "duration"
     else:
-        duration = DEFAULT_SAMPLES[kind] * model.sample_time
+        duration, name = DEFAULT_SAMPLES[kind] * model.sample_time, "duration"
     n = round(duration / model.sample_time)
     if n < 2:
         raise SettingsError(
-            f"duration={duration:g} {model.time_unit} gives {n} samples; need at least 2"
+            f"{name}: a run of {duration:g} {model.time_unit} gives {n} samples; need at least 2",
+            parameter=name,
         )
     return float(duration), n
 
@@ -84,7 +87,7 @@ def _noise_and_disturbances(
     for cv, s in noise.items():
         model.output_index(cv)
         if not (np.isfinite(s) and s >= 0):
-            raise SettingsError(f"noise for {cv}={s!r} must be finite and >= 0")
+            raise SettingsError(f"noise for {cv}={s!r} must be finite and >= 0", parameter="noise")
     for d in disturbances:
         model.output_index(d.cv)
     v = rng.standard_normal((n, len(model.outputs))) * np.array(

@@ -1,0 +1,168 @@
+"""The argument parser of the ``mpmkit`` command (`mpmkit.cli` runs the commands).
+
+Each sub-command's parser sets ``command`` (its name) for `mpmkit.cli` to dispatch on.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import mpmkit
+import mpmkit.detection
+
+__all__ = ["ESTIMATORS", "build_parser"]
+
+#: PMR estimators: the detection layer's list (``mpmkit.detection.ESTIMATORS``) when it
+#: publishes one, else the three of the original estimator.
+ESTIMATORS: tuple[str, ...] = tuple(
+    getattr(mpmkit.detection, "ESTIMATORS", ("auto", "direct", "setpoint"))
+)
+
+
+def _add_simulate(sub) -> None:
+    sim = sub.add_parser("simulate", help="simulate the plant under MPC and record the data")
+    sim.add_argument("--model", default="mill", help="controller model (default: mill)")
+    sim.add_argument(
+        "--scenario", default="paper", help="mismatch: paper, none or a TOML file (default: paper)"
+    )
+    sim.add_argument(
+        "--excitation",
+        default="dither",
+        choices=["dither", "step", "prbs"],
+        help="set-point profile (default: dither)",
+    )
+    length = sim.add_mutually_exclusive_group()
+    length.add_argument(
+        "--duration",
+        default=None,
+        help="run length: 24h, 1440min, 2d, 90s, or a plain number in the model's time unit "
+        "(default: 21600 samples of dither or PRBS, 3600 for a step: 60 h and 10 h for the mill)",
+    )
+    length.add_argument(
+        "--hours", type=float, default=None, help="run length in hours (same as --duration Nh)"
+    )
+    sim.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    sim.add_argument(
+        "--noise",
+        default="",
+        help="measurement noise σ per CV, model units: PSE=0.0005,JT=0.0005,SLEV=0.05",
+    )
+    sim.add_argument(
+        "--dither",
+        default="",
+        help="dither σ per CV, model units (default: the model's case study, for the mill "
+        "PSE=0.001,JT=0.001,SLEV=0.1; other models 0.5 %% of each CV range)",
+    )
+    sim.add_argument(
+        "--disturbance",
+        action="append",
+        default=[],
+        help="unmeasured output disturbance CV:step@T=SIZE or CV:drift@T=RATE (repeatable)",
+    )
+    sim.add_argument("--out", required=True, help="output file, .csv or .parquet")
+    sim.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="progress bar (default: when stderr is a terminal)",
+    )
+    sim.set_defaults(command="simulate")
+
+
+def _add_diagnose(sub) -> None:
+    dia = sub.add_parser("diagnose", help="diagnose model-plant mismatch from recorded data")
+    dia.add_argument("data", help="recorded data, .csv or .parquet (as written by simulate)")
+    dia.add_argument(
+        "--model", default=None, help="controller model (default: the model stored in DATA)"
+    )
+    dia.add_argument(
+        "--method",
+        default="pmr",
+        choices=["pmr", "pcc", "both"],
+        help="plant-model ratio, partial correlation, or both (default: pmr)",
+    )
+    dia.add_argument(
+        "--mv-signal",
+        default="measured",
+        choices=["measured", "setpoint"],
+        help="partial correlation: recorded MVs or their set-point-driven part û^r",
+    )
+    default = mpmkit.detection.PMRSettings().estimator
+    dia.add_argument(
+        "--estimator",
+        default=default,
+        choices=ESTIMATORS,
+        help=f"PMR estimator (default: {default}; auto = set-point instrumented when "
+        "set-points move)",
+    )
+    dia.add_argument(
+        "--column",
+        action="append",
+        default=[],
+        metavar="TAG=NAME",
+        help="map a data column to a model variable (repeatable; adds to the model file's map)",
+    )
+    dia.add_argument("--time-column", default="time", help="time column (default: time)")
+    dia.add_argument(
+        "--time-unit",
+        default=None,
+        choices=list(mpmkit.models.TIME_UNITS),
+        help="unit of a numeric time column (default: the model's)",
+    )
+    dia.add_argument("--nperseg", type=int, default=None, help="Welch segment length, samples")
+    dia.add_argument(
+        "--confidence", type=float, default=0.95, help="confidence level of intervals"
+    )
+    dia.add_argument("--json", default=None, help="write the diagnosis as JSON here")
+    dia.add_argument("--plot", default=None, help="write M(ω) here and ΔP(ω) beside it (PNG)")
+    dia.set_defaults(command="diagnose")
+
+
+def _add_campaign(sub) -> None:
+    camp = sub.add_parser(
+        "campaign",
+        help="Monte Carlo campaign of random mismatches of the mill (or: campaign report FILE)",
+    )
+    camp.add_argument("--cases", type=int, default=None, help="number of cases")
+    camp.add_argument("--seed", type=int, default=0, help="campaign seed (default: 0)")
+    camp.add_argument("--hours", default="60", help="run length(s), h: 60 or 24,60,200")
+    camp.add_argument("--noise", default="none", help="measurement noise σ per CV, or none")
+    camp.add_argument("--null-share", type=float, default=0.2, help="share of null cases")
+    camp.add_argument(
+        "--workers", type=int, default=None, help="local processes (default: all cores)"
+    )
+    camp.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:port)")
+    camp.add_argument("--out", default=None, help="results, .parquet (resumable)")
+    camp.add_argument("--quiet", action="store_true", help="no progress bar")
+    camp.set_defaults(command="campaign", campaign_command=None)
+    camp_sub = camp.add_subparsers(dest="campaign_command")
+    rep = camp_sub.add_parser("report", help="summarise a campaign file")
+    rep.add_argument("file", help="campaign results, .parquet")
+    rep.add_argument("--html", default=None, help="also write the report as HTML here")
+
+
+def _add_others(sub) -> None:
+    mod = sub.add_parser("model", help="model files")
+    mod_sub = mod.add_subparsers(dest="model_command", required=True)
+    show = mod_sub.add_parser("show", help="print a model as a model file (a template)")
+    show.add_argument("name", help="built-in model (mill) or a model file")
+    show.set_defaults(command="model show")
+
+    rep = sub.add_parser(
+        "reproduce", help="run the grinding mill case study end to end and write the report"
+    )
+    rep.add_argument("--out", default="results", help="output folder (default: results)")
+    rep.add_argument("--seed", type=int, default=7, help="seed of the dither run (default: 7)")
+    rep.set_defaults(command="reproduce")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mpmkit",
+        description="Model-plant mismatch detection for MPC from closed-loop data.",
+    )
+    parser.add_argument("--version", action="version", version=f"mpmkit {mpmkit.__version__}")
+    sub = parser.add_subparsers(dest="subcommand", required=True)
+    for add in (_add_simulate, _add_diagnose, _add_campaign, _add_others):
+        add(sub)
+    return parser

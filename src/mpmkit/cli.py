@@ -22,7 +22,7 @@ __all__ = ["build_parser", "main"]
 
 #: Library parameter → the flag that sets it, for error messages.
 _FLAGS = {"duration": "--duration", "hours": "--hours", "noise": "--noise", "model": "--model"}
-_FLAGS.update(n_cases="--cases", out="--out")
+_FLAGS.update(n_cases="--cases", out="--out", columns="--column", time_column="--time-column")
 
 
 def _sigmas(text: str, flag: str) -> dict[str, float]:

@@ -56,17 +56,10 @@ def _time_values(col: pd.Series, unit: str, model: ProcessModel, where: str) -> 
     return seconds * _unit_factor("s", model.time_unit, where)
 
 
-def to_record(
-    df: pd.DataFrame,
-    model: ProcessModel,
-    meta: dict,
-    where: str,
-    columns: dict[str, str],
-    time_column: str,
-    time_unit: str | None,
-    tolerance: float,
-) -> Record:
-    """Validate, split at gaps and resample a table into a `Record` (see `read_record`)."""
+def _named_columns(
+    df: pd.DataFrame, model: ProcessModel, where: str, columns: dict[str, str], time_column: str
+) -> pd.DataFrame:
+    """``df`` with tags renamed to model names; every model variable and time present."""
     if columns:
         # a tag the file lacks is fine when the file already uses the model's name
         df = df.rename(columns={tag: name for tag, name in columns.items() if tag in df.columns})
@@ -76,47 +69,50 @@ def to_record(
     if time_column not in df.columns:
         raise DataError(
             f"{where}: missing time column {time_column!r} "
-            f"(columns: {', '.join(map(str, df.columns[:12]))})"
+            f"(columns: {', '.join(map(str, df.columns[:12]))})",
+            parameter="time_column",
         )
     needed = [*model.input_names, *model.output_names]
     missing = [c for c in needed if c not in df.columns]
     if missing:
         mapped = {name: tag for tag, name in columns.items()}
         missing = [f"{c} (mapped from {mapped[c]})" if c in mapped else c for c in missing]
-        hint = "; map tags with [columns] in the model file or --column TAG=NAME"
+        hint = "; map tags with [columns] in the model file or the columns map (TAG=NAME)"
         raise DataError(
-            f"{where}: missing column(s) {', '.join(missing)} of model {model.name}{hint}"
+            f"{where}: missing column(s) {', '.join(missing)} of model {model.name}{hint}",
+            parameter="columns",
         )
+    return df
 
-    def numeric(cols: list[str]) -> np.ndarray:
-        out = np.empty((len(df), len(cols)))
-        for n, c in enumerate(cols):
-            values = pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float)
-            bad = np.flatnonzero(np.isnan(values) & df[c].notna().to_numpy())
-            if bad.size:
-                raise DataError(
-                    f"{where}: column {c!r} row {bad[0] + 1}: "
-                    f"non-numeric value {df[c].iloc[bad[0]]!r}"
-                )
-            out[:, n] = values
-        return out
 
-    t = _time_values(df[time_column], time_unit or model.time_unit, model, where)
+def _numeric(df: pd.DataFrame, cols: list[str], where: str) -> np.ndarray:
+    out = np.empty((len(df), len(cols)))
+    for n, c in enumerate(cols):
+        values = pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float)
+        bad = np.flatnonzero(np.isnan(values) & df[c].notna().to_numpy())
+        if bad.size:
+            raise DataError(
+                f"{where}: column {c!r} row {bad[0] + 1}: non-numeric value {df[c].iloc[bad[0]]!r}"
+            )
+        out[:, n] = values
+    return out
+
+
+def _check_order(t: np.ndarray, where: str) -> None:
     dt_all = np.diff(t)
-    if t.size >= 2:
-        same = np.flatnonzero(dt_all == 0)
-        if same.size:
-            raise DataError(f"{where}: duplicate timestamp at row {same[0] + 2}")
-        back = np.flatnonzero(dt_all < 0)
-        if back.size:
-            raise DataError(f"{where}: time decreases at row {back[0] + 2}")
-    u = numeric(model.input_names)
-    y = numeric(model.output_names)
-    sp_cols = [c + SETPOINT_SUFFIX for c in model.output_names]
-    r = numeric(sp_cols) if all(c in df.columns for c in sp_cols) else None
-    values = np.hstack([u, y] + ([r] if r is not None else []))
-    ts = model.sample_time
+    same = np.flatnonzero(dt_all == 0)
+    if same.size:
+        raise DataError(f"{where}: duplicate timestamp at row {same[0] + 2}")
+    back = np.flatnonzero(dt_all < 0)
+    if back.size:
+        raise DataError(f"{where}: time decreases at row {back[0] + 2}")
 
+
+def _sampling(
+    t: np.ndarray, model: ProcessModel, where: str, tolerance: float
+) -> tuple[float, np.ndarray]:
+    """(usual sample interval, gap mask of the steps); raises on unusable sampling."""
+    dt_all = np.diff(t)
     # sample interval: the median of the steps; steps far above it are gaps
     if t.size < 2:
         raise DataError(f"{where}: fewer than 2 rows of data")
@@ -129,25 +125,12 @@ def to_record(
             f"{where}: non-uniform sampling at row {k + 2}: interval {dt_all[k]:.6g} "
             f"{model.time_unit} differs from the usual {dt:.6g} by more than {tolerance:.0%}"
         )
-    bad_rows = ~np.all(np.isfinite(values), axis=1)
-    notes = []
-    if bad_rows.any():
-        k = int(np.flatnonzero(bad_rows)[0])
-        notes.append(
-            f"{int(bad_rows.sum())} row(s) with missing or non-finite values (first: row "
-            f"{k + 1}) are gaps: the record is split there"
-        )
-    if is_gap.any():
-        notes.append(f"{int(is_gap.sum())} jump(s) in time split the record into segments")
+    return dt, is_gap
 
-    # segments: maximal runs of finite rows with no time gap between them
-    ok = ~bad_rows
-    cut = np.r_[True, is_gap]
-    first = ok & (cut | np.r_[True, ~ok[:-1]])
-    piece = np.cumsum(first)
-    pieces = [np.flatnonzero(ok & (piece == k)) for k in range(1, int(piece.max()) + 1)]
 
-    # resample every piece onto the model's grid
+def _block_factor(dt: float, model: ProcessModel, where: str, tolerance: float) -> int:
+    """How many data samples make one sample of the model."""
+    ts = model.sample_time
     ratio = ts / dt
     if ratio < 1 - tolerance:
         raise DataError(
@@ -161,19 +144,70 @@ def to_record(
             f"{where}: the model's sample time {ts:.6g} {model.time_unit} is not a whole "
             f"multiple of the data's {dt:.6g} {model.time_unit}"
         )
-    if factor > 1:
-        notes.append(f"averaged blocks of {factor} samples onto the model's sample time")
+    return factor
+
+
+def _pieces(ok: np.ndarray, is_gap: np.ndarray) -> list[np.ndarray]:
+    """Row indices of the maximal runs of finite rows with no time gap between them."""
+    cut = np.r_[True, is_gap]
+    first = ok & (cut | np.r_[True, ~ok[:-1]])
+    piece = np.cumsum(first)
+    return [np.flatnonzero(ok & (piece == k)) for k in range(1, int(piece.max()) + 1)]
+
+
+def _resample(
+    pieces: list[np.ndarray], values: np.ndarray, t: np.ndarray, factor: int, ts: float
+) -> tuple[list[np.ndarray], list[np.ndarray], list[int]]:
+    """Block means of every piece on the model's grid: (times, values, segment starts)."""
     times, vals, starts = [], [], []
     n_total = 0
     for rows in pieces:
         m = rows.size // factor
         if m < 1:
             continue
-        block = values[rows[: m * factor]].reshape(m, factor, -1).mean(axis=1)
         starts.append(n_total)
         times.append(t[rows[0]] + np.arange(m) * ts)
-        vals.append(block)
+        vals.append(values[rows[: m * factor]].reshape(m, factor, -1).mean(axis=1))
         n_total += m
+    return times, vals, starts
+
+
+def to_record(
+    df: pd.DataFrame,
+    model: ProcessModel,
+    meta: dict,
+    where: str,
+    columns: dict[str, str],
+    time_column: str,
+    time_unit: str | None,
+    tolerance: float,
+) -> Record:
+    """Validate, split at gaps and resample a table into a `Record` (see `read_record`)."""
+    df = _named_columns(df, model, where, columns, time_column)
+    t = _time_values(df[time_column], time_unit or model.time_unit, model, where)
+    _check_order(t, where)
+    u = _numeric(df, model.input_names, where)
+    y = _numeric(df, model.output_names, where)
+    sp_cols = [c + SETPOINT_SUFFIX for c in model.output_names]
+    r = _numeric(df, sp_cols, where) if all(c in df.columns for c in sp_cols) else None
+    values = np.hstack([u, y] + ([r] if r is not None else []))
+    dt, is_gap = _sampling(t, model, where, tolerance)
+    bad_rows = ~np.all(np.isfinite(values), axis=1)
+    notes = []
+    if bad_rows.any():
+        k = int(np.flatnonzero(bad_rows)[0])
+        notes.append(
+            f"{int(bad_rows.sum())} row(s) with missing or non-finite values (first: row "
+            f"{k + 1}) are gaps: the record is split there"
+        )
+    if is_gap.any():
+        notes.append(f"{int(is_gap.sum())} jump(s) in time split the record into segments")
+    factor = _block_factor(dt, model, where, tolerance)
+    if factor > 1:
+        notes.append(f"averaged blocks of {factor} samples onto the model's sample time")
+    times, vals, starts = _resample(
+        _pieces(~bad_rows, is_gap), values, t, factor, model.sample_time
+    )
     if not vals:
         raise DataError(f"{where}: no usable rows of data")
     for note in notes:

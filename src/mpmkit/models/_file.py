@@ -119,58 +119,45 @@ def _element(path: Path, text: str, n: int, t: dict) -> Element:
         raise ModelError(f"{where}: element {t.get('output')}/{t.get('input')}: {exc}") from None
 
 
-def load_model(spec: str | Path) -> ModelSpec:
-    """A built-in model by name (``mill``) or a TOML model file."""
-    src = load_builtin_or_file(spec, BUILTIN_MODELS, "model", ModelError)
-    if not isinstance(src, TomlSource):
-        return ModelSpec(src(), source=str(spec))
-    path, text, doc = src.path, src.text, src.doc
-    for key in doc:
-        if key not in _TOP:
-            raise ModelError(
-                f"{path}:{toml_line(text, None, 0, key) or '?'}: unknown key {key!r} "
-                f"(allowed: {', '.join(_TOP)})"
-            )
-    for key in ("input", "output", "element"):
-        if not isinstance(doc.get(key), list) or not doc[key]:
-            raise ModelError(f"{path}: needs at least one [[{key}]] table")
-
-    def variables(kind: str) -> tuple[Variable, ...]:
-        out = []
-        for n, t in enumerate(doc[kind]):
-            for key in t:
-                if key not in _VAR:
-                    raise ModelError(
-                        f"{path}:{toml_line(text, kind, n, key)}: unknown key {key!r} in {kind} "
-                        f"{n + 1} (allowed: {', '.join(_VAR)})"
-                    )
-            for key in ("name", "op", "low", "high"):
-                if key not in t:
-                    raise ModelError(
-                        f"{path}:{toml_line(text, kind, n, 'name')}: {kind} {n + 1} needs {key}"
-                    )
-            try:
-                out.append(
-                    Variable(
-                        name=str(t["name"]),
-                        unit=str(t.get("unit", "")),
-                        op=_number(path, text, kind, n, "op", t["op"]),
-                        low=_number(path, text, kind, n, "low", t["low"]),
-                        high=_number(path, text, kind, n, "high", t["high"]),
-                        description=str(t.get("description", "")),
-                    )
+def _variables(src: TomlSource, kind: str) -> tuple[Variable, ...]:
+    path, text = src.path, src.text
+    out = []
+    for n, t in enumerate(src.doc[kind]):
+        for key in t:
+            if key not in _VAR:
+                raise ModelError(
+                    f"{path}:{toml_line(text, kind, n, key)}: unknown key {key!r} in {kind} "
+                    f"{n + 1} (allowed: {', '.join(_VAR)})"
                 )
-            except ModelError as exc:
-                if str(exc).startswith(str(path)):
-                    raise
-                raise ModelError(f"{path}:{toml_line(text, kind, n, 'name')}: {exc}") from None
-        return tuple(out)
+        for key in ("name", "op", "low", "high"):
+            if key not in t:
+                raise ModelError(
+                    f"{path}:{toml_line(text, kind, n, 'name')}: {kind} {n + 1} needs {key}"
+                )
+        try:
+            out.append(
+                Variable(
+                    name=str(t["name"]),
+                    unit=str(t.get("unit", "")),
+                    op=_number(path, text, kind, n, "op", t["op"]),
+                    low=_number(path, text, kind, n, "low", t["low"]),
+                    high=_number(path, text, kind, n, "high", t["high"]),
+                    description=str(t.get("description", "")),
+                )
+            )
+        except ModelError as exc:
+            if str(exc).startswith(str(path)):
+                raise
+            raise ModelError(f"{path}:{toml_line(text, kind, n, 'name')}: {exc}") from None
+    return tuple(out)
 
-    inputs, outputs = variables("input"), variables("output")
-    in_names = [v.name for v in inputs]
-    out_names = [v.name for v in outputs]
-    rows: list[list[Element | None]] = [[None] * len(inputs) for _ in outputs]
-    for n, t in enumerate(doc["element"]):
+
+def _elements(
+    src: TomlSource, in_names: list[str], out_names: list[str]
+) -> list[list[Element | None]]:
+    path, text = src.path, src.text
+    rows: list[list[Element | None]] = [[None] * len(in_names) for _ in out_names]
+    for n, t in enumerate(src.doc["element"]):
         for key in t:
             if key not in _ELEM:
                 raise ModelError(
@@ -190,31 +177,64 @@ def load_model(spec: str | Path) -> ModelSpec:
                 f"{t['input']} is given twice"
             )
         rows[i][j] = _element(path, text, n, t)
+    return rows
+
+
+def _timing(src: TomlSource) -> tuple[str, float]:
+    """(time_unit, sample_time) of the file."""
+    path, doc = src.path, src.doc
     time_unit = str(doc.get("time_unit", ""))
     if not time_unit:
         raise ModelError(f'{path}: needs time_unit (e.g. "h", "min", "s")')
     sample_time = doc.get("sample_time")
     if sample_time is None:
         raise ModelError(f"{path}: needs sample_time (in {time_unit})")
-    st = _number(path, text, None, 0, "sample_time", sample_time)  # type: ignore[arg-type]
+    st = _number(path, src.text, None, 0, "sample_time", sample_time)  # type: ignore[arg-type]
     if st <= 0:
-        raise ModelError(
-            f"{path}:{toml_line(text, None, 0, 'sample_time')}: sample_time must be > 0"
-        )
+        raise ModelError(f"{path}:{src.line(None, 0, 'sample_time')}: sample_time must be > 0")
+    return time_unit, st
+
+
+def _mpc_and_columns(src: TomlSource, names: list[str]) -> tuple[dict, dict[str, str]]:
+    path, doc = src.path, src.doc
     mpc = dict(doc.get("mpc", {}))
     for key in mpc:
         if key not in _MPC:
             raise ModelError(
-                f"{path}:{toml_line(text, 'mpc', 0, key)}: unknown key {key!r} in [mpc] "
+                f"{path}:{src.line('mpc', 0, key)}: unknown key {key!r} in [mpc] "
                 f"(allowed: {', '.join(_MPC)})"
             )
     columns = {str(k): str(v) for k, v in dict(doc.get("columns", {})).items()}
     for tag, name in columns.items():
-        if name not in in_names + out_names and not name.endswith("_SP"):
+        if name not in names and not name.endswith("_SP"):
             raise ModelError(
-                f"{path}:{toml_line(text, 'columns', 0, tag)}: column {tag!r} maps to {name!r}, "
+                f"{path}:{src.line('columns', 0, tag)}: column {tag!r} maps to {name!r}, "
                 "which is not a variable of the model"
             )
+    return mpc, columns
+
+
+def load_model(spec: str | Path) -> ModelSpec:
+    """A built-in model by name (``mill``) or a TOML model file."""
+    src = load_builtin_or_file(spec, BUILTIN_MODELS, "model", ModelError)
+    if not isinstance(src, TomlSource):
+        return ModelSpec(src(), source=str(spec))
+    path, doc = src.path, src.doc
+    for key in doc:
+        if key not in _TOP:
+            raise ModelError(
+                f"{path}:{src.line(None, 0, key) or '?'}: unknown key {key!r} "
+                f"(allowed: {', '.join(_TOP)})"
+            )
+    for key in ("input", "output", "element"):
+        if not isinstance(doc.get(key), list) or not doc[key]:
+            raise ModelError(f"{path}: needs at least one [[{key}]] table")
+    inputs, outputs = _variables(src, "input"), _variables(src, "output")
+    in_names = [v.name for v in inputs]
+    out_names = [v.name for v in outputs]
+    rows = _elements(src, in_names, out_names)
+    time_unit, st = _timing(src)
+    mpc, columns = _mpc_and_columns(src, in_names + out_names)
     model = ProcessModel(
         name=str(doc.get("name", path.stem)),
         inputs=inputs,

@@ -99,6 +99,31 @@ def _noise_and_disturbances(
     return v
 
 
+def _settings_meta(
+    model: ProcessModel,
+    scenario: Scenario,
+    excitation: Excitation,
+    duration: float,
+    seed: int,
+    noise: dict[str, float],
+    disturbances: Sequence[Disturbance],
+) -> dict:
+    """How a run was made, as its record's metadata (durations in the model's time unit,
+    ``hours`` the same in hours)."""
+    return {
+        "generator": f"mpmkit {version('mpmkit')} simulate",
+        "scenario": scenario.to_dict(),
+        "excitation": excitation.to_dict(model),
+        "seed": seed,
+        "duration": duration,
+        "time_unit": model.time_unit,
+        "hours": convert_time(duration, model.time_unit, "h"),
+        "sample_time": model.sample_time,
+        "noise": noise,
+        "disturbances": [d.to_dict() for d in disturbances],
+    }
+
+
 def simulate(
     model: ProcessModel | None = None,
     scenario: Scenario | str = "paper",
@@ -162,16 +187,7 @@ def simulate(
     bar.close()
 
     meta = {
-        "generator": f"mpmkit {version('mpmkit')} simulate",
-        "scenario": scenario.to_dict(),
-        "excitation": excitation.to_dict(model),
-        "seed": seed,
-        "duration": duration,
-        "time_unit": model.time_unit,
-        "hours": convert_time(duration, model.time_unit, "h"),
-        "sample_time": model.sample_time,
-        "noise": noise,
-        "disturbances": [d.to_dict() for d in disturbances],
+        **_settings_meta(model, scenario, excitation, duration, seed, noise, disturbances),
         "tuning": tuning.to_dict(),
         "soft_limit_steps": res.soft_steps,
         "wall_seconds": round(wall, 3),

@@ -91,6 +91,48 @@ def _merge(out: Path) -> pd.DataFrame:
     return df
 
 
+def _failed(spec: CaseSpec, exc: BaseException) -> list[dict]:
+    return [{**_base(spec, m), "error": f"worker: {type(exc).__name__}: {exc}"} for m in METHODS]
+
+
+def _run_on_dask(todo: list[CaseSpec], seed: int, scheduler, finish) -> None:
+    from distributed import Client
+    from distributed import as_completed as dask_completed
+
+    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    try:
+        futures = {
+            client.submit(run_case, s, pure=False, key=f"mpmkit-{seed}-{case_key(s)}"): s
+            for s in todo
+        }
+        for fut in dask_completed(futures):
+            spec = futures[fut]
+            try:
+                rows = fut.result()
+            except Exception as exc:  # a worker died or the task could not run
+                rows = _failed(spec, exc)
+            finish(spec, rows)
+    finally:
+        if client is not scheduler:
+            client.close()
+
+
+def _run_locally(todo: list[CaseSpec], n: int, finish) -> None:
+    if n == 1:
+        for spec in todo:
+            finish(spec, run_case(spec))
+        return
+    with ProcessPoolExecutor(max_workers=n) as pool:
+        futures = {pool.submit(run_case, s): s for s in todo}
+        for fut in as_completed(futures):
+            spec = futures[fut]
+            try:
+                rows = fut.result()
+            except Exception as exc:
+                rows = _failed(spec, exc)
+            finish(spec, rows)
+
+
 def run_campaign(
     n_cases: int,
     seed: int,
@@ -142,46 +184,10 @@ def run_campaign(
         _write_part(out, rows)
         bar.update(1)
 
-    def failed(spec: CaseSpec, exc: BaseException) -> list[dict]:
-        return [
-            {**_base(spec, m), "error": f"worker: {type(exc).__name__}: {exc}"} for m in METHODS
-        ]
-
     if todo and scheduler is not None:
-        from distributed import Client
-        from distributed import as_completed as dask_completed
-
-        client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
-        try:
-            futures = {
-                client.submit(run_case, s, pure=False, key=f"mpmkit-{seed}-{case_key(s)}"): s
-                for s in todo
-            }
-            for fut in dask_completed(futures):
-                spec = futures[fut]
-                try:
-                    rows = fut.result()
-                except Exception as exc:  # a worker died or the task could not run
-                    rows = failed(spec, exc)
-                finish(spec, rows)
-        finally:
-            if client is not scheduler:
-                client.close()
+        _run_on_dask(todo, seed, scheduler, finish)
     elif todo:
-        n = workers or os.cpu_count() or 1
-        if n == 1:
-            for spec in todo:
-                finish(spec, run_case(spec))
-        else:
-            with ProcessPoolExecutor(max_workers=n) as pool:
-                futures = {pool.submit(run_case, s): s for s in todo}
-                for fut in as_completed(futures):
-                    spec = futures[fut]
-                    try:
-                        rows = fut.result()
-                    except Exception as exc:
-                        rows = failed(spec, exc)
-                    finish(spec, rows)
+        _run_locally(todo, workers or os.cpu_count() or 1, finish)
     bar.close()
     return _merge(out)
 

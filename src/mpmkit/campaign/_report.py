@@ -77,12 +77,10 @@ class CampaignReport:
         )
 
     def plot(self):
-        import matplotlib
+        from matplotlib.figure import Figure  # not pyplot: no backend chosen or forced
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(5, 4.5))
+        fig = Figure(figsize=(5, 4.5))
+        ax = fig.subplots()
         for method, (fpr, tpr, auc) in self.roc.items():
             ax.plot(fpr, tpr, lw=1.5, label=f"{method.upper()} (AUC {auc:.3f})")
         ax.plot([0, 1], [0, 1], color="0.6", lw=0.8, ls=":")
@@ -123,15 +121,8 @@ def report_file(path: str | Path) -> CampaignReport:
     return campaign_report(df)
 
 
-def campaign_report(df: pd.DataFrame) -> CampaignReport:
-    """Per method: detection, false-alarm, inconclusive and isolation rates, direction
-    accuracy per parameter (PMR), ROC over the decision threshold, and the same against
-    data length and noise."""
-    if df.empty:
-        raise DataError("the campaign file has no rows")
-    n_cases = df["key"].nunique()
-    n_err = int(df.loc[df["error"].notna(), "key"].nunique())
-    long = _long(df)
+def _overview(long: pd.DataFrame) -> tuple[Summary, dict]:
+    """Channel-level rates per method, and each method's ROC."""
     rows = []
     roc = {}
     for method, g in long.groupby("method", sort=False):
@@ -171,6 +162,11 @@ def campaign_report(df: pd.DataFrame) -> CampaignReport:
             "AUC of the ROC: " + ", ".join(f"{m.upper()} {v[2]:.3f}" for m, v in roc.items()),
         ),
     )
+    return overview, roc
+
+
+def _directions(long: pd.DataFrame) -> Summary:
+    """PMR: share of right, wrong and inconclusive directions per parameter kind."""
     drows = []
     pmr = long[long["method"] == "pmr"]
     for part in PARTS:
@@ -202,6 +198,11 @@ def campaign_report(df: pd.DataFrame) -> CampaignReport:
         ),
         rows=tuple(drows),
     )
+    return directions
+
+
+def _by_condition(long: pd.DataFrame) -> Summary:
+    """Detection and false-alarm rates per method, data length and noise."""
     crows = []
     for (method, hours, noise), g in long.groupby(["method", "hours", "noise"], sort=True):
         pos = g["truth_mismatch"] == "yes"
@@ -221,4 +222,17 @@ def campaign_report(df: pd.DataFrame) -> CampaignReport:
         header=("method", "length", "noise", "cases", "detection", "false alarm"),
         rows=tuple(crows),
     )
-    return CampaignReport(overview, directions, by_condition, roc, n_cases, n_err)
+    return by_condition
+
+
+def campaign_report(df: pd.DataFrame) -> CampaignReport:
+    """Per method: detection, false-alarm, inconclusive and isolation rates, direction
+    accuracy per parameter (PMR), ROC over the decision threshold, and the same against
+    data length and noise."""
+    if df.empty:
+        raise DataError("the campaign file has no rows")
+    n_cases = df["key"].nunique()
+    n_err = int(df.loc[df["error"].notna(), "key"].nunique())
+    long = _long(df)
+    overview, roc = _overview(long)
+    return CampaignReport(overview, _directions(long), _by_condition(long), roc, n_cases, n_err)

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mpmkit.models import convert_time
 from mpmkit.report._paper import PAPER_TABLE3
 
 __all__ = ["render_report"]
@@ -73,6 +74,7 @@ def _verdict_cls(v: str) -> str:
 
 def _diagnosis_table(case) -> str:
     truth = case.truth
+    to_seconds = convert_time(1.0, case.pmr.model.time_unit, "s")  # delays shown in s
     pcc = {(c["output"], c["input"]): c for c in case.pcc.channels()}
     head = (
         "<tr><th rowspan=2>channel</th><th rowspan=2>truth (SPEC §3)<br>gain / dynamics / delay"
@@ -95,7 +97,7 @@ def _diagnosis_table(case) -> str:
         )
         cells.append(_cell(c["mismatch"], cls))
         for part, scale, want_v in zip(
-            ("gain", "dynamics", "delay"), (1.0, 1.0, 3600.0), want, strict=True
+            ("gain", "dynamics", "delay"), (1.0, 1.0, to_seconds), want, strict=True
         ):
             d = c[part]
             (name,) = [k for k in d if k not in ("verdict", "ci")]
@@ -157,19 +159,10 @@ def _matrix_table(title: str, model, blocks: list[tuple[str, np.ndarray]], digit
     )
 
 
-def render_report(case, figures: dict[str, Path]) -> str:
-    """The whole report as one HTML string."""
-    model = case.pmr.model
+def _intro(case) -> list[str]:
     s = case.settings
-    t4 = case.table4
     when = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
-    pcc_mean = case.pcc.mean
-    paper_rule = np.abs(pcc_mean) > case.pcc.settings.threshold
-    flagged = ", ".join(
-        f"{model.output_names[i]}/{model.input_names[j]}"
-        for i, j in zip(*np.nonzero(paper_rule), strict=True)
-    )
-    parts = [
+    return [
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
         "<title>mpmkit — grinding mill case study</title>",
         f"<style>{_CSS}</style></head><body>",
@@ -183,6 +176,19 @@ def render_report(case, figures: dict[str, Path]) -> str:
         "<code>mpmkit diagnose</code> says of the data files written next to this report.</p>",
         f"<p class='note'>Generated {when} by mpmkit {html.escape(s['versions']['mpmkit'])} "
         f"in {case.timings['total']:.1f} s.</p>",
+    ]
+
+
+def _experiment_step(case, figures: dict[str, Path]) -> list[str]:
+    """Section 2: the JT step and partial correlation (with the diagnosis, section 1)."""
+    model = case.pmr.model
+    pcc_mean = case.pcc.mean
+    paper_rule = np.abs(pcc_mean) > case.pcc.settings.threshold
+    flagged = ", ".join(
+        f"{model.output_names[i]}/{model.input_names[j]}"
+        for i, j in zip(*np.nonzero(paper_rule), strict=True)
+    )
+    return [
         "<h2>1. Diagnosis</h2>",
         _diagnosis_table(case),
         "<p class='note'>How to read: <b>mismatch</b> is <i>yes</i> when at least one parameter "
@@ -216,6 +222,14 @@ def render_report(case, figures: dict[str, Path]) -> str:
         "(correlation ≈ 0.999), which leaves little of either that the other does not "
         "explain. Residuals and MVs are differenced before the regressions (integrating "
         "rows give ramp-like residuals).</p>",
+    ]
+
+
+def _experiment_dither(case, figures: dict[str, Path]) -> list[str]:
+    """Section 3: the dither run and the plant-model ratio (Table 4)."""
+    model = case.pmr.model
+    t4 = case.table4
+    return [
         "<h2>3. Experiment 2 — set-point dither, plant-model ratio (paper §6.2)</h2>",
         _img(figures["trajectories_dither"], "Closed loop under set-point dither (dither run)"),
         _img(
@@ -249,6 +263,12 @@ def render_report(case, figures: dict[str, Path]) -> str:
         "the faster pole, and the longer delay shows as a <i>negative</i> slope at high "
         "frequency, as in our step-3 column. The paper's slope units are not stated; ours "
         "are given in the captions. Our numbers are never adjusted toward the paper's.</p>",
+    ]
+
+
+def _settings(case) -> list[str]:
+    s = case.settings
+    return [
         "<h2>4. Settings</h2>",
         "<pre>" + html.escape(json.dumps(s, indent=2)) + "</pre>",
         "<p class='note'>Timings [s]: "
@@ -258,6 +278,16 @@ def render_report(case, figures: dict[str, Path]) -> str:
             ", ".join(sorted(p.name for p in case.files.values() if p.name != "report.html"))
         )
         + ".</p>",
+    ]
+
+
+def render_report(case, figures: dict[str, Path]) -> str:
+    """The whole report as one HTML string."""
+    parts = [
+        *_intro(case),
+        *_experiment_step(case, figures),
+        *_experiment_dither(case, figures),
+        *_settings(case),
         f"<script>{_CHECK_IMAGES}</script>",
         "</body></html>",
     ]

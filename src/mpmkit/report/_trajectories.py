@@ -2,12 +2,8 @@
 
 from __future__ import annotations
 
-import matplotlib
-
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
 from mpmkit.data import Record
 
@@ -17,11 +13,15 @@ _MAX_POINTS = 4000
 
 
 def plot_trajectories(record: Record, title: str = ""):
-    """One panel per CV (measured, set-point, limits) and per MV (applied, limits)."""
+    """One panel per CV (measured, set-point, limits) and per MV (applied, limits).
+
+    A `matplotlib.figure.Figure` not managed by pyplot: no backend is chosen or forced, so it
+    saves the same headless and shows inline in a notebook."""
     m = record.model
     n_y, n_u = len(m.outputs), len(m.inputs)
     rows = max(n_y, n_u)
-    fig, axes = plt.subplots(rows, 2, figsize=(11, 2.0 * rows), sharex=True, squeeze=False)
+    fig = Figure(figsize=(11, 2.0 * rows))
+    axes = fig.subplots(rows, 2, sharex=True, squeeze=False)
     step = max(1, record.n_samples // _MAX_POINTS)
     t = record.time[::step]
     unit = m.time_unit

@@ -8,6 +8,7 @@ from mpmkit.models._file import (
     load_model,
     model_to_toml,
 )
+from mpmkit.models._interop import from_control, to_control, to_control_ss
 from mpmkit.models._matrix import StateSpace, TransferMatrix
 from mpmkit.models._mill import (
     DEFAULT_SAMPLES,
@@ -51,6 +52,7 @@ __all__ = [
     "TransferMatrix",
     "Variable",
     "convert_time",
+    "from_control",
     "load_builtin_or_file",
     "load_model",
     "mill",
@@ -58,5 +60,7 @@ __all__ = [
     "model_to_dict",
     "model_to_toml",
     "parse_duration",
+    "to_control",
+    "to_control_ss",
     "toml_line",
 ]

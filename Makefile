@@ -16,6 +16,7 @@ demo: $(STAMP)
 	$(BIN)/mpmkit reproduce
 
 test: $(STAMP)
+	tools/ensure-browser
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
 	$(BIN)/python -m pytest

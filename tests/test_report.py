@@ -1,7 +1,6 @@
 """The case study end to end: report files, one source of truth, a real headless browser."""
 
 import json
-import os
 import shutil
 import subprocess
 
@@ -70,25 +69,15 @@ def test_report_verdicts_equal_those_of_diagnose_on_the_same_files(case, tmp_pat
 
 
 def _chromium() -> str:
-    """Debian's chromium; the test set-up installs it when missing (no network else)."""
+    """The headless browser; `make test` runs ``tools/ensure-browser`` first, which installs
+    Debian's chromium where it can. This test installs nothing itself."""
     found = shutil.which("chromium") or shutil.which("chromium-browser")
-    if found:
-        return found
-    if os.geteuid() == 0 and shutil.which("apt-get"):
-        env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
-        subprocess.run(["apt-get", "update", "-qq"], env=env, check=False, capture_output=True)
-        subprocess.run(
-            ["apt-get", "install", "-y", "-qq", "chromium"],
-            env=env,
-            check=False,
-            capture_output=True,
+    if not found:
+        pytest.fail(
+            "no headless browser: run tools/ensure-browser (as root it installs Debian's "
+            "chromium) or install Debian's package 'chromium'"
         )
-        found = shutil.which("chromium")
-        if found:
-            return found
-    if os.environ.get("CI"):
-        pytest.fail("chromium is not installed and could not be installed")
-    pytest.skip("chromium not available")
+    return found
 
 
 def test_report_renders_in_a_headless_browser(case, tmp_path):

@@ -61,6 +61,9 @@ class Diagnosis:
         out += [r.summary() for r in (self.pmr, self.pcc) if r is not None]
         return out
 
+    def _repr_html_(self) -> str:
+        return "".join(s.as_html() for s in self.summaries())
+
     def to_dict(self, data: str | None = None) -> dict:
         """JSON-ready: one method's ``to_dict``, or ``{"pmr": …, "pcc": …}`` for both; with
         ``data``, the data file's name."""

@@ -98,6 +98,11 @@ def test_builtin_mill_as_a_model_file_reads_back_identical(tmp_path, capsys):
     spec = load_model(f)
     assert spec.model == mpmkit.mill()
     assert spec.mpc == {"horizon": 20, "control_horizon": 5}
+    # the case study's experiments travel with the file: the JT step to 0.50, the dither
+    assert spec.model.experiment == mpmkit.mill().experiment
+    exc = mpmkit.Excitation.step()
+    assert exc.step_target(spec.model) == ("JT", 0.50)
+    assert mpmkit.Excitation().sigmas(spec.model) == {"PSE": 0.001, "JT": 0.001, "SLEV": 0.1}
 
 
 def test_heater_file_gives_its_elements(heater_file):

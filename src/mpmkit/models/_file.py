@@ -31,6 +31,11 @@ control_horizon = 5
 
 [columns]                  # optional map from data-file tags to model names
 "FIC-101.PV" = "CFF"
+
+[experiment]               # optional defaults of the set-point experiments
+dither = { "PSE" = 0.001, "JT" = 0.001, "SLEV" = 0.1 }   # σ per CV, model units
+step_cv = "JT"             # the CV a step moves, and its new set-point
+step_to = 0.50
 ```
 Every error names the file and line.
 """
@@ -46,7 +51,7 @@ from mpmkit.errors import ModelError
 from mpmkit.models._element import Element
 from mpmkit.models._matrix import TransferMatrix
 from mpmkit.models._mill import mill
-from mpmkit.models._process import ProcessModel, Variable
+from mpmkit.models._process import ExperimentDefaults, ProcessModel, Variable
 from mpmkit.models._toml import TomlSource, load_builtin_or_file, toml_line
 
 __all__ = ["BUILTIN_MODELS", "ModelSpec", "load_model", "model_to_toml"]
@@ -63,9 +68,11 @@ _TOP = (
     "element",
     "mpc",
     "columns",
+    "experiment",
 )
 _VAR = ("name", "unit", "op", "low", "high", "description")
 _ELEM = ("output", "input", "k", "alpha", "theta", "gain", "time_constant", "delay", "integrator")
+_EXPERIMENT = ("dither", "step_cv", "step_to")
 _MPC = ("horizon", "control_horizon", "q", "r", "rate_limits", "soft_constraints")
 
 
@@ -214,6 +221,29 @@ def _mpc_and_columns(src: TomlSource, names: list[str]) -> tuple[dict, dict[str,
     return mpc, columns
 
 
+def _experiment(src: TomlSource) -> ExperimentDefaults | None:
+    """The optional ``[experiment]`` table: default dither σ per CV and set-point step."""
+    if "experiment" not in src.doc:
+        return None
+    t = dict(src.doc["experiment"])
+    for key in t:
+        if key not in _EXPERIMENT:
+            raise ModelError(
+                f"{src.path}:{src.line('experiment', 0, key)}: unknown key {key!r} in "
+                f"[experiment] (allowed: {', '.join(_EXPERIMENT)})"
+            )
+    try:
+        dither = {str(k): float(v) for k, v in dict(t.get("dither", {})).items()}
+        step_to = None if "step_to" not in t else float(t["step_to"])
+    except (TypeError, ValueError):
+        raise ModelError(
+            f"{src.path}:{src.line('experiment', 0, 'dither')}: [experiment] dither and "
+            "step_to must be numbers"
+        ) from None
+    step_cv = None if "step_cv" not in t else str(t["step_cv"])
+    return ExperimentDefaults(dither=dither, step_cv=step_cv, step_to=step_to)
+
+
 def load_model(spec: str | Path) -> ModelSpec:
     """A built-in model by name (``mill``) or a TOML model file."""
     src = load_builtin_or_file(spec, BUILTIN_MODELS, "model", ModelError)
@@ -235,6 +265,7 @@ def load_model(spec: str | Path) -> ModelSpec:
     rows = _elements(src, in_names, out_names)
     time_unit, st = _timing(src)
     mpc, columns = _mpc_and_columns(src, in_names + out_names)
+    experiment = _experiment(src)
     model = ProcessModel(
         name=str(doc.get("name", path.stem)),
         inputs=inputs,
@@ -243,6 +274,7 @@ def load_model(spec: str | Path) -> ModelSpec:
         time_unit=time_unit,
         sample_time=st,
         description=str(doc.get("description", "")),
+        experiment=experiment,
     )
     return ModelSpec(model, mpc, columns, str(path))
 
@@ -288,6 +320,17 @@ def model_to_toml(model: ProcessModel, mpc: dict | None = None) -> str:
             f"theta = {e.theta!r}",
             "",
         ]
+    exp = model.experiment
+    if exp is not None:
+        out.append("[experiment]              # defaults of the set-point experiments")
+        if exp.dither:
+            pairs = ", ".join(f"{_q(k)} = {v!r}" for k, v in exp.dither.items())
+            out.append(f"dither = {{ {pairs} }}   # σ per CV, model units")
+        if exp.step_cv is not None:
+            out.append(f"step_cv = {_q(exp.step_cv)}")
+        if exp.step_to is not None:
+            out.append(f"step_to = {exp.step_to!r}          # engineering units")
+        out.append("")
     if mpc:
         out.append("[mpc]")
         for k, v in mpc.items():

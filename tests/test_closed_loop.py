@@ -100,3 +100,22 @@ def test_measurement_noise_enters_the_record():
     noisy = mpmkit.simulate(scenario="none", hours=2, seed=4, noise={"SLEV": 0.05})
     i = clean.model.output_index("SLEV")
     assert 0.02 < np.std(noisy.y[:, i] - clean.y[:, i]) < 0.2
+
+
+def test_duration_is_in_model_time_units_and_takes_a_unit():
+    from mpmkit.errors import SettingsError
+
+    a = mpmkit.simulate(duration=0.5, seed=1)
+    b = mpmkit.simulate(duration="30min", seed=1)
+    c = mpmkit.simulate(hours=0.5, seed=1)
+    assert a.n_samples == b.n_samples == c.n_samples == 180
+    np.testing.assert_array_equal(a.y, b.y)
+    np.testing.assert_array_equal(a.y, c.y)
+    assert a.meta["duration"] == 0.5 and a.meta["time_unit"] == "h" and a.meta["hours"] == 0.5
+    with pytest.raises(SettingsError, match="not both"):
+        mpmkit.simulate(duration=1, hours=1)
+    with pytest.raises(SettingsError, match="need at least 2") as err:
+        mpmkit.simulate(duration="10s")
+    assert err.value.parameter == "duration"
+    with pytest.raises(SettingsError, match="horizon=0"):
+        MPCTuning(horizon=0)

@@ -17,7 +17,7 @@ import daqp
 import numpy as np
 
 from mpmkit.control._loop import ClosedLoop
-from mpmkit.errors import ModelError, SolverError
+from mpmkit.errors import ModelError, SettingsError, SolverError
 from mpmkit.models import ProcessModel, StateSpace
 
 __all__ = ["MPC", "MPCTuning", "QPSolution"]
@@ -64,9 +64,12 @@ class MPCTuning:
 
     def __post_init__(self) -> None:
         if self.horizon < 1 or self.control_horizon < 1:
-            raise ModelError("horizons must be at least 1 sample")
+            raise SettingsError(
+                f"horizon={self.horizon} and control_horizon={self.control_horizon} must be "
+                "at least 1 sample"
+            )
         if self.control_horizon > self.horizon:
-            raise ModelError(
+            raise SettingsError(
                 f"control_horizon={self.control_horizon} exceeds horizon={self.horizon}"
             )
 
@@ -76,13 +79,13 @@ class MPCTuning:
         q = np.ones(ny) if self.q is None else np.asarray(self.q, dtype=float)
         r = np.full(nu, 0.1) if self.r is None else np.asarray(self.r, dtype=float)
         if q.shape != (ny,) or r.shape != (nu,):
-            raise ModelError(f"q needs {ny} values and r needs {nu} values")
+            raise SettingsError(f"q needs {ny} values and r needs {nu} values")
         if (
             np.any(q < 0)
             or np.any(r <= 0)
             or not (np.all(np.isfinite(q)) and np.all(np.isfinite(r)))
         ):
-            raise ModelError("q must be >= 0 and r > 0, all finite")
+            raise SettingsError("q must be >= 0 and r > 0, all finite")
         ranges_y = np.array([v.range for v in model.outputs])
         ranges_u = np.array([v.range for v in model.inputs])
         return q / ranges_y**2, r / ranges_u**2
@@ -181,7 +184,7 @@ class MPC:
         if t.rate_limits is not None:
             rl = np.asarray(t.rate_limits, dtype=float)
             if rl.shape != (nu,) or np.any(rl <= 0):
-                raise ModelError(f"rate_limits needs {nu} positive values")
+                raise SettingsError(f"rate_limits needs {nu} positive values")
             self.rate_bounds = np.tile(rl, Nc)
         else:
             self.rate_bounds = None

@@ -4,7 +4,9 @@ import json
 
 import pandas as pd
 
+import mpmkit
 from mpmkit.cli import main
+from mpmkit.simulation import load_scenario
 
 
 def test_simulate_writes_named_columns_and_metadata(tmp_path, capsys):
@@ -96,8 +98,18 @@ def test_diagnose_both_methods_json_and_side_by_side_table(tmp_path, capsys):
     assert doc["pcc"]["method"] == "pcc"
     c = doc["pcc"]["channels"][0]
     assert set(c) >= {"output", "input", "mismatch", "average_partial_correlation"}
-    # a step is no excitation for PMR: it must say so, not guess
-    assert all(ch["mismatch"] == "inconclusive" for ch in doc["pmr"]["channels"])
+    # a single step teaches the time-domain fit: what it decides must be right
+    truth = load_scenario("paper").visible_truth(mpmkit.mill())
+    for ch in doc["pmr"]["channels"]:
+        want = truth[(ch["output"], ch["input"])]
+        for part in ("gain", "dynamics", "delay"):
+            got = ch[part]["verdict"]
+            assert got == "inconclusive" or got == (want[part] or "none"), (ch, part)
+    # but it is no excitation for the spectral estimate: that must say so, not guess
+    spectral = tmp_path / "spectral.json"
+    assert main(["diagnose", str(data), "--estimator", "spectral", "--json", str(spectral)]) == 0
+    doc = json.loads(spectral.read_text())
+    assert all(ch["mismatch"] == "inconclusive" for ch in doc["channels"])
 
 
 def test_duration_takes_a_unit_and_hours_stay_hours(tmp_path, capsys):

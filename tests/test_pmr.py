@@ -29,9 +29,15 @@ def diagnose(rec, **kw):
         return estimate_pmr(rec, PMRSettings(**kw))
 
 
+@pytest.fixture(scope="module", params=["time", "spectral"])
+def paper_result(paper_dither, request):
+    """The paper scenario diagnosed by each estimator: the verdict tests hold for both."""
+    return diagnose(paper_dither, estimator=request.param)
+
+
 @pytest.fixture(scope="module")
-def paper_result(paper_dither):
-    return diagnose(paper_dither)
+def spectral_result(paper_dither):
+    return diagnose(paper_dither, estimator="spectral")
 
 
 def discrete_truth(model, scenario, w):
@@ -60,8 +66,8 @@ def test_all_36_verdicts_of_the_paper_scenario(paper_result):
             assert v in ("none", "inconclusive") if want is None else v == want, (key, part, v)
 
 
-def test_estimate_lies_in_its_band_around_the_analytic_ratio(paper_result, mill):
-    r = paper_result
+def test_estimate_lies_in_its_band_around_the_analytic_ratio(spectral_result, mill):
+    r = spectral_result
     truth = discrete_truth(mill, load_scenario("paper"), r.omega)
     z = r.settings.tolerances.z
     for i in range(3):
@@ -71,8 +77,10 @@ def test_estimate_lies_in_its_band_around_the_analytic_ratio(paper_result, mill)
         assert np.all(inside.mean(axis=1) > 0.9), (i, inside.mean(axis=1))
 
 
-def test_rows_jt_slev_within_2_percent_pse_within_10_percent_at_low_frequency(paper_result, mill):
-    r = paper_result
+def test_rows_jt_slev_within_2_percent_pse_within_10_percent_at_low_frequency(
+    spectral_result, mill
+):
+    r = spectral_result
     cont = load_scenario("paper").true_ratio(mill, r.omega)  # continuous analytic Π (SPEC §5)
     for i in (1, 2):
         b = r.coherent[i]
@@ -97,9 +105,9 @@ def test_fitted_parameters_match_the_scenario(paper_result, mill):
     assert lo <= 0.011 * 0.27 * 1.001 and hi >= 0.011 * 0.27 * 0.999
 
 
-def test_swapped_cross_spectrum_conjugates_pi_and_flips_the_phase(paper_result):
+def test_swapped_cross_spectrum_conjugates_pi_and_flips_the_phase(spectral_result):
     """Π = S_XX⁻¹ s_Xy with s_Xy = csd(ŷ, y); csd(y, ŷ) would give conj(Π): ΔP flips sign."""
-    r = paper_result
+    r = spectral_result
     b = r.coherent[0] & (r.omega > 50)
     # plant delay longer on PSE/CFF: ΔP falls with ω at high frequency (SPEC §5)
     slope = np.polyfit(r.omega[b], r.phase[0, 0, b], 1)[0]
@@ -107,7 +115,16 @@ def test_swapped_cross_spectrum_conjugates_pi_and_flips_the_phase(paper_result):
     assert np.polyfit(r.omega[b], np.unwrap(np.angle(np.conj(r.Pi[0, 0, b]))), 1)[0] > 0
 
 
-@pytest.mark.parametrize("estimator", ["direct", "setpoint"])
+def test_time_domain_ratio_equals_the_analytic_ratio_on_clean_data(mill):
+    """G(p̂)/Ĝ of the time-domain fit against the exact ZOH ratio of the scenario."""
+    rec = mpmkit.simulate(scenario="paper", hours=6, seed=7)
+    r = diagnose(rec)
+    assert r.estimator == "time"
+    truth = discrete_truth(mill, load_scenario("paper"), r.omega)
+    assert np.max(np.abs(r.Pi / truth - 1)) < 1e-5
+
+
+@pytest.mark.parametrize("estimator", ["direct", "setpoint", "time"])
 def test_both_estimators_agree_on_noise_free_data(paper_dither, estimator):
     r = diagnose(paper_dither, estimator=estimator)
     assert r.estimator == estimator
@@ -175,7 +192,7 @@ def test_an_mv_that_never_moves_makes_its_channels_inconclusive(paper_dither):
 def test_too_little_data_is_an_error_naming_the_need():
     rec = mpmkit.simulate(hours=0.5)
     with pytest.raises(mpmkit.DataError, match="too little data"):
-        estimate_pmr(rec, PMRSettings(nperseg=4096))
+        estimate_pmr(rec, PMRSettings(estimator="spectral", nperseg=4096))
 
 
 def test_result_tables_and_plots(paper_result):

@@ -1,13 +1,20 @@
 """Mismatch detection: spectral core, plant-model ratio, parametric fit and verdicts."""
 
-from mpmkit.detection._fit import ChannelFit, Tolerances, Verdict, fit_channel
+from mpmkit.detection._fit import fit_channel
 from mpmkit.detection._pcc import (
     PCCResult,
     PCCSettings,
     partial_correlation,
     partial_cross_correlation,
 )
-from mpmkit.detection._pmr import MismatchWarning, PMRResult, PMRSettings, estimate_pmr
+from mpmkit.detection._pmr import (
+    ESTIMATE_KEYS,
+    ESTIMATORS,
+    MismatchWarning,
+    PMRResult,
+    PMRSettings,
+    estimate_pmr,
+)
 from mpmkit.detection._spectral import (
     CrossSpectra,
     coherence,
@@ -18,8 +25,11 @@ from mpmkit.detection._spectral import (
     regression_frf,
 )
 from mpmkit.detection._summary import Summary, comparison_summary
+from mpmkit.detection._verdicts import ChannelFit, Tolerances, Verdict, pole_limit
 
 __all__ = [
+    "ESTIMATE_KEYS",
+    "ESTIMATORS",
     "ChannelFit",
     "CrossSpectra",
     "MismatchWarning",
@@ -40,5 +50,6 @@ __all__ = [
     "partial_coherence",
     "partial_correlation",
     "partial_cross_correlation",
+    "pole_limit",
     "regression_frf",
 ]

@@ -1,121 +1,54 @@
-"""Parametric fit of one channel's plant-model ratio, and the verdicts of paper Table 2.
+"""Parametric fit of one channel's spectral plant-model ratio (paper eq. 11, SPEC §5).
 
 For a model element ĝ = k e^{-θs}/(s+α) the plant is taken to be of the same form with
-k_p = ρ k, pole α_p and delay θ + Δθ, so that (SPEC §5)
+k_p = ρ k, pole α_p and delay θ + Δθ, so that
 
     Π(ω) = g_p / ĝ = ρ (jω + α)/(jω + α_p) e^{-jωΔθ}.
 
 The data are sampled, so the fit compares the estimate with the ratio of the exact ZOH
 discretisations of g_p and ĝ (which equals the continuous Π well below Nyquist and stays
-exact for fractional delays). Weighted least squares over the coherent band, weights the
-inverse standard errors of Π̂; covariance from the Jacobian, inflated by χ²/dof when the
-residuals exceed their standard errors (model error, leakage).
+exact for fractional delays). Weighted least squares over the coherent band.
+
+Statistics (each checked by the coverage benchmark):
+- weights are the inverse standard errors of Π̂ **smoothed over neighbouring bins**: a
+  per-bin error from a few degrees of freedom, used as its own weight, biases the fit
+  toward bins whose noise happened to be small;
+- Welch bins of overlapping Hann segments are correlated: the covariance from the
+  Jacobian is multiplied by 1 + 2 Σ_l r_l, the residuals' correlation r_l across l
+  neighbouring bins (an effective number of independent bins), and by χ²/dof when the
+  residuals exceed their errors;
+- the delay interval comes from the profile of the cost over Δθ (never a Wald interval,
+  so it stays honest at the bound θ_p = 0 and across the kinks at whole samples).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
-from scipy import optimize, stats
+from scipy import ndimage, optimize
 
+from mpmkit.detection._verdicts import (
+    ChannelFit,
+    Tolerances,
+    Verdict,
+    channel_verdicts,
+    inconclusive_fit,
+)
 from mpmkit.models import Element
 
-__all__ = ["ChannelFit", "Tolerances", "Verdict", "fit_channel"]
+__all__ = ["ChannelFit", "Tolerances", "Verdict", "fit_channel", "ratio_response"]
 
-GainVerdict = Literal["higher", "lower", "inverted", "none", "inconclusive"]
-DynamicsVerdict = Literal["faster", "slower", "none", "inconclusive"]
-DelayVerdict = Literal["longer", "shorter", "none", "inconclusive"]
-Mismatch = Literal["yes", "no", "inconclusive"]
-
-
-@dataclass(frozen=True)
-class Tolerances:
-    """Practical tolerances of the verdicts (SPEC §8).
-
-    A direction is reported only when the whole confidence interval lies beyond the
-    tolerance; ``none`` only when the whole interval lies within it; otherwise
-    ``inconclusive``. Ratios are plant over model.
-
-    Parameters
-    ----------
-    gain : float
-        Relative tolerance on the static-gain (integrator-gain) ratio: 0.05 is ±5 %.
-    time_constant : float
-        Relative tolerance on the time-constant ratio τ_p/τ_m.
-    delay_samples : float
-        Tolerance on θ_p − θ_m, in samples.
-    pole : float
-        For integrating model channels: a plant pole α_p below ``pole`` × the lowest
-        analysed frequency is indistinguishable from an integrator.
-    confidence : float
-        Two-sided confidence level of every interval.
-    max_relative_error : float
-        A channel whose high-frequency gain ratio ρ = k_p/k_m has a relative standard error
-        above this is too weakly excited to diagnose: every verdict is ``inconclusive``.
-    """
-
-    gain: float = 0.05
-    time_constant: float = 0.05
-    delay_samples: float = 0.3
-    pole: float = 0.1
-    confidence: float = 0.95
-    max_relative_error: float = 0.2
-
-    @property
-    def z(self) -> float:
-        return float(stats.norm.ppf(0.5 + self.confidence / 2))
+#: Bins over which the standard errors are smoothed into weights.
+WEIGHT_SMOOTHING = 9
+#: Neighbouring-bin lags whose residual correlation widens the covariance.
+BIN_LAGS = 3
 
 
-@dataclass(frozen=True)
-class Verdict:
-    """One parameter's verdict, estimate and confidence interval."""
-
-    verdict: str
-    estimate: float
-    ci: tuple[float, float]
-
-    def to_dict(self, name: str) -> dict:
-        def clean(v: float) -> float | None:
-            return None if not math.isfinite(v) else float(v)
-
-        return {
-            "verdict": self.verdict,
-            name: clean(self.estimate),
-            "ci": [clean(self.ci[0]), clean(self.ci[1])],
-        }
-
-
-@dataclass(frozen=True)
-class ChannelFit:
-    """Fitted ratio parameters of one channel and its Table 2 verdicts.
-
-    ``rho`` = k_p/k_m (high-frequency gain ratio), ``alpha_p`` the plant pole (1/time unit),
-    ``dtheta`` = θ_p − θ_m (time unit), with their covariance ``cov``.
-    """
-
-    integrating: bool
-    rho: float
-    alpha_p: float
-    dtheta: float
-    cov: np.ndarray
-    chi2_dof: float
-    n_points: int
-    gain: Verdict
-    dynamics: Verdict
-    delay: Verdict
-    mismatch: str
-    reason: str = ""
-
-    def predict(self, element: Element, omega: np.ndarray, ts: float) -> np.ndarray:
-        return _ratio(element, omega, ts, self.rho, self.alpha_p, self.dtheta)
-
-
-def _ratio(
+def ratio_response(
     e: Element, omega: np.ndarray, ts: float, rho: float, alpha_p: float, dtheta: float
 ) -> np.ndarray:
+    """Π(ω; ρ, α_p, Δθ) as the ratio of exact ZOH responses (plant over model element)."""
     return _RatioModel(e, omega, ts)(rho, alpha_p, dtheta)
 
 
@@ -135,41 +68,103 @@ class _RatioModel:
         return num / ((self.z - d.a) * self.model)
 
 
-def inconclusive_fit(integrating: bool, reason: str) -> ChannelFit:
-    nan = float("nan")
-    v = Verdict("inconclusive", nan, (nan, nan))
-    return ChannelFit(
-        integrating, nan, nan, nan, np.full((3, 3), nan), nan, 0, v, v, v, "inconclusive", reason
-    )
+def smoothed_weights(stderr: np.ndarray, width: int = WEIGHT_SMOOTHING) -> np.ndarray:
+    """1 / (standard error smoothed geometrically over ``width`` neighbouring bins)."""
+    if stderr.size < 3:
+        return 1.0 / stderr
+    w = min(width, stderr.size)
+    return 1.0 / np.exp(ndimage.uniform_filter1d(np.log(stderr), w, mode="nearest"))
 
 
-def withhold(fit: ChannelFit, reason: str) -> ChannelFit:
-    """The same fit with every verdict ``inconclusive`` (estimates kept) and a reason."""
-    held = [Verdict("inconclusive", v.estimate, v.ci) for v in (fit.gain, fit.dynamics, fit.delay)]
-    return ChannelFit(
-        **{
-            **fit.__dict__,
-            "gain": held[0],
-            "dynamics": held[1],
-            "delay": held[2],
-            "mismatch": "inconclusive",
-            "reason": "; ".join(r for r in (fit.reason, reason) if r),
-        }
-    )
+def bin_correlation_factor(resid: np.ndarray, lags: int = BIN_LAGS) -> float:
+    """1 + 2 Σ_l r_l of weighted complex residuals across neighbouring bins (≥ 1)."""
+    r = resid - resid.mean()
+    den = float(np.real(np.vdot(r, r)))
+    if r.size <= 2 * lags or den <= 0:
+        return 1.0
+    acf = [float(np.real(np.vdot(r[:-k], r[k:]))) / den for k in range(1, lags + 1)]
+    return max(1.0 + 2.0 * sum(acf), 1.0)
 
 
-def _interval_verdict(
-    lo: float, hi: float, center: float, tol: float, above: str, below: str
-) -> str:
-    if not (math.isfinite(lo) and math.isfinite(hi)):
-        return "inconclusive"
-    if lo > center + tol:
-        return above
-    if hi < center - tol:
-        return below
-    if lo >= center - tol and hi <= center + tol:
-        return "none"
-    return "inconclusive"
+def _delay_starts(ratio, element, ts, pi_hat, wts) -> list[tuple[float, float]]:
+    """Δθ by a grid with α_p = α (ρ by linear least squares), refined around the best few."""
+    theta_m = element.theta
+    b = pi_hat * wts
+
+    def delay_cost(dth: float) -> tuple[float, float]:
+        a = ratio(1.0, element.alpha, dth) * wts
+        rho = float(np.real(np.vdot(a, b)) / np.real(np.vdot(a, a)))
+        return float(np.sum(np.abs(b - rho * a) ** 2)), rho
+
+    step = ts / 4
+    grid = np.arange(-theta_m, theta_m + 20 * ts + step / 2, step)
+    costs = np.array([delay_cost(d)[0] for d in grid])
+    starts = []
+    for k in np.argsort(costs)[:3]:
+        r = optimize.minimize_scalar(
+            lambda d: delay_cost(d)[0],
+            bounds=(max(grid[k] - step, -theta_m), grid[k] + step),
+            method="bounded",
+            options={"xatol": 1e-4 * ts},
+        )
+        starts.append((float(r.x), delay_cost(float(r.x))[1]))
+    return starts
+
+
+def _profile_interval(resid, x_opt, lower, k: int, limit: float, span: float, step0: float):
+    """{x_k : min over the others of the cost − cost_min ≤ limit}, walking out both ways."""
+    others = [m for m in range(x_opt.size) if m != k]
+    cost0 = float(np.sum(resid(x_opt) ** 2))
+
+    def profile(v: float, start: np.ndarray) -> tuple[float, np.ndarray]:
+        def sub(o):
+            x = x_opt.copy()
+            x[others] = o
+            x[k] = v
+            return resid(x)
+
+        lo = lower[others]
+        s = optimize.least_squares(sub, np.maximum(start, lo + 1e-12), bounds=(lo, np.inf))
+        return float(np.sum(s.fun**2)) - cost0, s.x
+
+    ends = []
+    for sign in (-1.0, 1.0):
+        bound = lower[k] if sign < 0 else x_opt[k] + span
+        prev, prev_v, start, step = x_opt[k], 0.0, x_opt[others], step0
+        end = bound
+        while True:
+            v_at = prev + sign * step
+            if (v_at - bound) * sign >= 0:
+                val, _ = profile(bound, start)
+                end = bound if val <= limit else _cross(prev, prev_v, bound, val, limit)
+                break
+            val, start = profile(v_at, start)
+            if val > limit:
+                end = _cross(prev, prev_v, v_at, val, limit)
+                break
+            prev, prev_v, step = v_at, val, step * 1.5
+        ends.append(end)
+    return ends[0], ends[1]
+
+
+def _cross(d0: float, v0: float, d1: float, v1: float, limit: float) -> float:
+    return d1 if v1 == v0 else d0 + (limit - v0) * (d1 - d0) / (v1 - v0)
+
+
+def _least_squares(resid, starts, element, scale_a, ts, integrating, lower):
+    """Refine (ρ, α_p, Δθ) from each start; the best start first, others when it fits badly."""
+    sol = None
+    factors = (1.0,) if integrating else (1.0, 0.8, 1.25)
+    for n_try, (dth0, rho0, factor) in enumerate((d, r, f) for d, r in starts for f in factors):
+        x0 = np.maximum(
+            np.array([rho0, factor * element.alpha / scale_a, dth0 / ts]), lower + 1e-12
+        )
+        trial = optimize.least_squares(resid, x0, bounds=(lower, np.inf), x_scale="jac")
+        if sol is None or trial.cost < sol.cost:
+            sol = trial
+        if n_try == 0 and 2 * sol.cost / max(sol.fun.size - 3, 1) < 1.5:
+            break
+    return sol
 
 
 def fit_channel(
@@ -178,8 +173,9 @@ def fit_channel(
     pi_hat: np.ndarray,
     stderr: np.ndarray,
     ts: float,
-    tol: Tolerances = Tolerances(),
+    tol: Tolerances | None = None,
     omega_min: float | None = None,
+    length: float = math.nan,
 ) -> ChannelFit:
     """Fit (ρ, α_p, Δθ) to Π̂ over the given frequencies and apply the Table 2 tests.
 
@@ -198,149 +194,54 @@ def fit_channel(
     omega_min : float, optional
         Lowest frequency the data resolve (default ``omega.min()``): a model pole well below
         it makes the channel integrating for the purposes of the verdicts.
+    length : float
+        Record length (time unit), for the time an undecided verdict needs.
     """
+    tol = tol or Tolerances()
     ok = np.isfinite(pi_hat) & np.isfinite(stderr) & (stderr > 0)
     omega, pi_hat, stderr = omega[ok], pi_hat[ok], stderr[ok]
     w_low = float(omega.min()) if omega_min is None and omega.size else (omega_min or 0.0)
     integrating = element.alpha < tol.pole * w_low
     if omega.size < 4:
         return inconclusive_fit(integrating, "fewer than 4 coherent frequencies")
-    wts = 1.0 / stderr
-    theta_m = element.theta
-
-    # 1. delay by grid search with α_p = α (ρ by linear least squares at each point), then
-    #    a bounded 1-D refinement around the best few grid points: with precise data the
-    #    cost is very narrow in Δθ and has kinks at whole-sample delays.
-    b = pi_hat * wts
-
+    wts = smoothed_weights(stderr)
     ratio = _RatioModel(element, omega, ts)
-
-    def delay_cost(dth: float) -> tuple[float, float]:
-        a = ratio(1.0, element.alpha, dth) * wts
-        rho = float(np.real(np.vdot(a, b)) / np.real(np.vdot(a, a)))
-        return float(np.sum(np.abs(b - rho * a) ** 2)), rho
-
-    step = ts / 4
-    grid = np.arange(-theta_m, theta_m + 20 * ts + step / 2, step)
-    costs = np.array([delay_cost(d)[0] for d in grid])
-    starts = []
-    for k in np.argsort(costs)[:3]:
-        lo_d, hi_d = max(grid[k] - step, -theta_m), grid[k] + step
-        r = optimize.minimize_scalar(
-            lambda d: delay_cost(d)[0],
-            bounds=(lo_d, hi_d),
-            method="bounded",
-            options={"xatol": 1e-4 * ts},
-        )
-        starts.append((float(r.x), delay_cost(float(r.x))[1]))
-
-    # 2. refine all three parameters from each start (and a few starts on the pole)
+    starts = _delay_starts(ratio, element, ts, pi_hat, wts)
     scale_a = max(element.alpha, w_low, 1e-3)
 
     def resid(p: np.ndarray) -> np.ndarray:
         r = (pi_hat - ratio(p[0], p[1] * scale_a, p[2] * ts)) * wts
         return np.concatenate([r.real, r.imag])
 
-    lower = np.array([-np.inf, 0.0, -theta_m / ts])
-    sol = None
-    factors = (1.0,) if integrating else (1.0, 0.8, 1.25)
-    # the best start first; the others only when its residuals exceed their errors
-    for n_try, (dth0, rho0, factor) in enumerate((d, r, f) for d, r in starts for f in factors):
-        x0 = np.array([rho0, factor * element.alpha / scale_a, dth0 / ts])
-        x0 = np.maximum(x0, lower + 1e-12)
-        trial = optimize.least_squares(
-            resid, x0, bounds=(lower, np.inf), x_scale="jac", method="trf"
-        )
-        if sol is None or trial.cost < sol.cost:
-            sol = trial
-        if n_try == 0 and 2 * sol.cost / max(sol.fun.size - 3, 1) < 1.5:
-            break
+    lower = np.array([-np.inf, 0.0, -element.theta / ts])
+    sol = _least_squares(resid, starts, element, scale_a, ts, integrating, lower)
     J = sol.jac
-    n_res = J.shape[0]
-    dof = max(n_res - 3, 1)
+    dof = max(J.shape[0] - 3, 1)
     chi2 = float(np.sum(sol.fun**2)) / dof
+    half = sol.fun.size // 2
+    inflate = max(chi2, 1.0) * bin_correlation_factor(sol.fun[:half] + 1j * sol.fun[half:])
     try:
-        cov_s = np.linalg.inv(J.T @ J) * max(chi2, 1.0)
+        cov_s = np.linalg.inv(J.T @ J) * inflate
     except np.linalg.LinAlgError:
-        cov_s = np.linalg.pinv(J.T @ J) * max(chi2, 1.0)
+        cov_s = np.linalg.pinv(J.T @ J) * inflate
     D = np.diag([1.0, scale_a, ts])
     cov = D @ cov_s @ D
     rho, alpha_p, dtheta = sol.x[0], sol.x[1] * scale_a, sol.x[2] * ts
-    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    z = tol.z
-
-    weak = ""
-    if not sd[0] <= tol.max_relative_error * abs(rho):
-        weak = f"k_p/k_m = {rho:.3g} ± {sd[0]:.2g}"
-    # gain: static-gain ratio (integrator-gain ratio for an integrating channel)
-    if integrating:
-        g, g_sd = rho, sd[0]
-    else:
-        if rho != 0 and alpha_p > 0:
-            g = rho * element.alpha / alpha_p
-            # delta method on log|K_p/K_m| = log|ρ| + log α − log α_p
-            var_log = cov[0, 0] / rho**2 + cov[1, 1] / alpha_p**2 - 2 * cov[0, 1] / (rho * alpha_p)
-            g_sd = abs(g) * math.sqrt(max(var_log, 0.0))
-        else:
-            g, g_sd = math.inf, math.inf
-    if not weak and not g_sd <= tol.max_relative_error * abs(g):
-        weak = f"K_p/K_m = {g:.3g} ± {g_sd:.2g}"
-    g_ci = (g - z * g_sd, g + z * g_sd)
-    if g_ci[1] < 0:
-        gv = "inverted"
-    else:
-        gv = _interval_verdict(*g_ci, 1.0, tol.gain, "higher", "lower")
-    gain = Verdict(gv, g, g_ci)
-
-    # dynamics: τ_p/τ_m = α/α_p; for an integrating channel, a resolvable plant pole
-    if integrating:
-        a_sd = sd[1]
-        a_ci = (max(alpha_p - z * a_sd, 0.0), alpha_p + z * a_sd)
-        limit = tol.pole * w_low
-        if a_ci[1] <= limit:
-            dv = "none"
-        elif a_ci[0] > limit:
-            dv = "faster"
-        else:
-            dv = "inconclusive"
-        dynamics = Verdict(dv, alpha_p, a_ci)
-    else:
-        t_ratio = element.alpha / alpha_p if alpha_p > 0 else math.inf
-        t_sd = t_ratio * sd[1] / alpha_p if alpha_p > 0 else math.inf
-        t_ci = (t_ratio - z * t_sd, t_ratio + z * t_sd)
-        dynamics = Verdict(
-            _interval_verdict(*t_ci, 1.0, tol.time_constant, "slower", "faster"), t_ratio, t_ci
-        )
-
-    d_ci = (dtheta - z * sd[2], dtheta + z * sd[2])
-    delay = Verdict(
-        _interval_verdict(*d_ci, 0.0, tol.delay_samples * ts, "longer", "shorter"), dtheta, d_ci
+    # the profile of the cost over Δθ: Δcost ≤ z² × the same inflation as the covariance
+    lo_s, hi_s = _profile_interval(
+        resid, sol.x, lower, 2, tol.z**2 * inflate, span=40.0, step0=0.05
     )
-    verdicts = (gain.verdict, dynamics.verdict, delay.verdict)
-    if any(v not in ("none", "inconclusive") for v in verdicts):
-        mismatch = "yes"
-    elif all(v == "none" for v in verdicts):
-        mismatch = "no"
-    else:
-        mismatch = "inconclusive"
-    fit = ChannelFit(
-        integrating=integrating,
-        rho=float(rho),
-        alpha_p=float(alpha_p),
-        dtheta=float(dtheta),
-        cov=cov,
+    return channel_verdicts(
+        element,
+        rho,
+        alpha_p,
+        dtheta,
+        cov,
+        ts,
+        tol,
+        integrating,
+        delay_ci=(lo_s * ts, hi_s * ts),
+        length=length,
         chi2_dof=chi2,
         n_points=int(omega.size),
-        gain=gain,
-        dynamics=dynamics,
-        delay=delay,
-        mismatch=mismatch,
     )
-    if weak:
-        # too weakly excited to diagnose: keep the estimates, withhold the verdicts
-        return withhold(
-            fit,
-            f"weak excitation: {weak} (relative standard error above "
-            f"{tol.max_relative_error:.0%})",
-        )
-    return fit

@@ -9,6 +9,13 @@ eq. 17, with Z = {ŷ_ik, k ≠ j}, equals the j-th entry of the multi-input esti
 (Schur complement; SPEC §5), computed here for all j at once. With set-points recorded, the
 instrumented form Π_i = (S_RX)⁻¹ s_Ry stays unbiased when measurement noise on y feeds back
 into u through the controller.
+
+The default estimate is in the time domain (`mpmkit.detection._time_domain`): a
+prediction-error fit of each row on the recorded MVs, which uses all the MV motion, also
+the part that noise drives through the controller; Π̂(ω) is then G(p̂)/Ĝ. Both estimators
+run through the same stages: prepare the record (sampling, warm-up, segments, MVs that never
+move), estimate each row, judge each channel by one set of Table 2 rules
+(`mpmkit.detection._verdicts`).
 """
 
 from __future__ import annotations
@@ -21,25 +28,30 @@ from typing import Literal, get_args
 import numpy as np
 
 from mpmkit.data import Record
-from mpmkit.detection._fit import (
-    ChannelFit,
-    Tolerances,
-    fit_channel,
-    inconclusive_fit,
-    withhold,
-)
+from mpmkit.detection import _time_domain as td
+from mpmkit.detection._fit import fit_channel, ratio_response
 from mpmkit.detection._spectral import (
     cross_spectral_matrix,
     multiple_coherence,
     partial_coherence,
     regression_frf,
 )
-from mpmkit.errors import DataError
+from mpmkit.detection._verdicts import (
+    ChannelFit,
+    Tolerances,
+    channel_verdicts,
+    inconclusive_fit,
+    pole_limit,
+    withhold,
+)
+from mpmkit.errors import DataError, SettingsError
 from mpmkit.models import ProcessModel
 
-__all__ = ["PMRResult", "PMRSettings", "estimate_pmr"]
+__all__ = ["ESTIMATE_KEYS", "ESTIMATORS", "PMRResult", "PMRSettings", "estimate_pmr"]
 
-Estimator = Literal["auto", "direct", "setpoint"]
+Estimator = Literal["time", "spectral", "auto", "direct", "setpoint"]
+#: The estimator names `PMRSettings` accepts (``auto`` is the older name of ``spectral``).
+ESTIMATORS: tuple[str, ...] = get_args(Estimator)
 
 
 class MismatchWarning(UserWarning):
@@ -53,12 +65,16 @@ class PMRSettings:
     Parameters
     ----------
     nperseg : int, optional
-        Welch segment length in samples. Default: the largest power of two giving at least
-        8 segments with 50 % overlap, between 256 and 16384.
-    estimator : {"auto", "direct", "setpoint"}
+        Welch segment length in samples (spectral estimators). Default: the largest power
+        of two giving at least 8 segments with 50 % overlap, between 256 and 16384.
+    estimator : {"time", "spectral", "direct", "setpoint", "auto"}
+        ``time`` (default): prediction-error fit of each row in the time domain.
         ``direct``: Π_i = S_XX⁻¹ s_Xy (eq. 17). ``setpoint``: instrumented by the recorded
-        set-points. ``auto``: ``setpoint`` when the record has at least as many moving
-        set-points as the row has channels, else ``direct``.
+        set-points. ``spectral`` (or ``auto``): ``setpoint`` when the record has at least
+        as many moving set-points as the row has channels, else ``direct``.
+    noise_model : bool
+        Time-domain estimator: fit an autoregressive noise model chosen by BIC (True), or
+        take the noise as white.
     coherence_min : float
         The coherent band of a row: frequencies where the multiple coherence of y_i with
         [ŷ_i1 … ŷ_in] is at least this.
@@ -79,7 +95,8 @@ class PMRSettings:
     """
 
     nperseg: int | None = None
-    estimator: Estimator = "auto"
+    estimator: Estimator = "time"
+    noise_model: bool = True
     coherence_min: float = 0.5
     max_frequency: float = 0.9
     warmup: float | None = None
@@ -87,14 +104,21 @@ class PMRSettings:
     tolerances: Tolerances = field(default_factory=Tolerances)
 
     def __post_init__(self) -> None:
-        if self.estimator not in get_args(Estimator):
-            raise DataError(f"estimator={self.estimator!r} is not one of {get_args(Estimator)}")
+        if self.estimator not in ESTIMATORS:
+            raise SettingsError(f"estimator={self.estimator!r} is not one of {ESTIMATORS}")
         if self.nperseg is not None and self.nperseg < 16:
-            raise DataError(f"nperseg={self.nperseg} is too short (at least 16)")
+            raise SettingsError(f"nperseg={self.nperseg} is too short (at least 16)")
         if not 0 <= self.coherence_min < 1:
-            raise DataError(f"coherence_min={self.coherence_min} must be in [0, 1)")
+            raise SettingsError(f"coherence_min={self.coherence_min} must be in [0, 1)")
         if not 0 < self.max_frequency <= 1:
-            raise DataError(f"max_frequency={self.max_frequency} must be in (0, 1]")
+            raise SettingsError(f"max_frequency={self.max_frequency} must be in (0, 1]")
+        if self.warmup is not None and not (math.isfinite(self.warmup) and self.warmup >= 0):
+            raise SettingsError(f"warmup={self.warmup!r} must be a finite time >= 0")
+
+    @property
+    def spectral(self) -> bool:
+        """True for the Welch-based estimators (all but ``time``)."""
+        return self.estimator != "time"
 
 
 def _default_nperseg(n: int) -> int:
@@ -119,6 +143,8 @@ class PMRResult:
     multiple_coherence : (n_out, n_f) γ² of y_i with its channel outputs.
     partial_coherence : (n_out, n_in, n_f) of y_i and ŷ_ij given the other ŷ_ik.
     fits : n_out × n_in tuple of `ChannelFit` (None where no element).
+    rows : per CV row, the time-domain fit's noise model and whiteness test (empty for a
+        spectral estimate).
     """
 
     model: ProcessModel
@@ -136,6 +162,7 @@ class PMRResult:
     n_samples: int
     warnings: tuple[str, ...] = ()
     method: str = "pmr"
+    rows: tuple[dict, ...] = ()
 
     # -- derived curves ------------------------------------------------------------------
     @property
@@ -177,7 +204,7 @@ class PMRResult:
                         "dynamics": fit.dynamics.to_dict(
                             "plant_pole" if fit.integrating else "time_constant_ratio"
                         ),
-                        "delay": fit.delay.to_dict("difference"),
+                        "delay": _delay_dict(fit, self.model),
                         "fit": {
                             "high_frequency_gain_ratio": _finite(fit.rho),
                             "plant_pole": _finite(fit.alpha_p),
@@ -206,7 +233,9 @@ class PMRResult:
                 "time_constant_ratio": t.time_constant,
                 "delay_samples": t.delay_samples,
             },
+            "pole_limit": pole_limit(self.model.sample_time, t),
             "warnings": list(self.warnings),
+            "rows": list(self.rows),
             "channels": self.channels(),
         }
 
@@ -219,7 +248,7 @@ class PMRResult:
             row = {"output": c["output"], "input": c["input"], "mismatch": c["mismatch"]}
             for part in ("gain", "dynamics", "delay"):
                 d = c[part]
-                (key,) = [k for k in d if k not in ("verdict", "ci")]
+                key = next(k for k in ESTIMATE_KEYS if k in d)
                 row[f"{part}"] = d["verdict"]
                 row[f"{part}_{key}"] = d[key]
                 row[f"{part}_ci_low"], row[f"{part}_ci_high"] = d["ci"]
@@ -241,8 +270,45 @@ class PMRResult:
         return plot_pmr(self, kind=kind, truth=truth)
 
 
+#: The key of the estimate in each parameter's dict of `PMRResult.channels`.
+ESTIMATE_KEYS = ("ratio", "time_constant_ratio", "plant_pole", "difference")
+
+
 def _finite(v: float) -> float | None:
     return float(v) if math.isfinite(v) else None
+
+
+def _delay_dict(fit: ChannelFit, model: ProcessModel) -> dict:
+    """Δθ in the model's time unit (named) and in samples."""
+    d = fit.delay.to_dict("difference")
+    ts = model.sample_time
+    d["unit"] = model.time_unit
+    d["difference_samples"] = None if d["difference"] is None else d["difference"] / ts
+    d["ci_samples"] = [None if v is None else v / ts for v in d["ci"]]
+    return d
+
+
+@dataclass(frozen=True)
+class _Prepared:
+    """A record made ready for estimation: deviation signals per gap-free segment."""
+
+    record: Record
+    segments: list[slice]
+    skip: int
+    still: list[int]
+    notes: list[str]
+
+    @property
+    def model(self) -> ProcessModel:
+        return self.record.model
+
+    @property
+    def n_cost(self) -> int:
+        return sum(max(s.stop - s.start - self.skip, 0) for s in self.segments)
+
+    @property
+    def longest(self) -> int:
+        return max((s.stop - s.start - self.skip for s in self.segments), default=0)
 
 
 def _check_sampling(record: Record) -> None:
@@ -268,6 +334,55 @@ def _check_sampling(record: Record) -> None:
             raise DataError(f"{where}: non-finite {names[c]} at row {r + 1}")
 
 
+def _starts_at_rest(record: Record) -> bool:
+    """Records the simulator wrote start at rest; a historian's do not."""
+    simulated = record.meta.get("generator", "").startswith("mpmkit")
+    return record.meta.get("initial_state") == "rest" or simulated
+
+
+def _prepare(record: Record, settings: PMRSettings) -> _Prepared:
+    """Stage 1: sampling checks, warm-up, segments and MVs that never move."""
+    model = record.model
+    _check_sampling(record)
+    ts = model.sample_time
+    notes: list[str] = []
+    warmup = settings.warmup
+    if warmup is None:
+        if _starts_at_rest(record):
+            warmup = 0.0
+        else:
+            taus = [e.time_constant for _, _, e in model.G if e is not None and e.alpha > 0]
+            finite = [t for t in taus if t * 10 < record.n_samples * ts]
+            warmup = min(3 * max(finite, default=0.0), 0.1 * record.n_samples * ts)
+            if warmup > 0:
+                notes.append(
+                    f"the record does not say it starts at rest: the first {warmup:.4g} "
+                    f"{model.time_unit} ({round(warmup / ts)} samples) of each of its "
+                    f"{len(record.segment_slices())} segment(s) are a warm-up, left out"
+                )
+    skip = round(warmup / ts)
+    segments = [s for s in record.segment_slices() if (s.stop - (s.start or 0)) > skip]
+    segments = [slice(s.start or 0, s.stop) for s in segments]
+    if not segments:
+        raise DataError(f"no segment is longer than the warm-up of {skip} samples")
+    u = np.concatenate([record.u[s][skip:] for s in segments])
+    still = [j for j, v in enumerate(model.inputs) if np.std(u[:, j]) <= 1e-9 * v.range]
+    for j in still:
+        notes.append(f"MV {model.inputs[j].name} never moves: its channels are inconclusive")
+    return _Prepared(record, segments, skip, still, notes)
+
+
+def _row_columns(prep: _Prepared, i: int) -> list[int]:
+    G = prep.model.G
+    return [j for j in range(G.shape[1]) if G[i, j] is not None and j not in prep.still]
+
+
+def _still_fits(prep: _Prepared, i: int, fits: list[ChannelFit | None]) -> None:
+    for j in prep.still:
+        if prep.model.G[i, j] is not None:
+            fits[j] = inconclusive_fit(False, "MV never moves")
+
+
 def estimate_pmr(record: Record, settings: PMRSettings | None = None) -> PMRResult:
     """Estimate Π̂_ij(ω) for every channel from closed-loop data and diagnose each channel.
 
@@ -276,177 +391,334 @@ def estimate_pmr(record: Record, settings: PMRSettings | None = None) -> PMRResu
     record : Record
         Recorded MVs, CVs (and set-points) with the controller's model.
     settings : PMRSettings, optional
-        Estimator settings and verdict tolerances.
+        Estimator settings and verdict tolerances; the default estimator is the
+        time-domain fit (``estimator="time"``).
 
     Returns
     -------
     PMRResult
-        Ratios with standard errors, coherences, the coherent band of each row, and for
-        each channel the fitted (K_p/K_m, τ_p/τ_m, θ_p − θ_m) with Table 2 verdicts.
+        Ratios with standard errors, the band each row is judged on, and for each channel
+        the fitted (K_p/K_m, τ_p/τ_m, θ_p − θ_m) with Table 2 verdicts.
     """
     settings = settings or PMRSettings()
-    model = record.model
-    _check_sampling(record)
-    ts = model.sample_time
-    n_out, n_in = model.G.shape
-    notes: list[str] = []
-
-    warmup = settings.warmup
-    if warmup is None:
-        simulated = record.meta.get("generator", "").startswith("mpmkit")
-        if record.meta.get("initial_state") == "rest" or simulated:
-            warmup = 0.0
-        else:
-            taus = [e.time_constant for _, _, e in model.G if e is not None and e.alpha > 0]
-            finite = [t for t in taus if t * 10 < record.n_samples * ts]
-            warmup = min(3 * max(finite, default=0.0), 0.1 * record.n_samples * ts)
-    k0 = round(warmup / ts)
-
-    # per gap-free segment: the model run from rest on the recorded MVs (eq. 10), the
-    # warm-up dropped; spectra are averaged over all segments, never joined across a gap
-    du, dy = record.du, record.dy
-    dr = record.dr
-    parts = []
-    for seg in record.segment_slices():
-        yh = model.G.channel_outputs(du[seg], ts)[..., k0:]  # (n_out, n_in, n_seg)
-        rows = [yh.reshape(n_out * n_in, -1), dy[seg][k0:].T]
-        if dr is not None:
-            rows.append(dr[seg][k0:].T)
-        if rows[1].shape[1] > 0:
-            parts.append(np.vstack(rows))
-    n = sum(p.shape[1] for p in parts)
-    longest = max((p.shape[1] for p in parts), default=0)
-    nperseg = settings.nperseg or _default_nperseg(longest)
-    if n < 2 * nperseg or longest < nperseg:
-        raise DataError(
-            f"too little data for PMR: {n} samples after a warm-up of {k0} per segment "
-            f"(longest segment {longest}); need at least {2 * nperseg} in segments of "
-            f"{nperseg} or more"
-        )
-    if len(parts) > 1:
-        short = sum(p.shape[1] < nperseg for p in parts)
-        if short:
-            notes.append(f"{short} of {len(parts)} segments are shorter than {nperseg} samples")
-
-    # which MVs move at all
-    used = np.hstack([p for p in parts if p.shape[1] >= nperseg])
-    still = [
-        j
-        for j, v in enumerate(model.inputs)
-        if np.std(np.concatenate([record.u[s][k0:, j] for s in record.segment_slices()]))
-        <= 1e-9 * v.range
-    ]
-    for j in still:
-        notes.append(f"MV {model.inputs[j].name} never moves: its channels are inconclusive")
-    i_y0 = n_out * n_in
-    moving_r: list[int] = []
-    if dr is not None:
-        moving_r = [
-            i
-            for i in range(n_out)
-            if np.std(used[i_y0 + n_out + i]) > 1e-9 * model.outputs[i].range
-        ]
-    keep = list(range(i_y0 + n_out)) + [i_y0 + n_out + i for i in moving_r]
-    sig = [p[keep] for p in parts]
-    spectra = cross_spectral_matrix(sig, fs=1.0 / ts, nperseg=nperseg)
-    omega = spectra.omega
-    i_y = n_out * n_in
-    i_r = list(range(i_y + n_out, i_y + n_out + len(moving_r)))
-
-    # PMR needs broadband, stationary excitation (paper §5.3, item 1). For stationary
-    # signals the largest of n segment periodograms holds on average H_n / n of a bin's
-    # power (H_n the harmonic number); a single step puts most of it in one segment.
-    pw = np.abs(spectra.segments[:, :, 1:]) ** 2  # (n_seg, n_signals, n_f − 1)
-    tot = pw.sum(axis=0)
-    share = np.median(np.where(tot > 0, pw.max(axis=0) / np.where(tot > 0, tot, 1.0), 0.0), axis=1)
-    n_avg = spectra.n_averages
-    share_expected = sum(1.0 / k for k in range(1, n_avg + 1)) / n_avg
-    share_limit = settings.stationarity_factor * share_expected
-
-    nf = omega.size
-    Pi = np.full((n_out, n_in, nf), np.nan + 0j)
-    se = np.full((n_out, n_in, nf), np.nan)
-    pcoh = np.full((n_out, n_in, nf), np.nan)
-    mcoh = np.zeros((n_out, nf))
-    coherent = np.zeros((n_out, nf), dtype=bool)
-    fits: list[list[ChannelFit | None]] = []
-    used_estimators = set()
-    nyq = math.pi / ts
-    for i in range(n_out):
-        cols = [j for j in range(n_in) if model.G[i, j] is not None and j not in still]
-        idx = [i * n_in + j for j in cols]
-        row_fits: list[ChannelFit | None] = [None] * n_in
-        if not cols:
-            for j in range(n_in):
-                if model.G[i, j] is not None:
-                    row_fits[j] = inconclusive_fit(False, "MV never moves")
-            fits.append(row_fits)
-            continue
-        est = settings.estimator
-        if est == "auto":
-            est = "setpoint" if len(i_r) >= len(cols) else "direct"
-        if est == "setpoint" and len(i_r) < len(cols):
-            raise DataError(
-                f"estimator 'setpoint' needs at least {len(cols)} moving set-points for row "
-                f"{model.outputs[i].name}; the record has {len(i_r)}"
-            )
-        used_estimators.add(est)
-        frf = regression_frf(spectra, idx, i_y + i, instruments=i_r if est == "setpoint" else None)
-        mc = multiple_coherence(spectra.S, idx, i_y + i)
-        mcoh[i] = mc
-        band = (
-            (omega > 0) & (omega <= settings.max_frequency * nyq) & (mc >= settings.coherence_min)
-        )
-        coherent[i] = band
-        for c, j in enumerate(cols):
-            Pi[i, j] = frf.H[:, c]
-            # a numerical floor: noise-free data give errors at rounding level
-            se[i, j] = np.maximum(frf.stderr[:, c], 1e-9 * np.abs(frf.H[:, c]))
-            others = [k for k in idx if k != idx[c]]
-            pcoh[i, j] = partial_coherence(spectra.S, idx[c], i_y + i, others)
-            row_fits[j] = fit_channel(
-                model.G[i, j],
-                omega[band],
-                Pi[i, j, band],
-                se[i, j, band],
-                ts,
-                settings.tolerances,
-                omega_min=float(omega[1]),
-            )
-        for c, j in enumerate(cols):
-            if share[idx[c]] > share_limit:
-                row_fits[j] = withhold(
-                    row_fits[j],
-                    f"excitation not stationary: one of {n_avg} segments holds "
-                    f"{share[idx[c]]:.0%} of the power of ŷ_{model.outputs[i].name},"
-                    f"{model.inputs[j].name} (stationary: {share_expected:.0%}); PMR needs "
-                    "broadband excitation such as set-point dither",
-                )
-        for j in still:
-            if model.G[i, j] is not None:
-                row_fits[j] = inconclusive_fit(False, "MV never moves")
-        if band.sum() < 4:
-            notes.append(
-                f"row {model.outputs[i].name}: only {int(band.sum())} coherent frequencies "
-                f"(multiple coherence ≥ {settings.coherence_min})"
-            )
-        fits.append(row_fits)
-
-    for note in notes:
+    prep = _prepare(record, settings)
+    if settings.spectral:
+        result = _estimate_spectral(prep, settings)
+    else:
+        result = _estimate_time(prep, settings)
+    for note in result.warnings:
         warnings.warn(note, MismatchWarning, stacklevel=2)
+    return result
+
+
+# -- the time-domain estimate ------------------------------------------------------------
+#: Shortest gap-free segment (samples) the time-domain fit accepts.
+MIN_SAMPLES_TIME = 100
+
+
+def _estimate_time(prep: _Prepared, settings: PMRSettings) -> PMRResult:
+    """Stage 2 (time domain): fit each row, judge each channel, report Π(ω) from the fit."""
+    model, rec = prep.model, prep.record
+    ts, tol = model.sample_time, settings.tolerances
+    n_out, n_in = model.G.shape
+    notes = list(prep.notes)
+    if prep.longest < MIN_SAMPLES_TIME:
+        raise DataError(
+            f"too little data for PMR: the longest segment has {prep.longest} samples after "
+            f"a warm-up of {prep.skip}; the time-domain fit needs at least {MIN_SAMPLES_TIME}"
+        )
+    length = prep.n_cost * ts
+    w_low = 2 * math.pi / (prep.longest * ts)
+    du, dy = rec.du, rec.dy
+    fits: list[list[ChannelFit | None]] = []
+    rows: list[dict] = []
+    for i in range(n_out):
+        cols = _row_columns(prep, i)
+        row_fits: list[ChannelFit | None] = [None] * n_in
+        _still_fits(prep, i, row_fits)
+        if cols:
+            els = [model.G[i, j] for j in cols]
+            integ = [e.alpha < tol.pole * w_low for e in els]
+            data = td.RowData(
+                u=[du[s] for s in prep.segments],
+                y=[dy[s, i] for s in prep.segments],
+                skip=prep.skip,
+            )
+            rf = td.fit_row(els, cols, data, ts, integ, z=tol.z, noise_model=settings.noise_model)
+            for c, j in enumerate(cols):
+                row_fits[j] = channel_verdicts(
+                    els[c],
+                    rf.rho[c],
+                    rf.alpha[c],
+                    rf.dtheta[c],
+                    rf.cov[c],
+                    ts,
+                    tol,
+                    integ[c],
+                    delay_ci=rf.delay_ci[c],
+                    length=length,
+                    n_points=rf.n_cost,
+                )
+            rows.append(_row_dict(model, i, rf))
+            _whiteness(model, i, rf, cols, row_fits, notes)
+        fits.append(row_fits)
+    omega = _omega_grid(prep.longest, ts)
+    Pi, se = _fitted_curves(model, fits, omega, ts)
+    nf = omega.size
     return PMRResult(
         model=model,
         omega=omega,
         Pi=Pi,
         stderr=se,
-        coherent=coherent,
-        multiple_coherence=mcoh,
-        partial_coherence=pcoh,
+        coherent=np.ones((n_out, nf), dtype=bool),
+        multiple_coherence=np.full((n_out, nf), np.nan),
+        partial_coherence=np.full((n_out, n_in, nf), np.nan),
         fits=tuple(tuple(r) for r in fits),
         settings=settings,
-        estimator="+".join(sorted(used_estimators)) or "none",
+        estimator="time",
+        n_averages=0,
+        nperseg=0,
+        n_samples=prep.n_cost,
+        warnings=tuple(notes),
+        rows=tuple(rows),
+    )
+
+
+#: Ljung–Box p-values below which a row's residuals are called not white (a warning), and
+#: below which its fit is too poor to judge on (verdicts withheld).
+WHITENESS_WARN, WHITENESS_WITHHOLD = 0.01, 1e-4
+
+
+def _whiteness(model, i: int, rf: td.RowFit, cols, row_fits, notes: list[str]) -> None:
+    """Warn on non-white residuals; withhold the row's verdicts when they are far from it."""
+    p = rf.ljung_box_p
+    exact = rf.sigma <= 1e-6 * model.outputs[i].range  # noise-free data: below any sensor
+    if exact or not math.isfinite(p) or p >= WHITENESS_WARN:
+        return
+    what = (
+        f"row {model.outputs[i].name}: residuals are not white (Ljung–Box p = {p:.2g} with "
+        f"an AR({rf.ar.size - 1}) noise model)"
+    )
+    if p >= WHITENESS_WITHHOLD:
+        notes.append(what + ": intervals may be too narrow")
+        return
+    notes.append(what + ": the row's fit is not trusted and its verdicts are withheld")
+    for j in cols:
+        row_fits[j] = withhold(
+            row_fits[j], "residuals not white: the fit does not explain the data"
+        )
+
+
+def _row_dict(model: ProcessModel, i: int, rf: td.RowFit) -> dict:
+    return {
+        "output": model.outputs[i].name,
+        "noise_sigma": rf.sigma,
+        "noise_model": f"AR({rf.ar.size - 1})",
+        "ar": [float(a) for a in rf.ar],
+        "ljung_box_p": _finite(rf.ljung_box_p),
+        "n_samples": rf.n_cost,
+    }
+
+
+def _omega_grid(n: int, ts: float, points: int = 400) -> np.ndarray:
+    """Log-spaced frequencies from the record's resolution to 0.9 × Nyquist (rad/unit)."""
+    return np.geomspace(2 * math.pi / (n * ts), 0.9 * math.pi / ts, points)
+
+
+def _fitted_curves(model, fits, omega: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """Π(ω; p̂) = G(p̂)/Ĝ per channel and its pointwise standard error (delta method)."""
+    n_out, n_in = model.G.shape
+    Pi = np.full((n_out, n_in, omega.size), np.nan + 0j)
+    se = np.full((n_out, n_in, omega.size), np.nan)
+    for i, j, e in model.G:
+        f = fits[i][j]
+        if e is None or f is None or not math.isfinite(f.rho):
+            continue
+        p = np.array([f.rho, f.alpha_p, f.dtheta])
+        Pi[i, j] = ratio_response(e, omega, ts, *p)
+        steps = np.maximum(1e-6 * np.abs(p), [1e-9, 1e-9, 1e-4 * ts])
+        grads = []
+        for k in range(3):
+            q = p.copy()
+            q[k] += steps[k]
+            grads.append((ratio_response(e, omega, ts, *q) - Pi[i, j]) / steps[k])
+        g = np.array(grads)  # (3, n_f) complex
+        cov = np.nan_to_num(f.cov)
+        var = np.einsum("kf,kl,lf->f", g.real, cov, g.real)
+        var += np.einsum("kf,kl,lf->f", g.imag, cov, g.imag)
+        se[i, j] = np.sqrt(np.maximum(var, 0.0))
+    return Pi, se
+
+
+# -- the spectral estimate ---------------------------------------------------------------
+@dataclass(frozen=True)
+class _Signals:
+    """Where each signal sits in the stack fed to the cross-spectral matrix.
+
+    Rows: ŷ_ij for every (i, j) (i-major), then y_i, then the moving set-points.
+    """
+
+    n_out: int
+    n_in: int
+    moving_r: tuple[int, ...]
+
+    def yhat(self, i: int, j: int) -> int:
+        return i * self.n_in + j
+
+    def y(self, i: int) -> int:
+        return self.n_out * self.n_in + i
+
+    @property
+    def r(self) -> list[int]:
+        base = self.n_out * self.n_in + self.n_out
+        return list(range(base, base + len(self.moving_r)))
+
+
+def _spectral_stack(prep: _Prepared) -> tuple[list[np.ndarray], _Signals]:
+    """Per segment: the model run from rest on the recorded MVs (eq. 10), y and the moving r."""
+    model, rec = prep.model, prep.record
+    n_out, n_in = model.G.shape
+    ts, k0 = model.sample_time, prep.skip
+    dr = rec.dr
+    moving_r: list[int] = []
+    if dr is not None:
+        r_all = np.concatenate([dr[s][k0:] for s in prep.segments])
+        moving_r = [i for i in range(n_out) if np.std(r_all[:, i]) > 1e-9 * model.outputs[i].range]
+    parts = []
+    for seg in prep.segments:
+        yh = model.G.channel_outputs(rec.du[seg], ts)[..., k0:]  # (n_out, n_in, n_seg)
+        rows = [yh.reshape(n_out * n_in, -1), rec.dy[seg][k0:].T]
+        if moving_r:
+            rows.append(dr[seg][k0:][:, moving_r].T)
+        parts.append(np.vstack(rows))
+    return parts, _Signals(n_out, n_in, tuple(moving_r))
+
+
+def _stationary_share(spectra, settings: PMRSettings) -> tuple[np.ndarray, float, float]:
+    """Median per-bin largest-segment power share of each signal, its stationary value, limit.
+
+    PMR needs broadband, stationary excitation (paper §5.3, item 1). For stationary signals
+    the largest of n segment periodograms holds on average H_n / n of a bin's power (H_n
+    the harmonic number); a single step puts most of it in one segment.
+    """
+    pw = np.abs(spectra.segments[:, :, 1:]) ** 2  # (n_seg, n_signals, n_f − 1)
+    tot = pw.sum(axis=0)
+    share = np.median(np.where(tot > 0, pw.max(axis=0) / np.where(tot > 0, tot, 1.0), 0.0), axis=1)
+    n_avg = spectra.n_averages
+    expected = sum(1.0 / k for k in range(1, n_avg + 1)) / n_avg
+    return share, expected, settings.stationarity_factor * expected
+
+
+def _estimate_spectral(prep: _Prepared, settings: PMRSettings) -> PMRResult:
+    """Stage 2 (spectral): Welch cross-spectra, per-row ratio estimate, fit per channel."""
+    model = prep.model
+    ts = model.sample_time
+    n_out, n_in = model.G.shape
+    notes = list(prep.notes)
+    parts, sig = _spectral_stack(prep)
+    n, longest = prep.n_cost, prep.longest
+    nperseg = settings.nperseg or _default_nperseg(longest)
+    if n < 2 * nperseg or longest < nperseg:
+        raise DataError(
+            f"too little data for PMR: {n} samples after a warm-up of {prep.skip} per "
+            f"segment (longest segment {longest}); need at least {2 * nperseg} in segments "
+            f"of {nperseg} or more"
+        )
+    short = sum(p.shape[1] < nperseg for p in parts)
+    if len(parts) > 1 and short:
+        notes.append(f"{short} of {len(parts)} segments are shorter than {nperseg} samples")
+    spectra = cross_spectral_matrix(parts, fs=1.0 / ts, nperseg=nperseg)
+    share, expected, share_limit = _stationary_share(spectra, settings)
+    omega = spectra.omega
+    nf = omega.size
+    out = {
+        "Pi": np.full((n_out, n_in, nf), np.nan + 0j),
+        "se": np.full((n_out, n_in, nf), np.nan),
+        "pcoh": np.full((n_out, n_in, nf), np.nan),
+        "mcoh": np.zeros((n_out, nf)),
+        "coherent": np.zeros((n_out, nf), dtype=bool),
+    }
+    fits, used = [], set()
+    for i in range(n_out):
+        row_fits: list[ChannelFit | None] = [None] * n_in
+        cols = _row_columns(prep, i)
+        if cols:
+            est = _row_estimator(settings, sig, cols, model, i)
+            used.add(est)
+            _spectral_row(prep, settings, spectra, sig, i, cols, est, out, row_fits, notes)
+            for j in cols:
+                k = sig.yhat(i, j)
+                if share[k] > share_limit:
+                    row_fits[j] = withhold(
+                        row_fits[j],
+                        f"excitation not stationary: one of {spectra.n_averages} segments "
+                        f"holds {share[k]:.0%} of the power of ŷ_{model.outputs[i].name},"
+                        f"{model.inputs[j].name} (stationary: {expected:.0%}); PMR needs "
+                        "broadband excitation such as set-point dither",
+                    )
+        _still_fits(prep, i, row_fits)
+        fits.append(row_fits)
+    return PMRResult(
+        model=model,
+        omega=omega,
+        Pi=out["Pi"],
+        stderr=out["se"],
+        coherent=out["coherent"],
+        multiple_coherence=out["mcoh"],
+        partial_coherence=out["pcoh"],
+        fits=tuple(tuple(r) for r in fits),
+        settings=settings,
+        estimator="+".join(sorted(used)) or "none",
         n_averages=spectra.n_averages,
         nperseg=nperseg,
         n_samples=n,
         warnings=tuple(notes),
     )
+
+
+def _row_estimator(settings: PMRSettings, sig: _Signals, cols, model, i: int) -> str:
+    est = settings.estimator
+    n_r = len(sig.moving_r)
+    if est in ("auto", "spectral"):
+        est = "setpoint" if n_r >= len(cols) else "direct"
+    if est == "setpoint" and n_r < len(cols):
+        raise DataError(
+            f"estimator 'setpoint' needs at least {len(cols)} moving set-points for row "
+            f"{model.outputs[i].name}; the record has {n_r}"
+        )
+    return est
+
+
+def _spectral_row(prep, settings, spectra, sig, i, cols, est, out, row_fits, notes) -> None:
+    """The ratio estimate of row i over its coherent band and the fit of each channel."""
+    model = prep.model
+    ts = model.sample_time
+    omega = spectra.omega
+    idx = [sig.yhat(i, j) for j in cols]
+    frf = regression_frf(spectra, idx, sig.y(i), instruments=sig.r if est == "setpoint" else None)
+    mc = multiple_coherence(spectra.S, idx, sig.y(i))
+    out["mcoh"][i] = mc
+    band = (omega > 0) & (omega <= settings.max_frequency * math.pi / ts)
+    band &= mc >= settings.coherence_min
+    out["coherent"][i] = band
+    for c, j in enumerate(cols):
+        out["Pi"][i, j] = frf.H[:, c]
+        # a numerical floor: noise-free data give errors at rounding level
+        out["se"][i, j] = np.maximum(frf.stderr[:, c], 1e-9 * np.abs(frf.H[:, c]))
+        others = [k for k in idx if k != idx[c]]
+        out["pcoh"][i, j] = partial_coherence(spectra.S, idx[c], sig.y(i), others)
+        row_fits[j] = fit_channel(
+            model.G[i, j],
+            omega[band],
+            out["Pi"][i, j, band],
+            out["se"][i, j, band],
+            ts,
+            settings.tolerances,
+            omega_min=float(omega[1]),
+            length=prep.n_cost * ts,
+        )
+    if band.sum() < 4:
+        notes.append(
+            f"row {model.outputs[i].name}: only {int(band.sum())} coherent frequencies "
+            f"(multiple coherence ≥ {settings.coherence_min})"
+        )

@@ -183,9 +183,10 @@ def regression_frf(
     more instruments than inputs), unbiased when noise on y feeds back into X.
 
     The standard error of each entry is that of complex least squares over the segments:
-    Var(Ĥ_j) = σ²·[(Σ XᴴX)⁻¹]_jj with σ² the residual power per segment, times the window's
-    equivalent-noise bandwidth for the correlation between overlapping segments. The
-    estimate of each entry equals the PCSD ratio of eq. 17 (Schur complement).
+    Var(Ĥ_j) = σ²·[(Σ XᴴX)⁻¹]_jj with σ² the residual power per segment. No window factor:
+    the equivalent-noise bandwidth widens a bin, not the variance of its estimate (an
+    open-loop Monte Carlo gives empirical/reported variance 1.03 without it, 0.69 with).
+    The estimate of each entry equals the PCSD ratio of eq. 17 (Schur complement).
     """
     F = spectra.segments  # (n_seg, n_sig, n_f)
     X = F[:, inputs, :].transpose(2, 0, 1)  # (n_f, n_seg, n_in)
@@ -220,7 +221,7 @@ def regression_frf(
         var = (
             sigma2[:, None] * np.real(np.einsum("fjj->fj", _pinv(W / scale, rcond))) / scale[:, 0]
         )
-    stderr = np.sqrt(np.maximum(var, 0.0) * spectra.enbw)
+    stderr = np.sqrt(np.maximum(var, 0.0))
     return FRFEstimate(H=H[..., 0], stderr=stderr, residual=sigma2, dof=dof)
 
 

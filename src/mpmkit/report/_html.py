@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mpmkit.detection import ESTIMATE_KEYS
 from mpmkit.models import convert_time
 from mpmkit.report._paper import PAPER_TABLE3
 
@@ -100,7 +101,7 @@ def _diagnosis_table(case) -> str:
             ("gain", "dynamics", "delay"), (1.0, 1.0, to_seconds), want, strict=True
         ):
             d = c[part]
-            (name,) = [k for k in d if k not in ("verdict", "ci")]
+            name = next(k for k in ESTIMATE_KEYS if k in d)
             est = d[name]
             lo, hi = d["ci"]
             est, lo, hi = (None if x is None else x * scale for x in (est, lo, hi))

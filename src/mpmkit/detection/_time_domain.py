@@ -1,0 +1,543 @@
+"""Time-domain estimate of the plant-model ratio: a prediction-error fit of each CV row.
+
+For CV row i the plant is taken to have the model's element form on every channel,
+
+    y_i(n) − op_i = Σ_j g_ij(p_ij) u_j(n) + c_s + H_i(q) e_i(n),
+
+g_ij = ρ_ij k_ij e^{−(θ_ij + Δθ_ij)s}/(s + α_p,ij), fitted to the **recorded** MVs (the
+"direct method" of closed-loop identification). Each element is discretised exactly by
+`Element.discretize` (ZOH with fractional delay), so every channel holds at least one
+sample of delay and the fit is consistent in closed loop when the noise model H_i is right
+(Ljung, *System Identification*, 2nd ed., §13.4). H_i = 1/A_i(q) is an autoregression
+whose order an information criterion (BIC) chooses from the residuals; the fit then
+minimises Σ (A_i(q) ε)² (iterated prefiltering), and a Ljung–Box test checks that what is
+left is white. c_s is one constant per gap-free segment (the integrators' initial states).
+
+The parameters map onto the ratio of paper eq. 11,
+
+    Π_ij(ω) = g_ij / ĝ_ij = ρ (jω + α)/(jω + α_p) e^{−jωΔθ},
+
+so the Table 2 verdicts are tests on K_p/K_m = ρ α/α_p, τ_p/τ_m = α/α_p and Δθ, the same
+as for the spectral estimate. Intervals: gain and time constant from the Gauss–Newton
+curvature with the residual variance; delays from the profile likelihood (never a Wald
+interval: the cost has kinks at whole samples and a bound at θ_p = 0).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import optimize, signal, stats
+
+from mpmkit.models import Element
+
+__all__ = ["RowData", "RowFit", "fit_row", "row_fisher"]
+
+#: Largest autoregressive order of the noise model.
+AR_MAX_ORDER = 10
+
+
+@dataclass(frozen=True)
+class RowData:
+    """The signals of one CV row, per gap-free segment, in deviation variables.
+
+    ``u``: list of (n_s, n_in) MV arrays; ``y``: list of (n_s,) CV arrays; the first
+    ``skip`` samples of each segment are left out of the cost (the model's warm-up).
+    """
+
+    u: list[np.ndarray]
+    y: list[np.ndarray]
+    skip: int
+
+    @property
+    def n_cost(self) -> int:
+        return sum(max(len(y) - self.skip, 0) for y in self.y)
+
+
+@dataclass(frozen=True)
+class RowFit:
+    """Fitted parameters of one row: per channel (ρ, α_p, Δθ), their covariance, noise.
+
+    ``cov[c]`` is the 3 × 3 covariance of (ρ, α_p, Δθ) of column ``cols[c]`` from the
+    Gauss–Newton curvature; ``delay_ci[c]`` the profile-likelihood interval of Δθ.
+    """
+
+    cols: tuple[int, ...]
+    rho: np.ndarray
+    alpha: np.ndarray
+    dtheta: np.ndarray
+    cov: np.ndarray
+    delay_ci: tuple[tuple[float, float], ...]
+    sigma: float
+    ar: np.ndarray
+    ljung_box_p: float
+    n_cost: int
+
+
+def lstsq(X: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Least squares through the column-scaled normal equations (few columns, many rows).
+
+    Orders of magnitude faster than an SVD for tall X; columns are scaled to unit norm so
+    that the Gram matrix stays well conditioned for the solve, with an SVD fallback.
+    """
+    d = np.sqrt(np.einsum("ij,ij->j", X, X))
+    d = np.where(d > 0, d, 1.0)
+    Xs = X / d
+    G = Xs.T @ Xs
+    b = Xs.T @ y
+    try:
+        if np.linalg.cond(G) > 1e12:
+            raise np.linalg.LinAlgError
+        return np.linalg.solve(G, b) / d
+    except np.linalg.LinAlgError:
+        return np.linalg.lstsq(X, y, rcond=None)[0]
+
+
+def response(k: float, alpha: float, theta: float, ts: float, u: np.ndarray) -> np.ndarray:
+    """Output of k e^{−θs}/(s+α) for a held input ``u`` from rest (exact ZOH)."""
+    d = Element(k, max(alpha, 0.0), max(theta, 0.0)).discretize(ts)
+    x = signal.lfilter([d.b0, d.b1], [1.0, -d.a], u)
+    out = np.zeros_like(x)
+    shift = d.d + 1  # y_n = x_n: one sample of transport through the state
+    if shift < x.size:
+        out[shift:] = x[: x.size - shift]
+    return out
+
+
+class RowModel:
+    """Prediction of one row for given channel parameters, prefiltered by A(q).
+
+    Parameters are held as, per channel c, (ρ_c, s_c, Δθ_c) with s_c = log α_p for a
+    channel whose model has a pole and s_c = α_p for an integrating one (bounded at 0).
+    """
+
+    def __init__(
+        self,
+        elements: list[Element],
+        cols: list[int],
+        data: RowData,
+        ts: float,
+        integrating: list[bool],
+        ar: np.ndarray | None = None,
+    ) -> None:
+        self.el, self.cols, self.data, self.ts = elements, cols, data, ts
+        self.integrating = integrating
+        self._cache: dict[tuple[int, float, float], np.ndarray] = {}
+        self.ar = np.array([1.0]) if ar is None else np.asarray(ar, dtype=float)
+        p = self.ar.size - 1
+        self.keep = [np.arange(len(y)) >= data.skip + p for y in data.y]
+        self.target = self._filter(data.y)
+        n_seg = len(data.y)
+        # one constant per segment, prefiltered
+        cst = []
+        for s in range(n_seg):
+            cols_s = [np.zeros(len(y)) + (k == s) for k, y in enumerate(data.y)]
+            cst.append(self._filter(cols_s))
+        self.constants = np.column_stack(cst) if cst else np.zeros((self.target.size, 0))
+
+    def _filter(self, series: list[np.ndarray]) -> np.ndarray:
+        out = [
+            signal.lfilter(self.ar, [1.0], s)[m] for s, m in zip(series, self.keep, strict=True)
+        ]
+        return np.concatenate(out) if out else np.zeros(0)
+
+    def alpha_of(self, c: int, s: float) -> float:
+        return max(s, 0.0) if self.integrating[c] else math.exp(s)
+
+    def basis(self, c: int, s: float, dtheta: float) -> np.ndarray:
+        """A(q)·φ_c: the prefiltered response of the channel with ρ = 1 (cached)."""
+        key = (c, float(s), float(dtheta))
+        hit = self._cache.get(key)
+        if hit is not None:
+            return hit
+        e, j = self.el[c], self.cols[c]
+        a = self.alpha_of(c, s)
+        th = e.theta + dtheta
+        out = self._filter([response(e.k, a, th, self.ts, u[:, j]) for u in self.data.u])
+        if len(self._cache) >= 8 * len(self.cols):
+            self._cache.pop(next(iter(self._cache)))
+        self._cache[key] = out
+        return out
+
+    def design(self, eta: np.ndarray) -> np.ndarray:
+        """Columns [A φ_c …, A·1_segment …] for nonlinear parameters η = (s_c, Δθ_c)…"""
+        phis = [self.basis(c, eta[2 * c], eta[2 * c + 1]) for c in range(len(self.cols))]
+        return np.column_stack([*phis, self.constants])
+
+    def project(self, eta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Linear parameters (ρ…, c…) by least squares and the residual (variable projection)."""
+        X = self.design(eta)
+        beta = lstsq(X, self.target)
+        return beta, self.target - X @ beta
+
+    def residual_full(self, theta: np.ndarray) -> np.ndarray:
+        """Residual for the full vector (ρ_c, s_c, Δθ_c for each c, then constants)."""
+        nc = len(self.cols)
+        pred = np.zeros_like(self.target)
+        for c in range(nc):
+            rho, s, dth = theta[3 * c : 3 * c + 3]
+            pred += rho * self.basis(c, s, dth)
+        pred += self.constants @ theta[3 * nc :]
+        return self.target - pred
+
+
+def _ar_fit(v: list[np.ndarray], skip: int, max_order: int) -> np.ndarray:
+    """AR polynomial [1, a_1 … a_p] of the residual series by least squares, p by BIC."""
+    segs = [x[skip:] for x in v if x.size - skip > 4 * max_order + 10]
+    if not segs:
+        return np.array([1.0])
+    n_tot = sum(s.size - max_order for s in segs)
+    best, best_bic = np.array([1.0]), math.inf
+    for p in range(max_order + 1):
+        if p == 0:
+            rss = sum(float(np.sum(s[max_order:] ** 2)) for s in segs)
+            coef = np.zeros(0)
+        else:
+            X = np.vstack(
+                [
+                    np.column_stack([s[max_order - k : s.size - k] for k in range(1, p + 1)])
+                    for s in segs
+                ]
+            )
+            t = np.concatenate([s[max_order:] for s in segs])
+            coef, *_ = np.linalg.lstsq(X, t, rcond=None)
+            rss = float(np.sum((t - X @ coef) ** 2))
+        bic = n_tot * math.log(max(rss, 1e-300) / n_tot) + p * math.log(n_tot)
+        if bic < best_bic:
+            best_bic, best = bic, np.concatenate([[1.0], -coef])
+    return best
+
+
+def ljung_box(e: np.ndarray, lags: int = 20, n_params: int = 0) -> float:
+    """p-value of the Ljung–Box test that ``e`` is white (Ljung & Box, 1978)."""
+    e = e - e.mean()
+    n = e.size
+    if n < 3 * lags:
+        return math.nan
+    denom = float(np.dot(e, e))
+    if denom <= 0:
+        return math.nan
+    r = np.array([np.dot(e[k:], e[:-k]) / denom for k in range(1, lags + 1)])
+    q = n * (n + 2) * float(np.sum(r**2 / (n - np.arange(1, lags + 1))))
+    return float(stats.chi2.sf(q, max(lags - n_params, 1)))
+
+
+def _delay_grid(model: RowModel, eta: np.ndarray, sweeps: int = 2) -> np.ndarray:
+    """Coordinate-wise search of each channel's Δθ over whole samples (others held)."""
+    ts = model.ts
+    eta = eta.copy()
+    for _ in range(sweeps):
+        for c, e in enumerate(model.el):
+            grid = _whole_samples(-e.theta, e.theta + 20 * ts, ts)
+            costs = []
+            for d in grid:
+                trial = eta.copy()
+                trial[2 * c + 1] = d
+                costs.append(float(np.sum(model.project(trial)[1] ** 2)))
+            eta[2 * c + 1] = grid[int(np.argmin(costs))]
+    return eta
+
+
+def _bounds(model: RowModel) -> tuple[np.ndarray, np.ndarray]:
+    lo, hi = [], []
+    for c, e in enumerate(model.el):
+        if model.integrating[c]:
+            lo.append(0.0)
+            hi.append(np.inf)
+        else:
+            lo.append(math.log(e.alpha) - 6.0)  # τ within e^{±6} of the model's
+            hi.append(math.log(e.alpha) + 6.0)
+        lo.append(-e.theta)
+        hi.append(e.theta + 40 * model.ts)
+    return np.array(lo), np.array(hi)
+
+
+def _refine(model: RowModel, eta0: np.ndarray) -> np.ndarray:
+    """Nonlinear least squares over η with ρ and the constants projected out."""
+    lo, hi = _bounds(model)
+    x0 = np.clip(eta0, lo + 1e-12, hi - 1e-12)
+    sol = optimize.least_squares(
+        lambda eta: model.project(eta)[1],
+        x0,
+        bounds=(lo, hi),
+        method="trf",
+        x_scale="jac",
+        # stop when the cost moves by less than about 0.002 σ²: far below what the
+        # intervals resolve, and a third of the evaluations of the default 1e-8
+        ftol=min(1e-6, 0.004 / max(model.target.size, 1)),
+        xtol=1e-6,
+    )
+    return sol.x
+
+
+def _best_start(model: RowModel, eta0: np.ndarray) -> np.ndarray:
+    """The better of two local fits: from the model's own parameters and from a delay grid.
+
+    With closed-loop MVs that move together (one set-point step) the coordinate-wise
+    delay grid can trade one channel's delay against another's; the model's parameters
+    are the natural start and often already in the right basin.
+    """
+    fits = [_refine(model, eta0), _refine(model, _delay_grid(model, eta0))]
+    costs = [float(np.sum(model.project(f)[1] ** 2)) for f in fits]
+    return fits[int(np.argmin(costs))]
+
+
+def _jacobian(model: RowModel, theta: np.ndarray) -> np.ndarray:
+    """∂r/∂θ of the full parameter vector: analytic for ρ and constants, differences else."""
+    nc = len(model.cols)
+    J = np.zeros((model.target.size, theta.size))
+    for c in range(nc):
+        rho, s, dth = theta[3 * c : 3 * c + 3]
+        J[:, 3 * c] = -model.basis(c, s, dth)
+        hs = 1e-4 * max(abs(s), 1.0) if not model.integrating[c] else 1e-4 * max(s, 1e-3)
+        if model.integrating[c]:
+            # one-sided at the bound α_p = 0
+            J[:, 3 * c + 1] = -rho * (model.basis(c, s + hs, dth) - model.basis(c, s, dth)) / hs
+        else:
+            up, dn = model.basis(c, s + hs, dth), model.basis(c, s - hs, dth)
+            J[:, 3 * c + 1] = -rho * (up - dn) / (2 * hs)
+        hd = 1e-3 * model.ts
+        up, dn = model.basis(c, s, dth + hd), model.basis(c, s, dth - hd)
+        J[:, 3 * c + 2] = -rho * (up - dn) / (2 * hd)
+    J[:, 3 * nc :] = -model.constants
+    return J
+
+
+def _scan_delay(
+    model: RowModel, theta: np.ndarray, J: np.ndarray, c: int, grid: np.ndarray
+) -> np.ndarray:
+    """Profile cost (SSR − SSR at θ̂) of Δθ_c over a whole-range grid, linearised in the others.
+
+    At each trial delay the channel's own ρ_c and α_p columns are recomputed there; the other
+    parameters enter through their Jacobian at the optimum, and everything is solved by
+    least squares, so far-away local minima of a weakly excited channel are seen too.
+    """
+    k_rho, k_s, k_d = 3 * c, 3 * c + 1, 3 * c + 2
+    others = [m for m in range(theta.size) if m not in (k_rho, k_s, k_d)]
+    r0 = model.residual_full(theta)
+    ssr0 = float(np.sum(r0**2))
+    rho, s = theta[k_rho], theta[k_s]
+    base = r0 - rho * J[:, k_rho]  # residual without channel c (J[:, k_rho] = −basis)
+    Q, _ = np.linalg.qr(J[:, others]) if others else (np.zeros((base.size, 0)), None)
+    base = base - Q @ (Q.T @ base)  # the others projected out once
+    hs = 1e-4 * max(abs(s), 1.0) if not model.integrating[c] else 1e-4 * max(s, 1e-3)
+    out = np.empty(grid.size)
+    for n, d in enumerate(grid):
+        phi = model.basis(c, s, d)
+        X = np.column_stack([phi, rho * (model.basis(c, s + hs, d) - phi) / hs])
+        X -= Q @ (Q.T @ X)
+        coef = lstsq(X, base)
+        out[n] = float(np.sum((base - X @ coef) ** 2)) - ssr0
+    return out
+
+
+def _profile_delay(
+    model: RowModel, theta: np.ndarray, J: np.ndarray, c: int, sigma2: float, z: float
+) -> tuple[float, float]:
+    """Profile-likelihood interval of Δθ_c: {Δθ : min SSR − SSR_min ≤ z² σ²}.
+
+    Near the optimum the other parameters take Gauss–Newton steps from it and the cost is
+    evaluated with the full nonlinear model; a scan over the whole delay range (whole
+    samples, `_scan_delay`) adds every other region below the limit, so the interval of a
+    channel whose cost has several minima spans them all. At the bound θ_p = 0 the interval
+    is closed by the bound.
+    """
+    ts = model.ts
+    k = 3 * c + 2
+    others = [m for m in range(theta.size) if m != k]
+    Jo = J[:, others]
+    ssr0 = float(np.sum(model.residual_full(theta) ** 2))
+    limit = z * z * sigma2
+    lower_bound = -model.el[c].theta
+    upper_bound = model.el[c].theta + 40 * ts
+    lo_s = [3 * m + 1 for m in range(len(model.cols)) if model.integrating[m]]
+
+    def profile(d: float) -> float:
+        t = theta.copy()
+        t[k] = d
+        best = math.inf
+        for _ in range(3):
+            r = model.residual_full(t)
+            best = min(best, float(np.sum(r**2)))
+            step = lstsq(Jo, -r)
+            t[others] += step
+            t[lo_s] = np.maximum(t[lo_s], 0.0)
+        return best - ssr0
+
+    ends = []
+    for sign, bound in ((-1.0, lower_bound), (1.0, upper_bound)):
+        prev_d, prev_v = theta[k], 0.0
+        step = 0.05 * ts
+        end = bound
+        while True:
+            d = prev_d + sign * step
+            if (d - bound) * sign >= 0:
+                v = profile(bound)
+                end = bound if v <= limit else _cross(prev_d, prev_v, bound, v, limit)
+                break
+            v = profile(d)
+            if v > limit:
+                end = _cross(prev_d, prev_v, d, v, limit)
+                break
+            prev_d, prev_v = d, v
+            step = min(step * 1.5, ts)
+        ends.append(end)
+    grid = _whole_samples(lower_bound, upper_bound, ts)
+    scan = _scan_delay(model, theta, J, c, grid)
+    for n in np.flatnonzero(scan <= limit):
+        # a region below the limit outside the local interval: reach out to its crossing
+        if grid[n] < ends[0]:
+            ends[0] = (
+                grid[0] if n == 0 else _cross(grid[n], scan[n], grid[n - 1], scan[n - 1], limit)
+            )
+        elif grid[n] > ends[1]:
+            last = n == grid.size - 1
+            ends[1] = (
+                grid[-1] if last else _cross(grid[n], scan[n], grid[n + 1], scan[n + 1], limit)
+            )
+    return ends[0], ends[1]
+
+
+def _whole_samples(lo: float, hi: float, ts: float) -> np.ndarray:
+    return np.concatenate([[lo], np.arange(math.ceil(lo / ts), math.floor(hi / ts) + 1) * ts])
+
+
+def _cross(d0: float, v0: float, d1: float, v1: float, limit: float) -> float:
+    if v1 == v0:
+        return d1
+    return d0 + (limit - v0) * (d1 - d0) / (v1 - v0)
+
+
+def fit_row(
+    elements: list[Element],
+    cols: list[int],
+    data: RowData,
+    ts: float,
+    integrating: list[bool],
+    z: float = 1.96,
+    noise_model: bool = True,
+) -> RowFit:
+    """Fit every channel of one row (the prediction-error fit of the module docstring).
+
+    Parameters
+    ----------
+    elements : list of Element
+        The model's elements of the fitted channels (the starting point of the fit).
+    cols : list of int
+        The MV index of each element.
+    data : RowData
+        The row's signals per segment.
+    ts : float
+        Sample time, model time unit.
+    integrating : list of bool
+        Per channel: the plant pole is fitted as α_p ≥ 0 (an integrating model channel)
+        rather than as log α_p.
+    z : float
+        Normal quantile of the intervals (1.96 for 95 %).
+    noise_model : bool
+        Fit an autoregressive noise model (True) or take the noise as white.
+    """
+    eta = np.ravel(
+        [
+            [0.0 if ig else math.log(e.alpha), 0.0]
+            for e, ig in zip(elements, integrating, strict=True)
+        ]
+    )
+    white = RowModel(elements, cols, data, ts, integrating)
+    eta = _best_start(white, eta)
+    model = white
+    if noise_model:
+        for _ in range(2):
+            beta, _ = model.project(eta)
+            resid = _raw_residual(white, eta, beta)
+            ar = _ar_fit(resid, data.skip, AR_MAX_ORDER)
+            if ar.size == model.ar.size and np.allclose(ar, model.ar, atol=1e-3):
+                break
+            model = RowModel(elements, cols, data, ts, integrating, ar)
+            eta = _refine(model, eta)
+    beta, r = model.project(eta)
+    nc = len(cols)
+    theta = np.concatenate(
+        [np.ravel([[beta[c], eta[2 * c], eta[2 * c + 1]] for c in range(nc)]), beta[nc:]]
+    )
+    J = _jacobian(model, theta)
+    n_par = theta.size + model.ar.size - 1
+    dof = max(r.size - n_par, 1)
+    sigma2 = float(np.sum(r**2)) / dof
+    cov_full = sigma2 * np.linalg.pinv(J.T @ J)
+    cov = np.zeros((nc, 3, 3))
+    rho, alpha, dth = np.zeros(nc), np.zeros(nc), np.zeros(nc)
+    delay_ci = []
+    for c in range(nc):
+        blk = cov_full[3 * c : 3 * c + 3, 3 * c : 3 * c + 3].copy()
+        a = model.alpha_of(c, theta[3 * c + 1])
+        if not integrating[c]:
+            # from (ρ, log α_p, Δθ) to (ρ, α_p, Δθ)
+            D = np.diag([1.0, a, 1.0])
+            blk = D @ blk @ D
+        cov[c] = blk
+        rho[c], alpha[c], dth[c] = theta[3 * c], a, theta[3 * c + 2]
+        delay_ci.append(_profile_delay(model, theta, J, c, sigma2, z))
+    return RowFit(
+        cols=tuple(cols),
+        rho=rho,
+        alpha=alpha,
+        dtheta=dth,
+        cov=cov,
+        delay_ci=tuple(delay_ci),
+        sigma=math.sqrt(sigma2),
+        ar=model.ar,
+        ljung_box_p=ljung_box(r, n_params=model.ar.size - 1),
+        n_cost=int(r.size),
+    )
+
+
+def _raw_residual(white: RowModel, eta: np.ndarray, beta: np.ndarray) -> list[np.ndarray]:
+    """Unfiltered residual per segment for given parameters (the noise model's input)."""
+    out = []
+    nc = len(white.cols)
+    for s, (u, y) in enumerate(zip(white.data.u, white.data.y, strict=True)):
+        pred = np.full(y.size, beta[nc + s])
+        for c, e in enumerate(white.el):
+            a = white.alpha_of(c, eta[2 * c])
+            pred += beta[c] * response(
+                e.k, a, e.theta + eta[2 * c + 1], white.ts, u[:, white.cols[c]]
+            )
+        out.append(y - pred)
+    return out
+
+
+def row_fisher(
+    plant: list[Element],
+    model: list[Element],
+    cols: list[int],
+    data: RowData,
+    ts: float,
+    integrating: list[bool],
+    sigma: float,
+) -> np.ndarray:
+    """Cramér–Rao bound of (ρ, α_p, Δθ) per channel at the true plant, white noise σ.
+
+    The inverse Fisher information σ² (JᵀJ)⁻¹ of the row's output-error fit, with J the
+    sensitivity of the prediction to every parameter at the plant's values on the
+    recorded MVs; returns (n_cols, 3, 3) covariances.
+    """
+    rm = RowModel(model, cols, data, ts, integrating)
+    nc = len(cols)
+    theta = []
+    for c, (p, m) in enumerate(zip(plant, model, strict=True)):
+        s = p.alpha if integrating[c] else math.log(max(p.alpha, 1e-300))
+        theta += [p.k / m.k, s, p.theta - m.theta]
+    theta = np.array(theta + [0.0] * rm.constants.shape[1])
+    J = _jacobian(rm, theta)
+    cov_full = sigma**2 * np.linalg.pinv(J.T @ J)
+    out = np.zeros((nc, 3, 3))
+    for c in range(nc):
+        blk = cov_full[3 * c : 3 * c + 3, 3 * c : 3 * c + 3]
+        if not integrating[c]:
+            D = np.diag([1.0, plant[c].alpha, 1.0])
+            blk = D @ blk @ D
+        out[c] = blk
+    return out

@@ -1,0 +1,355 @@
+"""The verdicts of paper Table 2 (SPEC §8), one set of rules for every estimator.
+
+A parameter's verdict is a test of its confidence interval against a practical tolerance:
+a direction only when the whole interval lies beyond the tolerance, ``none`` only when it
+lies within, otherwise ``inconclusive``. Ratios are plant over model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy import optimize, stats
+
+__all__ = [
+    "ChannelFit",
+    "Tolerances",
+    "Verdict",
+    "channel_verdicts",
+    "delay_verdict",
+    "gain_verdict",
+    "inconclusive_fit",
+    "interval_verdict",
+    "mismatch_of",
+    "pole_limit",
+    "pole_verdict",
+    "time_constant_verdict",
+    "time_to_decide",
+    "withhold",
+]
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Practical tolerances of the verdicts (SPEC §8).
+
+    Parameters
+    ----------
+    gain : float
+        Relative tolerance on the static-gain (integrator-gain) ratio: 0.05 is ±5 %.
+    time_constant : float
+        Relative tolerance on the time-constant ratio τ_p/τ_m.
+    delay_samples : float
+        Tolerance on θ_p − θ_m, in samples.
+    pole : float
+        A model channel whose pole lies below ``pole`` × the lowest frequency the record
+        resolves is integrating for the purposes of the verdicts.
+    horizon_samples : int
+        For integrating channels the plant pole α_p is ``none`` when its effect on the step
+        response over this many samples (the MPC's prediction horizon, paper eq. 1:
+        N_P = 20) stays within the gain tolerance: 1 − (1 − e^{−α T})/(α T) ≤ ``gain``.
+    confidence : float
+        Two-sided confidence level of every interval.
+    max_relative_error : float
+        A gain or time-constant ratio whose relative standard error is above this is too
+        weakly excited for its linearised interval to be trusted: that parameter alone is
+        ``inconclusive``.
+    """
+
+    gain: float = 0.05
+    time_constant: float = 0.05
+    delay_samples: float = 0.3
+    pole: float = 0.1
+    horizon_samples: int = 20
+    confidence: float = 0.95
+    max_relative_error: float = 0.2
+
+    def __post_init__(self) -> None:
+        from mpmkit.errors import DataError
+
+        for name in ("gain", "time_constant", "delay_samples", "pole", "max_relative_error"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise DataError(f"tolerance {name}={v!r} must be a finite number > 0")
+        if not (0.5 <= self.confidence < 1):
+            raise DataError(f"confidence={self.confidence!r} must be in [0.5, 1)")
+        if not (isinstance(self.horizon_samples, int) and self.horizon_samples >= 1):
+            raise DataError(f"horizon_samples={self.horizon_samples!r} must be an integer >= 1")
+
+    @property
+    def z(self) -> float:
+        """Two-sided normal quantile of the confidence level."""
+        return float(stats.norm.ppf(0.5 + self.confidence / 2))
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """One parameter's verdict, estimate and confidence interval.
+
+    ``record_needed`` is, for an ``inconclusive`` verdict, the record length (model time
+    unit) of the same excitation after which the interval would clear its tolerance,
+    assuming the half-width shrinks as 1/√T; NaN when it cannot be said.
+    """
+
+    verdict: str
+    estimate: float
+    ci: tuple[float, float]
+    record_needed: float = math.nan
+
+    def to_dict(self, name: str) -> dict:
+        def clean(v: float) -> float | None:
+            return None if not math.isfinite(v) else float(v)
+
+        d = {"verdict": self.verdict, name: clean(self.estimate)}
+        d["ci"] = [clean(self.ci[0]), clean(self.ci[1])]
+        if self.verdict == "inconclusive" and math.isfinite(self.record_needed):
+            d["record_needed"] = float(self.record_needed)
+        return d
+
+    def held(self) -> Verdict:
+        """The same estimate and interval, verdict withheld."""
+        return replace(self, verdict="inconclusive")
+
+
+def interval_verdict(
+    lo: float, hi: float, center: float, tol: float, above: str, below: str
+) -> str:
+    """``above``/``below`` when [lo, hi] lies beyond center ± tol, ``none`` within."""
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return "inconclusive"
+    if lo > center + tol:
+        return above
+    if hi < center - tol:
+        return below
+    if lo >= center - tol and hi <= center + tol:
+        return "none"
+    return "inconclusive"
+
+
+def gain_verdict(g: float, lo: float, hi: float, tol: Tolerances) -> str:
+    """Static-gain ratio: ``inverted`` when the whole interval is negative."""
+    if math.isfinite(hi) and hi < 0:
+        return "inverted"
+    return interval_verdict(lo, hi, 1.0, tol.gain, "higher", "lower")
+
+
+def time_constant_verdict(lo: float, hi: float, tol: Tolerances) -> str:
+    """τ_p/τ_m: ``slower`` above the tolerance, ``faster`` below."""
+    return interval_verdict(lo, hi, 1.0, tol.time_constant, "slower", "faster")
+
+
+def delay_verdict(lo: float, hi: float, ts: float, tol: Tolerances) -> str:
+    """θ_p − θ_m in the model's time unit against ± ``delay_samples`` samples."""
+    return interval_verdict(lo, hi, 0.0, tol.delay_samples * ts, "longer", "shorter")
+
+
+def pole_limit(ts: float, tol: Tolerances) -> float:
+    """Largest plant pole (1/time unit) of an integrating channel that is still ``none``.
+
+    Over the horizon T = ``horizon_samples`` × ts the step response of k/(s + α) falls
+    short of the integrator's k·t by 1 − (1 − e^{−αT})/(αT); the limit is the α at which
+    that equals the gain tolerance.
+    """
+    target = tol.gain
+
+    def short(x: float) -> float:
+        return 1.0 + math.expm1(-x) / x - target
+
+    x = optimize.brentq(short, 1e-9, 50.0)
+    return x / (tol.horizon_samples * ts)
+
+
+def pole_verdict(lo: float, hi: float, ts: float, tol: Tolerances) -> str:
+    """Integrating channel: ``faster`` when the plant has a pole that matters, else ``none``."""
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return "inconclusive"
+    limit = pole_limit(ts, tol)
+    if hi <= limit:
+        return "none"
+    if lo > limit:
+        return "faster"
+    return "inconclusive"
+
+
+def mismatch_of(*verdicts: str) -> str:
+    """``yes`` when any parameter shows a direction, ``no`` when all are ``none``."""
+    if any(v not in ("none", "inconclusive") for v in verdicts):
+        return "yes"
+    if all(v == "none" for v in verdicts):
+        return "no"
+    return "inconclusive"
+
+
+def time_to_decide(
+    estimate: float, half_width: float, edges: tuple[float, ...], length: float
+) -> float:
+    """Record length at which an interval of this estimate would clear every tolerance edge.
+
+    Parameters
+    ----------
+    estimate, half_width : float
+        The current estimate and the half-width of its interval.
+    edges : tuple of float
+        The tolerance edges (for example 0.95 and 1.05 of a ratio).
+    length : float
+        The length of the record that gave ``half_width`` (model time unit).
+
+    Returns
+    -------
+    float
+        ``length`` × (half_width / distance)², with the distance from the estimate to the
+        nearest edge; NaN when the estimate sits on an edge or is not finite.
+    """
+    if not (math.isfinite(estimate) and math.isfinite(half_width) and half_width > 0):
+        return math.nan
+    gap = min(abs(estimate - e) for e in edges)
+    if gap <= 1e-3 * half_width:
+        return math.nan
+    return length * (half_width / gap) ** 2
+
+
+@dataclass(frozen=True)
+class ChannelFit:
+    """Fitted ratio parameters of one channel and its Table 2 verdicts.
+
+    ``rho`` = k_p/k_m (high-frequency gain ratio), ``alpha_p`` the plant pole (1/time unit),
+    ``dtheta`` = θ_p − θ_m (time unit), with their covariance ``cov`` (in that order).
+    """
+
+    integrating: bool
+    rho: float
+    alpha_p: float
+    dtheta: float
+    cov: np.ndarray
+    chi2_dof: float
+    n_points: int
+    gain: Verdict
+    dynamics: Verdict
+    delay: Verdict
+    mismatch: str
+    reason: str = ""
+
+    def predict(self, element, omega: np.ndarray, ts: float) -> np.ndarray:
+        """Π(ω) of the fitted parameters against ``element`` (paper eq. 11)."""
+        from mpmkit.detection._fit import ratio_response
+
+        return ratio_response(element, omega, ts, self.rho, self.alpha_p, self.dtheta)
+
+
+def inconclusive_fit(integrating: bool, reason: str) -> ChannelFit:
+    """A channel the data cannot diagnose at all (an MV that never moves, no band)."""
+    nan = float("nan")
+    v = Verdict("inconclusive", nan, (nan, nan))
+    return ChannelFit(
+        integrating, nan, nan, nan, np.full((3, 3), nan), nan, 0, v, v, v, "inconclusive", reason
+    )
+
+
+def withhold(fit: ChannelFit, reason: str) -> ChannelFit:
+    """The same fit with every verdict ``inconclusive`` (estimates kept) and a reason."""
+    return replace(
+        fit,
+        gain=fit.gain.held(),
+        dynamics=fit.dynamics.held(),
+        delay=fit.delay.held(),
+        mismatch="inconclusive",
+        reason="; ".join(r for r in (fit.reason, reason) if r),
+    )
+
+
+def _needed(v: Verdict, edges: tuple[float, ...], length: float) -> Verdict:
+    if v.verdict != "inconclusive":
+        return v
+    lo, hi = v.ci
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return v
+    return replace(v, record_needed=time_to_decide(v.estimate, (hi - lo) / 2, edges, length))
+
+
+def channel_verdicts(
+    element,
+    rho: float,
+    alpha_p: float,
+    dtheta: float,
+    cov: np.ndarray,
+    ts: float,
+    tol: Tolerances,
+    integrating: bool,
+    delay_ci: tuple[float, float] | None = None,
+    length: float = math.nan,
+    chi2_dof: float = math.nan,
+    n_points: int = 0,
+) -> ChannelFit:
+    """Table 2 verdicts of one channel from its fitted (ρ, α_p, Δθ) and their covariance.
+
+    Each parameter is judged on its own (paper Table 2): a gain or time-constant ratio
+    whose relative standard error exceeds ``tol.max_relative_error`` is ``inconclusive``
+    without withholding the others.
+
+    Parameters
+    ----------
+    element : Element
+        The model's element (α and θ of the model).
+    rho, alpha_p, dtheta : float
+        k_p/k_m, the plant pole and θ_p − θ_m.
+    cov : (3, 3) array
+        Their covariance.
+    ts : float
+        Sample time (the delay tolerance is in samples).
+    tol : Tolerances
+    integrating : bool
+        Judge the gain as an integrator-gain ratio and the pole by `pole_verdict`.
+    delay_ci : (float, float), optional
+        An interval of Δθ (a profile-likelihood one); default the Wald interval.
+    length : float
+        Record length (model time unit), for the time each undecided verdict needs.
+    """
+    z = tol.z
+    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    a_m = element.alpha
+    # gain: static-gain ratio K_p/K_m = ρ α/α_p (integrator-gain ratio ρ when integrating)
+    if integrating:
+        g, g_sd = rho, sd[0]
+    elif rho != 0 and alpha_p > 0:
+        g = rho * a_m / alpha_p
+        var_log = cov[0, 0] / rho**2 + cov[1, 1] / alpha_p**2 - 2 * cov[0, 1] / (rho * alpha_p)
+        g_sd = abs(g) * math.sqrt(max(var_log, 0.0))
+    else:
+        g, g_sd = math.inf, math.inf
+    g_ci = (g - z * g_sd, g + z * g_sd)
+    gain = Verdict(gain_verdict(g, *g_ci, tol), g, g_ci)
+    if not g_sd <= tol.max_relative_error * abs(g):
+        gain = gain.held()
+    gain = _needed(gain, (1 - tol.gain, 1 + tol.gain), length)
+
+    if integrating:
+        a_ci = (max(alpha_p - z * sd[1], 0.0), alpha_p + z * sd[1])
+        dynamics = Verdict(pole_verdict(*a_ci, ts, tol), alpha_p, a_ci)
+        dynamics = _needed(dynamics, (pole_limit(ts, tol),), length)
+    else:
+        t_ratio = a_m / alpha_p if alpha_p > 0 else math.inf
+        r = sd[1] / alpha_p if alpha_p > 0 else math.inf
+        t_ci = (t_ratio * math.exp(-z * r), t_ratio * math.exp(z * r)) if r < 50 else (0, math.inf)
+        dynamics = Verdict(time_constant_verdict(*t_ci, tol), t_ratio, t_ci)
+        if not r <= tol.max_relative_error:
+            dynamics = dynamics.held()
+        dynamics = _needed(dynamics, (1 - tol.time_constant, 1 + tol.time_constant), length)
+
+    d_ci = delay_ci if delay_ci is not None else (dtheta - z * sd[2], dtheta + z * sd[2])
+    delay = Verdict(delay_verdict(*d_ci, ts, tol), dtheta, tuple(d_ci))
+    delay = _needed(delay, (-tol.delay_samples * ts, tol.delay_samples * ts), length)
+    return ChannelFit(
+        integrating=integrating,
+        rho=float(rho),
+        alpha_p=float(alpha_p),
+        dtheta=float(dtheta),
+        cov=cov,
+        chi2_dof=float(chi2_dof),
+        n_points=int(n_points),
+        gain=gain,
+        dynamics=dynamics,
+        delay=delay,
+        mismatch=mismatch_of(gain.verdict, dynamics.verdict, delay.verdict),
+    )

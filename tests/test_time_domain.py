@@ -1,0 +1,109 @@
+"""Time-domain PMR estimate: exact on clean data, calibrated intervals under noise in closed loop.
+
+The truth here is a plant written by hand (an `Element` with chosen gain, pole and delay) in
+a proportional feedback loop coded in the test, not the project's simulator or MPC.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from mpmkit.detection import Tolerances, pole_limit
+from mpmkit.detection._time_domain import RowData, fit_row, row_fisher
+from mpmkit.detection._verdicts import channel_verdicts
+from mpmkit.models import Element
+
+TS = 1.0
+MODEL = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
+# the plant: gain ×1.25, time constant ×0.8, delay +1.4 samples
+PLANT = Element.fotd(gain=2.5, time_constant=6.4, delay=4.4)
+
+
+def closed_loop(plant: Element, n: int, seed: int, noise: float, ar: float = 0.0):
+    """u_n = r_n − K y_meas,n with white set-point dither; y_meas = plant output + noise."""
+    rng = np.random.default_rng(seed)
+    d = plant.discretize(TS)
+    r = rng.standard_normal(n)
+    e = rng.standard_normal(n) * noise
+    v = np.zeros(n)
+    for k in range(n):  # AR(1) measurement noise (white when ar = 0)
+        v[k] = (ar * v[k - 1] if k else 0.0) + e[k]
+    u, y = np.zeros(n), np.zeros(n)
+    x = 0.0
+    for k in range(n):
+        y[k] = x + v[k]
+        u[k] = r[k] - 0.15 * y[k]
+        u0 = u[k - d.d] if k - d.d >= 0 else 0.0
+        u1 = u[k - d.d - 1] if k - d.d - 1 >= 0 else 0.0
+        x = d.a * x + d.b0 * u0 + d.b1 * u1
+    return u[:, None], y
+
+
+def fit(u, y, element=MODEL):
+    return fit_row([element], [0], RowData([u], [y], 0), TS, [element.alpha == 0.0])
+
+
+def truth_of(plant=PLANT, model=MODEL):
+    return plant.k / model.k, plant.alpha, plant.theta - model.theta
+
+
+def test_clean_closed_loop_data_give_the_plant_exactly():
+    u, y = closed_loop(PLANT, 600, seed=1, noise=0.0)
+    f = fit(u, y)
+    rho, alpha, dth = truth_of()
+    np.testing.assert_allclose([f.rho[0], f.alpha[0], f.dtheta[0]], [rho, alpha, dth], rtol=1e-6)
+
+
+def test_fractional_delay_interval_at_the_bound_stays_honest():
+    """Plant and model without delay: Δθ ≥ 0 is a bound; the interval must start there."""
+    model = Element.fotd(2.0, 8.0, 0.0)
+    u, y = closed_loop(model, 800, seed=2, noise=0.3)
+    f = fit(u, y, element=model)
+    lo, hi = f.delay_ci[0]
+    assert lo == 0.0 and hi > 0.0
+
+
+@pytest.mark.parametrize("ar", [0.0, 0.8], ids=["white", "ar1"])
+def test_95_percent_intervals_cover_the_truth_about_95_percent_of_the_time(ar):
+    """Coverage of gain ratio, time-constant ratio and delay difference over 150 seeds.
+
+    Intervals 1.5 times too wide would cover 99.7 %, 1.5 times too narrow 81 % (measured
+    on these seeds: 98.7–100 % and 80–85 %); per parameter in [0.89, 0.99] and pooled over
+    the three in [0.92, 0.985] tells either apart from 95 %.
+    """
+    tol = Tolerances()
+    K, tau = PLANT.static_gain / MODEL.static_gain, PLANT.time_constant / MODEL.time_constant
+    dth = PLANT.theta - MODEL.theta
+    hits = np.zeros(3)
+    n_seeds = 150
+    for seed in range(n_seeds):
+        u, y = closed_loop(PLANT, 500, seed=100 + seed, noise=0.5, ar=ar)
+        f = fit(u, y)
+        c = channel_verdicts(
+            MODEL, f.rho[0], f.alpha[0], f.dtheta[0], f.cov[0], TS, tol, False, f.delay_ci[0]
+        )
+        for k, (v, true) in enumerate(((c.gain, K), (c.dynamics, tau), (c.delay, dth))):
+            hits[k] += v.ci[0] <= true <= v.ci[1]
+    coverage = hits / n_seeds
+    assert np.all((coverage >= 0.89) & (coverage <= 0.99)), coverage
+    assert 0.92 <= coverage.mean() <= 0.985, coverage
+
+
+def test_cramer_rao_bound_matches_the_spread_of_the_estimates():
+    """The bound's standard deviation of ρ against the spread over seeds (white noise)."""
+    est, bounds = [], []
+    for seed in range(40):
+        u, y = closed_loop(PLANT, 500, seed=500 + seed, noise=0.5)
+        est.append(fit(u, y).rho[0])
+        cov = row_fisher([PLANT], [MODEL], [0], RowData([u], [y], 0), TS, [False], 0.5)
+        bounds.append(math.sqrt(cov[0, 0, 0]))
+    ratio = np.std(est) / np.mean(bounds)
+    assert 0.7 < ratio < 1.4, ratio
+
+
+def test_pole_limit_is_where_the_horizon_response_falls_short_by_the_gain_tolerance():
+    tol = Tolerances(gain=0.05, horizon_samples=20)
+    a = pole_limit(10.0, tol)
+    T = 200.0
+    assert 1 - (1 - math.exp(-a * T)) / (a * T) == pytest.approx(0.05, rel=1e-9)

@@ -57,7 +57,10 @@ def _add_simulate(sub) -> None:
         "--disturbance",
         action="append",
         default=[],
-        help="unmeasured output disturbance CV:step@T=SIZE or CV:drift@T=RATE (repeatable)",
+        help="unmeasured output disturbance (repeatable), model units, T in the model's time "
+        "unit: CV:step@T=SIZE, CV:drift@T=RATE (per time unit), CV:walk[@T]=STD (random walk, "
+        "increment σ per sample), CV:arma[@T]=STD,A,C (ARMA(1,1) (1+c/q)/(1-a/q) e, innovation "
+        "σ per sample; also std=…,a=…,c=…); the random ones draw from streams of --seed",
     )
     sim.add_argument("--out", required=True, help="output file, .csv or .parquet")
     sim.add_argument(

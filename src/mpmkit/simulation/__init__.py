@@ -1,6 +1,11 @@
 """Closed loop: mismatch scenarios, excitation signals and the simulator."""
 
-from mpmkit.simulation._closed_loop import DEFAULT_HOURS, DEFAULT_SAMPLES, simulate
+from mpmkit.simulation._closed_loop import (
+    DEFAULT_HOURS,
+    DEFAULT_SAMPLES,
+    disturbance_streams,
+    simulate,
+)
 from mpmkit.simulation._excitation import DEFAULT_DITHER, Disturbance, Excitation
 from mpmkit.simulation._scenario import (
     BUILTIN_SCENARIOS,
@@ -21,6 +26,7 @@ __all__ = [
     "Excitation",
     "Scenario",
     "check_scenario_file",
+    "disturbance_streams",
     "load_scenario",
     "scenario_from_meta",
     "simulate",

@@ -37,12 +37,22 @@ from mpmkit.models import (
 from mpmkit.simulation._excitation import Disturbance, Excitation
 from mpmkit.simulation._scenario import Scenario, load_scenario
 
-__all__ = ["DEFAULT_HOURS", "DEFAULT_SAMPLES", "run_length", "simulate"]
+__all__ = [
+    "DEFAULT_HOURS",
+    "DEFAULT_SAMPLES",
+    "disturbance_streams",
+    "run_length",
+    "simulate",
+]
 
 #: The mill's default run lengths in hours (`mpmkit.models.MILL_DEFAULT_HOURS`).
 DEFAULT_HOURS = MILL_DEFAULT_HOURS
 
 _PROGRESS_CHUNK = 2000
+
+#: Spawn key of the run's stream that the stochastic disturbances' streams descend from
+#: (0: set-points, 1: measurement noise).
+_DISTURBANCE_STREAM = 2
 
 
 def run_length(
@@ -82,6 +92,7 @@ def _noise_and_disturbances(
     rng: np.random.Generator,
     noise: dict[str, float],
     disturbances: Sequence[Disturbance],
+    streams: Sequence[np.random.SeedSequence | None],
 ) -> np.ndarray:
     """Measurement noise plus unmeasured output disturbances v (n, ny), model units."""
     for cv, s in noise.items():
@@ -94,9 +105,23 @@ def _noise_and_disturbances(
         [noise.get(c, 0.0) for c in model.output_names]
     )
     t = np.arange(n) * model.sample_time
-    for d in disturbances:
-        v[:, model.output_index(d.cv)] += d.signal(t)
+    for d, stream in zip(disturbances, streams, strict=True):
+        gen = None if stream is None else np.random.default_rng(stream)
+        v[:, model.output_index(d.cv)] += d.signal(t, gen)
     return v
+
+
+def disturbance_streams(
+    seed: int, disturbances: Sequence[Disturbance]
+) -> list[np.random.SeedSequence | None]:
+    """The random stream of each stochastic disturbance of a run with ``seed`` (None for
+    the deterministic ones): child ``i`` of the run's third stream, ``i`` the disturbance's
+    position in the list. The first two streams (set-points, measurement noise) do not
+    depend on the disturbances."""
+    return [
+        np.random.SeedSequence(seed, spawn_key=(_DISTURBANCE_STREAM, i)) if d.stochastic else None
+        for i, d in enumerate(disturbances)
+    ]
 
 
 def _settings_meta(
@@ -120,8 +145,16 @@ def _settings_meta(
         "hours": convert_time(duration, model.time_unit, "h"),
         "sample_time": model.sample_time,
         "noise": noise,
-        "disturbances": [d.to_dict() for d in disturbances],
+        "disturbances": [
+            d.to_dict() if s is None else {**d.to_dict(), "stream": _stream_dict(s)}
+            for d, s in zip(disturbances, disturbance_streams(seed, disturbances), strict=True)
+        ],
     }
+
+
+def _stream_dict(s: np.random.SeedSequence) -> dict:
+    """A stream as ``np.random.SeedSequence(entropy, spawn_key=spawn_key)`` rebuilds it."""
+    return {"entropy": int(s.entropy), "spawn_key": list(s.spawn_key)}
 
 
 def simulate(
@@ -151,11 +184,12 @@ def simulate(
         Run length in the model's time unit, or with a unit: ``"24h"``, ``"1440min"``,
         ``"2d"`` (default `DEFAULT_SAMPLES` of the excitation: 60 h or 10 h for the mill).
     seed : int
-        Seed of every random stream (dither, PRBS, measurement noise).
+        Seed of every random stream: set-points (dither, PRBS), measurement noise and, one
+        each, the stochastic disturbances (`disturbance_streams`, recorded in the metadata).
     noise : dict, optional
         Measurement-noise standard deviation per CV, model units.
     disturbances : sequence of Disturbance
-        Unmeasured output disturbances (steps, drifts).
+        Unmeasured output disturbances: steps, drifts, random walks, ARMA(1,1) noise.
     tuning : MPCTuning, optional
         Controller settings (default `MPCTuning()`).
     progress : bool
@@ -173,7 +207,8 @@ def simulate(
     noise = dict(noise or {})
     rng_sp, rng_noise = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
     r = excitation.setpoints(model, n, rng_sp) - model.y_op
-    v = _noise_and_disturbances(model, n, rng_noise, noise, disturbances)
+    streams = disturbance_streams(seed, disturbances)
+    v = _noise_and_disturbances(model, n, rng_noise, noise, disturbances, streams)
     plant = scenario.plant(model)
     loop = MPC(model, tuning).closed_loop(plant.G.realize(model.sample_time))
 

@@ -6,11 +6,18 @@ from dataclasses import dataclass
 from typing import Literal, get_args
 
 import numpy as np
+from scipy.signal import lfilter
 
 from mpmkit.errors import ScenarioError
 from mpmkit.models import MILL_DITHER, ProcessModel
 
-__all__ = ["DEFAULT_DITHER", "Disturbance", "Excitation", "ExcitationKind"]
+__all__ = [
+    "DEFAULT_DITHER",
+    "Disturbance",
+    "DisturbanceKind",
+    "Excitation",
+    "ExcitationKind",
+]
 
 ExcitationKind = Literal["step", "dither", "prbs"]
 
@@ -115,43 +122,155 @@ class Excitation:
         return d
 
 
+#: Disturbance kinds: deterministic (``step``, ``drift``) and stochastic (``walk``, ``arma``).
+DisturbanceKind = Literal["step", "drift", "walk", "arma"]
+_STOCHASTIC = ("walk", "arma")
+_FORMS = "CV:step@T=SIZE, CV:drift@T=RATE, CV:walk[@T]=STD or CV:arma[@T]=STD,A,C"
+
+
 @dataclass(frozen=True)
 class Disturbance:
-    """An unmeasured disturbance added to one CV at the plant output.
+    """An unmeasured disturbance added to one CV at the plant output (model units of the CV).
 
-    ``kind="step"`` adds ``size`` from time ``at`` on; ``kind="drift"`` adds ``size``·(t − at)
-    (``size`` per time unit) from ``at`` on. Units are the CV's model units.
+    Kinds, each zero before time ``at`` (model time unit):
+
+    - ``step``: ``size`` from ``at`` on;
+    - ``drift``: ``size``·(t − at), ``size`` per time unit;
+    - ``walk``: a random walk (integrated white noise, e.g. ore hardness drifting),
+      d_k = d_{k−1} + e_k from ``at`` on (d = e at the first sample), with ``size`` the
+      standard deviation of the increment e **per sample**. For a standard deviation σ_T
+      after a time T, ``size = σ_T·√(Ts/T)`` at sample time Ts;
+    - ``arma``: ARMA(1,1) coloured noise d_k = a·d_{k−1} + e_k + c·e_{k−1}, i.e.
+      d = (1 + c q⁻¹)/(1 − a q⁻¹) e, with ``size`` the standard deviation of the
+      innovation e per sample, pole ``a`` (|a| < 1) and zero ``c``. It starts in its
+      stationary state at ``at``; its variance is size²(1 + 2ac + c²)/(1 − a²) and its
+      autocorrelation ρ1 = (1 + ac)(a + c)/(1 + 2ac + c²), ρk = a·ρ(k−1).
+
+    The stochastic kinds draw from their own random stream (`simulate` spawns it from the
+    run's seed, one per disturbance, and records it), so adding one changes neither the
+    dither nor the measurement noise of the same seed.
     """
 
     cv: str
-    kind: Literal["step", "drift"]
-    at: float
-    size: float
+    kind: DisturbanceKind
+    at: float = 0.0
+    size: float = 0.0
+    a: float = 0.0
+    c: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.kind not in ("step", "drift"):
-            raise ScenarioError(f"disturbance kind {self.kind!r} must be 'step' or 'drift'")
-        if not (np.isfinite(self.at) and np.isfinite(self.size)):
-            raise ScenarioError(f"disturbance on {self.cv}: time and size must be finite")
+        if self.kind not in get_args(DisturbanceKind):
+            raise ScenarioError(
+                f"disturbance kind {self.kind!r} must be one of "
+                f"{', '.join(get_args(DisturbanceKind))}"
+            )
+        for key in ("at", "size", "a", "c"):
+            v = getattr(self, key)
+            try:
+                ok = not isinstance(v, bool) and bool(np.isfinite(float(v)))
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
+                raise ScenarioError(f"disturbance on {self.cv}: {key}={v!r} must be finite")
+            object.__setattr__(self, key, float(v))
+        if self.kind in _STOCHASTIC and self.size < 0:
+            raise ScenarioError(
+                f"disturbance on {self.cv}: {self.kind} std={self.size!r} must be >= 0"
+            )
+        if self.kind == "arma" and not abs(self.a) < 1:
+            raise ScenarioError(
+                f"disturbance on {self.cv}: arma pole a={self.a!r} must satisfy |a| < 1"
+            )
+        if self.kind != "arma" and (self.a != 0 or self.c != 0):
+            raise ScenarioError(f"disturbance on {self.cv}: a and c belong to kind 'arma'")
+
+    @classmethod
+    def random_walk(cls, cv: str, std: float, at: float = 0.0) -> Disturbance:
+        """A random walk on ``cv`` whose increments have standard deviation ``std`` per
+        sample, from time ``at`` on."""
+        return cls(cv, "walk", at, std)
+
+    @classmethod
+    def arma(cls, cv: str, std: float, a: float, c: float = 0.0, at: float = 0.0) -> Disturbance:
+        """ARMA(1,1) noise (1 + c q⁻¹)/(1 − a q⁻¹) e on ``cv``, innovation std ``std``."""
+        return cls(cv, "arma", at, std, a, c)
+
+    @property
+    def stochastic(self) -> bool:
+        """Whether the disturbance draws random numbers (``walk``, ``arma``)."""
+        return self.kind in _STOCHASTIC
 
     @classmethod
     def parse(cls, text: str) -> Disturbance:
-        """Parse ``CV:step@T=SIZE`` or ``CV:drift@T=RATE`` (T in the model time unit)."""
+        """Parse ``CV:step@T=SIZE``, ``CV:drift@T=RATE``, ``CV:walk[@T]=STD`` or
+        ``CV:arma[@T]=STD,A,C`` (also ``CV:arma=std=…,a=…,c=…``); T in the model time unit,
+        0 when left out (stochastic kinds only)."""
         try:
             cv, rest = text.split(":", 1)
-            kind, rest = rest.split("@", 1)
-            at, size = rest.split("=", 1)
-            return cls(cv.strip(), kind.strip(), float(at), float(size))  # type: ignore[arg-type]
+            head, value = rest.split("=", 1)
+            kind, sep, at = head.partition("@")
+            kind = kind.strip()
+            if not sep and kind not in _STOCHASTIC:
+                raise ValueError
+            when = float(at) if sep else 0.0
+            if kind != "arma":
+                return cls(cv.strip(), kind, when, float(value))  # type: ignore[arg-type]
+            return cls.arma(cv.strip(), *_arma_values(value), at=when)
         except ValueError:
-            raise ScenarioError(
-                f"disturbance {text!r} is not of the form CV:step@T=SIZE or CV:drift@T=RATE"
-            ) from None
+            raise ScenarioError(f"disturbance {text!r} is not of the form {_FORMS}") from None
 
-    def signal(self, t: np.ndarray) -> np.ndarray:
+    def signal(self, t: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+        """The disturbance at times ``t`` (equally spaced samples); the stochastic kinds
+        draw from ``rng``."""
         active = t >= self.at
         if self.kind == "step":
             return np.where(active, self.size, 0.0)
-        return np.where(active, self.size * (t - self.at), 0.0)
+        if self.kind == "drift":
+            return np.where(active, self.size * (t - self.at), 0.0)
+        if rng is None:
+            raise ScenarioError(f"a {self.kind} disturbance needs a random generator")
+        n_on = int(np.count_nonzero(active))
+        out = np.zeros(t.shape)
+        if self.kind == "walk":
+            out[active] = np.cumsum(rng.standard_normal(n_on) * self.size)
+            return out
+        # ARMA(1,1) as d_k = x_k + c x_{k-1}, x_k = a x_{k-1} + e_k, x_{-1} stationary
+        e = rng.standard_normal(n_on + 1) * self.size
+        x = np.empty(n_on + 1)
+        x[0] = e[0] / np.sqrt(1.0 - self.a**2)
+        x[1:] = lfilter([1.0], [1.0, -self.a], e[1:], zi=[self.a * x[0]])[0]
+        out[active] = x[1:] + self.c * x[:-1]
+        return out
 
     def to_dict(self) -> dict:
-        return {"cv": self.cv, "kind": self.kind, "at": self.at, "size": self.size}
+        d: dict = {"cv": self.cv, "kind": self.kind, "at": self.at, "size": self.size}
+        if self.kind == "arma":
+            d.update(a=self.a, c=self.c)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Disturbance:
+        """Inverse of `to_dict` (other keys, such as the recorded ``stream``, are ignored)."""
+        try:
+            return cls(**{k: d[k] for k in ("cv", "kind", "at", "size", "a", "c") if k in d})
+        except (KeyError, TypeError):
+            raise ScenarioError(f"disturbance {d!r}: needs cv, kind, at and size") from None
+
+
+def _arma_values(text: str) -> tuple[float, float, float]:
+    """``STD,A,C`` or ``std=STD,a=A,c=C`` (any order; c defaults to 0)."""
+    parts = [p.strip() for p in text.split(",")]
+    if all("=" not in p for p in parts):
+        if len(parts) not in (2, 3):
+            raise ValueError
+        std, a, c = (*map(float, parts), 0.0)[:3]
+        return std, a, c
+    named = {}
+    for p in parts:
+        key, sep, v = p.partition("=")
+        if not sep or key.strip() not in ("std", "a", "c") or key.strip() in named:
+            raise ValueError
+        named[key.strip()] = float(v)
+    if "std" not in named or "a" not in named:
+        raise ValueError
+    return named["std"], named["a"], named.get("c", 0.0)

@@ -21,9 +21,16 @@ ESTIMATORS: tuple[str, ...] = tuple(
 
 def _add_simulate(sub) -> None:
     sim = sub.add_parser("simulate", help="simulate the plant under MPC and record the data")
-    sim.add_argument("--model", default="mill", help="controller model (default: mill)")
     sim.add_argument(
-        "--scenario", default="paper", help="mismatch: paper, none or a TOML file (default: paper)"
+        "--model",
+        default="mill",
+        help="controller model: mill, wood-berry or a TOML file (default: mill)",
+    )
+    sim.add_argument(
+        "--scenario",
+        default=None,
+        help="mismatch: paper, none, wood-berry-drift or a TOML file (default: the model's "
+        "[experiment] scenario, paper for the mill, wood-berry-drift for wood-berry; else paper)",
     )
     sim.add_argument(
         "--excitation",
@@ -148,7 +155,7 @@ def _add_others(sub) -> None:
     mod = sub.add_parser("model", help="model files")
     mod_sub = mod.add_subparsers(dest="model_command", required=True)
     show = mod_sub.add_parser("show", help="print a model as a model file (a template)")
-    show.add_argument("name", help="built-in model (mill) or a model file")
+    show.add_argument("name", help="built-in model (mill, wood-berry) or a model file")
     show.set_defaults(command="model show")
 
     rep = sub.add_parser(

@@ -54,7 +54,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         raise ScenarioError(f"--out {args.out!r}: output must end in .csv or .parquet")
     spec = mpmkit.models.load_model(args.model)
     model = spec.model
-    scenario = mpmkit.simulation.check_scenario_file(args.scenario, model)
+    scenario = mpmkit.simulation.check_scenario_file(
+        args.scenario or mpmkit.simulation.default_scenario(model), model
+    )
     if args.excitation == "step":
         excitation = mpmkit.Excitation.step()
     else:

@@ -1,5 +1,6 @@
-"""Transfer-function models with delays, their discretisation, units of time, and the mill
-case study (`mpmkit.models._mill`: model, experiment defaults, paper scenario, eq. 18)."""
+"""Transfer-function models with delays, their discretisation, units of time, the mill
+case study (`mpmkit.models._mill`: model, experiment defaults, paper scenario, eq. 18) and
+the Wood–Berry column (`mpmkit.models._wood_berry`)."""
 
 from mpmkit.models._element import DiscreteElement, Element
 from mpmkit.models._file import (
@@ -30,6 +31,15 @@ from mpmkit.models._process import (
 )
 from mpmkit.models._toml import TomlSource, load_builtin_or_file, toml_line
 from mpmkit.models._units import TIME_UNITS, convert_time, parse_duration
+from mpmkit.models._wood_berry import (
+    WOOD_BERRY_DESCRIPTION,
+    WOOD_BERRY_DITHER,
+    WOOD_BERRY_DRIFT,
+    WOOD_BERRY_EXPERIMENT,
+    WOOD_BERRY_MPC,
+    WOOD_BERRY_SAMPLE_TIME,
+    wood_berry,
+)
 
 __all__ = [
     "BUILTIN_MODELS",
@@ -42,6 +52,12 @@ __all__ = [
     "PAPER_MISMATCH",
     "TIME_UNITS",
     "UNCERTAINTY",
+    "WOOD_BERRY_DESCRIPTION",
+    "WOOD_BERRY_DITHER",
+    "WOOD_BERRY_DRIFT",
+    "WOOD_BERRY_EXPERIMENT",
+    "WOOD_BERRY_MPC",
+    "WOOD_BERRY_SAMPLE_TIME",
     "DiscreteElement",
     "Element",
     "ExperimentDefaults",
@@ -63,4 +79,5 @@ __all__ = [
     "to_control",
     "to_control_ss",
     "toml_line",
+    "wood_berry",
 ]

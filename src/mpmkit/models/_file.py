@@ -36,6 +36,7 @@ control_horizon = 5
 dither = { "PSE" = 0.001, "JT" = 0.001, "SLEV" = 0.1 }   # σ per CV, model units
 step_cv = "JT"             # the CV a step moves, and its new set-point
 step_to = 0.50
+scenario = "paper"         # the mismatch scenario of a run that names none
 ```
 Every error names the file and line.
 """
@@ -53,10 +54,12 @@ from mpmkit.models._matrix import TransferMatrix
 from mpmkit.models._mill import mill
 from mpmkit.models._process import ExperimentDefaults, ProcessModel, Variable
 from mpmkit.models._toml import TomlSource, load_builtin_or_file, toml_line
+from mpmkit.models._wood_berry import wood_berry
 
 __all__ = ["BUILTIN_MODELS", "ModelSpec", "load_model", "model_to_toml"]
 
-BUILTIN_MODELS = {"mill": mill}
+#: Built-in models by name: the grinding mill (paper eq. 2) and the Wood–Berry column.
+BUILTIN_MODELS = {"mill": mill, "wood-berry": wood_berry}
 
 _TOP = (
     "name",
@@ -72,7 +75,7 @@ _TOP = (
 )
 _VAR = ("name", "unit", "op", "low", "high", "description")
 _ELEM = ("output", "input", "k", "alpha", "theta", "gain", "time_constant", "delay", "integrator")
-_EXPERIMENT = ("dither", "step_cv", "step_to")
+_EXPERIMENT = ("dither", "step_cv", "step_to", "scenario")
 _MPC = ("horizon", "control_horizon", "q", "r", "rate_limits", "soft_constraints")
 
 
@@ -241,14 +244,19 @@ def _experiment(src: TomlSource) -> ExperimentDefaults | None:
             "step_to must be numbers"
         ) from None
     step_cv = None if "step_cv" not in t else str(t["step_cv"])
-    return ExperimentDefaults(dither=dither, step_cv=step_cv, step_to=step_to)
+    scenario = None if "scenario" not in t else str(t["scenario"])
+    return ExperimentDefaults(dither=dither, step_cv=step_cv, step_to=step_to, scenario=scenario)
 
 
 def load_model(spec: str | Path) -> ModelSpec:
-    """A built-in model by name (``mill``) or a TOML model file."""
+    """A built-in model by name (``mill``, ``wood-berry``) or a TOML model file.
+
+    A built-in model's ``mpc`` is its case study's tuning (`ExperimentDefaults.mpc`)."""
     src = load_builtin_or_file(spec, BUILTIN_MODELS, "model", ModelError)
     if not isinstance(src, TomlSource):
-        return ModelSpec(src(), source=str(spec))
+        model = src()
+        mpc = dict(model.experiment.mpc) if model.experiment else {}
+        return ModelSpec(model, mpc=mpc, source=str(spec))
     path, doc = src.path, src.doc
     for key in doc:
         if key not in _TOP:
@@ -330,6 +338,8 @@ def model_to_toml(model: ProcessModel, mpc: dict | None = None) -> str:
             out.append(f"step_cv = {_q(exp.step_cv)}")
         if exp.step_to is not None:
             out.append(f"step_to = {exp.step_to!r}          # engineering units")
+        if exp.scenario is not None:
+            out.append(f"scenario = {_q(exp.scenario)}   # when a run names none")
         out.append("")
     if mpc:
         out.append("[mpc]")

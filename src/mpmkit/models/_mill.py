@@ -45,8 +45,11 @@ MILL_DEFAULT_HOURS = {k: v * MILL_SAMPLE_TIME for k, v in DEFAULT_SAMPLES.items(
 #: display units (%, %, m³) read as σ = 0.1 %, 0.1 %, 0.1 m³ (SPEC §4, an assumption).
 MILL_DITHER = {"PSE": 0.001, "JT": 0.001, "SLEV": 0.1}
 
-#: The mill's experiments: that dither, and the JT set-point step to 0.50 (paper §6.1).
-MILL_EXPERIMENT = ExperimentDefaults(dither=MILL_DITHER, step_cv="JT", step_to=0.50)
+#: The mill's experiments: that dither, the JT set-point step to 0.50 (paper §6.1) and the
+#: paper's mismatch scenario.
+MILL_EXPERIMENT = ExperimentDefaults(
+    dither=MILL_DITHER, step_cv="JT", step_to=0.50, scenario="paper"
+)
 
 #: Paper eq. 18 scenario: (output, input) → multipliers of k, α, θ (SPEC §3). Rows PSE and
 #: JT of k and α changed, θ of PSE/CFF × 1.27, row SLEV exact.

@@ -79,11 +79,19 @@ class ExperimentDefaults:
         Dither / PRBS amplitude σ per CV, model units; CVs not named get the generic default.
     step_cv, step_to : str and float, optional
         The CV a set-point step moves by default and its new set-point, engineering units.
+    scenario : str, optional
+        The built-in mismatch scenario a run of this model uses when it names none
+        (the mill's ``paper``); None: ``paper``, as for any model.
+    mpc : dict
+        The case study's MPC tuning as `mpmkit.control.MPCTuning` keywords (`simulate`
+        uses it when given no tuning; a built-in model's ``[mpc]``); empty: the defaults.
     """
 
     dither: dict[str, float] = field(default_factory=dict)
     step_cv: str | None = None
     step_to: float | None = None
+    mpc: dict = field(default_factory=dict)
+    scenario: str | None = None
 
     def check(self, model: ProcessModel) -> None:
         for cv in (*self.dither, *([self.step_cv] if self.step_cv else [])):

@@ -3,6 +3,7 @@
 from mpmkit.simulation._closed_loop import (
     DEFAULT_HOURS,
     DEFAULT_SAMPLES,
+    default_scenario,
     disturbance_streams,
     simulate,
 )
@@ -26,6 +27,7 @@ __all__ = [
     "Excitation",
     "Scenario",
     "check_scenario_file",
+    "default_scenario",
     "disturbance_streams",
     "load_scenario",
     "scenario_from_meta",

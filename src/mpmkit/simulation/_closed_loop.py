@@ -40,6 +40,7 @@ from mpmkit.simulation._scenario import Scenario, load_scenario
 __all__ = [
     "DEFAULT_HOURS",
     "DEFAULT_SAMPLES",
+    "default_scenario",
     "disturbance_streams",
     "run_length",
     "simulate",
@@ -84,6 +85,12 @@ def run_length(
             parameter=name,
         )
     return float(duration), n
+
+
+def default_scenario(model: ProcessModel) -> str:
+    """The scenario of a run of ``model`` that names none: its case study's, else paper."""
+    exp = model.experiment
+    return exp.scenario if exp is not None and exp.scenario else "paper"
 
 
 def _noise_and_disturbances(
@@ -159,7 +166,7 @@ def _stream_dict(s: np.random.SeedSequence) -> dict:
 
 def simulate(
     model: ProcessModel | None = None,
-    scenario: Scenario | str = "paper",
+    scenario: Scenario | str | None = None,
     excitation: Excitation | str = "dither",
     duration: float | str | None = None,
     seed: int = 0,
@@ -176,8 +183,10 @@ def simulate(
     ----------
     model : ProcessModel, optional
         The controller's model (default: the grinding mill, paper eq. 2).
-    scenario : Scenario or str
-        Plant = model with this mismatch (``"paper"``: SPEC §3, ``"none"``, or a TOML path).
+    scenario : Scenario or str, optional
+        Plant = model with this mismatch (``"paper"``: SPEC §3, ``"none"``,
+        ``"wood-berry-drift"``, or a TOML path). Default: the model's case-study scenario
+        (`ExperimentDefaults.scenario`: the mill's ``paper``), else ``paper``.
     excitation : Excitation or {"dither", "step", "prbs"}
         Set-point profile (SPEC §4).
     duration : float or str, optional
@@ -191,18 +200,23 @@ def simulate(
     disturbances : sequence of Disturbance
         Unmeasured output disturbances: steps, drifts, random walks, ARMA(1,1) noise.
     tuning : MPCTuning, optional
-        Controller settings (default `MPCTuning()`).
+        Controller settings (default: the model's case-study tuning,
+        `ExperimentDefaults.mpc`, e.g. the Wood–Berry column's; else `MPCTuning()`).
     progress : bool
         Show a progress bar on standard error.
     hours : float, optional
         Run length in hours (converted to the model's time unit), instead of ``duration``.
     """
     model = model or mill()
+    if scenario is None:
+        scenario = default_scenario(model)
     if isinstance(scenario, str):
         scenario = load_scenario(scenario)
     if isinstance(excitation, str):
         excitation = Excitation(kind=excitation) if excitation != "step" else Excitation.step()
-    tuning = tuning or MPCTuning()
+    if tuning is None:
+        case_mpc = model.experiment.mpc if model.experiment else {}
+        tuning = MPCTuning.from_dict(case_mpc, where=f"model {model.name}: tuning")
     duration, n = run_length(model, excitation.kind, duration, hours)
     noise = dict(noise or {})
     rng_sp, rng_noise = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))

@@ -12,6 +12,8 @@ from mpmkit.errors import ScenarioError
 from mpmkit.models import (
     PAPER_DESCRIPTION,
     PAPER_MISMATCH,
+    WOOD_BERRY_DESCRIPTION,
+    WOOD_BERRY_DRIFT,
     Element,
     ProcessModel,
     TomlSource,
@@ -27,15 +29,20 @@ __all__ = [
     "scenario_from_meta",
 ]
 
-_CHANNEL_KEYS = ("output", "input", "gain", "pole", "delay", "delay_shift")
+_CHANNEL_KEYS = ("output", "input", "gain", "pole", "delay", "delay_shift", "time_constant")
+_NUMBER_KEYS = _CHANNEL_KEYS[2:]
 _TOP_KEYS = ("name", "description", "channel")
 
 
 @dataclass(frozen=True)
 class ChannelMismatch:
-    """Plant element (output, input) = model element with k·gain, α·pole, θ·delay + delay_shift.
+    """Plant element (output, input) = model element with k·gain, α·pole, θ·delay + delay_shift,
+    and the time constant τ = 1/α times ``time_constant`` at the same static gain.
 
     ``delay_shift`` is in the model's time unit. A negative ``gain`` inverts the channel.
+    ``pole`` alone also changes the static gain K = k/α; ``time_constant`` does not (it
+    divides both k and α by its value), so ``gain`` stays the static-gain ratio of a
+    first-order channel. ``time_constant`` needs a pole (not on a pure integrator).
     """
 
     output: str
@@ -44,9 +51,10 @@ class ChannelMismatch:
     pole: float = 1.0
     delay: float = 1.0
     delay_shift: float = 0.0
+    time_constant: float = 1.0
 
     def __post_init__(self) -> None:
-        for key in ("gain", "pole", "delay", "delay_shift"):
+        for key in _NUMBER_KEYS:
             v = getattr(self, key)
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
                 raise ScenarioError(
@@ -58,10 +66,29 @@ class ChannelMismatch:
             raise ScenarioError(
                 f"channel {self.output}/{self.input}: pole and delay multipliers must be >= 0"
             )
+        if self.time_constant <= 0:
+            raise ScenarioError(
+                f"channel {self.output}/{self.input}: time_constant={self.time_constant!r} "
+                "must be > 0"
+            )
+
+    @property
+    def element_factors(self) -> dict[str, float]:
+        """The factors of `Element.scaled`: ``time_constant`` folded into gain and pole."""
+        return {
+            "gain": self.gain / self.time_constant,
+            "pole": self.pole / self.time_constant,
+            "delay": self.delay,
+            "delay_shift": self.delay_shift,
+        }
 
     def to_dict(self) -> dict:
-        """The one serialisation of a channel (data-file metadata, campaign rows, TOML)."""
-        return asdict(self)
+        """The one serialisation of a channel (data-file metadata, campaign rows, TOML);
+        ``time_constant`` only when it is not 1 (older records read the same)."""
+        d = asdict(self)
+        if d["time_constant"] == 1.0:
+            del d["time_constant"]
+        return d
 
     @classmethod
     def from_dict(cls, d: dict) -> ChannelMismatch:
@@ -106,6 +133,11 @@ class Scenario:
                     f"scenario {self.name}: channel {c.output}/{c.input} listed twice"
                 )
             seen.add((i, j))
+            if c.time_constant != 1.0 and model.G[i, j].alpha == 0.0:
+                raise ScenarioError(
+                    f"scenario {self.name}: channel {c.output}/{c.input} is a pure integrator "
+                    "and has no time constant to change"
+                )
             if model.G[i, j].theta * c.delay + c.delay_shift < 0:
                 raise ScenarioError(
                     f"scenario {self.name}: channel {c.output}/{c.input} "
@@ -126,7 +158,7 @@ class Scenario:
             c = changes.get((i, j))
             if c is None:
                 return e
-            return e.scaled(gain=c.gain, pole=c.pole, delay=c.delay, delay_shift=c.delay_shift)
+            return e.scaled(**c.element_factors)
 
         return model.with_G(model.G.map(change), name=f"{model.name}+{self.name}")
 
@@ -206,9 +238,19 @@ def _paper() -> Scenario:
     return Scenario("paper", channels, PAPER_DESCRIPTION)
 
 
+def _wood_berry_drift() -> Scenario:
+    channels = tuple(
+        ChannelMismatch(out, inp, **mult) for (out, inp), mult in WOOD_BERRY_DRIFT.items()
+    )
+    return Scenario("wood-berry-drift", channels, WOOD_BERRY_DESCRIPTION)
+
+
+#: Built-in scenarios by name: ``paper`` and ``none`` (mill; ``none`` fits any model) and
+#: ``wood-berry-drift`` (the Wood–Berry column).
 BUILTIN_SCENARIOS = {
     "paper": _paper(),
     "none": Scenario("none", (), "plant equals model"),
+    "wood-berry-drift": _wood_berry_drift(),
 }
 
 
@@ -229,12 +271,13 @@ def _line_of(src: TomlSource, block: int | None, key: str) -> int | None:
 
 
 def load_scenario(spec: str | Path) -> Scenario:
-    """A built-in scenario by name (``paper``, ``none``) or a TOML file.
+    """A built-in scenario by name (``paper``, ``none``, ``wood-berry-drift``) or a TOML file.
 
     The file has optional top-level ``name`` and ``description`` and one ``[[channel]]`` table
     per changed channel with keys ``output``, ``input`` (model names) and optional ``gain``,
-    ``pole``, ``delay`` (multipliers, default 1) and ``delay_shift`` (model time unit,
-    default 0). Unknown keys and wrong types are errors naming the file and line.
+    ``pole``, ``delay``, ``time_constant`` (multipliers, default 1; ``time_constant``
+    keeps the static gain) and ``delay_shift`` (model time unit, default 0). Unknown keys
+    and wrong types are errors naming the file and line.
     """
     src = load_builtin_or_file(spec, BUILTIN_SCENARIOS, "scenario", ScenarioError)
     if not isinstance(src, TomlSource):
@@ -264,7 +307,7 @@ def load_scenario(spec: str | Path) -> Scenario:
                     f'{path}:{_line_of(src, n, key)}: channel {n + 1} needs {key} = "NAME"'
                 )
         values = {}
-        for key in ("gain", "pole", "delay", "delay_shift"):
+        for key in _NUMBER_KEYS:
             if key in table:
                 v = table[key]
                 if isinstance(v, bool) or not isinstance(v, int | float):

@@ -61,6 +61,12 @@ def _add_simulate(sub) -> None:
         "PSE=0.001,JT=0.001,SLEV=0.1; other models 0.5 %% of each CV range)",
     )
     sim.add_argument(
+        "--prbs-hold",
+        default=None,
+        help="PRBS hold for --excitation prbs: a duration, 30min, 0.5h, 90s, or a plain number "
+        "in the model's time unit; it must be a whole number of samples (default: 6 samples)",
+    )
+    sim.add_argument(
         "--disturbance",
         action="append",
         default=[],

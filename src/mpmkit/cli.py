@@ -23,6 +23,7 @@ __all__ = ["build_parser", "main"]
 #: Library parameter → the flag that sets it, for error messages.
 _FLAGS = {"duration": "--duration", "hours": "--hours", "noise": "--noise", "model": "--model"}
 _FLAGS.update(n_cases="--cases", out="--out", columns="--column", time_column="--time-column")
+_FLAGS.update(prbs_hold="--prbs-hold")
 
 
 def _sigmas(text: str, flag: str) -> dict[str, float]:
@@ -57,11 +58,15 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     scenario = mpmkit.simulation.check_scenario_file(
         args.scenario or mpmkit.simulation.default_scenario(model), model
     )
+    if args.prbs_hold is not None and args.excitation != "prbs":
+        raise SettingsError("--prbs-hold applies to --excitation prbs only")
     if args.excitation == "step":
         excitation = mpmkit.Excitation.step()
     else:
         sigma = _sigmas(args.dither, "--dither") if args.dither else None
-        excitation = mpmkit.Excitation(kind=args.excitation, sigma=sigma)
+        hold = {} if args.prbs_hold is None else {"prbs_hold": args.prbs_hold}
+        excitation = mpmkit.Excitation(kind=args.excitation, sigma=sigma, **hold)
+        excitation.hold_samples(model)  # a bad hold fails before the run
     rec = mpmkit.simulate(
         model,
         scenario=scenario,

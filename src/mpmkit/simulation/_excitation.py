@@ -8,8 +8,8 @@ from typing import Literal, get_args
 import numpy as np
 from scipy.signal import lfilter
 
-from mpmkit.errors import ScenarioError
-from mpmkit.models import MILL_DITHER, ProcessModel
+from mpmkit.errors import ScenarioError, SettingsError
+from mpmkit.models import MILL_DITHER, ProcessModel, parse_duration
 
 __all__ = [
     "DEFAULT_DITHER",
@@ -38,8 +38,8 @@ class Excitation:
     kind : {"step", "dither", "prbs"}
         ``step``: one set-point steps from its operating point to ``step_to`` at ``step_at``.
         ``dither``: independent white noise of standard deviation ``sigma[cv]`` added to each
-        set-point, held one sample. ``prbs``: ± ``sigma[cv]`` switching at random, held at
-        least ``prbs_hold`` samples.
+        set-point, held one sample. ``prbs``: ± ``sigma[cv]`` with a random sign drawn
+        afresh (so switching with probability 1/2) every ``prbs_hold``.
     sigma : dict, optional
         Per-CV amplitude for dither and PRBS, model units; CVs not named get none.
         Default: the model's `ProcessModel.experiment` dither (the mill's: 0.001, 0.001,
@@ -48,6 +48,11 @@ class Excitation:
         The stepped CV and its new set-point in engineering units (default: the model's
         experiment step, the mill's JT to 0.50; else the first CV to its operating point
         plus 10 % of the range) and the step time in the model's time unit.
+    prbs_hold : int or str
+        The PRBS hold: an int is a number of samples (default 6); a string is a duration,
+        ``"30min"``, ``"0.5h"`` (a plain number in the model's time unit), converted with
+        the model's sample time and required to be a whole number of samples
+        (`hold_samples`).
     """
 
     kind: ExcitationKind = "dither"
@@ -55,7 +60,7 @@ class Excitation:
     step_cv: str | None = None
     step_to: float | None = None
     step_at: float = 1.0
-    prbs_hold: int = 6
+    prbs_hold: int | str = 6
 
     def __post_init__(self) -> None:
         if self.kind not in get_args(ExcitationKind):
@@ -65,8 +70,31 @@ class Excitation:
         for cv, s in (self.sigma or {}).items():
             if not np.isfinite(s) or s < 0:
                 raise ScenarioError(f"excitation sigma for {cv}={s!r} must be finite and >= 0")
-        if self.prbs_hold < 1:
-            raise ScenarioError(f"prbs_hold={self.prbs_hold} must be >= 1 sample")
+        hold = self.prbs_hold
+        if isinstance(hold, str):
+            parse_duration(hold, "s", "prbs_hold")  # checks the form; the unit comes later
+        elif isinstance(hold, bool) or not isinstance(hold, int | np.integer):
+            raise SettingsError(
+                f"prbs_hold={hold!r} must be a whole number of samples or a duration "
+                "such as '30min'",
+                parameter="prbs_hold",
+            )
+        elif hold < 1:
+            raise ScenarioError(f"prbs_hold={hold} must be >= 1 sample")
+
+    def hold_samples(self, model: ProcessModel) -> int:
+        """The PRBS hold in samples of ``model`` (a duration converted by its time unit)."""
+        if not isinstance(self.prbs_hold, str):
+            return int(self.prbs_hold)
+        d = parse_duration(self.prbs_hold, model.time_unit, "prbs_hold")
+        n = d / model.sample_time
+        if abs(n - round(n)) > 1e-6 * max(1.0, n) or round(n) < 1:
+            raise SettingsError(
+                f"prbs_hold={self.prbs_hold!r} is {n:g} samples of {model.sample_time:g} "
+                f"{model.time_unit}; it must be a whole number of samples, at least 1",
+                parameter="prbs_hold",
+            )
+        return round(n)
 
     @classmethod
     def step(cls, cv: str | None = None, to: float | None = None, at: float = 1.0) -> Excitation:
@@ -105,9 +133,10 @@ class Excitation:
         if self.kind == "dither":
             return r + rng.standard_normal((n, ny)) * sig
         # prbs: random sign, changed with probability 1/2 at multiples of the hold time
-        n_blocks = -(-n // self.prbs_hold)
+        hold = self.hold_samples(model)
+        n_blocks = -(-n // hold)
         signs = rng.choice([-1.0, 1.0], size=(n_blocks, ny))
-        return r + np.repeat(signs, self.prbs_hold, axis=0)[:n] * sig
+        return r + np.repeat(signs, hold, axis=0)[:n] * sig
 
     def to_dict(self, model: ProcessModel | None = None) -> dict:
         """Settings as recorded in data files (resolved for ``model`` when given)."""
@@ -117,7 +146,10 @@ class Excitation:
             d.update(cv=cv, to=to, at=self.step_at)
         else:
             d["sigma"] = self.sigmas(model) if model else self.sigma
-            if self.kind == "prbs":
+            if self.kind == "prbs" and model is not None:
+                d["hold"] = self.hold_samples(model)  # samples
+                d["hold_time"] = d["hold"] * model.sample_time  # model time unit
+            elif self.kind == "prbs":
                 d["hold"] = self.prbs_hold
         return d
 

@@ -1,12 +1,18 @@
-"""PMR verdict accuracy against data length and measurement noise, and the false-alarm rate.
+"""PMR verdict accuracy against length, noise, estimator and excitation, beside the limit.
 
-Run:  .venv/bin/python benchmarks/accuracy_pmr.py [--seeds N] [--workers W]
+Run:  .venv/bin/python benchmarks/accuracy_pmr.py [--seeds N] [--workers W] [--plants …]
 
-Accuracy: the paper scenario is simulated with the default dither for each length and noise
-level and diagnosed with the default settings; a verdict counts as right when it matches the
-SPEC §3 truth table (the rule of ../shared/checks/pmr-paper: 36 verdicts per run). Also
-counted: verdicts that name the wrong direction (worse than 'inconclusive').
-False alarms: scenario `none`, 20 seeds, with and without noise: share of channels 'yes'.
+For each cell (plant × length × noise × excitation, ``--seeds`` seeds) a run is simulated
+once and diagnosed by both estimators (time-domain and spectral). A verdict is right when it
+matches the scenario's visible truth (`Scenario.visible_truth`, the rule of
+../shared/checks/pmr-paper: a mismatch word and three parameter words per channel; a change
+no finite record can see is right as ``none`` or ``inconclusive``); wrong when it names
+another direction; otherwise inconclusive. Beside each noisy cell: the share of verdicts the
+Cramér–Rao bound says are decidable (`mpmkit.detection.cramer_rao_bound`: its interval
+centred on the truth clears the tolerance), the limit of any estimator on those data.
+
+Null runs: scenario ``none`` with realistic noise: share of channels ``yes`` (false alarms)
+and, where the bound says ``no`` is decidable, the share of channels that reach ``no``.
 """
 
 from __future__ import annotations
@@ -17,95 +23,179 @@ import warnings
 from concurrent.futures import ProcessPoolExecutor
 
 import mpmkit
-from mpmkit.detection import estimate_pmr
-from mpmkit.simulation import load_scenario
+from mpmkit.detection import PMRSettings, cramer_rao_bound, estimate_pmr
+from mpmkit.simulation import Excitation, load_scenario
 
-NOISE = {"none": None, "realistic": {"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}}
-# SPEC §3: what the data can show, plant relative to model (None: not visible)
-TRUTH = {
-    k: (v["gain"], v["dynamics"], v["delay"])
-    for k, v in load_scenario("paper").visible_truth(mpmkit.mill()).items()
+#: plant: (model factory name, mismatch scenario, realistic noise per CV, PRBS hold samples)
+PLANTS = {
+    "mill": ("mill", "paper", {"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}, 180),
+    "wood-berry": ("wood-berry", "wood-berry-drift", {"XD": 0.05, "XB": 0.05}, 30),
 }
+ESTIMATORS = ("time", "spectral")
+PARTS = ("gain", "dynamics", "delay")
 
 
-def score(channels: list[dict]) -> tuple[int, int, int]:
-    """(right, wrong direction, total) over the 36 verdicts."""
-    right = wrong = total = 0
+def model_of(name: str):
+    if name == "mill":
+        return mpmkit.mill()
+    from mpmkit.models import load_model
+
+    return load_model(name)
+
+
+def score(channels: list[dict], truth: dict) -> tuple[int, int, int]:
+    """(right, wrong, inconclusive) over the mismatch and three parameter verdicts."""
+    right = wrong = undecided = 0
     for c in channels:
-        expected = TRUTH[(c["output"], c["input"])]
-        flag = any(e not in (None, "none") for e in expected)
-        total += 1
-        right += (c["mismatch"] == "yes") == flag
-        for part, want in zip(("gain", "dynamics", "delay"), expected, strict=True):
-            got = c[part]["verdict"]
-            total += 1
+        t = truth[(c["output"], c["input"])]
+        pairs = [("mismatch", c["mismatch"], t["mismatch"])]
+        pairs += [(p, c[p]["verdict"], t[p]) for p in PARTS]
+        for _, got, want in pairs:
             if want is None:
-                right += got in ("none", "inconclusive")
-                wrong += got not in ("none", "inconclusive")
+                ok = got in ("none", "inconclusive")
+                right += ok
+                wrong += not ok
+            elif got == want:
+                right += 1
+            elif got == "inconclusive":
+                undecided += 1
             else:
-                right += got == want
-                wrong += got not in (want, "inconclusive")
-    return right, wrong, total
+                wrong += 1
+    return right, wrong, undecided
 
 
-def run(job: tuple[str, float, str, int]) -> tuple:
-    scenario, hours, noise, seed = job
-    rec = mpmkit.simulate(scenario=scenario, hours=hours, seed=seed, noise=NOISE[noise])
-    t0 = time.perf_counter()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        res = estimate_pmr(rec)
-    dt = time.perf_counter() - t0
-    ch = res.channels()
-    if scenario == "none":
-        return job, sum(c["mismatch"] == "yes" for c in ch), len(ch), dt
-    return job, *score(ch), dt
+def decidable(bounds, truth: dict) -> int:
+    """Verdicts the bound says any estimator could decide (invisible changes count)."""
+    n = 0
+    for b in bounds:
+        t = truth[(b.output, b.input)]
+        ok = {p: (t[p] is None) or b.decidable[p] for p in PARTS}
+        n += sum(ok.values())
+        directional = [p for p in PARTS if t[p] not in (None, "none")]
+        n += any(ok[p] for p in directional) if directional else all(ok.values())
+    return n
+
+
+def null_counts(channels, bounds) -> tuple[int, int, int, int]:
+    """(channels yes, channels, 'no' where decidable, channels where 'no' is decidable)."""
+    can = {(b.output, b.input) for b in bounds if all(b.decidable.values())}
+    yes = sum(c["mismatch"] == "yes" for c in channels)
+    no = sum(c["mismatch"] == "no" for c in channels if (c["output"], c["input"]) in can)
+    return yes, len(channels), no, len(can)
+
+
+def run(job: tuple) -> tuple:
+    plant, scen, hours, noisy, excitation, seed = job
+    model_name, _, noise_sd, hold = PLANTS[plant]
+    model = model_of(model_name)
+    exc = Excitation(kind="prbs", prbs_hold=hold) if excitation == "prbs" else excitation
+    noise = noise_sd if noisy else None
+    rec = mpmkit.simulate(
+        model=model, scenario=scen, excitation=exc, hours=hours, seed=seed, noise=noise
+    )
+    scenario = load_scenario(scen)
+    truth = scenario.visible_truth(model)
+    bounds = cramer_rao_bound(rec, scenario.plant(model), noise) if noisy else []
+    out = {"decidable": decidable(bounds, truth) if noisy else None}
+    for est in ESTIMATORS:
+        t0 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = estimate_pmr(rec, PMRSettings(estimator=est))
+        out[est] = {
+            "score": score(res.channels(), truth),
+            "null": null_counts(res.channels(), bounds) if scen.endswith("none") else None,
+            "seconds": time.perf_counter() - t0,
+        }
+    return job, out
+
+
+def jobs_of(args) -> list[tuple]:
+    jobs = []
+    for plant in args.plants.split(","):
+        scen = PLANTS[plant][1]
+        for h in (float(x) for x in args.hours.split(",")):
+            for noisy in (False, True):
+                for exc in args.excitations.split(","):
+                    jobs += [(plant, scen, h, noisy, exc, s) for s in range(args.seeds)]
+        jobs += [
+            (plant, "none", args.null_hours, True, "dither", 1000 + s)
+            for s in range(args.null_seeds)
+        ]
+    return jobs
+
+
+def report(results, args) -> None:
+    cells: dict = {}
+    nulls: dict = {}
+    for job, out in results:
+        plant, scen, h, noisy, exc, _ = job
+        if scen == "none":
+            for est in ESTIMATORS:
+                a = nulls.setdefault((plant, est), [0, 0, 0, 0])
+                for k, v in enumerate(out[est]["null"]):
+                    a[k] += v
+            continue
+        for est in ESTIMATORS:
+            c = cells.setdefault((plant, h, noisy, exc, est), [0, 0, 0, 0, 0])
+            r, w, u = out[est]["score"]
+            c[0] += r
+            c[1] += w
+            c[2] += u
+            c[3] += out["decidable"] or 0
+    print(
+        f"PMR verdict accuracy, {args.seeds} seeds per cell (right / wrong / inconclusive "
+        "of all verdicts; bound = share the Cramér–Rao bound says is decidable)"
+    )
+    head = f"{'plant':<11}{'hours':>6} {'noise':<10}{'excitation':<11}{'estimator':<10}"
+    print(head + f"{'right':>8}{'wrong':>7}{'incon.':>8}{'bound':>8}{'right/bound':>13}")
+    for key in sorted(cells, key=lambda k: (k[0], k[1], k[2], k[3], k[4] != "time")):
+        plant, h, noisy, exc, est = key
+        r, w, u, d, _ = cells[key]
+        tot = r + w + u
+        bound = f"{100 * d / tot:7.1f}%" if noisy else f"{'—':>8}"
+        ratio = f"{r / d:12.2f}" if noisy and d else f"{'—':>12}"
+        print(
+            f"{plant:<11}{h:>6g} {'realistic' if noisy else 'none':<10}{exc:<11}{est:<10}"
+            f"{100 * r / tot:7.1f}%{w:>7d}{100 * u / tot:7.1f}%{bound}{ratio}"
+        )
+    print(f"\nscenario none, {args.null_hours:g} h, realistic noise, {args.null_seeds} seeds:")
+    for (plant, est), (yes, n, no, can) in sorted(nulls.items()):
+        share = f"{100 * no / can:.0f} % of {can}" if can else "none decidable"
+        print(
+            f"  {plant:<11}{est:<9} channels 'yes' {yes}/{n} = {100 * yes / n:.1f} %; "
+            f"'no' where the bound can decide it: {share}"
+        )
+    for plant in {k[0] for k in cells}:
+        for h in sorted({k[1] for k in cells if k[0] == plant}):
+            for est in ESTIMATORS:
+                ts = sorted(
+                    out[est]["seconds"]
+                    for job, out in results
+                    if job[0] == plant and job[2] == h and job[1] != "none"
+                )
+                if ts:
+                    print(f"diagnosis time {plant} {h:g} h {est}: median {ts[len(ts) // 2]:.2f} s")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=5, help="seeds per cell of the accuracy table")
+    ap.add_argument("--seeds", type=int, default=5, help="seeds per cell")
     ap.add_argument("--null-seeds", type=int, default=20)
+    ap.add_argument("--null-hours", type=float, default=24.0)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--hours", default="12,24,60,200")
+    ap.add_argument("--hours", default="12,24,60")
+    ap.add_argument("--plants", default="mill,wood-berry")
+    ap.add_argument("--excitations", default="dither,prbs")
     args = ap.parse_args()
-    lengths = [float(h) for h in args.hours.split(",")]
-    jobs = [("paper", h, n, s) for h in lengths for n in NOISE for s in range(args.seeds)]
-    jobs += [("none", 60.0, n, 1000 + s) for n in NOISE for s in range(args.null_seeds)]
     t0 = time.perf_counter()
+    jobs = jobs_of(args)
     with ProcessPoolExecutor(args.workers) as pool:
         results = list(pool.map(run, jobs))
-    acc: dict = {}
-    null: dict = {}
-    for job, *vals in results:
-        scen, h, n, _ = job
-        if scen == "none":
-            yes, tot, _ = vals
-            a = null.setdefault(n, [0, 0])
-            a[0] += yes
-            a[1] += tot
-        else:
-            right, wrong, tot, _ = vals
-            a = acc.setdefault((h, n), [0, 0, 0])
-            a[0] += right
-            a[1] += wrong
-            a[2] += tot
-    print(f"PMR verdict accuracy, paper scenario, default dither, {args.seeds} seeds per cell")
-    print("(right / total of the 36 SPEC §3 verdicts per run; wrong = a wrong direction)")
-    print(f"{'length [h]':>10}  " + "  ".join(f"{n + ' noise':>24}" for n in NOISE))
-    for h in lengths:
-        cells = []
-        for n in NOISE:
-            r, w, t = acc[(h, n)]
-            cells.append(f"{100 * r / t:6.1f} % right, {w:3d} wrong")
-        print(f"{h:>10g}  " + "  ".join(f"{c:>24}" for c in cells))
-    print(f"\nscenario none, 60 h, {args.null_seeds} seeds: channels saying 'yes'")
-    for n, (yes, tot) in null.items():
-        print(f"  {n + ' noise':<16} {yes}/{tot} = {100 * yes / tot:.1f} %")
-    times = sorted(r[-1] for r in results if r[0][1] == 60.0)
-    if times:
-        print(f"\ndiagnosis time of 60 h records: median {times[len(times) // 2]:.2f} s")
-    print(f"wall time {time.perf_counter() - t0:.0f} s with {args.workers} workers")
+    report(results, args)
+    print(
+        f"wall time {time.perf_counter() - t0:.0f} s with {args.workers} workers, {len(jobs)} runs"
+    )
 
 
 if __name__ == "__main__":

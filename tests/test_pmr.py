@@ -199,7 +199,7 @@ def test_result_tables_and_plots(paper_result):
     df = paper_result.to_pandas()
     assert len(df) == 9 and {"gain", "gain_ratio", "delay_ci_low"} <= set(df.columns)
     text = paper_result.summary().as_text()
-    assert "PSE/CFF" in text and "higher" in text and "Δθ [s]" in text
+    assert "PSE/CFF" in text and "higher" in text and "Δθ [samples of 10 s]" in text
     assert "<table" in paper_result.summary().as_html()
     fig = paper_result.plot("phase")
     assert len([a for a in fig.axes if a.lines]) == 9

@@ -1,5 +1,6 @@
 """Mismatch detection: spectral core, plant-model ratio, parametric fit and verdicts."""
 
+from mpmkit.detection._bound import ChannelBound, cramer_rao_bound
 from mpmkit.detection._fit import fit_channel
 from mpmkit.detection._pcc import (
     PCCResult,
@@ -30,6 +31,7 @@ from mpmkit.detection._verdicts import ChannelFit, Tolerances, Verdict, pole_lim
 __all__ = [
     "ESTIMATE_KEYS",
     "ESTIMATORS",
+    "ChannelBound",
     "ChannelFit",
     "CrossSpectra",
     "MismatchWarning",
@@ -43,6 +45,7 @@ __all__ = [
     "coherence",
     "comparison_summary",
     "conditioned_spectra",
+    "cramer_rao_bound",
     "cross_spectral_matrix",
     "estimate_pmr",
     "fit_channel",

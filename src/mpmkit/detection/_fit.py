@@ -147,6 +147,42 @@ def _profile_interval(resid, x_opt, lower, k: int, limit: float, span: float, st
     return ends[0], ends[1]
 
 
+def _widen_by_scan(ratio, element, pi_hat, wts, ts, fit, interval, limit):
+    """Widen a local delay interval to every other region of the profile below the limit.
+
+    The profile over Δθ (in samples) is scanned at half-sample steps over the whole range,
+    with ρ by linear least squares and α_p by a bounded one-dimensional search at each
+    point, so a second minimum of a weakly excited channel is not missed.
+    ``fit`` is (cost at the optimum, α_p, Δθ in samples, α_p search span).
+    """
+    cost0, alpha_p, dth_s, span_a = fit
+    b = pi_hat * wts
+
+    def cost(d: float, a_p: float) -> float:
+        a = ratio(1.0, a_p, d * ts) * wts
+        rho = float(np.real(np.vdot(a, b)) / np.real(np.vdot(a, a)))
+        return float(np.sum(np.abs(b - rho * a) ** 2))
+
+    grid = np.arange(-element.theta / ts, dth_s + 40.0 + 0.25, 0.5)
+    vals = np.empty(grid.size)
+    for n, d in enumerate(grid):
+        r = optimize.minimize_scalar(
+            lambda a_p, d=d: cost(d, a_p),
+            bounds=span_a,
+            method="bounded",
+            options={"xatol": 1e-3 * (span_a[1] - span_a[0])},
+        )
+        vals[n] = min(float(r.fun), cost(d, alpha_p)) - cost0
+    lo, hi = interval
+    for n in np.flatnonzero(vals <= limit):
+        if grid[n] < lo:
+            lo = grid[0] if n == 0 else _cross(grid[n], vals[n], grid[n - 1], vals[n - 1], limit)
+        elif grid[n] > hi:
+            last = n == grid.size - 1
+            hi = grid[-1] if last else _cross(grid[n], vals[n], grid[n + 1], vals[n + 1], limit)
+    return lo, hi
+
+
 def _cross(d0: float, v0: float, d1: float, v1: float, limit: float) -> float:
     return d1 if v1 == v0 else d0 + (limit - v0) * (d1 - d0) / (v1 - v0)
 
@@ -228,9 +264,11 @@ def fit_channel(
     cov = D @ cov_s @ D
     rho, alpha_p, dtheta = sol.x[0], sol.x[1] * scale_a, sol.x[2] * ts
     # the profile of the cost over Δθ: Δcost ≤ z² × the same inflation as the covariance
-    lo_s, hi_s = _profile_interval(
-        resid, sol.x, lower, 2, tol.z**2 * inflate, span=40.0, step0=0.05
-    )
+    limit = tol.z**2 * inflate
+    lo_s, hi_s = _profile_interval(resid, sol.x, lower, 2, limit, span=40.0, step0=0.05)
+    span_a = (0.0, 3 * max(alpha_p, w_low)) if integrating else (alpha_p / 20, alpha_p * 20)
+    fit = (float(np.sum(sol.fun**2)), alpha_p, sol.x[2], span_a)
+    lo_s, hi_s = _widen_by_scan(ratio, element, pi_hat, wts, ts, fit, (lo_s, hi_s), limit)
     return channel_verdicts(
         element,
         rho,

@@ -700,6 +700,11 @@ def _spectral_row(prep, settings, spectra, sig, i, cols, est, out, row_fits, not
     out["mcoh"][i] = mc
     band = (omega > 0) & (omega <= settings.max_frequency * math.pi / ts)
     band &= mc >= settings.coherence_min
+    if est == "setpoint":
+        # weak instruments bias the two-stage estimate toward the closed-loop (direct)
+        # one: keep the bins where the set-points explain every channel output well
+        for k in idx:
+            band &= multiple_coherence(spectra.S, sig.r, k) >= settings.coherence_min
     out["coherent"][i] = band
     for c, j in enumerate(cols):
         out["Pi"][i, j] = frf.H[:, c]

@@ -8,8 +8,9 @@ import math
 from dataclasses import dataclass, field
 
 from mpmkit.data import TIME_UNITS
+from mpmkit.detection._verdicts import pole_limit
 
-__all__ = ["Summary", "comparison_summary", "pmr_summary"]
+__all__ = ["Summary", "comparison_summary", "duration_text", "pmr_summary"]
 
 
 @dataclass(frozen=True)
@@ -67,42 +68,102 @@ def _cell(d: dict, key: str, scale: float = 1.0, fmt: str = ".3f") -> str:
     return f"{d['verdict']} {_num(s(v), fmt)} [{_num(s(lo), fmt)}, {_num(s(hi), fmt)}]"
 
 
+def duration_text(value: float, unit: str) -> str:
+    """A duration in a readable unit: 0.00278 h → ``10 s``, 140 h → ``5.8 d``."""
+    if unit not in TIME_UNITS or not math.isfinite(value):
+        return f"{value:.3g} {unit}"
+    sec = value * TIME_UNITS[unit]
+    for name in ("d", "h", "min", "s"):
+        if abs(sec) >= TIME_UNITS[name] or name == "s":
+            return f"{sec / TIME_UNITS[name]:.3g} {name}"
+    return f"{value:.3g} {unit}"  # pragma: no cover
+
+
+def _param_cell(d: dict, key: str, widest: float, fmt: str = ".3f", scale: float = 1.0) -> str:
+    """Verdict, estimate and interval; ``not estimable`` when the interval is wider than
+    ``widest`` (in the printed unit): a number that would only fill the table."""
+    lo, hi = d["ci"]
+    if lo is None or hi is None or (hi - lo) * abs(scale) > widest:
+        return f"{d['verdict']} (not estimable)"
+    return _cell(d, key, scale=scale, fmt=fmt)
+
+
+def _needs(result, c: dict) -> list[str]:
+    """Per undecided parameter: how much more of the same excitation would decide it."""
+    unit, have = result.model.time_unit, result.n_samples * result.model.sample_time
+    out = []
+    for part in ("gain", "dynamics", "delay"):
+        need = c[part].get("record_needed")
+        if need is None:
+            continue
+        more = need - have
+        if more <= 0:  # decided by length alone, held by a gate the data will pass soon
+            more = 0.1 * have
+        out.append(
+            f"{c['output']}/{c['input']} {part}: inconclusive, about "
+            f"{duration_text(more, unit)} more of this excitation would decide it "
+            f"({duration_text(need, unit)} in all)"
+        )
+    return out
+
+
+def _estimator_note(result) -> str:
+    if result.estimator == "time":
+        models = ", ".join(f"{r['output']} {r['noise_model']}" for r in result.rows)
+        return (
+            f"Estimator time: prediction-error fit of each CV row on the recorded MVs, "
+            f"{result.n_samples} samples; noise models {models}."
+        )
+    return (
+        f"Estimator {result.estimator}, {result.n_samples} samples, Welch segments of "
+        f"{result.nperseg} samples, {result.n_averages} averages."
+    )
+
+
 def pmr_summary(result) -> Summary:
-    """The channel table of a `PMRResult`: verdict, estimate and CI per parameter."""
+    """The channel table of a `PMRResult`: verdict, estimate and CI per parameter.
+
+    Delays are printed in samples (the sample time named in the header); the JSON carries
+    them in the model's time unit and in samples.
+    """
     unit = result.model.time_unit
-    to_s = TIME_UNITS.get(unit)
-    delay_head = "delay Δθ [s]" if to_s else f"delay Δθ [{unit}]"
+    ts = result.model.sample_time
+    delay_head = f"delay Δθ [samples of {duration_text(ts, unit)}]"
     conf = f"{result.settings.tolerances.confidence:.0%}"
+    limit = pole_limit(ts, result.settings.tolerances)
     rows = []
     for c in result.channels():
         dyn = c["dynamics"]
         if c["integrating"]:
-            dyn_cell = _cell(dyn, "plant_pole", fmt=".3g") + f" α_p [1/{unit}]"
+            dyn_cell = _param_cell(dyn, "plant_pole", 1e3 * limit, fmt=".3g") + f" α_p [1/{unit}]"
         else:
-            dyn_cell = _cell(dyn, "time_constant_ratio")
+            dyn_cell = _param_cell(dyn, "time_constant_ratio", 100.0)
         rows.append(
             (
                 f"{c['output']}/{c['input']}",
                 c["mismatch"],
-                _cell(c["gain"], "ratio"),
+                _param_cell(c["gain"], "ratio", 100.0),
                 dyn_cell,
-                _cell(c["delay"], "difference", scale=to_s or 1.0, fmt=".2f" if to_s else ".4g"),
+                _param_cell(c["delay"], "difference", 1e3, scale=1.0 / ts, fmt=".2f"),
             )
         )
     t = result.settings.tolerances
     notes = [
         f"Ratios are plant/model; intervals are {conf}. Gain: static-gain ratio K_p/K_m "
         f"(integrator-gain ratio for integrating channels). Dynamics: τ_p/τ_m "
-        f"(plant pole α_p for integrating channels).",
+        f"(plant pole α_p for integrating channels: 'none' while its effect over "
+        f"{t.horizon_samples} samples stays within the gain tolerance, α_p ≤ "
+        f"{limit:.3g} 1/{unit}).",
         f"A direction needs the whole interval beyond the tolerance (gain ±{t.gain:.0%}, "
         f"τ ±{t.time_constant:.0%}, delay ±{t.delay_samples:g} sample); 'none' needs it "
         "within; otherwise 'inconclusive'.",
-        f"Estimator {result.estimator}, {result.n_samples} samples, Welch segments of "
-        f"{result.nperseg} samples, {result.n_averages} averages.",
+        _estimator_note(result),
     ]
     for c in result.channels():
         if "reason" in c:
             notes.append(f"{c['output']}/{c['input']}: {c['reason']}")
+    for c in result.channels():
+        notes += _needs(result, c)
     notes += [f"warning: {w}" for w in result.warnings]
     return Summary(
         title="Plant-model ratio diagnosis (paper §5, Table 2)",

@@ -82,15 +82,15 @@ def lstsq(X: np.ndarray, y: np.ndarray) -> np.ndarray:
     Orders of magnitude faster than an SVD for tall X; columns are scaled to unit norm so
     that the Gram matrix stays well conditioned for the solve, with an SVD fallback.
     """
-    d = np.sqrt(np.einsum("ij,ij->j", X, X))
+    G = X.T @ X
+    d = np.sqrt(np.diag(G))
     d = np.where(d > 0, d, 1.0)
-    Xs = X / d
-    G = Xs.T @ Xs
-    b = Xs.T @ y
+    Gs = G / np.outer(d, d)
+    b = (X.T @ y) / d
     try:
-        if np.linalg.cond(G) > 1e12:
+        if np.linalg.cond(Gs) > 1e12:
             raise np.linalg.LinAlgError
-        return np.linalg.solve(G, b) / d
+        return np.linalg.solve(Gs, b) / d
     except np.linalg.LinAlgError:
         return np.linalg.lstsq(X, y, rcond=None)[0]
 
@@ -267,21 +267,27 @@ def _refine(model: RowModel, eta0: np.ndarray) -> np.ndarray:
         # stop when the cost moves by less than about 0.002 σ²: far below what the
         # intervals resolve, and a third of the evaluations of the default 1e-8
         ftol=min(1e-6, 0.004 / max(model.target.size, 1)),
-        xtol=1e-6,
+        xtol=1e-10,
     )
     return sol.x
 
 
 def _best_start(model: RowModel, eta0: np.ndarray) -> np.ndarray:
-    """The better of two local fits: from the model's own parameters and from a delay grid.
+    """A local fit from a delay grid and, when needed, one from the model's own parameters.
 
-    With closed-loop MVs that move together (one set-point step) the coordinate-wise
-    delay grid can trade one channel's delay against another's; the model's parameters
-    are the natural start and often already in the right basin.
+    The coordinate-wise grid over whole-sample delays puts each delay in the right
+    sample interval (the cost has kinks at whole samples that a local search does not
+    cross well). When that fit leaves residuals that are not white (Ljung–Box p < 0.01) a
+    second start from the model's parameters is tried and the lower cost wins: with
+    closed-loop MVs that move together (one set-point step) the grid can trade one
+    channel's delay for another's.
     """
-    fits = [_refine(model, eta0), _refine(model, _delay_grid(model, eta0))]
-    costs = [float(np.sum(model.project(f)[1] ** 2)) for f in fits]
-    return fits[int(np.argmin(costs))]
+    first = _refine(model, _delay_grid(model, eta0))
+    r = model.project(first)[1]
+    if ljung_box(r) >= 0.01:
+        return first
+    second = _refine(model, eta0)
+    return second if np.sum(model.project(second)[1] ** 2) < np.sum(r**2) else first
 
 
 def _jacobian(model: RowModel, theta: np.ndarray) -> np.ndarray:

@@ -183,31 +183,45 @@ def mismatch_of(*verdicts: str) -> str:
 
 
 def time_to_decide(
-    estimate: float, half_width: float, edges: tuple[float, ...], length: float
+    estimate: float, ci: tuple[float, float], edges: tuple[float, ...], length: float
 ) -> float:
-    """Record length at which an interval of this estimate would clear every tolerance edge.
+    """Record length at which an interval like this one would clear the tolerance.
+
+    The half-width of each side of the interval shrinks as 1/√T. An estimate inside the
+    tolerance band needs both sides inside it (``none``); one beyond an edge needs the side
+    facing that edge to clear it (a direction).
 
     Parameters
     ----------
-    estimate, half_width : float
-        The current estimate and the half-width of its interval.
+    estimate : float
+        The current estimate.
+    ci : (float, float)
+        Its interval (possibly asymmetric: a profile interval, or one closed by a bound).
     edges : tuple of float
         The tolerance edges (for example 0.95 and 1.05 of a ratio).
     length : float
-        The length of the record that gave ``half_width`` (model time unit).
+        The length of the record that gave ``ci`` (model time unit).
 
     Returns
     -------
     float
-        ``length`` × (half_width / distance)², with the distance from the estimate to the
-        nearest edge; NaN when the estimate sits on an edge or is not finite.
+        The length needed; NaN when the estimate sits on an edge or nothing is finite.
     """
-    if not (math.isfinite(estimate) and math.isfinite(half_width) and half_width > 0):
+    lo, hi = ci
+    if not all(math.isfinite(v) for v in (estimate, lo, hi, length)):
         return math.nan
-    gap = min(abs(estimate - e) for e in edges)
-    if gap <= 1e-3 * half_width:
-        return math.nan
-    return length * (half_width / gap) ** 2
+    lower, upper = min(edges), max(edges)
+
+    def factor(edge: float) -> float:
+        gap = abs(edge - estimate)
+        side = (hi - estimate) if edge > estimate else (estimate - lo)
+        return math.inf if gap <= 1e-12 * max(abs(edge), 1.0) else (max(side, 0.0) / gap) ** 2
+
+    if lower <= estimate <= upper:
+        f = max(factor(lower), factor(upper)) if len(edges) > 1 else factor(upper)
+    else:
+        f = factor(lower if estimate < lower else upper)
+    return length * f if math.isfinite(f) else math.nan
 
 
 @dataclass(frozen=True)
@@ -259,13 +273,20 @@ def withhold(fit: ChannelFit, reason: str) -> ChannelFit:
     )
 
 
-def _needed(v: Verdict, edges: tuple[float, ...], length: float) -> Verdict:
+def _needed(
+    v: Verdict, edges: tuple[float, ...], length: float, rel_se: float = 0.0, gate: float = 1.0
+) -> Verdict:
+    """Attach the record length that would decide an ``inconclusive`` verdict.
+
+    Both conditions must come true: the interval clears the tolerance, and a gated ratio's
+    relative standard error ``rel_se`` falls to the gate (both shrink as 1/√T).
+    """
     if v.verdict != "inconclusive":
         return v
-    lo, hi = v.ci
-    if not (math.isfinite(lo) and math.isfinite(hi)):
-        return v
-    return replace(v, record_needed=time_to_decide(v.estimate, (hi - lo) / 2, edges, length))
+    need = time_to_decide(v.estimate, v.ci, edges, length)
+    if rel_se > gate and math.isfinite(need):
+        need = max(need, length * (rel_se / gate) ** 2)
+    return replace(v, record_needed=need)
 
 
 def channel_verdicts(
@@ -320,14 +341,15 @@ def channel_verdicts(
         g, g_sd = math.inf, math.inf
     g_ci = (g - z * g_sd, g + z * g_sd)
     gain = Verdict(gain_verdict(g, *g_ci, tol), g, g_ci)
-    if not g_sd <= tol.max_relative_error * abs(g):
+    g_rel = g_sd / abs(g) if g != 0 else math.inf
+    if not g_rel <= tol.max_relative_error:
         gain = gain.held()
-    gain = _needed(gain, (1 - tol.gain, 1 + tol.gain), length)
+    gain = _needed(gain, (1 - tol.gain, 1 + tol.gain), length, g_rel, tol.max_relative_error)
 
     if integrating:
         a_ci = (max(alpha_p - z * sd[1], 0.0), alpha_p + z * sd[1])
         dynamics = Verdict(pole_verdict(*a_ci, ts, tol), alpha_p, a_ci)
-        dynamics = _needed(dynamics, (pole_limit(ts, tol),), length)
+        dynamics = _needed(dynamics, (0.0, pole_limit(ts, tol)), length)
     else:
         t_ratio = a_m / alpha_p if alpha_p > 0 else math.inf
         r = sd[1] / alpha_p if alpha_p > 0 else math.inf
@@ -335,7 +357,8 @@ def channel_verdicts(
         dynamics = Verdict(time_constant_verdict(*t_ci, tol), t_ratio, t_ci)
         if not r <= tol.max_relative_error:
             dynamics = dynamics.held()
-        dynamics = _needed(dynamics, (1 - tol.time_constant, 1 + tol.time_constant), length)
+        edges = (1 - tol.time_constant, 1 + tol.time_constant)
+        dynamics = _needed(dynamics, edges, length, r, tol.max_relative_error)
 
     d_ci = delay_ci if delay_ci is not None else (dtheta - z * sd[2], dtheta + z * sd[2])
     delay = Verdict(delay_verdict(*d_ci, ts, tol), dtheta, tuple(d_ci))

@@ -107,3 +107,47 @@ def test_pole_limit_is_where_the_horizon_response_falls_short_by_the_gain_tolera
     a = pole_limit(10.0, tol)
     T = 200.0
     assert 1 - (1 - math.exp(-a * T)) / (a * T) == pytest.approx(0.05, rel=1e-9)
+
+
+def test_corrected_model_removes_the_model_residual(tmp_path):
+    """Re-identification: the model's error against the true plant (on the recorded MVs)
+    shrinks on every row whose channels take the decided parameters."""
+    import warnings
+
+    import mpmkit
+    from mpmkit.cli import main
+    from mpmkit.detection import corrected_model, estimate_pmr
+    from mpmkit.models import load_model
+    from mpmkit.simulation import load_scenario
+
+    noise = {"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}
+    rec = mpmkit.simulate(scenario="paper", hours=24, seed=4, noise=noise)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = estimate_pmr(rec)
+    new, changed = corrected_model(res)
+    assert changed  # the paper scenario has mismatches the day decides
+
+    plant = load_scenario("paper").plant(rec.model)
+    ts = rec.model.sample_time
+    y_true = plant.G.channel_outputs(rec.du, ts).sum(axis=1).T  # noise-free plant output
+
+    def error_rms(model):
+        yhat = model.G.channel_outputs(rec.du, ts).sum(axis=1).T
+        return np.sqrt(np.mean((y_true - yhat) ** 2, axis=0))
+
+    before, after = error_rms(rec.model), error_rms(new)
+    for i in {i for i, _ in changed}:
+        assert after[i] < 0.9 * before[i], (i, before[i], after[i])
+    # the CLI writes it as a model file that loads back as the same model
+    data = tmp_path / "d.parquet"
+    rec.write(data)
+    out = tmp_path / "corrected.toml"
+    assert main(["diagnose", str(data), "--write-model", str(out)]) == 0
+    text = out.read_text()
+    assert "# re-identified from data" in text
+    back = load_model(out).model
+    for i, j in changed:
+        np.testing.assert_allclose(back.G[i, j].k, new.G[i, j].k, rtol=1e-12)
+        np.testing.assert_allclose(back.G[i, j].theta, new.G[i, j].theta, rtol=1e-12)
+    assert main(["diagnose", str(data), "--write-model", str(data)]) == 2

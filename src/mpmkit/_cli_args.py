@@ -131,6 +131,13 @@ def _add_diagnose(sub) -> None:
     )
     dia.add_argument("--json", default=None, help="write the diagnosis as JSON here")
     dia.add_argument("--plot", default=None, help="write M(ω) here and ΔP(ω) beside it (PNG)")
+    dia.add_argument(
+        "--write-model",
+        default=None,
+        metavar="FILE.toml",
+        help="write the model with every channel diagnosed 'yes' replaced by its fitted "
+        "element (intervals as comments), the others kept",
+    )
     dia.set_defaults(command="diagnose")
 
 

@@ -127,7 +127,27 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
     if args.plot:
         for path in diag.save_plots(args.plot):
             print(f"wrote {path}")
+    if args.write_model:
+        _write_model(args, diag, spec)
     return 0
+
+
+def _write_model(args: argparse.Namespace, diag, spec) -> None:
+    from pathlib import Path
+
+    from mpmkit.detection import corrected_model, corrected_model_toml
+
+    if diag.pmr is None:
+        raise mpmkit.SettingsError("--write-model needs the PMR diagnosis (--method pmr or both)")
+    out = Path(args.write_model)
+    if out.resolve() == Path(args.data).resolve():
+        raise mpmkit.SettingsError(f"--write-model {out} would overwrite the data file")
+    out.write_text(corrected_model_toml(diag.pmr, mpc=spec.mpc if spec else None), "utf-8")
+    _, changed = corrected_model(diag.pmr)
+    names = [
+        f"{diag.pmr.model.outputs[i].name}/{diag.pmr.model.inputs[j].name}" for i, j in changed
+    ]
+    print(f"wrote {out}: {len(changed)} channel(s) re-identified ({', '.join(names) or 'none'})")
 
 
 def _cmd_campaign(args: argparse.Namespace) -> int:

@@ -1,6 +1,7 @@
 """Mismatch detection: spectral core, plant-model ratio, parametric fit and verdicts."""
 
 from mpmkit.detection._bound import ChannelBound, cramer_rao_bound
+from mpmkit.detection._correct import corrected_model, corrected_model_toml
 from mpmkit.detection._fit import fit_channel
 from mpmkit.detection._pcc import (
     PCCResult,
@@ -45,6 +46,8 @@ __all__ = [
     "coherence",
     "comparison_summary",
     "conditioned_spectra",
+    "corrected_model",
+    "corrected_model_toml",
     "cramer_rao_bound",
     "cross_spectral_matrix",
     "estimate_pmr",

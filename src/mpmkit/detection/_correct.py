@@ -1,0 +1,86 @@
+"""Re-identification: the model with every mismatched channel updated from the data.
+
+The diagnosis fits, per channel, the plant as an element of the model's own form
+(paper eq. 11) and judges its static gain, time constant and delay. For each channel whose
+verdict is ``yes`` the corrected model takes the fitted value of every parameter the data
+decided (a direction: ``higher``, ``lower``, ``inverted``, ``faster``, ``slower``,
+``longer``, ``shorter``) and keeps the model's value of the others, whose fitted values
+are no better than the model's; every other channel is kept. For an integrating channel
+the gain is the integrator gain and the pole is only taken when it is ``faster``.
+"""
+
+from __future__ import annotations
+
+from mpmkit.detection._pmr import PMRResult
+from mpmkit.models import Element, ProcessModel, model_to_toml
+
+__all__ = ["corrected_model", "corrected_model_toml"]
+
+
+_UNDECIDED = ("none", "inconclusive")
+
+
+def _fitted(e: Element, fit) -> Element:
+    """The model's element with the decided parameters taken from the fit."""
+    gain = fit.gain.verdict not in _UNDECIDED
+    dyn = fit.dynamics.verdict not in _UNDECIDED
+    theta = max(e.theta + fit.dtheta, 0.0) if fit.delay.verdict not in _UNDECIDED else e.theta
+    if fit.integrating:
+        k = fit.rho * e.k if gain else e.k
+        return Element(k=k, alpha=max(fit.alpha_p, 0.0) if dyn else e.alpha, theta=theta)
+    K = e.static_gain * (fit.gain.estimate if gain else 1.0)
+    tau = e.time_constant * (fit.dynamics.estimate if dyn else 1.0)
+    return Element.fotd(gain=K, time_constant=tau, delay=theta)
+
+
+def corrected_model(result: PMRResult) -> tuple[ProcessModel, list[tuple[int, int]]]:
+    """The model with each channel diagnosed ``yes`` updated in the parameters decided.
+
+    Returns
+    -------
+    (ProcessModel, list of (i, j))
+        The corrected model and the channels that were replaced.
+    """
+    model = result.model
+    changed: list[tuple[int, int]] = []
+
+    def change(i: int, j: int, e: Element) -> Element:
+        fit = result.fits[i][j]
+        if fit is None or fit.mismatch != "yes":
+            return e
+        changed.append((i, j))
+        return _fitted(e, fit)
+
+    new = model.with_G(model.G.map(change), name=model.name)
+    return new, changed
+
+
+def corrected_model_toml(result: PMRResult, mpc: dict | None = None) -> str:
+    """`corrected_model` as a model file, each replaced element with its intervals as comments."""
+    new, changed = corrected_model(result)
+    text = model_to_toml(new, mpc=mpc).splitlines()
+    out: list[str] = []
+    k = -1
+    elements = [(i, j) for i, j, e in new.G if e is not None]
+    for line in text:
+        out.append(line)
+        if line.strip() != "[[element]]":
+            continue
+        k += 1
+        i, j = elements[k]
+        if (i, j) not in changed:
+            continue
+        f = result.fits[i][j]
+        unit = new.time_unit
+        out += [
+            f"# re-identified from data, decided parameters only ({result.estimator} estimate, "
+            f"{result.settings.tolerances.confidence:.0%} intervals, plant/model):",
+            f"#   gain {f.gain.verdict} {f.gain.estimate:.4g} [{f.gain.ci[0]:.4g}, "
+            f"{f.gain.ci[1]:.4g}]",
+            f"#   dynamics {f.dynamics.verdict} {f.dynamics.estimate:.4g} "
+            f"[{f.dynamics.ci[0]:.4g}, {f.dynamics.ci[1]:.4g}]"
+            + (f" (plant pole, 1/{unit})" if f.integrating else " (τ_p/τ_m)"),
+            f"#   delay {f.delay.verdict} {f.delay.estimate:+.4g} {unit} "
+            f"[{f.delay.ci[0]:+.4g}, {f.delay.ci[1]:+.4g}]",
+        ]
+    return "\n".join(out) + "\n"

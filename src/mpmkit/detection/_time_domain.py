@@ -453,46 +453,58 @@ def fit_row(
     )
     white = RowModel(elements, cols, data, ts, integrating)
     eta = _best_start(white, eta)
-    model = white
-    if noise_model:
-        for _ in range(2):
-            beta, _ = model.project(eta)
-            resid = _raw_residual(white, eta, beta)
-            ar = _ar_fit(resid, data.skip, AR_MAX_ORDER)
-            if ar.size == model.ar.size and np.allclose(ar, model.ar, atol=1e-3):
-                break
-            model = RowModel(elements, cols, data, ts, integrating, ar)
-            eta = _refine(model, eta)
+    model = _noise_model(white, eta, data) if noise_model else white
+    if model is not white:
+        eta = _refine(model, eta)
+    return _row_fit(model, eta, z)
+
+
+def _noise_model(white: RowModel, eta: np.ndarray, data: RowData) -> RowModel:
+    """Iterated prefiltering: AR noise model of the residual, then (by the caller) a refit.
+
+    Returns the white model itself when BIC keeps white noise.
+    """
+    beta, _ = white.project(eta)
+    ar = _ar_fit(_raw_residual(white, eta, beta), data.skip, AR_MAX_ORDER)
+    if ar.size == 1:
+        return white
+    model = RowModel(white.el, white.cols, data, white.ts, white.integrating, ar)
+    eta2 = _refine(model, eta)
+    beta, _ = model.project(eta2)
+    ar2 = _ar_fit(_raw_residual(white, eta2, beta), data.skip, AR_MAX_ORDER)
+    if ar2.size == ar.size and np.allclose(ar2, ar, atol=1e-3):
+        return model
+    return RowModel(white.el, white.cols, data, white.ts, white.integrating, ar2)
+
+
+def _row_fit(model: RowModel, eta: np.ndarray, z: float) -> RowFit:
+    """Covariance from the Gauss–Newton curvature, delay intervals from the profile."""
     beta, r = model.project(eta)
-    nc = len(cols)
+    nc = len(model.cols)
     theta = np.concatenate(
         [np.ravel([[beta[c], eta[2 * c], eta[2 * c + 1]] for c in range(nc)]), beta[nc:]]
     )
     J = _jacobian(model, theta)
     n_par = theta.size + model.ar.size - 1
-    dof = max(r.size - n_par, 1)
-    sigma2 = float(np.sum(r**2)) / dof
+    sigma2 = float(np.sum(r**2)) / max(r.size - n_par, 1)
     cov_full = sigma2 * np.linalg.pinv(J.T @ J)
     cov = np.zeros((nc, 3, 3))
-    rho, alpha, dth = np.zeros(nc), np.zeros(nc), np.zeros(nc)
-    delay_ci = []
+    alpha = np.zeros(nc)
     for c in range(nc):
         blk = cov_full[3 * c : 3 * c + 3, 3 * c : 3 * c + 3].copy()
-        a = model.alpha_of(c, theta[3 * c + 1])
-        if not integrating[c]:
+        alpha[c] = model.alpha_of(c, theta[3 * c + 1])
+        if not model.integrating[c]:
             # from (ρ, log α_p, Δθ) to (ρ, α_p, Δθ)
-            D = np.diag([1.0, a, 1.0])
+            D = np.diag([1.0, alpha[c], 1.0])
             blk = D @ blk @ D
         cov[c] = blk
-        rho[c], alpha[c], dth[c] = theta[3 * c], a, theta[3 * c + 2]
-        delay_ci.append(_profile_delay(model, theta, J, c, sigma2, z))
     return RowFit(
-        cols=tuple(cols),
-        rho=rho,
+        cols=tuple(model.cols),
+        rho=theta[0 : 3 * nc : 3].copy(),
         alpha=alpha,
-        dtheta=dth,
+        dtheta=theta[2 : 3 * nc : 3].copy(),
         cov=cov,
-        delay_ci=tuple(delay_ci),
+        delay_ci=tuple(_profile_delay(model, theta, J, c, sigma2, z) for c in range(nc)),
         sigma=math.sqrt(sigma2),
         ar=model.ar,
         ljung_box_p=ljung_box(r, n_params=model.ar.size - 1),

@@ -289,6 +289,42 @@ def _needed(
     return replace(v, record_needed=need)
 
 
+def _gain(element, rho, alpha_p, cov, sd, tol: Tolerances, integrating: bool, length: float):
+    """K_p/K_m = ρ α/α_p (the integrator-gain ratio ρ when integrating), delta method."""
+    z, a_m = tol.z, element.alpha
+    if integrating:
+        g, g_sd = rho, sd[0]
+    elif rho != 0 and alpha_p > 0:
+        g = rho * a_m / alpha_p
+        var_log = cov[0, 0] / rho**2 + cov[1, 1] / alpha_p**2 - 2 * cov[0, 1] / (rho * alpha_p)
+        g_sd = abs(g) * math.sqrt(max(var_log, 0.0))
+    else:
+        g, g_sd = math.inf, math.inf
+    g_ci = (g - z * g_sd, g + z * g_sd)
+    gain = Verdict(gain_verdict(g, *g_ci, tol), g, g_ci)
+    g_rel = g_sd / abs(g) if g != 0 else math.inf
+    if not g_rel <= tol.max_relative_error:
+        gain = gain.held()
+    return _needed(gain, (1 - tol.gain, 1 + tol.gain), length, g_rel, tol.max_relative_error)
+
+
+def _dynamics(element, alpha_p, sd, ts, tol: Tolerances, integrating: bool, length: float):
+    """τ_p/τ_m = α/α_p on a log-normal interval, or the plant pole of an integrator."""
+    z = tol.z
+    if integrating:
+        a_ci = (max(alpha_p - z * sd[1], 0.0), alpha_p + z * sd[1])
+        dynamics = Verdict(pole_verdict(*a_ci, ts, tol), alpha_p, a_ci)
+        return _needed(dynamics, (0.0, pole_limit(ts, tol)), length)
+    t_ratio = element.alpha / alpha_p if alpha_p > 0 else math.inf
+    r = sd[1] / alpha_p if alpha_p > 0 else math.inf
+    t_ci = (t_ratio * math.exp(-z * r), t_ratio * math.exp(z * r)) if r < 50 else (0, math.inf)
+    dynamics = Verdict(time_constant_verdict(*t_ci, tol), t_ratio, t_ci)
+    if not r <= tol.max_relative_error:
+        dynamics = dynamics.held()
+    edges = (1 - tol.time_constant, 1 + tol.time_constant)
+    return _needed(dynamics, edges, length, r, tol.max_relative_error)
+
+
 def channel_verdicts(
     element,
     rho: float,
@@ -327,39 +363,10 @@ def channel_verdicts(
     length : float
         Record length (model time unit), for the time each undecided verdict needs.
     """
-    z = tol.z
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    a_m = element.alpha
-    # gain: static-gain ratio K_p/K_m = ρ α/α_p (integrator-gain ratio ρ when integrating)
-    if integrating:
-        g, g_sd = rho, sd[0]
-    elif rho != 0 and alpha_p > 0:
-        g = rho * a_m / alpha_p
-        var_log = cov[0, 0] / rho**2 + cov[1, 1] / alpha_p**2 - 2 * cov[0, 1] / (rho * alpha_p)
-        g_sd = abs(g) * math.sqrt(max(var_log, 0.0))
-    else:
-        g, g_sd = math.inf, math.inf
-    g_ci = (g - z * g_sd, g + z * g_sd)
-    gain = Verdict(gain_verdict(g, *g_ci, tol), g, g_ci)
-    g_rel = g_sd / abs(g) if g != 0 else math.inf
-    if not g_rel <= tol.max_relative_error:
-        gain = gain.held()
-    gain = _needed(gain, (1 - tol.gain, 1 + tol.gain), length, g_rel, tol.max_relative_error)
-
-    if integrating:
-        a_ci = (max(alpha_p - z * sd[1], 0.0), alpha_p + z * sd[1])
-        dynamics = Verdict(pole_verdict(*a_ci, ts, tol), alpha_p, a_ci)
-        dynamics = _needed(dynamics, (0.0, pole_limit(ts, tol)), length)
-    else:
-        t_ratio = a_m / alpha_p if alpha_p > 0 else math.inf
-        r = sd[1] / alpha_p if alpha_p > 0 else math.inf
-        t_ci = (t_ratio * math.exp(-z * r), t_ratio * math.exp(z * r)) if r < 50 else (0, math.inf)
-        dynamics = Verdict(time_constant_verdict(*t_ci, tol), t_ratio, t_ci)
-        if not r <= tol.max_relative_error:
-            dynamics = dynamics.held()
-        edges = (1 - tol.time_constant, 1 + tol.time_constant)
-        dynamics = _needed(dynamics, edges, length, r, tol.max_relative_error)
-
+    gain = _gain(element, rho, alpha_p, cov, sd, tol, integrating, length)
+    dynamics = _dynamics(element, alpha_p, sd, ts, tol, integrating, length)
+    z = tol.z
     d_ci = delay_ci if delay_ci is not None else (dtheta - z * sd[2], dtheta + z * sd[2])
     delay = Verdict(delay_verdict(*d_ci, ts, tol), dtheta, tuple(d_ci))
     delay = _needed(delay, (-tol.delay_samples * ts, tol.delay_samples * ts), length)

@@ -277,66 +277,63 @@ class PCCResult:
         return plot_pcc(self)
 
 
-def partial_correlation(record: Record, settings: PCCSettings | None = None) -> PCCResult:
-    """Partial correlation analysis of every channel (paper eq. 3, 5–7).
+def _longest_segment(record: Record) -> Record:
+    """The record itself, or its longest gap-free segment (the lagged regressions need one
+    gap-free run), with a warning at the caller of `partial_correlation`."""
+    segs = record.segment_slices()
+    if len(segs) <= 1:
+        return record
+    seg = max(segs, key=lambda s: s.stop - s.start)
+    warnings.warn(
+        f"record has {len(segs)} segments; partial correlation uses the longest "
+        f"({seg.stop - seg.start} samples)",
+        UserWarning,
+        stacklevel=3,
+    )
+    return Record(
+        record.time[seg],
+        record.u[seg],
+        record.y[seg],
+        None if record.r is None else record.r[seg],
+        record.model,
+        record.meta,
+    )
 
-    Parameters
-    ----------
-    record : Record
-        Recorded MVs and CVs (and set-points for ``mv_signal="setpoint"``) with the model.
-    settings : PCCSettings, optional
 
-    Returns
-    -------
-    PCCResult
-    """
-    settings = settings or PCCSettings()
+def _check_length(n: int, settings: PCCSettings) -> None:
+    need = 4 * (settings.max_lag + 2 * settings.fir_lags + 1)
+    if n < need:
+        raise DataError(
+            f"too little data for partial correlation: {n} samples; need at least {need}"
+        )
+
+
+def _mv_signal(record: Record, du: np.ndarray, settings: PCCSettings) -> np.ndarray:
+    """The MV signal correlated with the residuals: the recorded MVs or their
+    set-point-driven part û^r (the projection of u on lags of the moving set-points)."""
+    if settings.mv_signal != "setpoint":
+        return du
     model = record.model
     n_out, n_in = model.G.shape
-    segs = record.segment_slices()
-    if len(segs) > 1:
-        # the lagged regressions need one gap-free run: use the longest segment
-        seg = max(segs, key=lambda s: s.stop - s.start)
-        warnings.warn(
-            f"record has {len(segs)} segments; partial correlation uses the longest "
-            f"({seg.stop - seg.start} samples)",
-            UserWarning,
-            stacklevel=2,
-        )
-        record = Record(
-            record.time[seg],
-            record.u[seg],
-            record.y[seg],
-            None if record.r is None else record.r[seg],
-            model,
-            record.meta,
-        )
-    n = record.n_samples
-    if n < 4 * (settings.max_lag + 2 * settings.fir_lags + 1):
+    if record.r is None:
+        raise DataError("mv_signal='setpoint' needs recorded set-points")
+    dr = record.dr
+    moving = [k for k in range(n_out) if np.std(dr[:, k]) > 1e-9 * model.outputs[k].range]
+    if len(moving) < n_in:
         raise DataError(
-            f"too little data for partial correlation: {n} samples; need at least "
-            f"{4 * (settings.max_lag + 2 * settings.fir_lags + 1)}"
+            f"mv_signal='setpoint' needs at least {n_in} moving set-points; "
+            f"the record has {len(moving)}"
         )
-    du = record.du
-    yhat = model.G.channel_outputs(du, model.sample_time).sum(axis=1).T  # (n, n_out)
-    e = record.dy - yhat  # eq. 3
-    if settings.mv_signal == "setpoint":
-        if record.r is None:
-            raise DataError("mv_signal='setpoint' needs recorded set-points")
-        dr = record.dr
-        moving = [k for k in range(n_out) if np.std(dr[:, k]) > 1e-9 * model.outputs[k].range]
-        if len(moving) < n_in:
-            raise DataError(
-                f"mv_signal='setpoint' needs at least {n_in} moving set-points; "
-                f"the record has {len(moving)}"
-            )
-        R = _lagged(dr[:, moving], range(settings.setpoint_lags + 1))
-        u_sig = du - _residual(du, R)  # projection of u on the set-points: û^r
-    else:
-        u_sig = du
-    if settings.prefilter == "difference":
-        u_sig = np.diff(u_sig, axis=0)
-        e = np.diff(e, axis=0)
+    R = _lagged(dr[:, moving], range(settings.setpoint_lags + 1))
+    return du - _residual(du, R)
+
+
+def _correlations(
+    model: ProcessModel, u_sig: np.ndarray, e: np.ndarray, settings: PCCSettings
+) -> tuple[np.ndarray, np.ndarray]:
+    """Partial cross-correlation of ε_u and ε_e at lags 0 … max_lag (n_out, n_in, lags)
+    and the half-width of its significance band for the mean (n_out, n_in)."""
+    n_out, n_in = model.G.shape
     lags = range(-settings.fir_lags, settings.fir_lags + 1)
     z = float(stats.norm.ppf(0.5 + settings.confidence / 2))
     corr = np.zeros((n_out, n_in, settings.max_lag + 1))
@@ -353,6 +350,35 @@ def partial_correlation(record: Record, settings: PCCSettings | None = None) -> 
                 ej = np.zeros_like(ej)  # the model is exact on this CV: no correlation
             corr[j, i] = _xcorr(eps_u, ej, settings.max_lag)
             band[j, i] = z * _bartlett_sd(eps_u, ej) if np.any(ej) else 0.0
+    return corr, band
+
+
+def partial_correlation(record: Record, settings: PCCSettings | None = None) -> PCCResult:
+    """Partial correlation analysis of every channel (paper eq. 3, 5–7).
+
+    Parameters
+    ----------
+    record : Record
+        Recorded MVs and CVs (and set-points for ``mv_signal="setpoint"``) with the model.
+    settings : PCCSettings, optional
+
+    Returns
+    -------
+    PCCResult
+    """
+    settings = settings or PCCSettings()
+    record = _longest_segment(record)
+    model = record.model
+    n = record.n_samples
+    _check_length(n, settings)
+    du = record.du
+    yhat = model.G.channel_outputs(du, model.sample_time).sum(axis=1).T  # (n, n_out)
+    e = record.dy - yhat  # eq. 3
+    u_sig = _mv_signal(record, du, settings)
+    if settings.prefilter == "difference":
+        u_sig = np.diff(u_sig, axis=0)
+        e = np.diff(e, axis=0)
+    corr, band = _correlations(model, u_sig, e, settings)
     mean = corr.mean(axis=-1)
     verdict = np.where(np.abs(mean) > np.maximum(band, 1e-12), "yes", "no")
     verdict_paper = np.where(np.abs(mean) > settings.threshold, "yes", "no")

@@ -9,6 +9,7 @@ from mpmkit.detection._pcc import (
     partial_correlation,
     partial_cross_correlation,
 )
+from mpmkit.detection._plots import plot_pcc, plot_pmr
 from mpmkit.detection._pmr import (
     ESTIMATE_KEYS,
     ESTIMATORS,
@@ -56,6 +57,8 @@ __all__ = [
     "partial_coherence",
     "partial_correlation",
     "partial_cross_correlation",
+    "plot_pcc",
+    "plot_pmr",
     "pole_limit",
     "regression_frf",
 ]

@@ -1,15 +1,19 @@
-"""Plots of detection results: 3 × 3 grids of the plant-model ratio (paper Figs 4–5)."""
+"""Plots of detection results: 3 × 3 grids of the plant-model ratio (paper Figs 4–5) and of
+partial correlation against lag (paper Fig. 3).
+
+Each function returns a `matplotlib.figure.Figure` that pyplot does not manage: no backend is
+chosen or forced on import, so the figures save the same headless and show inline in a
+notebook.
+"""
 
 from __future__ import annotations
 
 from typing import Literal
 
-import matplotlib
-
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
+
+from mpmkit.errors import SettingsError
 
 __all__ = ["plot_pcc", "plot_pmr"]
 
@@ -23,7 +27,51 @@ def _log_spaced(k: np.ndarray, w: np.ndarray, n: int = 300) -> np.ndarray:
     return k[pick]
 
 
-def plot_pmr(result, kind: Literal["magnitude", "phase"] = "magnitude", truth=None):
+def _curves(result, kind: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The estimate of M(ω) or ΔP(ω) of ``result`` with its lower and upper band."""
+    bands = result.bands()
+    if kind == "magnitude":
+        return result.magnitude, bands["M_low"], bands["M_high"]
+    return result.phase, bands["P_low"], bands["P_high"]
+
+
+def _draw_overlay(
+    ax, overlay, curves, i: int, j: int, span: tuple[float, float] | None
+) -> np.ndarray:
+    """A second estimate of channel (i, j) on its own grid, with its band, within ``span``;
+    returns the values drawn."""
+    est, lo, hi = curves
+    w = overlay.omega
+    inside = np.isfinite(est[i, j]) & (w > 0)
+    if span is not None:
+        inside &= (w >= span[0]) & (w <= span[1])
+    k = _log_spaced(np.flatnonzero(inside), w)
+    if not k.size:
+        return np.empty(0)
+    label = "time-domain fit" if overlay.estimator == "time" else overlay.estimator
+    ax.fill_between(w[k], lo[i, j, k], hi[i, j, k], color="C2", alpha=0.2, lw=0)
+    ax.plot(w[k], est[i, j, k], color="C2", lw=1.2, label=label)
+    return est[i, j, k]
+
+
+def _set_ylim(ax, values: list[np.ndarray]) -> None:
+    """A flat curve (an exact channel) still gets a readable axis; a few wild bins do not
+    set the scale."""
+    ys = np.concatenate(values)
+    ys = ys[np.isfinite(ys)]
+    if ys.size:
+        y0, y1 = np.percentile(ys, [2, 98])
+        mid, span = 0.5 * (y0 + y1), y1 - y0
+        half = max(0.55 * span, 0.02 * max(abs(mid), 1.0))
+        ax.set_ylim(mid - half, mid + half)
+
+
+def plot_pmr(
+    result,
+    kind: Literal["magnitude", "phase"] = "magnitude",
+    truth=None,
+    overlay=None,
+):
     """M(ω) or ΔP(ω) of every channel with its confidence band and, if given, the truth.
 
     Parameters
@@ -32,19 +80,20 @@ def plot_pmr(result, kind: Literal["magnitude", "phase"] = "magnitude", truth=No
     kind : {"magnitude", "phase"}
     truth : (n_out, n_in, n_f) complex array, optional
         Analytic Π(ω) at ``result.omega`` (for simulated data with a known mismatch).
+    overlay : PMRResult, optional
+        A second estimate of the same model (the time-domain fit beside a spectral
+        estimate), drawn on its own frequency grid with its band, over the frequencies
+        shown for ``result``.
     """
     if kind not in ("magnitude", "phase"):
-        raise ValueError(f"{kind=} must be 'magnitude' or 'phase'")
+        raise SettingsError(f"{kind=} must be 'magnitude' or 'phase'")
     m = result.model
     n_out, n_in = m.G.shape
-    fig, axes = plt.subplots(
-        n_out, n_in, figsize=(3.6 * n_in, 2.6 * n_out), sharex=True, squeeze=False
-    )
+    fig = Figure(figsize=(3.6 * n_in, 2.6 * n_out))
+    axes = fig.subplots(n_out, n_in, sharex=True, squeeze=False)
     w = result.omega
-    bands = result.bands()
-    est = result.magnitude if kind == "magnitude" else result.phase
-    lo = bands["M_low"] if kind == "magnitude" else bands["P_low"]
-    hi = bands["M_high"] if kind == "magnitude" else bands["P_high"]
+    est, lo, hi = _curves(result, kind)
+    second = None if overlay is None else _curves(overlay, kind)
     unit = m.time_unit
     for i in range(n_out):
         band = result.coherent[i]
@@ -62,19 +111,16 @@ def plot_pmr(result, kind: Literal["magnitude", "phase"] = "magnitude", truth=No
                 pred = fit.predict(m.G[i, j], w[k], m.sample_time)
                 val = np.abs(pred) if kind == "magnitude" else np.unwrap(np.angle(pred))
                 ax.plot(w[k], val, color="C0", lw=1.2, ls="--", label="fit")
+            drawn = [lo[i, j, k], hi[i, j, k], est[i, j, k]]
+            if second is not None:
+                span = (w[k[0]], w[k[-1]]) if k.size else None
+                drawn.append(_draw_overlay(ax, overlay, second, i, j, span))
             if truth is not None:
                 t = truth[i, j, k]
                 val = np.abs(t) if kind == "magnitude" else np.unwrap(np.angle(t))
                 ax.plot(w[k], val, color="k", lw=1.0, label="truth")
             if k.size:
-                # a flat curve (an exact channel) still gets a readable axis
-                ys = np.concatenate([lo[i, j, k], hi[i, j, k], est[i, j, k]])
-                ys = ys[np.isfinite(ys)]
-                if ys.size:
-                    y0, y1 = np.percentile(ys, [2, 98])  # a few wild bins do not set the scale
-                    mid, span = 0.5 * (y0 + y1), y1 - y0
-                    half = max(0.55 * span, 0.02 * max(abs(mid), 1.0))
-                    ax.set_ylim(mid - half, mid + half)
+                _set_ylim(ax, drawn)
             ax.set_title(f"{m.outputs[i].name} / {m.inputs[j].name}", fontsize=9)
             ax.grid(True, which="both", alpha=0.3)
             ax.tick_params(labelsize=7)
@@ -95,9 +141,8 @@ def plot_pcc(result):
     """Partial cross-correlation against lag for every channel, with bands (paper Fig. 3)."""
     m = result.model
     n_out, n_in = m.G.shape
-    fig, axes = plt.subplots(
-        n_out, n_in, figsize=(3.6 * n_in, 2.4 * n_out), sharex=True, sharey=True, squeeze=False
-    )
+    fig = Figure(figsize=(3.6 * n_in, 2.4 * n_out))
+    axes = fig.subplots(n_out, n_in, sharex=True, sharey=True, squeeze=False)
     lags = result.lags
     for j in range(n_out):
         for i in range(n_in):

@@ -1,6 +1,6 @@
 """The case study and its report: figures, tables and the self-contained HTML page."""
 
-from mpmkit.detection._plots import plot_pcc, plot_pmr
+from mpmkit.detection import plot_pcc, plot_pmr
 from mpmkit.report._case_study import CaseStudy, reproduce, table4
 from mpmkit.report._diagnosis import Diagnosis, diagnose_record
 from mpmkit.report._trajectories import plot_trajectories

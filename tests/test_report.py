@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from mpmkit.cli import main
+from mpmkit.detection import plot_pmr
 from mpmkit.report import reproduce
 
 CHROMIUM_FLAGS = [
@@ -41,6 +42,81 @@ def test_reproduce_writes_report_figures_tables_and_data(case):
     assert doc["settings"]["seed_dither"] == 7 and doc["settings"]["sample_time_s"] == 10
 
 
+def test_results_carry_both_pmr_estimates(case):
+    doc = json.loads(case.files["results"].read_text())
+    # the default (time-domain) estimate keeps its keys, the spectral one sits beside it
+    assert doc["pmr"]["estimator"] == "time" == doc["settings"]["pmr"]["estimator"]
+    assert doc["pmr_spectral"]["estimator"] == "setpoint"
+    assert doc["settings"]["pmr_spectral"]["nperseg"] > 0
+    assert doc["pmr_spectral"]["data"] == doc["pmr"]["data"]
+    for key in ("pmr", "pmr_spectral"):
+        verdicts = {(c["output"], c["input"]): c["mismatch"] for c in doc[key]["channels"]}
+        assert len(verdicts) == 9
+        assert all(verdicts[("SLEV", mv)] == "no" for mv in ("CFF", "MFO", "SFW")), key
+        assert all(verdicts[("PSE", mv)] == "yes" for mv in ("CFF", "MFO", "SFW")), key
+    for step in ("M(0)", "M slope", "dP slope"):
+        assert {"paper", "truth", "ours", "ours_spectral"} <= set(doc["table4"][step])
+    t = doc["table4"]["M(0)"]
+    np.testing.assert_allclose(t["ours_spectral"], t["truth"], rtol=0.02)
+    lo, hi = np.moveaxis(np.array(t["ours_spectral_ci"]), -1, 0)
+    assert np.all(lo <= np.array(t["ours_spectral"])) and np.all(
+        np.array(t["ours_spectral"]) <= hi
+    )
+    assert (case.out / "pmr_spectral_channels.csv").exists()
+
+
+def test_summary_puts_the_spectral_verdicts_beside_the_time_domain_ones(case):
+    summary = case.summary()
+    head = summary.header
+    assert head[:5] == ("channel", "PMR mismatch", "gain", "dynamics", "delay")
+    assert head[5:9] == (
+        "spectral mismatch",
+        "spectral gain",
+        "spectral dynamics",
+        "spectral delay",
+    )
+    assert head[9] == "PCC mismatch"
+    time_rows = {f"{c['output']}/{c['input']}": c for c in case.pmr.channels()}
+    spec_rows = {f"{c['output']}/{c['input']}": c for c in case.pmr_spectral.channels()}
+    for row in summary.rows:
+        t, s = time_rows[row[0]], spec_rows[row[0]]
+        assert row[1:5] == (
+            t["mismatch"],
+            *(t[k]["verdict"] for k in ("gain", "dynamics", "delay")),
+        )
+        assert row[5:9] == (
+            s["mismatch"],
+            *(s[k]["verdict"] for k in ("gain", "dynamics", "delay")),
+        )
+    assert case.files["diagnosis csv"].read_text().splitlines()[0] == ",".join(head)
+    assert "spectral delay" in summary.as_text().splitlines()[1]
+
+
+def test_report_tables_show_both_estimates(case):
+    html = case.report.read_text()
+    start = html.index("<caption>Diagnosis per channel")
+    table = html[start : html.index("</table>", start)]
+    assert table.count("<td>time-domain</td>") == 9 and table.count("<td>spectral</td>") == 9
+    assert table.count("<td rowspan=2>PSE/CFF</td>") == 1  # one channel, two estimate rows
+    for block in ("ours, time-domain", "ours, spectral"):
+        assert html.count(f"<th>{block}<br>CFF</th>") == 3  # each step of Table 4
+
+
+def test_pmr_figure_overlays_the_time_domain_fit_on_the_spectral_estimate(case):
+    fig = plot_pmr(case.pmr_spectral, "magnitude", overlay=case.pmr)
+    for ax in fig.axes:
+        labels = [line.get_label() for line in ax.lines]
+        assert labels[:3] == ["estimate", "fit", "time-domain fit"], labels
+        overlay = ax.lines[2].get_xdata()
+        estimate = ax.lines[0].get_xdata()
+        # on the time-domain fit's own grid, within the frequencies the estimate shows
+        assert overlay.min() >= estimate.min() and overlay.max() <= estimate.max()
+        assert not np.isin(overlay, estimate).all()
+        assert len(ax.collections) == 2  # both bands
+    plain = plot_pmr(case.pmr_spectral, "magnitude")
+    assert all(len(ax.lines) == 2 and len(ax.collections) == 1 for ax in plain.axes)
+
+
 def test_table4_truth_is_the_analytic_ratio(case):
     t = case.table4["M(0)"]
     np.testing.assert_allclose(t["truth"][0], [1.31 / 1.18, 1.14, 1.31 / 1.19])
@@ -53,19 +129,22 @@ def test_table4_truth_is_the_analytic_ratio(case):
 
 def test_report_verdicts_equal_those_of_diagnose_on_the_same_files(case, tmp_path):
     doc = json.loads(case.files["results"].read_text())
-    for method, data in (("pmr", "dither data"), ("pcc", "step data")):
-        out = tmp_path / f"{method}.json"
-        assert (
-            main(["diagnose", str(case.files[data]), "--method", method, "--json", str(out)]) == 0
-        )
+    for name, method, data, extra in (
+        ("pmr", "pmr", "dither data", []),
+        ("pmr_spectral", "pmr", "dither data", ["--estimator", "spectral"]),
+        ("pcc", "pcc", "step data", []),
+    ):
+        out = tmp_path / f"{name}.json"
+        args = ["diagnose", str(case.files[data]), "--method", method, *extra]
+        assert main([*args, "--json", str(out)]) == 0
         cli = json.loads(out.read_text())["channels"]
-        rep = doc[method]["channels"]
+        rep = doc[name]["channels"]
         key = ("mismatch", "gain", "dynamics", "delay") if method == "pmr" else ("mismatch",)
         for a, b in zip(cli, rep, strict=True):
             for k in key:
                 va = a[k]["verdict"] if isinstance(a[k], dict) else a[k]
                 vb = b[k]["verdict"] if isinstance(b[k], dict) else b[k]
-                assert va == vb, (a["output"], a["input"], k)
+                assert va == vb, (name, a["output"], a["input"], k)
 
 
 def _chromium() -> str:

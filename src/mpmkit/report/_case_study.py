@@ -5,6 +5,9 @@ partial correlation (§6.1) and set-point dither analysed by the plant-model rat
 on the paper's mismatch (SPEC §3). It writes the data, then diagnoses the written files
 with the same functions and default settings as ``mpmkit diagnose`` (one source of truth),
 and renders a self-contained HTML report with the paper's numbers and the analytic truth.
+The dither run is diagnosed by both PMR estimators: the time-domain fit (the default of
+``mpmkit diagnose``, whose verdicts lead) and the spectral estimate
+(``mpmkit diagnose --estimator spectral``) beside it.
 """
 
 from __future__ import annotations
@@ -14,7 +17,8 @@ import platform
 import sys
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from importlib.metadata import version
 from pathlib import Path
@@ -22,23 +26,35 @@ from pathlib import Path
 import numpy as np
 
 from mpmkit.control import MPCTuning
-from mpmkit.data import read_record
+from mpmkit.data import Record, read_record
 from mpmkit.detection import (
     PCCResult,
     PMRResult,
+    PMRSettings,
+    Summary,
     comparison_summary,
     estimate_pmr,
     partial_correlation,
+    plot_pmr,
 )
-from mpmkit.models import ProcessModel, mill
+from mpmkit.models import ProcessModel, convert_time, mill
 from mpmkit.report._paper import PAPER_TABLE3, PAPER_TABLE4
 from mpmkit.report._trajectories import plot_trajectories
-from mpmkit.simulation import DEFAULT_DITHER, DEFAULT_HOURS, Excitation, load_scenario, simulate
+from mpmkit.simulation import (
+    DEFAULT_DITHER,
+    DEFAULT_HOURS,
+    Excitation,
+    Scenario,
+    load_scenario,
+    simulate,
+)
 
-__all__ = ["CaseStudy", "reproduce", "table4"]
+__all__ = ["CaseStudy", "case_summary", "reproduce", "table4"]
 
 LOW_BAND = (0.0, 2.0)  # rad/h, for the "initial slope" of M(ω) (paper Table 4, step 2)
 HIGH_BAND = (10.0, 300.0)  # rad/h, for the slope of ΔP(ω) (paper Table 4, step 3)
+#: The spectral estimate shown beside the default (time-domain) one.
+SPECTRAL = PMRSettings(estimator="spectral")
 
 
 @dataclass
@@ -53,52 +69,120 @@ class CaseStudy:
     settings: dict
     truth: dict = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
+    #: The spectral PMR estimate of the same dither run (``pmr`` is the time-domain one).
+    pmr_spectral: PMRResult | None = None
 
     @property
     def report(self) -> Path:
         return self.files["report"]
+
+    def summary(self) -> Summary:
+        """The side-by-side table: time-domain PMR, spectral PMR, partial correlation."""
+        return case_summary(self.pmr, self.pcc, self.pmr_spectral)
+
+
+def case_summary(pmr: PMRResult, pcc: PCCResult, spectral: PMRResult | None = None) -> Summary:
+    """`comparison_summary` of ``pmr`` and ``pcc`` with the verdicts of a second (spectral)
+    PMR estimate beside those of the first; without one, `comparison_summary` itself."""
+    base = comparison_summary(pmr, pcc)
+    if spectral is None:
+        return base
+    by_channel = {(c["output"], c["input"]): c for c in spectral.channels()}
+    parts = ("mismatch", "gain", "dynamics", "delay")
+    rows = []
+    for row in base.rows:
+        c = by_channel.get(tuple(row[0].split("/", 1)))
+        cells = ["—"] * 4 if c is None else [c["mismatch"]] + [c[k]["verdict"] for k in parts[1:]]
+        rows.append((*row[:5], *cells, *row[5:]))
+    return Summary(
+        title="Model-plant mismatch: plant-model ratio (time-domain estimate, spectral beside) "
+        "and partial correlation",
+        header=(*base.header[:5], *(f"spectral {k}" for k in parts), *base.header[5:]),
+        rows=tuple(rows),
+        notes=(
+            *base.notes,
+            f"PMR columns: the time-domain estimate ({pmr.estimator}, the default of "
+            f"'mpmkit diagnose'); spectral columns: the Welch-based estimate "
+            f"({spectral.estimator}, 'mpmkit diagnose --estimator spectral').",
+        ),
+    )
 
 
 def _slope(w: np.ndarray, v: np.ndarray) -> float:
     return float(np.polyfit(w, v, 1)[0]) if w.size >= 2 else float("nan")
 
 
-def table4(pmr: PMRResult, model: ProcessModel, plant: ProcessModel) -> dict:
+def _ours(
+    pmr: PMRResult, model: ProcessModel, grids: dict[str, np.ndarray]
+) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """Table 4 quantities of one estimate: M(0) from the fit with its interval, the slopes
+    on the fitted ratio over the truth's grids."""
+    n_out, n_in = model.G.shape
+    ts = model.sample_time
+    ours = {k: np.full((n_out, n_in), np.nan) for k in ("M(0)", *grids)}
+    ci = np.full((n_out, n_in, 2), np.nan)
+    for i, j, e in model.G:
+        fit = pmr.fits[i][j]
+        if e is None or fit is None:
+            continue
+        ours["M(0)"][i, j] = fit.gain.estimate
+        ci[i, j] = fit.gain.ci
+        for key, w in grids.items():
+            f = fit.predict(e, w, ts) if np.isfinite(fit.rho) else np.full(w.size, np.nan)
+            v = np.abs(f) if key == "M slope" else np.unwrap(np.angle(f))
+            ours[key][i, j] = _slope(w, v)
+    return ours, ci
+
+
+def _truth(
+    pmr: PMRResult, model: ProcessModel, plant: ProcessModel, grids: dict[str, np.ndarray]
+) -> dict[str, np.ndarray]:
+    """Table 4 quantities of the analytic ratio plant/model."""
+    n_out, n_in = model.G.shape
+    truth = {k: np.full((n_out, n_in), np.nan) for k in ("M(0)", *grids)}
+    for i, j, e in model.G:
+        p, fit = plant.G[i, j], pmr.fits[i][j]
+        if e is None or fit is None:
+            continue
+        truth["M(0)"][i, j] = p.k / e.k if fit.integrating else p.static_gain / e.static_gain
+        for key, w in grids.items():
+            t = p.freqresp(w) / e.freqresp(w)
+            v = np.abs(t) if key == "M slope" else np.unwrap(np.angle(t))
+            truth[key][i, j] = _slope(w, v)
+    return truth
+
+
+def table4(
+    pmr: PMRResult,
+    model: ProcessModel,
+    plant: ProcessModel,
+    spectral: PMRResult | None = None,
+) -> dict:
     """Paper Table 4 quantities per channel: paper, analytic truth, this tool.
 
     ``M(0)``: static-gain ratio (integrator-gain ratio for integrating channels) — ours from
     the fit with its interval. ``M slope``: least-squares slope of M(ω) over ω in
     `LOW_BAND`, per rad/h. ``dP slope``: slope of ΔP(ω) over `HIGH_BAND`, rad per rad/h (h).
     Slopes of ours are taken on the fitted ratio over the same grid as the truth's.
+    ``ours`` is ``pmr``; with ``spectral`` given, its quantities are added as
+    ``ours_spectral`` (and ``ours_spectral_ci`` for M(0)) on the same grids.
     """
-    n_out, n_in = model.G.shape
-    ts = model.sample_time
-    out = {k: {"paper": PAPER_TABLE4[k].tolist()} for k in ("M(0)", "M slope", "dP slope")}
-    truth = {k: np.full((n_out, n_in), np.nan) for k in out}
-    ours = {k: np.full((n_out, n_in), np.nan) for k in out}
-    ci = np.full((n_out, n_in, 2), np.nan)
-    w_low = np.linspace(max(pmr.omega[1], LOW_BAND[0]), LOW_BAND[1], 50)
-    w_high = np.geomspace(*HIGH_BAND, 200)
-    for i in range(n_out):
-        for j in range(n_in):
-            e, p, fit = model.G[i, j], plant.G[i, j], pmr.fits[i][j]
-            if e is None or fit is None:
-                continue
-            truth["M(0)"][i, j] = p.k / e.k if fit.integrating else p.static_gain / e.static_gain
-            ours["M(0)"][i, j] = fit.gain.estimate
-            ci[i, j] = fit.gain.ci
-            for key, w in (("M slope", w_low), ("dP slope", w_high)):
-                t = p.freqresp(w) / e.freqresp(w)
-                f = fit.predict(e, w, ts) if np.isfinite(fit.rho) else np.full(w.size, np.nan)
-                if key == "M slope":
-                    truth[key][i, j], ours[key][i, j] = _slope(w, np.abs(t)), _slope(w, np.abs(f))
-                else:
-                    tp, fp = np.unwrap(np.angle(t)), np.unwrap(np.angle(f))
-                    truth[key][i, j], ours[key][i, j] = _slope(w, tp), _slope(w, fp)
-    for k in out:
-        out[k]["truth"] = truth[k].tolist()
+    grids = {
+        "M slope": np.linspace(max(pmr.omega[1], LOW_BAND[0]), LOW_BAND[1], 50),
+        "dP slope": np.geomspace(*HIGH_BAND, 200),
+    }
+    truth = _truth(pmr, model, plant, grids)
+    ours, ci = _ours(pmr, model, grids)
+    out = {}
+    for k in ("M(0)", "M slope", "dP slope"):
+        out[k] = {"paper": PAPER_TABLE4[k].tolist(), "truth": truth[k].tolist()}
         out[k]["ours"] = ours[k].tolist()
     out["M(0)"]["ours_ci"] = ci.tolist()
+    if spectral is not None:
+        ours_s, ci_s = _ours(spectral, model, grids)
+        for k in out:
+            out[k]["ours_spectral"] = ours_s[k].tolist()
+        out["M(0)"]["ours_spectral_ci"] = ci_s.tolist()
     return out
 
 
@@ -111,6 +195,180 @@ def _versions() -> dict[str, str]:
         except Exception:  # pragma: no cover - a missing optional package
             out[p] = "?"
     return out
+
+
+@dataclass
+class _Clock:
+    """Times the stages of `reproduce` and announces each."""
+
+    say: Callable[[str], None]
+    timings: dict[str, float] = field(default_factory=dict)
+    start: float = field(default_factory=time.perf_counter)
+
+    @contextmanager
+    def stage(self, name: str, msg: str) -> Iterator[None]:
+        self.say(msg)
+        t0 = time.perf_counter()
+        yield
+        self.timings[name] = time.perf_counter() - t0
+
+    def total(self) -> dict[str, float]:
+        self.timings["total"] = time.perf_counter() - self.start
+        return self.timings
+
+
+@dataclass(frozen=True)
+class _Setup:
+    """The paper's case study: the mill model, its mismatch (eq. 18) and the MPC tuning."""
+
+    model: ProcessModel = field(default_factory=mill)
+    scenario: Scenario = field(default_factory=lambda: load_scenario("paper"))
+    tuning: MPCTuning = field(default_factory=MPCTuning)
+
+
+@dataclass
+class _Runs:
+    """The two experiments as written and read back, and their diagnoses."""
+
+    step: Record
+    dither: Record
+    pcc: PCCResult
+    pmr: PMRResult
+    spectral: PMRResult
+
+
+def _simulate(
+    setup: _Setup, out: Path, files: dict, clock: _Clock, seed: int, hours, show_bars: bool
+) -> tuple[Record, Record]:
+    """Both experiments of paper §6 under the paper's mismatch, written as a historian
+    would; returns the (step, dither) records as simulated. ``hours``: (dither, step)."""
+    model, scenario, tuning = setup.model, setup.scenario, setup.tuning
+    with clock.stage("simulate step", "[1/5] simulating the JT set-point step (paper §6.1)"):
+        step = simulate(
+            model,
+            scenario,
+            Excitation.step(),
+            hours=hours[1],
+            seed=seed + 1,
+            tuning=tuning,
+            progress=show_bars,
+        )
+        files["step data"] = step.write(out / "step.parquet")
+    with clock.stage("simulate dither", "[2/5] simulating set-point dither (paper §6.2)"):
+        dither = simulate(
+            model,
+            scenario,
+            "dither",
+            hours=hours[0],
+            seed=seed,
+            tuning=tuning,
+            progress=show_bars,
+        )
+        files["dither data"] = dither.write(out / "dither.parquet")
+    return step, dither
+
+
+def _diagnose(files: dict) -> _Runs:
+    """The written files diagnosed exactly as ``mpmkit diagnose`` does: partial correlation
+    of the step, both PMR estimates of the dither."""
+    step = read_record(files["step data"])
+    dither = read_record(files["dither data"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pcc = partial_correlation(step)
+        pmr = estimate_pmr(dither)
+        spectral = estimate_pmr(dither, SPECTRAL)
+    return _Runs(step, dither, pcc, pmr, spectral)
+
+
+def _figures(setup: _Setup, out: Path, files: dict, runs: _Runs) -> None:
+    """Every figure as PNG next to the report. Figs 4–5 analogues: the spectral estimate
+    with its band and fit, the time-domain fitted ratio with its band over it."""
+    spectral = runs.spectral
+    truth = setup.scenario.true_ratio(setup.model, spectral.omega)
+    figures = {
+        "trajectories_step": plot_trajectories(
+            runs.step, "Experiment 1: JT set-point step 0.45 → 0.50 (paper scenario)"
+        ),
+        "trajectories_dither": plot_trajectories(
+            runs.dither, "Experiment 2: white-noise dither on every set-point (paper scenario)"
+        ),
+        "fig3_partial_correlation": runs.pcc.plot(),
+        "fig4_pmr_magnitude": plot_pmr(spectral, "magnitude", truth=truth, overlay=runs.pmr),
+        "fig5_pmr_phase": plot_pmr(spectral, "phase", truth=truth, overlay=runs.pmr),
+    }
+    for key, fig in figures.items():
+        path = out / f"{key}.png"
+        fig.savefig(path, dpi=100)
+        files[key] = path
+
+
+def _pmr_settings(pmr: PMRResult) -> dict:
+    return {
+        "estimator": pmr.estimator,
+        "nperseg": pmr.nperseg,
+        "n_averages": pmr.n_averages,
+        "confidence": pmr.settings.tolerances.confidence,
+    }
+
+
+def _settings(setup: _Setup, seed: int, sims: tuple[Record, Record], runs: _Runs) -> dict:
+    """Every setting the case study used, with the package versions."""
+    model, tuning = setup.model, setup.tuning
+    step, dither = sims
+    pcc = runs.pcc
+    return {
+        "seed_dither": seed,
+        "seed_step": seed + 1,
+        "hours_dither": dither.meta["hours"],
+        "hours_step": step.meta["hours"],
+        "step": Excitation.step().to_dict(model),
+        "dither_sigma": dict(DEFAULT_DITHER),
+        "sample_time_s": convert_time(model.sample_time, model.time_unit, "s"),
+        "time_unit": model.time_unit,
+        "scenario": setup.scenario.name,
+        "mpc": tuning.to_dict(),
+        "Q_diagonal": tuning.weights(model)[0].tolist(),
+        "R_diagonal": tuning.weights(model)[1].tolist(),
+        "pmr": _pmr_settings(runs.pmr),
+        "pmr_spectral": _pmr_settings(runs.spectral),
+        "pcc": {
+            "max_lag": pcc.settings.max_lag,
+            "fir_lags": pcc.settings.fir_lags,
+            "prefilter": pcc.settings.prefilter,
+            "mv_signal": pcc.mv_signal,
+        },
+        "versions": _versions(),
+        "command": "mpmkit " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("mpmkit") else "",
+        "default_hours": dict(DEFAULT_HOURS),
+    }
+
+
+def _write_tables(out: Path, files: dict, settings: dict, runs: _Runs, t4: dict) -> None:
+    """results.json and the CSV tables next to the report."""
+    pmr, spectral, pcc = runs.pmr, runs.spectral, runs.pcc
+    results = {
+        "settings": settings,
+        "pmr": {**pmr.to_dict(), "data": str(files["dither data"])},
+        "pmr_spectral": {**spectral.to_dict(), "data": str(files["dither data"])},
+        "pcc": {**pcc.to_dict(), "data": str(files["step data"])},
+        "table3": {"ours": pcc.mean.tolist(), "paper": PAPER_TABLE3.tolist()},
+        "table4": t4,
+    }
+    files["results"] = out / "results.json"
+    files["results"].write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+    files["diagnosis csv"] = out / "diagnosis.csv"
+    summary = case_summary(pmr, pcc, spectral)
+    files["diagnosis csv"].write_text(summary.as_csv(), encoding="utf-8")
+    files["table3 csv"] = out / "table3.csv"
+    pcc.table3().to_csv(files["table3 csv"])
+    for key, name, result in (
+        ("pmr csv", "pmr_channels.csv", pmr),
+        ("pmr spectral csv", "pmr_spectral_channels.csv", spectral),
+        ("pcc csv", "pcc_channels.csv", pcc),
+    ):
+        files[key] = out / name
+        result.to_pandas().to_csv(files[key], index=False)
 
 
 def reproduce(
@@ -138,133 +396,26 @@ def reproduce(
     """
     from mpmkit.report._html import render_report
 
-    say = progress or (lambda _msg: None)
+    clock = _Clock(progress or (lambda _msg: None))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    model = mill()
-    scenario = load_scenario("paper")
-    plant = scenario.plant(model)
-    tuning = MPCTuning()
-    timings: dict[str, float] = {}
+    setup = _Setup()
+    model, scenario = setup.model, setup.scenario
     files: dict[str, Path] = {}
-    t_all = time.perf_counter()
-
-    def stage(name: str, msg: str):
-        say(msg)
-        return name, time.perf_counter()
-
-    # 1. experiments, written as a historian would
-    name, t0 = stage("simulate step", "[1/5] simulating the JT set-point step (paper §6.1)")
-    step_rec = simulate(
-        model,
-        scenario,
-        Excitation.step(),
-        hours=step_hours,
-        seed=seed + 1,
-        tuning=tuning,
-        progress=show_bars,
+    sims = _simulate(setup, out, files, clock, seed, (dither_hours, step_hours), show_bars)
+    msg = "[3/5] diagnosing: partial correlation (step), PMR time-domain and spectral (dither)"
+    with clock.stage("diagnose", msg):
+        runs = _diagnose(files)
+        t4 = table4(runs.pmr, model, scenario.plant(model), spectral=runs.spectral)
+    with clock.stage("figures", "[4/5] drawing figures"):
+        _figures(setup, out, files, runs)
+    with clock.stage("write", "[5/5] writing tables, results and the report"):
+        settings = _settings(setup, seed, sims, runs)
+        _write_tables(out, files, settings, runs, t4)
+    truth = scenario.visible_truth(model)
+    case = CaseStudy(
+        out, runs.pmr, runs.pcc, t4, files, settings, truth, clock.total(), runs.spectral
     )
-    files["step data"] = step_rec.write(out / "step.parquet")
-    timings[name] = time.perf_counter() - t0
-    name, t0 = stage("simulate dither", "[2/5] simulating set-point dither (paper §6.2)")
-    dither_rec = simulate(
-        model,
-        scenario,
-        "dither",
-        hours=dither_hours,
-        seed=seed,
-        tuning=tuning,
-        progress=show_bars,
-    )
-    files["dither data"] = dither_rec.write(out / "dither.parquet")
-    timings[name] = time.perf_counter() - t0
-
-    # 2. diagnosis of the written files, exactly as `mpmkit diagnose` does it
-    name, t0 = stage("diagnose", "[3/5] diagnosing: partial correlation (step), PMR (dither)")
-    step_back = read_record(files["step data"])
-    dither_back = read_record(files["dither data"])
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        pcc = partial_correlation(step_back)
-        pmr = estimate_pmr(dither_back)
-    t4 = table4(pmr, model, plant)
-    timings[name] = time.perf_counter() - t0
-
-    # 3. figures
-    name, t0 = stage("figures", "[4/5] drawing figures")
-    truth = scenario.true_ratio(model, pmr.omega)
-    figures = {
-        "trajectories_step": plot_trajectories(
-            step_back, "Experiment 1: JT set-point step 0.45 → 0.50 (paper scenario)"
-        ),
-        "trajectories_dither": plot_trajectories(
-            dither_back, "Experiment 2: white-noise dither on every set-point (paper scenario)"
-        ),
-        "fig3_partial_correlation": pcc.plot(),
-        "fig4_pmr_magnitude": pmr.plot("magnitude", truth=truth),
-        "fig5_pmr_phase": pmr.plot("phase", truth=truth),
-    }
-    for key, fig in figures.items():
-        path = out / f"{key}.png"
-        fig.savefig(path, dpi=100)
-        files[key] = path
-    import matplotlib.pyplot as plt
-
-    plt.close("all")
-    timings[name] = time.perf_counter() - t0
-
-    # 4. tables and results next to the report
-    name, t0 = stage("write", "[5/5] writing tables, results and the report")
-    settings = {
-        "seed_dither": seed,
-        "seed_step": seed + 1,
-        "hours_dither": dither_rec.meta["hours"],
-        "hours_step": step_rec.meta["hours"],
-        "step": Excitation.step().to_dict(model),
-        "dither_sigma": dict(DEFAULT_DITHER),
-        "sample_time_s": model.sample_time * 3600,
-        "time_unit": model.time_unit,
-        "scenario": scenario.name,
-        "mpc": tuning.to_dict(),
-        "Q_diagonal": tuning.weights(model)[0].tolist(),
-        "R_diagonal": tuning.weights(model)[1].tolist(),
-        "pmr": {
-            "estimator": pmr.estimator,
-            "nperseg": pmr.nperseg,
-            "n_averages": pmr.n_averages,
-            "confidence": pmr.settings.tolerances.confidence,
-        },
-        "pcc": {
-            "max_lag": pcc.settings.max_lag,
-            "fir_lags": pcc.settings.fir_lags,
-            "prefilter": pcc.settings.prefilter,
-            "mv_signal": pcc.mv_signal,
-        },
-        "versions": _versions(),
-        "command": "mpmkit " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("mpmkit") else "",
-        "default_hours": dict(DEFAULT_HOURS),
-    }
-    results = {
-        "settings": settings,
-        "pmr": {**pmr.to_dict(), "data": str(files["dither data"])},
-        "pcc": {**pcc.to_dict(), "data": str(files["step data"])},
-        "table3": {"ours": pcc.mean.tolist(), "paper": PAPER_TABLE3.tolist()},
-        "table4": t4,
-    }
-    files["results"] = out / "results.json"
-    files["results"].write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
-    files["diagnosis csv"] = out / "diagnosis.csv"
-    files["diagnosis csv"].write_text(comparison_summary(pmr, pcc).as_csv(), encoding="utf-8")
-    files["table3 csv"] = out / "table3.csv"
-    pcc.table3().to_csv(files["table3 csv"])
-    files["pmr csv"] = out / "pmr_channels.csv"
-    pmr.to_pandas().to_csv(files["pmr csv"], index=False)
-    files["pcc csv"] = out / "pcc_channels.csv"
-    pcc.to_pandas().to_csv(files["pcc csv"], index=False)
-    timings[name] = time.perf_counter() - t0
-    timings["total"] = time.perf_counter() - t_all
-    truth_table = scenario.visible_truth(model)
-    case = CaseStudy(out, pmr, pcc, t4, files, settings, truth_table, timings)
     files["report"] = out / "report.html"
     files["report"].write_text(render_report(case, figures=files), encoding="utf-8")
     return case

@@ -61,10 +61,10 @@ def _fmt(v: float, digits: int = 3) -> str:
     return f"{v:.{digits}f}"
 
 
-def _cell(text: str, cls: str = "") -> str:
-    return (
-        f"<td class='{cls}'>{html.escape(text)}</td>" if cls else f"<td>{html.escape(text)}</td>"
-    )
+def _cell(text: str, cls: str = "", rows: int = 1) -> str:
+    """A table cell; ``rows`` > 1 spans that many rows."""
+    attrs = (f" class='{cls}'" if cls else "") + (f" rowspan={rows}" if rows > 1 else "")
+    return f"<td{attrs}>{html.escape(text)}</td>"
 
 
 def _verdict_cls(v: str) -> str:
@@ -73,65 +73,92 @@ def _verdict_cls(v: str) -> str:
     return "" if v == "none" else "yes"
 
 
+def _estimates(case) -> list[tuple[str, object]]:
+    """The PMR estimates of the dither run, the default (time-domain) one first."""
+    out = [("time-domain", case.pmr)]
+    if getattr(case, "pmr_spectral", None) is not None:
+        out.append(("spectral", case.pmr_spectral))
+    return out
+
+
+def _pmr_cells(c: dict, want: tuple, flag: str, to_seconds: float) -> list[str]:
+    """Mismatch and the three parameters of one channel of one PMR estimate."""
+    cls = _verdict_cls(c["mismatch"]) + (
+        " wrong" if c["mismatch"] not in (flag, "inconclusive") else ""
+    )
+    cells = [_cell(c["mismatch"], cls)]
+    for part, scale, want_v in zip(
+        ("gain", "dynamics", "delay"), (1.0, 1.0, to_seconds), want, strict=True
+    ):
+        d = c[part]
+        name = next(k for k in ESTIMATE_KEYS if k in d)
+        est = d[name]
+        lo, hi = d["ci"]
+        est, lo, hi = (None if x is None else x * scale for x in (est, lo, hi))
+        text = f"{d['verdict']} {_fmt(est)} [{_fmt(lo)}, {_fmt(hi)}]"
+        ok = d["verdict"] in ("none", "inconclusive") if want_v is None else d["verdict"] == want_v
+        cells.append(_cell(text, _verdict_cls(d["verdict"]) + ("" if ok else " wrong")))
+    return cells
+
+
+def _pcc_cells(p: dict | None, flag: str, rows: int) -> list[str]:
+    """Partial correlation of one channel, spanning the channel's ``rows``."""
+    if not p:
+        return [_cell("—", rows=rows)] * 3
+    return [
+        _cell(
+            p["mismatch"],
+            _verdict_cls(p["mismatch"]) + ("" if p["mismatch"] == flag else " wrong"),
+            rows,
+        ),
+        _cell(
+            f"{p['average_partial_correlation']:+.3f} (band ±{p['significance_band']:.3f})",
+            rows=rows,
+        ),
+        _cell(p["mismatch_paper_rule"], _verdict_cls(p["mismatch_paper_rule"]), rows),
+    ]
+
+
 def _diagnosis_table(case) -> str:
-    truth = case.truth
-    to_seconds = convert_time(1.0, case.pmr.model.time_unit, "s")  # delays shown in s
+    """One row per channel and PMR estimate (time-domain first, spectral beneath), with the
+    truth and partial correlation spanning the channel's rows."""
+    model = case.pmr.model
+    to_seconds = convert_time(1.0, model.time_unit, "s")  # delays shown in s
     pcc = {(c["output"], c["input"]): c for c in case.pcc.channels()}
+    estimates = [
+        (name, {(c["output"], c["input"]): c for c in r.channels()})
+        for name, r in _estimates(case)
+    ]
+    n = len(estimates)
     head = (
         "<tr><th rowspan=2>channel</th><th rowspan=2>truth (SPEC §3)<br>gain / dynamics / delay"
-        "</th><th colspan=4>plant-model ratio (dither run)</th>"
+        "</th><th colspan=5>plant-model ratio (dither run)</th>"
         "<th colspan=3>partial correlation (step run)</th></tr>"
-        "<tr><th>mismatch</th><th>gain K<sub>p</sub>/K<sub>m</sub> [95% CI]</th>"
-        "<th>dynamics τ<sub>p</sub>/τ<sub>m</sub> or α<sub>p</sub> [1/h]</th>"
+        "<tr><th>estimate</th><th>mismatch</th><th>gain K<sub>p</sub>/K<sub>m</sub> [95% CI]</th>"
+        f"<th>dynamics τ<sub>p</sub>/τ<sub>m</sub> or α<sub>p</sub> [1/{model.time_unit}]</th>"
         "<th>delay θ<sub>p</sub>−θ<sub>m</sub> [s]</th>"
         "<th>mismatch</th><th>mean ρ [-]</th><th>0.01 rule</th></tr>"
     )
     rows = []
     for c in case.pmr.channels():
         key = (c["output"], c["input"])
-        t = truth.get(key, {})
+        t = case.truth.get(key, {})
         want = tuple(t.get(p) for p in ("gain", "dynamics", "delay"))
-        cells = [_cell(f"{key[0]}/{key[1]}"), _cell(" / ".join(w or "not visible" for w in want))]
         flag = "yes" if any(w not in (None, "none") for w in want) else "no"
-        cls = _verdict_cls(c["mismatch"]) + (
-            " wrong" if c["mismatch"] not in (flag, "inconclusive") else ""
-        )
-        cells.append(_cell(c["mismatch"], cls))
-        for part, scale, want_v in zip(
-            ("gain", "dynamics", "delay"), (1.0, 1.0, to_seconds), want, strict=True
-        ):
-            d = c[part]
-            name = next(k for k in ESTIMATE_KEYS if k in d)
-            est = d[name]
-            lo, hi = d["ci"]
-            est, lo, hi = (None if x is None else x * scale for x in (est, lo, hi))
-            text = f"{d['verdict']} {_fmt(est)} [{_fmt(lo)}, {_fmt(hi)}]"
-            ok = (
-                d["verdict"] in ("none", "inconclusive")
-                if want_v is None
-                else d["verdict"] == want_v
-            )
-            cells.append(_cell(text, _verdict_cls(d["verdict"]) + ("" if ok else " wrong")))
-        p = pcc.get(key)
-        if p:
-            cells.append(
-                _cell(
-                    p["mismatch"],
-                    _verdict_cls(p["mismatch"]) + ("" if p["mismatch"] == flag else " wrong"),
-                )
-            )
-            cells.append(
-                _cell(
-                    f"{p['average_partial_correlation']:+.3f} (band ±{p['significance_band']:.3f})"
-                )
-            )
-            cells.append(_cell(p["mismatch_paper_rule"], _verdict_cls(p["mismatch_paper_rule"])))
-        else:
-            cells += [_cell("—")] * 3
-        rows.append("<tr>" + "".join(cells) + "</tr>")
+        first = [
+            _cell(f"{key[0]}/{key[1]}", rows=n),
+            _cell(" / ".join(w or "not visible" for w in want), rows=n),
+        ]
+        for k, (name, by_key) in enumerate(estimates):
+            cells = [_cell(name), *_pmr_cells(by_key[key], want, flag, to_seconds)]
+            if k == 0:
+                cells = first + cells + _pcc_cells(pcc.get(key), flag, n)
+            rows.append("<tr>" + "".join(cells) + "</tr>")
     return (
         "<table><caption>Diagnosis per channel, both methods side by side (plant relative to "
-        "model). A red outline marks a verdict that disagrees with the truth.</caption>"
+        "model); the plant-model ratio by both of its estimators, the time-domain fit (the "
+        "default of <code>mpmkit diagnose</code>) first. A red outline marks a verdict that "
+        "disagrees with the truth.</caption>"
         f"<thead>{head}</thead><tbody>{''.join(rows)}</tbody></table>"
     )
 
@@ -173,8 +200,11 @@ def _intro(case) -> list[str]:
         "gains and poles of rows PSE and JT changed, the PSE/CFF delay 27 % longer, row SLEV "
         "exact. Two experiments are simulated under constrained MPC, as in paper §6: a JT "
         "set-point step analysed by partial correlation, and white-noise set-point dither "
-        "analysed by the plant-model ratio (PMR). Every verdict below is what "
-        "<code>mpmkit diagnose</code> says of the data files written next to this report.</p>",
+        "analysed by the plant-model ratio (PMR), estimated twice: by a time-domain "
+        "prediction-error fit of each CV row (the default of <code>mpmkit diagnose</code>) "
+        "and by the spectral estimate (<code>mpmkit diagnose --estimator spectral</code>). "
+        "Every verdict below is what <code>mpmkit diagnose</code> says of the data files "
+        "written next to this report.</p>",
         f"<p class='note'>Generated {when} by mpmkit {html.escape(s['versions']['mpmkit'])} "
         f"in {case.timings['total']:.1f} s.</p>",
     ]
@@ -226,17 +256,28 @@ def _experiment_step(case, figures: dict[str, Path]) -> list[str]:
     ]
 
 
+def _table4_blocks(t4: dict, key: str) -> list[tuple[str, np.ndarray]]:
+    """Paper, truth and ours of one Table 4 step: ours by each estimate present."""
+    blocks = [("paper", t4[key]["paper"]), ("truth", t4[key]["truth"])]
+    blocks.append(("ours, time-domain", t4[key]["ours"]))
+    if "ours_spectral" in t4[key]:
+        blocks.append(("ours, spectral", t4[key]["ours_spectral"]))
+    return blocks
+
+
 def _experiment_dither(case, figures: dict[str, Path]) -> list[str]:
     """Section 3: the dither run and the plant-model ratio (Table 4)."""
     model = case.pmr.model
     t4 = case.table4
+    unit = model.time_unit
     return [
         "<h2>3. Experiment 2 — set-point dither, plant-model ratio (paper §6.2)</h2>",
         _img(figures["trajectories_dither"], "Closed loop under set-point dither (dither run)"),
         _img(
             figures["fig4_pmr_magnitude"],
-            "Fig. 4 analogue: M(ω) = |Π(ω)| with its 95 % band (orange), the fitted ratio "
-            "(dashed) and the analytic truth (black), over each row's coherent band",
+            "Fig. 4 analogue: spectral M(ω) = |Π(ω)| with its 95 % band (orange) and its "
+            "fitted ratio (dashed), over each row's coherent band; the time-domain fitted "
+            "ratio G(p̂)/Ĝ with its 95 % band (green); the analytic truth (black)",
         ),
         _img(
             figures["fig5_pmr_phase"],
@@ -245,18 +286,21 @@ def _experiment_dither(case, figures: dict[str, Path]) -> list[str]:
         _matrix_table(
             "Table 4, step 1: M(0) — static-gain ratio (integrator-gain ratio for rows JT, SLEV)",
             model,
-            [(k, t4["M(0)"][k]) for k in ("paper", "truth", "ours")],
+            _table4_blocks(t4, "M(0)"),
         ),
         _matrix_table(
-            "Table 4, step 2: slope of M(ω) over 0–2 rad/h [1/(rad/h)]",
+            f"Table 4, step 2: slope of M(ω) over 0–2 rad/{unit} [1/(rad/{unit})]",
             model,
-            [(k, t4["M slope"][k]) for k in ("paper", "truth", "ours")],
+            _table4_blocks(t4, "M slope"),
         ),
         _matrix_table(
-            "Table 4, step 3: slope of ΔP(ω) over 10–300 rad/h [rad/(rad/h) = h]",
+            f"Table 4, step 3: slope of ΔP(ω) over 10–300 rad/{unit} [rad/(rad/{unit}) = {unit}]",
             model,
-            [(k, t4["dP slope"][k]) for k in ("paper", "truth", "ours")],
+            _table4_blocks(t4, "dP slope"),
         ),
+        "<p class='note'>Ours twice: from the time-domain fit (the default estimate, whose "
+        "verdicts lead the diagnosis) and from the spectral estimate; slopes of both are "
+        "taken on their fitted ratios over the truth's grid.</p>",
         "<p class='note'>Why the columns differ (SPEC §7): the paper's step-1 rows repeat "
         "Π<sub>12</sub> and Π<sub>22</sub> across each row (1.144, 0.89), where the truth "
         "is 1.110 / 1.140 / 1.101 and 0.35 / 0.89 / 0.84. The paper credits the positive "

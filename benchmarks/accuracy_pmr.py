@@ -29,7 +29,7 @@ from mpmkit.simulation import Excitation, load_scenario
 #: plant: (model factory name, mismatch scenario, realistic noise per CV, PRBS hold samples)
 PLANTS = {
     "mill": ("mill", "paper", {"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}, 180),
-    "wood-berry": ("wood-berry", "wood-berry-drift", {"XD": 0.05, "XB": 0.05}, 30),
+    "wood-berry": ("wood-berry", "wood-berry-drift", {"XD": 0.03, "XB": 0.015}, 30),
 }
 ESTIMATORS = ("time", "spectral")
 PARTS = ("gain", "dynamics", "delay")
@@ -40,7 +40,7 @@ def model_of(name: str):
         return mpmkit.mill()
     from mpmkit.models import load_model
 
-    return load_model(name)
+    return load_model(name).model
 
 
 def score(channels: list[dict], truth: dict) -> tuple[int, int, int]:
@@ -118,10 +118,8 @@ def jobs_of(args) -> list[tuple]:
             for noisy in (False, True):
                 for exc in args.excitations.split(","):
                     jobs += [(plant, scen, h, noisy, exc, s) for s in range(args.seeds)]
-        jobs += [
-            (plant, "none", args.null_hours, True, "dither", 1000 + s)
-            for s in range(args.null_seeds)
-        ]
+        hours = float(dict(kv.split("=") for kv in args.null_hours.split(","))[plant])
+        jobs += [(plant, "none", hours, True, "dither", 1000 + s) for s in range(args.null_seeds)]
     return jobs
 
 
@@ -159,7 +157,7 @@ def report(results, args) -> None:
             f"{plant:<11}{h:>6g} {'realistic' if noisy else 'none':<10}{exc:<11}{est:<10}"
             f"{100 * r / tot:7.1f}%{w:>7d}{100 * u / tot:7.1f}%{bound}{ratio}"
         )
-    print(f"\nscenario none, {args.null_hours:g} h, realistic noise, {args.null_seeds} seeds:")
+    print(f"\nscenario none ({args.null_hours} h), realistic noise, {args.null_seeds} seeds:")
     for (plant, est), (yes, n, no, can) in sorted(nulls.items()):
         share = f"{100 * no / can:.0f} % of {can}" if can else "none decidable"
         print(
@@ -182,7 +180,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=5, help="seeds per cell")
     ap.add_argument("--null-seeds", type=int, default=20)
-    ap.add_argument("--null-hours", type=float, default=24.0)
+    ap.add_argument(
+        "--null-hours",
+        default="mill=24,wood-berry=120",
+        help="length of the null runs per plant (confirming 'within ±5 %%' takes longest)",
+    )
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--hours", default="12,24,60")
     ap.add_argument("--plants", default="mill,wood-berry")

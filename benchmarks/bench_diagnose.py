@@ -1,8 +1,10 @@
-"""Diagnosis speed on 60 h of mill data, and the spectral core against per-pair scipy.csd.
+"""Diagnosis speed on mill data, and the spectral core against per-pair scipy.csd.
 
 Run:  .venv/bin/python benchmarks/bench_diagnose.py [--hours H] [--repeat R]
 
-Prints the wall time of `estimate_pmr` and `partial_correlation` (best of R), and of the
+Prints the wall time (best of R) of `estimate_pmr` with the time-domain estimator on 24 h
+and 60 h of noisy data beside the spectral estimator on the same records (the baseline
+measured in the same run), of `partial_correlation`, and of the
 cross-spectral matrix of the 15 signals PMR uses (9 channel outputs, 3 CVs, 3 set-points)
 by `cross_spectral_matrix` (one FFT pass) beside the baseline of one `scipy.signal.csd`
 call per pair, with the ratio and the largest difference between the two.
@@ -18,7 +20,14 @@ import numpy as np
 from scipy import signal
 
 import mpmkit
-from mpmkit.detection import cross_spectral_matrix, estimate_pmr, partial_correlation
+from mpmkit.detection import (
+    PMRSettings,
+    cross_spectral_matrix,
+    estimate_pmr,
+    partial_correlation,
+)
+
+SPECTRAL = PMRSettings(estimator="spectral")
 
 
 def best(fn, repeat: int) -> float:
@@ -56,13 +65,20 @@ def main() -> None:
 
     diff = np.max(np.abs(ours().S - per_pair())) / np.max(np.abs(per_pair()))
     t_ours, t_pair = best(ours, args.repeat), best(per_pair, max(1, args.repeat // 2))
+    noise = {"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        t_pmr = best(lambda: estimate_pmr(rec), args.repeat)
         t_pcc = best(lambda: partial_correlation(rec), args.repeat)
+        print(f"best of {args.repeat} runs; mill, paper scenario, dither, realistic noise")
+        for hours in (24.0, 60.0):
+            noisy = mpmkit.simulate(scenario="paper", hours=hours, seed=7, noise=noise)
+            t_td = best(lambda r=noisy: estimate_pmr(r), args.repeat)
+            t_sp = best(lambda r=noisy: estimate_pmr(r, SPECTRAL), args.repeat)
+            print(
+                f"  estimate_pmr {hours:4g} h: time-domain {t_td:6.3f} s, spectral {t_sp:6.3f} s "
+                f"(ratio {t_td / t_sp:4.2f})"
+            )
     print(f"mill, paper scenario, dither, {args.hours:g} h = {rec.n_samples} samples")
-    print(f"best of {args.repeat} runs")
-    print(f"  estimate_pmr (whole diagnosis)      {t_pmr:7.3f} s")
     print(f"  partial_correlation                 {t_pcc:7.3f} s")
     print(f"  cross-spectral matrix, 15 signals   {t_ours * 1e3:7.1f} ms (one FFT pass)")
     print(f"  same by scipy.signal.csd per pair   {t_pair * 1e3:7.1f} ms (225 calls)")

@@ -198,7 +198,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         print(msg, file=sys.stderr, flush=True)
 
     case = reproduce(args.out, seed=args.seed, progress=say, show_bars=sys.stderr.isatty())
-    print(mpmkit.detection.comparison_summary(case.pmr, case.pcc).as_text())
+    print(case.summary().as_text())
     print()
     print(
         f"case study done in {case.timings['total']:.1f} s "

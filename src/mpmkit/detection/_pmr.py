@@ -430,6 +430,7 @@ def _estimate_time(prep: _Prepared, settings: PMRSettings) -> PMRResult:
     length = prep.n_cost * ts
     w_low = 2 * math.pi / (prep.longest * ts)
     du, dy = rec.du, rec.dy
+    excited = _setpoints_move(prep)
     fits: list[list[ChannelFit | None]] = []
     rows: list[dict] = []
     for i in range(n_out):
@@ -461,6 +462,7 @@ def _estimate_time(prep: _Prepared, settings: PMRSettings) -> PMRResult:
                 )
             rows.append(_row_dict(model, i, rf))
             _whiteness(model, i, rf, cols, row_fits, notes)
+            _noise_gates(model, i, rf, excited, cols, row_fits, notes)
         fits.append(row_fits)
     omega = _omega_grid(prep.longest, ts)
     Pi, se = _fitted_curves(model, fits, omega, ts)
@@ -509,6 +511,32 @@ def _whiteness(model, i: int, rf: td.RowFit, cols, row_fits, notes: list[str]) -
         )
 
 
+def _noise_gates(model, i: int, rf: td.RowFit, excited: bool, cols, row_fits, notes) -> None:
+    """Withhold a row whose fit rests on its noise model: the plausible noise models
+    disagree, or no set-point moves and the noise is coloured (the closed-loop direct
+    method is then consistent only with the exact noise model)."""
+    why = rf.noise_sensitive
+    if not why and not excited and rf.ar.size > 1:
+        why = (
+            f"no set-point moves and the noise is coloured (AR({rf.ar.size - 1})): in closed "
+            "loop the fit then rests on the noise model alone"
+        )
+    if why:
+        notes.append(f"row {model.outputs[i].name}: {why}; verdicts withheld")
+        for j in cols:
+            row_fits[j] = withhold(row_fits[j], why)
+
+
+def _setpoints_move(prep: _Prepared) -> bool:
+    """Whether any recorded set-point moves (external excitation of the closed loop)."""
+    dr = prep.record.dr
+    if dr is None:
+        return False
+    r = np.concatenate([dr[s][prep.skip :] for s in prep.segments])
+    ranges = np.array([v.range for v in prep.model.outputs])
+    return bool(np.any(np.std(r, axis=0) > 1e-9 * ranges))
+
+
 def _row_dict(model: ProcessModel, i: int, rf: td.RowFit) -> dict:
     return {
         "output": model.outputs[i].name,
@@ -516,6 +544,7 @@ def _row_dict(model: ProcessModel, i: int, rf: td.RowFit) -> dict:
         "noise_model": f"AR({rf.ar.size - 1})",
         "ar": [float(a) for a in rf.ar],
         "ljung_box_p": _finite(rf.ljung_box_p),
+        "noise_model_sensitive": rf.noise_sensitive or None,
         "n_samples": rf.n_cost,
     }
 

@@ -26,7 +26,7 @@ interval: the cost has kinks at whole samples and a bound at θ_p = 0).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import optimize, signal, stats
@@ -74,6 +74,7 @@ class RowFit:
     ar: np.ndarray
     ljung_box_p: float
     n_cost: int
+    noise_sensitive: str = ""
 
 
 def lstsq(X: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -130,11 +131,12 @@ class RowModel:
         self.keep = [np.arange(len(y)) >= data.skip + p for y in data.y]
         self.target = self._filter(data.y)
         n_seg = len(data.y)
-        # one constant per segment, prefiltered
+        # one constant per segment, prefiltered; none when A(q) differences (A(1) = 0)
         cst = []
-        for s in range(n_seg):
-            cols_s = [np.zeros(len(y)) + (k == s) for k, y in enumerate(data.y)]
-            cst.append(self._filter(cols_s))
+        if abs(float(np.sum(self.ar))) > 1e-9:
+            for s in range(n_seg):
+                cols_s = [np.zeros(len(y)) + (k == s) for k, y in enumerate(data.y)]
+                cst.append(self._filter(cols_s))
         self.constants = np.column_stack(cst) if cst else np.zeros((self.target.size, 0))
 
     def _filter(self, series: list[np.ndarray]) -> np.ndarray:
@@ -452,29 +454,93 @@ def fit_row(
         ]
     )
     white = RowModel(elements, cols, data, ts, integrating)
+    eta0 = eta
     eta = _best_start(white, eta)
-    model = _noise_model(white, eta, data) if noise_model else white
-    if model is not white:
-        eta = _refine(model, eta)
-    return _row_fit(model, eta, z)
+    if not noise_model:
+        return _row_fit(white, eta, z)
+    ranked = _noise_model(white, eta, eta0, data)
+    fit = _row_fit(*ranked[0], z)
+    return replace(fit, noise_sensitive=_sensitivity(ranked, fit))
 
 
-def _noise_model(white: RowModel, eta: np.ndarray, data: RowData) -> RowModel:
-    """Iterated prefiltering: AR noise model of the residual, then (by the caller) a refit.
+def _noise_model(
+    white: RowModel, eta: np.ndarray, eta0: np.ndarray, data: RowData
+) -> list[tuple[RowModel, np.ndarray]]:
+    """Rank noise models by BIC of the innovations, each candidate refitted (best first).
 
-    Returns the white model itself when BIC keeps white noise.
+    Candidates: white noise; AR(p) on the residual; and (1 − q⁻¹)·AR(p), an integrated
+    disturbance such as a drifting ore hardness, for which the levels carry no information
+    and the fit starts again from the model's parameters too (a strong drift biases the
+    white fit it would otherwise start from). Iterated prefiltering: the AR part is
+    re-estimated once from the refitted residual.
     """
-    beta, _ = white.project(eta)
-    ar = _ar_fit(_raw_residual(white, eta, beta), data.skip, AR_MAX_ORDER)
-    if ar.size == 1:
-        return white
-    model = RowModel(white.el, white.cols, data, white.ts, white.integrating, ar)
-    eta2 = _refine(model, eta)
-    beta, _ = model.project(eta2)
-    ar2 = _ar_fit(_raw_residual(white, eta2, beta), data.skip, AR_MAX_ORDER)
-    if ar2.size == ar.size and np.allclose(ar2, ar, atol=1e-3):
-        return model
-    return RowModel(white.el, white.cols, data, white.ts, white.integrating, ar2)
+    cands = [(white, eta)]
+    for d in (0, 1):
+        if d == 1 and not _drifts(cands):
+            break
+        model, e = white, eta
+        for _ in range(2):
+            beta, _ = model.project(e)
+            poly = _ar_poly(_raw_residual(white, e, beta), data.skip, d)
+            if poly.size == 1 or (
+                poly.size == model.ar.size and np.allclose(poly, model.ar, atol=1e-3)
+            ):
+                break
+            model = RowModel(white.el, white.cols, data, white.ts, white.integrating, poly)
+            starts = [e, eta0] if d == 1 and model is not white else [e]
+            fits = [_refine(model, s0) for s0 in starts]
+            e = min(fits, key=lambda f: float(np.sum(model.project(f)[1] ** 2)))
+        if model is not white:
+            cands.append((model, e))
+    return sorted(cands, key=lambda c: _bic(*c))
+
+
+#: Noise models whose BIC (over the whole record) is within this of the best are plausible
+#: alternatives; a fit whose channel parameters move between them by more than
+#: `SENSITIVITY_SD` of their standard errors depends on the noise model.
+PLAUSIBLE_BIC, SENSITIVITY_SD = 10.0, 2.0
+
+
+def _sensitivity(ranked: list, fit: RowFit) -> str:
+    """Why the fit depends on the noise model ('' when the plausible alternatives agree)."""
+    best_model, best_eta = ranked[0]
+    n = best_model.target.size
+    b0 = _bic(best_model, best_eta)
+    for model, eta in ranked[1:]:
+        if (_bic(model, eta) - b0) * n > PLAUSIBLE_BIC:
+            continue
+        beta, _ = model.project(eta)
+        for c in range(len(fit.cols)):
+            sd_rho, sd_d = np.sqrt(np.diag(fit.cov[c]))[[0, 2]]
+            moved = abs(beta[c] - fit.rho[c]) > SENSITIVITY_SD * sd_rho
+            moved |= abs(eta[2 * c + 1] - fit.dtheta[c]) > max(SENSITIVITY_SD * sd_d, model.ts)
+            if moved:
+                return (
+                    f"the fit depends on the noise model: with AR order {model.ar.size - 1} "
+                    f"(almost as likely by BIC) channel {c + 1} of the row gives "
+                    f"ρ = {beta[c]:.3g} against {fit.rho[c]:.3g}"
+                )
+    return ""
+
+
+def _drifts(cands: list) -> bool:
+    """Whether the levels' noise model has most of its power at low frequency: |A(1)| < 0.5,
+    a noise gain above 2 at zero frequency (worth trying a differenced noise model)."""
+    return len(cands) > 1 and abs(float(np.sum(cands[-1][0].ar))) < 0.5
+
+
+def _ar_poly(resid: list[np.ndarray], skip: int, d: int) -> np.ndarray:
+    """A(q) = (1 − q⁻¹)^d · AR(q), the AR part by BIC on the (differenced) residual."""
+    series = resid if d == 0 else [np.diff(x) for x in resid]
+    ar = _ar_fit(series, max(skip - d, 0), AR_MAX_ORDER)
+    return ar if d == 0 else np.convolve(ar, [1.0, -1.0])
+
+
+def _bic(model: RowModel, eta: np.ndarray) -> float:
+    """BIC per sample of a row fit: log σ²_e + k log N / N (k: noise-model order)."""
+    r = model.project(eta)[1]
+    n = max(r.size, 1)
+    return math.log(max(float(np.sum(r**2)) / n, 1e-300)) + (model.ar.size - 1) * math.log(n) / n
 
 
 def _row_fit(model: RowModel, eta: np.ndarray, z: float) -> RowFit:
@@ -517,7 +583,7 @@ def _raw_residual(white: RowModel, eta: np.ndarray, beta: np.ndarray) -> list[np
     out = []
     nc = len(white.cols)
     for s, (u, y) in enumerate(zip(white.data.u, white.data.y, strict=True)):
-        pred = np.full(y.size, beta[nc + s])
+        pred = np.full(y.size, beta[nc + s] if beta.size > nc + s else 0.0)
         for c, e in enumerate(white.el):
             a = white.alpha_of(c, eta[2 * c])
             pred += beta[c] * response(

@@ -256,10 +256,7 @@ def fit_channel(
     chi2 = float(np.sum(sol.fun**2)) / dof
     half = sol.fun.size // 2
     inflate = max(chi2, 1.0) * bin_correlation_factor(sol.fun[:half] + 1j * sol.fun[half:])
-    try:
-        cov_s = np.linalg.inv(J.T @ J) * inflate
-    except np.linalg.LinAlgError:
-        cov_s = np.linalg.pinv(J.T @ J) * inflate
+    cov_s = np.linalg.pinv(J.T @ J) * inflate
     D = np.diag([1.0, scale_a, ts])
     cov = D @ cov_s @ D
     rho, alpha_p, dtheta = sol.x[0], sol.x[1] * scale_a, sol.x[2] * ts

@@ -164,6 +164,21 @@ def _stream_dict(s: np.random.SeedSequence) -> dict:
     return {"entropy": int(s.entropy), "spawn_key": list(s.spawn_key)}
 
 
+def _resolve(model, scenario, excitation, tuning):
+    """The defaults of `simulate`: the mill, the model's case-study scenario and tuning."""
+    model = model or mill()
+    if scenario is None:
+        scenario = default_scenario(model)
+    if isinstance(scenario, str):
+        scenario = load_scenario(scenario)
+    if isinstance(excitation, str):
+        excitation = Excitation(kind=excitation) if excitation != "step" else Excitation.step()
+    if tuning is None:
+        case_mpc = model.experiment.mpc if model.experiment else {}
+        tuning = MPCTuning.from_dict(case_mpc, where=f"model {model.name}: tuning")
+    return model, scenario, excitation, tuning
+
+
 def simulate(
     model: ProcessModel | None = None,
     scenario: Scenario | str | None = None,
@@ -207,16 +222,7 @@ def simulate(
     hours : float, optional
         Run length in hours (converted to the model's time unit), instead of ``duration``.
     """
-    model = model or mill()
-    if scenario is None:
-        scenario = default_scenario(model)
-    if isinstance(scenario, str):
-        scenario = load_scenario(scenario)
-    if isinstance(excitation, str):
-        excitation = Excitation(kind=excitation) if excitation != "step" else Excitation.step()
-    if tuning is None:
-        case_mpc = model.experiment.mpc if model.experiment else {}
-        tuning = MPCTuning.from_dict(case_mpc, where=f"model {model.name}: tuning")
+    model, scenario, excitation, tuning = _resolve(model, scenario, excitation, tuning)
     duration, n = run_length(model, excitation.kind, duration, hours)
     noise = dict(noise or {})
     rng_sp, rng_noise = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))

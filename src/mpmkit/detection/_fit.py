@@ -28,6 +28,7 @@ import math
 import numpy as np
 from scipy import ndimage, optimize
 
+from mpmkit.detection._time_domain import inverse_curvature
 from mpmkit.detection._verdicts import (
     ChannelFit,
     Tolerances,
@@ -256,7 +257,7 @@ def fit_channel(
     chi2 = float(np.sum(sol.fun**2)) / dof
     half = sol.fun.size // 2
     inflate = max(chi2, 1.0) * bin_correlation_factor(sol.fun[:half] + 1j * sol.fun[half:])
-    cov_s = np.linalg.pinv(J.T @ J) * inflate
+    cov_s = inverse_curvature(J) * inflate
     D = np.diag([1.0, scale_a, ts])
     cov = D @ cov_s @ D
     rho, alpha_p, dtheta = sol.x[0], sol.x[1] * scale_a, sol.x[2] * ts

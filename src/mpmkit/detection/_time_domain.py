@@ -96,6 +96,29 @@ def lstsq(X: np.ndarray, y: np.ndarray) -> np.ndarray:
         return np.linalg.lstsq(X, y, rcond=None)[0]
 
 
+def inverse_curvature(J: np.ndarray, rcond: float = 1e-12) -> np.ndarray:
+    """(JᵀJ)⁻¹ with the columns scaled to unit norm first; an unidentifiable direction
+    (a singular value below ``rcond`` of the largest) gets an **infinite** variance.
+
+    A pseudo-inverse would set that variance to zero instead: a channel whose parameters
+    trade off perfectly against another's (two MVs that move as one) would then look
+    precisely known.
+    """
+    d = np.sqrt(np.einsum("ij,ij->j", J, J))
+    d = np.where(d > 0, d, 1.0)
+    _, sv, vt = np.linalg.svd(J / d, full_matrices=False)
+    ok = sv > rcond * sv[0] if sv.size else sv.astype(bool)
+    inv_s2 = np.where(ok, 1.0 / np.where(ok, sv, 1.0) ** 2, np.inf)
+    with np.errstate(invalid="ignore"):
+        cov = (vt.T * inv_s2) @ vt
+    # a parameter touched by an unidentifiable direction has an infinite variance
+    weak = np.any(~ok[:, None] & (np.abs(vt) > 1e-8), axis=0)
+    cov = np.where(np.isnan(cov), np.inf, cov)
+    cov[weak, :] = np.inf
+    cov[:, weak] = np.inf
+    return cov / np.outer(d, d)
+
+
 def response(k: float, alpha: float, theta: float, ts: float, u: np.ndarray) -> np.ndarray:
     """Output of k e^{−θs}/(s+α) for a held input ``u`` from rest (exact ZOH)."""
     d = Element(k, max(alpha, 0.0), max(theta, 0.0)).discretize(ts)
@@ -553,7 +576,7 @@ def _row_fit(model: RowModel, eta: np.ndarray, z: float) -> RowFit:
     J = _jacobian(model, theta)
     n_par = theta.size + model.ar.size - 1
     sigma2 = float(np.sum(r**2)) / max(r.size - n_par, 1)
-    cov_full = sigma2 * np.linalg.pinv(J.T @ J)
+    cov_full = sigma2 * inverse_curvature(J)
     cov = np.zeros((nc, 3, 3))
     alpha = np.zeros(nc)
     for c in range(nc):
@@ -616,7 +639,7 @@ def row_fisher(
         theta += [p.k / m.k, s, p.theta - m.theta]
     theta = np.array(theta + [0.0] * rm.constants.shape[1])
     J = _jacobian(rm, theta)
-    cov_full = sigma**2 * np.linalg.pinv(J.T @ J)
+    cov_full = sigma**2 * inverse_curvature(J)
     out = np.zeros((nc, 3, 3))
     for c in range(nc):
         blk = cov_full[3 * c : 3 * c + 3, 3 * c : 3 * c + 3]

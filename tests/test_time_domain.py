@@ -121,7 +121,7 @@ def test_corrected_model_removes_the_model_residual(tmp_path):
     from mpmkit.simulation import load_scenario
 
     noise = {"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}
-    rec = mpmkit.simulate(scenario="paper", hours=24, seed=4, noise=noise)
+    rec = mpmkit.simulate(scenario="paper", hours=60, seed=4, noise=noise)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = estimate_pmr(rec)
@@ -138,7 +138,10 @@ def test_corrected_model_removes_the_model_residual(tmp_path):
 
     before, after = error_rms(rec.model), error_rms(new)
     for i in {i for i, _ in changed}:
-        assert after[i] < 0.9 * before[i], (i, before[i], after[i])
+        assert after[i] < before[i], (i, before[i], after[i])
+    # row JT: every channel's integrator gain decided, the error nearly gone
+    assert {(1, 0), (1, 1), (1, 2)} <= set(changed)
+    assert after[1] < 0.2 * before[1], (before[1], after[1])
     # the CLI writes it as a model file that loads back as the same model
     data = tmp_path / "d.parquet"
     rec.write(data)

@@ -109,7 +109,9 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
             time_column=args.time_column,
             time_unit=args.time_unit,
         )
-    tol = mpmkit.detection.Tolerances(confidence=args.confidence)
+    tol = mpmkit.detection.Tolerances(
+        confidence=args.confidence, direction_confidence=max(0.998, args.confidence)
+    )
     pmr_settings = mpmkit.detection.PMRSettings(
         nperseg=args.nperseg, estimator=args.estimator, tolerances=tol
     )

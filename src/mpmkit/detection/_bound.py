@@ -5,8 +5,10 @@ output-error fit at the true plant, on the recorded MVs and with the true (white
 level, bounds the variance of every unbiased estimate of (ρ, α_p, Δθ). A verdict is
 *decidable* when the bound's interval centred on the truth clears its tolerance: its
 half-width z·σ_CR is smaller than the distance from the true value to the nearest
-tolerance edge. The share of decidable verdicts is the limit an estimator is measured
-against (a perfect estimator decides about that many; no estimator decides more).
+tolerance edge, z of the direction level for a true direction and of the ``none`` level
+for a value within tolerance (the rules of `Tolerances`). The share of decidable verdicts
+is the limit an estimator is measured against (a perfect estimator decides about that many;
+no estimator decides more).
 """
 
 from __future__ import annotations
@@ -106,31 +108,36 @@ def cramer_rao_bound(
 
 
 def _channel(out_name, in_name, e, p, cov, integrating, ts, tol) -> ChannelBound:
-    z = tol.z
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
     rho = p.k / e.k
     if integrating:
         g, g_sd = rho, sd[0]
         dyn, dyn_sd = p.alpha, sd[1]
-        dyn_ok = bool(z * dyn_sd < abs(pole_limit(ts, tol) - p.alpha))
+        limit = pole_limit(ts, tol)
+        z = tol.z_direction if p.alpha > limit else tol.z
+        dyn_ok = bool(z * dyn_sd < abs(limit - p.alpha))
     else:
         g = rho * e.alpha / p.alpha
         var_log = cov[0, 0] / rho**2 + cov[1, 1] / p.alpha**2 - 2 * cov[0, 1] / (rho * p.alpha)
         g_sd = abs(g) * math.sqrt(max(var_log, 0.0))
         dyn = e.alpha / p.alpha
         dyn_sd = dyn * sd[1] / p.alpha
-        dyn_ok = z * dyn_sd < _gap(dyn, 1.0, tol.time_constant)
+        dyn_ok = _decidable(dyn, dyn_sd, 1.0, tol.time_constant, tol)
     dth = p.theta - e.theta
     decidable = {
-        "gain": bool(z * g_sd < _gap(g, 1.0, tol.gain)),
+        "gain": _decidable(g, g_sd, 1.0, tol.gain, tol),
         "dynamics": dyn_ok,
-        "delay": bool(z * sd[2] < _gap(dth, 0.0, tol.delay_samples * ts)),
+        "delay": _decidable(dth, float(sd[2]), 0.0, tol.delay_samples * ts, tol),
     }
     return ChannelBound(
         out_name, in_name, integrating, g, g_sd, dyn, dyn_sd, dth, float(sd[2]), decidable
     )
 
 
-def _gap(value: float, center: float, tol: float) -> float:
-    """Distance from ``value`` to the nearer edge of center ± tol."""
-    return min(abs(value - (center - tol)), abs(value - (center + tol)))
+def _decidable(value: float, sd: float, center: float, tol_abs: float, tol: Tolerances) -> bool:
+    """The bound's interval centred on the truth clears the tolerance: at the direction
+    level for a true direction, at the ``none`` level for a value within tolerance."""
+    inside = abs(value - center) <= tol_abs
+    z = tol.z if inside else tol.z_direction
+    gap = min(abs(value - (center - tol_abs)), abs(value - (center + tol_abs)))
+    return bool(z * sd < gap)

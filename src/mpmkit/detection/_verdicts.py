@@ -25,6 +25,7 @@ __all__ = [
     "mismatch_of",
     "pole_limit",
     "pole_verdict",
+    "strict_interval",
     "time_constant_verdict",
     "time_to_decide",
     "withhold",
@@ -51,7 +52,13 @@ class Tolerances:
         response over this many samples (the MPC's prediction horizon, paper eq. 1:
         N_P = 20) stays within the gain tolerance: 1 − (1 − e^{−α T})/(α T) ≤ ``gain``.
     confidence : float
-        Two-sided confidence level of every interval.
+        Two-sided confidence level of every interval, and of the ``none`` test.
+    direction_confidence : float
+        Level of the interval a direction (``higher``, ``slower``, ``longer``, …) must
+        clear. Higher than ``confidence``: a wrong direction sends an engineer to
+        re-identify the wrong sub-model, an ``inconclusive`` only asks for more data.
+        0.998 is a 5 % family-wise error over the 27 parameters of a 3 × 3 diagnosis
+        (Bonferroni).
     max_relative_error : float
         A gain or time-constant ratio whose relative standard error is above this is too
         weakly excited for its linearised interval to be trusted: that parameter alone is
@@ -64,6 +71,7 @@ class Tolerances:
     pole: float = 0.1
     horizon_samples: int = 20
     confidence: float = 0.95
+    direction_confidence: float = 0.998
     max_relative_error: float = 0.2
 
     def __post_init__(self) -> None:
@@ -75,6 +83,10 @@ class Tolerances:
                 raise DataError(f"tolerance {name}={v!r} must be a finite number > 0")
         if not (0.5 <= self.confidence < 1):
             raise DataError(f"confidence={self.confidence!r} must be in [0.5, 1)")
+        if not (self.confidence <= self.direction_confidence < 1):
+            raise DataError(
+                f"direction_confidence={self.direction_confidence!r} must be in [confidence, 1)"
+            )
         if not (isinstance(self.horizon_samples, int) and self.horizon_samples >= 1):
             raise DataError(f"horizon_samples={self.horizon_samples!r} must be an integer >= 1")
 
@@ -82,6 +94,11 @@ class Tolerances:
     def z(self) -> float:
         """Two-sided normal quantile of the confidence level."""
         return float(stats.norm.ppf(0.5 + self.confidence / 2))
+
+    @property
+    def z_direction(self) -> float:
+        """Two-sided normal quantile of the direction confidence level."""
+        return float(stats.norm.ppf(0.5 + self.direction_confidence / 2))
 
 
 @dataclass(frozen=True)
@@ -114,35 +131,66 @@ class Verdict:
 
 
 def interval_verdict(
-    lo: float, hi: float, center: float, tol: float, above: str, below: str
+    lo: float,
+    hi: float,
+    center: float,
+    tol: float,
+    above: str,
+    below: str,
+    strict: tuple[float, float] | None = None,
 ) -> str:
-    """``above``/``below`` when [lo, hi] lies beyond center ± tol, ``none`` within."""
+    """``none`` when [lo, hi] lies within center ± tol; ``above``/``below`` when the
+    ``strict`` interval (default [lo, hi]) lies beyond it; else ``inconclusive``."""
     if not (math.isfinite(lo) and math.isfinite(hi)):
         return "inconclusive"
-    if lo > center + tol:
+    s_lo, s_hi = strict if strict is not None else (lo, hi)
+    if s_lo > center + tol:
         return above
-    if hi < center - tol:
+    if s_hi < center - tol:
         return below
     if lo >= center - tol and hi <= center + tol:
         return "none"
     return "inconclusive"
 
 
+def strict_interval(
+    estimate: float, ci: tuple[float, float], tol: Tolerances, bounds=(-math.inf, math.inf)
+) -> tuple[float, float]:
+    """The interval at ``direction_confidence``: each side of ``ci`` widened about the
+    estimate by z_direction / z (exact for a Wald interval and for a quadratic profile),
+    kept within the parameter's ``bounds``."""
+    k = tol.z_direction / tol.z
+    lo, hi = ci
+    return (
+        max(estimate - k * (estimate - lo), bounds[0]),
+        min(estimate + k * (hi - estimate), bounds[1]),
+    )
+
+
 def gain_verdict(g: float, lo: float, hi: float, tol: Tolerances) -> str:
-    """Static-gain ratio: ``inverted`` when the whole interval is negative."""
-    if math.isfinite(hi) and hi < 0:
+    """Static-gain ratio: ``inverted`` when the whole strict interval is negative."""
+    strict = strict_interval(g, (lo, hi), tol)
+    if math.isfinite(strict[1]) and strict[1] < 0:
         return "inverted"
-    return interval_verdict(lo, hi, 1.0, tol.gain, "higher", "lower")
+    return interval_verdict(lo, hi, 1.0, tol.gain, "higher", "lower", strict)
 
 
-def time_constant_verdict(lo: float, hi: float, tol: Tolerances) -> str:
-    """τ_p/τ_m: ``slower`` above the tolerance, ``faster`` below."""
-    return interval_verdict(lo, hi, 1.0, tol.time_constant, "slower", "faster")
+def time_constant_verdict(t: float, lo: float, hi: float, tol: Tolerances) -> str:
+    """τ_p/τ_m: ``slower`` above the tolerance, ``faster`` below (log-normal interval)."""
+    if not (t > 0 and lo > 0 and math.isfinite(hi)):
+        return interval_verdict(lo, hi, 1.0, tol.time_constant, "slower", "faster")
+    logs = strict_interval(math.log(t), (math.log(lo), math.log(hi)), tol)
+    strict = (math.exp(logs[0]), math.exp(logs[1]))
+    return interval_verdict(lo, hi, 1.0, tol.time_constant, "slower", "faster", strict)
 
 
-def delay_verdict(lo: float, hi: float, ts: float, tol: Tolerances) -> str:
-    """θ_p − θ_m in the model's time unit against ± ``delay_samples`` samples."""
-    return interval_verdict(lo, hi, 0.0, tol.delay_samples * ts, "longer", "shorter")
+def delay_verdict(
+    d: float, lo: float, hi: float, ts: float, tol: Tolerances, bound: float = -math.inf
+) -> str:
+    """θ_p − θ_m in the model's time unit against ± ``delay_samples`` samples; ``bound``
+    is the lowest possible value (θ_p ≥ 0)."""
+    strict = strict_interval(d, (lo, hi), tol, (bound, math.inf))
+    return interval_verdict(lo, hi, 0.0, tol.delay_samples * ts, "longer", "shorter", strict)
 
 
 def pole_limit(ts: float, tol: Tolerances) -> float:
@@ -161,14 +209,15 @@ def pole_limit(ts: float, tol: Tolerances) -> float:
     return x / (tol.horizon_samples * ts)
 
 
-def pole_verdict(lo: float, hi: float, ts: float, tol: Tolerances) -> str:
-    """Integrating channel: ``faster`` when the plant has a pole that matters, else ``none``."""
+def pole_verdict(a: float, lo: float, hi: float, ts: float, tol: Tolerances) -> str:
+    """Integrating channel: ``faster`` when the plant has a pole that matters (strict
+    interval beyond the limit), ``none`` when the interval stays below it."""
     if not (math.isfinite(lo) and math.isfinite(hi)):
         return "inconclusive"
     limit = pole_limit(ts, tol)
     if hi <= limit:
         return "none"
-    if lo > limit:
+    if strict_interval(a, (lo, hi), tol, (0.0, math.inf))[0] > limit:
         return "faster"
     return "inconclusive"
 
@@ -313,12 +362,12 @@ def _dynamics(element, alpha_p, sd, ts, tol: Tolerances, integrating: bool, leng
     z = tol.z
     if integrating:
         a_ci = (max(alpha_p - z * sd[1], 0.0), alpha_p + z * sd[1])
-        dynamics = Verdict(pole_verdict(*a_ci, ts, tol), alpha_p, a_ci)
+        dynamics = Verdict(pole_verdict(alpha_p, *a_ci, ts, tol), alpha_p, a_ci)
         return _needed(dynamics, (0.0, pole_limit(ts, tol)), length)
     t_ratio = element.alpha / alpha_p if alpha_p > 0 else math.inf
     r = sd[1] / alpha_p if alpha_p > 0 else math.inf
     t_ci = (t_ratio * math.exp(-z * r), t_ratio * math.exp(z * r)) if r < 50 else (0, math.inf)
-    dynamics = Verdict(time_constant_verdict(*t_ci, tol), t_ratio, t_ci)
+    dynamics = Verdict(time_constant_verdict(t_ratio, *t_ci, tol), t_ratio, t_ci)
     if not r <= tol.max_relative_error:
         dynamics = dynamics.held()
     edges = (1 - tol.time_constant, 1 + tol.time_constant)
@@ -368,7 +417,9 @@ def channel_verdicts(
     dynamics = _dynamics(element, alpha_p, sd, ts, tol, integrating, length)
     z = tol.z
     d_ci = delay_ci if delay_ci is not None else (dtheta - z * sd[2], dtheta + z * sd[2])
-    delay = Verdict(delay_verdict(*d_ci, ts, tol), dtheta, tuple(d_ci))
+    delay = Verdict(
+        delay_verdict(dtheta, *d_ci, ts, tol, bound=-element.theta), dtheta, tuple(d_ci)
+    )
     delay = _needed(delay, (-tol.delay_samples * ts, tol.delay_samples * ts), length)
     return ChannelFit(
         integrating=integrating,

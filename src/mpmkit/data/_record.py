@@ -110,6 +110,15 @@ class Record:
                 cols[v.name + SETPOINT_SUFFIX] = self.r[:, i]
         return pd.DataFrame(cols)
 
+    @property
+    def starts_at_rest(self) -> bool:
+        """Whether the record starts at rest: the simulator's records do (and say so in
+        their metadata); a historian export does not, so a warm-up is dropped."""
+        meta = self.meta
+        return meta.get("initial_state") == "rest" or str(meta.get("generator", "")).startswith(
+            "mpmkit"
+        )
+
     def summary(self) -> str:
         """Per variable: unit, min, mean, max and limits (a text table, one line each)."""
         m = self.model

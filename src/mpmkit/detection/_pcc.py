@@ -187,6 +187,7 @@ class PCCResult:
     n_samples: int
     mv_signal: str
     method: str = "pcc"
+    warnings: tuple[str, ...] = ()
 
     def channels(self) -> list[dict]:
         out = []
@@ -216,6 +217,7 @@ class PCCResult:
             "fir_lags": self.settings.fir_lags,
             "threshold_paper": self.settings.threshold,
             "confidence": self.settings.confidence,
+            "warnings": list(self.warnings),
             "channels": self.channels(),
         }
 
@@ -263,6 +265,7 @@ class PCCResult:
         ]
         if disagree:
             notes.append("The two rules disagree on: " + ", ".join(disagree))
+        notes += [f"warning: {w}" for w in self.warnings]
         return Summary(
             title="Partial correlation analysis (paper §4, Table 3)",
             header=("channel", "mismatch", "mean ρ [-]", "band [-]", "paper rule (0.01)"),
@@ -277,19 +280,18 @@ class PCCResult:
         return plot_pcc(self)
 
 
-def _longest_segment(record: Record) -> Record:
+def _longest_segment(record: Record) -> tuple[Record, list[str]]:
     """The record itself, or its longest gap-free segment (the lagged regressions need one
-    gap-free run), with a warning at the caller of `partial_correlation`."""
+    gap-free run), with a warning at the caller of `partial_correlation` and in the result."""
     segs = record.segment_slices()
     if len(segs) <= 1:
-        return record
+        return record, []
     seg = max(segs, key=lambda s: s.stop - s.start)
-    warnings.warn(
+    note = (
         f"record has {len(segs)} segments; partial correlation uses the longest "
-        f"({seg.stop - seg.start} samples)",
-        UserWarning,
-        stacklevel=3,
+        f"({seg.stop - seg.start} samples)"
     )
+    warnings.warn(note, UserWarning, stacklevel=3)
     return Record(
         record.time[seg],
         record.u[seg],
@@ -297,7 +299,7 @@ def _longest_segment(record: Record) -> Record:
         None if record.r is None else record.r[seg],
         record.model,
         record.meta,
-    )
+    ), [note]
 
 
 def _check_length(n: int, settings: PCCSettings) -> None:
@@ -367,7 +369,7 @@ def partial_correlation(record: Record, settings: PCCSettings | None = None) -> 
     PCCResult
     """
     settings = settings or PCCSettings()
-    record = _longest_segment(record)
+    record, notes = _longest_segment(record)
     model = record.model
     n = record.n_samples
     _check_length(n, settings)
@@ -393,4 +395,5 @@ def partial_correlation(record: Record, settings: PCCSettings | None = None) -> 
         settings=settings,
         n_samples=n,
         mv_signal=settings.mv_signal,
+        warnings=tuple(notes),
     )

@@ -334,12 +334,6 @@ def _check_sampling(record: Record) -> None:
             raise DataError(f"{where}: non-finite {names[c]} at row {r + 1}")
 
 
-def _starts_at_rest(record: Record) -> bool:
-    """Records the simulator wrote start at rest; a historian's do not."""
-    simulated = record.meta.get("generator", "").startswith("mpmkit")
-    return record.meta.get("initial_state") == "rest" or simulated
-
-
 def _prepare(record: Record, settings: PMRSettings) -> _Prepared:
     """Stage 1: sampling checks, warm-up, segments and MVs that never move."""
     model = record.model
@@ -348,7 +342,7 @@ def _prepare(record: Record, settings: PMRSettings) -> _Prepared:
     notes: list[str] = []
     warmup = settings.warmup
     if warmup is None:
-        if _starts_at_rest(record):
+        if record.starts_at_rest:
             warmup = 0.0
         else:
             taus = [e.time_constant for _, _, e in model.G if e is not None and e.alpha > 0]

@@ -23,7 +23,13 @@ import warnings
 from concurrent.futures import ProcessPoolExecutor
 
 import mpmkit
-from mpmkit.detection import PMRSettings, cramer_rao_bound, estimate_pmr
+from mpmkit.detection import (
+    PMRSettings,
+    Tolerances,
+    cramer_rao_bound,
+    estimate_pmr,
+    pole_limit,
+)
 from mpmkit.simulation import Excitation, load_scenario
 
 #: plant: (model factory name, mismatch scenario, realistic noise per CV, PRBS hold samples)
@@ -76,12 +82,46 @@ def decidable(bounds, truth: dict) -> int:
     return n
 
 
-def null_counts(channels, bounds) -> tuple[int, int, int, int]:
-    """(channels yes, channels, 'no' where decidable, channels where 'no' is decidable)."""
+def null_counts(channels, bounds, ts: float) -> tuple[int, ...]:
+    """(channels yes, channels, 'no' where decidable, decidable, 'no' where decidable with
+    a 2x margin, decidable with a 2x margin): the bound's half-width below the tolerance,
+    and below half of it (what a scattering estimate needs to land inside most times)."""
+    tol = Tolerances()
+
+    def margin(b) -> bool:
+        half = [tol.z * b.gain_sd, tol.z * b.dynamics_sd, tol.z * b.delay_sd]
+        limit = [tol.gain, tol.time_constant, tol.delay_samples * ts]
+        if b.integrating:
+            limit[1] = pole_limit(ts, tol)
+        return all(2 * h < lim for h, lim in zip(half, limit, strict=True))
+
     can = {(b.output, b.input) for b in bounds if all(b.decidable.values())}
+    can2 = {(b.output, b.input) for b in bounds if margin(b)}
     yes = sum(c["mismatch"] == "yes" for c in channels)
-    no = sum(c["mismatch"] == "no" for c in channels if (c["output"], c["input"]) in can)
-    return yes, len(channels), no, len(can)
+    no = [c["mismatch"] == "no" for c in channels]
+    key = [(c["output"], c["input"]) for c in channels]
+    n1 = sum(n for n, k in zip(no, key, strict=True) if k in can)
+    n2 = sum(n for n, k in zip(no, key, strict=True) if k in can2)
+    return yes, len(channels), n1, len(can), n2, len(can2)
+
+
+def widths(res, bounds) -> list[float]:
+    """Per gain and time-constant ratio: our interval's half-width over the bound's (1 is
+    efficient); parameters on a bound of the fit (integrating poles) are left out."""
+    z = Tolerances().z
+    by = {(b.output, b.input): b for b in bounds}
+    out = []
+    for c in res.channels():
+        b = by.get((c["output"], c["input"]))
+        if b is None:
+            continue
+        for part, sd in (("gain", b.gain_sd), ("dynamics", b.dynamics_sd)):
+            if part == "dynamics" and b.integrating:
+                continue
+            lo, hi = c[part]["ci"]
+            if lo is not None and hi is not None and sd > 0:
+                out.append((hi - lo) / 2 / (z * sd))
+    return out
 
 
 def run(job: tuple) -> tuple:
@@ -104,7 +144,10 @@ def run(job: tuple) -> tuple:
             res = estimate_pmr(rec, PMRSettings(estimator=est))
         out[est] = {
             "score": score(res.channels(), truth),
-            "null": null_counts(res.channels(), bounds) if scen.endswith("none") else None,
+            "width": widths(res, bounds),
+            "null": null_counts(res.channels(), bounds, model.sample_time)
+            if scen.endswith("none")
+            else None,
             "seconds": time.perf_counter() - t0,
         }
     return job, out
@@ -130,39 +173,46 @@ def report(results, args) -> None:
         plant, scen, h, noisy, exc, _ = job
         if scen == "none":
             for est in ESTIMATORS:
-                a = nulls.setdefault((plant, est), [0, 0, 0, 0])
+                a = nulls.setdefault((plant, est), [0] * 6)
                 for k, v in enumerate(out[est]["null"]):
                     a[k] += v
             continue
         for est in ESTIMATORS:
-            c = cells.setdefault((plant, h, noisy, exc, est), [0, 0, 0, 0, 0])
+            c = cells.setdefault((plant, h, noisy, exc, est), [0, 0, 0, 0, []])
             r, w, u = out[est]["score"]
             c[0] += r
             c[1] += w
             c[2] += u
             c[3] += out["decidable"] or 0
+            c[4] += out[est]["width"]
     print(
         f"PMR verdict accuracy, {args.seeds} seeds per cell (right / wrong / inconclusive "
         "of all verdicts; bound = share the Cramér–Rao bound says is decidable)"
     )
     head = f"{'plant':<11}{'hours':>6} {'noise':<10}{'excitation':<11}{'estimator':<10}"
-    print(head + f"{'right':>8}{'wrong':>7}{'incon.':>8}{'bound':>8}{'right/bound':>13}")
+    print(
+        head + f"{'right':>8}{'wrong':>7}{'incon.':>8}{'bound':>8}{'right/bound':>13}"
+        f"{'width/bound':>13}"
+    )
     for key in sorted(cells, key=lambda k: (k[0], k[1], k[2], k[3], k[4] != "time")):
         plant, h, noisy, exc, est = key
-        r, w, u, d, _ = cells[key]
+        r, w, u, d, wid = cells[key]
         tot = r + w + u
         bound = f"{100 * d / tot:7.1f}%" if noisy else f"{'—':>8}"
         ratio = f"{r / d:12.2f}" if noisy and d else f"{'—':>12}"
+        wid = sorted(wid)
+        width = f"{wid[len(wid) // 2]:13.2f}" if wid else f"{'—':>13}"
         print(
             f"{plant:<11}{h:>6g} {'realistic' if noisy else 'none':<10}{exc:<11}{est:<10}"
-            f"{100 * r / tot:7.1f}%{w:>7d}{100 * u / tot:7.1f}%{bound}{ratio}"
+            f"{100 * r / tot:7.1f}%{w:>7d}{100 * u / tot:7.1f}%{bound}{ratio}{width}"
         )
     print(f"\nscenario none ({args.null_hours} h), realistic noise, {args.null_seeds} seeds:")
-    for (plant, est), (yes, n, no, can) in sorted(nulls.items()):
+    for (plant, est), (yes, n, no, can, no2, can2) in sorted(nulls.items()):
         share = f"{100 * no / can:.0f} % of {can}" if can else "none decidable"
+        share2 = f"{100 * no2 / can2:.0f} % of {can2}" if can2 else "none"
         print(
-            f"  {plant:<11}{est:<9} channels 'yes' {yes}/{n} = {100 * yes / n:.1f} %; "
-            f"'no' where the bound can decide it: {share}"
+            f"  {plant:<11}{est:<9} channels 'yes' {yes}/{n} = {100 * yes / n:.1f} %; 'no' "
+            f"where the bound can decide it: {share}; with a 2x margin: {share2}"
         )
     for plant in {k[0] for k in cells}:
         for h in sorted({k[1] for k in cells if k[0] == plant}):

@@ -439,7 +439,9 @@ def _estimate_time(prep: _Prepared, settings: PMRSettings) -> PMRResult:
                 y=[dy[s, i] for s in prep.segments],
                 skip=prep.skip,
             )
-            rf = td.fit_row(els, cols, data, ts, integ, z=tol.z, noise_model=settings.noise_model)
+            rf = td.fit_row(
+                els, cols, data, ts, integ, tol.z, settings.noise_model, tol.z_direction
+            )
             for c, j in enumerate(cols):
                 row_fits[j] = channel_verdicts(
                     els[c],
@@ -453,6 +455,7 @@ def _estimate_time(prep: _Prepared, settings: PMRSettings) -> PMRResult:
                     delay_ci=rf.delay_ci[c],
                     length=length,
                     n_points=rf.n_cost,
+                    delay_ci_direction=rf.delay_ci_direction[c],
                 )
             rows.append(_row_dict(model, i, rf))
             _whiteness(model, i, rf, cols, row_fits, notes)
@@ -480,29 +483,29 @@ def _estimate_time(prep: _Prepared, settings: PMRSettings) -> PMRResult:
     )
 
 
-#: Ljung–Box p-values below which a row's residuals are called not white (a warning), and
-#: below which its fit is too poor to judge on (verdicts withheld).
-WHITENESS_WARN, WHITENESS_WITHHOLD = 0.01, 1e-4
+#: Below this p-value of the residual tests (whiteness, correlation with past MVs) a row's
+#: fit does not explain its data and its verdicts are withheld.
+WHITENESS_WITHHOLD = 0.01
 
 
 def _whiteness(model, i: int, rf: td.RowFit, cols, row_fits, notes: list[str]) -> None:
-    """Warn on non-white residuals; withhold the row's verdicts when they are far from it."""
-    p = rf.ljung_box_p
+    """Withhold a row whose residuals are not white (Ljung–Box) or correlate with past
+    MVs: its model does not explain the data and its intervals cannot be trusted."""
     exact = rf.sigma <= 1e-6 * model.outputs[i].range  # noise-free data: below any sensor
-    if exact or not math.isfinite(p) or p >= WHITENESS_WARN:
+    if exact:
         return
-    what = (
-        f"row {model.outputs[i].name}: residuals are not white (Ljung–Box p = {p:.2g} with "
-        f"an AR({rf.ar.size - 1}) noise model)"
-    )
-    if p >= WHITENESS_WITHHOLD:
-        notes.append(what + ": intervals may be too narrow")
+    why = []
+    p, q = rf.ljung_box_p, rf.input_correlation_p
+    if math.isfinite(p) and p < WHITENESS_WITHHOLD:
+        why.append(f"residuals not white (Ljung–Box p = {p:.2g}, AR({rf.ar.size - 1}) noise)")
+    if math.isfinite(q) and q < WHITENESS_WITHHOLD:
+        why.append(f"residuals correlate with past MVs (p = {q:.2g})")
+    if not why:
         return
-    notes.append(what + ": the row's fit is not trusted and its verdicts are withheld")
+    reason = " and ".join(why) + ": the fit does not explain the data"
+    notes.append(f"row {model.outputs[i].name}: {reason}; its verdicts are withheld")
     for j in cols:
-        row_fits[j] = withhold(
-            row_fits[j], "residuals not white: the fit does not explain the data"
-        )
+        row_fits[j] = withhold(row_fits[j], reason)
 
 
 def _noise_gates(model, i: int, rf: td.RowFit, excited: bool, cols, row_fits, notes) -> None:
@@ -538,6 +541,7 @@ def _row_dict(model: ProcessModel, i: int, rf: td.RowFit) -> dict:
         "noise_model": f"AR({rf.ar.size - 1})",
         "ar": [float(a) for a in rf.ar],
         "ljung_box_p": _finite(rf.ljung_box_p),
+        "input_correlation_p": _finite(rf.input_correlation_p),
         "noise_model_sensitive": rf.noise_sensitive or None,
         "n_samples": rf.n_cost,
     }

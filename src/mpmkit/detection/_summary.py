@@ -97,8 +97,8 @@ def _needs(result, c: dict) -> list[str]:
         if need is None:
             continue
         more = need - have
-        if more <= 0:  # decided by length alone, held by a gate the data will pass soon
-            more = 0.1 * have
+        if more <= 0:  # held by a row gate (whiteness, noise model), not by the length
+            continue
         out.append(
             f"{c['output']}/{c['input']} {part}: inconclusive, about "
             f"{duration_text(more, unit)} more of this excitation would decide it "
@@ -148,15 +148,20 @@ def pmr_summary(result) -> Summary:
             )
         )
     t = result.settings.tolerances
+    pole_note = (
+        f" (plant pole α_p for integrating channels: 'none' while its effect over "
+        f"{t.horizon_samples} samples stays within the gain tolerance, α_p ≤ "
+        f"{limit:.3g} 1/{unit})"
+        if any(c["integrating"] for c in result.channels())
+        else ""
+    )
     notes = [
         f"Ratios are plant/model; intervals are {conf}. Gain: static-gain ratio K_p/K_m "
-        f"(integrator-gain ratio for integrating channels). Dynamics: τ_p/τ_m "
-        f"(plant pole α_p for integrating channels: 'none' while its effect over "
-        f"{t.horizon_samples} samples stays within the gain tolerance, α_p ≤ "
-        f"{limit:.3g} 1/{unit}).",
-        f"A direction needs the whole interval beyond the tolerance (gain ±{t.gain:.0%}, "
-        f"τ ±{t.time_constant:.0%}, delay ±{t.delay_samples:g} sample); 'none' needs it "
-        "within; otherwise 'inconclusive'.",
+        f"(integrator-gain ratio for integrating channels). Dynamics: τ_p/τ_m{pole_note}.",
+        f"A direction needs the whole {t.direction_confidence:.1%} interval beyond the "
+        f"tolerance (gain ±{t.gain:.0%}, τ ±{t.time_constant:.0%}, delay "
+        f"±{t.delay_samples:g} sample); 'none' needs the printed {conf} interval within; "
+        "otherwise 'inconclusive'.",
         _estimator_note(result),
     ]
     for c in result.channels():

@@ -25,6 +25,7 @@ interval: the cost has kinks at whole samples and a bound at θ_p = 0).
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, replace
 
@@ -70,11 +71,13 @@ class RowFit:
     dtheta: np.ndarray
     cov: np.ndarray
     delay_ci: tuple[tuple[float, float], ...]
+    delay_ci_direction: tuple[tuple[float, float], ...]
     sigma: float
     ar: np.ndarray
     ljung_box_p: float
     n_cost: int
     noise_sensitive: str = ""
+    input_correlation_p: float = math.nan
 
 
 def lstsq(X: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -235,6 +238,31 @@ def _ar_fit(v: list[np.ndarray], skip: int, max_order: int) -> np.ndarray:
     return best
 
 
+def input_correlation(model: RowModel, r: np.ndarray, lags: int = 25) -> float:
+    """p-value that the residual is uncorrelated with every MV of the row at lags 1…``lags``.
+
+    The residual of a right model is uncorrelated with past inputs even in closed loop (an
+    input at t − k depends on the noise up to t − k only); a correlation means the model
+    structure does not fit (Ljung, *System Identification*, §16.6). Each MV, prefiltered like
+    the residual, gives N Σ r_k² ~ χ²(lags); the smallest p-value is Bonferroni-corrected.
+    """
+    e = r - r.mean()
+    n = e.size
+    if n < 4 * lags:
+        return math.nan
+    se = math.sqrt(float(np.dot(e, e)))
+    p_min = 1.0
+    for j in model.cols:
+        u = model._filter([x[:, j] for x in model.data.u])
+        u = u - u.mean()
+        su = math.sqrt(float(np.dot(u, u)))
+        if su == 0 or se == 0:
+            continue
+        rk = np.array([np.dot(e[k:], u[:-k]) for k in range(1, lags + 1)]) / (se * su)
+        p_min = min(p_min, float(stats.chi2.sf(n * float(np.sum(rk**2)), lags)))
+    return min(1.0, p_min * len(model.cols))
+
+
 def ljung_box(e: np.ndarray, lags: int = 20, n_params: int = 0) -> float:
     """p-value of the Ljung–Box test that ``e`` is white (Ljung & Box, 1978)."""
     e = e - e.mean()
@@ -365,22 +393,23 @@ def _scan_delay(
 
 
 def _profile_delay(
-    model: RowModel, theta: np.ndarray, J: np.ndarray, c: int, sigma2: float, z: float
-) -> tuple[float, float]:
-    """Profile-likelihood interval of Δθ_c: {Δθ : min SSR − SSR_min ≤ z² σ²}.
+    model: RowModel, theta: np.ndarray, J: np.ndarray, c: int, sigma2: float, zs: tuple
+) -> list[tuple[float, float]]:
+    """Profile-likelihood intervals of Δθ_c: {Δθ : min SSR − SSR_min ≤ z² σ²}, one per z.
 
     Near the optimum the other parameters take Gauss–Newton steps from it and the cost is
     evaluated with the full nonlinear model; a scan over the whole delay range (whole
     samples, `_scan_delay`) adds every other region below the limit, so the interval of a
     channel whose cost has several minima spans them all. At the bound θ_p = 0 the interval
-    is closed by the bound.
+    is closed by the bound. Each level is searched for itself (the direction level too).
     """
     ts = model.ts
     k = 3 * c + 2
     others = [m for m in range(theta.size) if m != k]
     Jo = J[:, others]
     ssr0 = float(np.sum(model.residual_full(theta) ** 2))
-    limit = z * z * sigma2
+    limits = [z * z * sigma2 for z in zs]
+    top = max(limits)
     lower_bound = -model.el[c].theta
     upper_bound = model.el[c].theta + 40 * ts
     lo_s = [3 * m + 1 for m in range(len(model.cols)) if model.integrating[m]]
@@ -397,26 +426,33 @@ def _profile_delay(
             t[lo_s] = np.maximum(t[lo_s], 0.0)
         return best - ssr0
 
-    ends = []
+    walks = []
     for sign, bound in ((-1.0, lower_bound), (1.0, upper_bound)):
-        prev_d, prev_v = theta[k], 0.0
+        pts = [(theta[k], 0.0)]
         step = 0.05 * ts
-        end = bound
-        while True:
-            d = prev_d + sign * step
+        while pts[-1][1] <= top:
+            d = pts[-1][0] + sign * step
             if (d - bound) * sign >= 0:
-                v = profile(bound)
-                end = bound if v <= limit else _cross(prev_d, prev_v, bound, v, limit)
+                pts.append((bound, profile(bound)))
                 break
-            v = profile(d)
-            if v > limit:
-                end = _cross(prev_d, prev_v, d, v, limit)
-                break
-            prev_d, prev_v = d, v
+            pts.append((d, profile(d)))
             step = min(step * 1.5, ts)
-        ends.append(end)
+        walks.append(pts)
     grid = _whole_samples(lower_bound, upper_bound, ts)
     scan = _scan_delay(model, theta, J, c, grid)
+    return [_interval_at(walks, grid, scan, lim, (lower_bound, upper_bound)) for lim in limits]
+
+
+def _interval_at(walks, grid, scan, limit: float, bounds) -> tuple[float, float]:
+    """The interval at one limit from the two walks out of the optimum and the scan."""
+    ends = []
+    for pts, bound in zip(walks, bounds, strict=True):
+        end = bound
+        for (d0, v0), (d1, v1) in itertools.pairwise(pts):
+            if v1 > limit:
+                end = _cross(d0, v0, d1, v1, limit)
+                break
+        ends.append(end)
     for n in np.flatnonzero(scan <= limit):
         # a region below the limit outside the local interval: reach out to its crossing
         if grid[n] < ends[0]:
@@ -449,6 +485,7 @@ def fit_row(
     integrating: list[bool],
     z: float = 1.96,
     noise_model: bool = True,
+    z_direction: float | None = None,
 ) -> RowFit:
     """Fit every channel of one row (the prediction-error fit of the module docstring).
 
@@ -467,9 +504,12 @@ def fit_row(
         rather than as log α_p.
     z : float
         Normal quantile of the intervals (1.96 for 95 %).
+    z_direction : float, optional
+        Normal quantile of the delay interval a direction must clear (default ``z``).
     noise_model : bool
         Fit an autoregressive noise model (True) or take the noise as white.
     """
+    z_direction = z if z_direction is None else z_direction
     eta = np.ravel(
         [
             [0.0 if ig else math.log(e.alpha), 0.0]
@@ -480,9 +520,9 @@ def fit_row(
     eta0 = eta
     eta = _best_start(white, eta)
     if not noise_model:
-        return _row_fit(white, eta, z)
+        return _row_fit(white, eta, z, z_direction)
     ranked = _noise_model(white, eta, eta0, data)
-    fit = _row_fit(*ranked[0], z)
+    fit = _row_fit(*ranked[0], z, z_direction)
     return replace(fit, noise_sensitive=_sensitivity(ranked, fit))
 
 
@@ -535,13 +575,21 @@ def _sensitivity(ranked: list, fit: RowFit) -> str:
         beta, _ = model.project(eta)
         for c in range(len(fit.cols)):
             sd_rho, sd_d = np.sqrt(np.diag(fit.cov[c]))[[0, 2]]
-            moved = abs(beta[c] - fit.rho[c]) > SENSITIVITY_SD * sd_rho
+            floor = 1e-3 * abs(fit.rho[c])  # far below any tolerance: rounding on clean data
+            moved = abs(beta[c] - fit.rho[c]) > max(SENSITIVITY_SD * sd_rho, floor)
             moved |= abs(eta[2 * c + 1] - fit.dtheta[c]) > max(SENSITIVITY_SD * sd_d, model.ts)
+            if not model.integrating[c] and fit.alpha[c] > 0:
+                # the pole on a log scale: log α_p has standard error sd(α_p)/α_p
+                sd_log = math.sqrt(max(fit.cov[c][1, 1], 0.0)) / fit.alpha[c]
+                shift = abs(eta[2 * c] - math.log(fit.alpha[c]))
+                moved |= shift > max(SENSITIVITY_SD * sd_log, 1e-3)
             if moved:
                 return (
-                    f"the fit depends on the noise model: with AR order {model.ar.size - 1} "
-                    f"(almost as likely by BIC) channel {c + 1} of the row gives "
-                    f"ρ = {beta[c]:.3g} against {fit.rho[c]:.3g}"
+                    f"the fit depends on the noise model: with an AR({model.ar.size - 1}) noise "
+                    f"model (almost as likely by BIC) the gain ratio of MV column "
+                    f"{fit.cols[c] + 1} is {beta[c]:.3g} against {fit.rho[c]:.3g}, "
+                    f"its delay change {eta[2 * c + 1] / model.ts:+.2f} against "
+                    f"{fit.dtheta[c] / model.ts:+.2f} samples"
                 )
     return ""
 
@@ -566,7 +614,7 @@ def _bic(model: RowModel, eta: np.ndarray) -> float:
     return math.log(max(float(np.sum(r**2)) / n, 1e-300)) + (model.ar.size - 1) * math.log(n) / n
 
 
-def _row_fit(model: RowModel, eta: np.ndarray, z: float) -> RowFit:
+def _row_fit(model: RowModel, eta: np.ndarray, z: float, z_direction: float) -> RowFit:
     """Covariance from the Gauss–Newton curvature, delay intervals from the profile."""
     beta, r = model.project(eta)
     nc = len(model.cols)
@@ -587,17 +635,20 @@ def _row_fit(model: RowModel, eta: np.ndarray, z: float) -> RowFit:
             D = np.diag([1.0, alpha[c], 1.0])
             blk = D @ blk @ D
         cov[c] = blk
+    profiles = [_profile_delay(model, theta, J, c, sigma2, (z, z_direction)) for c in range(nc)]
     return RowFit(
         cols=tuple(model.cols),
         rho=theta[0 : 3 * nc : 3].copy(),
         alpha=alpha,
         dtheta=theta[2 : 3 * nc : 3].copy(),
         cov=cov,
-        delay_ci=tuple(_profile_delay(model, theta, J, c, sigma2, z) for c in range(nc)),
+        delay_ci=tuple(p[0] for p in profiles),
+        delay_ci_direction=tuple(p[1] for p in profiles),
         sigma=math.sqrt(sigma2),
         ar=model.ar,
         ljung_box_p=ljung_box(r, n_params=model.ar.size - 1),
         n_cost=int(r.size),
+        input_correlation_p=input_correlation(model, r),
     )
 
 

@@ -168,11 +168,15 @@ def strict_interval(
 
 
 def gain_verdict(g: float, lo: float, hi: float, tol: Tolerances) -> str:
-    """Static-gain ratio: ``inverted`` when the whole strict interval is negative."""
+    """Static-gain ratio: ``inverted`` when the whole strict interval is negative; no
+    ``lower`` while the strict interval reaches zero (the sign is then not established)."""
     strict = strict_interval(g, (lo, hi), tol)
     if math.isfinite(strict[1]) and strict[1] < 0:
         return "inverted"
-    return interval_verdict(lo, hi, 1.0, tol.gain, "higher", "lower", strict)
+    verdict = interval_verdict(lo, hi, 1.0, tol.gain, "higher", "lower", strict)
+    if verdict == "lower" and strict[0] <= 0:
+        return "inconclusive"
+    return verdict
 
 
 def time_constant_verdict(t: float, lo: float, hi: float, tol: Tolerances) -> str:
@@ -185,11 +189,19 @@ def time_constant_verdict(t: float, lo: float, hi: float, tol: Tolerances) -> st
 
 
 def delay_verdict(
-    d: float, lo: float, hi: float, ts: float, tol: Tolerances, bound: float = -math.inf
+    d: float,
+    lo: float,
+    hi: float,
+    ts: float,
+    tol: Tolerances,
+    bound: float = -math.inf,
+    strict: tuple[float, float] | None = None,
 ) -> str:
     """θ_p − θ_m in the model's time unit against ± ``delay_samples`` samples; ``bound``
-    is the lowest possible value (θ_p ≥ 0)."""
-    strict = strict_interval(d, (lo, hi), tol, (bound, math.inf))
+    is the lowest possible value (θ_p ≥ 0); ``strict`` the interval at the direction level
+    (a profile-likelihood one; default [lo, hi] widened by `strict_interval`)."""
+    if strict is None:
+        strict = strict_interval(d, (lo, hi), tol, (bound, math.inf))
     return interval_verdict(lo, hi, 0.0, tol.delay_samples * ts, "longer", "shorter", strict)
 
 
@@ -232,7 +244,11 @@ def mismatch_of(*verdicts: str) -> str:
 
 
 def time_to_decide(
-    estimate: float, ci: tuple[float, float], edges: tuple[float, ...], length: float
+    estimate: float,
+    ci: tuple[float, float],
+    edges: tuple[float, ...],
+    length: float,
+    direction_factor: float = 1.0,
 ) -> float:
     """Record length at which an interval like this one would clear the tolerance.
 
@@ -250,6 +266,9 @@ def time_to_decide(
         The tolerance edges (for example 0.95 and 1.05 of a ratio).
     length : float
         The length of the record that gave ``ci`` (model time unit).
+    direction_factor : float
+        z_direction / z: a direction must clear the tolerance at the direction level, so
+        the half-width facing the edge counts this many times.
 
     Returns
     -------
@@ -269,7 +288,7 @@ def time_to_decide(
     if lower <= estimate <= upper:
         f = max(factor(lower), factor(upper)) if len(edges) > 1 else factor(upper)
     else:
-        f = factor(lower if estimate < lower else upper)
+        f = factor(lower if estimate < lower else upper) * direction_factor**2
     return length * f if math.isfinite(f) else math.nan
 
 
@@ -323,7 +342,12 @@ def withhold(fit: ChannelFit, reason: str) -> ChannelFit:
 
 
 def _needed(
-    v: Verdict, edges: tuple[float, ...], length: float, rel_se: float = 0.0, gate: float = 1.0
+    v: Verdict,
+    edges: tuple[float, ...],
+    length: float,
+    rel_se: float = 0.0,
+    gate: float = 1.0,
+    direction_factor: float = 1.0,
 ) -> Verdict:
     """Attach the record length that would decide an ``inconclusive`` verdict.
 
@@ -332,7 +356,7 @@ def _needed(
     """
     if v.verdict != "inconclusive":
         return v
-    need = time_to_decide(v.estimate, v.ci, edges, length)
+    need = time_to_decide(v.estimate, v.ci, edges, length, direction_factor)
     if rel_se > gate and math.isfinite(need):
         need = max(need, length * (rel_se / gate) ** 2)
     return replace(v, record_needed=need)
@@ -354,16 +378,18 @@ def _gain(element, rho, alpha_p, cov, sd, tol: Tolerances, integrating: bool, le
     g_rel = g_sd / abs(g) if g != 0 else math.inf
     if not g_rel <= tol.max_relative_error:
         gain = gain.held()
-    return _needed(gain, (1 - tol.gain, 1 + tol.gain), length, g_rel, tol.max_relative_error)
+    k = tol.z_direction / tol.z
+    edges = (1 - tol.gain, 1 + tol.gain)
+    return _needed(gain, edges, length, g_rel, tol.max_relative_error, k)
 
 
 def _dynamics(element, alpha_p, sd, ts, tol: Tolerances, integrating: bool, length: float):
     """τ_p/τ_m = α/α_p on a log-normal interval, or the plant pole of an integrator."""
-    z = tol.z
+    z, k = tol.z, tol.z_direction / tol.z
     if integrating:
         a_ci = (max(alpha_p - z * sd[1], 0.0), alpha_p + z * sd[1])
         dynamics = Verdict(pole_verdict(alpha_p, *a_ci, ts, tol), alpha_p, a_ci)
-        return _needed(dynamics, (0.0, pole_limit(ts, tol)), length)
+        return _needed(dynamics, (0.0, pole_limit(ts, tol)), length, 0.0, 1.0, k)
     t_ratio = element.alpha / alpha_p if alpha_p > 0 else math.inf
     r = sd[1] / alpha_p if alpha_p > 0 else math.inf
     t_ci = (t_ratio * math.exp(-z * r), t_ratio * math.exp(z * r)) if r < 50 else (0, math.inf)
@@ -371,7 +397,7 @@ def _dynamics(element, alpha_p, sd, ts, tol: Tolerances, integrating: bool, leng
     if not r <= tol.max_relative_error:
         dynamics = dynamics.held()
     edges = (1 - tol.time_constant, 1 + tol.time_constant)
-    return _needed(dynamics, edges, length, r, tol.max_relative_error)
+    return _needed(dynamics, edges, length, r, tol.max_relative_error, k)
 
 
 def channel_verdicts(
@@ -387,6 +413,7 @@ def channel_verdicts(
     length: float = math.nan,
     chi2_dof: float = math.nan,
     n_points: int = 0,
+    delay_ci_direction: tuple[float, float] | None = None,
 ) -> ChannelFit:
     """Table 2 verdicts of one channel from its fitted (ρ, α_p, Δθ) and their covariance.
 
@@ -409,6 +436,9 @@ def channel_verdicts(
         Judge the gain as an integrator-gain ratio and the pole by `pole_verdict`.
     delay_ci : (float, float), optional
         An interval of Δθ (a profile-likelihood one); default the Wald interval.
+    delay_ci_direction : (float, float), optional
+        The interval of Δθ at ``tol.direction_confidence`` a direction must clear; default
+        ``delay_ci`` widened by `strict_interval`.
     length : float
         Record length (model time unit), for the time each undecided verdict needs.
     """
@@ -418,9 +448,12 @@ def channel_verdicts(
     z = tol.z
     d_ci = delay_ci if delay_ci is not None else (dtheta - z * sd[2], dtheta + z * sd[2])
     delay = Verdict(
-        delay_verdict(dtheta, *d_ci, ts, tol, bound=-element.theta), dtheta, tuple(d_ci)
+        delay_verdict(dtheta, *d_ci, ts, tol, -element.theta, delay_ci_direction),
+        dtheta,
+        tuple(d_ci),
     )
-    delay = _needed(delay, (-tol.delay_samples * ts, tol.delay_samples * ts), length)
+    edges = (-tol.delay_samples * ts, tol.delay_samples * ts)
+    delay = _needed(delay, edges, length, 0.0, 1.0, tol.z_direction / tol.z)
     return ChannelFit(
         integrating=integrating,
         rho=float(rho),

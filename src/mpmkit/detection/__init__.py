@@ -28,7 +28,16 @@ from mpmkit.detection._spectral import (
     regression_frf,
 )
 from mpmkit.detection._summary import Summary, comparison_summary
-from mpmkit.detection._verdicts import ChannelFit, Tolerances, Verdict, pole_limit
+from mpmkit.detection._verdicts import (
+    ChannelFit,
+    Tolerances,
+    Verdict,
+    delay_verdict,
+    gain_verdict,
+    mismatch_of,
+    pole_limit,
+    time_constant_verdict,
+)
 
 __all__ = [
     "ESTIMATE_KEYS",
@@ -51,8 +60,11 @@ __all__ = [
     "corrected_model_toml",
     "cramer_rao_bound",
     "cross_spectral_matrix",
+    "delay_verdict",
     "estimate_pmr",
     "fit_channel",
+    "gain_verdict",
+    "mismatch_of",
     "multiple_coherence",
     "partial_coherence",
     "partial_correlation",
@@ -61,4 +73,5 @@ __all__ = [
     "plot_pmr",
     "pole_limit",
     "regression_frf",
+    "time_constant_verdict",
 ]

@@ -169,35 +169,47 @@ class Scenario:
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.where(mod != 0, plant / np.where(mod != 0, mod, 1), np.nan)
 
-    def visible_truth(self, model: ProcessModel) -> dict[tuple[str, str], dict]:
+    def visible_truth(
+        self, model: ProcessModel, integrating_below: float = 1e-3
+    ) -> dict[tuple[str, str], dict]:
         """What data can show per channel, plant relative to model (SPEC §3 table).
 
-        ``gain``: direction of the static-gain ratio (integrator gain for channels whose
-        model pole is below 1e-3 per time unit); ``dynamics``: of the time-constant ratio,
-        None where an integrating channel's pole moves (no finite record can see it);
-        ``delay``: of θ_p − θ_m; ``mismatch``: ``yes`` when any is a direction.
+        The words come from the diagnosis's own Table 2 rules (`mpmkit.detection`'s
+        `gain_verdict`, `time_constant_verdict`, `delay_verdict`, `mismatch_of`) applied to
+        the exact change with no tolerance: any change is a direction. ``gain``: of the
+        static-gain ratio (the integrator gain for channels whose model pole is below
+        ``integrating_below`` per time unit); ``dynamics``: of the time-constant ratio, None
+        where an integrating channel's pole moves (no finite record can see it); ``delay``:
+        of θ_p − θ_m.
         """
+        from mpmkit.detection import (
+            Tolerances,
+            delay_verdict,
+            gain_verdict,
+            mismatch_of,
+            time_constant_verdict,
+        )
+
+        exact = Tolerances(gain=1e-12, time_constant=1e-12, delay_samples=1e-12)
+        ts = model.sample_time
         plant = self.plant(model)
         out: dict[tuple[str, str], dict] = {}
         for i, j, e in model.G:
             if e is None:
                 continue
             p = plant.G[i, j]
-            integrating = e.alpha < 1e-3
+            integrating = e.alpha < integrating_below
             g = p.k / e.k if integrating else p.static_gain / e.static_gain
-            gain = "none" if abs(g - 1) < 1e-12 else ("higher" if g > 1 else "lower")
-            if g < 0:
-                gain = "inverted"
+            gain = gain_verdict(g, g, g, exact)
             if integrating:
                 dyn = None if p.alpha != e.alpha else "none"
             else:
                 t = e.alpha / p.alpha
-                dyn = "none" if abs(t - 1) < 1e-12 else ("slower" if t > 1 else "faster")
+                dyn = time_constant_verdict(t, t, t, exact)
             d = p.theta - e.theta
-            delay = "none" if abs(d) < 1e-12 else ("longer" if d > 0 else "shorter")
-            mism = "yes" if any(v not in (None, "none") for v in (gain, dyn, delay)) else "no"
+            delay = delay_verdict(d, d, d, ts, exact)
             out[(model.outputs[i].name, model.inputs[j].name)] = {
-                "mismatch": mism,
+                "mismatch": mismatch_of(gain, dyn or "none", delay),
                 "gain": gain,
                 "dynamics": dyn,
                 "delay": delay,

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal, get_args
 
 import numpy as np
@@ -377,6 +377,17 @@ def _still_fits(prep: _Prepared, i: int, fits: list[ChannelFit | None]) -> None:
             fits[j] = inconclusive_fit(False, "MV never moves")
 
 
+def _with_horizon(settings: PMRSettings, record: Record) -> PMRSettings:
+    """The pole tolerance over the MPC's own prediction horizon when the record names it
+    (the simulator records its tuning) and the settings keep the default."""
+    horizon = (record.meta.get("tuning") or {}).get("horizon")
+    tol = settings.tolerances
+    default = Tolerances().horizon_samples
+    if isinstance(horizon, int) and horizon >= 1 and tol.horizon_samples == default:
+        return replace(settings, tolerances=replace(tol, horizon_samples=horizon))
+    return settings
+
+
 def estimate_pmr(record: Record, settings: PMRSettings | None = None) -> PMRResult:
     """Estimate Π̂_ij(ω) for every channel from closed-loop data and diagnose each channel.
 
@@ -394,7 +405,7 @@ def estimate_pmr(record: Record, settings: PMRSettings | None = None) -> PMRResu
         Ratios with standard errors, the band each row is judged on, and for each channel
         the fitted (K_p/K_m, τ_p/τ_m, θ_p − θ_m) with Table 2 verdicts.
     """
-    settings = settings or PMRSettings()
+    settings = _with_horizon(settings or PMRSettings(), record)
     prep = _prepare(record, settings)
     if settings.spectral:
         result = _estimate_spectral(prep, settings)

@@ -55,7 +55,11 @@ class Summary:
 
 
 def _num(v: float | None, fmt: str = ".3f") -> str:
-    return "—" if v is None or not math.isfinite(v) else format(v, fmt)
+    if v is None or not math.isfinite(v):
+        return "—"
+    text = format(v, fmt)
+    # no "-0.00": a value that rounds to zero prints without a sign
+    return text[1:] if text.startswith("-") and not text.strip("-0.") else text
 
 
 def _cell(d: dict, key: str, scale: float = 1.0, fmt: str = ".3f") -> str:
@@ -114,8 +118,10 @@ def _estimator_note(result) -> str:
             f"Estimator time: prediction-error fit of each CV row on the recorded MVs, "
             f"{result.n_samples} samples; noise models {models}."
         )
+    kinds = {"setpoint": "set-point instrumented", "direct": "direct, eq. 17"}
+    kind = ", ".join(kinds.get(k, k) for k in result.estimator.split("+"))
     return (
-        f"Estimator {result.estimator}, {result.n_samples} samples, Welch segments of "
+        f"Estimator spectral ({kind}): {result.n_samples} samples, Welch segments of "
         f"{result.nperseg} samples, {result.n_averages} averages."
     )
 

@@ -24,6 +24,7 @@ Statistics (each checked by the coverage benchmark):
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 from scipy import ndimage, optimize
@@ -35,6 +36,7 @@ from mpmkit.detection._verdicts import (
     Verdict,
     channel_verdicts,
     inconclusive_fit,
+    mismatch_of,
 )
 from mpmkit.models import Element
 
@@ -267,7 +269,7 @@ def fit_channel(
     span_a = (0.0, 3 * max(alpha_p, w_low)) if integrating else (alpha_p / 20, alpha_p * 20)
     fit = (float(np.sum(sol.fun**2)), alpha_p, sol.x[2], span_a)
     lo_s, hi_s = _widen_by_scan(ratio, element, pi_hat, wts, ts, fit, (lo_s, hi_s), limit)
-    return channel_verdicts(
+    fit = channel_verdicts(
         element,
         rho,
         alpha_p,
@@ -280,4 +282,26 @@ def fit_channel(
         length=length,
         chi2_dof=chi2,
         n_points=int(omega.size),
+    )
+    return _hold_unsupported_delay(fit, element, tol)
+
+
+def _hold_unsupported_delay(fit: ChannelFit, element: Element, tol) -> ChannelFit:
+    """The spectral delay is read off the phase of Π̂: its direction is withheld when the
+    gain ratio is not known to within the gate (a weak channel's phase is mostly noise and
+    bias: two of 120 noisy spectral runs named a wrong delay so), or
+    when the fit ran into the bound θ_p = 0 (the fit, not the data, set it there)."""
+    at_bound = element.theta > 0 and fit.dtheta <= -element.theta + 1e-6 * element.theta
+    lo, hi = fit.gain.ci
+    g_sd = (hi - lo) / (2 * tol.z) if math.isfinite(hi - lo) else math.inf
+    weak = not g_sd <= tol.max_relative_error * abs(fit.gain.estimate)
+    if fit.delay.verdict in ("none", "inconclusive") or not (at_bound or weak):
+        return fit
+    why = "delay at the bound θ_p = 0" if at_bound else "ratio too weakly estimated"
+    delay = fit.delay.held()
+    return replace(
+        fit,
+        delay=delay,
+        mismatch=mismatch_of(fit.gain.verdict, fit.dynamics.verdict, delay.verdict),
+        reason="; ".join(r for r in (fit.reason, f"delay direction withheld: {why}") if r),
     )

@@ -20,7 +20,7 @@ import numpy as np
 
 from mpmkit.data import Record
 from mpmkit.detection import _time_domain as td
-from mpmkit.detection._verdicts import Tolerances, pole_limit
+from mpmkit.detection._verdicts import Tolerances, pole_limit, static_gain_ratio
 from mpmkit.errors import SettingsError
 from mpmkit.models import ProcessModel
 
@@ -117,9 +117,7 @@ def _channel(out_name, in_name, e, p, cov, integrating, ts, tol) -> ChannelBound
         z = tol.z_direction if p.alpha > limit else tol.z
         dyn_ok = bool(z * dyn_sd < abs(limit - p.alpha))
     else:
-        g = rho * e.alpha / p.alpha
-        var_log = cov[0, 0] / rho**2 + cov[1, 1] / p.alpha**2 - 2 * cov[0, 1] / (rho * p.alpha)
-        g_sd = abs(g) * math.sqrt(max(var_log, 0.0))
+        g, g_sd = static_gain_ratio(e.alpha, rho, p.alpha, cov)
         dyn = e.alpha / p.alpha
         dyn_sd = dyn * sd[1] / p.alpha
         dyn_ok = _decidable(dyn, dyn_sd, 1.0, tol.time_constant, tol)

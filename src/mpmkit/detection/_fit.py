@@ -29,7 +29,7 @@ from dataclasses import replace
 import numpy as np
 from scipy import ndimage, optimize
 
-from mpmkit.detection._time_domain import inverse_curvature
+from mpmkit.detection._time_domain import crossing, inverse_curvature
 from mpmkit.detection._verdicts import (
     ChannelFit,
     Tolerances,
@@ -139,11 +139,11 @@ def _profile_interval(resid, x_opt, lower, k: int, limit: float, span: float, st
             v_at = prev + sign * step
             if (v_at - bound) * sign >= 0:
                 val, _ = profile(bound, start)
-                end = bound if val <= limit else _cross(prev, prev_v, bound, val, limit)
+                end = bound if val <= limit else crossing(prev, prev_v, bound, val, limit)
                 break
             val, start = profile(v_at, start)
             if val > limit:
-                end = _cross(prev, prev_v, v_at, val, limit)
+                end = crossing(prev, prev_v, v_at, val, limit)
                 break
             prev, prev_v, step = v_at, val, step * 1.5
         ends.append(end)
@@ -179,15 +179,11 @@ def _widen_by_scan(ratio, element, pi_hat, wts, ts, fit, interval, limit):
     lo, hi = interval
     for n in np.flatnonzero(vals <= limit):
         if grid[n] < lo:
-            lo = grid[0] if n == 0 else _cross(grid[n], vals[n], grid[n - 1], vals[n - 1], limit)
+            lo = grid[0] if n == 0 else crossing(grid[n], vals[n], grid[n - 1], vals[n - 1], limit)
         elif grid[n] > hi:
             last = n == grid.size - 1
-            hi = grid[-1] if last else _cross(grid[n], vals[n], grid[n + 1], vals[n + 1], limit)
+            hi = grid[-1] if last else crossing(grid[n], vals[n], grid[n + 1], vals[n + 1], limit)
     return lo, hi
-
-
-def _cross(d0: float, v0: float, d1: float, v1: float, limit: float) -> float:
-    return d1 if v1 == v0 else d0 + (limit - v0) * (d1 - d0) / (v1 - v0)
 
 
 def _least_squares(resid, starts, element, scale_a, ts, integrating, lower):

@@ -52,10 +52,6 @@ class RowData:
     y: list[np.ndarray]
     skip: int
 
-    @property
-    def n_cost(self) -> int:
-        return sum(max(len(y) - self.skip, 0) for y in self.y)
-
 
 @dataclass(frozen=True)
 class RowFit:
@@ -124,13 +120,7 @@ def inverse_curvature(J: np.ndarray, rcond: float = 1e-12) -> np.ndarray:
 
 def response(k: float, alpha: float, theta: float, ts: float, u: np.ndarray) -> np.ndarray:
     """Output of k e^{−θs}/(s+α) for a held input ``u`` from rest (exact ZOH)."""
-    d = Element(k, max(alpha, 0.0), max(theta, 0.0)).discretize(ts)
-    x = signal.lfilter([d.b0, d.b1], [1.0, -d.a], u)
-    out = np.zeros_like(x)
-    shift = d.d + 1  # y_n = x_n: one sample of transport through the state
-    if shift < x.size:
-        out[shift:] = x[: x.size - shift]
-    return out
+    return Element(k, max(alpha, 0.0), max(theta, 0.0)).discretize(ts).filter(u)
 
 
 class RowModel:
@@ -450,19 +440,19 @@ def _interval_at(walks, grid, scan, limit: float, bounds) -> tuple[float, float]
         end = bound
         for (d0, v0), (d1, v1) in itertools.pairwise(pts):
             if v1 > limit:
-                end = _cross(d0, v0, d1, v1, limit)
+                end = crossing(d0, v0, d1, v1, limit)
                 break
         ends.append(end)
     for n in np.flatnonzero(scan <= limit):
         # a region below the limit outside the local interval: reach out to its crossing
         if grid[n] < ends[0]:
             ends[0] = (
-                grid[0] if n == 0 else _cross(grid[n], scan[n], grid[n - 1], scan[n - 1], limit)
+                grid[0] if n == 0 else crossing(grid[n], scan[n], grid[n - 1], scan[n - 1], limit)
             )
         elif grid[n] > ends[1]:
             last = n == grid.size - 1
             ends[1] = (
-                grid[-1] if last else _cross(grid[n], scan[n], grid[n + 1], scan[n + 1], limit)
+                grid[-1] if last else crossing(grid[n], scan[n], grid[n + 1], scan[n + 1], limit)
             )
     return ends[0], ends[1]
 
@@ -471,7 +461,8 @@ def _whole_samples(lo: float, hi: float, ts: float) -> np.ndarray:
     return np.concatenate([[lo], np.arange(math.ceil(lo / ts), math.floor(hi / ts) + 1) * ts])
 
 
-def _cross(d0: float, v0: float, d1: float, v1: float, limit: float) -> float:
+def crossing(d0: float, v0: float, d1: float, v1: float, limit: float) -> float:
+    """Where the straight line through (d0, v0) and (d1, v1) reaches ``limit``."""
     if v1 == v0:
         return d1
     return d0 + (limit - v0) * (d1 - d0) / (v1 - v0)

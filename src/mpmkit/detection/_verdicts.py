@@ -75,20 +75,28 @@ class Tolerances:
     max_relative_error: float = 0.2
 
     def __post_init__(self) -> None:
-        from mpmkit.errors import DataError
+        from mpmkit.errors import SettingsError
 
         for name in ("gain", "time_constant", "delay_samples", "pole", "max_relative_error"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise DataError(f"tolerance {name}={v!r} must be a finite number > 0")
+                raise SettingsError(
+                    f"tolerance {name}={v!r} must be a finite number > 0", parameter=name
+                )
         if not (0.5 <= self.confidence < 1):
-            raise DataError(f"confidence={self.confidence!r} must be in [0.5, 1)")
+            raise SettingsError(
+                f"confidence={self.confidence!r} must be in [0.5, 1)", parameter="confidence"
+            )
         if not (self.confidence <= self.direction_confidence < 1):
-            raise DataError(
-                f"direction_confidence={self.direction_confidence!r} must be in [confidence, 1)"
+            raise SettingsError(
+                f"direction_confidence={self.direction_confidence!r} must be in [confidence, 1)",
+                parameter="direction_confidence",
             )
         if not (isinstance(self.horizon_samples, int) and self.horizon_samples >= 1):
-            raise DataError(f"horizon_samples={self.horizon_samples!r} must be an integer >= 1")
+            raise SettingsError(
+                f"horizon_samples={self.horizon_samples!r} must be an integer >= 1",
+                parameter="horizon_samples",
+            )
 
     @property
     def z(self) -> float:
@@ -362,17 +370,25 @@ def _needed(
     return replace(v, record_needed=need)
 
 
+def static_gain_ratio(
+    alpha_m: float, rho: float, alpha_p: float, cov: np.ndarray
+) -> tuple[float, float]:
+    """K_p/K_m = ρ α_m/α_p and its standard error by the delta method on
+    log|K_p/K_m| = log|ρ| + log α_m − log α_p (``cov`` of (ρ, α_p, …))."""
+    if rho == 0 or alpha_p <= 0:
+        return math.inf, math.inf
+    g = rho * alpha_m / alpha_p
+    var_log = cov[0, 0] / rho**2 + cov[1, 1] / alpha_p**2 - 2 * cov[0, 1] / (rho * alpha_p)
+    return g, abs(g) * math.sqrt(max(var_log, 0.0))
+
+
 def _gain(element, rho, alpha_p, cov, sd, tol: Tolerances, integrating: bool, length: float):
     """K_p/K_m = ρ α/α_p (the integrator-gain ratio ρ when integrating), delta method."""
-    z, a_m = tol.z, element.alpha
+    z = tol.z
     if integrating:
         g, g_sd = rho, sd[0]
-    elif rho != 0 and alpha_p > 0:
-        g = rho * a_m / alpha_p
-        var_log = cov[0, 0] / rho**2 + cov[1, 1] / alpha_p**2 - 2 * cov[0, 1] / (rho * alpha_p)
-        g_sd = abs(g) * math.sqrt(max(var_log, 0.0))
     else:
-        g, g_sd = math.inf, math.inf
+        g, g_sd = static_gain_ratio(element.alpha, rho, alpha_p, cov)
     g_ci = (g - z * g_sd, g + z * g_sd)
     gain = Verdict(gain_verdict(g, *g_ci, tol), g, g_ci)
     g_rel = g_sd / abs(g) if g != 0 else math.inf

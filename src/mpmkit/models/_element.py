@@ -166,6 +166,19 @@ class DiscreteElement:
         z = np.exp(1j * np.asarray(omega, dtype=float) * self.ts)
         return (self.b0 + self.b1 / z) * z ** (-float(self.d)) / (z - self.a)
 
+    def filter(self, u: np.ndarray) -> np.ndarray:
+        """Output for an input sequence ``u`` from rest: the exact discrete filter
+        ``z^{-d-1}(b0 + b1 z^{-1}) / (1 − a z^{-1})`` (vectorised; equals `simulate`)."""
+        from scipy import signal  # imported here: it is slow to import
+
+        u = np.asarray(u, dtype=float)
+        x = signal.lfilter([self.b0, self.b1], [1.0, -self.a], u)
+        out = np.zeros_like(x)
+        shift = self.d + 1  # y_n = x_n: one sample of transport through the state
+        if shift < x.size:
+            out[shift:] = x[: x.size - shift]
+        return out
+
     def simulate(self, u: np.ndarray) -> np.ndarray:
         """Output for an input sequence ``u`` from rest (reference loop, used in tests)."""
         u = np.asarray(u, dtype=float)

@@ -162,8 +162,6 @@ class TransferMatrix:
         Returns an array (n_out, n_in, n_samples); zero where no element. Each element is
         run as the exact discrete filter ``z^{-d-1}(b0 + b1 z^{-1}) / (1 − a z^{-1})``.
         """
-        from scipy import signal  # imported here: it is slow to import and only needed here
-
         u = np.asarray(u, dtype=float)
         n_out, n_in = self.shape
         if u.ndim != 2 or u.shape[1] != n_in:
@@ -172,8 +170,5 @@ class TransferMatrix:
         for i, row in enumerate(self.discretize(ts)):
             for j, d in enumerate(row):
                 if d is not None:
-                    num = np.zeros(d.d + 3)
-                    num[d.d + 1] = d.b0
-                    num[d.d + 2] = d.b1
-                    out[i, j] = signal.lfilter(num, [1.0, -d.a], u[:, j])
+                    out[i, j] = d.filter(u[:, j])
         return out

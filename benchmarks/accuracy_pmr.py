@@ -27,6 +27,7 @@ from mpmkit.detection import (
     PMRSettings,
     Tolerances,
     cramer_rao_bound,
+    decidable_verdicts,
     estimate_pmr,
     pole_limit,
 )
@@ -68,18 +69,6 @@ def score(channels: list[dict], truth: dict) -> tuple[int, int, int]:
             else:
                 wrong += 1
     return right, wrong, undecided
-
-
-def decidable(bounds, truth: dict) -> int:
-    """Verdicts the bound says any estimator could decide (invisible changes count)."""
-    n = 0
-    for b in bounds:
-        t = truth[(b.output, b.input)]
-        ok = {p: (t[p] is None) or b.decidable[p] for p in PARTS}
-        n += sum(ok.values())
-        directional = [p for p in PARTS if t[p] not in (None, "none")]
-        n += any(ok[p] for p in directional) if directional else all(ok.values())
-    return n
 
 
 def null_counts(channels, bounds, ts: float) -> tuple[int, ...]:
@@ -136,7 +125,7 @@ def run(job: tuple) -> tuple:
     scenario = load_scenario(scen)
     truth = scenario.visible_truth(model)
     bounds = cramer_rao_bound(rec, scenario.plant(model), noise) if noisy else []
-    out = {"decidable": decidable(bounds, truth) if noisy else None}
+    out = {"decidable": decidable_verdicts(bounds, truth) if noisy else None}
     for est in ESTIMATORS:
         t0 = time.perf_counter()
         with warnings.catch_warnings():

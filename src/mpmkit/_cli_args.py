@@ -35,8 +35,8 @@ def _add_simulate(sub) -> None:
     sim.add_argument(
         "--excitation",
         default="dither",
-        choices=["dither", "step", "prbs"],
-        help="set-point profile (default: dither)",
+        help="set-point profile: dither, step, prbs, or an excitation file: a .toml recipe "
+        "(mpmkit design --out) or a .csv of set-point offsets (default: dither)",
     )
     length = sim.add_mutually_exclusive_group()
     length.add_argument(
@@ -164,6 +164,60 @@ def _add_campaign(sub) -> None:
     rep.add_argument("--html", default=None, help="also write the report as HTML here")
 
 
+def _add_design(sub) -> None:
+    des = sub.add_parser(
+        "design",
+        help="predict what an excitation decides, and design one that decides more",
+        description="Predict, from the model, its MPC and the noise levels, the Cramér–Rao "
+        "bound of the time-domain PMR estimate after --hours of an excitation, and design a "
+        "set-point excitation that decides the most verdicts within budgets set as multiples "
+        "of the paper dither's CV std and MV move std / travel per hour.",
+    )
+    des.add_argument("--model", default="mill", help="controller model (default: mill)")
+    des.add_argument(
+        "--noise",
+        required=True,
+        help="white measurement-noise σ per CV, model units: PSE=0.0005,JT=0.0005,SLEV=0.05",
+    )
+    des.add_argument(
+        "--hours", default="24", help="test length: 24, 24h, 2d (plain number: hours; default 24)"
+    )
+    des.add_argument(
+        "--scenario",
+        default="none",
+        help="plant hypothesis the prediction is for: none (matched model, the default), "
+        "paper, or a scenario TOML",
+    )
+    des.add_argument(
+        "--cv-budget", type=float, default=1.0, help="CV std ≤ this × the paper dither's"
+    )
+    des.add_argument(
+        "--move-budget",
+        type=float,
+        default=1.0,
+        help="per-MV move std and travel per hour ≤ this × the paper dither's",
+    )
+    des.add_argument(
+        "--exclude",
+        action="append",
+        default=[],
+        help="frequency band to leave out (repeatable): LOW-HIGH with a unit, 0.5-1.0rad/h",
+    )
+    des.add_argument(
+        "--excitation",
+        default=None,
+        help="predict this excitation file instead of designing one (beside the paper dither)",
+    )
+    des.add_argument("--seed", type=int, default=0, help="seed of the realisations (default: 0)")
+    des.add_argument("--out", default=None, help="write the designed recipe here (.toml)")
+    des.add_argument(
+        "--schedule", default=None, help="also write its realised set-point offsets (.csv)"
+    )
+    des.add_argument("--json", default=None, help="write the predictions as JSON here")
+    des.add_argument("--plot", default=None, help="write the prediction figure here (.png)")
+    des.set_defaults(command="design")
+
+
 def _add_others(sub) -> None:
     mod = sub.add_parser("model", help="model files")
     mod_sub = mod.add_subparsers(dest="model_command", required=True)
@@ -186,6 +240,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"mpmkit {mpmkit.__version__}")
     sub = parser.add_subparsers(dest="subcommand", required=True)
-    for add in (_add_simulate, _add_diagnose, _add_campaign, _add_others):
+    for add in (_add_simulate, _add_diagnose, _add_campaign, _add_design, _add_others):
         add(sub)
     return parser

@@ -6,9 +6,13 @@ Library errors name the parameter at fault (`MpmkitError.parameter`); `main` add
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import re
 import sys
 import warnings
 from collections.abc import Sequence
+from pathlib import Path
 
 import mpmkit
 import mpmkit.data
@@ -23,7 +27,7 @@ __all__ = ["build_parser", "main"]
 #: Library parameter → the flag that sets it, for error messages.
 _FLAGS = {"duration": "--duration", "hours": "--hours", "noise": "--noise", "model": "--model"}
 _FLAGS.update(n_cases="--cases", out="--out", columns="--column", time_column="--time-column")
-_FLAGS.update(prbs_hold="--prbs-hold")
+_FLAGS.update(prbs_hold="--prbs-hold", cv_budget="--cv-budget", move_budget="--move-budget")
 
 
 def _sigmas(text: str, flag: str) -> dict[str, float]:
@@ -60,7 +64,17 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     )
     if args.prbs_hold is not None and args.excitation != "prbs":
         raise SettingsError("--prbs-hold applies to --excitation prbs only")
-    if args.excitation == "step":
+    if args.excitation not in ("dither", "step", "prbs"):
+        if args.dither:
+            raise SettingsError("--dither applies to --excitation dither or prbs only")
+        if not args.excitation.lower().endswith((".toml", ".csv")):
+            raise ScenarioError(
+                f"--excitation {args.excitation!r}: use dither, step, prbs, or an excitation "
+                "file (.toml recipe or .csv of set-point offsets)"
+            )
+        excitation = mpmkit.simulation.load_excitation(args.excitation)
+        excitation.check(model)
+    elif args.excitation == "step":
         excitation = mpmkit.Excitation.step()
     else:
         sigma = _sigmas(args.dither, "--dither") if args.dither else None
@@ -193,6 +207,93 @@ def _cmd_model_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def _exclude_bands(items: list[str]) -> tuple[tuple[str, str], ...]:
+    out = []
+    for item in items:
+        m = re.match(
+            r"^\s*([0-9.]+(?:[eE][-+]?[0-9]+)?)\s*-\s*([0-9.]+(?:[eE][-+]?[0-9]+)?)\s*"
+            r"(rad/[a-z]+)?\s*$",
+            item,
+        )
+        if m is None:
+            raise SettingsError(f"--exclude {item!r}: expected LOW-HIGH with a unit, 0.5-1.0rad/h")
+        unit = m.group(3) or ""
+        out.append((m.group(1) + unit, m.group(2) + unit))
+    return tuple(out)
+
+
+def _cmd_design(args: argparse.Namespace) -> int:
+    import mpmkit.design
+
+    spec = mpmkit.models.load_model(args.model)
+    model = spec.model
+    hours = mpmkit.models.parse_duration(args.hours, "h", "hours")
+    for path in (args.out, args.schedule, args.json, args.plot):
+        if path and args.excitation and Path(path).resolve() == Path(args.excitation).resolve():
+            raise SettingsError(f"{path}: would overwrite the excitation file it reads")
+    if args.out and not args.out.lower().endswith(".toml"):
+        raise SettingsError(f"--out {args.out!r}: a recipe is written as .toml")
+    if args.schedule and not args.schedule.lower().endswith(".csv"):
+        raise SettingsError(f"--schedule {args.schedule!r}: a schedule is written as .csv")
+    scenario = mpmkit.simulation.check_scenario_file(args.scenario, model)
+    tuning = mpmkit.MPCTuning.from_dict(spec.mpc, where=f"{spec.source}: [mpc]")
+    duration = mpmkit.models.convert_time(hours, "h", model.time_unit)
+
+    def say(msg: str) -> None:
+        print(msg, file=sys.stderr, flush=True)
+
+    say(f"closed loop of {model.name} around plant {scenario.name!r}, {hours:g} h")
+    cli = mpmkit.design.ClosedLoopInformation(
+        model, scenario, tuning, _sigmas(args.noise, "--noise"), duration, args.seed
+    )
+    paper = cli.predict(mpmkit.design.paper_dither(model), hours)
+    unreachable = None
+    if args.excitation:
+        recipe = mpmkit.simulation.load_excitation(args.excitation)
+        if not isinstance(recipe, mpmkit.simulation.ExcitationRecipe):
+            raise SettingsError(
+                f"--excitation {args.excitation!r}: a prediction needs a .toml recipe (the "
+                "schedule's realisation is one draw of it)"
+            )
+        other = cli.predict(recipe, hours)
+    else:
+        d = mpmkit.design.design_excitation(
+            cli,
+            hours,
+            cv_budget=args.cv_budget,
+            move_budget=args.move_budget,
+            exclude=_exclude_bands(args.exclude),
+            progress=say,
+        )
+        recipe, other, unreachable = d.recipe, d.prediction, d.unreachable
+    print(mpmkit.design.comparison_text(model, paper, other, unreachable))
+    if not args.excitation:
+        print()
+        print(recipe.to_toml(), end="")
+    if args.out:
+        _write_text(args.out, recipe.to_toml())
+        say(f"recipe: {args.out}")
+    if args.schedule:
+        n = round(duration / model.sample_time)
+        recipe.schedule(model, n, args.seed).write_csv(args.schedule)
+        say(f"set-point offsets: {args.schedule}")
+    if args.json:
+        doc = {"paper_dither": paper.to_dict(), "excitation": other.to_dict()}
+        _write_text(args.json, json.dumps(doc, indent=2, default=float))
+        say(f"predictions: {args.json}")
+    if args.plot:
+        mpmkit.design.plot_prediction(model, paper, other, args.plot)
+        say(f"figure: {args.plot}")
+    return 0
+
+
+def _write_text(path: str, text: str) -> None:
+    target = Path(path)
+    tmp = target.with_name(f".{target.name}.{os.getpid()}.part")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, target)
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from mpmkit.report import reproduce
 
@@ -217,6 +318,7 @@ _COMMANDS = {
     "campaign": _cmd_campaign,
     "model show": _cmd_model_show,
     "reproduce": _cmd_reproduce,
+    "design": _cmd_design,
 }
 
 

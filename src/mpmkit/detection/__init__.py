@@ -1,6 +1,12 @@
 """Mismatch detection: spectral core, plant-model ratio, parametric fit and verdicts."""
 
-from mpmkit.detection._bound import ChannelBound, cramer_rao_bound
+from mpmkit.detection._bound import (
+    ChannelBound,
+    bound_from_information,
+    cramer_rao_bound,
+    decidable_verdicts,
+    row_information,
+)
 from mpmkit.detection._correct import corrected_model, corrected_model_toml
 from mpmkit.detection._fit import fit_channel
 from mpmkit.detection._pcc import (
@@ -53,6 +59,7 @@ __all__ = [
     "Summary",
     "Tolerances",
     "Verdict",
+    "bound_from_information",
     "coherence",
     "comparison_summary",
     "conditioned_spectra",
@@ -60,6 +67,7 @@ __all__ = [
     "corrected_model_toml",
     "cramer_rao_bound",
     "cross_spectral_matrix",
+    "decidable_verdicts",
     "delay_verdict",
     "estimate_pmr",
     "fit_channel",
@@ -73,5 +81,6 @@ __all__ = [
     "plot_pmr",
     "pole_limit",
     "regression_frf",
+    "row_information",
     "time_constant_verdict",
 ]

@@ -24,7 +24,15 @@ from mpmkit.detection._verdicts import Tolerances, pole_limit, static_gain_ratio
 from mpmkit.errors import SettingsError
 from mpmkit.models import ProcessModel
 
-__all__ = ["ChannelBound", "cramer_rao_bound"]
+__all__ = [
+    "ChannelBound",
+    "bound_from_information",
+    "cramer_rao_bound",
+    "decidable_verdicts",
+]
+
+#: The parameters of a channel, in the order of `ChannelBound.decidable`.
+PARTS = ("gain", "dynamics", "delay")
 
 
 @dataclass(frozen=True)
@@ -46,11 +54,26 @@ class ChannelBound:
     delay: float
     delay_sd: float
     decidable: dict[str, bool]
+    margin: dict[str, tuple[float, float]]
+
+    def needed(self, length: float) -> dict[str, float]:
+        """Per parameter, the record length (unit of ``length``) at which the bound's
+        interval just clears its tolerance, for a bound computed on ``length``: variances
+        fall as 1/length, so z·sd·√(length/L) = gap at L = length·(z·sd/gap)². Infinite
+        for a value exactly on a tolerance edge or an unidentifiable parameter."""
+        out = {}
+        for p, (half, gap) in self.margin.items():
+            if gap <= 0 or not math.isfinite(half):
+                out[p] = math.inf
+            else:
+                out[p] = length * (half / gap) ** 2
+        return out
 
     def to_dict(self) -> dict:
         return {
             k: (None if isinstance(v, float) and not math.isfinite(v) else v)
             for k, v in self.__dict__.items()
+            if k != "margin"
         }
 
 
@@ -82,22 +105,15 @@ def cramer_rao_bound(
     tol = tolerances or Tolerances()
     model = record.model
     ts = model.sample_time
-    if plant.G.shape != model.G.shape:
-        raise SettingsError(
-            f"plant has shape {plant.G.shape}, the model {model.G.shape}", parameter="plant"
-        )
+    _check_shape(plant, model)
     segs = record.segment_slices()
     longest = max(s.stop - (s.start or 0) for s in segs)
-    w_low = 2 * math.pi / (longest * ts)
     out = []
     for i, yv in enumerate(model.outputs):
         sigma = float(noise.get(yv.name, 0.0))
-        cols = [j for j in range(model.G.shape[1]) if model.G[i, j] is not None]
+        cols, els, true, integ = _row(model, plant, i, longest * ts, tol)
         if sigma <= 0 or not cols:
             continue
-        els = [model.G[i, j] for j in cols]
-        true = [plant.G[i, j] for j in cols]
-        integ = [e.alpha < tol.pole * w_low for e in els]
         data = td.RowData([record.du[s] for s in segs], [record.dy[s, i] for s in segs], 0)
         cov = td.row_fisher(true, els, cols, data, ts, integ, sigma)
         for c, j in enumerate(cols):
@@ -105,6 +121,105 @@ def cramer_rao_bound(
                 _channel(yv.name, model.inputs[j].name, els[c], true[c], cov[c], integ[c], ts, tol)
             )
     return out
+
+
+def bound_from_information(
+    model: ProcessModel,
+    plant: ProcessModel,
+    information: dict[int, np.ndarray],
+    noise: dict[str, float],
+    duration: float,
+    tolerances: Tolerances | None = None,
+) -> list[ChannelBound]:
+    """The Cramér–Rao bound from each row's Fisher information, without a record.
+
+    Parameters
+    ----------
+    model, plant : ProcessModel
+        The controller's model and the (hypothesised) true plant.
+    information : dict
+        Row index → M = Σ JᵀJ of the row's sensitivities (`row_information`) for the run
+        the bound is for; the bound is σ² M⁻¹ per row.
+    noise : dict
+        White measurement-noise standard deviation per CV (model units); rows without
+        noise are left out.
+    duration : float
+        The run's length in the model's time unit (the lowest frequency it resolves sets
+        which channels count as integrating, as in `cramer_rao_bound`).
+    tolerances : Tolerances, optional
+        Verdict tolerances and confidence levels.
+    """
+    tol = tolerances or Tolerances()
+    _check_shape(plant, model)
+    out = []
+    for i, yv in enumerate(model.outputs):
+        sigma = float(noise.get(yv.name, 0.0))
+        cols, els, true, integ = _row(model, plant, i, duration, tol)
+        if sigma <= 0 or not cols or i not in information:
+            continue
+        cov = td.information_covariance(information[i], sigma, true, integ)
+        for c, j in enumerate(cols):
+            ts = model.sample_time
+            out.append(
+                _channel(yv.name, model.inputs[j].name, els[c], true[c], cov[c], integ[c], ts, tol)
+            )
+    return out
+
+
+def row_information(
+    model: ProcessModel,
+    plant: ProcessModel,
+    u: np.ndarray,
+    duration: float,
+    tolerances: Tolerances | None = None,
+) -> dict[int, np.ndarray]:
+    """Per row, the information JᵀJ of the output-error fit on MV deviations ``u`` (n, n_in)
+    from rest (`row_sensitivity`), at the plant's values: without noise scaling, so the
+    information of a mix of independent excitations is the weighted sum of these."""
+    tol = tolerances or Tolerances()
+    out = {}
+    for i in range(len(model.outputs)):
+        cols, els, true, integ = _row(model, plant, i, duration, tol)
+        if cols:
+            J = td.row_sensitivity(true, els, cols, u, model.sample_time, integ)
+            out[i] = J.T @ J
+    return out
+
+
+def decidable_verdicts(bounds: list[ChannelBound], truth: dict) -> int:
+    """How many verdicts of the channels in ``bounds`` the bound can decide: per channel
+    the gain, dynamics and delay words and the mismatch word (4 per channel).
+
+    ``truth``: `Scenario.visible_truth`. A change no finite record can see (truth None)
+    counts as decidable (``none`` or ``inconclusive`` are both right); a channel's mismatch
+    word is decidable when any of its true directions is, or, for a channel without one,
+    when all its parameters are.
+    """
+    n = 0
+    for b in bounds:
+        t = truth[(b.output, b.input)]
+        ok = {p: (t[p] is None) or b.decidable[p] for p in PARTS}
+        n += sum(ok.values())
+        directional = [p for p in PARTS if t[p] not in (None, "none")]
+        n += any(ok[p] for p in directional) if directional else all(ok.values())
+    return n
+
+
+def _check_shape(plant: ProcessModel, model: ProcessModel) -> None:
+    if plant.G.shape != model.G.shape:
+        raise SettingsError(
+            f"plant has shape {plant.G.shape}, the model {model.G.shape}", parameter="plant"
+        )
+
+
+def _row(model, plant, i, duration, tol):
+    """(columns, model elements, plant elements, integrating flags) of row ``i``."""
+    w_low = 2 * math.pi / duration
+    cols = [j for j in range(model.G.shape[1]) if model.G[i, j] is not None]
+    els = [model.G[i, j] for j in cols]
+    true = [plant.G[i, j] for j in cols]
+    integ = [e.alpha < tol.pole * w_low for e in els]
+    return cols, els, true, integ
 
 
 def _channel(out_name, in_name, e, p, cov, integrating, ts, tol) -> ChannelBound:
@@ -115,27 +230,41 @@ def _channel(out_name, in_name, e, p, cov, integrating, ts, tol) -> ChannelBound
         dyn, dyn_sd = p.alpha, sd[1]
         limit = pole_limit(ts, tol)
         z = tol.z_direction if p.alpha > limit else tol.z
-        dyn_ok = bool(z * dyn_sd < abs(limit - p.alpha))
+        dyn_m = (z * dyn_sd, abs(limit - p.alpha))
     else:
         g, g_sd = static_gain_ratio(e.alpha, rho, p.alpha, cov)
         dyn = e.alpha / p.alpha
         dyn_sd = dyn * sd[1] / p.alpha
-        dyn_ok = _decidable(dyn, dyn_sd, 1.0, tol.time_constant, tol)
+        dyn_m = _margin(dyn, dyn_sd, 1.0, tol.time_constant, tol)
     dth = p.theta - e.theta
-    decidable = {
-        "gain": _decidable(g, g_sd, 1.0, tol.gain, tol),
-        "dynamics": dyn_ok,
-        "delay": _decidable(dth, float(sd[2]), 0.0, tol.delay_samples * ts, tol),
+    margin = {
+        "gain": _margin(g, g_sd, 1.0, tol.gain, tol),
+        "dynamics": dyn_m,
+        "delay": _margin(dth, float(sd[2]), 0.0, tol.delay_samples * ts, tol),
     }
+    decidable = {k: bool(h < gap) for k, (h, gap) in margin.items()}
     return ChannelBound(
-        out_name, in_name, integrating, g, g_sd, dyn, dyn_sd, dth, float(sd[2]), decidable
+        out_name,
+        in_name,
+        integrating,
+        g,
+        g_sd,
+        dyn,
+        dyn_sd,
+        dth,
+        float(sd[2]),
+        decidable,
+        margin,
     )
 
 
-def _decidable(value: float, sd: float, center: float, tol_abs: float, tol: Tolerances) -> bool:
-    """The bound's interval centred on the truth clears the tolerance: at the direction
-    level for a true direction, at the ``none`` level for a value within tolerance."""
+def _margin(
+    value: float, sd: float, center: float, tol_abs: float, tol: Tolerances
+) -> tuple[float, float]:
+    """(half-width, gap): the bound's interval centred on the truth clears the tolerance
+    when its half-width is below the gap to the nearest edge; the direction level for a
+    true direction, the ``none`` level for a value within tolerance."""
     inside = abs(value - center) <= tol_abs
     z = tol.z if inside else tol.z_direction
     gap = min(abs(value - (center - tol_abs)), abs(value - (center + tol_abs)))
-    return bool(z * sd < gap)
+    return float(z * sd), float(gap)

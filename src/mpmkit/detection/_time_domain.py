@@ -658,6 +658,27 @@ def _raw_residual(white: RowModel, eta: np.ndarray, beta: np.ndarray) -> list[np
     return out
 
 
+def _plant_theta(plant: list[Element], model: list[Element], integrating: list[bool]) -> list:
+    theta = []
+    for c, (p, m) in enumerate(zip(plant, model, strict=True)):
+        s = p.alpha if integrating[c] else math.log(max(p.alpha, 1e-300))
+        theta += [p.k / m.k, s, p.theta - m.theta]
+    return theta
+
+
+def _channel_blocks(cov_full: np.ndarray, plant: list[Element], integrating: list[bool]):
+    """(n_cols, 3, 3) covariances of (ρ, α_p, Δθ) from those of (ρ, s, Δθ)."""
+    nc = len(plant)
+    out = np.zeros((nc, 3, 3))
+    for c in range(nc):
+        blk = cov_full[3 * c : 3 * c + 3, 3 * c : 3 * c + 3]
+        if not integrating[c]:
+            D = np.diag([1.0, plant[c].alpha, 1.0])
+            blk = D @ blk @ D
+        out[c] = blk
+    return out
+
+
 def row_fisher(
     plant: list[Element],
     model: list[Element],
@@ -674,19 +695,54 @@ def row_fisher(
     recorded MVs; returns (n_cols, 3, 3) covariances.
     """
     rm = RowModel(model, cols, data, ts, integrating)
-    nc = len(cols)
-    theta = []
-    for c, (p, m) in enumerate(zip(plant, model, strict=True)):
-        s = p.alpha if integrating[c] else math.log(max(p.alpha, 1e-300))
-        theta += [p.k / m.k, s, p.theta - m.theta]
-    theta = np.array(theta + [0.0] * rm.constants.shape[1])
+    theta = np.array(_plant_theta(plant, model, integrating) + [0.0] * rm.constants.shape[1])
     J = _jacobian(rm, theta)
-    cov_full = sigma**2 * inverse_curvature(J)
-    out = np.zeros((nc, 3, 3))
-    for c in range(nc):
-        blk = cov_full[3 * c : 3 * c + 3, 3 * c : 3 * c + 3]
-        if not integrating[c]:
-            D = np.diag([1.0, plant[c].alpha, 1.0])
-            blk = D @ blk @ D
-        out[c] = blk
-    return out
+    return _channel_blocks(sigma**2 * inverse_curvature(J), plant, integrating)
+
+
+def row_sensitivity(
+    plant: list[Element],
+    model: list[Element],
+    cols: list[int],
+    u: np.ndarray,
+    ts: float,
+    integrating: list[bool],
+) -> np.ndarray:
+    """Sensitivity (n, 3·n_cols) of the row's output-error prediction to (ρ, s, Δθ) of
+    each channel at the plant's values, on MV deviations ``u`` (n, n_in) from rest.
+
+    Each column is demeaned (the fit's constant projected out). It is linear in ``u``: the
+    sensitivity of a sum of inputs is the sum of their sensitivities, so the Fisher
+    information of a mix of excitations is a weighted sum of JᵀJ of each.
+    """
+    rm = RowModel(model, cols, RowData([u], [np.zeros(len(u))], 0), ts, integrating)
+    theta = np.array(_plant_theta(plant, model, integrating) + [0.0] * rm.constants.shape[1])
+    J = _jacobian(rm, theta)[:, : 3 * len(cols)]
+    return J - J.mean(axis=0)
+
+
+def inverse_information(M: np.ndarray, rcond: float = 1e-12) -> np.ndarray:
+    """M⁻¹ of a Fisher information (Gram) matrix, scaled to unit diagonal first; an
+    unidentifiable direction (eigenvalue below rcond² of the largest) gets an infinite
+    variance, as in `inverse_curvature`."""
+    d = np.sqrt(np.clip(np.diag(M), 0.0, None))
+    d = np.where(d > 0, d, 1.0)
+    w, v = np.linalg.eigh(M / np.outer(d, d))
+    ok = w > rcond**2 * max(float(w[-1]), 0.0) if w.size else w.astype(bool)
+    ok &= w > 0
+    inv = np.where(ok, 1.0 / np.where(ok, w, 1.0), np.inf)
+    with np.errstate(invalid="ignore"):
+        cov = (v * inv) @ v.T
+    weak = np.any(~ok[:, None] & (np.abs(v.T) > 1e-8), axis=0)
+    cov = np.where(np.isnan(cov), np.inf, cov)
+    cov[weak, :] = np.inf
+    cov[:, weak] = np.inf
+    return cov / np.outer(d, d)
+
+
+def information_covariance(
+    M: np.ndarray, sigma: float, plant: list[Element], integrating: list[bool]
+) -> np.ndarray:
+    """(n_cols, 3, 3) covariances of (ρ, α_p, Δθ) from a row's information M = Σ JᵀJ
+    (`row_sensitivity`) and white noise σ: the Cramér–Rao bound σ² M⁻¹."""
+    return _channel_blocks(sigma**2 * inverse_information(M), plant, integrating)

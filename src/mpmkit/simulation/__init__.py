@@ -16,6 +16,13 @@ from mpmkit.simulation._scenario import (
     load_scenario,
     scenario_from_meta,
 )
+from mpmkit.simulation._signals import (
+    ExcitationRecipe,
+    ExcitationSchedule,
+    SetpointSignal,
+    load_excitation,
+    parse_frequency,
+)
 
 __all__ = [
     "BUILTIN_SCENARIOS",
@@ -25,11 +32,16 @@ __all__ = [
     "ChannelMismatch",
     "Disturbance",
     "Excitation",
+    "ExcitationRecipe",
+    "ExcitationSchedule",
     "Scenario",
+    "SetpointSignal",
     "check_scenario_file",
     "default_scenario",
     "disturbance_streams",
+    "load_excitation",
     "load_scenario",
+    "parse_frequency",
     "scenario_from_meta",
     "simulate",
 ]

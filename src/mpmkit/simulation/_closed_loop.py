@@ -36,6 +36,7 @@ from mpmkit.models import (
 )
 from mpmkit.simulation._excitation import Disturbance, Excitation
 from mpmkit.simulation._scenario import Scenario, load_scenario
+from mpmkit.simulation._signals import ExcitationRecipe, ExcitationSchedule, load_excitation
 
 __all__ = [
     "DEFAULT_HOURS",
@@ -77,7 +78,8 @@ def run_length(
         duration = parse_duration(duration, model.time_unit)
         name = "duration"
     else:
-        duration, name = DEFAULT_SAMPLES[kind] * model.sample_time, "duration"
+        samples = DEFAULT_SAMPLES.get(kind, DEFAULT_SAMPLES["dither"])
+        duration, name = samples * model.sample_time, "duration"
     n = round(duration / model.sample_time)
     if n < 2:
         raise SettingsError(
@@ -171,8 +173,12 @@ def _resolve(model, scenario, excitation, tuning):
         scenario = default_scenario(model)
     if isinstance(scenario, str):
         scenario = load_scenario(scenario)
-    if isinstance(excitation, str):
+    if isinstance(excitation, str) and excitation.lower().endswith((".toml", ".csv")):
+        excitation = load_excitation(excitation)
+    elif isinstance(excitation, str):
         excitation = Excitation(kind=excitation) if excitation != "step" else Excitation.step()
+    if isinstance(excitation, ExcitationRecipe | ExcitationSchedule):
+        excitation.check(model)
     if tuning is None:
         case_mpc = model.experiment.mpc if model.experiment else {}
         tuning = MPCTuning.from_dict(case_mpc, where=f"model {model.name}: tuning")
@@ -202,8 +208,10 @@ def simulate(
         Plant = model with this mismatch (``"paper"``: SPEC §3, ``"none"``,
         ``"wood-berry-drift"``, or a TOML path). Default: the model's case-study scenario
         (`ExperimentDefaults.scenario`: the mill's ``paper``), else ``paper``.
-    excitation : Excitation or {"dither", "step", "prbs"}
-        Set-point profile (SPEC §4).
+    excitation : Excitation, ExcitationRecipe, ExcitationSchedule or str
+        Set-point profile (SPEC §4): ``"dither"``, ``"step"``, ``"prbs"``, or an excitation
+        file (a ``.toml`` recipe or a ``.csv`` offset schedule, `load_excitation`). A
+        schedule's length is the default run length.
     duration : float or str, optional
         Run length in the model's time unit, or with a unit: ``"24h"``, ``"1440min"``,
         ``"2d"`` (default `DEFAULT_SAMPLES` of the excitation: 60 h or 10 h for the mill).
@@ -223,6 +231,8 @@ def simulate(
         Run length in hours (converted to the model's time unit), instead of ``duration``.
     """
     model, scenario, excitation, tuning = _resolve(model, scenario, excitation, tuning)
+    if isinstance(excitation, ExcitationSchedule) and duration is None and hours is None:
+        duration = len(excitation) * model.sample_time  # the whole schedule
     duration, n = run_length(model, excitation.kind, duration, hours)
     noise = dict(noise or {})
     rng_sp, rng_noise = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))

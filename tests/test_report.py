@@ -34,12 +34,25 @@ def test_reproduce_writes_report_figures_tables_and_data(case):
     assert {"report.html", "results.json", "diagnosis.csv", "table3.csv"} <= names
     assert {"step.parquet", "dither.parquet", "fig4_pmr_magnitude.png"} <= names
     html = case.report.read_text()
-    assert html.count("data:image/png;base64,") == 5
+    assert html.count("data:image/png;base64,") == 6
     assert "http://" not in html and "https://" not in html  # self-contained
     for text in ("Table 3", "Table 4", "Settings", "0.940", "1.143"):
         assert text in html
     doc = json.loads(case.files["results"].read_text())
     assert doc["settings"]["seed_dither"] == 7 and doc["settings"]["sample_time_s"] == 10
+
+
+def test_experiment_3_designed_excitation_beside_the_paper_dither(case):
+    ex = case.excitation
+    names = {p.name for p in case.files.values()}
+    assert {"noisy_dither.parquet", "noisy_design.parquet", "excitation_design.toml"} <= names
+    assert "Experiment 3" in case.report.read_text()
+    for key in ("paper", "design"):
+        assert sum(ex["measured"][key].values()) == 36
+        assert ex["measured"][key]["wrong"] == 0  # noisy day, no wrong direction
+        assert 0 < ex["predicted"][key]["decidable"] <= 36
+    doc = json.loads(case.files["results"].read_text())
+    assert doc["excitation_design"]["measured"] == ex["measured"]
 
 
 def test_results_carry_both_pmr_estimates(case):
@@ -174,7 +187,7 @@ def test_report_renders_in_a_headless_browser(case, tmp_path):
         timeout=120,
     )
     assert dom.returncode == 0, dom.stderr[-2000:]
-    assert 'data-images-loaded="5/5"' in dom.stdout  # every embedded figure decoded
+    assert 'data-images-loaded="6/6"' in dom.stdout  # every embedded figure decoded
     console = [ln for ln in dom.stderr.splitlines() if ":CONSOLE" in ln]
     assert not console, console
     run = subprocess.run(

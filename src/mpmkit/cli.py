@@ -308,6 +308,16 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         f"(PMR on {case.settings['hours_dither']:g} h of dither, partial correlation on "
         f"{case.settings['hours_step']:g} h around the JT step)"
     )
+    ex = case.excitation
+    if ex:
+        m, pred = ex["measured"], ex["predicted"]
+        for key, label in (("paper", "paper dither"), ("design", "designed excitation")):
+            tot = sum(m[key].values())
+            print(
+                f"experiment 3, {label}, {ex['hours']:g} h with realistic noise: "
+                f"{m[key]['right']}/{tot} verdicts right, {m[key]['wrong']} wrong "
+                f"(predicted decidable: {pred[key]['decidable']}/{pred[key]['total']})"
+            )
     print(f"report: {case.report}")
     return 0
 

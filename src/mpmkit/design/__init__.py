@@ -5,6 +5,7 @@ closed loop (`mpmkit.simulation`) and asks detection's Cramér–Rao bound what 
 decide.
 """
 
+from mpmkit.design._builtin import mill_design
 from mpmkit.design._plots import plot_prediction
 from mpmkit.design._predict import (
     Basis,
@@ -25,6 +26,7 @@ __all__ = [
     "Prediction",
     "comparison_text",
     "design_excitation",
+    "mill_design",
     "paper_dither",
     "plot_prediction",
     "predict",

@@ -24,7 +24,6 @@ Statistics (each checked by the coverage benchmark):
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 from scipy import ndimage, optimize
@@ -35,8 +34,9 @@ from mpmkit.detection._verdicts import (
     Tolerances,
     Verdict,
     channel_verdicts,
+    hold_delay,
+    hold_weak_delay,
     inconclusive_fit,
-    mismatch_of,
 )
 from mpmkit.models import Element
 
@@ -285,19 +285,9 @@ def fit_channel(
 def _hold_unsupported_delay(fit: ChannelFit, element: Element, tol) -> ChannelFit:
     """The spectral delay is read off the phase of Π̂: its direction is withheld when the
     gain ratio is not known to within the gate (a weak channel's phase is mostly noise and
-    bias: two of 120 noisy spectral runs named a wrong delay so), or
+    bias: two of 120 noisy spectral runs named a wrong delay so; `hold_weak_delay`), or
     when the fit ran into the bound θ_p = 0 (the fit, not the data, set it there)."""
     at_bound = element.theta > 0 and fit.dtheta <= -element.theta + 1e-6 * element.theta
-    lo, hi = fit.gain.ci
-    g_sd = (hi - lo) / (2 * tol.z) if math.isfinite(hi - lo) else math.inf
-    weak = not g_sd <= tol.max_relative_error * abs(fit.gain.estimate)
-    if fit.delay.verdict in ("none", "inconclusive") or not (at_bound or weak):
-        return fit
-    why = "delay at the bound θ_p = 0" if at_bound else "ratio too weakly estimated"
-    delay = fit.delay.held()
-    return replace(
-        fit,
-        delay=delay,
-        mismatch=mismatch_of(fit.gain.verdict, fit.dynamics.verdict, delay.verdict),
-        reason="; ".join(r for r in (fit.reason, f"delay direction withheld: {why}") if r),
-    )
+    if at_bound:
+        return hold_delay(fit, "delay at the bound θ_p = 0")
+    return hold_weak_delay(fit, tol)

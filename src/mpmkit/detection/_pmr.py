@@ -40,6 +40,7 @@ from mpmkit.detection._verdicts import (
     ChannelFit,
     Tolerances,
     channel_verdicts,
+    hold_weak_delay,
     inconclusive_fit,
     pole_limit,
     withhold,
@@ -468,6 +469,7 @@ def _estimate_time(prep: _Prepared, settings: PMRSettings) -> PMRResult:
                     n_points=rf.n_cost,
                     delay_ci_direction=rf.delay_ci_direction[c],
                 )
+                row_fits[j] = hold_weak_delay(row_fits[j], tol)
             rows.append(_row_dict(model, i, rf))
             _whiteness(model, i, rf, cols, row_fits, notes)
             _noise_gates(model, i, rf, excited, cols, row_fits, notes)

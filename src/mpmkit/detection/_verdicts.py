@@ -20,6 +20,8 @@ __all__ = [
     "channel_verdicts",
     "delay_verdict",
     "gain_verdict",
+    "hold_delay",
+    "hold_weak_delay",
     "inconclusive_fit",
     "interval_verdict",
     "mismatch_of",
@@ -28,6 +30,7 @@ __all__ = [
     "strict_interval",
     "time_constant_verdict",
     "time_to_decide",
+    "weak_gain",
     "withhold",
 ]
 
@@ -335,6 +338,36 @@ def inconclusive_fit(integrating: bool, reason: str) -> ChannelFit:
     return ChannelFit(
         integrating, nan, nan, nan, np.full((3, 3), nan), nan, 0, v, v, v, "inconclusive", reason
     )
+
+
+def weak_gain(fit: ChannelFit, tol: Tolerances) -> bool:
+    """Whether the channel's gain ratio is known to worse than ``tol.max_relative_error``."""
+    lo, hi = fit.gain.ci
+    g_sd = (hi - lo) / (2 * tol.z) if math.isfinite(hi - lo) else math.inf
+    return not g_sd <= tol.max_relative_error * abs(fit.gain.estimate)
+
+
+def hold_delay(fit: ChannelFit, why: str) -> ChannelFit:
+    """The same fit with its delay direction withheld (``inconclusive``) and the reason."""
+    if fit.delay.verdict in ("none", "inconclusive"):
+        return fit
+    delay = fit.delay.held()
+    return replace(
+        fit,
+        delay=delay,
+        mismatch=mismatch_of(fit.gain.verdict, fit.dynamics.verdict, delay.verdict),
+        reason="; ".join(r for r in (fit.reason, f"delay direction withheld: {why}") if r),
+    )
+
+
+def hold_weak_delay(fit: ChannelFit, tol: Tolerances) -> ChannelFit:
+    """A delay direction needs a channel whose gain ratio is known within the gate: where
+    it is not, the delay is read off a response buried in noise, and its interval can sit
+    on a local minimum (a SLEV/MFO delay 'longer' at 10–14 samples against a truth of 0,
+    once in 20 noisy days of designed excitation, whose bound's SD is 10 samples)."""
+    if weak_gain(fit, tol):
+        return hold_delay(fit, "ratio too weakly estimated")
+    return fit
 
 
 def withhold(fit: ChannelFit, reason: str) -> ChannelFit:

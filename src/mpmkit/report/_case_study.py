@@ -71,6 +71,8 @@ class CaseStudy:
     timings: dict[str, float] = field(default_factory=dict)
     #: The spectral PMR estimate of the same dither run (``pmr`` is the time-domain one).
     pmr_spectral: PMRResult | None = None
+    #: Experiment 3: paper dither vs the designed excitation under realistic noise.
+    excitation: dict = field(default_factory=dict)
 
     @property
     def report(self) -> Path:
@@ -243,7 +245,7 @@ def _simulate(
     """Both experiments of paper §6 under the paper's mismatch, written as a historian
     would; returns the (step, dither) records as simulated. ``hours``: (dither, step)."""
     model, scenario, tuning = setup.model, setup.scenario, setup.tuning
-    with clock.stage("simulate step", "[1/5] simulating the JT set-point step (paper §6.1)"):
+    with clock.stage("simulate step", "[1/6] simulating the JT set-point step (paper §6.1)"):
         step = simulate(
             model,
             scenario,
@@ -254,7 +256,7 @@ def _simulate(
             progress=show_bars,
         )
         files["step data"] = step.write(out / "step.parquet")
-    with clock.stage("simulate dither", "[2/5] simulating set-point dither (paper §6.2)"):
+    with clock.stage("simulate dither", "[2/6] simulating set-point dither (paper §6.2)"):
         dither = simulate(
             model,
             scenario,
@@ -344,10 +346,16 @@ def _settings(setup: _Setup, seed: int, sims: tuple[Record, Record], runs: _Runs
     }
 
 
-def _write_tables(out: Path, files: dict, settings: dict, runs: _Runs, t4: dict) -> None:
+def _write_tables(
+    out: Path, files: dict, settings: dict, runs: _Runs, t4: dict, excitation: dict
+) -> None:
     """results.json and the CSV tables next to the report."""
     pmr, spectral, pcc = runs.pmr, runs.spectral, runs.pcc
     results = {
+        "excitation_design": {
+            **{k: v for k, v in excitation.items() if k not in ("results", "prediction_text")},
+            "diagnoses": {k: r.to_dict() for k, r in excitation["results"].items()},
+        },
         "settings": settings,
         "pmr": {**pmr.to_dict(), "data": str(files["dither data"])},
         "pmr_spectral": {**spectral.to_dict(), "data": str(files["dither data"])},
@@ -369,6 +377,86 @@ def _write_tables(out: Path, files: dict, settings: dict, runs: _Runs, t4: dict)
     ):
         files[key] = out / name
         result.to_pandas().to_csv(files[key], index=False)
+
+
+#: Experiment 3: realistic measurement noise (model units) and the test length.
+NOISY_DAY = {"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}
+NOISY_HOURS = 24.0
+
+
+def _excitation_experiment(setup: _Setup, out: Path, files: dict, seed: int) -> dict:
+    """The designed excitation (`mpmkit.design.mill_design`, default budgets) beside the
+    paper dither, both 24 h under realistic noise, each diagnosed by the time-domain PMR;
+    with the prediction of both before running."""
+    from mpmkit.design import (
+        ClosedLoopInformation,
+        comparison_text,
+        mill_design,
+        paper_dither,
+        plot_prediction,
+    )
+
+    model, scenario = setup.model, setup.scenario
+    recipe = mill_design()
+    paper = paper_dither(model)
+    cli = ClosedLoopInformation(model, scenario, setup.tuning, NOISY_DAY, NOISY_HOURS, seed=seed)
+    p_paper, p_design = cli.predict(paper), cli.predict(recipe)
+    text = comparison_text(model, p_paper, p_design)
+    truth = scenario.visible_truth(model)
+    measured = {}
+    for key, exc, name in (("paper", paper, "noisy_dither"), ("design", recipe, "noisy_design")):
+        rec = simulate(
+            model,
+            scenario,
+            exc,
+            hours=NOISY_HOURS,
+            seed=seed,
+            noise=NOISY_DAY,
+            tuning=setup.tuning,
+        )
+        files[f"{name} data"] = rec.write(out / f"{name}.parquet")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = estimate_pmr(read_record(files[f"{name} data"]))
+        measured[key] = {"result": res, "score": _score(res, truth)}
+    files["excitation recipe"] = out / "excitation_design.toml"
+    files["excitation recipe"].write_text(recipe.to_toml(), encoding="utf-8")
+    files["excitation prediction"] = out / "excitation_prediction.txt"
+    files["excitation prediction"].write_text(text + "\n", encoding="utf-8")
+    fig = plot_prediction(model, p_paper, p_design)
+    files["fig_excitation_design"] = out / "fig_excitation_design.png"
+    fig.savefig(files["fig_excitation_design"], dpi=90)
+    return {
+        "noise": NOISY_DAY,
+        "hours": NOISY_HOURS,
+        "seed": seed,
+        "prediction_text": text,
+        "predicted": {"paper": p_paper.to_dict(), "design": p_design.to_dict()},
+        "measured": {k: v["score"] for k, v in measured.items()},
+        "results": {k: v["result"] for k, v in measured.items()},
+    }
+
+
+def _score(res: PMRResult, truth: dict) -> dict:
+    """Right / wrong / inconclusive of the 4 verdicts per channel against the truth (a
+    change no record can see is right as none or inconclusive)."""
+    right = wrong = undecided = 0
+    for c in res.channels():
+        t = truth[(c["output"], c["input"])]
+        pairs = [(c["mismatch"], t["mismatch"])]
+        pairs += [(c[p]["verdict"], t[p]) for p in ("gain", "dynamics", "delay")]
+        for got, want in pairs:
+            if want is None:
+                ok = got in ("none", "inconclusive")
+                right += ok
+                wrong += not ok
+            elif got == want:
+                right += 1
+            elif got == "inconclusive":
+                undecided += 1
+            else:
+                wrong += 1
+    return {"right": right, "wrong": wrong, "inconclusive": undecided}
 
 
 def reproduce(
@@ -403,18 +491,30 @@ def reproduce(
     model, scenario = setup.model, setup.scenario
     files: dict[str, Path] = {}
     sims = _simulate(setup, out, files, clock, seed, (dither_hours, step_hours), show_bars)
-    msg = "[3/5] diagnosing: partial correlation (step), PMR time-domain and spectral (dither)"
+    msg = "[3/6] diagnosing: partial correlation (step), PMR time-domain and spectral (dither)"
     with clock.stage("diagnose", msg):
         runs = _diagnose(files)
         t4 = table4(runs.pmr, model, scenario.plant(model), spectral=runs.spectral)
-    with clock.stage("figures", "[4/5] drawing figures"):
+    with clock.stage("figures", "[4/6] drawing figures"):
         _figures(setup, out, files, runs)
-    with clock.stage("write", "[5/5] writing tables, results and the report"):
+    msg = "[5/6] experiment 3: designed excitation vs paper dither, 24 h with realistic noise"
+    with clock.stage("excitation", msg):
+        excitation = _excitation_experiment(setup, out, files, seed)
+    with clock.stage("write", "[6/6] writing tables, results and the report"):
         settings = _settings(setup, seed, sims, runs)
-        _write_tables(out, files, settings, runs, t4)
+        _write_tables(out, files, settings, runs, t4, excitation)
     truth = scenario.visible_truth(model)
     case = CaseStudy(
-        out, runs.pmr, runs.pcc, t4, files, settings, truth, clock.total(), runs.spectral
+        out,
+        runs.pmr,
+        runs.pcc,
+        t4,
+        files,
+        settings,
+        truth,
+        clock.total(),
+        runs.spectral,
+        excitation,
     )
     files["report"] = out / "report.html"
     files["report"].write_text(render_report(case, figures=files), encoding="utf-8")

@@ -311,10 +311,40 @@ def _experiment_dither(case, figures: dict[str, Path]) -> list[str]:
     ]
 
 
+def _experiment_excitation(case, figures: dict[str, Path]) -> list[str]:
+    """Section 4: the designed excitation beside the paper dither under realistic noise."""
+    ex = case.excitation
+    if not ex:
+        return []
+    m = ex["measured"]
+
+    def share(k: str) -> str:
+        tot = sum(m[k].values())
+        return f"{m[k]['right']} of {tot} right, {m[k]['wrong']} wrong"
+
+    noise = ", ".join(f"{k} = {v:g}" for k, v in ex["noise"].items())
+    return [
+        f"<h2>4. Experiment 3 — designed excitation vs paper dither, {ex['hours']:g} h "
+        "with realistic noise</h2>",
+        f"<p>Both runs: the paper scenario, measurement noise σ {html.escape(noise)} (model "
+        f"units), seed {ex['seed']}, diagnosed by the time-domain PMR. Paper dither: "
+        f"{share('paper')}; designed excitation: {share('design')}. The prediction below "
+        "was computed before either run (Cramér–Rao bound of the time-domain fit from the "
+        "closed loop's Fisher information; no Monte Carlo).</p>",
+        "<pre>" + html.escape(ex["prediction_text"]) + "</pre>",
+        _img(
+            figures["fig_excitation_design"],
+            "Top: set-point spectra, paper dither (dashed) and design (solid), with channel "
+            "corner frequencies. Below: predicted 95 % half-width over the gap to the "
+            "tolerance against test length per channel (below 1: decidable)",
+        ),
+    ]
+
+
 def _settings(case) -> list[str]:
     s = case.settings
     return [
-        "<h2>4. Settings</h2>",
+        "<h2>5. Settings</h2>",
         "<pre>" + html.escape(json.dumps(s, indent=2)) + "</pre>",
         "<p class='note'>Timings [s]: "
         + html.escape(", ".join(f"{k} {v:.2f}" for k, v in case.timings.items()))
@@ -332,6 +362,7 @@ def render_report(case, figures: dict[str, Path]) -> str:
         *_intro(case),
         *_experiment_step(case, figures),
         *_experiment_dither(case, figures),
+        *_experiment_excitation(case, figures),
         *_settings(case),
         f"<script>{_CHECK_IMAGES}</script>",
         "</body></html>",

@@ -30,6 +30,7 @@ from mpmkit.detection import (
     decidable_verdicts,
     estimate_pmr,
     pole_limit,
+    score_verdicts,
 )
 from mpmkit.simulation import Excitation, load_scenario
 
@@ -52,23 +53,7 @@ def model_of(name: str):
 
 def score(channels: list[dict], truth: dict) -> tuple[int, int, int]:
     """(right, wrong, inconclusive) over the mismatch and three parameter verdicts."""
-    right = wrong = undecided = 0
-    for c in channels:
-        t = truth[(c["output"], c["input"])]
-        pairs = [("mismatch", c["mismatch"], t["mismatch"])]
-        pairs += [(p, c[p]["verdict"], t[p]) for p in PARTS]
-        for _, got, want in pairs:
-            if want is None:
-                ok = got in ("none", "inconclusive")
-                right += ok
-                wrong += not ok
-            elif got == want:
-                right += 1
-            elif got == "inconclusive":
-                undecided += 1
-            else:
-                wrong += 1
-    return right, wrong, undecided
+    return score_verdicts(channels, truth)
 
 
 def null_counts(channels, bounds, ts: float) -> tuple[int, ...]:

@@ -6,6 +6,7 @@ from mpmkit.detection._bound import (
     cramer_rao_bound,
     decidable_verdicts,
     row_information,
+    score_verdicts,
 )
 from mpmkit.detection._correct import corrected_model, corrected_model_toml
 from mpmkit.detection._fit import fit_channel
@@ -82,5 +83,6 @@ __all__ = [
     "pole_limit",
     "regression_frf",
     "row_information",
+    "score_verdicts",
     "time_constant_verdict",
 ]

@@ -29,6 +29,7 @@ __all__ = [
     "bound_from_information",
     "cramer_rao_bound",
     "decidable_verdicts",
+    "score_verdicts",
 ]
 
 #: The parameters of a channel, in the order of `ChannelBound.decidable`.
@@ -203,6 +204,30 @@ def decidable_verdicts(bounds: list[ChannelBound], truth: dict) -> int:
         directional = [p for p in PARTS if t[p] not in (None, "none")]
         n += any(ok[p] for p in directional) if directional else all(ok.values())
     return n
+
+
+def score_verdicts(channels: list[dict], truth: dict) -> tuple[int, int, int]:
+    """(right, wrong, inconclusive) of a diagnosis's channels (`PMRResult.channels`) over
+    the mismatch word and the three parameter words per channel, against ``truth``
+    (`Scenario.visible_truth`; the rule of ../shared/checks/pmr-paper): a change no finite
+    record can see is right as ``none`` or ``inconclusive``; another direction is wrong."""
+    right = wrong = undecided = 0
+    for c in channels:
+        t = truth[(c["output"], c["input"])]
+        pairs = [(c["mismatch"], t["mismatch"])]
+        pairs += [(c[p]["verdict"], t[p]) for p in PARTS]
+        for got, want in pairs:
+            if want is None:
+                ok = got in ("none", "inconclusive")
+                right += ok
+                wrong += not ok
+            elif got == want:
+                right += 1
+            elif got == "inconclusive":
+                undecided += 1
+            else:
+                wrong += 1
+    return right, wrong, undecided
 
 
 def _check_shape(plant: ProcessModel, model: ProcessModel) -> None:

@@ -36,6 +36,7 @@ from mpmkit.detection import (
     estimate_pmr,
     partial_correlation,
     plot_pmr,
+    score_verdicts,
 )
 from mpmkit.models import ProcessModel, convert_time, mill
 from mpmkit.report._paper import PAPER_TABLE3, PAPER_TABLE4
@@ -438,24 +439,7 @@ def _excitation_experiment(setup: _Setup, out: Path, files: dict, seed: int) -> 
 
 
 def _score(res: PMRResult, truth: dict) -> dict:
-    """Right / wrong / inconclusive of the 4 verdicts per channel against the truth (a
-    change no record can see is right as none or inconclusive)."""
-    right = wrong = undecided = 0
-    for c in res.channels():
-        t = truth[(c["output"], c["input"])]
-        pairs = [(c["mismatch"], t["mismatch"])]
-        pairs += [(c[p]["verdict"], t[p]) for p in ("gain", "dynamics", "delay")]
-        for got, want in pairs:
-            if want is None:
-                ok = got in ("none", "inconclusive")
-                right += ok
-                wrong += not ok
-            elif got == want:
-                right += 1
-            elif got == "inconclusive":
-                undecided += 1
-            else:
-                wrong += 1
+    right, wrong, undecided = score_verdicts(res.channels(), truth)
     return {"right": right, "wrong": wrong, "inconclusive": undecided}
 
 

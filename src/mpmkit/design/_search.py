@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -212,31 +212,8 @@ def design_excitation(
     V = np.array([b.cv_var for b in bases])  # (n_components, ny)
     W = np.array([b.move_var for b in bases])  # (n_components, nu)
     obj = _Objective(cli, hours, bases)
-    # starts: each shape on every CV at once, scaled onto the budget edge
-    starts = []
-    for c in range(len(cands)):
-        w = np.array([1.0 if kc == c else 0.0 for _, kc in keys])
-        t = _scale_to_budget(w, V, W, lim_cv, lim_mv)
-        if t > 0 and math.isfinite(t):
-            starts.append(t * w)
-    ranked = sorted(starts, key=obj.smooth, reverse=True)[: max(n_starts, 1)]
-    best_q, best = ranked[0], (-1, -math.inf)
-    for k, q0 in enumerate(ranked):
-        q = _climb(obj, q0, V, W, lim_cv, lim_mv)
-        score = (obj.count(q), obj.smooth(q))
-        say(f"search {k + 1}/{len(ranked)}: {score[0]} decidable (smooth {score[1]:.2f})")
-        if score > best:
-            best_q, best = q, score
-    # drop components under 2 % of their CV's excitation variance, then refill the budget
-    keep = np.zeros(len(keys), dtype=bool)
-    for cv in cvs:
-        idx = [n for n, (x, _) in enumerate(keys) if x == cv]
-        tot = sum(best_q[n] for n in idx)
-        for n in idx:
-            keep[n] = tot > 0 and best_q[n] > 0.02 * tot
-    q = np.where(keep, best_q, 0.0)
-    t = _scale_to_budget(q, V, W, lim_cv, lim_mv)
-    q = q * (t if math.isfinite(t) else 1.0)
+    best_q = _best_split(obj, keys, len(cands), V, W, lim_cv, lim_mv, n_starts, say)
+    q = _pruned(best_q, keys, cvs, V, W, lim_cv, lim_mv)
     kappa = np.sqrt(q)
     # travel per hour is not quadratic: measure it on the mixed run and scale down if over
     du = sum(k * b.du for b, k in zip(bases, kappa, strict=True))
@@ -264,10 +241,8 @@ def design_excitation(
         ),
     )
     pred = cli.predict(recipe, hours)
-    recipe = ExcitationRecipe(
-        recipe.signals,
-        recipe.name,
-        recipe.description,
+    recipe = replace(
+        recipe,
         design={
             "hours": hours,
             "cv_budget": cv_budget,
@@ -278,12 +253,46 @@ def design_excitation(
             "paper_dither_decidable": f"{paper_pred.decidable} of {paper_pred.total}",
         },
     )
-    pred = cli.predict(recipe, hours)
-    unreachable = _unreachable(cli, hours, table, cvs, cands, lim_cv, lim_mv, pred)
+    pred = replace(pred, excitation=recipe)  # the provenance does not change the signal
+    unreachable = _unreachable(cli, hours, table, lim_cv, lim_mv, pred)
     return Design(recipe, pred, paper_pred, cv_budget, move_budget, unreachable, len(cands))
 
 
-def _unreachable(cli, hours, table, cvs, cands, lim_cv, lim_mv, pred):
+def _best_split(obj, keys, n_shapes, V, W, lim_cv, lim_mv, n_starts, say) -> np.ndarray:
+    """The κ² split with the most decidable verdicts: pattern searches from the
+    ``n_starts`` best single shapes (each on every CV at once, on the budget edge)."""
+    starts = []
+    for c in range(n_shapes):
+        w = np.array([1.0 if kc == c else 0.0 for _, kc in keys])
+        t = _scale_to_budget(w, V, W, lim_cv, lim_mv)
+        if t > 0 and math.isfinite(t):
+            starts.append(t * w)
+    ranked = sorted(starts, key=obj.smooth, reverse=True)[: max(n_starts, 1)]
+    best_q, best = ranked[0], (-1, -math.inf)
+    for k, q0 in enumerate(ranked):
+        q = _climb(obj, q0, V, W, lim_cv, lim_mv)
+        score = (obj.count(q), obj.smooth(q))
+        say(f"search {k + 1}/{len(ranked)}: {score[0]} decidable (smooth {score[1]:.2f})")
+        if score > best:
+            best_q, best = q, score
+    return best_q
+
+
+def _pruned(q, keys, cvs, V, W, lim_cv, lim_mv) -> np.ndarray:
+    """``q`` without components under 2 % of their CV's excitation variance, scaled back
+    onto the budget edge."""
+    keep = np.zeros(len(keys), dtype=bool)
+    for cv in cvs:
+        idx = [n for n, (x, _) in enumerate(keys) if x == cv]
+        tot = sum(q[n] for n in idx)
+        for n in idx:
+            keep[n] = tot > 0 and q[n] > 0.02 * tot
+    q = np.where(keep, q, 0.0)
+    t = _scale_to_budget(q, V, W, lim_cv, lim_mv)
+    return q * (t if math.isfinite(t) else 1.0)
+
+
+def _unreachable(cli, hours, table, lim_cv, lim_mv, pred):
     """Parameters the design leaves undecided that no single searched signal within the
     budgets decides either: the best half-width reached, and what binds it."""
     open_ = [

@@ -117,10 +117,7 @@ def cramer_rao_bound(
             continue
         data = td.RowData([record.du[s] for s in segs], [record.dy[s, i] for s in segs], 0)
         cov = td.row_fisher(true, els, cols, data, ts, integ, sigma)
-        for c, j in enumerate(cols):
-            out.append(
-                _channel(yv.name, model.inputs[j].name, els[c], true[c], cov[c], integ[c], ts, tol)
-            )
+        out += _row_bounds(model, i, (cols, els, true, integ), cov, tol)
     return out
 
 
@@ -159,11 +156,7 @@ def bound_from_information(
         if sigma <= 0 or not cols or i not in information:
             continue
         cov = td.information_covariance(information[i], sigma, true, integ)
-        for c, j in enumerate(cols):
-            ts = model.sample_time
-            out.append(
-                _channel(yv.name, model.inputs[j].name, els[c], true[c], cov[c], integ[c], ts, tol)
-            )
+        out += _row_bounds(model, i, (cols, els, true, integ), cov, tol)
     return out
 
 
@@ -235,6 +228,16 @@ def _check_shape(plant: ProcessModel, model: ProcessModel) -> None:
         raise SettingsError(
             f"plant has shape {plant.G.shape}, the model {model.G.shape}", parameter="plant"
         )
+
+
+def _row_bounds(model, i, row, cov, tol) -> list[ChannelBound]:
+    """The `ChannelBound` of each channel of row ``i`` from its (n_cols, 3, 3) covariances."""
+    cols, els, true, integ = row
+    name, ts = model.outputs[i].name, model.sample_time
+    return [
+        _channel(name, model.inputs[j].name, els[c], true[c], cov[c], integ[c], ts, tol)
+        for c, j in enumerate(cols)
+    ]
 
 
 def _row(model, plant, i, duration, tol):

@@ -116,9 +116,9 @@ def test_duration_takes_a_unit_and_hours_stay_hours(tmp_path, capsys):
     out = tmp_path / "run.parquet"
     assert main(["simulate", "--duration", "30min", "--out", str(out)]) == 0
     assert "simulated 0.5 h (180 samples of 10 s)" in capsys.readouterr().out
-    assert main(["simulate", "--duration", "0.25", "--out", str(out)]) == 0
+    assert main(["simulate", "--duration", "0.25", "--out", str(out), "--force"]) == 0
     assert "simulated 0.25 h (90 samples" in capsys.readouterr().out
-    assert main(["simulate", "--duration", "2x", "--out", str(out)]) == 2
+    assert main(["simulate", "--duration", "2x", "--out", str(out), "--force"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("mpmkit: error: --duration: duration='2x' is not a number")
 

@@ -50,12 +50,12 @@ def test_record_states_the_hold_in_samples_and_time():
 
 def test_cli_prbs_hold(tmp_path, capsys):
     out = tmp_path / "p.csv"
-    base = ["simulate", "--excitation", "prbs", "--duration", "2h", "--out", str(out)]
+    base = ["simulate", "--excitation", "prbs", "--duration", "2h", "--out", str(out), "--force"]
     assert main([*base, "--prbs-hold", "30min"]) == 0
     assert mpmkit.read_record(out).meta["excitation"]["hold"] == 180
     capsys.readouterr()
     assert main([*base, "--prbs-hold", "25s"]) == 2
     assert "--prbs-hold" in capsys.readouterr().err
-    dither = ["simulate", "--duration", "1h", "--prbs-hold", "30min", "--out", str(out)]
+    dither = ["simulate", "--duration", "1h", "--prbs-hold", "30min", "--out", str(out), "--force"]
     assert main(dither) == 2
     assert "prbs only" in capsys.readouterr().err

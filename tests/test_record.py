@@ -60,7 +60,7 @@ def test_missing_column_and_bad_value_are_named(tmp_path, short_run):
     df = df.astype({"JT": object})
     df.loc[3, "JT"] = "bad"
     df.to_csv(tmp_path / "b.csv", index=False)
-    with pytest.raises(DataError, match=r"column 'JT' row 4.*'bad'"):
+    with pytest.raises(DataError, match=r"column 'JT', line 5.*'bad'"):
         read_record(tmp_path / "b.csv", model=model)
     df.to_csv(tmp_path / "c.csv", index=False)
     with pytest.raises(DataError, match="no model metadata"):

@@ -233,19 +233,19 @@ def _frame(mill, n=50):
         (lambda d: d.drop(columns="time"), r"missing time column 'time'"),
         (
             lambda d: d.assign(JT=d["JT"].astype(object).where(d.index != 7, "bad")),
-            r"column 'JT' row 8: non-numeric value 'bad'",
+            r"column 'JT', line 9: non-numeric value 'bad'",
         ),
         (
             lambda d: d.assign(time=d["time"].where(d.index != 5, d["time"][4])),
-            r"duplicate timestamp at row 6",
+            r"duplicate timestamp at line 7",
         ),
         (
             lambda d: d.assign(time=d["time"].where(d.index != 5, d["time"][3])),
-            r"time decreases at row 6",
+            r"time decreases at line 7",
         ),
         (
             lambda d: d.assign(time=d["time"] + np.where(d.index == 20, 0.0005, 0.0)),
-            r"non-uniform sampling at row 21",
+            r"non-uniform sampling at line 22",
         ),
         (lambda d: d.assign(time=d["time"] * 2), r"slower than the model's sample time"),
         (lambda d: d.assign(time=d["time"] * 0.4), r"not a whole multiple"),
@@ -278,7 +278,10 @@ def test_unmapped_tag_and_too_little_data(tmp_path, mill):
     _frame(mill).to_csv(path, index=False)
     renamed = tmp_path / "r.csv"
     _frame(mill).rename(columns={"CFF": "FI-7"}).to_csv(renamed, index=False)
-    with pytest.raises(DataError, match=r"missing column\(s\) CFF \(mapped from FI-9\)"):
+    with pytest.raises(
+        DataError,
+        match=r"missing column\(s\) CFF \(mapped from 'FI-9', which the file does not have\)",
+    ):
         read_record(renamed, model=mill, columns={"FI-9": "CFF"})
     rec = read_record(path, model=mill)
     with pytest.raises(DataError, match="too little data for PMR"):
@@ -293,7 +296,7 @@ def test_model_and_data_name_mismatch_exits_non_zero(tmp_path, heater_file, caps
     assert main(["diagnose", str(data), "--model", str(heater_file)]) == 2
     err = capsys.readouterr().err
     assert (
-        "missing column(s) STEAM, BYPASS, TOUT (mapped from TI-201.PV), LEVEL of model heater"
-        in err
+        "missing column(s) STEAM, BYPASS, TOUT (mapped from 'TI-201.PV', which the file does "
+        "not have), LEVEL of model heater" in err
     )
     assert "Traceback" not in err

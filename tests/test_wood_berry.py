@@ -140,5 +140,6 @@ def test_cli_simulate_and_model_show(tmp_path, capsys):
     assert main(["model", "show", "wood-berry"]) == 0
     text = capsys.readouterr().out
     assert 'name = "wood-berry"' in text and "horizon = 40" in text
-    assert main(["simulate", "--scenario", "paper", "--model", "wood-berry", "--out", str(out)])
+    bad = ["simulate", "--scenario", "paper", "--model", "wood-berry", "--out", str(out)]
+    assert main([*bad, "--force"])
     assert "'PSE' is not in model wood-berry" in capsys.readouterr().err

@@ -77,6 +77,22 @@ def _add_simulate(sub) -> None:
     )
     sim.add_argument("--out", required=True, help="output file, .csv or .parquet")
     sim.add_argument(
+        "--force", action="store_true", help="overwrite output files that exist (never an input)"
+    )
+    sim.add_argument(
+        "--step-cv",
+        default=None,
+        help="--excitation step: the CV whose set-point steps (default: the model's "
+        "[experiment] step_cv, JT for the mill; else the first CV)",
+    )
+    sim.add_argument(
+        "--step-to",
+        type=float,
+        default=None,
+        help="--excitation step: the new set-point, engineering units (default: the "
+        "model's [experiment] step_to; else operating point + 10 %% of the CV range)",
+    )
+    sim.add_argument(
         "--progress",
         action=argparse.BooleanOptionalAction,
         default=None,
@@ -129,14 +145,23 @@ def _add_diagnose(sub) -> None:
     dia.add_argument(
         "--confidence", type=float, default=0.95, help="confidence level of intervals"
     )
-    dia.add_argument("--json", default=None, help="write the diagnosis as JSON here")
-    dia.add_argument("--plot", default=None, help="write M(ω) here and ΔP(ω) beside it (PNG)")
+    dia.add_argument(
+        "--json", default=None, help="write the diagnosis as JSON here (- for standard output)"
+    )
+    dia.add_argument(
+        "--plot",
+        default=None,
+        help="write M(ω) here and ΔP(ω) beside it (.png, .pdf or .svg)",
+    )
     dia.add_argument(
         "--write-model",
         default=None,
         metavar="FILE.toml",
         help="write the model with every channel diagnosed 'yes' replaced by its fitted "
         "element (intervals as comments), the others kept",
+    )
+    dia.add_argument(
+        "--force", action="store_true", help="overwrite output files that exist (never an input)"
     )
     dia.set_defaults(command="diagnose")
 
@@ -157,11 +182,24 @@ def _add_campaign(sub) -> None:
     camp.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:port)")
     camp.add_argument("--out", default=None, help="results, .parquet (resumable)")
     camp.add_argument("--quiet", action="store_true", help="no progress bar")
+    camp.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="run again the cases whose rows hold an error (a rerun otherwise skips them)",
+    )
+    camp.add_argument(
+        "--force",
+        action="store_true",
+        help="start afresh when --out holds a campaign with other arguments (it is deleted)",
+    )
     camp.set_defaults(command="campaign", campaign_command=None)
     camp_sub = camp.add_subparsers(dest="campaign_command")
     rep = camp_sub.add_parser("report", help="summarise a campaign file")
     rep.add_argument("file", help="campaign results, .parquet")
     rep.add_argument("--html", default=None, help="also write the report as HTML here")
+    rep.add_argument(
+        "--force", action="store_true", help="overwrite output files that exist (never an input)"
+    )
 
 
 def _add_design(sub) -> None:
@@ -215,6 +253,9 @@ def _add_design(sub) -> None:
     )
     des.add_argument("--json", default=None, help="write the predictions as JSON here")
     des.add_argument("--plot", default=None, help="write the prediction figure here (.png)")
+    des.add_argument(
+        "--force", action="store_true", help="overwrite output files that exist (never an input)"
+    )
     des.set_defaults(command="design")
 
 

@@ -21,6 +21,7 @@ import mpmkit.models
 import mpmkit.simulation
 from mpmkit._cli_args import build_parser
 from mpmkit.errors import DataError, MpmkitError, ScenarioError, SettingsError
+from mpmkit.files import check_output, write_atomic, write_text_atomic
 
 __all__ = ["build_parser", "main"]
 
@@ -28,6 +29,8 @@ __all__ = ["build_parser", "main"]
 _FLAGS = {"duration": "--duration", "hours": "--hours", "noise": "--noise", "model": "--model"}
 _FLAGS.update(n_cases="--cases", out="--out", columns="--column", time_column="--time-column")
 _FLAGS.update(prbs_hold="--prbs-hold", cv_budget="--cv-budget", move_budget="--move-budget")
+_FLAGS.update(seed="--seed", null_share="--null-share", workers="--workers")
+_FLAGS.update(scheduler="--scheduler", confidence="--confidence")
 
 
 def _sigmas(text: str, flag: str) -> dict[str, float]:
@@ -44,6 +47,37 @@ def _sigmas(text: str, flag: str) -> dict[str, float]:
     return out
 
 
+def _tuning(spec: mpmkit.models.ModelSpec) -> mpmkit.MPCTuning:
+    """The model file's ``[mpc]`` table as tuning; errors name the file, line and key."""
+    return mpmkit.MPCTuning.from_dict(
+        spec.mpc, where=f"{spec.source}: [mpc]", lines=spec.mpc_lines
+    )
+
+
+def _output(
+    path: str | None, args: argparse.Namespace, flag: str, suffixes, *inputs
+) -> Path | None:
+    """An output file checked before any work: its suffix, not an input, and not an
+    existing file unless ``--force``."""
+    if path is None:
+        return None
+    return check_output(
+        path,
+        force=getattr(args, "force", False),
+        inputs=[p for p in inputs if p and Path(p).exists()],
+        suffixes=suffixes,
+        parameter=flag,
+    )
+
+
+def _warn(messages) -> None:
+    for msg in messages:
+        print(f"warning: {msg}", file=sys.stderr)
+
+
+_PLOT_SUFFIXES = (".png", ".pdf", ".svg")
+
+
 def _columns(spec: mpmkit.models.ModelSpec | None, flags: list[str]) -> dict[str, str]:
     out = dict(spec.columns) if spec else {}
     for item in flags:
@@ -55,8 +89,16 @@ def _columns(spec: mpmkit.models.ModelSpec | None, flags: list[str]) -> dict[str
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    if not args.out.lower().endswith((".csv", ".parquet", ".pq")):
-        raise ScenarioError(f"--out {args.out!r}: output must end in .csv or .parquet")
+    _output(
+        args.out,
+        args,
+        "--out",
+        (".csv", ".parquet", ".pq"),
+        args.model,
+        args.scenario,
+        args.excitation,
+    )
+    mpmkit.simulation.check_seed(args.seed)
     spec = mpmkit.models.load_model(args.model)
     model = spec.model
     scenario = mpmkit.simulation.check_scenario_file(
@@ -75,26 +117,30 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         excitation = mpmkit.simulation.load_excitation(args.excitation)
         excitation.check(model)
     elif args.excitation == "step":
-        excitation = mpmkit.Excitation.step()
+        excitation = mpmkit.Excitation.step(cv=args.step_cv, to=args.step_to)
+        excitation.step_target(model)  # a bad CV fails before the run
     else:
         sigma = _sigmas(args.dither, "--dither") if args.dither else None
         hold = {} if args.prbs_hold is None else {"prbs_hold": args.prbs_hold}
         excitation = mpmkit.Excitation(kind=args.excitation, sigma=sigma, **hold)
         excitation.hold_samples(model)  # a bad hold fails before the run
+    noise = _sigmas(args.noise, "--noise")
+    if isinstance(excitation, mpmkit.Excitation):
+        excitation = excitation.resolved(model, noise)
     rec = mpmkit.simulate(
         model,
         scenario=scenario,
         excitation=excitation,
         duration=args.duration,
         seed=args.seed,
-        noise=_sigmas(args.noise, "--noise"),
+        noise=noise,
         disturbances=[mpmkit.Disturbance.parse(d) for d in args.disturbance],
-        tuning=mpmkit.MPCTuning.from_dict(spec.mpc, where=f"{spec.source}: [mpc]"),
+        tuning=_tuning(spec),
         progress=sys.stderr.isatty() if args.progress is None else args.progress,
         hours=args.hours,
     )
     rec.meta["command"] = "mpmkit " + " ".join(sys.argv[1:])
-    path = rec.write(args.out)
+    path = rec.write(args.out, force=args.force)
     wall = rec.meta["wall_seconds"]
     rate = rec.n_samples / wall if wall > 0 else float("inf")
     secs = model.sample_time * mpmkit.models.TIME_UNITS.get(model.time_unit, float("nan"))
@@ -103,26 +149,51 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         f"{secs:g} s), scenario {scenario.name}, "
         f"excitation {excitation.kind}, seed {args.seed}: {wall:.2f} s, {rate:,.0f} steps/s"
     )
+    print(_excitation_line(excitation, model))
     print(rec.summary())
     if rec.meta["soft_limit_steps"]:
         print(f"note: a CV limit was violated (softly) at {rec.meta['soft_limit_steps']} steps")
+    _warn(mpmkit.simulation.limit_notes(rec))
     print(f"wrote {path}")
     return 0
+
+
+def _excitation_line(excitation, model: mpmkit.ProcessModel) -> str:
+    """What the set-points did, in words and units."""
+    if not isinstance(excitation, mpmkit.Excitation):
+        return f"excitation file {excitation.name}: set-point offsets on " + ", ".join(
+            getattr(excitation, "cvs", None) or list(excitation.signals)
+        )
+    if excitation.kind == "step":
+        cv, to = excitation.step_target(model)
+        var = model.outputs[model.output_index(cv)]
+        return (
+            f"step: set-point of {cv} from {var.op:g} to {to:g} {var.unit} at "
+            f"{excitation.step_at:g} {model.time_unit} (choose with --step-cv/--step-to)"
+        )
+    units = {v.name: v.unit for v in model.outputs}
+    parts = ", ".join(
+        f"{k}={v:g} {units[k]}".rstrip() for k, v in excitation.sigmas(model).items()
+    )
+    return f"{excitation.kind} σ per CV set-point: {parts}"
 
 
 def _cmd_diagnose(args: argparse.Namespace) -> int:
     from mpmkit.report import diagnose_record
 
+    inputs = (args.data, args.model)
+    to_stdout = args.json == "-"
+    if not to_stdout:
+        _output(args.json, args, "--json", (".json",), *inputs)
+    if args.plot:
+        _output(args.plot, args, "--plot", _PLOT_SUFFIXES, *inputs)
+        base = Path(args.plot)
+        for tag in ("-phase", "-pcc"):
+            _output(
+                str(base.with_name(base.stem + tag + base.suffix)), args, "--plot", None, *inputs
+            )
+    _output(args.write_model, args, "--write-model", (".toml",), *inputs)
     spec = None if args.model is None else mpmkit.models.load_model(args.model)
-    with warnings.catch_warnings(record=True) as data_notes:
-        warnings.simplefilter("always", mpmkit.data.DataWarning)
-        record = mpmkit.read_record(
-            args.data,
-            model=None if spec is None else spec.model,
-            columns=_columns(spec, args.column),
-            time_column=args.time_column,
-            time_unit=args.time_unit,
-        )
     tol = mpmkit.detection.Tolerances(
         confidence=args.confidence, direction_confidence=max(0.998, args.confidence)
     )
@@ -132,50 +203,62 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
     pcc_settings = mpmkit.detection.PCCSettings(
         mv_signal=args.mv_signal, confidence=args.confidence
     )
+    with warnings.catch_warnings(record=True) as data_notes:
+        warnings.simplefilter("always", mpmkit.data.DataWarning)
+        record = mpmkit.read_record(
+            args.data,
+            model=None if spec is None else spec.model,
+            columns=_columns(spec, args.column),
+            time_column=args.time_column,
+            time_unit=args.time_unit,
+        )
     diag = diagnose_record(record, args.method, pmr_settings, pcc_settings)
-    for msg in [str(w.message) for w in data_notes] + diag.warnings:
-        print(f"warning: {msg}", file=sys.stderr)
+    diag.warnings[:0] = [
+        str(w.message) for w in data_notes if str(w.message) not in diag.all_warnings()
+    ]
+    text = sys.stderr if to_stdout else sys.stdout
+    _warn(diag.all_warnings())
     for summary in diag.summaries():
-        print(summary.as_text())
-        print()
-    if args.json:
-        print(f"wrote {diag.save(args.json, data=str(args.data))}")
+        print(summary.as_text(), file=text)
+        print(file=text)
+    if to_stdout:
+        sys.stdout.write(diag.to_json(data=str(args.data)))
+    elif args.json:
+        print(f"wrote {diag.save(args.json, data=str(args.data), force=args.force)}")
     if args.plot:
-        for path in diag.save_plots(args.plot):
-            print(f"wrote {path}")
+        for path in diag.save_plots(args.plot, force=args.force):
+            print(f"wrote {path}", file=text)
     if args.write_model:
-        _write_model(args, diag, spec)
+        _write_model(args, diag, spec, text)
     return 0
 
 
-def _write_model(args: argparse.Namespace, diag, spec) -> None:
-    from pathlib import Path
-
+def _write_model(args: argparse.Namespace, diag, spec, text) -> None:
     from mpmkit.detection import corrected_model, corrected_model_toml
 
     if diag.pmr is None:
         raise mpmkit.SettingsError("--write-model needs the PMR diagnosis (--method pmr or both)")
-    out = Path(args.write_model)
-    if out.resolve() == Path(args.data).resolve():
-        raise mpmkit.SettingsError(f"--write-model {out} would overwrite the data file")
-    out.write_text(corrected_model_toml(diag.pmr, mpc=spec.mpc if spec else None), "utf-8")
+    toml = corrected_model_toml(diag.pmr, mpc=spec.mpc if spec else None)
+    out = write_text_atomic(args.write_model, toml, force=args.force)
     _, changed = corrected_model(diag.pmr)
     names = [
         f"{diag.pmr.model.outputs[i].name}/{diag.pmr.model.inputs[j].name}" for i, j in changed
     ]
-    print(f"wrote {out}: {len(changed)} channel(s) re-identified ({', '.join(names) or 'none'})")
+    print(
+        f"wrote {out}: {len(changed)} channel(s) re-identified ({', '.join(names) or 'none'})",
+        file=text,
+    )
 
 
 def _cmd_campaign(args: argparse.Namespace) -> int:
-    from mpmkit.campaign import campaign_summary, report_file, run_campaign
+    from mpmkit.campaign import CampaignInterrupted, campaign_summary, report_file, run_campaign
 
     if args.campaign_command == "report":
+        _output(args.html, args, "--html", (".html", ".htm"), args.file)
         rep = report_file(args.file)
         print(rep.as_text())
         if args.html:
-            with open(args.html, "w", encoding="utf-8") as fh:
-                fh.write(rep.as_html())
-            print(f"wrote {args.html}")
+            print(f"wrote {write_text_atomic(args.html, rep.as_html(), force=args.force)}")
         return 0
     if args.cases is None or args.out is None:
         raise SettingsError("mpmkit campaign needs --cases N and --out FILE.parquet")
@@ -184,26 +267,42 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     except ValueError:
         raise SettingsError(f"--hours {args.hours!r}: expected H[,H…]") from None
     noise = _sigmas(args.noise, "--noise") if args.noise not in ("", "none") else None
-    df = run_campaign(
-        args.cases,
-        args.seed,
-        args.out,
-        hours=hours,
-        noise=noise,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        null_share=args.null_share,
-        progress=not args.quiet,
-    )
+    try:
+        df = run_campaign(
+            args.cases,
+            args.seed,
+            args.out,
+            hours=hours,
+            noise=noise,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            null_share=args.null_share,
+            progress=not args.quiet,
+            retry_failed=args.retry_failed,
+            force=args.force,
+        )
+    except CampaignInterrupted as exc:
+        print(f"mpmkit: {exc}", file=sys.stderr)
+        return 130
     print(campaign_summary(df).replace(" cases ", f" cases in {args.out} ", 1))
+    failed = int(df.loc[df["error"].notna(), "key"].nunique()) if not df.empty else 0
+    if failed:
+        print(
+            f"{failed} case(s) failed; their errors are in the file. Rerun with "
+            "--retry-failed to run them again",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 
 def _cmd_model_show(args: argparse.Namespace) -> int:
     spec = mpmkit.models.load_model(args.name)
+    _tuning(spec)  # a bad [mpc] is reported, not copied into a template
     defaults = mpmkit.MPCTuning().to_dict()
     mpc = spec.mpc or {k: defaults[k] for k in ("horizon", "control_horizon")}
-    print(mpmkit.models.model_to_toml(spec.model, mpc), end="")
+    text = mpmkit.models.model_to_toml(spec.model, mpc, spec.columns, spec.forms)
+    sys.stdout.write(text)
     return 0
 
 
@@ -228,15 +327,14 @@ def _cmd_design(args: argparse.Namespace) -> int:
     spec = mpmkit.models.load_model(args.model)
     model = spec.model
     hours = mpmkit.models.parse_duration(args.hours, "h", "hours")
-    for path in (args.out, args.schedule, args.json, args.plot):
-        if path and args.excitation and Path(path).resolve() == Path(args.excitation).resolve():
-            raise SettingsError(f"{path}: would overwrite the excitation file it reads")
-    if args.out and not args.out.lower().endswith(".toml"):
-        raise SettingsError(f"--out {args.out!r}: a recipe is written as .toml")
-    if args.schedule and not args.schedule.lower().endswith(".csv"):
-        raise SettingsError(f"--schedule {args.schedule!r}: a schedule is written as .csv")
+    inputs = (args.model, args.scenario, args.excitation)
+    _output(args.out, args, "--out", (".toml",), *inputs)
+    _output(args.schedule, args, "--schedule", (".csv",), *inputs)
+    _output(args.json, args, "--json", (".json",), *inputs)
+    _output(args.plot, args, "--plot", _PLOT_SUFFIXES, *inputs)
+    mpmkit.simulation.check_seed(args.seed)
     scenario = mpmkit.simulation.check_scenario_file(args.scenario, model)
-    tuning = mpmkit.MPCTuning.from_dict(spec.mpc, where=f"{spec.source}: [mpc]")
+    tuning = _tuning(spec)
     duration = mpmkit.models.convert_time(hours, "h", model.time_unit)
 
     def say(msg: str) -> None:
@@ -271,27 +369,22 @@ def _cmd_design(args: argparse.Namespace) -> int:
         print()
         print(recipe.to_toml(), end="")
     if args.out:
-        _write_text(args.out, recipe.to_toml())
+        write_text_atomic(args.out, recipe.to_toml(), force=args.force)
         say(f"recipe: {args.out}")
     if args.schedule:
         n = round(duration / model.sample_time)
-        recipe.schedule(model, n, args.seed).write_csv(args.schedule)
+        recipe.schedule(model, n, args.seed).write_csv(args.schedule, force=args.force)
         say(f"set-point offsets: {args.schedule}")
     if args.json:
         doc = {"paper_dither": paper.to_dict(), "excitation": other.to_dict()}
-        _write_text(args.json, json.dumps(doc, indent=2, default=float))
+        write_text_atomic(args.json, json.dumps(doc, indent=2, default=float), args.force)
         say(f"predictions: {args.json}")
     if args.plot:
-        mpmkit.design.plot_prediction(model, paper, other, args.plot)
+        fig = mpmkit.design.plot_prediction(model, paper, other)
+        fmt = Path(args.plot).suffix.lstrip(".").lower()
+        write_atomic(args.plot, lambda tmp: fig.savefig(tmp, dpi=110, format=fmt), args.force)
         say(f"figure: {args.plot}")
     return 0
-
-
-def _write_text(path: str, text: str) -> None:
-    target = Path(path)
-    tmp = target.with_name(f".{target.name}.{os.getpid()}.part")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, target)
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
@@ -333,6 +426,7 @@ _COMMANDS = {
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; bad input prints one line naming the problem and returns 2."""
     args = build_parser().parse_args(argv)
     try:
         return _COMMANDS[args.command](args)
@@ -340,9 +434,28 @@ def main(argv: Sequence[str] | None = None) -> int:
         flag = _FLAGS.get(exc.parameter or "")
         print(f"mpmkit: error: {flag + ': ' if flag else ''}{exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # the reader (`| head`) stopped reading: nothing is wrong, say nothing more
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
+    except KeyboardInterrupt:
+        print("mpmkit: interrupted", file=sys.stderr)
+        return 130
     except OSError as exc:
-        print(f"mpmkit: error: {exc.filename or ''}: {exc.strerror}", file=sys.stderr)
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"mpmkit: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
+    except Exception as exc:  # a bug: one line, and the traceback on request
+        if os.environ.get("MPMKIT_DEBUG"):
+            raise
+        print(
+            f"mpmkit: internal error: {type(exc).__name__}: {exc}\n"
+            "This is a bug in mpmkit. Rerun with MPMKIT_DEBUG=1 for the traceback and "
+            "report it with the command line.",
+            file=sys.stderr,
+        )
+        return 70
 
 
 if __name__ == "__main__":

@@ -5,24 +5,55 @@ Every finished case is written at once as its own small Parquet part next to the
 absent); at the end the parts are merged into ``FILE.parquet``. A rerun with the same
 arguments reads both, skips the cases already there and merges again: an interrupted run
 loses nothing it had finished.
+
+A campaign file carries its signature (seed, run lengths, noise, null share: everything
+that changes a case's result); a rerun with other arguments against it is refused. A case
+that raises is recorded with its error (rerun with ``retry_failed``); a case lost to the
+infrastructure (a killed worker, a lost Dask worker) is retried and, if it still cannot
+run, left out of the file, never recorded as a result.
 """
 
 from __future__ import annotations
 
+import json
+import math
 import os
+import re
+import shutil
+import signal
 import sys
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 from tqdm import tqdm
 
 from mpmkit.campaign._draw import CaseSpec, draw_case
-from mpmkit.campaign._run import METHODS, _base, case_key, run_case
-from mpmkit.errors import DataError, SettingsError
+from mpmkit.campaign._run import case_key, run_case
+from mpmkit.errors import DataError, MpmkitError, SettingsError
+from mpmkit.files import write_atomic, write_text_atomic
+from mpmkit.models import mill
+from mpmkit.simulation import check_seed
 
-__all__ = ["campaign_summary", "plan", "read_campaign", "run_campaign"]
+#: How often a case lost to a dead worker is tried again.
+_RETRIES = 2
+#: Parquet metadata key of a merged campaign file's signature.
+_SIGNATURE_KEY = b"mpmkit-campaign"
+
+__all__ = [
+    "CampaignIncomplete",
+    "CampaignInterrupted",
+    "campaign_summary",
+    "check_campaign",
+    "plan",
+    "read_campaign",
+    "run_campaign",
+    "signature",
+]
 
 
 def plan(
@@ -33,12 +64,109 @@ def plan(
     null_share: float = 0.2,
 ) -> list[CaseSpec]:
     """The campaign's cases: case k draws its scenario from (seed, k) and its length from
-    ``hours`` in turn."""
-    if n_cases < 1:
-        raise SettingsError(f"n_cases={n_cases}: need at least one case", parameter="n_cases")
-    if not hours or any(h <= 0 for h in hours):
-        raise SettingsError(f"hours={list(hours)}: lengths must be > 0", parameter="hours")
+    ``hours`` in turn. Every argument is checked here, before any case runs."""
+    check_campaign(n_cases, seed, hours, noise, null_share)
     return [draw_case(k, seed, hours[k % len(hours)], noise, null_share) for k in range(n_cases)]
+
+
+def check_campaign(
+    n_cases: int,
+    seed: int,
+    hours: Sequence[float],
+    noise: dict[str, float] | None,
+    null_share: float,
+) -> None:
+    """`SettingsError` naming the first bad argument of a campaign."""
+    if isinstance(n_cases, bool) or not isinstance(n_cases, int) or not 1 <= n_cases <= 10**6:
+        raise SettingsError(
+            f"n_cases={n_cases!r}: need a whole number of cases from 1 to 1,000,000",
+            parameter="n_cases",
+        )
+    check_seed(seed)
+    if not hours or any(not (math.isfinite(h) and 0 < h <= 24 * 365) for h in hours):
+        raise SettingsError(
+            f"hours={list(hours)}: run lengths must be finite, > 0 and at most a year (8760 h)",
+            parameter="hours",
+        )
+    model = mill()
+    for cv, sigma in (noise or {}).items():
+        if cv not in model.output_names:
+            raise SettingsError(
+                f"noise {cv}={sigma}: {cv!r} is not a CV of the mill "
+                f"({', '.join(model.output_names)})",
+                parameter="noise",
+            )
+        if not (math.isfinite(sigma) and sigma >= 0):
+            raise SettingsError(
+                f"noise {cv}={sigma}: σ must be finite and >= 0", parameter="noise"
+            )
+    if not (math.isfinite(null_share) and 0 <= null_share <= 1):
+        raise SettingsError(
+            f"null_share={null_share}: a share from 0 to 1", parameter="null_share"
+        )
+
+
+def signature(
+    seed: int, hours: Sequence[float], noise: dict[str, float] | None, null_share: float
+) -> dict:
+    """What makes the cases of a campaign what they are (its cache key beyond the case)."""
+    return {
+        "seed": int(seed),
+        "hours": [float(h) for h in hours],
+        "noise": {k: float(v) for k, v in sorted((noise or {}).items())},
+        "null_share": float(null_share),
+        "draw": "craig-macleod-v1",
+    }
+
+
+def _signature_text(sig: dict) -> str:
+    noise = ",".join(f"{k}={v:g}" for k, v in sig["noise"].items()) or "none"
+    hours = ",".join(f"{h:g}" for h in sig["hours"])
+    return f"seed {sig['seed']}, hours {hours}, noise {noise}, null share {sig['null_share']:g}"
+
+
+def _stored_signature(out: Path) -> dict | None:
+    meta_file = _parts_dir(out) / "campaign.json"
+    if meta_file.exists():
+        try:
+            return json.loads(meta_file.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError):
+            raise DataError(f"{meta_file}: unreadable campaign signature") from None
+    if out.exists():
+        try:
+            raw = (pq.read_schema(out).metadata or {}).get(_SIGNATURE_KEY)
+        except (pa.ArrowInvalid, OSError) as exc:
+            raise DataError(f"{out}: not a campaign file ({exc})") from None
+        if raw is None:
+            return None
+        return json.loads(raw)
+    return None
+
+
+def _claim(out: Path, sig: dict, force: bool) -> None:
+    """Refuse to mix two campaigns in ``out``; record ``sig`` as its signature."""
+    stored = _stored_signature(out)
+    if stored is not None and stored != sig and not force:
+        raise SettingsError(
+            f"{out} holds another campaign ({_signature_text(stored)}); this run asks "
+            f"{_signature_text(sig)}. Use another --out, or --force to start it afresh",
+            parameter="out",
+        )
+    if out.exists() and stored is None and not force:
+        try:
+            cols = set(pq.read_schema(out).names)
+        except (pa.ArrowInvalid, OSError) as exc:
+            raise DataError(f"{out}: not a campaign file ({exc})") from None
+        if not {"key", "method"} <= cols:
+            raise SettingsError(
+                f"{out} exists and is not a campaign file; use another --out", parameter="out"
+            )
+    if force and stored != sig:
+        out.unlink(missing_ok=True)
+        shutil.rmtree(_parts_dir(out), ignore_errors=True)
+    parts = _parts_dir(out)
+    parts.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(parts / "campaign.json", json.dumps(sig))
 
 
 def _parts_dir(out: Path) -> Path:
@@ -60,6 +188,11 @@ def read_campaign(out: str | Path) -> pd.DataFrame:
     if not frames:
         return pd.DataFrame()
     df = pd.concat(frames, ignore_index=True)
+    if not {"key", "method"} <= set(df.columns):
+        raise DataError(
+            f"{out}: not a campaign file (no 'key' and 'method' columns); campaign files "
+            "are written by mpmkit campaign --out"
+        )
     return df.drop_duplicates(subset=["key", "method"], keep="last").reset_index(drop=True)
 
 
@@ -67,23 +200,24 @@ def _write_part(out: Path, rows: list[dict]) -> None:
     parts = _parts_dir(out)
     parts.mkdir(parents=True, exist_ok=True)
     name = rows[0]["key"].replace("|", "_").replace("=", "-").replace(",", "+").replace("/", "-")
-    tmp = parts / f".{name}.tmp"
-    pd.DataFrame(rows).to_parquet(tmp)
-    tmp.replace(parts / f"{name}.parquet")
+    write_atomic(parts / f"{name}.parquet", pd.DataFrame(rows).to_parquet)
 
 
-def _merge(out: Path) -> pd.DataFrame:
+def _merge(out: Path, sig: dict | None = None) -> pd.DataFrame:
     df = read_campaign(out)
     if df.empty:
         return df
     df = df.sort_values(["case", "hours", "noise", "method"]).reset_index(drop=True)
-    tmp = out.with_name(out.name + ".tmp")
-    df.to_parquet(tmp)
-    tmp.replace(out)
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    if sig is not None:
+        meta = {**(table.schema.metadata or {}), _SIGNATURE_KEY: json.dumps(sig).encode()}
+        table = table.replace_schema_metadata(meta)
+    write_atomic(out, lambda tmp: pq.write_table(table, tmp))
     parts = _parts_dir(out)
     if parts.exists():
         for p in parts.glob("*.parquet"):
             p.unlink()
+        (parts / "campaign.json").unlink(missing_ok=True)
         try:
             parts.rmdir()
         except OSError:
@@ -91,46 +225,101 @@ def _merge(out: Path) -> pd.DataFrame:
     return df
 
 
-def _failed(spec: CaseSpec, exc: BaseException) -> list[dict]:
-    return [{**_base(spec, m), "error": f"worker: {type(exc).__name__}: {exc}"} for m in METHODS]
+class CampaignInterrupted(KeyboardInterrupt):
+    """Ctrl-C (or SIGTERM) stopped a campaign; the finished cases are saved."""
 
 
-def _run_on_dask(todo: list[CaseSpec], seed: int, scheduler, finish) -> None:
+def _die_with_parent() -> None:  # pragma: no cover - runs in the worker processes
+    """Worker initialiser: on Linux, the kernel sends SIGTERM when the parent dies."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+        except OSError:
+            pass
+
+
+def _run_on_dask(todo: list[CaseSpec], seed: int, scheduler, finish, lost) -> None:
     from distributed import Client
     from distributed import as_completed as dask_completed
 
-    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    if isinstance(scheduler, str):
+        if not re.match(r"^(tcp|tls|ws|wss|inproc|ucx)://[^/:]+:\d+$", scheduler):
+            raise SettingsError(
+                f"scheduler={scheduler!r}: expected a Dask scheduler address such as "
+                "tcp://10.0.0.5:8786",
+                parameter="scheduler",
+            )
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as exc:
+            raise SettingsError(
+                f"cannot reach the Dask scheduler at {scheduler} within 10 s ({exc})",
+                parameter="scheduler",
+            ) from None
+    else:
+        client = scheduler
     try:
         futures = {
-            client.submit(run_case, s, pure=False, key=f"mpmkit-{seed}-{case_key(s)}"): s
+            client.submit(
+                run_case, s, pure=False, retries=_RETRIES, key=f"mpmkit-{seed}-{case_key(s)}"
+            ): s
             for s in todo
         }
         for fut in dask_completed(futures):
             spec = futures[fut]
             try:
                 rows = fut.result()
-            except Exception as exc:  # a worker died or the task could not run
-                rows = _failed(spec, exc)
+            except Exception as exc:  # run_case never raises: the worker was lost
+                lost(spec, exc)
+                continue
             finish(spec, rows)
     finally:
         if client is not scheduler:
             client.close()
 
 
-def _run_locally(todo: list[CaseSpec], n: int, finish) -> None:
+def _run_locally(todo: list[CaseSpec], n: int, finish, lost) -> None:
     if n == 1:
         for spec in todo:
             finish(spec, run_case(spec))
         return
-    with ProcessPoolExecutor(max_workers=n) as pool:
-        futures = {pool.submit(run_case, s): s for s in todo}
-        for fut in as_completed(futures):
-            spec = futures[fut]
-            try:
-                rows = fut.result()
-            except Exception as exc:
-                rows = _failed(spec, exc)
-            finish(spec, rows)
+    for attempt in range(_RETRIES + 1):
+        broken: list[CaseSpec] = []
+        pool = ProcessPoolExecutor(max_workers=n, initializer=_die_with_parent)
+        try:
+            futures = {pool.submit(run_case, s): s for s in todo}
+            for fut in as_completed(futures):
+                spec = futures[fut]
+                try:
+                    rows = fut.result()
+                except BrokenProcessPool:  # a worker died: the case did not run
+                    broken.append(spec)
+                    continue
+                finish(spec, rows)
+        except BaseException:
+            _kill(pool)
+            raise
+        pool.shutdown(wait=True)
+        if not broken:
+            return
+        todo = sorted(broken, key=lambda s: s.case)
+        if attempt == _RETRIES:
+            for spec in todo:
+                lost(spec, RuntimeError(f"a worker process died {attempt + 1} times"))
+
+
+def _kill(pool: ProcessPoolExecutor) -> None:
+    """Stop a pool now: cancel what has not started and terminate the workers."""
+    procs = list(getattr(pool, "_processes", {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    for p in procs:
+        p.join(timeout=5)
 
 
 def run_campaign(
@@ -143,6 +332,8 @@ def run_campaign(
     scheduler: str | object | None = None,
     null_share: float = 0.2,
     progress: bool = True,
+    retry_failed: bool = False,
+    force: bool = False,
 ) -> pd.DataFrame:
     """Run (or resume) a campaign and return every row of ``out``.
 
@@ -160,15 +351,36 @@ def run_campaign(
         Local process pool size (default: all cores).
     scheduler : str or distributed.Client, optional
         Address of a Dask scheduler (or a Client): the same tasks run on that cluster.
+    null_share : float
+        Share of null cases (plant = model).
+    retry_failed : bool
+        Run again the cases whose rows hold an error.
+    force : bool
+        Start afresh when ``out`` holds a campaign with another signature.
+
+    Raises
+    ------
+    SettingsError
+        A bad argument, or ``out`` holding another campaign (before any case runs).
+    CampaignInterrupted
+        On Ctrl-C / SIGTERM, after the workers are stopped; finished cases are kept.
     """
     out = Path(out)
     if out.suffix.lower() not in (".parquet", ".pq"):
         raise SettingsError(
             f"out={str(out)!r}: a campaign is written as .parquet", parameter="out"
         )
-    out.parent.mkdir(parents=True, exist_ok=True)
+    if out.is_dir():
+        raise SettingsError(f"out={str(out)!r} is a folder; name a file", parameter="out")
+    if workers is not None and (isinstance(workers, bool) or not 1 <= workers <= 1024):
+        raise SettingsError(f"workers={workers!r}: from 1 to 1024", parameter="workers")
     specs = plan(n_cases, seed, hours, noise, null_share)
+    sig = signature(seed, hours, noise, null_share)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    _claim(out, sig, force)
     done = read_campaign(out)
+    if not done.empty and retry_failed:
+        done = done.loc[~done["key"].isin(set(done.loc[done["error"].notna(), "key"]))]
     done_keys = set(done["key"]) if not done.empty else set()
     todo = [s for s in specs if case_key(s) not in done_keys]
     bar = tqdm(
@@ -179,17 +391,51 @@ def run_campaign(
         disable=not progress,
         file=sys.stderr,
     )
+    lost_cases: list[str] = []
 
     def finish(spec: CaseSpec, rows: list[dict]) -> None:
         _write_part(out, rows)
         bar.update(1)
 
-    if todo and scheduler is not None:
-        _run_on_dask(todo, seed, scheduler, finish)
-    elif todo:
-        _run_locally(todo, workers or os.cpu_count() or 1, finish)
+    def lost(spec: CaseSpec, exc: BaseException) -> None:
+        lost_cases.append(f"case {spec.case} ({type(exc).__name__}: {exc})")
+
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        if todo and scheduler is not None:
+            _run_on_dask(todo, seed, scheduler, finish, lost)
+        elif todo:
+            _run_locally(todo, workers or os.cpu_count() or 1, finish, lost)
+    except KeyboardInterrupt:
+        bar.close()
+        n_done = len(read_campaign(out)["key"].unique()) if _has_rows(out) else 0
+        raise CampaignInterrupted(
+            f"campaign interrupted: {n_done} of {len(specs)} cases are saved in "
+            f"{_parts_dir(out)}; rerun the same command to resume"
+        ) from None
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     bar.close()
-    return _merge(out)
+    if lost_cases:
+        # the parts stay unmerged so nothing is lost; a rerun retries the missing cases
+        raise CampaignIncomplete(
+            f"{len(lost_cases)} case(s) could not run (the infrastructure failed, not the "
+            f"case): {'; '.join(lost_cases[:3])}. The others are saved; rerun the same "
+            "command to retry them"
+        )
+    return _merge(out, sig)
+
+
+class CampaignIncomplete(MpmkitError, RuntimeError):
+    """Some cases could not run because workers died; the finished ones are saved."""
+
+
+def _raise_interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
+def _has_rows(out: Path) -> bool:
+    return out.exists() or any(_parts_dir(out).glob("*.parquet"))
 
 
 def campaign_summary(df: pd.DataFrame) -> str:

@@ -11,6 +11,7 @@ f and the bounds change; daqp keeps its workspace and warm-starts from the last 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import daqp
@@ -18,6 +19,7 @@ import numpy as np
 
 from mpmkit.control._loop import ClosedLoop
 from mpmkit.errors import ModelError, SettingsError, SolverError
+from mpmkit.limits import MAX_CONTROL_HORIZON, MAX_HORIZON
 from mpmkit.models import ProcessModel, StateSpace
 
 __all__ = ["MPC", "MPCTuning", "QPSolution"]
@@ -63,14 +65,46 @@ class MPCTuning:
     soft_constraints: bool = True
 
     def __post_init__(self) -> None:
-        if self.horizon < 1 or self.control_horizon < 1:
-            raise SettingsError(
-                f"horizon={self.horizon} and control_horizon={self.control_horizon} must be "
-                "at least 1 sample"
-            )
+        for key, top in (("horizon", MAX_HORIZON), ("control_horizon", MAX_CONTROL_HORIZON)):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, int | np.integer) or not 1 <= v <= top:
+                raise SettingsError(
+                    f"{key}={v!r} must be a whole number of samples from 1 to {top:,}",
+                    parameter=key,
+                )
         if self.control_horizon > self.horizon:
             raise SettingsError(
-                f"control_horizon={self.control_horizon} exceeds horizon={self.horizon}"
+                f"control_horizon={self.control_horizon} exceeds horizon={self.horizon}",
+                parameter="control_horizon",
+            )
+        for key in ("q", "r", "rate_limits"):
+            v = getattr(self, key)
+            if v is None:
+                continue
+            if isinstance(v, str | bytes) or not isinstance(v, tuple | list | np.ndarray):
+                raise SettingsError(
+                    f"{key}={v!r} must be a list of numbers, one per "
+                    f"{'CV' if key == 'q' else 'MV'}",
+                    parameter=key,
+                )
+            bad = [
+                x
+                for x in v
+                if isinstance(x, bool)
+                or not isinstance(x, int | float | np.floating | np.integer)
+                or not math.isfinite(x)
+                or x < 0
+                or (key != "q" and x == 0)
+            ]
+            if bad:
+                need = ">= 0" if key == "q" else "> 0"
+                raise SettingsError(
+                    f"{key}: {bad[0]!r} is not a finite number {need}", parameter=key
+                )
+        if not isinstance(self.soft_constraints, bool | np.bool_):
+            raise SettingsError(
+                f"soft_constraints={self.soft_constraints!r} must be true or false",
+                parameter="soft_constraints",
             )
 
     def weights(self, model: ProcessModel) -> tuple[np.ndarray, np.ndarray]:
@@ -91,12 +125,19 @@ class MPCTuning:
         return q / ranges_y**2, r / ranges_u**2
 
     @classmethod
-    def from_dict(cls, d: dict, where: str = "tuning") -> MPCTuning:
+    def from_dict(
+        cls, d: dict, where: str = "tuning", lines: dict[str, int] | None = None
+    ) -> MPCTuning:
         """Settings from `to_dict` or a model file's ``[mpc]`` table (lists become tuples);
-        a wrong key or value raises `ModelError` prefixed with ``where``."""
+        a wrong key or value raises `ModelError` prefixed with ``where`` (and, when
+        ``lines`` maps the key at fault to its line, ``where:line``)."""
         try:
             return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
         except (TypeError, ValueError) as exc:
+            line = (lines or {}).get(getattr(exc, "parameter", None) or "")
+            if line is not None and ": " in where:
+                file, _, table = where.partition(": ")
+                where = f"{file}:{line}: {table}"
             raise ModelError(f"{where}: {exc}") from None
 
     def to_dict(self) -> dict:

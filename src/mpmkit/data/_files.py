@@ -2,33 +2,77 @@
 
 from __future__ import annotations
 
+import csv
 import json
+import warnings
 from pathlib import Path
 
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from mpmkit.data._historian import to_record
-from mpmkit.data._record import _CSV_PREFIX, _META_KEY, Record
+from mpmkit.data._historian import DataWarning, RowLabels, to_record
+from mpmkit.data._record import _CSV_PREFIX, _META_KEY, SETPOINT_SUFFIX, Record
 from mpmkit.errors import DataError, ModelError
-from mpmkit.models import ProcessModel, model_from_dict
+from mpmkit.models import ProcessModel, model_differences, model_from_dict
 
 __all__ = ["read_record"]
 
 
-def _read_meta_csv(path: Path) -> dict:
-    with open(path, encoding="utf-8") as fh:
-        first = fh.readline()
-    if first.startswith(_CSV_PREFIX):
-        try:
-            return json.loads(first[len(_CSV_PREFIX) :])
-        except json.JSONDecodeError as exc:
-            raise DataError(f"{path}:1: metadata line is not valid JSON ({exc.msg})") from None
-    return {}
+def _csv_head(path: Path) -> tuple[dict, list[str]]:
+    """(metadata, header fields) of a CSV; a byte-order mark is allowed."""
+    try:
+        with open(path, encoding="utf-8-sig", newline="") as fh:
+            first = fh.readline()
+            meta = {}
+            if first.startswith(_CSV_PREFIX):
+                try:
+                    meta = json.loads(first[len(_CSV_PREFIX) :])
+                except json.JSONDecodeError as exc:
+                    raise DataError(
+                        f"{path}:1: metadata line is not valid JSON ({exc.msg})"
+                    ) from None
+                if not isinstance(meta, dict):
+                    raise DataError(f"{path}:1: metadata line is not a JSON object")
+                first = fh.readline()
+    except UnicodeDecodeError as exc:
+        raise DataError(
+            f"{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset "
+            f"{exc.start}); export the file as UTF-8"
+        ) from None
+    header = next(csv.reader([first]), [])
+    return meta, [h.strip() for h in header]
 
 
-def _read_table(path: Path) -> tuple[pd.DataFrame, dict]:
+def _check_header(path: Path, header: list[str], line: int) -> None:
+    seen: dict[str, int] = {}
+    for n, name in enumerate(header, start=1):
+        if name in seen:
+            raise DataError(
+                f"{path}:{line}: column {name!r} appears twice (fields {seen[name]} and {n}); "
+                "which one holds the data is ambiguous"
+            )
+        seen[name] = n
+
+
+def _parquet_meta(path: Path, schema: pa.Schema) -> dict:
+    raw = (schema.metadata or {}).get(_META_KEY.encode())
+    if not raw:
+        return {}
+    try:
+        meta = json.loads(raw)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise DataError(
+            f"{path}: the file's {_META_KEY!r} metadata is not valid JSON ({exc}); "
+            "name the model with --model"
+        ) from None
+    if not isinstance(meta, dict):
+        raise DataError(f"{path}: the file's {_META_KEY!r} metadata is not a JSON object")
+    return meta
+
+
+def _open(path: Path) -> tuple[dict, list[str], int | None]:
+    """(metadata, column names, line of the first data row or None) of a data file."""
     if not path.exists():
         raise DataError(f"{path}: no such file")
     if path.is_dir():
@@ -36,24 +80,62 @@ def _read_table(path: Path) -> tuple[pd.DataFrame, dict]:
     if path.stat().st_size == 0:
         raise DataError(f"{path}: file is empty")
     suffix = path.suffix.lower()
+    if suffix == ".csv":
+        meta, header = _csv_head(path)
+        line = 2 if meta else 1
+        _check_header(path, header, line)
+        return meta, header, line + 1
+    if suffix in (".parquet", ".pq"):
+        try:
+            schema = pq.read_schema(path)
+        except (pa.ArrowInvalid, OSError) as exc:
+            raise DataError(f"{path}: cannot be read as Parquet: {exc}") from None
+        names = list(schema.names)
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise DataError(f"{path}: column(s) {', '.join(dup)} appear twice")
+        return _parquet_meta(path, schema), names, None
+    raise DataError(f"{path}: unknown file type {suffix!r} (use .csv or .parquet)")
+
+
+def _read_columns(path: Path, wanted: list[str] | None, skip: int) -> pd.DataFrame:
+    """The table (only the ``wanted`` columns that exist, when given)."""
     try:
-        if suffix == ".csv":
-            meta = _read_meta_csv(path)
-            df = pd.read_csv(path, skiprows=1 if meta else 0)
-        elif suffix in (".parquet", ".pq"):
-            table = pq.read_table(path)
-            raw = (table.schema.metadata or {}).get(_META_KEY.encode())
-            meta = json.loads(raw) if raw else {}
-            df = table.to_pandas()
+        if path.suffix.lower() == ".csv":
+            df = pd.read_csv(
+                path,
+                skiprows=skip,
+                encoding="utf-8-sig",
+                usecols=(lambda c: c.strip() in wanted) if wanted else None,
+                low_memory=False,
+            )
+            df.columns = [str(c).strip() for c in df.columns]
         else:
-            raise DataError(f"{path}: unknown file type {suffix!r} (use .csv or .parquet)")
+            names = set(pq.read_schema(path).names)
+            cols = [c for c in wanted if c in names] if wanted else None
+            df = pq.read_table(path, columns=cols).to_pandas()
     except (pd.errors.ParserError, pa.ArrowInvalid, UnicodeDecodeError, OSError) as exc:
         raise DataError(f"{path}: cannot be read: {exc}") from None
     except pd.errors.EmptyDataError:
         raise DataError(f"{path}: file has no data rows") from None
     if len(df) == 0:
         raise DataError(f"{path}: file has no data rows")
-    return df, meta
+    return df
+
+
+def _check_builtin_name(path: Path, model: ProcessModel) -> None:
+    """Warn when the stored model borrows a built-in's name but is not that model."""
+    from mpmkit.models import BUILTIN_MODELS
+
+    if model.name in BUILTIN_MODELS:
+        diffs = model_differences(model, BUILTIN_MODELS[model.name]())
+        if diffs:
+            warnings.warn(
+                f"{path}: the stored model is named {model.name!r} but is not the built-in "
+                f"{model.name} ({diffs[0]}); the stored model is used",
+                DataWarning,
+                stacklevel=3,
+            )
 
 
 def read_record(
@@ -90,18 +172,49 @@ def read_record(
     the model's sample time; data sampled slower are an error.
     """
     path = Path(path)
-    df, meta = _read_table(path)
+    meta, _header, first_line = _open(path)
+    stored = None
+    if "model" in meta:
+        try:
+            stored = model_from_dict(meta["model"])
+        except (ModelError, KeyError, TypeError, ValueError) as exc:
+            if model is None:
+                raise DataError(
+                    f"{path}: stored model is unusable ({exc}); name the model",
+                    parameter="model",
+                ) from None
     if model is None:
-        if "model" not in meta:
+        if stored is None:
             raise DataError(
                 f"{path}: file carries no model metadata; name the model", parameter="model"
             )
-        try:
-            model = model_from_dict(meta["model"])
-        except ModelError as exc:
-            raise DataError(f"{path}: stored model is unusable: {exc}") from None
+        model = stored
+        _check_builtin_name(path, model)
         if time_unit is None:
             time_unit = meta.get("time_unit", model.time_unit)
+    elif stored is not None:
+        for diff in model_differences(stored, model):
+            warnings.warn(
+                f"{path}: the file was recorded with another model ({diff}); it is "
+                f"diagnosed against model {model.name} as asked",
+                DataWarning,
+                stacklevel=2,
+            )
+    columns = columns or {}
+    names = {*model.input_names, *model.output_names}
+    names |= {c + SETPOINT_SUFFIX for c in model.output_names}
+    wanted = [time_column, *names, *(t for t, n in columns.items() if n in names)]
+    df = _read_columns(path, wanted, 1 if first_line == 3 else 0)
     meta = {k: v for k, v in meta.items() if k not in ("model", "time_unit")}
     meta["source"] = str(path)
-    return to_record(df, model, meta, str(path), columns or {}, time_column, time_unit, tolerance)
+    return to_record(
+        df,
+        model,
+        meta,
+        str(path),
+        columns,
+        time_column,
+        time_unit,
+        tolerance,
+        RowLabels(first_line),
+    )

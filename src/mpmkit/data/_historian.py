@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -11,11 +12,13 @@ from mpmkit.data._record import SETPOINT_SUFFIX, Record
 from mpmkit.errors import DataError
 from mpmkit.models import TIME_UNITS, ProcessModel
 
-__all__ = ["TIME_UNITS", "DataWarning", "to_record"]
+__all__ = ["TIME_UNITS", "DataWarning", "RowLabels", "to_record"]
 
 
 #: A jump in time larger than this many sample intervals is a gap.
 _GAP_FACTOR = 1.5
+#: A value farther than this many CV/MV ranges from the operating point is refused.
+_IMPLAUSIBLE = 1e6
 
 
 class DataWarning(UserWarning):
@@ -29,7 +32,46 @@ def _unit_factor(unit: str, to: str, where: str) -> float:
     return TIME_UNITS[unit] / TIME_UNITS[to]
 
 
-def _time_values(col: pd.Series, unit: str, model: ProcessModel, where: str) -> np.ndarray:
+@dataclass(frozen=True)
+class RowLabels:
+    """How the file numbers data row k (0-based): ``line N`` of a CSV, counting the
+    header and the metadata line (``first_line``: the line of row 0), else ``row N``."""
+
+    first_line: int | None = None
+
+    def __call__(self, k: int) -> str:
+        k = int(k)
+        return f"line {self.first_line + k}" if self.first_line else f"row {k + 1}"
+
+
+def _parse_stamps(col: pd.Series, where: str, row: RowLabels) -> pd.Series:
+    """Timestamps from text: any ISO-like form; offsets (``+01:00``) may change inside the
+    column, as they do across a daylight-saving change (time is then taken in UTC)."""
+    text = col.astype(str).str.strip()
+    has_offset = text.str.contains(r"(?:[+-]\d\d:?\d\d|Z)$", regex=True)
+    try:
+        if has_offset.any() and not has_offset.all():
+            k = int(np.flatnonzero(~has_offset.to_numpy())[0])
+            raise DataError(
+                f"{where}: time column, {row(k)}: {col.iloc[k]!r} has no UTC offset while "
+                "other timestamps have one; export all with offsets, or all in one zone"
+            )
+        return pd.to_datetime(text, format="mixed", utc=bool(has_offset.any()))
+    except (ValueError, TypeError, OverflowError) as exc:
+        if isinstance(exc, DataError):
+            raise
+        bad = np.flatnonzero(
+            pd.to_datetime(text, errors="coerce", format="mixed", utc=True).isna()
+        )
+        k = int(bad[0]) if bad.size else 0
+        raise DataError(
+            f"{where}: time column, {row(k)}: {col.iloc[k]!r} is neither a number nor a timestamp"
+        ) from None
+
+
+def _time_values(
+    col: pd.Series, unit: str, model: ProcessModel, where: str, row: RowLabels
+) -> np.ndarray:
     """Time in the model's unit: timestamps relative to the first, or numbers in ``unit``."""
     if pd.api.types.is_datetime64_any_dtype(col):
         stamps = pd.to_datetime(col)
@@ -37,21 +79,15 @@ def _time_values(col: pd.Series, unit: str, model: ProcessModel, where: str) -> 
         values = col.to_numpy(dtype=float)
         bad = np.flatnonzero(~np.isfinite(values))
         if bad.size:
-            raise DataError(f"{where}: time row {bad[0] + 1}: value {col.iloc[bad[0]]!r}")
+            raise DataError(
+                f"{where}: time column, {row(bad[0])}: value {col.iloc[bad[0]]!r} is not finite"
+            )
         return values * _unit_factor(unit, model.time_unit, where)
     else:
-        try:
-            stamps = pd.to_datetime(col, format="mixed")
-        except (ValueError, TypeError):
-            nums = pd.to_numeric(col, errors="coerce")
-            bad = np.flatnonzero(nums.isna().to_numpy())
-            raise DataError(
-                f"{where}: time row {bad[0] + 1 if bad.size else '?'}: "
-                f"{col.iloc[bad[0]] if bad.size else ''!r} is neither a number nor a timestamp"
-            ) from None
+        stamps = _parse_stamps(col, where, row)
     if stamps.isna().any():
         k = int(np.flatnonzero(stamps.isna().to_numpy())[0])
-        raise DataError(f"{where}: time row {k + 1}: missing timestamp")
+        raise DataError(f"{where}: time column, {row(k)}: missing timestamp")
     seconds = (stamps - stamps.iloc[0]).dt.total_seconds().to_numpy()
     return seconds * _unit_factor("s", model.time_unit, where)
 
@@ -60,8 +96,25 @@ def _named_columns(
     df: pd.DataFrame, model: ProcessModel, where: str, columns: dict[str, str], time_column: str
 ) -> pd.DataFrame:
     """``df`` with tags renamed to model names; every model variable and time present."""
+    variables = {*model.input_names, *model.output_names}
+    variables |= {c + SETPOINT_SUFFIX for c in model.output_names}
+    for tag, name in columns.items():
+        if name not in variables:
+            raise DataError(
+                f"column map {tag}={name}: {name!r} is not a variable of model {model.name} "
+                f"(variables: {', '.join(sorted(variables))})",
+                parameter="columns",
+            )
+    absent = [tag for tag in columns if tag not in df.columns]
+    for tag in absent:
+        if columns[tag] in df.columns:
+            warnings.warn(
+                f"{where}: mapped tag {tag!r} is not in the file; its column "
+                f"{columns[tag]!r} is used",
+                DataWarning,
+                stacklevel=4,
+            )
     if columns:
-        # a tag the file lacks is fine when the file already uses the model's name
         df = df.rename(columns={tag: name for tag, name in columns.items() if tag in df.columns})
     dup = df.columns[df.columns.duplicated()].tolist()
     if dup:
@@ -76,7 +129,10 @@ def _named_columns(
     missing = [c for c in needed if c not in df.columns]
     if missing:
         mapped = {name: tag for tag, name in columns.items()}
-        missing = [f"{c} (mapped from {mapped[c]})" if c in mapped else c for c in missing]
+        missing = [
+            f"{c} (mapped from {mapped[c]!r}, which the file does not have)" if c in mapped else c
+            for c in missing
+        ]
         hint = "; map tags with [columns] in the model file or the columns map (TAG=NAME)"
         raise DataError(
             f"{where}: missing column(s) {', '.join(missing)} of model {model.name}{hint}",
@@ -85,31 +141,58 @@ def _named_columns(
     return df
 
 
-def _numeric(df: pd.DataFrame, cols: list[str], where: str) -> np.ndarray:
+def _numeric(
+    df: pd.DataFrame,
+    cols: list[str],
+    where: str,
+    model: ProcessModel,
+    tags: dict[str, str],
+    row: RowLabels,
+) -> np.ndarray:
+    """Columns ``cols`` as float64; a non-numeric, boolean, empty or implausible column is an
+    error naming the column as the file names it (``tags``: model name → file tag)."""
+    variables = {v.name: v for v in (*model.inputs, *model.outputs)}
     out = np.empty((len(df), len(cols)))
     for n, c in enumerate(cols):
-        values = pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float)
-        bad = np.flatnonzero(np.isnan(values) & df[c].notna().to_numpy())
+        label = f"column {tags[c]!r} ({c})" if c in tags else f"column {c!r}"
+        col = df[c]
+        if pd.api.types.is_bool_dtype(col):
+            raise DataError(f"{where}: {label} holds true/false values, not measurements")
+        values = pd.to_numeric(col, errors="coerce").to_numpy(dtype=float)
+        bad = np.flatnonzero(np.isnan(values) & col.notna().to_numpy())
         if bad.size:
             raise DataError(
-                f"{where}: column {c!r} row {bad[0] + 1}: non-numeric value {df[c].iloc[bad[0]]!r}"
+                f"{where}: {label}, {row(bad[0])}: non-numeric value {col.iloc[bad[0]]!r}"
             )
+        finite = np.isfinite(values)
+        if not finite.any():
+            raise DataError(f"{where}: {label} has no values (all {len(values)} rows empty)")
+        var = variables.get(c.removesuffix(SETPOINT_SUFFIX))
+        if var is not None:
+            off = np.abs(np.where(finite, values, var.op) - var.op) > _IMPLAUSIBLE * var.range
+            if off.any():
+                k = int(np.flatnonzero(off)[0])
+                raise DataError(
+                    f"{where}: {label}, {row(k)}: value {values[k]:g} is not a plausible "
+                    f"{var.label} (limits [{var.low:g}, {var.high:g}]); a historian's error "
+                    "code? Blank it out to make it a gap"
+                )
         out[:, n] = values
     return out
 
 
-def _check_order(t: np.ndarray, where: str) -> None:
+def _check_order(t: np.ndarray, where: str, row: RowLabels) -> None:
     dt_all = np.diff(t)
     same = np.flatnonzero(dt_all == 0)
     if same.size:
-        raise DataError(f"{where}: duplicate timestamp at row {same[0] + 2}")
+        raise DataError(f"{where}: duplicate timestamp at {row(same[0] + 1)}")
     back = np.flatnonzero(dt_all < 0)
     if back.size:
-        raise DataError(f"{where}: time decreases at row {back[0] + 2}")
+        raise DataError(f"{where}: time decreases at {row(back[0] + 1)}")
 
 
 def _sampling(
-    t: np.ndarray, model: ProcessModel, where: str, tolerance: float
+    t: np.ndarray, model: ProcessModel, where: str, tolerance: float, row: RowLabels
 ) -> tuple[float, np.ndarray]:
     """(usual sample interval, gap mask of the steps); raises on unusable sampling."""
     dt_all = np.diff(t)
@@ -122,7 +205,7 @@ def _sampling(
     if off.size:
         k = off[0]
         raise DataError(
-            f"{where}: non-uniform sampling at row {k + 2}: interval {dt_all[k]:.6g} "
+            f"{where}: non-uniform sampling at {row(k + 1)}: interval {dt_all[k]:.6g} "
             f"{model.time_unit} differs from the usual {dt:.6g} by more than {tolerance:.0%}"
         )
     return dt, is_gap
@@ -181,35 +264,47 @@ def to_record(
     time_column: str,
     time_unit: str | None,
     tolerance: float,
+    row: RowLabels | None = None,
 ) -> Record:
-    """Validate, split at gaps and resample a table into a `Record` (see `read_record`)."""
+    """Validate, split at gaps and resample a table into a `Record` (see `read_record`).
+
+    ``row`` numbers the rows in messages as the file does (default ``row N``)."""
+    row = row or RowLabels()
     df = _named_columns(df, model, where, columns, time_column)
-    t = _time_values(df[time_column], time_unit or model.time_unit, model, where)
-    _check_order(t, where)
-    u = _numeric(df, model.input_names, where)
-    y = _numeric(df, model.output_names, where)
+    tags = {name: tag for tag, name in columns.items() if name in df.columns}
+    t = _time_values(df[time_column], time_unit or model.time_unit, model, where, row)
+    _check_order(t, where, row)
+    u = _numeric(df, model.input_names, where, model, tags, row)
+    y = _numeric(df, model.output_names, where, model, tags, row)
     sp_cols = [c + SETPOINT_SUFFIX for c in model.output_names]
-    r = _numeric(df, sp_cols, where) if all(c in df.columns for c in sp_cols) else None
+    r = None
+    if all(c in df.columns for c in sp_cols):
+        r = _numeric(df, sp_cols, where, model, tags, row)
     values = np.hstack([u, y] + ([r] if r is not None else []))
-    dt, is_gap = _sampling(t, model, where, tolerance)
+    dt, is_gap = _sampling(t, model, where, tolerance, row)
     bad_rows = ~np.all(np.isfinite(values), axis=1)
     notes = []
     if bad_rows.any():
         k = int(np.flatnonzero(bad_rows)[0])
         notes.append(
-            f"{int(bad_rows.sum())} row(s) with missing or non-finite values (first: row "
-            f"{k + 1}) are gaps: the record is split there"
+            f"{int(bad_rows.sum())} row(s) with missing or non-finite values (first: "
+            f"{row(k)}) are gaps: the record is split there"
         )
-    if is_gap.any():
-        notes.append(f"{int(is_gap.sum())} jump(s) in time split the record into segments")
     factor = _block_factor(dt, model, where, tolerance)
     if factor > 1:
         notes.append(f"averaged blocks of {factor} samples onto the model's sample time")
-    times, vals, starts = _resample(
-        _pieces(~bad_rows, is_gap), values, t, factor, model.sample_time
-    )
+    pieces = _pieces(~bad_rows, is_gap)
+    times, vals, starts = _resample(pieces, values, t, factor, model.sample_time)
     if not vals:
         raise DataError(f"{where}: no usable rows of data")
+    if is_gap.any():
+        notes.append(f"{int(is_gap.sum())} jump(s) in time split the record")
+    if len(starts) > 1:
+        short = len(pieces) - len(starts)
+        notes.append(
+            f"the record is used as {len(starts)} segments"
+            + (f" ({short} piece(s) shorter than one sample dropped)" if short else "")
+        )
     for note in notes:
         warnings.warn(f"{where}: {note}", DataWarning, stacklevel=3)
     V = np.vstack(vals)

@@ -20,6 +20,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from mpmkit.errors import DataError
+from mpmkit.files import write_atomic
 from mpmkit.models import ProcessModel, model_to_dict
 
 __all__ = ["SETPOINT_SUFFIX", "Record"]
@@ -144,26 +145,30 @@ class Record:
     def metadata(self) -> dict:
         return {**self.meta, "model": model_to_dict(self.model), "time_unit": self.model.time_unit}
 
-    def write(self, path: str | Path) -> Path:
-        """Write CSV (``.csv``) or Parquet (``.parquet``/``.pq``) with the metadata."""
+    def write(self, path: str | Path, force: bool = True) -> Path:
+        """Write CSV (``.csv``) or Parquet (``.parquet``/``.pq``) with the metadata.
+
+        The file is written under a unique temporary name beside ``path`` and renamed onto
+        it, so it is whole or absent; with ``force=False`` an existing file is refused."""
         path = Path(path)
         suffix = path.suffix.lower()
         if suffix not in (".csv", ".parquet", ".pq"):
             raise DataError(f"{path}: output must end in .csv or .parquet")
-        if path.parent and not path.parent.exists():
-            path.parent.mkdir(parents=True, exist_ok=True)
+        if path.is_dir():
+            raise DataError(f"{path} is a folder; name a file in it")
         df = self.to_pandas()
         meta = json.dumps(self.metadata(), separators=(",", ":"))
-        tmp = path.with_name(path.name + ".part")
-        if suffix == ".csv":
-            with open(tmp, "w", encoding="utf-8", newline="") as fh:
-                fh.write(_CSV_PREFIX + meta + "\n")
-                df.to_csv(fh, index=False, float_format="%.10g")
-        else:
-            table = pa.Table.from_pandas(df, preserve_index=False)
-            table = table.replace_schema_metadata(
-                {**(table.schema.metadata or {}), _META_KEY: meta}
-            )
-            pq.write_table(table, tmp)
-        tmp.replace(path)  # nothing half-written under the real name
-        return path
+
+        def write(tmp: Path) -> None:
+            if suffix == ".csv":
+                with open(tmp, "w", encoding="utf-8", newline="") as fh:
+                    fh.write(_CSV_PREFIX + meta + "\n")
+                    df.to_csv(fh, index=False, float_format="%.10g")
+            else:
+                table = pa.Table.from_pandas(df, preserve_index=False)
+                table = table.replace_schema_metadata(
+                    {**(table.schema.metadata or {}), _META_KEY: meta}
+                )
+                pq.write_table(table, tmp)
+
+        return write_atomic(path, write, force)

@@ -63,6 +63,9 @@ class PCCSettings:
         The paper's empirical threshold on |mean partial correlation| (0.01).
     confidence : float
         Confidence level of the significance test.
+    min_share_left : float
+        An MV of which less than this share of its variance is left after partialling
+        the other MVs cannot be told from them: its channels are ``inconclusive``.
     """
 
     max_lag: int = 50
@@ -72,6 +75,7 @@ class PCCSettings:
     prefilter: Prefilter = "difference"
     threshold: float = 0.01
     confidence: float = 0.95
+    min_share_left: float = 1e-3
 
     def __post_init__(self) -> None:
         if self.max_lag < 0 or self.fir_lags < 0 or self.setpoint_lags < 0:
@@ -188,6 +192,12 @@ class PCCResult:
     mv_signal: str
     method: str = "pcc"
     warnings: tuple[str, ...] = ()
+    #: per channel: the largest |correlation|'s value and lag, and its (Bonferroni) band
+    peak: np.ndarray | None = None
+    peak_lag: np.ndarray | None = None
+    peak_band: np.ndarray | None = None
+    #: per MV: share of its variance left after partialling the other MVs
+    share_left: np.ndarray | None = None
 
     def channels(self) -> list[dict]:
         out = []
@@ -204,8 +214,25 @@ class PCCResult:
                         "significance_band": float(self.band[j, i]),
                         "mismatch_paper_rule": str(self.verdict_paper[j, i]),
                         "rules_agree": bool(self.verdict[j, i] == self.verdict_paper[j, i]),
+                        **self._peak(j, i),
                     }
                 )
+        return out
+
+    def _peak(self, j: int, i: int) -> dict:
+        if self.peak is None:
+            return {}
+        out = {
+            "peak_partial_correlation": float(self.peak[j, i]),
+            "peak_lag_samples": int(self.peak_lag[j, i]),
+            "peak_significance_band": float(self.peak_band[j, i]),
+            "mv_share_left": float(self.share_left[i]),
+        }
+        if self.verdict[j, i] == "inconclusive":
+            out["reason"] = (
+                f"only {self.share_left[i]:.1e} of {self.model.inputs[i].name}'s variance "
+                "is left after partialling the other MVs: they moved together"
+            )
         return out
 
     def to_dict(self) -> dict:
@@ -242,12 +269,19 @@ class PCCResult:
         rows = []
         disagree = []
         for c in self.channels():
+            peak = (
+                f"{c['peak_partial_correlation']:+.3f} @ {c['peak_lag_samples']} "
+                f"(±{c['peak_significance_band']:.3f})"
+                if "peak_lag_samples" in c
+                else "—"
+            )
             rows.append(
                 (
                     f"{c['output']}/{c['input']}",
                     c["mismatch"],
                     f"{c['average_partial_correlation']:+.3f}",
                     f"±{c['significance_band']:.3f}",
+                    peak,
                     c["mismatch_paper_rule"],
                 )
             )
@@ -256,9 +290,12 @@ class PCCResult:
         conf = f"{self.settings.confidence:.0%}"
         notes = [
             f"Mean of the partial cross-correlation of ε_u and ε_e over lags 0…"
-            f"{self.settings.max_lag} samples (paper Table 3). 'mismatch' is the significance "
-            f"test (|mean| beyond the {conf} Bartlett band); the paper's rule is "
-            f"|mean| > {self.settings.threshold:g}.",
+            f"{self.settings.max_lag} samples (paper Table 3), and the largest one with its "
+            "lag (samples). 'mismatch' is the significance test: |mean| beyond the "
+            f"{conf} Bartlett band, or the largest lag beyond its band (Bonferroni over "
+            f"{self.settings.max_lag + 1} lags, so opposite signs cannot cancel); the paper's "
+            f"rule is |mean| > {self.settings.threshold:g}. 'inconclusive': the MV moved "
+            "with the others, and partialling left too little of it.",
             f"MV signal: {self.mv_signal}, prefilter {self.settings.prefilter}; "
             f"regressions on the other MVs over lags "
             f"±{self.settings.fir_lags} samples; {self.n_samples} samples.",
@@ -268,7 +305,14 @@ class PCCResult:
         notes += [f"warning: {w}" for w in self.warnings]
         return Summary(
             title="Partial correlation analysis (paper §4, Table 3)",
-            header=("channel", "mismatch", "mean ρ [-]", "band [-]", "paper rule (0.01)"),
+            header=(
+                "channel",
+                "mismatch",
+                "mean ρ [-]",
+                "band [-]",
+                "largest ρ [-] @ lag",
+                "paper rule (0.01)",
+            ),
             rows=tuple(rows),
             notes=tuple(notes),
         )
@@ -332,10 +376,12 @@ def _mv_signal(record: Record, du: np.ndarray, settings: PCCSettings) -> np.ndar
 
 def _correlations(
     model: ProcessModel, u_sig: np.ndarray, e: np.ndarray, settings: PCCSettings
-) -> tuple[np.ndarray, np.ndarray]:
-    """Partial cross-correlation of ε_u and ε_e at lags 0 … max_lag (n_out, n_in, lags)
-    and the half-width of its significance band for the mean (n_out, n_in)."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Partial cross-correlation of ε_u and ε_e at lags 0 … max_lag (n_out, n_in, lags),
+    the half-width of its significance band for the mean (n_out, n_in), and per MV the
+    share of its variance left after partialling the others (n_in,)."""
     n_out, n_in = model.G.shape
+    left = np.ones(n_in)
     lags = range(-settings.fir_lags, settings.fir_lags + 1)
     z = float(stats.norm.ppf(0.5 + settings.confidence / 2))
     corr = np.zeros((n_out, n_in, settings.max_lag + 1))
@@ -345,6 +391,8 @@ def _correlations(
         others = [k for k in range(n_in) if k != i]
         Z = _lagged(u_sig[:, others], lags)
         eps_u = _residual(u_sig[:, [i]], Z)[:, 0]  # eq. 6
+        var_u = float(np.var(u_sig[:, i]))
+        left[i] = float(np.var(eps_u)) / var_u if var_u > 0 else 0.0
         eps_e = _residual(e, Z)  # eq. 7, every CV at once
         for j in range(n_out):
             ej = eps_e[:, j]
@@ -352,7 +400,7 @@ def _correlations(
                 ej = np.zeros_like(ej)  # the model is exact on this CV: no correlation
             corr[j, i] = _xcorr(eps_u, ej, settings.max_lag)
             band[j, i] = z * _bartlett_sd(eps_u, ej) if np.any(ej) else 0.0
-    return corr, band
+    return corr, band, left
 
 
 def partial_correlation(record: Record, settings: PCCSettings | None = None) -> PCCResult:
@@ -380,20 +428,45 @@ def partial_correlation(record: Record, settings: PCCSettings | None = None) -> 
     if settings.prefilter == "difference":
         u_sig = np.diff(u_sig, axis=0)
         e = np.diff(e, axis=0)
-    corr, band = _correlations(model, u_sig, e, settings)
+    corr, band, left = _correlations(model, u_sig, e, settings)
     mean = corr.mean(axis=-1)
-    verdict = np.where(np.abs(mean) > np.maximum(band, 1e-12), "yes", "no")
-    verdict_paper = np.where(np.abs(mean) > settings.threshold, "yes", "no")
+    peak_lag = np.abs(corr).argmax(axis=-1)
+    peak = np.take_along_axis(corr, peak_lag[..., None], axis=-1)[..., 0]
+    # the largest of max_lag + 1 lags: a Bonferroni band, so chance alone stays rare
+    z = float(stats.norm.ppf(0.5 + settings.confidence / 2))
+    n_lags = settings.max_lag + 1
+    zb = float(stats.norm.ppf(1 - (1 - settings.confidence) / (2 * n_lags)))
+    peak_band = band * zb / z
+    significant = (np.abs(mean) > np.maximum(band, 1e-12)) | (
+        np.abs(peak) > np.maximum(peak_band, 1e-12)
+    )
+    verdict = np.where(significant, "yes", "no").astype(object)
+    verdict_paper = np.where(np.abs(mean) > settings.threshold, "yes", "no").astype(object)
+    for i in np.flatnonzero(left < settings.min_share_left):
+        others = ", ".join(v.name for k, v in enumerate(model.inputs) if k != i)
+        note = (
+            f"after partialling {others}, only {left[i]:.1e} of {model.inputs[i].name}'s "
+            f"variance is left (need {settings.min_share_left:g}): the MVs moved together, so "
+            f"partial correlation cannot tell {model.inputs[i].name}'s channels from theirs; "
+            "move the MVs independently (set-point dither) to separate them"
+        )
+        notes.append(note)
+        verdict[:, i] = "inconclusive"
+        verdict_paper[:, i] = "inconclusive"
     return PCCResult(
         model=model,
         lags=np.arange(settings.max_lag + 1),
         corr=corr,
         mean=mean,
         band=band,
-        verdict=verdict,
-        verdict_paper=verdict_paper,
+        verdict=verdict.astype(str),
+        verdict_paper=verdict_paper.astype(str),
         settings=settings,
         n_samples=n,
         mv_signal=settings.mv_signal,
         warnings=tuple(notes),
+        peak=peak,
+        peak_lag=peak_lag,
+        peak_band=peak_band,
+        share_left=left,
     )

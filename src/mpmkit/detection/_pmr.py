@@ -684,6 +684,13 @@ def _estimate_spectral(prep: _Prepared, settings: PMRSettings) -> PMRResult:
         cols = _row_columns(prep, i)
         if cols:
             est = _row_estimator(settings, sig, cols, model, i)
+            if est == "direct" and settings.estimator in ("auto", "spectral"):
+                notes.append(
+                    f"row {model.outputs[i].name}: {len(sig.moving_r)} moving set-point(s) "
+                    f"for {len(cols)} channels, so the spectral estimate is the direct one "
+                    "(eq. 17), biased by feedback when the noise is large; record the "
+                    "set-points as <CV>_SP columns (or use --estimator time)"
+                )
             used.add(est)
             _spectral_row(prep, settings, spectra, sig, i, cols, est, out, row_fits, notes)
             for j in cols:

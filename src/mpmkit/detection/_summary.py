@@ -5,6 +5,7 @@ from __future__ import annotations
 import html
 import io
 import math
+import textwrap
 from dataclasses import dataclass, field
 
 from mpmkit.data import TIME_UNITS
@@ -22,13 +23,28 @@ class Summary:
     rows: tuple[tuple[str, ...], ...]
     notes: tuple[str, ...] = field(default=())
 
-    def as_text(self) -> str:
-        widths = [max(len(h), *(len(r[k]) for r in self.rows)) for k, h in enumerate(self.header)]
-        line = "  ".join(h.ljust(w) for h, w in zip(self.header, widths, strict=True))
-        out = [self.title, line, "-" * len(line)]
-        out += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in self.rows]
-        out += self.notes
+    def as_text(self, width: int = 100) -> str:
+        """The table for a terminal, at most ``width`` columns where it can be: a row too
+        wide is printed on two lines (each cell's first word, then the rest beneath it),
+        and the notes are wrapped."""
+        rows = [tuple(self.rows[k]) for k in range(len(self.rows))]
+        lines = self._lines(rows)
+        if max(map(len, lines)) > width:
+            split = []
+            for r in rows:
+                split.append(tuple(c.split(" ", 1)[0] for c in r))
+                split.append(tuple(c.split(" ", 1)[1] if " " in c else "" for c in r))
+            lines = self._lines(split)
+        out = [self.title, *lines]
+        for note in self.notes:
+            out += textwrap.wrap(note, width, subsequent_indent="  ", break_on_hyphens=False)
         return "\n".join(out)
+
+    def _lines(self, rows: list[tuple[str, ...]]) -> list[str]:
+        widths = [max(len(h), *(len(r[k]) for r in rows)) for k, h in enumerate(self.header)]
+        line = "  ".join(h.ljust(w) for h, w in zip(self.header, widths, strict=True))
+        body = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
+        return [line, "-" * len(line), *(b.rstrip() for b in body)]
 
     def as_html(self) -> str:
         head = "".join(f"<th>{html.escape(h)}</th>" for h in self.header)

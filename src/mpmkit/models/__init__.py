@@ -26,6 +26,7 @@ from mpmkit.models._process import (
     ExperimentDefaults,
     ProcessModel,
     Variable,
+    model_differences,
     model_from_dict,
     model_to_dict,
 )
@@ -72,6 +73,7 @@ __all__ = [
     "load_builtin_or_file",
     "load_model",
     "mill",
+    "model_differences",
     "model_from_dict",
     "model_to_dict",
     "model_to_toml",

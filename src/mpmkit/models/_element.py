@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mpmkit.errors import ModelError
+from mpmkit.limits import MAGNITUDE, MAX_DELAY_SAMPLES
 
 __all__ = ["DiscreteElement", "Element"]
 
@@ -25,9 +26,19 @@ _FRACTION_SNAP = 1e-9
 
 
 def _finite(name: str, value: float) -> float:
-    value = float(value)
+    if isinstance(value, bool):
+        raise ModelError(f"{name}={value!r} must be a number, not a boolean")
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ModelError(f"{name}={value!r} is not a number") from None
     if not math.isfinite(value):
         raise ModelError(f"{name}={value!r} must be finite")
+    if abs(value) > MAGNITUDE or 0.0 < abs(value) < 1.0 / MAGNITUDE:
+        raise ModelError(
+            f"{name}={value!r} is out of range: magnitudes from {1 / MAGNITUDE:g} to "
+            f"{MAGNITUDE:g} (or 0 where allowed)"
+        )
     return value
 
 
@@ -127,6 +138,11 @@ class Element:
         if ts <= 0:
             raise ModelError(f"sample time ts={ts!r} must be > 0")
         ratio = self.theta / ts
+        if ratio > MAX_DELAY_SAMPLES:
+            raise ModelError(
+                f"theta={self.theta:g} is {ratio:,.0f} samples of {ts:g}; at most "
+                f"{MAX_DELAY_SAMPLES:,} samples of dead time are supported"
+            )
         d = math.floor(ratio)
         f = ratio - d
         if f > 1.0 - _FRACTION_SNAP:

@@ -56,7 +56,7 @@ from mpmkit.models._process import ExperimentDefaults, ProcessModel, Variable
 from mpmkit.models._toml import TomlSource, load_builtin_or_file, toml_line
 from mpmkit.models._wood_berry import wood_berry
 
-__all__ = ["BUILTIN_MODELS", "ModelSpec", "load_model", "model_to_toml"]
+__all__ = ["BUILTIN_MODELS", "MPC_KEYS", "ModelSpec", "load_model", "model_to_toml"]
 
 #: Built-in models by name: the grinding mill (paper eq. 2) and the Wood–Berry column.
 BUILTIN_MODELS = {"mill": mill, "wood-berry": wood_berry}
@@ -87,6 +87,10 @@ class ModelSpec:
     mpc: dict = field(default_factory=dict)
     columns: dict[str, str] = field(default_factory=dict)
     source: str = ""
+    #: line of each ``[mpc]`` key in the file, for error messages
+    mpc_lines: dict[str, int] = field(default_factory=dict)
+    #: the form each element was written in ("OUT/IN" → "gain", "k" or "integrator")
+    forms: dict[str, str] = field(default_factory=dict)
 
 
 def _number(path: Path, text: str, table: str, index: int, key: str, value) -> float:
@@ -118,7 +122,13 @@ def _element(path: Path, text: str, n: int, t: dict) -> Element:
         if "k" not in t:
             raise ModelError("needs k (and alpha, theta), or gain and time_constant")
         theta = num("theta") if "theta" in t else (num("delay") if "delay" in t else 0.0)
-        if t.get("integrator", False):
+        integrator = t.get("integrator", False)
+        if not isinstance(integrator, bool):
+            raise ModelError(
+                f"{path}:{toml_line(text, 'element', n, 'integrator')}: integrator = "
+                f"{integrator!r} must be true or false (without quotes)"
+            )
+        if integrator:
             if "alpha" in t:
                 raise ModelError("an integrator has no alpha")
             return Element.integrator(num("k"), theta)
@@ -284,15 +294,62 @@ def load_model(spec: str | Path) -> ModelSpec:
         description=str(doc.get("description", "")),
         experiment=experiment,
     )
-    return ModelSpec(model, mpc, columns, str(path))
+    lines = {k: line for k in mpc if (line := src.line("mpc", 0, k)) is not None}
+    forms = {
+        f"{t['output']}/{t['input']}": "gain"
+        if "gain" in t
+        else ("integrator" if t.get("integrator") else "k")
+        for t in doc["element"]
+    }
+    return ModelSpec(model, mpc, columns, str(path), lines, forms)
 
 
 def _q(s: str) -> str:
     return json.dumps(s, ensure_ascii=False)
 
 
-def model_to_toml(model: ProcessModel, mpc: dict | None = None) -> str:
-    """The model as a model file (a template to copy: comments say what each part is)."""
+#: The ``[mpc]`` keys: (comment, default shown when the file sets none).
+MPC_KEYS = {
+    "horizon": ("prediction horizon N_P, samples (1 to 2,000)", 20),
+    "control_horizon": ("control horizon N_C, samples (1 to 200, at most horizon)", 5),
+    "q": ("CV tracking weights, one per CV, before 1/range² scaling (default 1)", None),
+    "r": ("MV move weights, one per MV, > 0, before 1/range² scaling (default 0.1)", None),
+    "rate_limits": ("largest |Δu| per sample, one per MV, engineering units (default none)", None),
+    "soft_constraints": ("keep the CV limits as soft constraints (default true)", True),
+}
+
+
+def _element_lines(model: ProcessModel, i: int, j: int, e: Element, form: str) -> list[str]:
+    head = [
+        "[[element]]",
+        f"output = {_q(model.outputs[i].name)}",
+        f"input = {_q(model.inputs[j].name)}",
+    ]
+    u = model.time_unit
+    if form == "gain" and e.alpha > 0:
+        body = [
+            f"gain = {e.static_gain!r}   # static gain K",
+            f"time_constant = {e.time_constant!r}   # τ, {u}",
+        ]
+    elif e.alpha == 0:
+        body = [f"k = {e.k!r}   # integrator gain, per {u}", "integrator = true"]
+    else:
+        body = [f"k = {e.k!r}", f"alpha = {e.alpha!r}   # pole, 1/{u}"]
+    key = "delay" if form == "gain" and e.alpha > 0 else "theta"
+    return [*head, *body, f"{key} = {e.theta!r}   # θ, {u}", ""]
+
+
+def model_to_toml(
+    model: ProcessModel,
+    mpc: dict | None = None,
+    columns: dict[str, str] | None = None,
+    forms: dict[str, str] | None = None,
+) -> str:
+    """The model as a model file (a template to copy: comments say what each part is).
+
+    ``mpc`` and ``columns`` are the file's ``[mpc]`` and ``[columns]`` tables; ``forms``
+    the form each element was written in (`ModelSpec.forms`; default k/α/θ), so a file
+    shown reads back as written."""
     out = [
         f"# mpmkit model file: {model.description or model.name}",
         f"name = {_q(model.name)}",
@@ -314,20 +371,15 @@ def model_to_toml(model: ProcessModel, mpc: dict | None = None) -> str:
                 f"description = {_q(v.description)}",
                 "",
             ]
-    out.append("# elements k e^{-theta s}/(s + alpha); also gain/time_constant/delay, or")
-    out.append("# k with integrator = true")
+    out.append("# elements: k, alpha, theta for k e^{-theta s}/(s + alpha); gain, time_constant,")
+    out.append(
+        "# delay for K e^{-theta s}/(tau s + 1); k, integrator = true, theta for k e^{-theta s}/s"
+    )
+    forms = forms or {}
     for i, j, e in model.G:
-        if e is None:
-            continue
-        out += [
-            "[[element]]",
-            f"output = {_q(model.outputs[i].name)}",
-            f"input = {_q(model.inputs[j].name)}",
-            f"k = {e.k!r}",
-            f"alpha = {e.alpha!r}",
-            f"theta = {e.theta!r}",
-            "",
-        ]
+        if e is not None:
+            name = f"{model.outputs[i].name}/{model.inputs[j].name}"
+            out += _element_lines(model, i, j, e, forms.get(name, "k"))
     exp = model.experiment
     if exp is not None:
         out.append("[experiment]              # defaults of the set-point experiments")
@@ -341,15 +393,22 @@ def model_to_toml(model: ProcessModel, mpc: dict | None = None) -> str:
         if exp.scenario is not None:
             out.append(f"scenario = {_q(exp.scenario)}   # when a run names none")
         out.append("")
-    if mpc:
-        out.append("[mpc]")
-        for k, v in mpc.items():
-            if v is not None:
-                out.append(f"{k} = {json.dumps(v)}")
-        out.append("")
-    out += [
-        "# optional: map data-file tags to model names",
-        "# [columns]",
-        '# "FIC-101.PV" = "CFF"',
-    ]
+    mpc = mpc or {}
+    out.append("[mpc]                      # MPC tuning; every key is optional")
+    for key, (comment, default) in MPC_KEYS.items():
+        if mpc.get(key) is not None:
+            out.append(f"{key} = {json.dumps(mpc[key])}   # {comment}")
+        else:
+            shown = "[...]" if default is None else json.dumps(default)
+            out.append(f"# {key} = {shown}   # {comment}")
+    out.append("")
+    if columns:
+        out.append("[columns]                  # data-file tags → model names")
+        out += [f"{_q(tag)} = {_q(name)}" for tag, name in columns.items()]
+    else:
+        out += [
+            "# optional: map data-file tags to model names",
+            "# [columns]",
+            '# "FIC-101.PV" = "CFF"',
+        ]
     return "\n".join(out) + "\n"

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mpmkit.errors import ModelError
+from mpmkit.limits import MAX_DELAY_SAMPLES
 from mpmkit.models._matrix import TransferMatrix
 
 __all__ = [
@@ -141,6 +142,14 @@ class ProcessModel:
             raise ModelError(f"model {self.name}: variable names repeat: {', '.join(dup)}")
         if not (math.isfinite(self.sample_time) and self.sample_time > 0):
             raise ModelError(f"model {self.name}: sample_time={self.sample_time!r} must be > 0")
+        for i, j, e in self.G:
+            if e is not None and e.theta / self.sample_time > MAX_DELAY_SAMPLES:
+                raise ModelError(
+                    f"model {self.name}: element {self.outputs[i].name}/{self.inputs[j].name}: "
+                    f"delay {e.theta:g} {self.time_unit} is "
+                    f"{e.theta / self.sample_time:,.0f} samples; at most "
+                    f"{MAX_DELAY_SAMPLES:,} are supported"
+                )
         if self.experiment is not None:
             self.experiment.check(self)
 
@@ -227,6 +236,39 @@ def model_to_dict(model: ProcessModel) -> dict:
         "outputs": [var(v) for v in model.outputs],
         "elements": elements,
     }
+
+
+def model_differences(a: ProcessModel, b: ProcessModel, rtol: float = 1e-9) -> list[str]:
+    """What differs between models ``a`` and ``b``, one phrase each (empty: the same).
+
+    Names, time unit, sample time, variables and every element (k, α, θ to ``rtol``)."""
+    out = []
+    if a.name != b.name:
+        out.append(f"name {a.name!r}, not {b.name!r}")
+    if a.time_unit != b.time_unit or not math.isclose(a.sample_time, b.sample_time, rel_tol=rtol):
+        out.append(
+            f"sample time {a.sample_time:g} {a.time_unit}, not {b.sample_time:g} {b.time_unit}"
+        )
+    if a.input_names != b.input_names or a.output_names != b.output_names:
+        out.append(
+            f"variables {', '.join(a.input_names)} → {', '.join(a.output_names)}, not "
+            f"{', '.join(b.input_names)} → {', '.join(b.output_names)}"
+        )
+        return out
+    for i, j, e in a.G:
+        f = b.G[i, j]
+        name = f"{a.outputs[i].name}/{a.inputs[j].name}"
+        if (e is None) != (f is None):
+            out.append(f"element {name} {'absent' if e is None else 'present'} in the file")
+        elif e is not None and not all(
+            math.isclose(x, y, rel_tol=rtol, abs_tol=1e-300)
+            for x, y in ((e.k, f.k), (e.alpha, f.alpha), (e.theta, f.theta))
+        ):
+            out.append(
+                f"element {name}: k={e.k:.4g}, α={e.alpha:.4g}, θ={e.theta:.4g} in the file, "
+                f"k={f.k:.4g}, α={f.alpha:.4g}, θ={f.theta:.4g} given"
+            )
+    return out
 
 
 def model_from_dict(d: dict) -> ProcessModel:

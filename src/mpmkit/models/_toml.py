@@ -43,7 +43,18 @@ def load_builtin_or_file(
             f"{what} {str(spec)!r} is neither a built-in ({', '.join(builtins)}) "
             "nor an existing file"
         )
-    text = path.read_text(encoding="utf-8")
+    if path.is_dir():
+        raise error(f"{path}: is a folder, not a {what} file")
+    try:
+        text = path.read_bytes().decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = path.read_bytes()[: exc.start].count(b"\n") + 1
+        raise error(
+            f"{path}:{line}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset "
+            f"{exc.start}); save the {what} file as UTF-8"
+        ) from None
+    except OSError as exc:
+        raise error(f"{path}: cannot be read: {exc.strerror}") from None
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

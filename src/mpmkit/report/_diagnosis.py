@@ -26,6 +26,7 @@ from mpmkit.detection import (
     partial_correlation,
 )
 from mpmkit.errors import MpmkitError
+from mpmkit.files import write_atomic, write_text_atomic
 from mpmkit.simulation import scenario_from_meta
 
 __all__ = ["Diagnosis", "diagnose_record", "true_ratio_of"]
@@ -64,21 +65,32 @@ class Diagnosis:
     def _repr_html_(self) -> str:
         return "".join(s.as_html() for s in self.summaries())
 
+    def all_warnings(self) -> list[str]:
+        """Every warning once: the diagnosis's (`warnings`: the data's gaps and resampling
+        first, then the estimators' mismatch warnings) and each method's."""
+        seen: list[str] = []
+        for notes in [self.warnings] + [list(r.warnings) for r in (self.pmr, self.pcc) if r]:
+            seen += [n for n in notes if n not in seen]
+        return seen
+
     def to_dict(self, data: str | None = None) -> dict:
         """JSON-ready: one method's ``to_dict``, or ``{"pmr": …, "pcc": …}`` for both; with
-        ``data``, the data file's name."""
+        ``data``, the data file's name. ``warnings`` holds `all_warnings`."""
         if self.pmr is not None and self.pcc is not None:
             doc = {"pmr": self.pmr.to_dict(), "pcc": self.pcc.to_dict()}
         else:
             doc = (self.pmr or self.pcc).to_dict()
+        doc["warnings"] = self.all_warnings()
         if data is not None:
             doc["data"] = data
         return doc
 
-    def save(self, path: str | Path, data: str | None = None) -> Path:
-        path = Path(path)
-        path.write_text(json.dumps(self.to_dict(data), indent=2) + "\n", encoding="utf-8")
-        return path
+    def to_json(self, data: str | None = None) -> str:
+        return json.dumps(self.to_dict(data), indent=2) + "\n"
+
+    def save(self, path: str | Path, data: str | None = None, force: bool = True) -> Path:
+        """Write `to_json` to ``path`` (whole or not at all)."""
+        return write_text_atomic(path, self.to_json(data), force)
 
     def plots(self, path: str | Path) -> list[tuple[object, Path]]:
         """(figure, file) pairs: M(ω) at ``path`` and ΔP(ω) beside it (``-phase``) for PMR,
@@ -98,10 +110,12 @@ class Diagnosis:
             figures.append((self.pcc.plot(), where))
         return figures
 
-    def save_plots(self, path: str | Path, dpi: int = 110) -> list[Path]:
+    def save_plots(self, path: str | Path, dpi: int = 110, force: bool = True) -> list[Path]:
+        """Write `plots` (each whole or not at all); the format follows the suffix."""
         written = []
         for fig, where in self.plots(path):
-            fig.savefig(where, dpi=dpi)
+            fmt = where.suffix.lstrip(".").lower() or "png"
+            write_atomic(where, lambda tmp, f=fig, m=fmt: f.savefig(tmp, dpi=dpi, format=m), force)
             written.append(where)
         return written
 
@@ -120,5 +134,7 @@ def diagnose_record(
             diag.pmr = estimate_pmr(record, pmr_settings or PMRSettings())
         if method in ("pcc", "both"):
             diag.pcc = partial_correlation(record, pcc_settings or PCCSettings())
-    diag.warnings = [str(w.message) for w in caught]
+    source = record.meta.get("source")
+    notes = [f"{source}: {n}" if source else n for n in record.meta.get("data_notes", [])]
+    diag.warnings = notes + [str(w.message) for w in caught]
     return diag

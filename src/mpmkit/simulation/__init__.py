@@ -3,8 +3,10 @@
 from mpmkit.simulation._closed_loop import (
     DEFAULT_HOURS,
     DEFAULT_SAMPLES,
+    check_seed,
     default_scenario,
     disturbance_streams,
+    limit_notes,
     simulate,
 )
 from mpmkit.simulation._excitation import DEFAULT_DITHER, Disturbance, Excitation
@@ -37,8 +39,10 @@ __all__ = [
     "Scenario",
     "SetpointSignal",
     "check_scenario_file",
+    "check_seed",
     "default_scenario",
     "disturbance_streams",
+    "limit_notes",
     "load_excitation",
     "load_scenario",
     "parse_frequency",

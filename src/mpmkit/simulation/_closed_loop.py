@@ -26,6 +26,7 @@ from tqdm import tqdm
 from mpmkit.control import MPC, MPCTuning
 from mpmkit.data import Record
 from mpmkit.errors import SettingsError
+from mpmkit.limits import MAX_SAMPLES, MAX_SEED
 from mpmkit.models import (
     DEFAULT_SAMPLES,
     MILL_DEFAULT_HOURS,
@@ -41,8 +42,11 @@ from mpmkit.simulation._signals import ExcitationRecipe, ExcitationSchedule, loa
 __all__ = [
     "DEFAULT_HOURS",
     "DEFAULT_SAMPLES",
+    "check_seed",
     "default_scenario",
     "disturbance_streams",
+    "limit_notes",
+    "limit_samples",
     "run_length",
     "simulate",
 ]
@@ -86,7 +90,66 @@ def run_length(
             f"{name}: a run of {duration:g} {model.time_unit} gives {n} samples; need at least 2",
             parameter=name,
         )
+    if n > MAX_SAMPLES:
+        raise SettingsError(
+            f"{name}: a run of {duration:g} {model.time_unit} gives {n:,} samples of "
+            f"{model.sample_time:g} {model.time_unit}; at most {MAX_SAMPLES:,} are supported",
+            parameter=name,
+        )
     return float(duration), n
+
+
+def limit_samples(model: ProcessModel, u: np.ndarray, y: np.ndarray) -> dict:
+    """Samples at which each CV's noise-free value lies outside its limits
+    (``cv_outside_limits``) and each MV sits at a limit (``mv_at_limits``), non-zero only.
+
+    The QP's own soft-limit flag (``soft_limit_steps``) counts predicted violations; these
+    count what happened, so a dither that pushes a CV over its limit is never silent."""
+    out: dict[str, dict[str, int]] = {"cv_outside_limits": {}, "mv_at_limits": {}}
+    for key, arr, vars_ in (
+        ("cv_outside_limits", y, model.outputs),
+        ("mv_at_limits", u, model.inputs),
+    ):
+        for j, v in enumerate(vars_):
+            slack = 1e-9 * v.range
+            if key == "cv_outside_limits":
+                hits = (arr[:, j] > v.high + slack) | (arr[:, j] < v.low - slack)
+            else:
+                hits = (arr[:, j] >= v.high - slack) | (arr[:, j] <= v.low + slack)
+            if hits.any():
+                out[key][v.name] = int(hits.sum())
+    return out
+
+
+def limit_notes(record: Record) -> list[str]:
+    """The warnings `limit_samples` implies for a simulated record, one line each."""
+    meta, model, n = record.meta, record.model, record.n_samples
+    notes = []
+    units = {v.name: v for v in (*model.inputs, *model.outputs)}
+    for name, k in meta.get("cv_outside_limits", {}).items():
+        v = units.get(name)
+        lim = f" [{v.low:g}, {v.high:g}] {v.unit}" if v else ""
+        notes.append(
+            f"CV {name} was outside its limits{lim} at {k} sample(s)"
+            + (f" of {n}" if n else "")
+            + "; a smaller dither or wider limits keep it inside"
+        )
+    for name, k in meta.get("mv_at_limits", {}).items():
+        notes.append(f"MV {name} sat at a limit at {k} sample(s); the loop was not linear there")
+    return notes
+
+
+def check_seed(seed: object, name: str = "seed") -> int:
+    """``seed`` as an int in [0, `MAX_SEED`], or `SettingsError` naming ``name``."""
+    if (
+        isinstance(seed, bool)
+        or not isinstance(seed, int | np.integer)
+        or not (0 <= seed <= MAX_SEED)
+    ):
+        raise SettingsError(
+            f"{name}={seed!r} must be a whole number from 0 to {MAX_SEED}", parameter=name
+        )
+    return int(seed)
 
 
 def default_scenario(model: ProcessModel) -> str:
@@ -234,7 +297,10 @@ def simulate(
     if isinstance(excitation, ExcitationSchedule) and duration is None and hours is None:
         duration = len(excitation) * model.sample_time  # the whole schedule
     duration, n = run_length(model, excitation.kind, duration, hours)
+    seed = check_seed(seed)
     noise = dict(noise or {})
+    if isinstance(excitation, Excitation):
+        excitation = excitation.resolved(model, noise)  # default dither above the noise
     rng_sp, rng_noise = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
     r = excitation.setpoints(model, n, rng_sp) - model.y_op
     streams = disturbance_streams(seed, disturbances)
@@ -251,15 +317,17 @@ def simulate(
     bar.update(n - bar.n)
     bar.close()
 
+    u = np.cumsum(res.du, axis=0) + model.u_op
     meta = {
         **_settings_meta(model, scenario, excitation, duration, seed, noise, disturbances),
         "tuning": tuning.to_dict(),
         "soft_limit_steps": res.soft_steps,
+        **limit_samples(model, u, res.y + model.y_op),
         "wall_seconds": round(wall, 3),
     }
     return Record(
         time=np.arange(n) * model.sample_time,
-        u=np.cumsum(res.du, axis=0) + model.u_op,
+        u=u,
         y=res.y + v + model.y_op,
         r=r + model.y_op,
         model=model,

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal, get_args
 
 import numpy as np
@@ -27,6 +27,9 @@ DEFAULT_DITHER = MILL_DITHER
 
 #: For a CV the model's experiment defaults do not name: σ as this share of the CV's range.
 DEFAULT_DITHER_SHARE = 0.005
+#: ... or this multiple of the CV's measurement-noise σ when larger (the mill case study's
+#: dither is 2 × the realistic noise: PSE 0.001 against 0.0005).
+DITHER_PER_NOISE = 2.0
 
 
 @dataclass(frozen=True)
@@ -100,14 +103,33 @@ class Excitation:
     def step(cls, cv: str | None = None, to: float | None = None, at: float = 1.0) -> Excitation:
         return cls(kind="step", sigma={}, step_cv=cv, step_to=to, step_at=at)
 
-    def sigmas(self, model: ProcessModel) -> dict[str, float]:
-        """The dither / PRBS amplitude of every CV of ``model``, model units."""
+    def sigmas(
+        self, model: ProcessModel, noise: dict[str, float] | None = None
+    ) -> dict[str, float]:
+        """The dither / PRBS amplitude of every CV of ``model``, model units.
+
+        Without ``sigma``: the model's experiment dither, else the larger of 0.5 % of the
+        CV's range and `DITHER_PER_NOISE` × its measurement-noise σ (``noise``), so the
+        default dither is never buried in the noise it is run with."""
         if self.sigma is not None:
             for cv in self.sigma:
                 model.output_index(cv)  # names must exist
             return {v.name: float(self.sigma.get(v.name, 0.0)) for v in model.outputs}
         given = model.experiment.dither if model.experiment else {}
-        return {v.name: given.get(v.name, DEFAULT_DITHER_SHARE * v.range) for v in model.outputs}
+        noise = noise or {}
+        return {
+            v.name: given.get(
+                v.name,
+                max(DEFAULT_DITHER_SHARE * v.range, DITHER_PER_NOISE * noise.get(v.name, 0.0)),
+            )
+            for v in model.outputs
+        }
+
+    def resolved(self, model: ProcessModel, noise: dict[str, float] | None = None) -> Excitation:
+        """This excitation with its amplitudes fixed for ``model`` and ``noise`` (`sigmas`)."""
+        if self.kind == "step" or self.sigma is not None:
+            return self
+        return replace(self, sigma=self.sigmas(model, noise))
 
     def step_target(self, model: ProcessModel) -> tuple[str, float]:
         """(stepped CV, new set-point in engineering units) for ``model``."""

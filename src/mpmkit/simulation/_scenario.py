@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from mpmkit.errors import ScenarioError
+from mpmkit.limits import MAX_DELAY_SAMPLES
 from mpmkit.models import (
     PAPER_DESCRIPTION,
     PAPER_MISMATCH,
@@ -142,6 +143,13 @@ class Scenario:
                 raise ScenarioError(
                     f"scenario {self.name}: channel {c.output}/{c.input} "
                     "would get a negative delay"
+                )
+            theta = model.G[i, j].theta * c.delay + c.delay_shift
+            if theta / model.sample_time > MAX_DELAY_SAMPLES:
+                raise ScenarioError(
+                    f"scenario {self.name}: channel {c.output}/{c.input} would get a delay of "
+                    f"{theta:g} {model.time_unit} ({theta / model.sample_time:,.0f} samples); "
+                    f"at most {MAX_DELAY_SAMPLES:,} samples are supported"
                 )
 
     def multipliers(self, model: ProcessModel) -> dict[tuple[int, int], ChannelMismatch]:

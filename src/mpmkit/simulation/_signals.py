@@ -23,6 +23,7 @@ from typing import Literal, get_args
 import numpy as np
 
 from mpmkit.errors import ScenarioError
+from mpmkit.files import write_atomic
 from mpmkit.models import TIME_UNITS, ProcessModel, convert_time, parse_duration
 from mpmkit.models import load_builtin_or_file as _load_toml
 
@@ -381,18 +382,23 @@ class ExcitationSchedule:
     def to_dict(self, model: ProcessModel | None = None) -> dict:
         return {"kind": "schedule", "name": self.name, "cvs": list(self.cvs), "samples": len(self)}
 
-    def write_csv(self, path: str | Path) -> None:
-        """``time`` (the time unit in the header) and one offset column per CV."""
-        path = Path(path)
-        with path.open("w", newline="", encoding="utf-8") as f:
-            f.write(
-                f"# mpmkit set-point offsets; sample time {self.sample_time:g} {self.time_unit}\n"
-            )
-            w = csv.writer(f)
-            w.writerow([f"time [{self.time_unit}]", *self.cvs])
-            t = np.arange(len(self)) * self.sample_time
-            for k in range(len(self)):
-                w.writerow([f"{t[k]:.10g}", *(f"{x:.10g}" for x in self.offsets[k])])
+    def write_csv(self, path: str | Path, force: bool = True) -> Path:
+        """``time`` (the time unit in the header) and one offset column per CV, written
+        whole or not at all (`mpmkit.files.write_atomic`)."""
+
+        def write(tmp: Path) -> None:
+            with tmp.open("w", newline="", encoding="utf-8") as f:
+                f.write(
+                    f"# mpmkit set-point offsets; sample time {self.sample_time:g} "
+                    f"{self.time_unit}\n"
+                )
+                w = csv.writer(f)
+                w.writerow([f"time [{self.time_unit}]", *self.cvs])
+                t = np.arange(len(self)) * self.sample_time
+                for k in range(len(self)):
+                    w.writerow([f"{t[k]:.10g}", *(f"{x:.10g}" for x in self.offsets[k])])
+
+        return write_atomic(path, write, force)
 
 
 def _read_schedule(path: Path) -> ExcitationSchedule:

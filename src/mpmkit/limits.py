@@ -1,0 +1,30 @@
+"""Sizes and magnitudes mpmkit accepts: the one table every boundary check reads.
+
+Each limit is far beyond any real plant and well inside what the machine can hold, so a
+typo (a delay of 1e6, a horizon of 100000, a year of 1-ms samples) is an error naming
+the value and the allowed range instead of a crash, a hang or an exhausted memory.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "MAGNITUDE",
+    "MAX_CONTROL_HORIZON",
+    "MAX_DELAY_SAMPLES",
+    "MAX_HORIZON",
+    "MAX_SAMPLES",
+    "MAX_SEED",
+]
+
+#: Largest dead time of one element, in samples (10 h of 10-s samples is 3,600).
+MAX_DELAY_SAMPLES = 10_000
+#: Largest MPC prediction horizon N_P, samples.
+MAX_HORIZON = 2_000
+#: Largest MPC control horizon N_C, samples (the QP has N_C × n_MV variables).
+MAX_CONTROL_HORIZON = 200
+#: Longest simulation, samples (a year of 3-second samples is 10.5 M).
+MAX_SAMPLES = 20_000_000
+#: Largest seed (numpy's SeedSequence takes any non-negative integer; 2^63 − 1 is plenty).
+MAX_SEED = 2**63 - 1
+#: Model numbers (k, α, θ, gains) must lie within [1/MAGNITUDE, MAGNITUDE] in magnitude.
+MAGNITUDE = 1e100

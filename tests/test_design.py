@@ -189,7 +189,7 @@ def test_cli_simulate_takes_an_excitation_file(tmp_path, capsys):
     r.write_text(ExcitationRecipe({"SLEV": SetpointSignal("white", 0.1)}).to_toml())
     out = tmp_path / "run.csv"
     assert main(["simulate", "--excitation", str(r), "--hours", "0.5", "--out", str(out)]) == 0
-    assert main(["simulate", "--excitation", "wobble", "--out", str(out)]) == 2
+    assert main(["simulate", "--excitation", "wobble", "--out", str(out), "--force"]) == 2
     assert "excitation file" in capsys.readouterr().err
 
 

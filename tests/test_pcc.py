@@ -49,9 +49,13 @@ def pcc_paper(paper_step):
 
 
 def test_paper_step_flags_rows_pse_and_jt_and_clears_slev(pcc_paper):
+    # in the JT step CFF and SFW move together, so their columns of rows PSE and JT cannot
+    # be separated (inconclusive); MFO moves on its own and both its mismatched channels
+    # are found; row SLEV is exact (its residual is flat), so none of its channels is
     v = {(c["output"], c["input"]): c["mismatch"] for c in pcc_paper.channels()}
-    for (out, _), verdict in v.items():
-        assert verdict == ("no" if out == "SLEV" else "yes"), (out, verdict)
+    for (out, inp), verdict in v.items():
+        want = "no" if out == "SLEV" else ("yes" if inp == "MFO" else "inconclusive")
+        assert verdict == want, (out, inp, verdict)
 
 
 def test_no_mismatch_step_flags_nothing(none_step):
@@ -69,9 +73,10 @@ def test_both_rules_are_reported_and_disagreements_named():
         assert c["mismatch_paper_rule"] == (
             "yes" if abs(c["average_partial_correlation"]) > 0.01 else "no"
         )
-        assert c["mismatch"] == (
-            "yes" if abs(c["average_partial_correlation"]) > c["significance_band"] else "no"
-        )
+        mean_beyond = abs(c["average_partial_correlation"]) > c["significance_band"]
+        peak_beyond = abs(c["peak_partial_correlation"]) > c["peak_significance_band"]
+        assert c["mismatch"] == ("yes" if mean_beyond or peak_beyond else "no")
+        assert c["mismatch"] == "no"  # the plant is the model: no false alarm
     if any(not c["rules_agree"] for c in r.channels()):
         assert "disagree" in r.summary().as_text()
 

@@ -102,7 +102,9 @@ def test_summary_puts_the_spectral_verdicts_beside_the_time_domain_ones(case):
             *(s[k]["verdict"] for k in ("gain", "dynamics", "delay")),
         )
     assert case.files["diagnosis csv"].read_text().splitlines()[0] == ",".join(head)
-    assert "spectral delay" in summary.as_text().splitlines()[1]
+    first, second = summary.as_text().splitlines()[1:3]  # a wide header takes two lines
+    at = first.index("spectral", first.index("delay"))
+    assert second[at:].startswith("mismatch")
 
 
 def test_report_tables_show_both_estimates(case):

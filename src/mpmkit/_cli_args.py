@@ -30,7 +30,8 @@ def _add_simulate(sub) -> None:
         "--scenario",
         default=None,
         help="mismatch: paper, none, wood-berry-drift or a TOML file (default: the model's "
-        "[experiment] scenario, paper for the mill, wood-berry-drift for wood-berry; else paper)",
+        "[experiment] scenario, paper for the mill, wood-berry-drift for wood-berry; else "
+        "none, the plant equal to the model)",
     )
     sim.add_argument(
         "--excitation",

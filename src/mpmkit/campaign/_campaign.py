@@ -232,6 +232,7 @@ class CampaignInterrupted(KeyboardInterrupt):
 def _die_with_parent() -> None:  # pragma: no cover - runs in the worker processes
     """Worker initialiser: on Linux, the kernel sends SIGTERM when the parent dies."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's handler: just stop
     if sys.platform.startswith("linux"):
         try:
             import ctypes

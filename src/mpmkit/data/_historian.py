@@ -80,7 +80,7 @@ def _time_values(
         bad = np.flatnonzero(~np.isfinite(values))
         if bad.size:
             raise DataError(
-                f"{where}: time column, {row(bad[0])}: value {col.iloc[bad[0]]!r} is not finite"
+                f"{where}: time column, {row(bad[0])}: value {values[bad[0]]} is not finite"
             )
         return values * _unit_factor(unit, model.time_unit, where)
     else:

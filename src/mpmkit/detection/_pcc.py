@@ -66,6 +66,12 @@ class PCCSettings:
     min_share_left : float
         An MV of which less than this share of its variance is left after partialling
         the other MVs cannot be told from them: its channels are ``inconclusive``.
+    peak_min_lag : int
+        The largest single-lag correlation is searched from this lag on: at lags 0 … 2
+        the MVs carry the controller's reaction to the measurement noise (it moves u(t) on
+        y(t); the difference prefilter and the two-sided partialling spread that by a
+        sample or two), which on noisy null data reaches 0.4–0.9 at lag 0 and up to 1.4 ×
+        the band at lag 2, and stays within it from lag 3.
     """
 
     max_lag: int = 50
@@ -76,6 +82,7 @@ class PCCSettings:
     threshold: float = 0.01
     confidence: float = 0.95
     min_share_left: float = 1e-3
+    peak_min_lag: int = 3
 
     def __post_init__(self) -> None:
         if self.max_lag < 0 or self.fir_lags < 0 or self.setpoint_lags < 0:
@@ -290,10 +297,11 @@ class PCCResult:
         conf = f"{self.settings.confidence:.0%}"
         notes = [
             f"Mean of the partial cross-correlation of ε_u and ε_e over lags 0…"
-            f"{self.settings.max_lag} samples (paper Table 3), and the largest one with its "
-            "lag (samples). 'mismatch' is the significance test: |mean| beyond the "
+            f"{self.settings.max_lag} samples (paper Table 3), and the largest one at lags "
+            f"{self.settings.peak_min_lag}…{self.settings.max_lag} with its lag (samples). "
+            "'mismatch' is the significance test: |mean| beyond the "
             f"{conf} Bartlett band, or the largest lag beyond its band (Bonferroni over "
-            f"{self.settings.max_lag + 1} lags, so opposite signs cannot cancel); the paper's "
+            "those lags, so opposite signs cannot cancel); the paper's "
             f"rule is |mean| > {self.settings.threshold:g}. 'inconclusive': the MV moved "
             "with the others, and partialling left too little of it.",
             f"MV signal: {self.mv_signal}, prefilter {self.settings.prefilter}; "
@@ -430,11 +438,12 @@ def partial_correlation(record: Record, settings: PCCSettings | None = None) -> 
         e = np.diff(e, axis=0)
     corr, band, left = _correlations(model, u_sig, e, settings)
     mean = corr.mean(axis=-1)
-    peak_lag = np.abs(corr).argmax(axis=-1)
+    lo = min(settings.peak_min_lag, settings.max_lag)
+    peak_lag = lo + np.abs(corr[..., lo:]).argmax(axis=-1)
     peak = np.take_along_axis(corr, peak_lag[..., None], axis=-1)[..., 0]
-    # the largest of max_lag + 1 lags: a Bonferroni band, so chance alone stays rare
+    # the largest of the searched lags: a Bonferroni band, so chance alone stays rare
     z = float(stats.norm.ppf(0.5 + settings.confidence / 2))
-    n_lags = settings.max_lag + 1
+    n_lags = settings.max_lag + 1 - lo
     zb = float(stats.norm.ppf(1 - (1 - settings.confidence) / (2 * n_lags)))
     peak_band = band * zb / z
     significant = (np.abs(mean) > np.maximum(band, 1e-12)) | (
@@ -451,8 +460,9 @@ def partial_correlation(record: Record, settings: PCCSettings | None = None) -> 
             "move the MVs independently (set-point dither) to separate them"
         )
         notes.append(note)
-        verdict[:, i] = "inconclusive"
-        verdict_paper[:, i] = "inconclusive"
+        rows = band[:, i] > 0  # a row whose residual is flat stays 'no': nothing to explain
+        verdict[rows, i] = "inconclusive"
+        verdict_paper[rows, i] = "inconclusive"
     return PCCResult(
         model=model,
         lags=np.arange(settings.max_lag + 1),

@@ -27,24 +27,34 @@ class Summary:
         """The table for a terminal, at most ``width`` columns where it can be: a row too
         wide is printed on two lines (each cell's first word, then the rest beneath it),
         and the notes are wrapped."""
-        rows = [tuple(self.rows[k]) for k in range(len(self.rows))]
-        lines = self._lines(rows)
+        rows = [tuple(r) for r in self.rows]
+        lines = self._lines([self.header], rows)
         if max(map(len, lines)) > width:
-            split = []
-            for r in rows:
-                split.append(tuple(c.split(" ", 1)[0] for c in r))
-                split.append(tuple(c.split(" ", 1)[1] if " " in c else "" for c in r))
-            lines = self._lines(split)
+
+            def halves(r: tuple[str, ...]) -> list[tuple[str, ...]]:
+                parts = [c.split(" ", 1) for c in r]
+                return [
+                    tuple(p[0] for p in parts),
+                    tuple(p[1] if len(p) > 1 else "" for p in parts),
+                ]
+
+            body = [h for r in rows for h in halves(r) if any(h)]
+            lines = self._lines(halves(self.header), body)
         out = [self.title, *lines]
         for note in self.notes:
             out += textwrap.wrap(note, width, subsequent_indent="  ", break_on_hyphens=False)
         return "\n".join(out)
 
-    def _lines(self, rows: list[tuple[str, ...]]) -> list[str]:
-        widths = [max(len(h), *(len(r[k]) for r in rows)) for k, h in enumerate(self.header)]
-        line = "  ".join(h.ljust(w) for h, w in zip(self.header, widths, strict=True))
-        body = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
-        return [line, "-" * len(line), *(b.rstrip() for b in body)]
+    @staticmethod
+    def _lines(heads: list[tuple[str, ...]], rows: list[tuple[str, ...]]) -> list[str]:
+        every = [*heads, *rows]
+        widths = [max(len(r[k]) for r in every) for k in range(len(heads[0]))]
+
+        def fmt(r: tuple[str, ...]) -> str:
+            return "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
+
+        rule = "-" * (sum(widths) + 2 * (len(widths) - 1))
+        return [*map(fmt, heads), rule, *map(fmt, rows)]
 
     def as_html(self) -> str:
         head = "".join(f"<th>{html.escape(h)}</th>" for h in self.header)
@@ -70,42 +80,54 @@ class Summary:
         return self.as_text()
 
 
-def _num(v: float | None, fmt: str = ".3f") -> str:
+def _num(v: float | None, fmt: str = ".3f", floor: float = 0.0) -> str:
     if v is None or not math.isfinite(v):
         return "—"
+    if abs(v) < floor:
+        v = 0.0
     text = format(v, fmt)
     # no "-0.00": a value that rounds to zero prints without a sign
     return text[1:] if text.startswith("-") and not text.strip("-0.") else text
 
 
-def _cell(d: dict, key: str, scale: float = 1.0, fmt: str = ".3f") -> str:
+def _cell(d: dict, key: str, scale: float = 1.0, fmt: str = ".3f", floor: float = 0.0) -> str:
     v = d.get(key)
     lo, hi = d["ci"]
 
-    def s(x: float | None) -> float | None:
-        return None if x is None else x * scale
+    def s(x: float | None) -> str:
+        return _num(None if x is None else x * scale, fmt, floor)
 
-    return f"{d['verdict']} {_num(s(v), fmt)} [{_num(s(lo), fmt)}, {_num(s(hi), fmt)}]"
+    return f"{d['verdict']} {s(v)} [{s(lo)}, {s(hi)}]"
 
 
 def duration_text(value: float, unit: str) -> str:
-    """A duration in a readable unit: 0.00278 h → ``10 s``, 140 h → ``5.8 d``."""
+    """A duration in a readable unit: 0.00278 h → ``10 s``, 140 h → ``5.8 d``, 9000 h →
+    ``1.03 years``; beyond 10,000 years, ``more than 10,000 years``."""
     if unit not in TIME_UNITS or not math.isfinite(value):
         return f"{value:.3g} {unit}"
     sec = value * TIME_UNITS[unit]
+    year = 365.25 * TIME_UNITS["d"]
+    if abs(sec) >= 1e4 * year:
+        return "more than 10,000 years"
+    if abs(sec) >= 100 * year:
+        return f"{sec / year:,.0f} years"
+    if abs(sec) >= year:
+        return f"{sec / year:.3g} years"
     for name in ("d", "h", "min", "s"):
         if abs(sec) >= TIME_UNITS[name] or name == "s":
             return f"{sec / TIME_UNITS[name]:.3g} {name}"
     return f"{value:.3g} {unit}"  # pragma: no cover
 
 
-def _param_cell(d: dict, key: str, widest: float, fmt: str = ".3f", scale: float = 1.0) -> str:
+def _param_cell(
+    d: dict, key: str, widest: float, fmt: str = ".3f", scale: float = 1.0, floor: float = 0.0
+) -> str:
     """Verdict, estimate and interval; ``not estimable`` when the interval is wider than
     ``widest`` (in the printed unit): a number that would only fill the table."""
     lo, hi = d["ci"]
     if lo is None or hi is None or (hi - lo) * abs(scale) > widest:
         return f"{d['verdict']} (not estimable)"
-    return _cell(d, key, scale=scale, fmt=fmt)
+    return _cell(d, key, scale=scale, fmt=fmt, floor=floor)
 
 
 def _needs(result, c: dict) -> list[str]:
@@ -157,7 +179,8 @@ def pmr_summary(result) -> Summary:
     for c in result.channels():
         dyn = c["dynamics"]
         if c["integrating"]:
-            dyn_cell = _param_cell(dyn, "plant_pole", 1e3 * limit, fmt=".3g") + f" α_p [1/{unit}]"
+            dyn_cell = _param_cell(dyn, "plant_pole", 1e3 * limit, fmt=".3g", floor=1e-3 * limit)
+            dyn_cell += f" α_p [1/{unit}]"
         else:
             dyn_cell = _param_cell(dyn, "time_constant_ratio", 100.0)
         rows.append(

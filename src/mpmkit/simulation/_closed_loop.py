@@ -55,6 +55,8 @@ __all__ = [
 DEFAULT_HOURS = MILL_DEFAULT_HOURS
 
 _PROGRESS_CHUNK = 2000
+#: A variable within this share of its range of a limit is at the limit.
+_AT_LIMIT = 1e-6
 
 #: Spawn key of the run's stream that the stochastic disturbances' streams descend from
 #: (0: set-points, 1: measurement noise).
@@ -100,22 +102,18 @@ def run_length(
 
 
 def limit_samples(model: ProcessModel, u: np.ndarray, y: np.ndarray) -> dict:
-    """Samples at which each CV's noise-free value lies outside its limits
-    (``cv_outside_limits``) and each MV sits at a limit (``mv_at_limits``), non-zero only.
+    """Samples at which each CV's noise-free value is at or beyond a limit
+    (``cv_at_limits``) and each MV sits at a limit (``mv_at_limits``), non-zero only;
+    "at" is within 1e-6 of the variable's range.
 
     The QP's own soft-limit flag (``soft_limit_steps``) counts predicted violations; these
-    count what happened, so a dither that pushes a CV over its limit is never silent."""
-    out: dict[str, dict[str, int]] = {"cv_outside_limits": {}, "mv_at_limits": {}}
-    for key, arr, vars_ in (
-        ("cv_outside_limits", y, model.outputs),
-        ("mv_at_limits", u, model.inputs),
-    ):
+    count what happened, so a dither that pushes a CV onto its limit is never silent."""
+    out: dict[str, dict[str, int]] = {"cv_at_limits": {}, "mv_at_limits": {}}
+    pairs = (("cv_at_limits", y, model.outputs), ("mv_at_limits", u, model.inputs))
+    for key, arr, vars_ in pairs:
         for j, v in enumerate(vars_):
-            slack = 1e-9 * v.range
-            if key == "cv_outside_limits":
-                hits = (arr[:, j] > v.high + slack) | (arr[:, j] < v.low - slack)
-            else:
-                hits = (arr[:, j] >= v.high - slack) | (arr[:, j] <= v.low + slack)
+            slack = _AT_LIMIT * v.range
+            hits = (arr[:, j] >= v.high - slack) | (arr[:, j] <= v.low + slack)
             if hits.any():
                 out[key][v.name] = int(hits.sum())
     return out
@@ -125,17 +123,15 @@ def limit_notes(record: Record) -> list[str]:
     """The warnings `limit_samples` implies for a simulated record, one line each."""
     meta, model, n = record.meta, record.model, record.n_samples
     notes = []
-    units = {v.name: v for v in (*model.inputs, *model.outputs)}
-    for name, k in meta.get("cv_outside_limits", {}).items():
-        v = units.get(name)
-        lim = f" [{v.low:g}, {v.high:g}] {v.unit}" if v else ""
-        notes.append(
-            f"CV {name} was outside its limits{lim} at {k} sample(s)"
-            + (f" of {n}" if n else "")
-            + "; a smaller dither or wider limits keep it inside"
-        )
-    for name, k in meta.get("mv_at_limits", {}).items():
-        notes.append(f"MV {name} sat at a limit at {k} sample(s); the loop was not linear there")
+    variables = {v.name: v for v in (*model.inputs, *model.outputs)}
+    for kind, key in (("CV", "cv_at_limits"), ("MV", "mv_at_limits")):
+        for name, k in meta.get(key, {}).items():
+            v = variables[name]
+            notes.append(
+                f"{kind} {name} was at or beyond its limits [{v.low:g}, {v.high:g}] {v.unit} "
+                f"at {k} of {n} samples: the loop is not linear there, and the diagnosis "
+                "assumes it is; a smaller dither or wider limits keep it inside"
+            )
     return notes
 
 
@@ -153,9 +149,16 @@ def check_seed(seed: object, name: str = "seed") -> int:
 
 
 def default_scenario(model: ProcessModel) -> str:
-    """The scenario of a run of ``model`` that names none: its case study's, else paper."""
+    """The scenario of a run of ``model`` that names none: its case study's, else the
+    paper's when the model has the mill's channels, else ``none`` (plant = model)."""
     exp = model.experiment
-    return exp.scenario if exp is not None and exp.scenario else "paper"
+    if exp is not None and exp.scenario:
+        return exp.scenario
+    paper = load_scenario("paper")
+    fits = all(
+        c.output in model.output_names and c.input in model.input_names for c in paper.channels
+    )
+    return "paper" if fits else "none"
 
 
 def _noise_and_disturbances(

@@ -1,0 +1,668 @@
+"""What a new user and a hostile input hit (issue 13): one test per numbered item.
+
+Each test names its item. The truth is outside the code under test: the file as written
+on disk, a plant element computed by hand, an exit code, a line number counted in the
+file, a process table.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+import mpmkit
+import mpmkit.detection
+from mpmkit.cli import main
+from mpmkit.data import read_record
+from mpmkit.errors import DataError, ModelError, SettingsError
+from mpmkit.models import load_model
+from mpmkit.simulation import Excitation, load_scenario
+
+PLANT = """\
+name = "tank"
+time_unit = "min"
+sample_time = 1.0
+
+[[input]]
+name = "FH"
+unit = "%"
+op = 50.0
+low = 0.0
+high = 100.0
+
+[[input]]
+name = "FC"
+unit = "%"
+op = 50.0
+low = 0.0
+high = 100.0
+
+[[output]]
+name = "TT"
+unit = "degC"
+op = 40.0
+low = 30.0
+high = 50.0
+
+[[output]]
+name = "LT"
+unit = "%"
+op = 50.0
+low = 20.0
+high = 80.0
+
+[[element]]
+output = "TT"
+input = "FH"
+gain = 0.5
+time_constant = 5.0
+delay = 1.0
+
+[[element]]
+output = "TT"
+input = "FC"
+gain = -0.4
+time_constant = 4.0
+delay = 1.0
+
+[[element]]
+output = "LT"
+input = "FH"
+gain = 0.3
+time_constant = 6.0
+delay = 2.0
+
+[[element]]
+output = "LT"
+input = "FC"
+gain = 0.35
+time_constant = 8.0
+delay = 1.0
+"""
+COLUMNS = '\n[columns]\n"TI-1.PV" = "TT"\n'
+MPMKIT = [sys.executable, "-m", "mpmkit.cli"]
+
+
+@pytest.fixture
+def plant(tmp_path):
+    f = tmp_path / "plant.toml"
+    f.write_text(PLANT + COLUMNS, encoding="utf-8")
+    return f
+
+
+@pytest.fixture
+def run(tmp_path, plant, capsys):
+    """A 6 h dithered run of the tank plant as CSV (with metadata)."""
+    out = tmp_path / "run.csv"
+    assert main(["simulate", "--model", str(plant), "--hours", "6", "--out", str(out)]) == 0
+    capsys.readouterr()
+    return out
+
+
+def _scenario(tmp_path, body: str) -> Path:
+    f = tmp_path / "scen.toml"
+    f.write_text('name = "s"\n[[channel]]\noutput = "TT"\ninput = "FH"\n' + body)
+    return f
+
+
+def _err(capsys) -> str:
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "internal error" not in err, err
+    return err
+
+
+# -- units and semantics ---------------------------------------------------------------
+def test_01_hours_are_hours_on_a_minute_plant(tmp_path, plant, capsys):
+    out = tmp_path / "h.parquet"
+    assert main(["simulate", "--model", str(plant), "--hours", "2", "--out", str(out)]) == 0
+    rec = read_record(out)
+    assert rec.n_samples == 120  # 2 h of 1-min samples
+    assert rec.meta["duration"] == 120.0 and rec.model.time_unit == "min"
+    assert rec.meta["hours"] == 2.0
+
+
+def test_02_delay_shift_is_in_the_model_time_unit(tmp_path, plant):
+    model = load_model(plant).model
+    shifted = load_scenario(_scenario(tmp_path, "delay_shift = 2.0\n")).plant(model)
+    assert shifted.G[0, 0].theta == 3.0  # 1 min + 2 min
+
+
+def test_03_time_constant_changes_tau_and_keeps_the_gain(tmp_path, plant):
+    model = load_model(plant).model
+    p = load_scenario(_scenario(tmp_path, "time_constant = 1.5\n")).plant(model).G[0, 0]
+    assert p.static_gain == pytest.approx(0.5) and p.time_constant == pytest.approx(7.5)
+
+
+def test_04_delays_name_their_unit_in_text_and_json(tmp_path, run, capsys):
+    js = tmp_path / "d.json"
+    assert main(["diagnose", str(run), "--json", str(js)]) == 0
+    assert "delay Δθ [samples of 1 min]" in capsys.readouterr().out
+    delay = json.loads(js.read_text())["channels"][0]["delay"]
+    assert delay["unit"] == "min" and "difference_samples" in delay
+
+
+def test_05_gaps_and_segments_are_warnings_in_the_json(tmp_path, run, capsys):
+    lines = run.read_text().splitlines()
+    cut = tmp_path / "gap.csv"
+    cut.write_text("\n".join(lines[:150] + lines[170:]) + "\n")  # 20 rows missing
+    js = tmp_path / "g.json"
+    assert main(["diagnose", str(cut), "--json", str(js)]) == 0
+    notes = json.loads(js.read_text())["warnings"]
+    assert any("jump(s) in time" in n for n in notes)
+    assert any("2 segments" in n for n in notes)
+    assert "2 segments" in _err(capsys)
+
+
+def test_06_spectral_fallback_to_direct_is_a_warning(tmp_path, plant, capsys):
+    day = tmp_path / "day.csv"
+    assert main(["simulate", "--model", str(plant), "--hours", "24", "--out", str(day)]) == 0
+    df = pd.read_csv(day, skiprows=1).drop(columns=["TT_SP", "LT_SP"])
+    bare = tmp_path / "bare.csv"
+    df.to_csv(bare, index=False)
+    js = tmp_path / "s.json"
+    args = ["diagnose", str(bare), "--model", str(plant), "--estimator", "spectral"]
+    assert main([*args, "--json", str(js)]) == 0
+    notes = json.loads(js.read_text())["warnings"]
+    assert any("direct one (eq. 17)" in n for n in notes), notes
+
+
+def test_07_column_map_names_unknown_variables_absent_tags_and_file_lines(
+    tmp_path, run, plant, capsys
+):
+    args = ["diagnose", str(run), "--model", str(plant)]
+    assert main([*args, "--column", "FIC-102.PV=SS"]) == 2
+    assert "'SS' is not a variable of model tank" in _err(capsys)
+    # a mapped tag absent from the file, whose model name is there: said, not silent
+    js = tmp_path / "t.json"
+    assert main([*args, "--column", "NOPE-9=LT", "--json", str(js)]) == 0
+    assert any("'NOPE-9' is not in the file" in n for n in json.loads(js.read_text())["warnings"])
+    # a bad value: the tag the file uses, and the line of the file
+    df = pd.read_csv(run, skiprows=1).rename(columns={"TT": "TI-1.PV"})
+    df = df.astype({"TI-1.PV": object})
+    df.loc[300, "TI-1.PV"] = "abc"
+    bad = tmp_path / "bad.csv"
+    df.to_csv(bad, index=False)
+    assert main(["diagnose", str(bad), "--model", str(plant)]) == 2
+    err = _err(capsys)
+    assert "column 'TI-1.PV' (TT), line 302" in err  # header is line 1, data row 301
+    assert bad.read_text().splitlines()[301].count("abc") == 1
+
+
+def test_08_every_mpc_key_is_documented(capsys):
+    assert main(["model", "show", "mill"]) == 0
+    shown = capsys.readouterr().out
+    readme = (Path(__file__).parents[1] / "README.md").read_text(encoding="utf-8")
+    for key in ("horizon", "control_horizon", "q", "r", "rate_limits", "soft_constraints"):
+        assert f"{key} = " in shown
+        assert f"`{key}`" in readme
+
+
+def test_09_model_show_keeps_columns_and_the_gain_time_constant_form(tmp_path, plant, capsys):
+    assert main(["model", "show", str(plant)]) == 0
+    text = capsys.readouterr().out
+    assert '"TI-1.PV" = "TT"' in text and "time_constant = 5.0" in text and "k = " not in text
+    again = tmp_path / "again.toml"
+    again.write_text(text)
+    a, b = load_model(plant), load_model(again)
+    assert a.model == b.model and a.columns == b.columns
+
+
+def test_10_default_dither_stays_above_the_noise(tmp_path, plant, capsys):
+    model = load_model(plant).model
+    assert Excitation().sigmas(model) == {"TT": 0.1, "LT": 0.3}  # 0.5 % of the ranges
+    assert Excitation().sigmas(model, {"TT": 0.2, "LT": 0.5}) == {"TT": 0.4, "LT": 1.0}
+    out = tmp_path / "n.parquet"
+    args = ["simulate", "--model", str(plant), "--hours", "1", "--noise", "TT=0.2,LT=0.5"]
+    assert main([*args, "--out", str(out)]) == 0
+    assert "dither σ per CV set-point: TT=0.4 degC, LT=1 %" in capsys.readouterr().out
+    assert read_record(out).meta["excitation"]["sigma"] == {"TT": 0.4, "LT": 1.0}
+
+
+def test_11_step_names_its_cv_and_can_choose_another(tmp_path, plant, capsys):
+    out = tmp_path / "s.csv"
+    base = ["simulate", "--model", str(plant), "--excitation", "step", "--hours", "1"]
+    assert main([*base, "--out", str(out)]) == 0
+    assert "step: set-point of TT from 40 to 42 degC" in capsys.readouterr().out
+    assert main([*base, "--step-cv", "LT", "--step-to", "55", "--out", str(out), "--force"]) == 0
+    assert "set-point of LT from 50 to 55 %" in capsys.readouterr().out
+    rec = read_record(out)
+    assert rec.r[-1, 1] == 55.0 and rec.r[-1, 0] == 40.0
+
+
+def test_12_a_closed_pipe_is_not_an_error(run):
+    for cmd in (["model", "show", "mill"], ["diagnose", str(run)]):
+        p = subprocess.run(
+            f"{' '.join(MPMKIT + cmd)} | head -1",
+            shell=True,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert p.stderr == "" and p.stdout.count("\n") == 1, p.stderr
+
+
+def test_13_a_cv_outside_its_limits_is_warned(tmp_path, capsys):
+    tight = tmp_path / "tight.toml"
+    tight.write_text(PLANT.replace("high = 50.0", "high = 40.3"))
+    out = tmp_path / "t.parquet"
+    args = ["simulate", "--model", str(tight), "--dither", "TT=0.5,LT=0.3", "--hours", "24"]
+    assert main([*args, "--out", str(out)]) == 0
+    err = _err(capsys)
+    rec = read_record(out)  # noise-free: y is the plant output
+    at = int((rec.y[:, 0] >= 40.3 - 1e-5).sum())
+    assert at > 0 and rec.meta["cv_at_limits"]["TT"] == at
+    assert f"CV TT was at or beyond its limits [30, 40.3] degC at {at} of 1440 samples" in err
+
+
+def test_14_unestimable_ratios_and_long_notes_keep_the_table_at_100_columns(tmp_path, capsys):
+    data = tmp_path / "m.parquet"
+    noise = "PSE=0.0005,JT=0.0005,SLEV=0.05"
+    assert main(["simulate", "--hours", "6", "--noise", noise, "--out", str(data)]) == 0
+    capsys.readouterr()
+    assert main(["diagnose", str(data), "--estimator", "spectral"]) == 0
+    out = capsys.readouterr().out
+    assert max(map(len, out.splitlines())) <= 100
+    assert "e+" not in out and "e-" not in out  # no 1e15-style numbers in the table
+
+
+def test_15_partial_correlation_peak_and_collinear_mvs(tmp_path, plant, paper_step):
+    # collinear MVs: in the JT step CFF and SFW move together; partialling leaves ~nothing
+    res = mpmkit.detection.partial_correlation(paper_step)
+    by = {(c["output"], c["input"]): c for c in res.channels()}
+    for inp in ("CFF", "SFW"):
+        c = by[("JT", inp)]
+        assert c["mismatch"] == "inconclusive" and c["mv_share_left"] < 1e-3
+        assert "moved together" in c["reason"]
+    assert any("cannot tell" in w for w in res.warnings)
+    # a delay mismatch: correlations of both signs cancel in the mean over lags 0…50;
+    # the largest lag is far beyond its band, so the channel is found
+    model = load_model(plant).model
+    scen = load_scenario(_scenario(tmp_path, "delay_shift = 3.0\n"))
+    rec = mpmkit.simulate(model, scen, "dither", hours=8, seed=3)
+    pcc = mpmkit.detection.partial_correlation(rec)
+    ch = {(c["output"], c["input"]): c for c in pcc.channels()}
+    tt = ch[("TT", "FH")]
+    assert abs(tt["average_partial_correlation"]) < tt["significance_band"]  # mean: no
+    assert abs(tt["peak_partial_correlation"]) > 2 * tt["peak_significance_band"]
+    assert tt["mismatch"] == "yes" and tt["mismatch_paper_rule"] == "no"
+    assert [ch[k]["mismatch"] for k in [("TT", "FC"), ("LT", "FH"), ("LT", "FC")]] == ["no"] * 3
+
+
+# -- silent wrong results --------------------------------------------------------------
+def test_16_a_duplicated_header_is_an_error(tmp_path, run):
+    lines = run.read_text().splitlines()
+    lines[1] = lines[1].replace(",LT,", ",TT,")
+    dup = tmp_path / "dup.csv"
+    dup.write_text("\n".join(lines) + "\n")
+    with pytest.raises(DataError, match=r"dup.csv:2: column 'TT' appears twice"):
+        read_record(dup)
+
+
+@pytest.mark.parametrize("level", ["0", "1.5", "nan", "1"])
+def test_17_confidence_out_of_range_is_refused(run, capsys, level):
+    assert main(["diagnose", str(run), "--confidence", level]) == 2
+    assert "--confidence" in _err(capsys)
+
+
+def test_18_boolean_and_absurd_values_are_refused(tmp_path, run):
+    rec = read_record(run)
+    df = rec.to_pandas()
+    table = pa.Table.from_pandas(df.assign(FH=df["FH"] > 50), preserve_index=False)
+    meta = json.dumps(rec.metadata())
+    pq.write_table(table.replace_schema_metadata({"mpmkit": meta}), tmp_path / "b.parquet")
+    with pytest.raises(DataError, match=r"column 'FH' holds true/false values"):
+        read_record(tmp_path / "b.parquet")
+    lines = run.read_text().splitlines()
+    head = lines[1].split(",")
+    row = lines[30].split(",")
+    row[head.index("FC")] = "1e308"
+    lines[30] = ",".join(row)
+    big = tmp_path / "big.csv"
+    big.write_text("\n".join(lines) + "\n")
+    with pytest.raises(DataError, match=r"column 'FC', line 31: value 1e\+308 is not a plausible"):
+        read_record(big)
+
+
+def test_19_another_model_than_the_files_is_said(tmp_path, run, capsys):
+    other = tmp_path / "other.toml"
+    other.write_text(PLANT.replace('name = "tank"', 'name = "other"').replace("-0.4", "20.0"))
+    js = tmp_path / "o.json"
+    assert main(["diagnose", str(run), "--model", str(other), "--json", str(js)]) == 0
+    notes = json.loads(js.read_text())["warnings"]
+    assert any("recorded with another model (name 'tank', not 'other')" in n for n in notes)
+    assert any("element TT/FC" in n for n in notes)
+    # metadata that borrows a built-in's name for another model
+    text = run.read_text().replace('"name":"tank"', '"name":"mill"', 1)
+    borrowed = tmp_path / "borrowed.csv"
+    borrowed.write_text(text)
+    with pytest.warns(UserWarning, match="named 'mill' but is not the built-in mill"):
+        read_record(borrowed)
+
+
+def test_20_outputs_never_overwrite_inputs_or_existing_files(tmp_path, run, plant, capsys):
+    before = run.read_bytes()
+    assert main(["diagnose", str(run), "--json", str(run)]) == 2
+    assert "would overwrite the input file" in _err(capsys)
+    assert main(["diagnose", str(run), "--write-model", str(run), "--force"]) == 2
+    assert "would overwrite the input file" in _err(capsys)
+    js = tmp_path / "d.json"
+    js.write_text("{}")
+    assert main(["diagnose", str(run), "--json", str(js)]) == 2
+    assert "exists" in _err(capsys) and js.read_text() == "{}"
+    assert main(["diagnose", str(run), "--json", str(js), "--force"]) == 0
+    assert json.loads(js.read_text())["model"] == "tank"
+    assert run.read_bytes() == before
+    capsys.readouterr()
+    # --json - writes the document to standard output, and the table goes to stderr
+    assert main(["diagnose", str(run), "--json", "-"]) == 0
+    out = capsys.readouterr()
+    assert json.loads(out.out)["model"] == "tank" and "Plant-model ratio" in out.err
+
+
+# -- crashes, hangs, tracebacks --------------------------------------------------------
+def _model_file(tmp_path, old: str, new: str, extra: str = "") -> Path:
+    f = tmp_path / "m.toml"
+    f.write_text(PLANT.replace(old, new, 1) + extra)
+    return f
+
+
+def test_21_a_huge_horizon_is_refused_with_its_line(tmp_path, capsys):
+    f = _model_file(tmp_path, "", "", "\n[mpc]\nhorizon = 100000\n")
+    out = tmp_path / "x.csv"
+    assert main(["simulate", "--model", str(f), "--hours", "1", "--out", str(out)]) == 2
+    err = _err(capsys)
+    lines = f.read_text().splitlines()
+    assert f"m.toml:{lines.index('horizon = 100000') + 1}: [mpc]" in err
+    assert "horizon=100000 must be a whole number of samples from 1 to 2,000" in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        ("delay = 1.0", "delay = 1e6", "1,000,000 samples; at most 10,000"),
+        ("gain = 0.5", "gain = 1e300", "out of range"),
+        ("gain = 0.5", "gain = 1e-300", "out of range"),
+    ],
+)
+def test_22_absurd_model_values_fail_fast(tmp_path, capsys, old, new, message):
+    f = _model_file(tmp_path, old, new)
+    t0 = time.perf_counter()
+    assert main(["simulate", "--model", str(f), "--hours", "1", "--out", str(tmp_path / "a.csv")])
+    assert message in _err(capsys)
+    assert time.perf_counter() - t0 < 10
+
+
+def test_22_a_ten_hour_delay_works_and_extreme_mv_values_are_refused(tmp_path, run, capsys):
+    f = _model_file(tmp_path, "delay = 2.0", "delay = 600.0")  # 10 h on LT/FH
+    out = tmp_path / "long.parquet"
+    assert main(["simulate", "--model", str(f), "--hours", "12", "--out", str(out)]) == 0
+    assert read_record(out).model.G[1, 0].theta == 600.0
+    df = pd.read_csv(run, skiprows=1)
+    df["FH"] = np.where(np.arange(len(df)) % 2, 1e308, -1e308)
+    alt = tmp_path / "alt.csv"
+    df.to_csv(alt, index=False)
+    assert main(["diagnose", str(alt), "--model", str(run.with_name("plant.toml"))]) == 2
+    assert "not a plausible FH [%]" in _err(capsys)
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--hours", "nan"],
+        ["--hours", "inf"],
+        ["--hours", "1e9"],
+        ["--seed", "-1"],
+    ],
+)
+def test_23_bad_simulate_settings_exit_2(tmp_path, capsys, args):
+    assert main(["simulate", *args, "--out", str(tmp_path / "x.csv")]) == 2
+    assert "mpmkit: error: " in _err(capsys)
+
+
+def test_23_bad_files_and_flags_exit_2(tmp_path, run, plant, capsys):
+    scen = _scenario(tmp_path, "delay_shift = 1e6\n")
+    out = str(tmp_path / "x.csv")
+    assert main(["simulate", "--model", str(plant), "--scenario", str(scen), "--out", out]) == 2
+    assert "at most 10,000 samples" in _err(capsys)
+    f = _model_file(tmp_path, "", "", '\n[mpc]\nrate_limits = "fast"\n')
+    assert main(["simulate", "--model", str(f), "--out", out]) == 2
+    assert "rate_limits='fast' must be a list of numbers" in _err(capsys)
+    latin = tmp_path / "latin.toml"
+    latin.write_bytes(PLANT.replace('unit = "degC"', 'unit = "°C"').encode("latin-1"))
+    assert main(["model", "show", str(latin)]) == 2
+    assert "not UTF-8 text" in _err(capsys)
+    rec = read_record(run)
+    table = pa.Table.from_pandas(rec.to_pandas(), preserve_index=False)
+    pq.write_table(table.replace_schema_metadata({"mpmkit": "{not json"}), tmp_path / "j.parquet")
+    assert main(["diagnose", str(tmp_path / "j.parquet")]) == 2
+    assert "metadata is not valid JSON" in _err(capsys)
+    assert main(["diagnose", str(run), "--plot", str(tmp_path / "p.txt")]) == 2
+    err = _err(capsys)
+    assert "--plot" in err and ".png" in err
+    assert capsys.readouterr().out == ""  # refused before any result is printed
+    camp = ["campaign", "--cases", "1", "--hours", "1", "--out", str(tmp_path / "c.parquet")]
+    assert main([*camp, "--scheduler", "foo"]) == 2
+    assert "expected a Dask scheduler address" in _err(capsys)
+
+
+def test_23_ctrl_c_stops_a_campaign_cleanly_and_it_resumes(tmp_path):
+    out = tmp_path / "c.parquet"
+    cmd = [*MPMKIT, "campaign", "--cases", "6", "--hours", "2", "--workers", "2"]
+    p = subprocess.Popen([*cmd, "--out", str(out), "--quiet"], stderr=subprocess.PIPE, text=True)
+    parts = Path(str(out) + ".parts")
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(parts.glob("*.parquet"))) < 1:
+        time.sleep(0.2)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert "Traceback" not in err and "rerun the same command to resume" in err
+    saved = len(list(parts.glob("*.parquet")))
+    assert 1 <= saved < 6
+    done = subprocess.run(
+        [*cmd, "--out", str(out), "--quiet"], capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr
+    assert pd.read_parquet(out)["key"].nunique() == 6
+
+
+def test_24_misleading_messages_are_now_right(tmp_path, run, plant, capsys):
+    bom = tmp_path / "bom.csv"
+    bom.write_bytes(b"\xef\xbb\xbf" + run.read_bytes())
+    assert read_record(bom).n_samples == read_record(run).n_samples
+    # timestamps with offsets across the spring DST change (+01:00 → +02:00)
+    df = pd.read_csv(run, skiprows=1)
+    stamps = pd.date_range("2024-03-31 00:00", periods=len(df), freq="1min", tz="Europe/Berlin")
+    df["time"] = [s.isoformat() for s in stamps]
+    tz = tmp_path / "tz.csv"
+    df.to_csv(tz, index=False)
+    rec = read_record(tz, model=load_model(plant).model)
+    assert rec.n_samples == len(df) and np.allclose(np.diff(rec.time), 1.0)
+    empty = tmp_path / "empty.csv"
+    pd.read_csv(run, skiprows=1).assign(FC=np.nan).to_csv(empty, index=False)
+    with pytest.raises(DataError, match=r"column 'FC' has no values"):
+        read_record(empty, model=load_model(plant).model)
+    with pytest.raises(ModelError, match=r"integrator = 'yes' must be true or false"):
+        bad = PLANT.replace("gain = 0.5\ntime_constant = 5.0", 'k = 0.1\nintegrator = "yes"')
+        (tmp_path / "i.toml").write_text(bad)
+        load_model(tmp_path / "i.toml")
+    with pytest.raises(ModelError, match=r"k=1e-300 is out of range"):
+        mpmkit.Element(1e-300, 0.1, 0.0)
+    assert "Broken pipe" not in capsys.readouterr().err
+
+
+def test_24_an_unreachable_scheduler_is_named(tmp_path, capsys):
+    out = tmp_path / "c.parquet"
+    args = ["campaign", "--cases", "1", "--hours", "1", "--out", str(out)]
+    assert main([*args, "--scheduler", "tcp://127.0.0.1:1"]) == 2
+    assert "cannot reach the Dask scheduler at tcp://127.0.0.1:1" in _err(capsys)
+
+
+# -- data loss and mixing --------------------------------------------------------------
+def _die_once(spec):
+    """A campaign task whose first try of case 1 kills its worker process."""
+    from mpmkit.campaign import run_case
+
+    marker = Path(os.environ["MPMKIT_TEST_MARKER"])
+    if spec.case == 1 and not marker.exists():
+        marker.write_text("died")
+        os._exit(9)
+    return run_case(spec)
+
+
+def test_25_a_killed_worker_is_retried_not_recorded(tmp_path, monkeypatch):
+    import mpmkit.campaign._campaign as camp
+
+    monkeypatch.setenv("MPMKIT_TEST_MARKER", str(tmp_path / "marker"))
+    monkeypatch.setattr(camp, "run_case", _die_once)
+    df = camp.run_campaign(3, 0, tmp_path / "c.parquet", hours=(1,), workers=2, progress=False)
+    assert (tmp_path / "marker").exists()  # the worker did die once
+    assert df["key"].nunique() == 3 and df["error"].isna().all()
+
+
+def test_25_case_errors_are_kept_and_retried_on_request(tmp_path, monkeypatch):
+    import mpmkit.campaign._campaign as camp
+
+    out = tmp_path / "c.parquet"
+    real = camp.run_case
+
+    def broken(spec):
+        rows = real(spec)
+        if spec.case == 0:
+            rows = [{**r, "error": "RuntimeError: boom"} for r in rows]
+        return rows
+
+    monkeypatch.setattr(camp, "run_case", broken)
+    df = camp.run_campaign(2, 0, out, hours=(1,), workers=1, progress=False)
+    assert df.loc[df["case"] == 0, "error"].notna().all()
+    monkeypatch.setattr(camp, "run_case", real)
+    again = camp.run_campaign(2, 0, out, hours=(1,), workers=1, progress=False)
+    assert again.loc[again["case"] == 0, "error"].notna().all()  # not retried by default
+    fixed = camp.run_campaign(2, 0, out, hours=(1,), workers=1, progress=False, retry_failed=True)
+    assert fixed["error"].isna().all()
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="uses /proc")
+def test_25_workers_die_with_their_parent(tmp_path):
+    cmd = [*MPMKIT, "campaign", "--cases", "4", "--hours", "24", "--workers", "2", "--quiet"]
+    p = subprocess.Popen([*cmd, "--out", str(tmp_path / "c.parquet")])
+    deadline = time.time() + 60
+    kids: list[int] = []
+    while time.time() < deadline and len(kids) < 2:
+        time.sleep(0.2)
+        kids = _children(p.pid)
+    assert len(kids) >= 2
+    p.kill()
+    p.wait()
+    deadline = time.time() + 20
+    while time.time() < deadline and any(_state(k) not in ("gone", "Z") for k in kids):
+        time.sleep(0.2)
+    alive = [k for k in kids if Path(f"/proc/{k}/stat").exists() and _state(k) != "Z"]
+    assert not alive
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return "gone"
+
+
+def test_26_a_campaign_file_refuses_other_arguments(tmp_path, run, capsys):
+    out = tmp_path / "c.parquet"
+    base = ["campaign", "--cases", "2", "--hours", "1", "--workers", "1", "--quiet"]
+    assert main([*base, "--out", str(out)]) == 0
+    before = pd.read_parquet(out)
+    for other in (["--null-share", "1.0"], ["--seed", "5"], ["--noise", "JT=0.001"]):
+        assert main([*base, *other, "--out", str(out)]) == 2
+        assert "holds another campaign" in _err(capsys)
+    pd.testing.assert_frame_equal(pd.read_parquet(out), before)
+    assert main([*base, "--cases", "3", "--out", str(out)]) == 0  # more cases: same campaign
+    assert pd.read_parquet(out)["key"].nunique() == 3
+    assert main([*base, "--null-share", "1.0", "--force", "--out", str(out)]) == 0
+    assert pd.read_parquet(out)["null_case"].all()
+    fresh = tmp_path / "f.parquet"
+    for bad in (["--hours", "nan"], ["--noise", "FOO=0.1"], ["--null-share", "2"]):
+        assert main([*base[:3], *bad, "--out", str(fresh)]) == 2
+        assert not fresh.exists() and not Path(str(fresh) + ".parts").exists()
+        _err(capsys)
+    assert main(["campaign", "report", str(tmp_path / "c.parquet")]) == 0
+    capsys.readouterr()
+    sim = tmp_path / "sim.parquet"
+    read_record(run).write(sim)
+    assert main(["campaign", "report", str(sim)]) == 2
+    assert "not a campaign file" in _err(capsys)
+
+
+def test_27_concurrent_writers_never_mix_and_existing_outputs_are_refused(tmp_path, run, capsys):
+    rec = read_record(run)
+    a = mpmkit.data.Record(rec.time, rec.u, rec.y, rec.r, rec.model, {**rec.meta, "seed": 1})
+    b = mpmkit.data.Record(rec.time, rec.u + 1, rec.y, rec.r, rec.model, {**rec.meta, "seed": 2})
+    target = tmp_path / "same.parquet"
+    for _ in range(5):
+        threads = [threading.Thread(target=r.write, args=(target,)) for r in (a, b)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        back = read_record(target)
+        assert np.allclose(back.u, (a if back.meta["seed"] == 1 else b).u)
+    assert not list(tmp_path.glob("*.part"))
+    with pytest.raises(SettingsError, match="exists"):
+        a.write(target, force=False)
+    out = tmp_path / "o.csv"
+    out.write_text("keep")
+    assert main(["simulate", "--hours", "0.1", "--out", str(out)]) == 2
+    assert "exists" in _err(capsys) and out.read_text() == "keep"
+    folder = tmp_path / "dd.csv"
+    folder.mkdir()
+    assert main(["simulate", "--hours", "0.1", "--out", str(folder)]) == 2
+    assert "is a folder" in _err(capsys)
+    assert not list(tmp_path.glob(".*part"))
+
+
+def test_28_only_the_needed_columns_are_read(tmp_path, run):
+    rec = read_record(run)
+    df = rec.to_pandas()
+    for k in range(200):
+        df[f"other_{k}"] = np.arange(len(df), dtype=float)
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    path = tmp_path / "wide.parquet"
+    pq.write_table(table.replace_schema_metadata({"mpmkit": json.dumps(rec.metadata())}), path)
+    import mpmkit.data._files as files
+
+    seen = {}
+    real = files.pq.read_table
+
+    def spy(p, columns=None, **kw):
+        seen["columns"] = columns
+        return real(p, columns=columns, **kw)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(files.pq, "read_table", spy)
+        back = read_record(path)
+    assert set(seen["columns"]) == {"time", "FH", "FC", "TT", "LT", "TT_SP", "LT_SP"}
+    assert np.array_equal(back.y, rec.y)

@@ -22,73 +22,13 @@ import pytest
 
 import mpmkit
 import mpmkit.detection
+from _plants import PLANT
 from mpmkit.cli import main
 from mpmkit.data import read_record
 from mpmkit.errors import DataError, ModelError, SettingsError
 from mpmkit.models import load_model
 from mpmkit.simulation import Excitation, load_scenario
 
-PLANT = """\
-name = "tank"
-time_unit = "min"
-sample_time = 1.0
-
-[[input]]
-name = "FH"
-unit = "%"
-op = 50.0
-low = 0.0
-high = 100.0
-
-[[input]]
-name = "FC"
-unit = "%"
-op = 50.0
-low = 0.0
-high = 100.0
-
-[[output]]
-name = "TT"
-unit = "degC"
-op = 40.0
-low = 30.0
-high = 50.0
-
-[[output]]
-name = "LT"
-unit = "%"
-op = 50.0
-low = 20.0
-high = 80.0
-
-[[element]]
-output = "TT"
-input = "FH"
-gain = 0.5
-time_constant = 5.0
-delay = 1.0
-
-[[element]]
-output = "TT"
-input = "FC"
-gain = -0.4
-time_constant = 4.0
-delay = 1.0
-
-[[element]]
-output = "LT"
-input = "FH"
-gain = 0.3
-time_constant = 6.0
-delay = 2.0
-
-[[element]]
-output = "LT"
-input = "FC"
-gain = 0.35
-time_constant = 8.0
-delay = 1.0
-"""
 COLUMNS = '\n[columns]\n"TI-1.PV" = "TT"\n'
 MPMKIT = [sys.executable, "-m", "mpmkit.cli"]
 

@@ -71,6 +71,7 @@ def write_atomic(path: str | Path, write: Callable[[Path], None], force: bool = 
     os.close(fd)
     tmp = Path(name)
     try:
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
         write(tmp)
         if force:
             os.replace(tmp, path)
@@ -89,6 +90,12 @@ def write_atomic(path: str | Path, write: Callable[[Path], None], force: bool = 
     finally:
         tmp.unlink(missing_ok=True)
     return path
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def write_text_atomic(path: str | Path, text: str, force: bool = True) -> Path:

@@ -40,7 +40,10 @@ def _csv_head(path: Path) -> tuple[dict, list[str]]:
             f"{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset "
             f"{exc.start}); export the file as UTF-8"
         ) from None
-    header = next(csv.reader([first]), [])
+    try:
+        header = next(csv.reader([first]), [])
+    except csv.Error as exc:
+        raise DataError(f"{path}: the header line cannot be read ({exc})") from None
     return meta, [h.strip() for h in header]
 
 
@@ -88,7 +91,7 @@ def _open(path: Path) -> tuple[dict, list[str], int | None]:
     if suffix in (".parquet", ".pq"):
         try:
             schema = pq.read_schema(path)
-        except (pa.ArrowInvalid, OSError) as exc:
+        except (pa.ArrowException, OSError, ValueError) as exc:
             raise DataError(f"{path}: cannot be read as Parquet: {exc}") from None
         names = list(schema.names)
         dup = sorted({n for n in names if names.count(n) > 1})
@@ -113,11 +116,13 @@ def _read_columns(path: Path, wanted: list[str] | None, skip: int) -> pd.DataFra
         else:
             names = set(pq.read_schema(path).names)
             cols = [c for c in wanted if c in names] if wanted else None
-            df = pq.read_table(path, columns=cols).to_pandas()
-    except (pd.errors.ParserError, pa.ArrowInvalid, UnicodeDecodeError, OSError) as exc:
+            # column by column, freeing Arrow's copy as it goes: peak memory stays near
+            # one float64 array per column read
+            df = pq.read_table(path, columns=cols).to_pandas(split_blocks=True, self_destruct=True)
+    except (ValueError, pa.ArrowException, UnicodeDecodeError, OSError, csv.Error) as exc:
+        if isinstance(exc, pd.errors.EmptyDataError):
+            raise DataError(f"{path}: file has no data rows") from None
         raise DataError(f"{path}: cannot be read: {exc}") from None
-    except pd.errors.EmptyDataError:
-        raise DataError(f"{path}: file has no data rows") from None
     if len(df) == 0:
         raise DataError(f"{path}: file has no data rows")
     return df

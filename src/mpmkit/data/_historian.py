@@ -148,11 +148,12 @@ def _numeric(
     model: ProcessModel,
     tags: dict[str, str],
     row: RowLabels,
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
     """Columns ``cols`` as float64; a non-numeric, boolean, empty or implausible column is an
     error naming the column as the file names it (``tags``: model name → file tag)."""
     variables = {v.name: v for v in (*model.inputs, *model.outputs)}
-    out = np.empty((len(df), len(cols)))
+    out = np.empty((len(df), len(cols))) if out is None else out
     for n, c in enumerate(cols):
         label = f"column {tags[c]!r} ({c})" if c in tags else f"column {c!r}"
         col = df[c]
@@ -240,19 +241,28 @@ def _pieces(ok: np.ndarray, is_gap: np.ndarray) -> list[np.ndarray]:
 
 def _resample(
     pieces: list[np.ndarray], values: np.ndarray, t: np.ndarray, factor: int, ts: float
-) -> tuple[list[np.ndarray], list[np.ndarray], list[int]]:
-    """Block means of every piece on the model's grid: (times, values, segment starts)."""
-    times, vals, starts = [], [], []
-    n_total = 0
-    for rows in pieces:
-        m = rows.size // factor
+) -> tuple[np.ndarray, np.ndarray, list[int]]:
+    """Block means of every piece on the model's grid, into one array each: (times,
+    values, segment starts). A record that needs no change is returned without a copy."""
+    sizes = [rows.size // factor for rows in pieces]
+    n_total = sum(sizes)
+    if factor == 1 and len(pieces) == 1 and pieces[0].size == values.shape[0]:
+        return t[0] + np.arange(n_total) * ts, values, [0]
+    times = np.empty(n_total)
+    out = np.empty((n_total, values.shape[1]))
+    starts, at = [], 0
+    for rows, m in zip(pieces, sizes, strict=True):
         if m < 1:
             continue
-        starts.append(n_total)
-        times.append(t[rows[0]] + np.arange(m) * ts)
-        vals.append(values[rows[: m * factor]].reshape(m, factor, -1).mean(axis=1))
-        n_total += m
-    return times, vals, starts
+        starts.append(at)
+        times[at : at + m] = t[rows[0]] + np.arange(m) * ts
+        block = values[rows[0] : rows[0] + m * factor]
+        if rows[-1] - rows[0] + 1 == rows.size:  # a contiguous run: a view, no copy
+            out[at : at + m] = block.reshape(m, factor, -1).mean(axis=1)
+        else:  # pragma: no cover - pieces are contiguous runs by construction
+            out[at : at + m] = values[rows[: m * factor]].reshape(m, factor, -1).mean(axis=1)
+        at += m
+    return times, out, starts
 
 
 def to_record(
@@ -274,13 +284,14 @@ def to_record(
     tags = {name: tag for tag, name in columns.items() if name in df.columns}
     t = _time_values(df[time_column], time_unit or model.time_unit, model, where, row)
     _check_order(t, where, row)
-    u = _numeric(df, model.input_names, where, model, tags, row)
-    y = _numeric(df, model.output_names, where, model, tags, row)
     sp_cols = [c + SETPOINT_SUFFIX for c in model.output_names]
-    r = None
+    cols = [*model.input_names, *model.output_names]
     if all(c in df.columns for c in sp_cols):
-        r = _numeric(df, sp_cols, where, model, tags, row)
-    values = np.hstack([u, y] + ([r] if r is not None else []))
+        cols += sp_cols
+    values = np.empty((len(df), len(cols)))  # the one float64 copy of the data
+    for k, c in enumerate(cols):
+        _numeric(df, [c], where, model, tags, row, out=values[:, k : k + 1])
+    del df
     dt, is_gap = _sampling(t, model, where, tolerance, row)
     bad_rows = ~np.all(np.isfinite(values), axis=1)
     notes = []
@@ -294,8 +305,8 @@ def to_record(
     if factor > 1:
         notes.append(f"averaged blocks of {factor} samples onto the model's sample time")
     pieces = _pieces(~bad_rows, is_gap)
-    times, vals, starts = _resample(pieces, values, t, factor, model.sample_time)
-    if not vals:
+    times, V, starts = _resample(pieces, values, t, factor, model.sample_time)
+    if not starts:
         raise DataError(f"{where}: no usable rows of data")
     if is_gap.any():
         notes.append(f"{int(is_gap.sum())} jump(s) in time split the record")
@@ -307,14 +318,13 @@ def to_record(
         )
     for note in notes:
         warnings.warn(f"{where}: {note}", DataWarning, stacklevel=3)
-    V = np.vstack(vals)
     nu, ny = len(model.inputs), len(model.outputs)
     meta = {**meta, "data_notes": notes} if notes else meta
     return Record(
-        time=np.concatenate(times),
+        time=times,
         u=V[:, :nu],
         y=V[:, nu : nu + ny],
-        r=V[:, nu + ny :] if r is not None else None,
+        r=V[:, nu + ny :] if V.shape[1] > nu + ny else None,
         model=model,
         meta=meta,
         segments=tuple(starts),

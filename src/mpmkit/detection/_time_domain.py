@@ -105,7 +105,10 @@ def inverse_curvature(J: np.ndarray, rcond: float = 1e-12) -> np.ndarray:
     """
     d = np.sqrt(np.einsum("ij,ij->j", J, J))
     d = np.where(d > 0, d, 1.0)
-    _, sv, vt = np.linalg.svd(J / d, full_matrices=False)
+    # the singular values and right vectors of J/d are those of its R factor (J/d = QR,
+    # Q orthonormal): no n × p left factor is formed, which on a year of data is 250 MB
+    R = np.linalg.qr(J / d, mode="r") if J.shape[0] > J.shape[1] else J / d
+    _, sv, vt = np.linalg.svd(R, full_matrices=False)
     ok = sv > rcond * sv[0] if sv.size else sv.astype(bool)
     inv_s2 = np.where(ok, 1.0 / np.where(ok, sv, 1.0) ** 2, np.inf)
     with np.errstate(invalid="ignore"):
@@ -121,6 +124,11 @@ def inverse_curvature(J: np.ndarray, rcond: float = 1e-12) -> np.ndarray:
 def response(k: float, alpha: float, theta: float, ts: float, u: np.ndarray) -> np.ndarray:
     """Output of k e^{−θs}/(s+α) for a held input ``u`` from rest (exact ZOH)."""
     return Element(k, max(alpha, 0.0), max(theta, 0.0)).discretize(ts).filter(u)
+
+
+#: Memory the cached channel responses of one row model may take (a year of 10-s samples
+#: is 25 MB per response).
+CACHE_BYTES = 128 * 2**20
 
 
 class RowModel:
@@ -162,7 +170,8 @@ class RowModel:
         return np.concatenate(out) if out else np.zeros(0)
 
     def alpha_of(self, c: int, s: float) -> float:
-        return max(s, 0.0) if self.integrating[c] else math.exp(s)
+        # a Gauss–Newton step of the profile may leave the fit's bounds: keep exp finite
+        return max(s, 0.0) if self.integrating[c] else math.exp(min(max(s, -700.0), 700.0))
 
     def basis(self, c: int, s: float, dtheta: float) -> np.ndarray:
         """A(q)·φ_c: the prefiltered response of the channel with ρ = 1 (cached)."""
@@ -174,10 +183,16 @@ class RowModel:
         a = self.alpha_of(c, s)
         th = e.theta + dtheta
         out = self._filter([response(e.k, a, th, self.ts, u[:, j]) for u in self.data.u])
-        if len(self._cache) >= 8 * len(self.cols):
+        # a few responses per channel, and at most `CACHE_BYTES` of them on long records
+        room = max(2 * len(self.cols) + 2, CACHE_BYTES // max(out.nbytes, 1))
+        while len(self._cache) >= min(8 * len(self.cols), room):
             self._cache.pop(next(iter(self._cache)))
         self._cache[key] = out
         return out
+
+    def drop_cache(self) -> None:
+        """Forget the cached responses (a candidate no longer in use)."""
+        self._cache.clear()
 
     def design(self, eta: np.ndarray) -> np.ndarray:
         """Columns [A φ_c …, A·1_segment …] for nonlinear parameters η = (s_c, Δθ_c)…"""
@@ -546,6 +561,7 @@ def _noise_model(
             e = min(fits, key=lambda f: float(np.sum(model.project(f)[1] ** 2)))
         if model is not white:
             cands.append((model, e))
+            model.drop_cache()  # long records: one candidate's responses in memory at a time
     return sorted(cands, key=lambda c: _bic(*c))
 
 

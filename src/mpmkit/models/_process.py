@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mpmkit.errors import ModelError
-from mpmkit.limits import MAX_DELAY_SAMPLES
+from mpmkit.limits import MAGNITUDE, MAX_DELAY_SAMPLES
 from mpmkit.models._matrix import TransferMatrix
 
 __all__ = [
@@ -50,8 +50,10 @@ class Variable:
             raise ModelError(f"variable name {self.name!r} must be a non-empty alphanumeric tag")
         for key in ("op", "low", "high"):
             v = getattr(self, key)
-            if not math.isfinite(float(v)):
-                raise ModelError(f"variable {self.name}: {key}={v!r} must be finite")
+            if not math.isfinite(float(v)) or abs(float(v)) > MAGNITUDE:
+                raise ModelError(
+                    f"variable {self.name}: {key}={v!r} must be finite, within ±{MAGNITUDE:g}"
+                )
         if not self.low < self.high:
             raise ModelError(
                 f"variable {self.name}: low={self.low} must be below high={self.high}"

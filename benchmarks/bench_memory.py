@@ -1,0 +1,73 @@
+"""Memory and time of reading and diagnosing a long record (issue 13, item 28).
+
+A year of the mill at 10 s (8,880 h: 3,196,800 rows × 9 columns, Parquet) is simulated
+once (cached beside this script in .cache/), then each step runs in a fresh process under
+``/usr/bin/time -v``: peak resident memory and wall time, against the same steps on a 60 h
+record measured in the same run (the baseline; ratios printed).
+
+    .venv/bin/python benchmarks/bench_memory.py             # read + diagnose (minutes)
+    .venv/bin/python benchmarks/bench_memory.py --read-only # only reading
+    .venv/bin/python benchmarks/bench_memory.py --hours 888 # a tenth of the year
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+CACHE = HERE / ".cache"
+MPMKIT = [sys.executable, "-m", "mpmkit.cli"]
+NOISE = "PSE=0.0005,JT=0.0005,SLEV=0.05"
+READ = "import sys, mpmkit; r = mpmkit.read_record(sys.argv[1]); print(r.n_samples)"
+
+
+def measured(cmd: list[str]) -> tuple[float, float]:
+    """(peak RSS in MB, wall seconds) of ``cmd`` in a fresh process."""
+    p = subprocess.run(["/usr/bin/time", "-v", *cmd], capture_output=True, text=True)
+    if p.returncode != 0:
+        sys.exit(f"failed: {' '.join(cmd)}\n{p.stderr[-2000:]}")
+    rss = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", p.stderr).group(1))
+    wall = re.search(r"Elapsed \(wall clock\) time \(h:mm:ss or m:ss\): ([\d:.]+)", p.stderr)
+    parts = [float(x) for x in wall.group(1).split(":")]
+    seconds = sum(v * 60**k for k, v in enumerate(reversed(parts)))
+    return rss / 1024, seconds
+
+
+def record(hours: float) -> Path:
+    CACHE.mkdir(exist_ok=True)
+    path = CACHE / f"mill-{hours:g}h.parquet"
+    if not path.exists():
+        print(f"simulating {hours:g} h of the mill (cached in {path}) …", flush=True)
+        cmd = [*MPMKIT, "simulate", "--hours", str(hours), "--noise", NOISE, "--seed", "1"]
+        subprocess.run([*cmd, "--out", str(path)], check=True, capture_output=True)
+    return path
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--hours", type=float, default=8880.0, help="long record, h (a year)")
+    ap.add_argument("--read-only", action="store_true", help="measure reading only")
+    args = ap.parse_args()
+    base, long = record(60.0), record(args.hours)
+    steps = [("read", lambda p: [sys.executable, "-c", READ, str(p)])]
+    if not args.read_only:
+        steps.append(("diagnose", lambda p: [*MPMKIT, "diagnose", str(p)]))
+    print(f"{'step':<10}{'record':>12}{'peak RSS [MB]':>16}{'wall [s]':>11}{'× baseline':>22}")
+    for name, cmd in steps:
+        rb, tb = measured(cmd(base))
+        rl, tl = measured(cmd(long))
+        print(f"{name:<10}{'60 h':>12}{rb:>16.0f}{tb:>11.1f}")
+        print(
+            f"{name:<10}{f'{args.hours:g} h':>12}{rl:>16.0f}{tl:>11.1f}"
+            f"{f'RSS {rl / rb:.1f}×, time {tl / tb:.1f}×':>22}"
+        )
+    rows = round(args.hours * 360)
+    print(f"long record: {rows:,} rows × 9 columns = {rows * 9 * 8 / 2**20:.0f} MB of float64")
+
+
+if __name__ == "__main__":
+    main()

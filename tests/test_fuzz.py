@@ -1,0 +1,277 @@
+"""Fuzz: seeded random mutations of a valid CSV, Parquet, model TOML and scenario TOML.
+
+No mutation may give a traceback (any exception but `MpmkitError`), hang (a time limit per
+case), or a silent diagnosis of a file it made invalid: the mutations that surely make a
+file invalid (a non-numeric cell, a missing or doubled column, a repeated timestamp, broken
+metadata, a non-UTF-8 byte, a boolean column) must be refused with an error, and those
+that cut rows must be said in a warning. The generator is seeded (`SEED`): a failure is
+reproduced by its case number.
+"""
+
+import contextlib
+import json
+import random
+import signal
+import warnings
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+import mpmkit
+from _plants import PLANT
+from mpmkit.data import read_record
+from mpmkit.errors import MpmkitError
+from mpmkit.models import load_model
+from mpmkit.report import diagnose_record
+from mpmkit.simulation import check_scenario_file, simulate
+
+SEED = 20261214
+LIMIT_S = 20  # per case; a hang fails the case
+N_DATA, N_TOML = 120, 80
+TOKENS = ['"x"', "-1", "0", "1e308", "-1e308", "1e-320", "nan", "inf", "true", "[1, 2]", "1e6"]
+TOKENS += ["100000", '""', "{}", "0.0", "3", "-0.5", '"min"', '"FH"', '"TT"']
+
+
+@contextlib.contextmanager
+def time_limit(seconds: int, what: str):
+    def fail(signum, frame):
+        raise TimeoutError(f"{what}: no answer within {seconds} s")
+
+    old = signal.signal(signal.SIGALRM, fail)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
+@pytest.fixture(scope="module")
+def valid(tmp_path_factory):
+    """A valid model file, its 6 h dithered run as CSV and Parquet, and a scenario file."""
+    d = tmp_path_factory.mktemp("fuzz")
+    model_file = d / "plant.toml"
+    model_file.write_text(PLANT, encoding="utf-8")
+    model = load_model(model_file).model
+    rec = simulate(model, "none", "dither", hours=6, seed=1, noise={"TT": 0.01, "LT": 0.01})
+    csv, parquet = d / "run.csv", d / "run.parquet"
+    rec.write(csv)
+    rec.write(parquet)
+    scen = d / "scen.toml"
+    scen.write_text(
+        'name = "s"\n[[channel]]\noutput = "TT"\ninput = "FH"\ngain = 1.3\n'
+        "time_constant = 0.8\ndelay_shift = 1.0\n",
+        encoding="utf-8",
+    )
+    return {"dir": d, "model": model_file, "csv": csv, "parquet": parquet, "scenario": scen}
+
+
+def _diagnose(path) -> list[str]:
+    """Read and diagnose ``path``; the warnings raised on the way."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rec = read_record(path)
+        diag = diagnose_record(rec, "pmr")
+    return [str(w.message) for w in caught] + diag.all_warnings()
+
+
+# -- CSV -------------------------------------------------------------------------------
+def _csv_mutation(rng: random.Random, lines: list[str]) -> tuple[list[str] | bytes, str]:
+    """One mutation of the CSV's lines: (new content, kind). Kinds: 'invalid' must be
+    refused, 'gap' must be warned of, 'any' may pass."""
+    head = lines[1].split(",")
+    data = range(2, len(lines))
+    k = rng.randrange(9)
+    out = list(lines)
+    if k == 0:  # a non-numeric cell
+        n, c = rng.choice(data), rng.randrange(len(head))
+        cells = out[n].split(",")
+        cells[c] = rng.choice(["abc", "1.2.3", "--", "0x1g", "TRUE"])
+        out[n] = ",".join(cells)
+        return out, "invalid"
+    if k == 1:  # a required column removed
+        c = rng.randrange(len(head) - 2)  # time, MVs, CVs (not the set-points)
+        out[1:] = [",".join(x for i, x in enumerate(ln.split(",")) if i != c) for ln in out[1:]]
+        return out, "invalid"
+    if k == 2:  # a header doubled
+        a, b = rng.sample(range(1, len(head)), 2)
+        cells = list(head)
+        cells[b] = cells[a]
+        out[1] = ",".join(cells)
+        return out, "invalid"
+    if k == 3:  # a timestamp repeated
+        n = rng.choice(range(3, len(lines)))
+        cells = out[n].split(",")
+        cells[0] = out[n - 1].split(",")[0]
+        out[n] = ",".join(cells)
+        return out, "invalid"
+    if k == 4:  # broken metadata JSON
+        meta = out[0]
+        cut = rng.randrange(len("# mpmkit-meta: {"), len(meta) - 1)
+        out[0] = meta[:cut] + meta[cut + 1 + rng.randrange(5) :]
+        try:
+            json.loads(out[0][len("# mpmkit-meta: ") :])
+            return out, "any"
+        except json.JSONDecodeError:
+            return out, "invalid"
+    if k == 5:  # a non-UTF-8 byte
+        raw = bytearray("\n".join(out).encode())
+        raw.insert(rng.randrange(len(raw)), 0xFF)
+        return bytes(raw), "invalid"
+    if k == 6:  # rows cut out of the middle
+        n = rng.choice(range(40, len(lines) - 40))
+        del out[n : n + rng.randrange(2, 30)]
+        return out, "gap"
+    if k == 7:  # random bytes changed
+        raw = bytearray("\n".join(out).encode())
+        for _ in range(rng.randrange(1, 4)):
+            raw[rng.randrange(len(raw))] = rng.randrange(32, 127)
+        return bytes(raw), "any"
+    # the file cut short anywhere
+    raw = "\n".join(out).encode()
+    return raw[: rng.randrange(len(raw))], "any"
+
+
+def test_fuzz_csv(valid, tmp_path):
+    rng = random.Random(SEED)
+    lines = valid["csv"].read_text(encoding="utf-8").splitlines()
+    seen = {"invalid": 0, "gap": 0, "any": 0, "refused": 0}
+    for case in range(N_DATA):
+        content, kind = _csv_mutation(rng, lines)
+        path = tmp_path / f"c{case}.csv"
+        if isinstance(content, bytes):
+            path.write_bytes(content)
+        else:
+            path.write_text("\n".join(content) + "\n", encoding="utf-8")
+        seen[kind] += 1
+        try:
+            with time_limit(LIMIT_S, f"csv case {case}"):
+                notes = _diagnose(path)
+        except MpmkitError:
+            seen["refused"] += 1
+            continue
+        assert kind != "invalid", f"csv case {case}: an invalid file was diagnosed silently"
+        if kind == "gap":
+            assert any("jump(s) in time" in n for n in notes), (case, notes)
+    # the generator exercised every kind, and the refusals are the invalid files at least
+    assert min(seen["invalid"], seen["gap"], seen["any"]) >= 3, seen
+    assert seen["refused"] >= seen["invalid"], seen
+
+
+# -- Parquet ---------------------------------------------------------------------------
+def _parquet_case(rng: random.Random, table: pa.Table, meta: bytes, path) -> str:
+    df = table.to_pandas()
+    cols = ["FH", "FC", "TT", "LT"]
+    k = rng.randrange(7)
+    kind = "invalid"
+    if k == 0:
+        df = df.drop(columns=rng.choice([*cols, "time"]))
+    elif k == 1:
+        c = rng.choice(cols)
+        df[c] = df[c].astype(str)
+        df.loc[rng.randrange(len(df)), c] = "n/a?"
+    elif k == 2:
+        c = rng.choice(cols)
+        df[c] = df[c] > df[c].median()
+    elif k == 3:
+        meta = meta[: rng.randrange(1, len(meta) - 1)]
+    elif k == 4:
+        c = rng.choice(cols)
+        rows = rng.sample(range(len(df)), rng.randrange(1, 5))
+        df.loc[rows, c] = rng.choice([np.nan, np.inf, -np.inf])
+        kind = "gap-rows"
+    else:
+        kind = "any"
+    out = pa.Table.from_pandas(df, preserve_index=False)
+    pq.write_table(out.replace_schema_metadata({b"mpmkit": meta}), path)
+    if k >= 5:  # bytes of the file changed
+        raw = bytearray(path.read_bytes())
+        for _ in range(rng.randrange(1, 20)):
+            raw[rng.randrange(len(raw))] = rng.randrange(256)
+        path.write_bytes(bytes(raw))
+    return kind
+
+
+def test_fuzz_parquet(valid, tmp_path):
+    rng = random.Random(SEED + 1)
+    table = pq.read_table(valid["parquet"])
+    meta = table.schema.metadata[b"mpmkit"]
+    kinds = []
+    for case in range(N_DATA // 2):
+        path = tmp_path / f"p{case}.parquet"
+        kind = _parquet_case(rng, table, meta, path)
+        kinds.append(kind)
+        try:
+            with time_limit(LIMIT_S, f"parquet case {case}"):
+                notes = _diagnose(path)
+        except MpmkitError:
+            continue
+        assert kind != "invalid", f"parquet case {case}: an invalid file was diagnosed silently"
+        if kind == "gap-rows":
+            assert any("missing or non-finite" in n for n in notes), (case, notes)
+    assert {"invalid", "gap-rows", "any"} <= set(kinds), kinds
+
+
+# -- model and scenario TOML -----------------------------------------------------------
+def _toml_mutation(rng: random.Random, text: str) -> str:
+    lines = text.splitlines()
+    k = rng.randrange(5)
+    if k == 0:  # a value replaced by a hostile token
+        n = rng.choice([i for i, ln in enumerate(lines) if "=" in ln])
+        key = lines[n].split("=")[0]
+        lines[n] = f"{key}= {rng.choice(TOKENS)}"
+    elif k == 1:  # a line removed
+        del lines[rng.randrange(len(lines))]
+    elif k == 2:  # a line doubled
+        n = rng.randrange(len(lines))
+        lines.insert(n, lines[n])
+    elif k == 3:  # a byte changed
+        raw = bytearray("\n".join(lines).encode())
+        raw[rng.randrange(len(raw))] = rng.randrange(256)
+        return raw.decode("latin-1")
+    else:  # a number scaled wildly
+        n = rng.choice([i for i, ln in enumerate(lines) if "=" in ln])
+        key, _, value = lines[n].partition("=")
+        try:
+            lines[n] = f"{key}= {float(value) * rng.choice([1e6, -1, 1e-9, 1e300]):g}"
+        except ValueError:
+            lines[n] = f"{key}= {rng.choice(TOKENS)}"
+    return "\n".join(lines) + "\n"
+
+
+def test_fuzz_model_files(valid, tmp_path):
+    rng = random.Random(SEED + 2)
+    text = valid["model"].read_text(encoding="utf-8") + "\n[mpc]\nhorizon = 20\n"
+    outcomes = []
+    for case in range(N_TOML):
+        path = tmp_path / f"m{case}.toml"
+        path.write_bytes(_toml_mutation(rng, text).encode("latin-1", errors="replace"))
+        try:
+            with time_limit(LIMIT_S, f"model case {case}"):
+                spec = load_model(path)
+                tuning = mpmkit.MPCTuning.from_dict(spec.mpc, where=f"{path}: [mpc]")
+                simulate(spec.model, "none", "dither", hours=1, seed=case, tuning=tuning)
+            outcomes.append("ran")
+        except MpmkitError:
+            outcomes.append("refused")
+    assert 0 < outcomes.count("refused") < len(outcomes), outcomes  # both happen
+
+
+def test_fuzz_scenario_files(valid, tmp_path):
+    rng = random.Random(SEED + 3)
+    model = load_model(valid["model"]).model
+    text = valid["scenario"].read_text(encoding="utf-8")
+    outcomes = []
+    for case in range(N_TOML):
+        path = tmp_path / f"s{case}.toml"
+        path.write_bytes(_toml_mutation(rng, text).encode("latin-1", errors="replace"))
+        try:
+            with time_limit(LIMIT_S, f"scenario case {case}"):
+                scenario = check_scenario_file(path, model)
+                simulate(model, scenario, "dither", hours=1, seed=case)
+            outcomes.append("ran")
+        except MpmkitError:
+            outcomes.append("refused")
+    assert 0 < outcomes.count("refused") < len(outcomes), outcomes

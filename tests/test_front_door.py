@@ -7,6 +7,7 @@ file, a process table.
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -86,7 +87,8 @@ def test_03_time_constant_changes_tau_and_keeps_the_gain(tmp_path, plant):
 def test_04_delays_name_their_unit_in_text_and_json(tmp_path, run, capsys):
     js = tmp_path / "d.json"
     assert main(["diagnose", str(run), "--json", str(js)]) == 0
-    assert "delay Δθ [samples of 1 min]" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "delay Δθ [samples of 1 min]" in out and "(Δθ in min = samples × 1)" in out
     delay = json.loads(js.read_text())["channels"][0]["delay"]
     assert delay["unit"] == "min" and "difference_samples" in delay
 
@@ -212,7 +214,7 @@ def test_14_unestimable_ratios_and_long_notes_keep_the_table_at_100_columns(tmp_
     assert main(["diagnose", str(data), "--estimator", "spectral"]) == 0
     out = capsys.readouterr().out
     assert max(map(len, out.splitlines())) <= 100
-    assert "e+" not in out and "e-" not in out  # no 1e15-style numbers in the table
+    assert not re.search(r"\d[eE][+-]\d", out)  # no 1e15-style numbers in the table
 
 
 def test_15_partial_correlation_peak_and_collinear_mvs(tmp_path, plant, paper_step):
@@ -338,7 +340,8 @@ def test_21_a_huge_horizon_is_refused_with_its_line(tmp_path, capsys):
 def test_22_absurd_model_values_fail_fast(tmp_path, capsys, old, new, message):
     f = _model_file(tmp_path, old, new)
     t0 = time.perf_counter()
-    assert main(["simulate", "--model", str(f), "--hours", "1", "--out", str(tmp_path / "a.csv")])
+    args = ["simulate", "--model", str(f), "--hours", "1", "--out", str(tmp_path / "a.csv")]
+    assert main(args) == 2
     assert message in _err(capsys)
     assert time.perf_counter() - t0 < 10
 
@@ -587,8 +590,8 @@ def test_27_concurrent_writers_never_mix_and_existing_outputs_are_refused(tmp_pa
 def test_28_only_the_needed_columns_are_read(tmp_path, run):
     rec = read_record(run)
     df = rec.to_pandas()
-    for k in range(200):
-        df[f"other_{k}"] = np.arange(len(df), dtype=float)
+    extra = {f"other_{k}": np.arange(len(df), dtype=float) for k in range(200)}
+    df = pd.concat([df, pd.DataFrame(extra)], axis=1)
     table = pa.Table.from_pandas(df, preserve_index=False)
     path = tmp_path / "wide.parquet"
     pq.write_table(table.replace_schema_metadata({"mpmkit": json.dumps(rec.metadata())}), path)
@@ -606,3 +609,83 @@ def test_28_only_the_needed_columns_are_read(tmp_path, run):
         back = read_record(path)
     assert set(seen["columns"]) == {"time", "FH", "FC", "TT", "LT", "TT_SP", "LT_SP"}
     assert np.array_equal(back.y, rec.y)
+
+
+# -- the classes behind the items: cases an independent review tried -------------------
+def test_more_hostile_inputs_are_refused_or_said(tmp_path, run, plant, capsys):
+    out = tmp_path / "x.csv"
+    base = ["simulate", "--model", str(plant), "--hours", "1", "--out", str(out)]
+    for bad in (["--step-to", "nan"], ["--step-to", "1e308"]):
+        assert main([*base, "--excitation", "step", *bad]) == 2
+        assert "step_to" in _err(capsys) and not out.exists()
+    assert main([*base, "--dither", "TT=1e300"]) == 2
+    assert "exceeds the CV's whole range" in _err(capsys)
+    assert main([*base, "--noise", "FOO=1"]) == 2
+    assert "--noise: noise for 'FOO'" in _err(capsys)
+    f = _model_file(tmp_path, "", "", "\n[mpc]\nq = [1.0, 1.0, 1.0]\n")
+    assert main(["simulate", "--model", str(f), "--hours", "1", "--out", str(out)]) == 2
+    lines = f.read_text().splitlines()
+    assert f"m.toml:{lines.index('q = [1.0, 1.0, 1.0]') + 1}: [mpc] q has 3 value(s)" in _err(
+        capsys
+    )
+    assert main(["diagnose", str(run), "--confidence", "0.9999999999999999"]) == 2
+    _err(capsys)
+    # a boolean column with a null is still a boolean column
+    rec = read_record(run)
+    df = rec.to_pandas()
+    flags = [True, False] * (len(df) // 2)
+    flags[3] = None
+    df["FH"] = pd.Series(flags, dtype=object)
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    meta = json.dumps(rec.metadata())
+    pq.write_table(table.replace_schema_metadata({"mpmkit": meta}), tmp_path / "bn.parquet")
+    with pytest.raises(DataError, match="true/false"):
+        read_record(tmp_path / "bn.parquet")
+
+
+def test_csv_shapes_a_historian_writes(tmp_path, run, plant):
+    model = load_model(plant).model
+    lines = run.read_text().splitlines()[1:]  # no metadata: the header is line 1
+    # a blank line: the next lines keep their numbers in messages
+    blank = [*lines[:100], "", *lines[100:]]
+    cells = blank[101].split(",")
+    cells[2] = "abc"
+    blank[101] = ",".join(cells)
+    f = tmp_path / "blank.csv"
+    f.write_text("\n".join(blank) + "\n")
+    with pytest.raises(DataError, match=r", line 102: non-numeric value 'abc'"):
+        read_record(f, model=model)
+    # a trailing comma on every data row (a spreadsheet's export) shifts nothing
+    f = tmp_path / "comma.csv"
+    f.write_text("\n".join([lines[0], *(ln + "," for ln in lines[1:])]) + "\n")
+    assert np.array_equal(read_record(f, model=model).y, read_record(run).y)
+    # semicolons: said as such
+    f = tmp_path / "semi.csv"
+    f.write_text("\n".join(ln.replace(",", ";") for ln in lines) + "\n")
+    with pytest.raises(DataError, match="is the file comma-separated"):
+        read_record(f, model=model)
+    # an empty metadata object still marks the metadata line
+    f = tmp_path / "empty-meta.csv"
+    f.write_text("# mpmkit-meta: {}\n" + "\n".join(lines) + "\n")
+    assert read_record(f, model=model).n_samples == len(lines) - 1
+    # one CV's set-point without the other's: not used, and said
+    df = pd.read_csv(run, skiprows=1).drop(columns=["TT_SP"])
+    f = tmp_path / "one-sp.csv"
+    df.to_csv(f, index=False)
+    with pytest.warns(UserWarning, match=r"LT_SP are not used.*TT_SP is missing"):
+        assert read_record(f, model=model).r is None
+
+
+def test_campaign_files_are_guarded(tmp_path, run, capsys):
+    out = tmp_path / "c.parquet"
+    base = ["campaign", "--cases", "1", "--hours", "1", "--workers", "1", "--quiet"]
+    sim = tmp_path / "sim.parquet"
+    read_record(run).write(sim)
+    assert main([*base, "--force", "--out", str(sim)]) == 2  # not a campaign: kept
+    assert "not a campaign file" in _err(capsys) and read_record(sim).n_samples > 0
+    assert main([*base, "--out", str(out)]) == 0
+    table = pq.read_table(out)
+    meta = {**table.schema.metadata, b"mpmkit-campaign": b"{oops"}
+    pq.write_table(table.replace_schema_metadata(meta), out)
+    assert main([*base, "--out", str(out)]) == 2
+    assert "campaign signature is not valid JSON" in _err(capsys)

@@ -28,7 +28,9 @@ from mpmkit.report import diagnose_record
 from mpmkit.simulation import check_scenario_file, simulate
 
 SEED = 20261214
-LIMIT_S = 20  # per case; a hang fails the case
+#: per case; a hang in Python code fails the case (SIGALRM cannot stop a C routine that
+#: never returns: those are kept out by the size limits checked before any work)
+LIMIT_S = 20
 N_DATA, N_TOML = 120, 80
 TOKENS = ['"x"', "-1", "0", "1e308", "-1e308", "1e-320", "nan", "inf", "true", "[1, 2]", "1e6"]
 TOKENS += ["100000", '""', "{}", "0.0", "3", "-0.5", '"min"', '"FH"', '"TT"']
@@ -155,9 +157,8 @@ def test_fuzz_csv(valid, tmp_path):
         assert kind != "invalid", f"csv case {case}: an invalid file was diagnosed silently"
         if kind == "gap":
             assert any("jump(s) in time" in n for n in notes), (case, notes)
-    # the generator exercised every kind, and the refusals are the invalid files at least
+    # the generator exercised every kind
     assert min(seen["invalid"], seen["gap"], seen["any"]) >= 3, seen
-    assert seen["refused"] >= seen["invalid"], seen
 
 
 # -- Parquet ---------------------------------------------------------------------------
@@ -215,6 +216,18 @@ def test_fuzz_parquet(valid, tmp_path):
 
 
 # -- model and scenario TOML -----------------------------------------------------------
+#: Values no numeric key of a model or scenario file may take: each must be refused.
+INVALID = ["nan", "inf", "-inf", '"x"', "true", "[1, 2]", "1e308", "{}"]
+
+
+def _invalidate(rng: random.Random, text: str, keys: tuple[str, ...]) -> str:
+    """One numeric key of ``keys`` set to a value of `INVALID` (the file must be refused)."""
+    lines = text.splitlines()
+    n = rng.choice([i for i, ln in enumerate(lines) if ln.split("=")[0].strip() in keys])
+    lines[n] = f"{lines[n].split('=')[0]}= {rng.choice(INVALID)}"
+    return "\n".join(lines) + "\n"
+
+
 def _toml_mutation(rng: random.Random, text: str) -> str:
     lines = text.splitlines()
     k = rng.randrange(5)
@@ -257,6 +270,12 @@ def test_fuzz_model_files(valid, tmp_path):
         except MpmkitError:
             outcomes.append("refused")
     assert 0 < outcomes.count("refused") < len(outcomes), outcomes  # both happen
+    for case in range(N_TOML // 4):  # surely invalid: refused, every time
+        path = tmp_path / f"bad{case}.toml"
+        path.write_text(_invalidate(rng, text, ("gain", "time_constant", "delay", "sample_time")))
+        with pytest.raises(MpmkitError), time_limit(LIMIT_S, f"invalid model case {case}"):
+            spec = load_model(path)
+            simulate(spec.model, "none", "dither", hours=1, seed=case)
 
 
 def test_fuzz_scenario_files(valid, tmp_path):
@@ -275,3 +294,8 @@ def test_fuzz_scenario_files(valid, tmp_path):
         except MpmkitError:
             outcomes.append("refused")
     assert 0 < outcomes.count("refused") < len(outcomes), outcomes
+    for case in range(N_TOML // 4):
+        path = tmp_path / f"bad{case}.toml"
+        path.write_text(_invalidate(rng, text, ("gain", "time_constant", "delay_shift")))
+        with pytest.raises(MpmkitError), time_limit(LIMIT_S, f"invalid scenario case {case}"):
+            simulate(model, check_scenario_file(path, model), "dither", hours=1, seed=case)

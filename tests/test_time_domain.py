@@ -154,3 +154,19 @@ def test_corrected_model_removes_the_model_residual(tmp_path):
         np.testing.assert_allclose(back.G[i, j].k, new.G[i, j].k, rtol=1e-12)
         np.testing.assert_allclose(back.G[i, j].theta, new.G[i, j].theta, rtol=1e-12)
     assert main(["diagnose", str(data), "--write-model", str(data)]) == 2
+
+
+def test_a_whole_sample_shift_of_a_response_is_the_response_with_that_much_more_delay():
+    # the delay scan shifts one filtered response instead of filtering again; the truth is
+    # the element's own exact discretisation at each delay, through the same A(q) prefilter
+    from mpmkit.detection._time_domain import RowModel
+
+    rng = np.random.default_rng(4)
+    segs = [rng.standard_normal((n, 1)) for n in (300, 41, 500)]
+    data = RowData(segs, [rng.standard_normal(len(s)) for s in segs], skip=7)
+    model = RowModel([MODEL], [0], data, TS, [False], ar=np.array([1.0, -0.6, 0.2]))
+    s, d0 = math.log(MODEL.alpha) + 0.1, -MODEL.theta + 0.5  # a fractional delay to start
+    raw = model.raw_basis(0, s, d0)
+    for k in (0, 1, 4, 9):
+        direct = model.basis(0, s, d0 + k * TS)
+        assert np.allclose(model.shifted(raw, k), direct, rtol=1e-10, atol=1e-12)

@@ -49,9 +49,17 @@ def _sigmas(text: str, flag: str) -> dict[str, float]:
 
 def _tuning(spec: mpmkit.models.ModelSpec) -> mpmkit.MPCTuning:
     """The model file's ``[mpc]`` table as tuning; errors name the file, line and key."""
-    return mpmkit.MPCTuning.from_dict(
-        spec.mpc, where=f"{spec.source}: [mpc]", lines=spec.mpc_lines
-    )
+    where = f"{spec.source}: [mpc]"
+    tuning = mpmkit.MPCTuning.from_dict(spec.mpc, where=where, lines=spec.mpc_lines)
+    try:  # the per-variable lists against the model's sizes, with the file's line
+        tuning.weights(spec.model)
+        tuning.rate_bounds(spec.model)
+    except SettingsError as exc:
+        line = spec.mpc_lines.get(exc.parameter or "")
+        raise mpmkit.ModelError(
+            f"{spec.source}:{line}: [mpc] {exc}" if line else f"{where}: {exc}"
+        ) from None
+    return tuning
 
 
 def _output(
@@ -251,7 +259,13 @@ def _write_model(args: argparse.Namespace, diag, spec, text) -> None:
 
 
 def _cmd_campaign(args: argparse.Namespace) -> int:
-    from mpmkit.campaign import CampaignInterrupted, campaign_summary, report_file, run_campaign
+    from mpmkit.campaign import (
+        CampaignIncomplete,
+        CampaignInterrupted,
+        campaign_summary,
+        report_file,
+        run_campaign,
+    )
 
     if args.campaign_command == "report":
         _output(args.html, args, "--html", (".html", ".htm"), args.file)
@@ -284,6 +298,9 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     except CampaignInterrupted as exc:
         print(f"mpmkit: {exc}", file=sys.stderr)
         return 130
+    except CampaignIncomplete as exc:  # the infrastructure failed, not the input
+        print(f"mpmkit: {exc}", file=sys.stderr)
+        return 3
     print(campaign_summary(df).replace(" cases ", f" cases in {args.out} ", 1))
     failed = int(df.loc[df["error"].notna(), "key"].nunique()) if not df.empty else 0
     if failed:

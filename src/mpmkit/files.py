@@ -1,6 +1,8 @@
 """Writing output files safely: checked before any work, written whole or not at all.
 
-Every file mpmkit writes goes through `write_atomic`: the content is written to a
+Every output file a user names (data, JSON, plots, models, recipes, schedules, campaign
+files and reports; `mpmkit reproduce` rewrites its own folder) goes through `write_atomic`:
+the content is written to a
 temporary file with a unique name in the target's folder and then renamed onto the
 target, so a reader never sees half a file and two writers never share a temporary file.
 Without ``force`` an existing target is refused, and the rename itself refuses to
@@ -18,6 +20,15 @@ from pathlib import Path
 from mpmkit.errors import SettingsError
 
 __all__ = ["check_output", "write_atomic", "write_text_atomic"]
+
+
+def _read_umask() -> int:
+    mask = os.umask(0o022)  # the only way to read it is to set it: once, at import
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _read_umask()
 
 
 def check_output(
@@ -71,7 +82,7 @@ def write_atomic(path: str | Path, write: Callable[[Path], None], force: bool = 
     os.close(fd)
     tmp = Path(name)
     try:
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the usual mode
         write(tmp)
         if force:
             os.replace(tmp, path)
@@ -90,12 +101,6 @@ def write_atomic(path: str | Path, write: Callable[[Path], None], force: bool = 
     finally:
         tmp.unlink(missing_ok=True)
     return path
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def write_text_atomic(path: str | Path, text: str, force: bool = True) -> Path:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 __all__ = [
     "MAGNITUDE",
+    "MAX_CONFIDENCE",
     "MAX_CONTROL_HORIZON",
     "MAX_DELAY_SAMPLES",
     "MAX_HORIZON",
@@ -28,3 +29,5 @@ MAX_SAMPLES = 20_000_000
 MAX_SEED = 2**63 - 1
 #: Model numbers (k, α, θ, gains) must lie within [1/MAGNITUDE, MAGNITUDE] in magnitude.
 MAGNITUDE = 1e100
+#: Highest confidence level of an interval (beyond, the normal quantile overflows).
+MAX_CONFIDENCE = 0.999999

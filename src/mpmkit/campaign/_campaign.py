@@ -120,18 +120,21 @@ def signature(
 
 
 def _signature_text(sig: dict) -> str:
-    noise = ",".join(f"{k}={v:g}" for k, v in sig["noise"].items()) or "none"
-    hours = ",".join(f"{h:g}" for h in sig["hours"])
-    return f"seed {sig['seed']}, hours {hours}, noise {noise}, null share {sig['null_share']:g}"
+    noise = ",".join(f"{k}={v!r}" for k, v in sig["noise"].items()) or "none"
+    hours = ",".join(repr(h) for h in sig["hours"])
+    return f"seed {sig['seed']}, hours {hours}, noise {noise}, null share {sig['null_share']!r}"
 
 
 def _stored_signature(out: Path) -> dict | None:
     meta_file = _parts_dir(out) / "campaign.json"
     if meta_file.exists():
         try:
-            return json.loads(meta_file.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError):
+            sig = json.loads(meta_file.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError, UnicodeDecodeError):
             raise DataError(f"{meta_file}: unreadable campaign signature") from None
+        if not isinstance(sig, dict) or not {"seed", "hours", "noise", "null_share"} <= set(sig):
+            raise DataError(f"{meta_file}: not a campaign signature")
+        return sig
     if out.exists():
         try:
             raw = (pq.read_schema(out).metadata or {}).get(_SIGNATURE_KEY)
@@ -139,7 +142,13 @@ def _stored_signature(out: Path) -> dict | None:
             raise DataError(f"{out}: not a campaign file ({exc})") from None
         if raw is None:
             return None
-        return json.loads(raw)
+        try:
+            sig = json.loads(raw)
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            raise DataError(f"{out}: its campaign signature is not valid JSON") from None
+        if not isinstance(sig, dict) or not {"seed", "hours", "noise", "null_share"} <= set(sig):
+            raise DataError(f"{out}: its campaign signature is not a campaign's")
+        return sig
     return None
 
 
@@ -152,14 +161,16 @@ def _claim(out: Path, sig: dict, force: bool) -> None:
             f"{_signature_text(sig)}. Use another --out, or --force to start it afresh",
             parameter="out",
         )
-    if out.exists() and stored is None and not force:
+    if out.exists() and stored is None:
         try:
             cols = set(pq.read_schema(out).names)
         except (pa.ArrowInvalid, OSError) as exc:
             raise DataError(f"{out}: not a campaign file ({exc})") from None
         if not {"key", "method"} <= cols:
             raise SettingsError(
-                f"{out} exists and is not a campaign file; use another --out", parameter="out"
+                f"{out} exists and is not a campaign file; use another --out (--force "
+                "overwrites campaign files only)",
+                parameter="out",
             )
     if force and stored != sig:
         out.unlink(missing_ok=True)

@@ -112,8 +112,12 @@ class MPCTuning:
         ny, nu = len(model.outputs), len(model.inputs)
         q = np.ones(ny) if self.q is None else np.asarray(self.q, dtype=float)
         r = np.full(nu, 0.1) if self.r is None else np.asarray(self.r, dtype=float)
-        if q.shape != (ny,) or r.shape != (nu,):
-            raise SettingsError(f"q needs {ny} values and r needs {nu} values")
+        for key, w, n, what in (("q", q, ny, "CV"), ("r", r, nu, "MV")):
+            if w.shape != (n,):
+                raise SettingsError(
+                    f"{key} has {w.size} value(s); model {model.name} has {n} {what}s",
+                    parameter=key,
+                )
         if (
             np.any(q < 0)
             or np.any(r <= 0)
@@ -123,6 +127,19 @@ class MPCTuning:
         ranges_y = np.array([v.range for v in model.outputs])
         ranges_u = np.array([v.range for v in model.inputs])
         return q / ranges_y**2, r / ranges_u**2
+
+    def rate_bounds(self, model: ProcessModel) -> np.ndarray | None:
+        """The largest |Δu| per sample of each MV (engineering units), or None."""
+        if self.rate_limits is None:
+            return None
+        rl = np.asarray(self.rate_limits, dtype=float)
+        nu = len(model.inputs)
+        if rl.shape != (nu,):
+            raise SettingsError(
+                f"rate_limits has {rl.size} value(s); model {model.name} has {nu} MVs",
+                parameter="rate_limits",
+            )
+        return rl
 
     @classmethod
     def from_dict(
@@ -222,13 +239,8 @@ class MPC:
             blocks.append(Theta * scale_y[:, None])
         self.A_con = np.vstack(blocks)
         self.output_scale = scale_y
-        if t.rate_limits is not None:
-            rl = np.asarray(t.rate_limits, dtype=float)
-            if rl.shape != (nu,) or np.any(rl <= 0):
-                raise SettingsError(f"rate_limits needs {nu} positive values")
-            self.rate_bounds = np.tile(rl, Nc)
-        else:
-            self.rate_bounds = None
+        rl = t.rate_bounds(m)
+        self.rate_bounds = None if rl is None else np.tile(rl, Nc)
         n_simple = 0 if self.rate_bounds is None else Nc * nu
         n_rows = self.A_con.shape[0]
         self.sense = np.zeros(n_simple + n_rows, dtype=np.int32)

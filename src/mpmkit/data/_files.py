@@ -24,7 +24,7 @@ def _csv_head(path: Path) -> tuple[dict, list[str]]:
     try:
         with open(path, encoding="utf-8-sig", newline="") as fh:
             first = fh.readline()
-            meta = {}
+            meta = None
             if first.startswith(_CSV_PREFIX):
                 try:
                     meta = json.loads(first[len(_CSV_PREFIX) :])
@@ -85,9 +85,9 @@ def _open(path: Path) -> tuple[dict, list[str], int | None]:
     suffix = path.suffix.lower()
     if suffix == ".csv":
         meta, header = _csv_head(path)
-        line = 2 if meta else 1
+        line = 1 if meta is None else 2  # the header's line
         _check_header(path, header, line)
-        return meta, header, line + 1
+        return meta or {}, header, line + 1
     if suffix in (".parquet", ".pq"):
         try:
             schema = pq.read_schema(path)
@@ -111,6 +111,7 @@ def _read_columns(path: Path, wanted: list[str] | None, skip: int) -> pd.DataFra
                 encoding="utf-8-sig",
                 usecols=(lambda c: c.strip() in wanted) if wanted else None,
                 low_memory=False,
+                index_col=False,  # a trailing comma on data rows does not shift columns
             )
             df.columns = [str(c).strip() for c in df.columns]
         else:
@@ -209,7 +210,14 @@ def read_record(
     names = {*model.input_names, *model.output_names}
     names |= {c + SETPOINT_SUFFIX for c in model.output_names}
     wanted = [time_column, *names, *(t for t, n in columns.items() if n in names)]
+    if not set(wanted) & set(_header):
+        raise DataError(
+            f"{path}: none of the model's columns ({', '.join(sorted(names))}) or "
+            f"{time_column!r} is in the header ({', '.join(_header[:8]) or 'empty'}); "
+            "is the file comma-separated?"
+        )
     df = _read_columns(path, wanted, 1 if first_line == 3 else 0)
+    pa.default_memory_pool().release_unused()  # Arrow's buffers, freed, back to the system
     meta = {k: v for k, v in meta.items() if k not in ("model", "time_unit")}
     meta["source"] = str(path)
     return to_record(
@@ -221,5 +229,5 @@ def read_record(
         time_column,
         time_unit,
         tolerance,
-        RowLabels(first_line),
+        RowLabels(first_line, path if first_line else None),
     )

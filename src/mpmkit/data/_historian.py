@@ -38,10 +38,24 @@ class RowLabels:
     header and the metadata line (``first_line``: the line of row 0), else ``row N``."""
 
     first_line: int | None = None
+    #: the CSV itself: blank lines, which the reader skips, are counted (only when a
+    #: message needs a line, so a clean file is never read twice)
+    path: object = None
 
     def __call__(self, k: int) -> str:
         k = int(k)
-        return f"line {self.first_line + k}" if self.first_line else f"row {k + 1}"
+        if not self.first_line:
+            return f"row {k + 1}"
+        if self.path is None:
+            return f"line {self.first_line + k}"
+        with open(self.path, encoding="utf-8-sig", errors="replace") as fh:
+            seen = -1
+            for n, text in enumerate(fh, start=1):
+                if n >= self.first_line and text.strip():
+                    seen += 1
+                    if seen == k:
+                        return f"line {n}"
+        return f"line {self.first_line + k}"
 
 
 def _parse_stamps(col: pd.Series, where: str, row: RowLabels) -> pd.Series:
@@ -157,7 +171,9 @@ def _numeric(
     for n, c in enumerate(cols):
         label = f"column {tags[c]!r} ({c})" if c in tags else f"column {c!r}"
         col = df[c]
-        if pd.api.types.is_bool_dtype(col):
+        if pd.api.types.is_bool_dtype(col) or (
+            col.dtype == object and col.map(lambda v: isinstance(v, bool | np.bool_)).any()
+        ):
             raise DataError(f"{where}: {label} holds true/false values, not measurements")
         values = pd.to_numeric(col, errors="coerce").to_numpy(dtype=float)
         bad = np.flatnonzero(np.isnan(values) & col.notna().to_numpy())
@@ -288,6 +304,15 @@ def to_record(
     cols = [*model.input_names, *model.output_names]
     if all(c in df.columns for c in sp_cols):
         cols += sp_cols
+    elif any(c in df.columns for c in sp_cols):
+        have = [c for c in sp_cols if c in df.columns]
+        lack = [c for c in sp_cols if c not in df.columns]
+        warnings.warn(
+            f"{where}: set-point column(s) {', '.join(have)} are not used: the set-points "
+            f"are used only when every CV has one, and {', '.join(lack)} is missing",
+            DataWarning,
+            stacklevel=3,
+        )
     values = np.empty((len(df), len(cols)))  # the one float64 copy of the data
     for k, c in enumerate(cols):
         _numeric(df, [c], where, model, tags, row, out=values[:, k : k + 1])

@@ -27,7 +27,8 @@ import numpy as np
 from scipy import stats
 
 from mpmkit.data import Record
-from mpmkit.errors import DataError
+from mpmkit.errors import DataError, SettingsError
+from mpmkit.limits import MAX_CONFIDENCE
 from mpmkit.models import ProcessModel
 
 __all__ = ["PCCResult", "PCCSettings", "partial_correlation", "partial_cross_correlation"]
@@ -91,8 +92,11 @@ class PCCSettings:
             raise DataError(f"mv_signal={self.mv_signal!r} must be 'measured' or 'setpoint'")
         if self.prefilter not in ("difference", "none"):
             raise DataError(f"prefilter={self.prefilter!r} must be 'difference' or 'none'")
-        if not 0 < self.confidence < 1:
-            raise DataError(f"confidence={self.confidence} must be in (0, 1)")
+        if not 0 < self.confidence <= MAX_CONFIDENCE:
+            raise SettingsError(
+                f"confidence={self.confidence!r} must be in (0, {MAX_CONFIDENCE}]",
+                parameter="confidence",
+            )
 
 
 def _lagged(x: np.ndarray, lags: range) -> np.ndarray:

@@ -208,6 +208,8 @@ def pmr_summary(result) -> Summary:
         f"±{t.delay_samples:g} sample); 'none' needs the printed {conf} interval within; "
         "otherwise 'inconclusive'.",
         _estimator_note(result),
+        f"Delays Δθ are in samples of {duration_text(ts, unit)} (Δθ in {unit} = samples × "
+        f"{ts:g}); the JSON gives both.",
     ]
     for c in result.channels():
         if "reason" in c:

@@ -32,6 +32,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy import optimize, signal, stats
 
+from mpmkit.limits import MAX_DELAY_SAMPLES
 from mpmkit.models import Element
 
 __all__ = ["RowData", "RowFit", "fit_row", "row_fisher"]
@@ -82,17 +83,24 @@ def lstsq(X: np.ndarray, y: np.ndarray) -> np.ndarray:
     Orders of magnitude faster than an SVD for tall X; columns are scaled to unit norm so
     that the Gram matrix stays well conditioned for the solve, with an SVD fallback.
     """
-    G = X.T @ X
+    return solve_gram(X.T @ X, X.T @ y, lambda: np.linalg.lstsq(X, y, rcond=None)[0])
+
+
+def solve_gram(G: np.ndarray, b: np.ndarray, fallback) -> np.ndarray:
+    """Solve G x = b (G = XᵀX, b = Xᵀy; b may have several columns) with the columns of X
+    scaled to unit norm; ``fallback()`` (an SVD least squares) when the scaled G is
+    ill-conditioned. Lets a caller that holds X once solve for subsets of its columns
+    without copying them."""
     d = np.sqrt(np.diag(G))
     d = np.where(d > 0, d, 1.0)
     Gs = G / np.outer(d, d)
-    b = (X.T @ y) / d
+    scale = d if b.ndim == 1 else d[:, None]
     try:
         if np.linalg.cond(Gs) > 1e12:
             raise np.linalg.LinAlgError
-        return np.linalg.solve(Gs, b) / d
+        return np.linalg.solve(Gs, b / scale) / scale
     except np.linalg.LinAlgError:
-        return np.linalg.lstsq(X, y, rcond=None)[0]
+        return fallback()
 
 
 def inverse_curvature(J: np.ndarray, rcond: float = 1e-12) -> np.ndarray:
@@ -128,7 +136,7 @@ def response(k: float, alpha: float, theta: float, ts: float, u: np.ndarray) -> 
 
 #: Memory the cached channel responses of one row model may take (a year of 10-s samples
 #: is 25 MB per response).
-CACHE_BYTES = 128 * 2**20
+CACHE_BYTES = 64 * 2**20
 
 
 class RowModel:
@@ -189,6 +197,30 @@ class RowModel:
             self._cache.pop(next(iter(self._cache)))
         self._cache[key] = out
         return out
+
+    def raw_basis(self, c: int, s: float, dtheta: float) -> list[np.ndarray]:
+        """Per segment, A(q)·φ_c before the warm-up is cut off (the start of `shifted`)."""
+        e, j = self.el[c], self.cols[c]
+        a = self.alpha_of(c, s)
+        th = e.theta + dtheta
+        return [
+            signal.lfilter(self.ar, [1.0], response(e.k, a, th, self.ts, u[:, j]))
+            for u in self.data.u
+        ]
+
+    def shifted(self, raw: list[np.ndarray], k: int) -> np.ndarray:
+        """`basis` with k more whole samples of delay, from its `raw_basis`.
+
+        Exact: the element and A(q) are both linear, time-invariant and start from rest in
+        every segment, so k more samples of dead time shift the prefiltered response by k
+        samples (zeros in front); one shift replaces two filters over the record."""
+        out = []
+        for x, m in zip(raw, self.keep, strict=True):
+            y = np.zeros_like(x)
+            if k < x.size:
+                y[k:] = x[: x.size - k]
+            out.append(y[m])
+        return np.concatenate(out) if out else np.zeros(0)
 
     def drop_cache(self) -> None:
         """Forget the cached responses (a candidate no longer in use)."""
@@ -288,7 +320,7 @@ def _delay_grid(model: RowModel, eta: np.ndarray, sweeps: int = 2) -> np.ndarray
     eta = eta.copy()
     for _ in range(sweeps):
         for c, e in enumerate(model.el):
-            grid = _whole_samples(-e.theta, e.theta + 20 * ts, ts)
+            grid = _whole_samples(-e.theta, _longest(e, ts, 20), ts)
             costs = []
             for d in grid:
                 trial = eta.copy()
@@ -308,7 +340,7 @@ def _bounds(model: RowModel) -> tuple[np.ndarray, np.ndarray]:
             lo.append(math.log(e.alpha) - 6.0)  # τ within e^{±6} of the model's
             hi.append(math.log(e.alpha) + 6.0)
         lo.append(-e.theta)
-        hi.append(e.theta + 40 * model.ts)
+        hi.append(_longest(e, model.ts, 40))
     return np.array(lo), np.array(hi)
 
 
@@ -384,17 +416,44 @@ def _scan_delay(
     ssr0 = float(np.sum(r0**2))
     rho, s = theta[k_rho], theta[k_s]
     base = r0 - rho * J[:, k_rho]  # residual without channel c (J[:, k_rho] = −basis)
-    Q, _ = np.linalg.qr(J[:, others]) if others else (np.zeros((base.size, 0)), None)
-    base = base - Q @ (Q.T @ base)  # the others projected out once
+    project_out = _complement(J, others)
+    base = project_out(base)  # the others projected out once
     hs = 1e-4 * max(abs(s), 1.0) if not model.integrating[c] else 1e-4 * max(s, 1e-3)
+    ts = model.ts
+    whole = np.abs(grid / ts - np.round(grid / ts)) < 1e-9
+    m0 = int(np.rint(grid[whole].min() / ts)) if whole.any() else 0
+    raws = [model.raw_basis(c, s, m0 * ts), model.raw_basis(c, s + hs, m0 * ts)]
     out = np.empty(grid.size)
     for n, d in enumerate(grid):
-        phi = model.basis(c, s, d)
-        X = np.column_stack([phi, rho * (model.basis(c, s + hs, d) - phi) / hs])
-        X -= Q @ (Q.T @ X)
+        if whole[n]:  # whole samples from the first one: shifts of one response
+            k = int(np.rint(d / ts)) - m0
+            phi, phi_h = model.shifted(raws[0], k), model.shifted(raws[1], k)
+        else:
+            phi, phi_h = model.basis(c, s, d), model.basis(c, s + hs, d)
+        X = project_out(np.column_stack([phi, rho * (phi_h - phi) / hs]))
         coef = lstsq(X, base)
         out[n] = float(np.sum((base - X @ coef) ** 2)) - ssr0
     return out
+
+
+def _complement(J: np.ndarray, cols: list[int]):
+    """x ↦ x with the columns ``cols`` of J projected out: through an orthonormal basis of
+    them (QR) on ordinary records, through the Gram matrix on a long one (no n × p copy of
+    the columns and no n × p basis: a year of 10-s samples holds 25 MB per column)."""
+    if not cols:
+        return lambda x: x
+    if J.shape[0] <= SEARCH_SAMPLES:
+        Q, _ = np.linalg.qr(J[:, cols])
+        return lambda x: x - Q @ (Q.T @ x)
+    G = (J.T @ J)[np.ix_(cols, cols)]
+
+    def project_out(x: np.ndarray) -> np.ndarray:
+        coef = solve_gram(G, (J.T @ x)[cols], lambda: lstsq(J[:, cols], x))
+        full = np.zeros((J.shape[1], *coef.shape[1:]))
+        full[cols] = coef
+        return x - J @ full
+
+    return project_out
 
 
 def _profile_delay(
@@ -411,12 +470,12 @@ def _profile_delay(
     ts = model.ts
     k = 3 * c + 2
     others = [m for m in range(theta.size) if m != k]
-    Jo = J[:, others]
+    G_oo = (J.T @ J)[np.ix_(others, others)]  # the others' columns of J, never copied
     ssr0 = float(np.sum(model.residual_full(theta) ** 2))
     limits = [z * z * sigma2 for z in zs]
     top = max(limits)
     lower_bound = -model.el[c].theta
-    upper_bound = model.el[c].theta + 40 * ts
+    upper_bound = _longest(model.el[c], ts, 40)
     lo_s = [3 * m + 1 for m in range(len(model.cols)) if model.integrating[m]]
 
     def profile(d: float) -> float:
@@ -426,7 +485,7 @@ def _profile_delay(
         for _ in range(3):
             r = model.residual_full(t)
             best = min(best, float(np.sum(r**2)))
-            step = lstsq(Jo, -r)
+            step = solve_gram(G_oo, (J.T @ -r)[others], lambda r=r: lstsq(J[:, others], -r))
             t[others] += step
             t[lo_s] = np.maximum(t[lo_s], 0.0)
         return best - ssr0
@@ -470,6 +529,12 @@ def _interval_at(walks, grid, scan, limit: float, bounds) -> tuple[float, float]
                 grid[-1] if last else crossing(grid[n], scan[n], grid[n + 1], scan[n + 1], limit)
             )
     return ends[0], ends[1]
+
+
+def _longest(e: Element, ts: float, more: int) -> float:
+    """The largest Δθ searched: θ + ``more`` samples (a plant delay up to 2θ + ``more``
+    samples), within the dead time the package supports (`MAX_DELAY_SAMPLES`)."""
+    return min(e.theta + more * ts, MAX_DELAY_SAMPLES * ts - e.theta)
 
 
 def _whole_samples(lo: float, hi: float, ts: float) -> np.ndarray:
@@ -524,12 +589,97 @@ def fit_row(
     )
     white = RowModel(elements, cols, data, ts, integrating)
     eta0 = eta
-    eta = _best_start(white, eta)
-    if not noise_model:
-        return _row_fit(white, eta, z, z_direction)
-    ranked = _noise_model(white, eta, eta0, data)
+    if white.target.size > SEARCH_SAMPLES:
+        ranked = _long_record(white, eta0, noise_model)
+    else:
+        eta = _best_start(white, eta)
+        if not noise_model:
+            return _row_fit(white, eta, z, z_direction)
+        ranked = _noise_model(white, eta, eta0, data)
     fit = _row_fit(*ranked[0], z, z_direction)
+    if not noise_model:
+        return fit
     return replace(fit, noise_sensitive=_sensitivity(ranked, fit))
+
+
+#: A row longer than this many samples (about 30 days of 10-s samples) is searched on its
+#: first `SEARCH_SAMPLES`: the whole-sample delay grid, the starts and the noise-model
+#: candidates; each candidate is then refined on the whole record, ranked by BIC there,
+#: and the intervals (curvature, delay profile and scan) come from the whole record.
+SEARCH_SAMPLES = 2**18
+
+
+def _head(data: RowData, n: int) -> RowData:
+    """The first segments of ``data`` up to about ``n`` samples."""
+    u, y, total = [], [], 0
+    for us, ys in zip(data.u, data.y, strict=True):
+        take = min(len(ys), n - total)
+        if take <= data.skip + 64:
+            break
+        u.append(us[:take])
+        y.append(ys[:take])
+        total += take
+        if total >= n:
+            break
+    return RowData(u, y, data.skip)
+
+
+def _long_record(
+    white: RowModel, eta0: np.ndarray, noise_model: bool
+) -> list[tuple[RowModel, np.ndarray]]:
+    """Noise-model candidates of a long row: searched on its head, refined on all of it
+    (the best two by the head's BIC), best first by the whole record's BIC."""
+    head_data = _head(white.data, SEARCH_SAMPLES)
+    head = RowModel(white.el, white.cols, head_data, white.ts, white.integrating)
+    start = _best_start(head, eta0)
+    cands = _noise_model(head, start, eta0, head_data) if noise_model else [(head, start)]
+    for m, _ in cands:
+        m.drop_cache()
+    out = []
+    for m, e in cands[:2]:
+        full = (
+            white
+            if m.ar.size == 1
+            else RowModel(white.el, white.cols, white.data, white.ts, white.integrating, m.ar)
+        )
+        out.append((full, _gauss_newton(full, e)))
+        full.drop_cache()
+    return sorted(out, key=lambda c: _bic(*c))
+
+
+def _gauss_newton(model: RowModel, eta: np.ndarray, steps: int = 6) -> np.ndarray:
+    """Damped Gauss–Newton steps on η from a start near the optimum (a long record's
+    head fit): the step from the Jacobian of the full parameter vector (`_jacobian`, one
+    n × p array), halved until the cost falls, η kept within its bounds; stops when the
+    cost moves by less than about 0.002 σ² (as `_refine`)."""
+    lo, hi = _bounds(model)
+    nc = len(model.cols)
+    eta = np.clip(eta, lo + 1e-12, hi - 1e-12)
+    beta, r = model.project(eta)
+    cost = float(np.sum(r**2))
+    tol = 0.002 * cost / max(r.size, 1)
+    nl = [3 * c + k for c in range(nc) for k in (1, 2)]  # positions of η in θ
+    for _ in range(steps):
+        theta = np.concatenate(
+            [np.ravel([[beta[c], eta[2 * c], eta[2 * c + 1]] for c in range(nc)]), beta[nc:]]
+        )
+        J = _jacobian(model, theta)
+        step = lstsq(J, -r)[nl]
+        del J
+        for _half in range(8):
+            trial = np.clip(eta + step, lo + 1e-12, hi - 1e-12)
+            b_t, r_t = model.project(trial)
+            c_t = float(np.sum(r_t**2))
+            if c_t <= cost:
+                break
+            step = step / 2
+        else:
+            return eta
+        moved = cost - c_t
+        eta, beta, r, cost = trial, b_t, r_t, c_t
+        if moved < tol:
+            break
+    return eta
 
 
 def _noise_model(

@@ -79,6 +79,7 @@ class Tolerances:
 
     def __post_init__(self) -> None:
         from mpmkit.errors import SettingsError
+        from mpmkit.limits import MAX_CONFIDENCE
 
         for name in ("gain", "time_constant", "delay_samples", "pole", "max_relative_error"):
             v = getattr(self, name)
@@ -86,13 +87,15 @@ class Tolerances:
                 raise SettingsError(
                     f"tolerance {name}={v!r} must be a finite number > 0", parameter=name
                 )
-        if not (0.5 <= self.confidence < 1):
+        if not (0.5 <= self.confidence <= MAX_CONFIDENCE):
             raise SettingsError(
-                f"confidence={self.confidence!r} must be in [0.5, 1)", parameter="confidence"
+                f"confidence={self.confidence!r} must be in [0.5, {MAX_CONFIDENCE}]",
+                parameter="confidence",
             )
-        if not (self.confidence <= self.direction_confidence < 1):
+        if not (self.confidence <= self.direction_confidence <= MAX_CONFIDENCE):
             raise SettingsError(
-                f"direction_confidence={self.direction_confidence!r} must be in [confidence, 1)",
+                f"direction_confidence={self.direction_confidence!r} must be in "
+                f"[confidence, {MAX_CONFIDENCE}]",
                 parameter="direction_confidence",
             )
         if not (isinstance(self.horizon_samples, int) and self.horizon_samples >= 1):

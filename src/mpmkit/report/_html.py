@@ -249,11 +249,21 @@ def _experiment_step(case, figures: dict[str, Path]) -> list[str]:
         "Row SLEV is exact in this scenario, so its residual is zero and its correlations are "
         "0; the paper's own Table 3 has 0.026 there, above its threshold, yet calls row 3 "
         "clean (SPEC §7). Signs and sizes differ from the paper's: the paper does not give "
-        "its regression lags, and with one step the MVs CFF and SFW move almost together "
-        "(correlation ≈ 0.999), which leaves little of either that the other does not "
-        "explain. Residuals and MVs are differenced before the regressions (integrating "
+        "its regression lags, and with one step the MVs CFF and SFW move almost together: "
+        f"after partialling the other MVs only {_shares(case)} of their variance is left, so "
+        "their columns are noise and our verdict there is <i>inconclusive</i> (below a share "
+        "of 1e-3). Residuals and MVs are differenced before the regressions (integrating "
         "rows give ramp-like residuals).</p>",
     ]
+
+
+def _shares(case) -> str:
+    """The share of each MV's variance left after partialling the others, in words."""
+    left = case.pcc.share_left
+    if left is None:
+        return "a small share"
+    names = case.pcc.model.input_names
+    return ", ".join(f"{names[j]} {left[j]:.1e}" for j in range(len(names)))
 
 
 def _table4_blocks(t4: dict, key: str) -> list[tuple[str, np.ndarray]]:

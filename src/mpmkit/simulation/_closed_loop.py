@@ -171,9 +171,19 @@ def _noise_and_disturbances(
 ) -> np.ndarray:
     """Measurement noise plus unmeasured output disturbances v (n, ny), model units."""
     for cv, s in noise.items():
-        model.output_index(cv)
-        if not (np.isfinite(s) and s >= 0):
-            raise SettingsError(f"noise for {cv}={s!r} must be finite and >= 0", parameter="noise")
+        if cv not in model.output_names:
+            raise SettingsError(
+                f"noise for {cv!r}: not a CV of model {model.name} "
+                f"({', '.join(model.output_names)})",
+                parameter="noise",
+            )
+        var = model.outputs[model.output_index(cv)]
+        if not (np.isfinite(s) and 0 <= s <= 10 * var.range):
+            raise SettingsError(
+                f"noise for {cv}={s!r} must be finite, >= 0 and at most 10 × the CV's range "
+                f"({10 * var.range:g} {var.unit})",
+                parameter="noise",
+            )
     for d in disturbances:
         model.output_index(d.cv)
     v = rng.standard_normal((n, len(model.outputs))) * np.array(

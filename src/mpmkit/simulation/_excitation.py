@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from typing import Literal, get_args
 
@@ -112,8 +113,14 @@ class Excitation:
         CV's range and `DITHER_PER_NOISE` × its measurement-noise σ (``noise``), so the
         default dither is never buried in the noise it is run with."""
         if self.sigma is not None:
-            for cv in self.sigma:
-                model.output_index(cv)  # names must exist
+            for cv, sigma in self.sigma.items():
+                var = model.outputs[model.output_index(cv)]  # names must exist
+                if sigma > var.range:
+                    raise SettingsError(
+                        f"dither σ for {cv}={sigma:g} exceeds the CV's whole range "
+                        f"{var.range:g} {var.unit} (limits [{var.low:g}, {var.high:g}])",
+                        parameter="dither",
+                    )
             return {v.name: float(self.sigma.get(v.name, 0.0)) for v in model.outputs}
         given = model.experiment.dither if model.experiment else {}
         noise = noise or {}
@@ -137,7 +144,14 @@ class Excitation:
         cv = self.step_cv or (exp and exp.step_cv) or model.output_names[0]
         var = model.outputs[model.output_index(cv)]
         if self.step_to is not None:
-            return cv, float(self.step_to)
+            to = float(self.step_to)
+            if not (math.isfinite(to) and var.low <= to <= var.high):
+                raise SettingsError(
+                    f"step_to={self.step_to!r}: the new set-point of {cv} must lie within its "
+                    f"limits [{var.low:g}, {var.high:g}] {var.unit}",
+                    parameter="step_to",
+                )
+            return cv, to
         if exp is not None and exp.step_cv == cv and exp.step_to is not None:
             return cv, float(exp.step_to)
         return cv, min(var.op + 0.1 * var.range, var.high)

@@ -55,7 +55,7 @@ def test_bad_arguments_give_one_line_errors(tmp_path, capsys):
     assert main(["simulate", "--noise", "JT", "--out", str(tmp_path / "x.csv")]) == 2
     assert "NAME=VALUE" in capsys.readouterr().err
     assert main(["simulate", "--noise", "XX=1", "--out", str(tmp_path / "x.csv")]) == 2
-    assert "'XX' is not an output" in capsys.readouterr().err
+    assert "noise for 'XX': not a CV of model mill" in capsys.readouterr().err
     assert main(["simulate", "--out", str(tmp_path / "x.txt"), "--hours", "0.1"]) == 2
     assert ".csv or .parquet" in capsys.readouterr().err
 

@@ -45,7 +45,8 @@ def plant(tmp_path):
 def run(tmp_path, plant, capsys):
     """A 6 h dithered run of the tank plant as CSV (with metadata)."""
     out = tmp_path / "run.csv"
-    assert main(["simulate", "--model", str(plant), "--hours", "6", "--out", str(out)]) == 0
+    args = ["simulate", "--model", str(plant), "--scenario", "none", "--hours", "6"]
+    assert main([*args, "--out", str(out)]) == 0
     capsys.readouterr()
     return out
 
@@ -182,15 +183,16 @@ def test_11_step_names_its_cv_and_can_choose_another(tmp_path, plant, capsys):
 
 
 def test_12_a_closed_pipe_is_not_an_error(run):
+    # the reader goes away before the first line is written (`| head` that has read its
+    # fill): every write then fails with EPIPE, which must end the command quietly
     for cmd in (["model", "show", "mill"], ["diagnose", str(run)]):
-        p = subprocess.run(
-            f"{' '.join(MPMKIT + cmd)} | head -1",
-            shell=True,
-            capture_output=True,
-            text=True,
-            timeout=120,
+        p = subprocess.Popen(
+            MPMKIT + cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
         )
-        assert p.stderr == "" and p.stdout.count("\n") == 1, p.stderr
+        p.stdout.close()
+        err = p.stderr.read()
+        assert p.wait(timeout=120) == 141, err
+        assert err == "", err
 
 
 def test_13_a_cv_outside_its_limits_is_warned(tmp_path, capsys):

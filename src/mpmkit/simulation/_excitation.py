@@ -145,10 +145,12 @@ class Excitation:
         var = model.outputs[model.output_index(cv)]
         if self.step_to is not None:
             to = float(self.step_to)
-            if not (math.isfinite(to) and var.low <= to <= var.high):
+            # beyond a limit is allowed (the soft limit then holds the CV), beyond a whole
+            # range past it is a typo
+            if not (math.isfinite(to) and var.low - var.range <= to <= var.high + var.range):
                 raise SettingsError(
-                    f"step_to={self.step_to!r}: the new set-point of {cv} must lie within its "
-                    f"limits [{var.low:g}, {var.high:g}] {var.unit}",
+                    f"step_to={self.step_to!r}: the new set-point of {cv} must lie within one "
+                    f"range of its limits [{var.low:g}, {var.high:g}] {var.unit}",
                     parameter="step_to",
                 )
             return cv, to

@@ -170,3 +170,33 @@ def test_a_whole_sample_shift_of_a_response_is_the_response_with_that_much_more_
     for k in (0, 1, 4, 9):
         direct = model.basis(0, s, d0 + k * TS)
         assert np.allclose(model.shifted(raw, k), direct, rtol=1e-10, atol=1e-12)
+
+
+def test_gram_scan_equals_the_projected_least_squares():
+    # the long-record scan's SSR from inner products against the QR projection it replaces
+    from mpmkit.detection._time_domain import _GramScan
+
+    rng = np.random.default_rng(5)
+    J = rng.standard_normal((4000, 8))
+    cols = [0, 1, 2, 5, 6, 7]
+    Q, _ = np.linalg.qr(J[:, cols])
+    base = rng.standard_normal(4000)
+    base -= Q @ (Q.T @ base)
+    X = rng.standard_normal((4000, 2)) + J[:, [1]]  # partly in the others' span
+    Xp = X - Q @ (Q.T @ X)
+    coef = np.linalg.lstsq(Xp, base, rcond=None)[0]
+    want = float(np.sum((base - Xp @ coef) ** 2))
+    assert _GramScan(J, cols, base).ssr(X) == pytest.approx(want, rel=1e-9)
+
+
+def test_a_long_record_gives_the_ordinary_fit(monkeypatch):
+    # the long-record projections (Gram matrices, no n x p copies) against the ordinary
+    # ones (QR) on the same data: the same fit and delay interval
+    import mpmkit.detection._time_domain as td
+
+    u, y = closed_loop(PLANT, 6000, seed=11, noise=0.05)
+    ordinary = fit(u, y)
+    monkeypatch.setattr(td, "LONG_RECORD", 1500)
+    long = fit(u, y)
+    assert np.allclose(long.rho, ordinary.rho) and np.allclose(long.dtheta, ordinary.dtheta)
+    assert np.allclose(long.delay_ci, ordinary.delay_ci, atol=1e-6)

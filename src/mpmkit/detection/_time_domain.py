@@ -216,7 +216,8 @@ class RowModel:
         samples (zeros in front); one shift replaces two filters over the record."""
         out = []
         for x, m in zip(raw, self.keep, strict=True):
-            y = np.zeros_like(x)
+            y = np.empty_like(x)
+            y[: min(k, x.size)] = 0.0
             if k < x.size:
                 y[k:] = x[: x.size - k]
             out.append(y[m])
@@ -424,16 +425,51 @@ def _scan_delay(
     m0 = int(np.rint(grid[whole].min() / ts)) if whole.any() else 0
     raws = [model.raw_basis(c, s, m0 * ts), model.raw_basis(c, s + hs, m0 * ts)]
     out = np.empty(grid.size)
+    gram = _GramScan(J, others, base) if J.shape[0] > LONG_RECORD and others else None
     for n, d in enumerate(grid):
         if whole[n]:  # whole samples from the first one: shifts of one response
             k = int(np.rint(d / ts)) - m0
             phi, phi_h = model.shifted(raws[0], k), model.shifted(raws[1], k)
         else:
             phi, phi_h = model.basis(c, s, d), model.basis(c, s + hs, d)
-        X = project_out(np.column_stack([phi, rho * (phi_h - phi) / hs]))
-        coef = lstsq(X, base)
-        out[n] = float(np.sum((base - X @ coef) ** 2)) - ssr0
+        X = np.column_stack([phi, rho * (phi_h - phi) / hs])
+        ssr = gram.ssr(X) if gram is not None else None
+        if ssr is None:
+            X = project_out(X)
+            coef = lstsq(X, base)
+            ssr = float(np.sum((base - X @ coef) ** 2))
+        out[n] = ssr - ssr0
     return out
+
+
+class _GramScan:
+    """The scan's least squares on a long record from inner products only: with the
+    others' columns J_o projected out, SSR = ‖b‖² − gᵀ A⁻¹ g where g = Xᵀb and
+    A = XᵀX − (J_oᵀX)ᵀ (J_oᵀJ_o)⁻¹ (J_oᵀX) — one pass over J per trial delay, no n × 2
+    projected copy (``b`` has the others projected out already)."""
+
+    def __init__(self, J: np.ndarray, cols: list[int], base: np.ndarray) -> None:
+        self.J, self.cols, self.base = J, cols, base
+        self.G = (J.T @ J)[np.ix_(cols, cols)]
+        self.bb = float(base @ base)
+
+    def ssr(self, X: np.ndarray) -> float | None:
+        """SSR of ``base`` on X after the others, or None when the Gram is too singular."""
+        C = (self.J.T @ X)[self.cols]
+        d = np.sqrt(np.diag(self.G))
+        d = np.where(d > 0, d, 1.0)
+        Gs = self.G / np.outer(d, d)
+        if np.linalg.cond(Gs) > 1e12:
+            return None
+        A = X.T @ X - C.T @ (np.linalg.solve(Gs, C / d[:, None]) / d[:, None])
+        g = X.T @ self.base
+        e = np.sqrt(np.abs(np.diag(A)))
+        e = np.where(e > 0, e, 1.0)
+        As = A / np.outer(e, e)
+        if np.linalg.cond(As) > 1e12:
+            return None
+        coef = np.linalg.solve(As, g / e) / e
+        return max(self.bb - float(g @ coef), 0.0)
 
 
 def _complement(J: np.ndarray, cols: list[int]):
@@ -442,7 +478,7 @@ def _complement(J: np.ndarray, cols: list[int]):
     the columns and no n × p basis: a year of 10-s samples holds 25 MB per column)."""
     if not cols:
         return lambda x: x
-    if J.shape[0] <= SEARCH_SAMPLES:
+    if J.shape[0] <= LONG_RECORD:
         Q, _ = np.linalg.qr(J[:, cols])
         return lambda x: x - Q @ (Q.T @ x)
     G = (J.T @ J)[np.ix_(cols, cols)]
@@ -589,97 +625,17 @@ def fit_row(
     )
     white = RowModel(elements, cols, data, ts, integrating)
     eta0 = eta
-    if white.target.size > SEARCH_SAMPLES:
-        ranked = _long_record(white, eta0, noise_model)
-    else:
-        eta = _best_start(white, eta)
-        if not noise_model:
-            return _row_fit(white, eta, z, z_direction)
-        ranked = _noise_model(white, eta, eta0, data)
-    fit = _row_fit(*ranked[0], z, z_direction)
+    eta = _best_start(white, eta)
     if not noise_model:
-        return fit
+        return _row_fit(white, eta, z, z_direction)
+    ranked = _noise_model(white, eta, eta0, data)
+    fit = _row_fit(*ranked[0], z, z_direction)
     return replace(fit, noise_sensitive=_sensitivity(ranked, fit))
 
 
-#: A row longer than this many samples (about 30 days of 10-s samples) is searched on its
-#: first `SEARCH_SAMPLES`: the whole-sample delay grid, the starts and the noise-model
-#: candidates; each candidate is then refined on the whole record, ranked by BIC there,
-#: and the intervals (curvature, delay profile and scan) come from the whole record.
-SEARCH_SAMPLES = 2**18
-
-
-def _head(data: RowData, n: int) -> RowData:
-    """The first segments of ``data`` up to about ``n`` samples."""
-    u, y, total = [], [], 0
-    for us, ys in zip(data.u, data.y, strict=True):
-        take = min(len(ys), n - total)
-        if take <= data.skip + 64:
-            break
-        u.append(us[:take])
-        y.append(ys[:take])
-        total += take
-        if total >= n:
-            break
-    return RowData(u, y, data.skip)
-
-
-def _long_record(
-    white: RowModel, eta0: np.ndarray, noise_model: bool
-) -> list[tuple[RowModel, np.ndarray]]:
-    """Noise-model candidates of a long row: searched on its head, refined on all of it
-    (the best two by the head's BIC), best first by the whole record's BIC."""
-    head_data = _head(white.data, SEARCH_SAMPLES)
-    head = RowModel(white.el, white.cols, head_data, white.ts, white.integrating)
-    start = _best_start(head, eta0)
-    cands = _noise_model(head, start, eta0, head_data) if noise_model else [(head, start)]
-    for m, _ in cands:
-        m.drop_cache()
-    out = []
-    for m, e in cands[:2]:
-        full = (
-            white
-            if m.ar.size == 1
-            else RowModel(white.el, white.cols, white.data, white.ts, white.integrating, m.ar)
-        )
-        out.append((full, _gauss_newton(full, e)))
-        full.drop_cache()
-    return sorted(out, key=lambda c: _bic(*c))
-
-
-def _gauss_newton(model: RowModel, eta: np.ndarray, steps: int = 6) -> np.ndarray:
-    """Damped Gauss–Newton steps on η from a start near the optimum (a long record's
-    head fit): the step from the Jacobian of the full parameter vector (`_jacobian`, one
-    n × p array), halved until the cost falls, η kept within its bounds; stops when the
-    cost moves by less than about 0.002 σ² (as `_refine`)."""
-    lo, hi = _bounds(model)
-    nc = len(model.cols)
-    eta = np.clip(eta, lo + 1e-12, hi - 1e-12)
-    beta, r = model.project(eta)
-    cost = float(np.sum(r**2))
-    tol = 0.002 * cost / max(r.size, 1)
-    nl = [3 * c + k for c in range(nc) for k in (1, 2)]  # positions of η in θ
-    for _ in range(steps):
-        theta = np.concatenate(
-            [np.ravel([[beta[c], eta[2 * c], eta[2 * c + 1]] for c in range(nc)]), beta[nc:]]
-        )
-        J = _jacobian(model, theta)
-        step = lstsq(J, -r)[nl]
-        del J
-        for _half in range(8):
-            trial = np.clip(eta + step, lo + 1e-12, hi - 1e-12)
-            b_t, r_t = model.project(trial)
-            c_t = float(np.sum(r_t**2))
-            if c_t <= cost:
-                break
-            step = step / 2
-        else:
-            return eta
-        moved = cost - c_t
-        eta, beta, r, cost = trial, b_t, r_t, c_t
-        if moved < tol:
-            break
-    return eta
+#: A row longer than this many samples (about 30 days of 10-s samples) is a long record:
+#: the delay scan's projections go through Gram matrices instead of n × p copies.
+LONG_RECORD = 2**18
 
 
 def _noise_model(

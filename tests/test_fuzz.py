@@ -254,48 +254,44 @@ def _toml_mutation(rng: random.Random, text: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def test_fuzz_model_files(valid, tmp_path):
-    rng = random.Random(SEED + 2)
-    text = valid["model"].read_text(encoding="utf-8") + "\n[mpc]\nhorizon = 20\n"
+def _fuzz_toml(rng, text: str, tmp_path, what: str, run, invalid_keys: tuple[str, ...]):
+    """Random mutations of ``text`` through ``run(path, case)``: an MpmkitError or a result,
+    both seen; then mutations of `_invalidate` on ``invalid_keys``: refused every time."""
     outcomes = []
     for case in range(N_TOML):
-        path = tmp_path / f"m{case}.toml"
+        path = tmp_path / f"{what}{case}.toml"
         path.write_bytes(_toml_mutation(rng, text).encode("latin-1", errors="replace"))
         try:
-            with time_limit(LIMIT_S, f"model case {case}"):
-                spec = load_model(path)
-                tuning = mpmkit.MPCTuning.from_dict(spec.mpc, where=f"{path}: [mpc]")
-                simulate(spec.model, "none", "dither", hours=1, seed=case, tuning=tuning)
+            with time_limit(LIMIT_S, f"{what} case {case}"):
+                run(path, case)
             outcomes.append("ran")
         except MpmkitError:
             outcomes.append("refused")
     assert 0 < outcomes.count("refused") < len(outcomes), outcomes  # both happen
     for case in range(N_TOML // 4):  # surely invalid: refused, every time
-        path = tmp_path / f"bad{case}.toml"
-        path.write_text(_invalidate(rng, text, ("gain", "time_constant", "delay", "sample_time")))
-        with pytest.raises(MpmkitError), time_limit(LIMIT_S, f"invalid model case {case}"):
-            spec = load_model(path)
-            simulate(spec.model, "none", "dither", hours=1, seed=case)
+        path = tmp_path / f"bad-{what}{case}.toml"
+        path.write_text(_invalidate(rng, text, invalid_keys))
+        with pytest.raises(MpmkitError), time_limit(LIMIT_S, f"invalid {what} case {case}"):
+            run(path, case)
+
+
+def test_fuzz_model_files(valid, tmp_path):
+    def run(path, case):
+        spec = load_model(path)
+        tuning = mpmkit.MPCTuning.from_dict(spec.mpc, where=f"{path}: [mpc]")
+        simulate(spec.model, "none", "dither", hours=1, seed=case, tuning=tuning)
+
+    text = valid["model"].read_text(encoding="utf-8") + "\n[mpc]\nhorizon = 20\n"
+    keys = ("gain", "time_constant", "delay", "sample_time")
+    _fuzz_toml(random.Random(SEED + 2), text, tmp_path, "model", run, keys)
 
 
 def test_fuzz_scenario_files(valid, tmp_path):
-    rng = random.Random(SEED + 3)
     model = load_model(valid["model"]).model
+
+    def run(path, case):
+        simulate(model, check_scenario_file(path, model), "dither", hours=1, seed=case)
+
     text = valid["scenario"].read_text(encoding="utf-8")
-    outcomes = []
-    for case in range(N_TOML):
-        path = tmp_path / f"s{case}.toml"
-        path.write_bytes(_toml_mutation(rng, text).encode("latin-1", errors="replace"))
-        try:
-            with time_limit(LIMIT_S, f"scenario case {case}"):
-                scenario = check_scenario_file(path, model)
-                simulate(model, scenario, "dither", hours=1, seed=case)
-            outcomes.append("ran")
-        except MpmkitError:
-            outcomes.append("refused")
-    assert 0 < outcomes.count("refused") < len(outcomes), outcomes
-    for case in range(N_TOML // 4):
-        path = tmp_path / f"bad{case}.toml"
-        path.write_text(_invalidate(rng, text, ("gain", "time_constant", "delay_shift")))
-        with pytest.raises(MpmkitError), time_limit(LIMIT_S, f"invalid scenario case {case}"):
-            simulate(model, check_scenario_file(path, model), "dither", hours=1, seed=case)
+    keys = ("gain", "time_constant", "delay_shift")
+    _fuzz_toml(random.Random(SEED + 3), text, tmp_path, "scenario", run, keys)

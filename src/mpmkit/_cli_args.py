@@ -76,6 +76,18 @@ def _add_simulate(sub) -> None:
         "increment σ per sample), CV:arma[@T]=STD,A,C (ARMA(1,1) (1+c/q)/(1-a/q) e, innovation "
         "σ per sample; also std=…,a=…,c=…); the random ones draw from streams of --seed",
     )
+    _add_simulate_outputs(sim)
+    sim.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="progress bar (default: when stderr is a terminal)",
+    )
+    sim.set_defaults(command="simulate")
+
+
+def _add_simulate_outputs(sim) -> None:
+    """The output and the step of ``simulate``."""
     sim.add_argument("--out", required=True, help="output file, .csv or .parquet")
     sim.add_argument(
         "--force", action="store_true", help="overwrite output files that exist (never an input)"
@@ -93,13 +105,6 @@ def _add_simulate(sub) -> None:
         help="--excitation step: the new set-point, engineering units (default: the "
         "model's [experiment] step_to; else operating point + 10 %% of the CV range)",
     )
-    sim.add_argument(
-        "--progress",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="progress bar (default: when stderr is a terminal)",
-    )
-    sim.set_defaults(command="simulate")
 
 
 def _add_diagnose(sub) -> None:

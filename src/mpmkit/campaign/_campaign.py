@@ -395,9 +395,17 @@ def run_campaign(
         done = done.loc[~done["key"].isin(set(done.loc[done["error"].notna(), "key"]))]
     done_keys = set(done["key"]) if not done.empty else set()
     todo = [s for s in specs if case_key(s) not in done_keys]
+    _execute(todo, len(specs), out, seed, scheduler, workers, progress)
+    return _merge(out, sig)
+
+
+def _execute(todo, n_specs: int, out: Path, seed: int, scheduler, workers, progress) -> None:
+    """Run ``todo`` (locally or on Dask) with a progress bar, each case saved as it ends;
+    Ctrl-C / SIGTERM → `CampaignInterrupted`; cases the infrastructure lost →
+    `CampaignIncomplete` (the parts stay unmerged, so a rerun retries just those)."""
     bar = tqdm(
-        total=len(specs),
-        initial=len(specs) - len(todo),
+        total=n_specs,
+        initial=n_specs - len(todo),
         unit="case",
         desc="campaign",
         disable=not progress,
@@ -422,20 +430,18 @@ def run_campaign(
         bar.close()
         n_done = len(read_campaign(out)["key"].unique()) if _has_rows(out) else 0
         raise CampaignInterrupted(
-            f"campaign interrupted: {n_done} of {len(specs)} cases are saved in "
+            f"campaign interrupted: {n_done} of {n_specs} cases are saved in "
             f"{_parts_dir(out)}; rerun the same command to resume"
         ) from None
     finally:
         signal.signal(signal.SIGTERM, previous)
     bar.close()
     if lost_cases:
-        # the parts stay unmerged so nothing is lost; a rerun retries the missing cases
         raise CampaignIncomplete(
             f"{len(lost_cases)} case(s) could not run (the infrastructure failed, not the "
             f"case): {'; '.join(lost_cases[:3])}. The others are saved; rerun the same "
             "command to retry them"
         )
-    return _merge(out, sig)
 
 
 class CampaignIncomplete(MpmkitError, RuntimeError):

@@ -129,6 +129,36 @@ def _read_columns(path: Path, wanted: list[str] | None, skip: int) -> pd.DataFra
     return df
 
 
+def _model_of(path: Path, meta: dict, model: ProcessModel | None) -> ProcessModel:
+    """The model to judge the data against: ``model``, else the one the file stores;
+    a stored model that differs from ``model``, or borrows a built-in's name, is warned."""
+    stored = None
+    if "model" in meta:
+        try:
+            stored = model_from_dict(meta["model"])
+        except (ModelError, KeyError, TypeError, ValueError) as exc:
+            if model is None:
+                raise DataError(
+                    f"{path}: stored model is unusable ({exc}); name the model",
+                    parameter="model",
+                ) from None
+    if model is None:
+        if stored is None:
+            raise DataError(
+                f"{path}: file carries no model metadata; name the model", parameter="model"
+            )
+        _check_builtin_name(path, stored)
+        return stored
+    for diff in model_differences(stored, model) if stored is not None else []:
+        warnings.warn(
+            f"{path}: the file was recorded with another model ({diff}); it is "
+            f"diagnosed against model {model.name} as asked",
+            DataWarning,
+            stacklevel=3,
+        )
+    return model
+
+
 def _check_builtin_name(path: Path, model: ProcessModel) -> None:
     """Warn when the stored model borrows a built-in's name but is not that model."""
     from mpmkit.models import BUILTIN_MODELS
@@ -140,7 +170,7 @@ def _check_builtin_name(path: Path, model: ProcessModel) -> None:
                 f"{path}: the stored model is named {model.name!r} but is not the built-in "
                 f"{model.name} ({diffs[0]}); the stored model is used",
                 DataWarning,
-                stacklevel=3,
+                stacklevel=4,
             )
 
 
@@ -179,33 +209,10 @@ def read_record(
     """
     path = Path(path)
     meta, _header, first_line = _open(path)
-    stored = None
-    if "model" in meta:
-        try:
-            stored = model_from_dict(meta["model"])
-        except (ModelError, KeyError, TypeError, ValueError) as exc:
-            if model is None:
-                raise DataError(
-                    f"{path}: stored model is unusable ({exc}); name the model",
-                    parameter="model",
-                ) from None
-    if model is None:
-        if stored is None:
-            raise DataError(
-                f"{path}: file carries no model metadata; name the model", parameter="model"
-            )
-        model = stored
-        _check_builtin_name(path, model)
-        if time_unit is None:
-            time_unit = meta.get("time_unit", model.time_unit)
-    elif stored is not None:
-        for diff in model_differences(stored, model):
-            warnings.warn(
-                f"{path}: the file was recorded with another model ({diff}); it is "
-                f"diagnosed against model {model.name} as asked",
-                DataWarning,
-                stacklevel=2,
-            )
+    given = model
+    model = _model_of(path, meta, model)
+    if given is None and time_unit is None:
+        time_unit = meta.get("time_unit", model.time_unit)
     columns = columns or {}
     names = {*model.input_names, *model.output_names}
     names |= {c + SETPOINT_SUFFIX for c in model.output_names}

@@ -261,6 +261,20 @@ def _resolve(model, scenario, excitation, tuning):
     return model, scenario, excitation, tuning
 
 
+def _run(loop, r: np.ndarray, v: np.ndarray, progress: bool):
+    """(the closed loop's result, wall seconds), with a progress bar when asked."""
+    n = r.shape[0]
+    bar = tqdm(
+        total=n, unit="step", desc="simulate", disable=not progress, file=sys.stderr, leave=False
+    )
+    wall = _time.perf_counter()
+    res = loop.run(r, v, progress=(lambda k: bar.update(k - bar.n)) if progress else None)
+    wall = _time.perf_counter() - wall
+    bar.update(n - bar.n)
+    bar.close()
+    return res, wall
+
+
 def simulate(
     model: ProcessModel | None = None,
     scenario: Scenario | str | None = None,
@@ -321,15 +335,7 @@ def simulate(
     plant = scenario.plant(model)
     loop = MPC(model, tuning).closed_loop(plant.G.realize(model.sample_time))
 
-    bar = tqdm(
-        total=n, unit="step", desc="simulate", disable=not progress, file=sys.stderr, leave=False
-    )
-    wall = _time.perf_counter()
-    res = loop.run(r, v, progress=(lambda k: bar.update(k - bar.n)) if progress else None)
-    wall = _time.perf_counter() - wall
-    bar.update(n - bar.n)
-    bar.close()
-
+    res, wall = _run(loop, r, v, progress)
     u = np.cumsum(res.du, axis=0) + model.u_op
     meta = {
         **_settings_meta(model, scenario, excitation, duration, seed, noise, disturbances),

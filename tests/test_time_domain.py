@@ -190,13 +190,19 @@ def test_gram_scan_equals_the_projected_least_squares():
 
 
 def test_a_long_record_gives_the_ordinary_fit(monkeypatch):
-    # the long-record projections (Gram matrices, no n x p copies) against the ordinary
-    # ones (QR) on the same data: the same fit and delay interval
+    # the long-record arithmetic (Gauss-Newton holding one Jacobian, Gram projections)
+    # against the ordinary one (scipy's trust region, QR) on the same data: the same fit
     import mpmkit.detection._time_domain as td
 
-    u, y = closed_loop(PLANT, 6000, seed=11, noise=0.05)
-    ordinary = fit(u, y)
-    monkeypatch.setattr(td, "LONG_RECORD", 1500)
-    long = fit(u, y)
-    assert np.allclose(long.rho, ordinary.rho) and np.allclose(long.dtheta, ordinary.dtheta)
-    assert np.allclose(long.delay_ci, ordinary.delay_ci, atol=1e-6)
+    for seed in (11, 12, 13):
+        u, y = closed_loop(PLANT, 6000, seed=seed, noise=0.05)
+        ordinary = fit(u, y)
+        with monkeypatch.context() as mp:
+            mp.setattr(td, "LONG_RECORD", 1500)
+            long = fit(u, y)
+        sd = np.sqrt(np.diag(ordinary.cov[0]))
+        assert abs(long.rho[0] - ordinary.rho[0]) < 0.05 * sd[0]
+        assert abs(long.alpha[0] - ordinary.alpha[0]) < 0.05 * sd[1]
+        assert abs(long.dtheta[0] - ordinary.dtheta[0]) < 0.05 * sd[2]
+        lo, hi = ordinary.delay_ci[0]
+        assert long.delay_ci[0] == pytest.approx((lo, hi), abs=0.05 * (hi - lo))

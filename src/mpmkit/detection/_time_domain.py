@@ -346,7 +346,10 @@ def _bounds(model: RowModel) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _refine(model: RowModel, eta0: np.ndarray) -> np.ndarray:
-    """Nonlinear least squares over η with ρ and the constants projected out."""
+    """Nonlinear least squares over η with ρ and the constants projected out (on a long
+    record `_gauss_newton`, which holds one Jacobian instead of scipy's half dozen)."""
+    if model.target.size > LONG_RECORD:
+        return _gauss_newton(model, eta0)
     lo, hi = _bounds(model)
     x0 = np.clip(eta0, lo + 1e-12, hi - 1e-12)
     sol = optimize.least_squares(
@@ -361,6 +364,40 @@ def _refine(model: RowModel, eta0: np.ndarray) -> np.ndarray:
         xtol=1e-10,
     )
     return sol.x
+
+
+def _gauss_newton(model: RowModel, eta: np.ndarray, steps: int = 30) -> np.ndarray:
+    """Damped Gauss–Newton on η: the step from the Jacobian of the full parameter vector
+    (`_jacobian`, one n × p array), halved until the cost falls, η kept within its
+    bounds; it stops when the cost moves by less than about 0.002 σ² (as `_refine`)."""
+    lo, hi = _bounds(model)
+    nc = len(model.cols)
+    eta = np.clip(eta, lo + 1e-12, hi - 1e-12)
+    beta, r = model.project(eta)
+    cost = float(np.sum(r**2))
+    tol = 0.002 * cost / max(r.size, 1)
+    nl = [3 * c + k for c in range(nc) for k in (1, 2)]  # positions of η in θ
+    for _ in range(steps):
+        theta = np.concatenate(
+            [np.ravel([[beta[c], eta[2 * c], eta[2 * c + 1]] for c in range(nc)]), beta[nc:]]
+        )
+        J = _jacobian(model, theta)
+        step = lstsq(J, -r)[nl]
+        del J
+        for _half in range(12):
+            trial = np.clip(eta + step, lo + 1e-12, hi - 1e-12)
+            b_t, r_t = model.project(trial)
+            c_t = float(np.sum(r_t**2))
+            if c_t <= cost:
+                break
+            step = step / 2
+        else:
+            return eta
+        moved = cost - c_t
+        eta, beta, r, cost = trial, b_t, r_t, c_t
+        if moved < tol:
+            break
+    return eta
 
 
 def _best_start(model: RowModel, eta0: np.ndarray) -> np.ndarray:

@@ -65,3 +65,42 @@ def test_harder_ore_gives_coarser_product_and_worn_liners_too(check_a):
 def test_bad_parameters_are_refused():
     with pytest.raises(ModelError, match="hardness"):
         Mill2013().with_params(hardness=float("nan"))
+
+
+def test_rk4_at_the_control_interval_follows_a_stiff_library_integrator(check_a):
+    # truth: scipy's Radau (implicit, tight tolerances) over 30 min after a 10 % ore step
+    from scipy.integrate import solve_ivp
+
+    mill = Mill2013()
+    u = np.array([check_a.inputs[k] for k in ("MIW", "MFS", "MFB", "SFW", "CFF")])
+    u[1] *= 1.1
+    h, n = 10 / 3600, 180
+    x = check_a.states.copy()
+    for _ in range(n):
+        x = mill.rk4(x, u, h)
+    ref = solve_ivp(
+        lambda t, z: mill.rhs(z, u), (0, n * h), check_a.states, method="Radau", rtol=1e-10,
+        atol=1e-12,
+    )  # fmt: skip
+    assert np.allclose(x, ref.y[:, -1], rtol=1e-6)
+    assert not np.allclose(x, check_a.states, rtol=1e-3)  # the step did move the mill
+
+
+def test_mill_plant_holds_its_steady_state_and_delays_pse_and_jt_by_a_minute(check_a):
+    from mpmkit.plants import MillPlant
+
+    plant = MillPlant()
+    u0 = plant.inputs.copy()
+    y = plant.run(np.tile(u0, (30, 1)))
+    assert np.allclose(y, y[0], rtol=1e-9)  # at rest
+    assert y[0] == pytest.approx([check_a.outputs[k] for k in ("PSE", "JT", "SVOL")], rel=1e-9)
+    truth = []
+    u = u0 * np.array([1.0, 1.1, 1.0])  # 10 % more ore
+    measured = []
+    for _ in range(20):
+        measured.append(plant.step(u))
+        truth.append(plant.true_outputs(u))
+    measured, truth = np.array(measured), np.array(truth)
+    assert np.allclose(measured[6:, :2], truth[:-6, :2])  # PSE, JT: 6 samples of 10 s late
+    assert np.allclose(measured[:, 2], truth[:, 2])  # SLEV at once
+    assert truth[-1, 1] > truth[0, 1]  # more ore fills the mill

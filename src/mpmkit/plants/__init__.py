@@ -13,12 +13,17 @@ from mpmkit.plants._mill2013 import (
     Mill2013Parameters,
     SteadyState,
 )
+from mpmkit.plants._mill_plant import MILL_PLANT_INPUTS, MILL_PLANT_OUTPUTS, MIW_PER_MFO, MillPlant
 
 __all__ = [
     "MILL2013_INPUTS",
     "MILL2013_STATES",
+    "MILL_PLANT_INPUTS",
+    "MILL_PLANT_OUTPUTS",
+    "MIW_PER_MFO",
     "SURVEY3",
     "Mill2013",
     "Mill2013Parameters",
+    "MillPlant",
     "SteadyState",
 ]

@@ -175,6 +175,24 @@ class Mill2013:
             ]
         )
 
+    def rk4(self, x: np.ndarray, u: np.ndarray, h: float, substeps: int = 2) -> np.ndarray:
+        """The state after ``h`` hours with ``u`` held (zero-order hold), by ``substeps``
+        classical Runge–Kutta steps.
+
+        Why an explicit method: at Survey 3 the Jacobian's eigenvalues run from about 0
+        (the sump, an integrator with CFF held) to −77 1/h (mill discharge and sump
+        mixing), so at the 10-s control interval |λ|·h ≤ 0.21, far inside RK4's
+        stability limit of about 2.8; the circuit is stiff only for steps over ~2 min."""
+        dt = h / substeps
+        x = np.asarray(x, dtype=float)
+        for _ in range(substeps):
+            k1 = self.rhs(x, u)
+            k2 = self.rhs(x + 0.5 * dt * k1, u)
+            k3 = self.rhs(x + 0.5 * dt * k2, u)
+            k4 = self.rhs(x + dt * k3, u)
+            x = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return x
+
     def outputs(self, x: np.ndarray, u: np.ndarray) -> dict[str, float]:
         """PSE (fraction of fines in the cyclone overflow's solids), JT (fill fraction),
         SVOL (sump volume, m³), P (mill power, kW) and CFD (cyclone feed density, t/m³)."""

@@ -1,0 +1,108 @@
+"""The 2013 circuit as the plant the mill MPC drives: its MVs in, its CVs out, sampled.
+
+The MPC's MVs are CFF (cyclone feed, m³/h), MFO (ore feed, t/h) and SFW (sump water,
+m³/h); the mill inlet water is ratioed to the ore feed (MIW = 0.0712 m³/t × MFO, the
+Survey 3 ratio) and the ball feed is held. Its CVs are PSE (fraction), JT (fraction) and
+SLEV (the sump volume SVOL, m³). The PSE and JT analysers report one minute late (the
+notes' measurement delays); SVOL is measured at once.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mpmkit.errors import SettingsError
+from mpmkit.plants._mill2013 import SURVEY3, Mill2013
+
+__all__ = ["MILL_PLANT_INPUTS", "MILL_PLANT_OUTPUTS", "MIW_PER_MFO", "MillPlant"]
+
+MILL_PLANT_INPUTS = ("CFF", "MFO", "SFW")
+MILL_PLANT_OUTPUTS = ("PSE", "JT", "SLEV")
+#: Mill inlet water per tonne of ore, m³/t (Survey 3: 4.64 / 65.2).
+MIW_PER_MFO = SURVEY3["inputs"]["MIW"] / SURVEY3["inputs"]["MFS"]
+
+
+@dataclass
+class MillPlant:
+    """The circuit sampled every ``sample_time`` hours (default 10 s) with its inputs held.
+
+    Parameters
+    ----------
+    circuit : Mill2013
+        The ODE (with its ore hardness, rock fraction and liner wear).
+    sample_time : float
+        Control interval, h.
+    delays : dict
+        Measurement delay per CV, h (default: PSE and JT 1 min).
+    ball_feed : float
+        MFB, t/h, held.
+    state : array, optional
+        Initial state (default: the Survey 3 steady state with the sump at 5.99 m³).
+    inputs : array, optional
+        The inputs (CFF, MFO, SFW) at the initial state, which fill the measurement delay
+        lines (default: those of the Survey 3 steady state, CFF 370.12 m³/h).
+    """
+
+    circuit: Mill2013 = field(default_factory=Mill2013)
+    sample_time: float = 10.0 / 3600.0
+    delays: dict[str, float] = field(default_factory=lambda: {"PSE": 1 / 60, "JT": 1 / 60})
+    ball_feed: float = SURVEY3["inputs"]["MFB"]
+    state: np.ndarray | None = None
+    inputs: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.sample_time) and 0 < self.sample_time <= 2 / 60):
+            raise SettingsError(
+                f"sample_time={self.sample_time!r} h must be in (0, 2 min]: beyond, the "
+                "explicit integration is no longer safely stable",
+                parameter="sample_time",
+            )
+        for cv, d in self.delays.items():
+            if cv not in MILL_PLANT_OUTPUTS or not (math.isfinite(d) and d >= 0):
+                raise SettingsError(f"delay {cv}={d!r}: a CV of {MILL_PLANT_OUTPUTS}, >= 0 h")
+        if self.state is None:
+            inputs = {k: v for k, v in SURVEY3["inputs"].items() if k != "CFF"}
+            ss = self.circuit.steady_state(inputs, svol=SURVEY3["svol"])
+            self.state = ss.states
+            if self.inputs is None:
+                self.inputs = np.array([ss.inputs["CFF"], ss.inputs["MFS"], ss.inputs["SFW"]])
+        if self.inputs is None:
+            raise SettingsError("a MillPlant given a state needs its inputs (CFF, MFO, SFW)")
+        self.state = np.array(self.state, dtype=float)
+        self.inputs = np.array(self.inputs, dtype=float)
+        y0 = self.true_outputs(self.inputs)
+        self._lines = {
+            cv: deque([y0[k]] * round(self.delays.get(cv, 0.0) / self.sample_time))
+            for k, cv in enumerate(MILL_PLANT_OUTPUTS)
+        }
+
+    def _full(self, u: np.ndarray) -> np.ndarray:
+        cff, mfo, sfw = (float(v) for v in u)
+        return np.array([MIW_PER_MFO * mfo, mfo, self.ball_feed, sfw, cff])
+
+    def true_outputs(self, u: np.ndarray) -> np.ndarray:
+        """PSE, JT, SLEV now, without the measurement delays."""
+        o = self.circuit.outputs(self.state, self._full(u))
+        return np.array([o["PSE"], o["JT"], o["SVOL"]])
+
+    def step(self, u: np.ndarray) -> np.ndarray:
+        """Hold ``u`` (CFF, MFO, SFW) for one sample; return the measured CVs at its end."""
+        u = np.asarray(u, dtype=float)
+        if u.shape != (3,) or not np.all(np.isfinite(u)) or np.any(u < 0):
+            raise SettingsError(f"mill plant inputs {u!r} must be 3 finite values >= 0")
+        self.state = self.circuit.rk4(self.state, self._full(u), self.sample_time)
+        y = self.true_outputs(u)
+        out = np.empty(3)
+        for k, cv in enumerate(MILL_PLANT_OUTPUTS):
+            line = self._lines[cv]
+            line.append(y[k])
+            out[k] = line.popleft()
+        return out
+
+    def run(self, U: np.ndarray) -> np.ndarray:
+        """Measured CVs (n, 3) for an input sequence U (n, 3), one sample each."""
+        return np.array([self.step(u) for u in np.asarray(U, dtype=float)])

@@ -691,3 +691,48 @@ def test_campaign_files_are_guarded(tmp_path, run, capsys):
     pq.write_table(table.replace_schema_metadata(meta), out)
     assert main([*base, "--out", str(out)]) == 2
     assert "campaign signature is not valid JSON" in _err(capsys)
+
+
+# -- what a new user met on a plant of their own (an independent trial) ----------------
+def test_a_historian_export_uses_the_model_files_horizon(tmp_path, run, capsys):
+    from mpmkit.detection import Tolerances, pole_limit
+
+    f = tmp_path / "h40.toml"
+    f.write_text(PLANT + "\n[mpc]\nhorizon = 40\n")
+    bare = tmp_path / "bare.csv"
+    pd.read_csv(run, skiprows=1).to_csv(bare, index=False)  # no metadata, no tuning
+    js = tmp_path / "h.json"
+    assert main(["diagnose", str(bare), "--model", str(f), "--json", str(js)]) == 0
+    want = pole_limit(1.0, Tolerances(horizon_samples=40))
+    assert json.loads(js.read_text())["pole_limit"] == pytest.approx(want)
+
+
+def test_a_missing_time_column_lists_the_files_columns(tmp_path, run, plant):
+    df = pd.read_csv(run, skiprows=1).rename(columns={"time": "Timestamp"})
+    f = tmp_path / "ts.csv"
+    df.to_csv(f, index=False)
+    with pytest.raises(
+        DataError, match=r"no time column 'time'; the file's columns are Timestamp"
+    ):
+        read_record(f, model=load_model(plant).model)
+
+
+def test_design_json_to_stdout_and_a_cv_without_noise_is_said(plant, capsys):
+    args = ["design", "--model", str(plant), "--noise", "TT=0.05", "--hours", "2", "--json", "-"]
+    assert main(args) == 0
+    out = capsys.readouterr()
+    assert set(json.loads(out.out)) == {"paper_dither", "excitation"}
+    assert "no --noise σ for LT" in out.err and "Predicted after 2 h" in out.err
+
+
+def test_warnings_are_printed_once(tmp_path, run, plant, capsys):
+    # a file without metadata: the estimator's warm-up note goes in the table's notes and
+    # the data's gap note to stderr, each once
+    lines = run.read_text().splitlines()[1:]
+    cut = tmp_path / "cut.csv"
+    cut.write_text("\n".join(lines[:150] + lines[170:]) + "\n")
+    assert main(["diagnose", str(cut), "--model", str(plant)]) == 0
+    out = capsys.readouterr()
+    both = out.out + out.err
+    assert both.count("are a warm-up, left out") == 1
+    assert both.count("jump(s) in time") == 1

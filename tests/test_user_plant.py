@@ -230,7 +230,7 @@ def _frame(mill, n=50):
     ("edit", "pattern"),
     [
         (lambda d: d.drop(columns="SFW"), r"missing column\(s\) SFW of model mill; map tags"),
-        (lambda d: d.drop(columns="time"), r"missing time column 'time'"),
+        (lambda d: d.drop(columns="time"), r"no time column 'time'; the file's columns are CFF"),
         (
             lambda d: d.assign(JT=d["JT"].astype(object).where(d.index != 7, "bad")),
             r"column 'JT', line 9: non-numeric value 'bad'",

@@ -220,12 +220,16 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
             time_column=args.time_column,
             time_unit=args.time_unit,
         )
+    if spec is not None and "tuning" not in record.meta:
+        # a historian export: the controller's horizon is the model file's [mpc]
+        record.meta["tuning"] = _tuning(spec).to_dict()
     diag = diagnose_record(record, args.method, pmr_settings, pcc_settings)
     diag.warnings[:0] = [
         str(w.message) for w in data_notes if str(w.message) not in diag.all_warnings()
     ]
     text = sys.stderr if to_stdout else sys.stdout
-    _warn(diag.all_warnings())
+    in_tables = {w for r in (diag.pmr, diag.pcc) if r is not None for w in r.warnings}
+    _warn([w for w in diag.all_warnings() if w not in in_tables])  # the tables print theirs
     for summary in diag.summaries():
         print(summary.as_text(), file=text)
         print(file=text)
@@ -347,9 +351,19 @@ def _cmd_design(args: argparse.Namespace) -> int:
     inputs = (args.model, args.scenario, args.excitation)
     _output(args.out, args, "--out", (".toml",), *inputs)
     _output(args.schedule, args, "--schedule", (".csv",), *inputs)
-    _output(args.json, args, "--json", (".json",), *inputs)
+    if args.json != "-":
+        _output(args.json, args, "--json", (".json",), *inputs)
     _output(args.plot, args, "--plot", _PLOT_SUFFIXES, *inputs)
     mpmkit.simulation.check_seed(args.seed)
+    noise = _sigmas(args.noise, "--noise")
+    quiet = [v.name for v in model.outputs if not noise.get(v.name)]
+    if quiet:
+        _warn(
+            [
+                f"no --noise σ for {', '.join(quiet)}: a noise-free CV would decide its rows "
+                "at once, so they are left out of the prediction; give their σ"
+            ]
+        )
     scenario = mpmkit.simulation.check_scenario_file(args.scenario, model)
     tuning = _tuning(spec)
     duration = mpmkit.models.convert_time(hours, "h", model.time_unit)
@@ -358,10 +372,8 @@ def _cmd_design(args: argparse.Namespace) -> int:
         print(msg, file=sys.stderr, flush=True)
 
     say(f"closed loop of {model.name} around plant {scenario.name!r}, {hours:g} h")
-    cli = mpmkit.design.ClosedLoopInformation(
-        model, scenario, tuning, _sigmas(args.noise, "--noise"), duration, args.seed
-    )
-    paper = cli.predict(mpmkit.design.paper_dither(model), hours)
+    cli = mpmkit.design.ClosedLoopInformation(model, scenario, tuning, noise, duration, args.seed)
+    paper = cli.predict(mpmkit.design.paper_dither(model, cli.noise), hours)
     unreachable = None
     if args.excitation:
         recipe = mpmkit.simulation.load_excitation(args.excitation)
@@ -381,10 +393,20 @@ def _cmd_design(args: argparse.Namespace) -> int:
             progress=say,
         )
         recipe, other, unreachable = d.recipe, d.prediction, d.unreachable
-    print(mpmkit.design.comparison_text(model, paper, other, unreachable))
+        if other.decidable < paper.decidable:
+            _warn(
+                [
+                    f"the designed excitation decides fewer verdicts ({other.decidable}) "
+                    f"than the baseline dither ({paper.decidable}) in {hours:g} h: "
+                    "within these budgets the baseline is the better test; widen "
+                    "--cv-budget/--move-budget or test longer"
+                ]
+            )
+    text = sys.stderr if args.json == "-" else sys.stdout  # stdout carries the JSON then
+    print(mpmkit.design.comparison_text(model, paper, other, unreachable), file=text)
     if not args.excitation:
-        print()
-        print(recipe.to_toml(), end="")
+        print(file=text)
+        print(recipe.to_toml(), end="", file=text)
     if args.out:
         write_text_atomic(args.out, recipe.to_toml(), force=args.force)
         say(f"recipe: {args.out}")
@@ -394,8 +416,12 @@ def _cmd_design(args: argparse.Namespace) -> int:
         say(f"set-point offsets: {args.schedule}")
     if args.json:
         doc = {"paper_dither": paper.to_dict(), "excitation": other.to_dict()}
-        write_text_atomic(args.json, json.dumps(doc, indent=2, default=float), args.force)
-        say(f"predictions: {args.json}")
+        text = json.dumps(doc, indent=2, default=float)
+        if args.json == "-":
+            sys.stdout.write(text + "\n")
+        else:
+            write_text_atomic(args.json, text, args.force)
+            say(f"predictions: {args.json}")
     if args.plot:
         fig = mpmkit.design.plot_prediction(model, paper, other)
         fmt = Path(args.plot).suffix.lstrip(".").lower()

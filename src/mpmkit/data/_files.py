@@ -223,6 +223,11 @@ def read_record(
             f"{time_column!r} is in the header ({', '.join(_header[:8]) or 'empty'}); "
             "is the file comma-separated?"
         )
+    if time_column not in _header:
+        raise DataError(
+            f"{path}: no time column {time_column!r}; the file's columns are "
+            f"{', '.join(_header[:12]) or 'none'} (name the time column with --time-column)"
+        )
     df = _read_columns(path, wanted, 1 if first_line == 3 else 0)
     pa.default_memory_pool().release_unused()  # Arrow's buffers, freed, back to the system
     meta = {k: v for k, v in meta.items() if k not in ("model", "time_unit")}

@@ -50,10 +50,11 @@ from mpmkit.simulation import (
 __all__ = ["Basis", "ClosedLoopInformation", "Prediction", "paper_dither", "predict"]
 
 
-def paper_dither(model: ProcessModel) -> ExcitationRecipe:
+def paper_dither(model: ProcessModel, noise: dict[str, float] | None = None) -> ExcitationRecipe:
     """The paper's excitation as a recipe: white dither held one sample on every CV at the
-    model's case-study σ (the mill's 0.001, 0.001, 0.1; SPEC §4)."""
-    sig = Excitation().sigmas(model)
+    model's case-study σ (the mill's 0.001, 0.001, 0.1; SPEC §4), else the default
+    dither `simulate` runs with that ``noise`` (`Excitation.sigmas`)."""
+    sig = Excitation().sigmas(model, noise)
     return ExcitationRecipe(
         {cv: (SetpointSignal("white", s),) for cv, s in sig.items() if s > 0},
         name="paper dither",

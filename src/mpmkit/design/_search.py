@@ -196,7 +196,7 @@ def design_excitation(
             raise SettingsError(f"{name}={b!r} must be a positive number", parameter=name)
     model = cli.model
     say = progress or (lambda text: None)
-    paper = paper_dither(model)
+    paper = paper_dither(model, cli.noise)
     paper_pred = cli.predict(paper, hours)
     p_bases = cli.bases(paper)
     ref_cv = sum(b.cv_var for b in p_bases)

@@ -455,13 +455,19 @@ def partial_correlation(record: Record, settings: PCCSettings | None = None) -> 
     )
     verdict = np.where(significant, "yes", "no").astype(object)
     verdict_paper = np.where(np.abs(mean) > settings.threshold, "yes", "no").astype(object)
+    n_out, n_in = model.G.shape
     for i in np.flatnonzero(left < settings.min_share_left):
         others = ", ".join(v.name for k, v in enumerate(model.inputs) if k != i)
         note = (
             f"after partialling {others}, only {left[i]:.1e} of {model.inputs[i].name}'s "
             f"variance is left (need {settings.min_share_left:g}): the MVs moved together, so "
-            f"partial correlation cannot tell {model.inputs[i].name}'s channels from theirs; "
-            "move the MVs independently (set-point dither) to separate them"
+            f"partial correlation cannot tell {model.inputs[i].name}'s channels from theirs"
+            + (
+                "; move the MVs independently (set-point dither on every CV) to separate them"
+                if n_in <= n_out
+                else f": with {n_in} MVs and {n_out} set-points the MPC cannot move them "
+                "independently, so only an MV test (or the PMR estimate) separates them"
+            )
         )
         notes.append(note)
         rows = band[:, i] > 0  # a row whose residual is flat stays 'no': nothing to explain

@@ -113,9 +113,10 @@ def inverse_curvature(J: np.ndarray, rcond: float = 1e-12) -> np.ndarray:
     """
     d = np.sqrt(np.einsum("ij,ij->j", J, J))
     d = np.where(d > 0, d, 1.0)
-    # the singular values and right vectors of J/d are those of its R factor (J/d = QR,
-    # Q orthonormal): no n × p left factor is formed, which on a year of data is 250 MB
-    R = np.linalg.qr(J / d, mode="r") if J.shape[0] > J.shape[1] else J / d
+    # the singular values and right vectors of J/d are those of its R factor: J = QR with
+    # Q orthonormal gives J/d = Q (R/d). No n × p left factor and no scaled copy of J is
+    # formed, which on a year of data is 250 MB each
+    R = np.linalg.qr(J, mode="r") / d if J.shape[0] > J.shape[1] else J / d
     _, sv, vt = np.linalg.svd(R, full_matrices=False)
     ok = sv > rcond * sv[0] if sv.size else sv.astype(bool)
     inv_s2 = np.where(ok, 1.0 / np.where(ok, sv, 1.0) ** 2, np.inf)

@@ -319,6 +319,12 @@ MPC_KEYS = {
 }
 
 
+def _num(x: float) -> str:
+    """``x`` to 15 significant digits: what k/α rounding leaves of the number written
+    (``-0.05``, not ``-0.049999999999999996``), read back within 1e-15."""
+    return repr(float(f"{x:.15g}"))
+
+
 def _element_lines(model: ProcessModel, i: int, j: int, e: Element, form: str) -> list[str]:
     head = [
         "[[element]]",
@@ -328,8 +334,8 @@ def _element_lines(model: ProcessModel, i: int, j: int, e: Element, form: str) -
     u = model.time_unit
     if form == "gain" and e.alpha > 0:
         body = [
-            f"gain = {e.static_gain!r}   # static gain K",
-            f"time_constant = {e.time_constant!r}   # τ, {u}",
+            f"gain = {_num(e.static_gain)}   # static gain K",
+            f"time_constant = {_num(e.time_constant)}   # τ, {u}",
         ]
     elif e.alpha == 0:
         body = [f"k = {e.k!r}   # integrator gain, per {u}", "integrator = true"]

@@ -239,7 +239,10 @@ def test_15_partial_correlation_peak_and_collinear_mvs(tmp_path, plant, paper_st
     assert abs(tt["average_partial_correlation"]) < tt["significance_band"]  # mean: no
     assert abs(tt["peak_partial_correlation"]) > 2 * tt["peak_significance_band"]
     assert tt["mismatch"] == "yes" and tt["mismatch_paper_rule"] == "no"
-    assert [ch[k]["mismatch"] for k in [("TT", "FC"), ("LT", "FH"), ("LT", "FC")]] == ["no"] * 3
+    # the matched channel of the noisy row: its band (about ±0.09) cannot exclude the
+    # paper's 0.01, so 'inconclusive', never a silent 'no'; the exact row LT stays 'no'
+    assert ch[("TT", "FC")]["mismatch"] == "inconclusive"
+    assert [ch[k]["mismatch"] for k in [("LT", "FH"), ("LT", "FC")]] == ["no"] * 2
 
 
 # -- silent wrong results --------------------------------------------------------------

@@ -73,10 +73,13 @@ def test_both_rules_are_reported_and_disagreements_named():
         assert c["mismatch_paper_rule"] == (
             "yes" if abs(c["average_partial_correlation"]) > 0.01 else "no"
         )
-        mean_beyond = abs(c["average_partial_correlation"]) > c["significance_band"]
+        mean = abs(c["average_partial_correlation"])
+        mean_beyond = mean > c["significance_band"]
         peak_beyond = abs(c["peak_partial_correlation"]) > c["peak_significance_band"]
-        assert c["mismatch"] == ("yes" if mean_beyond or peak_beyond else "no")
-        assert c["mismatch"] == "no"  # the plant is the model: no false alarm
+        clear = mean + c["significance_band"] <= 0.01
+        want = "yes" if mean_beyond or peak_beyond else ("no" if clear else "inconclusive")
+        assert c["mismatch"] == want
+        assert c["mismatch"] != "yes"  # the plant is the model: no false alarm
     if any(not c["rules_agree"] for c in r.channels()):
         assert "disagree" in r.summary().as_text()
 

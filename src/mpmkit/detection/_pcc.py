@@ -305,7 +305,8 @@ class PCCResult:
             f"{self.settings.peak_min_lag}…{self.settings.max_lag} with its lag (samples). "
             "'mismatch' is the significance test: |mean| beyond the "
             f"{conf} Bartlett band, or the largest lag beyond its band (Bonferroni over "
-            "those lags, so opposite signs cannot cancel); the paper's "
+            "those lags, so opposite signs cannot cancel); 'no' only when the mean's band "
+            f"lies within ±{self.settings.threshold:g}; the paper's "
             f"rule is |mean| > {self.settings.threshold:g}. 'inconclusive': the MV moved "
             "with the others, and partialling left too little of it.",
             f"MV signal: {self.mv_signal}, prefilter {self.settings.prefilter}; "
@@ -453,7 +454,11 @@ def partial_correlation(record: Record, settings: PCCSettings | None = None) -> 
     significant = (np.abs(mean) > np.maximum(band, 1e-12)) | (
         np.abs(peak) > np.maximum(peak_band, 1e-12)
     )
-    verdict = np.where(significant, "yes", "no").astype(object)
+    # 'no' only when the mean's whole band lies within the paper's threshold, as PMR's
+    # 'none' needs its interval within the tolerance: a correlation too noisy to exclude
+    # 0.01 is no evidence of a match
+    clear = np.abs(mean) + band <= settings.threshold
+    verdict = np.where(significant, "yes", np.where(clear, "no", "inconclusive")).astype(object)
     verdict_paper = np.where(np.abs(mean) > settings.threshold, "yes", "no").astype(object)
     n_out, n_in = model.G.shape
     for i in np.flatnonzero(left < settings.min_share_left):

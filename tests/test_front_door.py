@@ -90,8 +90,10 @@ def test_04_delays_name_their_unit_in_text_and_json(tmp_path, run, capsys):
     assert main(["diagnose", str(run), "--json", str(js)]) == 0
     out = capsys.readouterr().out
     assert "delay Δθ [samples of 1 min]" in out and "(Δθ in min = samples × 1)" in out
-    delay = json.loads(js.read_text())["channels"][0]["delay"]
+    doc = json.loads(js.read_text())
+    delay = doc["channels"][0]["delay"]
     assert delay["unit"] == "min" and "difference_samples" in delay
+    assert doc["units"]["pole_limit"] == "1/min" and doc["units"]["record_needed"] == "min"
 
 
 def test_05_gaps_and_segments_are_warnings_in_the_json(tmp_path, run, capsys):

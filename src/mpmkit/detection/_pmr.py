@@ -235,6 +235,7 @@ class PMRResult:
                 "delay_samples": t.delay_samples,
             },
             "pole_limit": pole_limit(self.model.sample_time, t),
+            "units": _units(self.model.time_unit),
             "warnings": list(self.warnings),
             "rows": list(self.rows),
             "channels": self.channels(),
@@ -376,6 +377,20 @@ def _still_fits(prep: _Prepared, i: int, fits: list[ChannelFit | None]) -> None:
     for j in prep.still:
         if prep.model.G[i, j] is not None:
             fits[j] = inconclusive_fit(False, "MV never moves")
+
+
+def _units(unit: str) -> dict[str, str]:
+    """The unit of every dimensional field of `PMRResult.to_dict` (the ratios are [-])."""
+    return {
+        "sample_time": unit,
+        "pole_limit": f"1/{unit}",
+        "plant_pole": f"1/{unit}",
+        "difference": unit,
+        "difference_samples": "samples",
+        "record_needed": unit,
+        "ratio": "-",
+        "time_constant_ratio": "-",
+    }
 
 
 def _with_horizon(settings: PMRSettings, record: Record) -> PMRSettings:

@@ -407,11 +407,17 @@ def _cmd_design(args: argparse.Namespace) -> int:
     if not args.excitation:
         print(file=text)
         print(recipe.to_toml(), end="", file=text)
+    _design_outputs(args, model, recipe, paper, other, round(duration / model.sample_time), say)
+    return 0
+
+
+def _design_outputs(args, model, recipe, paper, other, n: int, say) -> None:
+    """What `mpmkit design` writes: the recipe, its schedule of ``n`` samples, the JSON of
+    both predictions (``-``: standard output) and the figure, each checked beforehand."""
     if args.out:
         write_text_atomic(args.out, recipe.to_toml(), force=args.force)
         say(f"recipe: {args.out}")
     if args.schedule:
-        n = round(duration / model.sample_time)
         recipe.schedule(model, n, args.seed).write_csv(args.schedule, force=args.force)
         say(f"set-point offsets: {args.schedule}")
     if args.json:
@@ -427,7 +433,6 @@ def _cmd_design(args: argparse.Namespace) -> int:
         fmt = Path(args.plot).suffix.lstrip(".").lower()
         write_atomic(args.plot, lambda tmp: fig.savefig(tmp, dpi=110, format=fmt), args.force)
         say(f"figure: {args.plot}")
-    return 0
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:

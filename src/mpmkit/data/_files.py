@@ -101,8 +101,10 @@ def _open(path: Path) -> tuple[dict, list[str], int | None]:
     raise DataError(f"{path}: unknown file type {suffix!r} (use .csv or .parquet)")
 
 
-def _read_columns(path: Path, wanted: list[str] | None, skip: int) -> pd.DataFrame:
-    """The table (only the ``wanted`` columns that exist, when given)."""
+def _read_columns(
+    path: Path, wanted: list[str] | None, skip: int, header: list[str]
+) -> pd.DataFrame:
+    """The table (only the ``wanted`` columns of ``header`` that exist, when given)."""
     try:
         if path.suffix.lower() == ".csv":
             df = pd.read_csv(
@@ -115,8 +117,7 @@ def _read_columns(path: Path, wanted: list[str] | None, skip: int) -> pd.DataFra
             )
             df.columns = [str(c).strip() for c in df.columns]
         else:
-            names = set(pq.read_schema(path).names)
-            cols = [c for c in wanted if c in names] if wanted else None
+            cols = [c for c in wanted if c in set(header)] if wanted else None
             # column by column, freeing Arrow's copy as it goes: peak memory stays near
             # one float64 array per column read
             df = pq.read_table(path, columns=cols).to_pandas(split_blocks=True, self_destruct=True)
@@ -208,7 +209,7 @@ def read_record(
     the model's sample time; data sampled slower are an error.
     """
     path = Path(path)
-    meta, _header, first_line = _open(path)
+    meta, header, first_line = _open(path)
     given = model
     model = _model_of(path, meta, model)
     if given is None and time_unit is None:
@@ -217,18 +218,18 @@ def read_record(
     names = {*model.input_names, *model.output_names}
     names |= {c + SETPOINT_SUFFIX for c in model.output_names}
     wanted = [time_column, *names, *(t for t, n in columns.items() if n in names)]
-    if not set(wanted) & set(_header):
+    if not set(wanted) & set(header):
         raise DataError(
             f"{path}: none of the model's columns ({', '.join(sorted(names))}) or "
-            f"{time_column!r} is in the header ({', '.join(_header[:8]) or 'empty'}); "
+            f"{time_column!r} is in the header ({', '.join(header[:8]) or 'empty'}); "
             "is the file comma-separated?"
         )
-    if time_column not in _header:
+    if time_column not in header:
         raise DataError(
             f"{path}: no time column {time_column!r}; the file's columns are "
-            f"{', '.join(_header[:12]) or 'none'} (name the time column with --time-column)"
+            f"{', '.join(header[:12]) or 'none'} (name the time column with --time-column)"
         )
-    df = _read_columns(path, wanted, 1 if first_line == 3 else 0)
+    df = _read_columns(path, wanted, 1 if first_line == 3 else 0, header)
     pa.default_memory_pool().release_unused()  # Arrow's buffers, freed, back to the system
     meta = {k: v for k, v in meta.items() if k not in ("model", "time_unit")}
     meta["source"] = str(path)

@@ -494,20 +494,17 @@ class _GramScan:
     def ssr(self, X: np.ndarray) -> float | None:
         """SSR of ``base`` on X after the others, or None when the Gram is too singular."""
         C = (self.J.T @ X)[self.cols]
-        d = np.sqrt(np.diag(self.G))
-        d = np.where(d > 0, d, 1.0)
-        Gs = self.G / np.outer(d, d)
-        if np.linalg.cond(Gs) > 1e12:
+        try:
+            A = X.T @ X - C.T @ solve_gram(self.G, C, _singular)
+            g = X.T @ self.base
+            coef = solve_gram(A, g, _singular)
+        except np.linalg.LinAlgError:
             return None
-        A = X.T @ X - C.T @ (np.linalg.solve(Gs, C / d[:, None]) / d[:, None])
-        g = X.T @ self.base
-        e = np.sqrt(np.abs(np.diag(A)))
-        e = np.where(e > 0, e, 1.0)
-        As = A / np.outer(e, e)
-        if np.linalg.cond(As) > 1e12:
-            return None
-        coef = np.linalg.solve(As, g / e) / e
         return max(self.bb - float(g @ coef), 0.0)
+
+
+def _singular():
+    raise np.linalg.LinAlgError("ill-conditioned Gram matrix")
 
 
 def _complement(J: np.ndarray, cols: list[int]):

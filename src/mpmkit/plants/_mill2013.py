@@ -24,11 +24,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 from scipy import optimize
 
 from mpmkit.errors import ModelError, SettingsError
+from mpmkit.plants import _kernel
 
 __all__ = [
     "MILL2013_INPUTS",
@@ -94,6 +96,17 @@ class Mill2013Parameters:
         if not 0 < self.rock_fraction < 1 or not 0 < self.fines_fraction < 1:
             raise ModelError("rock_fraction and fines_fraction must lie in (0, 1)")
 
+    def vector(self) -> np.ndarray:
+        """The parameters in the compiled kernel's order (`_kernel.PARAMETER_NAMES`)."""
+        return np.array([getattr(self, n) for n in _kernel.PARAMETER_NAMES], dtype=float)
+
+
+def _arr(v, n: int) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    if a.shape != (n,):
+        raise SettingsError(f"expected {n} values, got shape {a.shape}")
+    return a
+
 
 @dataclass(frozen=True)
 class SteadyState:
@@ -115,65 +128,19 @@ class Mill2013:
         """The circuit with some parameters changed (a harder ore, worn liners)."""
         return replace(self, params=replace(self.params, **changes))
 
-    def _flows(self, x: np.ndarray, u: np.ndarray) -> dict[str, float]:
-        p = self.params
-        Xmw, Xms, Xmf, Xmr, Xmb, Xsw, Xss, Xsf = (float(v) for v in x)
-        MIW, MFS, MFB, SFW, CFF = (float(v) for v in u)
-        phi = math.sqrt(max(0.0, 1.0 - (1.0 / p.e_sv - 1.0) * Xms / max(Xmw, 1e-12)))
-        phi = min(phi, 1.0)
-        load = min(max(Xmw + Xms + Xmr + Xmb, 0.0), p.v_mill)
-        JT = load / p.v_mill
-        Zx = load / (p.v_Pmax * p.v_mill) - 1.0
-        Zr = phi / p.phi_Pmax - 1.0
-        power = (
-            p.P_max
-            * p.speed**p.a_P
-            * (1.0 - p.d_Pv * Zx**2 - 2.0 * p.chi_P * p.d_Pv * p.d_Ps * Zx * Zr - p.d_Ps * Zr**2)
-        )
-        power = min(max(power, 0.0), p.P_max)
-        breaking = power * p.power_factor
-        RC = breaking * phi * Xmr / (p.D_S * p.phi_r * max(Xmr + Xms, 1e-12))
-        BC = breaking * phi * Xmb / (p.phi_b * max(p.D_S * (Xmr + Xms) + p.D_B * Xmb, 1e-12))
-        FP = breaking / (p.D_S * p.hardness * (1.0 + p.a_phif * (JT - p.v_Pmax)))
-        Q = p.V_V * phi * Xmw / max(Xmw + Xms, 1e-12)
-        svol = min(max(Xsw + Xss, 1e-9), p.svol_max)
-        Vswo, Vsso, Vsfo = CFF * Xsw / svol, CFF * Xss / svol, CFF * Xsf / svol
-        Fi = Vsso / max(CFF, 1e-12)
-        Pi = Vsfo / max(Vsso, 1e-12)
-        Vccu = (
-            (Vsso - Vsfo)
-            * (1.0 - p.C1 * math.exp(-CFF / p.e_c))
-            * (1.0 - (Fi / p.C2) ** p.C3)
-            * (1.0 - Pi**p.C4)
-        )
-        Fu = 0.6 - (0.6 - Fi) * math.exp(-Vccu / (p.a_su * p.e_c))
-        k = Vccu * (1.0 - Fu) / (Fu * Vswo + Fu * Vsfo - Vsfo)
-        Vcwu, Vcfu = k * Vswo, k * Vsfo
-        return {
-            "MIW": MIW, "MFS": MFS, "MFB": MFB, "SFW": SFW, "CFF": CFF,
-            "phi": phi, "JT": JT, "P": power, "RC": RC, "BC": BC, "FP": FP,
-            "Vmwo": Q * Xmw, "Vmso": Q * Xms, "Vmfo": Q * Xmf,
-            "Vswo": Vswo, "Vsso": Vsso, "Vsfo": Vsfo,
-            "Vcwu": Vcwu, "Vcfu": Vcfu, "Vcsu": Vccu + Vcfu, "Vccu": Vccu,
-            "svol": Xsw + Xss, "CFD": (Xsw + p.D_S * Xss) / svol,
-        }  # fmt: skip
+    @cached_property
+    def vector(self) -> np.ndarray:
+        """The parameters as the compiled kernel takes them (`Mill2013Parameters.vector`)."""
+        return self.params.vector()
 
     def rhs(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """dx/dt, m³/h (mass balances of the mill and the sump, eqs. 1–5 and 16–18)."""
-        p, f = self.params, self._flows(x, u)
-        feed = f["MFS"] / p.D_S
-        return np.array(
-            [
-                f["MIW"] + f["Vcwu"] - f["Vmwo"],
-                feed * (1 - p.rock_fraction) + f["Vcsu"] - f["Vmso"] + f["RC"],
-                feed * p.fines_fraction + f["Vcfu"] - f["Vmfo"] + f["FP"],
-                feed * p.rock_fraction - f["RC"],
-                f["MFB"] / p.D_B - f["BC"],
-                f["Vmwo"] - f["Vswo"] + f["SFW"],
-                f["Vmso"] - f["Vsso"],
-                f["Vmfo"] - f["Vsfo"],
-            ]
-        )
+        return _kernel.rhs(_arr(x, 8), _arr(u, 5), self.vector)
+
+    def flows(self, x: np.ndarray, u: np.ndarray) -> dict[str, float]:
+        """Every internal flow (m³/h), the power (kW), the rheology φ and the fill J_T."""
+        f = _kernel.flows(_arr(x, 8), _arr(u, 5), self.vector)
+        return dict(zip(_kernel.FLOW_NAMES, map(float, f), strict=True))
 
     def rk4(self, x: np.ndarray, u: np.ndarray, h: float, substeps: int = 2) -> np.ndarray:
         """The state after ``h`` hours with ``u`` held (zero-order hold), by ``substeps``
@@ -183,22 +150,13 @@ class Mill2013:
         (the sump, an integrator with CFF held) to −77 1/h (mill discharge and sump
         mixing), so at the 10-s control interval |λ|·h ≤ 0.21, far inside RK4's
         stability limit of about 2.8; the circuit is stiff only for steps over ~2 min."""
-        dt = h / substeps
-        x = np.asarray(x, dtype=float)
-        for _ in range(substeps):
-            k1 = self.rhs(x, u)
-            k2 = self.rhs(x + 0.5 * dt * k1, u)
-            k3 = self.rhs(x + 0.5 * dt * k2, u)
-            k4 = self.rhs(x + dt * k3, u)
-            x = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-        return x
+        return _kernel.rk4(_arr(x, 8), _arr(u, 5), self.vector, float(h), substeps)
 
     def outputs(self, x: np.ndarray, u: np.ndarray) -> dict[str, float]:
         """PSE (fraction of fines in the cyclone overflow's solids), JT (fill fraction),
         SVOL (sump volume, m³), P (mill power, kW) and CFD (cyclone feed density, t/m³)."""
-        f = self._flows(x, u)
-        pse = (f["Vsfo"] - f["Vcfu"]) / (f["Vsso"] - f["Vcsu"])
-        return {"PSE": pse, "JT": f["JT"], "SVOL": f["svol"], "P": f["P"], "CFD": f["CFD"]}
+        m = _kernel.measure(_arr(x, 8), _arr(u, 5), self.vector)
+        return dict(zip(("PSE", "JT", "SVOL", "P", "CFD"), map(float, m), strict=True))
 
     def steady_state(
         self, inputs: dict[str, float], svol: float | None = None, start=None

@@ -10,12 +10,12 @@ notes' measurement delays); SVOL is measured at once.
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from mpmkit.errors import SettingsError
+from mpmkit.plants import _kernel
 from mpmkit.plants._mill2013 import SURVEY3, Mill2013
 
 __all__ = ["MILL_PLANT_INPUTS", "MILL_PLANT_OUTPUTS", "MIW_PER_MFO", "MillPlant"]
@@ -24,6 +24,7 @@ MILL_PLANT_INPUTS = ("CFF", "MFO", "SFW")
 MILL_PLANT_OUTPUTS = ("PSE", "JT", "SLEV")
 #: Mill inlet water per tonne of ore, m³/t (Survey 3: 4.64 / 65.2).
 MIW_PER_MFO = SURVEY3["inputs"]["MIW"] / SURVEY3["inputs"]["MFS"]
+_CV = np.arange(len(MILL_PLANT_OUTPUTS))
 
 
 @dataclass
@@ -74,34 +75,39 @@ class MillPlant:
             raise SettingsError("a MillPlant given a state needs its inputs (CFF, MFO, SFW)")
         self.state = np.array(self.state, dtype=float)
         self.inputs = np.array(self.inputs, dtype=float)
+        self._p = self.circuit.vector
         y0 = self.true_outputs(self.inputs)
-        self._lines = {
-            cv: deque([y0[k]] * round(self.delays.get(cv, 0.0) / self.sample_time))
-            for k, cv in enumerate(MILL_PLANT_OUTPUTS)
-        }
+        # one ring buffer per CV: the value measured now was true `lag` samples ago
+        self._lag = np.array(
+            [round(self.delays.get(cv, 0.0) / self.sample_time) for cv in MILL_PLANT_OUTPUTS]
+        )
+        self._ring = np.tile(y0, (int(self._lag.max()) + 1, 1))
+        self._k = 0
 
     def _full(self, u: np.ndarray) -> np.ndarray:
-        cff, mfo, sfw = (float(v) for v in u)
-        return np.array([MIW_PER_MFO * mfo, mfo, self.ball_feed, sfw, cff])
+        return np.array([MIW_PER_MFO * u[1], u[1], self.ball_feed, u[2], u[0]])
 
     def true_outputs(self, u: np.ndarray) -> np.ndarray:
         """PSE, JT, SLEV now, without the measurement delays."""
-        o = self.circuit.outputs(self.state, self._full(u))
-        return np.array([o["PSE"], o["JT"], o["SVOL"]])
+        m = _kernel.measure(self.state, self._full(np.asarray(u, dtype=float)), self._p)
+        return np.array(m[:3])
+
+    def set_parameters(self, vector: np.ndarray) -> None:
+        """Change the circuit's parameters from now on (`Mill2013Parameters.vector` order):
+        the ore, the feed size or the liners as a scenario moves them."""
+        self._p = np.asarray(vector, dtype=float)
 
     def step(self, u: np.ndarray) -> np.ndarray:
         """Hold ``u`` (CFF, MFO, SFW) for one sample; return the measured CVs at its end."""
         u = np.asarray(u, dtype=float)
         if u.shape != (3,) or not np.all(np.isfinite(u)) or np.any(u < 0):
             raise SettingsError(f"mill plant inputs {u!r} must be 3 finite values >= 0")
-        self.state = self.circuit.rk4(self.state, self._full(u), self.sample_time)
-        y = self.true_outputs(u)
-        out = np.empty(3)
-        for k, cv in enumerate(MILL_PLANT_OUTPUTS):
-            line = self._lines[cv]
-            line.append(y[k])
-            out[k] = line.popleft()
-        return out
+        full = self._full(u)
+        self.state = _kernel.rk4(self.state, full, self._p, self.sample_time, 2)
+        ring, n = self._ring, self._ring.shape[0]
+        self._k += 1
+        ring[self._k % n] = _kernel.measure(self.state, full, self._p)[:3]
+        return ring[(self._k - self._lag) % n, _CV]
 
     def run(self, U: np.ndarray) -> np.ndarray:
         """Measured CVs (n, 3) for an input sequence U (n, 3), one sample each."""

@@ -66,6 +66,27 @@ class ClosedLoop:
         self.Pd = Pd
         self.ns, self.n_du = ns, n_du
 
+    def _bounds(self):
+        """The bounds' constant parts and the views the steps write into (`MPC.bounds` at
+        u_prev = 0, p = 0; rate bounds first)."""
+        mpc = self.mpc
+        c_lo, c_hi = mpc.bounds(np.zeros(mpc.nu), np.zeros(mpc.Fp.shape[1]))
+        n_rate = 0 if mpc.rate_bounds is None else mpc.rate_bounds.size
+        lo, hi = c_lo.copy(), c_hi.copy()
+        return lo, hi, c_lo[n_rate:], c_hi[n_rate:], lo[n_rate:], hi[n_rate:], n_rate
+
+    def _solve(self, k: int, f: np.ndarray, lo: np.ndarray, hi: np.ndarray):
+        """daqp's move sequence and exit flag at step ``k``; `SolverError` if it failed."""
+        self.mpc.solver.update(f=f, bupper=hi, blower=lo)
+        x, _, flag, _ = self.mpc.solver.solve()
+        if flag <= 0:
+            m = self.mpc.model
+            raise SolverError(
+                f"daqp failed at step {k} (t = {k * m.sample_time:.4f} {m.time_unit}): "
+                f"exit flag {flag}"
+            )
+        return x, flag
+
     def run(
         self,
         r: np.ndarray,
@@ -84,14 +105,9 @@ class ClosedLoop:
         if mpc.tuning.soft_constraints:
             pvs = pv * mpc.output_scale
             moving_v = bool(np.any(pvs))
-        # constant parts of the bounds: MPC.bounds at u_prev = 0, p = 0 (rate bounds first)
-        c_lo, c_hi = mpc.bounds(np.zeros(nu), np.zeros(mpc.Fp.shape[1]))
-        n_rate = 0 if mpc.rate_bounds is None else mpc.rate_bounds.size
-        lo, hi = c_lo.copy(), c_hi.copy()
-        c_lo, c_hi = c_lo[n_rate:], c_hi[n_rate:]
-        lo_mv, hi_mv = lo[n_rate:], hi[n_rate:]
+        lo, hi, c_lo, c_hi, lo_mv, hi_mv, n_rate = self._bounds()
         lo_y, hi_y = lo[n_rate + n_du :], hi[n_rate + n_du :]
-        K, solver = self.K, mpc.solver
+        K = self.K
         i_f = slice(ns, ns + n_du)
         i_y = slice(ns + n_du, ns + n_du + ny)
         i_w = slice(ns + n_du + ny, None)
@@ -112,16 +128,60 @@ class ClosedLoop:
                 hi_y -= pvs[k]
             f = buf[i_f]
             f += g[k]
-            solver.update(f=f, bupper=hi, blower=lo)
-            x, _, flag, _ = solver.solve()
-            if flag <= 0:
-                m = mpc.model
-                raise SolverError(
-                    f"daqp failed at step {k} (t = {k * m.sample_time:.4f} {m.time_unit}): "
-                    f"exit flag {flag}"
-                )
+            x, flag = self._solve(k, f, lo, hi)
             if flag == 2:
                 n_soft += 1
+            DU[k] = z[ns:] = x[:nu]
+            if progress is not None and k % chunk == chunk - 1:
+                progress(k + 1)
+        return LoopResult(du=DU, y=Y, soft_steps=n_soft)
+
+    def run_plant(
+        self,
+        r: np.ndarray,
+        measure: Callable[[np.ndarray], np.ndarray],
+        v: np.ndarray,
+        progress: Callable[[int], None] | None = None,
+        chunk: int = 2000,
+    ) -> LoopResult:
+        """Run len(r) steps on a plant outside the loop (this loop built on a plant with no
+        states, `MPC.external_loop`): ``measure(u)`` holds the deviation inputs u_{k−1} for
+        one sample and returns the plant's deviation outputs y_k, to which the noise
+        ``v[k]`` is added. ``LoopResult.y`` holds the plant's outputs without the noise."""
+        mpc, ns, n_du = self.mpc, self.ns, self.n_du
+        ny, nu = mpc.ny, mpc.nu
+        if ns != mpc.ss.n_states + nu:
+            raise ValueError("run_plant needs a loop on an external plant (MPC.external_loop)")
+        n = r.shape[0]
+        Pd, Fp, Fr = self.Pd, mpc.Fp, mpc.Fr
+        scale = mpc.output_scale if mpc.tuning.soft_constraints else None
+        lo, hi, c_lo, c_hi, lo_mv, hi_mv, n_rate = self._bounds()
+        lo_y, hi_y = lo[n_rate + n_du :], hi[n_rate + n_du :]
+        K = self.K
+        i_f = slice(ns, ns + n_du)
+        i_w = slice(ns + n_du + ny, None)
+        i_u = slice(ns - nu, ns)
+        z = np.zeros(ns + nu)
+        buf = np.empty(K.shape[0])
+        DU = np.empty((n, nu))
+        Y = np.empty((n, ny))
+        n_soft = 0
+        for k in range(n):
+            np.dot(K, z, out=buf)
+            z[:ns] = buf[:ns]
+            y = measure(z[i_u])
+            Y[k] = y
+            pv = Pd @ (y + v[k])
+            w = buf[i_w]
+            np.subtract(c_lo, w, out=lo_mv)
+            np.subtract(c_hi, w, out=hi_mv)
+            if scale is not None:
+                pvs = pv * scale
+                lo_y -= pvs
+                hi_y -= pvs
+            f = buf[i_f] + Fp @ pv - Fr @ r[k]
+            x, flag = self._solve(k, f, lo, hi)
+            n_soft += flag == 2
             DU[k] = z[ns:] = x[:nu]
             if progress is not None and k % chunk == chunk - 1:
                 progress(k + 1)

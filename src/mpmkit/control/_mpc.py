@@ -287,6 +287,19 @@ class MPC:
         fast form of calling `solve` every step; `ClosedLoop.run` runs it)."""
         return ClosedLoop(self, plant)
 
+    def external_loop(self) -> ClosedLoop:
+        """This controller on a plant simulated outside the loop (a nonlinear plant):
+        `ClosedLoop.run_plant` asks the plant for each sample's outputs."""
+        ny, nu = self.ny, self.nu
+        none = StateSpace(
+            A=np.zeros((0, 0)),
+            B=np.zeros((0, nu)),
+            C=np.zeros((ny, 0)),
+            C_channel=np.zeros((ny, nu, 0)),
+            ts=self.model.sample_time,
+        )
+        return ClosedLoop(self, none)
+
     def solve(
         self,
         x_hat: np.ndarray,

@@ -3,6 +3,8 @@
 `Mill2013` is the le Roux et al. (2013) run-of-mine ore milling circuit (mill, sump and
 hydrocyclone), written from the equations in the project's notes. It is the physical plant
 behind the paper's linear model; the MPC still runs on a transfer-function model.
+`MillPlant` samples it as the MPC sees it; a `PhysicalScenario` changes its ore, feed or
+liners over time.
 """
 
 from mpmkit.plants._mill2013 import (
@@ -14,16 +16,28 @@ from mpmkit.plants._mill2013 import (
     SteadyState,
 )
 from mpmkit.plants._mill_plant import MILL_PLANT_INPUTS, MILL_PLANT_OUTPUTS, MIW_PER_MFO, MillPlant
+from mpmkit.plants._physical import (
+    BUILTIN_PHYSICAL,
+    PHYSICAL_PARAMETERS,
+    PhysicalChange,
+    PhysicalScenario,
+    load_physical,
+)
 
 __all__ = [
+    "BUILTIN_PHYSICAL",
     "MILL2013_INPUTS",
     "MILL2013_STATES",
     "MILL_PLANT_INPUTS",
     "MILL_PLANT_OUTPUTS",
     "MIW_PER_MFO",
+    "PHYSICAL_PARAMETERS",
     "SURVEY3",
     "Mill2013",
     "Mill2013Parameters",
     "MillPlant",
+    "PhysicalChange",
+    "PhysicalScenario",
     "SteadyState",
+    "load_physical",
 ]

@@ -33,9 +33,12 @@ from mpmkit.models import (
     ProcessModel,
     convert_time,
     mill,
+    mill_2013,
     parse_duration,
 )
+from mpmkit.plants import load_physical
 from mpmkit.simulation._excitation import Disturbance, Excitation
+from mpmkit.simulation._plant_loop import PLANTS, check_plant, run_on_plant
 from mpmkit.simulation._scenario import Scenario, load_scenario
 from mpmkit.simulation._signals import ExcitationRecipe, ExcitationSchedule, load_excitation
 
@@ -287,6 +290,7 @@ def simulate(
     progress: bool = False,
     *,
     hours: float | None = None,
+    plant: str | None = None,
 ) -> Record:
     """Simulate the plant under MPC and return what a historian would record.
 
@@ -319,7 +323,17 @@ def simulate(
         Show a progress bar on standard error.
     hours : float, optional
         Run length in hours (converted to the model's time unit), instead of ``duration``.
+    plant : str, optional
+        A plant other than the model with a mismatch: ``"nonlinear-mill"``, the 2013
+        grinding circuit (default model ``mill-2013``). ``scenario`` is then a physical
+        scenario (`mpmkit.plants.load_physical`: ``none``, ``harder-ore``, ``liner-wear``,
+        ``coarser-feed``, ``hardness-drift`` or a TOML file; default ``none``).
     """
+    if plant is not None:
+        model = model or PLANTS.get(plant, mill_2013)()
+        check_plant(plant, model)
+        physical = load_physical("none" if scenario is None else scenario)
+        scenario = "none"
     model, scenario, excitation, tuning = _resolve(model, scenario, excitation, tuning)
     if isinstance(excitation, ExcitationSchedule) and duration is None and hours is None:
         duration = len(excitation) * model.sample_time  # the whole schedule
@@ -332,13 +346,15 @@ def simulate(
     r = excitation.setpoints(model, n, rng_sp) - model.y_op
     streams = disturbance_streams(seed, disturbances)
     v = _noise_and_disturbances(model, n, rng_noise, noise, disturbances, streams)
-    plant = scenario.plant(model)
-    loop = MPC(model, tuning).closed_loop(plant.G.realize(model.sample_time))
-
-    res, wall = _run(loop, r, v, progress)
+    if plant is None:
+        loop = MPC(model, tuning).closed_loop(scenario.plant(model).G.realize(model.sample_time))
+        res, wall = _run(loop, r, v, progress)
+    else:
+        res, wall = run_on_plant(model, tuning, physical, r, v, progress)
     u = np.cumsum(res.du, axis=0) + model.u_op
     meta = {
         **_settings_meta(model, scenario, excitation, duration, seed, noise, disturbances),
+        **({} if plant is None else {"plant": plant, "physical": physical.to_dict()}),
         "tuning": tuning.to_dict(),
         "soft_limit_steps": res.soft_steps,
         **limit_samples(model, u, res.y + model.y_op),

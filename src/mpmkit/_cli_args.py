@@ -23,15 +23,23 @@ def _add_simulate(sub) -> None:
     sim = sub.add_parser("simulate", help="simulate the plant under MPC and record the data")
     sim.add_argument(
         "--model",
-        default="mill",
-        help="controller model: mill, wood-berry or a TOML file (default: mill)",
+        default=None,
+        help="controller model: mill, mill-2013, wood-berry or a TOML file (default: mill; "
+        "mill-2013 with --plant nonlinear-mill)",
+    )
+    sim.add_argument(
+        "--plant",
+        default=None,
+        help="a plant other than the model with a mismatch: nonlinear-mill, the le Roux "
+        "(2013) grinding circuit as an ODE (then --scenario is a physical one)",
     )
     sim.add_argument(
         "--scenario",
         default=None,
         help="mismatch: paper, none, wood-berry-drift or a TOML file (default: the model's "
         "[experiment] scenario, paper for the mill, wood-berry-drift for wood-berry; else "
-        "none, the plant equal to the model)",
+        "none, the plant equal to the model). With --plant: a physical scenario, none, "
+        "harder-ore, liner-wear, coarser-feed, hardness-drift or a TOML file of [[change]]s",
     )
     sim.add_argument(
         "--excitation",
@@ -265,6 +273,32 @@ def _add_design(sub) -> None:
     des.set_defaults(command="design")
 
 
+def _add_identify(sub) -> None:
+    idf = sub.add_parser(
+        "identify", help="fit a model file to step-test data (or step-test the nonlinear mill)"
+    )
+    idf.add_argument("data", nargs="?", help="step-test data (CSV or Parquet)")
+    idf.add_argument(
+        "--model",
+        default=None,
+        help="template model: the variables, sample time and each element's form and "
+        "starting values (default: the model stored in the data)",
+    )
+    idf.add_argument(
+        "--plant",
+        default=None,
+        help="step-test this plant instead of reading data: nonlinear-mill (one 0.5 %% "
+        "step per MV, 3 h each, from Survey 3)",
+    )
+    idf.add_argument("--column", action="append", default=[], help="TAG=NAME (repeatable)")
+    idf.add_argument("--time-column", default="time", help="time column (default: time)")
+    idf.add_argument("--out", required=True, help="the identified model file (.toml)")
+    idf.add_argument("--report", default=None, help="identification report (.json)")
+    idf.add_argument("--plot", default=None, help="step responses, data and fit (.png)")
+    idf.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    idf.set_defaults(command="identify")
+
+
 def _add_others(sub) -> None:
     mod = sub.add_parser("model", help="model files")
     mod_sub = mod.add_subparsers(dest="model_command", required=True)
@@ -287,6 +321,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"mpmkit {mpmkit.__version__}")
     sub = parser.add_subparsers(dest="subcommand", required=True)
-    for add in (_add_simulate, _add_diagnose, _add_campaign, _add_design, _add_others):
+    for add in (
+        _add_simulate,
+        _add_diagnose,
+        _add_identify,
+        _add_campaign,
+        _add_design,
+        _add_others,
+    ):
         add(sub)
     return parser

@@ -18,6 +18,7 @@ import mpmkit
 import mpmkit.data
 import mpmkit.detection
 import mpmkit.models
+import mpmkit.plants
 import mpmkit.simulation
 from mpmkit._cli_args import build_parser
 from mpmkit.errors import DataError, MpmkitError, ScenarioError, SettingsError
@@ -107,11 +108,15 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         args.excitation,
     )
     mpmkit.simulation.check_seed(args.seed)
-    spec = mpmkit.models.load_model(args.model)
+    spec = mpmkit.models.load_model(args.model or ("mill-2013" if args.plant else "mill"))
     model = spec.model
-    scenario = mpmkit.simulation.check_scenario_file(
-        args.scenario or mpmkit.simulation.default_scenario(model), model
-    )
+    if args.plant:
+        mpmkit.simulation.check_plant(args.plant, model)
+        scenario = mpmkit.plants.load_physical(args.scenario or "none")
+    else:
+        scenario = mpmkit.simulation.check_scenario_file(
+            args.scenario or mpmkit.simulation.default_scenario(model), model
+        )
     if args.prbs_hold is not None and args.excitation != "prbs":
         raise SettingsError("--prbs-hold applies to --excitation prbs only")
     if args.excitation not in ("dither", "step", "prbs"):
@@ -146,6 +151,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         tuning=_tuning(spec),
         progress=sys.stderr.isatty() if args.progress is None else args.progress,
         hours=args.hours,
+        plant=args.plant,
     )
     rec.meta["command"] = "mpmkit " + " ".join(sys.argv[1:])
     path = rec.write(args.out, force=args.force)
@@ -154,7 +160,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     secs = model.sample_time * mpmkit.models.TIME_UNITS.get(model.time_unit, float("nan"))
     print(
         f"simulated {rec.meta['duration']:g} {model.time_unit} ({rec.n_samples} samples of "
-        f"{secs:g} s), scenario {scenario.name}, "
+        f"{secs:g} s){' on the ' + args.plant if args.plant else ''}, scenario {scenario.name}, "
         f"excitation {excitation.kind}, seed {args.seed}: {wall:.2f} s, {rate:,.0f} steps/s"
     )
     print(_excitation_line(excitation, model))
@@ -260,6 +266,77 @@ def _write_model(args: argparse.Namespace, diag, spec, text) -> None:
         f"wrote {out}: {len(changed)} channel(s) re-identified ({', '.join(names) or 'none'})",
         file=text,
     )
+
+
+def _cmd_identify(args: argparse.Namespace) -> int:
+    from mpmkit import identification as ident
+
+    if (args.data is None) == (args.plant is None):
+        raise SettingsError("give step-test data or --plant nonlinear-mill, one of them")
+    inputs = (args.data, args.model)
+    _output(args.out, args, "--out", (".toml",), *inputs)
+    _output(args.report, args, "--report", (".json",), *inputs)
+    _output(args.plot, args, "--plot", _PLOT_SUFFIXES, *inputs)
+    spec = None if args.model is None else mpmkit.models.load_model(args.model)
+    if args.plant is not None:
+        if args.plant != "nonlinear-mill":
+            raise SettingsError(
+                f"--plant {args.plant!r}: the plant to step-test is nonlinear-mill"
+            )
+        record = ident.step_tests(template=None if spec is None else spec.model)
+    else:
+        record = mpmkit.read_record(
+            args.data,
+            model=None if spec is None else spec.model,
+            columns=_columns(spec, args.column),
+            time_column=args.time_column,
+        )
+    idn = ident.identify(record)
+    if args.plant is not None:
+        text = ident.mill_2013_file(idn)
+    else:
+        forms = None if spec is None else spec.forms
+        mpc = None if spec is None else spec.mpc
+        text = mpmkit.models.model_to_toml(idn.model, mpc=mpc, forms=forms)
+    print(_identification_table(idn))
+    path = write_text_atomic(args.out, text, force=args.force)
+    print(f"wrote {path}")
+    if args.report:
+        body = json.dumps({"command": "mpmkit " + " ".join(sys.argv[1:]), **idn.to_dict()},
+                          indent=2)  # fmt: skip
+        print(f"wrote {write_text_atomic(args.report, body + chr(10), force=args.force)}")
+    if args.plot:
+        fig = ident.plot_identification(idn)
+        fmt = Path(args.plot).suffix[1:]
+        path = write_atomic(args.plot, lambda tmp: fig.savefig(tmp, dpi=100, format=fmt),
+                            args.force)  # fmt: skip
+        print(f"wrote {path}")
+    return 0
+
+
+def _identification_table(idn) -> str:
+    """The identified elements with their 95 % intervals, and each row's fit."""
+    u = idn.model.time_unit
+    lines = [
+        f"{'channel':10} {'form':12} {'K or k':>12} {'τ [' + u + ']':>10} {'θ [' + u + ']':>9}"
+        f"  95 % interval of θ [{u}]"
+    ]
+    for c in idn.channels:
+        e = c.element
+        K = e.k if e.alpha == 0 else e.static_gain
+        tau = "-" if e.alpha == 0 else f"{e.time_constant:10.4g}"
+        lo, hi = c.theta_interval
+        form = "integrator" if e.alpha == 0 else "first order"
+        lines.append(
+            f"{c.output + '/' + c.input:10} {form:12} {K:12.4g} {tau:>10} {e.theta:9.4f}"
+            f"  [{lo:.4f}, {hi:.4f}]"
+        )
+    for r in idn.rows:
+        lines.append(
+            f"row {r['output']}: residual σ {r['residual_sigma']:.3g} {r['unit']}, "
+            f"R² {r['r_squared']:.4f}, Ljung–Box p {r['ljung_box_p']:.2g}"
+        )
+    return "\n".join(lines)
 
 
 def _cmd_campaign(args: argparse.Namespace) -> int:
@@ -467,6 +544,7 @@ _COMMANDS = {
     "simulate": _cmd_simulate,
     "diagnose": _cmd_diagnose,
     "campaign": _cmd_campaign,
+    "identify": _cmd_identify,
     "model show": _cmd_model_show,
     "reproduce": _cmd_reproduce,
     "design": _cmd_design,

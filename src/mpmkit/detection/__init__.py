@@ -35,6 +35,7 @@ from mpmkit.detection._spectral import (
     regression_frf,
 )
 from mpmkit.detection._summary import Summary, comparison_summary
+from mpmkit.detection._time_domain import RowData, RowFit, fit_row
 from mpmkit.detection._verdicts import (
     ChannelFit,
     Tolerances,
@@ -57,6 +58,8 @@ __all__ = [
     "PCCSettings",
     "PMRResult",
     "PMRSettings",
+    "RowData",
+    "RowFit",
     "Summary",
     "Tolerances",
     "Verdict",
@@ -72,6 +75,7 @@ __all__ = [
     "delay_verdict",
     "estimate_pmr",
     "fit_channel",
+    "fit_row",
     "gain_verdict",
     "mismatch_of",
     "multiple_coherence",

@@ -5,8 +5,10 @@ the Wood–Berry column (`mpmkit.models._wood_berry`)."""
 from mpmkit.models._element import DiscreteElement, Element
 from mpmkit.models._file import (
     BUILTIN_MODELS,
+    MILL_2013_FILE,
     ModelSpec,
     load_model,
+    mill_2013,
     model_to_toml,
 )
 from mpmkit.models._interop import from_control, to_control, to_control_ss
@@ -45,6 +47,7 @@ from mpmkit.models._wood_berry import (
 __all__ = [
     "BUILTIN_MODELS",
     "DEFAULT_SAMPLES",
+    "MILL_2013_FILE",
     "MILL_DEFAULT_HOURS",
     "MILL_DITHER",
     "MILL_EXPERIMENT",
@@ -73,6 +76,7 @@ __all__ = [
     "load_builtin_or_file",
     "load_model",
     "mill",
+    "mill_2013",
     "model_differences",
     "model_from_dict",
     "model_to_dict",

@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from mpmkit.errors import ModelError
@@ -56,10 +56,31 @@ from mpmkit.models._process import ExperimentDefaults, ProcessModel, Variable
 from mpmkit.models._toml import TomlSource, load_builtin_or_file, toml_line
 from mpmkit.models._wood_berry import wood_berry
 
-__all__ = ["BUILTIN_MODELS", "MPC_KEYS", "ModelSpec", "load_model", "model_to_toml"]
+__all__ = [
+    "BUILTIN_MODELS",
+    "MILL_2013_FILE",
+    "MPC_KEYS",
+    "ModelSpec",
+    "load_model",
+    "model_to_toml",
+]
 
-#: Built-in models by name: the grinding mill (paper eq. 2) and the Wood–Berry column.
-BUILTIN_MODELS = {"mill": mill, "wood-berry": wood_berry}
+#: The nonlinear mill's identified model, shipped as a model file (`mill_2013`).
+MILL_2013_FILE = Path(__file__).parent / "data" / "mill-2013.toml"
+
+
+def mill_2013() -> ProcessModel:
+    """The MPC's model of the nonlinear 2013 grinding circuit at Survey 3: identified from
+    step tests of the circuit (`mpmkit.identification.identify_mill_2013`), time in hours,
+    sample time 10 s."""
+    spec = load_model(MILL_2013_FILE)
+    exp = replace(spec.model.experiment or ExperimentDefaults(), mpc=dict(spec.mpc))
+    return replace(spec.model, experiment=exp)
+
+
+#: Built-in models by name: the grinding mill (paper eq. 2), the nonlinear mill's
+#: identified model and the Wood–Berry column.
+BUILTIN_MODELS = {"mill": mill, "mill-2013": mill_2013, "wood-berry": wood_berry}
 
 _TOP = (
     "name",

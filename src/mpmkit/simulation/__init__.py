@@ -10,10 +10,12 @@ from mpmkit.simulation._closed_loop import (
     simulate,
 )
 from mpmkit.simulation._excitation import DEFAULT_DITHER, Disturbance, Excitation
+from mpmkit.simulation._plant_loop import PLANTS, check_plant
 from mpmkit.simulation._scenario import (
     BUILTIN_SCENARIOS,
     ChannelMismatch,
     Scenario,
+    channel_truth,
     check_scenario_file,
     load_scenario,
     scenario_from_meta,
@@ -31,6 +33,7 @@ __all__ = [
     "DEFAULT_DITHER",
     "DEFAULT_HOURS",
     "DEFAULT_SAMPLES",
+    "PLANTS",
     "ChannelMismatch",
     "Disturbance",
     "Excitation",
@@ -38,6 +41,8 @@ __all__ = [
     "ExcitationSchedule",
     "Scenario",
     "SetpointSignal",
+    "channel_truth",
+    "check_plant",
     "check_scenario_file",
     "check_seed",
     "default_scenario",

@@ -25,6 +25,7 @@ __all__ = [
     "BUILTIN_SCENARIOS",
     "ChannelMismatch",
     "Scenario",
+    "channel_truth",
     "check_scenario_file",
     "load_scenario",
     "scenario_from_meta",
@@ -190,39 +191,10 @@ class Scenario:
         where an integrating channel's pole moves (no finite record can see it); ``delay``:
         of θ_p − θ_m.
         """
-        from mpmkit.detection import (
-            Tolerances,
-            delay_verdict,
-            gain_verdict,
-            mismatch_of,
-            time_constant_verdict,
-        )
+        from mpmkit.detection import Tolerances
 
         exact = Tolerances(gain=1e-12, time_constant=1e-12, delay_samples=1e-12)
-        ts = model.sample_time
-        plant = self.plant(model)
-        out: dict[tuple[str, str], dict] = {}
-        for i, j, e in model.G:
-            if e is None:
-                continue
-            p = plant.G[i, j]
-            integrating = e.alpha < integrating_below
-            g = p.k / e.k if integrating else p.static_gain / e.static_gain
-            gain = gain_verdict(g, g, g, exact)
-            if integrating:
-                dyn = None if p.alpha != e.alpha else "none"
-            else:
-                t = e.alpha / p.alpha
-                dyn = time_constant_verdict(t, t, t, exact)
-            d = p.theta - e.theta
-            delay = delay_verdict(d, d, d, ts, exact)
-            out[(model.outputs[i].name, model.inputs[j].name)] = {
-                "mismatch": mismatch_of(gain, dyn or "none", delay),
-                "gain": gain,
-                "dynamics": dyn,
-                "delay": delay,
-            }
-        return out
+        return channel_truth(model, self.plant(model), exact, integrating_below)
 
     def to_dict(self) -> dict:
         """The one serialisation of a scenario: what data files and campaigns record."""
@@ -283,6 +255,44 @@ def scenario_from_meta(meta: dict) -> Scenario | None:
         return Scenario.from_dict(sc)
     except (TypeError, ScenarioError):
         return None
+
+
+def channel_truth(
+    model: ProcessModel, plant: ProcessModel, tolerances, integrating_below: float = 1e-3
+) -> dict[tuple[str, str], dict]:
+    """Per channel the Table 2 words of ``plant`` against ``model`` (both in the element
+    form) under ``tolerances`` (`mpmkit.detection.Tolerances`), with the diagnosis's own
+    rules applied to the exact ratios: ``gain`` of the static-gain ratio (the integrator
+    gain's where the model pole is below ``integrating_below``), ``dynamics`` of the
+    time-constant ratio (None where an integrating channel's pole moves: no finite record
+    can see it), ``delay`` of θ_p − θ_m; and each ratio under ``ratios``."""
+    from mpmkit.detection import delay_verdict, gain_verdict, mismatch_of, time_constant_verdict
+
+    ts = model.sample_time
+    out: dict[tuple[str, str], dict] = {}
+    for i, j, e in model.G:
+        p = plant.G[i, j]
+        if e is None or p is None:
+            continue
+        integrating = e.alpha < integrating_below
+        g = p.k / e.k if integrating else p.static_gain / e.static_gain
+        gain = gain_verdict(g, g, g, tolerances)
+        t = math.nan
+        if integrating:
+            dyn = None if p.alpha != e.alpha else "none"
+        else:
+            t = e.alpha / p.alpha if p.alpha > 0 else math.inf
+            dyn = time_constant_verdict(t, t, t, tolerances)
+        d = p.theta - e.theta
+        delay = delay_verdict(d, d, d, ts, tolerances)
+        out[(model.outputs[i].name, model.inputs[j].name)] = {
+            "mismatch": mismatch_of(gain, dyn or "none", delay),
+            "gain": gain,
+            "dynamics": dyn,
+            "delay": delay,
+            "ratios": {"gain": g, "time_constant": t, "delay_difference": d},
+        }
+    return out
 
 
 def _line_of(src: TomlSource, block: int | None, key: str) -> int | None:

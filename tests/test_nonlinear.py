@@ -1,0 +1,191 @@
+"""The MPC on the nonlinear mill, identification from step tests, re-linearised truth.
+
+Truths that do not come from the code under test: a linear plant's known elements (which
+identification must recover from its step tests), the fused linear loop (which the external
+loop must equal step by step on a linear plant), the MV limits (which the closed loop on
+the ODE must respect), and physics (harder ore needs less feed to hold the fill).
+"""
+
+import numpy as np
+import pytest
+
+from mpmkit.control import MPC, MPCTuning
+from mpmkit.data import Record
+from mpmkit.errors import ScenarioError, SettingsError
+from mpmkit.identification import (
+    identify,
+    identify_mill_2013,
+    linearised_truth,
+    mill_2013_file,
+)
+from mpmkit.models import (
+    MILL_2013_FILE,
+    Element,
+    TransferMatrix,
+    mill,
+    mill_2013,
+    wood_berry,
+)
+from mpmkit.plants import load_physical
+from mpmkit.simulation import simulate
+
+
+def test_identify_recovers_a_linear_plants_elements_from_its_step_tests():
+    # truth: the elements of a known first-order-plus-delay / integrator plant
+    model = mill()
+    true = TransferMatrix(
+        [
+            [Element.fotd(-0.002, 0.4, 0.05), Element.fotd(-0.0036, 0.5, 0.02), None],
+            [None, Element.fotd(0.0037, 0.6, 1 / 60), Element.fotd(-0.0022, 0.5)],
+            [Element.fotd(-1.5, 3.4), Element.integrator(0.7, 0.1), Element.fotd(4.0, 5.7)],
+        ]
+    )
+    start = model.with_G(
+        TransferMatrix(
+            [
+                [true[i, j] and true[i, j].scaled(gain=1.3, pole=0.7) for j in range(3)]
+                for i in range(3)
+            ]
+        )
+    )
+    plant = model.with_G(true).G.realize(model.sample_time)
+    n, lead = 1080, 30
+    U, Y = [], []
+    for j in range(3):
+        du = np.zeros((n, 3))
+        du[lead:, j] = 0.01 * model.inputs[j].range
+        U.append(du + model.u_op)
+        Y.append(plant.simulate(du) + model.y_op)
+    rec = Record(
+        time=np.arange(3 * n) * model.sample_time,
+        u=np.vstack(U),
+        y=np.vstack(Y),
+        r=None,
+        model=start,
+        segments=(0, n, 2 * n),
+    )
+    idn = identify(rec)
+    for i, j, e in true:
+        got = idn.model.G[i, j]
+        if e is None:
+            assert got is None
+            continue
+        assert got.k == pytest.approx(e.k, rel=1e-4), (i, j)
+        assert got.alpha == pytest.approx(e.alpha, rel=1e-4, abs=1e-9), (i, j)
+        assert got.theta == pytest.approx(e.theta, abs=1e-4), (i, j)
+    assert all(r["r_squared"] > 0.999999 for r in idn.rows)
+
+
+def test_the_external_loop_equals_the_fused_loop_on_a_linear_plant():
+    # truth: the fused loop (itself checked against MPC.solve step by step)
+    model = mill()
+    tuning = MPCTuning()
+    plant = model.G.realize(model.sample_time)
+    rng = np.random.default_rng(3)
+    n = 400
+    r = rng.standard_normal((n, 3)) * [0.002, 0.002, 0.2]
+    v = rng.standard_normal((n, 3)) * [0.0005, 0.0005, 0.05]
+    ref = MPC(model, tuning).closed_loop(plant).run(r, v)
+    x = np.zeros(plant.n_states)
+
+    def measure(u):
+        nonlocal x
+        x = plant.A @ x + plant.B @ u
+        return plant.C @ x
+
+    got = MPC(model, tuning).external_loop().run_plant(r, measure, v)
+    assert np.allclose(got.du, ref.du, atol=1e-9)
+    assert np.allclose(got.y, ref.y, atol=1e-12)
+
+
+def test_mpc_on_the_nonlinear_mill_is_stable_keeps_the_mv_limits_and_tracks_a_step():
+    rec = simulate(plant="nonlinear-mill", excitation="step", hours=6, seed=0,
+                   noise={"PSE": 0.0005, "JT": 0.0005, "SLEV": 0.05})  # fmt: skip
+    m = rec.model
+    lo = np.array([v.low for v in m.inputs])
+    hi = np.array([v.high for v in m.inputs])
+    assert np.all(rec.u >= lo - 1e-9) and np.all(rec.u <= hi + 1e-9)
+    assert rec.meta["plant"] == "nonlinear-mill"
+    # the default step moves one CV's set-point; in the last hour that CV sits on it
+    last = rec.time >= rec.time[-1] - 1.0
+    err = rec.y[last] - rec.r[last]
+    assert np.all(np.abs(err.mean(axis=0)) < [0.003, 0.002, 0.1])
+    moved = np.ptp(rec.r, axis=0) > 0
+    assert moved.any()
+
+
+def test_shipped_mill_2013_model_is_what_identification_gives_today():
+    text = mill_2013_file(identify_mill_2013())
+    assert text == MILL_2013_FILE.read_text(encoding="utf-8")
+    assert mill_2013().experiment.mpc["horizon"] == 120
+
+
+def test_null_truth_is_the_model_and_harder_ore_needs_less_feed():
+    model = mill_2013()
+    null = linearised_truth(load_physical("none"), model)
+    for v in null.channels.values():
+        assert v["mismatch"] == "no"
+        assert v["ratios"]["gain"] == pytest.approx(1.0, abs=1e-9)
+    hard = linearised_truth(load_physical("harder-ore"), model)
+    assert hard.inputs["MFO"] < model.inputs[1].op  # the mill grinds less ore per hour
+    assert hard.outputs["JT"] == pytest.approx(model.outputs[1].op, abs=1e-9)
+
+
+def test_physical_scenario_files_and_errors(tmp_path):
+    f = tmp_path / "wear.toml"
+    f.write_text('name = "wear"\n[[change]]\nparameter = "power_factor"\nfactor = 0.9\n'
+                 'start = "2h"\nramp = "1d"\n')  # fmt: skip
+    sc = load_physical(str(f))
+    assert sc.changes[0].start == 2.0 and sc.changes[0].ramp == 24.0
+    P = sc.parameters(np.array([0.0, 2.0, 14.0, 26.0, 100.0]))
+    k = list(sc.circuit.params.__dataclass_fields__).index("power_factor")
+    assert P[:, k] == pytest.approx([1.0, 1.0, 0.95, 0.9, 0.9])
+    f.write_text('[[change]]\nparameter = "speed"\nfactor = 1.1\n')
+    with pytest.raises(ScenarioError, match=r"wear\.toml:2.*speed"):
+        load_physical(str(f))
+    with pytest.raises(SettingsError, match="MVs CFF, MFO, SFW"):
+        simulate(model=wood_berry(), plant="nonlinear-mill")
+
+
+def test_cli_identifies_the_mill_and_simulates_on_the_plant(tmp_path, capsys):
+    from mpmkit.cli import main
+
+    out = tmp_path / "m.toml"
+    assert (
+        main(
+            [
+                "identify",
+                "--plant",
+                "nonlinear-mill",
+                "--out",
+                str(out),
+                "--report",
+                str(tmp_path / "m.json"),
+                "--plot",
+                str(tmp_path / "m.png"),
+            ]
+        )
+        == 0
+    )
+    text = capsys.readouterr().out
+    assert "SLEV/MFO   integrator" in text and "R² 0.99" in text
+    assert out.read_text(encoding="utf-8") == MILL_2013_FILE.read_text(encoding="utf-8")
+    data = tmp_path / "d.parquet"
+    assert main(["simulate", "--plant", "nonlinear-mill", "--scenario", "liner-wear",
+                 "--hours", "1", "--out", str(data)]) == 0  # fmt: skip
+    assert "on the nonlinear-mill, scenario liner-wear" in capsys.readouterr().out
+    assert main(["simulate", "--plant", "nonlinear-mill", "--scenario", "paper",
+                 "--hours", "1", "--out", str(tmp_path / "e.csv")]) == 2  # fmt: skip
+    assert "physical scenario 'paper'" in capsys.readouterr().err
+
+
+def test_a_fitted_pole_sliding_to_zero_is_the_integrator():
+    # a null run on mill-2013 (exact integrator SLEV/MFO) drove α_p to 3e-159, which the
+    # element refused (magnitudes below 1e-100) and the diagnosis crashed
+    from mpmkit.detection._time_domain import response
+
+    u = np.ones(50)
+    ts = 0.1
+    integ = response(2.0, 0.0, 0.0, ts, u)
+    assert np.allclose(response(2.0, 2.9e-159, 0.0, ts, u), integ)
+    assert integ[-1] == pytest.approx(2.0 * ts * 49, rel=1e-12)  # k·t, one sample late

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -23,6 +23,21 @@ if TYPE_CHECKING:
     from mpmkit.control._mpc import MPC
 
 __all__ = ["ClosedLoop", "LoopResult"]
+
+
+class _Workspace(NamedTuple):
+    lo: np.ndarray
+    hi: np.ndarray
+    c_lo: np.ndarray
+    c_hi: np.ndarray
+    lo_mv: np.ndarray
+    hi_mv: np.ndarray
+    lo_y: np.ndarray
+    hi_y: np.ndarray
+    z: np.ndarray
+    buf: np.ndarray
+    du: np.ndarray
+    y: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -66,14 +81,20 @@ class ClosedLoop:
         self.Pd = Pd
         self.ns, self.n_du = ns, n_du
 
-    def _bounds(self):
-        """The bounds' constant parts and the views the steps write into (`MPC.bounds` at
-        u_prev = 0, p = 0; rate bounds first)."""
+    def _workspace(self, n: int):
+        """What a run of ``n`` steps writes into: the bounds (`MPC.bounds` at u_prev = 0,
+        p = 0, rate bounds first) with their constant parts and the views the steps move,
+        the loop vector z, the product buffer and the result arrays."""
         mpc = self.mpc
         c_lo, c_hi = mpc.bounds(np.zeros(mpc.nu), np.zeros(mpc.Fp.shape[1]))
         n_rate = 0 if mpc.rate_bounds is None else mpc.rate_bounds.size
         lo, hi = c_lo.copy(), c_hi.copy()
-        return lo, hi, c_lo[n_rate:], c_hi[n_rate:], lo[n_rate:], hi[n_rate:], n_rate
+        soft = n_rate + self.n_du
+        return _Workspace(
+            lo, hi, c_lo[n_rate:], c_hi[n_rate:], lo[n_rate:], hi[n_rate:], lo[soft:],
+            hi[soft:], np.zeros(self.ns + mpc.nu), np.empty(self.K.shape[0]),
+            np.empty((n, mpc.nu)), np.empty((n, mpc.ny)),
+        )  # fmt: skip
 
     def _solve(self, k: int, f: np.ndarray, lo: np.ndarray, hi: np.ndarray):
         """daqp's move sequence and exit flag at step ``k``; `SolverError` if it failed."""
@@ -105,16 +126,13 @@ class ClosedLoop:
         if mpc.tuning.soft_constraints:
             pvs = pv * mpc.output_scale
             moving_v = bool(np.any(pvs))
-        lo, hi, c_lo, c_hi, lo_mv, hi_mv, n_rate = self._bounds()
-        lo_y, hi_y = lo[n_rate + n_du :], hi[n_rate + n_du :]
+        ws = self._workspace(n)
+        lo, hi, c_lo, c_hi, lo_mv, hi_mv, lo_y, hi_y = ws[:8]
+        z, buf, DU, Y = ws.z, ws.buf, ws.du, ws.y
         K = self.K
         i_f = slice(ns, ns + n_du)
         i_y = slice(ns + n_du, ns + n_du + ny)
         i_w = slice(ns + n_du + ny, None)
-        z = np.zeros(ns + nu)
-        buf = np.empty(K.shape[0])
-        DU = np.empty((n, nu))
-        Y = np.empty((n, ny))
         n_soft = 0
         for k in range(n):
             np.dot(K, z, out=buf)
@@ -155,16 +173,13 @@ class ClosedLoop:
         n = r.shape[0]
         Pd, Fp, Fr = self.Pd, mpc.Fp, mpc.Fr
         scale = mpc.output_scale if mpc.tuning.soft_constraints else None
-        lo, hi, c_lo, c_hi, lo_mv, hi_mv, n_rate = self._bounds()
-        lo_y, hi_y = lo[n_rate + n_du :], hi[n_rate + n_du :]
+        ws = self._workspace(n)
+        lo, hi, c_lo, c_hi, lo_mv, hi_mv, lo_y, hi_y = ws[:8]
+        z, buf, DU, Y = ws.z, ws.buf, ws.du, ws.y
         K = self.K
         i_f = slice(ns, ns + n_du)
         i_w = slice(ns + n_du + ny, None)
         i_u = slice(ns - nu, ns)
-        z = np.zeros(ns + nu)
-        buf = np.empty(K.shape[0])
-        DU = np.empty((n, nu))
-        Y = np.empty((n, ny))
         n_soft = 0
         for k in range(n):
             np.dot(K, z, out=buf)

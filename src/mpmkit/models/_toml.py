@@ -27,6 +27,22 @@ class TomlSource:
         """`toml_line` in this file."""
         return toml_line(self.text, table, index, key)
 
+    def check_top(self, allowed, error: type[MpmkitError], what: str = "key") -> None:
+        """Raise ``error`` naming the file and line of a top-level key not ``allowed``."""
+        for key in self.doc:
+            if key not in allowed:
+                raise error(
+                    f"{self.path}:{self.line(None, 0, key) or '?'}: unknown {what} {key!r} "
+                    f"(allowed: {', '.join(allowed)})"
+                )
+
+    def tables(self, name: str, error: type[MpmkitError]) -> list[dict]:
+        """The ``[[name]]`` tables (none: empty); ``error`` if ``name`` is not an array."""
+        tables = self.doc.get(name, [])
+        if not isinstance(tables, list):
+            raise error(f"{self.path}: {name!r} must be an array of tables ([[{name}]])")
+        return tables
+
 
 def load_builtin_or_file(
     spec: str | Path, builtins: Mapping[str, T], what: str, error: type[MpmkitError]

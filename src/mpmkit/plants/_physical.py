@@ -156,15 +156,8 @@ def load_physical(spec: str | PhysicalScenario) -> PhysicalScenario:
     if not isinstance(src, TomlSource):
         return src
     path, doc = src.path, src.doc
-    for key in doc:
-        if key not in _TOP_KEYS:
-            raise ScenarioError(
-                f"{path}:{src.line(None, 0, key) or '?'}: unknown key {key!r} "
-                f"(allowed: {', '.join(_TOP_KEYS)})"
-            )
-    tables = doc.get("change", [])
-    if not isinstance(tables, list):
-        raise ScenarioError(f"{path}: 'change' must be an array of tables ([[change]])")
+    src.check_top(_TOP_KEYS, ScenarioError)
+    tables = src.tables("change", ScenarioError)
     changes = []
     for n, t in enumerate(tables):
         where = f"{path}:{src.line('change', n, 'parameter') or '?'}"

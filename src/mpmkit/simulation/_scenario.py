@@ -194,7 +194,10 @@ class Scenario:
         from mpmkit.detection import Tolerances
 
         exact = Tolerances(gain=1e-12, time_constant=1e-12, delay_samples=1e-12)
-        return channel_truth(model, self.plant(model), exact, integrating_below)
+        truth = channel_truth(model, self.plant(model), exact, integrating_below)
+        for words in truth.values():
+            del words["ratios"]
+        return truth
 
     def to_dict(self) -> dict:
         """The one serialisation of a scenario: what data files and campaigns record."""
@@ -313,16 +316,8 @@ def load_scenario(spec: str | Path) -> Scenario:
     if not isinstance(src, TomlSource):
         return src
     path, doc = src.path, src.doc
-    for key in doc:
-        if key not in _TOP_KEYS:
-            line = _line_of(src, None, key)
-            raise ScenarioError(
-                f"{path}:{line or '?'}: unknown top-level key {key!r} "
-                f"(allowed: {', '.join(_TOP_KEYS)})"
-            )
-    tables = doc.get("channel", [])
-    if not isinstance(tables, list):
-        raise ScenarioError(f"{path}: 'channel' must be an array of tables ([[channel]])")
+    src.check_top(_TOP_KEYS, ScenarioError, "top-level key")
+    tables = src.tables("channel", ScenarioError)
     channels = []
     for n, table in enumerate(tables):
         for key in table:

@@ -264,6 +264,16 @@ def _resolve(model, scenario, excitation, tuning):
     return model, scenario, excitation, tuning
 
 
+def _plant_side(model, scenario, plant: str | None):
+    """(model, scenario, physical scenario) of a run: with a ``plant`` its default model
+    and a physical scenario (the model scenario is then ``none``)."""
+    if plant is None:
+        return model, scenario, None
+    model = model or PLANTS.get(plant, mill_2013)()
+    check_plant(plant, model)
+    return model, "none", load_physical("none" if scenario is None else scenario)
+
+
 def _run(loop, r: np.ndarray, v: np.ndarray, progress: bool):
     """(the closed loop's result, wall seconds), with a progress bar when asked."""
     n = r.shape[0]
@@ -329,11 +339,7 @@ def simulate(
         scenario (`mpmkit.plants.load_physical`: ``none``, ``harder-ore``, ``liner-wear``,
         ``coarser-feed``, ``hardness-drift`` or a TOML file; default ``none``).
     """
-    if plant is not None:
-        model = model or PLANTS.get(plant, mill_2013)()
-        check_plant(plant, model)
-        physical = load_physical("none" if scenario is None else scenario)
-        scenario = "none"
+    model, scenario, physical = _plant_side(model, scenario, plant)
     model, scenario, excitation, tuning = _resolve(model, scenario, excitation, tuning)
     if isinstance(excitation, ExcitationSchedule) and duration is None and hours is None:
         duration = len(excitation) * model.sample_time  # the whole schedule

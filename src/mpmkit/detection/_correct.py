@@ -24,13 +24,13 @@ def _fitted(e: Element, fit) -> Element:
     """The model's element with the decided parameters taken from the fit."""
     gain = fit.gain.verdict not in _UNDECIDED
     dyn = fit.dynamics.verdict not in _UNDECIDED
-    theta = max(e.theta + fit.dtheta, 0.0) if fit.delay.verdict not in _UNDECIDED else e.theta
+    theta = e.theta + fit.dtheta if fit.delay.verdict not in _UNDECIDED else e.theta
     if fit.integrating:
         k = fit.rho * e.k if gain else e.k
-        return Element(k=k, alpha=max(fit.alpha_p, 0.0) if dyn else e.alpha, theta=theta)
+        return Element.fitted(k, fit.alpha_p if dyn else e.alpha, theta)
     K = e.static_gain * (fit.gain.estimate if gain else 1.0)
     tau = e.time_constant * (fit.dynamics.estimate if dyn else 1.0)
-    return Element.fotd(gain=K, time_constant=tau, delay=theta)
+    return Element.fotd(gain=K, time_constant=tau, delay=max(theta, 0.0))
 
 
 def corrected_model(result: PMRResult) -> tuple[ProcessModel, list[tuple[int, int]]]:

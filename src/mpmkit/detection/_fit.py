@@ -66,7 +66,7 @@ class _RatioModel:
 
     def __call__(self, rho: float, alpha_p: float, dtheta: float) -> np.ndarray:
         e = self.e
-        d = Element(rho * e.k, max(alpha_p, 0.0), max(e.theta + dtheta, 0.0)).discretize(self.ts)
+        d = Element.fitted(rho * e.k, alpha_p, e.theta + dtheta).discretize(self.ts)
         num = (d.b0 + d.b1 / self.z) * np.exp(-1j * self.wts * d.d)
         return num / ((self.z - d.a) * self.model)
 

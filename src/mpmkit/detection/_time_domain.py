@@ -32,7 +32,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy import optimize, signal, stats
 
-from mpmkit.limits import MAGNITUDE, MAX_DELAY_SAMPLES
+from mpmkit.limits import MAX_DELAY_SAMPLES
 from mpmkit.models import Element
 
 __all__ = ["RowData", "RowFit", "fit_row", "row_fisher"]
@@ -131,10 +131,9 @@ def inverse_curvature(J: np.ndarray, rcond: float = 1e-12) -> np.ndarray:
 
 
 def response(k: float, alpha: float, theta: float, ts: float, u: np.ndarray) -> np.ndarray:
-    """Output of k e^{−θs}/(s+α) for a held input ``u`` from rest (exact ZOH). A pole
-    below 1e-100 (a fitted integrator's α_p ≥ 0 sliding to zero) is the integrator."""
-    alpha = alpha if alpha > 1.0 / MAGNITUDE else 0.0
-    return Element(k, alpha, max(theta, 0.0)).discretize(ts).filter(u)
+    """Output of k e^{−θs}/(s+α) for a held input ``u`` from rest (exact ZOH), the
+    element as `Element.fitted` reads fitted numbers."""
+    return Element.fitted(k, alpha, theta).discretize(ts).filter(u)
 
 
 #: Memory the cached channel responses of one row model may take (a year of 10-s samples

@@ -89,6 +89,13 @@ class Element:
         """Pure integrator ``k e^{-θs} / s``."""
         return cls(k=k, alpha=0.0, theta=delay)
 
+    @classmethod
+    def fitted(cls, k: float, alpha: float, theta: float) -> Element:
+        """The element of fitted numbers, which may leave the element's domain at its
+        edges: a pole below 1e-100 (negative, or an α ≥ 0 sliding to zero) is the
+        integrator, a negative delay is none."""
+        return cls(k=k, alpha=alpha if alpha > 1.0 / MAGNITUDE else 0.0, theta=max(theta, 0.0))
+
     # -- derived quantities -------------------------------------------------------------
     @property
     def static_gain(self) -> float:

@@ -111,7 +111,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     spec = mpmkit.models.load_model(args.model or ("mill-2013" if args.plant else "mill"))
     model = spec.model
     if args.plant:
-        mpmkit.simulation.check_plant(args.plant, model)
+        mpmkit.simulation.plant_model(args.plant, model)
         scenario = mpmkit.plants.load_physical(args.scenario or "none")
     else:
         scenario = mpmkit.simulation.check_scenario_file(
@@ -279,10 +279,7 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     _output(args.plot, args, "--plot", _PLOT_SUFFIXES, *inputs)
     spec = None if args.model is None else mpmkit.models.load_model(args.model)
     if args.plant is not None:
-        if args.plant != "nonlinear-mill":
-            raise SettingsError(
-                f"--plant {args.plant!r}: the plant to step-test is nonlinear-mill"
-            )
+        mpmkit.simulation.plant_model(args.plant)  # a plant the tool has
         record = ident.step_tests(template=None if spec is None else spec.model)
     else:
         record = mpmkit.read_record(
@@ -302,9 +299,9 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     path = write_text_atomic(args.out, text, force=args.force)
     print(f"wrote {path}")
     if args.report:
-        body = json.dumps({"command": "mpmkit " + " ".join(sys.argv[1:]), **idn.to_dict()},
-                          indent=2)  # fmt: skip
-        print(f"wrote {write_text_atomic(args.report, body + chr(10), force=args.force)}")
+        report = {"command": "mpmkit " + " ".join(sys.argv[1:]), **idn.to_dict()}
+        path = write_text_atomic(args.report, json.dumps(report, indent=2) + "\n", args.force)
+        print(f"wrote {path}")
     if args.plot:
         fig = ident.plot_identification(idn)
         fmt = Path(args.plot).suffix[1:]

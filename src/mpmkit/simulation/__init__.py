@@ -10,7 +10,7 @@ from mpmkit.simulation._closed_loop import (
     simulate,
 )
 from mpmkit.simulation._excitation import DEFAULT_DITHER, Disturbance, Excitation
-from mpmkit.simulation._plant_loop import PLANTS, check_plant
+from mpmkit.simulation._plant_loop import PLANTS, plant_model
 from mpmkit.simulation._scenario import (
     BUILTIN_SCENARIOS,
     ChannelMismatch,
@@ -42,7 +42,6 @@ __all__ = [
     "Scenario",
     "SetpointSignal",
     "channel_truth",
-    "check_plant",
     "check_scenario_file",
     "check_seed",
     "default_scenario",
@@ -51,6 +50,7 @@ __all__ = [
     "load_excitation",
     "load_scenario",
     "parse_frequency",
+    "plant_model",
     "scenario_from_meta",
     "simulate",
 ]

@@ -33,12 +33,11 @@ from mpmkit.models import (
     ProcessModel,
     convert_time,
     mill,
-    mill_2013,
     parse_duration,
 )
 from mpmkit.plants import load_physical
 from mpmkit.simulation._excitation import Disturbance, Excitation
-from mpmkit.simulation._plant_loop import PLANTS, check_plant, run_on_plant
+from mpmkit.simulation._plant_loop import plant_model, plant_run
 from mpmkit.simulation._scenario import Scenario, load_scenario
 from mpmkit.simulation._signals import ExcitationRecipe, ExcitationSchedule, load_excitation
 
@@ -269,19 +268,17 @@ def _plant_side(model, scenario, plant: str | None):
     and a physical scenario (the model scenario is then ``none``)."""
     if plant is None:
         return model, scenario, None
-    model = model or PLANTS.get(plant, mill_2013)()
-    check_plant(plant, model)
+    model = plant_model(plant, model)
     return model, "none", load_physical("none" if scenario is None else scenario)
 
 
-def _run(loop, r: np.ndarray, v: np.ndarray, progress: bool):
-    """(the closed loop's result, wall seconds), with a progress bar when asked."""
-    n = r.shape[0]
+def _run(run, n: int, progress: bool):
+    """(``run(callback)``'s loop result, wall seconds), with a progress bar when asked."""
     bar = tqdm(
         total=n, unit="step", desc="simulate", disable=not progress, file=sys.stderr, leave=False
     )
     wall = _time.perf_counter()
-    res = loop.run(r, v, progress=(lambda k: bar.update(k - bar.n)) if progress else None)
+    res = run((lambda k: bar.update(k - bar.n)) if progress else None)
     wall = _time.perf_counter() - wall
     bar.update(n - bar.n)
     bar.close()
@@ -354,9 +351,9 @@ def simulate(
     v = _noise_and_disturbances(model, n, rng_noise, noise, disturbances, streams)
     if plant is None:
         loop = MPC(model, tuning).closed_loop(scenario.plant(model).G.realize(model.sample_time))
-        res, wall = _run(loop, r, v, progress)
+        res, wall = _run(lambda cb: loop.run(r, v, progress=cb), n, progress)
     else:
-        res, wall = run_on_plant(model, tuning, physical, r, v, progress)
+        res, wall = _run(plant_run(model, tuning, physical, r, v), n, progress)
     u = np.cumsum(res.du, axis=0) + model.u_op
     meta = {
         **_settings_meta(model, scenario, excitation, duration, seed, noise, disturbances),

@@ -8,29 +8,29 @@ circuit's physics may change as a physical scenario says (harder ore, worn liner
 
 from __future__ import annotations
 
-import sys
-import time as _time
+from collections.abc import Callable
 
 import numpy as np
-from tqdm import tqdm
 
-from mpmkit.control import MPC, MPCTuning
+from mpmkit.control import MPC, LoopResult, MPCTuning
 from mpmkit.errors import SettingsError
 from mpmkit.models import ProcessModel, convert_time, mill_2013
 from mpmkit.plants import MILL_PLANT_INPUTS, MILL_PLANT_OUTPUTS, MillPlant, PhysicalScenario
 
-__all__ = ["PLANTS", "run_on_plant"]
+__all__ = ["PLANTS", "plant_model", "plant_run"]
 
 #: Plants the simulator can run besides the model itself, and their default model.
 PLANTS = {"nonlinear-mill": mill_2013}
 
 
-def check_plant(plant: str, model: ProcessModel) -> None:
-    """`SettingsError` unless ``plant`` is known and ``model`` has its variables."""
+def plant_model(plant: str, model: ProcessModel | None = None) -> ProcessModel:
+    """``model`` (default: the plant's own, `PLANTS`) checked against ``plant``:
+    `SettingsError` unless the plant is known and the model has its variables."""
     if plant not in PLANTS:
         raise SettingsError(
             f"plant {plant!r} is not one of {', '.join(PLANTS)}", parameter="plant"
         )
+    model = model or PLANTS[plant]()
     if tuple(model.input_names) != MILL_PLANT_INPUTS or (
         tuple(model.output_names) != MILL_PLANT_OUTPUTS
     ):
@@ -46,42 +46,34 @@ def check_plant(plant: str, model: ProcessModel) -> None:
             "explicit integration",
             parameter="model",
         )
+    return model
 
 
-def run_on_plant(
+def plant_run(
     model: ProcessModel,
     tuning: MPCTuning,
     physical: PhysicalScenario,
     r: np.ndarray,
     v: np.ndarray,
-    progress: bool = False,
-):
-    """(loop result, wall seconds, the circuit's true CVs) of the MPC on ``model``
-    driving the circuit of ``physical`` for set-points ``r`` and noise ``v`` (deviation)."""
-    n = r.shape[0]
+) -> Callable[[Callable[[int], None] | None], LoopResult]:
+    """The run of the MPC on ``model`` driving the circuit of ``physical`` for set-points
+    ``r`` and noise ``v`` (deviation variables), as a function of its progress callback.
+    The circuit's parameters are set only at the samples where the scenario moves them."""
     h = convert_time(model.sample_time, model.time_unit, "h")
     plant = MillPlant(physical.circuit, sample_time=h)
-    t = np.arange(n) * h
-    schedule = physical.parameters(t)
+    schedule = physical.parameters(np.arange(r.shape[0]) * h)
+    moves = set() if schedule is None else set(np.flatnonzero(
+        np.r_[True, np.any(np.diff(schedule, axis=0) != 0, axis=1)]
+    ).tolist())  # fmt: skip
     u_op, y_op = model.u_op, model.y_op
-    step = [0]
+    k = 0
 
     def measure(du: np.ndarray) -> np.ndarray:
-        k = step[0]
-        if schedule is not None:
+        nonlocal k
+        if k in moves:
             plant.set_parameters(schedule[k])
-        step[0] = k + 1
+        k += 1
         return plant.step(np.maximum(du + u_op, 0.0)) - y_op
 
     loop = MPC(model, tuning).external_loop()
-    bar = tqdm(
-        total=n, unit="step", desc="simulate", disable=not progress, file=sys.stderr, leave=False
-    )
-    wall = _time.perf_counter()
-    res = loop.run_plant(
-        r, measure, v, progress=(lambda k: bar.update(k - bar.n)) if progress else None
-    )
-    wall = _time.perf_counter() - wall
-    bar.update(n - bar.n)
-    bar.close()
-    return res, wall
+    return lambda progress: loop.run_plant(r, measure, v, progress=progress)

@@ -289,12 +289,7 @@ def load_model(spec: str | Path) -> ModelSpec:
         mpc = dict(model.experiment.mpc) if model.experiment else {}
         return ModelSpec(model, mpc=mpc, source=str(spec))
     path, doc = src.path, src.doc
-    for key in doc:
-        if key not in _TOP:
-            raise ModelError(
-                f"{path}:{src.line(None, 0, key) or '?'}: unknown key {key!r} "
-                f"(allowed: {', '.join(_TOP)})"
-            )
+    src.check_top(_TOP, ModelError)
     for key in ("input", "output", "element"):
         if not isinstance(doc.get(key), list) or not doc[key]:
             raise ModelError(f"{path}: needs at least one [[{key}]] table")

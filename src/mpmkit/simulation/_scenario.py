@@ -194,10 +194,7 @@ class Scenario:
         from mpmkit.detection import Tolerances
 
         exact = Tolerances(gain=1e-12, time_constant=1e-12, delay_samples=1e-12)
-        truth = channel_truth(model, self.plant(model), exact, integrating_below)
-        for words in truth.values():
-            del words["ratios"]
-        return truth
+        return channel_truth(model, self.plant(model), exact, integrating_below, ratios=False)
 
     def to_dict(self) -> dict:
         """The one serialisation of a scenario: what data files and campaigns record."""
@@ -261,14 +258,18 @@ def scenario_from_meta(meta: dict) -> Scenario | None:
 
 
 def channel_truth(
-    model: ProcessModel, plant: ProcessModel, tolerances, integrating_below: float = 1e-3
+    model: ProcessModel,
+    plant: ProcessModel,
+    tolerances,
+    integrating_below: float = 1e-3,
+    ratios: bool = True,
 ) -> dict[tuple[str, str], dict]:
     """Per channel the Table 2 words of ``plant`` against ``model`` (both in the element
     form) under ``tolerances`` (`mpmkit.detection.Tolerances`), with the diagnosis's own
     rules applied to the exact ratios: ``gain`` of the static-gain ratio (the integrator
     gain's where the model pole is below ``integrating_below``), ``dynamics`` of the
     time-constant ratio (None where an integrating channel's pole moves: no finite record
-    can see it), ``delay`` of θ_p − θ_m; and each ratio under ``ratios``."""
+    can see it), ``delay`` of θ_p − θ_m; and, with ``ratios``, the ratios themselves."""
     from mpmkit.detection import delay_verdict, gain_verdict, mismatch_of, time_constant_verdict
 
     ts = model.sample_time
@@ -288,13 +289,15 @@ def channel_truth(
             dyn = time_constant_verdict(t, t, t, tolerances)
         d = p.theta - e.theta
         delay = delay_verdict(d, d, d, ts, tolerances)
-        out[(model.outputs[i].name, model.inputs[j].name)] = {
+        words = {
             "mismatch": mismatch_of(gain, dyn or "none", delay),
             "gain": gain,
             "dynamics": dyn,
             "delay": delay,
-            "ratios": {"gain": g, "time_constant": t, "delay_difference": d},
         }
+        if ratios:
+            words["ratios"] = {"gain": g, "time_constant": t, "delay_difference": d}
+        out[(model.outputs[i].name, model.inputs[j].name)] = words
     return out
 
 

@@ -456,12 +456,7 @@ def load_excitation(spec: str | Path) -> ExcitationRecipe | ExcitationSchedule:
         return _read_schedule(path)
     src = _load_toml(path, {}, "excitation", ScenarioError)
     doc = src.doc
-    for key in doc:
-        if key not in _TOP_KEYS:
-            raise ScenarioError(
-                f"{path}:{src.line(None, 0, key) or '?'}: unknown top-level key {key!r} "
-                f"(allowed: {', '.join(_TOP_KEYS)})"
-            )
+    src.check_top(_TOP_KEYS, ScenarioError, "top-level key")
     tables = doc.get("signal", [])
     if not isinstance(tables, list) or not tables:
         raise ScenarioError(f"{path}: needs at least one [[signal]] table")

@@ -15,7 +15,6 @@ residual is the structure's misfit, not noise: the intervals then say how well t
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 
@@ -92,22 +91,13 @@ class Identification:
         return _simulate(self.model, self.record)
 
 
-def segments(record: Record) -> list[slice]:
-    bounds = [*record.segments, record.n_samples]
-    return [slice(a, b) for a, b in itertools.pairwise(bounds)]
-
-
 def _simulate(model: ProcessModel, record: Record) -> np.ndarray:
     ss = model.G.realize(model.sample_time)
     out = np.empty_like(record.y)
-    for s in segments(record):
+    for s in record.segment_slices():
         du = record.u[s] - record.u[s][0]
         out[s] = ss.simulate(du) + record.y[s][0]
     return out
-
-
-def _interval(lo: float, hi: float) -> tuple[float, float]:
-    return (float(lo), float(hi))
 
 
 def identify(
@@ -134,7 +124,7 @@ def identify(
             f"{', '.join(record.model.output_names)}) are not the template's "
             f"({', '.join(model.input_names)} → {', '.join(model.output_names)})"
         )
-    segs = [s for s in segments(record) if s.stop - s.start >= MIN_SEGMENT]
+    segs = [s for s in record.segment_slices() if s.stop - s.start >= MIN_SEGMENT]
     if not segs:
         raise DataError(f"no segment of at least {MIN_SEGMENT} samples to identify from")
     ts = model.sample_time
@@ -169,9 +159,9 @@ def identify(
                     cv.name,
                     model.inputs[j].name,
                     e,
-                    _interval(e.k - z * k_sd, e.k + z * k_sd),
-                    _interval(max(alpha - z * sd[1], 0.0), alpha + z * sd[1]),
-                    _interval(max(e0.theta + lo, 0.0), e0.theta + hi),
+                    (e.k - z * k_sd, e.k + z * k_sd),
+                    (max(alpha - z * sd[1], 0.0), alpha + z * sd[1]),
+                    (max(e0.theta + lo, 0.0), e0.theta + hi),
                 )
             )
             row[j] = e

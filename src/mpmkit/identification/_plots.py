@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from matplotlib.figure import Figure
 
-from mpmkit.identification._identify import Identification, segments
+from mpmkit.identification._identify import Identification
 
 __all__ = ["plot_identification"]
 
@@ -14,7 +14,7 @@ def plot_identification(idn: Identification) -> Figure:
     identified model's, from the same start. A figure not managed by pyplot."""
     rec, model = idn.record, idn.model
     fitted = idn.simulated()
-    segs = segments(rec)
+    segs = rec.segment_slices()
     n_y = len(model.outputs)
     fig = Figure(figsize=(3.6 * len(segs), 2.2 * n_y), layout="constrained")
     axes = fig.subplots(n_y, len(segs), squeeze=False, sharex="col")

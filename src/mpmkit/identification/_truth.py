@@ -23,7 +23,7 @@ from mpmkit.errors import SettingsError
 from mpmkit.identification._identify import identify
 from mpmkit.identification._mill import mill_2013_template, step_tests
 from mpmkit.models import ProcessModel
-from mpmkit.plants import MIW_PER_MFO, SURVEY3, Mill2013, MillPlant, PhysicalScenario
+from mpmkit.plants import Mill2013, MillPlant, PhysicalScenario
 from mpmkit.simulation import channel_truth
 
 __all__ = ["LinearisedTruth", "linearised_truth", "operating_point"]
@@ -58,12 +58,9 @@ def operating_point(circuit: Mill2013, targets: np.ndarray, plant: MillPlant | N
     ``targets``: where an MPC with integral action takes it. `SettingsError` if none."""
     plant = plant or MillPlant()
 
-    def full(m):
-        return np.array([MIW_PER_MFO * m[1], m[1], SURVEY3["inputs"]["MFB"], m[2], m[0]])
-
     def f(z):
         x, m = z[:8], z[8:]
-        u = full(m)
+        u = plant.full_inputs(m)
         o = circuit.outputs(x, u)
         return np.r_[circuit.rhs(x, u), o["PSE"] - targets[0], o["JT"] - targets[1],
                      o["SVOL"] - targets[2]]  # fmt: skip
@@ -87,11 +84,11 @@ def linearised_truth(
 
     tolerances = tolerances or Tolerances()
     circuit = physical.final()
-    state, mvs = operating_point(circuit, model.y_op)
+    nominal = MillPlant()  # the start of the search, and the circuit's input map
+    state, mvs = operating_point(circuit, model.y_op, nominal)
     rec = step_tests(circuit, template=mill_2013_template(), state=state, inputs=mvs)
     plant = identify(rec).model
-    out = circuit.outputs(state, np.r_[MIW_PER_MFO * mvs[1], mvs[1], SURVEY3["inputs"]["MFB"],
-                                        mvs[2], mvs[0]])  # fmt: skip
+    out = circuit.outputs(state, nominal.full_inputs(mvs))
     bounds = {v.name: (v.low, v.high) for v in model.inputs}
     for name, value in zip(model.input_names, mvs, strict=True):
         lo, hi = bounds[name]

@@ -84,12 +84,14 @@ class MillPlant:
         self._ring = np.tile(y0, (int(self._lag.max()) + 1, 1))
         self._k = 0
 
-    def _full(self, u: np.ndarray) -> np.ndarray:
+    def full_inputs(self, u: np.ndarray) -> np.ndarray:
+        """The circuit's inputs (MIW, MFS, MFB, SFW, CFF) for the MPC's MVs (CFF, MFO, SFW):
+        MIW ratioed to the ore feed, the ball feed held."""
         return np.array([MIW_PER_MFO * u[1], u[1], self.ball_feed, u[2], u[0]])
 
     def true_outputs(self, u: np.ndarray) -> np.ndarray:
         """PSE, JT, SLEV now, without the measurement delays."""
-        m = _kernel.measure(self.state, self._full(np.asarray(u, dtype=float)), self._p)
+        m = _kernel.measure(self.state, self.full_inputs(np.asarray(u, dtype=float)), self._p)
         return np.array(m[:3])
 
     def set_parameters(self, vector: np.ndarray) -> None:
@@ -102,7 +104,7 @@ class MillPlant:
         u = np.asarray(u, dtype=float)
         if u.shape != (3,) or not np.all(np.isfinite(u)) or np.any(u < 0):
             raise SettingsError(f"mill plant inputs {u!r} must be 3 finite values >= 0")
-        full = self._full(u)
+        full = self.full_inputs(u)
         self.state = _kernel.rk4(self.state, full, self._p, self.sample_time, 2)
         ring, n = self._ring, self._ring.shape[0]
         self._k += 1

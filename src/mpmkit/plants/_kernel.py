@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["PARAMETER_NAMES", "flows", "measure", "rhs", "rk4", "run_held"]
+__all__ = ["PARAMETER_NAMES", "flows", "measure", "rhs", "rk4"]
 
 #: The parameters' order in the array the kernel takes (`Mill2013Parameters` fields).
 PARAMETER_NAMES = (
@@ -28,19 +28,14 @@ PARAMETER_NAMES = (
     PHI_F, A_PHIF, PHI_B, SPEED, A_P, A_SU, C1, C2, C3, C4, E_C, SVOL_MAX, POWER_FACTOR,
 ) = range(len(PARAMETER_NAMES))  # fmt: skip
 
-#: Fields of `flows`' result, in order.
-FLOW_NAMES = (
-    "phi", "JT", "P", "RC", "BC", "FP", "Vmwo", "Vmso", "Vmfo", "Vswo", "Vsso", "Vsfo",
-    "Vcwu", "Vcfu", "Vcsu", "Vccu", "svol", "CFD",
-)  # fmt: skip
-
 _TINY = 1e-12
 
 
 @njit(cache=True)
 def flows(x, u, p):
-    """The circuit's flows (m³/h), power (kW), rheology and fill (`FLOW_NAMES` order) at
-    states ``x`` and inputs ``u`` = (MIW, MFS, MFB, SFW, CFF)."""
+    """The circuit's flows (m³/h), power (kW), rheology and fill at states ``x`` and
+    inputs ``u`` = (MIW, MFS, MFB, SFW, CFF), in this order: φ, J_T, P, RC, BC, FP,
+    V_mwo, V_mso, V_mfo, V_swo, V_sso, V_sfo, V_cwu, V_cfu, V_csu, V_ccu, SVOL, CFD."""
     xmw, xms, xmf, xmr, xmb, xsw, xss, xsf = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
     cff = u[4]
     phi = math.sqrt(max(0.0, 1.0 - (1.0 / p[E_SV] - 1.0) * xms / max(xmw, _TINY)))
@@ -122,18 +117,3 @@ def measure(x, u, p):
     vsso, vsfo, vcfu, vcsu = f[10], f[11], f[13], f[14]
     pse = (vsfo - vcfu) / (vsso - vcsu)
     return pse, f[1], f[16], f[2], f[17]
-
-
-@njit(cache=True)
-def run_held(x, U, P, h, substeps):
-    """States after each sample and the true (PSE, JT, SVOL) at each sample's end, for full
-    inputs ``U`` (n, 5) and parameters ``P`` (n, n_params) held over each sample."""
-    n = U.shape[0]
-    X = np.empty((n, 8))
-    Y = np.empty((n, 3))
-    for k in range(n):
-        x = rk4(x, U[k], P[k], h, substeps)
-        X[k] = x
-        m = measure(x, U[k], P[k])
-        Y[k, 0], Y[k, 1], Y[k, 2] = m[0], m[1], m[2]
-    return X, Y

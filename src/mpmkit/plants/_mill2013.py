@@ -137,11 +137,6 @@ class Mill2013:
         """dx/dt, m³/h (mass balances of the mill and the sump, eqs. 1–5 and 16–18)."""
         return _kernel.rhs(_arr(x, 8), _arr(u, 5), self.vector)
 
-    def flows(self, x: np.ndarray, u: np.ndarray) -> dict[str, float]:
-        """Every internal flow (m³/h), the power (kW), the rheology φ and the fill J_T."""
-        f = _kernel.flows(_arr(x, 8), _arr(u, 5), self.vector)
-        return dict(zip(_kernel.FLOW_NAMES, map(float, f), strict=True))
-
     def rk4(self, x: np.ndarray, u: np.ndarray, h: float, substeps: int = 2) -> np.ndarray:
         """The state after ``h`` hours with ``u`` held (zero-order hold), by ``substeps``
         classical Runge–Kutta steps.

@@ -11,7 +11,7 @@ import pytest
 
 from mpmkit.control import MPC, MPCTuning
 from mpmkit.data import Record
-from mpmkit.errors import ScenarioError, SettingsError
+from mpmkit.errors import DataError, ScenarioError, SettingsError
 from mpmkit.identification import (
     identify,
     identify_mill_2013,
@@ -30,20 +30,14 @@ from mpmkit.plants import load_physical
 from mpmkit.simulation import simulate
 
 
-def test_identify_recovers_a_linear_plants_elements_from_its_step_tests():
-    # truth: the elements of a known first-order-plus-delay / integrator plant
+def _linear_step_tests(true: TransferMatrix, gain: float = 1.3, pole: float = 0.7) -> Record:
+    """Noise-free step tests of the linear plant ``true``, one MV a segment, recorded
+    against a template whose elements are ``true``'s scaled by ``gain`` and ``pole``."""
     model = mill()
-    true = TransferMatrix(
-        [
-            [Element.fotd(-0.002, 0.4, 0.05), Element.fotd(-0.0036, 0.5, 0.02), None],
-            [None, Element.fotd(0.0037, 0.6, 1 / 60), Element.fotd(-0.0022, 0.5)],
-            [Element.fotd(-1.5, 3.4), Element.integrator(0.7, 0.1), Element.fotd(4.0, 5.7)],
-        ]
-    )
     start = model.with_G(
         TransferMatrix(
             [
-                [true[i, j] and true[i, j].scaled(gain=1.3, pole=0.7) for j in range(3)]
+                [true[i, j] and true[i, j].scaled(gain=gain, pole=pole) for j in range(3)]
                 for i in range(3)
             ]
         )
@@ -56,7 +50,7 @@ def test_identify_recovers_a_linear_plants_elements_from_its_step_tests():
         du[lead:, j] = 0.01 * model.inputs[j].range
         U.append(du + model.u_op)
         Y.append(plant.simulate(du) + model.y_op)
-    rec = Record(
+    return Record(
         time=np.arange(3 * n) * model.sample_time,
         u=np.vstack(U),
         y=np.vstack(Y),
@@ -64,16 +58,53 @@ def test_identify_recovers_a_linear_plants_elements_from_its_step_tests():
         model=start,
         segments=(0, n, 2 * n),
     )
-    idn = identify(rec)
+
+
+def _assert_elements(got_G: TransferMatrix, true: TransferMatrix) -> None:
     for i, j, e in true:
-        got = idn.model.G[i, j]
+        got = got_G[i, j]
         if e is None:
             assert got is None
             continue
         assert got.k == pytest.approx(e.k, rel=1e-4), (i, j)
         assert got.alpha == pytest.approx(e.alpha, rel=1e-4, abs=1e-9), (i, j)
         assert got.theta == pytest.approx(e.theta, abs=1e-4), (i, j)
+
+
+#: A known first-order-plus-delay / integrator plant (the mill's shape and magnitudes).
+_TRUE = TransferMatrix(
+    [
+        [Element.fotd(-0.002, 0.4, 0.05), Element.fotd(-0.0036, 0.5, 0.02), None],
+        [None, Element.fotd(0.0037, 0.6, 1 / 60), Element.fotd(-0.0022, 0.5)],
+        [Element.fotd(-1.5, 3.4), Element.integrator(0.7, 0.1), Element.fotd(4.0, 5.7)],
+    ]
+)
+
+
+def test_identify_recovers_a_linear_plants_elements_from_its_step_tests():
+    idn = identify(_linear_step_tests(_TRUE))
+    _assert_elements(idn.model.G, _TRUE)
     assert all(r["r_squared"] > 0.999999 for r in idn.rows)
+
+
+def test_a_known_measurement_delay_is_taken_out_of_the_fit_and_added_back():
+    # the JT analyser adds 1 min (6 samples of 10 s) to both JT elements
+    d = 1 / 60
+
+    def later(i: int, j: int) -> Element | None:
+        e = _TRUE[i, j]
+        return e if e is None or i != 1 else Element(e.k, e.alpha, e.theta + d)
+
+    true = TransferMatrix([[later(i, j) for j in range(3)] for i in range(3)])
+    rec = _linear_step_tests(true)
+    idn = identify(rec, measurement_delays={"JT": d})
+    _assert_elements(idn.model.G, true)
+    jt = [c for c in idn.channels if c.output == "JT"]
+    assert all(c.theta_interval[0] >= d - 1e-12 for c in jt)
+    with pytest.raises(DataError, match="'XX': not a CV"):
+        identify(rec, measurement_delays={"XX": d})
+    with pytest.raises(DataError, match="whole number of samples"):
+        identify(rec, measurement_delays={"JT": d / 4})
 
 
 def test_the_external_loop_equals_the_fused_loop_on_a_linear_plant():
@@ -177,6 +208,15 @@ def test_cli_identifies_the_mill_and_simulates_on_the_plant(tmp_path, capsys):
     assert main(["simulate", "--plant", "nonlinear-mill", "--scenario", "paper",
                  "--hours", "1", "--out", str(tmp_path / "e.csv")]) == 2  # fmt: skip
     assert "physical scenario 'paper'" in capsys.readouterr().err
+    for bad, said in (
+        ("PSE", "give CV=TIME"),
+        ("PSE=soon", "not a number"),
+        ("XX=1min", "'XX': not a CV"),
+        ("JT=5s", "whole number of samples"),
+    ):
+        assert main(["identify", "--plant", "nonlinear-mill", "--measurement-delay", bad,
+                     "--out", str(tmp_path / "x.toml")]) == 2  # fmt: skip
+        assert said in capsys.readouterr().err, bad
 
 
 def test_a_fitted_pole_sliding_to_zero_is_the_integrator():

@@ -205,3 +205,58 @@ def test_report_renders_in_a_headless_browser(case, tmp_path):
     assert 0.02 < dark < 0.6, dark
     # the figures are there: many distinct grey levels below the first screen
     assert len(np.unique(img[1200:].astype(int))) > 50
+
+
+@pytest.fixture(scope="module")
+def nonlinear(tmp_path_factory):
+    """`mpmkit reproduce --case nonlinear` as a user runs it (defaults: PRBS, 24 h)."""
+    out = tmp_path_factory.mktemp("nonlinear")
+    assert main(["reproduce", "--case", "nonlinear", "--out", str(out)]) == 0
+    return out
+
+
+def test_nonlinear_case_study_scores_against_physics_and_keeps_the_limits(nonlinear):
+    from mpmkit.data import read_record
+
+    doc = json.loads((nonlinear / "nonlinear.json").read_text(encoding="utf-8"))
+    runs = {r["scenario"]: r for r in doc["runs"]}
+    assert list(runs) == ["none", "harder-ore", "liner-wear"]
+    # the nominal circuit re-linearised is the shipped model: every ratio 1, no mismatch
+    for c in runs["none"]["truth"]["channels"]:
+        assert c["mismatch"] == "no"
+        assert c["ratios"]["gain"] == pytest.approx(1.0, abs=1e-6)
+    # physics: harder ore needs less feed to hold the charge at its set-point
+    survey3 = runs["none"]["truth"]["operating_point"]["inputs"]["MFO"]
+    assert runs["harder-ore"]["truth"]["operating_point"]["inputs"]["MFO"] < 0.95 * survey3
+    for r in runs.values():
+        assert r["score"]["wrong"] == 0, r["scenario"]
+        flagged = {f.split(" ")[0] for f in r["flagged"]}
+        assert flagged <= set(r["beyond_tolerance"]), r["scenario"]
+    # the MV limits hold in the written step-test data (read back, not the study's count)
+    rec = read_record(nonlinear / "nonlinear_step.parquet")
+    lo = np.array([v.low for v in rec.model.inputs])
+    hi = np.array([v.high for v in rec.model.inputs])
+    assert np.all((rec.u >= lo) & (rec.u <= hi))
+    assert doc["closed_loop_step"]["mv_samples_outside_limits"] == 0
+    jt = rec.model.output_names.index("JT")
+    assert abs(rec.y[-1, jt] - 0.35) < 0.05 * abs(0.35 - rec.y[0, jt])
+    assert doc["settings"]["model_is_shipped_identification"] is True
+
+
+def test_nonlinear_report_renders_in_a_headless_browser(nonlinear, tmp_path):
+    browser = _chromium()
+    profile = tmp_path / "profile"
+    dom = subprocess.run(
+        [browser, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--enable-logging=stderr",
+         "--virtual-time-budget=5000", "--dump-dom", (nonlinear / "report.html").as_uri()],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert dom.returncode == 0, dom.stderr[-2000:]
+    assert 'data-images-loaded="3/3"' in dom.stdout
+    assert not [ln for ln in dom.stderr.splitlines() if ":CONSOLE" in ln]
+    assert "harder-ore" in dom.stdout and "re-linearised truth" in dom.stdout
+
+
+def test_reproduce_refuses_an_excitation_for_the_papers_case(capsys):
+    assert main(["reproduce", "--excitation", "dither", "--out", "never-written"]) == 2
+    assert "--excitation is for --case nonlinear" in capsys.readouterr().err

@@ -291,6 +291,15 @@ def _add_identify(sub) -> None:
         "step per MV, 3 h each, from Survey 3)",
     )
     idf.add_argument("--column", action="append", default=[], help="TAG=NAME (repeatable)")
+    idf.add_argument(
+        "--measurement-delay",
+        action="append",
+        default=[],
+        metavar="CV=TIME",
+        help="a CV's known analyser dead time (e.g. PSE=1min; a plain number is in the "
+        "model's time unit), taken out of the fit and added to its row's delays "
+        "(repeatable; --plant nonlinear-mill uses the circuit's: PSE, JT 1 min)",
+    )
     idf.add_argument("--time-column", default="time", help="time column (default: time)")
     idf.add_argument("--out", required=True, help="the identified model file (.toml)")
     idf.add_argument("--report", default=None, help="identification report (.json)")
@@ -309,8 +318,27 @@ def _add_others(sub) -> None:
     rep = sub.add_parser(
         "reproduce", help="run the grinding mill case study end to end and write the report"
     )
-    rep.add_argument("--out", default="results", help="output folder (default: results)")
-    rep.add_argument("--seed", type=int, default=7, help="seed of the dither run (default: 7)")
+    rep.add_argument(
+        "--case",
+        choices=("paper", "nonlinear"),
+        default="paper",
+        help="paper: the paper's linear mill and mismatch (default); nonlinear: the le Roux "
+        "(2013) circuit as the plant, a null run and two physical faults against the "
+        "re-linearised truth",
+    )
+    rep.add_argument(
+        "--out",
+        default=None,
+        help="output folder (default: results, or results-nonlinear with --case nonlinear)",
+    )
+    rep.add_argument("--seed", type=int, default=7, help="seed of the noisy runs (default: 7)")
+    rep.add_argument(
+        "--excitation",
+        choices=("prbs", "dither"),
+        default="prbs",
+        help="--case nonlinear: set-point excitation of the scenario runs (default: prbs, "
+        "held 1 min; dither: the paper's white dither)",
+    )
     rep.set_defaults(command="reproduce")
 
 

@@ -268,6 +268,17 @@ def _write_model(args: argparse.Namespace, diag, spec, text) -> None:
     )
 
 
+def _measurement_delays(items: list[str], model) -> dict[str, float]:
+    """``CV=TIME`` arguments as delays in the model's time unit."""
+    out = {}
+    for item in items:
+        cv, sep, text = item.partition("=")
+        if not sep or not cv:
+            raise SettingsError(f"--measurement-delay {item!r}: give CV=TIME, e.g. PSE=1min")
+        out[cv] = mpmkit.models.parse_duration(text, model.time_unit, f"measurement delay {cv}")
+    return out
+
+
 def _cmd_identify(args: argparse.Namespace) -> int:
     from mpmkit import identification as ident
 
@@ -288,7 +299,10 @@ def _cmd_identify(args: argparse.Namespace) -> int:
             columns=_columns(spec, args.column),
             time_column=args.time_column,
         )
-    idn = ident.identify(record)
+    delays = _measurement_delays(args.measurement_delay, record.model)
+    if args.plant is not None and not args.measurement_delay:
+        delays = dict(ident.MEASUREMENT_DELAYS)
+    idn = ident.identify(record, measurement_delays=delays)
     if args.plant is not None:
         text = ident.mill_2013_file(idn)
     else:
@@ -509,13 +523,31 @@ def _design_outputs(args, model, recipe, paper, other, n: int, say) -> None:
         say(f"figure: {args.plot}")
 
 
+def _reproduce_nonlinear(args: argparse.Namespace, say) -> int:
+    from mpmkit.report import nonlinear_study
+
+    study = nonlinear_study(
+        args.out or "results-nonlinear", seed=args.seed, excitation=args.excitation, progress=say
+    )
+    print(study.as_text())
+    print()
+    print(f"nonlinear case study done in {study.timings['total']:.1f} s")
+    print(f"report: {study.report}")
+    return 0
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from mpmkit.report import reproduce
 
     def say(msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)
 
-    case = reproduce(args.out, seed=args.seed, progress=say, show_bars=sys.stderr.isatty())
+    if args.case == "nonlinear":
+        return _reproduce_nonlinear(args, say)
+    if args.excitation != "prbs":
+        raise SettingsError("--excitation is for --case nonlinear (the paper's case is fixed)")
+    out = args.out or "results"
+    case = reproduce(out, seed=args.seed, progress=say, show_bars=sys.stderr.isatty())
     print(case.summary().as_text())
     print()
     print(

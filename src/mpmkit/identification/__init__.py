@@ -6,6 +6,7 @@ tests on the nonlinear 2013 circuit and identifies the MPC's model of it (``mill
 
 from mpmkit.identification._identify import ChannelIdentification, Identification, identify
 from mpmkit.identification._mill import (
+    MEASUREMENT_DELAYS,
     MILL_2013_MPC,
     STEP_AMPLITUDE,
     STEP_HOURS,
@@ -18,6 +19,7 @@ from mpmkit.identification._plots import plot_identification
 from mpmkit.identification._truth import LinearisedTruth, linearised_truth, operating_point
 
 __all__ = [
+    "MEASUREMENT_DELAYS",
     "MILL_2013_MPC",
     "STEP_AMPLITUDE",
     "STEP_HOURS",

@@ -11,6 +11,11 @@ The template gives the variables, limits, sample time and the starting values; o
 elements change. The intervals are the estimator's (Gauss–Newton curvature with the
 residual variance; delays from the profile likelihood). On noise-free simulated steps the
 residual is the structure's misfit, not noise: the intervals then say how well the form fits.
+
+A known measurement delay of a CV (an analyser's dead time, from its specification) is
+taken out before the fit and added to every element of the row after it: the first-order
+form cannot tell a short dead time from a little more lag, and fitted alone it trades the
+one for the other (the mill's 1-min analyser delay came out as θ = 0 and a longer τ).
 """
 
 from __future__ import annotations
@@ -101,7 +106,10 @@ def _simulate(model: ProcessModel, record: Record) -> np.ndarray:
 
 
 def identify(
-    record: Record, template: ProcessModel | None = None, z: float = 1.96
+    record: Record,
+    template: ProcessModel | None = None,
+    z: float = 1.96,
+    measurement_delays: dict[str, float] | None = None,
 ) -> Identification:
     """Fit every element of ``template`` (default: the record's model) to ``record``.
 
@@ -114,6 +122,9 @@ def identify(
         Variables, sample time and starting elements (their form and rough values).
     z : float
         Normal quantile of the intervals (1.96: 95 %).
+    measurement_delays : dict, optional
+        Known dead time per CV name, model time unit (a whole number of samples): the
+        row is fitted on the CV shifted back by it, and it is added to the row's delays.
     """
     model = template or record.model
     if record.model.input_names != model.input_names or (
@@ -134,14 +145,16 @@ def identify(
     for j, v in enumerate(model.inputs):
         if not moved[j]:
             raise DataError(f"MV {v.name} never moves in the data: its channels cannot be fitted")
+    shifts = _shifts(measurement_delays or {}, model)
     rows_G: list[list[Element | None]] = []
     channels, rows = [], []
     for i, cv in enumerate(model.outputs):
         cols = [j for j in range(len(model.inputs)) if model.G[i, j] is not None]
         els = [model.G[i, j] for j in cols]
         integ = [e.alpha * longest < 1.0 for e in els]
-        y = [record.y[s, i] - record.y[s][0, i] for s in segs]
-        data = RowData(u=du, y=y, skip=0)
+        d = shifts[i]
+        y = [record.y[s, i][d:] - record.y[s][0, i] for s in segs]
+        data = RowData(u=[x[: len(x) - d] for x in du], y=y, skip=0)
         rf = fit_row(els, cols, data, ts, integ, z=z, noise_model=False)
         row: list[Element | None] = [None] * len(model.inputs)
         for c, j in enumerate(cols):
@@ -149,7 +162,7 @@ def identify(
             rho, alpha, dth = float(rf.rho[c]), float(rf.alpha[c]), float(rf.dtheta[c])
             if alpha * longest < INTEGRATOR_LIMIT:
                 alpha = 0.0
-            theta = e0.theta + dth
+            theta = e0.theta + dth + d * ts
             e = Element(rho * e0.k, alpha, theta if theta > DELAY_SNAP * ts else 0.0)
             sd = np.sqrt(np.clip(np.diag(rf.cov[c]), 0.0, None))
             k_sd = abs(e0.k) * sd[0]
@@ -161,7 +174,7 @@ def identify(
                     e,
                     (e.k - z * k_sd, e.k + z * k_sd),
                     (max(alpha - z * sd[1], 0.0), alpha + z * sd[1]),
-                    (max(e0.theta + lo, 0.0), e0.theta + hi),
+                    (max(e0.theta + lo, 0.0) + d * ts, e0.theta + hi + d * ts),
                 )
             )
             row[j] = e
@@ -178,3 +191,21 @@ def identify(
         )
     fitted = model.with_G(TransferMatrix(rows_G))
     return Identification(model=fitted, channels=tuple(channels), rows=tuple(rows), record=record)
+
+
+def _shifts(delays: dict[str, float], model: ProcessModel) -> list[int]:
+    """Each CV's known measurement delay in whole samples (checked)."""
+    names = model.output_names
+    ts = model.sample_time
+    out = [0] * len(names)
+    for cv, d in delays.items():
+        if cv not in names:
+            raise DataError(f"measurement delay of {cv!r}: not a CV of {', '.join(names)}")
+        n = d / ts
+        if not (math.isfinite(n) and n >= 0 and abs(n - round(n)) < 1e-6):
+            raise DataError(
+                f"measurement delay {cv}={d!r} {model.time_unit}: must be a whole number of "
+                f"samples of {ts:g} {model.time_unit}, >= 0"
+            )
+        out[names.index(cv)] = round(n)
+    return out

@@ -20,6 +20,7 @@ from mpmkit.models import MILL_DITHER, ExperimentDefaults, ProcessModel, Variabl
 from mpmkit.plants import MILL_PLANT_INPUTS, MILL_PLANT_OUTPUTS, Mill2013, MillPlant
 
 __all__ = [
+    "MEASUREMENT_DELAYS",
     "STEP_AMPLITUDE",
     "STEP_HOURS",
     "identify_mill_2013",
@@ -33,6 +34,10 @@ STEP_AMPLITUDE = 0.005
 #: Length of each step test, h, and the rest before the step, h.
 STEP_HOURS = 3.0
 STEP_LEAD = 5.0 / 60.0
+
+#: The circuit's analyser dead times, h (PSE and JT, 1 min; the sump level has none):
+#: known from the instruments, so taken out of the fit (`identify`).
+MEASUREMENT_DELAYS = dict(MillPlant().delays)
 
 #: The MPC tuning the nonlinear circuit needs: a 20-min horizon and strong move weights.
 #: The paper's (20 samples, r = 0.1) drives the circuit unstable: the cyclone answers a
@@ -121,7 +126,9 @@ def identify_mill_2013(
     amplitude: float = STEP_AMPLITUDE, hours: float = STEP_HOURS
 ) -> Identification:
     """The ``mill-2013`` model: `identify` on `step_tests` of the nominal circuit."""
-    return identify(step_tests(amplitude=amplitude, hours=hours))
+    return identify(
+        step_tests(amplitude=amplitude, hours=hours), measurement_delays=MEASUREMENT_DELAYS
+    )
 
 
 def mill_2013_file(idn: Identification) -> str:

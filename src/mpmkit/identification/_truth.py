@@ -21,7 +21,7 @@ from scipy import optimize
 
 from mpmkit.errors import SettingsError
 from mpmkit.identification._identify import identify
-from mpmkit.identification._mill import mill_2013_template, step_tests
+from mpmkit.identification._mill import MEASUREMENT_DELAYS, mill_2013_template, step_tests
 from mpmkit.models import ProcessModel
 from mpmkit.plants import Mill2013, MillPlant, PhysicalScenario
 from mpmkit.simulation import channel_truth
@@ -87,7 +87,7 @@ def linearised_truth(
     nominal = MillPlant()  # the start of the search, and the circuit's input map
     state, mvs = operating_point(circuit, model.y_op, nominal)
     rec = step_tests(circuit, template=mill_2013_template(), state=state, inputs=mvs)
-    plant = identify(rec).model
+    plant = identify(rec, measurement_delays=MEASUREMENT_DELAYS).model
     out = circuit.outputs(state, nominal.full_inputs(mvs))
     bounds = {v.name: (v.low, v.high) for v in model.inputs}
     for name, value in zip(model.input_names, mvs, strict=True):

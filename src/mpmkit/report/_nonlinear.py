@@ -1,0 +1,486 @@
+"""The nonlinear mill case study (`mpmkit reproduce --case nonlinear`).
+
+The plant is the le Roux (2013) circuit (`mpmkit.plants`), the MPC runs on ``mill-2013``
+(the LTI model identified from its step tests), and the mismatch is physics, not a
+parameter: the ore, the liners. The study runs, in order:
+
+1. the identification of ``mill-2013`` again, with the step responses it was fitted to
+   (and a check that it is the shipped model);
+2. a closed-loop JT set-point step on the circuit (stability, limits, tracking);
+3. per physical scenario (none, harder ore, liner wear) the re-linearised truth, one day of
+   closed-loop data with realistic noise under the chosen excitation, and its diagnosis by
+   the time-domain PMR (read back from the written file, as ``mpmkit diagnose`` reads it),
+   scored against that truth.
+
+Everything is written next to ``report.html``: the data, ``nonlinear.json``, the tables as
+text, and the figures.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from importlib.metadata import version
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from mpmkit.data import Record, read_record
+from mpmkit.detection import PMRResult, estimate_pmr, score_verdicts
+from mpmkit.identification import (
+    Identification,
+    LinearisedTruth,
+    identify_mill_2013,
+    linearised_truth,
+    plot_identification,
+)
+from mpmkit.models import MILL_2013_FILE, ProcessModel, mill_2013
+from mpmkit.plants import load_physical
+from mpmkit.report._case_study import NOISY_DAY, _Clock, _versions
+from mpmkit.report._html import _CHECK_IMAGES, _CSS, _img
+from mpmkit.report._trajectories import plot_trajectories
+from mpmkit.simulation import Excitation, simulate
+
+__all__ = ["NonlinearRun", "NonlinearStudy", "nonlinear_study"]
+
+#: The physical scenarios of the study: the null run and two faults.
+SCENARIOS = ("none", "harder-ore", "liner-wear")
+#: One day of each, with realistic noise.
+HOURS = 24.0
+#: The closed-loop set-point step: JT from Survey 3 to 0.35 after 1 h, 12 h in all.
+STEP_TO, STEP_AT, STEP_HOURS = 0.35, 1.0, 12.0
+#: Settling band of the step, share of the step.
+SETTLE_BAND = 0.05
+_PARTS = ("gain", "dynamics", "delay")
+
+
+@dataclass
+class NonlinearRun:
+    """One physical scenario: its truth, its day of data and the diagnosis of it."""
+
+    scenario: str
+    description: str
+    truth: LinearisedTruth
+    result: PMRResult
+    score: dict[str, int]
+
+    def flagged(self) -> list[str]:
+        """The channels diagnosed ``yes``, with their parameter words."""
+        return [
+            f"{c['output']}/{c['input']} ({', '.join(c[p]['verdict'] for p in _PARTS)})"
+            for c in self.result.channels()
+            if c["mismatch"] == "yes"
+        ]
+
+    def beyond_tolerance(self) -> list[str]:
+        """The channels whose truth is beyond the tolerance (a mismatch to be found)."""
+        return [f"{o}/{i}" for (o, i), t in self.truth.channels.items() if t["mismatch"] == "yes"]
+
+    def to_dict(self) -> dict:
+        return {
+            "scenario": self.scenario,
+            "description": self.description,
+            "truth": self.truth.to_dict(),
+            "diagnosis": self.result.to_dict(),
+            "score": self.score,
+            "flagged": self.flagged(),
+            "beyond_tolerance": self.beyond_tolerance(),
+        }
+
+
+@dataclass
+class NonlinearStudy:
+    """What `nonlinear_study` produced."""
+
+    out: Path
+    identification: Identification
+    model: ProcessModel
+    step: dict
+    runs: list[NonlinearRun]
+    settings: dict
+    files: dict[str, Path] = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def report(self) -> Path:
+        return self.files["report"]
+
+    def as_text(self) -> str:
+        """Per scenario: the truth and the diagnosis channel by channel, and the score."""
+        lines = []
+        for run in self.runs:
+            s = run.score
+            lines.append(
+                f"{run.scenario}: {run.description}. Verdicts right {s['right']}, wrong "
+                f"{s['wrong']}, inconclusive {s['inconclusive']} of "
+                f"{s['right'] + s['wrong'] + s['inconclusive']}"
+            )
+            lines.append(_channel_table(run))
+            lines.append("")
+        return "\n".join(lines).rstrip()
+
+
+def _channel_table(run: NonlinearRun) -> str:
+    """Truth ratios and words beside the diagnosis's, ≤ 100 columns."""
+    head = (
+        f"  {'channel':<9} {'truth K, τ ratio, Δθ [min]':<27} {'truth':<8} "
+        f"{'diagnosed K, τ ratio':<21} {'verdict':<12} reason"
+    )
+    rows = [head]
+    diag = {(c["output"], c["input"]): c for c in run.result.channels()}
+    for (o, i), t in run.truth.channels.items():
+        r = t["ratios"]
+        c = diag[(o, i)]
+        tau = r["time_constant"]
+        truth = (
+            f"{r['gain']:.3f}, {'—' if math.isnan(tau) else f'{tau:.3f}'}, "
+            f"{60 * r['delay_difference']:+.2f}"
+        )
+        est_t = c["dynamics"].get("time_constant_ratio")
+        est = f"{_num(c['gain']['ratio'])}, {_num(est_t)}"
+        reason = "row's residuals fail" if c.get("reason") else ""
+        rows.append(
+            f"  {o + '/' + i:<9} {truth:<27} {t['mismatch']:<8} {est:<21} "
+            f"{c['mismatch']:<12} {reason}"
+        )
+    return "\n".join(rows)
+
+
+def _num(v: float | None) -> str:
+    if v is None or not math.isfinite(v):
+        return "—"
+    return f"{v:.3f}" if abs(v) < 100 else "≥100"
+
+
+def _excitation(kind: str) -> Excitation:
+    if kind not in ("prbs", "dither"):
+        raise ValueError(f"excitation {kind!r}: prbs or dither")
+    return Excitation(kind)
+
+
+def _closed_loop_step(model: ProcessModel, out: Path, files: dict, seed: int) -> dict:
+    """The JT set-point step on the circuit under the MPC: tracking and limits."""
+    rec = simulate(
+        model,
+        "none",
+        Excitation("step", step_cv="JT", step_to=STEP_TO, step_at=STEP_AT),
+        duration=STEP_HOURS,
+        seed=seed,
+        plant="nonlinear-mill",
+    )
+    files["step data"] = rec.write(out / "nonlinear_step.parquet")
+    fig = plot_trajectories(
+        rec, f"JT set-point step {model.y_op[1]:.3f} → {STEP_TO} on the nonlinear circuit"
+    )
+    files["fig_step"] = out / "fig_nonlinear_step.png"
+    fig.savefig(files["fig_step"], dpi=90)
+    return _tracking(rec)
+
+
+def _tracking(rec: Record) -> dict:
+    """Settling of the stepped JT (within `SETTLE_BAND` of the step, for good), the CVs'
+    errors at the end, and the limits."""
+    m = rec.model
+    jt = m.output_names.index("JT")
+    after = rec.time >= STEP_AT
+    err = np.abs(rec.y[after, jt] - rec.r[after, jt])
+    band = SETTLE_BAND * abs(STEP_TO - m.y_op[jt])
+    outside = np.flatnonzero(err > band)
+    settle = (rec.time[after][outside[-1]] - STEP_AT) if outside.size else 0.0
+    lo = np.array([v.low for v in m.inputs])
+    hi = np.array([v.high for v in m.inputs])
+    return {
+        "jt_settling_h": float(settle) if outside.size < err.size else math.nan,
+        "final_errors": dict(zip(m.output_names, map(float, rec.y[-1] - rec.r[-1]), strict=True)),
+        "jt_final_error_share": float(err[-1] / abs(STEP_TO - m.y_op[jt])),
+        "mv_samples_outside_limits": int(np.sum((rec.u < lo - 1e-9) | (rec.u > hi + 1e-9))),
+        "cv_samples_outside_limits": int(
+            np.sum((rec.y < [v.low for v in m.outputs]) | (rec.y > [v.high for v in m.outputs]))
+        ),
+    }
+
+
+def _scenario_run(
+    model: ProcessModel, name: str, out: Path, files: dict, excitation: str, seed: int, hours
+) -> NonlinearRun:
+    physical = load_physical(name)
+    truth = linearised_truth(physical, model)
+    rec = simulate(
+        model,
+        physical,
+        _excitation(excitation),
+        duration=hours,
+        seed=seed,
+        noise=NOISY_DAY,
+        plant="nonlinear-mill",
+    )
+    key = f"{name} data"
+    files[key] = rec.write(out / f"nonlinear_{name}.parquet")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = estimate_pmr(read_record(files[key]))
+    right, wrong, undecided = score_verdicts(res.channels(), truth.words())
+    score = {"right": right, "wrong": wrong, "inconclusive": undecided}
+    return NonlinearRun(name, physical.description, truth, res, score)
+
+
+def plot_against_truth(runs: list[NonlinearRun]) -> Figure:
+    """Per scenario (row): the diagnosed gain and time-constant ratios with their 95 %
+    intervals against the re-linearised truth, channel by channel, over the tolerance."""
+    fig = Figure(figsize=(11, 2.6 * len(runs)), layout="constrained")
+    axes = fig.subplots(len(runs), 2, squeeze=False, sharex=True)
+    colour = {"yes": "C3", "no": "C2", "inconclusive": "0.55"}
+    for r, run in enumerate(runs):
+        chans = run.result.channels()
+        x = np.arange(len(chans))
+        tol = run.result.settings.tolerances
+        for c, (part, key, tkey, t_tol) in enumerate(
+            (
+                ("gain", "ratio", "gain", tol.gain),
+                ("dynamics", "time_constant_ratio", "time_constant", tol.time_constant),
+            )
+        ):
+            ax = axes[r][c]
+            ax.axhspan(1 - t_tol, 1 + t_tol, color="C2", alpha=0.12, lw=0)
+            ax.axhline(1.0, color="0.4", lw=0.6)
+            for k, ch in enumerate(chans):
+                est = ch[part].get(key)
+                lo, hi = ch[part]["ci"]
+                if est is not None and lo is not None and hi is not None:
+                    ax.errorbar(
+                        k, np.clip(est, 0, 3), yerr=[[max(np.clip(est, 0, 3) - max(lo, 0), 0)],
+                                                     [max(min(hi, 3) - np.clip(est, 0, 3), 0)]],
+                        fmt="o", ms=4, color=colour[ch["mismatch"]], capsize=2, lw=1,
+                    )  # fmt: skip
+                tv = run.truth.channels[(ch["output"], ch["input"])]["ratios"][tkey]
+                if math.isfinite(tv):
+                    ax.plot(k, tv, "kx", ms=7, mew=1.5)
+            ax.set_ylim(0, 3)
+            ax.set_ylabel(f"{'K' if c == 0 else 'τ'} plant / model [–]", fontsize=8)
+            ax.set_title(
+                f"{run.scenario}: {'static gain' if c == 0 else 'time constant'} ratio "
+                "(×: re-linearised truth; band: tolerance)",
+                fontsize=9,
+            )
+            ax.grid(True, alpha=0.3)
+            ax.set_xticks(x, [f"{ch['output']}/{ch['input']}" for ch in chans], fontsize=7)
+    for label, col in colour.items():
+        axes[0][0].plot([], [], "o", color=col, label=f"diagnosed {label} (95 % interval)")
+    axes[0][0].legend(fontsize=7, loc="upper right")
+    return fig
+
+
+def nonlinear_study(
+    out: str | Path = "results-nonlinear",
+    seed: int = 7,
+    excitation: str = "prbs",
+    hours: float = HOURS,
+    scenarios: tuple[str, ...] = SCENARIOS,
+    progress: Callable[[str], None] | None = None,
+) -> NonlinearStudy:
+    """Run the nonlinear mill case study and write its data, figures and report to ``out``.
+
+    Parameters
+    ----------
+    out : path
+        Output folder (created).
+    seed : int
+        Seed of every scenario's run (the same noise and excitation draws in each).
+    excitation : {"prbs", "dither"}
+        Set-point excitation of the scenario runs: a PRBS held 1 min (default) or the
+        paper's white dither, both at the model's dither amplitudes.
+    hours : float
+        Length of each scenario run, h.
+    scenarios : tuple of str
+        Physical scenarios (`mpmkit.plants.load_physical` names or files).
+    progress : callable, optional
+        Receives one line per stage.
+    """
+    _excitation(excitation)
+    clock = _Clock(progress or (lambda _msg: None))
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    files: dict[str, Path] = {}
+    n = 2 + len(scenarios) + 1
+    with clock.stage("identify", f"[1/{n}] identifying mill-2013 from step tests of the circuit"):
+        idn = identify_mill_2013()
+        model = mill_2013()
+        fig = plot_identification(idn)
+        files["fig_identification"] = out / "fig_identification.png"
+        fig.savefig(files["fig_identification"], dpi=80)
+        from mpmkit.identification import mill_2013_file
+
+        shipped = mill_2013_file(idn) == MILL_2013_FILE.read_text(encoding="utf-8")
+    with clock.stage("step", f"[2/{n}] closed-loop JT set-point step on the circuit"):
+        step = _closed_loop_step(model, out, files, seed)
+    runs = []
+    for k, name in enumerate(scenarios):
+        msg = f"[{3 + k}/{n}] scenario {name}: re-linearised truth, {hours:g} h, diagnosis"
+        with clock.stage(name, msg):
+            runs.append(_scenario_run(model, name, out, files, excitation, seed, hours))
+    with clock.stage("write", f"[{n}/{n}] writing figures, results and the report"):
+        fig = plot_against_truth(runs)
+        files["fig_truth"] = out / "fig_nonlinear_truth.png"
+        fig.savefig(files["fig_truth"], dpi=90)
+        settings = {
+            "seed": seed,
+            "excitation": excitation,
+            "hours": hours,
+            "noise": NOISY_DAY,
+            "model": model.name,
+            "model_is_shipped_identification": shipped,
+            "scenarios": list(scenarios),
+            "command": f"mpmkit reproduce --case nonlinear --seed {seed} "
+            f"--excitation {excitation}",
+            "versions": _versions(),
+        }
+        study = NonlinearStudy(out, idn, model, step, runs, settings, files)
+        files["results"] = out / "nonlinear.json"
+        files["results"].write_text(json.dumps(_to_dict(study), indent=2), encoding="utf-8")
+        files["tables"] = out / "nonlinear.txt"
+        files["tables"].write_text(study.as_text() + "\n", encoding="utf-8")
+    study.timings = clock.total()
+    files["report"] = out / "report.html"
+    files["report"].write_text(render_nonlinear(study), encoding="utf-8")
+    return study
+
+
+def _to_dict(study: NonlinearStudy) -> dict:
+    return {
+        "generator": f"mpmkit {version('mpmkit')}",
+        "settings": study.settings,
+        "identification": study.identification.to_dict(),
+        "closed_loop_step": study.step,
+        "runs": [r.to_dict() for r in study.runs],
+    }
+
+
+def _verdict_cell(word: str | None) -> str:
+    w = "—" if word is None else word
+    return f"<td class='{html.escape(w)}'>{html.escape(w)}</td>"
+
+
+def _run_table(run: NonlinearRun) -> str:
+    diag = {(c["output"], c["input"]): c for c in run.result.channels()}
+    head = (
+        "<tr><th rowspan=2>channel</th><th colspan=3>re-linearised truth: ratio / Δθ</th>"
+        "<th colspan=4>truth</th><th colspan=4>diagnosis</th><th rowspan=2>estimates "
+        "(95 % interval)</th></tr><tr><th>K</th><th>τ</th><th>Δθ [min]</th>"
+        + "<th>mismatch</th><th>gain</th><th>τ</th><th>delay</th>" * 2
+        + "</tr>"
+    )
+    rows = [f"<table><caption>{html.escape(run.scenario)}: "
+            f"{html.escape(run.description)}</caption>", head]  # fmt: skip
+    for (o, i), t in run.truth.channels.items():
+        r, c = t["ratios"], diag[(o, i)]
+        g, d = c["gain"], c["dynamics"]
+        est = (
+            f"K {_num(g['ratio'])} [{_num(g['ci'][0])}, {_num(g['ci'][1])}]; "
+            f"τ {_num(d.get('time_constant_ratio'))} [{_num(d['ci'][0])}, {_num(d['ci'][1])}]"
+        )
+        cells = [
+            f"<td>{o}/{i}</td>",
+            f"<td>{r['gain']:.3f}</td>",
+            f"<td>{_num(r['time_constant'])}</td>",
+            f"<td>{60 * r['delay_difference']:+.2f}</td>",
+            *(_verdict_cell(t[p]) for p in ("mismatch", *_PARTS)),
+            *(_verdict_cell(w) for w in (c["mismatch"], *(c[p]["verdict"] for p in _PARTS))),
+            f"<td>{html.escape(est)}</td>",
+        ]
+        rows.append("<tr>" + "".join(cells) + "</tr>")
+    reasons = sorted({c["reason"] for c in diag.values() if c.get("reason")})
+    rows.append("</table>")
+    if reasons:
+        rows.append(
+            "<p class='note'>Why verdicts are withheld: "
+            + "; ".join(html.escape(x) for x in reasons)
+            + ".</p>"
+        )
+    return "\n".join(rows)
+
+
+def render_nonlinear(study: NonlinearStudy) -> str:
+    """The nonlinear case study as one self-contained HTML page."""
+    s, st, f = study.settings, study.step, study.files
+    id_rows = "".join(
+        f"<tr><td>{html.escape(r['output'])}</td><td>{r['r_squared']:.4f}</td>"
+        f"<td>{r['residual_sigma']:.3g} {html.escape(r['unit'])}</td>"
+        f"<td>{r['ljung_box_p']:.2g}</td></tr>"
+        for r in study.identification.rows
+    )
+    scores = "".join(
+        f"<tr><td>{html.escape(r.scenario)}</td><td>{len(r.beyond_tolerance())}</td>"
+        f"<td>{html.escape(', '.join(r.flagged()) or 'none')}</td><td>{r.score['right']}</td>"
+        f"<td>{r.score['wrong']}</td><td>{r.score['inconclusive']}</td></tr>"
+        for r in study.runs
+    )
+    parts = [
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
+        "<title>mpmkit: the nonlinear grinding mill case study</title>",
+        f"<style>{_CSS}</style></head><body>",
+        "<h1>Model-plant mismatch on the nonlinear grinding mill</h1>",
+        "<p>The plant is the le Roux et al. (2013) run-of-mine milling circuit (mill, sump, "
+        "hydrocyclone; 8 states, measurement delays of 1 min on PSE and JT). The MPC runs on "
+        f"<code>{html.escape(study.model.name)}</code>, the first-order-plus-delay model "
+        "identified from its step tests at Survey 3. The mismatch is physics: harder ore and "
+        "worn liners. The truth of each scenario is the circuit re-linearised where the MPC "
+        "takes it (the steady state with the CVs at their set-points), identified exactly "
+        "as the model was, and set against the model channel by channel.</p>",
+        f"<p>Command: <code>{html.escape(s['command'])}</code>. Each scenario: "
+        f"{s['hours']:g} h, {html.escape(s['excitation'])} excitation, noise "
+        f"{html.escape(', '.join(f'{k} {v:g}' for k, v in s['noise'].items()))} "
+        f"(σ, model units), seed {s['seed']}.</p>",
+        "<h2>1. The model: identified from step tests</h2>",
+        "<table><tr><th>row</th><th>R²</th><th>residual σ</th><th>Ljung–Box p</th></tr>"
+        + id_rows
+        + "</table>",
+        "<p class='note'>The fit explains 99.7–99.9 % of each row, but its residuals are not "
+        "white: the circuit's responses are not first order (PSE first moves the wrong way "
+        "after a CFF step; the sump level mixes an integrator with the return through the "
+        "mill). "
+        + (
+            "The identification reproduces the shipped model file exactly."
+            if s["model_is_shipped_identification"]
+            else "<b>The identification differs from the shipped model file.</b>"
+        )
+        + "</p>",
+        _img(f["fig_identification"], "Step tests of the circuit (data) and the model's fit"),
+        "<h2>2. Closed loop on the circuit</h2>",
+        f"<p>JT set-point step to {STEP_TO} at {STEP_AT:g} h: JT settles within "
+        f"{100 * SETTLE_BAND:g} % of the step {st['jt_settling_h']:.2f} h after it and ends "
+        f"{100 * st['jt_final_error_share']:.1f} % of the step from its set-point "
+        f"({html.escape(', '.join(f'{k} {v:+.2g}' for k, v in st['final_errors'].items()))}"
+        f" at {STEP_HOURS:g} h: a slow closed-loop mode of several hours takes the last "
+        "per cent away with each of six tunings tried: horizons 120–720 samples, move "
+        "weights 5–30). MV samples outside their limits: "
+        f"{st['mv_samples_outside_limits']}; CV samples outside their limits: "
+        f"{st['cv_samples_outside_limits']}.</p>",
+        _img(f["fig_step"], "JT set-point step on the nonlinear circuit under the MPC"),
+        "<h2>3. Diagnosis against the re-linearised truth</h2>",
+        "<table><tr><th>scenario</th><th>channels beyond tolerance (truth)</th>"
+        "<th>channels diagnosed yes</th><th>verdicts right</th><th>wrong</th>"
+        "<th>inconclusive</th></tr>" + scores + "</table>",
+        _img(f["fig_truth"], "Diagnosed ratios (95 % intervals) against the truth"),
+        *(_run_table(r) for r in study.runs),
+        "<p class='note'>What it would take to decide: the diagnosis withholds a row's "
+        "verdicts when the row's residuals are not white or still correlate with past MVs, "
+        "which on this circuit is the first-order form failing, not noise (the same fits "
+        "on noise-free data at a quarter of the excitation give the same ratios, so it is "
+        "not nonlinearity over the amplitude). Deciding here needs a richer element form "
+        "in the model (a lead-lag or a second time constant).</p>",
+        "<h2>4. Settings</h2>",
+        "<pre>" + html.escape(json.dumps(s, indent=2)) + "</pre>",
+        "<p class='note'>Timings [s]: "
+        + html.escape(", ".join(f"{k} {v:.2f}" for k, v in study.timings.items()))
+        + ". Files next to this report: "
+        + html.escape(", ".join(sorted(p.name for p in f.values() if p.name != "report.html")))
+        + ".</p>",
+        f"<script>{_CHECK_IMAGES}</script>",
+        "</body></html>",
+    ]
+    return "\n".join(parts)

@@ -13,6 +13,7 @@ from mpmkit.campaign import (
     truth_of,
 )
 from mpmkit.campaign._campaign import _write_part
+from mpmkit.errors import SettingsError
 from mpmkit.simulation import ChannelMismatch, Scenario
 
 VOLATILE = ["wall_s", "traceback"]
@@ -167,3 +168,48 @@ def test_report_rates_on_a_campaign_with_known_answers():
     assert rep.roc["pmr"][2] == pytest.approx(1.0)
     assert rep.roc["pcc"][2] == pytest.approx(0.0)
     assert "<img" in rep.as_html()
+
+
+def test_physical_cases_are_reproducible_and_physically_sensible():
+    a = [draw_case(k, 5, 12.0, None, plant="nonlinear-mill") for k in range(40)]
+    assert a == [draw_case(k, 5, 12.0, None, plant="nonlinear-mill") for k in range(40)]
+    assert 0 < sum(c.null for c in a) < 20
+    for c in a:
+        assert c.plant == "nonlinear-mill" and not c.scenario.channels
+        assert 1 <= len(c.physical.changes) <= 2 or c.null
+        for ch in c.physical.changes:
+            assert 0.05 - 1e-12 <= abs(ch.factor - 1) <= 0.15 + 1e-12
+            if ch.parameter == "power_factor":
+                assert ch.factor < 1  # liners wear; they do not grow
+    # the same case number of a linear campaign is another case (another key)
+    from mpmkit.campaign._run import case_key
+
+    assert case_key(a[0]) != case_key(draw_case(0, 5, 12.0, None))
+
+
+def test_a_nonlinear_plant_campaign_runs_locally_and_on_dask_alike(tmp_path):
+    from distributed import Client, LocalCluster
+
+    kw = dict(hours=(3.0,), noise={"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05},
+              plant="nonlinear-mill", progress=False)  # fmt: skip
+    local = run_campaign(2, seed=2, out=tmp_path / "l.parquet", workers=2, **kw)
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        with Client(cluster) as client:
+            dask_rows = run_campaign(2, seed=2, out=tmp_path / "d.parquet", scheduler=client, **kw)
+    assert local["error"].isna().all(), local["error"].dropna().tolist()
+    pd.testing.assert_frame_equal(comparable(dask_rows), comparable(local))
+    assert set(local["plant"]) == {"nonlinear-mill"}
+    # the truth is physics re-linearised, not a drawn channel mismatch: a null case moves
+    # no channel (a small change may move none beyond the tolerance either)
+    for _, row in local.loc[local["method"] == "pmr"].iterrows():
+        words = {row[c] for c in local if c.endswith(".truth_mismatch")}
+        assert words == {"no"} or not row["null_case"]
+        assert ("parameter" in row["scenario"]) != bool(row["null_case"])
+    rep = campaign_report(local)
+    assert "re-linearised" in rep.as_text()
+    # the same file asked for without the plant is another campaign: refused
+    with pytest.raises(SettingsError, match="holds another campaign"):
+        run_campaign(2, seed=2, out=tmp_path / "l.parquet", hours=(3.0,), noise=kw["noise"],
+                     progress=False)  # fmt: skip

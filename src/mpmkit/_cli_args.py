@@ -191,6 +191,13 @@ def _add_campaign(sub) -> None:
     camp.add_argument("--noise", default="none", help="measurement noise σ per CV, or none")
     camp.add_argument("--null-share", type=float, default=0.2, help="share of null cases")
     camp.add_argument(
+        "--plant",
+        default=None,
+        help="nonlinear-mill: each case a random physical change of the le Roux (2013) "
+        "circuit (ore hardness, feed, liner wear) under mill-2013, scored against the "
+        "re-linearised truth (default: the linear mill with the paper's uncertainty)",
+    )
+    camp.add_argument(
         "--workers", type=int, default=None, help="local processes (default: all cores)"
     )
     camp.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:port)")

@@ -386,6 +386,7 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
             progress=not args.quiet,
             retry_failed=args.retry_failed,
             force=args.force,
+            plant=args.plant,
         )
     except CampaignInterrupted as exc:
         print(f"mpmkit: {exc}", file=sys.stderr)

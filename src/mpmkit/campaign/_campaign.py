@@ -37,7 +37,7 @@ from mpmkit.campaign._run import case_key, run_case
 from mpmkit.errors import DataError, MpmkitError, SettingsError
 from mpmkit.files import write_atomic, write_text_atomic
 from mpmkit.models import mill
-from mpmkit.simulation import check_seed
+from mpmkit.simulation import check_seed, plant_model
 
 #: How often a case lost to a dead worker is tried again.
 _RETRIES = 2
@@ -62,11 +62,15 @@ def plan(
     hours: Sequence[float],
     noise: dict[str, float] | None,
     null_share: float = 0.2,
+    plant: str | None = None,
 ) -> list[CaseSpec]:
     """The campaign's cases: case k draws its scenario from (seed, k) and its length from
     ``hours`` in turn. Every argument is checked here, before any case runs."""
-    check_campaign(n_cases, seed, hours, noise, null_share)
-    return [draw_case(k, seed, hours[k % len(hours)], noise, null_share) for k in range(n_cases)]
+    check_campaign(n_cases, seed, hours, noise, null_share, plant)
+    return [
+        draw_case(k, seed, hours[k % len(hours)], noise, null_share, plant=plant)
+        for k in range(n_cases)
+    ]
 
 
 def check_campaign(
@@ -75,6 +79,7 @@ def check_campaign(
     hours: Sequence[float],
     noise: dict[str, float] | None,
     null_share: float,
+    plant: str | None = None,
 ) -> None:
     """`SettingsError` naming the first bad argument of a campaign."""
     if isinstance(n_cases, bool) or not isinstance(n_cases, int) or not 1 <= n_cases <= 10**6:
@@ -88,7 +93,7 @@ def check_campaign(
             f"hours={list(hours)}: run lengths must be finite, > 0 and at most a year (8760 h)",
             parameter="hours",
         )
-    model = mill()
+    model = mill() if plant is None else plant_model(plant)
     for cv, sigma in (noise or {}).items():
         if cv not in model.output_names:
             raise SettingsError(
@@ -107,22 +112,30 @@ def check_campaign(
 
 
 def signature(
-    seed: int, hours: Sequence[float], noise: dict[str, float] | None, null_share: float
+    seed: int,
+    hours: Sequence[float],
+    noise: dict[str, float] | None,
+    null_share: float,
+    plant: str | None = None,
 ) -> dict:
     """What makes the cases of a campaign what they are (its cache key beyond the case)."""
-    return {
+    sig = {
         "seed": int(seed),
         "hours": [float(h) for h in hours],
         "noise": {k: float(v) for k, v in sorted((noise or {}).items())},
         "null_share": float(null_share),
-        "draw": "craig-macleod-v1",
+        "draw": "craig-macleod-v1" if plant is None else "physical-v1",
     }
+    if plant is not None:
+        sig["plant"] = plant
+    return sig
 
 
 def _signature_text(sig: dict) -> str:
     noise = ",".join(f"{k}={v!r}" for k, v in sig["noise"].items()) or "none"
     hours = ",".join(repr(h) for h in sig["hours"])
-    return f"seed {sig['seed']}, hours {hours}, noise {noise}, null share {sig['null_share']!r}"
+    text = f"seed {sig['seed']}, hours {hours}, noise {noise}, null share {sig['null_share']!r}"
+    return text + (f", plant {sig['plant']}" if sig.get("plant") else "")
 
 
 def _stored_signature(out: Path) -> dict | None:
@@ -346,6 +359,7 @@ def run_campaign(
     progress: bool = True,
     retry_failed: bool = False,
     force: bool = False,
+    plant: str | None = None,
 ) -> pd.DataFrame:
     """Run (or resume) a campaign and return every row of ``out``.
 
@@ -369,6 +383,9 @@ def run_campaign(
         Run again the cases whose rows hold an error.
     force : bool
         Start afresh when ``out`` holds a campaign with another signature.
+    plant : str, optional
+        A nonlinear plant (``"nonlinear-mill"``): each case is a random physical change of
+        it under its model (``mill-2013``), scored against the re-linearised truth.
 
     Raises
     ------
@@ -386,8 +403,8 @@ def run_campaign(
         raise SettingsError(f"out={str(out)!r} is a folder; name a file", parameter="out")
     if workers is not None and (isinstance(workers, bool) or not 1 <= workers <= 1024):
         raise SettingsError(f"workers={workers!r}: from 1 to 1024", parameter="workers")
-    specs = plan(n_cases, seed, hours, noise, null_share)
-    sig = signature(seed, hours, noise, null_share)
+    specs = plan(n_cases, seed, hours, noise, null_share, plant)
+    sig = signature(seed, hours, noise, null_share, plant)
     out.parent.mkdir(parents=True, exist_ok=True)
     _claim(out, sig, force)
     done = read_campaign(out)

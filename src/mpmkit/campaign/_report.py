@@ -63,6 +63,9 @@ class CampaignReport:
     roc: dict[str, tuple[np.ndarray, np.ndarray, float]]
     n_cases: int
     n_errors: int
+    #: What the plant of the cases was: "model" (the mill with a drawn mismatch) or a
+    #: nonlinear plant's name.
+    plants: tuple[str, ...] = ("model",)
 
     def summary(self) -> str:
         """The report as text (`as_text`)."""
@@ -71,9 +74,19 @@ class CampaignReport:
     def _repr_html_(self) -> str:
         return self.as_html()
 
+    def plant_text(self) -> str:
+        """One line: what the plant was and what the truth is."""
+        if self.plants == ("model",):
+            return "plant: the mill model with a drawn mismatch (truth: the analytic ratios)"
+        return (
+            f"plant: {', '.join(self.plants)} with a drawn physical change "
+            "(truth: the circuit re-linearised at its new operating point)"
+        )
+
     def as_text(self) -> str:
         return "\n\n".join(
-            s.as_text() for s in (self.overview, self.directions, self.by_condition)
+            [self.plant_text()]
+            + [s.as_text() for s in (self.overview, self.directions, self.by_condition)]
         )
 
     def plot(self):
@@ -103,7 +116,8 @@ class CampaignReport:
             "max-width:1000px;margin:2em auto}table{border-collapse:collapse;margin:1em 0}"
             "td,th{border:1px solid #ccc;padding:.2em .5em}caption{font-weight:600;"
             "text-align:left}</style></head><body><h1>Monte Carlo campaign</h1>"
-            f"<p>{self.n_cases} cases, {self.n_errors} with errors.</p>{body}"
+            f"<p>{self.n_cases} cases, {self.n_errors} with errors; "
+            f"{html.escape(self.plant_text())}.</p>{body}"
             f"<img alt='ROC curves' src='data:image/png;base64,{img}'>"
             f"<p>{html.escape(_SCORE_NOTE)}</p>"
             "</body></html>"
@@ -235,4 +249,7 @@ def campaign_report(df: pd.DataFrame) -> CampaignReport:
     n_err = int(df.loc[df["error"].notna(), "key"].nunique())
     long = _long(df)
     overview, roc = _overview(long)
-    return CampaignReport(overview, _directions(long), _by_condition(long), roc, n_cases, n_err)
+    plants = tuple(sorted(df["plant"].dropna().unique())) if "plant" in df else ("model",)
+    return CampaignReport(
+        overview, _directions(long), _by_condition(long), roc, n_cases, n_err, plants or ("model",)
+    )

@@ -11,7 +11,7 @@ import warnings
 from mpmkit.campaign._draw import CaseSpec, truth_of
 from mpmkit.detection import estimate_pmr, partial_correlation
 from mpmkit.models import mill
-from mpmkit.simulation import Excitation, simulate
+from mpmkit.simulation import Excitation, plant_model, simulate
 
 __all__ = ["METHODS", "case_key", "run_case"]
 
@@ -20,7 +20,8 @@ _Z95 = 1.959963984540054
 
 
 def case_key(spec: CaseSpec) -> str:
-    return f"{spec.seed}|{spec.case}|{spec.hours:g}|{spec.noise_label}"
+    key = f"{spec.seed}|{spec.case}|{spec.hours:g}|{spec.noise_label}"
+    return key if spec.plant is None else f"{key}|{spec.plant}"
 
 
 def _base(spec: CaseSpec, method: str) -> dict:
@@ -31,7 +32,8 @@ def _base(spec: CaseSpec, method: str) -> dict:
         "hours": spec.hours,
         "noise": spec.noise_label,
         "null_case": spec.null,
-        "scenario": json.dumps(spec.scenario.to_dict()["channels"]),
+        "plant": spec.plant or "model",
+        "scenario": json.dumps(spec.changes()),
         "method": method,
         "error": None,
     }
@@ -78,8 +80,10 @@ def run_case(spec: CaseSpec) -> list[dict]:
     """Rows (one per method) for one case; an exception becomes the rows' ``error``.
 
     Campaigns are of the mill case study: its model, its eq. 18 uncertainty (`draw_case`)
-    and run lengths in hours."""
-    model = mill()
+    and run lengths in hours; or of a nonlinear plant (``spec.plant``) under its model, with
+    a physical change."""
+    model = mill() if spec.plant is None else plant_model(spec.plant)
+    scenario = spec.scenario if spec.physical is None else spec.physical
     rows = []
     try:
         truth = truth_of(spec, model)
@@ -94,19 +98,27 @@ def run_case(spec: CaseSpec) -> list[dict]:
                 warnings.simplefilter("ignore")
                 if method == "pmr":
                     rec = simulate(
-                        model, spec.scenario, "dither", None, spec.seed, noise, hours=spec.hours
+                        model,
+                        scenario,
+                        "dither",
+                        None,
+                        spec.seed,
+                        noise,
+                        hours=spec.hours,
+                        plant=spec.plant,
                     )
                     channels = estimate_pmr(rec).channels()
                     fields = _pmr_fields
                 else:
                     rec = simulate(
                         model,
-                        spec.scenario,
+                        scenario,
                         Excitation.step(),
                         None,
                         spec.seed,
                         noise,
                         hours=spec.hours,
+                        plant=spec.plant,
                     )
                     channels = partial_correlation(rec).channels()
                     fields = _pcc_fields

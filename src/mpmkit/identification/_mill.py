@@ -45,6 +45,9 @@ MEASUREMENT_DELAYS = dict(MillPlant().delays)
 #: and fast moves feed that back (PSE σ 0.12 with the paper's tuning, 0.003 with this).
 MILL_2013_MPC = {"horizon": 120, "control_horizon": 10, "r": [30.0, 30.0, 30.0]}
 
+#: The set-point step of the model's experiments: JT from Survey 3 (0.337) to 0.35.
+STEP_JT = 0.35
+
 #: Limits of the MPC's variables around Survey 3 (low, high, unit, description).
 _LIMITS = {
     "CFF": (250.0, 500.0, "m³/h", "cyclone feed flow"),
@@ -77,7 +80,11 @@ def mill_2013_template(plant: MillPlant | None = None) -> ProcessModel:
         sample_time=plant.sample_time,
         description="le Roux (2013) grinding circuit at Survey 3, identified from step tests",
         experiment=ExperimentDefaults(
-            dither=dict(MILL_DITHER), scenario="none", mpc=dict(MILL_2013_MPC)
+            dither=dict(MILL_DITHER),
+            step_cv="JT",
+            step_to=STEP_JT,
+            scenario="none",
+            mpc=dict(MILL_2013_MPC),
         ),
     )
 

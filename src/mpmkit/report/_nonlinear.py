@@ -52,8 +52,8 @@ __all__ = ["NonlinearRun", "NonlinearStudy", "nonlinear_study"]
 SCENARIOS = ("none", "harder-ore", "liner-wear")
 #: One day of each, with realistic noise.
 HOURS = 24.0
-#: The closed-loop set-point step: JT from Survey 3 to 0.35 after 1 h, 12 h in all.
-STEP_TO, STEP_AT, STEP_HOURS = 0.35, 1.0, 12.0
+#: The closed-loop set-point step (the model's: JT from Survey 3 to 0.35) after 1 h, of 12 h.
+STEP_AT, STEP_HOURS = 1.0, 12.0
 #: Settling band of the step, share of the step.
 SETTLE_BAND = 0.05
 _PARTS = ("gain", "dynamics", "delay")
@@ -168,14 +168,16 @@ def _closed_loop_step(model: ProcessModel, out: Path, files: dict, seed: int) ->
     rec = simulate(
         model,
         "none",
-        Excitation("step", step_cv="JT", step_to=STEP_TO, step_at=STEP_AT),
+        Excitation.step(at=STEP_AT),
         duration=STEP_HOURS,
         seed=seed,
         plant="nonlinear-mill",
     )
     files["step data"] = rec.write(out / "nonlinear_step.parquet")
     fig = plot_trajectories(
-        rec, f"JT set-point step {model.y_op[1]:.3f} → {STEP_TO} on the nonlinear circuit"
+        rec,
+        f"{model.experiment.step_cv} set-point step {model.y_op[1]:.3f} → "
+        f"{model.experiment.step_to} on the nonlinear circuit",
     )
     files["fig_step"] = out / "fig_nonlinear_step.png"
     fig.savefig(files["fig_step"], dpi=90)
@@ -183,21 +185,24 @@ def _closed_loop_step(model: ProcessModel, out: Path, files: dict, seed: int) ->
 
 
 def _tracking(rec: Record) -> dict:
-    """Settling of the stepped JT (within `SETTLE_BAND` of the step, for good), the CVs'
+    """Settling of the stepped CV (within `SETTLE_BAND` of the step, for good), the CVs'
     errors at the end, and the limits."""
     m = rec.model
-    jt = m.output_names.index("JT")
+    cv, step_to = Excitation.step().step_target(m)
+    jt = m.output_index(cv)
     after = rec.time >= STEP_AT
     err = np.abs(rec.y[after, jt] - rec.r[after, jt])
-    band = SETTLE_BAND * abs(STEP_TO - m.y_op[jt])
+    band = SETTLE_BAND * abs(step_to - m.y_op[jt])
     outside = np.flatnonzero(err > band)
     settle = (rec.time[after][outside[-1]] - STEP_AT) if outside.size else 0.0
     lo = np.array([v.low for v in m.inputs])
     hi = np.array([v.high for v in m.inputs])
     return {
+        "stepped": cv,
+        "step_to": step_to,
         "jt_settling_h": float(settle) if outside.size < err.size else math.nan,
         "final_errors": dict(zip(m.output_names, map(float, rec.y[-1] - rec.r[-1]), strict=True)),
-        "jt_final_error_share": float(err[-1] / abs(STEP_TO - m.y_op[jt])),
+        "jt_final_error_share": float(err[-1] / abs(step_to - m.y_op[jt])),
         "mv_samples_outside_limits": int(np.sum((rec.u < lo - 1e-9) | (rec.u > hi + 1e-9))),
         "cv_samples_outside_limits": int(
             np.sum((rec.y < [v.low for v in m.outputs]) | (rec.y > [v.high for v in m.outputs]))
@@ -451,7 +456,8 @@ def render_nonlinear(study: NonlinearStudy) -> str:
         + "</p>",
         _img(f["fig_identification"], "Step tests of the circuit (data) and the model's fit"),
         "<h2>2. Closed loop on the circuit</h2>",
-        f"<p>JT set-point step to {STEP_TO} at {STEP_AT:g} h: JT settles within "
+        f"<p>JT set-point step to {study.model.experiment.step_to} at {STEP_AT:g} h: "
+        "JT settles within "
         f"{100 * SETTLE_BAND:g} % of the step {st['jt_settling_h']:.2f} h after it and ends "
         f"{100 * st['jt_final_error_share']:.1f} % of the step from its set-point "
         f"({html.escape(', '.join(f'{k} {v:+.2g}' for k, v in st['final_errors'].items()))}"

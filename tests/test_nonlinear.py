@@ -229,3 +229,20 @@ def test_a_fitted_pole_sliding_to_zero_is_the_integrator():
     integ = response(2.0, 0.0, 0.0, ts, u)
     assert np.allclose(response(2.0, 2.9e-159, 0.0, ts, u), integ)
     assert integ[-1] == pytest.approx(2.0 * ts * 49, rel=1e-12)  # k·t, one sample late
+
+
+def test_a_delay_profile_keeps_the_other_channels_within_their_bounds():
+    # 24 h of PRBS on harder ore, seed 3: profiling one delay used to step another,
+    # weakly excited channel's delay to 54.6 h (19,667 samples) and crash the diagnosis
+    from mpmkit.detection import estimate_pmr
+    from mpmkit.limits import MAX_DELAY_SAMPLES
+
+    model = mill_2013()
+    rec = simulate(model, "harder-ore", "prbs", duration=24.0, seed=3, plant="nonlinear-mill",
+                   noise={"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05})  # fmt: skip
+    res = estimate_pmr(rec)
+    ts = model.sample_time
+    for c in res.channels():
+        theta_m = model.G[model.output_index(c["output"]), model.input_index(c["input"])].theta
+        lo, hi = c["delay"]["ci"]
+        assert lo >= -theta_m - 1e-12 and hi <= MAX_DELAY_SAMPLES * ts, c

@@ -548,7 +548,13 @@ def _profile_delay(
     top = max(limits)
     lower_bound = -model.el[c].theta
     upper_bound = _longest(model.el[c], ts, 40)
-    lo_s = [3 * m + 1 for m in range(len(model.cols)) if model.integrating[m]]
+    # the others' steps stay within the fit's bounds (a weakly excited channel's delay
+    # could otherwise step past the dead time the package supports)
+    lo, hi = np.full(theta.size, -np.inf), np.full(theta.size, np.inf)
+    b_lo, b_hi = _bounds(model)
+    n_c = len(model.cols)
+    pole_delay = np.ravel([[3 * m + 1, 3 * m + 2] for m in range(n_c)])
+    lo[pole_delay], hi[pole_delay] = b_lo, b_hi
 
     def profile(d: float) -> float:
         t = theta.copy()
@@ -559,7 +565,7 @@ def _profile_delay(
             best = min(best, float(np.sum(r**2)))
             step = solve_gram(G_oo, (J.T @ -r)[others], lambda r=r: lstsq(J[:, others], -r))
             t[others] += step
-            t[lo_s] = np.maximum(t[lo_s], 0.0)
+            np.clip(t, lo, hi, out=t)
         return best - ssr0
 
     walks = []

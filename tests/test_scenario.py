@@ -4,7 +4,13 @@ import numpy as np
 import pytest
 
 from mpmkit.errors import ScenarioError
-from mpmkit.simulation import check_scenario_file, load_scenario
+from mpmkit.simulation import (
+    ChannelMismatch,
+    Scenario,
+    check_scenario_file,
+    load_scenario,
+    simulate,
+)
 
 
 def test_paper_scenario_matches_spec_section_3(mill):
@@ -89,3 +95,47 @@ def test_bad_scenario_files_name_the_line(tmp_path, mill, text, pattern):
 def test_unknown_builtin_is_an_error():
     with pytest.raises(ScenarioError, match="neither a built-in"):
         load_scenario("papr")
+
+
+def test_a_channel_changing_during_the_run_follows_its_ramp_exactly():
+    # truth: each element of the model filtered on the recorded MVs, the changing one's
+    # response scaled by 1 + (gain − 1)·share(t) (closed form of a ramping gain)
+    from mpmkit.models import mill
+
+    model = mill()
+    start, ramp = 5.0, "2h"  # h (model units) and a duration
+    sc = Scenario("drop", (ChannelMismatch("JT", "MFO", gain=0.7, start=start, ramp=ramp),))
+    assert sc.varying and not sc.initial().channels
+    rec = simulate(model, sc, "dither", duration=10.0, seed=4)
+    i, j = model.output_index("JT"), model.input_index("MFO")
+    du = rec.u - model.u_op
+    share = np.clip((rec.time - start) / 2.0, 0.0, 1.0)
+    want = np.zeros(rec.n_samples)
+    for jj in range(3):
+        e = model.G[i, jj]
+        if e is None:
+            continue
+        resp = e.discretize(model.sample_time).filter(du[:, jj])
+        want += resp * (1 + (0.7 - 1) * share) if jj == j else resp
+    got = rec.y[:, i] - model.y_op[i]
+    assert np.max(np.abs(got - want)) < 1e-9
+    # before the start the run is the run without the change, sample for sample
+    ref = simulate(model, "none", "dither", duration=10.0, seed=4)
+    before = rec.time < start
+    assert np.allclose(rec.u[before], ref.u[before], rtol=0, atol=1e-9)
+    # the metadata keeps when: a record of it reads back the same scenario
+    back = Scenario.from_dict(rec.meta["scenario"])
+    assert back.channels[0].start == 5.0 and back.channels[0].ramp == "2h"
+
+
+def test_bad_change_times_are_refused_with_the_channel_named(tmp_path):
+    with pytest.raises(ScenarioError, match="JT/MFO: start=-1"):
+        ChannelMismatch("JT", "MFO", gain=0.7, start=-1.0)
+    with pytest.raises(ScenarioError, match=r"JT/MFO: .*soon"):
+        ChannelMismatch("JT", "MFO", gain=0.7, start="soon")
+    f = tmp_path / "s.toml"
+    f.write_text('[[channel]]\noutput = "JT"\ninput = "MFO"\ngain = 0.7\nstart = true\n')
+    with pytest.raises(ScenarioError, match=r"s.toml:5: start = True is not a duration"):
+        load_scenario(f)
+    f.write_text('[[channel]]\noutput = "JT"\ninput = "MFO"\ngain = 0.7\nstart = "7d"\n')
+    assert load_scenario(f).channels[0].time_in("start", "h") == 168.0

@@ -37,7 +37,7 @@ from mpmkit.models import (
 )
 from mpmkit.plants import load_physical
 from mpmkit.simulation._excitation import Disturbance, Excitation
-from mpmkit.simulation._plant_loop import plant_model, plant_run
+from mpmkit.simulation._plant_loop import plant_model, plant_run, varying_run
 from mpmkit.simulation._scenario import Scenario, load_scenario
 from mpmkit.simulation._signals import ExcitationRecipe, ExcitationSchedule, load_excitation
 
@@ -349,7 +349,9 @@ def simulate(
     r = excitation.setpoints(model, n, rng_sp) - model.y_op
     streams = disturbance_streams(seed, disturbances)
     v = _noise_and_disturbances(model, n, rng_noise, noise, disturbances, streams)
-    if plant is None:
+    if plant is None and scenario.varying:
+        res, wall = _run(varying_run(model, tuning, scenario, r, v), n, progress)
+    elif plant is None:
         loop = MPC(model, tuning).closed_loop(scenario.plant(model).G.realize(model.sample_time))
         res, wall = _run(lambda cb: loop.run(r, v, progress=cb), n, progress)
     else:

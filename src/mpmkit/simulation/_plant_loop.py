@@ -77,3 +77,43 @@ def plant_run(
 
     loop = MPC(model, tuning).external_loop()
     return lambda progress: loop.run_plant(r, measure, v, progress=progress)
+
+
+def varying_run(
+    model: ProcessModel,
+    tuning: MPCTuning,
+    scenario,
+    r: np.ndarray,
+    v: np.ndarray,
+) -> Callable[[Callable[[int], None] | None], LoopResult]:
+    """The run of the MPC on ``model`` with a plant that changes during it (a `Scenario`
+    whose channels start late or ramp in), as a function of its progress callback.
+
+    The plant before (`Scenario.initial`) and after (`Scenario.plant`) both run on the
+    applied MVs; each changing channel's output moves from the one's response to the
+    other's with its `ChannelMismatch.share` of time, the others are the same in both."""
+    ts = model.sample_time
+    before = scenario.initial().plant(model).G.realize(ts)
+    after = scenario.plant(model).G.realize(ts)
+    t = np.arange(r.shape[0]) * ts
+    blends = [
+        (i, j, c.share(t, model.time_unit))
+        for (i, j), c in scenario.multipliers(model).items()
+        if c.varying
+    ]
+    x0, x1 = np.zeros(before.n_states), np.zeros(after.n_states)
+    k = 0
+
+    def measure(du: np.ndarray) -> np.ndarray:
+        nonlocal x0, x1, k
+        x0 = before.A @ x0 + before.B @ du
+        x1 = after.A @ x1 + after.B @ du
+        y = before.C @ x0
+        for i, j, share in blends:
+            if share[k] > 0:
+                y[i] += share[k] * (after.C_channel[i, j] @ x1 - before.C_channel[i, j] @ x0)
+        k += 1
+        return y
+
+    loop = MPC(model, tuning).external_loop()
+    return lambda progress: loop.run_plant(r, measure, v, progress=progress)

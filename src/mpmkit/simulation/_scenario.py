@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from mpmkit.errors import ScenarioError
+from mpmkit.errors import ScenarioError, SettingsError
 from mpmkit.limits import MAX_DELAY_SAMPLES
 from mpmkit.models import (
     PAPER_DESCRIPTION,
@@ -19,6 +19,7 @@ from mpmkit.models import (
     ProcessModel,
     TomlSource,
     load_builtin_or_file,
+    parse_duration,
 )
 
 __all__ = [
@@ -31,8 +32,11 @@ __all__ = [
     "scenario_from_meta",
 ]
 
-_CHANNEL_KEYS = ("output", "input", "gain", "pole", "delay", "delay_shift", "time_constant")
-_NUMBER_KEYS = _CHANNEL_KEYS[2:]
+_CHANNEL_KEYS = (
+    "output", "input", "gain", "pole", "delay", "delay_shift", "time_constant", "start", "ramp"
+)  # fmt: skip
+_NUMBER_KEYS = _CHANNEL_KEYS[2:7]
+_TIME_KEYS = ("start", "ramp")
 _TOP_KEYS = ("name", "description", "channel")
 
 
@@ -45,6 +49,13 @@ class ChannelMismatch:
     ``pole`` alone also changes the static gain K = k/α; ``time_constant`` does not (it
     divides both k and α by its value), so ``gain`` stays the static-gain ratio of a
     first-order channel. ``time_constant`` needs a pole (not on a pure integrator).
+
+    ``start`` and ``ramp`` make the change happen during a run: the channel is the model's
+    until ``start``, then its output moves from the model element's response to the changed
+    element's over ``ramp`` (0: a step), both driven by the same MVs from the start of the
+    run. A number is in the model's time unit, a string a duration (``"72h"``, ``"7d"``).
+    For a gain change this is the gain itself ramping; for a pole or delay change it is
+    the blend of the two responses.
     """
 
     output: str
@@ -54,8 +65,12 @@ class ChannelMismatch:
     delay: float = 1.0
     delay_shift: float = 0.0
     time_constant: float = 1.0
+    start: float | str = 0.0
+    ramp: float | str = 0.0
 
     def __post_init__(self) -> None:
+        for key in _TIME_KEYS:
+            self.time_in(key, "h")  # checks the value
         for key in _NUMBER_KEYS:
             v = getattr(self, key)
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
@@ -74,6 +89,36 @@ class ChannelMismatch:
                 "must be > 0"
             )
 
+    def time_in(self, key: str, unit: str) -> float:
+        """``start`` or ``ramp`` in time unit ``unit`` (a number is already in it)."""
+        v = getattr(self, key)
+        if isinstance(v, str):
+            try:
+                return parse_duration(v, unit, key) if v.strip() not in ("0", "") else 0.0
+            except SettingsError as exc:
+                raise ScenarioError(f"channel {self.output}/{self.input}: {exc}") from None
+        if (
+            isinstance(v, bool)
+            or not isinstance(v, int | float)
+            or not (math.isfinite(v) and v >= 0)
+        ):
+            raise ScenarioError(
+                f"channel {self.output}/{self.input}: {key}={v!r} must be a duration >= 0"
+            )
+        return float(v)
+
+    @property
+    def varying(self) -> bool:
+        """True when the change starts after the run does or ramps in."""
+        return self.time_in("start", "h") > 0 or self.time_in("ramp", "h") > 0
+
+    def share(self, t: np.ndarray, unit: str) -> np.ndarray:
+        """How far the change has gone at times ``t`` (time unit ``unit``): 0 to 1."""
+        start, ramp = self.time_in("start", unit), self.time_in("ramp", unit)
+        if ramp == 0:
+            return (t >= start).astype(float)
+        return np.clip((t - start) / ramp, 0.0, 1.0)
+
     @property
     def element_factors(self) -> dict[str, float]:
         """The factors of `Element.scaled`: ``time_constant`` folded into gain and pole."""
@@ -88,8 +133,9 @@ class ChannelMismatch:
         """The one serialisation of a channel (data-file metadata, campaign rows, TOML);
         ``time_constant`` only when it is not 1 (older records read the same)."""
         d = asdict(self)
-        if d["time_constant"] == 1.0:
-            del d["time_constant"]
+        for key, neutral in (("time_constant", 1.0), ("start", 0.0), ("ramp", 0.0)):
+            if d[key] == neutral:
+                del d[key]
         return d
 
     @classmethod
@@ -153,6 +199,15 @@ class Scenario:
                     f"at most {MAX_DELAY_SAMPLES:,} samples are supported"
                 )
 
+    @property
+    def varying(self) -> bool:
+        """True when a channel's change starts during the run or ramps in."""
+        return any(c.varying for c in self.channels)
+
+    def initial(self) -> Scenario:
+        """The plant at the start of a run: only the changes in force from its start."""
+        return replace(self, channels=tuple(c for c in self.channels if not c.varying))
+
     def multipliers(self, model: ProcessModel) -> dict[tuple[int, int], ChannelMismatch]:
         self.check(model)
         return {
@@ -160,7 +215,8 @@ class Scenario:
         }
 
     def plant(self, model: ProcessModel) -> ProcessModel:
-        """The plant: the model with this scenario's changes applied."""
+        """The plant: the model with this scenario's changes applied (for a time-varying
+        scenario, once every change has run its course; `initial` is the plant before)."""
         changes = self.multipliers(model)
 
         def change(i: int, j: int, e: Element) -> Element:
@@ -312,8 +368,10 @@ def load_scenario(spec: str | Path) -> Scenario:
     The file has optional top-level ``name`` and ``description`` and one ``[[channel]]`` table
     per changed channel with keys ``output``, ``input`` (model names) and optional ``gain``,
     ``pole``, ``delay``, ``time_constant`` (multipliers, default 1; ``time_constant``
-    keeps the static gain) and ``delay_shift`` (model time unit, default 0). Unknown keys
-    and wrong types are errors naming the file and line.
+    keeps the static gain), ``delay_shift`` (model time unit, default 0), and ``start``,
+    ``ramp`` (when the change happens: a number in the model's time unit or a duration
+    such as ``"7d"``; default 0, from the start). Unknown keys and wrong types are errors
+    naming the file and line.
     """
     src = load_builtin_or_file(spec, BUILTIN_SCENARIOS, "scenario", ScenarioError)
     if not isinstance(src, TomlSource):
@@ -335,6 +393,15 @@ def load_scenario(spec: str | Path) -> Scenario:
                     f'{path}:{_line_of(src, n, key)}: channel {n + 1} needs {key} = "NAME"'
                 )
         values = {}
+        for key in _TIME_KEYS:
+            if key in table:
+                v = table[key]
+                if isinstance(v, bool) or not isinstance(v, int | float | str):
+                    raise ScenarioError(
+                        f"{path}:{_line_of(src, n, key)}: {key} = {v!r} is not a duration "
+                        '(a number in the model\'s time unit, or e.g. "72h")'
+                    )
+                values[key] = v
         for key in _NUMBER_KEYS:
             if key in table:
                 v = table[key]

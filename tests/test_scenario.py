@@ -98,8 +98,9 @@ def test_unknown_builtin_is_an_error():
 
 
 def test_a_channel_changing_during_the_run_follows_its_ramp_exactly():
-    # truth: each element of the model filtered on the recorded MVs, the changing one's
-    # response scaled by 1 + (gain − 1)·share(t) (closed form of a ramping gain)
+    # truth: each element of the model filtered on the recorded MVs, plus for the changing
+    # channel (gain − 1) × its element filtered on share(t)·u (the change acting on the MV
+    # from its start on, in closed form)
     from mpmkit.models import mill
 
     model = mill()
@@ -113,12 +114,14 @@ def test_a_channel_changing_during_the_run_follows_its_ramp_exactly():
     want = np.zeros(rec.n_samples)
     for jj in range(3):
         e = model.G[i, jj]
-        if e is None:
-            continue
-        resp = e.discretize(model.sample_time).filter(du[:, jj])
-        want += resp * (1 + (0.7 - 1) * share) if jj == j else resp
+        if e is not None:
+            want += e.discretize(model.sample_time).filter(du[:, jj])
+    e = model.G[i, j].discretize(model.sample_time)
+    want += (0.7 - 1) * e.filter(share * du[:, j])
     got = rec.y[:, i] - model.y_op[i]
     assert np.max(np.abs(got - want)) < 1e-9
+    # JT/MFO integrates: after the ramp its rate is 0.7 × the model's, its level continuous
+    assert np.max(np.abs(np.diff(got))) < 10 * np.std(np.diff(got))
     # before the start the run is the run without the change, sample for sample
     ref = simulate(model, "none", "dither", duration=10.0, seed=4)
     before = rec.time < start

@@ -35,7 +35,7 @@ from mpmkit.detection._spectral import (
     regression_frf,
 )
 from mpmkit.detection._summary import Summary, comparison_summary
-from mpmkit.detection._time_domain import RowData, RowFit, fit_row
+from mpmkit.detection._time_domain import RowData, RowFit, ar_fit, fit_row
 from mpmkit.detection._verdicts import (
     ChannelFit,
     Tolerances,
@@ -63,6 +63,7 @@ __all__ = [
     "Summary",
     "Tolerances",
     "Verdict",
+    "ar_fit",
     "bound_from_information",
     "coherence",
     "comparison_summary",

@@ -251,7 +251,7 @@ class RowModel:
         return self.target - pred
 
 
-def _ar_fit(v: list[np.ndarray], skip: int, max_order: int) -> np.ndarray:
+def ar_fit(v: list[np.ndarray], skip: int, max_order: int) -> np.ndarray:
     """AR polynomial [1, a_1 … a_p] of the residual series by least squares, p by BIC."""
     segs = [x[skip:] for x in v if x.size - skip > 4 * max_order + 10]
     if not segs:
@@ -758,7 +758,7 @@ def _drifts(cands: list) -> bool:
 def _ar_poly(resid: list[np.ndarray], skip: int, d: int) -> np.ndarray:
     """A(q) = (1 − q⁻¹)^d · AR(q), the AR part by BIC on the (differenced) residual."""
     series = resid if d == 0 else [np.diff(x) for x in resid]
-    ar = _ar_fit(series, max(skip - d, 0), AR_MAX_ORDER)
+    ar = ar_fit(series, max(skip - d, 0), AR_MAX_ORDER)
     return ar if d == 0 else np.convolve(ar, [1.0, -1.0])
 
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from mpmkit.control import MPC, LoopResult, MPCTuning
 from mpmkit.errors import SettingsError
-from mpmkit.models import ProcessModel, convert_time, mill_2013
+from mpmkit.models import ProcessModel, TransferMatrix, convert_time, mill_2013
 from mpmkit.plants import MILL_PLANT_INPUTS, MILL_PLANT_OUTPUTS, MillPlant, PhysicalScenario
 
 __all__ = ["PLANTS", "plant_model", "plant_run"]
@@ -89,29 +89,33 @@ def varying_run(
     """The run of the MPC on ``model`` with a plant that changes during it (a `Scenario`
     whose channels start late or ramp in), as a function of its progress callback.
 
-    The plant before (`Scenario.initial`) and after (`Scenario.plant`) both run on the
-    applied MVs; each changing channel's output moves from the one's response to the
-    other's with its `ChannelMismatch.share` of time, the others are the same in both."""
+    The plant is the one before (`Scenario.initial`) plus, per changing channel (i, j),
+    (G_after − G_before) acting on s(t)·u_j, with s its `ChannelMismatch.share`: the change
+    acts on the MV as it is from its start on, through the channel's own dynamics (a gain
+    change of an integrating channel changes its rate, not the level it has reached)."""
     ts = model.sample_time
-    before = scenario.initial().plant(model).G.realize(ts)
-    after = scenario.plant(model).G.realize(ts)
+    base = scenario.initial().plant(model).G
+    before = base.realize(ts)
+    final = scenario.plant(model).G
     t = np.arange(r.shape[0]) * ts
-    blends = [
-        (i, j, c.share(t, model.time_unit))
-        for (i, j), c in scenario.multipliers(model).items()
-        if c.varying
-    ]
-    x0, x1 = np.zeros(before.n_states), np.zeros(after.n_states)
+    deltas = []
+    for (i, j), c in scenario.multipliers(model).items():
+        if c.varying:
+            pair = TransferMatrix([[base[i, j], final[i, j]]]).realize(ts)
+            deltas.append((i, j, c.share(t, model.time_unit), pair, np.zeros(pair.n_states)))
+    x = np.zeros(before.n_states)
     k = 0
 
     def measure(du: np.ndarray) -> np.ndarray:
-        nonlocal x0, x1, k
-        x0 = before.A @ x0 + before.B @ du
-        x1 = after.A @ x1 + after.B @ du
-        y = before.C @ x0
-        for i, j, share in blends:
-            if share[k] > 0:
-                y[i] += share[k] * (after.C_channel[i, j] @ x1 - before.C_channel[i, j] @ x0)
+        nonlocal x, k
+        x = before.A @ x + before.B @ du
+        y = before.C @ x
+        for n, (i, j, share, pair, xd) in enumerate(deltas):
+            w = share[k - 1] * du[j] if k else 0.0  # u_{k-1} weighted as at its own time
+            xd = pair.A @ xd + pair.B @ np.array([w, w])
+            deltas[n] = (i, j, share, pair, xd)
+            old, new = pair.C_channel[0, 0] @ xd, pair.C_channel[0, 1] @ xd
+            y[i] += new - old
         k += 1
         return y
 

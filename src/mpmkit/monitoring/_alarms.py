@@ -1,0 +1,140 @@
+"""Alarms of the moving-window diagnosis: persistence, the false-alarm rate it implies,
+and noise changes told apart from model changes.
+
+A model alarm is raised on one parameter of one channel (gain, time constant or delay)
+when its interval at the alarm confidence lies beyond the verdict tolerance in the same
+direction for ``persist`` consecutive updates, and cleared when it has not for ``persist``
+updates. Under the null (plant = model, calibrated Gaussian intervals) one update raises
+a direction on a parameter with standard deviation sd with probability at most
+p = 2 Φ(−z_alarm − tol/sd); consecutive windows overlap, so the persistence buys little
+against chance and the bound counts every update as if it alone could raise the alarm:
+the implied rate is Σ_parameters p × updates per 30 days. A row whose residual σ leaves
+[1/ratio, ratio] × its reference window's for ``persist`` updates is a noise change: it is
+reported as such and is not a model alarm (the fit's intervals use each window's own σ,
+so a noisier sensor widens them rather than moving the estimates).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from scipy import stats
+
+__all__ = ["DIRECTIONS", "Alarm", "AlarmRule", "false_alarm_share"]
+
+#: The verdicts that are a direction (a model alarm's).
+DIRECTIONS = frozenset({"higher", "lower", "inverted", "faster", "slower", "longer", "shorter"})
+_PARTS = ("gain", "dynamics", "delay")
+
+
+@dataclass(frozen=True)
+class Alarm:
+    """One alarm: a model change on a channel's parameter, or a noise change on a CV."""
+
+    kind: str  # "model" or "noise"
+    output: str
+    input: str | None
+    parameter: str  # "gain", "dynamics", "delay", or "noise"
+    direction: str  # a Table 2 direction, or "noisier" / "quieter"
+    raised_at: float  # end of the update that raised it, model time unit
+    start: float | None  # estimated start of the change, model time unit
+    start_range: tuple[float, float] | None
+    estimate: float | None
+    ci: tuple[float | None, float | None]
+    time_unit: str
+
+    def text(self) -> str:
+        """One line an operator reads."""
+        u = self.time_unit
+        if self.kind == "noise":
+            return (
+                f"NOISE CHANGE {self.output}: residual σ × {self.estimate:.2f} of the "
+                f"reference window ({self.direction}), at {self.raised_at:g} {u}; not a model "
+                "change"
+            )
+        name = {"gain": "gain", "dynamics": "time constant", "delay": "delay"}[self.parameter]
+        lo, hi = self.ci
+        when = ""
+        if self.start is not None:
+            a, b = self.start_range
+            when = f", started ≈ {self.start:g} {u} (between {a:g} and {b:g})"
+        est = "" if self.estimate is None else f"{self.estimate:.3g} [{_n(lo)}, {_n(hi)}]"
+        return (
+            f"ALARM {self.output}/{self.input} {name} {self.direction} at {self.raised_at:g} "
+            f"{u}: {est}{when}"
+        )
+
+    def to_dict(self) -> dict:
+        return {
+            "kind": self.kind,
+            "output": self.output,
+            "input": self.input,
+            "parameter": self.parameter,
+            "direction": self.direction,
+            "raised_at": self.raised_at,
+            "start": self.start,
+            "start_range": None if self.start_range is None else list(self.start_range),
+            "estimate": self.estimate,
+            "ci": list(self.ci),
+            "time_unit": self.time_unit,
+        }
+
+
+def _n(v: float | None) -> str:
+    return "—" if v is None else f"{v:.3g}"
+
+
+def false_alarm_share(sd: float | None, tol: float, z_alarm: float) -> float:
+    """Largest chance that one update shows a direction on a parameter that has not moved:
+    2 Φ(−z_alarm − tol/sd) (1 where sd is unknown)."""
+    if sd is None or not math.isfinite(sd) or sd <= 0:
+        return 0.0 if sd == 0 else 1.0
+    return float(2 * stats.norm.sf(z_alarm + tol / sd))
+
+
+class AlarmRule:
+    """Persistence of directions and noise ratios over consecutive updates."""
+
+    def __init__(self, persist: int, noise_ratio: float) -> None:
+        self.persist = persist
+        self.noise_ratio = noise_ratio
+        self._streak: dict[tuple, tuple[str | None, int]] = {}
+        self._active: dict[tuple, str] = {}
+
+    def _step(self, key: tuple, word: str | None) -> str | None:
+        """Feed one update's direction (None: none) of ``key``; the direction when an alarm
+        is raised now."""
+        last, n = self._streak.get(key, (None, 0))
+        n = n + 1 if word == last else 1
+        self._streak[key] = (word, n)
+        active = self._active.get(key)
+        if active is not None and word != active and n >= self.persist:
+            del self._active[key]  # cleared: it has not held for `persist` updates
+            active = None
+        if word is not None and active is None and n >= self.persist:
+            self._active[key] = word
+            return word
+        return None
+
+    def channel(self, channel: dict) -> list[tuple[str, str]]:
+        """(parameter, direction) of each alarm a window's channel raises now."""
+        raised = []
+        for part in _PARTS:
+            word = channel[part].get("alarm")
+            key = (channel["output"], channel["input"], part)
+            new = self._step(key, word if word in DIRECTIONS else None)
+            if new is not None:
+                raised.append((part, new))
+        return raised
+
+    def noise(self, row: dict) -> str | None:
+        """``noisier`` / ``quieter`` when a row's noise change is raised now."""
+        ratio = row["sigma_ratio"]
+        word = None
+        if math.isfinite(ratio):
+            if ratio > self.noise_ratio:
+                word = "noisier"
+            elif ratio < 1 / self.noise_ratio:
+                word = "quieter"
+        return self._step(("noise", row["output"]), word)

@@ -1,0 +1,578 @@
+"""A moving-window diagnosis of a growing record, updated block by block (`mpmkit monitor`).
+
+Each CV row i is watched through the time-domain form of the diagnosis, linearised at the
+model (one Gauss–Newton step from it, so the update is linear least squares):
+
+    ỹ_i = y_i − ŷ_i = Σ_j [(ρ_ij − 1) φ_ij + (r_ij − 1) ψ_ij + Δθ_ij χ_ij] + c_i + H_i e_i,
+
+with φ_ij the model element's response to the recorded MV j (its deviation from the
+operating point), ψ_ij = ∂φ/∂r its sensitivity to the time constant scaled by r at the same
+static gain, χ_ij = ∂φ/∂θ to the delay, and ŷ_i = y_op,i + Σ_j φ_ij the model's prediction.
+So ρ is the static-gain ratio K_p/K_m (integrator-gain ratio of an integrating channel,
+which has no ψ), r the time-constant ratio τ_p/τ_m and Δθ = θ_p − θ_m, the quantities of
+paper Table 2. The gain enters exactly (φ is linear in it); the time constant and delay to
+first order, which is what a monitor needs (their direction, and their size near the
+tolerance).
+
+The noise model H_i = 1/A_i(q) is the AR polynomial (order by BIC) of the reference window's
+residuals: the first full window, taken as the time the model was known to match. Every
+series is filtered by A_i(q) once, as it arrives; the normal equations of each block of
+``every`` are summed once and a window is the sum of its blocks, so an update costs one
+block of filtering and a solve, whatever the window's length (the running normal equations
+of the direct method of closed-loop identification).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy import signal
+
+from mpmkit.data import Record
+from mpmkit.detection import (
+    Tolerances,
+    ar_fit,
+    delay_verdict,
+    gain_verdict,
+    mismatch_of,
+    time_constant_verdict,
+)
+from mpmkit.errors import DataError, SettingsError
+from mpmkit.models import Element, ProcessModel, convert_time, parse_duration
+from mpmkit.monitoring._alarms import Alarm, AlarmRule, false_alarm_share
+
+__all__ = ["Monitor", "MonitorSettings", "WindowResult"]
+
+#: Relative step of the time-constant sensitivity (finite difference).
+_TAU_STEP = 1e-4
+#: Step of the delay sensitivity, share of a sample.
+_DELAY_STEP = 1e-2
+#: Highest order of the reference window's AR noise model.
+_MAX_AR = 10
+
+
+@dataclass(frozen=True)
+class MonitorSettings:
+    """How the record is rolled through.
+
+    Parameters
+    ----------
+    window, every : float or str
+        Window length and update interval: a number in the model's time unit or a
+        duration (``"24h"``, ``"1h"``). ``window`` must be a whole number of ``every``.
+    tolerances : Tolerances
+        The verdicts' tolerances and confidence levels (paper Table 2 rules).
+    persist : int
+        An alarm needs the same direction in this many consecutive updates.
+    alarm_confidence : float
+        Level of the interval an alarm's direction must clear (the verdicts of each
+        window use ``tolerances``' own levels); see `mpmkit.monitoring` for the false-alarm
+        rate it implies.
+    noise_ratio : float
+        A row whose residual σ leaves [1/noise_ratio, noise_ratio] × the reference
+        window's for ``persist`` updates is reported as a noise change.
+    warmup : float or str or None
+        Samples left out at the start (the model's response to MV moves made before the
+        record began is unknown): default three times the slowest time constant, at most a
+        quarter of the window.
+    """
+
+    window: float | str = "24h"
+    every: float | str = "1h"
+    tolerances: Tolerances = field(default_factory=Tolerances)
+    persist: int = 3
+    alarm_confidence: float = 0.999999
+    noise_ratio: float = 1.3
+    warmup: float | str | None = None
+
+    def samples(self, model: ProcessModel) -> tuple[int, int, int]:
+        """(window, every, warm-up) in samples of ``model``; `SettingsError` if unusable."""
+        ts, unit = model.sample_time, model.time_unit
+        w = parse_duration(self.window, unit, "window") / ts
+        e = parse_duration(self.every, unit, "every") / ts
+        for name, v in (("window", w), ("every", e)):
+            if abs(v - round(v)) > 1e-6 or round(v) < 1:
+                raise SettingsError(
+                    f"{name}={self.window if name == 'window' else self.every!r}: not a whole "
+                    f"number of samples of {ts:g} {unit}",
+                    parameter=name,
+                )
+        w, e = round(w), round(e)
+        if w % e or w // e < 2:
+            raise SettingsError(
+                f"window={self.window!r} must be a whole number (at least 2) of every="
+                f"{self.every!r}",
+                parameter="window",
+            )
+        if not (isinstance(self.persist, int) and 1 <= self.persist <= 100):
+            raise SettingsError(f"persist={self.persist!r}: 1 to 100", parameter="persist")
+        if not (math.isfinite(self.noise_ratio) and self.noise_ratio > 1):
+            raise SettingsError(
+                f"noise_ratio={self.noise_ratio!r} must be > 1", parameter="noise_ratio"
+            )
+        if self.warmup is None:
+            taus = [1 / el.alpha for _, _, el in model.G if el is not None and el.alpha > 0]
+            warm = min(3 * max(taus, default=0.0) / ts, w / 4)
+        else:
+            zero = self.warmup in (0, "0") or str(self.warmup).strip() in ("0h", "0min", "0s")
+            warm = 0.0 if zero else parse_duration(self.warmup, unit, "warmup") / ts
+        return w, e, math.ceil(warm)
+
+
+class _Stream:
+    """One discrete element's response to one input, fed in chunks (`Element.discretize`
+    and `DiscreteElement.filter` carried across chunk boundaries)."""
+
+    def __init__(self, element: Element, ts: float) -> None:
+        de = element.discretize(ts)
+        self.b, self.a = np.array([de.b0, de.b1]), np.array([1.0, -de.a])
+        self.zi = np.zeros(1)
+        self.tail = np.zeros(de.d + 1)
+
+    def push(self, u: np.ndarray) -> np.ndarray:
+        x, self.zi = signal.lfilter(self.b, self.a, u, zi=self.zi)
+        full = np.concatenate([self.tail, x])
+        self.tail = full[u.size :]
+        return full[: u.size]
+
+
+class _Fir:
+    """An FIR filter (the AR polynomial A(q)) fed in chunks."""
+
+    def __init__(self, taps: np.ndarray, width: int) -> None:
+        self.taps = taps
+        self.zi = np.zeros((taps.size - 1, width)) if taps.size > 1 else None
+
+    def push(self, x: np.ndarray) -> np.ndarray:
+        if self.zi is None:
+            return x
+        out, self.zi = signal.lfilter(self.taps, [1.0], x, axis=0, zi=self.zi)
+        return out
+
+
+@dataclass(frozen=True)
+class _Param:
+    """One estimated parameter of a row: its regressor column and what it is."""
+
+    channel: int  # index into the row's channels
+    kind: str  # "gain", "dynamics" or "delay"
+
+
+class _Row:
+    """The regressors, noise filter and block sums of one CV row."""
+
+    def __init__(self, model: ProcessModel, i: int, w_low: float, tol: Tolerances) -> None:
+        ts = model.sample_time
+        self.i = i
+        self.cols = [j for j in range(len(model.inputs)) if model.G[i, j] is not None]
+        self.elements = [model.G[i, j] for j in self.cols]
+        # the diagnosis's rule: a pole below the window's lowest frequency is an integrator
+        # (its gain and time constant are one direction of the data: only k is estimable)
+        self.integrating = [e.alpha < tol.pole * w_low for e in self.elements]
+        self.streams: list[tuple[int, str, _Stream]] = []
+        self.params: list[_Param] = []
+        for c, (j, e) in enumerate(zip(self.cols, self.elements, strict=True)):
+            self.streams.append((j, "phi", _Stream(e, ts)))
+            self.params.append(_Param(c, "gain"))
+            if not self.integrating[c]:
+                slow = Element(e.k / (1 + _TAU_STEP), e.alpha / (1 + _TAU_STEP), e.theta)
+                self.streams.append((j, "tau", _Stream(slow, ts)))
+                self.params.append(_Param(c, "dynamics"))
+            later = Element(e.k, e.alpha, e.theta + _DELAY_STEP * ts)
+            self.streams.append((j, "delay", _Stream(later, ts)))
+            self.params.append(_Param(c, "delay"))
+        self.n_par = len(self.params) + 1  # and the constant
+        self.fir: _Fir | None = None
+        self.skip = 0  # samples of the filter's start still to drop
+        self.ar = np.array([1.0])
+        self.sigma_ref = math.nan
+
+    def regress(self, du: np.ndarray, dy: np.ndarray) -> np.ndarray:
+        """[X, 1, ỹ] of a chunk of MV and CV deviations (unfiltered)."""
+        cols, phi_sum = [], np.zeros(dy.size)
+        phi = phi_sum
+        for j, kind, st in self.streams:
+            out = st.push(du[:, j])
+            if kind == "phi":
+                phi = out
+                phi_sum = phi_sum + phi
+                cols.append(phi)
+            elif kind == "tau":
+                cols.append((out - phi) / _TAU_STEP)
+            else:  # per _DELAY_STEP of a sample; rescaled to time units in `_channel`
+                cols.append(out - phi)
+        return np.column_stack([*cols, np.ones(dy.size), dy - phi_sum])
+
+    def whiten(self, z: np.ndarray) -> np.ndarray:
+        """The chunk through A(q), the filter's first samples dropped."""
+        out = self.fir.push(z)
+        if self.skip:
+            drop = min(self.skip, out.shape[0])
+            self.skip -= drop
+            out = out[drop:]
+        return out
+
+
+@dataclass
+class WindowResult:
+    """One update: the window [start, end) (model time unit), per channel the estimates and
+    verdicts, per row the noise, the alarms raised by it, and the false-alarm rate that
+    its intervals imply (alarms per 30 days, at most)."""
+
+    start: float
+    end: float
+    channels: list[dict]
+    rows: list[dict]
+    alarms: list[Alarm] = field(default_factory=list)
+    false_alarms_per_30_days: float = math.nan
+
+    def to_dict(self) -> dict:
+        return {
+            "start": self.start,
+            "end": self.end,
+            "rows": self.rows,
+            "channels": self.channels,
+            "alarms": [a.to_dict() for a in self.alarms],
+            "false_alarms_per_30_days": self.false_alarms_per_30_days,
+        }
+
+    def line(self, time_unit: str) -> str:
+        """The running text line of the update."""
+        flagged = [
+            f"{c['output']}/{c['input']} "
+            + ",".join(c[p]["verdict"] for p in ("gain", "dynamics", "delay") if c[p]["verdict"])
+            for c in self.channels
+            if c["mismatch"] == "yes"
+        ]
+        noise = ", ".join(f"{r['output']} σ×{r['sigma_ratio']:.2f}" for r in self.rows)
+        return (
+            f"[{self.start:g}, {self.end:g}) {time_unit}: yes {len(flagged)}"
+            f"{' (' + '; '.join(flagged) + ')' if flagged else ''}; noise {noise}; "
+            f"alarms {len(self.alarms)}"
+        )
+
+
+class Monitor:
+    """The moving-window diagnosis of one model's record, fed as the record grows.
+
+    Parameters
+    ----------
+    model : ProcessModel
+        The controller's model.
+    settings : MonitorSettings, optional
+        Window, update interval, tolerances, alarm persistence.
+
+    `feed` takes the next rows of the record (MVs and CVs in engineering units) and
+    returns the windows completed by them; `results` holds every window so far.
+    """
+
+    def __init__(self, model: ProcessModel, settings: MonitorSettings | None = None) -> None:
+        self.model = model
+        self.settings = settings or MonitorSettings()
+        self.n_window, self.n_every, self.n_warm = self.settings.samples(model)
+        w_low = 2 * math.pi / (self.n_window * model.sample_time)
+        tol = self.settings.tolerances
+        self.rows = [_Row(model, i, w_low, tol) for i in range(len(model.outputs))]
+        self.n_seen = 0  # samples fed
+        self._pending: list[np.ndarray] = []  # unfiltered [X,1,ỹ] per row before the reference
+        self._ref_raw: list[list[np.ndarray]] = [[] for _ in self.rows]
+        self._block_rows: list[list[np.ndarray]] = [[] for _ in self.rows]
+        self._block_fill = 0
+        self.blocks: list[list[np.ndarray]] = []  # per block, per row: Z'Z (P+1)²
+        self.block_ends: list[float] = []
+        self.results: list[WindowResult] = []
+        self.alarms: list[Alarm] = []
+        self.reference: tuple[float, float] | None = None
+        self._ts = model.sample_time
+        st = self.settings
+        self._alarm_tol = replace(tol, direction_confidence=st.alarm_confidence)
+        self._rule = AlarmRule(st.persist, st.noise_ratio)
+        self._where = {
+            (model.outputs[row.i].name, model.inputs[row.cols[p.channel]].name, p.kind): (r, k)
+            for r, row in enumerate(self.rows)
+            for k, p in enumerate(row.params)
+        }
+
+    # feeding ---------------------------------------------------------------------------
+
+    def feed(self, u: np.ndarray, y: np.ndarray) -> list[WindowResult]:
+        """Take the next samples (n × MVs, n × CVs, engineering units); return the windows
+        they complete."""
+        m = self.model
+        u = np.asarray(u, dtype=float)
+        y = np.asarray(y, dtype=float)
+        if u.ndim != 2 or u.shape[1] != len(m.inputs) or y.shape != (u.shape[0], len(m.outputs)):
+            raise DataError(
+                f"monitor: expected {len(m.inputs)} MV and {len(m.outputs)} CV columns of the "
+                f"same length, got {u.shape} and {y.shape}"
+            )
+        if not (np.isfinite(u).all() and np.isfinite(y).all()):
+            raise DataError("monitor: the data hold NaN or infinite values")
+        du, dy = u - m.u_op, y - m.y_op
+        done: list[WindowResult] = []
+        start = 0
+        while start < u.shape[0]:
+            # cut at the end of the warm-up, the reference and each block
+            k0 = self.n_seen
+            if k0 < self.n_warm:
+                stop = self.n_warm - k0
+            elif self.reference is None:
+                stop = self.n_warm + self.n_window - k0
+            else:
+                stop = self.n_every - self._block_fill
+            stop = min(start + stop, u.shape[0])
+            self._take(du[start:stop], dy[start:stop], done)
+            start = stop
+        return done
+
+    def _take(self, du: np.ndarray, dy: np.ndarray, done: list) -> None:
+        n = du.shape[0]
+        zs = [row.regress(du, dy[:, row.i]) for row in self.rows]
+        k0 = self.n_seen
+        self.n_seen += n
+        if k0 < self.n_warm:
+            return  # regressors run, nothing summed
+        if self.reference is None:
+            for r, z in enumerate(zs):
+                self._ref_raw[r].append(z)
+            if self.n_seen == self.n_warm + self.n_window:
+                self._set_reference()
+                for r, row in enumerate(self.rows):
+                    z = np.vstack(self._ref_raw[r])
+                    self._ref_raw[r] = []
+                    self._add(r, row.whiten(z))
+                self._block_fill = 0
+                self._close_blocks(self.n_window // self.n_every, done)
+            return
+        for r, row in enumerate(self.rows):
+            self._add(r, row.whiten(zs[r]))
+        self._block_fill += n
+        if self._block_fill == self.n_every:
+            self._block_fill = 0
+            self._close_blocks(1, done)
+
+    def _add(self, r: int, zw: np.ndarray) -> None:
+        self._block_rows[r].append(zw)
+
+    def _close_blocks(self, count: int, done: list) -> None:
+        """Turn the filtered samples gathered into ``count`` blocks of `n_every`."""
+        per_row = [np.vstack(b) if b else None for b in self._block_rows]
+        self._block_rows = [[] for _ in self.rows]
+        end_sample = self.n_seen
+        first_end = end_sample - (count - 1) * self.n_every
+        for b in range(count):
+            sums = []
+            for r, z in enumerate(per_row):
+                n_z = 0 if z is None else z.shape[0]
+                # the filter's dropped start is taken from the first block
+                lo = max(0, n_z - (count - b) * self.n_every)
+                hi = max(0, n_z - (count - b - 1) * self.n_every)
+                part = z[lo:hi] if z is not None else np.zeros((0, self.rows[r].n_par + 1))
+                sums.append((part.T @ part, part.shape[0]))
+            self.blocks.append(sums)
+            self.block_ends.append((first_end + b * self.n_every) * self._ts)
+        k = self.n_window // self.n_every
+        if len(self.blocks) >= k:
+            res = self._window(len(self.blocks) - k, len(self.blocks))
+            res.alarms = self._judge(res)
+            self.alarms += res.alarms
+            done.append(res)
+            self.results.append(res)
+
+    # the reference window ----------------------------------------------------------------
+
+    def _set_reference(self) -> None:
+        for r, row in enumerate(self.rows):
+            z = np.vstack(self._ref_raw[r])
+            X, y = z[:, :-1], z[:, -1]
+            b, *_ = np.linalg.lstsq(X, y, rcond=None)
+            e = y - X @ b
+            row.ar = ar_fit([e], 0, _MAX_AR)
+            row.fir = _Fir(row.ar, z.shape[1])
+            row.skip = row.ar.size - 1
+            ew = signal.lfilter(row.ar, [1.0], e)[row.ar.size - 1 :]
+            row.sigma_ref = float(np.sqrt(np.mean(ew**2)))
+        t0 = self.n_warm * self._ts
+        self.reference = (t0, t0 + self.n_window * self._ts)
+
+    # one window -------------------------------------------------------------------------
+
+    def _window(self, b0: int, b1: int) -> WindowResult:
+        m, tol = self.model, self.settings.tolerances
+        ts = self._ts
+        channels, rows = [], []
+        for r, row in enumerate(self.rows):
+            S = sum(self.blocks[b][r][0] for b in range(b0, b1))
+            n = sum(self.blocks[b][r][1] for b in range(b0, b1))
+            est = _solve(S, row.n_par, n)
+            out = m.outputs[row.i].name
+            rows.append(
+                {
+                    "output": out,
+                    "sigma": est["sigma"],
+                    "sigma_reference": row.sigma_ref,
+                    "sigma_ratio": est["sigma"] / row.sigma_ref if row.sigma_ref > 0 else math.nan,
+                    "noise_model": f"AR({row.ar.size - 1})",
+                    "n_samples": est["n"],
+                }
+            )
+            for c, j in enumerate(row.cols):
+                channels.append(self._channel(row, c, j, est, tol, ts))
+        start = self.block_ends[b0] - self.n_every * ts
+        return WindowResult(start, self.block_ends[b1 - 1], channels, rows)
+
+    def _channel(self, row: _Row, c: int, j: int, est: dict, tol: Tolerances, ts: float) -> dict:
+        out = self._parts(row, c, j, est, tol, ts)
+        alarm = self._parts(row, c, j, est, self._alarm_tol, ts)
+        for part in ("gain", "dynamics", "delay"):
+            if part in alarm:
+                out[part]["alarm"] = alarm[part]["verdict"]
+        return out
+
+    def _parts(self, row: _Row, c: int, j: int, est: dict, tol: Tolerances, ts: float) -> dict:
+        z = tol.z
+        b, sd = est["b"], est["sd"]
+        out: dict = {"output": self.model.outputs[row.i].name, "input": self.model.inputs[j].name}
+        out["integrating"] = row.integrating[c]
+        for k, p in enumerate(row.params):
+            if p.channel != c:
+                continue
+            if p.kind == "gain":
+                g, s = 1.0 + b[k], sd[k]
+                v = (
+                    gain_verdict(g, g - z * s, g + z * s, tol)
+                    if math.isfinite(s)
+                    else "inconclusive"
+                )
+                out["gain"] = _part(g, s, z, v, "ratio")
+            elif p.kind == "dynamics":
+                t, s = 1.0 + b[k], sd[k]
+                ok = math.isfinite(s) and t - z * s > 0
+                v = time_constant_verdict(t, t - z * s, t + z * s, tol) if ok else "inconclusive"
+                out["dynamics"] = _part(t, s, z, v, "time_constant_ratio")
+            else:
+                d, s = b[k] / (_DELAY_STEP * ts), sd[k] / (_DELAY_STEP * ts)
+                v = (
+                    delay_verdict(d, d - z * s, d + z * s, ts, tol)
+                    if math.isfinite(s)
+                    else "inconclusive"
+                )
+                out["delay"] = _part(d, s, z, v, "difference")
+                out["delay"]["unit"] = self.model.time_unit
+        words = [out["gain"]["verdict"], out["delay"]["verdict"]]
+        if "dynamics" in out:
+            words.append(out["dynamics"]["verdict"])
+        else:  # an integrating channel: its pole is not a direction of the linearised fit
+            out["dynamics"] = {"verdict": None, "note": "integrating channel: pole not watched"}
+        out["mismatch"] = mismatch_of(*words)
+        return out
+
+    # alarms ---------------------------------------------------------------------------
+
+    def _judge(self, res: WindowResult) -> list[Alarm]:
+        """The alarms this window raises, and the false-alarm rate its intervals imply."""
+        tol, z_alarm = self.settings.tolerances, self._alarm_tol.z_direction
+        ts, unit = self._ts, self.model.time_unit
+        per_30_days = 30 * convert_time(24.0, "h", unit) / (self.n_every * ts)
+        share = 0.0
+        raised: list[Alarm] = []
+        limits = {"gain": tol.gain, "dynamics": tol.time_constant,
+                  "delay": tol.delay_samples * ts}  # fmt: skip
+        for ch in res.channels:
+            for part, limit in limits.items():
+                if "sd" in ch[part]:
+                    share += false_alarm_share(ch[part]["sd"], limit, z_alarm)
+            for part, direction in self._rule.channel(ch):
+                key = {"gain": "ratio", "dynamics": "time_constant_ratio", "delay": "difference"}
+                start, span = self._change_time(*self._where[(ch["output"], ch["input"], part)])
+                raised.append(
+                    Alarm("model", ch["output"], ch["input"], part, direction, res.end, start,
+                          span, ch[part][key[part]], tuple(ch[part]["ci"]), unit)
+                )  # fmt: skip
+        for row in res.rows:
+            word = self._rule.noise(row)
+            if word is not None:
+                raised.append(
+                    Alarm("noise", row["output"], None, "noise", word, res.end, None, None,
+                          row["sigma_ratio"], (None, None), unit)
+                )  # fmt: skip
+        res.false_alarms_per_30_days = share * per_30_days
+        return raised
+
+    def _change_time(self, r: int, k: int) -> tuple[float | None, tuple[float, float] | None]:
+        """When parameter ``k`` of row ``r`` most likely changed: the block boundary that
+        best splits the last two windows into a before and an after value of it (least
+        squares from the blocks' sums), with the boundaries within the 95 % level of χ²₁."""
+        nb = len(self.blocks)
+        span = min(2 * (self.n_window // self.n_every), nb)
+        b0 = nb - span
+        p = self.rows[r].n_par
+        total = sum(self.blocks[b][r][0] for b in range(b0, nb))
+        n = sum(self.blocks[b][r][1] for b in range(b0, nb))
+        after = np.zeros_like(total)
+        ssr = []
+        for cut in range(nb - 1, b0, -1):  # the change from the start of block `cut` on
+            after = after + self.blocks[cut][r][0]
+            A = np.zeros((p + 1, p + 1))
+            A[:p, :p] = total[:p, :p]
+            A[:p, p] = A[p, :p] = after[k, :p]
+            A[p, p] = after[k, k]
+            rhs = np.r_[total[:p, p], after[k, p]]
+            try:
+                b = np.linalg.lstsq(A, rhs, rcond=1e-12)[0]
+            except np.linalg.LinAlgError:
+                continue
+            ssr.append((float(total[p, p] - b @ rhs), cut))
+        if not ssr:
+            return None, None
+        best, cut = min(ssr)
+        sigma2 = best / max(n - p - 1, 1)
+        near = [c for v, c in ssr if v - best <= 3.84 * sigma2]
+        start = lambda c: self.block_ends[c] - self.n_every * self._ts  # noqa: E731
+        return start(cut), (start(min(near)), start(max(near)))
+
+    # the record in one go -------------------------------------------------------------------
+
+    def run(self, record: Record) -> list[WindowResult]:
+        """Feed a whole record (a batch run; the same windows as feeding it in pieces)."""
+        if record.model.input_names != self.model.input_names or (
+            record.model.output_names != self.model.output_names
+        ):
+            raise DataError("monitor: the record's variables are not the model's")
+        return self.feed(record.u, record.y)
+
+
+def _part(est: float, sd: float, z: float, verdict: str, name: str) -> dict:
+    def clean(v: float) -> float | None:
+        return float(v) if math.isfinite(v) else None
+
+    return {
+        "verdict": verdict,
+        name: clean(est),
+        "sd": clean(sd),
+        "ci": [clean(est - z * sd), clean(est + z * sd)],
+    }
+
+
+def _solve(S: np.ndarray, p: int, n: int) -> dict:
+    """Least squares from Z'Z of Z = [X, ỹ] (p columns of X) over n samples: the
+    estimates b, their standard deviations σ √diag((X'X)⁻¹), σ and n."""
+    XtX, Xty, yty = S[:p, :p], S[:p, p], S[p, p]
+    nan = np.full(p, math.nan)
+    if n <= p:
+        return {"b": nan, "sd": nan, "sigma": math.nan, "n": n}
+    scale = np.sqrt(np.diag(XtX))
+    if not np.all(scale > 0):
+        return {"b": nan, "sd": nan, "sigma": math.nan, "n": n}
+    Xs = XtX / np.outer(scale, scale)  # equilibrated: the regressors differ by decades
+    try:
+        inv = np.linalg.inv(Xs)
+    except np.linalg.LinAlgError:
+        return {"b": nan, "sd": nan, "sigma": math.nan, "n": n}
+    b = (inv @ (Xty / scale)) / scale
+    ssr = max(float(yty - b @ Xty), 0.0)
+    sigma2 = ssr / (n - p)
+    sd = np.sqrt(np.clip(np.diag(inv), 0.0, None) * sigma2) / scale
+    return {"b": b, "sd": sd, "sigma": math.sqrt(sigma2), "n": n}

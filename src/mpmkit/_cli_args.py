@@ -280,6 +280,58 @@ def _add_design(sub) -> None:
     des.set_defaults(command="design")
 
 
+def _add_monitor(sub) -> None:
+    mon = sub.add_parser(
+        "monitor",
+        help="roll the diagnosis through a long or growing record and raise alarms",
+        description="A moving-window diagnosis: every --every, the gain, time-constant and "
+        "delay ratio of every channel over the last --window, with 95 %% intervals and "
+        "Table 2 verdicts, as JSON lines and a running text line; alarms when a direction "
+        "persists, with the start of the change estimated; noise changes told apart.",
+    )
+    mon.add_argument("data", help="a .csv or .parquet file, or a folder of them (name order)")
+    mon.add_argument(
+        "--model", default=None, help="controller model (default: the model stored in DATA)"
+    )
+    mon.add_argument("--window", default="24h", help="window length (default: 24h)")
+    mon.add_argument("--every", default="1h", help="update interval (default: 1h)")
+    mon.add_argument(
+        "--persist", type=int, default=3, help="updates a direction must hold (default: 3)"
+    )
+    mon.add_argument(
+        "--alarm-confidence",
+        type=float,
+        default=0.999999,
+        help="level of the interval an alarm must clear (default: 0.999999)",
+    )
+    mon.add_argument(
+        "--json", default=None, help="write one JSON object per update here (.jsonl, or -)"
+    )
+    mon.add_argument("--plot", default=None, help="timeline figure (.png, .pdf, .svg)")
+    mon.add_argument("--html", default=None, help="timeline page, self-contained (.html)")
+    mon.add_argument(
+        "--follow",
+        action="store_true",
+        help="keep reading DATA as it grows until Ctrl-C or SIGTERM",
+    )
+    mon.add_argument(
+        "--poll", type=float, default=2.0, help="--follow: seconds between reads (default: 2)"
+    )
+    mon.add_argument(
+        "--column", action="append", default=[], metavar="TAG=NAME", help="TAG=NAME (repeatable)"
+    )
+    mon.add_argument("--time-column", default="time", help="time column (default: time)")
+    mon.add_argument(
+        "--time-unit",
+        default=None,
+        choices=list(mpmkit.models.TIME_UNITS),
+        help="unit of a numeric time column (default: the model's)",
+    )
+    mon.add_argument("--quiet", action="store_true", help="no running line per update")
+    mon.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    mon.set_defaults(command="monitor")
+
+
 def _add_identify(sub) -> None:
     idf = sub.add_parser(
         "identify", help="fit a model file to step-test data (or step-test the nonlinear mill)"
@@ -359,6 +411,7 @@ def build_parser() -> argparse.ArgumentParser:
     for add in (
         _add_simulate,
         _add_diagnose,
+        _add_monitor,
         _add_identify,
         _add_campaign,
         _add_design,

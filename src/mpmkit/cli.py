@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import re
 import sys
@@ -266,6 +267,142 @@ def _write_model(args: argparse.Namespace, diag, spec, text) -> None:
         f"wrote {out}: {len(changed)} channel(s) re-identified ({', '.join(names) or 'none'})",
         file=text,
     )
+
+
+class _Stop(Exception):
+    """SIGTERM, raised in the main thread where Ctrl-C would be."""
+
+
+def _cmd_monitor(args: argparse.Namespace) -> int:
+    import signal
+    import time
+
+    from mpmkit import monitoring
+
+    inputs = (args.data, args.model)
+    to_stdout = args.json == "-"
+    if not to_stdout:
+        _output(args.json, args, "--json", (".jsonl", ".json"), *inputs)
+    _output(args.plot, args, "--plot", _PLOT_SUFFIXES, *inputs)
+    _output(args.html, args, "--html", (".html", ".htm"), *inputs)
+    if not (math.isfinite(args.poll) and 0.05 <= args.poll <= 3600):
+        raise SettingsError(f"--poll {args.poll!r}: seconds from 0.05 to 3600")
+    spec = None if args.model is None else mpmkit.models.load_model(args.model)
+    columns = _columns(spec, args.column)
+
+    def read(path: Path) -> mpmkit.data.Record:
+        return mpmkit.read_record(
+            path,
+            model=None if spec is None else spec.model,
+            columns=columns,
+            time_column=args.time_column,
+            time_unit=args.time_unit,
+        )
+
+    data = Path(args.data)
+    first = _first_record(data, read)
+    tol = mpmkit.detection.Tolerances()
+    settings = monitoring.MonitorSettings(
+        window=args.window,
+        every=args.every,
+        tolerances=tol,
+        persist=args.persist,
+        alarm_confidence=_alarm_confidence(args.alarm_confidence, tol),
+    )
+    mon = monitoring.Monitor(first.model, settings)
+    follower = monitoring.Follower(data, mon, read)
+    text = sys.stderr if to_stdout else sys.stdout
+    sink = (
+        sys.stdout
+        if to_stdout
+        else (open(args.json, "w", encoding="utf-8") if args.json else None)
+    )
+    unit = first.model.time_unit
+    previous = signal.signal(signal.SIGTERM, _raise_stop)
+    stopped = False
+    try:
+        while True:
+            for w in follower.update():
+                if sink is not None:
+                    sink.write(json.dumps(w.to_dict(), allow_nan=False, default=_no_nan) + "\n")
+                    sink.flush()
+                if not args.quiet:
+                    print(w.line(unit), file=text, flush=True)
+                for a in w.alarms:
+                    print(a.text(), file=text, flush=True)
+            if not args.follow:
+                break
+            time.sleep(args.poll)
+    except (KeyboardInterrupt, _Stop):
+        stopped = True
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        follower.close()
+        if sink is not None and sink is not sys.stdout:
+            sink.close()
+    if not mon.results:
+        need = (mon.n_warm + mon.n_window) * first.model.sample_time
+        print(
+            f"no window yet: {mon.n_seen} samples read; the first window needs "
+            f"{need:g} {unit} (warm-up and reference window)",
+            file=text,
+        )
+    else:
+        rates = [w.false_alarms_per_30_days for w in mon.results]
+        print(
+            f"{len(mon.results)} updates, {len(mon.alarms)} alarms; reference window "
+            f"{mon.reference[0]:g}–{mon.reference[1]:g} {unit}; the intervals imply at most "
+            f"{sorted(rates)[len(rates) // 2]:.3g} false model alarms per 30 days",
+            file=text,
+        )
+        if args.plot:
+            fig = monitoring.plot_timeline(mon)
+            fmt = Path(args.plot).suffix.lstrip(".").lower()
+            write_atomic(args.plot, lambda tmp: fig.savefig(tmp, dpi=100, format=fmt), args.force)
+            print(f"figure: {args.plot}", file=text)
+        if args.html:
+            page = monitoring.timeline_html(mon, str(data))
+            print(f"report: {write_text_atomic(args.html, page, force=args.force)}", file=text)
+    if stopped:
+        print("stopped", file=text)
+    return 0
+
+
+def _raise_stop(signum, frame) -> None:
+    raise _Stop
+
+
+def _no_nan(v):
+    raise TypeError(f"{v!r} is not JSON")
+
+
+def _alarm_confidence(level: float, tol) -> float:
+    from mpmkit.limits import MAX_CONFIDENCE
+
+    if not (math.isfinite(level) and tol.direction_confidence <= level <= MAX_CONFIDENCE):
+        raise SettingsError(
+            f"--alarm-confidence {level!r}: from {tol.direction_confidence} (the verdicts' "
+            f"direction level) to {MAX_CONFIDENCE}"
+        )
+    return level
+
+
+def _first_record(data: Path, read) -> mpmkit.data.Record:
+    """The first readable record under ``data``: its model is the monitor's."""
+    from mpmkit.monitoring import DATA_SUFFIXES
+
+    if not data.exists():
+        raise DataError(f"{data}: no such file or folder")
+    files = (
+        [data]
+        if data.is_file()
+        else sorted(p for p in data.iterdir() if p.suffix.lower() in DATA_SUFFIXES)
+    )
+    if not files:
+        raise DataError(f"{data}: no .csv or .parquet file in the folder")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return read(files[0])
 
 
 def _measurement_delays(items: list[str], model) -> dict[str, float]:
@@ -575,6 +712,7 @@ _COMMANDS = {
     "diagnose": _cmd_diagnose,
     "campaign": _cmd_campaign,
     "identify": _cmd_identify,
+    "monitor": _cmd_monitor,
     "model show": _cmd_model_show,
     "reproduce": _cmd_reproduce,
     "design": _cmd_design,

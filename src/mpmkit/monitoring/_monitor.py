@@ -171,23 +171,32 @@ class _Row:
         # the diagnosis's rule: a pole below the window's lowest frequency is an integrator
         # (its gain and time constant are one direction of the data: only k is estimable)
         self.integrating = [e.alpha < tol.pole * w_low for e in self.elements]
-        self.streams: list[tuple[int, str, _Stream]] = []
+        self.ts = ts
+        self.specs: list[tuple[int, str, Element]] = []
         self.params: list[_Param] = []
         for c, (j, e) in enumerate(zip(self.cols, self.elements, strict=True)):
-            self.streams.append((j, "phi", _Stream(e, ts)))
+            self.specs.append((j, "phi", e))
             self.params.append(_Param(c, "gain"))
             if not self.integrating[c]:
                 slow = Element(e.k / (1 + _TAU_STEP), e.alpha / (1 + _TAU_STEP), e.theta)
-                self.streams.append((j, "tau", _Stream(slow, ts)))
+                self.specs.append((j, "tau", slow))
                 self.params.append(_Param(c, "dynamics"))
             later = Element(e.k, e.alpha, e.theta + _DELAY_STEP * ts)
-            self.streams.append((j, "delay", _Stream(later, ts)))
+            self.specs.append((j, "delay", later))
             self.params.append(_Param(c, "delay"))
+        self.streams = [(j, kind, _Stream(e, ts)) for j, kind, e in self.specs]
         self.n_par = len(self.params) + 1  # and the constant
         self.fir: _Fir | None = None
         self.skip = 0  # samples of the filter's start still to drop
         self.ar = np.array([1.0])
         self.sigma_ref = math.nan
+
+    def restart(self) -> None:
+        """After a gap: the responses start again from rest, the noise filter too."""
+        self.streams = [(j, kind, _Stream(e, self.ts)) for j, kind, e in self.specs]
+        if self.fir is not None:
+            self.fir = _Fir(self.ar, self.n_par + 1)
+            self.skip = self.ar.size - 1
 
     def regress(self, du: np.ndarray, dy: np.ndarray) -> np.ndarray:
         """[X, 1, ỹ] of a chunk of MV and CV deviations (unfiltered)."""
@@ -276,7 +285,10 @@ class Monitor:
         tol = self.settings.tolerances
         self.rows = [_Row(model, i, w_low, tol) for i in range(len(model.outputs))]
         self.n_seen = 0  # samples fed
-        self._pending: list[np.ndarray] = []  # unfiltered [X,1,ỹ] per row before the reference
+        self._skip_until = self.n_warm  # samples before this feed the responses only
+        self._next_time = 0.0
+        self._ref_blocks = 0
+        self._marks: list[float] = []  # time at the end of each block
         self._ref_raw: list[list[np.ndarray]] = [[] for _ in self.rows]
         self._block_rows: list[list[np.ndarray]] = [[] for _ in self.rows]
         self._block_fill = 0
@@ -297,9 +309,12 @@ class Monitor:
 
     # feeding ---------------------------------------------------------------------------
 
-    def feed(self, u: np.ndarray, y: np.ndarray) -> list[WindowResult]:
-        """Take the next samples (n × MVs, n × CVs, engineering units); return the windows
-        they complete."""
+    def feed(
+        self, u: np.ndarray, y: np.ndarray, time: np.ndarray | None = None
+    ) -> list[WindowResult]:
+        """Take the next samples (n × MVs, n × CVs, engineering units; ``time`` in the
+        model's time unit, default on from the last sample) and return the windows they
+        complete. Samples are taken as consecutive: call `gap` between two that are not."""
         m = self.model
         u = np.asarray(u, dtype=float)
         y = np.asarray(y, dtype=float)
@@ -310,58 +325,64 @@ class Monitor:
             )
         if not (np.isfinite(u).all() and np.isfinite(y).all()):
             raise DataError("monitor: the data hold NaN or infinite values")
+        n = u.shape[0]
+        ts = self._ts
+        t = self._next_time + np.arange(n) * ts if time is None else np.asarray(time, float)
+        if n:
+            self._next_time = float(t[-1]) + ts
         du, dy = u - m.u_op, y - m.y_op
         done: list[WindowResult] = []
         start = 0
-        while start < u.shape[0]:
-            # cut at the end of the warm-up, the reference and each block
-            k0 = self.n_seen
-            if k0 < self.n_warm:
-                stop = self.n_warm - k0
-            elif self.reference is None:
-                stop = self.n_warm + self.n_window - k0
+        while start < n:
+            # cut at the end of a warm-up and at each block's end
+            if self.n_seen < self._skip_until:
+                stop = self._skip_until - self.n_seen
             else:
                 stop = self.n_every - self._block_fill
-            stop = min(start + stop, u.shape[0])
-            self._take(du[start:stop], dy[start:stop], done)
+            stop = min(start + stop, n)
+            self._take(du[start:stop], dy[start:stop], t[start:stop], done)
             start = stop
         return done
 
-    def _take(self, du: np.ndarray, dy: np.ndarray, done: list) -> None:
+    def gap(self) -> None:
+        """The next sample does not follow the last one: the responses restart from rest
+        and a warm-up is left out again (blocks and windows go on)."""
+        for row in self.rows:
+            row.restart()
+        self._skip_until = self.n_seen + self.n_warm
+
+    def _take(self, du: np.ndarray, dy: np.ndarray, t: np.ndarray, done: list) -> None:
         n = du.shape[0]
         zs = [row.regress(du, dy[:, row.i]) for row in self.rows]
         k0 = self.n_seen
         self.n_seen += n
-        if k0 < self.n_warm:
-            return  # regressors run, nothing summed
-        if self.reference is None:
-            for r, z in enumerate(zs):
-                self._ref_raw[r].append(z)
-            if self.n_seen == self.n_warm + self.n_window:
-                self._set_reference()
-                for r, row in enumerate(self.rows):
-                    z = np.vstack(self._ref_raw[r])
-                    self._ref_raw[r] = []
-                    self._add(r, row.whiten(z))
-                self._block_fill = 0
-                self._close_blocks(self.n_window // self.n_every, done)
-            return
-        for r, row in enumerate(self.rows):
-            self._add(r, row.whiten(zs[r]))
+        if k0 < self._skip_until:
+            return  # the responses run, nothing is summed
         self._block_fill += n
-        if self._block_fill == self.n_every:
-            self._block_fill = 0
+        for r, z in enumerate(zs):
+            if self.reference is None:
+                self._ref_raw[r].append(z)
+            else:
+                self._block_rows[r].append(self.rows[r].whiten(z))
+        if self._block_fill < self.n_every:
+            return
+        self._block_fill = 0
+        self._marks.append(float(t[-1]) + self._ts)
+        if self.reference is not None:
             self._close_blocks(1, done)
-
-    def _add(self, r: int, zw: np.ndarray) -> None:
-        self._block_rows[r].append(zw)
+            return
+        self._ref_blocks += 1
+        if self._ref_blocks == self.n_window // self.n_every:
+            self._set_reference()
+            for r, row in enumerate(self.rows):
+                self._block_rows[r] = [row.whiten(np.vstack(self._ref_raw[r]))]
+                self._ref_raw[r] = []
+            self._close_blocks(self._ref_blocks, done)
 
     def _close_blocks(self, count: int, done: list) -> None:
         """Turn the filtered samples gathered into ``count`` blocks of `n_every`."""
         per_row = [np.vstack(b) if b else None for b in self._block_rows]
         self._block_rows = [[] for _ in self.rows]
-        end_sample = self.n_seen
-        first_end = end_sample - (count - 1) * self.n_every
         for b in range(count):
             sums = []
             for r, z in enumerate(per_row):
@@ -372,7 +393,7 @@ class Monitor:
                 part = z[lo:hi] if z is not None else np.zeros((0, self.rows[r].n_par + 1))
                 sums.append((part.T @ part, part.shape[0]))
             self.blocks.append(sums)
-            self.block_ends.append((first_end + b * self.n_every) * self._ts)
+            self.block_ends.append(self._marks[len(self.blocks) - 1])
         k = self.n_window // self.n_every
         if len(self.blocks) >= k:
             res = self._window(len(self.blocks) - k, len(self.blocks))
@@ -394,8 +415,8 @@ class Monitor:
             row.skip = row.ar.size - 1
             ew = signal.lfilter(row.ar, [1.0], e)[row.ar.size - 1 :]
             row.sigma_ref = float(np.sqrt(np.mean(ew**2)))
-        t0 = self.n_warm * self._ts
-        self.reference = (t0, t0 + self.n_window * self._ts)
+        k = self.n_window // self.n_every
+        self.reference = (self._marks[-k] - self.n_every * self._ts, self._marks[-1])
 
     # one window -------------------------------------------------------------------------
 
@@ -541,7 +562,12 @@ class Monitor:
             record.model.output_names != self.model.output_names
         ):
             raise DataError("monitor: the record's variables are not the model's")
-        return self.feed(record.u, record.y)
+        done: list[WindowResult] = []
+        for n, seg in enumerate(record.segment_slices()):
+            if n:
+                self.gap()
+            done += self.feed(record.u[seg], record.y[seg], record.time[seg])
+        return done
 
 
 def _part(est: float, sd: float, z: float, verdict: str, name: str) -> dict:

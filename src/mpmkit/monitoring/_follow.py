@@ -1,0 +1,118 @@
+"""Reading a record that grows: a CSV another process appends to, or a folder of files.
+
+`Follower.update` reads what is complete now (a CSV up to its last whole line: a line
+being written is left for the next read; a Parquet file that does not read yet is tried
+again), feeds the samples the monitor has not seen, and returns the windows they complete.
+A jump in time between two samples, or the start of a new file that does not follow on,
+is a gap (`Monitor.gap`).
+"""
+
+from __future__ import annotations
+
+import tempfile
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from mpmkit.data import Record
+from mpmkit.errors import DataError
+from mpmkit.monitoring._monitor import Monitor, WindowResult
+
+__all__ = ["DATA_SUFFIXES", "Follower"]
+
+DATA_SUFFIXES = (".csv", ".parquet", ".pq")
+
+
+class Follower:
+    """Feeds a `Monitor` from ``path`` (a data file or a folder of them, in name order),
+    read by ``read`` (a path → `Record`, e.g. `mpmkit.read_record` with the model)."""
+
+    def __init__(self, path: str | Path, monitor: Monitor, read: Callable[[Path], Record]):
+        self.path = Path(path)
+        if not self.path.exists():
+            raise DataError(f"{self.path}: no such file or folder")
+        if self.path.is_file() and self.path.suffix.lower() not in DATA_SUFFIXES:
+            raise DataError(f"{self.path}: not a .csv or .parquet file")
+        self.monitor = monitor
+        self.read = read
+        self._fed: dict[Path, int] = {}  # rows of each file fed
+        self._seen: dict[Path, tuple[int, float]] = {}  # (size, mtime) at the last read
+        self._last_time: float | None = None
+        self._tmp = tempfile.TemporaryDirectory(prefix="mpmkit-follow-")
+
+    def close(self) -> None:
+        self._tmp.cleanup()
+
+    def files(self) -> list[Path]:
+        if self.path.is_file():
+            return [self.path]
+        return sorted(
+            p for p in self.path.iterdir() if p.is_file() and p.suffix.lower() in DATA_SUFFIXES
+        )
+
+    def update(self) -> list[WindowResult]:
+        """Feed whatever became complete since the last call; the windows it completes."""
+        done: list[WindowResult] = []
+        for f in self.files():
+            stat = f.stat()
+            key = (stat.st_size, stat.st_mtime)
+            if self._seen.get(f) == key:
+                continue
+            rec = self._complete(f)
+            if rec is None:
+                continue
+            self._seen[f] = key
+            done += self._feed(f, rec)
+        return done
+
+    def _complete(self, f: Path) -> Record | None:
+        """The file's complete part as a record (None: nothing complete or not readable
+        yet)."""
+        if f.suffix.lower() != ".csv":
+            try:
+                return self._read(f)
+            except (DataError, OSError):  # a Parquet file still being written
+                return None
+        data = f.read_bytes()
+        end = data.rfind(b"\n")
+        if end < 0:
+            return None
+        part = Path(self._tmp.name) / f.name
+        part.write_bytes(data[: end + 1])
+        try:
+            return self._read(part, f)
+        except DataError as exc:
+            if "no data rows" in str(exc) or "empty" in str(exc):
+                return None
+            raise
+
+    def _read(self, path: Path, name: Path | None = None) -> Record:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # gaps are handled here, every read
+            try:
+                return self.read(path)
+            except DataError as exc:
+                if name is not None:
+                    raise DataError(str(exc).replace(str(path), str(name))) from None
+                raise
+
+    def _feed(self, f: Path, rec: Record) -> list[WindowResult]:
+        start = self._fed.get(f, 0)
+        if rec.n_samples <= start:
+            return []
+        done: list[WindowResult] = []
+        ts = self.monitor.model.sample_time
+        for seg in rec.segment_slices():
+            lo, hi = max(seg.start, start), seg.stop
+            if lo >= hi:
+                continue
+            t = rec.time[lo:hi]
+            follows = self._last_time is not None and abs(t[0] - self._last_time - ts) < 0.5 * ts
+            if self._last_time is not None and not follows:
+                self.monitor.gap()
+            done += self.monitor.feed(rec.u[lo:hi], rec.y[lo:hi], t)
+            self._last_time = float(np.asarray(t)[-1])
+        self._fed[f] = rec.n_samples
+        return done

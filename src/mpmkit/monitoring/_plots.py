@@ -1,0 +1,133 @@
+"""The monitor's timeline: per channel the gain ratio (and time-constant ratio) with its
+95 % interval against time, the tolerance band and the alarms; and a self-contained page."""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+import math
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from mpmkit.monitoring._alarms import Alarm
+from mpmkit.monitoring._monitor import Monitor
+
+__all__ = ["plot_timeline", "timeline_html"]
+
+
+def _series(monitor: Monitor, out: str, inp: str, part: str, key: str):
+    t, est, lo, hi = [], [], [], []
+    for w in monitor.results:
+        c = next(c for c in w.channels if c["output"] == out and c["input"] == inp)
+        v = c[part]
+        t.append(w.end)
+        est.append(math.nan if v.get(key) is None else v[key])
+        lo.append(math.nan if not v.get("ci") or v["ci"][0] is None else v["ci"][0])
+        hi.append(math.nan if not v.get("ci") or v["ci"][1] is None else v["ci"][1])
+    return np.array(t), np.array(est), np.array(lo), np.array(hi)
+
+
+def plot_timeline(monitor: Monitor) -> Figure:
+    """One panel per channel of the model grid: the gain ratio K_p/K_m (blue) and, where
+    the channel has a time constant, τ_p/τ_m (orange) with their 95 % intervals at each
+    update's window end; the tolerance band; model alarms (red lines, the estimated start
+    dashed) and noise changes of the row (grey lines). Not managed by pyplot."""
+    m = monitor.model
+    n_y, n_u = len(m.outputs), len(m.inputs)
+    fig = Figure(figsize=(3.8 * n_u, 2.4 * n_y), layout="constrained")
+    axes = fig.subplots(n_y, n_u, squeeze=False, sharex=True)
+    tol = monitor.settings.tolerances
+    unit = m.time_unit
+    for i, yv in enumerate(m.outputs):
+        for j, uv in enumerate(m.inputs):
+            ax = axes[i][j]
+            if m.G[i, j] is None or not monitor.results:
+                ax.set_axis_off()
+                continue
+            ax.axhspan(1 - tol.gain, 1 + tol.gain, color="C2", alpha=0.15, lw=0)
+            for part, key, col, label in (
+                ("gain", "ratio", "C0", "K ratio"),
+                ("dynamics", "time_constant_ratio", "C1", "τ ratio"),
+            ):
+                t, est, lo, hi = _series(monitor, yv.name, uv.name, part, key)
+                if np.all(np.isnan(est)):
+                    continue
+                ax.fill_between(t, lo, hi, color=col, alpha=0.2, lw=0)
+                ax.plot(t, est, color=col, lw=1.0, label=label)
+            for a in monitor.alarms:
+                if a.kind == "model" and (a.output, a.input) == (yv.name, uv.name):
+                    ax.axvline(a.raised_at, color="C3", lw=1.2)
+                    if a.start is not None:
+                        ax.axvline(a.start, color="C3", lw=0.8, ls="--")
+                elif a.kind == "noise" and a.output == yv.name:
+                    ax.axvline(a.raised_at, color="0.5", lw=1.0, ls=":")
+            ax.set_ylim(0.0, 2.0)
+            ax.set_title(f"{yv.name}/{uv.name}", fontsize=9)
+            ax.grid(True, alpha=0.3)
+            if j == 0:
+                ax.set_ylabel("plant / model [–]", fontsize=8)
+            if i == n_y - 1:
+                ax.set_xlabel(f"window end [{unit}]", fontsize=8)
+            ax.tick_params(labelsize=7)
+    first = next((ax for row in axes for ax in row if ax.lines), None)
+    if first is not None:
+        first.legend(fontsize=7, loc="lower left")
+    fig.suptitle(
+        f"{m.name}: {monitor.settings.window} windows every {monitor.settings.every} "
+        "(band: tolerance; red: alarm, dashed: its estimated start; grey dotted: noise change)",
+        fontsize=9,
+    )
+    return fig
+
+
+def timeline_html(monitor: Monitor, source: str) -> str:
+    """The timeline as one self-contained HTML page: the figure, the alarms, the settings."""
+    buf = io.BytesIO()
+    plot_timeline(monitor).savefig(buf, format="png", dpi=90)
+    img = base64.b64encode(buf.getvalue()).decode("ascii")
+    rows = "".join(_alarm_row(a) for a in monitor.alarms) or (
+        "<tr><td colspan=6>no alarm</td></tr>"
+    )
+    rate = [w.false_alarms_per_30_days for w in monitor.results]
+    st = monitor.settings
+    settings = {
+        "data": source,
+        "model": monitor.model.name,
+        "window": st.window,
+        "every": st.every,
+        "persist": st.persist,
+        "alarm_confidence": st.alarm_confidence,
+        "noise_ratio": st.noise_ratio,
+        "reference_window": monitor.reference,
+        "updates": len(monitor.results),
+    }
+    implied = f"{np.median(rate):.3g}" if rate else "—"
+    return (
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
+        "<title>mpmkit monitor timeline</title><style>body{font-family:system-ui,sans-serif;"
+        "max-width:1200px;margin:2em auto;padding:0 1em}table{border-collapse:collapse;"
+        "margin:1em 0}td,th{border:1px solid #ccc;padding:.2em .5em;text-align:left}"
+        "img{max-width:100%}</style></head><body>"
+        f"<h1>Model monitor: {html.escape(monitor.model.name)}</h1>"
+        f"<p>{len(monitor.results)} updates of {html.escape(str(st.window))} windows every "
+        f"{html.escape(str(st.every))} over {html.escape(source)}. The intervals imply at most "
+        f"{implied} false model alarms per 30 days (median over the updates).</p>"
+        f"<img alt='timeline of the plant-model ratios' src='data:image/png;base64,{img}'>"
+        "<h2>Alarms</h2><table><tr><th>kind</th><th>channel / CV</th><th>parameter</th>"
+        f"<th>direction</th><th>raised at [{html.escape(monitor.model.time_unit)}]</th>"
+        "<th>evidence</th></tr>" + rows + "</table>"
+        "<h2>Settings</h2><pre>" + html.escape(json.dumps(settings, indent=2)) + "</pre>"
+        "<script>window.addEventListener('load',function(){var i=document.images,ok=0;"
+        "for(var k=0;k<i.length;k++){if(i[k].complete&&i[k].naturalWidth>0){ok++;}}"
+        "document.body.setAttribute('data-images-loaded',ok+'/'+i.length);});</script>"
+        "</body></html>"
+    )
+
+
+def _alarm_row(a: Alarm) -> str:
+    where = a.output if a.input is None else f"{a.output}/{a.input}"
+    cells = [a.kind, where, a.parameter, a.direction, f"{a.raised_at:g}", a.text()]
+    return "<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in cells) + "</tr>"

@@ -260,3 +260,26 @@ def test_nonlinear_report_renders_in_a_headless_browser(nonlinear, tmp_path):
 def test_reproduce_refuses_an_excitation_for_the_papers_case(capsys):
     assert main(["reproduce", "--excitation", "dither", "--out", "never-written"]) == 2
     assert "--excitation is for --case nonlinear" in capsys.readouterr().err
+
+
+def test_monitor_timeline_page_renders_in_a_headless_browser(tmp_path):
+    from mpmkit.models import mill
+    from mpmkit.monitoring import Monitor, MonitorSettings, timeline_html
+    from mpmkit.simulation import ChannelMismatch, Scenario, simulate
+
+    sc = Scenario("drop", (ChannelMismatch("JT", "MFO", gain=0.7, start="30h"),))
+    rec = simulate(mill(), sc, "dither", duration=60.0, seed=1,
+                   noise={"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05})  # fmt: skip
+    mon = Monitor(mill(), MonitorSettings(window="12h", every="1h"))
+    mon.run(rec)
+    page = tmp_path / "timeline.html"
+    page.write_text(timeline_html(mon, "simulated"), encoding="utf-8")
+    dom = subprocess.run(
+        [_chromium(), *CHROMIUM_FLAGS, f"--user-data-dir={tmp_path / 'p'}",
+         "--enable-logging=stderr", "--virtual-time-budget=5000", "--dump-dom", page.as_uri()],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert dom.returncode == 0, dom.stderr[-2000:]
+    assert 'data-images-loaded="1/1"' in dom.stdout
+    assert not [ln for ln in dom.stderr.splitlines() if ":CONSOLE" in ln]
+    assert "ALARM JT/MFO gain lower" in dom.stdout

@@ -534,22 +534,22 @@ class Monitor:
         n = sum(self.blocks[b][r][1] for b in range(b0, nb))
         after = np.zeros_like(total)
         ssr = []
+        extra = [k, p - 1]  # the parameter's column and the constant's: an integrating
+        # channel's change from τ on is (ρ − 1)(φ(t) − φ(τ)), a split slope and level
         for cut in range(nb - 1, b0, -1):  # the change from the start of block `cut` on
             after = after + self.blocks[cut][r][0]
-            A = np.zeros((p + 1, p + 1))
+            A = np.zeros((p + 2, p + 2))
             A[:p, :p] = total[:p, :p]
-            A[:p, p] = A[p, :p] = after[k, :p]
-            A[p, p] = after[k, k]
-            rhs = np.r_[total[:p, p], after[k, p]]
-            try:
-                b = np.linalg.lstsq(A, rhs, rcond=1e-12)[0]
-            except np.linalg.LinAlgError:
-                continue
+            A[:p, p:] = after[:p, extra]
+            A[p:, :p] = after[extra, :p]
+            A[p:, p:] = after[np.ix_(extra, extra)]
+            rhs = np.r_[total[:p, p], after[extra, p]]
+            b = np.linalg.lstsq(A, rhs, rcond=1e-12)[0]
             ssr.append((float(total[p, p] - b @ rhs), cut))
         if not ssr:
             return None, None
         best, cut = min(ssr)
-        sigma2 = best / max(n - p - 1, 1)
+        sigma2 = best / max(n - p - 2, 1)
         near = [c for v, c in ssr if v - best <= 3.84 * sigma2]
         start = lambda c: self.block_ends[c] - self.n_every * self._ts  # noqa: E731
         return start(cut), (start(min(near)), start(max(near)))

@@ -1,0 +1,188 @@
+"""Online monitoring: alarms against a known change, silence on the null, noise told apart,
+incremental updates equal to a batch run, and --follow on a file another process writes.
+
+Truths that do not come from the code under test: the simulated change (channel, size,
+start time), a null plant, a noise change made by hand on the recorded CV.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from mpmkit.cli import main
+from mpmkit.data import Record
+from mpmkit.errors import DataError, SettingsError
+from mpmkit.models import mill
+from mpmkit.monitoring import Monitor, MonitorSettings
+from mpmkit.simulation import ChannelMismatch, Scenario, simulate
+
+NOISE = {"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}
+#: 12-h windows every hour, 4 days: the JT/MFO gain falls 30 % at 48 h.
+SETTINGS = MonitorSettings(window="12h", every="1h")
+
+
+def _run(scenario, seed: int, hours: float = 96.0) -> Record:
+    return simulate(mill(), scenario, "dither", duration=hours, seed=seed, noise=NOISE)
+
+
+@pytest.fixture(scope="module")
+def fault():
+    sc = Scenario("drop", (ChannelMismatch("JT", "MFO", gain=0.7, start="48h"),))
+    return _run(sc, seed=1)
+
+
+def test_a_gain_drop_raises_one_alarm_naming_channel_direction_and_start(fault):
+    mon = Monitor(mill(), SETTINGS)
+    mon.run(fault)
+    model_alarms = [a for a in mon.alarms if a.kind == "model"]
+    assert len(model_alarms) == 1, [a.text() for a in mon.alarms]
+    a = model_alarms[0]
+    assert (a.output, a.input, a.parameter, a.direction) == ("JT", "MFO", "gain", "lower")
+    assert 48.0 < a.raised_at <= 48.0 + 12.0  # within 12 h of the change
+    assert abs(a.start - 48.0) <= 3.0  # the start, within ±3 h
+    assert a.start_range[0] <= 48.0 <= a.start_range[1] + 1.0
+    # after the change has filled a window, the estimate is the truth within its interval
+    last = mon.results[-1]
+    jt_mfo = next(c for c in last.channels if (c["output"], c["input"]) == ("JT", "MFO"))
+    lo, hi = jt_mfo["gain"]["ci"]
+    assert lo < 0.7 < hi and hi < 0.95
+
+
+def test_the_null_plant_raises_no_alarm_and_a_noisier_sensor_only_a_noise_change():
+    rec = _run("none", seed=2)
+    mon = Monitor(mill(), SETTINGS)
+    mon.run(rec)
+    assert mon.alarms == []
+    assert all(w.false_alarms_per_30_days < 1.0 for w in mon.results)
+    # JT's measurement noise doubled from 48 h on (added to the record by hand)
+    y = rec.y.copy()
+    later = rec.time >= 48.0
+    rng = np.random.default_rng(5)
+    y[later, 1] += rng.standard_normal(later.sum()) * NOISE["JT"] * np.sqrt(3.0)
+    noisy = Record(time=rec.time, u=rec.u, y=y, r=rec.r, model=rec.model, meta=rec.meta)
+    mon = Monitor(mill(), SETTINGS)
+    mon.run(noisy)
+    assert [(a.kind, a.output, a.direction) for a in mon.alarms] == [("noise", "JT", "noisier")]
+    assert mon.results[-1].rows[1]["sigma_ratio"] == pytest.approx(2.0, rel=0.1)
+
+
+def test_feeding_in_pieces_gives_the_windows_of_one_batch(fault):
+    batch = Monitor(mill(), SETTINGS)
+    batch.run(fault)
+    pieces = Monitor(mill(), SETTINGS)
+    rng = np.random.default_rng(0)
+    cuts = np.sort(rng.choice(np.arange(1, fault.n_samples), size=40, replace=False))
+    for lo, hi in zip(np.r_[0, cuts], np.r_[cuts, fault.n_samples], strict=True):
+        pieces.feed(fault.u[lo:hi], fault.y[lo:hi], fault.time[lo:hi])
+    assert len(pieces.results) == len(batch.results) > 0
+    for a, b in zip(pieces.results, batch.results, strict=True):
+        assert a.end == b.end
+        for ca, cb in zip(a.channels, b.channels, strict=True):
+            assert ca["gain"]["ratio"] == pytest.approx(cb["gain"]["ratio"], rel=1e-9, abs=1e-12)
+    assert [x.text() for x in pieces.alarms] == [x.text() for x in batch.alarms]
+
+
+def test_bad_settings_and_data_are_named():
+    with pytest.raises(SettingsError, match="whole number"):
+        Monitor(mill(), MonitorSettings(window="90min", every="1h"))
+    with pytest.raises(SettingsError, match="every"):
+        Monitor(mill(), MonitorSettings(every="7s"))
+    mon = Monitor(mill(), SETTINGS)
+    with pytest.raises(DataError, match="NaN"):
+        mon.feed(np.full((5, 3), np.nan), np.zeros((5, 3)))
+    with pytest.raises(DataError, match="3 MV and 3 CV"):
+        mon.feed(np.zeros((5, 2)), np.zeros((5, 3)))
+
+
+def test_cli_monitor_writes_json_lines_a_timeline_and_refuses_bad_input(fault, tmp_path, capsys):
+    data = fault.write(tmp_path / "d.parquet")
+    out = tmp_path / "m.jsonl"
+    html = tmp_path / "t.html"
+    args = ["monitor", str(data), "--window", "12h", "--json", str(out), "--plot",
+            str(tmp_path / "t.png"), "--html", str(html)]  # fmt: skip
+    assert main(args) == 0
+    text = capsys.readouterr().out
+    assert "ALARM JT/MFO gain lower" in text
+    lines = [json.loads(x) for x in out.read_text(encoding="utf-8").splitlines()]
+    mon = Monitor(mill(), SETTINGS)
+    first = (mon.n_warm + mon.n_window) * fault.model.sample_time  # warm-up and a window
+    assert len(lines) == round(96 - first) + 1  # one an hour from the first full window on
+    assert sum(len(x["alarms"]) for x in lines) == 1
+    assert (tmp_path / "t.png").stat().st_size > 10_000 and "data:image/png" in html.read_text()
+    assert main(args) == 2  # outputs exist: refused without --force
+    assert "exists" in capsys.readouterr().err
+    assert (
+        main(["monitor", str(data), "--window", "90min", "--json", str(tmp_path / "x.jsonl")]) == 2
+    )
+    assert "whole number" in capsys.readouterr().err
+    assert main(["monitor", str(tmp_path / "none.csv")]) == 2
+    assert "no such file" in capsys.readouterr().err
+
+
+_WRITER = """
+import sys, time
+src, dst, chunk = sys.argv[1], sys.argv[2], int(sys.argv[3])
+lines = open(src, encoding="utf-8").read().splitlines(keepends=True)
+head = [x for x in lines[:3] if not x[0].isdigit()]
+body = lines[len(head):]
+with open(dst, "w", encoding="utf-8") as f:
+    f.writelines(head)
+    f.flush()
+    for k in range(0, len(body), chunk):
+        part = body[k:k + chunk]
+        f.writelines(part[:-1])
+        last = part[-1]
+        f.write(last[: len(last) // 2])  # half a line, as a historian mid-write
+        f.flush()
+        time.sleep(0.15)
+        f.write(last[len(last) // 2 :])
+        f.flush()
+print("done", flush=True)
+"""
+
+
+def test_follow_picks_up_each_new_hour_of_a_file_another_process_writes(tmp_path):
+    rec = simulate(mill(), "none", "dither", duration=9.0, seed=3, noise=NOISE)
+    src = rec.write(tmp_path / "src.csv")
+    dst = tmp_path / "live.csv"
+    writer = tmp_path / "writer.py"
+    writer.write_text(_WRITER, encoding="utf-8")
+    w = subprocess.Popen([sys.executable, str(writer), str(src), str(dst), "360"],
+                         stdout=subprocess.PIPE, text=True)  # fmt: skip
+    while not dst.exists():
+        time.sleep(0.05)
+    out = tmp_path / "live.jsonl"
+    mon = subprocess.Popen(
+        [sys.executable, "-m", "mpmkit", "monitor", str(dst), "--model", "mill", "--window", "2h",
+         "--every", "30min", "--follow", "--poll", "0.1", "--json", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )  # fmt: skip
+    assert w.wait(timeout=120) == 0
+    deadline = time.time() + 60
+    probe = Monitor(mill(), MonitorSettings(window="2h", every="30min"))
+    first = (probe.n_warm + probe.n_window) * rec.model.sample_time
+    want = round((9.0 - first) / 0.5) + 1  # updates once the whole file is in
+    while time.time() < deadline:
+        n = len(out.read_text().splitlines()) if out.exists() else 0
+        if n >= want:
+            break
+        time.sleep(0.2)
+    mon.send_signal(signal.SIGTERM)
+    stdout, stderr = mon.communicate(timeout=60)
+    assert mon.returncode == 0, stderr
+    assert "stopped" in stdout and "Traceback" not in stderr
+    windows = [json.loads(x) for x in out.read_text().splitlines()]
+    ends = [x["end"] for x in windows]
+    assert ends == sorted(ends) and len(windows) >= want
+    assert np.allclose(np.diff(ends), 0.5)
+    # the same windows as a batch run over the finished file
+    batch = Monitor(mill(), MonitorSettings(window="2h", every="30min"))
+    batch.run(rec)
+    assert [r.end for r in batch.results][: len(ends)] == pytest.approx(ends)

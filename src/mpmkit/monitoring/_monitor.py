@@ -249,9 +249,14 @@ class WindowResult:
 
     def line(self, time_unit: str) -> str:
         """The running text line of the update."""
+        names = {"gain": "gain", "dynamics": "τ", "delay": "delay"}
         flagged = [
             f"{c['output']}/{c['input']} "
-            + ",".join(c[p]["verdict"] for p in ("gain", "dynamics", "delay") if c[p]["verdict"])
+            + " ".join(
+                f"{name} {c[p]['verdict']}"
+                for p, name in names.items()
+                if c[p]["verdict"] not in (None, "none")
+            )
             for c in self.channels
             if c["mismatch"] == "yes"
         ]

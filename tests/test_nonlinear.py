@@ -107,6 +107,32 @@ def test_a_known_measurement_delay_is_taken_out_of_the_fit_and_added_back():
         identify(rec, measurement_delays={"JT": d / 4})
 
 
+def test_a_known_delay_is_kept_where_a_first_order_fit_would_trade_it_for_lag():
+    # truth: JT answers every MV after the analyser's 1 min with a fast part (30 %, 36 s)
+    # and a slow one (70 %, 0.5 h); a first-order fit alone starts earlier to catch the
+    # fast rise (θ below 1 min). With the delay known, every JT θ is at least the 1 min.
+    d = 1 / 60
+    rec = _linear_step_tests(_TRUE)
+    model = rec.model
+    ts = model.sample_time
+    du = rec.u - model.u_op
+    jt = model.output_index("JT")
+    y = np.zeros(rec.n_samples)
+    for s in rec.segment_slices():
+        for j, K in ((1, 0.0037), (2, -0.0022)):
+            for share, tau in ((0.3, 0.01), (0.7, 0.5)):
+                e = Element.fotd(share * K, tau, d).discretize(ts)
+                y[s] += e.filter(du[s, j] - du[s][0, j])
+    Y = rec.y.copy()
+    Y[:, jt] = y + model.y_op[jt]
+    second = Record(time=rec.time, u=rec.u, y=Y, r=None, model=model, segments=rec.segments)
+    free = identify(second)
+    known = identify(second, measurement_delays={"JT": d})
+    thetas = lambda idn: [c.element.theta for c in idn.channels if c.output == "JT"]  # noqa: E731
+    assert min(thetas(free)) < d - 1e-6  # the case discriminates: alone, the fit trades
+    assert min(thetas(known)) >= d - 1e-12
+
+
 def test_the_external_loop_equals_the_fused_loop_on_a_linear_plant():
     # truth: the fused loop (itself checked against MPC.solve step by step)
     model = mill()

@@ -355,9 +355,10 @@ def _add_identify(sub) -> None:
         action="append",
         default=[],
         metavar="CV=TIME",
-        help="a CV's known analyser dead time (e.g. PSE=1min; a plain number is in the "
-        "model's time unit), taken out of the fit and added to its row's delays "
-        "(repeatable; --plant nonlinear-mill uses the circuit's: PSE, JT 1 min)",
+        help="a CV's known analyser dead time (e.g. PSE=1min, or PSE=1min,JT=1min; a plain "
+        "number is in the model's time unit; 0 for none), taken out of the fit and added to "
+        "its row's delays (repeatable; --plant nonlinear-mill starts from the circuit's: "
+        "PSE, JT 1 min)",
     )
     idf.add_argument("--time-column", default="time", help="time column (default: time)")
     idf.add_argument("--out", required=True, help="the identified model file (.toml)")
@@ -394,7 +395,7 @@ def _add_others(sub) -> None:
     rep.add_argument(
         "--excitation",
         choices=("prbs", "dither"),
-        default="prbs",
+        default=None,
         help="--case nonlinear: set-point excitation of the scenario runs (default: prbs, "
         "held 1 min; dither: the paper's white dither)",
     )

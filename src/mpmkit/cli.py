@@ -406,13 +406,20 @@ def _first_record(data: Path, read) -> mpmkit.data.Record:
 
 
 def _measurement_delays(items: list[str], model) -> dict[str, float]:
-    """``CV=TIME`` arguments as delays in the model's time unit."""
-    out = {}
-    for item in items:
-        cv, sep, text = item.partition("=")
+    """``CV=TIME[,CV=TIME…]`` arguments as delays in the model's time unit (0 allowed)."""
+    out: dict[str, float] = {}
+    for item in (x for arg in items for x in arg.split(",")):
+        cv, sep, text = item.strip().partition("=")
         if not sep or not cv:
             raise SettingsError(f"--measurement-delay {item!r}: give CV=TIME, e.g. PSE=1min")
-        out[cv] = mpmkit.models.parse_duration(text, model.time_unit, f"measurement delay {cv}")
+        if cv in out:
+            raise SettingsError(f"--measurement-delay: {cv} given twice")
+        if re.fullmatch(r"\s*0*\.?0*\s*[a-z]*\s*", text) and re.search(r"0", text):
+            out[cv] = 0.0  # none (a duration must otherwise be positive)
+        else:
+            out[cv] = mpmkit.models.parse_duration(
+                text, model.time_unit, f"measurement delay {cv}"
+            )
     return out
 
 
@@ -437,8 +444,8 @@ def _cmd_identify(args: argparse.Namespace) -> int:
             time_column=args.time_column,
         )
     delays = _measurement_delays(args.measurement_delay, record.model)
-    if args.plant is not None and not args.measurement_delay:
-        delays = dict(ident.MEASUREMENT_DELAYS)
+    if args.plant is not None:  # the circuit's analysers, unless said otherwise per CV
+        delays = {**ident.MEASUREMENT_DELAYS, **delays}
     idn = ident.identify(record, measurement_delays=delays)
     if args.plant is not None:
         text = ident.mill_2013_file(idn)
@@ -665,7 +672,10 @@ def _reproduce_nonlinear(args: argparse.Namespace, say) -> int:
     from mpmkit.report import nonlinear_study
 
     study = nonlinear_study(
-        args.out or "results-nonlinear", seed=args.seed, excitation=args.excitation, progress=say
+        args.out or "results-nonlinear",
+        seed=args.seed,
+        excitation=args.excitation or "prbs",
+        progress=say,
     )
     print(study.as_text())
     print()
@@ -682,7 +692,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     if args.case == "nonlinear":
         return _reproduce_nonlinear(args, say)
-    if args.excitation != "prbs":
+    if args.excitation is not None:
         raise SettingsError("--excitation is for --case nonlinear (the paper's case is fixed)")
     out = args.out or "results"
     case = reproduce(out, seed=args.seed, progress=say, show_bars=sys.stderr.isatty())

@@ -28,7 +28,7 @@ import numpy as np
 from mpmkit.data import Record
 from mpmkit.detection import RowData, fit_row
 from mpmkit.errors import DataError
-from mpmkit.models import Element, ProcessModel, TransferMatrix
+from mpmkit.models import Element, ProcessModel, TransferMatrix, convert_time
 
 __all__ = ["ChannelIdentification", "Identification", "identify"]
 
@@ -145,7 +145,7 @@ def identify(
     for j, v in enumerate(model.inputs):
         if not moved[j]:
             raise DataError(f"MV {v.name} never moves in the data: its channels cannot be fitted")
-    shifts = _shifts(measurement_delays or {}, model)
+    shifts = _shifts(measurement_delays or {}, model, min(s.stop - s.start for s in segs))
     rows_G: list[list[Element | None]] = []
     channels, rows = [], []
     for i, cv in enumerate(model.outputs):
@@ -193,19 +193,26 @@ def identify(
     return Identification(model=fitted, channels=tuple(channels), rows=tuple(rows), record=record)
 
 
-def _shifts(delays: dict[str, float], model: ProcessModel) -> list[int]:
-    """Each CV's known measurement delay in whole samples (checked)."""
+def _shifts(delays: dict[str, float], model: ProcessModel, shortest: int) -> list[int]:
+    """Each CV's known measurement delay in whole samples (checked: a whole number of
+    samples within 0.001, and at most half the shortest step test)."""
     names = model.output_names
     ts = model.sample_time
     out = [0] * len(names)
+    ts_s = convert_time(ts, model.time_unit, "s")
     for cv, d in delays.items():
         if cv not in names:
             raise DataError(f"measurement delay of {cv!r}: not a CV of {', '.join(names)}")
         n = d / ts
-        if not (math.isfinite(n) and n >= 0 and abs(n - round(n)) < 1e-6):
+        said = f"{cv} = {convert_time(d, model.time_unit, 's'):g} s"
+        if not (math.isfinite(n) and n >= 0 and abs(n - round(n)) < 1e-3):
             raise DataError(
-                f"measurement delay {cv}={d!r} {model.time_unit}: must be a whole number of "
-                f"samples of {ts:g} {model.time_unit}, >= 0"
+                f"measurement delay {said}: must be a whole number of samples of {ts_s:g} s, >= 0"
+            )
+        if round(n) > shortest // 2:
+            raise DataError(
+                f"measurement delay {said} is {round(n)} samples: more than half the shortest "
+                f"step test ({shortest} samples) leaves too little response to fit"
             )
         out[names.index(cv)] = round(n)
     return out

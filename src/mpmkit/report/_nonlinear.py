@@ -44,7 +44,7 @@ from mpmkit.plants import load_physical
 from mpmkit.report._case_study import NOISY_DAY, _Clock, _versions
 from mpmkit.report._html import _CHECK_IMAGES, _CSS, _img
 from mpmkit.report._trajectories import plot_trajectories
-from mpmkit.simulation import Excitation, simulate
+from mpmkit.simulation import Excitation, check_seed, simulate
 
 __all__ = ["NonlinearRun", "NonlinearStudy", "nonlinear_study"]
 
@@ -154,7 +154,7 @@ def _channel_table(run: NonlinearRun) -> str:
 def _num(v: float | None) -> str:
     if v is None or not math.isfinite(v):
         return "—"
-    return f"{v:.3f}" if abs(v) < 100 else "≥100"
+    return f"{v:.3f}" if abs(v) < 100 else f"{v:.3g}"
 
 
 def _excitation(kind: str) -> Excitation:
@@ -176,7 +176,8 @@ def _closed_loop_step(model: ProcessModel, out: Path, files: dict, seed: int) ->
     files["step data"] = rec.write(out / "nonlinear_step.parquet")
     fig = plot_trajectories(
         rec,
-        f"{model.experiment.step_cv} set-point step {model.y_op[1]:.3f} → "
+        f"{model.experiment.step_cv} set-point step "
+        f"{model.y_op[model.output_index(model.experiment.step_cv)]:.3f} → "
         f"{model.experiment.step_to} on the nonlinear circuit",
     )
     files["fig_step"] = out / "fig_nonlinear_step.png"
@@ -195,12 +196,28 @@ def _tracking(rec: Record) -> dict:
     band = SETTLE_BAND * abs(step_to - m.y_op[jt])
     outside = np.flatnonzero(err > band)
     settle = (rec.time[after][outside[-1]] - STEP_AT) if outside.size else 0.0
+    if outside.size and outside[-1] == err.size - 1:
+        settle = math.nan  # still outside the band at the end: it did not settle
     lo = np.array([v.low for v in m.inputs])
     hi = np.array([v.high for v in m.inputs])
+    others = {}
+    for i, v in enumerate(m.outputs):
+        if i == jt:
+            continue
+        dev = np.abs(rec.y[after, i] - rec.r[after, i])
+        k = int(np.argmax(dev))
+        quiet = np.flatnonzero(dev > 0.1 * dev[k])
+        others[v.name] = {
+            "peak_deviation": float(dev[k]),
+            "unit": v.unit,
+            "peak_at_h": float(rec.time[after][k] - STEP_AT),
+            "within_a_tenth_of_its_peak_after_h": float(rec.time[after][quiet[-1]] - STEP_AT),
+        }
     return {
         "stepped": cv,
         "step_to": step_to,
-        "jt_settling_h": float(settle) if outside.size < err.size else math.nan,
+        "jt_settling_h": float(settle),
+        "other_cvs": others,
         "final_errors": dict(zip(m.output_names, map(float, rec.y[-1] - rec.r[-1]), strict=True)),
         "jt_final_error_share": float(err[-1] / abs(step_to - m.y_op[jt])),
         "mv_samples_outside_limits": int(np.sum((rec.u < lo - 1e-9) | (rec.u > hi + 1e-9))),
@@ -257,10 +274,13 @@ def plot_against_truth(runs: list[NonlinearRun]) -> Figure:
                 est = ch[part].get(key)
                 lo, hi = ch[part]["ci"]
                 if est is not None and lo is not None and hi is not None:
+                    shown = float(np.clip(est, 0, 3))
+                    off = est != shown  # off the scale: a triangle at the edge it lies past
+                    bar = [[max(shown - max(lo, 0), 0)], [max(min(hi, 3) - shown, 0)]]
                     ax.errorbar(
-                        k, np.clip(est, 0, 3), yerr=[[max(np.clip(est, 0, 3) - max(lo, 0), 0)],
-                                                     [max(min(hi, 3) - np.clip(est, 0, 3), 0)]],
-                        fmt="o", ms=4, color=colour[ch["mismatch"]], capsize=2, lw=1,
+                        k, shown, yerr=bar,
+                        fmt=("^" if est > 3 else "v") if off else "o", ms=6 if off else 4,
+                        color=colour[ch["mismatch"]], capsize=2, lw=1,
                     )  # fmt: skip
                 tv = run.truth.channels[(ch["output"], ch["input"])]["ratios"][tkey]
                 if math.isfinite(tv):
@@ -269,7 +289,7 @@ def plot_against_truth(runs: list[NonlinearRun]) -> Figure:
             ax.set_ylabel(f"{'K' if c == 0 else 'τ'} plant / model [–]", fontsize=8)
             ax.set_title(
                 f"{run.scenario}: {'static gain' if c == 0 else 'time constant'} ratio "
-                "(×: re-linearised truth; band: tolerance)",
+                "(×: re-linearised truth; band: tolerance; ▲▼: estimate off the scale)",
                 fontsize=9,
             )
             ax.grid(True, alpha=0.3)
@@ -307,6 +327,7 @@ def nonlinear_study(
         Receives one line per stage.
     """
     _excitation(excitation)
+    seed = check_seed(seed)
     clock = _Clock(progress or (lambda _msg: None))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -384,10 +405,13 @@ def _run_table(run: NonlinearRun) -> str:
     for (o, i), t in run.truth.channels.items():
         r, c = t["ratios"], diag[(o, i)]
         g, d = c["gain"], c["dynamics"]
-        est = (
-            f"K {_num(g['ratio'])} [{_num(g['ci'][0])}, {_num(g['ci'][1])}]; "
-            f"τ {_num(d.get('time_constant_ratio'))} [{_num(d['ci'][0])}, {_num(d['ci'][1])}]"
+        dyn = (
+            f"plant pole α_p {_num(d.get('plant_pole'))} [{_num(d['ci'][0])}, "
+            f"{_num(d['ci'][1])}] 1/{run.result.model.time_unit}"
+            if c["integrating"]
+            else f"τ {_num(d.get('time_constant_ratio'))} [{_num(d['ci'][0])}, {_num(d['ci'][1])}]"
         )
+        est = f"K {_num(g['ratio'])} [{_num(g['ci'][0])}, {_num(g['ci'][1])}]; {dyn}"
         cells = [
             f"<td>{o}/{i}</td>",
             f"<td>{r['gain']:.3f}</td>",
@@ -398,20 +422,59 @@ def _run_table(run: NonlinearRun) -> str:
             f"<td>{html.escape(est)}</td>",
         ]
         rows.append("<tr>" + "".join(cells) + "</tr>")
-    reasons = sorted({c["reason"] for c in diag.values() if c.get("reason")})
+    reasons: dict[str, list[str]] = {}
+    for (o, _inp), c in diag.items():
+        if c.get("reason"):
+            reasons.setdefault(o, [])
+            if c["reason"] not in reasons[o]:
+                reasons[o].append(c["reason"])
     rows.append("</table>")
     if reasons:
         rows.append(
             "<p class='note'>Why verdicts are withheld: "
-            + "; ".join(html.escape(x) for x in reasons)
+            + "; ".join(
+                f"row {html.escape(o)}: " + " / ".join(map(html.escape, why))
+                for o, why in reasons.items()
+            )
             + ".</p>"
         )
     return "\n".join(rows)
 
 
+def _step_text(study: NonlinearStudy) -> str:
+    """What the closed-loop step shows: tracking, the other CVs' excursions, the limits."""
+    st, m = study.step, study.model
+    unit = m.outputs[m.output_index(st["stepped"])].unit
+    settle = (
+        f"settles within {100 * SETTLE_BAND:g} % of the step {st['jt_settling_h']:.2f} h after it"
+        if math.isfinite(st["jt_settling_h"])
+        else f"does not settle within {100 * SETTLE_BAND:g} % of the step in the run"
+    )
+    ends = ", ".join(
+        f"{k} {v:+.2g} {m.outputs[m.output_index(k)].unit}" for k, v in st["final_errors"].items()
+    )
+    others = "; ".join(
+        f"{k} moves up to {v['peak_deviation']:.2g} {v['unit']} from its set-point "
+        f"({v['peak_at_h']:.2f} h after the step) and is back within a tenth of that after "
+        f"{v['within_a_tenth_of_its_peak_after_h']:.2f} h"
+        for k, v in st["other_cvs"].items()
+    )
+    return (
+        f"<p>{html.escape(st['stepped'])} set-point step to {st['step_to']:g} {html.escape(unit)} "
+        f"at {STEP_AT:g} h: {html.escape(st['stepped'])} {settle}, and ends "
+        f"{100 * st['jt_final_error_share']:.1f} % of the step from its set-point at "
+        f"{STEP_HOURS:g} h (errors then: {html.escape(ends)}): a slow closed-loop mode of "
+        f"several hours takes the last per cent away. {html.escape(others)}. The other CVs' "
+        "excursions are the MPC answering the step through the coupled circuit (PSE first "
+        "moves the wrong way after a CFF move, which the first-order model lacks). MV "
+        f"samples outside their limits: {st['mv_samples_outside_limits']}; CV samples "
+        f"outside their limits: {st['cv_samples_outside_limits']}.</p>"
+    )
+
+
 def render_nonlinear(study: NonlinearStudy) -> str:
     """The nonlinear case study as one self-contained HTML page."""
-    s, st, f = study.settings, study.step, study.files
+    s, f = study.settings, study.files
     id_rows = "".join(
         f"<tr><td>{html.escape(r['output'])}</td><td>{r['r_squared']:.4f}</td>"
         f"<td>{r['residual_sigma']:.3g} {html.escape(r['unit'])}</td>"
@@ -456,16 +519,7 @@ def render_nonlinear(study: NonlinearStudy) -> str:
         + "</p>",
         _img(f["fig_identification"], "Step tests of the circuit (data) and the model's fit"),
         "<h2>2. Closed loop on the circuit</h2>",
-        f"<p>JT set-point step to {study.model.experiment.step_to} at {STEP_AT:g} h: "
-        "JT settles within "
-        f"{100 * SETTLE_BAND:g} % of the step {st['jt_settling_h']:.2f} h after it and ends "
-        f"{100 * st['jt_final_error_share']:.1f} % of the step from its set-point "
-        f"({html.escape(', '.join(f'{k} {v:+.2g}' for k, v in st['final_errors'].items()))}"
-        f" at {STEP_HOURS:g} h: a slow closed-loop mode of several hours takes the last "
-        "per cent away with each of six tunings tried: horizons 120–720 samples, move "
-        "weights 5–30). MV samples outside their limits: "
-        f"{st['mv_samples_outside_limits']}; CV samples outside their limits: "
-        f"{st['cv_samples_outside_limits']}.</p>",
+        _step_text(study),
         _img(f["fig_step"], "JT set-point step on the nonlinear circuit under the MPC"),
         "<h2>3. Diagnosis against the re-linearised truth</h2>",
         "<table><tr><th>scenario</th><th>channels beyond tolerance (truth)</th>"

@@ -186,3 +186,42 @@ def test_follow_picks_up_each_new_hour_of_a_file_another_process_writes(tmp_path
     batch = Monitor(mill(), MonitorSettings(window="2h", every="30min"))
     batch.run(rec)
     assert [r.end for r in batch.results][: len(ends)] == pytest.approx(ends)
+
+
+def test_follow_reads_a_folder_of_hourly_files_and_stops_on_ctrl_c(tmp_path):
+    rec = simulate(mill(), "none", "dither", duration=6.0, seed=4, noise=NOISE)
+    n_hour = round(1.0 / rec.model.sample_time)
+    folder = tmp_path / "hours"
+    folder.mkdir()
+
+    def hour(k: int) -> None:
+        s = slice(k * n_hour, (k + 1) * n_hour)
+        part = Record(time=rec.time[s], u=rec.u[s], y=rec.y[s], r=rec.r[s], model=rec.model,
+                      meta=rec.meta)  # fmt: skip
+        part.write(folder / f"h{k:02d}.parquet")
+
+    hour(0)
+    out = tmp_path / "f.jsonl"
+    mon = subprocess.Popen(
+        [sys.executable, "-m", "mpmkit", "monitor", str(folder), "--window", "2h", "--every",
+         "30min", "--follow", "--poll", "0.1", "--json", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    for k in range(1, 6):
+        time.sleep(0.4)
+        hour(k)
+    probe = Monitor(mill(), MonitorSettings(window="2h", every="30min"))
+    want = round((6.0 - (probe.n_warm + probe.n_window) * rec.model.sample_time) / 0.5) + 1
+    deadline = time.time() + 60
+    while time.time() < deadline and (
+        not out.exists() or len(out.read_text().splitlines()) < want
+    ):
+        time.sleep(0.2)
+    mon.send_signal(signal.SIGINT)
+    stdout, stderr = mon.communicate(timeout=60)
+    assert mon.returncode == 0, stderr
+    assert "stopped" in stdout and "Traceback" not in stderr
+    ends = [json.loads(x)["end"] for x in out.read_text().splitlines()]
+    batch = Monitor(mill(), MonitorSettings(window="2h", every="30min"))
+    batch.run(rec)
+    assert ends == pytest.approx([r.end for r in batch.results])

@@ -213,3 +213,27 @@ def test_a_nonlinear_plant_campaign_runs_locally_and_on_dask_alike(tmp_path):
     with pytest.raises(SettingsError, match="holds another campaign"):
         run_campaign(2, seed=2, out=tmp_path / "l.parquet", hours=(3.0,), noise=kw["noise"],
                      progress=False)  # fmt: skip
+
+
+def test_a_prbs_campaign_runs_its_pmr_cases_under_prbs_and_is_another_campaign(tmp_path):
+    from mpmkit.detection import estimate_pmr
+    from mpmkit.models import mill
+    from mpmkit.simulation import simulate
+
+    out = tmp_path / "p.parquet"
+    rows = run_campaign(1, seed=4, out=out, hours=(2.0,), workers=1, progress=False,
+                        excitation="prbs")  # fmt: skip
+    pmr = rows.loc[rows["method"] == "pmr"].iloc[0]
+    assert pmr["excitation"] == "prbs" and pmr["error"] is None
+    # truth: the same case simulated under PRBS by hand gives the same estimate
+    spec = draw_case(0, 4, 2.0, None, excitation="prbs")
+    rec = simulate(mill(), spec.scenario, "prbs", hours=2.0, seed=spec.seed)
+    want = {
+        f"{c['output']}/{c['input']}": c["gain"]["ratio"] for c in estimate_pmr(rec).channels()
+    }
+    assert pmr["JT/MFO.gain_ratio"] == pytest.approx(want["JT/MFO"], rel=1e-12)
+    assert "PMR excitation: prbs" in campaign_report(rows).as_text()
+    with pytest.raises(SettingsError, match="holds another campaign"):
+        run_campaign(1, seed=4, out=out, hours=(2.0,), workers=1, progress=False)
+    with pytest.raises(SettingsError, match="excitation='white'"):
+        run_campaign(1, seed=4, out=tmp_path / "q.parquet", hours=(2.0,), excitation="white")

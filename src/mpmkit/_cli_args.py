@@ -198,6 +198,13 @@ def _add_campaign(sub) -> None:
         "re-linearised truth (default: the linear mill with the paper's uncertainty)",
     )
     camp.add_argument(
+        "--excitation",
+        choices=("dither", "prbs"),
+        default="dither",
+        help="set-point excitation of the PMR runs (default: dither, the paper's; prbs: "
+        "the same amplitude held 6 samples)",
+    )
+    camp.add_argument(
         "--workers", type=int, default=None, help="local processes (default: all cores)"
     )
     camp.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:port)")

@@ -531,6 +531,7 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
             retry_failed=args.retry_failed,
             force=args.force,
             plant=args.plant,
+            excitation=args.excitation,
         )
     except CampaignInterrupted as exc:
         print(f"mpmkit: {exc}", file=sys.stderr)

@@ -41,6 +41,9 @@ from mpmkit.simulation import check_seed, plant_model
 
 #: How often a case lost to a dead worker is tried again.
 _RETRIES = 2
+#: Set-point excitations of a campaign's PMR runs.
+EXCITATIONS = ("dither", "prbs")
+
 #: Parquet metadata key of a merged campaign file's signature.
 _SIGNATURE_KEY = b"mpmkit-campaign"
 
@@ -63,14 +66,20 @@ def plan(
     noise: dict[str, float] | None,
     null_share: float = 0.2,
     plant: str | None = None,
+    excitation: str = "dither",
 ) -> list[CaseSpec]:
     """The campaign's cases: case k draws its scenario from (seed, k) and its length from
     ``hours`` in turn. Every argument is checked here, before any case runs."""
     check_campaign(n_cases, seed, hours, noise, null_share, plant)
+    if excitation not in EXCITATIONS:
+        raise SettingsError(
+            f"excitation={excitation!r}: one of {', '.join(EXCITATIONS)}", parameter="excitation"
+        )
     return [
-        draw_case(k, seed, hours[k % len(hours)], noise, null_share, plant=plant)
+        draw_case(k, seed, hours[k % len(hours)], noise, null_share, plant=plant,
+                  excitation=excitation)
         for k in range(n_cases)
-    ]
+    ]  # fmt: skip
 
 
 def check_campaign(
@@ -117,6 +126,7 @@ def signature(
     noise: dict[str, float] | None,
     null_share: float,
     plant: str | None = None,
+    excitation: str = "dither",
 ) -> dict:
     """What makes the cases of a campaign what they are (its cache key beyond the case)."""
     sig = {
@@ -128,6 +138,8 @@ def signature(
     }
     if plant is not None:
         sig["plant"] = plant
+    if excitation != "dither":
+        sig["excitation"] = excitation
     return sig
 
 
@@ -135,7 +147,8 @@ def _signature_text(sig: dict) -> str:
     noise = ",".join(f"{k}={v!r}" for k, v in sig["noise"].items()) or "none"
     hours = ",".join(repr(h) for h in sig["hours"])
     text = f"seed {sig['seed']}, hours {hours}, noise {noise}, null share {sig['null_share']!r}"
-    return text + (f", plant {sig['plant']}" if sig.get("plant") else "")
+    text += f", plant {sig['plant']}" if sig.get("plant") else ""
+    return text + f", excitation {sig.get('excitation', 'dither')}"
 
 
 def _stored_signature(out: Path) -> dict | None:
@@ -360,6 +373,7 @@ def run_campaign(
     retry_failed: bool = False,
     force: bool = False,
     plant: str | None = None,
+    excitation: str = "dither",
 ) -> pd.DataFrame:
     """Run (or resume) a campaign and return every row of ``out``.
 
@@ -386,6 +400,9 @@ def run_campaign(
     plant : str, optional
         A nonlinear plant (``"nonlinear-mill"``): each case is a random physical change of
         it under its model (``mill-2013``), scored against the re-linearised truth.
+    excitation : {"dither", "prbs"}
+        Set-point excitation of every case's PMR run (the paper's white dither, or a PRBS
+        of the same amplitude held 6 samples).
 
     Raises
     ------
@@ -403,8 +420,8 @@ def run_campaign(
         raise SettingsError(f"out={str(out)!r} is a folder; name a file", parameter="out")
     if workers is not None and (isinstance(workers, bool) or not 1 <= workers <= 1024):
         raise SettingsError(f"workers={workers!r}: from 1 to 1024", parameter="workers")
-    specs = plan(n_cases, seed, hours, noise, null_share, plant)
-    sig = signature(seed, hours, noise, null_share, plant)
+    specs = plan(n_cases, seed, hours, noise, null_share, plant, excitation)
+    sig = signature(seed, hours, noise, null_share, plant, excitation)
     out.parent.mkdir(parents=True, exist_ok=True)
     _claim(out, sig, force)
     done = read_campaign(out)

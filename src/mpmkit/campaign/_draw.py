@@ -41,6 +41,8 @@ class CaseSpec:
     #: The nonlinear plant of the case (None: the plant is the model with ``scenario``).
     plant: str | None = None
     physical: PhysicalScenario | None = None
+    #: Set-point excitation of the PMR run: ``dither`` (the paper's) or ``prbs``.
+    excitation: str = "dither"
 
     @property
     def null(self) -> bool:
@@ -67,6 +69,7 @@ def draw_case(
     null_share: float = 0.2,
     max_channels: int = 3,
     plant: str | None = None,
+    excitation: str = "dither",
 ) -> CaseSpec:
     """Draw case number ``case`` of the campaign seeded ``seed`` (independent of the others);
     with a ``plant``, a physical change of it (`draw_physical`)."""
@@ -82,6 +85,7 @@ def draw_case(
             scenario=Scenario("none"),
             plant=plant,
             physical=draw_physical(rng, f"case-{case}", null_share),
+            excitation=excitation,
         )
     channels = []
     if rng.random() >= null_share:
@@ -106,6 +110,7 @@ def draw_case(
         hours=float(hours),
         noise=tuple(sorted((noise or {}).items())),
         scenario=Scenario(f"case-{case}", tuple(channels)),
+        excitation=excitation,
     )
 
 

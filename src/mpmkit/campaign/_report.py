@@ -66,6 +66,7 @@ class CampaignReport:
     #: What the plant of the cases was: "model" (the mill with a drawn mismatch) or a
     #: nonlinear plant's name.
     plants: tuple[str, ...] = ("model",)
+    excitations: tuple[str, ...] = ("dither",)
 
     def summary(self) -> str:
         """The report as text (`as_text`)."""
@@ -75,12 +76,13 @@ class CampaignReport:
         return self.as_html()
 
     def plant_text(self) -> str:
-        """One line: what the plant was and what the truth is."""
+        """One line: what the plant was, what the truth is, and the PMR runs' excitation."""
+        exc = f"; PMR excitation: {', '.join(self.excitations)}"
         if self.plants == ("model",):
-            return "plant: the mill model with a drawn mismatch (truth: the analytic ratios)"
+            return "plant: the mill model with a drawn mismatch (truth: the analytic ratios)" + exc
         return (
             f"plant: {', '.join(self.plants)} with a drawn physical change "
-            "(truth: the circuit re-linearised at its new operating point)"
+            "(truth: the circuit re-linearised at its new operating point)" + exc
         )
 
     def as_text(self) -> str:
@@ -250,6 +252,14 @@ def campaign_report(df: pd.DataFrame) -> CampaignReport:
     long = _long(df)
     overview, roc = _overview(long)
     plants = tuple(sorted(df["plant"].dropna().unique())) if "plant" in df else ("model",)
+    exc = tuple(sorted(df["excitation"].dropna().unique())) if "excitation" in df else ()
     return CampaignReport(
-        overview, _directions(long), _by_condition(long), roc, n_cases, n_err, plants or ("model",)
+        overview,
+        _directions(long),
+        _by_condition(long),
+        roc,
+        n_cases,
+        n_err,
+        plants or ("model",),
+        exc or ("dither",),
     )

@@ -21,7 +21,9 @@ _Z95 = 1.959963984540054
 
 def case_key(spec: CaseSpec) -> str:
     key = f"{spec.seed}|{spec.case}|{spec.hours:g}|{spec.noise_label}"
-    return key if spec.plant is None else f"{key}|{spec.plant}"
+    if spec.plant is not None:
+        key += f"|{spec.plant}"
+    return key if spec.excitation == "dither" else f"{key}|{spec.excitation}"
 
 
 def _base(spec: CaseSpec, method: str) -> dict:
@@ -33,6 +35,7 @@ def _base(spec: CaseSpec, method: str) -> dict:
         "noise": spec.noise_label,
         "null_case": spec.null,
         "plant": spec.plant or "model",
+        "excitation": spec.excitation,
         "scenario": json.dumps(spec.changes()),
         "method": method,
         "error": None,
@@ -100,7 +103,7 @@ def run_case(spec: CaseSpec) -> list[dict]:
                     rec = simulate(
                         model,
                         scenario,
-                        "dither",
+                        spec.excitation,
                         None,
                         spec.seed,
                         noise,

@@ -225,3 +225,19 @@ def test_follow_reads_a_folder_of_hourly_files_and_stops_on_ctrl_c(tmp_path):
     batch = Monitor(mill(), MonitorSettings(window="2h", every="30min"))
     batch.run(rec)
     assert ends == pytest.approx([r.end for r in batch.results])
+
+
+def test_a_gap_in_the_record_raises_no_false_alarm(tmp_path):
+    # 3 h of rows missing from a null run: the integrating SLEV row used to see the level
+    # it had reached as a gain change (each segment now has its own constant)
+    from mpmkit.data import read_record
+
+    rec = _run("none", seed=0)
+    keep = ~((rec.time >= 40.0) & (rec.time < 43.0))
+    cut = Record(time=rec.time[keep], u=rec.u[keep], y=rec.y[keep], r=rec.r[keep],
+                 model=rec.model, meta=rec.meta)  # fmt: skip
+    back = read_record(cut.write(tmp_path / "gap.parquet"))
+    assert len(back.segment_slices()) == 2
+    mon = Monitor(mill(), SETTINGS)
+    mon.run(back)
+    assert mon.alarms == [], [a.text() for a in mon.alarms]

@@ -210,7 +210,7 @@ class _Row:
                 cols.append(phi)
             elif kind == "tau":
                 cols.append((out - phi) / _TAU_STEP)
-            else:  # per _DELAY_STEP of a sample; rescaled to time units in `_channel`
+            else:  # per _DELAY_STEP of a sample; rescaled to time units in `_parts`
                 cols.append(out - phi)
         return np.column_stack([*cols, np.ones(dy.size), dy - phi_sum])
 
@@ -294,10 +294,12 @@ class Monitor:
         self._next_time = 0.0
         self._ref_blocks = 0
         self._marks: list[float] = []  # time at the end of each block
-        self._ref_raw: list[list[np.ndarray]] = [[] for _ in self.rows]
-        self._block_rows: list[list[np.ndarray]] = [[] for _ in self.rows]
+        self._segment = 0  # a gap starts a new one: each has its own constant
+        self._ref_raw: list[list[tuple[int, np.ndarray]]] = [[] for _ in self.rows]
+        self._block_rows: list[list[tuple[int, np.ndarray]]] = [[] for _ in self.rows]
         self._block_fill = 0
-        self.blocks: list[list[np.ndarray]] = []  # per block, per row: Z'Z (P+1)²
+        #: per block, per row, per segment in it: (segment, Z'Z, Z'1, samples)
+        self.blocks: list[list[list[tuple[int, np.ndarray, np.ndarray, int]]]] = []
         self.block_ends: list[float] = []
         self.results: list[WindowResult] = []
         self.alarms: list[Alarm] = []
@@ -355,6 +357,7 @@ class Monitor:
         for row in self.rows:
             row.restart()
         self._skip_until = self.n_seen + self.n_warm
+        self._segment += 1
 
     def _take(self, du: np.ndarray, dy: np.ndarray, t: np.ndarray, done: list) -> None:
         n = du.shape[0]
@@ -366,9 +369,9 @@ class Monitor:
         self._block_fill += n
         for r, z in enumerate(zs):
             if self.reference is None:
-                self._ref_raw[r].append(z)
+                self._ref_raw[r].append((self._segment, z))
             else:
-                self._block_rows[r].append(self.rows[r].whiten(z))
+                self._block_rows[r].append((self._segment, self.rows[r].whiten(z)))
         if self._block_fill < self.n_every:
             return
         self._block_fill = 0
@@ -380,23 +383,34 @@ class Monitor:
         if self._ref_blocks == self.n_window // self.n_every:
             self._set_reference()
             for r, row in enumerate(self.rows):
-                self._block_rows[r] = [row.whiten(np.vstack(self._ref_raw[r]))]
+                segs = np.concatenate([np.full(len(z), g) for g, z in self._ref_raw[r]])
+                zw = row.whiten(np.vstack([z for _, z in self._ref_raw[r]]))
+                segs = segs[segs.size - zw.shape[0] :]  # the filter's start dropped
+                self._block_rows[r] = [(int(g), zw[segs == g]) for g in np.unique(segs)]
                 self._ref_raw[r] = []
             self._close_blocks(self._ref_blocks, done)
 
     def _close_blocks(self, count: int, done: list) -> None:
         """Turn the filtered samples gathered into ``count`` blocks of `n_every`."""
-        per_row = [np.vstack(b) if b else None for b in self._block_rows]
+        per_row = []
+        for r, chunks in enumerate(self._block_rows):
+            width = self.rows[r].n_par + 1
+            z = np.vstack([c for _, c in chunks]) if chunks else np.zeros((0, width))
+            g = np.concatenate([np.full(len(c), s) for s, c in chunks]) if chunks else np.zeros(0)
+            per_row.append((z, g))
         self._block_rows = [[] for _ in self.rows]
         for b in range(count):
             sums = []
-            for r, z in enumerate(per_row):
-                n_z = 0 if z is None else z.shape[0]
+            for z, g in per_row:
+                n_z = z.shape[0]
                 # the filter's dropped start is taken from the first block
                 lo = max(0, n_z - (count - b) * self.n_every)
                 hi = max(0, n_z - (count - b - 1) * self.n_every)
-                part = z[lo:hi] if z is not None else np.zeros((0, self.rows[r].n_par + 1))
-                sums.append((part.T @ part, part.shape[0]))
+                pieces = []
+                for seg in np.unique(g[lo:hi]):
+                    part = z[lo:hi][g[lo:hi] == seg]
+                    pieces.append((int(seg), part.T @ part, part.sum(axis=0), part.shape[0]))
+                sums.append(pieces)
             self.blocks.append(sums)
             self.block_ends.append(self._marks[len(self.blocks) - 1])
         k = self.n_window // self.n_every
@@ -411,7 +425,7 @@ class Monitor:
 
     def _set_reference(self) -> None:
         for r, row in enumerate(self.rows):
-            z = np.vstack(self._ref_raw[r])
+            z = np.vstack([c for _, c in self._ref_raw[r]])
             X, y = z[:, :-1], z[:, -1]
             b, *_ = np.linalg.lstsq(X, y, rcond=None)
             e = y - X @ b
@@ -430,9 +444,8 @@ class Monitor:
         ts = self._ts
         channels, rows = [], []
         for r, row in enumerate(self.rows):
-            S = sum(self.blocks[b][r][0] for b in range(b0, b1))
-            n = sum(self.blocks[b][r][1] for b in range(b0, b1))
-            est = _solve(S, row.n_par, n)
+            S, n, n_seg = _centred(self.blocks[b][r] for b in range(b0, b1))
+            est = _solve(S, row.n_par - 1, n, n_seg)
             out = m.outputs[row.i].name
             rows.append(
                 {
@@ -479,7 +492,8 @@ class Monitor:
                 v = time_constant_verdict(t, t - z * s, t + z * s, tol) if ok else "inconclusive"
                 out["dynamics"] = _part(t, s, z, v, "time_constant_ratio")
             else:
-                d, s = b[k] / (_DELAY_STEP * ts), sd[k] / (_DELAY_STEP * ts)
+                # the column is φ(θ + δ) − φ with δ = _DELAY_STEP·ts: Δθ = b·δ
+                d, s = b[k] * _DELAY_STEP * ts, sd[k] * _DELAY_STEP * ts
                 v = (
                     delay_verdict(d, d - z * s, d + z * s, ts, tol)
                     if math.isfinite(s)
@@ -487,6 +501,7 @@ class Monitor:
                 )
                 out["delay"] = _part(d, s, z, v, "difference")
                 out["delay"]["unit"] = self.model.time_unit
+                out["delay"]["difference_samples"] = d / ts if math.isfinite(d) else None
         words = [out["gain"]["verdict"], out["delay"]["verdict"]]
         if "dynamics" in out:
             words.append(out["dynamics"]["verdict"])
@@ -535,14 +550,14 @@ class Monitor:
         span = min(2 * (self.n_window // self.n_every), nb)
         b0 = nb - span
         p = self.rows[r].n_par
-        total = sum(self.blocks[b][r][0] for b in range(b0, nb))
-        n = sum(self.blocks[b][r][1] for b in range(b0, nb))
+        total = sum(_raw(self.blocks[b][r]) for b in range(b0, nb))
+        n = sum(x[3] for b in range(b0, nb) for x in self.blocks[b][r])
         after = np.zeros_like(total)
         ssr = []
         extra = [k, p - 1]  # the parameter's column and the constant's: an integrating
         # channel's change from τ on is (ρ − 1)(φ(t) − φ(τ)), a split slope and level
         for cut in range(nb - 1, b0, -1):  # the change from the start of block `cut` on
-            after = after + self.blocks[cut][r][0]
+            after = after + _raw(self.blocks[cut][r])
             A = np.zeros((p + 2, p + 2))
             A[:p, :p] = total[:p, :p]
             A[:p, p:] = after[:p, extra]
@@ -587,12 +602,36 @@ def _part(est: float, sd: float, z: float, verdict: str, name: str) -> dict:
     }
 
 
-def _solve(S: np.ndarray, p: int, n: int) -> dict:
-    """Least squares from Z'Z of Z = [X, ỹ] (p columns of X) over n samples: the
-    estimates b, their standard deviations σ √diag((X'X)⁻¹), σ and n."""
+def _raw(pieces) -> np.ndarray:
+    """A block's Z'Z over all its segments."""
+    return sum(x[1] for x in pieces)
+
+
+def _centred(blocks) -> tuple[np.ndarray, int, int]:
+    """Z'Z of [X, ỹ] over the blocks with one constant per segment taken out (the constant
+    column dropped), the samples and the segments: Σ Z'Z − Σ_segments (Z'1)(1'Z)/n."""
+    S, sums, counts = None, {}, {}
+    for pieces in blocks:
+        for seg, ztz, zsum, n in pieces:
+            S = ztz.copy() if S is None else S + ztz
+            sums[seg] = sums.get(seg, 0.0) + zsum
+            counts[seg] = counts.get(seg, 0) + n
+    if S is None:
+        return np.zeros((1, 1)), 0, 0
+    for seg, zsum in sums.items():
+        if counts[seg]:
+            S = S - np.outer(zsum, zsum) / counts[seg]
+    keep = [k for k in range(S.shape[0]) if k != S.shape[0] - 2]  # all but the constant
+    return S[np.ix_(keep, keep)], sum(counts.values()), len(sums)
+
+
+def _solve(S: np.ndarray, p: int, n: int, n_const: int = 0) -> dict:
+    """Least squares from Z'Z of Z = [X, ỹ] (p columns of X) over n samples, ``n_const``
+    constants already taken out: the estimates b, their standard deviations
+    σ √diag((X'X)⁻¹), σ and n."""
     XtX, Xty, yty = S[:p, :p], S[:p, p], S[p, p]
     nan = np.full(p, math.nan)
-    if n <= p:
+    if n <= p + n_const:
         return {"b": nan, "sd": nan, "sigma": math.nan, "n": n}
     scale = np.sqrt(np.diag(XtX))
     if not np.all(scale > 0):
@@ -604,6 +643,6 @@ def _solve(S: np.ndarray, p: int, n: int) -> dict:
         return {"b": nan, "sd": nan, "sigma": math.nan, "n": n}
     b = (inv @ (Xty / scale)) / scale
     ssr = max(float(yty - b @ Xty), 0.0)
-    sigma2 = ssr / (n - p)
+    sigma2 = ssr / (n - p - n_const)
     sd = np.sqrt(np.clip(np.diag(inv), 0.0, None) * sigma2) / scale
     return {"b": b, "sd": sd, "sigma": math.sqrt(sigma2), "n": n}

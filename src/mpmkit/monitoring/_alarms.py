@@ -2,10 +2,17 @@
 and noise changes told apart from model changes.
 
 A model alarm is raised on one parameter of one channel (gain, time constant or delay)
-when its interval at the alarm confidence lies beyond the verdict tolerance in the same
-direction for ``persist`` consecutive updates, and cleared when it has not for ``persist``
-updates. Under the null (plant = model, calibrated Gaussian intervals) one update raises
-a direction on a parameter with standard deviation sd with probability at most
+when the screen (the linearised window fit) shows its interval at the alarm confidence
+beyond the verdict tolerance in the same direction for ``persist`` consecutive updates,
+and the full time-domain diagnosis of the window (`mpmkit.detection.estimate_pmr`, its
+own Table 2 rules and residual tests) confirms a direction in that row: the alarms are the
+directions that diagnosis finds, so a delay change the linear screen sees as a gain change
+is named a delay change. The diagnosis looks at the data since the change's estimated start
+(a window that straddles a change fails its residual tests). An alarm is cleared when the
+window's verdict has been ``none`` for ``persist`` updates.
+
+Under the null (plant = model, calibrated Gaussian intervals) one update raises a
+direction on a parameter with standard deviation sd with probability at most
 p = 2 Φ(−z_alarm − tol/sd); consecutive windows overlap, so the persistence buys little
 against chance and the bound counts every update as if it alone could raise the alarm:
 the implied rate is Σ_parameters p × updates per 30 days. A row whose residual σ leaves
@@ -94,39 +101,58 @@ def false_alarm_share(sd: float | None, tol: float, z_alarm: float) -> float:
 
 
 class AlarmRule:
-    """Persistence of directions and noise ratios over consecutive updates."""
+    """Persistence of directions and noise ratios over consecutive updates.
+
+    A model alarm's key (output, input, parameter) becomes a candidate when the screen's
+    direction at the alarm level has held for ``persist`` updates; it is active once
+    confirmed (`activate`), and cleared when the window's verdict on it has been ``none``
+    for ``persist`` updates (the plant is back within the tolerance)."""
 
     def __init__(self, persist: int, noise_ratio: float) -> None:
         self.persist = persist
         self.noise_ratio = noise_ratio
         self._streak: dict[tuple, tuple[str | None, int]] = {}
+        self._none: dict[tuple, int] = {}
         self._active: dict[tuple, str] = {}
+        #: per key, the end of the last update whose verdict was ``none``
+        self.last_none: dict[tuple, float] = {}
 
-    def _step(self, key: tuple, word: str | None) -> str | None:
-        """Feed one update's direction (None: none) of ``key``; the direction when an alarm
-        is raised now."""
+    def _count(self, key: tuple, word: str | None) -> int:
         last, n = self._streak.get(key, (None, 0))
         n = n + 1 if word == last else 1
         self._streak[key] = (word, n)
-        active = self._active.get(key)
-        if active is not None and word != active and n >= self.persist:
-            del self._active[key]  # cleared: it has not held for `persist` updates
-            active = None
-        if word is not None and active is None and n >= self.persist:
-            self._active[key] = word
-            return word
-        return None
+        return n
 
-    def channel(self, channel: dict) -> list[tuple[str, str]]:
-        """(parameter, direction) of each alarm a window's channel raises now."""
-        raised = []
+    def candidates(self, channel: dict, end: float) -> list[tuple[str, str]]:
+        """(parameter, direction) of the channel's parameters to confirm now."""
+        out = []
         for part in _PARTS:
-            word = channel[part].get("alarm")
             key = (channel["output"], channel["input"], part)
-            new = self._step(key, word if word in DIRECTIONS else None)
-            if new is not None:
-                raised.append((part, new))
-        return raised
+            shown = channel[part]["verdict"]
+            if shown == "none":
+                self.last_none[key] = end
+                self._none[key] = self._none.get(key, 0) + 1
+                if key in self._active and self._none[key] >= self.persist:
+                    del self._active[key]  # cleared: back within the tolerance
+            else:
+                self._none[key] = 0
+            word = channel[part].get("alarm")
+            word = word if word in DIRECTIONS else None
+            n = self._count(key, word)
+            if word is not None and n >= self.persist and key not in self._active:
+                out.append((part, word))
+        return out
+
+    def active(self, key: tuple) -> bool:
+        return key in self._active
+
+    def activate(self, key: tuple, direction: str) -> None:
+        self._active[key] = direction
+        self._none[key] = 0
+
+    def rewind(self, key: tuple) -> None:
+        """A candidate the full fit did not confirm: it needs ``persist`` more updates."""
+        self._streak[key] = (None, 0)
 
     def noise(self, row: dict) -> str | None:
         """``noisier`` / ``quieter`` when a row's noise change is raised now."""
@@ -137,4 +163,13 @@ class AlarmRule:
                 word = "noisier"
             elif ratio < 1 / self.noise_ratio:
                 word = "quieter"
-        return self._step(("noise", row["output"]), word)
+        key = ("noise", row["output"])
+        n = self._count(key, word)
+        active = self._active.get(key)
+        if active is not None and word != active and n >= self.persist:
+            del self._active[key]
+            active = None
+        if word is not None and active is None and n >= self.persist:
+            self._active[key] = word
+            return word
+        return None

@@ -25,6 +25,7 @@ of the direct method of closed-loop identification).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -39,9 +40,9 @@ from mpmkit.detection import (
     mismatch_of,
     time_constant_verdict,
 )
-from mpmkit.errors import DataError, SettingsError
+from mpmkit.errors import DataError, MpmkitError, SettingsError
 from mpmkit.models import Element, ProcessModel, convert_time, parse_duration
-from mpmkit.monitoring._alarms import Alarm, AlarmRule, false_alarm_share
+from mpmkit.monitoring._alarms import DIRECTIONS, Alarm, AlarmRule, false_alarm_share
 
 __all__ = ["Monitor", "MonitorSettings", "WindowResult"]
 
@@ -236,6 +237,8 @@ class WindowResult:
     rows: list[dict]
     alarms: list[Alarm] = field(default_factory=list)
     false_alarms_per_30_days: float = math.nan
+    #: screened directions the full diagnosis of the window did not confirm
+    unconfirmed: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return {
@@ -244,6 +247,7 @@ class WindowResult:
             "rows": self.rows,
             "channels": self.channels,
             "alarms": [a.to_dict() for a in self.alarms],
+            "unconfirmed": self.unconfirmed,
             "false_alarms_per_30_days": self.false_alarms_per_30_days,
         }
 
@@ -295,6 +299,9 @@ class Monitor:
         self._ref_blocks = 0
         self._marks: list[float] = []  # time at the end of each block
         self._segment = 0  # a gap starts a new one: each has its own constant
+        #: the last window and its warm-up as fed: (segment, time, u, y) chunks
+        self._raw: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = []
+        self._raw_n = 0
         self._ref_raw: list[list[tuple[int, np.ndarray]]] = [[] for _ in self.rows]
         self._block_rows: list[list[tuple[int, np.ndarray]]] = [[] for _ in self.rows]
         self._block_fill = 0
@@ -347,9 +354,18 @@ class Monitor:
             else:
                 stop = self.n_every - self._block_fill
             stop = min(start + stop, n)
+            self._keep(t[start:stop], u[start:stop], y[start:stop])
             self._take(du[start:stop], dy[start:stop], t[start:stop], done)
             start = stop
         return done
+
+    def _keep(self, t: np.ndarray, u: np.ndarray, y: np.ndarray) -> None:
+        """Hold the raw samples of the last window and its warm-up (for `_confirm`)."""
+        self._raw.append((self._segment, t.copy(), u.copy(), y.copy()))
+        self._raw_n += t.size
+        limit = self.n_window + self.n_warm
+        while self._raw and self._raw_n - self._raw[0][1].size >= limit:
+            self._raw_n -= self._raw.pop(0)[1].size
 
     def gap(self) -> None:
         """The next sample does not follow the last one: the responses restart from rest
@@ -521,17 +537,28 @@ class Monitor:
         raised: list[Alarm] = []
         limits = {"gain": tol.gain, "dynamics": tol.time_constant,
                   "delay": tol.delay_samples * ts}  # fmt: skip
+        candidates = []
         for ch in res.channels:
             for part, limit in limits.items():
                 if "sd" in ch[part]:
                     share += false_alarm_share(ch[part]["sd"], limit, z_alarm)
-            for part, direction in self._rule.channel(ch):
-                key = {"gain": "ratio", "dynamics": "time_constant_ratio", "delay": "difference"}
-                start, span = self._change_time(*self._where[(ch["output"], ch["input"], part)])
-                raised.append(
-                    Alarm("model", ch["output"], ch["input"], part, direction, res.end, start,
-                          span, ch[part][key[part]], tuple(ch[part]["ci"]), unit)
-                )  # fmt: skip
+            candidates += [(ch["output"], ch["input"], part, d)
+                           for part, d in self._rule.candidates(ch, res.end)]  # fmt: skip
+        for out in dict.fromkeys(c[0] for c in candidates):
+            mine = [c for c in candidates if c[0] == out]
+            # the change's start from the first candidate: the full diagnosis then looks
+            # at the data since (a window that straddles a change fails its residual tests)
+            key = mine[0][:3]
+            since = self._rule.last_none.get(key, self.reference[1])
+            start, _ = self._change_time(*self._where[key], since)
+            confirmed = self._confirm(start)
+            if confirmed is None:
+                continue  # too little data since the change yet: the candidates wait
+            raised += self._confirmed_alarms(out, confirmed, res)
+            for o, i, part, direction in mine:
+                if not self._rule.active((o, i, part)):
+                    self._rule.rewind((o, i, part))
+                    res.unconfirmed.append(f"{o}/{i} {part} {direction}")
         for row in res.rows:
             word = self._rule.noise(row)
             if word is not None:
@@ -542,13 +569,69 @@ class Monitor:
         res.false_alarms_per_30_days = share * per_30_days
         return raised
 
-    def _change_time(self, r: int, k: int) -> tuple[float | None, tuple[float, float] | None]:
+    def _confirm(self, start: float | None) -> dict[tuple[str, str], dict] | None:
+        """The full time-domain diagnosis of the data kept since ``start`` (the samples
+        before it only run the model's responses in: its warm-up): its channels by
+        (output, input); None when fewer than an eighth of a window lie after ``start``."""
+        from mpmkit.detection import PMRSettings, estimate_pmr
+
+        if not self._raw:
+            return None
+        t = np.concatenate([c[1] for c in self._raw])
+        u = np.vstack([c[2] for c in self._raw])
+        y = np.vstack([c[3] for c in self._raw])
+        g = np.concatenate([np.full(len(c[1]), c[0]) for c in self._raw])
+        warm = max(self.n_warm * self._ts, (start if start is not None else t[0]) - t[0])
+        if np.sum(t >= t[0] + warm) < max(self.n_window // 8, 50):
+            return None
+        starts = tuple(int(k) for k in np.flatnonzero(np.r_[True, np.diff(g) != 0]))
+        rec = Record(time=t, u=u, y=y, r=None, model=self.model, segments=starts)
+        settings = PMRSettings(tolerances=self.settings.tolerances, warmup=warm)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                res = estimate_pmr(rec, settings)
+        except MpmkitError:
+            return None
+        return {(c["output"], c["input"]): c for c in res.channels()}
+
+    def _confirmed_alarms(self, out: str, confirmed, res: WindowResult) -> list[Alarm]:
+        """An alarm for each direction the full diagnosis finds in row ``out``."""
+        if confirmed is None:
+            return []
+        unit = self.model.time_unit
+        keys = {"gain": ("ratio",), "dynamics": ("time_constant_ratio", "plant_pole"),
+                "delay": ("difference",)}  # fmt: skip
+        alarms = []
+        for (o, i), c in confirmed.items():
+            if o != out:
+                continue
+            for part, names in keys.items():
+                direction = c[part]["verdict"]
+                key = (o, i, part)
+                if direction not in DIRECTIONS or self._rule.active(key):
+                    continue
+                self._rule.activate(key, direction)
+                est = next((c[part][n] for n in names if c[part].get(n) is not None), None)
+                since = self._rule.last_none.get(key, self.reference[1])
+                start, span = self._change_time(*self._where[key], since)
+                alarms.append(
+                    Alarm("model", o, i, part, direction, res.end, start, span, est,
+                          tuple(c[part]["ci"]), unit)
+                )  # fmt: skip
+        return alarms
+
+    def _change_time(
+        self, r: int, k: int, since: float
+    ) -> tuple[float | None, tuple[float, float] | None]:
         """When parameter ``k`` of row ``r`` most likely changed: the block boundary that
-        best splits the last two windows into a before and an after value of it (least
+        best splits the blocks since one window before ``since`` (the last update that
+        still saw it within the tolerance) into a before and an after value of it (least
         squares from the blocks' sums), with the boundaries within the 95 % level of χ²₁."""
         nb = len(self.blocks)
-        span = min(2 * (self.n_window // self.n_every), nb)
-        b0 = nb - span
+        first = since - self.n_window * self._ts
+        b0 = next((b for b, end in enumerate(self.block_ends) if end > first), 0)
+        b0 = min(b0, max(nb - 2, 0))
         p = self.rows[r].n_par
         total = sum(_raw(self.blocks[b][r]) for b in range(b0, nb))
         n = sum(x[3] for b in range(b0, nb) for x in self.blocks[b][r])

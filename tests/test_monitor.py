@@ -123,6 +123,8 @@ def test_cli_monitor_writes_json_lines_a_timeline_and_refuses_bad_input(fault, t
     assert "whole number" in capsys.readouterr().err
     assert main(["monitor", str(tmp_path / "none.csv")]) == 2
     assert "no such file" in capsys.readouterr().err
+    assert main(["monitor", str(data), "--window", "100h"]) == 2  # longer than the data
+    assert "the first window needs" in capsys.readouterr().err
 
 
 _WRITER = """
@@ -227,7 +229,7 @@ def test_follow_reads_a_folder_of_hourly_files_and_stops_on_ctrl_c(tmp_path):
     assert ends == pytest.approx([r.end for r in batch.results])
 
 
-def test_a_gap_in_the_record_raises_no_false_alarm(tmp_path):
+def test_a_gap_in_the_record_raises_no_false_alarm(tmp_path, capsys):
     # 3 h of rows missing from a null run: the integrating SLEV row used to see the level
     # it had reached as a gain change (each segment now has its own constant)
     from mpmkit.data import read_record
@@ -241,3 +243,7 @@ def test_a_gap_in_the_record_raises_no_false_alarm(tmp_path):
     mon = Monitor(mill(), SETTINGS)
     mon.run(back)
     assert mon.alarms == [], [a.text() for a in mon.alarms]
+    # the command says so
+    assert main(["monitor", str(tmp_path / "gap.parquet"), "--window", "12h", "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "gap from 39.9972 to 43 h" in err and "warm-up" in err and "jump" not in err

@@ -300,7 +300,7 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
         )
 
     data = Path(args.data)
-    first = _first_record(data, read)
+    first = _first_record(data, read, args.follow, args.poll)
     tol = mpmkit.detection.Tolerances()
     settings = monitoring.MonitorSettings(
         window=args.window,
@@ -319,10 +319,14 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
     )
     unit = first.model.time_unit
     previous = signal.signal(signal.SIGTERM, _raise_stop)
-    stopped = False
+    stopped, failed, said = False, None, 0
     try:
         while True:
-            for w in follower.update():
+            windows = follower.update()
+            for note in follower.notes[said:]:
+                print(f"warning: {note}", file=sys.stderr)
+            said = len(follower.notes)
+            for w in windows:
                 if sink is not None:
                     sink.write(json.dumps(w.to_dict(), allow_nan=False, default=_no_nan) + "\n")
                     sink.flush()
@@ -335,6 +339,10 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
             time.sleep(args.poll)
     except (KeyboardInterrupt, _Stop):
         stopped = True
+    except MpmkitError as exc:  # bad data arriving: what came before is kept and drawn
+        if not args.follow:
+            raise
+        failed = exc
     finally:
         signal.signal(signal.SIGTERM, previous)
         follower.close()
@@ -342,15 +350,20 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
             sink.close()
     if not mon.results:
         need = (mon.n_warm + mon.n_window) * first.model.sample_time
-        print(
-            f"no window yet: {mon.n_seen} samples read; the first window needs "
-            f"{need:g} {unit} (warm-up and reference window)",
-            file=text,
+        msg = (
+            f"no window: {mon.n_seen} samples read ({mon.n_seen * first.model.sample_time:g} "
+            f"{unit}); the first window needs {need:g} {unit} (a warm-up and the reference "
+            "window)" + ("; no timeline written" if args.plot or args.html else "")
         )
+        if not args.follow and failed is None:
+            raise DataError(f"{data}: {msg}")
+        print(msg, file=text)
     else:
         rates = [w.false_alarms_per_30_days for w in mon.results]
+        n_model = sum(a.kind == "model" for a in mon.alarms)
         print(
-            f"{len(mon.results)} updates, {len(mon.alarms)} alarms; reference window "
+            f"{len(mon.results)} updates, {n_model} model alarms, "
+            f"{len(mon.alarms) - n_model} noise changes; reference window "
             f"{mon.reference[0]:g}–{mon.reference[1]:g} {unit}; the intervals imply at most "
             f"{sorted(rates)[len(rates) // 2]:.3g} false model alarms per 30 days",
             file=text,
@@ -365,6 +378,9 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
             print(f"report: {write_text_atomic(args.html, page, force=args.force)}", file=text)
     if stopped:
         print("stopped", file=text)
+    if failed is not None:
+        print(f"mpmkit: error: {failed}", file=sys.stderr)
+        return 2
     return 0
 
 
@@ -387,22 +403,35 @@ def _alarm_confidence(level: float, tol) -> float:
     return level
 
 
-def _first_record(data: Path, read) -> mpmkit.data.Record:
-    """The first readable record under ``data``: its model is the monitor's."""
+def _first_record(data: Path, read, follow: bool, poll: float) -> mpmkit.data.Record:
+    """The first readable record under ``data`` (its model is the monitor's); with
+    ``follow``, waited for while the file is empty or holds no data row yet."""
+    import time
+
     from mpmkit.monitoring import DATA_SUFFIXES
 
     if not data.exists():
         raise DataError(f"{data}: no such file or folder")
-    files = (
-        [data]
-        if data.is_file()
-        else sorted(p for p in data.iterdir() if p.suffix.lower() in DATA_SUFFIXES)
-    )
-    if not files:
-        raise DataError(f"{data}: no .csv or .parquet file in the folder")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return read(files[0])
+    while True:
+        files = (
+            [data]
+            if data.is_file()
+            else sorted(p for p in data.iterdir() if p.suffix.lower() in DATA_SUFFIXES)
+        )
+        try:
+            if not files:
+                raise DataError(f"{data}: no .csv or .parquet file in the folder")
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                return read(files[0])
+        except DataError as exc:
+            waiting = any(w in str(exc) for w in ("empty", "no data rows", "no .csv"))
+            if not (follow and waiting):
+                raise
+        try:
+            time.sleep(poll)
+        except KeyboardInterrupt:
+            raise SettingsError("stopped before any data arrived") from None
 
 
 def _measurement_delays(items: list[str], model) -> dict[str, float]:

@@ -65,8 +65,13 @@ class Alarm:
         when = ""
         if self.start is not None:
             a, b = self.start_range
-            when = f", started ≈ {self.start:g} {u} (between {a:g} and {b:g})"
-        est = "" if self.estimate is None else f"{self.estimate:.3g} [{_n(lo)}, {_n(hi)}]"
+            when = f", started ≈ {self.start:g} {u} (between {a:g} and {b:g} {u})"
+        est = (
+            ""
+            if self.estimate is None
+            else f"{self.estimate:.3g}{' ' + u if self.parameter == 'delay' else ''} "
+            f"[{_n(lo)}, {_n(hi)}] (95 %; {'Δθ' if self.parameter == 'delay' else 'plant/model'})"
+        )
         return (
             f"ALARM {self.output}/{self.input} {name} {self.direction} at {self.raised_at:g} "
             f"{u}: {est}{when}"

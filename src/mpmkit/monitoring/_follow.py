@@ -41,6 +41,8 @@ class Follower:
         self._seen: dict[Path, tuple[int, float]] = {}  # (size, mtime) at the last read
         self._last_time: float | None = None
         self._tmp = tempfile.TemporaryDirectory(prefix="mpmkit-follow-")
+        #: what the reads said (data warnings, gaps), each once; the caller prints them
+        self.notes: list[str] = []
 
     def close(self) -> None:
         self._tmp.cleanup()
@@ -89,14 +91,25 @@ class Follower:
             raise
 
     def _read(self, path: Path, name: Path | None = None) -> Record:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # gaps are handled here, every read
+        with warnings.catch_warnings(record=True) as said:
+            warnings.simplefilter("always")
             try:
-                return self.read(path)
+                rec = self.read(path)
             except DataError as exc:
                 if name is not None:
                     raise DataError(str(exc).replace(str(path), str(name))) from None
                 raise
+        for w in said:
+            # gaps are said per gap below; the rest (averaging, a mapped tag not in the
+            # file, …) once, without the part that grows with the file
+            text = str(w.message).replace(str(path), str(name or path))
+            if not any(w in text for w in ("segment", "row(s)", "jump")):
+                self._note(text)
+        return rec
+
+    def _note(self, text: str) -> None:
+        if text not in self.notes:
+            self.notes.append(text)
 
     def _feed(self, f: Path, rec: Record) -> list[WindowResult]:
         start = self._fed.get(f, 0)
@@ -112,6 +125,12 @@ class Follower:
             follows = self._last_time is not None and abs(t[0] - self._last_time - ts) < 0.5 * ts
             if self._last_time is not None and not follows:
                 self.monitor.gap()
+                self._note(
+                    f"{f.name}: gap from {self._last_time:g} to {t[0]:g} "
+                    f"{self.monitor.model.time_unit}: the responses restart from rest after "
+                    f"it and {self.monitor.n_warm * ts:g} {self.monitor.model.time_unit} of "
+                    "warm-up are left out"
+                )
             done += self.monitor.feed(rec.u[lo:hi], rec.y[lo:hi], t)
             self._last_time = float(np.asarray(t)[-1])
         self._fed[f] = rec.n_samples

@@ -119,7 +119,8 @@ class MonitorSettings:
         else:
             zero = self.warmup in (0, "0") or str(self.warmup).strip() in ("0h", "0min", "0s")
             warm = 0.0 if zero else parse_duration(self.warmup, unit, "warmup") / ts
-        return w, e, math.ceil(warm)
+        # whole blocks: updates then fall on whole multiples of ``every`` from the start
+        return w, e, math.ceil(math.ceil(warm) / e) * e
 
 
 class _Stream:
@@ -655,7 +656,8 @@ class Monitor:
         sigma2 = best / max(n - p - 2, 1)
         near = [c for v, c in ssr if v - best <= 3.84 * sigma2]
         start = lambda c: self.block_ends[c] - self.n_every * self._ts  # noqa: E731
-        return start(cut), (start(min(near)), start(max(near)))
+        # a boundary stands for its block: the start lies within [first, last + one block)
+        return start(cut), (start(min(near)), start(max(near)) + self.n_every * self._ts)
 
     # the record in one go -------------------------------------------------------------------
 

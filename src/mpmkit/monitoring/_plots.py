@@ -76,8 +76,9 @@ def plot_timeline(monitor: Monitor) -> Figure:
     if first is not None:
         first.legend(fontsize=7, loc="lower left")
     fig.suptitle(
-        f"{m.name}: {monitor.settings.window} windows every {monitor.settings.every} "
-        "(band: tolerance; red: alarm, dashed: its estimated start; grey dotted: noise change)",
+        f"{m.name}: {monitor.settings.window} windows every {monitor.settings.every}\n"
+        "band: tolerance; red: model alarm (any parameter), dashed: its estimated start; "
+        "grey dotted: noise change",
         fontsize=9,
     )
     return fig

@@ -247,3 +247,21 @@ def test_a_gap_in_the_record_raises_no_false_alarm(tmp_path, capsys):
     assert main(["monitor", str(tmp_path / "gap.parquet"), "--window", "12h", "--quiet"]) == 0
     err = capsys.readouterr().err
     assert "gap from 39.9972 to 43 h" in err and "warm-up" in err and "jump" not in err
+
+
+def test_a_delay_shift_is_named_a_delay_change_on_a_plant_with_dead_times():
+    # truth: XD/R's dead time grows by 3 samples (1 → 4 min) at 48 h on the Wood–Berry
+    # column; the linear screen sees part of it as gain, the confirming fit names the delay
+    from mpmkit.models import wood_berry
+
+    m = wood_berry()
+    sc = Scenario("later", (ChannelMismatch("XD", "R", delay_shift=3.0, start="48h"),))
+    rec = simulate(m, sc, "dither", duration="96h", seed=0, noise={"XD": 0.05, "XB": 0.05})
+    mon = Monitor(m, MonitorSettings(window="12h", every="1h"))
+    mon.run(rec)
+    assert [(a.output, a.input, a.parameter, a.direction) for a in mon.alarms] == [
+        ("XD", "R", "delay", "longer")
+    ], [a.text() for a in mon.alarms]
+    a = mon.alarms[0]
+    assert a.ci[0] < 3.0 < a.ci[1] and 2880.0 < a.raised_at <= 2880.0 + 720.0
+    assert a.start_range[0] <= 2880.0 < a.start_range[1]

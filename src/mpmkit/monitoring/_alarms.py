@@ -18,7 +18,8 @@ against chance and the bound counts every update as if it alone could raise the 
 the implied rate is Σ_parameters p × updates per 30 days. A row whose residual σ leaves
 [1/ratio, ratio] × its reference window's for ``persist`` updates is a noise change: it is
 reported as such and is not a model alarm (the fit's intervals use each window's own σ,
-so a noisier sensor widens them rather than moving the estimates).
+so a noisier sensor widens them rather than moving the estimates); it is not reported on
+a row with an active model alarm, whose misfit alone makes the residual larger.
 """
 
 from __future__ import annotations
@@ -151,6 +152,10 @@ class AlarmRule:
     def active(self, key: tuple) -> bool:
         return key in self._active
 
+    def row_active(self, output: str) -> bool:
+        """Whether a model alarm of row ``output`` is active."""
+        return any(k[0] == output and len(k) == 3 for k in self._active)
+
     def activate(self, key: tuple, direction: str) -> None:
         self._active[key] = direction
         self._none[key] = 0
@@ -175,6 +180,8 @@ class AlarmRule:
             del self._active[key]
             active = None
         if word is not None and active is None and n >= self.persist:
+            if self.row_active(row["output"]):
+                return None  # the model alarm explains the larger residual of its row
             self._active[key] = word
             return word
         return None

@@ -265,3 +265,67 @@ def test_a_delay_shift_is_named_a_delay_change_on_a_plant_with_dead_times():
     a = mon.alarms[0]
     assert a.ci[0] < 3.0 < a.ci[1] and 2880.0 < a.raised_at <= 2880.0 + 720.0
     assert a.start_range[0] <= 2880.0 < a.start_range[1]
+
+
+def test_an_mv_recorded_as_held_raises_no_model_alarm(tmp_path):
+    # SFW recorded constant from 16 h (a stuck flow reading) on a null run: its
+    # regressors stop moving, so its channels are undecided. The confirming diagnosis
+    # takes a still MV's channels at the model: dropping them left JT/SFW's ramp (an
+    # integrator fed an offset) to JT/CFF, a confident "inverted" false alarm
+    rec = _run("none", seed=3, hours=48.0)
+    u = rec.u.copy()
+    held = rec.time >= 16.0
+    u[held, 2] = u[held][0, 2]
+    still = Record(time=rec.time, u=u, y=rec.y, r=rec.r, model=rec.model, meta=rec.meta)
+    path = still.write(tmp_path / "held.parquet")
+    out = tmp_path / "held.jsonl"
+    assert main(["monitor", str(path), "--window", "12h", "--json", str(out), "--quiet"]) == 0
+    lines = [json.loads(x) for x in out.read_text().splitlines()]
+    assert lines and not [a for x in lines for a in x["alarms"] if a["kind"] == "model"]
+    last = {(c["output"], c["input"]): c for c in lines[-1]["channels"]}
+    assert last[("JT", "SFW")]["gain"]["verdict"] == "inconclusive"
+
+
+def test_a_change_after_a_gap_is_still_found_on_time(tmp_path):
+    sc = Scenario("up", (ChannelMismatch("SLEV", "CFF", gain=1.3, start="48h"),))
+    rec = _run(sc, seed=1)
+    keep = ~((rec.time >= 44.0) & (rec.time < 45.0))
+    cut = Record(time=rec.time[keep], u=rec.u[keep], y=rec.y[keep], r=rec.r[keep],
+                 model=rec.model, meta=rec.meta)  # fmt: skip
+    mon = Monitor(mill(), SETTINGS)
+    mon.run(cut)
+    found = [a for a in mon.alarms if (a.output, a.input, a.parameter) == ("SLEV", "CFF", "gain")]
+    assert found and found[0].direction == "higher" and found[0].raised_at <= 48.0 + 8.0
+    assert found[0].ci[0] < 1.3 < found[0].ci[1]
+
+
+def test_a_folder_file_with_one_row_is_waited_for(tmp_path):
+    from mpmkit.data import read_record
+    from mpmkit.monitoring import Follower
+
+    rec = _run("none", seed=0, hours=2.0)
+    folder = tmp_path / "f"
+    folder.mkdir()
+    rec.write(folder / "h00.csv")
+    lines = (folder / "h00.csv").read_text().splitlines(keepends=True)
+    (folder / "h01.csv").write_text("".join(lines[:3]))  # metadata, header, one row
+    fol = Follower(folder, Monitor(mill(), MonitorSettings(window="1h", every="30min")),
+                   lambda p: read_record(p))  # fmt: skip
+    fol.update()  # no error: the second file is not complete yet
+    assert fol.monitor.n_seen == rec.n_samples
+
+
+def test_a_confirmed_pole_on_an_integrating_channel_is_an_alarm_not_a_crash(fault):
+    # the screen has no pole column for an integrating channel; the confirming fit can
+    # still find one ("faster": the plant has a pole): the alarm takes the row's start
+    mon = Monitor(mill(), SETTINGS)
+    mon.run(fault)
+    res = mon.results[-1]
+    c = next(c for c in res.channels if (c["output"], c["input"]) == ("JT", "SFW"))
+    assert c["integrating"]
+    confirmed = {("JT", "SFW"): {**c, "dynamics": {"verdict": "faster", "plant_pole": 0.5,
+                                                   "ci": [0.3, 0.7]}}}  # fmt: skip
+    alarms = mon._confirmed_alarms("JT", confirmed, res)
+    assert [(a.parameter, a.direction, a.estimate) for a in alarms] == [
+        ("dynamics", "faster", 0.5)
+    ]

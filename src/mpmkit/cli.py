@@ -308,6 +308,7 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
         tolerances=tol,
         persist=args.persist,
         alarm_confidence=_alarm_confidence(args.alarm_confidence, tol),
+        history=100,  # the JSON lines hold every update; memory holds the last ones
     )
     mon = monitoring.Monitor(first.model, settings)
     follower = monitoring.Follower(data, mon, read)
@@ -348,7 +349,7 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
         follower.close()
         if sink is not None and sink is not sys.stdout:
             sink.close()
-    if not mon.results:
+    if not mon.updates:
         need = (mon.n_warm + mon.n_window) * first.model.sample_time
         msg = (
             f"no window: {mon.n_seen} samples read ({mon.n_seen * first.model.sample_time:g} "
@@ -359,10 +360,10 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
             raise DataError(f"{data}: {msg}")
         print(msg, file=text)
     else:
-        rates = [w.false_alarms_per_30_days for w in mon.results]
+        rates = mon.rates
         n_model = sum(a.kind == "model" for a in mon.alarms)
         print(
-            f"{len(mon.results)} updates, {n_model} model alarms, "
+            f"{mon.updates} updates, {n_model} model alarms, "
             f"{len(mon.alarms) - n_model} noise changes; reference window "
             f"{mon.reference[0]:g}–{mon.reference[1]:g} {unit}; the intervals imply at most "
             f"{sorted(rates)[len(rates) // 2]:.3g} false model alarms per 30 days",
@@ -408,7 +409,7 @@ def _first_record(data: Path, read, follow: bool, poll: float) -> mpmkit.data.Re
     ``follow``, waited for while the file is empty or holds no data row yet."""
     import time
 
-    from mpmkit.monitoring import DATA_SUFFIXES
+    from mpmkit.monitoring import DATA_SUFFIXES, NOT_YET
 
     if not data.exists():
         raise DataError(f"{data}: no such file or folder")
@@ -425,7 +426,7 @@ def _first_record(data: Path, read, follow: bool, poll: float) -> mpmkit.data.Re
                 warnings.simplefilter("ignore")
                 return read(files[0])
         except DataError as exc:
-            waiting = any(w in str(exc) for w in ("empty", "no data rows", "no .csv"))
+            waiting = any(w in str(exc) for w in (*NOT_YET, "no .csv"))
             if not (follow and waiting):
                 raise
         try:

@@ -373,6 +373,19 @@ def _row_columns(prep: _Prepared, i: int) -> list[int]:
     return [j for j in range(G.shape[1]) if G[i, j] is not None and j not in prep.still]
 
 
+def _without_still(prep: _Prepared, i: int, du: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    """Row ``i``'s CV less the model's response to the MVs that never move: they teach
+    nothing about their channels, whose part is taken at the model (an integrating
+    channel's MV held off its operating point is a ramp, which no constant absorbs)."""
+    model = prep.model
+    out = dy
+    for j in prep.still:
+        e = model.G[i, j]
+        if e is not None:
+            out = out - td.response(e.k, e.alpha, e.theta, model.sample_time, du[:, j])
+    return out
+
+
 def _still_fits(prep: _Prepared, i: int, fits: list[ChannelFit | None]) -> None:
     for j in prep.still:
         if prep.model.G[i, j] is not None:
@@ -463,7 +476,7 @@ def _estimate_time(prep: _Prepared, settings: PMRSettings) -> PMRResult:
             integ = [e.alpha < tol.pole * w_low for e in els]
             data = td.RowData(
                 u=[du[s] for s in prep.segments],
-                y=[dy[s, i] for s in prep.segments],
+                y=[_without_still(prep, i, du[s], dy[s, i]) for s in prep.segments],
                 skip=prep.skip,
             )
             rf = td.fit_row(

@@ -6,13 +6,14 @@ start of the change estimated; `Follower` feeds it from a file or folder that gr
 """
 
 from mpmkit.monitoring._alarms import DIRECTIONS, Alarm, AlarmRule, false_alarm_share
-from mpmkit.monitoring._follow import DATA_SUFFIXES, Follower
+from mpmkit.monitoring._follow import DATA_SUFFIXES, NOT_YET, Follower
 from mpmkit.monitoring._monitor import Monitor, MonitorSettings, WindowResult
 from mpmkit.monitoring._plots import plot_timeline, timeline_html
 
 __all__ = [
     "DATA_SUFFIXES",
     "DIRECTIONS",
+    "NOT_YET",
     "Alarm",
     "AlarmRule",
     "Follower",

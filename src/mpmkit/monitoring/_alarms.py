@@ -17,9 +17,11 @@ p = 2 Φ(−z_alarm − tol/sd); consecutive windows overlap, so the persistence
 against chance and the bound counts every update as if it alone could raise the alarm:
 the implied rate is Σ_parameters p × updates per 30 days. A row whose residual σ leaves
 [1/ratio, ratio] × its reference window's for ``persist`` updates is a noise change: it is
-reported as such and is not a model alarm (the fit's intervals use each window's own σ,
-so a noisier sensor widens them rather than moving the estimates); it is not reported on
-a row with an active model alarm, whose misfit alone makes the residual larger.
+reported as such and is not a model alarm: the fit's intervals use each window's own σ,
+so a noisier sensor widens them rather than moving the estimates. (It may also be
+dynamics the screen has no column for, such as a pole appearing on an integrating
+channel: the text says no model change was confirmed, not that there is none.) It is not
+reported on a row with an active model alarm, whose misfit alone makes the residual larger.
 """
 
 from __future__ import annotations
@@ -58,8 +60,9 @@ class Alarm:
         if self.kind == "noise":
             return (
                 f"NOISE CHANGE {self.output}: residual σ × {self.estimate:.2f} of the "
-                f"reference window ({self.direction}), at {self.raised_at:g} {u}; not a model "
-                "change"
+                f"reference window ({self.direction}), at {self.raised_at:g} {u}; no model "
+                "change confirmed (a noisier sensor, a new disturbance, or dynamics the "
+                "model's form does not hold)"
             )
         name = {"gain": "gain", "dynamics": "time constant", "delay": "delay"}[self.parameter]
         lo, hi = self.ci
@@ -168,7 +171,7 @@ class AlarmRule:
         """``noisier`` / ``quieter`` when a row's noise change is raised now."""
         ratio = row["sigma_ratio"]
         word = None
-        if math.isfinite(ratio):
+        if ratio is not None and math.isfinite(ratio):
             if ratio > self.noise_ratio:
                 word = "noisier"
             elif ratio < 1 / self.noise_ratio:

@@ -20,9 +20,11 @@ from mpmkit.data import Record
 from mpmkit.errors import DataError
 from mpmkit.monitoring._monitor import Monitor, WindowResult
 
-__all__ = ["DATA_SUFFIXES", "Follower"]
+__all__ = ["DATA_SUFFIXES", "NOT_YET", "Follower"]
 
 DATA_SUFFIXES = (".csv", ".parquet", ".pq")
+#: What a CSV being started says when read: not an error yet, the next read may have rows.
+NOT_YET = ("no data rows", "empty", "fewer than 2 rows")
 
 
 class Follower:
@@ -86,7 +88,7 @@ class Follower:
         try:
             return self._read(part, f)
         except DataError as exc:
-            if "no data rows" in str(exc) or "empty" in str(exc):
+            if any(w in str(exc) for w in NOT_YET):
                 return None
             raise
 

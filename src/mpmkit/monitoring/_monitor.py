@@ -74,6 +74,9 @@ class MonitorSettings:
     noise_ratio : float
         A row whose residual σ leaves [1/noise_ratio, noise_ratio] × the reference
         window's for ``persist`` updates is reported as a noise change.
+    history : int or None
+        Updates kept in `Monitor.results` (None: all). A run of months keeps only the last
+        ones whole; `Monitor.series` keeps every update's ratios for the timeline.
     warmup : float or str or None
         Samples left out at the start (the model's response to MV moves made before the
         record began is unknown): default three times the slowest time constant, at most a
@@ -87,6 +90,7 @@ class MonitorSettings:
     alarm_confidence: float = 0.999999
     noise_ratio: float = 1.3
     warmup: float | str | None = None
+    history: int | None = None
 
     def samples(self, model: ProcessModel) -> tuple[int, int, int]:
         """(window, every, warm-up) in samples of ``model``; `SettingsError` if unusable."""
@@ -109,6 +113,8 @@ class MonitorSettings:
             )
         if not (isinstance(self.persist, int) and 1 <= self.persist <= 100):
             raise SettingsError(f"persist={self.persist!r}: 1 to 100", parameter="persist")
+        if self.history is not None and not (isinstance(self.history, int) and self.history >= 1):
+            raise SettingsError(f"history={self.history!r}: None or >= 1", parameter="history")
         if not (math.isfinite(self.noise_ratio) and self.noise_ratio > 1):
             raise SettingsError(
                 f"noise_ratio={self.noise_ratio!r} must be > 1", parameter="noise_ratio"
@@ -265,7 +271,11 @@ class WindowResult:
             for c in self.channels
             if c["mismatch"] == "yes"
         ]
-        noise = ", ".join(f"{r['output']} σ×{r['sigma_ratio']:.2f}" for r in self.rows)
+        noise = ", ".join(
+            f"{r['output']} σ×{r['sigma_ratio']:.2f}" if r["sigma_ratio"] is not None
+            else f"{r['output']} σ –"
+            for r in self.rows
+        )  # fmt: skip
         return (
             f"[{self.start:g}, {self.end:g}) {time_unit}: yes {len(flagged)}"
             f"{' (' + '; '.join(flagged) + ')' if flagged else ''}; noise {noise}; "
@@ -310,6 +320,11 @@ class Monitor:
         self.blocks: list[list[list[tuple[int, np.ndarray, np.ndarray, int]]]] = []
         self.block_ends: list[float] = []
         self.results: list[WindowResult] = []
+        self.updates = 0
+        #: every update's implied false-alarm rate, and its window end and ratios
+        #: (`_compact`): what the summary and the timeline need, 8 floats a channel
+        self.rates: list[float] = []
+        self.series: list[np.ndarray] = []
         self.alarms: list[Alarm] = []
         self.reference: tuple[float, float] | None = None
         self._ts = model.sample_time
@@ -429,7 +444,10 @@ class Monitor:
                     pieces.append((int(seg), part.T @ part, part.sum(axis=0), part.shape[0]))
                 sums.append(pieces)
             self.blocks.append(sums)
-            self.block_ends.append(self._marks[len(self.blocks) - 1])
+            self.block_ends.append(self._marks[len(self._marks) - count + b])
+        # four windows of blocks are kept: the change-time search reaches back that far
+        keep = 4 * (self.n_window // self.n_every)
+        del self.blocks[:-keep], self.block_ends[:-keep]
         k = self.n_window // self.n_every
         if len(self.blocks) >= k:
             res = self._window(len(self.blocks) - k, len(self.blocks))
@@ -437,6 +455,12 @@ class Monitor:
             self.alarms += res.alarms
             done.append(res)
             self.results.append(res)
+            self.updates += 1
+            self.rates.append(res.false_alarms_per_30_days)
+            self.series.append(_compact(res))
+            if self.settings.history is not None:
+                del self.results[: -self.settings.history]
+            del self._marks[:-keep]
 
     # the reference window ----------------------------------------------------------------
 
@@ -461,15 +485,17 @@ class Monitor:
         ts = self._ts
         channels, rows = [], []
         for r, row in enumerate(self.rows):
-            S, n, n_seg = _centred(self.blocks[b][r] for b in range(b0, b1))
-            est = _solve(S, row.n_par - 1, n, n_seg)
+            S, raw, n, n_seg = _centred(self.blocks[b][r] for b in range(b0, b1))
+            est = _solve(S, row.n_par - 1, n, n_seg, raw)
             out = m.outputs[row.i].name
             rows.append(
                 {
                     "output": out,
-                    "sigma": est["sigma"],
-                    "sigma_reference": row.sigma_ref,
-                    "sigma_ratio": est["sigma"] / row.sigma_ref if row.sigma_ref > 0 else math.nan,
+                    "sigma": _finite(est["sigma"]),
+                    "sigma_reference": _finite(row.sigma_ref),
+                    "sigma_ratio": _finite(est["sigma"] / row.sigma_ref)
+                    if row.sigma_ref > 0
+                    else None,
                     "noise_model": f"AR({row.ar.size - 1})",
                     "n_samples": est["n"],
                 }
@@ -582,8 +608,12 @@ class Monitor:
         u = np.vstack([c[2] for c in self._raw])
         y = np.vstack([c[3] for c in self._raw])
         g = np.concatenate([np.full(len(c[1]), c[0]) for c in self._raw])
-        warm = max(self.n_warm * self._ts, (start if start is not None else t[0]) - t[0])
-        if np.sum(t >= t[0] + warm) < max(self.n_window // 8, 50):
+        warm = self.n_warm * self._ts
+        # from a warm-up before the start on: the diagnosis drops the warm-up from each
+        # segment, so the record is cut there rather than told a longer warm-up
+        cut = t >= (start if start is not None else t[0]) - warm
+        t, u, y, g = t[cut], u[cut], y[cut], g[cut]
+        if t.size == 0 or np.sum(t >= t[0] + warm) < max(self.n_window // 8, 50):
             return None
         starts = tuple(int(k) for k in np.flatnonzero(np.r_[True, np.diff(g) != 0]))
         rec = Record(time=t, u=u, y=y, r=None, model=self.model, segments=starts)
@@ -615,7 +645,9 @@ class Monitor:
                 self._rule.activate(key, direction)
                 est = next((c[part][n] for n in names if c[part].get(n) is not None), None)
                 since = self._rule.last_none.get(key, self.reference[1])
-                start, span = self._change_time(*self._where[key], since)
+                # an integrator's pole has no column of the screen: its start is the row's
+                where = self._where.get(key) or self._where.get((o, i, "gain"))
+                start, span = self._change_time(*where, since)
                 alarms.append(
                     Alarm("model", o, i, part, direction, res.end, start, span, est,
                           tuple(c[part]["ci"]), unit)
@@ -675,6 +707,26 @@ class Monitor:
         return done
 
 
+#: The columns of a `Monitor.series` row after the window end: per channel, in the
+#: model's order, these values of the window's estimate.
+SERIES = (("gain", "ratio"), ("dynamics", "time_constant_ratio"))
+
+
+def _compact(res: WindowResult) -> np.ndarray:
+    """[end, then per channel: estimate, ci low, ci high for each of `SERIES`]."""
+    out = [res.end]
+    for c in res.channels:
+        for part, key in SERIES:
+            v = c[part]
+            ci = v.get("ci") or [None, None]
+            out += [math.nan if x is None else x for x in (v.get(key), *ci)]
+    return np.array(out, dtype=float)
+
+
+def _finite(v: float) -> float | None:
+    return float(v) if math.isfinite(v) else None
+
+
 def _part(est: float, sd: float, z: float, verdict: str, name: str) -> dict:
     def clean(v: float) -> float | None:
         return float(v) if math.isfinite(v) else None
@@ -692,9 +744,10 @@ def _raw(pieces) -> np.ndarray:
     return sum(x[1] for x in pieces)
 
 
-def _centred(blocks) -> tuple[np.ndarray, int, int]:
+def _centred(blocks) -> tuple[np.ndarray, np.ndarray, int, int]:
     """Z'Z of [X, ỹ] over the blocks with one constant per segment taken out (the constant
-    column dropped), the samples and the segments: Σ Z'Z − Σ_segments (Z'1)(1'Z)/n."""
+    column dropped), the raw diagonal (before centring), the samples and the segments:
+    Σ Z'Z − Σ_segments (Z'1)(1'Z)/n."""
     S, sums, counts = None, {}, {}
     for pieces in blocks:
         for seg, ztz, zsum, n in pieces:
@@ -702,32 +755,49 @@ def _centred(blocks) -> tuple[np.ndarray, int, int]:
             sums[seg] = sums.get(seg, 0.0) + zsum
             counts[seg] = counts.get(seg, 0) + n
     if S is None:
-        return np.zeros((1, 1)), 0, 0
+        return np.zeros((1, 1)), np.zeros(1), 0, 0
+    raw = np.diag(S).copy()
     for seg, zsum in sums.items():
         if counts[seg]:
             S = S - np.outer(zsum, zsum) / counts[seg]
     keep = [k for k in range(S.shape[0]) if k != S.shape[0] - 2]  # all but the constant
-    return S[np.ix_(keep, keep)], sum(counts.values()), len(sums)
+    return S[np.ix_(keep, keep)], raw[keep], sum(counts.values()), len(sums)
 
 
-def _solve(S: np.ndarray, p: int, n: int, n_const: int = 0) -> dict:
+#: A regressor whose variance about its segment means is below this share of its raw
+#: second moment does not move (an MV held at a limit or in manual): it is left out.
+_STILL = 1e-9
+#: Above this condition number of the equilibrated normal equations the row is not solved.
+_MAX_COND = 1e12
+
+
+def _solve(S: np.ndarray, p: int, n: int, n_const: int = 0, raw=None) -> dict:
     """Least squares from Z'Z of Z = [X, ỹ] (p columns of X) over n samples, ``n_const``
     constants already taken out: the estimates b, their standard deviations
-    σ √diag((X'X)⁻¹), σ and n."""
+    σ √diag((X'X)⁻¹), σ and n. Columns that do not move (centred variance below `_STILL`
+    × ``raw``) are left out and get NaN; so does everything when the rest is singular."""
     XtX, Xty, yty = S[:p, :p], S[:p, p], S[p, p]
     nan = np.full(p, math.nan)
-    if n <= p + n_const:
-        return {"b": nan, "sd": nan, "sigma": math.nan, "n": n}
-    scale = np.sqrt(np.diag(XtX))
-    if not np.all(scale > 0):
-        return {"b": nan, "sd": nan, "sigma": math.nan, "n": n}
-    Xs = XtX / np.outer(scale, scale)  # equilibrated: the regressors differ by decades
-    try:
-        inv = np.linalg.inv(Xs)
-    except np.linalg.LinAlgError:
-        return {"b": nan, "sd": nan, "sigma": math.nan, "n": n}
-    b = (inv @ (Xty / scale)) / scale
-    ssr = max(float(yty - b @ Xty), 0.0)
-    sigma2 = ssr / (n - p - n_const)
-    sd = np.sqrt(np.clip(np.diag(inv), 0.0, None) * sigma2) / scale
+    empty = {"b": nan, "sd": nan, "sigma": math.nan, "n": n}
+    diag = np.diag(XtX)
+    moving = diag > (_STILL * raw[:p] if raw is not None else 0.0)
+    moving &= diag > 0
+    idx = np.flatnonzero(moving)
+    if n <= idx.size + n_const or idx.size == 0:
+        return empty
+    A, rhs = XtX[np.ix_(idx, idx)], Xty[idx]
+    scale = np.sqrt(np.diag(A))
+    Xs = A / np.outer(scale, scale)  # equilibrated: the regressors differ by decades
+    if not np.isfinite(Xs).all() or np.linalg.cond(Xs) > _MAX_COND:
+        return empty
+    inv = np.linalg.inv(Xs)
+    bk = (inv @ (rhs / scale)) / scale
+    ssr = float(yty - bk @ rhs)
+    if not ssr > 0:
+        return empty
+    sigma2 = ssr / (n - idx.size - n_const)
+    d = np.diag(inv)
+    sdk = np.where(d > 0, np.sqrt(np.abs(d) * sigma2), math.nan) / scale
+    b, sd = nan.copy(), nan.copy()
+    b[idx], sd[idx] = bk, sdk
     return {"b": b, "sd": sd, "sigma": math.sqrt(sigma2), "n": n}

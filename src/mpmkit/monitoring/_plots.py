@@ -7,27 +7,24 @@ import base64
 import html
 import io
 import json
-import math
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from mpmkit.monitoring._alarms import Alarm
-from mpmkit.monitoring._monitor import Monitor
+from mpmkit.monitoring._monitor import SERIES, Monitor
 
 __all__ = ["plot_timeline", "timeline_html"]
 
 
-def _series(monitor: Monitor, out: str, inp: str, part: str, key: str):
-    t, est, lo, hi = [], [], [], []
-    for w in monitor.results:
-        c = next(c for c in w.channels if c["output"] == out and c["input"] == inp)
-        v = c[part]
-        t.append(w.end)
-        est.append(math.nan if v.get(key) is None else v[key])
-        lo.append(math.nan if not v.get("ci") or v["ci"][0] is None else v["ci"][0])
-        hi.append(math.nan if not v.get("ci") or v["ci"][1] is None else v["ci"][1])
-    return np.array(t), np.array(est), np.array(lo), np.array(hi)
+def _series(monitor: Monitor, n: int, k: int):
+    """(window ends, estimate, ci low, ci high) of channel ``n`` (model order), the
+    ``k``-th of `SERIES`, from the monitor's compact record of every update."""
+    if not monitor.series:
+        return (np.zeros(0),) * 4
+    a = np.vstack(monitor.series)
+    col = 1 + 3 * (len(SERIES) * n + k)
+    return a[:, 0], a[:, col], a[:, col + 1], a[:, col + 2]
 
 
 def plot_timeline(monitor: Monitor) -> Figure:
@@ -41,18 +38,17 @@ def plot_timeline(monitor: Monitor) -> Figure:
     axes = fig.subplots(n_y, n_u, squeeze=False, sharex=True)
     tol = monitor.settings.tolerances
     unit = m.time_unit
+    order = [(i, j) for i in range(n_y) for j in range(n_u) if m.G[i, j] is not None]
     for i, yv in enumerate(m.outputs):
         for j, uv in enumerate(m.inputs):
             ax = axes[i][j]
-            if m.G[i, j] is None or not monitor.results:
+            if m.G[i, j] is None or not monitor.series:
                 ax.set_axis_off()
                 continue
+            n = order.index((i, j))
             ax.axhspan(1 - tol.gain, 1 + tol.gain, color="C2", alpha=0.15, lw=0)
-            for part, key, col, label in (
-                ("gain", "ratio", "C0", "K ratio"),
-                ("dynamics", "time_constant_ratio", "C1", "τ ratio"),
-            ):
-                t, est, lo, hi = _series(monitor, yv.name, uv.name, part, key)
+            for k, (col, label) in enumerate((("C0", "K ratio"), ("C1", "τ ratio"))):
+                t, est, lo, hi = _series(monitor, n, k)
                 if np.all(np.isnan(est)):
                     continue
                 ax.fill_between(t, lo, hi, color=col, alpha=0.2, lw=0)
@@ -92,7 +88,7 @@ def timeline_html(monitor: Monitor, source: str) -> str:
     rows = "".join(_alarm_row(a) for a in monitor.alarms) or (
         "<tr><td colspan=6>no alarm</td></tr>"
     )
-    rate = [w.false_alarms_per_30_days for w in monitor.results]
+    rate = monitor.rates
     st = monitor.settings
     settings = {
         "data": source,
@@ -103,7 +99,7 @@ def timeline_html(monitor: Monitor, source: str) -> str:
         "alarm_confidence": st.alarm_confidence,
         "noise_ratio": st.noise_ratio,
         "reference_window": monitor.reference,
-        "updates": len(monitor.results),
+        "updates": monitor.updates,
     }
     implied = f"{np.median(rate):.3g}" if rate else "—"
     return (
@@ -113,7 +109,7 @@ def timeline_html(monitor: Monitor, source: str) -> str:
         "margin:1em 0}td,th{border:1px solid #ccc;padding:.2em .5em;text-align:left}"
         "img{max-width:100%}</style></head><body>"
         f"<h1>Model monitor: {html.escape(monitor.model.name)}</h1>"
-        f"<p>{len(monitor.results)} updates of {html.escape(str(st.window))} windows every "
+        f"<p>{monitor.updates} updates of {html.escape(str(st.window))} windows every "
         f"{html.escape(str(st.every))} over {html.escape(source)}. The intervals imply at most "
         f"{implied} false model alarms per 30 days (median over the updates).</p>"
         f"<img alt='timeline of the plant-model ratios' src='data:image/png;base64,{img}'>"

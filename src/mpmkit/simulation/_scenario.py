@@ -51,11 +51,11 @@ class ChannelMismatch:
     first-order channel. ``time_constant`` needs a pole (not on a pure integrator).
 
     ``start`` and ``ramp`` make the change happen during a run: the channel is the model's
-    until ``start``, then its output moves from the model element's response to the changed
-    element's over ``ramp`` (0: a step), both driven by the same MVs from the start of the
-    run. A number is in the model's time unit, a string a duration (``"72h"``, ``"7d"``).
-    For a gain change this is the gain itself ramping; for a pole or delay change it is
-    the blend of the two responses.
+    until ``start``; from then on the change (G_after − G_before) acts on the MV weighted
+    by its share s(t), which rises from 0 to 1 over ``ramp`` (0: a step), through the
+    channel's own dynamics (`varying_run`: an integrating channel's rate changes, not the
+    level it has reached). A number is in the model's time unit, a string a duration
+    (``"72h"``, ``"7d"``).
     """
 
     output: str

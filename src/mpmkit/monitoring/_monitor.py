@@ -11,8 +11,11 @@ static gain, χ_ij = ∂φ/∂θ to the delay, and ŷ_i = y_op,i + Σ_j φ_ij th
 So ρ is the static-gain ratio K_p/K_m (integrator-gain ratio of an integrating channel,
 which has no ψ), r the time-constant ratio τ_p/τ_m and Δθ = θ_p − θ_m, the quantities of
 paper Table 2. The gain enters exactly (φ is linear in it); the time constant and delay to
-first order, which is what a monitor needs (their direction, and their size near the
-tolerance).
+first order. That is the screen: cheap, and what decides when to look closer. An alarm is
+raised only when the full diagnosis (`mpmkit.detection.estimate_pmr`) of the data since
+the change's estimated start confirms a direction (`mpmkit.monitoring._alarms`). Each
+segment of the record (between gaps) has its own constant c_i, taken out by centring the
+block sums per segment.
 
 The noise model H_i = 1/A_i(q) is the AR polynomial (order by BIC) of the reference window's
 residuals: the first full window, taken as the time the model was known to match. Every

@@ -267,17 +267,16 @@ def test_a_delay_shift_is_named_a_delay_change_on_a_plant_with_dead_times():
     assert a.start_range[0] <= 2880.0 < a.start_range[1]
 
 
-def test_an_mv_recorded_as_held_raises_no_model_alarm(tmp_path):
-    # SFW recorded constant from 16 h (a stuck flow reading) on a null run: its
-    # regressors stop moving, so its channels are undecided. The confirming diagnosis
-    # takes a still MV's channels at the model: dropping them left JT/SFW's ramp (an
-    # integrator fed an offset) to JT/CFF, a confident "inverted" false alarm
-    rec = _run("none", seed=3, hours=48.0)
-    u = rec.u.copy()
-    held = rec.time >= 16.0
-    u[held, 2] = u[held][0, 2]
-    still = Record(time=rec.time, u=u, y=rec.y, r=rec.r, model=rec.model, meta=rec.meta)
-    path = still.write(tmp_path / "held.parquet")
+def test_an_mv_the_controller_holds_leaves_its_channels_undecided_not_alarmed(tmp_path):
+    # SFW held by a rate limit of 1e-9 m³/h a sample (in manual) on a null plant: its
+    # regressors never move, so its channels must be undecided, no alarm raised, and the
+    # JSON stay valid (a still column used to be solved into sd = 0 and NaN σ)
+    from mpmkit.control import MPCTuning
+
+    tuning = MPCTuning(rate_limits=(1e9, 1e9, 1e-9))
+    rec = simulate(mill(), "none", "dither", duration=48.0, seed=3, noise=NOISE, tuning=tuning)
+    assert np.ptp(rec.u[:, 2]) < 1e-6
+    path = rec.write(tmp_path / "held.parquet")
     out = tmp_path / "held.jsonl"
     assert main(["monitor", str(path), "--window", "12h", "--json", str(out), "--quiet"]) == 0
     lines = [json.loads(x) for x in out.read_text().splitlines()]

@@ -203,3 +203,30 @@ def test_result_tables_and_plots(paper_result):
     assert "<table" in paper_result.summary().as_html()
     fig = paper_result.plot("phase")
     assert len([a for a in fig.axes if a.lines]) == 9
+
+
+def test_an_mv_held_off_its_operating_point_is_taken_at_the_model():
+    # truth: plant = model; SFW held 10 m³/h above its operating point the whole record,
+    # CFF and MFO moving, MFO also drifting as a controller would against the ramp that
+    # JT integrates from SFW's offset: the row fit must take JT/SFW at the model, not
+    # leave its ramp to JT/MFO
+    from mpmkit.data import Record
+    from mpmkit.models import mill
+
+    model = mill()
+    rng = np.random.default_rng(8)
+    n = 4320  # 12 h at 10 s
+    du = np.zeros((n, 3))
+    du[:, 0] = np.repeat(rng.standard_normal(n // 36), 36) * 20.0
+    du[:, 1] = np.repeat(rng.standard_normal(n // 36), 36) * 5.0 - np.linspace(0, 10, n)
+    du[:, 2] = 10.0
+    y = model.G.realize(model.sample_time).simulate(du)
+    y += rng.standard_normal(y.shape) * [5e-4, 5e-4, 0.05]
+    rec = Record(time=np.arange(n) * model.sample_time, u=du + model.u_op, y=y + model.y_op,
+                 r=None, model=model, meta={"starts_at_rest": True})  # fmt: skip
+    res = estimate_pmr(rec)
+    ch = {(c["output"], c["input"]): c for c in res.channels()}
+    assert ch[("JT", "SFW")]["gain"]["verdict"] == "inconclusive"  # no information
+    for inp in ("CFF", "MFO"):
+        g = ch[("JT", inp)]["gain"]
+        assert g["ci"][0] < 1.0 < g["ci"][1], (inp, g)

@@ -123,11 +123,16 @@ class AlarmRule:
         self._streak: dict[tuple, tuple[str | None, int]] = {}
         self._none: dict[tuple, int] = {}
         self._active: dict[tuple, str] = {}
+        self._refused: dict[tuple, int] = {}
         #: per key, the end of the last update whose verdict was ``none``
         self.last_none: dict[tuple, float] = {}
 
     def _count(self, key: tuple, word: str | None) -> int:
         last, n = self._streak.get(key, (None, 0))
+        if n < 0:  # waiting after a refusal: count the updates, whatever they show
+            n += 1
+            self._streak[key] = (None if n < 0 else word, n if n < 0 else 1)
+            return n if n < 0 else 1
         n = n + 1 if word == last else 1
         self._streak[key] = (word, n)
         return n
@@ -162,10 +167,15 @@ class AlarmRule:
     def activate(self, key: tuple, direction: str) -> None:
         self._active[key] = direction
         self._none[key] = 0
+        self._refused.pop(key, None)
 
     def rewind(self, key: tuple) -> None:
-        """A candidate the full fit did not confirm: it needs ``persist`` more updates."""
-        self._streak[key] = (None, 0)
+        """A candidate the full fit did not confirm: it waits ``persist`` more updates, twice
+        as many after each further refusal (up to 64 × ``persist``), so a screen that keeps
+        seeing what the full fit keeps refusing costs few confirmations."""
+        k = self._refused.get(key, 0)
+        self._refused[key] = k + 1
+        self._streak[key] = (None, -self.persist * (2 ** min(k, 6) - 1))
 
     def noise(self, row: dict) -> str | None:
         """``noisier`` / ``quieter`` when a row's noise change is raised now."""

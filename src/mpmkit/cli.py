@@ -274,9 +274,6 @@ class _Stop(Exception):
 
 
 def _cmd_monitor(args: argparse.Namespace) -> int:
-    import signal
-    import time
-
     from mpmkit import monitoring
 
     inputs = (args.data, args.model)
@@ -311,16 +308,44 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
         history=100,  # the JSON lines hold every update; memory holds the last ones
     )
     mon = monitoring.Monitor(first.model, settings)
-    follower = monitoring.Follower(data, mon, read)
     text = sys.stderr if to_stdout else sys.stdout
+    stopped, failed = _monitor_loop(args, monitoring.Follower(data, mon, read), text)
+    if not mon.updates:
+        unit, ts = first.model.time_unit, first.model.sample_time
+        msg = (
+            f"no window: {mon.n_seen} samples read ({mon.n_seen * ts:g} {unit}); the first "
+            f"window needs {(mon.n_warm + mon.n_window) * ts:g} {unit} (a warm-up and the "
+            "reference window)" + ("; no timeline written" if args.plot or args.html else "")
+        )
+        if not args.follow and failed is None:
+            raise DataError(f"{data}: {msg}")
+        print(msg, file=text)
+    else:
+        _monitor_outputs(args, mon, data, text)
+    if stopped:
+        print("stopped", file=text)
+    if failed is not None:
+        print(f"mpmkit: error: {failed}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _monitor_loop(args: argparse.Namespace, follower, text) -> tuple[bool, Exception | None]:
+    """Read, update and print until the data end (or, with --follow, a stop); returns
+    (stopped by a signal, the error that ended a --follow run)."""
+    import signal
+    import time
+
+    mon = follower.monitor
+    unit = mon.model.time_unit
+    to_stdout = args.json == "-"
     sink = (
         sys.stdout
         if to_stdout
         else (open(args.json, "w", encoding="utf-8") if args.json else None)
     )
-    unit = first.model.time_unit
     previous = signal.signal(signal.SIGTERM, _raise_stop)
-    stopped, failed, said = False, None, 0
+    said = 0
     try:
         while True:
             windows = follower.update()
@@ -336,53 +361,42 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
                 for a in w.alarms:
                     print(a.text(), file=text, flush=True)
             if not args.follow:
-                break
+                return False, None
             time.sleep(args.poll)
     except (KeyboardInterrupt, _Stop):
-        stopped = True
+        return True, None
     except MpmkitError as exc:  # bad data arriving: what came before is kept and drawn
         if not args.follow:
             raise
-        failed = exc
+        return False, exc
     finally:
         signal.signal(signal.SIGTERM, previous)
         follower.close()
         if sink is not None and sink is not sys.stdout:
             sink.close()
-    if not mon.updates:
-        need = (mon.n_warm + mon.n_window) * first.model.sample_time
-        msg = (
-            f"no window: {mon.n_seen} samples read ({mon.n_seen * first.model.sample_time:g} "
-            f"{unit}); the first window needs {need:g} {unit} (a warm-up and the reference "
-            "window)" + ("; no timeline written" if args.plot or args.html else "")
-        )
-        if not args.follow and failed is None:
-            raise DataError(f"{data}: {msg}")
-        print(msg, file=text)
-    else:
-        rates = mon.rates
-        n_model = sum(a.kind == "model" for a in mon.alarms)
-        print(
-            f"{mon.updates} updates, {n_model} model alarms, "
-            f"{len(mon.alarms) - n_model} noise changes; reference window "
-            f"{mon.reference[0]:g}–{mon.reference[1]:g} {unit}; the intervals imply at most "
-            f"{sorted(rates)[len(rates) // 2]:.3g} false model alarms per 30 days",
-            file=text,
-        )
-        if args.plot:
-            fig = monitoring.plot_timeline(mon)
-            fmt = Path(args.plot).suffix.lstrip(".").lower()
-            write_atomic(args.plot, lambda tmp: fig.savefig(tmp, dpi=100, format=fmt), args.force)
-            print(f"figure: {args.plot}", file=text)
-        if args.html:
-            page = monitoring.timeline_html(mon, str(data))
-            print(f"report: {write_text_atomic(args.html, page, force=args.force)}", file=text)
-    if stopped:
-        print("stopped", file=text)
-    if failed is not None:
-        print(f"mpmkit: error: {failed}", file=sys.stderr)
-        return 2
-    return 0
+
+
+def _monitor_outputs(args: argparse.Namespace, mon, data: Path, text) -> None:
+    """The summary line, and the timeline figure and page when asked for."""
+    from mpmkit import monitoring
+
+    rates, unit = mon.rates, mon.model.time_unit
+    n_model = sum(a.kind == "model" for a in mon.alarms)
+    print(
+        f"{mon.updates} updates, {n_model} model alarms, {len(mon.alarms) - n_model} noise "
+        f"changes; reference window {mon.reference[0]:g}–{mon.reference[1]:g} {unit}; the "
+        f"intervals imply at most {sorted(rates)[len(rates) // 2]:.3g} false model alarms "
+        "per 30 days",
+        file=text,
+    )
+    if args.plot:
+        fig = monitoring.plot_timeline(mon)
+        fmt = Path(args.plot).suffix.lstrip(".").lower()
+        write_atomic(args.plot, lambda tmp: fig.savefig(tmp, dpi=100, format=fmt), args.force)
+        print(f"figure: {args.plot}", file=text)
+    if args.html:
+        page = monitoring.timeline_html(mon, str(data))
+        print(f"report: {write_text_atomic(args.html, page, force=args.force)}", file=text)
 
 
 def _raise_stop(signum, frame) -> None:

@@ -328,3 +328,19 @@ def test_a_confirmed_pole_on_an_integrating_channel_is_an_alarm_not_a_crash(faul
     assert [(a.parameter, a.direction, a.estimate) for a in alarms] == [
         ("dynamics", "faster", 0.5)
     ]
+
+
+def test_a_gap_inside_the_reference_window_leaves_its_noise_model_white():
+    # truth: the noise is white (AR(0), σ 0.0005 on PSE and JT); a 1-h gap at 8 h inside
+    # the reference window must not give the noise model an AR term or move σ
+    rec = _run("none", seed=0, hours=48.0)
+    keep = ~((rec.time >= 8.0) & (rec.time < 9.0))
+    cut = Record(time=rec.time[keep], u=rec.u[keep], y=rec.y[keep], r=rec.r[keep],
+                 model=rec.model, meta=rec.meta,
+                 segments=(0, int(np.argmax(rec.time[keep] >= 9.0))))  # fmt: skip
+    mon = Monitor(mill(), SETTINGS)
+    mon.run(cut)
+    assert [row.ar.size - 1 for row in mon.rows] == [0, 0, 0]
+    for row, sigma in zip(mon.rows, (NOISE["PSE"], NOISE["JT"], NOISE["SLEV"]), strict=True):
+        assert row.sigma_ref == pytest.approx(sigma, rel=0.05)
+    assert mon.alarms == []

@@ -206,8 +206,11 @@ class _Row:
         """After a gap: the responses start again from rest, the noise filter too."""
         self.streams = [(j, kind, _Stream(e, self.ts)) for j, kind, e in self.specs]
         if self.fir is not None:
-            self.fir = _Fir(self.ar, self.n_par + 1)
-            self.skip = self.ar.size - 1
+            self.restart_filter()
+
+    def restart_filter(self) -> None:
+        self.fir = _Fir(self.ar, self.n_par + 1)
+        self.skip = self.ar.size - 1
 
     def regress(self, du: np.ndarray, dy: np.ndarray) -> np.ndarray:
         """[X, 1, ỹ] of a chunk of MV and CV deviations (unfiltered)."""
@@ -418,10 +421,12 @@ class Monitor:
         if self._ref_blocks == self.n_window // self.n_every:
             self._set_reference()
             for r, row in enumerate(self.rows):
-                segs = np.concatenate([np.full(len(z), g) for g, z in self._ref_raw[r]])
-                zw = row.whiten(np.vstack([z for _, z in self._ref_raw[r]]))
-                segs = segs[segs.size - zw.shape[0] :]  # the filter's start dropped
-                self._block_rows[r] = [(int(g), zw[segs == g]) for g in np.unique(segs)]
+                # each segment through the noise filter from its own start (the last
+                # segment's filter goes on with the data that follow)
+                self._block_rows[r] = []
+                for g, z in _by_segment(self._ref_raw[r]):
+                    row.restart_filter()
+                    self._block_rows[r].append((g, row.whiten(z)))
                 self._ref_raw[r] = []
             self._close_blocks(self._ref_blocks, done)
 
@@ -469,14 +474,20 @@ class Monitor:
 
     def _set_reference(self) -> None:
         for r, row in enumerate(self.rows):
-            z = np.vstack([c for _, c in self._ref_raw[r]])
-            X, y = z[:, :-1], z[:, -1]
-            b, *_ = np.linalg.lstsq(X, y, rcond=None)
-            e = y - X @ b
-            row.ar = ar_fit([e], 0, _MAX_AR)
+            parts = _by_segment(self._ref_raw[r])
+            z = np.vstack([c for _, c in parts])
+            g = np.concatenate([np.full(len(c), k) for k, (_, c) in enumerate(parts)])
+            # the regressors with one constant per segment (the constant column replaced)
+            X = np.column_stack([z[:, :-2], (g[:, None] == np.arange(len(parts))).astype(float)])
+            b, *_ = np.linalg.lstsq(X, z[:, -1], rcond=None)
+            e = z[:, -1] - X @ b
+            pieces = [e[g == k] for k in range(len(parts))]
+            row.ar = ar_fit(pieces, 0, _MAX_AR)
+            ew = np.concatenate(
+                [signal.lfilter(row.ar, [1.0], x)[row.ar.size - 1 :] for x in pieces]
+            )
             row.fir = _Fir(row.ar, z.shape[1])
             row.skip = row.ar.size - 1
-            ew = signal.lfilter(row.ar, [1.0], e)[row.ar.size - 1 :]
             row.sigma_ref = float(np.sqrt(np.mean(ew**2)))
         k = self.n_window // self.n_every
         self.reference = (self._marks[-k] - self.n_every * self._ts, self._marks[-1])
@@ -740,6 +751,17 @@ def _part(est: float, sd: float, z: float, verdict: str, name: str) -> dict:
         "sd": clean(sd),
         "ci": [clean(est - z * sd), clean(est + z * sd)],
     }
+
+
+def _by_segment(chunks: list[tuple[int, np.ndarray]]) -> list[tuple[int, np.ndarray]]:
+    """Consecutive chunks of one segment joined: [(segment, rows)] in order."""
+    out: list[tuple[int, list[np.ndarray]]] = []
+    for g, z in chunks:
+        if out and out[-1][0] == g:
+            out[-1][1].append(z)
+        else:
+            out.append((g, [z]))
+    return [(g, np.vstack(zs)) for g, zs in out]
 
 
 def _raw(pieces) -> np.ndarray:

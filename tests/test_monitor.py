@@ -296,6 +296,8 @@ def test_a_change_after_a_gap_is_still_found_on_time(tmp_path):
     found = [a for a in mon.alarms if (a.output, a.input, a.parameter) == ("SLEV", "CFF", "gain")]
     assert found and found[0].direction == "higher" and found[0].raised_at <= 48.0 + 8.0
     assert found[0].ci[0] < 1.3 < found[0].ci[1]
+    # the start's search spans the gap: each segment keeps its own constant there too
+    assert abs(found[0].start - 48.0) <= 1.0
 
 
 def test_a_folder_file_with_one_row_is_waited_for(tmp_path):

@@ -680,27 +680,47 @@ class Monitor:
         b0 = next((b for b, end in enumerate(self.block_ends) if end > first), 0)
         b0 = min(b0, max(nb - 2, 0))
         p = self.rows[r].n_par
-        total = sum(_raw(self.blocks[b][r]) for b in range(b0, nb))
+        c = p - 1  # the constant's column; the last column is ỹ
+        segs = sorted({x[0] for b in range(b0, nb) for x in self.blocks[b][r]})
+        per = {g: sum(x[1] for b in range(b0, nb) for x in self.blocks[b][r] if x[0] == g)
+               for g in segs}  # fmt: skip
+        total = sum(per.values())
         n = sum(x[3] for b in range(b0, nb) for x in self.blocks[b][r])
-        after = np.zeros_like(total)
+        params = list(range(c))
+        # the regression: the parameters, one constant per segment (as the window fit has),
+        # and from the cut on the parameter's column and a level (an integrating
+        # channel's change from τ on is (ρ − 1)(φ(t) − φ(τ)): a split slope and level)
+        m = len(params) + len(segs)
+        base = np.zeros((m, m))
+        base[:c, :c] = total[np.ix_(params, params)]
+        rhs0 = np.zeros(m)
+        rhs0[:c] = total[params, p]
+        for q, g in enumerate(segs):
+            base[:c, c + q] = base[c + q, :c] = per[g][params, c]
+            base[c + q, c + q] = per[g][c, c]
+            rhs0[c + q] = per[g][c, p]
+        after = {g: np.zeros_like(total) for g in segs}
         ssr = []
-        extra = [k, p - 1]  # the parameter's column and the constant's: an integrating
-        # channel's change from τ on is (ρ − 1)(φ(t) − φ(τ)), a split slope and level
         for cut in range(nb - 1, b0, -1):  # the change from the start of block `cut` on
-            after = after + _raw(self.blocks[cut][r])
-            A = np.zeros((p + 2, p + 2))
-            A[:p, :p] = total[:p, :p]
-            A[:p, p:] = after[:p, extra]
-            A[p:, :p] = after[extra, :p]
-            A[p:, p:] = after[np.ix_(extra, extra)]
-            rhs = np.r_[total[:p, p], after[extra, p]]
+            for x in self.blocks[cut][r]:
+                after[x[0]] = after[x[0]] + x[1]
+            a = sum(after.values())
+            A = np.zeros((m + 2, m + 2))
+            A[:m, :m] = base
+            cross = np.zeros((m, 2))
+            cross[:c] = a[np.ix_(params, [k, c])]
+            for q, g in enumerate(segs):
+                cross[c + q] = after[g][c, [k, c]]
+            A[:m, m:], A[m:, :m] = cross, cross.T
+            A[m:, m:] = a[np.ix_([k, c], [k, c])]
+            rhs = np.r_[rhs0, a[[k, c], p]]
             b = np.linalg.lstsq(A, rhs, rcond=1e-12)[0]
             ssr.append((float(total[p, p] - b @ rhs), cut))
         if not ssr:
             return None, None
         best, cut = min(ssr)
-        sigma2 = best / max(n - p - 2, 1)
-        near = [c for v, c in ssr if v - best <= 3.84 * sigma2]
+        sigma2 = best / max(n - m - 2, 1)
+        near = [q for v, q in ssr if v - best <= 3.84 * sigma2]
         start = lambda c: self.block_ends[c] - self.n_every * self._ts  # noqa: E731
         # a boundary stands for its block: the start lies within [first, last + one block)
         return start(cut), (start(min(near)), start(max(near)) + self.n_every * self._ts)

@@ -423,16 +423,12 @@ def _first_record(data: Path, read, follow: bool, poll: float) -> mpmkit.data.Re
     ``follow``, waited for while the file is empty or holds no data row yet."""
     import time
 
-    from mpmkit.monitoring import DATA_SUFFIXES, NOT_YET
+    from mpmkit.monitoring import NOT_YET, data_files
 
     if not data.exists():
         raise DataError(f"{data}: no such file or folder")
     while True:
-        files = (
-            [data]
-            if data.is_file()
-            else sorted(p for p in data.iterdir() if p.suffix.lower() in DATA_SUFFIXES)
-        )
+        files = data_files(data)
         try:
             if not files:
                 raise DataError(f"{data}: no .csv or .parquet file in the folder")

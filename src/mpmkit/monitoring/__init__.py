@@ -6,7 +6,7 @@ start of the change estimated; `Follower` feeds it from a file or folder that gr
 """
 
 from mpmkit.monitoring._alarms import DIRECTIONS, Alarm, AlarmRule, false_alarm_share
-from mpmkit.monitoring._follow import DATA_SUFFIXES, NOT_YET, Follower
+from mpmkit.monitoring._follow import DATA_SUFFIXES, NOT_YET, Follower, data_files
 from mpmkit.monitoring._monitor import Monitor, MonitorSettings, WindowResult
 from mpmkit.monitoring._plots import plot_timeline, timeline_html
 
@@ -20,6 +20,7 @@ __all__ = [
     "Monitor",
     "MonitorSettings",
     "WindowResult",
+    "data_files",
     "false_alarm_share",
     "plot_timeline",
     "timeline_html",

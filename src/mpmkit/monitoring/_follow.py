@@ -20,11 +20,18 @@ from mpmkit.data import Record
 from mpmkit.errors import DataError
 from mpmkit.monitoring._monitor import Monitor, WindowResult
 
-__all__ = ["DATA_SUFFIXES", "NOT_YET", "Follower"]
+__all__ = ["DATA_SUFFIXES", "NOT_YET", "Follower", "data_files"]
 
 DATA_SUFFIXES = (".csv", ".parquet", ".pq")
 #: What a CSV being started says when read: not an error yet, the next read may have rows.
 NOT_YET = ("no data rows", "empty", "fewer than 2 rows")
+
+
+def data_files(path: Path) -> list[Path]:
+    """``path`` itself, or the data files of the folder ``path`` in name order."""
+    if path.is_file():
+        return [path]
+    return sorted(p for p in path.iterdir() if p.is_file() and p.suffix.lower() in DATA_SUFFIXES)
 
 
 class Follower:
@@ -50,11 +57,7 @@ class Follower:
         self._tmp.cleanup()
 
     def files(self) -> list[Path]:
-        if self.path.is_file():
-            return [self.path]
-        return sorted(
-            p for p in self.path.iterdir() if p.is_file() and p.suffix.lower() in DATA_SUFFIXES
-        )
+        return data_files(self.path)
 
     def update(self) -> list[WindowResult]:
         """Feed whatever became complete since the last call; the windows it completes."""

@@ -172,6 +172,64 @@ def test_a_whole_sample_shift_of_a_response_is_the_response_with_that_much_more_
         assert np.allclose(model.shifted(raw, k), direct, rtol=1e-10, atol=1e-12)
 
 
+def test_lagged_inner_products_are_those_of_the_responses_at_each_delay():
+    # the one-pass inner products of every shift (blocks of rows, a segment shorter than
+    # its warm-up, a block boundary inside a segment) against the element's own exact
+    # discretisation at each delay, through the same A(q) prefilter
+    import mpmkit.detection._time_domain as td
+
+    rng = np.random.default_rng(8)
+    segs = [rng.standard_normal((n, 2)) for n in (300, 5, 41, 700)]
+    data = RowData(segs, [rng.standard_normal(len(s)) for s in segs], skip=7)
+    model = td.RowModel([MODEL, MODEL], [0, 1], data, TS, [False, False], ar=[1.0, -0.6])
+    s, d0 = math.log(MODEL.alpha) + 0.1, -MODEL.theta + 0.5
+    raws = [model.raw_basis(0, s, d0), model.raw_basis(1, s - 0.3, d0)]
+    M = rng.standard_normal((model.target.size, 3))
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(td, "LAG_BLOCK", 64)
+        (C, c1), S = model.lagged(raws, [M, model.target], 12)
+    for k in range(12):
+        x = [model.basis(0, s, d0 + k * TS), model.basis(1, s - 0.3, d0 + k * TS)]
+        for r in range(2):
+            np.testing.assert_allclose(C[:, r, k], M.T @ x[r], rtol=1e-10, atol=1e-10)
+            assert c1[0, r, k] == pytest.approx(model.target @ x[r], rel=1e-10, abs=1e-10)
+            for q in range(2):
+                assert S[r, q, k] == pytest.approx(x[r] @ x[q], rel=1e-10, abs=1e-10)
+
+
+def test_the_delay_grid_costs_are_those_of_the_projection_at_each_delay():
+    # the grid's costs from inner products against the variable projection it replaces
+    # (every channel's ρ and the constants refitted at each trial delay)
+    import mpmkit.detection._time_domain as td
+
+    rng = np.random.default_rng(9)
+    segs = [rng.standard_normal((n, 2)) for n in (400, 900)]
+    data = RowData(segs, [rng.standard_normal(len(s)) for s in segs], skip=7)
+    model = td.RowModel([MODEL, MODEL], [0, 1], data, TS, [False, False], ar=[1.0, -0.5])
+    eta = np.array([math.log(MODEL.alpha), 0.3 * TS, math.log(MODEL.alpha) - 0.2, 0.0])
+    grid = td._whole_samples(-MODEL.theta + 0.4 * TS, MODEL.theta + 6 * TS, TS)
+    got = td._grid_costs(model, eta, 1, grid)
+    for n, d in enumerate(grid):
+        trial = eta.copy()
+        trial[3] = d
+        assert got[n] == pytest.approx(np.sum(model.project(trial)[1] ** 2), rel=1e-9)
+
+
+def test_the_gram_pseudo_inverse_gives_a_least_squares_solution():
+    # a rank-deficient X (a column repeated, columns of very different scales): the fit of
+    # the SVD's least squares, and the minimum norm in the columns' unit-norm scaling
+    from mpmkit.detection._time_domain import pinv_solve
+
+    rng = np.random.default_rng(3)
+    X = rng.standard_normal((500, 4)) * [1.0, 1e3, 1.0, 1e-2]
+    X = np.column_stack([X, 2.0 * X[:, 1]])
+    y = rng.standard_normal(500)
+    x = pinv_solve(X.T @ X, X.T @ y)
+    np.testing.assert_allclose(X @ x, X @ np.linalg.lstsq(X, y, rcond=None)[0], atol=1e-10)
+    d = np.linalg.norm(X, axis=0)
+    np.testing.assert_allclose(x * d, np.linalg.lstsq(X / d, y, rcond=None)[0], atol=1e-10)
+
+
 def test_gram_scan_equals_the_projected_least_squares():
     # the long-record scan's SSR from inner products against the QR projection it replaces
     from mpmkit.detection._time_domain import _GramScan
@@ -186,7 +244,8 @@ def test_gram_scan_equals_the_projected_least_squares():
     Xp = X - Q @ (Q.T @ X)
     coef = np.linalg.lstsq(Xp, base, rcond=None)[0]
     want = float(np.sum((base - Xp @ coef) ** 2))
-    assert _GramScan(J, cols, base).ssr(X) == pytest.approx(want, rel=1e-9)
+    got = _GramScan(J, cols, base).ssr(X.T @ X, J.T @ X, X.T @ base)
+    assert got == pytest.approx(want, rel=1e-9)
 
 
 def test_a_long_record_gives_the_ordinary_fit(monkeypatch):
@@ -206,3 +265,38 @@ def test_a_long_record_gives_the_ordinary_fit(monkeypatch):
         assert abs(long.dtheta[0] - ordinary.dtheta[0]) < 0.05 * sd[2]
         lo, hi = ordinary.delay_ci[0]
         assert long.delay_ci[0] == pytest.approx((lo, hi), abs=0.05 * (hi - lo))
+
+
+def test_the_noise_model_recovers_a_known_autoregression():
+    # an AR(2) noise, A(q) = 1 − 1.2 q⁻¹ + 0.5 q⁻², in two segments: the order BIC picks,
+    # the coefficients within 4 standard errors, and the least squares on the lag matrix
+    from scipy import signal
+
+    from mpmkit.detection import ar_fit
+
+    rng = np.random.default_rng(21)
+    segs = [signal.lfilter([1.0], [1.0, -1.2, 0.5], rng.standard_normal(n)) for n in (7000, 13000)]
+    a = ar_fit(segs, 5, 10)
+    assert a.size == 3
+    np.testing.assert_allclose(a, [1.0, -1.2, 0.5], atol=4 * math.sqrt((1 - 0.5**2) / 20000))
+    kept = [x[5:] for x in segs]  # the warm-up left out, then 10 samples of lags
+    X = np.vstack([np.column_stack([x[10 - k : x.size - k] for k in (1, 2)]) for x in kept])
+    t = np.concatenate([x[10:] for x in kept])
+    want = np.linalg.lstsq(X, t, rcond=None)[0]
+    np.testing.assert_allclose(-a[1:], want, rtol=1e-9)
+
+
+def test_the_block_r_factor_has_the_singular_values_of_the_whole():
+    # the tall-skinny QR of a long Jacobian against the singular values of the whole
+    import mpmkit.detection._time_domain as td
+
+    rng = np.random.default_rng(6)
+    J = rng.standard_normal((5000, 6)) * np.logspace(0, 5, 6)
+    J[:, 5] = J[:, 0] + 1e-9 * J[:, 5]  # a nearly dependent column
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(td, "LONG_RECORD", 1000)
+        mp.setattr(td, "LAG_BLOCK", 700)
+        R = td._r_factor(J)
+    assert R.shape == (6, 6)
+    want = np.linalg.svd(J, compute_uv=False)
+    np.testing.assert_allclose(np.linalg.svd(R, compute_uv=False), want, rtol=1e-9)

@@ -233,7 +233,7 @@ def read_record(
     pa.default_memory_pool().release_unused()  # Arrow's buffers, freed, back to the system
     meta = {k: v for k, v in meta.items() if k not in ("model", "time_unit")}
     meta["source"] = str(path)
-    return to_record(
+    record = to_record(
         df,
         model,
         meta,
@@ -244,3 +244,9 @@ def read_record(
         tolerance,
         RowLabels(first_line, path if first_line else None),
     )
+    # the table's columns live in Arrow's memory pool (a zero-copy conversion), which keeps
+    # freed memory for reuse: hand it back once the record holds its own copy (a year of
+    # 10-s data: 280 MB)
+    del df
+    pa.default_memory_pool().release_unused()
+    return record

@@ -30,6 +30,7 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 from scipy import optimize, signal, stats
 
 from mpmkit.limits import MAX_DELAY_SAMPLES
@@ -81,9 +82,28 @@ def lstsq(X: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Least squares through the column-scaled normal equations (few columns, many rows).
 
     Orders of magnitude faster than an SVD for tall X; columns are scaled to unit norm so
-    that the Gram matrix stays well conditioned for the solve, with an SVD fallback.
+    that the Gram matrix stays well conditioned for the solve, with an SVD fallback (on a
+    long record the Gram matrix's pseudo-inverse, `pinv_solve`: an SVD of X would copy it
+    twice).
     """
-    return solve_gram(X.T @ X, X.T @ y, lambda: np.linalg.lstsq(X, y, rcond=None)[0])
+    G, b = X.T @ X, X.T @ y
+    if X.shape[0] > LONG_RECORD:
+        return solve_gram(G, b, lambda: pinv_solve(G, b))
+    return solve_gram(G, b, lambda: np.linalg.lstsq(X, y, rcond=None)[0])
+
+
+def pinv_solve(G: np.ndarray, b: np.ndarray, rcond: float = 1e-12) -> np.ndarray:
+    """A least-squares solution of X x ≈ y from G = XᵀX and b = Xᵀy alone: the
+    pseudo-inverse of G scaled to unit diagonal (the minimum-norm solution in X's
+    unit-norm column scaling), eigenvalues below ``rcond`` of the largest (singular values
+    of X below 1e-6 of the largest) dropped. No n × p copy, as an SVD of X would need."""
+    d = np.sqrt(np.clip(np.diag(G), 0.0, None))
+    d = np.where(d > 0, d, 1.0)
+    w, v = np.linalg.eigh(G / np.outer(d, d))
+    ok = w > rcond * max(float(w[-1]), 0.0) if w.size else w.astype(bool)
+    inv = np.where(ok, 1.0 / np.where(ok, w, 1.0), 0.0)
+    scale = d if b.ndim == 1 else d[:, None]
+    return (v * inv) @ (v.T @ (b / scale)) / scale
 
 
 def solve_gram(G: np.ndarray, b: np.ndarray, fallback) -> np.ndarray:
@@ -116,7 +136,7 @@ def inverse_curvature(J: np.ndarray, rcond: float = 1e-12) -> np.ndarray:
     # the singular values and right vectors of J/d are those of its R factor: J = QR with
     # Q orthonormal gives J/d = Q (R/d). No n × p left factor and no scaled copy of J is
     # formed, which on a year of data is 250 MB each
-    R = np.linalg.qr(J, mode="r") / d if J.shape[0] > J.shape[1] else J / d
+    R = _r_factor(J) / d if J.shape[0] > J.shape[1] else J / d
     _, sv, vt = np.linalg.svd(R, full_matrices=False)
     ok = sv > rcond * sv[0] if sv.size else sv.astype(bool)
     inv_s2 = np.where(ok, 1.0 / np.where(ok, sv, 1.0) ** 2, np.inf)
@@ -130,11 +150,26 @@ def inverse_curvature(J: np.ndarray, rcond: float = 1e-12) -> np.ndarray:
     return cov / np.outer(d, d)
 
 
+def _r_factor(J: np.ndarray) -> np.ndarray:
+    """R of J = QR (up to the signs of its rows). On a long record block by block: the R
+    of each block of rows stacked under the R so far (a tall-skinny QR), so that LAPACK
+    never copies the whole of J (300 MB on a year of 10-s data)."""
+    if J.shape[0] <= LONG_RECORD:
+        return np.linalg.qr(J, mode="r")
+    R = np.zeros((0, J.shape[1]))
+    for a in range(0, J.shape[0], LAG_BLOCK):
+        R = np.linalg.qr(np.vstack([R, J[a : a + LAG_BLOCK]]), mode="r")
+    return R
+
+
 def response(k: float, alpha: float, theta: float, ts: float, u: np.ndarray) -> np.ndarray:
     """Output of k e^{−θs}/(s+α) for a held input ``u`` from rest (exact ZOH), the
     element as `Element.fitted` reads fitted numbers."""
     return Element.fitted(k, alpha, theta).discretize(ts).filter(u)
 
+
+#: Rows of data per block of `RowModel.lagged` (a block's lag matrix of 50 shifts: 13 MB).
+LAG_BLOCK = 2**15
 
 #: Memory the cached channel responses of one row model may take (a year of 10-s samples
 #: is 25 MB per response).
@@ -225,6 +260,57 @@ class RowModel:
             out.append(y[m])
         return np.concatenate(out) if out else np.zeros(0)
 
+    def lagged(
+        self, raws: list[list[np.ndarray]], mats: list[np.ndarray], n_shifts: int
+    ) -> tuple[list[np.ndarray], np.ndarray]:
+        """Inner products of every whole-sample shift of the ``raws`` in one pass over the data.
+
+        With x_r,k = ``shifted(raws[r], k)`` for k = 0 … ``n_shifts`` − 1, returns
+        ``C[m][:, r, k] = mats[m]ᵀ x_r,k`` (a 1-D ``mats[m]`` gives one row) and
+        ``S[r, q, k] = x_r,kᵀ x_q,k``. Each block of rows of ``mats`` is read once for all
+        shifts (a matrix product with the block's lag matrix, a strided view of the raw
+        response), instead of once per shift: a delay scan over a year of data reads the
+        Jacobian once instead of 50 times, and no shifted copy of a response is formed.
+        S comes from the unshifted products less the few terms a shift moves past either
+        end of the kept span.
+        """
+        K, R = n_shifts, len(raws)
+        C = [np.zeros((1 if m.ndim == 1 else m.shape[1], R, K)) for m in mats]
+        S = np.zeros((R, R, K))
+        ks = np.arange(K)
+        off = 0
+        for seg, keep in enumerate(self.keep):
+            L = keep.size
+            st = L - int(np.count_nonzero(keep))  # the kept samples are a tail
+            if st >= L:
+                continue
+            views = [
+                sliding_window_view(np.concatenate([np.zeros(K - 1), raw[seg]]), K) for raw in raws
+            ]
+            for a in range(st, L, LAG_BLOCK):
+                b = min(a + LAG_BLOCK, L)
+                # column k of a block: the response shifted by k samples, raw[n − k]
+                blocks = [np.ascontiguousarray(v[a:b, ::-1]) for v in views]
+                for M, out in zip(mats, C, strict=True):
+                    rows = M[off + a - st : off + b - st]
+                    for r, B in enumerate(blocks):
+                        out[:, r, :] += rows.T @ B if rows.ndim == 2 else rows @ B
+            for r, q in itertools.product(range(R), repeat=2):
+                if q < r:
+                    S[r, q] = S[q, r]
+                    continue
+                prod = raws[r][seg] * raws[q][seg]
+                head = np.concatenate([[0.0], np.cumsum(prod[:st])])  # Σ over [0, h)
+                tail = np.concatenate([[0.0], np.cumsum(prod[::-1][: min(K, L)])])
+                # shift k keeps raw[i] for i in [st − k, L − k)
+                S[r, q] += (
+                    float(np.dot(raws[r][seg], raws[q][seg]))
+                    - head[np.maximum(st - ks, 0)]
+                    - tail[np.minimum(ks, L)]
+                )
+            off += L - st
+        return C, S
+
     def drop_cache(self) -> None:
         """Forget the cached responses (a candidate no longer in use)."""
         self._cache.clear()
@@ -252,26 +338,30 @@ class RowModel:
 
 
 def ar_fit(v: list[np.ndarray], skip: int, max_order: int) -> np.ndarray:
-    """AR polynomial [1, a_1 … a_p] of the residual series by least squares, p by BIC."""
-    segs = [x[skip:] for x in v if x.size - skip > 4 * max_order + 10]
+    """AR polynomial [1, a_1 … a_p] of the residual series by least squares, p by BIC.
+
+    Every order is fitted on the same samples (each segment from ``skip + max_order`` on),
+    all from one Gram matrix of the lagged series, G[i, k] = Σ x(n − i) x(n − k), summed
+    over blocks of rows: no n × p lag matrix (256 MB on a year of 10-s samples) is formed.
+    """
+    P = max_order
+    segs = [x[skip:] for x in v if x.size - skip > 4 * P + 10]
     if not segs:
         return np.array([1.0])
-    n_tot = sum(s.size - max_order for s in segs)
+    G = np.zeros((P + 1, P + 1))
+    for x in segs:
+        lags = sliding_window_view(x, P + 1)  # row m: x(m) … x(m + P)
+        for a in range(0, lags.shape[0], LAG_BLOCK):
+            B = np.ascontiguousarray(lags[a : a + LAG_BLOCK, ::-1])  # column i: x(n − i)
+            G += B.T @ B
+    n_tot = sum(x.size - P for x in segs)
     best, best_bic = np.array([1.0]), math.inf
-    for p in range(max_order + 1):
-        if p == 0:
-            rss = sum(float(np.sum(s[max_order:] ** 2)) for s in segs)
-            coef = np.zeros(0)
-        else:
-            X = np.vstack(
-                [
-                    np.column_stack([s[max_order - k : s.size - k] for k in range(1, p + 1)])
-                    for s in segs
-                ]
-            )
-            t = np.concatenate([s[max_order:] for s in segs])
-            coef, *_ = np.linalg.lstsq(X, t, rcond=None)
-            rss = float(np.sum((t - X @ coef) ** 2))
+    for p in range(P + 1):
+        coef = np.zeros(0)
+        if p:
+            Gp, g = G[1 : p + 1, 1 : p + 1], G[1 : p + 1, 0]
+            coef = solve_gram(Gp, g, lambda Gp=Gp, g=g: pinv_solve(Gp, g))
+        rss = float(G[0, 0] - coef @ G[1 : p + 1, 0])
         bic = n_tot * math.log(max(rss, 1e-300) / n_tot) + p * math.log(n_tot)
         if bic < best_bic:
             best_bic, best = bic, np.concatenate([[1.0], -coef])
@@ -319,18 +409,51 @@ def ljung_box(e: np.ndarray, lags: int = 20, n_params: int = 0) -> float:
 
 def _delay_grid(model: RowModel, eta: np.ndarray, sweeps: int = 2) -> np.ndarray:
     """Coordinate-wise search of each channel's Δθ over whole samples (others held)."""
-    ts = model.ts
     eta = eta.copy()
     for _ in range(sweeps):
         for c, e in enumerate(model.el):
-            grid = _whole_samples(-e.theta, _longest(e, ts, 20), ts)
-            costs = []
-            for d in grid:
-                trial = eta.copy()
-                trial[2 * c + 1] = d
-                costs.append(float(np.sum(model.project(trial)[1] ** 2)))
-            eta[2 * c + 1] = grid[int(np.argmin(costs))]
+            grid = _whole_samples(-e.theta, _longest(e, model.ts, 20), model.ts)
+            eta[2 * c + 1] = grid[int(np.argmin(_grid_costs(model, eta, c, grid)))]
     return eta
+
+
+def _grid_costs(model: RowModel, eta: np.ndarray, c: int, grid: np.ndarray) -> np.ndarray:
+    """The row's cost (variable projection, `RowModel.project`) at each trial Δθ_c in ``grid``.
+
+    At whole-sample points from inner products: with X_o the other columns (their
+    channels' responses and the constants) and x_k the channel's response shifted by k
+    samples, the least squares on [X_o, x_k] has the Gram matrix
+    [[X_oᵀX_o, X_oᵀx_k], [x_kᵀX_o, x_kᵀx_k]], all of whose blocks come from one pass over
+    the data (`RowModel.lagged`); the rest, and any point
+    whose Gram matrix is too singular, by the projection itself.
+    """
+    ts = model.ts
+    costs = np.full(grid.size, np.nan)
+    whole = np.abs(grid / ts - np.round(grid / ts)) < 1e-9
+    if whole.any():
+        others = [model.basis(m, eta[2 * m], eta[2 * m + 1]) for m in range(len(model.cols))]
+        X_o = np.column_stack([*others[:c], *others[c + 1 :], model.constants])
+        t = model.target
+        ks = np.rint(grid[whole] / ts).astype(int)
+        m0 = int(ks.min())
+        raw = model.raw_basis(c, eta[2 * c], m0 * ts)
+        (C_o, C_t), S = model.lagged([raw], [X_o, t], int(ks.max()) - m0 + 1)
+        G_oo, b_o, tt = X_o.T @ X_o, X_o.T @ t, float(t @ t)
+        G = np.zeros((X_o.shape[1] + 1,) * 2)
+        G[:-1, :-1] = G_oo
+        for n, k in zip(np.flatnonzero(whole), ks - m0, strict=True):
+            G[:-1, -1] = G[-1, :-1] = C_o[:, 0, k]
+            G[-1, -1] = S[0, 0, k]
+            b = np.append(b_o, C_t[0, 0, k])
+            try:
+                costs[n] = max(tt - float(b @ solve_gram(G, b, _singular)), 0.0)
+            except np.linalg.LinAlgError:
+                pass
+    for n in np.flatnonzero(np.isnan(costs)):
+        trial = eta.copy()
+        trial[2 * c + 1] = grid[n]
+        costs[n] = float(np.sum(model.project(trial)[1] ** 2))
+    return costs
 
 
 def _bounds(model: RowModel) -> tuple[np.ndarray, np.ndarray]:
@@ -463,41 +586,47 @@ def _scan_delay(
     whole = np.abs(grid / ts - np.round(grid / ts)) < 1e-9
     m0 = int(np.rint(grid[whole].min() / ts)) if whole.any() else 0
     raws = [model.raw_basis(c, s, m0 * ts), model.raw_basis(c, s + hs, m0 * ts)]
-    out = np.empty(grid.size)
-    gram = _GramScan(J, others, base) if J.shape[0] > LONG_RECORD and others else None
-    for n, d in enumerate(grid):
+    out = np.full(grid.size, np.nan)
+    if J.shape[0] > LONG_RECORD and others and whole.any():
+        # a long record: the whole-sample points from inner products of one pass over J
+        # (the pole column is ρ ∂φ/∂s, a difference of responses formed before the shift)
+        pole = [rho * (b - a) / hs for a, b in zip(*raws, strict=True)]
+        ks = np.rint(grid[whole] / ts).astype(int) - m0
+        (CJ, Cb), S = model.lagged([raws[0], pole], [J, base], int(ks.max()) + 1)
+        gram = _GramScan(J, others, base)
+        for n, k in zip(np.flatnonzero(whole), ks, strict=True):
+            ssr = gram.ssr(S[:, :, k], CJ[:, :, k], Cb[0, :, k])
+            out[n] = math.nan if ssr is None else ssr - ssr0
+    for n in np.flatnonzero(np.isnan(out)):  # the rest by projected least squares
+        d = grid[n]
         if whole[n]:  # whole samples from the first one: shifts of one response
             k = int(np.rint(d / ts)) - m0
             phi, phi_h = model.shifted(raws[0], k), model.shifted(raws[1], k)
         else:
             phi, phi_h = model.basis(c, s, d), model.basis(c, s + hs, d)
-        X = np.column_stack([phi, rho * (phi_h - phi) / hs])
-        ssr = gram.ssr(X) if gram is not None else None
-        if ssr is None:
-            X = project_out(X)
-            coef = lstsq(X, base)
-            ssr = float(np.sum((base - X @ coef) ** 2))
-        out[n] = ssr - ssr0
+        X = project_out(np.column_stack([phi, rho * (phi_h - phi) / hs]))
+        coef = lstsq(X, base)
+        out[n] = float(np.sum((base - X @ coef) ** 2)) - ssr0
     return out
 
 
 class _GramScan:
     """The scan's least squares on a long record from inner products only: with the
     others' columns J_o projected out, SSR = ‖b‖² − gᵀ A⁻¹ g where g = Xᵀb and
-    A = XᵀX − (J_oᵀX)ᵀ (J_oᵀJ_o)⁻¹ (J_oᵀX) — one pass over J per trial delay, no n × 2
-    projected copy (``b`` has the others projected out already)."""
+    A = XᵀX − (J_oᵀX)ᵀ (J_oᵀJ_o)⁻¹ (J_oᵀX), from XᵀX, JᵀX and Xᵀb (`RowModel.lagged`):
+    no n × 2 projected copy (``b`` has the others projected out already)."""
 
     def __init__(self, J: np.ndarray, cols: list[int], base: np.ndarray) -> None:
-        self.J, self.cols, self.base = J, cols, base
+        self.cols, self.base = cols, base
         self.G = (J.T @ J)[np.ix_(cols, cols)]
         self.bb = float(base @ base)
 
-    def ssr(self, X: np.ndarray) -> float | None:
+    def ssr(self, XtX: np.ndarray, JtX: np.ndarray, g: np.ndarray) -> float | None:
         """SSR of ``base`` on X after the others, or None when the Gram is too singular."""
-        C = (self.J.T @ X)[self.cols]
+        C = JtX[self.cols]
         try:
-            A = X.T @ X - C.T @ solve_gram(self.G, C, _singular)
-            g = X.T @ self.base
+            # the others' Gram may be singular (a pole at its bound): as `_complement`
+            A = XtX - C.T @ solve_gram(self.G, C, lambda: pinv_solve(self.G, C))
             coef = solve_gram(A, g, _singular)
         except np.linalg.LinAlgError:
             return None
@@ -520,7 +649,8 @@ def _complement(J: np.ndarray, cols: list[int]):
     G = (J.T @ J)[np.ix_(cols, cols)]
 
     def project_out(x: np.ndarray) -> np.ndarray:
-        coef = solve_gram(G, (J.T @ x)[cols], lambda: lstsq(J[:, cols], x))
+        b = (J.T @ x)[cols]
+        coef = solve_gram(G, b, lambda: pinv_solve(G, b))
         full = np.zeros((J.shape[1], *coef.shape[1:]))
         full[cols] = coef
         return x - J @ full
@@ -563,7 +693,8 @@ def _profile_delay(
         for _ in range(3):
             r = model.residual_full(t)
             best = min(best, float(np.sum(r**2)))
-            step = solve_gram(G_oo, (J.T @ -r)[others], lambda r=r: lstsq(J[:, others], -r))
+            g = (J.T @ -r)[others]
+            step = solve_gram(G_oo, g, lambda g=g: pinv_solve(G_oo, g))
             t[others] += step
             np.clip(t, lo, hi, out=t)
         return best - ssr0

@@ -208,10 +208,12 @@ class RowModel:
                 cst.append(self._filter(cols_s))
         self.constants = np.column_stack(cst) if cst else np.zeros((self.target.size, 0))
 
+    def _prefilter(self, x: np.ndarray) -> np.ndarray:
+        """A(q) x from rest (x itself for white noise, A = 1: no copy)."""
+        return x if self.ar.size == 1 and self.ar[0] == 1.0 else signal.lfilter(self.ar, [1.0], x)
+
     def _filter(self, series: list[np.ndarray]) -> np.ndarray:
-        out = [
-            signal.lfilter(self.ar, [1.0], s)[m] for s, m in zip(series, self.keep, strict=True)
-        ]
+        out = [self._prefilter(s)[m] for s, m in zip(series, self.keep, strict=True)]
         return np.concatenate(out) if out else np.zeros(0)
 
     def alpha_of(self, c: int, s: float) -> float:
@@ -240,10 +242,7 @@ class RowModel:
         e, j = self.el[c], self.cols[c]
         a = self.alpha_of(c, s)
         th = e.theta + dtheta
-        return [
-            signal.lfilter(self.ar, [1.0], response(e.k, a, th, self.ts, u[:, j]))
-            for u in self.data.u
-        ]
+        return [self._prefilter(response(e.k, a, th, self.ts, u[:, j])) for u in self.data.u]
 
     def shifted(self, raw: list[np.ndarray], k: int) -> np.ndarray:
         """`basis` with k more whole samples of delay, from its `raw_basis`.
@@ -546,7 +545,8 @@ def _best_start(model: RowModel, eta0: np.ndarray) -> np.ndarray:
 def _jacobian(model: RowModel, theta: np.ndarray) -> np.ndarray:
     """∂r/∂θ of the full parameter vector: analytic for ρ and constants, differences else."""
     nc = len(model.cols)
-    J = np.zeros((model.target.size, theta.size))
+    # column-major: each column is written, and the fit reads it, as one contiguous run
+    J = np.zeros((model.target.size, theta.size), order="F")
     for c in range(nc):
         rho, s, dth = theta[3 * c : 3 * c + 3]
         J[:, 3 * c] = -model.basis(c, s, dth)

@@ -196,10 +196,10 @@ class DiscreteElement:
 
         u = np.asarray(u, dtype=float)
         x = signal.lfilter([self.b0, self.b1], [1.0, -self.a], u)
-        out = np.zeros_like(x)
-        shift = self.d + 1  # y_n = x_n: one sample of transport through the state
-        if shift < x.size:
-            out[shift:] = x[: x.size - shift]
+        out = np.empty_like(x)
+        shift = min(self.d + 1, x.size)  # y_n = x_n: one sample of transport through the state
+        out[:shift] = 0.0
+        out[shift:] = x[: x.size - shift]
         return out
 
     def simulate(self, u: np.ndarray) -> np.ndarray:

@@ -463,7 +463,7 @@ def _estimate_time(prep: _Prepared, settings: PMRSettings) -> PMRResult:
         )
     length = prep.n_cost * ts
     w_low = 2 * math.pi / (prep.longest * ts)
-    du, dy = rec.du, rec.dy
+    du = rec.du  # the CVs' deviations one row at a time (a year of 10-s data: 25 MB each)
     excited = _setpoints_move(prep)
     fits: list[list[ChannelFit | None]] = []
     rows: list[dict] = []
@@ -476,7 +476,10 @@ def _estimate_time(prep: _Prepared, settings: PMRSettings) -> PMRResult:
             integ = [e.alpha < tol.pole * w_low for e in els]
             data = td.RowData(
                 u=[du[s] for s in prep.segments],
-                y=[_without_still(prep, i, du[s], dy[s, i]) for s in prep.segments],
+                y=[
+                    _without_still(prep, i, du[s], rec.y[s, i] - model.y_op[i])
+                    for s in prep.segments
+                ],
                 skip=prep.skip,
             )
             rf = td.fit_row(

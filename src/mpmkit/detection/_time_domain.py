@@ -168,8 +168,8 @@ def response(k: float, alpha: float, theta: float, ts: float, u: np.ndarray) -> 
     return Element.fitted(k, alpha, theta).discretize(ts).filter(u)
 
 
-#: Rows of data per block of `RowModel.lagged` (a block's lag matrix of 50 shifts: 13 MB).
-LAG_BLOCK = 2**15
+#: Rows of data per block of `RowModel.lagged` (a block's lag matrix of 50 shifts: 6.5 MB).
+LAG_BLOCK = 2**14
 
 #: Memory the cached channel responses of one row model may take (a year of 10-s samples
 #: is 25 MB per response).
@@ -231,7 +231,8 @@ class RowModel:
         th = e.theta + dtheta
         out = self._filter([response(e.k, a, th, self.ts, u[:, j]) for u in self.data.u])
         # a few responses per channel, and at most `CACHE_BYTES` of them on long records
-        room = max(2 * len(self.cols) + 2, CACHE_BYTES // max(out.nbytes, 1))
+        # (but always the current one of every channel and two more)
+        room = max(len(self.cols) + 2, CACHE_BYTES // max(out.nbytes, 1))
         while len(self._cache) >= min(8 * len(self.cols), room):
             self._cache.pop(next(iter(self._cache)))
         self._cache[key] = out
@@ -575,39 +576,54 @@ def _scan_delay(
     """
     k_rho, k_s, k_d = 3 * c, 3 * c + 1, 3 * c + 2
     others = [m for m in range(theta.size) if m not in (k_rho, k_s, k_d)]
-    r0 = model.residual_full(theta)
-    ssr0 = float(np.sum(r0**2))
+    base = model.residual_full(theta)
+    ssr0 = float(base @ base)
     rho, s = theta[k_rho], theta[k_s]
-    base = r0 - rho * J[:, k_rho]  # residual without channel c (J[:, k_rho] = −basis)
+    base -= rho * J[:, k_rho]  # residual without channel c (J[:, k_rho] = −basis)
     project_out = _complement(J, others)
     base = project_out(base)  # the others projected out once
     hs = 1e-4 * max(abs(s), 1.0) if not model.integrating[c] else 1e-4 * max(s, 1e-3)
     ts = model.ts
     whole = np.abs(grid / ts - np.round(grid / ts)) < 1e-9
     m0 = int(np.rint(grid[whole].min() / ts)) if whole.any() else 0
-    raws = [model.raw_basis(c, s, m0 * ts), model.raw_basis(c, s + hs, m0 * ts)]
+    # the channel's columns at Δθ = m0 samples: the response φ and ρ ∂φ/∂s (a difference
+    # of responses, formed before any shift); whole samples more are shifts of them
+    raw = model.raw_basis(c, s, m0 * ts)
+    up = model.raw_basis(c, s + hs, m0 * ts)
+    pole = [rho * (b - a) / hs for a, b in zip(raw, up, strict=True)]
+    del up
     out = np.full(grid.size, np.nan)
-    if J.shape[0] > LONG_RECORD and others and whole.any():
-        # a long record: the whole-sample points from inner products of one pass over J
-        # (the pole column is ρ ∂φ/∂s, a difference of responses formed before the shift)
-        pole = [rho * (b - a) / hs for a, b in zip(*raws, strict=True)]
+    gram = _GramScan(J, others, base) if J.shape[0] > LONG_RECORD and others else None
+    if gram is not None:
+        # a long record: every point from inner products, the whole-sample ones from one
+        # pass over J (`RowModel.lagged`): no n × 2 projected copy
         ks = np.rint(grid[whole] / ts).astype(int) - m0
-        (CJ, Cb), S = model.lagged([raws[0], pole], [J, base], int(ks.max()) + 1)
-        gram = _GramScan(J, others, base)
-        for n, k in zip(np.flatnonzero(whole), ks, strict=True):
-            ssr = gram.ssr(S[:, :, k], CJ[:, :, k], Cb[0, :, k])
+        if ks.size:
+            (CJ, Cb), S = model.lagged([raw, pole], [J, base], int(ks.max()) + 1)
+            for n, k in zip(np.flatnonzero(whole), ks, strict=True):
+                ssr = gram.ssr(S[:, :, k], CJ[:, :, k], Cb[0, :, k])
+                out[n] = math.nan if ssr is None else ssr - ssr0
+        for n in np.flatnonzero(~whole):
+            X = _channel_columns(model, c, rho, s, hs, grid[n])
+            ssr = gram.ssr(X.T @ X, J.T @ X, X.T @ base)
             out[n] = math.nan if ssr is None else ssr - ssr0
     for n in np.flatnonzero(np.isnan(out)):  # the rest by projected least squares
-        d = grid[n]
-        if whole[n]:  # whole samples from the first one: shifts of one response
-            k = int(np.rint(d / ts)) - m0
-            phi, phi_h = model.shifted(raws[0], k), model.shifted(raws[1], k)
+        if whole[n]:
+            k = int(np.rint(grid[n] / ts)) - m0
+            X = np.column_stack([model.shifted(raw, k), model.shifted(pole, k)])
         else:
-            phi, phi_h = model.basis(c, s, d), model.basis(c, s + hs, d)
-        X = project_out(np.column_stack([phi, rho * (phi_h - phi) / hs]))
+            X = _channel_columns(model, c, rho, s, hs, grid[n])
+        X = project_out(X)
         coef = lstsq(X, base)
         out[n] = float(np.sum((base - X @ coef) ** 2)) - ssr0
     return out
+
+
+def _channel_columns(model: RowModel, c: int, rho: float, s: float, hs: float, d: float):
+    """[φ_c, ρ ∂φ_c/∂s] at Δθ_c = d (a fractional delay: filtered afresh, not cached)."""
+    phi = np.concatenate(model.raw_basis(c, s, d))[np.concatenate(model.keep)]
+    phi_h = np.concatenate(model.raw_basis(c, s + hs, d))[np.concatenate(model.keep)]
+    return np.column_stack([phi, rho * (phi_h - phi) / hs])
 
 
 class _GramScan:

@@ -22,6 +22,8 @@ HERE = Path(__file__).resolve().parent
 CACHE = HERE / ".cache"
 MPMKIT = [sys.executable, "-m", "mpmkit.cli"]
 NOISE = "PSE=0.0005,JT=0.0005,SLEV=0.05"
+#: A year of 10-s data is to be diagnosed within these (peak RSS, wall time).
+TARGET_MB, TARGET_S = 1536, 60.0
 READ = "import sys, mpmkit; r = mpmkit.read_record(sys.argv[1]); print(r.n_samples)"
 
 
@@ -65,6 +67,12 @@ def main() -> None:
             f"{name:<10}{f'{args.hours:g} h':>12}{rl:>16.0f}{tl:>11.1f}"
             f"{f'RSS {rl / rb:.1f}×, time {tl / tb:.1f}×':>22}"
         )
+        if name == "diagnose" and args.hours == 8880.0:
+            ok = rl <= TARGET_MB and tl <= TARGET_S
+            print(
+                f"a year diagnosed in {rl:.0f} MB and {tl:.1f} s: "
+                f"{'meets' if ok else 'misses'} the target of ≤ {TARGET_MB} MB and ≤ {TARGET_S} s"
+            )
     rows = round(args.hours * 360)
     print(f"long record: {rows:,} rows × 9 columns = {rows * 9 * 8 / 2**20:.0f} MB of float64")
 

@@ -8,6 +8,7 @@ record measured in the same run (the baseline; ratios printed).
     .venv/bin/python benchmarks/bench_memory.py             # read + diagnose (minutes)
     .venv/bin/python benchmarks/bench_memory.py --read-only # only reading
     .venv/bin/python benchmarks/bench_memory.py --hours 888 # a tenth of the year
+    .venv/bin/python benchmarks/bench_memory.py --faster 3  # a year of 3.3-s data
 """
 
 from __future__ import annotations
@@ -49,12 +50,43 @@ def record(hours: float) -> Path:
     return path
 
 
+def faster(path: Path, factor: int) -> Path:
+    """The record sampled ``factor`` times faster: each row repeated at ts/``factor`` (the
+    block means that reading takes are the rows themselves, so the diagnosis is the same)."""
+    out = path.with_name(f"{path.stem}-x{factor}.parquet")
+    if not out.exists():
+        import numpy as np
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        print(f"writing {out.name}: {path.name} sampled {factor}× faster …", flush=True)
+        table = pq.read_table(path)
+        t = table.column("time").to_numpy()
+        dt = (t[1] - t[0]) / factor
+        cols = {"time": t[0] + np.arange(t.size * factor) * dt}
+        for name in table.column_names[1:]:
+            cols[name] = np.repeat(table.column(name).to_numpy(), factor)
+        fast = pa.table(cols).replace_schema_metadata(table.schema.metadata)
+        pq.write_table(fast, out)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hours", type=float, default=8880.0, help="long record, h (a year)")
     ap.add_argument("--read-only", action="store_true", help="measure reading only")
+    ap.add_argument(
+        "--faster",
+        type=int,
+        default=1,
+        metavar="N",
+        help="the long record sampled N times faster than the model (3: a year of 3.3-s data, "
+        "9.6 M rows), block-averaged on reading",
+    )
     args = ap.parse_args()
     base, long = record(60.0), record(args.hours)
+    if args.faster > 1:
+        long = faster(long, args.faster)
     steps = [("read", lambda p: [sys.executable, "-c", READ, str(p)])]
     if not args.read_only:
         steps.append(("diagnose", lambda p: [*MPMKIT, "diagnose", str(p)]))
@@ -67,13 +99,13 @@ def main() -> None:
             f"{name:<10}{f'{args.hours:g} h':>12}{rl:>16.0f}{tl:>11.1f}"
             f"{f'RSS {rl / rb:.1f}×, time {tl / tb:.1f}×':>22}"
         )
-        if name == "diagnose" and args.hours == 8880.0:
+        if name == "diagnose" and args.hours == 8880.0 and args.faster == 1:
             ok = rl <= TARGET_MB and tl <= TARGET_S
             print(
                 f"a year diagnosed in {rl:.0f} MB and {tl:.1f} s: "
                 f"{'meets' if ok else 'misses'} the target of ≤ {TARGET_MB} MB and ≤ {TARGET_S} s"
             )
-    rows = round(args.hours * 360)
+    rows = round(args.hours * 360) * args.faster
     print(f"long record: {rows:,} rows × 9 columns = {rows * 9 * 8 / 2**20:.0f} MB of float64")
 
 

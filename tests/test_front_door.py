@@ -604,18 +604,19 @@ def test_28_only_the_needed_columns_are_read(tmp_path, run):
     pq.write_table(table.replace_schema_metadata({"mpmkit": json.dumps(rec.metadata())}), path)
     import mpmkit.data._files as files
 
-    seen = {}
-    real = files.pq.read_table
+    seen = []
+    real = files._parquet_column
 
-    def spy(p, columns=None, **kw):
-        seen["columns"] = columns
-        return real(p, columns=columns, **kw)
+    def spy(pf, name):
+        seen.append(name)
+        return real(pf, name)
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(files.pq, "read_table", spy)
+        mp.setattr(files, "_parquet_column", spy)
         back = read_record(path)
-    assert set(seen["columns"]) == {"time", "FH", "FC", "TT", "LT", "TT_SP", "LT_SP"}
+    assert sorted(seen) == sorted({"time", "FH", "FC", "TT", "LT", "TT_SP", "LT_SP"})
     assert np.array_equal(back.y, rec.y)
+    assert np.array_equal(back.u, rec.u) and np.array_equal(back.r, rec.r)
 
 
 # -- the classes behind the items: cases an independent review tried -------------------

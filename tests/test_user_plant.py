@@ -205,6 +205,24 @@ def test_faster_data_are_averaged_onto_the_model_grid(tmp_path, mill):
     assert rec.u[0, 1] == pytest.approx(df["MFO"].iloc[:10].mean())
 
 
+def test_faster_data_with_a_gap_are_averaged_piece_by_piece(tmp_path, mill):
+    # a blank row splits 1-s data in two pieces; each is averaged in blocks of 10 from its
+    # own first row (a part block at a piece's end is dropped), in Parquet as in CSV
+    t = np.arange(0, 1800, 1.0)
+    df = pd.DataFrame({"time": t})
+    for v in (*mill.inputs, *mill.outputs):
+        df[v.name] = v.op + 0.001 * v.range * np.sin(t / 300.0 + len(df.columns))
+    df.loc[605, "SLEV"] = np.nan
+    for path in (tmp_path / "fast.csv", tmp_path / "fast.parquet"):
+        df.to_csv(path, index=False) if path.suffix == ".csv" else df.to_parquet(path)
+        with pytest.warns(DataWarning, match="averaged blocks of 10"):
+            rec = read_record(path, model=mill, time_unit="s")
+        assert rec.segments == (0, 60) and rec.n_samples == 60 + 119
+        assert rec.u[59, 0] == pytest.approx(df["CFF"].iloc[590:600].mean(), rel=1e-12)
+        assert rec.y[60, 2] == pytest.approx(df["SLEV"].iloc[606:616].mean(), rel=1e-12)
+        assert rec.time[60] == pytest.approx(606 / 3600, rel=1e-12)
+
+
 def test_gaps_split_the_record_and_pmr_averages_over_segments(export, tmp_path, mill):
     _, df = export
     df = df.copy()

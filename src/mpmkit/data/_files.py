@@ -117,10 +117,12 @@ def _read_columns(
             )
             df.columns = [str(c).strip() for c in df.columns]
         else:
-            cols = [c for c in wanted if c in set(header)] if wanted else None
-            # column by column, freeing Arrow's copy as it goes: peak memory stays near
-            # one float64 array per column read
-            df = pq.read_table(path, columns=cols).to_pandas(split_blocks=True, self_destruct=True)
+            cols = [c for c in wanted if c in set(header)] if wanted else list(header)
+            # column by column, each decoded and converted before the next is read: peak
+            # memory stays near the table's own size (a whole-table read decodes every
+            # column at once, twice the table's size on a year of 3-s data)
+            pf = pq.ParquetFile(path)
+            df = pd.DataFrame({c: _parquet_column(pf, c) for c in cols}, copy=False)
     except (ValueError, pa.ArrowException, UnicodeDecodeError, OSError, csv.Error) as exc:
         if isinstance(exc, pd.errors.EmptyDataError):
             raise DataError(f"{path}: file has no data rows") from None
@@ -128,6 +130,13 @@ def _read_columns(
     if len(df) == 0:
         raise DataError(f"{path}: file has no data rows")
     return df
+
+
+def _parquet_column(pf: pq.ParquetFile, name: str) -> pd.Series:
+    """One column of a Parquet file as a pandas Series, Arrow's buffers handed back."""
+    series = pf.read(columns=[name]).column(0).to_pandas()
+    pa.default_memory_pool().release_unused()
+    return series
 
 
 def _model_of(path: Path, meta: dict, model: ProcessModel | None) -> ProcessModel:
@@ -243,6 +252,7 @@ def read_record(
         time_unit,
         tolerance,
         RowLabels(first_line, path if first_line else None),
+        consume=True,
     )
     # the table's columns live in Arrow's memory pool (a zero-copy conversion), which keeps
     # freed memory for reuse: hand it back once the record holds its own copy (a year of

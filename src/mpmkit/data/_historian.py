@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 
 from mpmkit.data._record import SETPOINT_SUFFIX, Record
 from mpmkit.errors import DataError
@@ -247,36 +248,34 @@ def _block_factor(dt: float, model: ProcessModel, where: str, tolerance: float) 
     return factor
 
 
-def _pieces(ok: np.ndarray, is_gap: np.ndarray) -> list[np.ndarray]:
-    """Row indices of the maximal runs of finite rows with no time gap between them."""
+def _pieces(ok: np.ndarray, is_gap: np.ndarray) -> list[tuple[int, int]]:
+    """(first, stop) rows of the maximal runs of finite rows with no time gap between them."""
     cut = np.r_[True, is_gap]
     first = ok & (cut | np.r_[True, ~ok[:-1]])
-    piece = np.cumsum(first)
-    return [np.flatnonzero(ok & (piece == k)) for k in range(1, int(piece.max()) + 1)]
+    last = ok & (np.r_[is_gap, True] | np.r_[~ok[1:], True])
+    stops = (np.flatnonzero(last) + 1).tolist()
+    return list(zip(np.flatnonzero(first).tolist(), stops, strict=True))
 
 
 def _resample(
-    pieces: list[np.ndarray], values: np.ndarray, t: np.ndarray, factor: int, ts: float
+    pieces: list[tuple[int, int]], values: np.ndarray, t: np.ndarray, factor: int, ts: float
 ) -> tuple[np.ndarray, np.ndarray, list[int]]:
     """Block means of every piece on the model's grid, into one array each: (times,
     values, segment starts). A record that needs no change is returned without a copy."""
-    sizes = [rows.size // factor for rows in pieces]
+    sizes = [(stop - first) // factor for first, stop in pieces]
     n_total = sum(sizes)
-    if factor == 1 and len(pieces) == 1 and pieces[0].size == values.shape[0]:
+    if factor == 1 and len(pieces) == 1 and pieces[0] == (0, values.shape[0]):
         return t[0] + np.arange(n_total) * ts, values, [0]
     times = np.empty(n_total)
     out = np.empty((n_total, values.shape[1]))
     starts, at = [], 0
-    for rows, m in zip(pieces, sizes, strict=True):
+    for (first, _), m in zip(pieces, sizes, strict=True):
         if m < 1:
             continue
         starts.append(at)
-        times[at : at + m] = t[rows[0]] + np.arange(m) * ts
-        block = values[rows[0] : rows[0] + m * factor]
-        if rows[-1] - rows[0] + 1 == rows.size:  # a contiguous run: a view, no copy
-            out[at : at + m] = block.reshape(m, factor, -1).mean(axis=1)
-        else:  # pragma: no cover - pieces are contiguous runs by construction
-            out[at : at + m] = values[rows[: m * factor]].reshape(m, factor, -1).mean(axis=1)
+        times[at : at + m] = t[first] + np.arange(m) * ts
+        for k in range(values.shape[1]):  # a column at a time: reshapes of a view, no copy
+            out[at : at + m, k] = values[first : first + m * factor, k].reshape(m, factor).mean(1)
         at += m
     return times, out, starts
 
@@ -291,10 +290,13 @@ def to_record(
     time_unit: str | None,
     tolerance: float,
     row: RowLabels | None = None,
+    consume: bool = False,
 ) -> Record:
     """Validate, split at gaps and resample a table into a `Record` (see `read_record`).
 
-    ``row`` numbers the rows in messages as the file does (default ``row N``)."""
+    ``row`` numbers the rows in messages as the file does (default ``row N``); with
+    ``consume`` the table is the caller's own to empty: each column is dropped from it once
+    converted (a year of 3-s data: 75 MB a column)."""
     row = row or RowLabels()
     df = _named_columns(df, model, where, columns, time_column)
     tags = {name: tag for tag, name in columns.items() if name in df.columns}
@@ -313,9 +315,14 @@ def to_record(
             DataWarning,
             stacklevel=3,
         )
-    values = np.empty((len(df), len(cols)))  # the one float64 copy of the data
+    # the one float64 copy of the data, column-major: a column written touches only its
+    # own pages while the table's column it replaces is freed
+    values = np.empty((len(df), len(cols)), order="F")
     for k, c in enumerate(cols):
         _numeric(df, [c], where, model, tags, row, out=values[:, k : k + 1])
+        if consume:  # the table's column is no longer needed: free it before the next
+            del df[c]
+            pa.default_memory_pool().release_unused()
     del df
     dt, is_gap = _sampling(t, model, where, tolerance, row)
     bad_rows = ~np.all(np.isfinite(values), axis=1)

@@ -300,3 +300,43 @@ def test_the_block_r_factor_has_the_singular_values_of_the_whole():
     assert R.shape == (6, 6)
     want = np.linalg.svd(J, compute_uv=False)
     np.testing.assert_allclose(np.linalg.svd(R, compute_uv=False), want, rtol=1e-9)
+
+
+def test_a_slow_coloured_disturbance_under_feedback_gives_no_wrong_direction(tmp_path):
+    # the known gap (README): a 2 × 2 tank at 5 s, an ARMA(1,1) disturbance (pole 0.95) on
+    # the level about as large as the dither's effect, a random walk on the temperature.
+    # The level row's gains depend on the noise model's low-frequency gain: with the exact
+    # whitening filter they come out near 1, with the AR(3) chosen from the first residuals
+    # at 0.6–0.75 with narrow intervals. Iterating the prefilter to convergence whitens the
+    # residuals and said `lower` on this seed (truth: unchanged); the fit must withhold
+    # rather than name a wrong direction. Truth from the scenario, not from the estimator.
+    import json
+    import re
+
+    from _plants import PLANT
+    from mpmkit import load_scenario
+    from mpmkit.cli import main
+    from mpmkit.models import load_model
+
+    text = PLANT.replace('"min"', '"s"').replace("sample_time = 1.0", "sample_time = 5.0")
+    taus, delays = iter(("150.0", "100.0", "200.0", "250.0")), iter(("15.0", "10.0", "5.0", "5.0"))
+    text = re.sub(r"time_constant = [0-9.]+", lambda m: f"time_constant = {next(taus)}", text)
+    text = re.sub(r"delay = [0-9.]+", lambda m: f"delay = {next(delays)}", text)
+    (tmp_path / "tank.toml").write_text(text)
+    (tmp_path / "mis.toml").write_text(
+        '[[channel]]\noutput = "TT"\ninput = "FH"\ngain = 1.3\n\n'
+        '[[channel]]\noutput = "LT"\ninput = "FC"\ndelay_shift = 10.0\n'
+    )
+    data, out = tmp_path / "d.parquet", tmp_path / "d.json"
+    sim = ["simulate", "--model", str(tmp_path / "tank.toml"), "--duration", "1d"]
+    sim += ["--scenario", str(tmp_path / "mis.toml"), "--noise", "TT=0.04,LT=0.04", "--seed", "1"]
+    sim += ["--disturbance", "TT:walk=0.01", "--disturbance", "LT:arma=0.03,0.95,0.5"]
+    assert main([*sim, "--out", str(data)]) == 0
+    assert main(["diagnose", str(data), "--json", str(out)]) == 0
+    model = load_model(tmp_path / "tank.toml").model
+    truth = load_scenario(tmp_path / "mis.toml").visible_truth(model)
+    for ch in json.loads(out.read_text())["channels"]:
+        want = truth[(ch["output"], ch["input"])]
+        for key in ("gain", "dynamics", "delay"):
+            said = ch[key]["verdict"]
+            assert said in ("inconclusive", want[key]), (ch["output"], ch["input"], key, said)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mpmkit.detection import Tolerances, pole_limit
-from mpmkit.detection._time_domain import RowData, fit_row, row_fisher
+from mpmkit.detection._time_domain import RowData, fit_row, response, row_fisher
 from mpmkit.detection._verdicts import channel_verdicts
 from mpmkit.models import Element
 
@@ -340,3 +340,84 @@ def test_a_slow_coloured_disturbance_under_feedback_gives_no_wrong_direction(tmp
         for key in ("gain", "dynamics", "delay"):
             said = ch[key]["verdict"]
             assert said in ("inconclusive", want[key]), (ch["output"], ch["input"], key, said)
+
+
+def _collinear_case(seed: int, trial: int):
+    """Random rows of an independent review (1–2 channels, 1–2 segments, step-like MVs that
+    every fourth trial move almost as one), drawn in order up to ``trial``; the plant is
+    the model with k × 1.3, α × 0.8 and θ + 1.4 samples."""
+    from scipy import signal
+
+    rng = np.random.default_rng(seed)
+    for n in range(trial + 1):
+        nc = int(rng.integers(1, 3))
+        els = [
+            Element(
+                float(rng.uniform(0.5, 2)),
+                float(rng.choice([0.2, 0.05, 0.01])),
+                float(rng.integers(0, 5) + rng.choice([0, 0.5])),
+            )
+            for _ in range(nc)
+        ]
+        lens = [int(rng.integers(300, 1500)) for _ in range(int(rng.integers(1, 3)))]
+        kind, u, y = n % 4, [], []
+        for L in lens:
+            base = np.cumsum(rng.standard_normal((L, 1)) * (rng.random((L, 1)) < 0.03), axis=0)
+            uu = np.cumsum(rng.standard_normal((L, nc)) * (rng.random((L, nc)) < 0.03), axis=0)
+            u.append(base + 1e-3 * uu if kind == 1 and nc > 1 else uu)
+        noise = [0.05, 0.05, 1e-6, 0.05][kind]
+        for uu in u:
+            yy = sum(
+                response(e.k * 1.3, e.alpha * 0.8, e.theta + 1.4, 1.0, uu[:, j])
+                for j, e in enumerate(els)
+            )
+            w = noise * rng.standard_normal(len(yy))
+            y.append(yy + (signal.lfilter([1], [1, -0.95], w) if kind == 3 else w))
+    return els, RowData(u, y, skip=12)
+
+
+def test_a_long_record_with_collinear_mvs_gives_the_ordinary_fit(monkeypatch):
+    # two MVs that move almost as one, two segments: the long-record arithmetic (blocks of
+    # 113 rows) must reach the ordinary fit; a Gram pseudo-inverse as the least-squares
+    # fallback took one delay to +13.5 samples (truth +1.4) at 900 times the cost
+    import mpmkit.detection._time_domain as td
+
+    els, data = _collinear_case(7, 17)
+    args = (els, list(range(len(els))), data, 1.0, [False] * len(els))
+    ordinary = fit_row(*args)
+    with monkeypatch.context() as mp:
+        mp.setattr(td, "LONG_RECORD", 400)
+        mp.setattr(td, "LAG_BLOCK", 113)
+        long = fit_row(*args)
+    np.testing.assert_allclose(ordinary.dtheta, [1.4, 1.4], atol=0.05)
+    np.testing.assert_allclose(long.dtheta, ordinary.dtheta, atol=1e-3)
+    np.testing.assert_allclose(long.rho, ordinary.rho, rtol=1e-3)
+
+
+def test_the_block_qr_least_squares_is_as_exact_as_an_svd(monkeypatch):
+    # nearly dependent columns (1e-7 apart), where the normal equations lose the answer:
+    # the fitted values and coefficients of numpy's SVD least squares
+    import mpmkit.detection._time_domain as td
+
+    rng = np.random.default_rng(12)
+    a, b, c = rng.standard_normal((3, 3000))
+    X = np.column_stack([a, a + 1e-7 * b, c])
+    y = 1e3 * (X[:, 1] - X[:, 0]) + 1e-6 * rng.standard_normal(3000)
+    monkeypatch.setattr(td, "LAG_BLOCK", 250)
+    want = np.linalg.lstsq(X, y, rcond=None)[0]
+    np.testing.assert_allclose(td.qr_lstsq(X, y), want, rtol=1e-6)
+    np.testing.assert_allclose(td.qr_lstsq(X, y, [0, 2]), np.linalg.lstsq(X[:, [0, 2]], y)[0])
+
+
+def test_the_curvature_with_nuisance_columns_is_the_block_of_the_whole_inverse():
+    # the channel block of the inverse of the whole curvature [J N]ᵀ[J N] (numpy's inverse):
+    # the noise model's uncertainty carried into the channels' (Frisch–Waugh)
+    from mpmkit.detection._time_domain import inverse_curvature
+
+    rng = np.random.default_rng(13)
+    J = rng.standard_normal((2000, 4)) * [1.0, 10.0, 0.1, 1.0]
+    N = 0.6 * J[:, [0, 1]] + rng.standard_normal((2000, 2))  # correlated with J
+    full = np.linalg.inv(np.column_stack([J, N]).T @ np.column_stack([J, N]))[:4, :4]
+    np.testing.assert_allclose(inverse_curvature(J, nuisance=N), full, rtol=1e-9)
+    alone = np.linalg.inv(J.T @ J)
+    assert np.all(np.diag(inverse_curvature(J, nuisance=N)) > np.diag(alone))

@@ -88,8 +88,26 @@ def lstsq(X: np.ndarray, y: np.ndarray) -> np.ndarray:
     """
     G, b = X.T @ X, X.T @ y
     if X.shape[0] > LONG_RECORD:
-        return solve_gram(G, b, lambda: pinv_solve(G, b))
+        return solve_gram(G, b, lambda: qr_lstsq(X, y))
     return solve_gram(G, b, lambda: np.linalg.lstsq(X, y, rcond=None)[0])
+
+
+def qr_lstsq(X: np.ndarray, y: np.ndarray, cols: list[int] | None = None) -> np.ndarray:
+    """Least squares of y on the columns ``cols`` of X (default all) through the R factor of
+    [X | y], block by block (`_r_factor`): as exact as an SVD of X (the conditioning is not
+    squared, as in the normal equations), without its n × p copies. The small problem
+    R_11 x ≈ r_12 is solved by an SVD with the cut-off of an SVD of X (minimum norm on a
+    rank-deficient X)."""
+    y2 = y[:, None] if y.ndim == 1 else y
+    p = X.shape[1] if cols is None else len(cols)
+    R = np.zeros((0, p + y2.shape[1]))
+    for a in range(0, X.shape[0], LAG_BLOCK):
+        rows = X[a : a + LAG_BLOCK] if cols is None else X[a : a + LAG_BLOCK][:, cols]
+        R = np.linalg.qr(np.vstack([R, np.hstack([rows, y2[a : a + LAG_BLOCK]])]), mode="r")
+    R = np.vstack([R, np.zeros((max(p - R.shape[0], 0), R.shape[1]))])
+    # R has X's singular values: the cut-off numpy's least squares would take on X itself
+    x = np.linalg.lstsq(R[:p, :p], R[:p, p:], rcond=np.finfo(float).eps * max(X.shape))[0]
+    return x[:, 0] if y.ndim == 1 else x
 
 
 def pinv_solve(G: np.ndarray, b: np.ndarray, rcond: float = 1e-12) -> np.ndarray:
@@ -123,20 +141,37 @@ def solve_gram(G: np.ndarray, b: np.ndarray, fallback) -> np.ndarray:
         return fallback()
 
 
-def inverse_curvature(J: np.ndarray, rcond: float = 1e-12) -> np.ndarray:
+def inverse_curvature(
+    J: np.ndarray, rcond: float = 1e-12, nuisance: np.ndarray | None = None
+) -> np.ndarray:
     """(JᵀJ)⁻¹ with the columns scaled to unit norm first; an unidentifiable direction
     (a singular value below ``rcond`` of the largest) gets an **infinite** variance.
 
     A pseudo-inverse would set that variance to zero instead: a channel whose parameters
     trade off perfectly against another's (two MVs that move as one) would then look
     precisely known.
+
+    ``nuisance``: the Jacobian columns of further parameters estimated from the same data
+    (the noise model's); the result is then the block of J's parameters in the inverse of
+    the whole curvature, [Jᵀ(I − P_N)J]⁻¹ with P_N the projection on those columns (the
+    Frisch–Waugh form), so their uncertainty is carried into J's.
     """
-    d = np.sqrt(np.einsum("ij,ij->j", J, J))
-    d = np.where(d > 0, d, 1.0)
+    B = None
+    if nuisance is not None and nuisance.shape[1]:
+        NtN = nuisance.T @ nuisance
+        NtJ = nuisance.T @ J
+        B = solve_gram(NtN, NtJ, lambda: pinv_solve(NtN, NtJ))
     # the singular values and right vectors of J/d are those of its R factor: J = QR with
-    # Q orthonormal gives J/d = Q (R/d). No n × p left factor and no scaled copy of J is
-    # formed, which on a year of data is 250 MB each
-    R = _r_factor(J) / d if J.shape[0] > J.shape[1] else J / d
+    # Q orthonormal gives J/d = Q (R/d), and the column norms d of J are those of R. No
+    # n × p left factor and no scaled copy of J is formed, which on a year of data is 250
+    # MB each
+    if J.shape[0] > J.shape[1]:
+        R = _r_factor(J, nuisance, B)
+    else:
+        R = J if B is None else J - nuisance @ B
+    d = np.sqrt(np.einsum("ij,ij->j", R, R))
+    d = np.where(d > 0, d, 1.0)
+    R = R / d
     _, sv, vt = np.linalg.svd(R, full_matrices=False)
     ok = sv > rcond * sv[0] if sv.size else sv.astype(bool)
     inv_s2 = np.where(ok, 1.0 / np.where(ok, sv, 1.0) ** 2, np.inf)
@@ -150,15 +185,21 @@ def inverse_curvature(J: np.ndarray, rcond: float = 1e-12) -> np.ndarray:
     return cov / np.outer(d, d)
 
 
-def _r_factor(J: np.ndarray) -> np.ndarray:
-    """R of J = QR (up to the signs of its rows). On a long record block by block: the R
-    of each block of rows stacked under the R so far (a tall-skinny QR), so that LAPACK
-    never copies the whole of J (300 MB on a year of 10-s data)."""
+def _r_factor(
+    J: np.ndarray, N: np.ndarray | None = None, B: np.ndarray | None = None
+) -> np.ndarray:
+    """R of J = QR (up to the signs of its rows), or of J − N B when ``B`` is given. On a
+    long record block by block: the R of each block of rows stacked under the R so far (a
+    tall-skinny QR), so that LAPACK never copies the whole of J (300 MB on a year of 10-s
+    data)."""
     if J.shape[0] <= LONG_RECORD:
-        return np.linalg.qr(J, mode="r")
+        return np.linalg.qr(J if B is None else J - N @ B, mode="r")
     R = np.zeros((0, J.shape[1]))
     for a in range(0, J.shape[0], LAG_BLOCK):
-        R = np.linalg.qr(np.vstack([R, J[a : a + LAG_BLOCK]]), mode="r")
+        block = (
+            J[a : a + LAG_BLOCK] if B is None else J[a : a + LAG_BLOCK] - N[a : a + LAG_BLOCK] @ B
+        )
+        R = np.linalg.qr(np.vstack([R, block]), mode="r")
     return R
 
 
@@ -666,7 +707,7 @@ def _complement(J: np.ndarray, cols: list[int]):
 
     def project_out(x: np.ndarray) -> np.ndarray:
         b = (J.T @ x)[cols]
-        coef = solve_gram(G, b, lambda: pinv_solve(G, b))
+        coef = solve_gram(G, b, lambda: qr_lstsq(J, x, cols))
         full = np.zeros((J.shape[1], *coef.shape[1:]))
         full[cols] = coef
         return x - J @ full
@@ -926,7 +967,7 @@ def _row_fit(model: RowModel, eta: np.ndarray, z: float, z_direction: float) -> 
     J = _jacobian(model, theta)
     n_par = theta.size + model.ar.size - 1
     sigma2 = float(np.sum(r**2)) / max(r.size - n_par, 1)
-    cov_full = sigma2 * inverse_curvature(J)
+    cov_full = sigma2 * inverse_curvature(J, nuisance=_noise_columns(model, eta, beta))
     cov = np.zeros((nc, 3, 3))
     alpha = np.zeros(nc)
     for c in range(nc):
@@ -952,6 +993,27 @@ def _row_fit(model: RowModel, eta: np.ndarray, z: float, z_direction: float) -> 
         n_cost=int(r.size),
         input_correlation_p=input_correlation(model, r),
     )
+
+
+def _noise_columns(model: RowModel, eta: np.ndarray, beta: np.ndarray) -> np.ndarray | None:
+    """Jacobian columns of the noise model's AR coefficients at the fit (None for white).
+
+    The prefiltered residual is ε = D(q)(1 + Σ a_k q⁻ᵏ) v, with v the raw residual and
+    D = 1 − q⁻¹ for a differenced noise model (else 1), so ∂ε/∂a_k = q⁻ᵏ D(q) v. In closed
+    loop these columns correlate with those of the channels (the MVs carry the noise's
+    past through the controller, most of all at low frequency), so the channel intervals
+    must carry the noise model's uncertainty: taken as known, a slow disturbance's pole
+    traded against the static gains gave intervals several times too narrow.
+    """
+    diff = model.ar.size > 1 and abs(float(np.sum(model.ar))) < 1e-9
+    p = model.ar.size - 1 - int(diff)
+    if p < 1:
+        return None
+    cols = []
+    raw = [np.r_[v[:1], np.diff(v)] if diff else v for v in _raw_residual(model, eta, beta)]
+    for k in range(1, p + 1):
+        cols.append(model.shifted(raw, k))
+    return np.column_stack(cols)
 
 
 def _raw_residual(white: RowModel, eta: np.ndarray, beta: np.ndarray) -> list[np.ndarray]:

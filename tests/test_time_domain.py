@@ -172,23 +172,25 @@ def test_a_whole_sample_shift_of_a_response_is_the_response_with_that_much_more_
         assert np.allclose(model.shifted(raw, k), direct, rtol=1e-10, atol=1e-12)
 
 
-def test_lagged_inner_products_are_those_of_the_responses_at_each_delay():
+@pytest.mark.parametrize("ar", [[1.0, -0.6], [1.0]], ids=["ar1", "white"])
+def test_lagged_inner_products_are_those_of_the_responses_at_each_delay(ar):
     # the one-pass inner products of every shift (blocks of rows, a segment shorter than
-    # its warm-up, a block boundary inside a segment) against the element's own exact
-    # discretisation at each delay, through the same A(q) prefilter
+    # its warm-up, one of warm-up + 1 samples, shifts longer than a segment, a block
+    # boundary inside a segment) against the element's own exact discretisation at each
+    # delay, through the same A(q) prefilter (none for white noise)
     import mpmkit.detection._time_domain as td
 
     rng = np.random.default_rng(8)
-    segs = [rng.standard_normal((n, 2)) for n in (300, 5, 41, 700)]
-    data = RowData(segs, [rng.standard_normal(len(s)) for s in segs], skip=7)
-    model = td.RowModel([MODEL, MODEL], [0, 1], data, TS, [False, False], ar=[1.0, -0.6])
+    segs = [rng.standard_normal((n, 2)) for n in (300, 5, 41, 9, 700)]
+    data = RowData(segs, [rng.standard_normal(len(s)) for s in segs], skip=8 - len(ar))
+    model = td.RowModel([MODEL, MODEL], [0, 1], data, TS, [False, False], ar=ar)
     s, d0 = math.log(MODEL.alpha) + 0.1, -MODEL.theta + 0.5
     raws = [model.raw_basis(0, s, d0), model.raw_basis(1, s - 0.3, d0)]
     M = rng.standard_normal((model.target.size, 3))
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(td, "LAG_BLOCK", 64)
-        (C, c1), S = model.lagged(raws, [M, model.target], 12)
-    for k in range(12):
+        (C, c1), S = model.lagged(raws, [M, model.target], 50)
+    for k in range(50):
         x = [model.basis(0, s, d0 + k * TS), model.basis(1, s - 0.3, d0 + k * TS)]
         for r in range(2):
             np.testing.assert_allclose(C[:, r, k], M.T @ x[r], rtol=1e-10, atol=1e-10)

@@ -108,9 +108,15 @@ def _time_values(
 
 
 def _named_columns(
-    df: pd.DataFrame, model: ProcessModel, where: str, columns: dict[str, str], time_column: str
+    df: pd.DataFrame,
+    model: ProcessModel,
+    where: str,
+    columns: dict[str, str],
+    time_column: str,
+    inplace: bool = False,
 ) -> pd.DataFrame:
-    """``df`` with tags renamed to model names; every model variable and time present."""
+    """``df`` with tags renamed to model names; every model variable and time present
+    (``inplace``: renamed in place, so that dropping a column of the result frees it)."""
     variables = {*model.input_names, *model.output_names}
     variables |= {c + SETPOINT_SUFFIX for c in model.output_names}
     for tag, name in columns.items():
@@ -130,7 +136,11 @@ def _named_columns(
                 stacklevel=4,
             )
     if columns:
-        df = df.rename(columns={tag: name for tag, name in columns.items() if tag in df.columns})
+        names = {tag: name for tag, name in columns.items() if tag in df.columns}
+        if inplace:
+            df.rename(columns=names, inplace=True)
+        else:
+            df = df.rename(columns=names)
     dup = df.columns[df.columns.duplicated()].tolist()
     if dup:
         raise DataError(f"{where}: column(s) {', '.join(map(str, dup))} appear twice")
@@ -298,7 +308,7 @@ def to_record(
     ``consume`` the table is the caller's own to empty: each column is dropped from it once
     converted (a year of 3-s data: 75 MB a column)."""
     row = row or RowLabels()
-    df = _named_columns(df, model, where, columns, time_column)
+    df = _named_columns(df, model, where, columns, time_column, inplace=consume)
     tags = {name: tag for tag, name in columns.items() if name in df.columns}
     t = _time_values(df[time_column], time_unit or model.time_unit, model, where, row)
     _check_order(t, where, row)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import math
+import multiprocessing
 import os
 import re
 import shutil
@@ -266,8 +267,10 @@ class CampaignInterrupted(KeyboardInterrupt):
     """Ctrl-C (or SIGTERM) stopped a campaign; the finished cases are saved."""
 
 
-def _die_with_parent() -> None:  # pragma: no cover - runs in the worker processes
-    """Worker initialiser: on Linux, the kernel sends SIGTERM when the parent dies."""
+def _die_with_parent(parent: int) -> None:  # pragma: no cover - runs in the workers
+    """Worker initialiser: on Linux, the kernel sends SIGTERM when the parent dies; a
+    worker whose parent died while it was starting (a spawned worker imports for a second
+    or more first) stops at once."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's handler: just stop
     if sys.platform.startswith("linux"):
@@ -277,6 +280,8 @@ def _die_with_parent() -> None:  # pragma: no cover - runs in the worker process
             ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
         except OSError:
             pass
+    if os.getppid() != parent:
+        os._exit(0)
 
 
 def _run_on_dask(todo: list[CaseSpec], seed: int, scheduler, finish, lost) -> None:
@@ -326,7 +331,15 @@ def _run_locally(todo: list[CaseSpec], n: int, finish, lost) -> None:
         return
     for attempt in range(_RETRIES + 1):
         broken: list[CaseSpec] = []
-        pool = ProcessPoolExecutor(max_workers=n, initializer=_die_with_parent)
+        # spawned, not forked: a fork copies the locks of the parent's other threads (Arrow's
+        # and the BLAS pool's) in whatever state they are in, and a worker may then wait on
+        # one that no thread will release (seen: a test run whose two workers hung on one)
+        pool = ProcessPoolExecutor(
+            max_workers=n,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_die_with_parent,
+            initargs=(os.getpid(),),
+        )
         try:
             futures = {pool.submit(run_case, s): s for s in todo}
             for fut in as_completed(futures):

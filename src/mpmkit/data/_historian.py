@@ -290,6 +290,24 @@ def _resample(
     return times, out, starts
 
 
+def _signal_columns(df: pd.DataFrame, model: ProcessModel, where: str) -> list[str]:
+    """The MVs, the CVs and, when every CV has one, the set-points (else a warning)."""
+    sp_cols = [c + SETPOINT_SUFFIX for c in model.output_names]
+    cols = [*model.input_names, *model.output_names]
+    if all(c in df.columns for c in sp_cols):
+        return cols + sp_cols
+    if any(c in df.columns for c in sp_cols):
+        have = [c for c in sp_cols if c in df.columns]
+        lack = [c for c in sp_cols if c not in df.columns]
+        warnings.warn(
+            f"{where}: set-point column(s) {', '.join(have)} are not used: the set-points "
+            f"are used only when every CV has one, and {', '.join(lack)} is missing",
+            DataWarning,
+            stacklevel=4,
+        )
+    return cols
+
+
 def to_record(
     df: pd.DataFrame,
     model: ProcessModel,
@@ -312,19 +330,7 @@ def to_record(
     tags = {name: tag for tag, name in columns.items() if name in df.columns}
     t = _time_values(df[time_column], time_unit or model.time_unit, model, where, row)
     _check_order(t, where, row)
-    sp_cols = [c + SETPOINT_SUFFIX for c in model.output_names]
-    cols = [*model.input_names, *model.output_names]
-    if all(c in df.columns for c in sp_cols):
-        cols += sp_cols
-    elif any(c in df.columns for c in sp_cols):
-        have = [c for c in sp_cols if c in df.columns]
-        lack = [c for c in sp_cols if c not in df.columns]
-        warnings.warn(
-            f"{where}: set-point column(s) {', '.join(have)} are not used: the set-points "
-            f"are used only when every CV has one, and {', '.join(lack)} is missing",
-            DataWarning,
-            stacklevel=3,
-        )
+    cols = _signal_columns(df, model, where)
     # the one float64 copy of the data, column-major: a column written touches only its
     # own pages while the table's column it replaces is freed
     values = np.empty((len(df), len(cols)), order="F")

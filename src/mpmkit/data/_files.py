@@ -239,7 +239,6 @@ def read_record(
             f"{', '.join(header[:12]) or 'none'} (name the time column with --time-column)"
         )
     df = _read_columns(path, wanted, 1 if first_line == 3 else 0, header)
-    pa.default_memory_pool().release_unused()  # Arrow's buffers, freed, back to the system
     meta = {k: v for k, v in meta.items() if k not in ("model", "time_unit")}
     meta["source"] = str(path)
     record = to_record(

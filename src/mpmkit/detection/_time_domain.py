@@ -83,8 +83,7 @@ def lstsq(X: np.ndarray, y: np.ndarray) -> np.ndarray:
 
     Orders of magnitude faster than an SVD for tall X; columns are scaled to unit norm so
     that the Gram matrix stays well conditioned for the solve, with an SVD fallback (on a
-    long record the Gram matrix's pseudo-inverse, `pinv_solve`: an SVD of X would copy it
-    twice).
+    long record the block QR of `qr_lstsq`: an SVD of X would copy it twice).
     """
     G, b = X.T @ X, X.T @ y
     if X.shape[0] > LONG_RECORD:
@@ -100,10 +99,12 @@ def qr_lstsq(X: np.ndarray, y: np.ndarray, cols: list[int] | None = None) -> np.
     rank-deficient X)."""
     y2 = y[:, None] if y.ndim == 1 else y
     p = X.shape[1] if cols is None else len(cols)
-    R = np.zeros((0, p + y2.shape[1]))
-    for a in range(0, X.shape[0], LAG_BLOCK):
+
+    def block(a: int) -> np.ndarray:
         rows = X[a : a + LAG_BLOCK] if cols is None else X[a : a + LAG_BLOCK][:, cols]
-        R = np.linalg.qr(np.vstack([R, np.hstack([rows, y2[a : a + LAG_BLOCK]])]), mode="r")
+        return np.hstack([rows, y2[a : a + LAG_BLOCK]])
+
+    R = _tsqr(block, X.shape[0], p + y2.shape[1])
     R = np.vstack([R, np.zeros((max(p - R.shape[0], 0), R.shape[1]))])
     # R has X's singular values: the cut-off numpy's least squares would take on X itself
     x = np.linalg.lstsq(R[:p, :p], R[:p, p:], rcond=np.finfo(float).eps * max(X.shape))[0]
@@ -194,12 +195,20 @@ def _r_factor(
     data)."""
     if J.shape[0] <= LONG_RECORD:
         return np.linalg.qr(J if B is None else J - N @ B, mode="r")
-    R = np.zeros((0, J.shape[1]))
-    for a in range(0, J.shape[0], LAG_BLOCK):
-        block = (
-            J[a : a + LAG_BLOCK] if B is None else J[a : a + LAG_BLOCK] - N[a : a + LAG_BLOCK] @ B
-        )
-        R = np.linalg.qr(np.vstack([R, block]), mode="r")
+
+    def block(a: int) -> np.ndarray:
+        rows = J[a : a + LAG_BLOCK]
+        return rows if B is None else rows - N[a : a + LAG_BLOCK] @ B
+
+    return _tsqr(block, J.shape[0], J.shape[1])
+
+
+def _tsqr(block, n: int, p: int) -> np.ndarray:
+    """R factor of the n × p matrix whose rows from a on are ``block(a)`` (`LAG_BLOCK` of
+    them): the R of each block stacked under the R so far (a tall-skinny QR)."""
+    R = np.zeros((0, p))
+    for a in range(0, n, LAG_BLOCK):
+        R = np.linalg.qr(np.vstack([R, block(a)]), mode="r")
     return R
 
 
@@ -662,8 +671,8 @@ def _scan_delay(
 
 def _channel_columns(model: RowModel, c: int, rho: float, s: float, hs: float, d: float):
     """[φ_c, ρ ∂φ_c/∂s] at Δθ_c = d (a fractional delay: filtered afresh, not cached)."""
-    phi = np.concatenate(model.raw_basis(c, s, d))[np.concatenate(model.keep)]
-    phi_h = np.concatenate(model.raw_basis(c, s + hs, d))[np.concatenate(model.keep)]
+    phi = model.shifted(model.raw_basis(c, s, d), 0)
+    phi_h = model.shifted(model.raw_basis(c, s + hs, d), 0)
     return np.column_stack([phi, rho * (phi_h - phi) / hs])
 
 

@@ -5,7 +5,9 @@ Run:  .venv/bin/python benchmarks/excitation_design.py [--seeds 20] [--workers 2
 For the mill (paper scenario, realistic noise PSE=JT=0.0005, SLEV=0.05, 24 h):
 
 1. designs an excitation at default budgets and one at ``--cv-budget 4`` (plant hypothesis
-   ``none``: the design does not know the mismatch), timing each;
+   ``none``: the design does not know the mismatch), and one at default budgets at the
+   ``paper`` hypothesis (a second test designed at what a first day's diagnosis found),
+   timing each;
 2. predicts, at the true (paper) plant, each excitation's 95 % half-widths and decidable
    verdicts (at 95 % for both levels, as the issue counts them, and at the tool's levels);
 3. simulates ``--seeds`` runs of each (paper dither, PRBS 30 min at the dither's σ, the two
@@ -122,17 +124,19 @@ def main() -> None:
     model = mpmkit.mill()
     noise = PLANTS["mill"][2]
     designs = {}
-    for budget in (1.0, 4.0):
+    for hyp, budget in (("none", 1.0), ("none", 4.0), ("paper", 1.0)):
         t0 = time.perf_counter()
-        cli = ClosedLoopInformation(model, "none", noise=noise, duration=hours)
+        cli = ClosedLoopInformation(model, hyp, noise=noise, duration=hours)
         d = design_excitation(cli, hours, cv_budget=budget)
-        designs[budget] = d.recipe
-        print(f"design, cv budget {budget:g}: {time.perf_counter() - t0:.1f} s (hypothesis none)")
+        designs[hyp, budget] = d.recipe
+        print(f"design, cv budget {budget:g}: {time.perf_counter() - t0:.1f} s (hypothesis {hyp})")
     excitations = {
         "paper dither": paper_dither(model),
         "PRBS 30 min": prbs_recipe(model, 180),
-        "design": designs[1.0],
-        "design cv×4": designs[4.0],
+        "design": designs["none", 1.0],
+        "design cv×4": designs["none", 4.0],
+        # the sequential test: a first day diagnosed, the second designed at what it found
+        "design@paper": designs["paper", 1.0],
     }
     tol95 = Tolerances(direction_confidence=0.95)
     preds, preds95 = {}, {}
@@ -144,7 +148,9 @@ def main() -> None:
     jobs = [
         ("mill", "paper", r, hours, s) for r in excitations.values() for s in range(args.seeds)
     ]
-    jobs += [("mill", "none", designs[1.0], hours, 500 + s) for s in range(args.null_seeds)]
+    jobs += [
+        ("mill", "none", designs["none", 1.0], hours, 500 + s) for s in range(args.null_seeds)
+    ]
     with ProcessPoolExecutor(args.workers) as pool:
         out = list(pool.map(run, jobs))
     by = {name: out[k * args.seeds : (k + 1) * args.seeds] for k, name in enumerate(excitations)}

@@ -11,7 +11,7 @@ from scipy.signal import welch
 import mpmkit
 from mpmkit.cli import main
 from mpmkit.design import ClosedLoopInformation, design_excitation, paper_dither, predict
-from mpmkit.detection import cramer_rao_bound
+from mpmkit.detection import cramer_rao_bound, parameter_gradients
 from mpmkit.errors import ScenarioError
 from mpmkit.simulation import (
     ExcitationRecipe,
@@ -144,6 +144,23 @@ def test_predicted_bound_matches_the_bound_of_a_simulated_record(mill):
     assert h4[key] == pytest.approx(h1[key] / 2)
 
 
+def test_parameter_gradients_give_the_bounds_standard_deviations(mill):
+    # σ² cᵀM⁻¹c with the gradients the convex design uses must be the variance that
+    # `bound_from_information` gets by its own delta method for every verdict parameter
+    # (paper scenario: integrating and self-regulating channels, ratios away from 1)
+    cli = ClosedLoopInformation(mill, "paper", noise=NOISE, duration=12.0)
+    info = cli.information([(b, 1.0) for b in cli.bases(paper_dither(mill))])
+    bounds = {(b.output, b.input): b for b in cli.bounds(info)}
+    grads = parameter_gradients(mill, cli.plant, cli.duration)
+    assert sum(len(r) for r in grads.values()) == 27
+    for i, rows in grads.items():
+        cov = NOISE[mill.outputs[i].name] ** 2 * np.linalg.inv(info[i])
+        for o, u, part, c in rows:
+            b = bounds[(o, u)]
+            sd = {"gain": b.gain_sd, "dynamics": b.dynamics_sd, "delay": b.delay_sd}[part]
+            assert math.sqrt(c @ cov @ c) == pytest.approx(sd, rel=1e-5), (o, u, part)
+
+
 def test_prediction_needs_noise(mill):
     with pytest.raises(mpmkit.SettingsError, match="noise"):
         predict(mill, paper_dither(mill), 24, {})
@@ -151,7 +168,7 @@ def test_prediction_needs_noise(mill):
 
 def test_design_stays_within_its_budgets_and_decides_no_less(mill):
     cli = ClosedLoopInformation(mill, "none", noise=NOISE, duration=12.0)
-    d = design_excitation(cli, 12.0, n_starts=1)
+    d = design_excitation(cli, 12.0)
     ratio = d.prediction.cost.ratio(d.paper.cost)
     # the budgets hold on the expectation; a realisation may differ by a few percent
     assert max(ratio["cv_std"].values()) <= 1.05

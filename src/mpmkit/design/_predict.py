@@ -10,8 +10,9 @@ sum; for independent signals the cross terms vanish in expectation. So
     M = Σ_c κ_c² M_c + M_v,
 
 with M_c the information of CV c's signal at its basis amplitude, κ_c its scale and M_v that
-of the noise-driven MV motion. One noise-free closed-loop run per signal and one run of the
-noise give every M_c and M_v; any amplitude split then costs a few small matrix inverses (no
+of the noise-driven MV motion. Noise-free closed-loop runs of each signal (the mean over a
+few independent draws: the expectation, not one lucky draw) and one run of the noise give
+every M_c and M_v; any amplitude split then costs a few small matrix inverses (no
 Monte Carlo). Information grows with the record length, so the bound at T hours is that of
 the basis run scaled by its length / T, and the hours a parameter needs follow from it
 (`ChannelBound.needed`).
@@ -25,7 +26,7 @@ run of the whole excitation with the noise.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -103,6 +104,9 @@ class ClosedLoopInformation:
         Verdict tolerances and confidence levels.
     """
 
+    #: Independent realisations averaged per signal (`basis`).
+    draws: int = 3
+
     def __init__(
         self,
         model: ProcessModel,
@@ -163,17 +167,32 @@ class ClosedLoopInformation:
 
     def basis(self, cv: str, signal: SetpointSignal, stream: int = 0) -> Basis:
         """The noise-free response to ``signal`` on ``cv``'s set-point (cached); ``stream``
-        tells apart the random draws of independent components."""
+        tells apart the random draws of independent components.
+
+        The information and costs are the mean over `draws` independent realisations (the
+        moves and responses are the first's, for the travel of a mix): one draw of a PRBS
+        with long holds varies by several per cent in information, and a design searched
+        on single draws picks the lucky ones.
+        """
         key = (cv, signal, stream)
         hit = self._cache.get(key)
         if hit is None:
-            i = self.model.output_index(cv)
-            stream = np.random.SeedSequence(self.seed, spawn_key=(7, i, stream))
-            r = np.zeros((self.n, len(self.model.outputs)))
-            r[:, i] = signal.realise(self.model, self.n, np.random.default_rng(stream))
-            hit = self._run(f"{cv}:{signal.family}", cv, signal, r, np.zeros_like(r))
+            runs = [self._draw(cv, signal, stream + 1000 * k) for k in range(self.draws)]
+            hit = replace(
+                runs[0],
+                info={i: sum(r.info[i] for r in runs) / len(runs) for i in runs[0].info},
+                cv_var=sum(r.cv_var for r in runs) / len(runs),
+                move_var=sum(r.move_var for r in runs) / len(runs),
+            )
             self._cache[key] = hit
         return hit
+
+    def _draw(self, cv: str, signal: SetpointSignal, stream: int) -> Basis:
+        i = self.model.output_index(cv)
+        seq = np.random.SeedSequence(self.seed, spawn_key=(7, i, stream))
+        r = np.zeros((self.n, len(self.model.outputs)))
+        r[:, i] = signal.realise(self.model, self.n, np.random.default_rng(seq))
+        return self._run(f"{cv}:{signal.family}", cv, signal, r, np.zeros_like(r))
 
     def bases(self, recipe: ExcitationRecipe) -> list[Basis]:
         """One basis per component of ``recipe`` (at its amplitude)."""
@@ -214,6 +233,16 @@ class ClosedLoopInformation:
                 needed[(cb.output, cb.input, p)] = 0.0 if t[p] is None else h
         du = sum((k * bb.du for bb, k in parts), np.zeros_like(self.noise_basis.du))
         y = sum((k * bb.y for bb, k in parts), np.zeros_like(self.noise_basis.y))
+        cost = ExcitationCost.of(self.model, du, y)
+        # the standard deviations as expected over draws (independent parts: variances add);
+        # travel and reversals are those of the first draw's mix
+        cv_var = sum((k * k * bb.cv_var for bb, k in parts), np.zeros(len(self.model.outputs)))
+        mv_var = sum((k * k * bb.move_var for bb, k in parts), np.zeros(len(self.model.inputs)))
+        cost = replace(
+            cost,
+            cv_std={v.name: float(np.sqrt(cv_var[i])) for i, v in enumerate(self.model.outputs)},
+            move_std={v.name: float(np.sqrt(mv_var[j])) for j, v in enumerate(self.model.inputs)},
+        )
         return Prediction(
             excitation=recipe,
             hours=hours,
@@ -221,7 +250,7 @@ class ClosedLoopInformation:
             decidable=decidable_verdicts(b, self.truth),
             total=4 * len(b),
             needed=needed,
-            cost=ExcitationCost.of(self.model, du, y),
+            cost=cost,
             truth=self.truth,
             tolerances=self.tol,
         )

@@ -11,19 +11,28 @@ so for a choice of signal per CV the budgets are linear constraints on the squar
 - per MV, the standard deviation of the moves ≤ ``move_budget`` × the paper dither's; the
   travel per hour is checked on the mixed run and the amplitudes scaled down if over.
 
-For a choice of signals the split is searched over directions on the simplex of κ², each
-scaled to the largest feasible size; the choice of signals by coordinate ascent over the CVs.
-The objective is the number of verdicts decidable after ``hours`` (`decidable_verdicts`),
-ties broken by the parameters still undecided: Σ min(0, log(gap / half-width)), which also
-shortens the hours to decide the rest.
+Every candidate on every CV is one component with its own squared scale q ≥ 0 (any sum of
+them on a CV is allowed), and the information M(q) = M_v + Σ q_n M_n is linear in q. A
+parameter is decidable after ``hours`` when its bound's variance cᵀM(q)⁻¹c is below the
+value that just clears its gap, a linear matrix inequality by the Schur complement; so
+whether a set of parameters can all be decided within the budgets is a convex (semidefinite)
+feasibility problem, the classical convex form of optimal input design, solved by Clarabel
+through CVXPY. The set is grown greedily, easiest parameter first, from the paper dither's
+decidable set and from nothing; with the set held, the variances of the rest relative to the
+paper dither's are minimised, which shortens the hours to decide them. The split with the
+most decidable verdicts (`decidable_verdicts`) wins. Each candidate's information is the mean
+of several independent draws (`ClosedLoopInformation.basis`), so the search cannot pick a
+lucky draw.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
+import warnings
 from dataclasses import dataclass, replace
 
+import cvxpy as cp
 import numpy as np
 
 from mpmkit.design._predict import (
@@ -33,7 +42,7 @@ from mpmkit.design._predict import (
     Prediction,
     paper_dither,
 )
-from mpmkit.detection import decidable_verdicts
+from mpmkit.detection import decidable_verdicts, parameter_gradients
 from mpmkit.errors import SettingsError
 from mpmkit.simulation import ExcitationRecipe, SetpointSignal
 
@@ -89,68 +98,160 @@ def _signal(family: str, settings: dict, amplitude: float, exclude) -> SetpointS
     return SetpointSignal(family, amplitude, exclude=tuple(exclude), **settings)  # type: ignore[arg-type]
 
 
-class _Objective:
-    """The design objective on the squared scales q (one per candidate component).
+def _targets(cli: ClosedLoopInformation, hours: float, bases: list[Basis], paper: list[Basis]):
+    """Every parameter the plant hypothesis leaves visible, as (row, u, paper ratio, key):
+    its bound's interval after ``hours`` clears the gap when uᵀM̃⁻¹u ≤ 1, M̃ the row's
+    information (basis length) scaled by ``_scales``; the paper ratio is the paper
+    dither's half-width over the gap. The threshold comes from the information of all
+    candidates together, where every parameter is seen."""
+    ref_info = cli.information([(b, 1.0) for b in bases])
+    ref = {(b.output, b.input): b for b in cli.bounds(ref_info, hours)}
+    pap_info = cli.information([(b, 1.0) for b in paper])
+    pap = {(b.output, b.input): b for b in cli.bounds(pap_info, hours)}
+    scales = _scales(ref_info)
+    out = []
+    for i, rows in parameter_gradients(cli.model, cli.plant, cli.duration, cli.tol).items():
+        Ms = ref_info[i] / np.outer(scales[i], scales[i])
+        for o, u_name, part, c in rows:
+            if cli.truth[(o, u_name)][part] is None:
+                continue  # no record can see it: `none` and `inconclusive` are both right
+            half, gap = ref[(o, u_name)].margin[part]
+            if not (gap > 0 and math.isfinite(half) and half > 0):
+                continue
+            v = c / scales[i]
+            q = float(v @ np.linalg.lstsq(Ms, v, rcond=None)[0])
+            if not q > 0:
+                continue
+            ph, pg = pap[(o, u_name)].margin[part]
+            ratio = ph / pg if math.isfinite(ph) else math.inf
+            out.append((i, v / math.sqrt(q * (gap / half) ** 2), ratio, (o, u_name, part)))
+    return sorted(out, key=lambda t: t[2]), scales
 
-    ``count``: verdicts decidable after ``hours``; ``smooth``: the same count with each
-    parameter's step softened to a logistic in log(half-width / gap) (slope ``beta``), which
-    the search climbs; parameters no record can see are left out.
+
+def _scales(info: dict[int, np.ndarray]) -> dict[int, np.ndarray]:
+    return {i: np.sqrt(np.where(np.diag(m) > 0, np.diag(m), 1.0)) for i, m in info.items()}
+
+
+def _lmi(M, u, corner):
+    """[[M, u], [uᵀ, corner]] ⪰ 0, which is uᵀM⁻¹u ≤ corner (Schur complement)."""
+    col = cp.reshape(u, (-1, 1), order="C")
+    blk = cp.bmat([[M, col], [col.T, cp.reshape(corner, (1, 1), order="C")]])
+    return (blk + blk.T) / 2 >> 0
+
+
+#: The design aims at this share of each budget's variance (2.5 % under on the standard
+#: deviations): a fresh draw, or a plant other than the hypothesis, moves a CV's standard
+#: deviation by a few per cent (the mill's JT by up to 4 % at the paper scenario).
+AIM = 0.95
+
+#: A kept parameter's variance may reach this share of the one that just decides it.
+MARGIN = 0.95
+
+
+def _convex_split(cli, hours, bases, V, W, lim_cv, lim_mv, paper, score_of, say) -> np.ndarray:
+    """The κ² split that makes the most parameters decidable after ``hours``.
+
+    The information M(q) = M_v + Σ q_n M_n is linear in the squared scales q and so are
+    the budgets; "the bound decides parameter k" is cᵀM(q)⁻¹c ≤ t_k, a linear matrix
+    inequality by the Schur complement, so whether a set of parameters can all be decided
+    within the budgets is a convex feasibility problem (a semidefinite programme; the
+    classical convex form of optimal input design). The set is grown greedily, easiest
+    first (by the paper dither's half-width over its gap), from the paper dither's decidable
+    set and from nothing: a parameter is kept when the set with it is still feasible with
+    `MARGIN` to spare. Then, the kept set held decidable,
+    the rest's variances relative to the paper dither's are minimised, which shortens the
+    hours to decide them. ``score_of`` (`_score`) picks the better of the two starts.
     """
+    targets, scales = _targets(cli, hours, bases, paper)
+    n = len(bases)
+    if not targets:
+        return np.zeros(n)
+    paper_set = [k for k, t in enumerate(targets) if t[2] ** 2 <= MARGIN]
+    q = cp.Variable(n, nonneg=True)
+    M = {}
+    for i in {t[0] for t in targets}:
+        S = np.outer(scales[i], scales[i])
+        p = S.shape[0]
+        A = np.stack([b.info[i] / S for b in bases]).reshape(n, p * p)
+        M[i] = cli.noise_basis.info[i] / S + cp.reshape(A.T @ q, (p, p), order="C")
+    budget = [V.T @ q <= lim_cv, W.T @ q <= lim_mv]
+    on = [cp.Parameter(nonneg=True, value=0.0) for _ in targets]
+    lam = cp.Variable(nonneg=True)
+    lmis = [_lmi(M[i], w * u, lam) for (i, u, _, _), w in zip(targets, on, strict=True)]
+    stage1 = cp.Problem(cp.Minimize(lam), budget + lmis)
+    best, best_score = np.zeros(n), (-1, -math.inf)
+    for name, start in (("the paper dither's", paper_set), ("no", [])):
+        kept = _greedy(targets, start, on, lam, stage1)
+        rest = [k for k, t in enumerate(targets) if k not in kept and math.isfinite(t[2])]
+        cons = [_lmi(M[targets[k][0]], targets[k][1], MARGIN) for k in kept]
+        goal = cp.Minimize(0)
+        if rest:
+            s = cp.Variable(len(rest), nonneg=True)
+            cons += [_lmi(M[targets[k][0]], targets[k][1], s[m]) for m, k in enumerate(rest)]
+            goal = cp.Minimize(np.array([1.0 / targets[k][2] ** 2 for k in rest]) @ s)
+        if not _solve(cp.Problem(goal, budget + cons)):
+            continue
+        qk = np.clip(q.value, 0.0, None)
+        score = score_of(qk)
+        say(f"from {name} decidable set: {len(kept)} parameters together, {score[0]} verdicts")
+        if score > best_score:
+            best, best_score = qk, score
+    return best
 
-    def __init__(
-        self, cli: ClosedLoopInformation, hours: float, bases: list[Basis], beta: float = 4.0
-    ) -> None:
-        self.cli, self.hours, self.bases, self.beta = cli, hours, bases, beta
-        self.truth = cli.truth
 
-    def bounds(self, q: np.ndarray):
-        parts = [(b, math.sqrt(x)) for b, x in zip(self.bases, q, strict=True) if x > 0]
-        return self.cli.bounds(self.cli.information(parts), self.hours)
+def _greedy(targets, start, on, lam, problem) -> set[int]:
+    """The parameters decidable together: ``start`` (if it is feasible), then each other
+    one in the order of ``targets``, kept when the set with it is still feasible."""
 
-    def count(self, q: np.ndarray) -> int:
-        return decidable_verdicts(self.bounds(q), self.truth)
+    def feasible() -> bool:
+        return _solve(problem) and lam.value is not None and lam.value <= MARGIN
 
-    def smooth(self, q: np.ndarray) -> float:
-        total = 0.0
-        for b in self.bounds(q):
-            t = self.truth[(b.output, b.input)]
+    kept = set(start)
+    for k, w in enumerate(on):
+        w.value = 1.0 if k in kept else 0.0
+    if kept and not feasible():
+        kept = set()
+        for w in on:
+            w.value = 0.0
+    for k in range(len(targets)):
+        if k in kept:
+            continue
+        on[k].value = 1.0
+        if feasible():
+            kept.add(k)
+        else:
+            on[k].value = 0.0
+    return kept
+
+
+def _solve(problem) -> bool:
+    """Solve with Clarabel; an inaccurate optimum is accepted (the split is checked by its
+    count afterwards), a failure is "infeasible"."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            problem.solve(solver="CLARABEL")
+    except cp.error.SolverError:
+        return False
+    return problem.status in ("optimal", "optimal_inaccurate")
+
+
+def _score(cli: ClosedLoopInformation, hours: float, bases: list[Basis]):
+    """q ↦ (verdicts decidable after ``hours``, −Σ log(half-width / gap) over the
+    parameters still undecided): the count, ties broken towards deciding the rest sooner."""
+
+    def score(q: np.ndarray) -> tuple[int, float]:
+        parts = [(b, math.sqrt(x)) for b, x in zip(bases, q, strict=True) if x > 0]
+        bounds = cli.bounds(cli.information(parts), hours)
+        rest = 0.0
+        for b in bounds:
             for p in PARTS:
-                if t[p] is None:
-                    continue
                 half, gap = b.margin[p]
-                if gap <= 0 or not math.isfinite(half) or half <= 0:
-                    continue
-                x = self.beta * math.log(half / gap)
-                total += 1.0 / (1.0 + math.exp(min(x, 50.0)))
-        return total
+                if cli.truth[(b.output, b.input)][p] is not None and gap > 0 and half > gap:
+                    rest -= math.log(half / gap) if math.isfinite(half) else 50.0
+        return decidable_verdicts(bounds, cli.truth), rest
 
-
-def _climb(obj: _Objective, q0: np.ndarray, V, W, lim_cv, lim_mv, iters: int = 60) -> np.ndarray:
-    """Coordinate pattern search on log q, every point rescaled onto the budget edge: each
-    component's share up or down by a factor, kept when the smooth count rises."""
-    q = q0.copy()
-    best = obj.smooth(q)
-    step = 4.0
-    seed_share = 0.05 * float(q.max()) / max(len(q), 1)
-    for _ in range(iters):
-        moved = False
-        for n in np.argsort(-q):
-            for f in (step, 1 / step):
-                trial = q.copy()
-                trial[n] = trial[n] * f if trial[n] > 0 else (seed_share if f > 1 else 0.0)
-                t = _scale_to_budget(trial, V, W, lim_cv, lim_mv)
-                if not (t > 0 and math.isfinite(t)):
-                    continue
-                trial = trial * t
-                s = obj.smooth(trial)
-                if s > best + 1e-6:
-                    q, best, moved = trial, s, True
-                    break
-        if not moved:
-            if step < 1.2:
-                break
-            step = math.sqrt(step)
-    return q
+    return score
 
 
 def _scale_to_budget(w, V, W, limits_cv, limits_mv) -> float:
@@ -169,7 +270,6 @@ def design_excitation(
     cv_budget: float = 1.0,
     move_budget: float = 1.0,
     exclude: tuple[tuple[float | str, float | str], ...] = (),
-    n_starts: int = 3,
     progress=None,
 ) -> Design:
     """Search the excitation that decides the most verdicts after ``hours`` (see module).
@@ -186,8 +286,6 @@ def design_excitation(
     exclude : tuple of (low, high)
         Frequency bands the set-points must not excite (`parse_frequency` forms); only
         band-limited multisines are searched then.
-    n_starts : int
-        Local searches, from the best single-shape excitations.
     progress : callable, optional
         Called with a short text at each step.
     """
@@ -201,8 +299,8 @@ def design_excitation(
     p_bases = cli.bases(paper)
     ref_cv = sum(b.cv_var for b in p_bases)
     ref_mv = sum(b.move_var for b in p_bases)
-    lim_cv = cv_budget**2 * ref_cv
-    lim_mv = move_budget**2 * ref_mv
+    lim_cv = AIM * cv_budget**2 * ref_cv
+    lim_mv = AIM * move_budget**2 * ref_mv
     cvs = list(paper.signals)
     amp = {cv: s.amplitude for cv, _, s in paper.components()}
     cands = _candidates(cli, exclude)
@@ -211,8 +309,10 @@ def design_excitation(
     bases = [cli.basis(cv, _signal(*cands[c], amp[cv], exclude), c) for cv, c in keys]
     V = np.array([b.cv_var for b in bases])  # (n_components, ny)
     W = np.array([b.move_var for b in bases])  # (n_components, nu)
-    obj = _Objective(cli, hours, bases)
-    best_q = _best_split(obj, keys, len(cands), V, W, lim_cv, lim_mv, n_starts, say)
+    say("convex search of the split (a semidefinite programme per step)")
+    best_q = _convex_split(
+        cli, hours, bases, V, W, lim_cv, lim_mv, p_bases, _score(cli, hours, bases), say
+    )
     q = _pruned(best_q, keys, cvs, V, W, lim_cv, lim_mv)
     kappa = np.sqrt(q)
     # travel per hour is not quadratic: measure it on the mixed run and scale down if over
@@ -256,26 +356,6 @@ def design_excitation(
     pred = replace(pred, excitation=recipe)  # the provenance does not change the signal
     unreachable = _unreachable(cli, hours, table, lim_cv, lim_mv, pred)
     return Design(recipe, pred, paper_pred, cv_budget, move_budget, unreachable, len(cands))
-
-
-def _best_split(obj, keys, n_shapes, V, W, lim_cv, lim_mv, n_starts, say) -> np.ndarray:
-    """The κ² split with the most decidable verdicts: pattern searches from the
-    ``n_starts`` best single shapes (each on every CV at once, on the budget edge)."""
-    starts = []
-    for c in range(n_shapes):
-        w = np.array([1.0 if kc == c else 0.0 for _, kc in keys])
-        t = _scale_to_budget(w, V, W, lim_cv, lim_mv)
-        if t > 0 and math.isfinite(t):
-            starts.append(t * w)
-    ranked = sorted(starts, key=obj.smooth, reverse=True)[: max(n_starts, 1)]
-    best_q, best = ranked[0], (-1, -math.inf)
-    for k, q0 in enumerate(ranked):
-        q = _climb(obj, q0, V, W, lim_cv, lim_mv)
-        score = (obj.count(q), obj.smooth(q))
-        say(f"search {k + 1}/{len(ranked)}: {score[0]} decidable (smooth {score[1]:.2f})")
-        if score > best:
-            best_q, best = q, score
-    return best_q
 
 
 def _pruned(q, keys, cvs, V, W, lim_cv, lim_mv) -> np.ndarray:

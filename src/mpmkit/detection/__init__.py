@@ -5,6 +5,7 @@ from mpmkit.detection._bound import (
     bound_from_information,
     cramer_rao_bound,
     decidable_verdicts,
+    parameter_gradients,
     row_information,
     score_verdicts,
 )
@@ -80,6 +81,7 @@ __all__ = [
     "gain_verdict",
     "mismatch_of",
     "multiple_coherence",
+    "parameter_gradients",
     "partial_coherence",
     "partial_correlation",
     "partial_cross_correlation",

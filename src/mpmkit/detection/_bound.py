@@ -29,6 +29,7 @@ __all__ = [
     "bound_from_information",
     "cramer_rao_bound",
     "decidable_verdicts",
+    "parameter_gradients",
     "score_verdicts",
 ]
 
@@ -177,6 +178,47 @@ def row_information(
         if cols:
             J = td.row_sensitivity(true, els, cols, u, model.sample_time, integ)
             out[i] = J.T @ J
+    return out
+
+
+def parameter_gradients(
+    model: ProcessModel,
+    plant: ProcessModel,
+    duration: float,
+    tolerances: Tolerances | None = None,
+) -> dict[int, list[tuple[str, str, str, np.ndarray]]]:
+    """Per row, the gradient of each verdict parameter with respect to the row's fit
+    parameters (ρ, log α_p, Δθ per channel; α_p itself when integrating), at the plant.
+
+    The bound's variance of a parameter is σ² cᵀ M⁻¹ c with c its gradient and M the row's
+    information (`row_information`): the gain K_p/K_m = ρ α_m/α_p has c = K_p/K_m ·
+    (1/ρ, −1, 0) (the integrator-gain ratio ρ: (1, 0, 0)), the time-constant ratio
+    τ_p/τ_m = α_m/α_p has (0, −τ_p/τ_m, 0) (the integrating plant pole: (0, 1, 0)), the
+    delay difference (0, 0, 1). Returns row → [(output, input, part, c)], the parts in the
+    order of `PARTS`.
+    """
+    tol = tolerances or Tolerances()
+    _check_shape(plant, model)
+    out: dict[int, list[tuple[str, str, str, np.ndarray]]] = {}
+    for i, yv in enumerate(model.outputs):
+        cols, els, true, integ = _row(model, plant, i, duration, tol)
+        rows = []
+        for c, (j, e, p, ig) in enumerate(zip(cols, els, true, integ, strict=True)):
+            name = model.inputs[j].name
+            g = np.zeros((3, 3 * len(cols)))
+            o = 3 * c
+            rho = p.k / e.k
+            if ig:
+                g[0, o] = 1.0
+                g[1, o + 1] = 1.0
+            else:
+                ratio = rho * e.alpha / p.alpha
+                g[0, o : o + 2] = (ratio / rho, -ratio)
+                g[1, o + 1] = -e.alpha / p.alpha
+            g[2, o + 2] = 1.0
+            rows += [(yv.name, name, part, g[k]) for k, part in enumerate(PARTS)]
+        if rows:
+            out[i] = rows
     return out
 
 

@@ -113,6 +113,8 @@ def _targets(cli: ClosedLoopInformation, hours: float, bases: list[Basis], paper
     for i, rows in parameter_gradients(cli.model, cli.plant, cli.duration, cli.tol).items():
         Ms = ref_info[i] / np.outer(scales[i], scales[i])
         for o, u_name, part, c in rows:
+            if (o, u_name) not in ref:
+                continue  # a CV without a noise level: every parameter known exactly
             if cli.truth[(o, u_name)][part] is None:
                 continue  # no record can see it: `none` and `inconclusive` are both right
             half, gap = ref[(o, u_name)].margin[part]

@@ -11,6 +11,9 @@ so for a choice of signal per CV the budgets are linear constraints on the squar
 - per MV, the standard deviation of the moves ≤ ``move_budget`` × the paper dither's; the
   travel per hour is checked on the mixed run and the amplitudes scaled down if over.
 
+The design aims 2.5 % under each standard deviation (`AIM`), so that a fresh draw or a
+plant other than the hypothesis still keeps within 1.05×.
+
 Every candidate on every CV is one component with its own squared scale q ≥ 0 (any sum of
 them on a CV is allowed), and the information M(q) = M_v + Σ q_n M_n is linear in q. A
 parameter is decidable after ``hours`` when its bound's variance cᵀM(q)⁻¹c is below the

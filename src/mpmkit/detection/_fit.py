@@ -15,8 +15,12 @@ Statistics (each checked by the coverage benchmark):
   toward bins whose noise happened to be small;
 - Welch bins of overlapping Hann segments are correlated: the covariance from the
   Jacobian is multiplied by 1 + 2 Σ_l r_l, the residuals' correlation r_l across l
-  neighbouring bins (an effective number of independent bins), and by χ²/dof when the
-  residuals exceed their errors;
+  neighbouring bins (an effective number of independent bins), and by χ²/dof, the
+  residuals' own scale: the per-bin errors, from a few degrees of freedom each, come out
+  larger than the residuals (χ²/dof 0.5–0.9 on a noisy mill day), and with χ²/dof floored
+  at 1 the gain intervals covered 98.5–99.5 % (200 seeds);
+- the delay profile's limit keeps that floor: scaled below the per-bin errors, a weakly
+  excited JT/CFF delay came out 'longer' on 1 of 180 noisy runs of the accuracy table;
 - the delay interval comes from the profile of the cost over Δθ (never a Wald interval,
   so it stays honest at the bound θ_p = 0 and across the kinks at whole samples).
 """
@@ -254,13 +258,14 @@ def fit_channel(
     dof = max(J.shape[0] - 3, 1)
     chi2 = float(np.sum(sol.fun**2)) / dof
     half = sol.fun.size // 2
-    inflate = max(chi2, 1.0) * bin_correlation_factor(sol.fun[:half] + 1j * sol.fun[half:])
-    cov_s = inverse_curvature(J) * inflate
+    corr = bin_correlation_factor(sol.fun[:half] + 1j * sol.fun[half:])
+    cov_s = inverse_curvature(J) * chi2 * corr
     D = np.diag([1.0, scale_a, ts])
     cov = D @ cov_s @ D
     rho, alpha_p, dtheta = sol.x[0], sol.x[1] * scale_a, sol.x[2] * ts
-    # the profile of the cost over Δθ: Δcost ≤ z² × the same inflation as the covariance
-    limit = tol.z**2 * inflate
+    # the profile of the cost over Δθ: Δcost ≤ z² × the covariance's inflation, with χ²/dof
+    # floored at 1 (module docstring)
+    limit = tol.z**2 * max(chi2, 1.0) * corr
     lo_s, hi_s = _profile_interval(resid, sol.x, lower, 2, limit, span=40.0, step0=0.05)
     span_a = (0.0, 3 * max(alpha_p, w_low)) if integrating else (alpha_p / 20, alpha_p * 20)
     fit = (float(np.sum(sol.fun**2)), alpha_p, sol.x[2], span_a)

@@ -104,3 +104,29 @@ def test_segments_split_at_gaps_are_averaged_not_joined():
     parts = cross_spectral_matrix([x[:, :2000], x[:, 2000:]], fs=1.0, nperseg=256)
     assert parts.n_averages < whole.n_averages  # no segment straddles the split
     np.testing.assert_allclose(parts.S[0, 0].mean(), whole.S[0, 0].mean(), rtol=0.1)
+
+
+def test_ratio_fit_intervals_cover_95_percent_with_exact_complex_errors():
+    """Π̂ = Π + complex noise whose standard error (of the complex value) is given exactly:
+    each real and imaginary part then carries half its variance, so the 95 % intervals of
+    the fitted gain and time-constant ratios must cover the truth about 95 % of the time.
+    Intervals that ignore the halving are √2 too wide and cover 99.4 %; over 200 draws the
+    two are told apart by the [0.92, 0.98] window (measured 0.985 and 0.995 with the √2)."""
+    from mpmkit.detection import fit_channel
+    from mpmkit.models import Element
+
+    ts = 1.0
+    model, plant = Element.fotd(2.0, 5.0, 1.0), Element.fotd(2.6, 6.5, 1.0)
+    omega = np.linspace(0.02, 1.2, 150)
+    true = plant.discretize(ts).freqresp(omega) / model.discretize(ts).freqresp(omega)
+    se = 0.03 * np.abs(true)
+    K, tau = plant.static_gain / model.static_gain, plant.time_constant / model.time_constant
+    rng = np.random.default_rng(4)
+    hits, n = np.zeros(2), 200
+    for _ in range(n):
+        noise = (rng.standard_normal(omega.size) + 1j * rng.standard_normal(omega.size)) / 2**0.5
+        f = fit_channel(model, omega, true + se * noise, se, ts)
+        for k, (v, t) in enumerate(((f.gain, K), (f.dynamics, tau))):
+            hits[k] += v.ci[0] <= t <= v.ci[1]
+    coverage = hits / n
+    assert np.all((coverage >= 0.92) & (coverage <= 0.98)), coverage

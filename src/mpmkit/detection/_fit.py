@@ -16,11 +16,13 @@ Statistics (each checked by the coverage benchmark):
 - Welch bins of overlapping Hann segments are correlated: the covariance from the
   Jacobian is multiplied by 1 + 2 Σ_l r_l, the residuals' correlation r_l across l
   neighbouring bins (an effective number of independent bins), and by χ²/dof, the
-  residuals' own scale: the per-bin errors, from a few degrees of freedom each, come out
-  larger than the residuals (χ²/dof 0.5–0.9 on a noisy mill day), and with χ²/dof floored
-  at 1 the gain intervals covered 98.5–99.5 % (200 seeds);
-- the delay profile's limit keeps that floor: scaled below the per-bin errors, a weakly
-  excited JT/CFF delay came out 'longer' on 1 of 180 noisy runs of the accuracy table;
+  residuals' own scale. A bin's standard error is that of the complex Π̂, and its real
+  and imaginary parts, stacked as two residuals, carry half its variance each: with exact
+  errors χ²/dof is 1/2 (0.5–0.9 on a noisy mill day), and with χ²/dof floored at 1 the
+  gain intervals were √2 too wide and covered 98.5–99.5 % (200 seeds);
+- the delay profile's limit keeps that floor, √2 on the conservative side: without it a
+  weakly excited JT/CFF delay came out 'longer' on 1 of 180 noisy runs of the accuracy
+  table;
 - the delay interval comes from the profile of the cost over Δθ (never a Wald interval,
   so it stays honest at the bound θ_p = 0 and across the kinks at whole samples).
 """

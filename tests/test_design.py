@@ -180,6 +180,25 @@ def test_design_stays_within_its_budgets_and_decides_no_less(mill):
     assert rec.meta["excitation"]["kind"] == "recipe"
 
 
+def test_a_tight_budget_still_gives_an_excitation_that_loads_back(tmp_path):
+    # at a fifth of the CV budget Clarabel stops short on the last steps (numerical error,
+    # insufficient progress): the design must still be a real excitation within the budget,
+    # never an empty recipe that `load_excitation` refuses
+    from mpmkit.models import load_model
+
+    wb = load_model("wood-berry").model
+    noise = {"XD": 0.03, "XB": 0.015}
+    duration = mpmkit.models.convert_time(48.0, "h", wb.time_unit)
+    cli = ClosedLoopInformation(wb, "wood-berry-drift", noise=noise, duration=duration)
+    d = design_excitation(cli, 48.0, cv_budget=0.2)
+    assert d.recipe.signals and d.prediction.decidable >= 6  # the noise alone decides 5
+    ratio = d.prediction.cost.ratio(d.paper.cost)
+    assert max(ratio["cv_std"].values()) <= 0.2 * 1.05
+    path = tmp_path / "tight.toml"
+    path.write_text(d.recipe.to_toml(), encoding="utf-8")
+    assert load_excitation(str(path)).signals.keys() == d.recipe.signals.keys()
+
+
 def test_cli_design_predicts_a_given_excitation(tmp_path, capsys):
     r = tmp_path / "prbs.toml"
     r.write_text(

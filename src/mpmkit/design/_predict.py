@@ -262,7 +262,9 @@ class ExcitationCost:
 
     ``cv_std``: CV excursion standard deviation (CV units); ``move_std``: standard deviation
     of the moves Δu; ``travel``: Σ|Δu| per hour; ``reversals``: sign changes of Δu per hour
-    (moves below 1e-6 of the MV's range ignored). Keys: variable names.
+    (moves below 1e-6 of the MV's range ignored). Keys: variable names. In a `Prediction`
+    the two standard deviations are the expectation over the draws of
+    `ClosedLoopInformation.basis`; travel and reversals are those of one draw.
     """
 
     cv_std: dict[str, float]

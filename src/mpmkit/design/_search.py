@@ -20,12 +20,12 @@ parameter is decidable after ``hours`` when its bound's variance cᵀM(q)⁻¹c 
 value that just clears its gap, a linear matrix inequality by the Schur complement; so
 whether a set of parameters can all be decided within the budgets is a convex (semidefinite)
 feasibility problem, the classical convex form of optimal input design, solved by Clarabel
-through CVXPY. The set is grown greedily, easiest parameter first, from the paper dither's
-decidable set and from nothing; with the set held, the variances of the rest relative to the
-paper dither's are minimised, which shortens the hours to decide them. The split with the
-most decidable verdicts (`decidable_verdicts`) wins. Each candidate's information is the mean
-of several independent draws (`ClosedLoopInformation.basis`), so the search cannot pick a
-lucky draw.
+through CVXPY. The set is grown greedily, easiest parameter first; with the set held, the
+variances of the rest relative to the paper dither's are minimised, which shortens the hours
+to decide them. Components under 2 % of their CV's excitation are then dropped (under less,
+if that loses a verdict: `decidable_verdicts`). Each candidate's information is the mean of several
+independent draws (`ClosedLoopInformation.basis`), which keeps the search from leaning on one
+draw's luck; a fresh draw still moves a borderline parameter by a few per cent.
 """
 
 from __future__ import annotations
@@ -149,11 +149,14 @@ def _lmi(M, u, corner):
 #: deviation by a few per cent (the mill's JT by up to 4 % at the paper scenario).
 AIM = 0.95
 
-#: A kept parameter's variance may reach this share of the one that just decides it.
-MARGIN = 0.95
+#: A kept parameter's variance may reach this share of the one that just decides it: a
+#: fresh draw moves a borderline variance by up to about 8 % (Wood–Berry, drift scenario).
+MARGIN = 0.9
 
 
-def _convex_split(cli, hours, bases, V, W, lim_cv, lim_mv, paper, score_of, say) -> np.ndarray:
+def _convex_split(
+    cli, hours, bases, V, W, lim_cv, lim_mv, paper, score_of, say
+) -> np.ndarray | None:
     """The κ² split that makes the most parameters decidable after ``hours``.
 
     The information M(q) = M_v + Σ q_n M_n is linear in the squared scales q and so are
@@ -161,17 +164,16 @@ def _convex_split(cli, hours, bases, V, W, lim_cv, lim_mv, paper, score_of, say)
     inequality by the Schur complement, so whether a set of parameters can all be decided
     within the budgets is a convex feasibility problem (a semidefinite programme; the
     classical convex form of optimal input design). The set is grown greedily, easiest
-    first (by the paper dither's half-width over its gap), from the paper dither's decidable
-    set and from nothing: a parameter is kept when the set with it is still feasible with
-    `MARGIN` to spare. Then, the kept set held decidable,
-    the rest's variances relative to the paper dither's are minimised, which shortens the
-    hours to decide them. ``score_of`` (`_score`) picks the better of the two starts.
+    first (by the paper dither's half-width over its gap): a parameter is kept when the set
+    with it is still feasible with `MARGIN` to spare. Then, the kept set held decidable, the
+    rest's variances relative to the paper dither's are minimised, which shortens the hours
+    to decide them (if that solve fails, the last feasible split of the growth is kept).
+    Returns None when no parameter can be targeted or the solver finds no split at all.
     """
     targets, scales = _targets(cli, hours, bases, paper)
     n = len(bases)
     if not targets:
-        return np.zeros(n)
-    paper_set = [k for k, t in enumerate(targets) if t[2] ** 2 <= MARGIN]
+        return None
     q = cp.Variable(n, nonneg=True)
     M = {}
     for i in {t[0] for t in targets}:
@@ -183,50 +185,34 @@ def _convex_split(cli, hours, bases, V, W, lim_cv, lim_mv, paper, score_of, say)
     on = [cp.Parameter(nonneg=True, value=0.0) for _ in targets]
     lam = cp.Variable(nonneg=True)
     lmis = [_lmi(M[i], w * u, lam) for (i, u, _, _), w in zip(targets, on, strict=True)]
-    stage1 = cp.Problem(cp.Minimize(lam), budget + lmis)
-    best, best_score = np.zeros(n), (-1, -math.inf)
-    for name, start in (("the paper dither's", paper_set), ("no", [])):
-        kept = _greedy(targets, start, on, lam, stage1)
-        rest = [k for k, t in enumerate(targets) if k not in kept and math.isfinite(t[2])]
-        cons = [_lmi(M[targets[k][0]], targets[k][1], MARGIN) for k in kept]
-        goal = cp.Minimize(0)
-        if rest:
-            s = cp.Variable(len(rest), nonneg=True)
-            cons += [_lmi(M[targets[k][0]], targets[k][1], s[m]) for m, k in enumerate(rest)]
-            goal = cp.Minimize(np.array([1.0 / targets[k][2] ** 2 for k in rest]) @ s)
-        if not _solve(cp.Problem(goal, budget + cons)):
-            continue
-        qk = np.clip(q.value, 0.0, None)
-        score = score_of(qk)
-        say(f"from {name} decidable set: {len(kept)} parameters together, {score[0]} verdicts")
-        if score > best_score:
-            best, best_score = qk, score
+    kept, best = _greedy(targets, on, lam, q, cp.Problem(cp.Minimize(lam), budget + lmis))
+    rest = [k for k, t in enumerate(targets) if k not in kept and math.isfinite(t[2])]
+    cons = [_lmi(M[targets[k][0]], targets[k][1], MARGIN) for k in kept]
+    goal = cp.Minimize(0)
+    if rest:
+        s = cp.Variable(len(rest), nonneg=True)
+        cons += [_lmi(M[targets[k][0]], targets[k][1], s[m]) for m, k in enumerate(rest)]
+        goal = cp.Minimize(np.array([1.0 / targets[k][2] ** 2 for k in rest]) @ s)
+    if _solve(cp.Problem(goal, budget + cons)) and q.value is not None:
+        best = np.clip(q.value, 0.0, None)
+    if best is not None:
+        say(f"{len(kept)} parameters decidable together, {score_of(best)[0]} verdicts")
     return best
 
 
-def _greedy(targets, start, on, lam, problem) -> set[int]:
-    """The parameters decidable together: ``start`` (if it is feasible), then each other
-    one in the order of ``targets``, kept when the set with it is still feasible."""
-
-    def feasible() -> bool:
-        return _solve(problem) and lam.value is not None and lam.value <= MARGIN
-
-    kept = set(start)
-    for k, w in enumerate(on):
-        w.value = 1.0 if k in kept else 0.0
-    if kept and not feasible():
-        kept = set()
-        for w in on:
-            w.value = 0.0
+def _greedy(targets, on, lam, q, problem) -> tuple[set[int], np.ndarray | None]:
+    """The parameters decidable together, grown in the order of ``targets`` (each kept when
+    the set with it is still feasible), and the split of the last feasible solve."""
+    kept: set[int] = set()
+    best = None
     for k in range(len(targets)):
-        if k in kept:
-            continue
         on[k].value = 1.0
-        if feasible():
+        if _solve(problem) and lam.value is not None and lam.value <= MARGIN:
             kept.add(k)
+            best = np.clip(q.value, 0.0, None)
         else:
             on[k].value = 0.0
-    return kept
+    return kept, best
 
 
 def _solve(problem) -> bool:
@@ -315,10 +301,16 @@ def design_excitation(
     V = np.array([b.cv_var for b in bases])  # (n_components, ny)
     W = np.array([b.move_var for b in bases])  # (n_components, nu)
     say("convex search of the split (a semidefinite programme per step)")
-    best_q = _convex_split(
-        cli, hours, bases, V, W, lim_cv, lim_mv, p_bases, _score(cli, hours, bases), say
-    )
-    q = _pruned(best_q, keys, cvs, V, W, lim_cv, lim_mv)
+    score = _score(cli, hours, bases)
+    best_q = _convex_split(cli, hours, bases, V, W, lim_cv, lim_mv, p_bases, score, say)
+    if best_q is None or not np.any(best_q > 0):
+        say("the convex search found no split: the best single signal instead")
+        best_q = _best_single(keys, len(cands), V, W, lim_cv, lim_mv, score)
+    # drop the solver's dust, least first: a small component can carry a borderline verdict
+    for share in (0.02, 0.005, 0.001, 1e-6):
+        q = _pruned(best_q, keys, cvs, V, W, lim_cv, lim_mv, share)
+        if score(q) >= score(best_q):
+            break
     kappa = np.sqrt(q)
     # travel per hour is not quadratic: measure it on the mixed run and scale down if over
     du = sum(k * b.du for b, k in zip(bases, kappa, strict=True))
@@ -363,15 +355,27 @@ def design_excitation(
     return Design(recipe, pred, paper_pred, cv_budget, move_budget, unreachable, len(cands))
 
 
-def _pruned(q, keys, cvs, V, W, lim_cv, lim_mv) -> np.ndarray:
-    """``q`` without components under 2 % of their CV's excitation variance, scaled back
-    onto the budget edge."""
+def _best_single(keys, n_shapes, V, W, lim_cv, lim_mv, score) -> np.ndarray:
+    """The one candidate signal, on every CV at once and scaled onto the budget edge, that
+    decides the most (the fallback when the solver finds no split)."""
+    best, best_score = np.zeros(len(keys)), (-1, -math.inf)
+    for c in range(n_shapes):
+        w = np.array([1.0 if kc == c else 0.0 for _, kc in keys])
+        t = _scale_to_budget(w, V, W, lim_cv, lim_mv)
+        if t > 0 and math.isfinite(t) and score(t * w) > best_score:
+            best, best_score = t * w, score(t * w)
+    return best
+
+
+def _pruned(q, keys, cvs, V, W, lim_cv, lim_mv, share: float = 0.02) -> np.ndarray:
+    """``q`` without components under ``share`` of their CV's excitation variance, scaled
+    back onto the budget edge."""
     keep = np.zeros(len(keys), dtype=bool)
     for cv in cvs:
         idx = [n for n, (x, _) in enumerate(keys) if x == cv]
         tot = sum(q[n] for n in idx)
         for n in idx:
-            keep[n] = tot > 0 and q[n] > 0.02 * tot
+            keep[n] = tot > 0 and q[n] > share * tot
     q = np.where(keep, q, 0.0)
     t = _scale_to_budget(q, V, W, lim_cv, lim_mv)
     return q * (t if math.isfinite(t) else 1.0)

@@ -161,6 +161,14 @@ def test_parameter_gradients_give_the_bounds_standard_deviations(mill):
             assert math.sqrt(c @ cov @ c) == pytest.approx(sd, rel=1e-5), (o, u, part)
 
 
+def test_a_plant_hypothesis_that_makes_a_channel_integrating_is_refused(mill):
+    from mpmkit.simulation import ChannelMismatch, Scenario
+
+    pole0 = Scenario("pole0", (ChannelMismatch("PSE", "CFF", pole=0.0),))
+    with pytest.raises(mpmkit.SettingsError, match="PSE/CFF integrating"):
+        predict(mill, paper_dither(mill), 6, NOISE, scenario=pole0)
+
+
 def test_prediction_needs_noise(mill):
     with pytest.raises(mpmkit.SettingsError, match="noise"):
         predict(mill, paper_dither(mill), 24, {})

@@ -270,6 +270,16 @@ def _check_shape(plant: ProcessModel, model: ProcessModel) -> None:
         raise SettingsError(
             f"plant has shape {plant.G.shape}, the model {model.G.shape}", parameter="plant"
         )
+    for i, j, e in model.G:
+        p = plant.G[i, j]
+        if p is not None and e.alpha > 0 and not p.alpha > 0:
+            raise SettingsError(
+                f"the plant makes channel {model.outputs[i].name}/{model.inputs[j].name} "
+                f"integrating (pole {p.alpha:g}) where the model's is not (pole {e.alpha:g}): "
+                "its time-constant ratio is infinite and the bound is not defined there; "
+                "give the plant a small positive pole instead",
+                parameter="plant",
+            )
 
 
 def _row_bounds(model, i, row, cov, tol) -> list[ChannelBound]:

@@ -101,16 +101,16 @@ def _signal(family: str, settings: dict, amplitude: float, exclude) -> SetpointS
     return SetpointSignal(family, amplitude, exclude=tuple(exclude), **settings)  # type: ignore[arg-type]
 
 
-def _targets(cli: ClosedLoopInformation, hours: float, bases: list[Basis], paper: list[Basis]):
+def _targets(cli: ClosedLoopInformation, hours: float, bases: list[Basis], paper: Prediction):
     """Every parameter the plant hypothesis leaves visible, as (row, u, paper ratio, key):
     its bound's interval after ``hours`` clears the gap when uᵀM̃⁻¹u ≤ 1, M̃ the row's
     information (basis length) scaled by ``_scales``; the paper ratio is the paper
-    dither's half-width over the gap. The threshold comes from the information of all
-    candidates together, where every parameter is seen."""
+    dither's half-width over the gap (``paper``: its prediction after ``hours``). The
+    threshold comes from the information of all candidates together, where every
+    parameter is seen."""
     ref_info = cli.information([(b, 1.0) for b in bases])
     ref = {(b.output, b.input): b for b in cli.bounds(ref_info, hours)}
-    pap_info = cli.information([(b, 1.0) for b in paper])
-    pap = {(b.output, b.input): b for b in cli.bounds(pap_info, hours)}
+    pap = {(b.output, b.input): b for b in paper.bounds}
     scales = _scales(ref_info)
     out = []
     for i, rows in parameter_gradients(cli.model, cli.plant, cli.duration, cli.tol).items():
@@ -300,29 +300,8 @@ def design_excitation(
     bases = [cli.basis(cv, _signal(*cands[c], amp[cv], exclude), c) for cv, c in keys]
     V = np.array([b.cv_var for b in bases])  # (n_components, ny)
     W = np.array([b.move_var for b in bases])  # (n_components, nu)
-    say("convex search of the split (a semidefinite programme per step)")
-    score = _score(cli, hours, bases)
-    best_q = _convex_split(cli, hours, bases, V, W, lim_cv, lim_mv, p_bases, score, say)
-    if best_q is None or not np.any(best_q > 0):
-        say("the convex search found no split: the best single signal instead")
-        best_q = _best_single(keys, len(cands), V, W, lim_cv, lim_mv, score)
-    # drop the solver's dust, least first: a small component can carry a borderline verdict
-    for share in (0.02, 0.005, 0.001, 1e-6):
-        q = _pruned(best_q, keys, cvs, V, W, lim_cv, lim_mv, share)
-        if score(q) >= score(best_q):
-            break
-    kappa = np.sqrt(q)
-    # travel per hour is not quadratic: measure it on the mixed run and scale down if over
-    du = sum(k * b.du for b, k in zip(bases, kappa, strict=True))
-    y = sum(k * b.y for b, k in zip(bases, kappa, strict=True))
-    cost = ExcitationCost.of(model, du, y)
-    over = max(
-        cost.travel[v] / (move_budget * paper_pred.cost.travel[v])
-        for v in cost.travel
-        if paper_pred.cost.travel[v] > 0
-    )
-    if over > 1:
-        kappa = kappa / over
+    q = _split(cli, hours, bases, keys, len(cands), (V, W, lim_cv, lim_mv), paper_pred, say)
+    kappa = _within_travel(model, bases, np.sqrt(q), paper_pred.cost, move_budget)
     signals: dict[str, list[SetpointSignal]] = {}
     for (cv, c), k in zip(keys, kappa, strict=True):
         if k > 0:
@@ -355,6 +334,40 @@ def design_excitation(
     return Design(recipe, pred, paper_pred, cv_budget, move_budget, unreachable, len(cands))
 
 
+def _split(cli, hours, bases, keys, n_shapes, limits, paper: Prediction, say) -> np.ndarray:
+    """The squared scales of the design: the convex split (`_convex_split`), else the best
+    single signal, with the solver's dust dropped (least first: a small component can carry
+    a borderline verdict). ``limits``: (V, W, CV limits, MV limits) of `_scale_to_budget`."""
+    V, W, lim_cv, lim_mv = limits
+    say("convex search of the split (a semidefinite programme per step)")
+    score = _score(cli, hours, bases)
+    best_q = _convex_split(cli, hours, bases, V, W, lim_cv, lim_mv, paper, score, say)
+    if best_q is None or not np.any(best_q > 0):
+        say("the convex search found no split: the best single signal instead")
+        best_q = _best_single(keys, n_shapes, V, W, lim_cv, lim_mv, score)
+    cvs = list(dict.fromkeys(cv for cv, _ in keys))
+    for share in (0.02, 0.005, 0.001, 1e-6):
+        q = _pruned(best_q, keys, cvs, V, W, lim_cv, lim_mv, share)
+        if score(q) >= score(best_q):
+            break
+    return q
+
+
+def _within_travel(model, bases, kappa, paper_cost: ExcitationCost, move_budget: float):
+    """``kappa`` scaled down if the mix's travel per hour exceeds ``move_budget`` × the
+    paper dither's on any MV (travel is not quadratic in the amplitudes: it is measured on
+    the mixed run)."""
+    du = sum(k * b.du for b, k in zip(bases, kappa, strict=True))
+    y = sum(k * b.y for b, k in zip(bases, kappa, strict=True))
+    cost = ExcitationCost.of(model, du, y)
+    over = max(
+        cost.travel[v] / (move_budget * paper_cost.travel[v])
+        for v in cost.travel
+        if paper_cost.travel[v] > 0
+    )
+    return kappa / over if over > 1 else kappa
+
+
 def _best_single(keys, n_shapes, V, W, lim_cv, lim_mv, score) -> np.ndarray:
     """The one candidate signal, on every CV at once and scaled onto the budget edge, that
     decides the most (the fallback when the solver finds no split)."""
@@ -362,8 +375,8 @@ def _best_single(keys, n_shapes, V, W, lim_cv, lim_mv, score) -> np.ndarray:
     for c in range(n_shapes):
         w = np.array([1.0 if kc == c else 0.0 for _, kc in keys])
         t = _scale_to_budget(w, V, W, lim_cv, lim_mv)
-        if t > 0 and math.isfinite(t) and score(t * w) > best_score:
-            best, best_score = t * w, score(t * w)
+        if t > 0 and math.isfinite(t) and (sc := score(t * w)) > best_score:
+            best, best_score = t * w, sc
     return best
 
 

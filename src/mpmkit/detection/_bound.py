@@ -107,7 +107,7 @@ def cramer_rao_bound(
     tol = tolerances or Tolerances()
     model = record.model
     ts = model.sample_time
-    _check_shape(plant, model)
+    _check_plant(plant, model)
     segs = record.segment_slices()
     longest = max(s.stop - (s.start or 0) for s in segs)
     out = []
@@ -149,7 +149,7 @@ def bound_from_information(
         Verdict tolerances and confidence levels.
     """
     tol = tolerances or Tolerances()
-    _check_shape(plant, model)
+    _check_plant(plant, model)
     out = []
     for i, yv in enumerate(model.outputs):
         sigma = float(noise.get(yv.name, 0.0))
@@ -198,7 +198,7 @@ def parameter_gradients(
     order of `PARTS`.
     """
     tol = tolerances or Tolerances()
-    _check_shape(plant, model)
+    _check_plant(plant, model)
     out: dict[int, list[tuple[str, str, str, np.ndarray]]] = {}
     for i, yv in enumerate(model.outputs):
         cols, els, true, integ = _row(model, plant, i, duration, tol)
@@ -265,7 +265,7 @@ def score_verdicts(channels: list[dict], truth: dict) -> tuple[int, int, int]:
     return right, wrong, undecided
 
 
-def _check_shape(plant: ProcessModel, model: ProcessModel) -> None:
+def _check_plant(plant: ProcessModel, model: ProcessModel) -> None:
     if plant.G.shape != model.G.shape:
         raise SettingsError(
             f"plant has shape {plant.G.shape}, the model {model.G.shape}", parameter="plant"

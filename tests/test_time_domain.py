@@ -423,3 +423,116 @@ def test_the_curvature_with_nuisance_columns_is_the_block_of_the_whole_inverse()
     np.testing.assert_allclose(inverse_curvature(J, nuisance=N), full, rtol=1e-9)
     alone = np.linalg.inv(J.T @ J)
     assert np.all(np.diag(inverse_curvature(J, nuisance=N)) > np.diag(alone))
+
+
+def test_a_weak_ratios_profile_interval_covers_the_truth_about_95_percent_of_the_time():
+    """A gain ratio of 3 and a time-constant ratio of 0.5 with noise that leaves the gain's
+    Wald relative SE at about 0.22 (median): above the 0.2 gate, where the ratio used to
+    be withheld. With tolerances that make every Wald interval decide, every gain and
+    most time constants get profile intervals; over 100 seeds they must cover the truth
+    89–99 % of the time (measured 91 % and 93 %; 1.5× too narrow would give 81 %)."""
+    tol = Tolerances(
+        gain=0.001, time_constant=0.001, max_relative_error=1e-3, direction_confidence=0.95
+    )
+    plant = Element.fotd(gain=6.0, time_constant=4.0, delay=4.4)
+    truth = (plant.static_gain / MODEL.static_gain, plant.time_constant / MODEL.time_constant)
+    hits, n = np.zeros(2), np.zeros(2)
+    for seed in range(100):
+        u, y = closed_loop(plant, 500, seed=100 + seed, noise=10.0)
+        f = fit_row([MODEL], [0], RowData([u], [y], 0), TS, [False], tol=tol)
+        for k, ci in enumerate((f.gain_ci[0], f.dynamics_ci[0])):
+            if ci:
+                (lo, hi), (s_lo, s_hi) = ci
+                assert s_lo <= lo < hi <= s_hi  # the direction level is the wider one
+                n[k] += 1
+                hits[k] += lo <= truth[k] <= hi
+    assert n[0] == 100 and n[1] >= 40, n
+    coverage = hits / n
+    assert np.all((coverage >= 0.89) & (coverage <= 0.99)), coverage
+
+
+def _held(p, model, theta, c, kind, x, free):
+    """The row's residual with channel c's log ratio held at x and the rest ``p``."""
+    t = theta.copy()
+    t[free] = p
+    log_am = 0.0 if model.integrating[c] else math.log(model.el[c].alpha)
+    if kind == "dynamics":
+        t[3 * c + 1] = log_am - x
+    elif model.integrating[c]:
+        t[3 * c] = math.copysign(math.exp(x), theta[3 * c])
+    else:
+        t[3 * c] = math.copysign(math.exp(x - log_am + t[3 * c + 1]), theta[3 * c])
+    return model.residual_full(t)
+
+
+def test_the_profile_is_the_minimum_over_every_other_parameter(monkeypatch):
+    """Each point of a ratio's profile is the least cost with that ratio held, the other
+    parameters free within the fit's bounds: checked against scipy's bounded least
+    squares started from the fit itself. On the mill's JT row (integrating channels, the
+    plant poles at their bound α_p = 0) a Gauss–Newton walk that clipped its steps to the
+    bound stalled at 1.7 × the limit where the minimum is 0.002 ×, and its intervals
+    covered the JT/CFF gain 66 % of the time."""
+    from scipy import optimize
+
+    import mpmkit
+    from mpmkit.detection import PMRSettings, estimate_pmr
+    from mpmkit.detection import _time_domain as td
+
+    walks = []
+    walk = td._ratio_walk
+
+    def record(model, theta, c, kind, center, step0, top):
+        pts = walk(model, theta, c, kind, center, step0, top)
+        walks.append((model, theta.copy(), c, kind, pts, top))
+        return pts
+
+    monkeypatch.setattr(td, "_ratio_walk", record)
+    noise = {"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}
+    rec = mpmkit.simulate(scenario="paper", hours=24, seed=3, noise=noise)
+    with pytest.warns(Warning):
+        estimate_pmr(rec, PMRSettings(estimator="time"))
+    integrating = [w for w in walks if w[0].integrating[w[2]] and w[3] == "gain"]
+    assert integrating, "no integrating channel's gain was profiled"
+    for model, theta, c, kind, pts, top in walks[:6]:
+        k = 3 * c if kind == "gain" else 3 * c + 1
+        free = [m for m in range(theta.size) if m != k]
+        lo, hi = np.full(theta.size, -np.inf), np.full(theta.size, np.inf)
+        b_lo, b_hi = td._bounds(model)
+        nl = np.ravel([[3 * m + 1, 3 * m + 2] for m in range(len(model.cols))])
+        lo[nl], hi[nl] = b_lo, b_hi
+        ssr0 = float(np.sum(model.residual_full(theta) ** 2))
+        for x, v in pts[1:]:
+            x0 = np.clip(theta[free], lo[free] + 1e-12, hi[free] - 1e-12)
+            sol = optimize.least_squares(
+                _held,
+                x0,
+                bounds=(lo[free], hi[free]),
+                x_scale="jac",
+                args=(model, theta, c, kind, x, free),
+            )
+            assert abs(v - (2 * sol.cost - ssr0)) <= 0.02 * top, (kind, c, x, v / top)
+
+
+def test_a_profile_interval_replaces_the_gate_on_a_weak_ratio():
+    """Gain ratio 0.40 with a Wald SE of 0.10 (relative 25 %, above the 20 % gate): the
+    Wald verdict is withheld. Given profile intervals that clear the tolerance at the
+    direction level the verdict is `lower`; one whose direction interval reaches zero
+    (the sign not established) stays `inconclusive`; so does one reaching the band."""
+    tol = Tolerances()
+    model = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
+    rho, alpha = 0.4, model.alpha  # K_p/K_m = ρ α/α_p = 0.4, τ ratio 1
+    cov = np.diag([0.1**2, (0.01 * alpha) ** 2, 0.01])
+
+    def gain(profile=None):
+        fit = channel_verdicts(model, rho, alpha, 0.0, cov, TS, tol, False, gain_profile=profile)
+        return fit.gain.verdict, fit.gain.ci
+
+    assert gain()[0] == "inconclusive"
+    assert gain(((0.25, 0.60), (0.18, 0.75))) == ("lower", (0.25, 0.60))
+    assert gain(((0.25, 0.60), (0.0, 0.75)))[0] == "inconclusive"
+    assert gain(((0.25, 0.60), (0.18, 0.97)))[0] == "inconclusive"
+    # the same for a time-constant ratio: τ_p/τ_m profile [1.3, 1.9], [1.2, 2.3] → slower
+    fit = channel_verdicts(
+        model, 1.0, alpha, 0.0, cov, TS, tol, False, dynamics_profile=((1.3, 1.9), (1.2, 2.3))
+    )
+    assert fit.dynamics.verdict == "slower"

@@ -482,9 +482,7 @@ def _estimate_time(prep: _Prepared, settings: PMRSettings) -> PMRResult:
                 ],
                 skip=prep.skip,
             )
-            rf = td.fit_row(
-                els, cols, data, ts, integ, tol.z, settings.noise_model, tol.z_direction
-            )
+            rf = td.fit_row(els, cols, data, ts, integ, noise_model=settings.noise_model, tol=tol)
             for c, j in enumerate(cols):
                 row_fits[j] = channel_verdicts(
                     els[c],
@@ -499,6 +497,8 @@ def _estimate_time(prep: _Prepared, settings: PMRSettings) -> PMRResult:
                     length=length,
                     n_points=rf.n_cost,
                     delay_ci_direction=rf.delay_ci_direction[c],
+                    gain_profile=rf.gain_ci[c] or None,
+                    dynamics_profile=rf.dynamics_ci[c] or None,
                 )
                 row_fits[j] = hold_weak_delay(row_fits[j], tol)
             rows.append(_row_dict(model, i, rf))

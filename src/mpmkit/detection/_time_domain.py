@@ -19,8 +19,10 @@ The parameters map onto the ratio of paper eq. 11,
 
 so the Table 2 verdicts are tests on K_p/K_m = ρ α/α_p, τ_p/τ_m = α/α_p and Δθ, the same
 as for the spectral estimate. Intervals: gain and time constant from the Gauss–Newton
-curvature with the residual variance; delays from the profile likelihood (never a Wald
-interval: the cost has kinks at whole samples and a bound at θ_p = 0).
+curvature with the residual variance, or from the profile likelihood where that curvature
+says the ratio is too weakly estimated to trust it (`_profile_ratios`); delays from the
+profile likelihood (never a Wald interval: the cost has kinks at whole samples and a bound
+at θ_p = 0).
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from scipy import optimize, signal, stats
 
+from mpmkit.detection._verdicts import Tolerances, gain_verdict, time_constant_verdict
 from mpmkit.limits import MAX_DELAY_SAMPLES
 from mpmkit.models import Element
 
@@ -76,6 +79,8 @@ class RowFit:
     n_cost: int
     noise_sensitive: str = ""
     input_correlation_p: float = math.nan
+    gain_ci: tuple = ()
+    dynamics_ci: tuple = ()
 
 
 def lstsq(X: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -782,6 +787,186 @@ def _profile_delay(
     return [_interval_at(walks, grid, scan, lim, (lower_bound, upper_bound)) for lim in limits]
 
 
+#: The profile's first steps, in Wald standard errors of the log ratio (its crossings are
+#: read on the root of the cost, exact where the cost is quadratic).
+PROFILE_STEP = 1.5
+#: The profile walks out to at most this many Wald standard errors of the log ratio (an
+#: interval still open there is open: that side is not bounded by the data).
+PROFILE_REACH = 12.0
+
+
+def _profile_ratios(
+    model: RowModel,
+    theta: np.ndarray,
+    cov_fixed: np.ndarray,
+    cov: np.ndarray,
+    c: int,
+    sigma2: float,
+    tol: Tolerances,
+) -> tuple[list, list]:
+    """Profile-likelihood intervals of the static-gain ratio K_p/K_m and of the
+    time-constant ratio τ_p/τ_m of channel ``c``: [(95 % interval), (interval at the
+    direction level)] each, or ``[]`` where the Wald interval stands.
+
+    A ratio whose Wald relative standard error is above ``tol.max_relative_error`` is too
+    weakly excited for that interval: the cost is far from quadratic in it (K_p/K_m =
+    ρ α/α_p divides by a poorly known pole), and on a 3 × 3 mill at 24 h the Wald
+    interval covers the two weakest gains 71–78 % of the time. Such a ratio used to be
+    withheld whatever its estimate (an integrating JT/CFF gain of 0.37 ± 0.08 among them).
+    It gets a profile instead when its Wald interval would decide its verdict (elsewhere
+    the profile could only confirm ``inconclusive``, at a few tenths of a second each):
+    the log ratio is fixed, every other parameter fitted again within the fit's bounds
+    with the full nonlinear model (`_ratio_walk`), and the interval read where the cost
+    has risen by z²σ². The noise model's coefficients stay fixed in the profile; the
+    limit is scaled by the Wald variance ratio with and without them (``cov_fixed`` /
+    ``cov``) so their uncertainty is carried as in the Wald interval.
+    """
+    k_rho, k_s = 3 * c, 3 * c + 1
+    rho, s = theta[k_rho], theta[k_s]
+    if rho == 0:
+        return [], []
+    integrating = model.integrating[c]
+    log_am = 0.0 if integrating else math.log(model.el[c].alpha)
+    # log K_p/K_m = log|ρ| + log α − s: gradient (1/ρ, −1); log τ_p/τ_m = log α − s; an
+    # integrating channel's gain ratio is ρ itself (its pole is judged on its own bound)
+    g_grad = np.array([1.0 / rho, 0.0 if integrating else -1.0])
+    blk = np.ix_([k_rho, k_s], [k_rho, k_s])
+    out = []
+    for kind in ("gain",) if integrating else ("gain", "dynamics"):
+        grad = g_grad if kind == "gain" else np.array([0.0, -1.0])
+        var = float(grad @ cov[blk] @ grad)
+        var_fixed = float(grad @ cov_fixed[blk] @ grad)
+        se = math.sqrt(var) if math.isfinite(var) and var > 0 else math.inf
+        if kind == "dynamics":
+            center = log_am - s
+        else:
+            center = math.log(abs(rho)) + (0.0 if integrating else log_am - s)
+        if not (tol.max_relative_error < se < math.inf and var_fixed > 0) or not _wald_decides(
+            kind, center, se, rho < 0, tol
+        ):
+            out.append([])
+            continue
+        scale = var_fixed / var  # ≤ 1: the noise model's share of the variance
+        limits = [z * z * sigma2 * scale for z in (tol.z, tol.z_direction)]
+        walks = [
+            _ratio_walk(model, theta, c, kind, center, sign * PROFILE_STEP * se, max(limits))
+            for sign in (-1.0, 1.0)
+        ]
+        cis = []
+        for lim in limits:
+            ends = []
+            for pts in walks:
+                end = math.inf * math.copysign(1.0, pts[-1][0] - center)
+                for (x0, v0), (x1, v1) in itertools.pairwise(pts):
+                    if v1 > lim:
+                        # on the root of the cost, linear in x where the cost is quadratic
+                        end = crossing(
+                            x0, math.sqrt(max(v0, 0.0)), x1, math.sqrt(v1), math.sqrt(lim)
+                        )
+                        break
+                ends.append(end)
+            cis.append(tuple(math.exp(min(e, 700.0)) if e < math.inf else math.inf for e in ends))
+        if kind == "gain" and rho < 0:
+            cis = [(-hi, -lo) for lo, hi in cis]
+        out.append(cis)
+    return out[0], (out[1] if len(out) > 1 else [])
+
+
+def _wald_decides(kind: str, center: float, se: float, negative: bool, tol: Tolerances) -> bool:
+    """Whether the Wald interval of a ratio (log ratio ``center`` ± ``se``; the gain's on
+    the ratio itself, as `channel_verdicts` forms it) would give a verdict."""
+    if not (se < 50 and abs(center) < 700):
+        return False  # an interval this wide decides nothing (and e^x would overflow)
+    r = math.exp(center)
+    if kind == "gain":
+        g = -r if negative else r
+        ci = (g - tol.z * r * se, g + tol.z * r * se)
+        return gain_verdict(g, *ci, tol) != "inconclusive"
+    ci = (r * math.exp(-tol.z * se), r * math.exp(tol.z * se))
+    return time_constant_verdict(r, *ci, tol) != "inconclusive"
+
+
+def _ratio_walk(
+    model: RowModel,
+    theta: np.ndarray,
+    c: int,
+    kind: str,
+    center: float,
+    step0: float,
+    top: float,
+) -> list[tuple[float, float]]:
+    """(log ratio, profile cost − SSR at θ̂) from the optimum out to ``top`` on one side.
+
+    Each point is a bounded least-squares fit (scipy's trust-region reflective, with the
+    analytic Jacobian of `_jacobian` along the tie) of every other parameter, started
+    from the previous points' path. A Gauss–Newton step clipped to the bounds does not
+    do: with a plant pole at α_p = 0 its clipped pole step drags the others' step, and on
+    the mill's JT row it stalled at 1.7 × the limit where the minimum is 0.002 ×.
+    """
+    k_rho, k_s = 3 * c, 3 * c + 1
+    sgn = 1.0 if theta[k_rho] > 0 else -1.0
+    integrating = model.integrating[c]
+    log_am = 0.0 if integrating else math.log(model.el[c].alpha)
+    lo, hi = np.full(theta.size, -np.inf), np.full(theta.size, np.inf)
+    b_lo, b_hi = _bounds(model)
+    nc = len(model.cols)
+    pole_delay = np.ravel([[3 * m + 1, 3 * m + 2] for m in range(nc)])
+    lo[pole_delay], hi[pole_delay] = b_lo, b_hi
+    fixed = k_s if kind == "dynamics" else k_rho
+    free = [m for m in range(theta.size) if m != fixed]
+    ssr0 = float(np.sum(model.residual_full(theta) ** 2))
+
+    def tie(t: np.ndarray, x: float) -> np.ndarray:
+        if kind == "gain":
+            t[k_rho] = sgn * math.exp(min(x if integrating else x - log_am + t[k_s], 700.0))
+        else:
+            t[k_s] = log_am - x
+        return t
+
+    def full(p: np.ndarray, x: float) -> np.ndarray:
+        t = theta.copy()
+        t[free] = p
+        return tie(t, x)
+
+    def jac(p: np.ndarray, x: float) -> np.ndarray:
+        t = full(p, x)
+        J = _jacobian(model, t)
+        if kind == "gain" and not integrating:
+            J[:, k_s] += t[k_rho] * J[:, k_rho]  # ∂ρ/∂s = ρ along the tie
+        return J[:, free]
+
+    f_lo, f_hi = lo[free], hi[free]
+    pts, p = [(center, 0.0)], theta[free].copy()
+    x, step, prev = center, step0, None
+    while abs(x - center) < PROFILE_REACH / PROFILE_STEP * abs(step0):
+        x = x + step
+        if kind == "dynamics" and not lo[k_s] <= log_am - x <= hi[k_s]:
+            break  # the pole's search range: that side stays open
+        # warm start: the others extrapolated along the path from the last two points
+        start = (
+            p if prev is None else p + (p - prev[1]) * (x - pts[-1][0]) / (pts[-1][0] - prev[0])
+        )
+        sol = optimize.least_squares(
+            lambda q, x=x: model.residual_full(full(q, x)),
+            np.clip(start, f_lo + 1e-12, f_hi - 1e-12),
+            jac=lambda q, x=x: jac(q, x),
+            bounds=(f_lo, f_hi),
+            method="trf",
+            x_scale="jac",
+            # the cost to about 0.01 σ²: the crossings are read at 3.8–9.5 σ²
+            ftol=min(1e-6, 0.02 / max(model.target.size, 1)),
+            xtol=1e-8,
+        )
+        prev = (pts[-1][0], p)
+        p = sol.x
+        f = 2 * float(sol.cost)
+        pts.append((x, f - ssr0))
+        if f - ssr0 > top:
+            break
+        step = step * 1.5 if len(pts) > 2 else step
+    return pts
+
+
 def _interval_at(walks, grid, scan, limit: float, bounds) -> tuple[float, float]:
     """The interval at one limit from the two walks out of the optimum and the scan."""
     ends = []
@@ -832,6 +1017,7 @@ def fit_row(
     z: float = 1.96,
     noise_model: bool = True,
     z_direction: float | None = None,
+    tol: Tolerances | None = None,
 ) -> RowFit:
     """Fit every channel of one row (the prediction-error fit of the module docstring).
 
@@ -854,7 +1040,14 @@ def fit_row(
         Normal quantile of the delay interval a direction must clear (default ``z``).
     noise_model : bool
         Fit an autoregressive noise model (True) or take the noise as white.
+    tol : Tolerances, optional
+        The verdicts' tolerances: given, a gain or time-constant ratio too weakly
+        estimated for its Wald interval (`_profile_ratios`) whose Wald interval would
+        decide its verdict gets profile-likelihood intervals (``gain_ci``,
+        ``dynamics_ci``); ``z`` and ``z_direction`` are then those of ``tol``.
     """
+    if tol is not None:
+        z, z_direction = tol.z, tol.z_direction
     z_direction = z if z_direction is None else z_direction
     eta = np.ravel(
         [
@@ -866,9 +1059,9 @@ def fit_row(
     eta0 = eta
     eta = _best_start(white, eta)
     if not noise_model:
-        return _row_fit(white, eta, z, z_direction)
+        return _row_fit(white, eta, z, z_direction, tol)
     ranked = _noise_model(white, eta, eta0, data)
-    fit = _row_fit(*ranked[0], z, z_direction)
+    fit = _row_fit(*ranked[0], z, z_direction, tol)
     return replace(fit, noise_sensitive=_sensitivity(ranked, fit))
 
 
@@ -966,7 +1159,9 @@ def _bic(model: RowModel, eta: np.ndarray) -> float:
     return math.log(max(float(np.sum(r**2)) / n, 1e-300)) + (model.ar.size - 1) * math.log(n) / n
 
 
-def _row_fit(model: RowModel, eta: np.ndarray, z: float, z_direction: float) -> RowFit:
+def _row_fit(
+    model: RowModel, eta: np.ndarray, z: float, z_direction: float, tol: Tolerances | None = None
+) -> RowFit:
     """Covariance from the Gauss–Newton curvature, delay intervals from the profile."""
     beta, r = model.project(eta)
     nc = len(model.cols)
@@ -976,7 +1171,8 @@ def _row_fit(model: RowModel, eta: np.ndarray, z: float, z_direction: float) -> 
     J = _jacobian(model, theta)
     n_par = theta.size + model.ar.size - 1
     sigma2 = float(np.sum(r**2)) / max(r.size - n_par, 1)
-    cov_full = sigma2 * inverse_curvature(J, nuisance=_noise_columns(model, eta, beta))
+    nuisance = _noise_columns(model, eta, beta)
+    cov_full = sigma2 * inverse_curvature(J, nuisance=nuisance)
     cov = np.zeros((nc, 3, 3))
     alpha = np.zeros(nc)
     for c in range(nc):
@@ -988,6 +1184,13 @@ def _row_fit(model: RowModel, eta: np.ndarray, z: float, z_direction: float) -> 
             blk = D @ blk @ D
         cov[c] = blk
     profiles = [_profile_delay(model, theta, J, c, sigma2, (z, z_direction)) for c in range(nc)]
+    cov_fixed = cov_full if nuisance is None else sigma2 * inverse_curvature(J)
+    ratios = [
+        _profile_ratios(model, theta, cov_fixed, cov_full, c, sigma2, tol)
+        if tol is not None
+        else ([], [])
+        for c in range(nc)
+    ]
     return RowFit(
         cols=tuple(model.cols),
         rho=theta[0 : 3 * nc : 3].copy(),
@@ -1001,6 +1204,8 @@ def _row_fit(model: RowModel, eta: np.ndarray, z: float, z_direction: float) -> 
         ljung_box_p=ljung_box(r, n_params=model.ar.size - 1),
         n_cost=int(r.size),
         input_correlation_p=input_correlation(model, r),
+        gain_ci=tuple(tuple(g) for g, _ in ratios),
+        dynamics_ci=tuple(tuple(d) for _, d in ratios),
     )
 
 

@@ -181,10 +181,15 @@ def strict_interval(
     )
 
 
-def gain_verdict(g: float, lo: float, hi: float, tol: Tolerances) -> str:
+def gain_verdict(
+    g: float, lo: float, hi: float, tol: Tolerances, strict: tuple[float, float] | None = None
+) -> str:
     """Static-gain ratio: ``inverted`` when the whole strict interval is negative; no
-    ``lower`` while the strict interval reaches zero (the sign is then not established)."""
-    strict = strict_interval(g, (lo, hi), tol)
+    ``lower`` while the strict interval reaches zero (the sign is then not established).
+    ``strict``: the interval at the direction level (a profile-likelihood one; default
+    [lo, hi] widened by `strict_interval`)."""
+    if strict is None:
+        strict = strict_interval(g, (lo, hi), tol)
     if math.isfinite(strict[1]) and strict[1] < 0:
         return "inverted"
     verdict = interval_verdict(lo, hi, 1.0, tol.gain, "higher", "lower", strict)
@@ -193,8 +198,13 @@ def gain_verdict(g: float, lo: float, hi: float, tol: Tolerances) -> str:
     return verdict
 
 
-def time_constant_verdict(t: float, lo: float, hi: float, tol: Tolerances) -> str:
-    """τ_p/τ_m: ``slower`` above the tolerance, ``faster`` below (log-normal interval)."""
+def time_constant_verdict(
+    t: float, lo: float, hi: float, tol: Tolerances, strict: tuple[float, float] | None = None
+) -> str:
+    """τ_p/τ_m: ``slower`` above the tolerance, ``faster`` below (log-normal interval, or
+    a profile-likelihood one with its own ``strict`` interval at the direction level)."""
+    if strict is not None:
+        return interval_verdict(lo, hi, 1.0, tol.time_constant, "slower", "faster", strict)
     if not (t > 0 and lo > 0 and math.isfinite(hi)):
         return interval_verdict(lo, hi, 1.0, tol.time_constant, "slower", "faster")
     logs = strict_interval(math.log(t), (math.log(lo), math.log(hi)), tol)
@@ -418,37 +428,68 @@ def static_gain_ratio(
     return g, abs(g) * math.sqrt(max(var_log, 0.0))
 
 
-def _gain(element, rho, alpha_p, cov, sd, tol: Tolerances, integrating: bool, length: float):
-    """K_p/K_m = ρ α/α_p (the integrator-gain ratio ρ when integrating), delta method."""
+def _gain(
+    element,
+    rho,
+    alpha_p,
+    cov,
+    sd,
+    tol: Tolerances,
+    integrating: bool,
+    length: float,
+    profile=None,
+):
+    """K_p/K_m = ρ α/α_p (the integrator-gain ratio ρ when integrating), delta method; or
+    the ``profile`` (interval, interval at the direction level) where the fit gave one."""
     z = tol.z
     if integrating:
         g, g_sd = rho, sd[0]
     else:
         g, g_sd = static_gain_ratio(element.alpha, rho, alpha_p, cov)
-    g_ci = (g - z * g_sd, g + z * g_sd)
-    gain = Verdict(gain_verdict(g, *g_ci, tol), g, g_ci)
     g_rel = g_sd / abs(g) if g != 0 else math.inf
-    if not g_rel <= tol.max_relative_error:
-        gain = gain.held()
     k = tol.z_direction / tol.z
     edges = (1 - tol.gain, 1 + tol.gain)
+    if profile:
+        g_ci, strict = profile
+        gain = Verdict(gain_verdict(g, *g_ci, tol, strict), g, tuple(g_ci))
+        return _needed(gain, edges, length, 0.0, 1.0, k)
+    g_ci = (g - z * g_sd, g + z * g_sd)
+    gain = Verdict(gain_verdict(g, *g_ci, tol), g, g_ci)
+    if not g_rel <= tol.max_relative_error:
+        gain = gain.held()
     return _needed(gain, edges, length, g_rel, tol.max_relative_error, k)
 
 
-def _dynamics(element, alpha_p, sd, ts, tol: Tolerances, integrating: bool, length: float):
-    """τ_p/τ_m = α/α_p on a log-normal interval, or the plant pole of an integrator."""
+def _dynamics(
+    element,
+    alpha_p,
+    sd,
+    ts,
+    tol: Tolerances,
+    integrating: bool,
+    length: float,
+    profile=None,
+):
+    """τ_p/τ_m = α/α_p on a log-normal interval (or the ``profile`` intervals where the fit
+    gave them), or the plant pole of an integrator."""
     z, k = tol.z, tol.z_direction / tol.z
     if integrating:
         a_ci = (max(alpha_p - z * sd[1], 0.0), alpha_p + z * sd[1])
         dynamics = Verdict(pole_verdict(alpha_p, *a_ci, ts, tol), alpha_p, a_ci)
         return _needed(dynamics, (0.0, pole_limit(ts, tol)), length, 0.0, 1.0, k)
     t_ratio = element.alpha / alpha_p if alpha_p > 0 else math.inf
+    edges = (1 - tol.time_constant, 1 + tol.time_constant)
+    if profile:
+        t_ci, strict = profile
+        dynamics = Verdict(
+            time_constant_verdict(t_ratio, *t_ci, tol, strict), t_ratio, tuple(t_ci)
+        )
+        return _needed(dynamics, edges, length, 0.0, 1.0, k)
     r = sd[1] / alpha_p if alpha_p > 0 else math.inf
     t_ci = (t_ratio * math.exp(-z * r), t_ratio * math.exp(z * r)) if r < 50 else (0, math.inf)
     dynamics = Verdict(time_constant_verdict(t_ratio, *t_ci, tol), t_ratio, t_ci)
     if not r <= tol.max_relative_error:
         dynamics = dynamics.held()
-    edges = (1 - tol.time_constant, 1 + tol.time_constant)
     return _needed(dynamics, edges, length, r, tol.max_relative_error, k)
 
 
@@ -466,6 +507,8 @@ def channel_verdicts(
     chi2_dof: float = math.nan,
     n_points: int = 0,
     delay_ci_direction: tuple[float, float] | None = None,
+    gain_profile: tuple | None = None,
+    dynamics_profile: tuple | None = None,
 ) -> ChannelFit:
     """Table 2 verdicts of one channel from its fitted (ρ, α_p, Δθ) and their covariance.
 
@@ -493,10 +536,15 @@ def channel_verdicts(
         ``delay_ci`` widened by `strict_interval`.
     length : float
         Record length (model time unit), for the time each undecided verdict needs.
+    gain_profile, dynamics_profile : ((float, float), (float, float)), optional
+        Profile-likelihood intervals of K_p/K_m and τ_p/τ_m, at ``tol.confidence`` and at
+        ``tol.direction_confidence``. Given, they replace the delta-method interval and
+        the ``max_relative_error`` gate (which exists because that interval under-covers
+        on weakly excited channels).
     """
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    gain = _gain(element, rho, alpha_p, cov, sd, tol, integrating, length)
-    dynamics = _dynamics(element, alpha_p, sd, ts, tol, integrating, length)
+    gain = _gain(element, rho, alpha_p, cov, sd, tol, integrating, length, gain_profile)
+    dynamics = _dynamics(element, alpha_p, sd, ts, tol, integrating, length, dynamics_profile)
     z = tol.z
     d_ci = delay_ci if delay_ci is not None else (dtheta - z * sd[2], dtheta + z * sd[2])
     delay = Verdict(

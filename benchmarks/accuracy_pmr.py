@@ -29,6 +29,7 @@ from mpmkit.detection import (
     cramer_rao_bound,
     decidable_verdicts,
     estimate_pmr,
+    expected_verdicts,
     pole_limit,
     score_verdicts,
 )
@@ -110,7 +111,10 @@ def run(job: tuple) -> tuple:
     scenario = load_scenario(scen)
     truth = scenario.visible_truth(model)
     bounds = cramer_rao_bound(rec, scenario.plant(model), noise) if noisy else []
-    out = {"decidable": decidable_verdicts(bounds, truth) if noisy else None}
+    out = {
+        "decidable": decidable_verdicts(bounds, truth) if noisy else None,
+        "expected": expected_verdicts(bounds, truth) if noisy else None,
+    }
     for est in ESTIMATORS:
         t0 = time.perf_counter()
         with warnings.catch_warnings():
@@ -152,33 +156,39 @@ def report(results, args) -> None:
                     a[k] += v
             continue
         for est in ESTIMATORS:
-            c = cells.setdefault((plant, h, noisy, exc, est), [0, 0, 0, 0, []])
+            c = cells.setdefault((plant, h, noisy, exc, est), [0, 0, 0, 0, [], 0.0])
             r, w, u = out[est]["score"]
             c[0] += r
             c[1] += w
             c[2] += u
             c[3] += out["decidable"] or 0
             c[4] += out[est]["width"]
+            c[5] += out["expected"] or 0.0
     print(
         f"PMR verdict accuracy, {args.seeds} seeds per cell (right / wrong / inconclusive "
-        "of all verdicts; bound = share the Cramér–Rao bound says is decidable)"
+        "of all verdicts; bound = share the Cramér–Rao bound says is decidable; expected = "
+        "share an efficient estimate, scattering about the truth by the bound, is expected "
+        "to decide under the same rules)"
     )
     head = f"{'plant':<11}{'hours':>6} {'noise':<10}{'excitation':<11}{'estimator':<10}"
     print(
         head + f"{'right':>8}{'wrong':>7}{'incon.':>8}{'bound':>8}{'right/bound':>13}"
-        f"{'width/bound':>13}"
+        f"{'expected':>10}{'right/exp.':>12}{'width/bound':>13}"
     )
     for key in sorted(cells, key=lambda k: (k[0], k[1], k[2], k[3], k[4] != "time")):
         plant, h, noisy, exc, est = key
-        r, w, u, d, wid = cells[key]
+        r, w, u, d, wid, ex = cells[key]
         tot = r + w + u
         bound = f"{100 * d / tot:7.1f}%" if noisy else f"{'—':>8}"
         ratio = f"{r / d:12.2f}" if noisy and d else f"{'—':>12}"
+        expect = f"{100 * ex / tot:9.1f}%" if noisy else f"{'—':>10}"
+        ratio_e = f"{r / ex:12.2f}" if noisy and ex else f"{'—':>12}"
         wid = sorted(wid)
         width = f"{wid[len(wid) // 2]:13.2f}" if wid else f"{'—':>13}"
         print(
             f"{plant:<11}{h:>6g} {'realistic' if noisy else 'none':<10}{exc:<11}{est:<10}"
-            f"{100 * r / tot:7.1f}%{w:>7d}{100 * u / tot:7.1f}%{bound}{ratio}{width}"
+            f"{100 * r / tot:7.1f}%{w:>7d}{100 * u / tot:7.1f}%{bound}{ratio}{expect}{ratio_e}"
+            f"{width}"
         )
     print(f"\nscenario none ({args.null_hours} h), realistic noise, {args.null_seeds} seeds:")
     for (plant, est), (yes, n, no, can, no2, can2) in sorted(nulls.items()):

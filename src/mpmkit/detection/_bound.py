@@ -14,9 +14,10 @@ no estimator decides more).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import stats
 
 from mpmkit.data import Record
 from mpmkit.detection import _time_domain as td
@@ -29,6 +30,7 @@ __all__ = [
     "bound_from_information",
     "cramer_rao_bound",
     "decidable_verdicts",
+    "expected_verdicts",
     "parameter_gradients",
     "score_verdicts",
 ]
@@ -57,6 +59,7 @@ class ChannelBound:
     delay_sd: float
     decidable: dict[str, bool]
     margin: dict[str, tuple[float, float]]
+    chance: dict[str, float] = field(default_factory=dict)
 
     def needed(self, length: float) -> dict[str, float]:
         """Per parameter, the record length (unit of ``length``) at which the bound's
@@ -241,6 +244,28 @@ def decidable_verdicts(bounds: list[ChannelBound], truth: dict) -> int:
     return n
 
 
+def expected_verdicts(bounds: list[ChannelBound], truth: dict) -> float:
+    """How many verdicts an efficient estimator is expected to get right on data like
+    these (the same 4 per channel as `decidable_verdicts`), from each parameter's chance
+    of being decided (`ChannelBound.chance`): the bound's "decidable" counts a parameter
+    whose interval, centred on the truth, just clears its edge, which an estimate
+    scattering about the truth does only about half the time. A channel's mismatch word
+    is taken as right when any true direction is decided (a channel without one: when all
+    its parameters are), treating the parameters as independent.
+    """
+    n = 0.0
+    for b in bounds:
+        t = truth[(b.output, b.input)]
+        p = {k: 1.0 if t[k] is None else b.chance[k] for k in PARTS}
+        n += sum(p.values())
+        directional = [k for k in PARTS if t[k] not in (None, "none")]
+        if directional:
+            n += 1.0 - math.prod(1.0 - p[k] for k in directional)
+        else:
+            n += math.prod(p.values())
+    return n
+
+
 def score_verdicts(channels: list[dict], truth: dict) -> tuple[int, int, int]:
     """(right, wrong, inconclusive) of a diagnosis's channels (`PMRResult.channels`) over
     the mismatch word and the three parameter words per channel, against ``truth``
@@ -323,6 +348,13 @@ def _channel(out_name, in_name, e, p, cov, integrating, ts, tol) -> ChannelBound
         "delay": _margin(dth, float(sd[2]), 0.0, tol.delay_samples * ts, tol),
     }
     decidable = {k: bool(h < gap) for k, (h, gap) in margin.items()}
+    chance = {
+        "gain": _chance(g, g_sd, 1.0, tol.gain, tol, gain=True),
+        "dynamics": (float(stats.norm.cdf(dyn_m[1] / dyn_sd - z)) if dyn_sd > 0 else 1.0)
+        if integrating
+        else _chance(dyn, dyn_sd, 1.0, tol.time_constant, tol),
+        "delay": _chance(dth, float(sd[2]), 0.0, tol.delay_samples * ts, tol),
+    }
     return ChannelBound(
         out_name,
         in_name,
@@ -335,7 +367,30 @@ def _channel(out_name, in_name, e, p, cov, integrating, ts, tol) -> ChannelBound
         float(sd[2]),
         decidable,
         margin,
+        chance,
     )
+
+
+def _chance(
+    value: float, sd: float, center: float, tol_abs: float, tol: Tolerances, gain: bool = False
+) -> float:
+    """The probability that an efficient estimate (normal about ``value`` with the bound's
+    ``sd``, and an interval of that half-width about it) decides the verdict: a true
+    direction when its interval at the direction level clears the nearest edge (for a
+    ``gain`` ``lower`` also stays above zero, `gain_verdict`), a value within the
+    tolerance when its 95 % interval lies inside both edges."""
+    if not (sd > 0 and math.isfinite(sd)):
+        return 1.0 if sd == 0 else 0.0
+    lo, hi = center - tol_abs, center + tol_abs
+    zd = tol.z_direction
+    if lo <= value <= hi:
+        p = stats.norm.cdf((hi - value) / sd - tol.z) + stats.norm.cdf((value - lo) / sd - tol.z)
+        return float(max(p - 1.0, 0.0))
+    if gain and 0 < value < lo:
+        p = stats.norm.cdf((lo - value) / sd - zd) - stats.norm.cdf(zd - value / sd)
+        return float(max(p, 0.0))
+    gap = min(abs(value - lo), abs(value - hi))
+    return float(stats.norm.cdf(gap / sd - zd))
 
 
 def _margin(

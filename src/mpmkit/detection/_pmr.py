@@ -533,8 +533,9 @@ WHITENESS_WITHHOLD = 0.01
 
 
 def _whiteness(model, i: int, rf: td.RowFit, cols, row_fits, notes: list[str]) -> None:
-    """Withhold a row whose residuals are not white (Ljung–Box) or correlate with past
-    MVs: its model does not explain the data and its intervals cannot be trusted."""
+    """Withhold a row whose residuals are not white (Ljung–Box), correlate with past MVs,
+    or whose channels have a mode their element form cannot hold (`td.form_test`): its
+    model does not explain the data and its intervals cannot be trusted."""
     exact = rf.sigma <= 1e-6 * model.outputs[i].range  # noise-free data: below any sensor
     if exact:
         return
@@ -544,6 +545,9 @@ def _whiteness(model, i: int, rf: td.RowFit, cols, row_fits, notes: list[str]) -
         why.append(f"residuals not white (Ljung–Box p = {p:.2g}, AR({rf.ar.size - 1}) noise)")
     if math.isfinite(q) and q < WHITENESS_WITHHOLD:
         why.append(f"residuals correlate with past MVs (p = {q:.2g})")
+    f = rf.form_p
+    if math.isfinite(f) and f < WHITENESS_WITHHOLD:
+        why.append(f"a channel has a faster or slower mode than its element holds (p = {f:.2g})")
     if not why:
         return
     reason = " and ".join(why) + ": the fit does not explain the data"
@@ -586,6 +590,7 @@ def _row_dict(model: ProcessModel, i: int, rf: td.RowFit) -> dict:
         "ar": [float(a) for a in rf.ar],
         "ljung_box_p": _finite(rf.ljung_box_p),
         "input_correlation_p": _finite(rf.input_correlation_p),
+        "form_p": _finite(rf.form_p),
         "noise_model_sensitive": rf.noise_sensitive or None,
         "n_samples": rf.n_cost,
     }

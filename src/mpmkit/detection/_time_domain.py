@@ -33,7 +33,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
-from scipy import optimize, signal, stats
+from scipy import linalg, optimize, signal, stats
 
 from mpmkit.detection._verdicts import Tolerances, gain_verdict, time_constant_verdict
 from mpmkit.limits import MAX_DELAY_SAMPLES
@@ -81,6 +81,7 @@ class RowFit:
     input_correlation_p: float = math.nan
     gain_ci: tuple = ()
     dynamics_ci: tuple = ()
+    form_p: float = math.nan
 
 
 def lstsq(X: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -423,29 +424,103 @@ def ar_fit(v: list[np.ndarray], skip: int, max_order: int) -> np.ndarray:
     return best
 
 
-def input_correlation(model: RowModel, r: np.ndarray, lags: int = 25) -> float:
-    """p-value that the residual is uncorrelated with every MV of the row at lags 1…``lags``.
+#: The windows of past lags (samples) the residual is tested against: the short one is
+#: sensitive to misfit within the channels' delays and first moves, the long one to misfit
+#: over their settling (a first-order element fitted to a higher-order response).
+INPUT_LAGS = (25, 100)
+
+
+def input_correlation(model: RowModel, r: np.ndarray, lags: tuple[int, ...] = INPUT_LAGS) -> float:
+    """p-value that the residual is uncorrelated with every MV of the row at lags 1…L, for
+    each window L in ``lags``.
 
     The residual of a right model is uncorrelated with past inputs even in closed loop (an
     input at t − k depends on the noise up to t − k only); a correlation means the model
-    structure does not fit (Ljung, *System Identification*, §16.6). Each MV, prefiltered like
-    the residual, gives N Σ r_k² ~ χ²(lags); the smallest p-value is Bonferroni-corrected.
+    structure does not fit (Ljung, *System Identification*, §16.6). For each MV, prefiltered
+    like the residual, the correlations r = (r_1 … r_L) of a white residual have
+    covariance P/N with P the Toeplitz matrix of the MV's own autocorrelation, so
+    N rᵀP⁻¹r ~ χ²(L) (directions of P below 1e-6 of its largest eigenvalue are left out,
+    and with them degrees of freedom). N Σ r_k² ~ χ²(L) holds only for a white MV: with
+    the mill's closed-loop MVs under a 30-min PRBS it rejected the *true* parameters at
+    p < 0.01 in 7 of 24 rows (60 h) and withheld rows that fitted as well as the truth.
+    The smallest p-value over the MVs and windows is Bonferroni-corrected. The long
+    window is what sees a first-order element's misfit on the nonlinear circuit's JT row
+    (p < 0.002 in 9 of 10 days of PRBS where 25 lags gave 0.004–0.52).
     """
     e = r - r.mean()
     n = e.size
-    if n < 4 * lags:
+    windows = [L for L in lags if n >= 4 * L]
+    if not windows:
         return math.nan
+    top = max(windows)
     se = math.sqrt(float(np.dot(e, e)))
-    p_min = 1.0
+    p_min, tests = 1.0, 0
     for j in model.cols:
         u = model._filter([x[:, j] for x in model.data.u])
         u = u - u.mean()
         su = math.sqrt(float(np.dot(u, u)))
         if su == 0 or se == 0:
             continue
-        rk = np.array([np.dot(e[k:], u[:-k]) for k in range(1, lags + 1)]) / (se * su)
-        p_min = min(p_min, float(stats.chi2.sf(n * float(np.sum(rk**2)), lags)))
-    return min(1.0, p_min * len(model.cols))
+        rk = np.array([np.dot(e[k:], u[:-k]) for k in range(1, top + 1)]) / (se * su)
+        acf = np.array([np.dot(u[k:], u[: u.size - k]) for k in range(top)]) / (su * su)
+        for L in windows:
+            w, V = np.linalg.eigh(linalg.toeplitz(acf[:L]))
+            keep = w > 1e-6 * w.max()
+            q = V[:, keep].T @ rk[:L]
+            stat = n * float(np.sum(q**2 / w[keep]))
+            p_min = min(p_min, float(stats.chi2.sf(stat, int(keep.sum()))))
+            tests += 1
+    return min(1.0, p_min * max(tests, 1))
+
+
+#: The extra modes of the element-form test, as multiples of each channel's fitted pole:
+#: faster ones, where a white dither's information lies and where a first-order element
+#: fitted to slow step tests errs (slower modes show over the settling, which the
+#: long window of the past-input test covers).
+FORM_POLES = (10.0, 3.0)
+
+
+def form_test(model: RowModel, theta: np.ndarray, J: np.ndarray, sigma2: float) -> float:
+    """p-value that every channel has the model's element form (a score test).
+
+    Per channel, the response of its MV through modes 10× and 3× faster than the fitted
+    pole (`FORM_POLES`; an integrating channel: one mode at the MPC's horizon of 20 samples),
+    with the fitted gain and delay, is added to the fit linearised at the optimum; the
+    drop in cost, over σ², is χ²(k) when those modes are absent (Lagrange multiplier
+    test; Ljung, *System Identification*, §16.4). A first-order element fitted to a
+    response with a fast and a slow part passes the residual tests, because other
+    parameters absorb the misfit, and names directions that depend on the band the data
+    excite: on the nonlinear circuit under the dither the JT row gave JT/CFF gain 0.57–0.78
+    and τ 0.32–0.42 where step tests give 1 and 1, which this test sees at p ≤ 0.006 in
+    10 of 10 days (a mode 4× faster and one 4× slower: 7 of 10).
+    """
+    nc = len(model.cols)
+    cols = []
+    for c in range(nc):
+        e, j = model.el[c], model.cols[c]
+        a = model.alpha_of(c, theta[3 * c + 1])
+        th = e.theta + theta[3 * c + 2]
+        integ = model.integrating[c] or not a > 0
+        poles = [1.0 / (20 * model.ts)] if integ else [f * a for f in FORM_POLES]
+        for ap in poles:
+            cols.append(
+                model._filter([response(e.k, ap, th, model.ts, u[:, j]) for u in model.data.u])
+            )
+    if not cols or not sigma2 > 0:
+        return math.nan
+    X = project_out_of(J, np.column_stack(cols))
+    k = int(np.linalg.matrix_rank(X)) if X.size else 0
+    if k == 0:
+        return math.nan
+    r = model.residual_full(theta)
+    coef = lstsq(X, r)
+    drop = float(np.sum((X @ coef) ** 2))
+    return float(stats.chi2.sf(drop / sigma2, k))
+
+
+def project_out_of(J: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """X with the column space of J projected out (`_complement` of all J's columns)."""
+    return _complement(J, list(range(J.shape[1])))(X)
 
 
 def ljung_box(e: np.ndarray, lags: int = 20, n_params: int = 0) -> float:
@@ -1204,6 +1279,7 @@ def _row_fit(
         ljung_box_p=ljung_box(r, n_params=model.ar.size - 1),
         n_cost=int(r.size),
         input_correlation_p=input_correlation(model, r),
+        form_p=form_test(model, theta, J, sigma2),
         gain_ci=tuple(tuple(g) for g, _ in ratios),
         dynamics_ci=tuple(tuple(d) for _, d in ratios),
     )

@@ -494,33 +494,45 @@ def form_test(model: RowModel, theta: np.ndarray, J: np.ndarray, sigma2: float) 
     and τ 0.32–0.42 where step tests give 1 and 1, which this test sees at p ≤ 0.006 in
     10 of 10 days (a mode 4× faster and one 4× slower: 7 of 10).
     """
-    nc = len(model.cols)
-    cols = []
-    for c in range(nc):
-        e, j = model.el[c], model.cols[c]
+    modes = []
+    for c in range(len(model.cols)):
         a = model.alpha_of(c, theta[3 * c + 1])
-        th = e.theta + theta[3 * c + 2]
         integ = model.integrating[c] or not a > 0
-        poles = [1.0 / (20 * model.ts)] if integ else [f * a for f in FORM_POLES]
-        for ap in poles:
-            cols.append(
-                model._filter([response(e.k, ap, th, model.ts, u[:, j]) for u in model.data.u])
-            )
-    if not cols or not sigma2 > 0:
+        modes += [
+            (c, ap) for ap in ([1.0 / (20 * model.ts)] if integ else [f * a for f in FORM_POLES])
+        ]
+    if not modes or not sigma2 > 0:
         return math.nan
-    X = project_out_of(J, np.column_stack(cols))
-    k = int(np.linalg.matrix_rank(X)) if X.size else 0
-    if k == 0:
-        return math.nan
+
+    def column(m: int) -> np.ndarray:
+        c, ap = modes[m]
+        e, j = model.el[c], model.cols[c]
+        th = e.theta + theta[3 * c + 2]
+        return model._filter([response(e.k, ap, th, model.ts, u[:, j]) for u in model.data.u])
+
+    # the score test from inner products only: at most two n-long columns at a time (a
+    # year of 10-s samples holds 25 MB per column; the pairs are computed again)
     r = model.residual_full(theta)
-    coef = lstsq(X, r)
-    drop = float(np.sum((X @ coef) ** 2))
-    return float(stats.chi2.sf(drop / sigma2, k))
-
-
-def project_out_of(J: np.ndarray, X: np.ndarray) -> np.ndarray:
-    """X with the column space of J projected out (`_complement` of all J's columns)."""
-    return _complement(J, list(range(J.shape[1])))(X)
+    k = len(modes)
+    XtX, JtX, Xr = np.zeros((k, k)), np.zeros((J.shape[1], k)), np.zeros(k)
+    for m in range(k):
+        x = column(m)
+        JtX[:, m], Xr[m], XtX[m, m] = J.T @ x, x @ r, x @ x
+        for q in range(m):
+            XtX[m, q] = XtX[q, m] = x @ column(q)
+    G, Jr = J.T @ J, J.T @ r
+    B = solve_gram(G, JtX, lambda: pinv_solve(G, JtX))
+    A = XtX - JtX.T @ B  # the modes' Gram with J's columns projected out
+    g = Xr - B.T @ Jr
+    d = np.sqrt(np.maximum(np.diag(A), 0.0))
+    ok = d > 1e-9 * max(float(np.sqrt(np.max(np.diag(XtX)))), 1e-300)
+    if not ok.any():
+        return math.nan
+    A, g, d = A[np.ix_(ok, ok)], g[ok], d[ok]
+    w, V = np.linalg.eigh(A / np.outer(d, d))
+    keep = w > 1e-8 * w.max()
+    drop = float(np.sum((V[:, keep].T @ (g / d)) ** 2 / w[keep]))
+    return float(stats.chi2.sf(drop / sigma2, int(keep.sum())))
 
 
 def ljung_box(e: np.ndarray, lags: int = 20, n_params: int = 0) -> float:

@@ -101,13 +101,21 @@ def run(job):
     }
 
 
-def mc_halfwidths(results, z: float) -> dict:
+def mc_halfwidths(results, z: float, robust: bool = False) -> dict:
+    """z × the spread of the estimates over the seeds: their SD, or (``robust``) 1.4826 ×
+    their median absolute deviation, the SD of a normal core that one far estimate of a
+    weak ratio does not inflate."""
     keys = results[0]["est"].keys()
     out = {}
     for key in keys:
         for p in PARTS:
-            xs = [r["est"][key][p] for r in results if r["est"][key][p] is not None]
-            out[(*key, p)] = z * float(np.std(xs, ddof=1)) if len(xs) > 2 else math.nan
+            xs = np.array([r["est"][key][p] for r in results if r["est"][key][p] is not None])
+            if xs.size <= 2:
+                out[(*key, p)] = math.nan
+            elif robust:
+                out[(*key, p)] = z * 1.4826 * float(np.median(np.abs(xs - np.median(xs))))
+            else:
+                out[(*key, p)] = z * float(np.std(xs, ddof=1))
     return out
 
 
@@ -171,8 +179,9 @@ def main() -> None:
         wrong = sum(r["score"][1] for r in res)
         tot = sum(sum(r["score"]) for r in res)
         mc = mc_halfwidths(res, z)
+        mc_r = mc_halfwidths(res, z, robust=True)
         pw = preds[name].half_widths()
-        ratios, targeted = [], []
+        ratios, targeted, robust = [], [], []
         for b in preds[name].bounds:
             for p in PARTS:
                 key = (b.output, b.input, p)
@@ -188,6 +197,7 @@ def main() -> None:
                     ratio = mc[key] / pw[key]
                     ratios.append(ratio)
                     targeted.append((key, ratio))
+                    robust.append((key, mc_r[key] / pw[key]))
         ok = sum(0.75 <= x <= 1.25 for x in ratios)
         med = float(np.median(ratios)) if ratios else math.nan
         print(
@@ -198,6 +208,12 @@ def main() -> None:
         outside = [f"{'/'.join(k)} {x:.2f}" for k, x in targeted if not 0.75 <= x <= 1.25]
         if outside:
             print(f"    outside ±25 %: {', '.join(outside)}")
+        r_ok = sum(0.75 <= x <= 1.25 for _, x in robust)
+        r_out = [f"{'/'.join(k)} {x:.2f}" for k, x in robust if not 0.75 <= x <= 1.25]
+        print(
+            f"    robust spread (1.4826 MAD): within ±25 % {r_ok}/{len(robust)}"
+            + (f"; outside: {', '.join(r_out)}" if r_out else "")
+        )
         ratio = {}
         for key in ("cv_std", "move_std", "travel"):
             for v in getattr(res[0]["cost"], key):

@@ -541,25 +541,55 @@ def test_a_profile_interval_replaces_the_gate_on_a_weak_ratio():
 
 
 @pytest.mark.parametrize(
-    ("value", "sd"),
-    [(1.30, 0.08), (1.12, 0.03), (0.99, 0.012), (1.03, 0.02), (0.50, 0.2)],
-    ids=["clear", "edge", "inside", "inside-edge", "weak"],
+    ("kind", "value", "sd"),
+    [
+        ("gain", 1.30, 0.08),
+        ("gain", 1.12, 0.03),
+        ("gain", 0.99, 0.012),
+        ("gain", 1.03, 0.02),
+        ("gain", 0.50, 0.2),
+        ("gain", -0.5, 0.2),
+        ("gain", -1.0, 0.3),
+        ("time constant", 2.0, 0.6),
+        ("time constant", 0.7, 0.1),
+        ("time constant", 1.01, 0.015),
+    ],
 )
-def test_the_chance_of_a_verdict_is_that_of_an_estimate_scattering_about_the_truth(value, sd):
-    """`expected_verdicts`' per-parameter chance against Monte Carlo: estimates drawn
-    normal about the truth with the bound's SD, each judged by `gain_verdict` on its Wald
-    interval of that SD; the share decided in the right word must match to ±0.035 (2,000
-    draws: a binomial SD of at most 0.011)."""
+def test_the_chance_of_a_verdict_is_that_of_an_estimate_scattering_about_the_truth(
+    kind, value, sd
+):
+    """`expected_verdicts`' per-parameter chance against Monte Carlo: estimates drawn about
+    the truth with the bound's SD (a time-constant ratio log-normal, as the verdict reads
+    it), each judged by the tool's own verdict on its interval of that SD; the share
+    decided in the right word must match to ±0.035 (2,000 draws: a binomial SD of at
+    most 0.011). Inverted gains and time constants were off by up to 0.72 before."""
     from mpmkit.detection._bound import _chance
-    from mpmkit.detection._verdicts import gain_verdict
+    from mpmkit.detection._verdicts import gain_verdict, time_constant_verdict
 
     tol = Tolerances()
     rng = np.random.default_rng(7)
-    est = value + sd * rng.standard_normal(2000)
-    want = "none" if abs(value - 1) <= tol.gain else ("higher" if value > 1 else "lower")
-    got = [gain_verdict(g, g - tol.z * sd, g + tol.z * sd, tol) for g in est]
+    x = rng.standard_normal(2000)
+    if kind == "gain":
+        est = value + sd * x
+        got = [gain_verdict(g, g - tol.z * sd, g + tol.z * sd, tol) for g in est]
+        words = ("inverted", "lower", "higher")
+        chance = _chance(value, sd, 1.0, tol.gain, tol, gain=True)
+    else:
+        r = sd / value
+        est = value * np.exp(r * x)
+        got = [
+            time_constant_verdict(t, t * math.exp(-tol.z * r), t * math.exp(tol.z * r), tol)
+            for t in est
+        ]
+        words = ("faster", "faster", "slower")
+        chance = _chance(value, sd, 1.0, tol.time_constant, tol, log=True)
+    edge = tol.gain if kind == "gain" else tol.time_constant
+    if abs(value - 1) <= edge:
+        want = "none"
+    else:
+        want = words[0] if value < 0 else (words[1] if value < 1 else words[2])
     share = np.mean([v == want for v in got])
-    assert abs(_chance(value, sd, 1.0, tol.gain, tol, gain=True) - share) < 0.035, share
+    assert abs(chance - share) < 0.035, (chance, share)
 
 
 def test_the_past_input_test_is_calibrated_for_a_slowly_varying_input():
@@ -620,3 +650,66 @@ def test_the_element_form_test_is_calibrated_and_sees_a_mode_the_element_lacks()
         u, y = _two_mode_loop(600, 4000 + seed, 0.5, fast_gain=0.25)
         seen.append(fit(u, y).form_p < 0.01)
     assert np.mean(seen) >= 0.75, np.mean(seen)
+
+
+def test_the_profile_limit_carries_the_noise_models_share_of_the_variance(monkeypatch):
+    """The profile holds the noise model's coefficients fixed; its limit must be scaled so
+    that the interval keeps the Wald width that carries their uncertainty. With the
+    variance inflated 1, 2 and 4 times over the fixed-noise one, the profile's log
+    half-width over the Wald one must stay within 0.9–1.25 (measured 1.07 each; the
+    scale inverted gave 1.07, 0.54, 0.27). At the default direction level the profile's
+    direction interval must be z_dir / z times as wide (±10 %: the cost is near
+    quadratic here)."""
+    from mpmkit.detection import _time_domain as td
+
+    calls = []
+    inner = td._profile_ratios
+
+    def spy(*args):
+        calls.append(args)
+        return inner(*args)
+
+    monkeypatch.setattr(td, "_profile_ratios", spy)
+    tol = Tolerances(
+        gain=0.001, time_constant=0.001, max_relative_error=1e-3, direction_confidence=0.95
+    )
+    plant = Element.fotd(gain=6.0, time_constant=4.0, delay=4.4)
+    u, y = closed_loop(plant, 2000, seed=5, noise=3.0)
+    fit_row([MODEL], [0], RowData([u], [y], 0), TS, [False], tol=tol, noise_model=False)
+    model, theta, cov_fixed, _, c, sigma2, _ = calls[0]
+    g = np.array([1 / theta[0], -1.0])
+    blk = np.ix_([0, 1], [0, 1])
+    for inflation in (1.0, 2.0, 4.0):
+        cov = cov_fixed * inflation
+        (lo, hi), _ = inner(model, theta, cov_fixed, cov, c, sigma2, tol)[0]
+        wald = tol.z * math.sqrt(g @ cov[blk] @ g)
+        ratio = (math.log(hi) - math.log(lo)) / 2 / wald
+        assert 0.9 <= ratio <= 1.25, (inflation, ratio)
+    strict = Tolerances(gain=0.001, time_constant=0.001, max_relative_error=1e-3)
+    (lo, hi), (s_lo, s_hi) = inner(model, theta, cov_fixed, cov_fixed, c, sigma2, strict)[0]
+    widen = (math.log(s_hi) - math.log(s_lo)) / (math.log(hi) - math.log(lo))
+    assert abs(widen / (strict.z_direction / strict.z) - 1) < 0.1, widen
+
+
+def test_a_profile_open_on_its_far_side_still_gives_a_direction():
+    """τ_p/τ_m profile [1.3, ∞) (the pole reaches its search bound): `slower`; a gain
+    `lower` held only by the sign rule reports no record length (a longer record is not
+    what it takes)."""
+    tol = Tolerances()
+    model = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
+    cov = np.diag([0.1**2, (0.01 * model.alpha) ** 2, 0.01])
+    fit = channel_verdicts(
+        model,
+        0.4 / 1.5,  # K_p/K_m = ρ α/α_p = 0.4 and τ_p/τ_m = α/α_p = 1.5
+        model.alpha / 1.5,
+        0.0,
+        cov,
+        TS,
+        tol,
+        False,
+        length=100.0,
+        dynamics_profile=((1.3, math.inf), (1.2, math.inf)),
+        gain_profile=((0.25, 0.60), (0.0, 0.75)),
+    )
+    assert fit.dynamics.verdict == "slower"
+    assert fit.gain.verdict == "inconclusive" and math.isnan(fit.gain.record_needed)

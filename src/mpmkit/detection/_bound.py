@@ -350,9 +350,11 @@ def _channel(out_name, in_name, e, p, cov, integrating, ts, tol) -> ChannelBound
     decidable = {k: bool(h < gap) for k, (h, gap) in margin.items()}
     chance = {
         "gain": _chance(g, g_sd, 1.0, tol.gain, tol, gain=True),
-        "dynamics": (float(stats.norm.cdf(dyn_m[1] / dyn_sd - z)) if dyn_sd > 0 else 1.0)
-        if integrating
-        else _chance(dyn, dyn_sd, 1.0, tol.time_constant, tol),
+        "dynamics": (
+            _pole_chance(dyn_m[1], dyn_sd, z)
+            if integrating
+            else _chance(dyn, dyn_sd, 1.0, tol.time_constant, tol, log=True)
+        ),
         "delay": _chance(dth, float(sd[2]), 0.0, tol.delay_samples * ts, tol),
     }
     return ChannelBound(
@@ -372,25 +374,48 @@ def _channel(out_name, in_name, e, p, cov, integrating, ts, tol) -> ChannelBound
 
 
 def _chance(
-    value: float, sd: float, center: float, tol_abs: float, tol: Tolerances, gain: bool = False
+    value: float,
+    sd: float,
+    center: float,
+    tol_abs: float,
+    tol: Tolerances,
+    gain: bool = False,
+    log: bool = False,
 ) -> float:
     """The probability that an efficient estimate (normal about ``value`` with the bound's
-    ``sd``, and an interval of that half-width about it) decides the verdict: a true
-    direction when its interval at the direction level clears the nearest edge (for a
-    ``gain`` ``lower`` also stays above zero, `gain_verdict`), a value within the
-    tolerance when its 95 % interval lies inside both edges."""
+    ``sd``, and an interval of that half-width about it) decides the verdict as the rules
+    do: a true direction when its interval at the direction level clears the nearest
+    edge (a ``gain``: ``lower`` also stays above zero and ``inverted`` needs it wholly
+    below zero, `gain_verdict`), a value within the tolerance when its 95 % interval lies
+    inside both edges. ``log``: a ratio judged on a log-normal interval
+    (`time_constant_verdict`), the same on log value, log edges and sd/value."""
+    if math.isnan(sd) or math.isnan(value):
+        return 0.0
     if not (sd > 0 and math.isfinite(sd)):
         return 1.0 if sd == 0 else 0.0
     lo, hi = center - tol_abs, center + tol_abs
+    if log:
+        if not value > 0:
+            return 0.0
+        value, sd, lo, hi = math.log(value), sd / value, math.log(lo), math.log(hi)
     zd = tol.z_direction
     if lo <= value <= hi:
         p = stats.norm.cdf((hi - value) / sd - tol.z) + stats.norm.cdf((value - lo) / sd - tol.z)
         return float(max(p - 1.0, 0.0))
-    if gain and 0 < value < lo:
+    if gain and value < 0:
+        return float(stats.norm.cdf(-value / sd - zd))
+    if gain and value < lo:
         p = stats.norm.cdf((lo - value) / sd - zd) - stats.norm.cdf(zd - value / sd)
         return float(max(p, 0.0))
     gap = min(abs(value - lo), abs(value - hi))
     return float(stats.norm.cdf(gap / sd - zd))
+
+
+def _pole_chance(gap: float, sd: float, z: float) -> float:
+    """`_chance` of an integrating channel's plant pole against its one-sided limit."""
+    if math.isnan(sd) or math.isnan(gap):
+        return 0.0
+    return float(stats.norm.cdf(gap / sd - z)) if sd > 0 else 1.0
 
 
 def _margin(

@@ -547,7 +547,7 @@ def _whiteness(model, i: int, rf: td.RowFit, cols, row_fits, notes: list[str]) -
         why.append(f"residuals correlate with past MVs (p = {q:.2g})")
     f = rf.form_p
     if math.isfinite(f) and f < WHITENESS_WITHHOLD:
-        why.append(f"a channel has a faster or slower mode than its element holds (p = {f:.2g})")
+        why.append(f"a channel's response has a faster mode than its element holds (p = {f:.2g})")
     if not why:
         return
     reason = " and ".join(why) + ": the fit does not explain the data"

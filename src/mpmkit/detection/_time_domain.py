@@ -905,24 +905,32 @@ def _profile_ratios(
     the log ratio is fixed, every other parameter fitted again within the fit's bounds
     with the full nonlinear model (`_ratio_walk`), and the interval read where the cost
     has risen by z²σ². The noise model's coefficients stay fixed in the profile; the
-    limit is scaled by the Wald variance ratio with and without them (``cov_fixed`` /
-    ``cov``) so their uncertainty is carried as in the Wald interval.
+    limit is scaled by the Wald variance ratio with and without them (``cov`` /
+    ``cov_fixed``, at least 1) so their uncertainty is carried as in the Wald interval.
+    Not on a long record (`LONG_RECORD`): scipy's fit keeps several n × p Jacobians,
+    and a year's ratios are not weak.
     """
     k_rho, k_s = 3 * c, 3 * c + 1
     rho, s = theta[k_rho], theta[k_s]
     if rho == 0:
         return [], []
+    if model.target.size > LONG_RECORD:
+        return [], []
     integrating = model.integrating[c]
     log_am = 0.0 if integrating else math.log(model.el[c].alpha)
     # log K_p/K_m = log|ρ| + log α − s: gradient (1/ρ, −1); log τ_p/τ_m = log α − s; an
-    # integrating channel's gain ratio is ρ itself (its pole is judged on its own bound)
-    g_grad = np.array([1.0 / rho, 0.0 if integrating else -1.0])
-    blk = np.ix_([k_rho, k_s], [k_rho, k_s])
+    # integrating channel's gain ratio is ρ itself (its pole is judged on its own bound,
+    # and may be unidentifiable: its infinite variance must not enter as 0·∞)
     out = []
     for kind in ("gain",) if integrating else ("gain", "dynamics"):
-        grad = g_grad if kind == "gain" else np.array([0.0, -1.0])
-        var = float(grad @ cov[blk] @ grad)
-        var_fixed = float(grad @ cov_fixed[blk] @ grad)
+        if kind == "gain" and integrating:
+            var = float(cov[k_rho, k_rho]) / rho**2
+            var_fixed = float(cov_fixed[k_rho, k_rho]) / rho**2
+        else:
+            grad = np.array([1.0 / rho, -1.0]) if kind == "gain" else np.array([0.0, -1.0])
+            blk = np.ix_([k_rho, k_s], [k_rho, k_s])
+            var = float(grad @ cov[blk] @ grad)
+            var_fixed = float(grad @ cov_fixed[blk] @ grad)
         se = math.sqrt(var) if math.isfinite(var) and var > 0 else math.inf
         if kind == "dynamics":
             center = log_am - s
@@ -933,7 +941,10 @@ def _profile_ratios(
         ):
             out.append([])
             continue
-        scale = var_fixed / var  # ≤ 1: the noise model's share of the variance
+        # held fixed, the noise model's coefficients make the cost rise as σ²δ²/var_fixed:
+        # the limit z²σ² var/var_fixed (≥ 1) reaches the Wald width z√var, which carries
+        # their uncertainty
+        scale = var / var_fixed
         limits = [z * z * sigma2 * scale for z in (tol.z, tol.z_direction)]
         walks = [
             _ratio_walk(model, theta, c, kind, center, sign * PROFILE_STEP * se, max(limits))

@@ -154,15 +154,17 @@ def interval_verdict(
     strict: tuple[float, float] | None = None,
 ) -> str:
     """``none`` when [lo, hi] lies within center ± tol; ``above``/``below`` when the
-    ``strict`` interval (default [lo, hi]) lies beyond it; else ``inconclusive``."""
-    if not (math.isfinite(lo) and math.isfinite(hi)):
+    ``strict`` interval (default [lo, hi]) lies beyond it; else ``inconclusive``. A
+    direction needs only its near end finite: a profile interval may stay open on the
+    far side (a pole at its bound), and [1.3, ∞) still lies beyond the tolerance."""
+    if math.isnan(lo) or math.isnan(hi):
         return "inconclusive"
     s_lo, s_hi = strict if strict is not None else (lo, hi)
-    if s_lo > center + tol:
+    if math.isfinite(s_lo) and s_lo > center + tol and lo > center + tol:
         return above
-    if s_hi < center - tol:
+    if math.isfinite(s_hi) and s_hi < center - tol and hi < center - tol:
         return below
-    if lo >= center - tol and hi <= center + tol:
+    if math.isfinite(lo) and math.isfinite(hi) and lo >= center - tol and hi <= center + tol:
         return "none"
     return "inconclusive"
 
@@ -413,6 +415,10 @@ def _needed(
     need = time_to_decide(v.estimate, v.ci, edges, length, direction_factor)
     if rel_se > gate and math.isfinite(need):
         need = max(need, length * (rel_se / gate) ** 2)
+    if need <= length:
+        # the interval clears already and another rule holds the verdict (a gain's sign
+        # not established): a longer record is not what it takes
+        need = math.nan
     return replace(v, record_needed=need)
 
 

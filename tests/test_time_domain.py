@@ -155,6 +155,16 @@ def test_corrected_model_removes_the_model_residual(tmp_path):
         np.testing.assert_allclose(back.G[i, j].k, new.G[i, j].k, rtol=1e-12)
         np.testing.assert_allclose(back.G[i, j].theta, new.G[i, j].theta, rtol=1e-12)
     assert main(["diagnose", str(data), "--write-model", str(data)]) == 2
+    # a model taken from the data file keeps the controller the data recorded
+    tuned = mpmkit.MPCTuning(horizon=35, r=(1.0, 0.5, 0.2))
+    run = mpmkit.simulate(scenario="paper", hours=6, seed=5, noise=noise, tuning=tuned)
+    run.write(tmp_path / "tuned.parquet")
+    out2 = tmp_path / "tuned.toml"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert main(["diagnose", str(tmp_path / "tuned.parquet"), "--write-model", str(out2)]) == 0
+    mpc = load_model(out2).mpc
+    assert mpc["horizon"] == 35 and list(mpc["r"]) == [1.0, 0.5, 0.2], mpc
 
 
 def test_a_whole_sample_shift_of_a_response_is_the_response_with_that_much_more_delay():

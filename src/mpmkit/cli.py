@@ -248,16 +248,19 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
         for path in diag.save_plots(args.plot, force=args.force):
             print(f"wrote {path}", file=text)
     if args.write_model:
-        _write_model(args, diag, spec, text)
+        _write_model(args, diag, spec, text, record.meta.get("tuning"))
     return 0
 
 
-def _write_model(args: argparse.Namespace, diag, spec, text) -> None:
+def _write_model(args: argparse.Namespace, diag, spec, text, tuning: dict | None) -> None:
+    """The corrected model file: the ``[mpc]`` table of the model file given, else the
+    tuning the data file recorded (a model taken from the data keeps its controller)."""
     from mpmkit.detection import corrected_model, corrected_model_toml
 
     if diag.pmr is None:
         raise mpmkit.SettingsError("--write-model needs the PMR diagnosis (--method pmr or both)")
-    toml = corrected_model_toml(diag.pmr, mpc=spec.mpc if spec else None)
+    mpc = spec.mpc if spec else {k: v for k, v in (tuning or {}).items() if v is not None}
+    toml = corrected_model_toml(diag.pmr, mpc=mpc)
     out = write_text_atomic(args.write_model, toml, force=args.force)
     _, changed = corrected_model(diag.pmr)
     names = [

@@ -230,3 +230,34 @@ def test_an_mv_held_off_its_operating_point_is_taken_at_the_model():
     for inp in ("CFF", "MFO"):
         g = ch[("JT", inp)]["gain"]
         assert g["ci"][0] < 1.0 < g["ci"][1], (inp, g)
+
+
+def test_the_record_needed_reads_as_a_sentence_beyond_ten_thousand_years():
+    """'about 4.3 d more … (5.3 d in all)', but no 'about more than 10,000 years more'."""
+    from types import SimpleNamespace
+
+    from mpmkit.detection._summary import _needs
+
+    result = SimpleNamespace(
+        model=SimpleNamespace(time_unit="h", sample_time=10 / 3600), n_samples=8640
+    )
+
+    def channel(need):
+        words = {"verdict": "inconclusive"}
+        return {
+            "output": "TR",
+            "input": "FC",
+            "gain": {**words, "record_needed": need},
+            "dynamics": words,
+            "delay": words,
+        }
+
+    (near,) = _needs(result, channel(24 + 103.2))
+    assert near == (
+        "TR/FC gain: inconclusive, about 4.3 d more of this excitation would decide it "
+        "(5.3 d in all)"
+    )
+    (far,) = _needs(result, channel(1e9))
+    assert far == (
+        "TR/FC gain: inconclusive, more than 10,000 years of this excitation would decide it"
+    )

@@ -141,9 +141,13 @@ def _needs(result, c: dict) -> list[str]:
         more = need - have
         if more <= 0:  # held by a row gate (whiteness, noise model), not by the length
             continue
+        head = f"{c['output']}/{c['input']} {part}: inconclusive, "
+        more_text = duration_text(more, unit)
+        if more_text.startswith("more than"):  # not "about more than …, (… in all)"
+            out.append(f"{head}{more_text} of this excitation would decide it")
+            continue
         out.append(
-            f"{c['output']}/{c['input']} {part}: inconclusive, about "
-            f"{duration_text(more, unit)} more of this excitation would decide it "
+            f"{head}about {more_text} more of this excitation would decide it "
             f"({duration_text(need, unit)} in all)"
         )
     return out

@@ -742,3 +742,22 @@ def test_warnings_are_printed_once(tmp_path, run, plant, capsys):
     both = out.out + out.err
     assert both.count("are a warm-up, left out") == 1
     assert both.count("jump(s) in time") == 1
+
+
+def test_simulate_names_the_noise_it_added_and_a_scenario_for_another_model(
+    tmp_path, plant, capsys
+):
+    """A partial --noise says which CVs stay clean; the mill's built-in scenario on another
+    model says it is the wrong model's, not only that a CV is missing (a new user's
+    trial: 'output PSE is not in model reactor' did not say why)."""
+    out = tmp_path / "n.parquet"
+    model = load_model(plant).model
+    first = model.outputs[0].name
+    args = ["simulate", "--model", str(plant), "--hours", "1", "--out", str(out)]
+    assert main([*args, "--scenario", "none", "--noise", f"{first}=0.01"]) == 0
+    text = capsys.readouterr().out
+    clean = [v.name for v in model.outputs[1:]]
+    assert f"measurement noise σ: {first}=0.01" in text
+    assert f"none on {', '.join(clean)} (not in --noise)" in text
+    assert main([*args, "--scenario", "paper", "--force"]) == 2
+    assert "written for another model" in capsys.readouterr().err

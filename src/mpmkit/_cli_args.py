@@ -165,7 +165,9 @@ def _add_diagnose(sub) -> None:
     dia.add_argument(
         "--plot",
         default=None,
-        help="write M(ω) here and ΔP(ω) beside it (.png, .pdf or .svg)",
+        help="write M(ω) here, ΔP(ω) beside it as NAME-phase.EXT and the partial "
+        "correlations as NAME-pcc.EXT (.png, .pdf or .svg; none of them is overwritten "
+        "without --force)",
     )
     dia.add_argument(
         "--write-model",

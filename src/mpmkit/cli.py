@@ -157,20 +157,33 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     rec.meta["command"] = "mpmkit " + " ".join(sys.argv[1:])
     path = rec.write(args.out, force=args.force)
     wall = rec.meta["wall_seconds"]
-    rate = rec.n_samples / wall if wall > 0 else float("inf")
+    rate = f"{rec.n_samples / wall:,.0f} steps/s" if wall > 0 else "too short to time"
     secs = model.sample_time * mpmkit.models.TIME_UNITS.get(model.time_unit, float("nan"))
     print(
         f"simulated {rec.meta['duration']:g} {model.time_unit} ({rec.n_samples} samples of "
         f"{secs:g} s){' on the ' + args.plant if args.plant else ''}, scenario {scenario.name}, "
-        f"excitation {excitation.kind}, seed {args.seed}: {wall:.2f} s, {rate:,.0f} steps/s"
+        f"excitation {excitation.kind}, seed {args.seed}: {wall:.2f} s, {rate}"
     )
     print(_excitation_line(excitation, model))
+    print(_noise_line(noise, model))
     print(rec.summary())
     if rec.meta["soft_limit_steps"]:
         print(f"note: a CV limit was violated (softly) at {rec.meta['soft_limit_steps']} steps")
     _warn(mpmkit.simulation.limit_notes(rec))
     print(f"wrote {path}")
     return 0
+
+
+def _noise_line(noise: dict | None, model: mpmkit.ProcessModel) -> str:
+    """The measurement noise the run added, and the CVs it left clean (a partial --noise)."""
+    if not noise:
+        return "measurement noise: none (--noise CV=σ,… adds white noise to the CVs)"
+    given = [
+        f"{v.name}={noise[v.name]:g} {v.unit}".rstrip() for v in model.outputs if v.name in noise
+    ]
+    clean = [v.name for v in model.outputs if v.name not in noise]
+    tail = f"; none on {', '.join(clean)} (not in --noise)" if clean else ""
+    return f"measurement noise σ: {', '.join(given)}{tail}"
 
 
 def _excitation_line(excitation, model: mpmkit.ProcessModel) -> str:

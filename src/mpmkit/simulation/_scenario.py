@@ -160,16 +160,23 @@ class Scenario:
     def check(self, model: ProcessModel) -> None:
         """Raise `ScenarioError` if a channel names a variable the model does not have."""
         seen = set()
+        # a built-in scenario written for another model says so (``paper`` is the mill's)
+        other = (
+            f"; scenario {self.name} is written for another model: give a scenario file "
+            "for this one (see the README's scenario files) or 'none'"
+            if self.name in BUILTIN_SCENARIOS
+            else ""
+        )
         for c in self.channels:
             if c.output not in model.output_names:
                 raise ScenarioError(
                     f"scenario {self.name}: output {c.output!r} is not in model {model.name} "
-                    f"(outputs: {', '.join(model.output_names)})"
+                    f"(outputs: {', '.join(model.output_names)}){other}"
                 )
             if c.input not in model.input_names:
                 raise ScenarioError(
                     f"scenario {self.name}: input {c.input!r} is not in model {model.name} "
-                    f"(inputs: {', '.join(model.input_names)})"
+                    f"(inputs: {', '.join(model.input_names)}){other}"
                 )
             i, j = model.output_index(c.output), model.input_index(c.input)
             if model.G[i, j] is None:

@@ -761,3 +761,25 @@ def test_simulate_names_the_noise_it_added_and_a_scenario_for_another_model(
     assert f"none on {', '.join(clean)} (not in --noise)" in text
     assert main([*args, "--scenario", "paper", "--force"]) == 2
     assert "written for another model" in capsys.readouterr().err
+
+
+def test_write_model_keeps_the_files_forms_and_tag_map(tmp_path, plant, run, capsys):
+    """The corrected model of a file written in gain/time-constant/delay form with a
+    [columns] map reads like it: unchanged elements in their form, the tag map kept, and
+    the same model loaded back (a new user found every element turned into k/α/θ)."""
+    out = tmp_path / "corrected.toml"
+    args = ["diagnose", str(run), "--model", str(plant), "--write-model", str(out)]
+    assert main(args) == 0
+    capsys.readouterr()
+    text = out.read_text(encoding="utf-8")
+    assert text.count("time_constant = ") == 4 and "alpha =" not in text  # none changed
+    assert '"TI-1.PV" = "TT"' in text
+    back, given = load_model(out), load_model(plant)
+    assert back.columns == given.columns
+    for i, j, e in given.model.G:
+        if e is not None:
+            np.testing.assert_allclose(
+                [back.model.G[i, j].k, back.model.G[i, j].alpha, back.model.G[i, j].theta],
+                [e.k, e.alpha, e.theta],
+                rtol=1e-12,
+            )

@@ -273,7 +273,12 @@ def _write_model(args: argparse.Namespace, diag, spec, text, tuning: dict | None
     if diag.pmr is None:
         raise mpmkit.SettingsError("--write-model needs the PMR diagnosis (--method pmr or both)")
     mpc = spec.mpc if spec else {k: v for k, v in (tuning or {}).items() if v is not None}
-    toml = corrected_model_toml(diag.pmr, mpc=mpc)
+    toml = corrected_model_toml(
+        diag.pmr,
+        mpc=mpc,
+        columns=spec.columns if spec else None,
+        forms=spec.forms if spec else None,
+    )
     out = write_text_atomic(args.write_model, toml, force=args.force)
     _, changed = corrected_model(diag.pmr)
     names = [

@@ -55,10 +55,19 @@ def corrected_model(result: PMRResult) -> tuple[ProcessModel, list[tuple[int, in
     return new, changed
 
 
-def corrected_model_toml(result: PMRResult, mpc: dict | None = None) -> str:
-    """`corrected_model` as a model file, each replaced element with its intervals as comments."""
+def corrected_model_toml(
+    result: PMRResult,
+    mpc: dict | None = None,
+    columns: dict[str, str] | None = None,
+    forms: dict[str, str] | None = None,
+) -> str:
+    """`corrected_model` as a model file, each replaced element with its intervals as comments.
+
+    ``mpc``, ``columns`` and ``forms`` are those of the model file diagnosed (its ``[mpc]``,
+    its tag map, the form each element was written in), so the file written reads like
+    the one given."""
     new, changed = corrected_model(result)
-    text = model_to_toml(new, mpc=mpc).splitlines()
+    text = model_to_toml(new, mpc=mpc, columns=columns, forms=forms).splitlines()
     out: list[str] = []
     k = -1
     elements = [(i, j) for i, j, e in new.G if e is not None]

@@ -233,23 +233,28 @@ def test_an_mv_held_off_its_operating_point_is_taken_at_the_model():
 
 
 def test_the_record_needed_reads_as_a_sentence_beyond_ten_thousand_years():
-    """'about 4.3 d more … (5.3 d in all)', but no 'about more than 10,000 years more'."""
+    """'about 4.3 d more … (5.3 d in all)', but no 'about more than 10,000 years more'; an
+    interval beyond the tolerance at 95 % but not at the direction level says why."""
     from types import SimpleNamespace
 
+    from mpmkit.detection import Tolerances
     from mpmkit.detection._summary import _needs
 
     result = SimpleNamespace(
-        model=SimpleNamespace(time_unit="h", sample_time=10 / 3600), n_samples=8640
+        model=SimpleNamespace(time_unit="h", sample_time=10 / 3600),
+        n_samples=8640,
+        settings=SimpleNamespace(tolerances=Tolerances()),
     )
 
-    def channel(need):
-        words = {"verdict": "inconclusive"}
+    def channel(need, ci=(0.9, 1.1)):
+        words = {"verdict": "inconclusive", "ci": [0.9, 1.1]}
         return {
             "output": "TR",
             "input": "FC",
-            "gain": {**words, "record_needed": need},
+            "integrating": False,
+            "gain": {**words, "record_needed": need, "ci": list(ci)},
             "dynamics": words,
-            "delay": words,
+            "delay": {**words, "ci": [-1e-4, 1e-4]},
         }
 
     (near,) = _needs(result, channel(24 + 103.2))
@@ -261,3 +266,9 @@ def test_the_record_needed_reads_as_a_sentence_beyond_ten_thousand_years():
     assert far == (
         "TR/FC gain: inconclusive, more than 10,000 years of this excitation would decide it"
     )
+    # a 95 % interval beyond the tolerance whose direction level is not yet says so
+    (beyond,) = _needs(result, channel(24 + 103.2, ci=(0.80, 0.93)))
+    assert beyond.startswith(
+        "TR/FC gain: inconclusive (its 95% interval lies beyond the tolerance, its 99.8% one "
+        "not yet), about 4.3 d more"
+    ), beyond

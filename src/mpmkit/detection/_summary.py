@@ -142,6 +142,13 @@ def _needs(result, c: dict) -> list[str]:
         if more <= 0:  # held by a row gate (whiteness, noise model), not by the length
             continue
         head = f"{c['output']}/{c['input']} {part}: inconclusive, "
+        if _beyond(result, c, part):
+            t = result.settings.tolerances
+            head = (
+                f"{c['output']}/{c['input']} {part}: inconclusive (its {t.confidence:.0%} "
+                f"interval lies beyond the tolerance, its {t.direction_confidence:.1%} one "
+                "not yet), "
+            )
         more_text = duration_text(more, unit)
         if more_text.startswith("more than"):  # not "about more than …, (… in all)"
             out.append(f"{head}{more_text} of this excitation would decide it")
@@ -151,6 +158,21 @@ def _needs(result, c: dict) -> list[str]:
             f"({duration_text(need, unit)} in all)"
         )
     return out
+
+
+def _beyond(result, c: dict, part: str) -> bool:
+    """Whether the printed interval of an undecided parameter lies wholly beyond its
+    tolerance: a direction the 95 % interval shows and the direction level does not yet
+    (a reader of the numbers alone would take it for decided)."""
+    t, d = result.settings.tolerances, c[part]
+    lo, hi = d["ci"]
+    if lo is None or hi is None or (part == "dynamics" and c["integrating"]):
+        return False
+    if part == "delay":
+        edge = t.delay_samples * result.model.sample_time
+        return lo > edge or hi < -edge
+    tol = t.gain if part == "gain" else t.time_constant
+    return lo > 1 + tol or hi < 1 - tol
 
 
 def _estimator_note(result) -> str:

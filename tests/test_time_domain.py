@@ -508,10 +508,7 @@ def test_the_profile_is_the_minimum_over_every_other_parameter(monkeypatch):
     for model, theta, c, kind, pts, top in walks[:6]:
         k = 3 * c if kind == "gain" else 3 * c + 1
         free = [m for m in range(theta.size) if m != k]
-        lo, hi = np.full(theta.size, -np.inf), np.full(theta.size, np.inf)
-        b_lo, b_hi = td._bounds(model)
-        nl = np.ravel([[3 * m + 1, 3 * m + 2] for m in range(len(model.cols))])
-        lo[nl], hi[nl] = b_lo, b_hi
+        lo, hi = td._full_bounds(model, theta.size)
         ssr0 = float(np.sum(model.residual_full(theta) ** 2))
         for x, v in pts[1:]:
             x0 = np.clip(theta[free], lo[free] + 1e-12, hi[free] - 1e-12)

@@ -612,6 +612,15 @@ def _bounds(model: RowModel) -> tuple[np.ndarray, np.ndarray]:
     return np.array(lo), np.array(hi)
 
 
+def _full_bounds(model: RowModel, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """`_bounds` of η placed in the full vector (ρ_c, s_c, Δθ_c …, constants) of ``size``:
+    the poles and delays bounded, gains and constants free."""
+    lo, hi = np.full(size, -np.inf), np.full(size, np.inf)
+    pole_delay = np.ravel([[3 * m + 1, 3 * m + 2] for m in range(len(model.cols))])
+    lo[pole_delay], hi[pole_delay] = _bounds(model)
+    return lo, hi
+
+
 def _refine(model: RowModel, eta0: np.ndarray) -> np.ndarray:
     """Nonlinear least squares over η with ρ and the constants projected out (on a long
     record `_gauss_newton`, which holds one Jacobian instead of scipy's half dozen)."""
@@ -838,11 +847,7 @@ def _profile_delay(
     upper_bound = _longest(model.el[c], ts, 40)
     # the others' steps stay within the fit's bounds (a weakly excited channel's delay
     # could otherwise step past the dead time the package supports)
-    lo, hi = np.full(theta.size, -np.inf), np.full(theta.size, np.inf)
-    b_lo, b_hi = _bounds(model)
-    n_c = len(model.cols)
-    pole_delay = np.ravel([[3 * m + 1, 3 * m + 2] for m in range(n_c)])
-    lo[pole_delay], hi[pole_delay] = b_lo, b_hi
+    lo, hi = _full_bounds(model, theta.size)
 
     def profile(d: float) -> float:
         t = theta.copy()
@@ -912,9 +917,7 @@ def _profile_ratios(
     """
     k_rho, k_s = 3 * c, 3 * c + 1
     rho, s = theta[k_rho], theta[k_s]
-    if rho == 0:
-        return [], []
-    if model.target.size > LONG_RECORD:
+    if rho == 0 or model.target.size > LONG_RECORD:
         return [], []
     integrating = model.integrating[c]
     log_am = 0.0 if integrating else math.log(model.el[c].alpha)
@@ -950,24 +953,26 @@ def _profile_ratios(
             _ratio_walk(model, theta, c, kind, center, sign * PROFILE_STEP * se, max(limits))
             for sign in (-1.0, 1.0)
         ]
-        cis = []
-        for lim in limits:
-            ends = []
-            for pts in walks:
-                end = math.inf * math.copysign(1.0, pts[-1][0] - center)
-                for (x0, v0), (x1, v1) in itertools.pairwise(pts):
-                    if v1 > lim:
-                        # on the root of the cost, linear in x where the cost is quadratic
-                        end = crossing(
-                            x0, math.sqrt(max(v0, 0.0)), x1, math.sqrt(v1), math.sqrt(lim)
-                        )
-                        break
-                ends.append(end)
-            cis.append(tuple(math.exp(min(e, 700.0)) if e < math.inf else math.inf for e in ends))
+        cis = [_walk_interval(walks, center, lim) for lim in limits]
         if kind == "gain" and rho < 0:
             cis = [(-hi, -lo) for lo, hi in cis]
         out.append(cis)
     return out[0], (out[1] if len(out) > 1 else [])
+
+
+def _walk_interval(walks: list, center: float, limit: float) -> tuple[float, float]:
+    """The ratio interval where the two walks out of the log-ratio optimum ``center``
+    cross ``limit``, read on the root of the cost (linear in the log ratio where the cost
+    is quadratic); a walk that never crosses leaves its side open (0 or ∞)."""
+    ends = []
+    for pts in walks:
+        end = math.inf * math.copysign(1.0, pts[-1][0] - center)
+        for (x0, v0), (x1, v1) in itertools.pairwise(pts):
+            if v1 > limit:
+                end = crossing(x0, math.sqrt(max(v0, 0.0)), x1, math.sqrt(v1), math.sqrt(limit))
+                break
+        ends.append(end)
+    return tuple(math.exp(min(e, 700.0)) if e < math.inf else math.inf for e in ends)
 
 
 def _wald_decides(kind: str, center: float, se: float, negative: bool, tol: Tolerances) -> bool:
@@ -1005,11 +1010,7 @@ def _ratio_walk(
     sgn = 1.0 if theta[k_rho] > 0 else -1.0
     integrating = model.integrating[c]
     log_am = 0.0 if integrating else math.log(model.el[c].alpha)
-    lo, hi = np.full(theta.size, -np.inf), np.full(theta.size, np.inf)
-    b_lo, b_hi = _bounds(model)
-    nc = len(model.cols)
-    pole_delay = np.ravel([[3 * m + 1, 3 * m + 2] for m in range(nc)])
-    lo[pole_delay], hi[pole_delay] = b_lo, b_hi
+    lo, hi = _full_bounds(model, theta.size)
     fixed = k_s if kind == "dynamics" else k_rho
     free = [m for m in range(theta.size) if m != fixed]
     ssr0 = float(np.sum(model.residual_full(theta) ** 2))

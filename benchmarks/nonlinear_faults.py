@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/nonlinear_faults.py [--seeds 10] [--hours 24]
         [--excitation prbs|dither] [--scenario none harder-ore liner-wear]
-        [--amplitude 1] [--noise-scale 1]
+        [--amplitude 1] [--noise-scale 1] [--model FILE]
 
 Per physical scenario: the re-linearised truth (once), then ``--seeds`` closed-loop runs of
 ``--hours`` with realistic noise (PSE = JT = 0.0005, SLEV = 0.05), each diagnosed by the
@@ -18,17 +18,25 @@ from __future__ import annotations
 
 import argparse
 import collections
+import dataclasses
 import time
 import warnings
 
 from mpmkit.detection import estimate_pmr, score_verdicts
 from mpmkit.identification import linearised_truth
-from mpmkit.models import mill_2013
+from mpmkit.models import ExperimentDefaults, load_model, mill_2013
 from mpmkit.plants import load_physical
 from mpmkit.simulation import Excitation, simulate
 
 NOISE = {"PSE": 0.0005, "JT": 0.0005, "SLEV": 0.05}
 PARTS = ("gain", "dynamics", "delay")
+
+
+def model_with_mpc(path: str):
+    """A model file's model with its [mpc] tuning as the experiments' (as `mill_2013`)."""
+    spec = load_model(path)
+    exp = dataclasses.replace(spec.model.experiment or ExperimentDefaults(), mpc=dict(spec.mpc))
+    return dataclasses.replace(spec.model, experiment=exp)
 
 
 def main() -> None:
@@ -39,8 +47,11 @@ def main() -> None:
     ap.add_argument("--scenario", nargs="+", default=["none", "harder-ore", "liner-wear"])
     ap.add_argument("--amplitude", type=float, default=1.0)
     ap.add_argument("--noise-scale", type=float, default=1.0)
+    ap.add_argument(
+        "--model", default=None, help="the MPC's model file (default: the built-in mill-2013)"
+    )
     a = ap.parse_args()
-    model = mill_2013()
+    model = mill_2013() if a.model is None else model_with_mpc(a.model)
     sigma = {k: a.amplitude * v for k, v in model.experiment.dither.items()}
     excitation = Excitation(a.excitation, sigma=sigma)
     noise = {k: a.noise_scale * v for k, v in NOISE.items()} if a.noise_scale > 0 else None

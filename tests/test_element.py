@@ -148,3 +148,74 @@ def test_invalid_element_values_are_named(kwargs, message):
 def test_ragged_matrix_is_rejected():
     with pytest.raises(ModelError, match="row 1"):
         TransferMatrix([[Element(1.0)], [Element(1.0), Element(2.0)]])
+
+
+# -- sums of elements -------------------------------------------------------------------
+#: An inverse response: a fast positive part and a slower negative one, delays apart.
+_FAST = Element.fotd(1.5, 2.0, 1.0)
+_SLOW = Element.fotd(-4.0, 12.0, 3.0)
+
+
+def test_a_sum_of_elements_steps_as_the_sum_of_its_parts_closed_forms():
+    from mpmkit.models import SumElement, TransferMatrix
+
+    g = SumElement([_FAST, _SLOW])
+    t = np.arange(0, 80) * 1.0
+    # closed form of each part: K (1 − e^{−(t−θ)/τ}) after its delay
+    want = sum(
+        K * np.where(t > th, 1 - np.exp(-(t - th) / tau), 0.0)
+        for K, tau, th in ((1.5, 2.0, 1.0), (-4.0, 12.0, 3.0))
+    )
+    np.testing.assert_allclose(g.step(t), want, atol=1e-12)
+    u = np.ones(80)
+    np.testing.assert_allclose(g.discretize(1.0).filter(u), want, atol=1e-12)
+    ss = TransferMatrix([[g]]).realize(1.0)
+    np.testing.assert_allclose(ss.simulate(u[:, None])[:, 0], want, atol=1e-12)
+    assert g.static_gain == pytest.approx(-2.5)
+    assert g.reference == 1 and g.alpha == pytest.approx(1 / 12) and g.theta == 1.0
+
+
+def test_a_mismatched_sum_is_the_model_on_another_time_scale():
+    from mpmkit.models import SumElement
+
+    g = SumElement([_FAST, _SLOW])
+    rho, lam, dth = 1.3, 0.6, 0.7  # α_p = λ α_ref
+    p = g.mismatched(rho, lam * g.alpha, dth)
+    w = np.array([0.01, 0.1, 1.0, 3.0])
+    # Σ ρ k_r e^{−jω(θ_r + Δθ)}/(jω + λ α_r), written out
+    want = sum(
+        rho * (K / tau) * np.exp(-1j * w * (th + dth)) / (1j * w + lam / tau)
+        for K, tau, th in ((1.5, 2.0, 1.0), (-4.0, 12.0, 3.0))
+    )
+    np.testing.assert_allclose(p.freqresp(w), want, rtol=1e-12)
+    assert p.static_gain / g.static_gain == pytest.approx(rho / lam)
+    assert p.time_constant / g.time_constant == pytest.approx(1 / lam)
+    assert p.theta - g.theta == pytest.approx(dth)
+    # a scenario's scaling moves every part alike
+    assert g.scaled(gain=rho, pole=lam, delay_shift=dth) == p
+
+
+def test_a_sum_needs_two_first_order_parts():
+    from mpmkit.models import SumElement
+
+    with pytest.raises(ModelError, match="at least two parts"):
+        SumElement([_FAST])
+    with pytest.raises(ModelError, match="not a first-order Element"):
+        SumElement([_FAST, SumElement([_FAST, _SLOW])])
+
+
+def test_a_sum_is_written_and_read_back_as_one_table_per_part(tmp_path):
+    from mpmkit.models import SumElement, load_model, model_to_toml
+
+    model = mill()
+    g = SumElement([_FAST.scaled(gain=1e-3), _SLOW.scaled(gain=1e-3)], reference=0)
+    model = model.with_G(model.G.map(lambda i, j, e: g if (i, j) == (0, 0) else e))
+    path = tmp_path / "sum.toml"
+    path.write_text(model_to_toml(model), encoding="utf-8")
+    spec = load_model(path)
+    assert spec.model.G[0, 0] == g  # both parts, and the reference not the slowest
+    assert spec.forms["PSE/CFF"] == "k+k"
+    text = path.read_text(encoding="utf-8").replace("reference = true", "reference = 1")
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(ModelError, match="reference = 1 must be true or false"):
+        load_model(path)

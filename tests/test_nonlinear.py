@@ -248,7 +248,7 @@ def test_cli_identifies_the_mill_and_simulates_on_the_plant(tmp_path, capsys):
 def test_a_fitted_pole_sliding_to_zero_is_the_integrator():
     # a null run on mill-2013 (exact integrator SLEV/MFO) drove α_p to 3e-159, which the
     # element refused (magnitudes below 1e-100) and the diagnosis crashed
-    from mpmkit.detection._time_domain import response
+    from mpmkit.detection._time_domain import mode_response as response
 
     u = np.ones(50)
     ts = 0.1
@@ -272,3 +272,33 @@ def test_a_delay_profile_keeps_the_other_channels_within_their_bounds():
         theta_m = model.G[model.output_index(c["output"]), model.input_index(c["input"])].theta
         lo, hi = c["delay"]["ci"]
         assert lo >= -theta_m - 1e-12 and hi <= MAX_DELAY_SAMPLES * ts, c
+
+
+def test_identify_with_two_parts_finds_an_inverse_response_one_element_cannot_hold():
+    from dataclasses import replace
+
+    from mpmkit.models import SumElement
+
+    # PSE/CFF jumps up at once, then falls to a negative gain (the cyclone's answer)
+    inverse = SumElement([Element.fotd(0.004, 0.02, 0.02), Element.fotd(-0.006, 0.4, 0.02)])
+    true = TransferMatrix([[inverse if (i, j) == (0, 0) else _TRUE[i, j] for j in range(3)]
+                           for i in range(3)])  # fmt: skip
+    rec = _linear_step_tests(true)
+    first = rec.model.G.map(lambda i, j, e: Element.fotd(-0.002, 0.4, 0.02) if i + j == 0 else e)
+    rec = replace(rec, model=rec.model.with_G(first))
+    one = identify(rec)
+    two = identify(rec, parts=2)
+    got = two.model.G[0, 0]
+    assert len(got.parts) == 2 and len(one.model.G[0, 0].parts) == 1
+    # the shape: a fast positive part and a slow negative one, the total gain kept (the
+    # slow part's delay can stop in a local minimum of the coordinate-wise delay grid, which
+    # trades 0.02 h of its delay for some of its gain: gains and τ are held to 10 %)
+    fast, slow = sorted(got.parts, key=lambda e: -e.alpha)
+    assert fast.static_gain > 0 > slow.static_gain
+    assert got.static_gain == pytest.approx(inverse.static_gain, rel=1e-2)
+    assert fast.time_constant == pytest.approx(0.02, rel=0.1)
+    assert slow.time_constant == pytest.approx(0.4, rel=0.1)
+    assert fast.static_gain == pytest.approx(0.004, rel=0.1)
+    # the rows whose elements fit exactly are left one element per channel
+    assert all(len(e.parts) == 1 for i, j, e in two.model.G if e is not None and i > 0)
+    assert two.rows[0]["residual_sigma"] < 0.02 * one.rows[0]["residual_sigma"]

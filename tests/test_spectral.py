@@ -130,3 +130,17 @@ def test_ratio_fit_intervals_cover_95_percent_with_exact_complex_errors():
             hits[k] += v.ci[0] <= t <= v.ci[1]
     coverage = hits / n
     assert np.all((coverage >= 0.92) & (coverage <= 0.98)), coverage
+
+
+def test_the_spectral_ratio_of_a_sum_of_elements_is_plant_over_model():
+    from mpmkit.detection._fit import ratio_response
+    from mpmkit.models import Element, SumElement
+
+    model = SumElement([Element.fotd(1.5, 2.0, 1.0), Element.fotd(-4.0, 12.0, 3.0)])
+    w = np.linspace(0.01, 3.0, 40)
+    got = ratio_response(model, w, 1.0, 1.3, 0.1, 1.5)
+    # each part's exact ZOH response, ρ k_r/(s + α_r α_p/α_ref), delays + 1.5, summed
+    scale = 0.1 / model.alpha
+    plant = SumElement([Element(1.3 * p.k, p.alpha * scale, p.theta + 1.5) for p in model.parts])
+    want = plant.discretize(1.0).freqresp(w) / model.discretize(1.0).freqresp(w)
+    np.testing.assert_allclose(got, want, rtol=1e-12)

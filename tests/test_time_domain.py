@@ -381,7 +381,7 @@ def _collinear_case(seed: int, trial: int):
         noise = [0.05, 0.05, 1e-6, 0.05][kind]
         for uu in u:
             yy = sum(
-                response(e.k * 1.3, e.alpha * 0.8, e.theta + 1.4, 1.0, uu[:, j])
+                response(e, 1.3, e.alpha * 0.8, 1.4, 1.0, uu[:, j])
                 for j, e in enumerate(els)
             )
             w = noise * rng.standard_normal(len(yy))
@@ -720,3 +720,33 @@ def test_a_profile_open_on_its_far_side_still_gives_a_direction():
     )
     assert fit.dynamics.verdict == "slower"
     assert fit.gain.verdict == "inconclusive" and math.isnan(fit.gain.record_needed)
+
+
+def test_a_sum_of_elements_is_fitted_as_its_shape_and_its_ratios_cover_the_truth():
+    from mpmkit.models import SumElement, TransferMatrix
+
+    # an inverse response: the plant is the model's shape, gain ×1.25, 25 % faster, +2 samples
+    model = SumElement([Element.fotd(1.5, 2.0, 1.0), Element.fotd(-4.0, 12.0, 3.0)])
+    lam = 1.25
+    plant = model.mismatched(1.25 * lam, lam * model.alpha, 2.0)
+    ss = TransferMatrix([[plant]]).realize(TS)
+    rng = np.random.default_rng(3)
+    n = 4000
+    r, v = rng.standard_normal(n), 0.05 * rng.standard_normal(n)
+    u, y, x = np.zeros(n), np.zeros(n), np.zeros(ss.n_states)
+    for k in range(n):  # u = r − 0.05 y under feedback, as `closed_loop`
+        y[k] = (ss.C @ x)[0] + v[k]
+        u[k] = r[k] - 0.05 * y[k]
+        x = ss.A @ x + ss.B[:, 0] * u[k]
+    f = fit_row([model], [0], RowData([u[:, None]], [y], 0), TS, [False])
+    sd = np.sqrt(np.diag(f.cov[0]))
+    assert abs(f.rho[0] - 1.25 * lam) < 3 * sd[0]
+    assert abs(f.alpha[0] - lam * model.alpha) < 3 * sd[1]
+    lo, hi = f.delay_ci[0]
+    assert lo <= 2.0 <= hi
+    # and on clean data exactly
+    y0 = ss.simulate(u[:, None])[:, 0]
+    g = fit_row([model], [0], RowData([u[:, None]], [y0], 0), TS, [False], noise_model=False)
+    np.testing.assert_allclose(
+        [g.rho[0], g.alpha[0], g.dtheta[0]], [1.25 * lam, lam * model.alpha, 2.0], rtol=1e-5
+    )

@@ -507,7 +507,7 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     delays = _measurement_delays(args.measurement_delay, record.model)
     if args.plant is not None:  # the circuit's analysers, unless said otherwise per CV
         delays = {**ident.MEASUREMENT_DELAYS, **delays}
-    idn = ident.identify(record, measurement_delays=delays)
+    idn = ident.identify(record, measurement_delays=delays, parts=args.parts)
     if args.plant is not None:
         text = ident.mill_2013_file(idn)
     else:
@@ -534,7 +534,7 @@ def _identification_table(idn) -> str:
     """The identified elements with their 95 % intervals, and each row's fit."""
     u = idn.model.time_unit
     lines = [
-        f"{'channel':10} {'form':12} {'K or k':>12} {'τ [' + u + ']':>10} {'θ [' + u + ']':>9}"
+        f"{'channel':10} {'form':22} {'K or k':>12} {'τ [' + u + ']':>10} {'θ [' + u + ']':>9}"
         f"  95 % interval of θ [{u}]"
     ]
     for c in idn.channels:
@@ -542,9 +542,8 @@ def _identification_table(idn) -> str:
         K = e.k if e.alpha == 0 else e.static_gain
         tau = "-" if e.alpha == 0 else f"{e.time_constant:10.4g}"
         lo, hi = c.theta_interval
-        form = "integrator" if e.alpha == 0 else "first order"
         lines.append(
-            f"{c.output + '/' + c.input:10} {form:12} {K:12.4g} {tau:>10} {e.theta:9.4f}"
+            f"{c.output + '/' + c.input:10} {c.form:22} {K:12.4g} {tau:>10} {e.theta:9.4f}"
             f"  [{lo:.4f}, {hi:.4f}]"
         )
     for r in idn.rows:

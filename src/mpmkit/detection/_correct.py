@@ -21,16 +21,17 @@ _UNDECIDED = ("none", "inconclusive")
 
 
 def _fitted(e: Element, fit) -> Element:
-    """The model's element with the decided parameters taken from the fit."""
+    """The model's element with the decided parameters taken from the fit (a sum of
+    elements keeps its shape: `Element.mismatched`)."""
     gain = fit.gain.verdict not in _UNDECIDED
     dyn = fit.dynamics.verdict not in _UNDECIDED
-    theta = e.theta + fit.dtheta if fit.delay.verdict not in _UNDECIDED else e.theta
+    dtheta = fit.dtheta if fit.delay.verdict not in _UNDECIDED else 0.0
+    alpha = fit.alpha_p if dyn else e.alpha
     if fit.integrating:
-        k = fit.rho * e.k if gain else e.k
-        return Element.fitted(k, fit.alpha_p if dyn else e.alpha, theta)
-    K = e.static_gain * (fit.gain.estimate if gain else 1.0)
-    tau = e.time_constant * (fit.dynamics.estimate if dyn else 1.0)
-    return Element.fotd(gain=K, time_constant=tau, delay=max(theta, 0.0))
+        return e.mismatched(fit.rho if gain else 1.0, alpha, dtheta)
+    # K_p/K_m = ρ α_m/α_p: the ρ that gives the decided gain ratio (or 1) at the pole kept
+    ratio = fit.gain.estimate if gain else 1.0
+    return e.mismatched(ratio * alpha / e.alpha, alpha, dtheta)
 
 
 def corrected_model(result: PMRResult) -> tuple[ProcessModel, list[tuple[int, int]]]:

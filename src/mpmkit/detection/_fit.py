@@ -72,9 +72,10 @@ class _RatioModel:
 
     def __call__(self, rho: float, alpha_p: float, dtheta: float) -> np.ndarray:
         e = self.e
-        d = Element.fitted(rho * e.k, alpha_p, e.theta + dtheta).discretize(self.ts)
-        num = (d.b0 + d.b1 / self.z) * np.exp(-1j * self.wts * d.d)
-        return num / ((self.z - d.a) * self.model)
+        plant = 0.0
+        for d in e.mismatched(rho, alpha_p, dtheta).discretize(self.ts).parts:
+            plant = plant + (d.b0 + d.b1 / self.z) * np.exp(-1j * self.wts * d.d) / (self.z - d.a)
+        return plant / self.model
 
 
 def smoothed_weights(stderr: np.ndarray, width: int = WEIGHT_SMOOTHING) -> np.ndarray:

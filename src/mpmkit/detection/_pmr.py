@@ -382,7 +382,7 @@ def _without_still(prep: _Prepared, i: int, du: np.ndarray, dy: np.ndarray) -> n
     for j in prep.still:
         e = model.G[i, j]
         if e is not None:
-            out = out - td.response(e.k, e.alpha, e.theta, model.sample_time, du[:, j])
+            out = out - td.response(e, 1.0, None, 0.0, model.sample_time, du[:, j])
     return out
 
 

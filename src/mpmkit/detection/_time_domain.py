@@ -218,9 +218,17 @@ def _tsqr(block, n: int, p: int) -> np.ndarray:
     return R
 
 
-def response(k: float, alpha: float, theta: float, ts: float, u: np.ndarray) -> np.ndarray:
-    """Output of k e^{−θs}/(s+α) for a held input ``u`` from rest (exact ZOH), the
-    element as `Element.fitted` reads fitted numbers."""
+def response(
+    e: Element, rho: float, alpha: float, dtheta: float, ts: float, u: np.ndarray
+) -> np.ndarray:
+    """Output of the plant channel (ρ, α_p, Δθ) against model channel ``e`` for a held
+    input ``u`` from rest (exact ZOH; `Element.mismatched`: a sum of elements keeps its
+    shape)."""
+    return e.mismatched(rho, alpha, dtheta).discretize(ts).filter(u)
+
+
+def mode_response(k: float, alpha: float, theta: float, ts: float, u: np.ndarray) -> np.ndarray:
+    """Output of one first-order mode k e^{−θs}/(s+α) for a held input ``u`` from rest."""
     return Element.fitted(k, alpha, theta).discretize(ts).filter(u)
 
 
@@ -284,8 +292,7 @@ class RowModel:
             return hit
         e, j = self.el[c], self.cols[c]
         a = self.alpha_of(c, s)
-        th = e.theta + dtheta
-        out = self._filter([response(e.k, a, th, self.ts, u[:, j]) for u in self.data.u])
+        out = self._filter([response(e, 1.0, a, dtheta, self.ts, u[:, j]) for u in self.data.u])
         # a few responses per channel, and at most `CACHE_BYTES` of them on long records
         # (but always the current one of every channel and two more)
         room = max(len(self.cols) + 2, CACHE_BYTES // max(out.nbytes, 1))
@@ -298,8 +305,9 @@ class RowModel:
         """Per segment, A(q)·φ_c before the warm-up is cut off (the start of `shifted`)."""
         e, j = self.el[c], self.cols[c]
         a = self.alpha_of(c, s)
-        th = e.theta + dtheta
-        return [self._prefilter(response(e.k, a, th, self.ts, u[:, j])) for u in self.data.u]
+        return [
+            self._prefilter(response(e, 1.0, a, dtheta, self.ts, u[:, j])) for u in self.data.u
+        ]
 
     def shifted(self, raw: list[np.ndarray], k: int) -> np.ndarray:
         """`basis` with k more whole samples of delay, from its `raw_basis`.
@@ -508,7 +516,7 @@ def form_test(model: RowModel, theta: np.ndarray, J: np.ndarray, sigma2: float) 
         c, ap = modes[m]
         e, j = model.el[c], model.cols[c]
         th = e.theta + theta[3 * c + 2]
-        return model._filter([response(e.k, ap, th, model.ts, u[:, j]) for u in model.data.u])
+        return model._filter([mode_response(e.k, ap, th, model.ts, u[:, j]) for u in model.data.u])
 
     # the score test from inner products only: at most two n-long columns at a time (a
     # year of 10-s samples holds 25 MB per column; the pairs are computed again)
@@ -1148,9 +1156,11 @@ def fit_row(
     if tol is not None:
         z, z_direction = tol.z, tol.z_direction
     z_direction = z if z_direction is None else z_direction
+    # an integrating channel starts at α_p = 0, a sum of elements at its reference's pole
+    # (its other parts' poles scale with it: at 0 they would all integrate)
     eta = np.ravel(
         [
-            [0.0 if ig else math.log(e.alpha), 0.0]
+            [(e.alpha if len(e.parts) > 1 else 0.0) if ig else math.log(e.alpha), 0.0]
             for e, ig in zip(elements, integrating, strict=True)
         ]
     )
@@ -1338,9 +1348,7 @@ def _raw_residual(white: RowModel, eta: np.ndarray, beta: np.ndarray) -> list[np
         pred = np.full(y.size, beta[nc + s] if beta.size > nc + s else 0.0)
         for c, e in enumerate(white.el):
             a = white.alpha_of(c, eta[2 * c])
-            pred += beta[c] * response(
-                e.k, a, e.theta + eta[2 * c + 1], white.ts, u[:, white.cols[c]]
-            )
+            pred += beta[c] * response(e, 1.0, a, eta[2 * c + 1], white.ts, u[:, white.cols[c]])
         out.append(y - pred)
     return out
 

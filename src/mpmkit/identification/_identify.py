@@ -12,6 +12,13 @@ elements change. The intervals are the estimator's (Gauss–Newton curvature wit
 residual variance; delays from the profile likelihood). On noise-free simulated steps the
 residual is the structure's misfit, not noise: the intervals then say how well the form fits.
 
+With ``parts=2`` a channel may come out a sum of two first-order parts (`SumElement`):
+an inverse response, a lead, or an integrator with a lag beside it, which one element
+cannot hold. Each part is fitted as its own column of the row (the same MV read twice);
+a channel keeps its second part when that takes at least `SPLIT_GAIN` of the row's
+residual away (on noise-free steps the residual is the form's misfit) and the parts'
+poles differ.
+
 A known measurement delay of a CV (an analyser's dead time, from its specification) is
 taken out before the fit and added to every element of the row after it: the first-order
 form cannot tell a short dead time from a little more lag, and fitted alone it trades the
@@ -28,7 +35,7 @@ import numpy as np
 from mpmkit.data import Record
 from mpmkit.detection import RowData, fit_row
 from mpmkit.errors import DataError
-from mpmkit.models import Element, ProcessModel, TransferMatrix, convert_time
+from mpmkit.models import Element, ProcessModel, SumElement, TransferMatrix, convert_time
 
 __all__ = ["ChannelIdentification", "Identification", "identify"]
 
@@ -38,11 +45,22 @@ INTEGRATOR_LIMIT = 1e-3
 DELAY_SNAP = 1e-6
 #: Shortest segment the fit accepts, samples.
 MIN_SEGMENT = 50
+#: A second part must take at least this share of the row's residual σ away.
+SPLIT_GAIN = 0.3
+#: The second part starts this many times faster than the first (or, beside an
+#: integrator, with a time constant of this share of the longest segment).
+SPLIT_POLE = 5.0
+#: A row whose residual is below this share of its response's RMS is not split (what is
+#: left is rounding, not form).
+SPLIT_FLOOR = 1e-6
+SPLIT_LAG = 0.05
 
 
 @dataclass(frozen=True)
 class ChannelIdentification:
-    """One identified channel: the element, its 95 % intervals and the step it was seen in."""
+    """One identified channel (or one part of a sum): the element and its 95 % intervals.
+
+    ``part`` is 0 for a channel of one element, else the part's number (1, 2) in its sum."""
 
     output: str
     input: str
@@ -50,13 +68,20 @@ class ChannelIdentification:
     k_interval: tuple[float, float]
     alpha_interval: tuple[float, float]
     theta_interval: tuple[float, float]
+    part: int = 0
+
+    @property
+    def form(self) -> str:
+        kind = "integrator" if self.element.alpha == 0 else "first order"
+        return kind if self.part == 0 else f"{kind}, part {self.part}"
 
     def to_dict(self, time_unit: str) -> dict:
         e = self.element
         return {
             "output": self.output,
             "input": self.input,
-            "form": "integrator" if e.alpha == 0 else "first order",
+            "form": self.form,
+            "part": self.part,
             "k": e.k,
             "k_interval": list(self.k_interval),
             "alpha": e.alpha,
@@ -110,6 +135,7 @@ def identify(
     template: ProcessModel | None = None,
     z: float = 1.96,
     measurement_delays: dict[str, float] | None = None,
+    parts: int = 1,
 ) -> Identification:
     """Fit every element of ``template`` (default: the record's model) to ``record``.
 
@@ -156,30 +182,24 @@ def identify(
         y = [record.y[s, i][d:] - record.y[s][0, i] for s in segs]
         data = RowData(u=[x[: len(x) - d] for x in du], y=y, skip=0)
         rf = fit_row(els, cols, data, ts, integ, z=z, noise_model=False)
-        row: list[Element | None] = [None] * len(model.inputs)
-        for c, j in enumerate(cols):
-            e0 = els[c]
-            rho, alpha, dth = float(rf.rho[c]), float(rf.alpha[c]), float(rf.dtheta[c])
-            if alpha * longest < INTEGRATOR_LIMIT:
-                alpha = 0.0
-            theta = e0.theta + dth + d * ts
-            e = Element(rho * e0.k, alpha, theta if theta > DELAY_SNAP * ts else 0.0)
-            sd = np.sqrt(np.clip(np.diag(rf.cov[c]), 0.0, None))
-            k_sd = abs(e0.k) * sd[0]
-            lo, hi = rf.delay_ci[c]
-            channels.append(
-                ChannelIdentification(
-                    cv.name,
-                    model.inputs[j].name,
-                    e,
-                    (e.k - z * k_sd, e.k + z * k_sd),
-                    (max(alpha - z * sd[1], 0.0), alpha + z * sd[1]),
-                    (max(e0.theta + lo, 0.0) + d * ts, e0.theta + hi + d * ts),
-                )
-            )
-            row[j] = e
-        rows_G.append(row)
+        fitted = _fitted(els, cols, integ, rf, longest, ts, d, z)
         spread = float(np.sqrt(np.mean(np.concatenate(y) ** 2)))
+        if parts == 2 and rf.sigma > SPLIT_FLOOR * spread:
+            fitted, rf = _split(fitted, cols, data, ts, longest, d, z, rf)
+        row: list[Element | None] = [None] * len(model.inputs)
+        for j in cols:
+            mine = [f for f in fitted if f[0] == j]
+            if len(mine) == 1:
+                row[j] = mine[0][1]
+            else:
+                row[j] = SumElement([e for _, e, _ in mine])
+            for r, (_, e, iv) in enumerate(mine):
+                channels.append(
+                    ChannelIdentification(
+                        cv.name, model.inputs[j].name, e, *iv, part=0 if len(mine) == 1 else r + 1
+                    )
+                )
+        rows_G.append(row)
         rows.append(
             {
                 "output": cv.name,
@@ -191,6 +211,80 @@ def identify(
         )
     fitted = model.with_G(TransferMatrix(rows_G))
     return Identification(model=fitted, channels=tuple(channels), rows=tuple(rows), record=record)
+
+
+def _fitted(els, cols, integ, rf, longest: float, ts: float, d: int, z: float) -> list:
+    """Per fitted column: (MV index, identified element, (k, α, θ) intervals at ``z``)."""
+    out = []
+    for c, j in enumerate(cols):
+        e0 = els[c]
+        rho, alpha, dth = float(rf.rho[c]), float(rf.alpha[c]), float(rf.dtheta[c])
+        if alpha * longest < INTEGRATOR_LIMIT:
+            alpha = 0.0
+        # a sum keeps its shape: its parts scaled by the fitted ratios
+        e = e0.mismatched(rho, alpha, dth + d * ts)
+        if len(e.parts) == 1:
+            e = Element(e.k, e.alpha, e.theta if e.theta > DELAY_SNAP * ts else 0.0)
+        sd = np.sqrt(np.clip(np.diag(rf.cov[c]), 0.0, None))
+        k_sd = abs(e0.k) * sd[0]
+        lo, hi = rf.delay_ci[c]
+        intervals = (
+            (e.k - z * k_sd, e.k + z * k_sd),
+            (max(alpha - z * sd[1], 0.0), alpha + z * sd[1]),
+            (max(e0.theta + lo, 0.0) + d * ts, e0.theta + hi + d * ts),
+        )
+        out.append((j, e, intervals))
+    return out
+
+
+def _split(fitted: list, cols: list[int], data: RowData, ts, longest, d, z, rf) -> tuple:
+    """Give channels of the row a second part, one at a time, while one takes
+    `SPLIT_GAIN` of the residual σ away (greedy: the best channel first)."""
+    best, sigma = fitted, rf.sigma
+    while True:
+        trials = []
+        for j in cols:
+            if sum(f[0] == j for f in best) > 1:
+                continue
+            e = next(f[1] for f in best if f[0] == j)
+            if len(e.parts) > 1:  # the template's sum: fitted as its shape
+                continue
+            pole = SPLIT_POLE * e.alpha if e.alpha > 0 else 1.0 / (SPLIT_LAG * longest)
+            second = Element(e.k, pole, max(e.theta - d * ts, 0.0))
+            trial = [*best, (j, second, None)]
+            els = [
+                f[1]
+                if f[2] is None
+                else Element(f[1].k, f[1].alpha, max(f[1].theta - d * ts, 0.0))
+                for f in trial
+            ]
+            tcols = [f[0] for f in trial]
+            integ = [f[1].alpha * longest < 1.0 and f[2] is not None for f in trial]
+            try:
+                fit = fit_row(els, tcols, data, ts, integ, z=z, noise_model=False)
+            except (np.linalg.LinAlgError, ValueError):
+                continue
+            trials.append((fit.sigma, j, _fitted(els, tcols, integ, fit, longest, ts, d, z), fit))
+        trials = [t for t in trials if _distinct(t[2], t[1])]
+        if not trials:
+            return best, rf
+        s, j, new, fit = min(trials, key=lambda t: t[0])
+        if not s < (1.0 - SPLIT_GAIN) * sigma:
+            return best, rf
+        # once more from what the split found: its start was the one-element fit's
+        els = [Element(e.k, e.alpha, max(e.theta - d * ts, 0.0)) for _, e, _ in new]
+        tcols = [f[0] for f in new]
+        integ = [e.alpha == 0.0 for e in els]
+        again = fit_row(els, tcols, data, ts, integ, z=z, noise_model=False)
+        if again.sigma < s:
+            new, s, fit = _fitted(els, tcols, integ, again, longest, ts, d, z), again.sigma, again
+        best, sigma, rf = new, s, fit
+
+
+def _distinct(fitted: list, j: int) -> bool:
+    """The two parts of MV ``j``'s channel have poles at least 1.5× apart."""
+    a = sorted(f[1].alpha for f in fitted if f[0] == j)
+    return len(a) == 2 and (a[0] == 0.0 or a[1] > 1.5 * a[0])
 
 
 def _shifts(delays: dict[str, float], model: ProcessModel, shortest: int) -> list[int]:

@@ -86,7 +86,13 @@ def linearised_truth(
     circuit = physical.final()
     nominal = MillPlant()  # the start of the search, and the circuit's input map
     state, mvs = operating_point(circuit, model.y_op, nominal)
-    rec = step_tests(circuit, template=mill_2013_template(), state=state, inputs=mvs)
+    # a sum of elements of the controller's model is fitted as its shape (ρ, α_p, Δθ), so
+    # the truth is in the ratios the diagnosis estimates; one element is fitted freely
+    start = mill_2013_template()
+    template = start.with_G(
+        start.G.map(lambda i, j, e: model.G[i, j] if len(model.G[i, j].parts) > 1 else e)
+    )
+    rec = step_tests(circuit, template=template, state=state, inputs=mvs)
     plant = identify(rec, measurement_delays=MEASUREMENT_DELAYS).model
     out = circuit.outputs(state, nominal.full_inputs(mvs))
     bounds = {v.name: (v.low, v.high) for v in model.inputs}

@@ -2,7 +2,7 @@
 case study (`mpmkit.models._mill`: model, experiment defaults, paper scenario, eq. 18) and
 the Wood–Berry column (`mpmkit.models._wood_berry`)."""
 
-from mpmkit.models._element import DiscreteElement, Element
+from mpmkit.models._element import DiscreteElement, DiscreteSum, Element, SumElement
 from mpmkit.models._file import (
     BUILTIN_MODELS,
     MILL_2013_FILE,
@@ -63,11 +63,13 @@ __all__ = [
     "WOOD_BERRY_MPC",
     "WOOD_BERRY_SAMPLE_TIME",
     "DiscreteElement",
+    "DiscreteSum",
     "Element",
     "ExperimentDefaults",
     "ModelSpec",
     "ProcessModel",
     "StateSpace",
+    "SumElement",
     "TomlSource",
     "TransferMatrix",
     "Variable",

@@ -7,6 +7,9 @@ Every element is held in the paper's form (eq. 2b)
 which covers the three forms the project needs: the paper's k/(s+α) (including the
 near-integrators α = 1e-6 of eq. 2c), the first-order-plus-dead-time K/(τs+1)
 (k = K/τ, α = 1/τ) and the pure integrator k/s (α = 0).
+
+A channel that one such element cannot hold (an inverse response, a lead, an integrator
+with a lag beside it) is a `SumElement`, a sum of them, Σ_r k_r e^{-θ_r s}/(s + α_r).
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import numpy as np
 from mpmkit.errors import ModelError
 from mpmkit.limits import MAGNITUDE, MAX_DELAY_SAMPLES
 
-__all__ = ["DiscreteElement", "Element"]
+__all__ = ["DiscreteElement", "DiscreteSum", "Element", "SumElement"]
 
 #: Fractions of a sample closer than this to a whole number are snapped to it.
 _FRACTION_SNAP = 1e-9
@@ -93,10 +96,28 @@ class Element:
     def fitted(cls, k: float, alpha: float, theta: float) -> Element:
         """The element of fitted numbers, which may leave the element's domain at its
         edges: a pole below 1e-100 (negative, or an α ≥ 0 sliding to zero) is the
-        integrator, a negative delay is none."""
-        return cls(k=k, alpha=alpha if alpha > 1.0 / MAGNITUDE else 0.0, theta=max(theta, 0.0))
+        integrator, a negative (or below 1e-100) delay is none."""
+        small = 1.0 / MAGNITUDE
+        return cls(
+            k=k, alpha=alpha if alpha > small else 0.0, theta=theta if theta > small else 0.0
+        )
+
+    def mismatched(
+        self, rho: float = 1.0, alpha: float | None = None, dtheta: float = 0.0
+    ) -> Element:
+        """The plant channel of the ratio parameters of paper eq. 11 against this model
+        channel: k·ρ, the pole α (default the model's) and θ + Δθ, read as `fitted`
+        reads fitted numbers. Π = g_p/g_m = ρ (jω + α_m)/(jω + α) e^{−jωΔθ}."""
+        return Element.fitted(
+            rho * self.k, self.alpha if alpha is None else alpha, self.theta + dtheta
+        )
 
     # -- derived quantities -------------------------------------------------------------
+    @property
+    def parts(self) -> tuple[Element, ...]:
+        """The first-order parts whose sum the channel is: the element itself."""
+        return (self,)
+
     @property
     def static_gain(self) -> float:
         """K = k/α (infinite for an integrator)."""
@@ -180,6 +201,11 @@ class DiscreteElement:
     ts: float
 
     @property
+    def parts(self) -> tuple[DiscreteElement, ...]:
+        """The first-order parts whose sum the element is: itself (see `DiscreteSum`)."""
+        return (self,)
+
+    @property
     def taps(self) -> int:
         """Number of past inputs the element reads: d + 1 when the delay has a fraction."""
         return self.d + (1 if self.b1 != 0.0 else 0)
@@ -213,3 +239,122 @@ class DiscreteElement:
             u1 = u[n - self.d - 1] if n - self.d - 1 >= 0 else 0.0
             x = self.a * x + self.b0 * u0 + self.b1 * u1
         return y
+
+
+class SumElement(Element):
+    """A channel that is a sum of first-order parts, ``Σ_r k_r e^{-θ_r s}/(s + α_r)``.
+
+    One part is the *reference*: by default the slowest (smallest α, an integrator if
+    there is one). The element's ``k`` and ``alpha`` are the reference's and its
+    ``theta`` the earliest part's delay, so every rule written for ``k e^{-θs}/(s + α)``
+    reads a sum through its reference. A mismatch keeps the channel's shape
+    (`mismatched`, `scaled`): every k_r times ρ, every delay plus Δθ, and every pole times
+    α_p/α_ref — the plant is the model's channel on a time scale α_ref/α_p with static gain
+    ρ α_ref/α_p, exactly as for one element. With an integrating reference (α_ref = 0) only
+    the reference's pole moves.
+
+    Parameters
+    ----------
+    parts : sequence of Element
+        At least two first-order elements (not sums).
+    reference : int, optional
+        Index of the reference part (default: the slowest).
+    """
+
+    def __init__(self, parts, reference: int | None = None) -> None:
+        parts = tuple(parts)
+        if len(parts) < 2:
+            raise ModelError(f"a sum of elements needs at least two parts, not {len(parts)}")
+        for r, p in enumerate(parts):
+            if not isinstance(p, Element) or isinstance(p, SumElement):
+                raise ModelError(f"part {r + 1} is {type(p).__name__}, not a first-order Element")
+        if reference is None:
+            reference = min(range(len(parts)), key=lambda r: parts[r].alpha)
+        if not (isinstance(reference, int) and 0 <= reference < len(parts)):
+            raise ModelError(f"reference={reference!r} is not the index of a part")
+        ref = parts[reference]
+        object.__setattr__(self, "k", ref.k)
+        object.__setattr__(self, "alpha", ref.alpha)
+        object.__setattr__(self, "theta", min(p.theta for p in parts))
+        object.__setattr__(self, "_parts", parts)
+        object.__setattr__(self, "reference", reference)
+
+    @property
+    def parts(self) -> tuple[Element, ...]:
+        return self._parts
+
+    def __eq__(self, other: object) -> bool:
+        return (
+            isinstance(other, SumElement)
+            and self.parts == other.parts
+            and self.reference == other.reference
+        )
+
+    def __hash__(self) -> int:
+        return hash((self.parts, self.reference))
+
+    def __repr__(self) -> str:
+        return f"SumElement({list(self.parts)!r}, reference={self.reference})"
+
+    def mismatched(
+        self, rho: float = 1.0, alpha: float | None = None, dtheta: float = 0.0
+    ) -> SumElement:
+        """The plant channel of (ρ, α_p, Δθ): every part's k times ρ and delay plus Δθ;
+        every pole times α_p/α_ref (only the reference's, set to α_p, when α_ref = 0)."""
+        a = self.alpha if alpha is None else alpha
+        out = []
+        for r, p in enumerate(self.parts):
+            if self.alpha > 0:
+                pole = p.alpha * (a / self.alpha)
+            else:
+                pole = a if r == self.reference else p.alpha
+            out.append(Element.fitted(rho * p.k, pole, p.theta + dtheta))
+        return SumElement(out, self.reference)
+
+    @property
+    def static_gain(self) -> float:
+        """Σ_r K_r (infinite, with the integrators' sign, when a part integrates)."""
+        ints = [p.k for p in self.parts if p.alpha == 0]
+        if ints:
+            return math.copysign(math.inf, sum(ints))
+        return sum(p.k / p.alpha for p in self.parts)
+
+    def freqresp(self, omega: np.ndarray | float) -> np.ndarray:
+        return sum(p.freqresp(omega) for p in self.parts)
+
+    def step(self, t: np.ndarray | float) -> np.ndarray:
+        return sum(p.step(t) for p in self.parts)
+
+    def scaled(
+        self, gain: float = 1.0, pole: float = 1.0, delay: float = 1.0, delay_shift: float = 0.0
+    ) -> SumElement:
+        """Every part with k·gain, α·pole and θ·delay + delay_shift (the channel's shape kept)."""
+        return SumElement(
+            [p.scaled(gain, pole, delay, delay_shift) for p in self.parts], self.reference
+        )
+
+    def discretize(self, ts: float) -> DiscreteSum:
+        """The parts' exact ZOH discretisations (`Element.discretize`), summed."""
+        return DiscreteSum(tuple(p.discretize(ts) for p in self.parts), float(ts))
+
+
+@dataclass(frozen=True)
+class DiscreteSum:
+    """The discrete sum of a `SumElement`'s parts (each a `DiscreteElement`)."""
+
+    parts: tuple[DiscreteElement, ...]
+    ts: float
+
+    @property
+    def taps(self) -> int:
+        """Number of past inputs the longest part reads."""
+        return max(p.taps for p in self.parts)
+
+    def freqresp(self, omega: np.ndarray | float) -> np.ndarray:
+        return sum(p.freqresp(omega) for p in self.parts)
+
+    def filter(self, u: np.ndarray) -> np.ndarray:
+        return sum(p.filter(u) for p in self.parts)
+
+    def simulate(self, u: np.ndarray) -> np.ndarray:
+        return sum(p.simulate(u) for p in self.parts)

@@ -1,4 +1,5 @@
-"""Model files (TOML): any n×m matrix of delayed first-order elements, with its variables.
+"""Model files (TOML): any n×m matrix of delayed first-order elements (or sums of them), with
+its variables.
 
 ```toml
 name = "mill"
@@ -16,7 +17,7 @@ high = 800.0
 name = "PSE"
 ...
 
-[[element]]                # one table per non-zero channel, one of three forms:
+[[element]]                # one table per non-zero channel (or per part), one of three forms:
 output = "PSE"
 input = "CFF"
 k = -2.4e-4                # k e^{-θs}/(s + α)          (paper eq. 2b)
@@ -24,6 +25,9 @@ alpha = 0.5882
 theta = 0.011
 # or:  gain = …, time_constant = …, delay = …      K e^{-θs}/(τs + 1)
 # or:  k = …, integrator = true, theta = …          k e^{-θs}/s
+# two or more tables for the same channel are the parts of a sum Σ k_r e^{-θ_r s}/(s + α_r)
+# (an inverse response, a lead, an integrator with a lag); its slowest part is the
+# reference of the mismatch ratios unless one part says reference = true
 
 [mpc]                      # optional MPC tuning (defaults: scaled by the ranges)
 horizon = 20
@@ -49,7 +53,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from mpmkit.errors import ModelError
-from mpmkit.models._element import Element
+from mpmkit.models._element import Element, SumElement
 from mpmkit.models._matrix import TransferMatrix
 from mpmkit.models._mill import mill
 from mpmkit.models._process import ExperimentDefaults, ProcessModel, Variable
@@ -95,7 +99,18 @@ _TOP = (
     "experiment",
 )
 _VAR = ("name", "unit", "op", "low", "high", "description")
-_ELEM = ("output", "input", "k", "alpha", "theta", "gain", "time_constant", "delay", "integrator")
+_ELEM = (
+    "output",
+    "input",
+    "k",
+    "alpha",
+    "theta",
+    "gain",
+    "time_constant",
+    "delay",
+    "integrator",
+    "reference",
+)
 _EXPERIMENT = ("dither", "step_cv", "step_to", "scenario")
 _MPC = ("horizon", "control_horizon", "q", "r", "rate_limits", "soft_constraints")
 
@@ -110,7 +125,8 @@ class ModelSpec:
     source: str = ""
     #: line of each ``[mpc]`` key in the file, for error messages
     mpc_lines: dict[str, int] = field(default_factory=dict)
-    #: the form each element was written in ("OUT/IN" → "gain", "k" or "integrator")
+    #: the form each element was written in ("OUT/IN" → "gain", "k" or "integrator"; the
+    #: parts of a sum joined by "+")
     forms: dict[str, str] = field(default_factory=dict)
 
 
@@ -198,6 +214,7 @@ def _elements(
 ) -> list[list[Element | None]]:
     path, text = src.path, src.text
     rows: list[list[Element | None]] = [[None] * len(in_names) for _ in out_names]
+    parts: dict[tuple[int, int], list[tuple[int, Element, bool]]] = {}
     for n, t in enumerate(src.doc["element"]):
         for key in t:
             if key not in _ELEM:
@@ -212,12 +229,26 @@ def _elements(
                     f"{t.get(key)!r} is not one of {', '.join(names)}"
                 )
         i, j = out_names.index(t["output"]), in_names.index(t["input"])
-        if rows[i][j] is not None:
+        ref = t.get("reference", False)
+        if not isinstance(ref, bool):
             raise ModelError(
-                f"{path}:{toml_line(text, 'element', n, 'output')}: element {t['output']}/"
-                f"{t['input']} is given twice"
+                f"{path}:{toml_line(text, 'element', n, 'reference')}: reference = {ref!r} "
+                "must be true or false (without quotes)"
             )
-        rows[i][j] = _element(path, text, n, t)
+        parts.setdefault((i, j), []).append((n, _element(path, text, n, t), ref))
+    for (i, j), ps in parts.items():
+        refs = [r for r, (_, _, ref) in enumerate(ps) if ref]
+        where = f"{path}:{toml_line(text, 'element', ps[-1][0], 'output')}"
+        name = f"{out_names[i]}/{in_names[j]}"
+        if len(refs) > 1 or (refs and len(ps) == 1):
+            raise ModelError(
+                f"{where}: element {name}: reference = true belongs on exactly one part of a "
+                f"sum ({len(ps)} part(s), {len(refs)} marked)"
+            )
+        if len(ps) == 1:
+            rows[i][j] = ps[0][1]
+        else:
+            rows[i][j] = SumElement([e for _, e, _ in ps], refs[0] if refs else None)
     return rows
 
 
@@ -311,12 +342,11 @@ def load_model(spec: str | Path) -> ModelSpec:
         experiment=experiment,
     )
     lines = {k: line for k in mpc if (line := src.line("mpc", 0, k)) is not None}
-    forms = {
-        f"{t['output']}/{t['input']}": "gain"
-        if "gain" in t
-        else ("integrator" if t.get("integrator") else "k")
-        for t in doc["element"]
-    }
+    forms: dict[str, str] = {}
+    for t in doc["element"]:
+        form = "gain" if "gain" in t else ("integrator" if t.get("integrator") else "k")
+        name = f"{t['output']}/{t['input']}"
+        forms[name] = f"{forms[name]}+{form}" if name in forms else form
     return ModelSpec(model, mpc, columns, str(path), lines, forms)
 
 
@@ -342,6 +372,17 @@ def _num(x: float) -> str:
 
 
 def _element_lines(model: ProcessModel, i: int, j: int, e: Element, form: str) -> list[str]:
+    if len(e.parts) > 1:
+        forms = form.split("+")
+        forms = forms if len(forms) == len(e.parts) else [forms[0]] * len(e.parts)
+        default = SumElement(e.parts).reference
+        out = []
+        for r, (p, f) in enumerate(zip(e.parts, forms, strict=True)):
+            lines = _element_lines(model, i, j, p, f)
+            if r == e.reference and r != default:
+                lines.insert(-1, "reference = true   # the part the mismatch ratios refer to")
+            out += lines
+        return out
     head = [
         "[[element]]",
         f"output = {_q(model.outputs[i].name)}",
@@ -395,8 +436,9 @@ def model_to_toml(
             ]
     out.append("# elements: k, alpha, theta for k e^{-theta s}/(s + alpha); gain, time_constant,")
     out.append(
-        "# delay for K e^{-theta s}/(tau s + 1); k, integrator = true, theta for k e^{-theta s}/s"
+        "# delay for K e^{-theta s}/(tau s + 1); k, integrator = true, theta for k e^{-theta s}/s;"
     )
+    out.append("# several tables for one channel are the parts of a sum")
     forms = forms or {}
     for i, j, e in model.G:
         if e is not None:

@@ -66,6 +66,12 @@ def to_control(
     for i, j, e in G:
         if e is None:
             continue
+        if len(e.parts) > 1:
+            raise ModelError(
+                f"element ({i}, {j}) is a sum of {len(e.parts)} parts: python-control's "
+                "transfer functions hold one delay per channel, and the parts' delays differ; "
+                "export its parts as separate models"
+            )
         if continuous or ts is None:
             num[i][j], den[i][j] = np.array([e.k]), np.array([1.0, e.alpha])
             delays[i, j] = e.theta

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mpmkit.errors import ModelError
-from mpmkit.models._element import DiscreteElement, Element
+from mpmkit.models._element import DiscreteElement, DiscreteSum, Element
 
 __all__ = ["StateSpace", "TransferMatrix"]
 
@@ -114,7 +114,7 @@ class TransferMatrix:
                 out[i, j] = e.freqresp(w)
         return out
 
-    def discretize(self, ts: float) -> list[list[DiscreteElement | None]]:
+    def discretize(self, ts: float) -> list[list[DiscreteElement | DiscreteSum | None]]:
         """Per-element exact ZOH discretisations (see `Element.discretize`)."""
         return [[None if e is None else e.discretize(ts) for e in r] for r in self._rows]
 
@@ -132,7 +132,14 @@ class TransferMatrix:
         ]
         offsets = np.concatenate([[0], np.cumsum(lengths)]).astype(int)
         n_delay = int(offsets[-1])
-        elems = [(i, j, d) for i, row in enumerate(disc) for j, d in enumerate(row) if d]
+        # a sum of elements adds one state per part, all read into its channel
+        elems = [
+            (i, j, part)
+            for i, row in enumerate(disc)
+            for j, d in enumerate(row)
+            if d
+            for part in d.parts
+        ]
         nx = n_delay + len(elems)
         A = np.zeros((nx, nx))
         B = np.zeros((nx, n_in))

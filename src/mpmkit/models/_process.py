@@ -220,15 +220,12 @@ def model_to_dict(model: ProcessModel) -> dict:
     elements = []
     for i, j, e in model.G:
         if e is not None:
-            elements.append(
-                {
-                    "output": model.outputs[i].name,
-                    "input": model.inputs[j].name,
-                    "k": e.k,
-                    "alpha": e.alpha,
-                    "theta": e.theta,
-                }
-            )
+            d = {"output": model.outputs[i].name, "input": model.inputs[j].name}
+            d.update(k=e.k, alpha=e.alpha, theta=e.theta)
+            if len(e.parts) > 1:  # a sum: its parts, and which one k, alpha are
+                d["parts"] = [{"k": p.k, "alpha": p.alpha, "theta": p.theta} for p in e.parts]
+                d["reference"] = e.reference
+            elements.append(d)
     return {
         "name": model.name,
         "description": model.description,
@@ -262,9 +259,13 @@ def model_differences(a: ProcessModel, b: ProcessModel, rtol: float = 1e-9) -> l
         name = f"{a.outputs[i].name}/{a.inputs[j].name}"
         if (e is None) != (f is None):
             out.append(f"element {name} {'absent' if e is None else 'present'} in the file")
-        elif e is not None and not all(
-            math.isclose(x, y, rel_tol=rtol, abs_tol=1e-300)
-            for x, y in ((e.k, f.k), (e.alpha, f.alpha), (e.theta, f.theta))
+        elif e is not None and (
+            len(e.parts) != len(f.parts)
+            or not all(
+                math.isclose(x, y, rel_tol=rtol, abs_tol=1e-300)
+                for p, q in zip(e.parts, f.parts, strict=True)
+                for x, y in ((p.k, q.k), (p.alpha, q.alpha), (p.theta, q.theta))
+            )
         ):
             out.append(
                 f"element {name}: k={e.k:.4g}, α={e.alpha:.4g}, θ={e.theta:.4g} in the file, "
@@ -275,7 +276,7 @@ def model_differences(a: ProcessModel, b: ProcessModel, rtol: float = 1e-9) -> l
 
 def model_from_dict(d: dict) -> ProcessModel:
     """Inverse of `model_to_dict`; raises `ModelError` naming what is missing or wrong."""
-    from mpmkit.models._element import Element
+    from mpmkit.models._element import Element, SumElement
 
     try:
         inputs = tuple(Variable(**v) for v in d["inputs"])
@@ -285,7 +286,16 @@ def model_from_dict(d: dict) -> ProcessModel:
         rows: list[list[Element | None]] = [[None] * len(inputs) for _ in outputs]
         for e in d["elements"]:
             i, j = names_out.index(e["output"]), names_in.index(e["input"])
-            rows[i][j] = Element(e["k"], e.get("alpha", 0.0), e.get("theta", 0.0))
+            if "parts" in e:
+                rows[i][j] = SumElement(
+                    [
+                        Element(p["k"], p.get("alpha", 0.0), p.get("theta", 0.0))
+                        for p in e["parts"]
+                    ],
+                    e.get("reference"),
+                )
+            else:
+                rows[i][j] = Element(e["k"], e.get("alpha", 0.0), e.get("theta", 0.0))
         return ProcessModel(
             name=d["name"],
             inputs=inputs,

@@ -137,7 +137,16 @@ class _Stream:
     and `DiscreteElement.filter` carried across chunk boundaries)."""
 
     def __init__(self, element: Element, ts: float) -> None:
-        de = element.discretize(ts)
+        self.parts = [_Part(de) for de in element.discretize(ts).parts]
+
+    def push(self, u: np.ndarray) -> np.ndarray:
+        return sum(p.push(u) for p in self.parts)
+
+
+class _Part:
+    """One first-order part of a `_Stream` (a `SumElement` has several)."""
+
+    def __init__(self, de) -> None:
         self.b, self.a = np.array([de.b0, de.b1]), np.array([1.0, -de.a])
         self.zi = np.zeros(1)
         self.tail = np.zeros(de.d + 1)
@@ -189,10 +198,10 @@ class _Row:
             self.specs.append((j, "phi", e))
             self.params.append(_Param(c, "gain"))
             if not self.integrating[c]:
-                slow = Element(e.k / (1 + _TAU_STEP), e.alpha / (1 + _TAU_STEP), e.theta)
+                slow = e.mismatched(1 / (1 + _TAU_STEP), e.alpha / (1 + _TAU_STEP))
                 self.specs.append((j, "tau", slow))
                 self.params.append(_Param(c, "dynamics"))
-            later = Element(e.k, e.alpha, e.theta + _DELAY_STEP * ts)
+            later = e.mismatched(dtheta=_DELAY_STEP * ts)
             self.specs.append((j, "delay", later))
             self.params.append(_Param(c, "delay"))
         self.streams = [(j, kind, _Stream(e, ts)) for j, kind, e in self.specs]

@@ -381,8 +381,7 @@ def _collinear_case(seed: int, trial: int):
         noise = [0.05, 0.05, 1e-6, 0.05][kind]
         for uu in u:
             yy = sum(
-                response(e, 1.3, e.alpha * 0.8, 1.4, 1.0, uu[:, j])
-                for j, e in enumerate(els)
+                response(e, 1.3, e.alpha * 0.8, 1.4, 1.0, uu[:, j]) for j, e in enumerate(els)
             )
             w = noise * rng.standard_normal(len(yy))
             y.append(yy + (signal.lfilter([1], [1, -0.95], w) if kind == 3 else w))

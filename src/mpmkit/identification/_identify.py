@@ -46,10 +46,10 @@ DELAY_SNAP = 1e-6
 #: Shortest segment the fit accepts, samples.
 MIN_SEGMENT = 50
 #: A second part must take at least this share of the row's residual σ away.
-SPLIT_GAIN = 0.3
-#: The second part starts this many times faster than the first (or, beside an
-#: integrator, with a time constant of this share of the longest segment).
-SPLIT_POLE = 5.0
+SPLIT_GAIN = 0.1
+#: The second part starts this many times faster than the first, the best start kept
+#: (or, beside an integrator, with a time constant of this share of the longest segment).
+SPLIT_POLES = (5.0, 100.0)
 #: A row whose residual is below this share of its response's RMS is not split (what is
 #: left is rounding, not form).
 SPLIT_FLOOR = 1e-6
@@ -249,22 +249,26 @@ def _split(fitted: list, cols: list[int], data: RowData, ts, longest, d, z, rf) 
             e = next(f[1] for f in best if f[0] == j)
             if len(e.parts) > 1:  # the template's sum: fitted as its shape
                 continue
-            pole = SPLIT_POLE * e.alpha if e.alpha > 0 else 1.0 / (SPLIT_LAG * longest)
-            second = Element(e.k, pole, max(e.theta - d * ts, 0.0))
-            trial = [*best, (j, second, None)]
-            els = [
-                f[1]
-                if f[2] is None
-                else Element(f[1].k, f[1].alpha, max(f[1].theta - d * ts, 0.0))
-                for f in trial
-            ]
-            tcols = [f[0] for f in trial]
-            integ = [f[1].alpha * longest < 1.0 and f[2] is not None for f in trial]
-            try:
-                fit = fit_row(els, tcols, data, ts, integ, z=z, noise_model=False)
-            except (np.linalg.LinAlgError, ValueError):
-                continue
-            trials.append((fit.sigma, j, _fitted(els, tcols, integ, fit, longest, ts, d, z), fit))
+            starts = (
+                [f * e.alpha for f in SPLIT_POLES] if e.alpha > 0 else [1 / (SPLIT_LAG * longest)]
+            )
+            for pole in starts:
+                second = Element(e.k, pole, max(e.theta - d * ts, 0.0))
+                trial = [*best, (j, second, None)]
+                els = [
+                    f[1]
+                    if f[2] is None
+                    else Element(f[1].k, f[1].alpha, max(f[1].theta - d * ts, 0.0))
+                    for f in trial
+                ]
+                tcols = [f[0] for f in trial]
+                integ = [f[1].alpha * longest < 1.0 and f[2] is not None for f in trial]
+                try:
+                    fit = fit_row(els, tcols, data, ts, integ, z=z, noise_model=False)
+                except (np.linalg.LinAlgError, ValueError):
+                    continue
+                new = _fitted(els, tcols, integ, fit, longest, ts, d, z)
+                trials.append((fit.sigma, j, new, fit))
         trials = [t for t in trials if _distinct(t[2], t[1])]
         if not trials:
             return best, rf

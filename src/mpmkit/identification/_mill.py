@@ -110,7 +110,10 @@ def step_tests(
         u = np.tile(plant.inputs, (lead + n, 1))
         u[lead:, j] += amplitude * plant.inputs[j]
         U.append(u)
-        Y.append(plant.run(u))
+        # `MillPlant.step` returns the CVs at the end of the sample it holds u for: the
+        # record's y_n is measured before u_n acts (as in the closed loop, `run_plant`)
+        y = plant.run(u)
+        Y.append(np.vstack([y[:1], y[:-1]]))
     size = lead + n
     return Record(
         time=np.arange(size * len(U)) * ts,

@@ -219,3 +219,36 @@ def test_a_sum_is_written_and_read_back_as_one_table_per_part(tmp_path):
     path.write_text(text, encoding="utf-8")
     with pytest.raises(ModelError, match="reference = 1 must be true or false"):
         load_model(path)
+
+
+def test_a_sum_refuses_what_would_make_its_ratios_meaningless():
+    from mpmkit.models import SumElement
+
+    with pytest.raises(ModelError, match="given twice"):
+        SumElement([_FAST, _FAST])
+    with pytest.raises(ModelError, match="takes it as its reference"):
+        SumElement([Element.integrator(1.0), _FAST], reference=1)
+    with pytest.raises(ModelError, match="write it as an integrator"):
+        SumElement([Element(1.0, 1e-6), _FAST])
+    with pytest.raises(ModelError, match="add to 0"):
+        SumElement([Element(1.0, 1.0), Element(-2.0, 2.0)])
+    with pytest.raises(ModelError, match="not the index"):
+        SumElement([_FAST, _SLOW], reference=True)
+    # a scenario's pole factor leaves a sum with an integrator reference as it is, as the
+    # diagnosis's family does (only the integrator's own pole is estimated)
+    lagged = SumElement([Element.integrator(1.0, 1.0), _FAST])
+    assert lagged.scaled(pole=3.0) == lagged
+    assert lagged.scaled(gain=2.0).static_gain == math.inf
+
+
+def test_a_copied_element_table_is_an_error_not_a_sum(tmp_path):
+    from mpmkit.models import load_model, model_to_toml
+
+    text = model_to_toml(mill())
+    block = text[
+        text.index("[[element]]") : text.index("[[element]]", text.index("[[element]]") + 1)
+    ]
+    path = tmp_path / "dup.toml"
+    path.write_text(text.replace(block, block + block, 1), encoding="utf-8")
+    with pytest.raises(ModelError, match="given twice"):
+        load_model(path)

@@ -302,3 +302,24 @@ def test_identify_with_two_parts_finds_an_inverse_response_one_element_cannot_ho
     # the rows whose elements fit exactly are left one element per channel
     assert all(len(e.parts) == 1 for i, j, e in two.model.G if e is not None and i > 0)
     assert two.rows[0]["residual_sigma"] < 0.02 * one.rows[0]["residual_sigma"]
+
+
+def test_identify_with_two_parts_keeps_a_template_sum_as_its_shape():
+    from dataclasses import replace
+
+    from mpmkit.models import SumElement
+
+    shape = SumElement([Element.fotd(0.004, 0.02, 0.02), Element.fotd(-0.006, 0.4, 0.02)])
+    true = TransferMatrix([[shape if (i, j) == (0, 0) else _TRUE[i, j] for j in range(3)]
+                           for i in range(3)])  # fmt: skip
+    rec = _linear_step_tests(true)
+    start = rec.model.G.map(lambda i, j, e: shape.scaled(gain=1.2) if i + j == 0 else e)
+    rec = replace(rec, model=rec.model.with_G(start))
+    for parts in (1, 2):
+        got = identify(rec, parts=parts).model.G[0, 0]
+        assert len(got.parts) == 2
+        for p, q in zip(got.parts, shape.parts, strict=True):
+            assert p.k == pytest.approx(q.k, rel=1e-4) and p.alpha == pytest.approx(
+                q.alpha, rel=1e-4
+            )
+            assert p.theta == pytest.approx(q.theta, abs=1e-4)

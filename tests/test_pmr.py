@@ -272,3 +272,31 @@ def test_the_record_needed_reads_as_a_sentence_beyond_ten_thousand_years():
         "TR/FC gain: inconclusive (its 95% interval lies beyond the tolerance, its 99.8% one "
         "not yet), about 4.3 d more"
     ), beyond
+
+
+def test_a_sum_channel_is_diagnosed_and_corrected_as_its_shape():
+    from mpmkit.detection import PMRSettings, corrected_model, estimate_pmr
+    from mpmkit.models import Element, SumElement
+    from mpmkit.simulation import load_scenario, simulate
+
+    # PSE/CFF as an inverse response; the paper scenario scales all of its parts alike
+    m = mpmkit.mill()
+    e = m.G[0, 0]
+    shape = SumElement([e, Element(-0.3 * e.k * 10, 10 * e.alpha, e.theta)])
+    m = m.with_G(m.G.map(lambda i, j, x: shape if (i, j) == (0, 0) else x))
+    scenario = load_scenario("paper")
+    plant = scenario.plant(m).G[0, 0]
+    rec = simulate(model=m, scenario="paper", hours=12, seed=1)
+    res = estimate_pmr(rec, PMRSettings(estimator="time"))
+    c = next(c for c in res.channels() if (c["output"], c["input"]) == ("PSE", "CFF"))
+    truth = scenario.visible_truth(m)[("PSE", "CFF")]
+    assert [c[p]["verdict"] for p in ("gain", "dynamics", "delay")] == [
+        truth[p] for p in ("gain", "dynamics", "delay")
+    ]
+    assert c["gain"]["ratio"] == pytest.approx(plant.static_gain / shape.static_gain, rel=1e-3)
+    fixed, changed = corrected_model(res)
+    assert (0, 0) in changed
+    got = fixed.G[0, 0]
+    assert len(got.parts) == 2
+    w = np.array([0.1, 1.0, 10.0])
+    np.testing.assert_allclose(got.freqresp(w), plant.freqresp(w), rtol=1e-2)

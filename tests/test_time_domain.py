@@ -749,3 +749,20 @@ def test_a_sum_of_elements_is_fitted_as_its_shape_and_its_ratios_cover_the_truth
     np.testing.assert_allclose(
         [g.rho[0], g.alpha[0], g.dtheta[0]], [1.25 * lam, lam * model.alpha, 2.0], rtol=1e-5
     )
+
+
+def test_an_integrating_sum_moves_only_its_integrators_pole():
+    from mpmkit.models import SumElement
+
+    # an integrator with a lag beside it; the plant's integrator has leaked (α_p = 0.005)
+    model = SumElement([Element(0.01, 0.0), Element(-0.05, 0.1, 2.0)])
+    plant = SumElement([Element(0.01, 0.005), Element(-0.05, 0.1, 2.0)])
+    assert model.mismatched(1.0, 0.005, 0.0, integrating=True) == plant
+    rng = np.random.default_rng(1)
+    u = np.repeat(rng.choice([-1.0, 1.0], 150), 20)
+    y = plant.discretize(TS).filter(u) + 0.01 * rng.standard_normal(u.size)
+    f = fit_row([model], [0], RowData([u[:, None]], [y], 0), TS, [True])
+    sd = np.sqrt(np.diag(f.cov[0]))
+    assert abs(f.alpha[0] - 0.005) < 3 * sd[1] and abs(f.rho[0] - 1.0) < 3 * sd[0]
+    with pytest.raises(Exception, match=r"near|integrator"):
+        SumElement([Element(0.01, 1e-6), Element(-0.05, 0.1, 2.0)])

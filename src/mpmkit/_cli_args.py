@@ -377,7 +377,7 @@ def _add_identify(sub) -> None:
         default=1,
         help="1: every channel in its template's form (default); 2: a channel may come out "
         "a sum of two first-order parts (an inverse response, a lead, an integrator with a "
-        "lag) where the second part takes 30 %% of its row's residual away",
+        "lag) where the second part takes 10 %% of its row's residual away",
     )
     idf.add_argument("--out", required=True, help="the identified model file (.toml)")
     idf.add_argument("--report", default=None, help="identification report (.json)")

@@ -28,10 +28,10 @@ def _fitted(e: Element, fit) -> Element:
     dtheta = fit.dtheta if fit.delay.verdict not in _UNDECIDED else 0.0
     alpha = fit.alpha_p if dyn else e.alpha
     if fit.integrating:
-        return e.mismatched(fit.rho if gain else 1.0, alpha, dtheta)
+        return e.mismatched(fit.rho if gain else 1.0, alpha, dtheta, integrating=True)
     # K_p/K_m = ρ α_m/α_p: the ρ that gives the decided gain ratio (or 1) at the pole kept
     ratio = fit.gain.estimate if gain else 1.0
-    return e.mismatched(ratio * alpha / e.alpha, alpha, dtheta)
+    return e.mismatched(ratio * alpha / e.alpha, alpha, dtheta, integrating=False)
 
 
 def corrected_model(result: PMRResult) -> tuple[ProcessModel, list[tuple[int, int]]]:

@@ -219,12 +219,18 @@ def _tsqr(block, n: int, p: int) -> np.ndarray:
 
 
 def response(
-    e: Element, rho: float, alpha: float, dtheta: float, ts: float, u: np.ndarray
+    e: Element,
+    rho: float,
+    alpha: float | None,
+    dtheta: float,
+    ts: float,
+    u: np.ndarray,
+    integrating: bool | None = None,
 ) -> np.ndarray:
     """Output of the plant channel (ρ, α_p, Δθ) against model channel ``e`` for a held
     input ``u`` from rest (exact ZOH; `Element.mismatched`: a sum of elements keeps its
-    shape)."""
-    return e.mismatched(rho, alpha, dtheta).discretize(ts).filter(u)
+    shape, and an integrating one moves only its reference's pole)."""
+    return e.mismatched(rho, alpha, dtheta, integrating).discretize(ts).filter(u)
 
 
 def mode_response(k: float, alpha: float, theta: float, ts: float, u: np.ndarray) -> np.ndarray:
@@ -292,7 +298,10 @@ class RowModel:
             return hit
         e, j = self.el[c], self.cols[c]
         a = self.alpha_of(c, s)
-        out = self._filter([response(e, 1.0, a, dtheta, self.ts, u[:, j]) for u in self.data.u])
+        ig = self.integrating[c]
+        out = self._filter(
+            [response(e, 1.0, a, dtheta, self.ts, u[:, j], ig) for u in self.data.u]
+        )
         # a few responses per channel, and at most `CACHE_BYTES` of them on long records
         # (but always the current one of every channel and two more)
         room = max(len(self.cols) + 2, CACHE_BYTES // max(out.nbytes, 1))
@@ -306,7 +315,8 @@ class RowModel:
         e, j = self.el[c], self.cols[c]
         a = self.alpha_of(c, s)
         return [
-            self._prefilter(response(e, 1.0, a, dtheta, self.ts, u[:, j])) for u in self.data.u
+            self._prefilter(response(e, 1.0, a, dtheta, self.ts, u[:, j], self.integrating[c]))
+            for u in self.data.u
         ]
 
     def shifted(self, raw: list[np.ndarray], k: int) -> np.ndarray:
@@ -1101,7 +1111,7 @@ def _interval_at(walks, grid, scan, limit: float, bounds) -> tuple[float, float]
 def _longest(e: Element, ts: float, more: int) -> float:
     """The largest Δθ searched: θ + ``more`` samples (a plant delay up to 2θ + ``more``
     samples), within the dead time the package supports (`MAX_DELAY_SAMPLES`)."""
-    return min(e.theta + more * ts, MAX_DELAY_SAMPLES * ts - e.theta)
+    return min(e.theta + more * ts, MAX_DELAY_SAMPLES * ts - max(p.theta for p in e.parts))
 
 
 def _whole_samples(lo: float, hi: float, ts: float) -> np.ndarray:
@@ -1348,7 +1358,8 @@ def _raw_residual(white: RowModel, eta: np.ndarray, beta: np.ndarray) -> list[np
         pred = np.full(y.size, beta[nc + s] if beta.size > nc + s else 0.0)
         for c, e in enumerate(white.el):
             a = white.alpha_of(c, eta[2 * c])
-            pred += beta[c] * response(e, 1.0, a, eta[2 * c + 1], white.ts, u[:, white.cols[c]])
+            j, ig = white.cols[c], white.integrating[c]
+            pred += beta[c] * response(e, 1.0, a, eta[2 * c + 1], white.ts, u[:, j], ig)
         out.append(y - pred)
     return out
 

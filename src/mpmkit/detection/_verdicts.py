@@ -343,7 +343,9 @@ class ChannelFit:
         """Π(ω) of the fitted parameters against ``element`` (paper eq. 11)."""
         from mpmkit.detection._fit import ratio_response
 
-        return ratio_response(element, omega, ts, self.rho, self.alpha_p, self.dtheta)
+        return ratio_response(
+            element, omega, ts, self.rho, self.alpha_p, self.dtheta, self.integrating
+        )
 
 
 def inconclusive_fit(integrating: bool, reason: str) -> ChannelFit:

@@ -72,6 +72,8 @@ class ChannelIdentification:
 
     @property
     def form(self) -> str:
+        if self.part == 0 and len(self.element.parts) > 1:
+            return f"sum of {len(self.element.parts)}"
         kind = "integrator" if self.element.alpha == 0 else "first order"
         return kind if self.part == 0 else f"{kind}, part {self.part}"
 
@@ -222,7 +224,7 @@ def _fitted(els, cols, integ, rf, longest: float, ts: float, d: int, z: float) -
         if alpha * longest < INTEGRATOR_LIMIT:
             alpha = 0.0
         # a sum keeps its shape: its parts scaled by the fitted ratios
-        e = e0.mismatched(rho, alpha, dth + d * ts)
+        e = e0.mismatched(rho, alpha, dth + d * ts, integrating=integ[c])
         if len(e.parts) == 1:
             e = Element(e.k, e.alpha, e.theta if e.theta > DELAY_SNAP * ts else 0.0)
         sd = np.sqrt(np.clip(np.diag(rf.cov[c]), 0.0, None))
@@ -255,12 +257,7 @@ def _split(fitted: list, cols: list[int], data: RowData, ts, longest, d, z, rf) 
             for pole in starts:
                 second = Element(e.k, pole, max(e.theta - d * ts, 0.0))
                 trial = [*best, (j, second, None)]
-                els = [
-                    f[1]
-                    if f[2] is None
-                    else Element(f[1].k, f[1].alpha, max(f[1].theta - d * ts, 0.0))
-                    for f in trial
-                ]
+                els = [f[1] if f[2] is None else _unshift(f[1], d * ts) for f in trial]
                 tcols = [f[0] for f in trial]
                 integ = [f[1].alpha * longest < 1.0 and f[2] is not None for f in trial]
                 try:
@@ -276,13 +273,20 @@ def _split(fitted: list, cols: list[int], data: RowData, ts, longest, d, z, rf) 
         if not s < (1.0 - SPLIT_GAIN) * sigma:
             return best, rf
         # once more from what the split found: its start was the one-element fit's
-        els = [Element(e.k, e.alpha, max(e.theta - d * ts, 0.0)) for _, e, _ in new]
+        els = [_unshift(e, d * ts) for _, e, _ in new]
         tcols = [f[0] for f in new]
         integ = [e.alpha == 0.0 for e in els]
         again = fit_row(els, tcols, data, ts, integ, z=z, noise_model=False)
         if again.sigma < s:
             new, s, fit = _fitted(els, tcols, integ, again, longest, ts, d, z), again.sigma, again
         best, sigma, rf = new, s, fit
+
+
+def _unshift(e: Element, shift: float) -> Element:
+    """``e`` with ``shift`` less delay (the row's known measurement delay), its shape kept."""
+    if len(e.parts) > 1:
+        return e.mismatched(dtheta=-shift)
+    return Element(e.k, e.alpha, max(e.theta - shift, 0.0))
 
 
 def _distinct(fitted: list, j: int) -> bool:

@@ -90,7 +90,11 @@ def linearised_truth(
     # the truth is in the ratios the diagnosis estimates; one element is fitted freely
     start = mill_2013_template()
     template = start.with_G(
-        start.G.map(lambda i, j, e: model.G[i, j] if len(model.G[i, j].parts) > 1 else e)
+        start.G.map(
+            lambda i, j, e: (
+                model.G[i, j] if model.G[i, j] is not None and len(model.G[i, j].parts) > 1 else e
+            )
+        )
     )
     rec = step_tests(circuit, template=template, state=state, inputs=mvs)
     plant = identify(rec, measurement_delays=MEASUREMENT_DELAYS).model

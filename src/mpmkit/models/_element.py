@@ -24,6 +24,9 @@ from mpmkit.limits import MAGNITUDE, MAX_DELAY_SAMPLES
 
 __all__ = ["DiscreteElement", "DiscreteSum", "Element", "SumElement"]
 
+#: A sum's reference pole below this share of its fastest part's is a near-integrator.
+NEAR_INTEGRATOR_SHARE = 1e-3
+
 #: Fractions of a sample closer than this to a whole number are snapped to it.
 _FRACTION_SNAP = 1e-9
 
@@ -103,11 +106,16 @@ class Element:
         )
 
     def mismatched(
-        self, rho: float = 1.0, alpha: float | None = None, dtheta: float = 0.0
+        self,
+        rho: float = 1.0,
+        alpha: float | None = None,
+        dtheta: float = 0.0,
+        integrating: bool | None = None,
     ) -> Element:
         """The plant channel of the ratio parameters of paper eq. 11 against this model
         channel: k·ρ, the pole α (default the model's) and θ + Δθ, read as `fitted`
-        reads fitted numbers. Π = g_p/g_m = ρ (jω + α_m)/(jω + α) e^{−jωΔθ}."""
+        reads fitted numbers. Π = g_p/g_m = ρ (jω + α_m)/(jω + α) e^{−jωΔθ}.
+        ``integrating`` (how the diagnosis reads the channel) matters only for a sum."""
         return Element.fitted(
             rho * self.k, self.alpha if alpha is None else alpha, self.theta + dtheta
         )
@@ -268,11 +276,35 @@ class SumElement(Element):
         for r, p in enumerate(parts):
             if not isinstance(p, Element) or isinstance(p, SumElement):
                 raise ModelError(f"part {r + 1} is {type(p).__name__}, not a first-order Element")
+        for r, p in enumerate(parts):
+            for q in parts[:r]:
+                if p.alpha == q.alpha and p.theta == q.theta:
+                    raise ModelError(
+                        f"parts {parts.index(q) + 1} and {r + 1} have the same pole "
+                        f"{p.alpha:g} and delay {p.theta:g}: one element given twice? (a sum "
+                        "needs parts that differ)"
+                    )
         if reference is None:
             reference = min(range(len(parts)), key=lambda r: parts[r].alpha)
-        if not (isinstance(reference, int) and 0 <= reference < len(parts)):
+        if isinstance(reference, bool) or not (
+            isinstance(reference, int) and 0 <= reference < len(parts)
+        ):
             raise ModelError(f"reference={reference!r} is not the index of a part")
         ref = parts[reference]
+        fastest = max(p.alpha for p in parts)
+        if any(p.alpha == 0 for p in parts) and ref.alpha != 0:
+            raise ModelError(
+                "a sum with an integrating part takes it as its reference (its mismatch "
+                "ratios are the integrator's)"
+            )
+        if 0 < ref.alpha < NEAR_INTEGRATOR_SHARE * fastest:
+            raise ModelError(
+                f"the reference part's pole {ref.alpha:g} is below {NEAR_INTEGRATOR_SHARE:g} "
+                f"× the fastest part's ({fastest:g}): write it as an integrator "
+                "(integrator = true), whose pole the diagnosis fits alone"
+            )
+        if all(p.alpha > 0 for p in parts) and sum(p.k / p.alpha for p in parts) == 0:
+            raise ModelError("the parts' static gains add to 0: the gain ratio is undefined")
         object.__setattr__(self, "k", ref.k)
         object.__setattr__(self, "alpha", ref.alpha)
         object.__setattr__(self, "theta", min(p.theta for p in parts))
@@ -297,19 +329,27 @@ class SumElement(Element):
         return f"SumElement({list(self.parts)!r}, reference={self.reference})"
 
     def mismatched(
-        self, rho: float = 1.0, alpha: float | None = None, dtheta: float = 0.0
+        self,
+        rho: float = 1.0,
+        alpha: float | None = None,
+        dtheta: float = 0.0,
+        integrating: bool | None = None,
     ) -> SumElement:
         """The plant channel of (ρ, α_p, Δθ): every part's k times ρ and delay plus Δθ;
-        every pole times α_p/α_ref (only the reference's, set to α_p, when α_ref = 0)."""
+        every pole times α_p/α_ref. A channel the diagnosis reads as integrating
+        (``integrating``; default: α_ref = 0) has only its reference's pole set to α_p: a
+        pole below the record's resolution says nothing of the others' time scale."""
         a = self.alpha if alpha is None else alpha
+        if integrating is None:
+            integrating = self.alpha == 0
         out = []
         for r, p in enumerate(self.parts):
-            if self.alpha > 0:
-                pole = p.alpha * (a / self.alpha)
-            else:
+            if integrating or self.alpha == 0:
                 pole = a if r == self.reference else p.alpha
+            else:
+                pole = p.alpha * (a / self.alpha)
             out.append(Element.fitted(rho * p.k, pole, p.theta + dtheta))
-        return SumElement(out, self.reference)
+        return _Unchecked.sum(out, self.reference)
 
     @property
     def static_gain(self) -> float:
@@ -328,9 +368,15 @@ class SumElement(Element):
     def scaled(
         self, gain: float = 1.0, pole: float = 1.0, delay: float = 1.0, delay_shift: float = 0.0
     ) -> SumElement:
-        """Every part with k·gain, α·pole and θ·delay + delay_shift (the channel's shape kept)."""
-        return SumElement(
-            [p.scaled(gain, pole, delay, delay_shift) for p in self.parts], self.reference
+        """Every part with k·gain, α·pole and θ·delay + delay_shift (the channel's shape
+        kept; as `mismatched`, a sum with an integrator reference keeps its other poles)."""
+        fixed = self.alpha == 0
+        return _Unchecked.sum(
+            [
+                p.scaled(gain, 1.0 if fixed else pole, delay, delay_shift)
+                for r, p in enumerate(self.parts)
+            ],
+            self.reference,
         )
 
     def discretize(self, ts: float) -> DiscreteSum:
@@ -358,3 +404,19 @@ class DiscreteSum:
 
     def simulate(self, u: np.ndarray) -> np.ndarray:
         return sum(p.simulate(u) for p in self.parts)
+
+
+class _Unchecked:
+    """Build a mismatched sum without the file-level checks (a fitted plant may bring two
+    parts' poles or delays together)."""
+
+    @staticmethod
+    def sum(parts: list[Element], reference: int) -> SumElement:
+        out = object.__new__(SumElement)
+        ref = parts[reference]
+        object.__setattr__(out, "k", ref.k)
+        object.__setattr__(out, "alpha", ref.alpha)
+        object.__setattr__(out, "theta", min(p.theta for p in parts))
+        object.__setattr__(out, "_parts", tuple(parts))
+        object.__setattr__(out, "reference", reference)
+        return out

@@ -261,6 +261,7 @@ def model_differences(a: ProcessModel, b: ProcessModel, rtol: float = 1e-9) -> l
             out.append(f"element {name} {'absent' if e is None else 'present'} in the file")
         elif e is not None and (
             len(e.parts) != len(f.parts)
+            or getattr(e, "reference", 0) != getattr(f, "reference", 0)
             or not all(
                 math.isclose(x, y, rel_tol=rtol, abs_tol=1e-300)
                 for p, q in zip(e.parts, f.parts, strict=True)

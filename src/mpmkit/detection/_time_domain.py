@@ -845,8 +845,10 @@ def _complement(J: np.ndarray, cols: list[int]):
 
 def _profile_delay(
     model: RowModel, theta: np.ndarray, J: np.ndarray, c: int, sigma2: float, zs: tuple
-) -> list[tuple[float, float]]:
-    """Profile-likelihood intervals of Δθ_c: {Δθ : min SSR − SSR_min ≤ z² σ²}, one per z.
+) -> tuple[list[tuple[float, float]], tuple[float, float]]:
+    """Profile-likelihood intervals of Δθ_c: {Δθ : min SSR − SSR_min ≤ z² σ²}, one per z,
+    and the lowest point of the whole-range scan (profile cost, Δθ): below 0, the fit is
+    not at its minimum (`_row_fit` starts again from there).
 
     Near the optimum the other parameters take Gauss–Newton steps from it and the cost is
     evaluated with the full nonlinear model; a scan over the whole delay range (whole
@@ -894,7 +896,11 @@ def _profile_delay(
         walks.append(pts)
     grid = _whole_samples(lower_bound, upper_bound, ts)
     scan = _scan_delay(model, theta, J, c, grid)
-    return [_interval_at(walks, grid, scan, lim, (lower_bound, upper_bound)) for lim in limits]
+    intervals = [
+        _interval_at(walks, grid, scan, lim, (lower_bound, upper_bound)) for lim in limits
+    ]
+    n = int(np.argmin(scan)) if scan.size else -1
+    return intervals, ((float(scan[n]), float(grid[n])) if n >= 0 else (0.0, float(theta[k])))
 
 
 #: The profile's first steps, in Wald standard errors of the log ratio (its crossings are
@@ -1278,10 +1284,24 @@ def _bic(model: RowModel, eta: np.ndarray) -> float:
     return math.log(max(float(np.sum(r**2)) / n, 1e-300)) + (model.ar.size - 1) * math.log(n) / n
 
 
+#: A delay scan point this many σ² below the fit's cost restarts the fit from it.
+RESTART_BELOW = 1.0
+
+
 def _row_fit(
-    model: RowModel, eta: np.ndarray, z: float, z_direction: float, tol: Tolerances | None = None
+    model: RowModel,
+    eta: np.ndarray,
+    z: float,
+    z_direction: float,
+    tol: Tolerances | None = None,
+    restart: bool = True,
 ) -> RowFit:
-    """Covariance from the Gauss–Newton curvature, delay intervals from the profile."""
+    """Covariance from the Gauss–Newton curvature, delay intervals from the profile.
+
+    When a channel's delay scan finds a cost below the fit's (MVs that move together under
+    a slow PRBS let one channel's delay trade for another's, and the fit can stop in the
+    wrong trade: PSE/SFW's delay covered 68 % under a 30-min PRBS), the fit starts once
+    more from that delay and the lower cost is kept."""
     beta, r = model.project(eta)
     nc = len(model.cols)
     theta = np.concatenate(
@@ -1302,7 +1322,15 @@ def _row_fit(
             D = np.diag([1.0, alpha[c], 1.0])
             blk = D @ blk @ D
         cov[c] = blk
-    profiles = [_profile_delay(model, theta, J, c, sigma2, (z, z_direction)) for c in range(nc)]
+    found = [_profile_delay(model, theta, J, c, sigma2, (z, z_direction)) for c in range(nc)]
+    profiles = [f[0] for f in found]
+    worst = min(range(nc), key=lambda c: found[c][1][0]) if nc else -1
+    if restart and nc and found[worst][1][0] < -RESTART_BELOW * sigma2:
+        again = eta.copy()
+        again[2 * worst + 1] = found[worst][1][1]
+        again = _refine(model, again)
+        if np.sum(model.project(again)[1] ** 2) < np.sum(r**2):
+            return _row_fit(model, again, z, z_direction, tol, restart=False)
     cov_fixed = cov_full if nuisance is None else sigma2 * inverse_curvature(J)
     ratios = [
         _profile_ratios(model, theta, cov_fixed, cov_full, c, sigma2, tol)

@@ -228,8 +228,6 @@ def test_a_sum_refuses_what_would_make_its_ratios_meaningless():
         SumElement([_FAST, _FAST])
     with pytest.raises(ModelError, match="takes it as its reference"):
         SumElement([Element.integrator(1.0), _FAST], reference=1)
-    with pytest.raises(ModelError, match="write it as an integrator"):
-        SumElement([Element(1.0, 1e-6), _FAST])
     with pytest.raises(ModelError, match="add to 0"):
         SumElement([Element(1.0, 1.0), Element(-2.0, 2.0)])
     with pytest.raises(ModelError, match="not the index"):

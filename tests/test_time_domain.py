@@ -764,5 +764,8 @@ def test_an_integrating_sum_moves_only_its_integrators_pole():
     f = fit_row([model], [0], RowData([u[:, None]], [y], 0), TS, [True])
     sd = np.sqrt(np.diag(f.cov[0]))
     assert abs(f.alpha[0] - 0.005) < 3 * sd[1] and abs(f.rho[0] - 1.0) < 3 * sd[0]
-    with pytest.raises(Exception, match=r"near|integrator"):
-        SumElement([Element(0.01, 1e-6), Element(-0.05, 0.1, 2.0)])
+    # a near-integrator reference (α = 1e-6, read as integrating) moves only its own pole
+    # too: the lag's stays where it is
+    near = SumElement([Element(0.01, 1e-6), Element(-0.05, 0.1, 2.0)])
+    moved = near.mismatched(1.0, 0.005, 0.0, integrating=True)
+    assert [p.alpha for p in moved.parts] == [0.005, 0.1]

@@ -1288,6 +1288,15 @@ def _bic(model: RowModel, eta: np.ndarray) -> float:
 RESTART_BELOW = 1.0
 
 
+def _log_to_pole(blk: np.ndarray, alpha: float) -> np.ndarray:
+    """D blk D with D = diag(1, α, 1): a (ρ, log α_p, Δθ) covariance in (ρ, α_p, Δθ),
+    entry by entry (an infinite variance of an unidentifiable parameter stays infinite
+    where a matrix product would spread 0·∞ = NaN over the block)."""
+    d = np.array([1.0, alpha, 1.0])
+    with np.errstate(invalid="ignore"):
+        return blk * np.outer(d, d)
+
+
 def _row_fit(
     model: RowModel,
     eta: np.ndarray,
@@ -1319,8 +1328,7 @@ def _row_fit(
         alpha[c] = model.alpha_of(c, theta[3 * c + 1])
         if not model.integrating[c]:
             # from (ρ, log α_p, Δθ) to (ρ, α_p, Δθ)
-            D = np.diag([1.0, alpha[c], 1.0])
-            blk = D @ blk @ D
+            blk = _log_to_pole(blk, alpha[c])
         cov[c] = blk
     found = [_profile_delay(model, theta, J, c, sigma2, (z, z_direction)) for c in range(nc)]
     profiles = [f[0] for f in found]
@@ -1407,8 +1415,7 @@ def _channel_blocks(cov_full: np.ndarray, plant: list[Element], integrating: lis
     for c in range(nc):
         blk = cov_full[3 * c : 3 * c + 3, 3 * c : 3 * c + 3]
         if not integrating[c]:
-            D = np.diag([1.0, plant[c].alpha, 1.0])
-            blk = D @ blk @ D
+            blk = _log_to_pole(blk, plant[c].alpha)
         out[c] = blk
     return out
 

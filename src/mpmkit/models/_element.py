@@ -24,9 +24,6 @@ from mpmkit.limits import MAGNITUDE, MAX_DELAY_SAMPLES
 
 __all__ = ["DiscreteElement", "DiscreteSum", "Element", "SumElement"]
 
-#: A sum's reference pole below this share of its fastest part's is a near-integrator.
-NEAR_INTEGRATOR_SHARE = 1e-3
-
 #: Fractions of a sample closer than this to a whole number are snapped to it.
 _FRACTION_SNAP = 1e-9
 
@@ -291,17 +288,10 @@ class SumElement(Element):
         ):
             raise ModelError(f"reference={reference!r} is not the index of a part")
         ref = parts[reference]
-        fastest = max(p.alpha for p in parts)
         if any(p.alpha == 0 for p in parts) and ref.alpha != 0:
             raise ModelError(
                 "a sum with an integrating part takes it as its reference (its mismatch "
                 "ratios are the integrator's)"
-            )
-        if 0 < ref.alpha < NEAR_INTEGRATOR_SHARE * fastest:
-            raise ModelError(
-                f"the reference part's pole {ref.alpha:g} is below {NEAR_INTEGRATOR_SHARE:g} "
-                f"× the fastest part's ({fastest:g}): write it as an integrator "
-                "(integrator = true), whose pole the diagnosis fits alone"
             )
         if all(p.alpha > 0 for p in parts) and sum(p.k / p.alpha for p in parts) == 0:
             raise ModelError("the parts' static gains add to 0: the gain ratio is undefined")

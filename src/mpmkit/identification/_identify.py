@@ -188,20 +188,9 @@ def identify(
         spread = float(np.sqrt(np.mean(np.concatenate(y) ** 2)))
         if parts == 2 and rf.sigma > SPLIT_FLOOR * spread:
             fitted, rf = _split(fitted, cols, data, ts, longest, d, z, rf)
-        row: list[Element | None] = [None] * len(model.inputs)
-        for j in cols:
-            mine = [f for f in fitted if f[0] == j]
-            if len(mine) == 1:
-                row[j] = mine[0][1]
-            else:
-                row[j] = SumElement([e for _, e, _ in mine])
-            for r, (_, e, iv) in enumerate(mine):
-                channels.append(
-                    ChannelIdentification(
-                        cv.name, model.inputs[j].name, e, *iv, part=0 if len(mine) == 1 else r + 1
-                    )
-                )
+        row, found = _row_elements(model, cv.name, cols, fitted)
         rows_G.append(row)
+        channels += found
         rows.append(
             {
                 "output": cv.name,
@@ -213,6 +202,20 @@ def identify(
         )
     fitted = model.with_G(TransferMatrix(rows_G))
     return Identification(model=fitted, channels=tuple(channels), rows=tuple(rows), record=record)
+
+
+def _row_elements(model: ProcessModel, cv: str, cols: list[int], fitted: list) -> tuple:
+    """The row's elements (a sum where a channel has two fitted parts) and the
+    `ChannelIdentification` of each channel or part."""
+    row: list[Element | None] = [None] * len(model.inputs)
+    found = []
+    for j in cols:
+        mine = [f for f in fitted if f[0] == j]
+        row[j] = mine[0][1] if len(mine) == 1 else SumElement([e for _, e, _ in mine])
+        for r, (_, e, iv) in enumerate(mine):
+            part = 0 if len(mine) == 1 else r + 1
+            found.append(ChannelIdentification(cv, model.inputs[j].name, e, *iv, part=part))
+    return row, found
 
 
 def _fitted(els, cols, integ, rf, longest: float, ts: float, d: int, z: float) -> list:

@@ -18,25 +18,17 @@ from __future__ import annotations
 
 import argparse
 import collections
-import dataclasses
 import time
 import warnings
 
 from mpmkit.detection import estimate_pmr, score_verdicts
 from mpmkit.identification import linearised_truth
-from mpmkit.models import ExperimentDefaults, load_model, mill_2013
+from mpmkit.models import load_model, mill_2013
 from mpmkit.plants import load_physical
 from mpmkit.simulation import Excitation, simulate
 
 NOISE = {"PSE": 0.0005, "JT": 0.0005, "SLEV": 0.05}
 PARTS = ("gain", "dynamics", "delay")
-
-
-def model_with_mpc(path: str):
-    """A model file's model with its [mpc] tuning as the experiments' (as `mill_2013`)."""
-    spec = load_model(path)
-    exp = dataclasses.replace(spec.model.experiment or ExperimentDefaults(), mpc=dict(spec.mpc))
-    return dataclasses.replace(spec.model, experiment=exp)
 
 
 def main() -> None:
@@ -51,7 +43,7 @@ def main() -> None:
         "--model", default=None, help="the MPC's model file (default: the built-in mill-2013)"
     )
     a = ap.parse_args()
-    model = mill_2013() if a.model is None else model_with_mpc(a.model)
+    model = mill_2013() if a.model is None else load_model(a.model).tuned_model()
     sigma = {k: a.amplitude * v for k, v in model.experiment.dither.items()}
     excitation = Excitation(a.excitation, sigma=sigma)
     noise = {k: a.noise_scale * v for k, v in NOISE.items()} if a.noise_scale > 0 else None

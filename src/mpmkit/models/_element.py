@@ -295,11 +295,23 @@ class SumElement(Element):
             )
         if all(p.alpha > 0 for p in parts) and sum(p.k / p.alpha for p in parts) == 0:
             raise ModelError("the parts' static gains add to 0: the gain ratio is undefined")
+        self._hold(parts, reference)
+
+    def _hold(self, parts: tuple[Element, ...], reference: int) -> None:
+        ref = parts[reference]
         object.__setattr__(self, "k", ref.k)
         object.__setattr__(self, "alpha", ref.alpha)
         object.__setattr__(self, "theta", min(p.theta for p in parts))
         object.__setattr__(self, "_parts", parts)
         object.__setattr__(self, "reference", reference)
+
+    @classmethod
+    def _unchecked(cls, parts: list[Element], reference: int) -> SumElement:
+        """A mismatched sum, without the checks of a written one (a fitted plant may bring
+        two parts' poles or delays together)."""
+        out = object.__new__(cls)
+        out._hold(tuple(parts), reference)
+        return out
 
     @property
     def parts(self) -> tuple[Element, ...]:
@@ -339,7 +351,7 @@ class SumElement(Element):
             else:
                 pole = p.alpha * (a / self.alpha)
             out.append(Element.fitted(rho * p.k, pole, p.theta + dtheta))
-        return _Unchecked.sum(out, self.reference)
+        return SumElement._unchecked(out, self.reference)
 
     @property
     def static_gain(self) -> float:
@@ -361,7 +373,7 @@ class SumElement(Element):
         """Every part with k·gain, α·pole and θ·delay + delay_shift (the channel's shape
         kept; as `mismatched`, a sum with an integrator reference keeps its other poles)."""
         fixed = self.alpha == 0
-        return _Unchecked.sum(
+        return SumElement._unchecked(
             [
                 p.scaled(gain, 1.0 if fixed else pole, delay, delay_shift)
                 for r, p in enumerate(self.parts)
@@ -391,22 +403,3 @@ class DiscreteSum:
 
     def filter(self, u: np.ndarray) -> np.ndarray:
         return sum(p.filter(u) for p in self.parts)
-
-    def simulate(self, u: np.ndarray) -> np.ndarray:
-        return sum(p.simulate(u) for p in self.parts)
-
-
-class _Unchecked:
-    """Build a mismatched sum without the file-level checks (a fitted plant may bring two
-    parts' poles or delays together)."""
-
-    @staticmethod
-    def sum(parts: list[Element], reference: int) -> SumElement:
-        out = object.__new__(SumElement)
-        ref = parts[reference]
-        object.__setattr__(out, "k", ref.k)
-        object.__setattr__(out, "alpha", ref.alpha)
-        object.__setattr__(out, "theta", min(p.theta for p in parts))
-        object.__setattr__(out, "_parts", tuple(parts))
-        object.__setattr__(out, "reference", reference)
-        return out

@@ -77,9 +77,7 @@ def mill_2013() -> ProcessModel:
     """The MPC's model of the nonlinear 2013 grinding circuit at Survey 3: identified from
     step tests of the circuit (`mpmkit.identification.identify_mill_2013`), time in hours,
     sample time 10 s."""
-    spec = load_model(MILL_2013_FILE)
-    exp = replace(spec.model.experiment or ExperimentDefaults(), mpc=dict(spec.mpc))
-    return replace(spec.model, experiment=exp)
+    return load_model(MILL_2013_FILE).tuned_model()
 
 
 #: Built-in models by name: the grinding mill (paper eq. 2), the nonlinear mill's
@@ -128,6 +126,12 @@ class ModelSpec:
     #: the form each element was written in ("OUT/IN" → "gain", "k" or "integrator"; the
     #: parts of a sum joined by "+")
     forms: dict[str, str] = field(default_factory=dict)
+
+    def tuned_model(self) -> ProcessModel:
+        """The model with the file's ``[mpc]`` as its experiments' MPC tuning (what a
+        built-in model carries in `ExperimentDefaults.mpc`)."""
+        exp = replace(self.model.experiment or ExperimentDefaults(), mpc=dict(self.mpc))
+        return replace(self.model, experiment=exp)
 
 
 def _number(path: Path, text: str, table: str, index: int, key: str, value) -> float:

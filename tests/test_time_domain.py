@@ -769,3 +769,61 @@ def test_an_integrating_sum_moves_only_its_integrators_pole():
     near = SumElement([Element(0.01, 1e-6), Element(-0.05, 0.1, 2.0)])
     moved = near.mismatched(1.0, 0.005, 0.0, integrating=True)
     assert [p.alpha for p in moved.parts] == [0.005, 0.1]
+
+
+def test_a_delay_that_trades_for_a_weak_neighbours_reaches_the_truth(monkeypatch):
+    """Under a 30-min PRBS the mill's MVs move together and PSE/CFF's weakly determined
+    delay (its interval 4 samples wide) can trade for PSE/SFW's: on seed 2 the fit put
+    CFF 2.6 samples late and SFW's linearised profile interval, (0.22, 0.89) samples,
+    left out its truth 0. Held at SFW's truth with CFF at a whole sample near its own,
+    every other parameter refitted by scipy's bounded least squares from the fit, the
+    cost is within the 95 % limit: the data do not reject the truth, and the interval
+    must reach it."""
+    from scipy import optimize
+
+    import mpmkit
+    from mpmkit.detection import PMRSettings, estimate_pmr
+    from mpmkit.detection import _time_domain as td
+    from mpmkit.simulation import Excitation
+
+    calls = []
+    traded = td._traded_delays
+
+    def record(model, theta, J, profiles, sigma2, zs):
+        out = traded(model, theta, J, profiles, sigma2, zs)
+        calls.append((model, theta.copy(), profiles, out, sigma2, zs))
+        return out
+
+    monkeypatch.setattr(td, "_traded_delays", record)
+    noise = {"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}
+    ex = Excitation(kind="prbs", prbs_hold=180)
+    rec = mpmkit.simulate(scenario="paper", excitation=ex, hours=24, seed=2, noise=noise)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = estimate_pmr(rec, PMRSettings(estimator="time"))
+    mill = mpmkit.mill()
+    ts = mill.sample_time
+    pse = [c for c in calls if c[0].el[2] == mill.G[0, 2] and len(c[0].cols) == 3][-1]
+    model, theta, before, after, sigma2, zs = pse
+    sfw, cff = 3 * 2 + 2, 3 * 0 + 2
+    assert not before[2][0][0] <= 0.0 <= before[2][0][1], "the case no longer trades"
+    assert after[2][0][0] <= 0.0 <= after[2][0][1]
+    assert res.fits[0][2].delay.ci == pytest.approx(after[2][0])
+    lo, hi = td._full_bounds(model, theta.size)
+    free = [m for m in range(theta.size) if m not in (sfw, cff)]
+    ssr0 = float(np.sum(model.residual_full(theta) ** 2))
+
+    def held(p, d_cff):
+        t = theta.copy()
+        t[free] = p
+        t[sfw], t[cff] = 0.0, d_cff
+        return model.residual_full(t)
+
+    best = math.inf
+    for m in (0, 1, 2):
+        x0 = np.clip(theta[free], lo[free] + 1e-12, hi[free] - 1e-12)
+        sol = optimize.least_squares(
+            held, x0, bounds=(lo[free], hi[free]), x_scale="jac", args=(m * ts,)
+        )
+        best = min(best, 2 * sol.cost - ssr0)
+    assert best <= zs[0] ** 2 * sigma2

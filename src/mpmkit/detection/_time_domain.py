@@ -718,33 +718,44 @@ def _jacobian(model: RowModel, theta: np.ndarray) -> np.ndarray:
     # column-major: each column is written, and the fit reads it, as one contiguous run
     J = np.zeros((model.target.size, theta.size), order="F")
     for c in range(nc):
-        rho, s, dth = theta[3 * c : 3 * c + 3]
-        J[:, 3 * c] = -model.basis(c, s, dth)
-        hs = 1e-4 * max(abs(s), 1.0) if not model.integrating[c] else 1e-4 * max(s, 1e-3)
-        if model.integrating[c]:
-            # one-sided at the bound α_p = 0
-            J[:, 3 * c + 1] = -rho * (model.basis(c, s + hs, dth) - model.basis(c, s, dth)) / hs
-        else:
-            up, dn = model.basis(c, s + hs, dth), model.basis(c, s - hs, dth)
-            J[:, 3 * c + 1] = -rho * (up - dn) / (2 * hs)
-        hd = 1e-3 * model.ts
-        up, dn = model.basis(c, s, dth + hd), model.basis(c, s, dth - hd)
-        J[:, 3 * c + 2] = -rho * (up - dn) / (2 * hd)
+        _channel_jacobian(model, theta, c, J)
     J[:, 3 * nc :] = -model.constants
     return J
 
 
+def _channel_jacobian(model: RowModel, theta: np.ndarray, c: int, J: np.ndarray) -> None:
+    """Write channel ``c``'s three columns (ρ, s, Δθ) of `_jacobian` into ``J``."""
+    rho, s, dth = theta[3 * c : 3 * c + 3]
+    J[:, 3 * c] = -model.basis(c, s, dth)
+    hs = 1e-4 * max(abs(s), 1.0) if not model.integrating[c] else 1e-4 * max(s, 1e-3)
+    if model.integrating[c]:
+        # one-sided at the bound α_p = 0
+        J[:, 3 * c + 1] = -rho * (model.basis(c, s + hs, dth) - model.basis(c, s, dth)) / hs
+    else:
+        up, dn = model.basis(c, s + hs, dth), model.basis(c, s - hs, dth)
+        J[:, 3 * c + 1] = -rho * (up - dn) / (2 * hs)
+    hd = 1e-3 * model.ts
+    up, dn = model.basis(c, s, dth + hd), model.basis(c, s, dth - hd)
+    J[:, 3 * c + 2] = -rho * (up - dn) / (2 * hd)
+
+
 def _scan_delay(
-    model: RowModel, theta: np.ndarray, J: np.ndarray, c: int, grid: np.ndarray
+    model: RowModel,
+    theta: np.ndarray,
+    J: np.ndarray,
+    c: int,
+    grid: np.ndarray,
+    fixed: tuple[int, ...] = (),
 ) -> np.ndarray:
     """Profile cost (SSR − SSR at θ̂) of Δθ_c over a whole-range grid, linearised in the others.
 
     At each trial delay the channel's own ρ_c and α_p columns are recomputed there; the other
     parameters enter through their Jacobian at the optimum, and everything is solved by
     least squares, so far-away local minima of a weakly excited channel are seen too.
+    ``fixed``: indices of θ held where they are (not among the others).
     """
     k_rho, k_s, k_d = 3 * c, 3 * c + 1, 3 * c + 2
-    others = [m for m in range(theta.size) if m not in (k_rho, k_s, k_d)]
+    others = [m for m in range(theta.size) if m not in (k_rho, k_s, k_d, *fixed)]
     base = model.residual_full(theta)
     ssr0 = float(base @ base)
     rho, s = theta[k_rho], theta[k_s]
@@ -841,6 +852,106 @@ def _complement(J: np.ndarray, cols: list[int]):
         return x - J @ full
 
     return project_out
+
+
+#: A channel whose delay interval is wider than this many samples can trade its delay
+#: for another channel's (`_traded_delays`).
+TRADE_WIDTH = 1.0
+
+
+def _traded_delays(
+    model: RowModel,
+    theta: np.ndarray,
+    J: np.ndarray,
+    profiles: list,
+    sigma2: float,
+    zs: tuple,
+) -> list:
+    """The delay intervals of `_profile_delay`, widened where a delay trades for another's.
+
+    Under a slow PRBS the MVs move together and a weakly determined channel's delay (a
+    wide interval) can trade for a well determined one's across whole samples: on the
+    mill at 24 h PSE/CFF's estimate sat 2–5 samples late and PSE/SFW's interval, its
+    neighbours held near their estimates by the linearised profile, left out the truth
+    (87 % coverage). So at each whole sample just outside a channel's interval the cost
+    is also profiled with each wide partner's delay scanned over whole samples
+    (`_trade_cost`); while that cost is below the limit, the interval reaches out one
+    sample more. A partner's delay in a trade within the limit lies where its own profile
+    is within it, so its scan covers its widest interval and a sample each side. Returns
+    the profiles in the same form.
+    """
+    ts = model.ts
+    ssr0 = float(np.sum(model.residual_full(theta) ** 2))
+    grids = {}
+    for p, levels in enumerate(profiles):
+        lo, hi = levels[0]
+        if hi - lo > TRADE_WIDTH * ts:
+            lo, hi = levels[-1]
+            first = max(math.floor(lo / ts) - 1, math.ceil(-model.el[p].theta / ts - 1e-9))
+            last = min(math.ceil(hi / ts) + 1, math.floor(_longest(model.el[p], ts, 40) / ts))
+            grids[p] = np.arange(first, last + 1) * ts
+    out = []
+    for c, levels in enumerate(profiles):
+        partners = [(p, g) for p, g in grids.items() if p != c and g.size]
+        if not partners:
+            out.append(levels)
+            continue
+        costs: dict[int, float] = {}
+
+        def cost(m: int, c=c, partners=partners, costs=costs) -> float:
+            if m not in costs:
+                costs[m] = _trade_cost(model, theta, J, c, m * ts, partners) - ssr0
+            return costs[m]
+
+        span = (-model.el[c].theta, _longest(model.el[c], ts, 40))
+        out.append(
+            [
+                _reach_out(ci, cost, span, z * z * sigma2, ts)
+                for ci, z in zip(levels, zs, strict=True)
+            ]
+        )
+    return out
+
+
+def _trade_cost(model: RowModel, theta: np.ndarray, J: np.ndarray, c: int, d: float, partners):
+    """The row's least cost with Δθ_c held at ``d`` and each partner's delay scanned over
+    its grid (`_scan_delay`, the other parameters linearised at θ̂): the lowest over the
+    partners."""
+    t = theta.copy()
+    t[3 * c + 2] = d
+    Jd = J.copy(order="F")
+    _channel_jacobian(model, t, c, Jd)
+    ssr = float(np.sum(model.residual_full(t) ** 2))
+    best = math.inf
+    for p, grid in partners:
+        scan = _scan_delay(model, t, Jd, p, grid, fixed=(3 * c + 2,))
+        best = min(best, float(np.nanmin(scan)) + ssr)
+    return best
+
+
+def _reach_out(ci: tuple, cost, span: tuple, limit: float, ts: float) -> tuple[float, float]:
+    """Interval ``ci`` reaching out, one whole sample at a time within ``span``, while
+    ``cost`` (of the whole sample m) stays below ``limit``; the new end where the cost
+    crosses the limit between the last sample below it and the first above."""
+    ends = list(ci)
+    for side, sign in ((0, -1), (1, 1)):
+        edge = ends[side]
+        m = math.floor(edge / ts) if sign < 0 else math.ceil(edge / ts)
+        if abs(m * ts - edge) < 1e-9 * ts:
+            m += sign
+        prev = None
+        while span[0] <= m * ts <= span[1]:
+            v = cost(m)
+            if v > limit:
+                if prev is not None:
+                    ends[side] = crossing(prev[0], prev[1], m * ts, v, limit)
+                break
+            prev = (m * ts, v)
+            m += sign
+        else:
+            if prev is not None:  # below the limit out to the search range
+                ends[side] = span[side]
+    return min(ends[0], ci[0]), max(ends[1], ci[1])
 
 
 def _profile_delay(
@@ -1339,6 +1450,8 @@ def _row_fit(
         again = _refine(model, again)
         if np.sum(model.project(again)[1] ** 2) < np.sum(r**2):
             return _row_fit(model, again, z, z_direction, tol, restart=False)
+    if nc > 1 and J.shape[0] <= LONG_RECORD:
+        profiles = _traded_delays(model, theta, J, profiles, sigma2, (z, z_direction))
     cov_fixed = cov_full if nuisance is None else sigma2 * inverse_curvature(J)
     ratios = [
         _profile_ratios(model, theta, cov_fixed, cov_full, c, sigma2, tol)

@@ -62,3 +62,88 @@ gain = 0.35
 time_constant = 8.0
 delay = 1.0
 """
+
+#: A 2 × 3 evaporator (steam, feed, vent → temperature and pressure), seconds: more MVs
+#: than set-points, so a row's spectral estimate has fewer instruments than channels.
+EVAPORATOR = """\
+name = "evap"
+time_unit = "s"
+sample_time = 20.0
+
+[[input]]
+name = "STEAM"
+unit = "kg/h"
+op = 1200.0
+low = 0.0
+high = 3000.0
+
+[[input]]
+name = "FEED"
+unit = "kg/h"
+op = 5000.0
+low = 2000.0
+high = 8000.0
+
+[[input]]
+name = "VENT"
+unit = "%"
+op = 40.0
+low = 0.0
+high = 100.0
+
+[[output]]
+name = "TEMP"
+unit = "degC"
+op = 85.0
+low = 60.0
+high = 110.0
+
+[[output]]
+name = "PRES"
+unit = "kPa"
+op = 150.0
+low = 100.0
+high = 250.0
+
+[[element]]
+output = "TEMP"
+input = "STEAM"
+gain = 0.02
+time_constant = 300.0
+delay = 60.0
+
+[[element]]
+output = "TEMP"
+input = "FEED"
+gain = -0.004
+time_constant = 400.0
+delay = 100.0
+
+[[element]]
+output = "TEMP"
+input = "VENT"
+gain = -0.05
+time_constant = 200.0
+delay = 40.0
+
+[[element]]
+output = "PRES"
+input = "STEAM"
+k = 0.0002
+integrator = true
+delay = 20.0
+
+[[element]]
+output = "PRES"
+input = "FEED"
+gain = 0.002
+time_constant = 500.0
+delay = 140.0
+
+[[element]]
+output = "PRES"
+input = "VENT"
+gain = -1.5
+time_constant = 60.0
+delay = 20.0
+"""

@@ -6,6 +6,7 @@ file, a process table.
 """
 
 import json
+import math
 import os
 import re
 import signal
@@ -13,6 +14,7 @@ import subprocess
 import sys
 import threading
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -117,8 +119,37 @@ def test_06_spectral_fallback_to_direct_is_a_warning(tmp_path, plant, capsys):
     js = tmp_path / "s.json"
     args = ["diagnose", str(bare), "--model", str(plant), "--estimator", "spectral"]
     assert main([*args, "--json", str(js)]) == 0
-    notes = json.loads(js.read_text())["warnings"]
-    assert any("direct one (eq. 17)" in n for n in notes), notes
+    doc = json.loads(js.read_text())
+    assert any("direct one (eq. 17)" in n and "withheld" in n for n in doc["warnings"])
+    assert all(c["mismatch"] == "inconclusive" for c in doc["channels"])
+
+
+def test_06_a_direct_fallback_under_feedback_names_no_direction(tmp_path):
+    """More MVs than set-points (2 × 3): each row's spectral estimate has fewer
+    instruments than channels and falls back to the direct one, which the noise fed back
+    through the MPC biases. On a matched plant it said PRES/VENT `lower`, 0.85
+    [0.81, 0.89], on 3 of 3 days (truth 1). Its verdicts are withheld and the note says
+    why and what would decide them; the time-domain estimate of the same record decides."""
+    from _plants import EVAPORATOR
+
+    f = tmp_path / "evap.toml"
+    f.write_text(EVAPORATOR, encoding="utf-8")
+    model = load_model(str(f)).model
+    noise = {"TEMP": 0.05, "PRES": 0.3}
+    rec = mpmkit.simulate(model, "none", Excitation(), hours=72, seed=1, noise=noise)
+    with_spectral = mpmkit.detection.estimate_pmr(
+        rec, mpmkit.detection.PMRSettings(estimator="spectral")
+    )
+    assert [c["mismatch"] for c in with_spectral.channels()] == ["inconclusive"] * 6
+    note = [w for w in with_spectral.warnings if "direct one (eq. 17)" in w]
+    assert len(note) == 2 and "2 of its 2 recorded set-point(s) move" in note[0]
+    assert "needs at least 3 independently moving set-points" in note[0]
+    # the estimate itself is kept (for the figures), and it is off by the bias warned of
+    vent = with_spectral.fits[1][2]
+    assert math.isfinite(vent.gain.estimate) and abs(vent.gain.estimate - 1) > 0.05
+    timed = mpmkit.detection.estimate_pmr(rec, mpmkit.detection.PMRSettings(estimator="time"))
+    assert sum(c["mismatch"] == "no" for c in timed.channels()) >= 2
+    assert all(c["mismatch"] != "yes" for c in timed.channels())
 
 
 def test_07_column_map_names_unknown_variables_absent_tags_and_file_lines(
@@ -783,3 +814,78 @@ def test_write_model_keeps_the_files_forms_and_tag_map(tmp_path, plant, run, cap
                 [e.k, e.alpha, e.theta],
                 rtol=1e-12,
             )
+
+
+@pytest.fixture
+def noisy(tmp_path, plant, capsys):
+    """A 24 h dithered run of the tank plant with measurement noise, as a table."""
+    out = tmp_path / "noisy.csv"
+    args = ["simulate", "--model", str(plant), "--hours", "24", "--noise", "TT=0.02,LT=0.05"]
+    assert main([*args, "--seed", "3", "--out", str(out)]) == 0
+    capsys.readouterr()
+    df = pd.read_csv(out, skiprows=1)
+    df.attrs["meta"] = out.read_text().splitlines()[0]
+    return df
+
+
+def _write(path: Path, df: pd.DataFrame, meta: str) -> Path:
+    """The table as the simulator writes it: its metadata line, then the CSV."""
+    path.write_text(meta + "\n" + df.to_csv(index=False))
+    return path
+
+
+def test_29_a_stuck_sensor_is_a_gap_and_a_quantised_one_is_left_alone(tmp_path, noisy):
+    """A CV held at one value for 4 h of a noisy day (a stuck transmitter, a historian
+    hold) gave a wrong direction with a narrow interval on a 2 × 3 plant. A live
+    measurement never repeats a value for 10 samples: the hold becomes a gap, said with
+    the column, the value and the line. A CV logged to 0.1 % repeats all the time and is
+    left alone (its steps cannot tell a hold from a flat stretch)."""
+    stuck = noisy.copy()
+    stuck.loc[300:539, "LT"] = stuck.loc[300, "LT"]  # 240 samples of 1 min
+    f = _write(tmp_path / "stuck.csv", stuck, noisy.attrs["meta"])
+    with pytest.warns(mpmkit.data.DataWarning) as got:
+        rec = read_record(f)
+    said = " ".join(str(w.message) for w in got)
+    value = f"{stuck.loc[300, 'LT']:g}"
+    assert f"column 'LT' holds one value ({value}) for 239 row(s) from line 304" in said
+    assert "treated as a gap" in said
+    assert len(rec.segments) == 2 and len(rec.time) == len(noisy) - 239
+    coarse = noisy.copy()
+    coarse["LT"] = coarse["LT"].round(0)
+    coarse.loc[300:539, "LT"] = coarse.loc[300, "LT"]
+    g = _write(tmp_path / "coarse.csv", coarse, noisy.attrs["meta"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", mpmkit.data.DataWarning)
+        assert len(read_record(g).time) == len(noisy)
+
+
+def test_30_a_column_in_another_unit_is_refused_and_one_off_its_limits_is_warned(tmp_path, noisy):
+    """A level logged as a fraction (0.5) against a model in % (limits [20, 80]) fitted
+    a gain ratio of 0.01 with a narrow interval: `lower`, from a unit. Its median lies
+    far outside the limits: refused, naming the column, the median and the unit. A CV
+    run a little outside its limits (median 85 %) is used, with a warning."""
+    frac = noisy.assign(LT=noisy["LT"] / 100)
+    f = _write(tmp_path / "frac.csv", frac, noisy.attrs["meta"])
+    with pytest.raises(DataError, match=r"column 'LT': median 0\.5\d* lies outside the limits "):
+        read_record(f)
+    with pytest.raises(DataError, match=r"logged in another unit than the model's %"):
+        read_record(f)
+    high = noisy.assign(LT=noisy["LT"] + 35)
+    g = _write(tmp_path / "high.csv", high, noisy.attrs["meta"])
+    with pytest.warns(mpmkit.data.DataWarning, match=r"column 'LT': median 8\d\.\d+ lies outside"):
+        read_record(g)
+
+
+def test_31_a_dead_cv_leaves_its_row_inconclusive_and_says_so(tmp_path, noisy, capsys):
+    """A CV column constant over the whole file crashed the diagnosis with "k=0 is not
+    an element" (its fitted gains were exactly 0). Its row is inconclusive, the note
+    names the CV, and the other row is diagnosed as before."""
+    dead = noisy.assign(LT=50.0)
+    f = _write(tmp_path / "dead.csv", dead, noisy.attrs["meta"])
+    js = tmp_path / "d.json"
+    assert main(["diagnose", str(f), "--json", str(js)]) == 0
+    doc = json.loads(js.read_text())
+    assert any("CV LT never changes over the record" in n for n in doc["warnings"])
+    rows = {(c["output"], c["input"]): c for c in doc["channels"]}
+    assert all(rows[("LT", u)]["mismatch"] == "inconclusive" for u in ("FH", "FC"))
+    assert all(rows[("TT", u)]["gain"]["ratio"] is not None for u in ("FH", "FC"))

@@ -205,8 +205,32 @@ def _numeric(
                     f"{var.label} (limits [{var.low:g}, {var.high:g}]); a historian's error "
                     "code? Blank it out to make it a gap"
                 )
+            _check_level(values[finite], var, label, where)
         out[:, n] = values
     return out
+
+
+def _check_level(values: np.ndarray, var, label: str, where: str) -> None:
+    """A column whose typical value lies far outside its variable's limits was logged in
+    another unit (a pressure in bar against a model in kPa) or belongs to another tag.
+    Fitted as it is, it gives a wrong gain with a narrow interval. An error when its
+    median lies outside the limits and either more than half the range beyond them or
+    10× or more from the operating point; a warning when it is just outside."""
+    med = float(np.median(values))
+    if var.low <= med <= var.high:
+        return
+    where_ = f"{where}: {label}: median {med:g} lies outside the limits [{var.low:g}, "
+    where_ += f"{var.high:g}] {var.unit} (operating point {var.op:g})"
+    near = var.low - var.range / 2 <= med <= var.high + var.range / 2
+    # a unit factor (%, fraction; kPa, bar; kg/h, t/h) moves it by 10× or more
+    scaled = var.op != 0 and not 0.1 <= med / var.op <= 10
+    if near and not scaled:
+        warnings.warn(f"{where_}; is the model's operating range right?", DataWarning, 5)
+        return
+    raise DataError(
+        f"{where_}: logged in another unit than the model's {var.unit}, or another tag? "
+        "Convert the column, or correct the model's limits"
+    )
 
 
 def _check_order(t: np.ndarray, where: str, row: RowLabels) -> None:
@@ -256,6 +280,39 @@ def _block_factor(dt: float, model: ProcessModel, where: str, tolerance: float) 
             f"multiple of the data's {dt:.6g} {model.time_unit}"
         )
     return factor
+
+
+#: A CV that repeats its value exactly for this many model samples, where it otherwise
+#: changes at almost every sample, is stuck (`_held_rows`).
+STUCK_SAMPLES = 10
+#: ... "almost every sample": at most this share of its steps repeat outside the holds.
+LIVE_REPEATS = 0.01
+
+
+def _held_rows(x: np.ndarray, run: int) -> np.ndarray | None:
+    """Rows of ``x`` inside runs of at least ``run`` exactly equal values, after each run's
+    first row, when ``x`` is a live measurement (elsewhere at most `LIVE_REPEATS` of its
+    steps repeat): noise-free, quantised or sample-and-hold signals repeat too often to
+    tell a stuck sensor from their own steps, and are left alone. None when none."""
+    if x.size < run + 1:
+        return None
+    same = x[1:] == x[:-1]
+    if not same.any():
+        return None
+    # run starts and lengths of consecutive repeats
+    edges = np.diff(np.r_[0, same.astype(np.int8), 0])
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    long = (stops - starts) >= run - 1
+    if not long.any():
+        return None
+    elsewhere = same.sum() - (stops - starts)[long].sum()
+    steps = same.size - (stops - starts)[long].sum()
+    if steps <= 0 or elsewhere > LIVE_REPEATS * steps:
+        return None
+    held = np.zeros(x.size, dtype=bool)
+    for a, b in zip(starts[long], stops[long], strict=True):
+        held[a + 1 : b + 1] = True
+    return held
 
 
 def _pieces(ok: np.ndarray, is_gap: np.ndarray) -> list[tuple[int, int]]:
@@ -343,6 +400,18 @@ def to_record(
     dt, is_gap = _sampling(t, model, where, tolerance, row)
     bad_rows = ~np.all(np.isfinite(values), axis=1)
     notes = []
+    nu, ny = len(model.inputs), len(model.outputs)
+    for k, v in enumerate(model.outputs):
+        label = f"column {tags[v.name]!r} ({v.name})" if v.name in tags else f"column {v.name!r}"
+        held = _held_rows(values[:, nu + k], max(2, round(STUCK_SAMPLES * model.sample_time / dt)))
+        if held is not None:
+            first = int(np.flatnonzero(held)[0])
+            notes.append(
+                f"{label} holds one value ({values[first, nu + k]:g}) for "
+                f"{int(held.sum())} row(s) from {row(first)} while it changes every sample "
+                "elsewhere: a stuck sensor or a historian's hold, treated as a gap"
+            )
+            bad_rows |= held
     if bad_rows.any():
         k = int(np.flatnonzero(bad_rows)[0])
         notes.append(
@@ -366,7 +435,6 @@ def to_record(
         )
     for note in notes:
         warnings.warn(f"{where}: {note}", DataWarning, stacklevel=3)
-    nu, ny = len(model.inputs), len(model.outputs)
     meta = {**meta, "data_notes": notes} if notes else meta
     return Record(
         time=times,

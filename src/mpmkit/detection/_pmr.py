@@ -299,6 +299,8 @@ class _Prepared:
     skip: int
     still: list[int]
     notes: list[str]
+    #: rows whose CV never changes (a dead sensor): nothing to fit
+    dead: tuple[int, ...] = ()
 
     @property
     def model(self) -> ProcessModel:
@@ -365,11 +367,20 @@ def _prepare(record: Record, settings: PMRSettings) -> _Prepared:
     still = [j for j, v in enumerate(model.inputs) if np.std(u[:, j]) <= 1e-9 * v.range]
     for j in still:
         notes.append(f"MV {model.inputs[j].name} never moves: its channels are inconclusive")
-    return _Prepared(record, segments, skip, still, notes)
+    y = np.concatenate([record.y[s][skip:] for s in segments])
+    dead = tuple(i for i, v in enumerate(model.outputs) if np.std(y[:, i]) <= 1e-12 * v.range)
+    for i in dead:
+        notes.append(
+            f"CV {model.outputs[i].name} never changes over the record (a dead sensor, or a "
+            "constant in the export): its row is inconclusive"
+        )
+    return _Prepared(record, segments, skip, still, notes, dead)
 
 
 def _row_columns(prep: _Prepared, i: int) -> list[int]:
     G = prep.model.G
+    if i in prep.dead:
+        return []
     return [j for j in range(G.shape[1]) if G[i, j] is not None and j not in prep.still]
 
 
@@ -390,6 +401,10 @@ def _still_fits(prep: _Prepared, i: int, fits: list[ChannelFit | None]) -> None:
     for j in prep.still:
         if prep.model.G[i, j] is not None:
             fits[j] = inconclusive_fit(False, "MV never moves")
+    if i in prep.dead:
+        for j in range(prep.model.G.shape[1]):
+            if prep.model.G[i, j] is not None and fits[j] is None:
+                fits[j] = inconclusive_fit(False, "CV never changes")
 
 
 def _units(unit: str) -> dict[str, str]:
@@ -608,8 +623,8 @@ def _fitted_curves(model, fits, omega: np.ndarray, ts: float) -> tuple[np.ndarra
     se = np.full((n_out, n_in, omega.size), np.nan)
     for i, j, e in model.G:
         f = fits[i][j]
-        if e is None or f is None or not math.isfinite(f.rho):
-            continue
+        if e is None or f is None or not math.isfinite(f.rho) or f.rho == 0:
+            continue  # no fit, or a fitted gain of exactly 0: no plant to draw
         p = np.array([f.rho, f.alpha_p, f.dtheta])
         Pi[i, j] = ratio_response(e, omega, ts, *p)
         steps = np.maximum(1e-6 * np.abs(p), [1e-9, 1e-9, 1e-4 * ts])
@@ -720,15 +735,13 @@ def _estimate_spectral(prep: _Prepared, settings: PMRSettings) -> PMRResult:
         cols = _row_columns(prep, i)
         if cols:
             est = _row_estimator(settings, sig, cols, model, i)
-            if est == "direct" and settings.estimator in ("auto", "spectral"):
-                notes.append(
-                    f"row {model.outputs[i].name}: {len(sig.moving_r)} moving set-point(s) "
-                    f"for {len(cols)} channels, so the spectral estimate is the direct one "
-                    "(eq. 17), biased by feedback when the noise is large; record the "
-                    "set-points as <CV>_SP columns (or use --estimator time)"
-                )
             used.add(est)
             _spectral_row(prep, settings, spectra, sig, i, cols, est, out, row_fits, notes)
+            if est == "direct" and settings.estimator in ("auto", "spectral"):
+                why = _fallback_reason(prep, sig, i, cols)
+                notes.append(why)
+                for j in cols:
+                    row_fits[j] = withhold(row_fits[j], "direct spectral estimate (eq. 17)")
             for j in cols:
                 k = sig.yhat(i, j)
                 if share[k] > share_limit:
@@ -756,6 +769,24 @@ def _estimate_spectral(prep: _Prepared, settings: PMRSettings) -> PMRResult:
         nperseg=nperseg,
         n_samples=n,
         warnings=tuple(notes),
+    )
+
+
+def _fallback_reason(prep: _Prepared, sig: _Signals, i: int, cols) -> str:
+    """Why row ``i``'s spectral estimate fell back to the direct one, and what to do."""
+    model, rec = prep.model, prep.record
+    n_r, n_c = len(sig.moving_r), len(cols)
+    recorded = 0 if rec.r is None else len(model.outputs)
+    if recorded == 0:
+        what = "the record has no set-point columns (<CV>_SP)"
+    else:
+        what = f"{n_r} of its {recorded} recorded set-point(s) move"
+    return (
+        f"row {model.outputs[i].name}: {what}, fewer than its {n_c} channels, so the spectral "
+        "estimate is the direct one (eq. 17); feedback through the controller biases it by "
+        "an amount these data cannot bound, and its verdicts are withheld. The time-domain "
+        "estimator (the default, --estimator time) needs no set-points; the spectral one "
+        f"needs at least {n_c} independently moving set-points"
     )
 
 

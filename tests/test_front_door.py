@@ -889,3 +889,85 @@ def test_31_a_dead_cv_leaves_its_row_inconclusive_and_says_so(tmp_path, noisy, c
     rows = {(c["output"], c["input"]): c for c in doc["channels"]}
     assert all(rows[("LT", u)]["mismatch"] == "inconclusive" for u in ("FH", "FC"))
     assert all(rows[("TT", u)]["gain"]["ratio"] is not None for u in ("FH", "FC"))
+
+
+def test_32_day_first_dates_are_read_day_first(tmp_path, plant, noisy):
+    """ "01/03/2024 06:00" is 1 March in most of the world. Read month first, the new day
+    became a new month (a jump that split the record), and a record crossing the 12th
+    ran backwards ("time decreases"). The reading whose time runs forward evenly is
+    taken, and said when the dates alone do not tell; dates in both orders are refused."""
+    model = load_model(str(plant)).model
+
+    def stamped(start: str, name: str, form: str = "%d/%m/%Y %H:%M:%S") -> Path:
+        t0 = pd.Timestamp(start)
+        df = noisy.drop(columns="time")
+        df.insert(
+            0, "Timestamp", [(t0 + pd.Timedelta(minutes=k)).strftime(form) for k in noisy["time"]]
+        )
+        f = tmp_path / name
+        f.write_text(df.to_csv(index=False))
+        return f
+
+    within = stamped("2024-03-01 06:00", "within.csv")  # 1 → 2 March: both readings parse
+    with pytest.warns(mpmkit.data.DataWarning, match=r"read day first \(DD/MM/YYYY\): read "):
+        rec = read_record(within, model=model, time_column="Timestamp")
+    assert len(rec.segments) == 1 and len(rec.time) == len(noisy)
+    across = stamped("2024-03-12 12:00", "across.csv")  # the 13th says day first
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", mpmkit.data.DataWarning)
+        rec = read_record(across, model=model, time_column="Timestamp")
+    assert len(rec.segments) == 1 and len(rec.time) == len(noisy)
+    mixed = across.read_text().replace("13/03/2024 00:00:00", "03/13/2024 00:00:00")
+    across.write_text(mixed)
+    with pytest.raises(DataError, match=r"put the day first and others such as '03/13/2024"):
+        read_record(across, model=model, time_column="Timestamp")
+
+
+def test_33_a_numeric_time_column_says_which_unit_it_was_read_in(tmp_path, plant, noisy):
+    """Numbers in the time column are read in the model's time unit unless told: a file
+    counting seconds against a model in minutes looked sampled every 60 min (refused as
+    slower than the model), one counting hours looked 60 × too fast (averaged into a
+    record 60 × too short, all inconclusive, unexplained). Both messages say how the
+    numbers were read and name --time-unit."""
+    model = load_model(str(plant)).model
+    for factor, name in ((60.0, "sec"), (1 / 60, "hours")):
+        df = noisy.assign(t=noisy["time"] * factor).drop(columns="time")
+        f = tmp_path / f"{name}.csv"
+        f.write_text(df.to_csv(index=False))
+        said = r"numbers in time column 't' are read in min, the model's time unit.*--time-unit"
+        if factor > 1:
+            with pytest.raises(DataError, match=said):
+                read_record(f, model=model, time_column="t")
+        else:
+            with pytest.warns(mpmkit.data.DataWarning, match=said):
+                read_record(f, model=model, time_column="t")
+        rec = read_record(f, model=model, time_column="t", time_unit="s" if factor > 1 else "h")
+        assert len(rec.time) == len(noisy)
+
+
+def test_34_unmapped_set_points_are_named_and_the_models_map_is_quiet_on_its_own_files(
+    tmp_path, plant, run, capsys
+):
+    """A historian file whose set-point tags are not mapped lost its set-points without a
+    word, which changed verdicts (a row withheld for "no set-point moves"): the unused
+    columns are named with the flag that maps them. The model file's own [columns] map
+    is a default: on a file that already names the model's variables (the simulator's)
+    it is not warned of tag by tag."""
+    df = pd.read_csv(run, skiprows=1).rename(
+        columns={"TT": "TI-1.PV", "TT_SP": "TI-1.SP", "LT_SP": "LI-2.SP"}
+    )
+    f = tmp_path / "hist.csv"
+    df.to_csv(f, index=False)
+    js = tmp_path / "h.json"
+    assert main(["diagnose", str(f), "--model", str(plant), "--json", str(js)]) == 0
+    notes = json.loads(js.read_text())["warnings"]
+    said = [n for n in notes if "are not used" in n]
+    assert said and "TI-1.SP, LI-2.SP" in said[0] and "--column TAG=TT_SP" in said[0]
+    args = ["--column", "TI-1.SP=TT_SP", "--column", "LI-2.SP=LT_SP"]
+    js2, js3 = tmp_path / "m.json", tmp_path / "o.json"
+    assert main(["diagnose", str(f), "--model", str(plant), *args, "--json", str(js2)]) == 0
+    assert not [n for n in json.loads(js2.read_text())["warnings"] if "not used" in n]
+    capsys.readouterr()
+    assert main(["diagnose", str(run), "--model", str(plant), "--json", str(js3)]) == 0
+    assert not [n for n in json.loads(js3.read_text())["warnings"] if "mapped tag" in n]
+    assert "deprecated" not in _err(capsys)

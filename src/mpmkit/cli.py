@@ -88,8 +88,9 @@ def _warn(messages) -> None:
 _PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 
 
-def _columns(spec: mpmkit.models.ModelSpec | None, flags: list[str]) -> dict[str, str]:
-    out = dict(spec.columns) if spec else {}
+def _columns(flags: list[str]) -> dict[str, str]:
+    """The --column TAG=NAME map (the model file's [columns] is read as the default)."""
+    out = {}
     for item in flags:
         tag, sep, name = item.partition("=")
         if not sep or not tag or not name:
@@ -236,7 +237,8 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
         record = mpmkit.read_record(
             args.data,
             model=None if spec is None else spec.model,
-            columns=_columns(spec, args.column),
+            columns=_columns(args.column),
+            default_columns=spec.columns if spec else None,
             time_column=args.time_column,
             time_unit=args.time_unit,
         )
@@ -306,13 +308,14 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.poll) and 0.05 <= args.poll <= 3600):
         raise SettingsError(f"--poll {args.poll!r}: seconds from 0.05 to 3600")
     spec = None if args.model is None else mpmkit.models.load_model(args.model)
-    columns = _columns(spec, args.column)
+    columns = _columns(args.column)
 
     def read(path: Path) -> mpmkit.data.Record:
         return mpmkit.read_record(
             path,
             model=None if spec is None else spec.model,
             columns=columns,
+            default_columns=spec.columns if spec else None,
             time_column=args.time_column,
             time_unit=args.time_unit,
         )
@@ -501,7 +504,8 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         record = mpmkit.read_record(
             args.data,
             model=None if spec is None else spec.model,
-            columns=_columns(spec, args.column),
+            columns=_columns(args.column),
+            default_columns=spec.columns if spec else None,
             time_column=args.time_column,
         )
     delays = _measurement_delays(args.measurement_delay, record.model)
@@ -794,7 +798,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; bad input prints one line naming the problem and returns 2."""
     args = build_parser().parse_args(argv)
     try:
-        return _COMMANDS[args.command](args)
+        with warnings.catch_warnings():
+            # the package's own warnings as one line each, as the commands print theirs
+            # (not Python's file:line form with the source line under it)
+            shown = warnings.showwarning
+
+            def show(message, category, filename, lineno, file=None, line=None):
+                if category.__module__.startswith("mpmkit"):
+                    _warn([message])
+                else:
+                    shown(message, category, filename, lineno, file, line)
+
+            warnings.showwarning = show
+            return _COMMANDS[args.command](args)
     except MpmkitError as exc:
         flag = _FLAGS.get(exc.parameter or "")
         print(f"mpmkit: error: {flag + ': ' if flag else ''}{exc}", file=sys.stderr)

@@ -11,7 +11,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from mpmkit.data._historian import DataWarning, RowLabels, to_record
+from mpmkit.data._historian import DataWarning, RowLabels, to_record, unused_columns
 from mpmkit.data._record import _CSV_PREFIX, _META_KEY, SETPOINT_SUFFIX, Record
 from mpmkit.errors import DataError, ModelError
 from mpmkit.models import ProcessModel, model_differences, model_from_dict
@@ -191,6 +191,7 @@ def read_record(
     time_column: str = "time",
     time_unit: str | None = None,
     tolerance: float = 0.01,
+    default_columns: dict[str, str] | None = None,
 ) -> Record:
     """Read recorded data: a file written by `Record.write`, or a historian export.
 
@@ -209,6 +210,10 @@ def read_record(
         Unit of a numeric time column (``s``, ``min``, ``h``, ``d``); default the model's.
     tolerance : float
         Relative tolerance on the sample interval.
+    default_columns : dict, optional
+        A map kept with the model (a model file's ``[columns]``): used for the tags the
+        file has, ignored for those it has not (a file that names the model's variables
+        itself); ``columns`` wins where both name a tag.
 
     Notes
     -----
@@ -223,7 +228,10 @@ def read_record(
     model = _model_of(path, meta, model)
     if given is None and time_unit is None:
         time_unit = meta.get("time_unit", model.time_unit)
-    columns = columns or {}
+    columns = {
+        **{t: n for t, n in (default_columns or {}).items() if t in header},
+        **(columns or {}),
+    }
     names = {*model.input_names, *model.output_names}
     names |= {c + SETPOINT_SUFFIX for c in model.output_names}
     wanted = [time_column, *names, *(t for t, n in columns.items() if n in names)]
@@ -238,6 +246,7 @@ def read_record(
             f"{path}: no time column {time_column!r}; the file's columns are "
             f"{', '.join(header[:12]) or 'none'} (name the time column with --time-column)"
         )
+    unused_columns(header, columns, time_column, model, str(path))
     df = _read_columns(path, wanted, 1 if first_line == 3 else 0, header)
     meta = {k: v for k, v in meta.items() if k not in ("model", "time_unit")}
     meta["source"] = str(path)
@@ -252,6 +261,8 @@ def read_record(
         tolerance,
         RowLabels(first_line, path if first_line else None),
         consume=True,
+        header=header,
+        absent={n: t for t, n in (default_columns or {}).items() if t not in header},
     )
     # the table's columns live in Arrow's memory pool (a zero-copy conversion), which keeps
     # freed memory for reuse: hand it back once the record holds its own copy (a year of

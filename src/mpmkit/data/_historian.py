@@ -13,7 +13,7 @@ from mpmkit.data._record import SETPOINT_SUFFIX, Record
 from mpmkit.errors import DataError
 from mpmkit.models import TIME_UNITS, ProcessModel
 
-__all__ = ["TIME_UNITS", "DataWarning", "RowLabels", "to_record"]
+__all__ = ["TIME_UNITS", "DataWarning", "RowLabels", "to_record", "unused_columns"]
 
 
 #: A jump in time larger than this many sample intervals is a gap.
@@ -71,7 +71,8 @@ def _parse_stamps(col: pd.Series, where: str, row: RowLabels) -> pd.Series:
                 f"{where}: time column, {row(k)}: {col.iloc[k]!r} has no UTC offset while "
                 "other timestamps have one; export all with offsets, or all in one zone"
             )
-        return pd.to_datetime(text, format="mixed", utc=bool(has_offset.any()))
+        utc = bool(has_offset.any())
+        return pd.to_datetime(text, format="mixed", utc=utc, dayfirst=_day_first(text, where))
     except (ValueError, TypeError, OverflowError) as exc:
         if isinstance(exc, DataError):
             raise
@@ -82,6 +83,44 @@ def _parse_stamps(col: pd.Series, where: str, row: RowLabels) -> pd.Series:
         raise DataError(
             f"{where}: time column, {row(k)}: {col.iloc[k]!r} is neither a number nor a timestamp"
         ) from None
+
+
+def _day_first(text: pd.Series, where: str) -> bool:
+    """Whether numeric dates (03/02/2024) put the day first. A field above 12 says which;
+    when none does, the reading whose time runs forward at the steadiest pace (month
+    first turns each new day of day-first dates into a jump of a month), and a day-first
+    reading of such dates is said. A file that has both is an error."""
+    m = text.str.extract(r"^(\d{1,2})[/.-](\d{1,2})[/.-]\d{2,4}\b")
+    if m.isna().any().any():
+        return False
+    a, b = m[0].astype(int).to_numpy(), m[1].astype(int).to_numpy()
+    if (a > 12).any() and (b > 12).any():
+        raise DataError(
+            f"{where}: time column: dates such as {text.iloc[int(np.argmax(a > 12))]!r} put "
+            f"the day first and others such as {text.iloc[int(np.argmax(b > 12))]!r} the "
+            "month: export them in one form (ISO 8601, 2024-03-02 05:59:00, is unambiguous)"
+        )
+    if (a > 12).any() or (b > 12).any() or (a == b).all():
+        return bool((a > 12).any())
+
+    def uneven(dayfirst: bool) -> tuple[int, int]:
+        t = pd.to_datetime(text, format="mixed", dayfirst=dayfirst, errors="coerce")
+        step = np.diff(t.to_numpy().astype("datetime64[ns]").astype(np.int64))
+        med = np.median(step) if step.size else 0
+        return int((step < 0).sum()), int((step > 1.5 * med).sum())
+
+    month, day = uneven(False), uneven(True)
+    if day < month:
+        what = [f"run backwards {month[0]} time(s)"] if month[0] else []
+        what += [f"jump {month[1]} time(s)"] if month[1] else []
+        warnings.warn(
+            f"{where}: time column: dates such as {text.iloc[0]!r} read day first "
+            f"(DD/MM/YYYY): read month first, the time would {' and '.join(what)}",
+            DataWarning,
+            stacklevel=6,
+        )
+        return True
+    return False
 
 
 def _time_values(
@@ -114,9 +153,13 @@ def _named_columns(
     columns: dict[str, str],
     time_column: str,
     inplace: bool = False,
+    header: list[str] | None = None,
+    unmapped: dict[str, str] | None = None,
 ) -> pd.DataFrame:
     """``df`` with tags renamed to model names; every model variable and time present
-    (``inplace``: renamed in place, so that dropping a column of the result frees it)."""
+    (``inplace``: renamed in place, so that dropping a column of the result frees it;
+    ``header``: the file's columns, named when some are missing; ``unmapped``: model name →
+    a default map's tag the file lacks, said with its name)."""
     variables = {*model.input_names, *model.output_names}
     variables |= {c + SETPOINT_SUFFIX for c in model.output_names}
     for tag, name in columns.items():
@@ -137,8 +180,8 @@ def _named_columns(
             )
     if columns:
         names = {tag: name for tag, name in columns.items() if tag in df.columns}
-        if inplace:
-            df.rename(columns=names, inplace=True)
+        if inplace:  # the labels replaced, the columns themselves not copied
+            df.columns = [names.get(c, c) for c in df.columns]
         else:
             df = df.rename(columns=names)
     dup = df.columns[df.columns.duplicated()].tolist()
@@ -146,24 +189,54 @@ def _named_columns(
         raise DataError(f"{where}: column(s) {', '.join(map(str, dup))} appear twice")
     if time_column not in df.columns:
         raise DataError(
-            f"{where}: missing time column {time_column!r} "
-            f"(columns: {', '.join(map(str, df.columns[:12]))})",
+            f"{where}: missing time column {time_column!r} (columns: {_listed(df.columns, 12)})",
             parameter="time_column",
         )
     needed = [*model.input_names, *model.output_names]
     missing = [c for c in needed if c not in df.columns]
     if missing:
-        mapped = {name: tag for tag, name in columns.items()}
+        mapped = {**(unmapped or {}), **{name: tag for tag, name in columns.items()}}
         missing = [
             f"{c} (mapped from {mapped[c]!r}, which the file does not have)" if c in mapped else c
             for c in missing
         ]
         hint = "; map tags with [columns] in the model file or the columns map (TAG=NAME)"
         raise DataError(
-            f"{where}: missing column(s) {', '.join(missing)} of model {model.name}{hint}",
+            f"{where}: missing column(s) {', '.join(missing)} of model {model.name}{hint} "
+            f"(the file's columns: {_listed(header if header is not None else df.columns)})",
             parameter="columns",
         )
     return df
+
+
+def unused_columns(
+    header: list[str], columns: dict[str, str], time_column: str, model: ProcessModel, where: str
+) -> None:
+    """Warn when the record will have no set-points for every CV while the file has
+    columns nothing reads (an unmapped ``TI-101.SP``): the spectral estimate and the
+    gates need them, and a silent drop changes verdicts. ``columns``: tag → model name."""
+    names = {*model.input_names, *model.output_names}
+    sp = [c + SETPOINT_SUFFIX for c in model.output_names]
+    present = {h for h in header if h in names or h in sp}
+    present |= {columns[h] for h in header if h in columns}
+    if all(c in present for c in sp):
+        return
+    used = {time_column, *columns, *names, *sp}
+    unused = [str(c) for c in header if c not in used]
+    if unused:
+        warnings.warn(
+            f"{where}: no set-point column for every CV ({', '.join(sp)}), and the file's "
+            f"column(s) {_listed(unused)} are not used: if some are set-points, map them "
+            f"(--column TAG={sp[0]}, or [columns] in the model file)",
+            DataWarning,
+            stacklevel=3,
+        )
+
+
+def _listed(names, most: int = 8) -> str:
+    names = [str(c) for c in names]
+    more = f" and {len(names) - most} more" if len(names) > most else ""
+    return ", ".join(names[:most]) + more
 
 
 def _numeric(
@@ -263,21 +336,23 @@ def _sampling(
     return dt, is_gap
 
 
-def _block_factor(dt: float, model: ProcessModel, where: str, tolerance: float) -> int:
-    """How many data samples make one sample of the model."""
+def _block_factor(
+    dt: float, model: ProcessModel, where: str, tolerance: float, hint: str = ""
+) -> int:
+    """How many data samples make one sample of the model (``hint``: said with an error)."""
     ts = model.sample_time
     ratio = ts / dt
     if ratio < 1 - tolerance:
         raise DataError(
             f"{where}: data are sampled every {dt:.6g} {model.time_unit}, slower than the "
             f"model's sample time {ts:.6g} {model.time_unit}; use a model with a longer "
-            "sample time"
+            f"sample time{hint}"
         )
     factor = round(ratio)
     if abs(ratio - factor) > tolerance * max(factor, 1):
         raise DataError(
             f"{where}: the model's sample time {ts:.6g} {model.time_unit} is not a whole "
-            f"multiple of the data's {dt:.6g} {model.time_unit}"
+            f"multiple of the data's {dt:.6g} {model.time_unit}{hint}"
         )
     return factor
 
@@ -290,10 +365,11 @@ LIVE_REPEATS = 0.01
 
 
 def _held_rows(x: np.ndarray, run: int) -> np.ndarray | None:
-    """Rows of ``x`` inside runs of at least ``run`` exactly equal values, after each run's
-    first row, when ``x`` is a live measurement (elsewhere at most `LIVE_REPEATS` of its
-    steps repeat): noise-free, quantised or sample-and-hold signals repeat too often to
-    tell a stuck sensor from their own steps, and are left alone. None when none."""
+    """Rows of ``x`` inside runs of at least ``run`` exactly equal values (not the one the
+    record starts with), after each run's first row, when ``x`` is a live measurement
+    (elsewhere at most `LIVE_REPEATS` of its steps repeat): noise-free, quantised or
+    sample-and-hold signals repeat too often to tell a stuck sensor from their own steps,
+    and are left alone. None when none."""
     if x.size < run + 1:
         return None
     same = x[1:] == x[:-1]
@@ -303,10 +379,14 @@ def _held_rows(x: np.ndarray, run: int) -> np.ndarray | None:
     edges = np.diff(np.r_[0, same.astype(np.int8), 0])
     starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
     long = (stops - starts) >= run - 1
+    # a record that starts at rest (a step test's lead, the simulator's) holds its first
+    # value: that is no hold
+    rest = long & (starts == 0)
+    long &= starts > 0
     if not long.any():
         return None
-    elsewhere = same.sum() - (stops - starts)[long].sum()
-    steps = same.size - (stops - starts)[long].sum()
+    spent = (stops - starts)[long | rest].sum()
+    elsewhere, steps = same.sum() - spent, same.size - spent
     if steps <= 0 or elsewhere > LIVE_REPEATS * steps:
         return None
     held = np.zeros(x.size, dtype=bool)
@@ -376,6 +456,8 @@ def to_record(
     tolerance: float,
     row: RowLabels | None = None,
     consume: bool = False,
+    header: list[str] | None = None,
+    absent: dict[str, str] | None = None,
 ) -> Record:
     """Validate, split at gaps and resample a table into a `Record` (see `read_record`).
 
@@ -383,8 +465,14 @@ def to_record(
     ``consume`` the table is the caller's own to empty: each column is dropped from it once
     converted (a year of 3-s data: 75 MB a column)."""
     row = row or RowLabels()
-    df = _named_columns(df, model, where, columns, time_column, inplace=consume)
+    df = _named_columns(df, model, where, columns, time_column, consume, header, absent)
     tags = {name: tag for tag, name in columns.items() if name in df.columns}
+    hint = ""
+    if time_unit is None and pd.api.types.is_numeric_dtype(df[time_column]):
+        hint = (
+            f" (the numbers in time column {time_column!r} are read in {model.time_unit}, "
+            "the model's time unit; if the file counts in another, give it: --time-unit)"
+        )
     t = _time_values(df[time_column], time_unit or model.time_unit, model, where, row)
     _check_order(t, where, row)
     cols = _signal_columns(df, model, where)
@@ -418,9 +506,9 @@ def to_record(
             f"{int(bad_rows.sum())} row(s) with missing or non-finite values (first: "
             f"{row(k)}) are gaps: the record is split there"
         )
-    factor = _block_factor(dt, model, where, tolerance)
+    factor = _block_factor(dt, model, where, tolerance, hint)
     if factor > 1:
-        notes.append(f"averaged blocks of {factor} samples onto the model's sample time")
+        notes.append(f"averaged blocks of {factor} samples onto the model's sample time{hint}")
     pieces = _pieces(~bad_rows, is_gap)
     times, V, starts = _resample(pieces, values, t, factor, model.sample_time)
     if not starts:

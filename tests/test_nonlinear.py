@@ -323,3 +323,34 @@ def test_identify_with_two_parts_keeps_a_template_sum_as_its_shape():
                 q.alpha, rel=1e-4
             )
             assert p.theta == pytest.approx(q.theta, abs=1e-4)
+
+
+def test_a_template_integrator_stays_one_unless_the_data_show_a_pole():
+    """With noise on the step tests the fitted pole of an integrating channel is rarely
+    exactly 0, and `identify` wrote the sump's integrator (SLEV/MFO) as a first-order
+    element with a time constant of days, against its template's form. A pole the data
+    cannot tell from 0 (its 95 % interval reaches 0) is the template's integrator; a
+    leak the data do show (τ = 2 h over 3-h steps) is kept as the first-order element."""
+    rng = np.random.default_rng(4)
+    rec = _linear_step_tests(_TRUE)
+    noise = np.array([5e-4, 5e-4, 0.05]) * rng.standard_normal(rec.y.shape)
+    noisy = Record(rec.time, rec.u, rec.y + noise, None, rec.model, segments=rec.segments)
+    got = identify(noisy)
+    sump = next(c for c in got.channels if (c.output, c.input) == ("SLEV", "MFO"))
+    assert got.model.G[2, 1].alpha == 0.0 and sump.form == "integrator"
+    assert got.model.G[2, 1].k == pytest.approx(0.7, rel=0.05)
+    leaky = TransferMatrix(
+        [[_TRUE[i, j] for j in range(3)] for i in range(2)]
+        + [[_TRUE[2, 0], Element(0.7, 0.5, 0.1), _TRUE[2, 2]]]
+    )
+    rec = _linear_step_tests(leaky)
+    start = rec.model.with_G(
+        TransferMatrix(
+            [[rec.model.G[i, j] for j in range(3)] for i in range(2)]
+            + [[rec.model.G[2, 0], Element.integrator(0.9, 0.1), rec.model.G[2, 2]]]
+        )
+    )
+    noise = np.array([5e-4, 5e-4, 0.05]) * rng.standard_normal(rec.y.shape)
+    rec = Record(rec.time, rec.u, rec.y + noise, None, start, segments=rec.segments)
+    sump = identify(rec).model.G[2, 1]
+    assert sump.alpha == pytest.approx(0.5, rel=0.1)

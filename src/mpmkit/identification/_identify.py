@@ -224,13 +224,16 @@ def _fitted(els, cols, integ, rf, longest: float, ts: float, d: int, z: float) -
     for c, j in enumerate(cols):
         e0 = els[c]
         rho, alpha, dth = float(rf.rho[c]), float(rf.alpha[c]), float(rf.dtheta[c])
-        if alpha * longest < INTEGRATOR_LIMIT:
+        sd = np.sqrt(np.clip(np.diag(rf.cov[c]), 0.0, None))
+        # an integrator: a pole too slow for the record to see, or a template integrator
+        # whose fitted pole the data cannot tell from 0 (noise leaves a small one)
+        template = e0.alpha * longest < INTEGRATOR_LIMIT
+        if alpha * longest < INTEGRATOR_LIMIT or (template and integ[c] and alpha <= z * sd[1]):
             alpha = 0.0
         # a sum keeps its shape: its parts scaled by the fitted ratios
         e = e0.mismatched(rho, alpha, dth + d * ts, integrating=integ[c])
         if len(e.parts) == 1:
             e = Element(e.k, e.alpha, e.theta if e.theta > DELAY_SNAP * ts else 0.0)
-        sd = np.sqrt(np.clip(np.diag(rf.cov[c]), 0.0, None))
         k_sd = abs(e0.k) * sd[0]
         lo, hi = rf.delay_ci[c]
         intervals = (

@@ -300,3 +300,28 @@ def test_a_sum_channel_is_diagnosed_and_corrected_as_its_shape():
     assert len(got.parts) == 2
     w = np.array([0.1, 1.0, 10.0])
     np.testing.assert_allclose(got.freqresp(w), plant.freqresp(w), rtol=1e-2)
+
+
+def test_a_segment_after_a_gap_starts_where_the_loop_was():
+    """A simulator record starts at rest, but a segment after a gap does not: 200 rows
+    cut from a noise-free step test, its second segment was fitted as if from rest and
+    PSE/MFO came out `faster` (τ ratio 0.83 [0.81, 0.85], truth 1). Such segments get
+    the historian warm-up, and the free response of every model pole from an unknown
+    initial state is fitted with them: every verdict decided is the scenario's."""
+    from mpmkit.data import Record
+    from mpmkit.detection import score_verdicts
+    from mpmkit.simulation import Excitation
+
+    mill = mpmkit.mill()
+    rec = mpmkit.simulate(mill, "paper", Excitation(kind="step"), hours=10, seed=1)
+    n = len(rec.time)
+    keep = np.r_[0 : n // 3, n // 3 + 200 : n]
+    cut = Record(
+        rec.time[keep], rec.u[keep], rec.y[keep], rec.r[keep], mill, rec.meta, (0, n // 3)
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = estimate_pmr(cut, PMRSettings(estimator="time"))
+    right, wrong, _ = score_verdicts(res.channels(), load_scenario("paper").visible_truth(mill))
+    assert wrong == 0 and right >= 34
+    assert any("segments after its first do not start at rest" in w for w in res.warnings)

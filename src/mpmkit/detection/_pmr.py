@@ -346,7 +346,9 @@ def _prepare(record: Record, settings: PMRSettings) -> _Prepared:
     notes: list[str] = []
     warmup = settings.warmup
     if warmup is None:
-        if record.starts_at_rest:
+        # only a record's first segment starts at rest: one after a gap starts wherever
+        # the loop was
+        if record.starts_at_rest and len(record.segment_slices()) == 1:
             warmup = 0.0
         else:
             taus = [e.time_constant for _, _, e in model.G if e is not None and e.alpha > 0]
@@ -354,7 +356,7 @@ def _prepare(record: Record, settings: PMRSettings) -> _Prepared:
             warmup = min(3 * max(finite, default=0.0), 0.1 * record.n_samples * ts)
             if warmup > 0:
                 notes.append(
-                    f"the record does not say it starts at rest: the first {warmup:.4g} "
+                    f"{_not_at_rest(record)}: the first {warmup:.4g} "
                     f"{model.time_unit} ({round(warmup / ts)} samples) of each of its "
                     f"{len(record.segment_slices())} segment(s) are a warm-up, left out"
                 )
@@ -375,6 +377,12 @@ def _prepare(record: Record, settings: PMRSettings) -> _Prepared:
             "constant in the export): its row is inconclusive"
         )
     return _Prepared(record, segments, skip, still, notes, dead)
+
+
+def _not_at_rest(record: Record) -> str:
+    if record.starts_at_rest:
+        return "the record's segments after its first do not start at rest"
+    return "the record does not say it starts at rest"
 
 
 def _row_columns(prep: _Prepared, i: int) -> list[int]:
@@ -496,6 +504,7 @@ def _estimate_time(prep: _Prepared, settings: PMRSettings) -> PMRResult:
                     for s in prep.segments
                 ],
                 skip=prep.skip,
+                away=tuple(not (rec.starts_at_rest and s.start == 0) for s in prep.segments),
             )
             rf = td.fit_row(els, cols, data, ts, integ, noise_model=settings.noise_model, tol=tol)
             for c, j in enumerate(cols):

@@ -51,11 +51,15 @@ class RowData:
 
     ``u``: list of (n_s, n_in) MV arrays; ``y``: list of (n_s,) CV arrays; the first
     ``skip`` samples of each segment are left out of the cost (the model's warm-up).
+    ``away``: per segment, whether it may start away from rest (a historian export, a
+    segment after a gap): its channels' free responses from an unknown initial state,
+    x₀ e^{−α t} for each of the model's poles, are fitted with it (`RowModel`).
     """
 
     u: list[np.ndarray]
     y: list[np.ndarray]
     skip: int
+    away: tuple[bool, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -275,6 +279,22 @@ class RowModel:
         if abs(float(np.sum(self.ar))) > 1e-9:
             for s in range(n_seg):
                 cols_s = [np.zeros(len(y)) + (k == s) for k, y in enumerate(data.y)]
+                cst.append(self._filter(cols_s))
+        # the free response of each model pole from an unknown state, per segment that
+        # may start away from rest: what a warm-up too short for the slowest pole leaves
+        poles = sorted({p.alpha for e in elements for p in e.parts if p.alpha * ts > 1e-9})
+        distinct = [a for n, a in enumerate(poles) if n == 0 or a > poles[n - 1] * (1 + 1e-3)]
+        for s, away in enumerate(data.away):
+            n_s, gone = len(data.y[s]), data.skip + p
+            # a mode the warm-up has already let decay, or one too slow to tell from the
+            # segment's constant within it, is left out (its column would be 0, or the
+            # constant's)
+            seen = [a for a in distinct if a * ts * gone < 7.0 and a * ts * n_s > 1.0]
+            for a in seen if away else ():
+                cols_s = [
+                    np.exp(-a * ts * np.arange(len(y))) if k == s else np.zeros(len(y))
+                    for k, y in enumerate(data.y)
+                ]
                 cst.append(self._filter(cols_s))
         self.constants = np.column_stack(cst) if cst else np.zeros((self.target.size, 0))
 

@@ -971,3 +971,18 @@ def test_34_unmapped_set_points_are_named_and_the_models_map_is_quiet_on_its_own
     assert main(["diagnose", str(run), "--model", str(plant), "--json", str(js3)]) == 0
     assert not [n for n in json.loads(js3.read_text())["warnings"] if "mapped tag" in n]
     assert "deprecated" not in _err(capsys)
+
+
+def test_35_an_unknown_time_unit_and_a_change_after_the_run_are_said(tmp_path, plant, capsys):
+    """`time_unit = "fortnight"` loaded, and failed later in `simulate` naming no file; a
+    scenario change starting after the run's end gave a run of the unchanged plant
+    without a word."""
+    bad = tmp_path / "fortnight.toml"
+    bad.write_text(PLANT.replace('time_unit = "min"', 'time_unit = "fortnight"'))
+    assert main(["model", "show", str(bad)]) == 2
+    assert f"{bad}:2: time_unit = 'fortnight' is not a time unit the tool knows" in _err(capsys)
+    late = _scenario(tmp_path, 'gain = 1.3\nstart = "30h"\n')
+    out = tmp_path / "late.parquet"
+    args = ["simulate", "--model", str(plant), "--scenario", str(late), "--hours", "2"]
+    assert main([*args, "--out", str(out)]) == 0
+    assert "the change of TT/FH starts at 1800 min, after the run's 120 min" in _err(capsys)

@@ -58,6 +58,7 @@ from mpmkit.models._matrix import TransferMatrix
 from mpmkit.models._mill import mill
 from mpmkit.models._process import ExperimentDefaults, ProcessModel, Variable
 from mpmkit.models._toml import TomlSource, load_builtin_or_file, toml_line
+from mpmkit.models._units import TIME_UNITS
 from mpmkit.models._wood_berry import wood_berry
 
 __all__ = [
@@ -262,6 +263,11 @@ def _timing(src: TomlSource) -> tuple[str, float]:
     time_unit = str(doc.get("time_unit", ""))
     if not time_unit:
         raise ModelError(f'{path}: needs time_unit (e.g. "h", "min", "s")')
+    if time_unit not in TIME_UNITS:
+        raise ModelError(
+            f"{path}:{src.line(None, 0, 'time_unit')}: time_unit = {time_unit!r} is not a "
+            f"time unit the tool knows ({', '.join(TIME_UNITS)})"
+        )
     sample_time = doc.get("sample_time")
     if sample_time is None:
         raise ModelError(f"{path}: needs sample_time (in {time_unit})")

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import sys
 import time as _time
+import warnings
 from collections.abc import Sequence
 from importlib.metadata import version
 
@@ -24,7 +25,7 @@ import numpy as np
 from tqdm import tqdm
 
 from mpmkit.control import MPC, MPCTuning
-from mpmkit.data import Record
+from mpmkit.data import DataWarning, Record
 from mpmkit.errors import SettingsError
 from mpmkit.limits import MAX_SAMPLES, MAX_SEED
 from mpmkit.models import (
@@ -161,6 +162,20 @@ def default_scenario(model: ProcessModel) -> str:
         c.output in model.output_names and c.input in model.input_names for c in paper.channels
     )
     return "paper" if fits else "none"
+
+
+def _late_changes(model: ProcessModel, scenario: Scenario, duration: float) -> None:
+    """Warn of a scenario change that starts after the run ends: the run never sees it."""
+    for c in scenario.channels:
+        start = c.time_in("start", model.time_unit)
+        if start >= duration:
+            warnings.warn(
+                f"scenario {scenario.name}: the change of {c.output}/{c.input} starts at "
+                f"{start:g} {model.time_unit}, after the run's {duration:g} "
+                f"{model.time_unit}: the run never sees it",
+                DataWarning,
+                stacklevel=3,
+            )
 
 
 def _noise_and_disturbances(
@@ -341,6 +356,7 @@ def simulate(
     if isinstance(excitation, ExcitationSchedule) and duration is None and hours is None:
         duration = len(excitation) * model.sample_time  # the whole schedule
     duration, n = run_length(model, excitation.kind, duration, hours)
+    _late_changes(model, scenario, duration)
     seed = check_seed(seed)
     noise = dict(noise or {})
     if isinstance(excitation, Excitation):

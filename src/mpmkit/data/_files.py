@@ -184,6 +184,27 @@ def _check_builtin_name(path: Path, model: ProcessModel) -> None:
             )
 
 
+def _wanted(path: Path, header: list[str], model, columns: dict, time_column: str) -> list:
+    """The columns to read: time, the model's variables and the mapped tags; a header
+    that has none of them, or lacks the time column, is an error naming what it has."""
+    names = {*model.input_names, *model.output_names}
+    names |= {c + SETPOINT_SUFFIX for c in model.output_names}
+    wanted = [time_column, *names, *(t for t, n in columns.items() if n in names)]
+    if not set(wanted) & set(header):
+        raise DataError(
+            f"{path}: none of the model's columns ({', '.join(sorted(names))}) or "
+            f"{time_column!r} is in the header ({', '.join(header[:8]) or 'empty'}); "
+            "is the file comma-separated?"
+        )
+    if time_column not in header:
+        raise DataError(
+            f"{path}: no time column {time_column!r}; the file's columns are "
+            f"{', '.join(header[:12]) or 'none'} (name the time column with --time-column)"
+        )
+    unused_columns(header, columns, time_column, model, str(path))
+    return wanted
+
+
 def read_record(
     path: str | Path,
     model: ProcessModel | None = None,
@@ -232,21 +253,7 @@ def read_record(
         **{t: n for t, n in (default_columns or {}).items() if t in header},
         **(columns or {}),
     }
-    names = {*model.input_names, *model.output_names}
-    names |= {c + SETPOINT_SUFFIX for c in model.output_names}
-    wanted = [time_column, *names, *(t for t, n in columns.items() if n in names)]
-    if not set(wanted) & set(header):
-        raise DataError(
-            f"{path}: none of the model's columns ({', '.join(sorted(names))}) or "
-            f"{time_column!r} is in the header ({', '.join(header[:8]) or 'empty'}); "
-            "is the file comma-separated?"
-        )
-    if time_column not in header:
-        raise DataError(
-            f"{path}: no time column {time_column!r}; the file's columns are "
-            f"{', '.join(header[:12]) or 'none'} (name the time column with --time-column)"
-        )
-    unused_columns(header, columns, time_column, model, str(path))
+    wanted = _wanted(path, header, model, columns, time_column)
     df = _read_columns(path, wanted, 1 if first_line == 3 else 0, header)
     meta = {k: v for k, v in meta.items() if k not in ("model", "time_unit")}
     meta["source"] = str(path)

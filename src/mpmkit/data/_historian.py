@@ -445,6 +445,35 @@ def _signal_columns(df: pd.DataFrame, model: ProcessModel, where: str) -> list[s
     return cols
 
 
+def _stuck_cvs(y: np.ndarray, model, tags: dict, dt: float, row: RowLabels, notes: list):
+    """Rows where a CV is stuck (`_held_rows` over `STUCK_SAMPLES` model samples), each
+    CV's hold said in ``notes``."""
+    run = max(2, round(STUCK_SAMPLES * model.sample_time / dt))
+    out = np.zeros(y.shape[0], dtype=bool)
+    for k, v in enumerate(model.outputs):
+        held = _held_rows(y[:, k], run)
+        if held is not None:
+            tag = f"{tags[v.name]!r} ({v.name})" if v.name in tags else repr(v.name)
+            first = int(np.flatnonzero(held)[0])
+            notes.append(
+                f"column {tag} holds one value ({y[first, k]:g}) for {int(held.sum())} "
+                f"row(s) from {row(first)} while it changes every sample elsewhere: a stuck "
+                "sensor or a historian's hold, treated as a gap"
+            )
+            out |= held
+    return out
+
+
+def _time_hint(df: pd.DataFrame, time_column: str, time_unit: str | None, model) -> str:
+    """How a numeric time column given no unit is read, said with what depends on it."""
+    if time_unit is not None or not pd.api.types.is_numeric_dtype(df[time_column]):
+        return ""
+    return (
+        f" (the numbers in time column {time_column!r} are read in {model.time_unit}, "
+        "the model's time unit; if the file counts in another, give it: --time-unit)"
+    )
+
+
 def to_record(
     df: pd.DataFrame,
     model: ProcessModel,
@@ -462,17 +491,12 @@ def to_record(
     """Validate, split at gaps and resample a table into a `Record` (see `read_record`).
 
     ``row`` numbers the rows in messages as the file does (default ``row N``); with
-    ``consume`` the table is the caller's own to empty: each column is dropped from it once
-    converted (a year of 3-s data: 75 MB a column)."""
+    ``consume`` each column is dropped from the caller's table once converted (a year of
+    3-s data: 75 MB a column); ``header``, ``absent``: for messages (`_named_columns`)."""
     row = row or RowLabels()
     df = _named_columns(df, model, where, columns, time_column, consume, header, absent)
     tags = {name: tag for tag, name in columns.items() if name in df.columns}
-    hint = ""
-    if time_unit is None and pd.api.types.is_numeric_dtype(df[time_column]):
-        hint = (
-            f" (the numbers in time column {time_column!r} are read in {model.time_unit}, "
-            "the model's time unit; if the file counts in another, give it: --time-unit)"
-        )
+    hint = _time_hint(df, time_column, time_unit, model)
     t = _time_values(df[time_column], time_unit or model.time_unit, model, where, row)
     _check_order(t, where, row)
     cols = _signal_columns(df, model, where)
@@ -488,24 +512,14 @@ def to_record(
     dt, is_gap = _sampling(t, model, where, tolerance, row)
     bad_rows = ~np.all(np.isfinite(values), axis=1)
     notes = []
-    nu, ny = len(model.inputs), len(model.outputs)
-    for k, v in enumerate(model.outputs):
-        label = f"column {tags[v.name]!r} ({v.name})" if v.name in tags else f"column {v.name!r}"
-        held = _held_rows(values[:, nu + k], max(2, round(STUCK_SAMPLES * model.sample_time / dt)))
-        if held is not None:
-            first = int(np.flatnonzero(held)[0])
-            notes.append(
-                f"{label} holds one value ({values[first, nu + k]:g}) for "
-                f"{int(held.sum())} row(s) from {row(first)} while it changes every sample "
-                "elsewhere: a stuck sensor or a historian's hold, treated as a gap"
-            )
-            bad_rows |= held
     if bad_rows.any():
         k = int(np.flatnonzero(bad_rows)[0])
         notes.append(
             f"{int(bad_rows.sum())} row(s) with missing or non-finite values (first: "
             f"{row(k)}) are gaps: the record is split there"
         )
+    nu, ny = len(model.inputs), len(model.outputs)
+    bad_rows |= _stuck_cvs(values[:, nu : nu + ny], model, tags, dt, row, notes)
     factor = _block_factor(dt, model, where, tolerance, hint)
     if factor > 1:
         notes.append(f"averaged blocks of {factor} samples onto the model's sample time{hint}")

@@ -164,6 +164,28 @@ def default_scenario(model: ProcessModel) -> str:
     return "paper" if fits else "none"
 
 
+def _run_meta(model, tuning, res, u: np.ndarray, wall: float) -> dict:
+    """What the run did: the tuning, soft-limit steps, limit samples, wall time."""
+    return {
+        "tuning": tuning.to_dict(),
+        "soft_limit_steps": res.soft_steps,
+        **limit_samples(model, u, res.y + model.y_op),
+        "wall_seconds": round(wall, 3),
+    }
+
+
+def _loop(model, tuning, scenario, physical, r, v, progress: bool):
+    """(result, wall seconds) of the closed loop: the model with the scenario's mismatch
+    (changing during the run when it starts late or ramps), or a physical plant."""
+    n = len(r)
+    if physical is not None:
+        return _run(plant_run(model, tuning, physical, r, v), n, progress)
+    if scenario.varying:
+        return _run(varying_run(model, tuning, scenario, r, v), n, progress)
+    loop = MPC(model, tuning).closed_loop(scenario.plant(model).G.realize(model.sample_time))
+    return _run(lambda cb: loop.run(r, v, progress=cb), n, progress)
+
+
 def _late_changes(model: ProcessModel, scenario: Scenario, duration: float) -> None:
     """Warn of a scenario change that starts after the run ends: the run never sees it."""
     for c in scenario.channels:
@@ -365,21 +387,12 @@ def simulate(
     r = excitation.setpoints(model, n, rng_sp) - model.y_op
     streams = disturbance_streams(seed, disturbances)
     v = _noise_and_disturbances(model, n, rng_noise, noise, disturbances, streams)
-    if plant is None and scenario.varying:
-        res, wall = _run(varying_run(model, tuning, scenario, r, v), n, progress)
-    elif plant is None:
-        loop = MPC(model, tuning).closed_loop(scenario.plant(model).G.realize(model.sample_time))
-        res, wall = _run(lambda cb: loop.run(r, v, progress=cb), n, progress)
-    else:
-        res, wall = _run(plant_run(model, tuning, physical, r, v), n, progress)
+    res, wall = _loop(model, tuning, scenario, physical if plant else None, r, v, progress)
     u = np.cumsum(res.du, axis=0) + model.u_op
     meta = {
         **_settings_meta(model, scenario, excitation, duration, seed, noise, disturbances),
         **({} if plant is None else {"plant": plant, "physical": physical.to_dict()}),
-        "tuning": tuning.to_dict(),
-        "soft_limit_steps": res.soft_steps,
-        **limit_samples(model, u, res.y + model.y_op),
-        "wall_seconds": round(wall, 3),
+        **_run_meta(model, tuning, res, u, wall),
     }
     return Record(
         time=np.arange(n) * model.sample_time,

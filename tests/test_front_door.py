@@ -986,3 +986,28 @@ def test_35_an_unknown_time_unit_and_a_change_after_the_run_are_said(tmp_path, p
     args = ["simulate", "--model", str(plant), "--scenario", str(late), "--hours", "2"]
     assert main([*args, "--out", str(out)]) == 0
     assert "the change of TT/FH starts at 1800 min, after the run's 120 min" in _err(capsys)
+
+
+def test_36_write_model_keeps_a_sums_parts_and_comments_it_once(tmp_path, capsys):
+    """`--write-model` counted one [[element]] table per channel, but a sum writes one per
+    part: on any model with a sum it crashed (IndexError, exit 70). The file it writes
+    holds the re-identified sum with both parts, its comment once, before its first."""
+    lead = '\n[[element]]\noutput = "TT"\ninput = "FH"\nk = -0.05\nalpha = 1.0\ntheta = 1.0\n'
+    f = tmp_path / "sum.toml"
+    f.write_text(PLANT.replace("[[element]]", lead.strip("\n") + "\n\n[[element]]", 1))
+    model = load_model(str(f)).model
+    assert len(model.G[0, 0].parts) == 2
+    scen = _scenario(tmp_path, "gain = 1.3\n")
+    run = tmp_path / "s.parquet"
+    args = ["simulate", "--model", str(f), "--scenario", str(scen), "--hours", "48"]
+    # seed 1: on seed 0 the element-form test withholds row TT (a 1 % test, 1 row in 40)
+    assert main([*args, "--noise", "TT=0.01,LT=0.02", "--seed", "1", "--out", str(run)]) == 0
+    out = tmp_path / "fixed.toml"
+    assert main(["diagnose", str(run), "--write-model", str(out)]) == 0
+    assert "TT/FH" in capsys.readouterr().out
+    fixed = load_model(str(out)).model.G[0, 0]
+    assert len(fixed.parts) == 2
+    gains = [p.k / q.k for p, q in zip(fixed.parts, model.G[0, 0].parts, strict=True)]
+    assert gains == pytest.approx([gains[0]] * 2) and gains[0] == pytest.approx(1.3, rel=0.05)
+    text = out.read_text()
+    assert text.count("# re-identified from data") == 1

@@ -827,3 +827,33 @@ def test_a_delay_that_trades_for_a_weak_neighbours_reaches_the_truth(monkeypatch
         )
         best = min(best, 2 * sol.cost - ssr0)
     assert best <= zs[0] ** 2 * sigma2
+
+
+def test_a_record_that_starts_away_from_rest_fits_the_free_response_at_the_plants_pole():
+    """A record that starts while the loop is moving (a historian export, a segment after
+    a gap) carries the plant's free response from its unknown initial state. Fitted at the
+    model's pole, that response left the gain ratio of a plant with τ_p = 2 τ_m at 0.83
+    against a truth of 1, `lower` at the direction level on 30 of 30 records; fitted at
+    the plant pole with the other parameters, the intervals cover the truth."""
+    from scipy import stats
+
+    model = Element.fotd(gain=1.0, time_constant=10.0, delay=2.0)
+    plant = Element.fotd(gain=1.0, time_constant=20.0, delay=2.0)
+    covered, wrong = 0, 0
+    for seed in range(30):
+        rng = np.random.default_rng(seed)
+        n, pre = 600, 500
+        prbs = np.repeat(rng.choice([-1.0, 1.0], size=(n + pre) // 10 + 1), 10)[:n]
+        u = np.r_[np.full(pre, 20.0), 20.0 + prbs]  # the MV sat 20 above rest before
+        y = plant.discretize(TS).filter(u)[pre:] + 0.05 * rng.standard_normal(n)
+        data = RowData(u=[u[pre:, None]], y=[y], skip=30, away=(True,))
+        f = fit_row([model], [0], data, TS, [False], noise_model=False)
+        rho, a = f.rho[0], f.alpha[0]
+        gain = rho * model.alpha / a
+        grad = np.array([model.alpha / a, -rho * model.alpha / a**2])
+        sd = math.sqrt(grad @ f.cov[0][:2, :2] @ grad)
+        covered += abs(gain - 1.0) <= 1.96 * sd
+        z = stats.norm.ppf(0.999)
+        wrong += (gain + z * sd < 0.95) or (gain - z * sd > 1.05)
+    assert wrong == 0
+    assert covered >= 25  # 95 % of 30: 28.5; the binomial 1st percentile is 25

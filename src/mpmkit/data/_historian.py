@@ -428,20 +428,26 @@ def _resample(
 
 
 def _signal_columns(df: pd.DataFrame, model: ProcessModel, where: str) -> list[str]:
-    """The MVs, the CVs and, when every CV has one, the set-points (else a warning)."""
+    """The MVs, the CVs and the set-points when any CV has one (a CV without one gets a
+    constant column at its operating point, with a warning)."""
     sp_cols = [c + SETPOINT_SUFFIX for c in model.output_names]
     cols = [*model.input_names, *model.output_names]
     if all(c in df.columns for c in sp_cols):
         return cols + sp_cols
     if any(c in df.columns for c in sp_cols):
-        have = [c for c in sp_cols if c in df.columns]
-        lack = [c for c in sp_cols if c not in df.columns]
+        # a CV held within its limits (more CVs than MVs) has no set-point: its set-point
+        # is its operating point, constant, and the others are used
+        lack = [v for v in model.outputs if v.name + SETPOINT_SUFFIX not in df.columns]
+        for v in lack:
+            df[v.name + SETPOINT_SUFFIX] = float(v.op)
         warnings.warn(
-            f"{where}: set-point column(s) {', '.join(have)} are not used: the set-points "
-            f"are used only when every CV has one, and {', '.join(lack)} is missing",
+            f"{where}: no set-point column for {', '.join(v.name for v in lack)}: taken as "
+            "constant at the operating point (a CV held within its limits has none); the "
+            "other set-points are used",
             DataWarning,
             stacklevel=4,
         )
+        return cols + sp_cols
     return cols
 
 

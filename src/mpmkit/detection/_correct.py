@@ -71,14 +71,16 @@ def corrected_model_toml(
     text = model_to_toml(new, mpc=mpc, columns=columns, forms=forms).splitlines()
     out: list[str] = []
     k = -1
-    elements = [(i, j) for i, j, e in new.G if e is not None]
+    # one [[element]] table per part: a sum's parts follow one another, and its comment
+    # goes with its first
+    tables = [(i, j, r) for i, j, e in new.G if e is not None for r in range(len(e.parts))]
     for line in text:
         out.append(line)
         if line.strip() != "[[element]]":
             continue
         k += 1
-        i, j = elements[k]
-        if (i, j) not in changed:
+        i, j, part = tables[k]
+        if (i, j) not in changed or part > 0:
             continue
         f = result.fits[i][j]
         unit = new.time_unit

@@ -273,30 +273,71 @@ class RowModel:
         p = self.ar.size - 1
         self.keep = [np.arange(len(y)) >= data.skip + p for y in data.y]
         self.target = self._filter(data.y)
-        n_seg = len(data.y)
-        # one constant per segment, prefiltered; none when A(q) differences (A(1) = 0)
-        cst = []
-        if abs(float(np.sum(self.ar))) > 1e-9:
-            for s in range(n_seg):
-                cols_s = [np.zeros(len(y)) + (k == s) for k, y in enumerate(data.y)]
-                cst.append(self._filter(cols_s))
-        # the free response of each model pole from an unknown state, per segment that
-        # may start away from rest: what a warm-up too short for the slowest pole leaves
-        poles = sorted({p.alpha for e in elements for p in e.parts if p.alpha * ts > 1e-9})
-        distinct = [a for n, a in enumerate(poles) if n == 0 or a > poles[n - 1] * (1 + 1e-3)]
-        for s, away in enumerate(data.away):
-            n_s, gone = len(data.y[s]), data.skip + p
-            # a mode the warm-up has already let decay, or one too slow to tell from the
-            # segment's constant within it, is left out (its column would be 0, or the
-            # constant's)
-            seen = [a for a in distinct if a * ts * gone < 7.0 and a * ts * n_s > 1.0]
-            for a in seen if away else ():
-                cols_s = [
-                    np.exp(-a * ts * np.arange(len(y))) if k == s else np.zeros(len(y))
-                    for k, y in enumerate(data.y)
-                ]
-                cst.append(self._filter(cols_s))
+        lengths = [len(y) for y in data.y]
+        #: one constant per segment (none when A(q) differences, A(1) = 0), unfiltered as
+        #: (segment, values there)
+        self.raw_constants = (
+            [(s, np.ones(n)) for s, n in enumerate(lengths)]
+            if abs(float(np.sum(self.ar))) > 1e-9
+            else []
+        )
+        cst = [self._only(s, x) for s, x in self.raw_constants]
+        self.free_spec = self._free_spec(data, ts, p)
+        self._free_cache: dict[tuple, np.ndarray] = {}
         self.constants = np.column_stack(cst) if cst else np.zeros((self.target.size, 0))
+
+    def _only(self, s: int, x: np.ndarray) -> np.ndarray:
+        """A(q)·x in segment ``s`` and zero in the others, warm-ups cut off."""
+        return self._filter([x if k == s else np.zeros(len(y)) for k, y in enumerate(self.data.y)])
+
+    def _free_spec(self, data: RowData, ts: float, p: int) -> list[tuple[int, int, int]]:
+        """(segment, channel, part) of each free response fitted: in every segment that
+        may start away from rest (`RowData.away`), each channel part's response from an
+        unknown initial state, x₀ e^{−α_p t} at the part's plant pole (an integrating
+        channel's reference not: its free response is the segment's constant). A part
+        the warm-up has already let decay at the model's pole (e^{−α T_w} < 1e-3) is left
+        out."""
+        gone = data.skip + p
+        out = []
+        for s, away in enumerate(data.away):
+            for c, e in enumerate(self.el if away else []):
+                ref = getattr(e, "reference", 0) if self.integrating[c] else -1
+                for r, q in enumerate(e.parts):
+                    if r != ref and q.alpha * ts * gone < 7.0 and q.alpha > 0:
+                        out.append((s, c, r))
+        return out
+
+    def free_pole(self, c: int, r: int, s_c: float) -> float:
+        """Part ``r`` of channel ``c``'s plant pole at the channel's fit parameter ``s_c``."""
+        a = self.alpha_of(c, s_c)
+        e = self.el[c]
+        if len(e.parts) == 1:
+            return a
+        return e.mismatched(1.0, a, 0.0, integrating=self.integrating[c]).parts[r].alpha
+
+    def free_column(self, k: int, s_c: float, raw: bool = False) -> np.ndarray:
+        """Free response ``k`` of `free_spec` at the channel's ``s_c``: A(q)·e^{−α t} in its
+        segment (``raw``: unfiltered, that segment only)."""
+        seg, c, r = self.free_spec[k]
+        a = self.free_pole(c, r, s_c)
+        x = np.exp(-a * self.ts * np.arange(len(self.data.y[seg])))
+        if raw:
+            return x
+        key = (k, float(s_c))
+        hit = self._free_cache.get(key)
+        if hit is None:
+            if len(self._free_cache) > 4 * max(len(self.free_spec), 1):
+                self._free_cache.clear()
+            hit = self._free_cache[key] = self._only(seg, x)
+        return hit
+
+    def nuisance(self, s_values) -> np.ndarray:
+        """The linear nuisance columns at the channels' fit parameters ``s_values``: the
+        segments' constants, then the free responses (`free_spec`)."""
+        free = [self.free_column(k, s_values[c]) for k, (_, c, _) in enumerate(self.free_spec)]
+        if not free:
+            return self.constants
+        return np.column_stack([self.constants, *free])
 
     def _prefilter(self, x: np.ndarray) -> np.ndarray:
         """A(q) x from rest (x itself for white noise, A = 1: no copy)."""
@@ -412,7 +453,7 @@ class RowModel:
     def design(self, eta: np.ndarray) -> np.ndarray:
         """Columns [A φ_c …, A·1_segment …] for nonlinear parameters η = (s_c, Δθ_c)…"""
         phis = [self.basis(c, eta[2 * c], eta[2 * c + 1]) for c in range(len(self.cols))]
-        return np.column_stack([*phis, self.constants])
+        return np.column_stack([*phis, self.nuisance(eta[0::2])])
 
     def project(self, eta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Linear parameters (ρ…, c…) by least squares and the residual (variable projection)."""
@@ -427,7 +468,7 @@ class RowModel:
         for c in range(nc):
             rho, s, dth = theta[3 * c : 3 * c + 3]
             pred += rho * self.basis(c, s, dth)
-        pred += self.constants @ theta[3 * nc :]
+        pred += self.nuisance(theta[1 : 3 * nc : 3]) @ theta[3 * nc :]
         return self.target - pred
 
 
@@ -612,7 +653,7 @@ def _grid_costs(model: RowModel, eta: np.ndarray, c: int, grid: np.ndarray) -> n
     whole = np.abs(grid / ts - np.round(grid / ts)) < 1e-9
     if whole.any():
         others = [model.basis(m, eta[2 * m], eta[2 * m + 1]) for m in range(len(model.cols))]
-        X_o = np.column_stack([*others[:c], *others[c + 1 :], model.constants])
+        X_o = np.column_stack([*others[:c], *others[c + 1 :], model.nuisance(eta[0::2])])
         t = model.target
         ks = np.rint(grid[whole] / ts).astype(int)
         m0 = int(ks.min())
@@ -739,7 +780,7 @@ def _jacobian(model: RowModel, theta: np.ndarray) -> np.ndarray:
     J = np.zeros((model.target.size, theta.size), order="F")
     for c in range(nc):
         _channel_jacobian(model, theta, c, J)
-    J[:, 3 * nc :] = -model.constants
+    J[:, 3 * nc :] = -model.nuisance(theta[1 : 3 * nc : 3])
     return J
 
 
@@ -757,6 +798,13 @@ def _channel_jacobian(model: RowModel, theta: np.ndarray, c: int, J: np.ndarray)
     hd = 1e-3 * model.ts
     up, dn = model.basis(c, s, dth + hd), model.basis(c, s, dth - hd)
     J[:, 3 * c + 2] = -rho * (up - dn) / (2 * hd)
+    # the channel's free responses move with its pole too
+    first = 3 * len(model.cols) + model.constants.shape[1]
+    for k, (_, ck, _) in enumerate(model.free_spec):
+        if ck == c and k + first < theta.size:
+            x0 = theta[first + k]
+            d = (model.free_column(k, s + hs) - model.free_column(k, s)) / hs
+            J[:, 3 * c + 1] -= x0 * d
 
 
 def _scan_delay(
@@ -1344,7 +1392,7 @@ def _noise_model(
         model, e = white, eta
         for _ in range(2):
             beta, _ = model.project(e)
-            poly = _ar_poly(_raw_residual(white, e, beta), data.skip, d)
+            poly = _ar_poly(_raw_residual(model, e, beta), data.skip, d)
             if poly.size == 1 or (
                 poly.size == model.ar.size and np.allclose(poly, model.ar, atol=1e-3)
             ):
@@ -1524,7 +1572,14 @@ def _raw_residual(white: RowModel, eta: np.ndarray, beta: np.ndarray) -> list[np
     out = []
     nc = len(white.cols)
     for s, (u, y) in enumerate(zip(white.data.u, white.data.y, strict=True)):
-        pred = np.full(y.size, beta[nc + s] if beta.size > nc + s else 0.0)
+        pred = np.zeros(y.size)
+        for k, (s_k, x) in enumerate(white.raw_constants):
+            if s_k == s:
+                pred += beta[nc + k] * x
+        first = nc + len(white.raw_constants)
+        for k, (s_k, c, _) in enumerate(white.free_spec):
+            if s_k == s:
+                pred += beta[first + k] * white.free_column(k, eta[2 * c], raw=True)
         for c, e in enumerate(white.el):
             a = white.alpha_of(c, eta[2 * c])
             j, ig = white.cols[c], white.integrating[c]

@@ -707,12 +707,16 @@ def test_csv_shapes_a_historian_writes(tmp_path, run, plant):
     f = tmp_path / "empty-meta.csv"
     f.write_text("# mpmkit-meta: {}\n" + "\n".join(lines) + "\n")
     assert read_record(f, model=model).n_samples == len(lines) - 1
-    # one CV's set-point without the other's: not used, and said
+    # one CV's set-point without the other's (a CV held within its limits has none): the
+    # other's is used, the missing one is its operating point, and said (all set-points
+    # used to be dropped, which withheld rows whose set-point did move)
     df = pd.read_csv(run, skiprows=1).drop(columns=["TT_SP"])
     f = tmp_path / "one-sp.csv"
     df.to_csv(f, index=False)
-    with pytest.warns(UserWarning, match=r"LT_SP are not used.*TT_SP is missing"):
-        assert read_record(f, model=model).r is None
+    with pytest.warns(UserWarning, match=r"no set-point column for TT: taken as constant"):
+        r = read_record(f, model=model).r
+    np.testing.assert_array_equal(r[:, 0], 40.0)
+    np.testing.assert_allclose(r[:, 1], df["LT_SP"].to_numpy())
 
 
 def test_campaign_files_are_guarded(tmp_path, run, capsys):
@@ -857,6 +861,14 @@ def test_29_a_stuck_sensor_is_a_gap_and_a_quantised_one_is_left_alone(tmp_path, 
     with warnings.catch_warnings():
         warnings.simplefilter("error", mpmkit.data.DataWarning)
         assert len(read_record(g).time) == len(noisy)
+    # an analyser that holds each reading for 12 samples holds again and again: its own
+    # sampling, not a stuck sensor (it had shattered the record into 120 segments)
+    held = noisy.copy()
+    held["LT"] = held["LT"].to_numpy()[(np.arange(len(held)) // 12) * 12]
+    h = _write(tmp_path / "held.csv", held, noisy.attrs["meta"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", mpmkit.data.DataWarning)
+        assert len(read_record(h).segments) == 1
 
 
 def test_30_a_column_in_another_unit_is_refused_and_one_off_its_limits_is_warned(tmp_path, noisy):
@@ -874,6 +886,15 @@ def test_30_a_column_in_another_unit_is_refused_and_one_off_its_limits_is_warned
     g = _write(tmp_path / "high.csv", high, noisy.attrs["meta"])
     with pytest.warns(mpmkit.data.DataWarning, match=r"column 'LT': median 8\d\.\d+ lies outside"):
         read_record(g)
+    # CV limits are soft: a temperature run 2.5 °C above tight limits [39, 41] is warned
+    # of, not refused as another unit (42.5/40 is no unit's factor)
+    tight = tmp_path / "tight.toml"
+    tight.write_text(
+        PLANT.replace("low = 30.0", "low = 39.0").replace("high = 50.0", "high = 41.0")
+    )
+    hot = _write(tmp_path / "hot.csv", noisy.assign(TT=noisy["TT"] + 2.5), noisy.attrs["meta"])
+    with pytest.warns(mpmkit.data.DataWarning, match=r"column 'TT': median 42\.\d+ lies outside"):
+        read_record(hot, model=load_model(str(tight)).model)
 
 
 def test_31_a_dead_cv_leaves_its_row_inconclusive_and_says_so(tmp_path, noisy, capsys):
@@ -916,6 +937,21 @@ def test_32_day_first_dates_are_read_day_first(tmp_path, plant, noisy):
     with warnings.catch_warnings():
         warnings.simplefilter("error", mpmkit.data.DataWarning)
         rec = read_record(across, model=model, time_column="Timestamp")
+    assert len(rec.segments) == 1 and len(rec.time) == len(noisy)
+    # US dates with UTC offsets across the spring change (10 March 2024): both readings
+    # parse, and the day-first trial must compare them in UTC (it failed on the offsets)
+    us = noisy.drop(columns="time")
+    t0 = pd.Timestamp("2024-03-09 12:00", tz="America/New_York")
+    us.insert(
+        0,
+        "Timestamp",
+        [(t0 + pd.Timedelta(minutes=k)).strftime("%m/%d/%Y %H:%M:%S%z") for k in noisy["time"]],
+    )
+    spring = tmp_path / "us.csv"
+    spring.write_text(us.to_csv(index=False))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rec = read_record(spring, model=model, time_column="Timestamp")
     assert len(rec.segments) == 1 and len(rec.time) == len(noisy)
     mixed = across.read_text().replace("13/03/2024 00:00:00", "03/13/2024 00:00:00")
     across.write_text(mixed)
@@ -1011,3 +1047,25 @@ def test_36_write_model_keeps_a_sums_parts_and_comments_it_once(tmp_path, capsys
     assert gains == pytest.approx([gains[0]] * 2) and gains[0] == pytest.approx(1.3, rel=0.05)
     text = out.read_text()
     assert text.count("# re-identified from data") == 1
+
+
+def test_37_a_given_column_map_wins_over_the_model_files_and_its_absent_tags_are_said(
+    tmp_path, plant, run, capsys
+):
+    """A --column mapping another tag to a name the model file's [columns] also maps
+    failed with "column(s) TT appear twice"; a --column tag absent from the file was
+    ignored without a word when the model file's map supplied the name."""
+    df = pd.read_csv(run, skiprows=1).rename(columns={"TT": "TI-1.PV"})
+    df["TI-9.PV"] = df["TI-1.PV"] + 0.01
+    f = tmp_path / "two.csv"
+    df.to_csv(f, index=False)
+    model = load_model(str(plant))
+    rec = read_record(
+        f, model=model.model, columns={"TI-9.PV": "TT"}, default_columns=model.columns
+    )
+    np.testing.assert_allclose(rec.y[:, 0], df["TI-9.PV"].to_numpy())
+    with pytest.warns(mpmkit.data.DataWarning, match=r"mapped tag 'NOPE\.PV' is not in the file"):
+        with pytest.raises(DataError, match=r"missing column\(s\) TT \(mapped from 'NOPE\.PV'"):
+            read_record(
+                f, model=model.model, columns={"NOPE.PV": "TT"}, default_columns=model.columns
+            )

@@ -249,9 +249,14 @@ def read_record(
     model = _model_of(path, meta, model)
     if given is None and time_unit is None:
         time_unit = meta.get("time_unit", model.time_unit)
+    given_map = columns or {}
     columns = {
-        **{t: n for t, n in (default_columns or {}).items() if t in header},
-        **(columns or {}),
+        **{
+            t: n
+            for t, n in (default_columns or {}).items()
+            if t in header and n not in given_map.values()  # the given map wins a name
+        },
+        **given_map,
     }
     wanted = _wanted(path, header, model, columns, time_column)
     df = _read_columns(path, wanted, 1 if first_line == 3 else 0, header)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass
 
@@ -72,7 +73,8 @@ def _parse_stamps(col: pd.Series, where: str, row: RowLabels) -> pd.Series:
                 "other timestamps have one; export all with offsets, or all in one zone"
             )
         utc = bool(has_offset.any())
-        return pd.to_datetime(text, format="mixed", utc=utc, dayfirst=_day_first(text, where))
+        first = _day_first(text, where, utc)
+        return pd.to_datetime(text, format="mixed", utc=utc, dayfirst=first)
     except (ValueError, TypeError, OverflowError) as exc:
         if isinstance(exc, DataError):
             raise
@@ -85,7 +87,7 @@ def _parse_stamps(col: pd.Series, where: str, row: RowLabels) -> pd.Series:
         ) from None
 
 
-def _day_first(text: pd.Series, where: str) -> bool:
+def _day_first(text: pd.Series, where: str, utc: bool = False) -> bool:
     """Whether numeric dates (03/02/2024) put the day first. A field above 12 says which;
     when none does, the reading whose time runs forward at the steadiest pace (month
     first turns each new day of day-first dates into a jump of a month), and a day-first
@@ -104,8 +106,8 @@ def _day_first(text: pd.Series, where: str) -> bool:
         return bool((a > 12).any())
 
     def uneven(dayfirst: bool) -> tuple[int, int]:
-        t = pd.to_datetime(text, format="mixed", dayfirst=dayfirst, errors="coerce")
-        step = np.diff(t.to_numpy().astype("datetime64[ns]").astype(np.int64))
+        t = pd.to_datetime(text, format="mixed", dayfirst=dayfirst, errors="coerce", utc=utc)
+        step = np.diff(pd.DatetimeIndex(t).asi8)
         med = np.median(step) if step.size else 0
         return int((step < 0).sum()), int((step > 1.5 * med).sum())
 
@@ -171,13 +173,13 @@ def _named_columns(
             )
     absent = [tag for tag in columns if tag not in df.columns]
     for tag in absent:
-        if columns[tag] in df.columns:
-            warnings.warn(
-                f"{where}: mapped tag {tag!r} is not in the file; its column "
-                f"{columns[tag]!r} is used",
-                DataWarning,
-                stacklevel=4,
-            )
+        name = columns[tag]
+        warnings.warn(
+            f"{where}: mapped tag {tag!r} is not in the file"
+            + (f"; its column {name!r} is used" if name in df.columns else f" (for {name})"),
+            DataWarning,
+            stacklevel=4,
+        )
     if columns:
         names = {tag: name for tag, name in columns.items() if tag in df.columns}
         if inplace:  # the labels replaced, the columns themselves not copied
@@ -287,17 +289,21 @@ def _check_level(values: np.ndarray, var, label: str, where: str) -> None:
     """A column whose typical value lies far outside its variable's limits was logged in
     another unit (a pressure in bar against a model in kPa) or belongs to another tag.
     Fitted as it is, it gives a wrong gain with a narrow interval. An error when its
-    median lies outside the limits and either more than half the range beyond them or
-    10× or more from the operating point; a warning when it is just outside."""
+    median lies outside the limits and either 10× or more from the operating point, or
+    more than a range beyond the limits and half the operating point away from it; else a
+    warning (CV limits are soft: a CV may run outside them)."""
     med = float(np.median(values))
     if var.low <= med <= var.high:
         return
     where_ = f"{where}: {label}: median {med:g} lies outside the limits [{var.low:g}, "
     where_ += f"{var.high:g}] {var.unit} (operating point {var.op:g})"
-    near = var.low - var.range / 2 <= med <= var.high + var.range / 2
-    # a unit factor (%, fraction; kPa, bar; kg/h, t/h) moves it by 10× or more
-    scaled = var.op != 0 and not 0.1 <= med / var.op <= 10
-    if near and not scaled:
+    # another unit moves it by a factor (%, fraction; kPa, bar; kg/h, t/h: 10× or more;
+    # °C, °F: far beyond the range): CV limits are soft, and a CV may run outside them
+    ratio = abs(med / var.op) if var.op != 0 else math.inf
+    scaled = not 0.1 <= ratio <= 10
+    beyond = min(abs(med - var.low), abs(med - var.high)) > var.range
+    far = beyond and abs(med - var.op) > 0.5 * abs(var.op)
+    if not (scaled or far):
         warnings.warn(f"{where_}; is the model's operating range right?", DataWarning, 5)
         return
     raise DataError(
@@ -362,6 +368,9 @@ def _block_factor(
 STUCK_SAMPLES = 10
 #: ... "almost every sample": at most this share of its steps repeat outside the holds.
 LIVE_REPEATS = 0.01
+#: ... and "a few": more holds than this (or holds over half the record) are the signal's
+#: own way of being sampled (an analyser, a compressed export), left alone.
+STUCK_HOLDS = 3
 
 
 def _held_rows(x: np.ndarray, run: int) -> np.ndarray | None:
@@ -388,6 +397,10 @@ def _held_rows(x: np.ndarray, run: int) -> np.ndarray | None:
     spent = (stops - starts)[long | rest].sum()
     elsewhere, steps = same.sum() - spent, same.size - spent
     if steps <= 0 or elsewhere > LIVE_REPEATS * steps:
+        return None
+    # an analyser that samples and holds, or an export compressed by a dead band, holds
+    # its value again and again: a stuck sensor is a few long holds in a live signal
+    if long.sum() > STUCK_HOLDS or (stops - starts)[long].sum() > 0.5 * same.size:
         return None
     held = np.zeros(x.size, dtype=bool)
     for a, b in zip(starts[long], stops[long], strict=True):
@@ -461,10 +474,16 @@ def _stuck_cvs(y: np.ndarray, model, tags: dict, dt: float, row: RowLabels, note
         if held is not None:
             tag = f"{tags[v.name]!r} ({v.name})" if v.name in tags else repr(v.name)
             first = int(np.flatnonzero(held)[0])
+            holds = int(np.sum(np.diff(np.r_[0, held.astype(np.int8)]) == 1))
+            what = (
+                f"holds one value ({y[first, k]:g})"
+                if holds == 1
+                else (f"holds its value in {holds} stretches (the first at {y[first, k]:g})")
+            )
             notes.append(
-                f"column {tag} holds one value ({y[first, k]:g}) for {int(held.sum())} "
-                f"row(s) from {row(first)} while it changes every sample elsewhere: a stuck "
-                "sensor or a historian's hold, treated as a gap"
+                f"column {tag} {what} for {int(held.sum())} row(s) from {row(first)} while "
+                "it changes every sample elsewhere: a stuck sensor or a historian's hold, "
+                "treated as a gap"
             )
             out |= held
     return out

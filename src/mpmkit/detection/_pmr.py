@@ -751,6 +751,12 @@ def _estimate_spectral(prep: _Prepared, settings: PMRSettings) -> PMRResult:
                 notes.append(why)
                 for j in cols:
                     row_fits[j] = withhold(row_fits[j], "direct spectral estimate (eq. 17)")
+            elif est == "direct" and i == 0:
+                notes.append(
+                    "the direct spectral estimate (eq. 17), as asked: in closed loop the "
+                    "noise fed back through the controller biases it, by an amount the data "
+                    "cannot bound; its verdicts hold for open-loop or noise-free data"
+                )
             for j in cols:
                 k = sig.yhat(i, j)
                 if share[k] > share_limit:

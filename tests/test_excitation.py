@@ -59,3 +59,28 @@ def test_cli_prbs_hold(tmp_path, capsys):
     dither = ["simulate", "--duration", "1h", "--prbs-hold", "30min", "--out", str(out), "--force"]
     assert main(dither) == 2
     assert "prbs only" in capsys.readouterr().err
+
+
+def test_exclude_takes_one_band_or_several_and_a_band_must_lie_below_nyquist(tmp_path):
+    """`exclude = [0.1, 0.2]` (one band, as `band` is written) failed with "'float' object
+    is not iterable", and with units with a band of characters; a band above the Nyquist
+    frequency was accepted and gave no signal."""
+    from mpmkit.errors import ScenarioError
+    from mpmkit.simulation import load_excitation
+
+    head = '[[signal]]\ncv = "PSE"\nfamily = "multisine"\namplitude = 0.001\n'
+    for text, bands in (
+        ('exclude = ["1rad/h", "2rad/h"]', 1),
+        ("exclude = [1.0, 2.0]", 1),
+        ('exclude = [["1rad/h", "2rad/h"], [5.0, 6.0]]', 2),
+    ):
+        f = tmp_path / "e.toml"
+        f.write_text(head + text + "\n")
+        sig = load_excitation(str(f)).signals["PSE"][0]
+        assert len(sig.exclude) == bands
+    f.write_text(head + "exclude = [1.0, 2.0, 3.0]\n")
+    with pytest.raises(ScenarioError, match=r"each band is a pair \[low, high\]"):
+        load_excitation(str(f))
+    f.write_text(head + 'band = ["2000rad/h", "3000rad/h"]\n')
+    with pytest.raises(ScenarioError, match=r"lies above the Nyquist frequency 1131 rad/h"):
+        mpmkit.simulate(excitation=load_excitation(str(f)), hours=1)

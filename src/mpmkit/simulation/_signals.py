@@ -16,12 +16,14 @@ from __future__ import annotations
 import csv
 import math
 import re
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal, get_args
 
 import numpy as np
 
+from mpmkit.data import DataWarning
 from mpmkit.errors import ScenarioError
 from mpmkit.files import write_atomic
 from mpmkit.models import TIME_UNITS, ProcessModel, convert_time, parse_duration
@@ -168,6 +170,21 @@ class SetpointSignal:
         for lo, hi in [band, *excl]:
             if not lo < hi:
                 raise ScenarioError(f"band ({lo:g}, {hi:g}) rad/{u}: low must be below high")
+        if band[0] >= nyq:
+            raise ScenarioError(
+                f"band ({band[0]:g}, {band[1]:g}) rad/{u} lies above the Nyquist frequency "
+                f"{nyq:.4g} rad/{u} of the {model.sample_time:g}-{u} sample time: no sampled "
+                "signal holds it"
+            )
+        said = (self.band, model.sample_time, u)
+        if band[1] > nyq * (1 + 1e-9) and said not in _ABOVE_NYQUIST:
+            _ABOVE_NYQUIST.add(said)  # once per band and sample time, not per use
+            warnings.warn(
+                f"band ({band[0]:g}, {band[1]:g}) rad/{u} reaches above the Nyquist frequency "
+                f"{nyq:.4g} rad/{u}: the signal stops there",
+                DataWarning,
+                stacklevel=3,
+            )
         return band, excl  # type: ignore[return-value]
 
     def mask(self, model: ProcessModel, n: int) -> np.ndarray:
@@ -439,6 +456,28 @@ def _read_schedule(path: Path) -> ExcitationSchedule:
     return ExcitationSchedule(data[:, 1:], cvs, ts, m.group(1), name=path.name)
 
 
+#: Bands already said to reach above the Nyquist frequency (`SetpointSignal.bands`).
+_ABOVE_NYQUIST: set = set()
+
+
+def _bands(x) -> tuple:
+    """``exclude`` as written: one band [low, high] or a list of them [[low, high], …]; a
+    bound is a number (rad per the model's time unit) or a frequency with its unit."""
+    if not isinstance(x, list | tuple):
+        raise ScenarioError(f"exclude = {x!r}: give [low, high] or [[low, high], …]")
+    if len(x) == 2 and all(isinstance(v, int | float | str) for v in x):
+        return (tuple(x),)  # one band
+    out = []
+    for b in x:
+        if not (isinstance(b, list | tuple) and len(b) == 2):
+            raise ScenarioError(
+                f"exclude = {x!r}: each band is a pair [low, high], e.g. "
+                '["0.5rad/h", "1rad/h"]; several: [[low, high], [low, high]]'
+            )
+        out.append(tuple(b))
+    return tuple(out)
+
+
 def load_excitation(spec: str | Path) -> ExcitationRecipe | ExcitationSchedule:
     """An excitation file: a TOML recipe (``*.toml``) or a CSV offset schedule (``*.csv``).
 
@@ -485,7 +524,7 @@ def load_excitation(spec: str | Path) -> ExcitationRecipe | ExcitationSchedule:
                 hold=t.get("hold"),
                 switch_probability=t.get("switch_probability"),
                 band=tuple(t["band"]) if "band" in t else None,
-                exclude=tuple(tuple(b) for b in t.get("exclude", ())),
+                exclude=_bands(t.get("exclude", ())),
             )
         except (ScenarioError, TypeError) as exc:
             raise ScenarioError(f"{where('family')}: signal {n + 1} ({cv}): {exc}") from None

@@ -886,6 +886,13 @@ def test_30_a_column_in_another_unit_is_refused_and_one_off_its_limits_is_warned
     g = _write(tmp_path / "high.csv", high, noisy.attrs["meta"])
     with pytest.warns(mpmkit.data.DataWarning, match=r"column 'LT': median 8\d\.\d+ lies outside"):
         read_record(g)
+    # a flow in another unit can land inside the limits (here 8× too small): far
+    # from the operating point it is warned of (it gave wrong directions silently)
+    slow = _write(tmp_path / "ls.csv", noisy.assign(FH=noisy["FH"] / 8), noisy.attrs["meta"])
+    with pytest.warns(
+        mpmkit.data.DataWarning, match=r"column 'FH': median 6\.\d+ lies 4\d% of its range"
+    ):
+        read_record(slow)
     # CV limits are soft: a temperature run 2.5 °C above tight limits [39, 41] is warned
     # of, not refused as another unit (42.5/40 is no unit's factor)
     tight = tmp_path / "tight.toml"

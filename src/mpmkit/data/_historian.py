@@ -285,6 +285,11 @@ def _numeric(
     return out
 
 
+#: A column whose median lies more than this share of its range from its operating point
+#: (inside the limits) is warned of (`_check_level`).
+FAR_FROM_OP = 0.4
+
+
 def _check_level(values: np.ndarray, var, label: str, where: str) -> None:
     """A column whose typical value lies far outside its variable's limits was logged in
     another unit (a pressure in bar against a model in kPa) or belongs to another tag.
@@ -294,6 +299,15 @@ def _check_level(values: np.ndarray, var, label: str, where: str) -> None:
     warning (CV limits are soft: a CV may run outside them)."""
     med = float(np.median(values))
     if var.low <= med <= var.high:
+        if abs(med - var.op) > FAR_FROM_OP * var.range:
+            warnings.warn(
+                f"{where}: {label}: median {med:g} lies {abs(med - var.op) / var.range:.0%} "
+                f"of its range from the operating point {var.op:g} {var.unit}: another unit "
+                "(L/s against m³/h), or a model linearised elsewhere? The diagnosis takes "
+                "the data as they are",
+                DataWarning,
+                5,
+            )
         return
     where_ = f"{where}: {label}: median {med:g} lies outside the limits [{var.low:g}, "
     where_ += f"{var.high:g}] {var.unit} (operating point {var.op:g})"

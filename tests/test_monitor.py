@@ -346,3 +346,19 @@ def test_a_gap_inside_the_reference_window_leaves_its_noise_model_white():
     for row, sigma in zip(mon.rows, (NOISE["PSE"], NOISE["JT"], NOISE["SLEV"]), strict=True):
         assert row.sigma_ref == pytest.approx(sigma, rel=0.05)
     assert mon.alarms == []
+
+
+def test_an_alarm_on_a_change_never_seen_within_tolerance_says_it_may_predate_the_record():
+    """A mismatch present from the record's start was reported as "started ≈ 180 min
+    (between 120 and 540 min)": a start the data cannot show. An alarm whose parameter
+    was never within tolerance since monitoring began says so."""
+    from mpmkit.monitoring._alarms import Alarm
+
+    args = ("model", "TR", "FC", "gain", "lower", 600.0, 180.0, (120.0, 540.0), 0.78)
+    seen = Alarm(*args, (0.73, 0.82), "min")
+    never = Alarm(*args, (0.73, 0.82), "min", from_start=True)
+    assert "started ≈ 180 min" in seen.text() and "monitoring began" not in seen.text()
+    assert "never within tolerance since monitoring began: present from the start, or " in (
+        never.text()
+    )
+    assert never.to_dict()["from_start"] is True

@@ -53,6 +53,8 @@ class Alarm:
     estimate: float | None
     ci: tuple[float | None, float | None]
     time_unit: str
+    #: never seen within tolerance since monitoring began: it may predate the record
+    from_start: bool = False
 
     def text(self) -> str:
         """One line an operator reads."""
@@ -70,6 +72,12 @@ class Alarm:
         if self.start is not None:
             a, b = self.start_range
             when = f", started ≈ {self.start:g} {u} (between {a:g} and {b:g} {u})"
+        if self.from_start:
+            later = when.removeprefix(",") if when else " begun within the first window"
+            when = (
+                ", never within tolerance since monitoring began: present from the "
+                "start, or" + later
+            )
         est = (
             ""
             if self.estimate is None
@@ -94,6 +102,7 @@ class Alarm:
             "estimate": self.estimate,
             "ci": list(self.ci),
             "time_unit": self.time_unit,
+            "from_start": self.from_start,
         }
 
 

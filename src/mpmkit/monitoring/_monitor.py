@@ -673,7 +673,7 @@ class Monitor:
                 start, span = self._change_time(*where, since)
                 alarms.append(
                     Alarm("model", o, i, part, direction, res.end, start, span, est,
-                          tuple(c[part]["ci"]), unit)
+                          tuple(c[part]["ci"]), unit, key not in self._rule.last_none)
                 )  # fmt: skip
         return alarms
 

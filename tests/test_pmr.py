@@ -325,3 +325,27 @@ def test_a_segment_after_a_gap_starts_where_the_loop_was():
     right, wrong, _ = score_verdicts(res.channels(), load_scenario("paper").visible_truth(mill))
     assert wrong == 0 and right >= 34
     assert any("segments after its first do not start at rest" in w for w in res.warnings)
+
+
+def test_a_plant_that_changes_within_the_record_is_not_averaged_into_a_verdict(tmp_path):
+    """JT/MFO's gain ×0.8 from half way through a noisy day: fitted as a constant plant
+    it came out 0.89 [0.85, 0.92], an average of before and after with an interval as
+    narrow as a constant plant's. The break test sees it and the row is withheld,
+    naming the monitor; on the same day without the change it does not fire."""
+    noise = {"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}
+    scen = tmp_path / "half.toml"
+    scen.write_text(
+        'name = "half"\n[[channel]]\noutput = "JT"\ninput = "MFO"\ngain = 0.8\nstart = "12h"\n'
+    )
+    rec = mpmkit.simulate(scenario=str(scen), hours=24, seed=1, noise=noise)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = estimate_pmr(rec, PMRSettings(estimator="time"))
+        same = estimate_pmr(
+            mpmkit.simulate(scenario="none", hours=24, seed=1, noise=noise),
+            PMRSettings(estimator="time"),
+        )
+    said = [w for w in res.warnings if w.startswith("row JT") and "changed within" in w]
+    assert said and "mpmkit monitor" in said[0]
+    assert all(c["mismatch"] == "inconclusive" for c in res.channels() if c["output"] == "JT")
+    assert not [w for w in same.warnings if "changed within" in w]

@@ -572,6 +572,12 @@ def _whiteness(model, i: int, rf: td.RowFit, cols, row_fits, notes: list[str]) -
     f = rf.form_p
     if math.isfinite(f) and f < WHITENESS_WITHHOLD:
         why.append(f"a channel's response has a faster mode than its element holds (p = {f:.2g})")
+    b = rf.break_p
+    if math.isfinite(b) and b < WHITENESS_WITHHOLD:
+        why.append(
+            f"the plant changed within the record (a break test, p = {b:.2g}: its ratios "
+            "would average the plant before and after; `mpmkit monitor` finds when)"
+        )
     if not why:
         return
     reason = " and ".join(why) + ": the fit does not explain the data"

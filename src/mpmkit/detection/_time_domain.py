@@ -86,6 +86,7 @@ class RowFit:
     gain_ci: tuple = ()
     dynamics_ci: tuple = ()
     form_p: float = math.nan
+    break_p: float = math.nan
 
 
 def lstsq(X: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -557,6 +558,48 @@ def input_correlation(model: RowModel, r: np.ndarray, lags: tuple[int, ...] = IN
 #: fitted to slow step tests errs (slower modes show over the settling, which the
 #: long window of the past-input test covers).
 FORM_POLES = (10.0, 3.0)
+
+
+#: Where `break_test` tries a change: these shares of the record.
+BREAK_AT = (0.25, 0.5, 0.75)
+
+
+def break_test(model: RowModel, theta: np.ndarray, J: np.ndarray, sigma2: float) -> float:
+    """p-value that the row's channel parameters held over the whole record (a score test
+    for a change at a quarter, half or three quarters of it, Bonferroni over the three).
+
+    The alternative: every channel's gain ρ takes another value after the split, its
+    Jacobian column there added to the fit linearised at the optimum; the drop in cost
+    over σ² is χ²(rank) without a change (Lagrange multiplier test, the Chow test's score
+    form). Only the gains: they enter linearly, while a pole on its bound or a delay at a
+    kink has a score of its own at the optimum. A plant that changes within the record
+    is fitted as an average of before and after, with an interval as narrow as a
+    constant plant's: a gain ×1.3 ramped in half way came out 1.19 [1.16, 1.23]."""
+    n, p = J.shape
+    nc3 = 3 * len(model.cols)
+    if not sigma2 > 0 or n < 8 * p:
+        return math.nan
+    r = model.residual_full(theta)
+    # a parameter on its bound (an integrating pole at 0, a delay at θ_p = 0) is held
+    # there: its column's score is not 0 at the optimum, and would pass as a change
+    lo, hi = _full_bounds(model, theta.size)
+    free = [m for m in range(p) if not (theta[m] <= lo[m] + 1e-9 or theta[m] >= hi[m] - 1e-9)]
+    Jf = J[:, free]
+    G = Jf.T @ Jf
+    best = 1.0
+    gains = list(range(0, nc3, 3))
+    for share in BREAK_AT:
+        k = int(share * n)
+        Ja = J[k:, gains]
+        g = Ja.T @ r[k:]
+        C = Jf[k:].T @ Ja  # Jᵀ J_after
+        A = Ja.T @ Ja - C.T @ pinv_solve(G, C)
+        rank = int(np.linalg.matrix_rank(A, hermitian=True))
+        if rank == 0:
+            continue
+        stat = float(g @ np.linalg.pinv(A, hermitian=True, rcond=1e-10) @ g) / sigma2
+        best = min(best, float(stats.chi2.sf(stat, rank)))
+    return min(1.0, best * len(BREAK_AT))
 
 
 def form_test(model: RowModel, theta: np.ndarray, J: np.ndarray, sigma2: float) -> float:
@@ -1541,6 +1584,7 @@ def _row_fit(
         n_cost=int(r.size),
         input_correlation_p=input_correlation(model, r),
         form_p=form_test(model, theta, J, sigma2),
+        break_p=break_test(model, theta, J, sigma2) if J.shape[0] <= LONG_RECORD else math.nan,
         gain_ci=tuple(tuple(g) for g, _ in ratios),
         dynamics_ci=tuple(tuple(d) for _, d in ratios),
     )

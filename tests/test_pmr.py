@@ -328,14 +328,16 @@ def test_a_segment_after_a_gap_starts_where_the_loop_was():
 
 
 def test_a_plant_that_changes_within_the_record_is_not_averaged_into_a_verdict(tmp_path):
-    """JT/MFO's gain ×0.8 from half way through a noisy day: fitted as a constant plant
-    it came out 0.89 [0.85, 0.92], an average of before and after with an interval as
-    narrow as a constant plant's. The break test sees it and the row is withheld,
-    naming the monitor; on the same day without the change it does not fire."""
+    """PSE/CFF's gain ×0.8 and PSE/SFW's ×1.15 from half way through a noisy day: fitted
+    as a constant plant, a change like it came out an average of before and after with
+    an interval as narrow as a constant plant's. The break test sees it and the row is
+    withheld, naming the monitor; on the same day without the change it does not fire.
+    (An integrating channel's gain is not tested: its regressor is not stationary.)"""
     noise = {"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}
     scen = tmp_path / "half.toml"
     scen.write_text(
-        'name = "half"\n[[channel]]\noutput = "JT"\ninput = "MFO"\ngain = 0.8\nstart = "12h"\n'
+        'name = "half"\n[[channel]]\noutput = "PSE"\ninput = "CFF"\ngain = 0.8\nstart = "12h"\n'
+        '[[channel]]\noutput = "PSE"\ninput = "SFW"\ngain = 1.15\nstart = "12h"\n'
     )
     rec = mpmkit.simulate(scenario=str(scen), hours=24, seed=1, noise=noise)
     with warnings.catch_warnings():
@@ -345,7 +347,7 @@ def test_a_plant_that_changes_within_the_record_is_not_averaged_into_a_verdict(t
             mpmkit.simulate(scenario="none", hours=24, seed=1, noise=noise),
             PMRSettings(estimator="time"),
         )
-    said = [w for w in res.warnings if w.startswith("row JT") and "changed within" in w]
+    said = [w for w in res.warnings if w.startswith("row PSE") and "changed within" in w]
     assert said and "mpmkit monitor" in said[0]
-    assert all(c["mismatch"] == "inconclusive" for c in res.channels() if c["output"] == "JT")
+    assert all(c["mismatch"] == "inconclusive" for c in res.channels() if c["output"] == "PSE")
     assert not [w for w in same.warnings if "changed within" in w]

@@ -554,6 +554,9 @@ def _estimate_time(prep: _Prepared, settings: PMRSettings) -> PMRResult:
 #: Below this p-value of the residual tests (whiteness, correlation with past MVs) a row's
 #: fit does not explain its data and its verdicts are withheld.
 WHITENESS_WITHHOLD = 0.01
+#: The break test's level (`td.break_test`): stricter than the others, because the
+#: changes it must catch are the large ones, and a withheld row costs a day's verdicts.
+BREAK_WITHHOLD = 1e-3
 
 
 def _whiteness(model, i: int, rf: td.RowFit, cols, row_fits, notes: list[str]) -> None:
@@ -573,7 +576,7 @@ def _whiteness(model, i: int, rf: td.RowFit, cols, row_fits, notes: list[str]) -
     if math.isfinite(f) and f < WHITENESS_WITHHOLD:
         why.append(f"a channel's response has a faster mode than its element holds (p = {f:.2g})")
     b = rf.break_p
-    if math.isfinite(b) and b < WHITENESS_WITHHOLD:
+    if math.isfinite(b) and b < BREAK_WITHHOLD:
         why.append(
             f"the plant changed within the record (a break test, p = {b:.2g}: its ratios "
             "would average the plant before and after; `mpmkit monitor` finds when)"

@@ -571,12 +571,12 @@ def break_test(model: RowModel, theta: np.ndarray, J: np.ndarray, sigma2: float)
     The alternative: every channel's gain ρ takes another value after the split, its
     Jacobian column there added to the fit linearised at the optimum; the drop in cost
     over σ² is χ²(rank) without a change (Lagrange multiplier test, the Chow test's score
-    form). Only the gains: they enter linearly, while a pole on its bound or a delay at a
-    kink has a score of its own at the optimum. A plant that changes within the record
+    form). Only the gains of channels with a pole: they enter linearly, while a pole on
+    its bound or a delay at a kink has a score of its own at the optimum, and an
+    integrating channel's regressor is not stationary. A plant that changes within the record
     is fitted as an average of before and after, with an interval as narrow as a
     constant plant's: a gain ×1.3 ramped in half way came out 1.19 [1.16, 1.23]."""
     n, p = J.shape
-    nc3 = 3 * len(model.cols)
     if not sigma2 > 0 or n < 8 * p:
         return math.nan
     r = model.residual_full(theta)
@@ -587,7 +587,11 @@ def break_test(model: RowModel, theta: np.ndarray, J: np.ndarray, sigma2: float)
     Jf = J[:, free]
     G = Jf.T @ Jf
     best = 1.0
-    gains = list(range(0, nc3, 3))
+    # not an integrating channel's gain: its regressor, the integral of an MV the loop
+    # moves, is not stationary, and the score's χ² fails (p = 6e-4 on a matched JT row)
+    gains = [3 * c for c in range(len(model.cols)) if not model.integrating[c]]
+    if not gains:
+        return math.nan
     for share in BREAK_AT:
         k = int(share * n)
         Ja = J[k:, gains]

@@ -1076,3 +1076,17 @@ def test_37_a_given_column_map_wins_over_the_model_files_and_its_absent_tags_are
             read_record(
                 f, model=model.model, columns={"NOPE.PV": "TT"}, default_columns=model.columns
             )
+
+
+def test_38_local_times_across_the_autumn_clock_change_name_the_cause(tmp_path, plant, noisy):
+    """Naive local timestamps across the autumn change run back an hour: the error said
+    only "time decreases at line 902"; it now says by how much and the likely cause."""
+    t0 = pd.Timestamp("2024-10-26 15:00", tz="Europe/Berlin")
+    df = noisy.drop(columns="time")
+    local = [(t0 + pd.Timedelta(minutes=k)).strftime("%Y-%m-%d %H:%M:%S") for k in noisy["time"]]
+    df.insert(0, "Timestamp", local)
+    f = tmp_path / "local.csv"
+    f.write_text(df.to_csv(index=False))
+    model = load_model(str(plant)).model
+    with pytest.raises(DataError, match=r"time decreases at line \d+, by 59 min .*clock change"):
+        read_record(f, model=model, time_column="Timestamp")

@@ -326,14 +326,19 @@ def _check_level(values: np.ndarray, var, label: str, where: str) -> None:
     )
 
 
-def _check_order(t: np.ndarray, where: str, row: RowLabels) -> None:
+def _check_order(t: np.ndarray, where: str, row: RowLabels, unit: str = "") -> None:
     dt_all = np.diff(t)
     same = np.flatnonzero(dt_all == 0)
     if same.size:
         raise DataError(f"{where}: duplicate timestamp at {row(same[0] + 1)}")
     back = np.flatnonzero(dt_all < 0)
     if back.size:
-        raise DataError(f"{where}: time decreases at {row(back[0] + 1)}")
+        k = int(back[0])
+        raise DataError(
+            f"{where}: time decreases at {row(k + 1)}, by {-dt_all[k]:g} {unit} from the "
+            "row before (local times across a clock change set back? export them with UTC "
+            "offsets, or in UTC)".replace("  ", " ")
+        )
 
 
 def _sampling(
@@ -537,7 +542,7 @@ def to_record(
     tags = {name: tag for tag, name in columns.items() if name in df.columns}
     hint = _time_hint(df, time_column, time_unit, model)
     t = _time_values(df[time_column], time_unit or model.time_unit, model, where, row)
-    _check_order(t, where, row)
+    _check_order(t, where, row, model.time_unit)
     cols = _signal_columns(df, model, where)
     # the one float64 copy of the data, column-major: a column written touches only its
     # own pages while the table's column it replaces is freed

@@ -274,7 +274,7 @@ def read_record(
         RowLabels(first_line, path if first_line else None),
         consume=True,
         header=header,
-        absent={n: t for t, n in (default_columns or {}).items() if t not in header},
+        unmapped={n: t for t, n in (default_columns or {}).items() if t not in header},
     )
     # the table's columns live in Arrow's memory pool (a zero-copy conversion), which keeps
     # freed memory for reuse: hand it back once the record holds its own copy (a year of

@@ -326,7 +326,7 @@ def _check_level(values: np.ndarray, var, label: str, where: str) -> None:
     )
 
 
-def _check_order(t: np.ndarray, where: str, row: RowLabels, unit: str = "") -> None:
+def _check_order(t: np.ndarray, where: str, row: RowLabels, unit: str) -> None:
     dt_all = np.diff(t)
     same = np.flatnonzero(dt_all == 0)
     if same.size:
@@ -337,7 +337,7 @@ def _check_order(t: np.ndarray, where: str, row: RowLabels, unit: str = "") -> N
         raise DataError(
             f"{where}: time decreases at {row(k + 1)}, by {-dt_all[k]:g} {unit} from the "
             "row before (local times across a clock change set back? export them with UTC "
-            "offsets, or in UTC)".replace("  ", " ")
+            "offsets, or in UTC)"
         )
 
 
@@ -530,15 +530,15 @@ def to_record(
     row: RowLabels | None = None,
     consume: bool = False,
     header: list[str] | None = None,
-    absent: dict[str, str] | None = None,
+    unmapped: dict[str, str] | None = None,
 ) -> Record:
     """Validate, split at gaps and resample a table into a `Record` (see `read_record`).
 
     ``row`` numbers the rows in messages as the file does (default ``row N``); with
     ``consume`` each column is dropped from the caller's table once converted (a year of
-    3-s data: 75 MB a column); ``header``, ``absent``: for messages (`_named_columns`)."""
+    3-s data: 75 MB a column); ``header``, ``unmapped``: for messages (`_named_columns`)."""
     row = row or RowLabels()
-    df = _named_columns(df, model, where, columns, time_column, consume, header, absent)
+    df = _named_columns(df, model, where, columns, time_column, consume, header, unmapped)
     tags = {name: tag for tag, name in columns.items() if name in df.columns}
     hint = _time_hint(df, time_column, time_unit, model)
     t = _time_values(df[time_column], time_unit or model.time_unit, model, where, row)

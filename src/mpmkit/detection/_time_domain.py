@@ -53,7 +53,7 @@ class RowData:
     ``skip`` samples of each segment are left out of the cost (the model's warm-up).
     ``away``: per segment, whether it may start away from rest (a historian export, a
     segment after a gap): its channels' free responses from an unknown initial state,
-    x₀ e^{−α t} for each of the model's poles, are fitted with it (`RowModel`).
+    x₀ e^{−α_p t} at each part's plant pole, are fitted with it (`RowModel.free_spec`).
     """
 
     u: list[np.ndarray]
@@ -274,15 +274,11 @@ class RowModel:
         p = self.ar.size - 1
         self.keep = [np.arange(len(y)) >= data.skip + p for y in data.y]
         self.target = self._filter(data.y)
-        lengths = [len(y) for y in data.y]
-        #: one constant per segment (none when A(q) differences, A(1) = 0), unfiltered as
-        #: (segment, values there)
-        self.raw_constants = (
-            [(s, np.ones(n)) for s, n in enumerate(lengths)]
-            if abs(float(np.sum(self.ar))) > 1e-9
-            else []
-        )
-        cst = [self._only(s, x) for s, x in self.raw_constants]
+        #: the segment of each constant: one per segment, none when A(q) differences
+        #: (A(1) = 0)
+        differences = abs(float(np.sum(self.ar))) <= 1e-9
+        self.const_segments = [] if differences else list(range(len(data.y)))
+        cst = [self._only(s, np.ones(len(data.y[s]))) for s in self.const_segments]
         self.free_spec = self._free_spec(data, ts, p)
         self._free_cache: dict[tuple, np.ndarray] = {}
         self.constants = np.column_stack(cst) if cst else np.zeros((self.target.size, 0))
@@ -1615,23 +1611,23 @@ def _noise_columns(model: RowModel, eta: np.ndarray, beta: np.ndarray) -> np.nda
     return np.column_stack(cols)
 
 
-def _raw_residual(white: RowModel, eta: np.ndarray, beta: np.ndarray) -> list[np.ndarray]:
+def _raw_residual(model: RowModel, eta: np.ndarray, beta: np.ndarray) -> list[np.ndarray]:
     """Unfiltered residual per segment for given parameters (the noise model's input)."""
     out = []
-    nc = len(white.cols)
-    for s, (u, y) in enumerate(zip(white.data.u, white.data.y, strict=True)):
+    nc = len(model.cols)
+    for s, (u, y) in enumerate(zip(model.data.u, model.data.y, strict=True)):
         pred = np.zeros(y.size)
-        for k, (s_k, x) in enumerate(white.raw_constants):
+        for k, s_k in enumerate(model.const_segments):
             if s_k == s:
-                pred += beta[nc + k] * x
-        first = nc + len(white.raw_constants)
-        for k, (s_k, c, _) in enumerate(white.free_spec):
+                pred += beta[nc + k]
+        first = nc + len(model.const_segments)
+        for k, (s_k, c, _) in enumerate(model.free_spec):
             if s_k == s:
-                pred += beta[first + k] * white.free_column(k, eta[2 * c], raw=True)
-        for c, e in enumerate(white.el):
-            a = white.alpha_of(c, eta[2 * c])
-            j, ig = white.cols[c], white.integrating[c]
-            pred += beta[c] * response(e, 1.0, a, eta[2 * c + 1], white.ts, u[:, j], ig)
+                pred += beta[first + k] * model.free_column(k, eta[2 * c], raw=True)
+        for c, e in enumerate(model.el):
+            a = model.alpha_of(c, eta[2 * c])
+            j, ig = model.cols[c], model.integrating[c]
+            pred += beta[c] * response(e, 1.0, a, eta[2 * c + 1], model.ts, u[:, j], ig)
         out.append(y - pred)
     return out
 

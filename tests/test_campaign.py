@@ -237,3 +237,94 @@ def test_a_prbs_campaign_runs_its_pmr_cases_under_prbs_and_is_another_campaign(t
         run_campaign(1, seed=4, out=out, hours=(2.0,), workers=1, progress=False)
     with pytest.raises(SettingsError, match="excitation='white'"):
         run_campaign(1, seed=4, out=tmp_path / "q.parquet", hours=(2.0,), excitation="white")
+
+
+def _tank_model(tmp_path, text=None, name="tank.toml"):
+    from _plants import PLANT
+    from mpmkit.models import load_model
+
+    # LT/FC an integrator (k e^{-θs}/s) with no delay: the draw's two special cases
+    text = text or PLANT.replace(
+        'input = "FC"\ngain = 0.35\ntime_constant = 8.0\ndelay = 1.0',
+        'input = "FC"\nk = 0.05\nintegrator = true\ntheta = 0.0',
+    )
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8")
+    return path, load_model(path).tuned_model()
+
+
+def test_cases_drawn_over_a_model_file_change_its_own_channels_beyond_the_tolerances(tmp_path):
+    from mpmkit.detection import Tolerances
+
+    _, model = _tank_model(tmp_path)
+    a = [draw_case(k, 3, 6.0, None, model=model) for k in range(200)]
+    assert a == [draw_case(k, 3, 6.0, None, model=model) for k in range(200)]
+    assert 20 < sum(c.null for c in a) < 60  # null share 0.2 of 200
+    tol = Tolerances()
+    names = {(o.name, i.name) for o in model.outputs for i in model.inputs}
+    seen = set()
+    for c in a:
+        for ch in c.scenario.channels:
+            assert (ch.output, ch.input) in names
+            key = (ch.output, ch.input)
+            # every drawn size lies outside the default tolerance band (±5 %, ±0.3 sample)
+            for mult, kind in ((ch.gain, "gain"), (ch.time_constant, "tau")):
+                if mult != 1.0:
+                    assert 0.1 - 1e-12 <= abs(mult - 1.0) <= 0.3 + 1e-12
+                    assert abs(mult - 1.0) > max(tol.gain, tol.time_constant)
+                    seen.add((key, kind))
+            if ch.delay_shift != 0.0:
+                shift = ch.delay_shift / model.sample_time
+                assert shift == round(shift) and 1 <= abs(shift) <= 3
+                seen.add((key, "delay"))
+            assert ch.pole == 1.0 and ch.delay == 1.0
+            if key == ("LT", "FC"):  # integrating, θ = 0: no τ, the delay only lengthens
+                assert ch.time_constant == 1.0 and ch.delay_shift >= 0.0
+    assert (("LT", "FC"), "tau") not in seen and len(seen) == 3 * 3 + 2
+    # truth: the drawn factors themselves, read as Table 2 words independently of the code
+    spec = next(c for c in a if len(c.scenario.channels) >= 2)
+    truth = truth_of(spec, model)
+    for ch in spec.scenario.channels:
+        t = truth[(ch.output, ch.input)]
+        assert t["mismatch"] == "yes"
+        assert t["gain"] == ("higher" if ch.gain > 1 else "lower" if ch.gain < 1 else "none")
+        if ch.delay_shift:
+            assert t["delay"] == ("longer" if ch.delay_shift > 0 else "shorter")
+
+
+def test_a_campaign_over_a_model_file_runs_it_under_its_tuning_and_refuses_another(tmp_path):
+    from mpmkit.cli import main
+    from mpmkit.detection import estimate_pmr
+    from mpmkit.simulation import simulate
+
+    path, model = _tank_model(tmp_path)
+    out = tmp_path / "t.parquet"
+    run = ["campaign", "--model", str(path), "--cases", "2", "--hours", "8", "--seed", "2",
+           "--noise", "TT=0.05,LT=0.1", "--workers", "1", "--quiet",
+           "--out", str(out)]  # fmt: skip
+    assert main(run) == 0
+    rows = read_campaign(out)
+    assert set(rows["model"]) == {"tank"} and rows["error"].isna().all()
+    # the PMR row is the case simulated and diagnosed by hand, and its truth the drawn one
+    spec = draw_case(1, 2, 8.0, {"TT": 0.05, "LT": 0.1}, model=model)
+    rec = simulate(model, spec.scenario, "dither", hours=8.0, seed=spec.seed,
+                   noise={"TT": 0.05, "LT": 0.1})  # fmt: skip
+    want = {f"{c['output']}/{c['input']}": c for c in estimate_pmr(rec).channels()}
+    pmr = rows.loc[(rows["method"] == "pmr") & (rows["case"] == 1)].iloc[0]
+    assert pmr["TT/FH.gain_ratio"] == pytest.approx(want["TT/FH"]["gain"]["ratio"], rel=1e-12)
+    for (o, i), t in spec.scenario.visible_truth(model).items():
+        assert pmr[f"{o}/{i}.truth_mismatch"] == t["mismatch"]
+    assert "the tank model with a drawn mismatch" in campaign_report(rows).as_text()
+    # another model (LT/FH's gain edited) is another campaign: refused, nothing overwritten
+    assert main(run) == 0  # the same file again: resumed, nothing to run
+    edited = path.read_text().replace("gain = 0.3\n", "gain = 0.31\n")
+    _, other = _tank_model(tmp_path, edited, "edited.toml")
+    with pytest.raises(SettingsError, match=r"holds another campaign.*model tank"):
+        run_campaign(2, seed=2, out=out, hours=(8.0,), noise={"TT": 0.05, "LT": 0.1},
+                     progress=False, model=other)  # fmt: skip
+    assert read_campaign(out).equals(rows)
+    with pytest.raises(SettingsError, match=r"spread=0\.9"):
+        run_campaign(1, seed=2, out=tmp_path / "s.parquet", model=model, spread=0.9)
+    with pytest.raises(SettingsError, match="give one or the other"):
+        run_campaign(1, seed=2, out=tmp_path / "s.parquet", model=model, plant="nonlinear-mill")
+    assert main(["campaign", "--spread", "0.1", "--cases", "1", "--out", str(out)]) == 2

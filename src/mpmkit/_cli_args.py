@@ -185,13 +185,29 @@ def _add_diagnose(sub) -> None:
 def _add_campaign(sub) -> None:
     camp = sub.add_parser(
         "campaign",
-        help="Monte Carlo campaign of random mismatches of the mill (or: campaign report FILE)",
+        help="Monte Carlo campaign of random mismatches of the mill or of your own model "
+        "(or: campaign report FILE)",
     )
     camp.add_argument("--cases", type=int, default=None, help="number of cases")
     camp.add_argument("--seed", type=int, default=0, help="campaign seed (default: 0)")
     camp.add_argument("--hours", default="60", help="run length(s), h: 60 or 24,60,200")
     camp.add_argument("--noise", default="none", help="measurement noise σ per CV, or none")
     camp.add_argument("--null-share", type=float, default=0.2, help="share of null cases")
+    camp.add_argument(
+        "--model",
+        default=None,
+        help="a model file (or built-in name) to run the campaign on: each case a random "
+        "change of 1-3 of its channels (gain and time constant by ±10-30 %%, delay by 1-3 "
+        "samples; see --spread), under its [mpc] tuning (default: the mill, with the paper's "
+        "eq. 18 uncertainty)",
+    )
+    camp.add_argument(
+        "--spread",
+        type=float,
+        default=None,
+        help="with --model: relative size of the drawn gain and time-constant changes, "
+        "each 1 ± (0.5-1.5)·spread (default: 0.2)",
+    )
     camp.add_argument(
         "--plant",
         default=None,

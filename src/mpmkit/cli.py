@@ -581,6 +581,12 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     except ValueError:
         raise SettingsError(f"--hours {args.hours!r}: expected H[,H…]") from None
     noise = _sigmas(args.noise, "--noise") if args.noise not in ("", "none") else None
+    model = None
+    if args.model is not None and args.model != "mill":  # the mill: its eq. 18 draw
+        model = mpmkit.models.load_model(args.model).tuned_model()
+    if args.spread is not None and model is None:
+        raise SettingsError("--spread applies to a campaign over --model FILE only")
+    spread = {} if args.spread is None else {"spread": args.spread}
     try:
         df = run_campaign(
             args.cases,
@@ -596,6 +602,8 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
             force=args.force,
             plant=args.plant,
             excitation=args.excitation,
+            model=model,
+            **spread,
         )
     except CampaignInterrupted as exc:
         print(f"mpmkit: {exc}", file=sys.stderr)

@@ -15,6 +15,7 @@ run, left out of the file, never recorded as a result.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import multiprocessing
@@ -33,11 +34,11 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
-from mpmkit.campaign._draw import CaseSpec, draw_case
+from mpmkit.campaign._draw import GENERIC_SPREAD, CaseSpec, draw_case
 from mpmkit.campaign._run import case_key, run_case
 from mpmkit.errors import DataError, MpmkitError, SettingsError
 from mpmkit.files import write_atomic, write_text_atomic
-from mpmkit.models import mill
+from mpmkit.models import ProcessModel, mill, model_to_dict
 from mpmkit.simulation import check_seed, plant_model
 
 #: How often a case lost to a dead worker is tried again.
@@ -68,17 +69,19 @@ def plan(
     null_share: float = 0.2,
     plant: str | None = None,
     excitation: str = "dither",
+    model: ProcessModel | None = None,
+    spread: float = GENERIC_SPREAD,
 ) -> list[CaseSpec]:
     """The campaign's cases: case k draws its scenario from (seed, k) and its length from
     ``hours`` in turn. Every argument is checked here, before any case runs."""
-    check_campaign(n_cases, seed, hours, noise, null_share, plant)
+    check_campaign(n_cases, seed, hours, noise, null_share, plant, model, spread)
     if excitation not in EXCITATIONS:
         raise SettingsError(
             f"excitation={excitation!r}: one of {', '.join(EXCITATIONS)}", parameter="excitation"
         )
     return [
         draw_case(k, seed, hours[k % len(hours)], noise, null_share, plant=plant,
-                  excitation=excitation)
+                  excitation=excitation, model=model, spread=spread)
         for k in range(n_cases)
     ]  # fmt: skip
 
@@ -90,6 +93,8 @@ def check_campaign(
     noise: dict[str, float] | None,
     null_share: float,
     plant: str | None = None,
+    model: ProcessModel | None = None,
+    spread: float = GENERIC_SPREAD,
 ) -> None:
     """`SettingsError` naming the first bad argument of a campaign."""
     if isinstance(n_cases, bool) or not isinstance(n_cases, int) or not 1 <= n_cases <= 10**6:
@@ -103,11 +108,23 @@ def check_campaign(
             f"hours={list(hours)}: run lengths must be finite, > 0 and at most a year (8760 h)",
             parameter="hours",
         )
-    model = mill() if plant is None else plant_model(plant)
+    if model is not None and plant is not None:
+        raise SettingsError(
+            f"model={model.name!r} with plant={plant!r}: a nonlinear plant's campaign runs "
+            "under its own model; give one or the other",
+            parameter="model",
+        )
+    if not (math.isfinite(spread) and 0 < spread <= 0.5):
+        raise SettingsError(
+            f"spread={spread!r}: the relative size of drawn changes, above 0 and at most 0.5",
+            parameter="spread",
+        )
+    if model is None:
+        model = mill() if plant is None else plant_model(plant)
     for cv, sigma in (noise or {}).items():
         if cv not in model.output_names:
             raise SettingsError(
-                f"noise {cv}={sigma}: {cv!r} is not a CV of the mill "
+                f"noise {cv}={sigma}: {cv!r} is not a CV of {model.name} "
                 f"({', '.join(model.output_names)})",
                 parameter="noise",
             )
@@ -128,8 +145,12 @@ def signature(
     null_share: float,
     plant: str | None = None,
     excitation: str = "dither",
+    model: ProcessModel | None = None,
+    spread: float = GENERIC_SPREAD,
 ) -> dict:
-    """What makes the cases of a campaign what they are (its cache key beyond the case)."""
+    """What makes the cases of a campaign what they are (its cache key beyond the case):
+    for a campaign over a model file, the model itself (a digest of every number in it,
+    its tuning included) and the spread of the drawn changes."""
     sig = {
         "seed": int(seed),
         "hours": [float(h) for h in hours],
@@ -137,6 +158,11 @@ def signature(
         "null_share": float(null_share),
         "draw": "craig-macleod-v1" if plant is None else "physical-v1",
     }
+    if model is not None:
+        sig["draw"] = "generic-v1"
+        sig["model"] = model.name
+        sig["model_digest"] = model_digest(model)
+        sig["spread"] = float(spread)
     if plant is not None:
         sig["plant"] = plant
     if excitation != "dither":
@@ -144,11 +170,24 @@ def signature(
     return sig
 
 
+def model_digest(model: ProcessModel) -> str:
+    """SHA-256 of the model's every number and name (its experiments' tuning included)."""
+    d = model_to_dict(model)
+    exp = model.experiment
+    if exp is not None:
+        d["experiment"] = {"dither": exp.dither, "mpc": exp.mpc, "step_cv": exp.step_cv,
+                           "step_to": exp.step_to, "scenario": exp.scenario}  # fmt: skip
+    text = json.dumps(d, sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
 def _signature_text(sig: dict) -> str:
     noise = ",".join(f"{k}={v!r}" for k, v in sig["noise"].items()) or "none"
     hours = ",".join(repr(h) for h in sig["hours"])
     text = f"seed {sig['seed']}, hours {hours}, noise {noise}, null share {sig['null_share']!r}"
     text += f", plant {sig['plant']}" if sig.get("plant") else ""
+    if sig.get("model"):
+        text += f", model {sig['model']} ({sig['model_digest'][:12]}), spread {sig['spread']!r}"
     return text + f", excitation {sig.get('excitation', 'dither')}"
 
 
@@ -387,6 +426,8 @@ def run_campaign(
     force: bool = False,
     plant: str | None = None,
     excitation: str = "dither",
+    model: ProcessModel | None = None,
+    spread: float = GENERIC_SPREAD,
 ) -> pd.DataFrame:
     """Run (or resume) a campaign and return every row of ``out``.
 
@@ -416,6 +457,12 @@ def run_campaign(
     excitation : {"dither", "prbs"}
         Set-point excitation of every case's PMR run (the paper's white dither, or a PRBS
         of the same amplitude held 6 samples).
+    model : ProcessModel, optional
+        A model other than the mill (a model file's, `ModelSpec.tuned_model`, so its
+        ``[mpc]`` tunes the runs): each case is a random change of its channels
+        (`draw_generic`), scored against the analytic truth. Run lengths stay in hours.
+    spread : float
+        Relative size of a generic model's drawn gain and time-constant changes.
 
     Raises
     ------
@@ -433,8 +480,8 @@ def run_campaign(
         raise SettingsError(f"out={str(out)!r} is a folder; name a file", parameter="out")
     if workers is not None and (isinstance(workers, bool) or not 1 <= workers <= 1024):
         raise SettingsError(f"workers={workers!r}: from 1 to 1024", parameter="workers")
-    specs = plan(n_cases, seed, hours, noise, null_share, plant, excitation)
-    sig = signature(seed, hours, noise, null_share, plant, excitation)
+    specs = plan(n_cases, seed, hours, noise, null_share, plant, excitation, model, spread)
+    sig = signature(seed, hours, noise, null_share, plant, excitation, model, spread)
     out.parent.mkdir(parents=True, exist_ok=True)
     _claim(out, sig, force)
     done = read_campaign(out)

@@ -11,6 +11,11 @@ With a nonlinear plant (``plant="nonlinear-mill"``) a case is a physical change 
 (`draw_physical`): one or two of the circuit's parameters (ore hardness, rock or fines
 fraction of the feed: ×(1 ± 0.05…0.15); liner wear: the power factor × (0.85…0.95)), and
 its truth is the circuit re-linearised at the operating point the MPC takes it to.
+
+With any other model (``model=``, a model file) a case is drawn the same way over that
+model's own channels (`draw_generic`): no fitted uncertainty is known, so every parameter of
+a chosen channel has the same relative spread (``spread``, default 20 %), and a delay moves
+by whole samples.
 """
 
 from __future__ import annotations
@@ -19,14 +24,28 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mpmkit.models import UNCERTAINTY
+from mpmkit.models import UNCERTAINTY, ProcessModel
 from mpmkit.plants import PHYSICAL_PARAMETERS, PhysicalChange, PhysicalScenario
 from mpmkit.simulation import ChannelMismatch, Scenario
 
-__all__ = ["UNCERTAINTY", "CaseSpec", "draw_case", "draw_physical", "truth_of"]
+__all__ = [
+    "GENERIC_SPREAD",
+    "UNCERTAINTY",
+    "CaseSpec",
+    "draw_case",
+    "draw_generic",
+    "draw_physical",
+    "truth_of",
+]
 
 #: Size of a drawn physical change, share of the nominal value.
 PHYSICAL_CHANGE = (0.05, 0.15)
+#: Relative spread of a generic model's drawn gain and time-constant changes (`draw_generic`).
+GENERIC_SPREAD = 0.2
+#: Whole samples a generic model's drawn delay change moves by (either sign).
+GENERIC_DELAY_SAMPLES = (1, 3)
+#: A channel whose model pole is below this (per time unit) is integrating (the truth's rule).
+INTEGRATING_BELOW = 1e-3
 
 
 @dataclass(frozen=True)
@@ -43,6 +62,9 @@ class CaseSpec:
     physical: PhysicalScenario | None = None
     #: Set-point excitation of the PMR run: ``dither`` (the paper's) or ``prbs``.
     excitation: str = "dither"
+    #: The model of a campaign over a model other than the mill (None: the mill, or the
+    #: nonlinear plant's model), with its ``[mpc]`` as its experiments' tuning.
+    model: ProcessModel | None = None
 
     @property
     def null(self) -> bool:
@@ -70,9 +92,12 @@ def draw_case(
     max_channels: int = 3,
     plant: str | None = None,
     excitation: str = "dither",
+    model: ProcessModel | None = None,
+    spread: float = GENERIC_SPREAD,
 ) -> CaseSpec:
     """Draw case number ``case`` of the campaign seeded ``seed`` (independent of the others);
-    with a ``plant``, a physical change of it (`draw_physical`)."""
+    with a ``plant``, a physical change of it (`draw_physical`); with a ``model``, a change of
+    its channels (`draw_generic`)."""
     ss = np.random.SeedSequence([seed, case])
     rng = np.random.default_rng(ss)
     run_seed = int(ss.generate_state(1)[0])
@@ -86,6 +111,16 @@ def draw_case(
             plant=plant,
             physical=draw_physical(rng, f"case-{case}", null_share),
             excitation=excitation,
+        )
+    if model is not None:
+        return CaseSpec(
+            case=case,
+            seed=run_seed,
+            hours=float(hours),
+            noise=tuple(sorted((noise or {}).items())),
+            scenario=draw_generic(rng, model, f"case-{case}", spread, null_share, max_channels),
+            excitation=excitation,
+            model=model,
         )
     channels = []
     if rng.random() >= null_share:
@@ -112,6 +147,57 @@ def draw_case(
         scenario=Scenario(f"case-{case}", tuple(channels)),
         excitation=excitation,
     )
+
+
+def draw_generic(
+    rng: np.random.Generator,
+    model: ProcessModel,
+    name: str,
+    spread: float = GENERIC_SPREAD,
+    null_share: float = 0.2,
+    max_channels: int = 3,
+) -> Scenario:
+    """A random change of one to ``max_channels`` of ``model``'s channels (none with
+    ``null_share``).
+
+    Each of a chosen channel's gain, time constant and delay changes with probability ½
+    (at least one does): the static gain and the time constant by a factor 1 ± (0.5 … 1.5)
+    ``spread`` (at the same static gain, `ChannelMismatch.time_constant`; never below 0.2),
+    the delay by 1 … 3 whole samples either way (never below 0; a delay under one sample
+    only lengthens), so every drawn change lies beyond the diagnosis's default tolerances.
+    An integrating channel's pole is left alone: no finite record shows it.
+    """
+    if rng.random() < null_share:
+        return Scenario(name)
+    cells = [(i, j) for i, j, e in model.G if e is not None]
+    n = int(rng.integers(1, min(max_channels, len(cells)) + 1))
+    picked = sorted(rng.choice(len(cells), size=n, replace=False))
+    ts = model.sample_time
+    channels = []
+    for k in picked:
+        i, j = cells[k]
+        e = model.G[i, j]
+        integrating = e.alpha < INTEGRATING_BELOW  # as `Scenario.visible_truth` reads it
+        change = {"gain": False, "tau": False, "delay": False}
+        while not any(change.values()):
+            change = {p: bool(rng.random() < 0.5) for p in change}
+        if integrating:
+            change["tau"] = False
+            change["gain"] = change["gain"] or not change["delay"]
+        mult: dict[str, float] = {}
+        for param in ("gain", "tau"):
+            if change[param]:
+                delta = float(rng.choice([-1.0, 1.0]) * rng.uniform(0.5, 1.5) * spread)
+                mult["gain" if param == "gain" else "time_constant"] = max(1.0 + delta, 0.2)
+        if change["delay"]:
+            shift = int(rng.integers(GENERIC_DELAY_SAMPLES[0], GENERIC_DELAY_SAMPLES[1] + 1))
+            shift *= int(rng.choice([-1, 1]))
+            theta = min(p.theta for p in e.parts)
+            if theta < ts * (1 - 1e-9):  # less than a sample to take away: lengthen it
+                shift = abs(shift)
+            mult["delay_shift"] = max(shift * ts, -theta)
+        channels.append(ChannelMismatch(model.outputs[i].name, model.inputs[j].name, **mult))
+    return Scenario(name, tuple(channels))
 
 
 def draw_physical(

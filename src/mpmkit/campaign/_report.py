@@ -67,6 +67,8 @@ class CampaignReport:
     #: nonlinear plant's name.
     plants: tuple[str, ...] = ("model",)
     excitations: tuple[str, ...] = ("dither",)
+    #: The controllers' models (a file written before models were recorded: the mill).
+    models: tuple[str, ...] = ("mill",)
 
     def summary(self) -> str:
         """The report as text (`as_text`)."""
@@ -79,7 +81,11 @@ class CampaignReport:
         """One line: what the plant was, what the truth is, and the PMR runs' excitation."""
         exc = f"; PMR excitation: {', '.join(self.excitations)}"
         if self.plants == ("model",):
-            return "plant: the mill model with a drawn mismatch (truth: the analytic ratios)" + exc
+            draw = "eq. 18's uncertainty" if self.models == ("mill",) else "its channels"
+            return (
+                f"plant: the {', '.join(self.models)} model with a drawn mismatch of {draw} "
+                "(truth: the analytic ratios)" + exc
+            )
         return (
             f"plant: {', '.join(self.plants)} with a drawn physical change "
             "(truth: the circuit re-linearised at its new operating point)" + exc
@@ -235,7 +241,7 @@ def _by_condition(long: pd.DataFrame) -> Summary:
         )
     by_condition = Summary(
         title="Rates against data length and noise",
-        header=("method", "length", "noise", "cases", "detection", "false alarm"),
+        header=("method", "length (h)", "noise", "cases", "detection", "false alarm"),
         rows=tuple(crows),
     )
     return by_condition
@@ -253,6 +259,7 @@ def campaign_report(df: pd.DataFrame) -> CampaignReport:
     overview, roc = _overview(long)
     plants = tuple(sorted(df["plant"].dropna().unique())) if "plant" in df else ("model",)
     exc = tuple(sorted(df["excitation"].dropna().unique())) if "excitation" in df else ()
+    models = tuple(sorted(df["model"].dropna().unique())) if "model" in df else ()
     return CampaignReport(
         overview,
         _directions(long),
@@ -262,4 +269,5 @@ def campaign_report(df: pd.DataFrame) -> CampaignReport:
         n_err,
         plants or ("model",),
         exc or ("dither",),
+        models or ("mill",),
     )

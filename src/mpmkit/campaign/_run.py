@@ -26,9 +26,10 @@ def case_key(spec: CaseSpec) -> str:
     return key if spec.excitation == "dither" else f"{key}|{spec.excitation}"
 
 
-def _base(spec: CaseSpec, method: str) -> dict:
+def _base(spec: CaseSpec, method: str, model: str) -> dict:
     return {
         "key": case_key(spec),
+        "model": model,
         "case": spec.case,
         "seed": spec.seed,
         "hours": spec.hours,
@@ -83,18 +84,23 @@ def run_case(spec: CaseSpec) -> list[dict]:
     """Rows (one per method) for one case; an exception becomes the rows' ``error``.
 
     Campaigns are of the mill case study: its model, its eq. 18 uncertainty (`draw_case`)
-    and run lengths in hours; or of a nonlinear plant (``spec.plant``) under its model, with
-    a physical change."""
-    model = mill() if spec.plant is None else plant_model(spec.plant)
+    and run lengths in hours; of any other model (``spec.model``) with a drawn change of
+    its channels; or of a nonlinear plant (``spec.plant``) under its model, with a physical
+    change."""
+    if spec.model is not None:
+        model = spec.model
+    else:
+        model = mill() if spec.plant is None else plant_model(spec.plant)
     scenario = spec.scenario if spec.physical is None else spec.physical
     rows = []
     try:
         truth = truth_of(spec, model)
     except Exception as exc:  # pragma: no cover - a broken scenario
-        return [{**_base(spec, m), "error": f"{type(exc).__name__}: {exc}"} for m in METHODS]
+        error = f"{type(exc).__name__}: {exc}"
+        return [{**_base(spec, m, model.name), "error": error} for m in METHODS]
     noise = dict(spec.noise) or None
     for method in METHODS:
-        row = _base(spec, method)
+        row = _base(spec, method, model.name)
         t0 = time.perf_counter()
         try:
             with warnings.catch_warnings():

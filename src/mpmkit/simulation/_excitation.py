@@ -286,6 +286,8 @@ class Disturbance:
             if kind != "arma":
                 return cls(cv.strip(), kind, when, float(value))  # type: ignore[arg-type]
             return cls.arma(cv.strip(), *_arma_values(value), at=when)
+        except ScenarioError:
+            raise  # well formed, but a value is out of range: its own message says which
         except ValueError:
             raise ScenarioError(f"disturbance {text!r} is not of the form {_FORMS}") from None
 

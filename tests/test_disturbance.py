@@ -152,3 +152,19 @@ def test_cli_simulate_with_coloured_disturbances_is_reproducible(tmp_path, capsy
     assert kinds == ["walk", "arma"]
     assert main([*args[:-1], "JT:arma=0.1", "--out", str(tmp_path / "c.csv")]) == 2
     assert "is not of the form" in capsys.readouterr().err
+
+
+def test_a_well_formed_disturbance_with_a_bad_value_says_which_value():
+    with pytest.raises(ScenarioError, match=r"arma pole a=1\.2 must satisfy \|a\| < 1"):
+        Disturbance.parse("PSE:arma=0.1,1.2,0.5")
+    with pytest.raises(ScenarioError, match="is not of the form"):
+        Disturbance.parse("PSE:arma=0.1,x")
+
+
+def test_a_negative_duration_is_called_negative_not_malformed():
+    from mpmkit.errors import SettingsError
+    from mpmkit.models import parse_duration
+
+    with pytest.raises(SettingsError, match=r"'-2h' must be a positive duration"):
+        parse_duration("-2h", "h", "ramp")
+    assert parse_duration("+90min", "h") == pytest.approx(1.5)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -222,6 +223,9 @@ def test_cli_design_predicts_a_given_excitation(tmp_path, capsys):
     assert code == 0
     assert "paper ±95%" in out and "Hours until 90 %" in out
     assert "JT/MFO" in out
+    # an integrating channel's pole half-width (near 0 per hour) in significant figures
+    pole = next(line for line in out.splitlines() if line.startswith("JT/MFO     pole α_p"))
+    assert "±0.000" not in pole and re.search(r"±\d\.?\d*(e-\d+)?/h", pole), pole
     assert js.exists()
     code = main(["design", "--noise", "PSE=0.0005", "--excitation", str(r), "--json", str(r)])
     assert code == 2

@@ -22,11 +22,13 @@ def _hours(h: float) -> str:
     return f"{h:,.0f} h" if h >= 10 else f"{h:.1f} h"
 
 
-def _half(value: float, part: str, ts: float, unit: str) -> str:
+def _half(value: float, part: str, ts: float, unit: str, pole: bool = False) -> str:
     if not math.isfinite(value):
         return "not estimable"
     if part == "delay":
         return f"±{value / ts:.2f} smp"
+    if pole:  # an integrating channel's plant pole, near 0: significant figures, its unit
+        return f"±{value:.2g}/{unit}"
     return f"±{value:.3f}"
 
 
@@ -52,12 +54,13 @@ def comparison_text(
         for part, label in _PARTS:
             key = (b.output, b.input, part)
             word = "invisible" if t[part] is None else t[part]
-            if b.integrating and part == "dynamics":
+            pole = b.integrating and part == "dynamics"
+            if pole:
                 label = "pole α_p"
             lines.append(
                 f"{b.output + '/' + b.input:<11}{label:<16}{word:<9}"
-                f"{_half(hp[key], part, ts, unit):>14}{_hours(paper.needed[key]):>10}"
-                f"{_half(ho[key], part, ts, unit):>15}{_hours(other.needed[key]):>10}"
+                f"{_half(hp[key], part, ts, unit, pole):>14}{_hours(paper.needed[key]):>10}"
+                f"{_half(ho[key], part, ts, unit, pole):>15}{_hours(other.needed[key]):>10}"
             )
     lines += [
         "",

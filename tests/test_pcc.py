@@ -80,6 +80,14 @@ def test_both_rules_are_reported_and_disagreements_named():
         want = "yes" if mean_beyond or peak_beyond else ("no" if clear else "inconclusive")
         assert c["mismatch"] == want
         assert c["mismatch"] != "yes"  # the plant is the model: no false alarm
+        if c["mismatch"] == "inconclusive" and c["mv_share_left"] >= 1e-3:
+            # not collinear MVs: the band is too wide to show |mean| < 0.01; the band
+            # shrinks as 1/√N, so (band / (0.01 − |mean|))² records would show it
+            assert "moved together" not in c["reason"], c["reason"]
+            assert f"±{c['significance_band']:.3g}" in c["reason"]
+            if mean < 0.01:
+                times = (c["significance_band"] / (0.01 - mean)) ** 2
+                assert f"about {times:.2g}× this record" in c["reason"]
     if any(not c["rules_agree"] for c in r.channels()):
         assert "disagree" in r.summary().as_text()
 

@@ -240,11 +240,29 @@ class PCCResult:
             "mv_share_left": float(self.share_left[i]),
         }
         if self.verdict[j, i] == "inconclusive":
-            out["reason"] = (
-                f"only {self.share_left[i]:.1e} of {self.model.inputs[i].name}'s variance "
-                "is left after partialling the other MVs: they moved together"
-            )
+            out["reason"] = self._reason(j, i)
         return out
+
+    def _reason(self, j: int, i: int) -> str:
+        """Why channel (j, i) is inconclusive, and what would decide it."""
+        name = self.model.inputs[i].name
+        if self.share_left[i] < self.settings.min_share_left:
+            return (
+                f"only {self.share_left[i]:.1e} of {name}'s variance is left after "
+                "partialling the other MVs: they moved together"
+            )
+        mean, band, thr = (
+            abs(float(self.mean[j, i])),
+            float(self.band[j, i]),
+            self.settings.threshold,
+        )
+        text = (
+            f"no significant correlation, but its band ±{band:.3g} about the mean "
+            f"{self.mean[j, i]:+.3g} reaches past the paper's ±{thr:g}, so a match is not shown"
+        )
+        if mean < thr:  # the band shrinks as 1/√N
+            text += f"; about {(band / (thr - mean)) ** 2:.2g}× this record would show it"
+        return text
 
     def to_dict(self) -> dict:
         return {
@@ -307,8 +325,10 @@ class PCCResult:
             f"{conf} Bartlett band, or the largest lag beyond its band (Bonferroni over "
             "those lags, so opposite signs cannot cancel); 'no' only when the mean's band "
             f"lies within ±{self.settings.threshold:g}; the paper's "
-            f"rule is |mean| > {self.settings.threshold:g}. 'inconclusive': the MV moved "
-            "with the others, and partialling left too little of it.",
+            f"rule is |mean| > {self.settings.threshold:g}. 'inconclusive': no significant "
+            f"correlation, but the band reaches past ±{self.settings.threshold:g} (more data "
+            "would decide), or the MV moved with the others and partialling left too "
+            "little of it (a warning below says so).",
             f"MV signal: {self.mv_signal}, prefilter {self.settings.prefilter}; "
             f"regressions on the other MVs over lags "
             f"±{self.settings.fir_lags} samples; {self.n_samples} samples.",

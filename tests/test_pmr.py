@@ -331,8 +331,7 @@ def test_a_plant_that_changes_within_the_record_is_not_averaged_into_a_verdict(t
     """PSE/CFF's gain ×0.8 and PSE/SFW's ×1.15 from half way through a noisy day: fitted
     as a constant plant, a change like it came out an average of before and after with
     an interval as narrow as a constant plant's. The break test sees it and the row is
-    withheld, naming the monitor; on the same day without the change it does not fire.
-    (An integrating channel's gain is not tested: its regressor is not stationary.)"""
+    withheld, naming the monitor; on the same day without the change it does not fire."""
     noise = {"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}
     scen = tmp_path / "half.toml"
     scen.write_text(
@@ -351,3 +350,28 @@ def test_a_plant_that_changes_within_the_record_is_not_averaged_into_a_verdict(t
     assert said and "mpmkit monitor" in said[0]
     assert all(c["mismatch"] == "inconclusive" for c in res.channels() if c["output"] == "PSE")
     assert not [w for w in same.warnings if "changed within" in w]
+
+
+def test_an_integrating_channel_that_changes_within_the_record_is_not_averaged(tmp_path):
+    """JT/MFO's integrator gain ×0.8 and SLEV/SFW's ×1.2 from half way through a noisy
+    day. Fitted as a constant plant they come out an average of before and after (the
+    review's tank: 0.895 [0.879, 0.911] for a truth of 0.8 after the change). The
+    integrating channels' break test, at its stricter level, withholds both rows; the
+    same day without the change keeps them."""
+    noise = {"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}
+    scen = tmp_path / "half.toml"
+    scen.write_text(
+        'name = "half"\n[[channel]]\noutput = "JT"\ninput = "MFO"\ngain = 0.8\nstart = "12h"\n'
+        '[[channel]]\noutput = "SLEV"\ninput = "SFW"\ngain = 1.2\nstart = "12h"\n'
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = estimate_pmr(mpmkit.simulate(scenario=str(scen), hours=24, seed=1, noise=noise))
+        same = estimate_pmr(mpmkit.simulate(scenario="none", hours=24, seed=1, noise=noise))
+    rows = {r["output"]: r for r in res.rows}
+    for cv in ("JT", "SLEV"):
+        assert rows[cv]["break_integrating_p"] < 1e-5
+        assert any(w.startswith(f"row {cv}") and "changed within" in w for w in res.warnings)
+        assert all(c["mismatch"] == "inconclusive" for c in res.channels() if c["output"] == cv)
+    assert not [w for w in same.warnings if "changed within" in w]
+    assert all(r["break_integrating_p"] > 1e-3 for r in same.rows if r["output"] != "PSE")

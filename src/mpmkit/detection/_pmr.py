@@ -557,6 +557,12 @@ WHITENESS_WITHHOLD = 0.01
 #: The break test's level (`td.break_test`): stricter than the others, because the
 #: changes it must catch are the large ones, and a withheld row costs a day's verdicts.
 BREAK_WITHHOLD = 1e-3
+#: The same for the integrating channels' gains: stricter again, because the regressor (the
+#: integral of an MV the loop moves) is not stationary and the χ² reference holds only
+#: roughly. Measured on the mill's matched JT row (24 h, realistic noise, dither): 3 of 100
+#: days below 1e-3, none below 2.5e-5; an integrating gain ×0.8 or ×1.2 from half way
+#: gives p < 1e-5 on 19 of 20 days (JT/MFO) and 20 of 20 (SLEV/SFW).
+BREAK_WITHHOLD_INTEGRATING = 1e-5
 
 
 def _whiteness(model, i: int, rf: td.RowFit, cols, row_fits, notes: list[str]) -> None:
@@ -575,10 +581,11 @@ def _whiteness(model, i: int, rf: td.RowFit, cols, row_fits, notes: list[str]) -
     f = rf.form_p
     if math.isfinite(f) and f < WHITENESS_WITHHOLD:
         why.append(f"a channel's response has a faster mode than its element holds (p = {f:.2g})")
-    b = rf.break_p
-    if math.isfinite(b) and b < BREAK_WITHHOLD:
+    levels = ((rf.break_p, BREAK_WITHHOLD), (rf.break_integrating_p, BREAK_WITHHOLD_INTEGRATING))
+    fired = [b for b, level in levels if math.isfinite(b) and b < level]
+    if fired:
         why.append(
-            f"the plant changed within the record (a break test, p = {b:.2g}: its ratios "
+            f"the plant changed within the record (a break test, p = {min(fired):.2g}: its ratios "
             "would average the plant before and after; `mpmkit monitor` finds when)"
         )
     if not why:
@@ -624,6 +631,8 @@ def _row_dict(model: ProcessModel, i: int, rf: td.RowFit) -> dict:
         "ljung_box_p": _finite(rf.ljung_box_p),
         "input_correlation_p": _finite(rf.input_correlation_p),
         "form_p": _finite(rf.form_p),
+        "break_p": _finite(rf.break_p),
+        "break_integrating_p": _finite(rf.break_integrating_p),
         "noise_model_sensitive": rf.noise_sensitive or None,
         "n_samples": rf.n_cost,
     }

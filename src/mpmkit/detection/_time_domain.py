@@ -87,6 +87,8 @@ class RowFit:
     dynamics_ci: tuple = ()
     form_p: float = math.nan
     break_p: float = math.nan
+    #: `break_test` of the integrating channels' gains (its own, stricter level)
+    break_integrating_p: float = math.nan
 
 
 def lstsq(X: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -560,18 +562,23 @@ FORM_POLES = (10.0, 3.0)
 BREAK_AT = (0.25, 0.5, 0.75)
 
 
-def break_test(model: RowModel, theta: np.ndarray, J: np.ndarray, sigma2: float) -> float:
+def break_test(
+    model: RowModel, theta: np.ndarray, J: np.ndarray, sigma2: float, integrating: bool = False
+) -> float:
     """p-value that the row's channel parameters held over the whole record (a score test
     for a change at a quarter, half or three quarters of it, Bonferroni over the three).
 
     The alternative: every channel's gain ρ takes another value after the split, its
     Jacobian column there added to the fit linearised at the optimum; the drop in cost
     over σ² is χ²(rank) without a change (Lagrange multiplier test, the Chow test's score
-    form). Only the gains of channels with a pole: they enter linearly, while a pole on
-    its bound or a delay at a kink has a score of its own at the optimum, and an
-    integrating channel's regressor is not stationary. A plant that changes within the record
-    is fitted as an average of before and after, with an interval as narrow as a
-    constant plant's: a gain ×1.3 ramped in half way came out 1.19 [1.16, 1.23]."""
+    form). Only gains: they enter linearly, while a pole on its bound or a delay at a
+    kink has a score of its own at the optimum. ``integrating`` chooses the gains tested:
+    those of the channels with a pole (False), or of the integrating channels (True),
+    whose regressor, the integral of an MV the loop moves, is not stationary, so that the
+    χ² reference holds only roughly and the caller judges them at a stricter level. A plant
+    that changes within the record is fitted as an average of before and after, with an
+    interval as narrow as a constant plant's: a gain ×1.3 ramped in half way came out
+    1.19 [1.16, 1.23]."""
     n, p = J.shape
     if not sigma2 > 0 or n < 8 * p:
         return math.nan
@@ -583,9 +590,9 @@ def break_test(model: RowModel, theta: np.ndarray, J: np.ndarray, sigma2: float)
     Jf = J[:, free]
     G = Jf.T @ Jf
     best = 1.0
-    # not an integrating channel's gain: its regressor, the integral of an MV the loop
-    # moves, is not stationary, and the score's χ² fails (p = 6e-4 on a matched JT row)
-    gains = [3 * c for c in range(len(model.cols)) if not model.integrating[c]]
+    # an integrating channel's gain apart: its score's χ² holds only roughly (p = 2.5e-5
+    # on one of 100 matched JT rows), so it has its own level (`_pmr`)
+    gains = [3 * c for c in range(len(model.cols)) if model.integrating[c] == integrating]
     if not gains:
         return math.nan
     for share in BREAK_AT:
@@ -1585,6 +1592,11 @@ def _row_fit(
         input_correlation_p=input_correlation(model, r),
         form_p=form_test(model, theta, J, sigma2),
         break_p=break_test(model, theta, J, sigma2) if J.shape[0] <= LONG_RECORD else math.nan,
+        break_integrating_p=(
+            break_test(model, theta, J, sigma2, integrating=True)
+            if J.shape[0] <= LONG_RECORD
+            else math.nan
+        ),
         gain_ci=tuple(tuple(g) for g, _ in ratios),
         dynamics_ci=tuple(tuple(d) for _, d in ratios),
     )

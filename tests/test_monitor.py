@@ -265,6 +265,18 @@ def test_a_delay_shift_is_named_a_delay_change_on_a_plant_with_dead_times():
     a = mon.alarms[0]
     assert a.ci[0] < 3.0 < a.ci[1] and 2880.0 < a.raised_at <= 2880.0 + 720.0
     assert a.start_range[0] <= 2880.0 < a.start_range[1]
+    # every window after the alarm reads the row in its words, none against them: the
+    # screen, linearised at the model, misreads a change this large (as a gain)
+    after = [r for r in mon.results if r.end > a.raised_at]
+    assert after
+    for r in after:
+        for c in r.channels:
+            if c["output"] != "XD":
+                continue
+            for part in ("gain", "dynamics", "delay"):
+                want = "longer" if (c["input"], part) == ("R", "delay") else None
+                word = c[part]["verdict"]
+                assert word == want or word in ("none", "inconclusive", None), (r.end, c)
 
 
 def test_an_mv_the_controller_holds_leaves_its_channels_undecided_not_alarmed(tmp_path):

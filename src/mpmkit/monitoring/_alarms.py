@@ -169,6 +169,10 @@ class AlarmRule:
     def active(self, key: tuple) -> bool:
         return key in self._active
 
+    def direction(self, key: tuple) -> str | None:
+        """The direction of the active alarm of ``key`` (None: none is active)."""
+        return self._active.get(key)
+
     def row_active(self, output: str) -> bool:
         """Whether a model alarm of row ``output`` is active."""
         return any(k[0] == output and len(k) == 3 for k in self._active)

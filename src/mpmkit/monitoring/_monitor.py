@@ -468,13 +468,14 @@ class Monitor:
         k = self.n_window // self.n_every
         if len(self.blocks) >= k:
             res = self._window(len(self.blocks) - k, len(self.blocks))
+            series = _compact(res)  # the screen's estimates, before `_judge` settles words
             res.alarms = self._judge(res)
             self.alarms += res.alarms
             done.append(res)
             self.results.append(res)
             self.updates += 1
             self.rates.append(res.false_alarms_per_30_days)
-            self.series.append(_compact(res))
+            self.series.append(series)
             if self.settings.history is not None:
                 del self.results[: -self.settings.history]
             del self._marks[:-keep]
@@ -588,6 +589,7 @@ class Monitor:
         limits = {"gain": tol.gain, "dynamics": tol.time_constant,
                   "delay": tol.delay_samples * ts}  # fmt: skip
         candidates = []
+        full: dict[str, tuple[dict, float | None]] = {}
         for ch in res.channels:
             for part, limit in limits.items():
                 if "sd" in ch[part]:
@@ -604,6 +606,7 @@ class Monitor:
             confirmed = self._confirm(start)
             if confirmed is None:
                 continue  # too little data since the change yet: the candidates wait
+            full[out] = (confirmed, start)
             raised += self._confirmed_alarms(out, confirmed, res)
             for o, i, part, direction in mine:
                 if not self._rule.active((o, i, part)):
@@ -617,7 +620,45 @@ class Monitor:
                           row["sigma_ratio"], (None, None), unit)
                 )  # fmt: skip
         res.false_alarms_per_30_days = share * per_30_days
+        self._settle(res, full)
         return raised
+
+    def _settle(self, res: WindowResult, full: dict[str, tuple[dict, float | None]]) -> None:
+        """The window's words: a row the full diagnosis looked at in this update takes its
+        channels from it (``source``: the data since the change's estimated start); every
+        other channel keeps the screen's, except in a row with an active alarm, where a
+        parameter under alarm reads the alarm's direction and every other direction of the
+        screen is withheld.
+
+        The screen is linearised at the model, so its directions hold only near it: on a
+        furnace's O2/AIR, a delay 2 samples longer (τ 1.5 samples) read as gain ×1.24, τ
+        ×3.4 and a delay 0.85 samples *shorter* once the windows had passed the change,
+        and matched O2/FUEL as gain higher, while the confirmed alarm said delay longer.
+        Such a word is withheld (``inconclusive``, the screen's word kept as
+        ``screen_verdict``); a new change in the row is still screened and confirmed."""
+        unit = self.model.time_unit
+        for k, ch in enumerate(res.channels):
+            o, i = ch["output"], ch["input"]
+            if o in full and (o, i) in full[o][0]:
+                since = full[o][1]
+                where = "the record kept" if since is None else f"the data since {since:g} {unit}"
+                res.channels[k] = {**full[o][0][(o, i)], "source": f"full diagnosis of {where}"}
+                continue
+            ch["source"] = "screen (linearised at the model)"
+            if not self._rule.row_active(o):
+                continue
+            for part in ("gain", "dynamics", "delay"):
+                word, alarm = ch[part].get("verdict"), self._rule.direction((o, i, part))
+                if alarm is not None:
+                    ch[part] |= {"verdict": alarm, "note": "the active alarm's direction"}
+                    if word != alarm:
+                        ch[part]["screen_verdict"] = word
+                elif word in DIRECTIONS:
+                    ch[part] |= {"verdict": "inconclusive", "screen_verdict": word, "alarm": None,
+                                 "note": "the row is under alarm: the screen, linearised at "
+                                 "the model, does not read its directions"}  # fmt: skip
+            words = [ch[p]["verdict"] for p in ("gain", "dynamics", "delay")]
+            ch["mismatch"] = mismatch_of(*(w for w in words if w is not None))
 
     def _confirm(self, start: float | None) -> dict[tuple[str, str], dict] | None:
         """The full time-domain diagnosis of the data kept since ``start`` (the samples

@@ -318,3 +318,44 @@ def test_model_and_data_name_mismatch_exits_non_zero(tmp_path, heater_file, caps
         "not have), LEVEL of model heater" in err
     )
     assert "Traceback" not in err
+
+
+def test_a_column_in_another_unit_gives_no_gain_direction(tmp_path):
+    """A furnace's FEED logged in kg/s against a model in t/h (1/3.6): its channels fit
+    gain ratios 3.6× the plant's, so a TOUT/FEED gain ×0.8 read `higher` 2.86 and a matched
+    one `higher` 3.78. The data sit at 0.28× the operating point: the gain directions of
+    FEED's channels are withheld, with a note naming FEED; the same export in t/h keeps its
+    right `lower`, and the other channels are unchanged."""
+    from _plants import FURNACE
+    from mpmkit.simulation import ChannelMismatch, Scenario
+
+    path = tmp_path / "furnace.toml"
+    path.write_text(FURNACE, encoding="utf-8")
+    model = load_model(path).tuned_model()
+    sc = Scenario("feed", (ChannelMismatch("TOUT", "FEED", gain=0.8),))
+    rec = mpmkit.simulate(model, sc, "dither", hours=48, seed=1,
+                          noise={"TOUT": 0.3, "O2": 0.05, "DRAFT": 1.0})  # fmt: skip
+    rec.write(tmp_path / "sim.csv")
+    d = pd.read_csv(tmp_path / "sim.csv", comment="#")
+    d = d.drop(columns=[c for c in d.columns if c.endswith("_SP")])  # a plain export
+    d.to_csv(tmp_path / "th.csv", index=False)
+    d["FEED"] = d["FEED"] / 3.6
+    d.to_csv(tmp_path / "kgs.csv", index=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        right = estimate_pmr(read_record(tmp_path / "th.csv", model=model))
+        kgs = estimate_pmr(read_record(tmp_path / "kgs.csv", model=model))
+    a = {(c["output"], c["input"]): c for c in right.channels()}
+    b = {(c["output"], c["input"]): c for c in kgs.channels()}
+    assert a[("TOUT", "FEED")]["gain"]["verdict"] == "lower"  # truth: ×0.8
+    # in kg/s its ratio is 3.6 × 0.8 ≈ 2.9: fitted as it is, a wrong 'higher'
+    assert b[("TOUT", "FEED")]["gain"]["ratio"] == pytest.approx(3.6 * 0.8, rel=0.1)
+    for (o, i), c in b.items():
+        if i == "FEED":
+            assert c["gain"]["verdict"] == "inconclusive"
+        else:
+            assert c["gain"]["verdict"] == a[(o, i)]["gain"]["verdict"]
+    assert "factor" in b[("TOUT", "FEED")]["reason"]
+    said = [w for w in kgs.warnings if w.startswith("FEED's data sit at 0.278×")]
+    assert said and "another unit" in said[0]
+    assert not [w for w in right.warnings if "sit at" in w]

@@ -8,6 +8,7 @@ the value and the allowed range instead of a crash, a hang or an exhausted memor
 from __future__ import annotations
 
 __all__ = [
+    "FAR_FROM_OP",
     "MAGNITUDE",
     "MAX_CONFIDENCE",
     "MAX_CONTROL_HORIZON",
@@ -31,3 +32,7 @@ MAX_SEED = 2**63 - 1
 MAGNITUDE = 1e100
 #: Highest confidence level of an interval (beyond, the normal quantile overflows).
 MAX_CONFIDENCE = 0.999999
+#: Share of a variable's range from its operating point beyond which data sit "far" from
+#: it: the data checks warn of such a column, and the diagnosis withholds the gains of a
+#: variable that is also at a factor of its operating point (another unit).
+FAR_FROM_OP = 0.4

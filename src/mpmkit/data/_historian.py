@@ -12,6 +12,7 @@ import pyarrow as pa
 
 from mpmkit.data._record import SETPOINT_SUFFIX, Record
 from mpmkit.errors import DataError
+from mpmkit.limits import FAR_FROM_OP
 from mpmkit.models import TIME_UNITS, ProcessModel
 
 __all__ = ["TIME_UNITS", "DataWarning", "RowLabels", "to_record", "unused_columns"]
@@ -285,11 +286,6 @@ def _numeric(
     return out
 
 
-#: A column whose median lies more than this share of its range from its operating point
-#: (inside the limits) is warned of (`_check_level`).
-FAR_FROM_OP = 0.4
-
-
 def _check_level(values: np.ndarray, var, label: str, where: str) -> None:
     """A column whose typical value lies far outside its variable's limits was logged in
     another unit (a pressure in bar against a model in kPa) or belongs to another tag.
@@ -318,7 +314,12 @@ def _check_level(values: np.ndarray, var, label: str, where: str) -> None:
     beyond = min(abs(med - var.low), abs(med - var.high)) > var.range
     far = beyond and abs(med - var.op) > 0.5 * abs(var.op)
     if not (scaled or far):
-        warnings.warn(f"{where_}; is the model's operating range right?", DataWarning, 5)
+        warnings.warn(
+            f"{where_}: logged in another unit than the model's {var.unit} "
+            f"({ratio:.3g}× the operating point), or is the model's operating range wrong?",
+            DataWarning,
+            5,
+        )
         return
     raise DataError(
         f"{where_}: logged in another unit than the model's {var.unit}, or another tag? "

@@ -42,10 +42,12 @@ from mpmkit.detection._verdicts import (
     channel_verdicts,
     hold_weak_delay,
     inconclusive_fit,
+    mismatch_of,
     pole_limit,
     withhold,
 )
 from mpmkit.errors import DataError, SettingsError
+from mpmkit.limits import FAR_FROM_OP
 from mpmkit.models import ProcessModel
 
 __all__ = ["ESTIMATE_KEYS", "ESTIMATORS", "PMRResult", "PMRSettings", "estimate_pmr"]
@@ -463,9 +465,105 @@ def estimate_pmr(record: Record, settings: PMRSettings | None = None) -> PMRResu
         result = _estimate_spectral(prep, settings)
     else:
         result = _estimate_time(prep, settings)
+    result = _hold_unit_gains(result, prep.record)
     for note in result.warnings:
         warnings.warn(note, MismatchWarning, stacklevel=2)
     return result
+
+
+# -- a column in another unit --------------------------------------------------------------
+#: A variable whose data sit this many times (or this share) of its model operating point,
+#: and `FAR_FROM_OP` of its range from it, may be in another unit (kg/s for t/h: 3.6;
+#: mmH₂O for Pa: 9.8; lb/h for kg/h: 2.2) or far from where the model holds.
+UNIT_FACTOR = 1.8
+#: A gain ratio within this factor of the levels' (or its interval holding it) matches it.
+UNIT_MATCH = 1.15
+
+
+def _level_factors(record: Record) -> dict[str, float]:
+    """Median over operating point of each variable whose operating point is away from 0
+    (≥ 5 % of its range) and whose data sit `UNIT_FACTOR` or more from it (same sign) and
+    `FAR_FROM_OP` of its range away."""
+    model = record.model
+    out = {}
+    for v, x in (*zip(model.inputs, record.u.T, strict=True),
+                 *zip(model.outputs, record.y.T, strict=True)):  # fmt: skip
+        if not abs(v.op) >= 0.05 * v.range or x.size == 0:
+            continue
+        med = float(np.median(x))
+        r = med / v.op
+        far = abs(med - v.op) >= FAR_FROM_OP * v.range
+        if r > 0 and abs(math.log(r)) >= math.log(UNIT_FACTOR) and far:
+            out[v.name] = r
+    return out
+
+
+def _hold_unit_gains(result: PMRResult, record: Record) -> PMRResult:
+    """Withhold the gain directions of a variable whose data sit at a factor of its
+    operating point.
+
+    A flow logged in kg/s against a model in t/h sits at 1/3.6 of its operating point,
+    and its channels then fit gain ratios of 3.6 times the plant's: a furnace's matched
+    TOUT/FEED read `higher` 3.78, and one changed ×0.8 read `higher` 2.86. A draft in mmH₂O
+    against Pa sits at 1/9.8 and its row fits 0.10. Such data are in another unit, or at an
+    operating point so far from the model's that its linearisation is in doubt; either way
+    the gains of the variable's channels cannot be judged, and their directions are
+    withheld with a note naming it (saying "most likely another unit" where a channel's
+    ratio matches the factor r_y / r_u the levels imply). Dynamics and delays stand: a unit
+    scales only the gain."""
+    factors = _level_factors(record)
+    if not factors:
+        return result
+    model = result.model
+    fits = [list(r) for r in result.fits]
+
+    def expected(i: int, j: int) -> float:
+        return factors.get(model.outputs[i].name, 1.0) / factors.get(model.inputs[j].name, 1.0)
+
+    matched: dict[str, list[str]] = {n: [] for n in factors}
+    for i, j, _ in model.G:
+        f = fits[i][j]
+        names = [n for n in (model.outputs[i].name, model.inputs[j].name) if n in factors]
+        if f is None or not names or not math.isfinite(f.gain.estimate):
+            continue
+        want, (lo, hi), g = expected(i, j), f.gain.ci, f.gain.estimate
+        if lo <= want <= hi or (g > 0 and abs(math.log(g / want)) < math.log(UNIT_MATCH)):
+            for n in names:
+                matched[n].append(f"{model.outputs[i].name}/{model.inputs[j].name}")
+        if f.gain.verdict in ("none", "inconclusive"):
+            continue
+        gain = f.gain.held()
+        why = (
+            f"gain direction withheld: the data of {' and '.join(names)} sit at a factor of "
+            f"the operating point{'s' if len(names) > 1 else ''} (ratio {g:.3g}; the "
+            f"levels' factor {want:.3g})"
+        )
+        fits[i][j] = replace(
+            f,
+            gain=gain,
+            mismatch=mismatch_of(gain.verdict, f.dynamics.verdict, f.delay.verdict),
+            reason="; ".join(r for r in (f.reason, why) if r),
+        )
+    variables = {v.name: v for v in (*model.inputs, *model.outputs)}
+    notes = list(result.warnings)
+    for name, r in factors.items():
+        v, chans = variables[name], matched[name]
+        why = (
+            f"the gain ratio{'s' if len(chans) > 1 else ''} of {', '.join(chans)} "
+            f"match{'' if len(chans) > 1 else 'es'} that factor: {name} is most likely "
+            f"recorded in another unit than {v.unit} (kg/s against t/h is 1/3.6, mmH₂O "
+            "against Pa 1/9.8)"
+            if chans
+            else f"{name} may be in another unit than {v.unit}, or the plant far from where "
+            "the model holds"
+        )
+        notes.append(
+            f"{name}'s data sit at {r:.3g}× its operating point {v.op:g} {v.unit} (median "
+            f"{r * v.op:.4g}): {why}; convert the column, or correct the model's operating "
+            f"point, and diagnose again. The gain directions of {name}'s channels are "
+            "withheld"
+        )
+    return replace(result, fits=tuple(tuple(r) for r in fits), warnings=tuple(notes))
 
 
 # -- the time-domain estimate ------------------------------------------------------------

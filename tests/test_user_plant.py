@@ -359,3 +359,36 @@ def test_a_column_in_another_unit_gives_no_gain_direction(tmp_path):
     said = [w for w in kgs.warnings if w.startswith("FEED's data sit at 0.278×")]
     assert said and "another unit" in said[0]
     assert not [w for w in right.warnings if "sit at" in w]
+
+
+def test_a_channel_the_model_leaves_out_is_found_not_blamed_on_a_matched_one(tmp_path):
+    """The furnace's O₂ also responds to FEED (gain 0.01 %/(t/h), τ 4 min, 2 min dead
+    time) where the model has no O2/FEED. Fitted without it, FEED's effect was absorbed by
+    matched O2/FUEL, `lower` 0.862 [0.821, 0.903], every residual test passed. The score
+    test of the empty channel sees it and the O2 row is withheld, naming O2/FEED; the same
+    day on the plant without it keeps the row."""
+    import dataclasses
+
+    from _plants import FURNACE
+
+    model_file, plant_file = tmp_path / "model.toml", tmp_path / "plant.toml"
+    model_file.write_text(FURNACE, encoding="utf-8")
+    extra = '\n[[element]]\noutput = "O2"\ninput = "FEED"\ngain = 0.01\ntime_constant = 4.0\n'
+    plant_file.write_text(FURNACE.replace("\n[mpc]", extra + "delay = 2.0\n\n[mpc]"))
+    model = load_model(model_file).tuned_model()
+    plant = load_model(plant_file).tuned_model()
+    assert plant.G[1, 1] is not None and model.G[1, 1] is None
+    noise = {"TOUT": 0.3, "O2": 0.05, "DRAFT": 1.0}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rec = mpmkit.simulate(plant, "none", "dither", hours=48, seed=4, noise=noise)
+        res = estimate_pmr(dataclasses.replace(rec, model=model))
+        same = estimate_pmr(mpmkit.simulate(model, "none", "dither", hours=48, seed=4,
+                                            noise=noise))  # fmt: skip
+    o2 = {r["output"]: r for r in res.rows}["O2"]
+    assert o2["omitted_p"]["FEED"] < 1e-4
+    said = [w for w in res.warnings if w.startswith("row O2")]
+    assert said and "O2/FEED" in said[0] and "no channel" in said[0]
+    assert all(c["mismatch"] == "inconclusive" for c in res.channels() if c["output"] == "O2")
+    assert {r["output"]: r for r in same.rows}["O2"]["omitted_p"]["FEED"] > 0.01
+    assert not [w for w in same.warnings if "no channel" in w]

@@ -603,6 +603,9 @@ def _estimate_time(prep: _Prepared, settings: PMRSettings) -> PMRResult:
                 ],
                 skip=prep.skip,
                 away=tuple(not (rec.starts_at_rest and s.start == 0) for s in prep.segments),
+                empty=tuple(
+                    j for j in range(n_in) if model.G[i, j] is None and j not in prep.still
+                ),
             )
             rf = td.fit_row(els, cols, data, ts, integ, noise_model=settings.noise_model, tol=tol)
             for c, j in enumerate(cols):
@@ -679,6 +682,15 @@ def _whiteness(model, i: int, rf: td.RowFit, cols, row_fits, notes: list[str]) -
     f = rf.form_p
     if math.isfinite(f) and f < WHITENESS_WITHHOLD:
         why.append(f"a channel's response has a faster mode than its element holds (p = {f:.2g})")
+    missing = [model.inputs[j].name for j, p in rf.omitted_p.items() if p < WHITENESS_WITHHOLD]
+    if missing:
+        p = min(rf.omitted_p.values())
+        names = ", ".join(f"{model.outputs[i].name}/{m}" for m in missing)
+        why.append(
+            f"the CV responds to {', '.join(missing)}, from which the model gives it no channel "
+            f"(a score test, p = {p:.2g}): the row's channels would absorb it; add {names} "
+            "(`mpmkit identify`) and diagnose again"
+        )
     levels = ((rf.break_p, BREAK_WITHHOLD), (rf.break_integrating_p, BREAK_WITHHOLD_INTEGRATING))
     fired = [b for b, level in levels if math.isfinite(b) and b < level]
     if fired:
@@ -731,6 +743,7 @@ def _row_dict(model: ProcessModel, i: int, rf: td.RowFit) -> dict:
         "form_p": _finite(rf.form_p),
         "break_p": _finite(rf.break_p),
         "break_integrating_p": _finite(rf.break_integrating_p),
+        "omitted_p": {model.inputs[j].name: p for j, p in rf.omitted_p.items()} or None,
         "noise_model_sensitive": rf.noise_sensitive or None,
         "n_samples": rf.n_cost,
     }

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
@@ -54,12 +54,15 @@ class RowData:
     ``away``: per segment, whether it may start away from rest (a historian export, a
     segment after a gap): its channels' free responses from an unknown initial state,
     x₀ e^{−α_p t} at each part's plant pole, are fitted with it (`RowModel.free_spec`).
+    ``empty``: the MVs (columns of ``u``) the model gives the row no channel from, that
+    move: whether the CV responds to them is tested (`omitted_test`).
     """
 
     u: list[np.ndarray]
     y: list[np.ndarray]
     skip: int
     away: tuple[bool, ...] = ()
+    empty: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -89,6 +92,8 @@ class RowFit:
     break_p: float = math.nan
     #: `break_test` of the integrating channels' gains (its own, stricter level)
     break_integrating_p: float = math.nan
+    #: `omitted_test`: per MV of ``RowData.empty``, p that the CV does not respond to it
+    omitted_p: dict = field(default_factory=dict)
 
 
 def lstsq(X: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -639,10 +644,52 @@ def form_test(model: RowModel, theta: np.ndarray, J: np.ndarray, sigma2: float) 
         th = e.theta + theta[3 * c + 2]
         return model._filter([mode_response(e.k, ap, th, model.ts, u[:, j]) for u in model.data.u])
 
+    return _score_p(model, theta, J, sigma2, len(modes), column)
+
+
+def omitted_test(model: RowModel, theta: np.ndarray, J: np.ndarray, sigma2: float) -> dict:
+    """Per MV of ``RowData.empty`` (those the row has no element for, that move), the p-value
+    that the CV does not respond to it (a score test of the channel the model leaves out;
+    Bonferroni over the MVs tested).
+
+    Each MV's response through a unit
+    first-order mode at the row's slowest and fastest fitted pole (an integrating row: one
+    mode at the MPC's horizon of 20 samples), with the row's shortest fitted delay, is
+    added to the fit linearised at the optimum; the drop in cost over σ² is χ²(k) when
+    the CV does not respond to it (Lagrange multiplier test). A channel the plant has and
+    the model lacks is otherwise absorbed by the row's channels whose MVs move with it: a
+    furnace whose O₂ responds to FEED (gain 0.01 %/(t/h), τ 4 min) against a model without
+    O2/FEED fitted matched O2/FUEL `lower` 0.862 [0.821, 0.903], every residual test passed.
+    """
+    empty = model.data.empty
+    if not empty or not sigma2 > 0:
+        return {}
+    poles = [model.alpha_of(c, theta[3 * c + 1]) for c in range(len(model.cols))]
+    poles = [a for a, integ in zip(poles, model.integrating, strict=True) if not integ and a > 0]
+    poles = sorted({min(poles), max(poles)}) if poles else [1.0 / (20 * model.ts)]
+    delay = max(min(e.theta + theta[3 * c + 2] for c, e in enumerate(model.el)), 0.0)
+    out = {}
+    for j in empty:
+
+        def column(m: int, j: int = j) -> np.ndarray:
+            a = poles[m]
+            return model._filter(
+                [mode_response(a, a, delay, model.ts, u[:, j]) for u in model.data.u]
+            )
+
+        p = _score_p(model, theta, J, sigma2, len(poles), column)
+        if math.isfinite(p):
+            out[j] = min(1.0, p * len(empty))
+    return out
+
+
+def _score_p(model: RowModel, theta: np.ndarray, J: np.ndarray, sigma2: float, k: int,
+             column) -> float:  # fmt: skip
+    """p-value of the Lagrange multiplier test of adding the ``k`` columns ``column(m)``
+    to the fit linearised at ``theta`` (Jacobian ``J``): the drop in cost over σ², χ²."""
     # the score test from inner products only: at most two n-long columns at a time (a
     # year of 10-s samples holds 25 MB per column; the pairs are computed again)
     r = model.residual_full(theta)
-    k = len(modes)
     XtX, JtX, Xr = np.zeros((k, k)), np.zeros((J.shape[1], k)), np.zeros(k)
     for m in range(k):
         x = column(m)
@@ -1597,6 +1644,7 @@ def _row_fit(
             if J.shape[0] <= LONG_RECORD
             else math.nan
         ),
+        omitted_p=omitted_test(model, theta, J, sigma2),
         gain_ci=tuple(tuple(g) for g, _ in ratios),
         dynamics_ci=tuple(tuple(d) for _, d in ratios),
     )

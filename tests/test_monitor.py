@@ -269,6 +269,9 @@ def test_a_delay_shift_is_named_a_delay_change_on_a_plant_with_dead_times():
     # screen, linearised at the model, misreads a change this large (as a gain)
     after = [r for r in mon.results if r.end > a.raised_at]
     assert after
+    said = [c["delay"]["verdict"] for r in after for c in r.channels if c["output"] == "XD"
+            and c["input"] == "R"]  # fmt: skip
+    assert said.count("longer") >= len(said) // 2, said  # the alarm's word, not silence
     for r in after:
         for c in r.channels:
             if c["output"] != "XD":

@@ -73,9 +73,11 @@ def test_both_rules_are_reported_and_disagreements_named():
         assert c["mismatch_paper_rule"] == (
             "yes" if abs(c["average_partial_correlation"]) > 0.01 else "no"
         )
-        mean = abs(c["average_partial_correlation"])
+        # tested against the closed-loop null's correlations (the noise fed back)
+        mean = abs(c["average_partial_correlation"] - c["closed_loop_null_mean"])
         mean_beyond = mean > c["significance_band"]
-        peak_beyond = abs(c["peak_partial_correlation"]) > c["peak_significance_band"]
+        peak = c["peak_partial_correlation"] - c["peak_closed_loop_null"]
+        peak_beyond = abs(peak) > c["peak_significance_band"]
         clear = mean + c["significance_band"] <= 0.01
         want = "yes" if mean_beyond or peak_beyond else ("no" if clear else "inconclusive")
         assert c["mismatch"] == want
@@ -109,3 +111,47 @@ def test_table3_layout_and_plot(pcc_paper):
     fig = pcc_paper.plot()
     assert len([a for a in fig.axes if a.lines]) == 9
     assert len(pcc_paper.to_pandas()) == 9
+
+
+def test_noise_fed_back_through_the_mpc_is_not_called_a_mismatch():
+    """Wood–Berry, plant = model, a set-point step and sensor noise: the noise feeds back
+    into the MVs, and partialling on the other MV turns it into a correlation of XB/R's
+    residuals at lag 4 (XB/R's delay 7 less XB/S's 3) of about −0.47, far beyond Bartlett's
+    band, on every day. Against the closed-loop null (the model as its own plant under its
+    MPC with the record's set-points and noise level) it is no mismatch; against 0, as the
+    paper tests, it is a false `yes`."""
+    from mpmkit.models import wood_berry
+
+    noise = {"XD": 0.03, "XB": 0.015}
+    for seed in (0, 1, 2):
+        rec = mpmkit.simulate(wood_berry(), "none", "step", seed=seed, noise=noise, hours=24)
+        res = partial_correlation(rec)
+        new = {(c["output"], c["input"]): c for c in res.channels()}
+        old = partial_correlation(rec, PCCSettings(null_runs=0))
+        assert res.corr[1, 0, 4] < -0.4 and abs(res.corr[1, 0, 4] - res.null[1, 0, 4]) < 0.1
+        assert all(c["mismatch"] != "yes" for c in new.values()), new
+        assert old.verdict[1, 0] == "yes"  # the paper's test against 0
+
+
+def test_without_set_points_or_tuning_no_null_is_simulated_and_no_yes_is_given():
+    """A null simulated at constant set-points, for a loop that was dithered, has other
+    correlations than the loop that ran: on a matched mill day it made JT and SLEV `yes`.
+    So without the record's set-points (a plain export) or its MPC's tuning no null is
+    run, and what is significant against 0 (fed-back noise, or a mismatch: nothing tells
+    them apart) is `inconclusive`, with the reason."""
+    import dataclasses
+
+    from mpmkit.models import wood_berry
+
+    noise = {"XD": 0.03, "XB": 0.015}
+    rec = mpmkit.simulate(wood_berry(), "none", "step", seed=0, noise=noise, hours=24)
+    no_tuning = dataclasses.replace(rec, meta={k: v for k, v in rec.meta.items() if k != "tuning"})
+    for bare, missing in ((dataclasses.replace(rec, r=None), "set-points"),
+                          (no_tuning, "tuning")):  # fmt: skip
+        res = partial_correlation(bare)
+        assert res.null is None and res.unchecked[1, 0]  # XB/R: significant against 0
+        chans = {(c["output"], c["input"]): c for c in res.channels()}
+        assert chans[("XB", "R")]["mismatch"] == "inconclusive"
+        assert "no closed-loop null" in chans[("XB", "R")]["reason"]
+        assert all(c["mismatch"] != "yes" for c in chans.values())
+        assert any(missing in w and "no closed-loop null" in w for w in res.warnings)

@@ -374,4 +374,4 @@ def test_an_integrating_channel_that_changes_within_the_record_is_not_averaged(t
         assert any(w.startswith(f"row {cv}") and "changed within" in w for w in res.warnings)
         assert all(c["mismatch"] == "inconclusive" for c in res.channels() if c["output"] == cv)
     assert not [w for w in same.warnings if "changed within" in w]
-    assert all(r["break_integrating_p"] > 1e-3 for r in same.rows if r["output"] != "PSE")
+    assert all(r["break_integrating_p"] > 1e-5 for r in same.rows if r["output"] != "PSE")

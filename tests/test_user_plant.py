@@ -359,6 +359,23 @@ def test_a_column_in_another_unit_gives_no_gain_direction(tmp_path):
     said = [w for w in kgs.warnings if w.startswith("FEED's data sit at 0.278×")]
     assert said and "another unit" in said[0]
     assert not [w for w in right.warnings if "sit at" in w]
+    # a plant run far from the operating point but within the limits (O₂ at 5.9 % for a
+    # model at 3 %, limits 1.5–6) with a gain change unlike the levels' factor (×1.3,
+    # not 1.97) keeps its verdict: only a note says where the data sit
+    sc = Scenario("air", (ChannelMismatch("O2", "AIR", gain=1.3),))
+    rec = mpmkit.simulate(model, sc, "dither", hours=48, seed=1,
+                          noise={"TOUT": 0.3, "O2": 0.05, "DRAFT": 1.0})  # fmt: skip
+    rec.write(tmp_path / "air.csv")
+    d = pd.read_csv(tmp_path / "air.csv", comment="#")
+    d = d.drop(columns=[c for c in d.columns if c.endswith("_SP")])
+    d["O2"] = d["O2"] + 2.9
+    d.to_csv(tmp_path / "o2high.csv", index=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        high = estimate_pmr(read_record(tmp_path / "o2high.csv", model=model))
+    c = {(c["output"], c["input"]): c for c in high.channels()}[("O2", "AIR")]
+    assert c["gain"]["verdict"] == "higher" and c["gain"]["ratio"] == pytest.approx(1.3, rel=0.05)
+    assert any(w.startswith("O2's data sit at") and "kept" in w for w in high.warnings)
 
 
 def test_a_channel_the_model_leaves_out_is_found_not_blamed_on_a_matched_one(tmp_path):

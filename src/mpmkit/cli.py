@@ -245,6 +245,8 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
     if spec is not None and "tuning" not in record.meta:
         # a historian export: the controller's horizon is the model file's [mpc]
         record.meta["tuning"] = _tuning(spec).to_dict()
+        if not spec.mpc:  # the defaults: a guess, which the PCC's closed-loop null needs not
+            record.meta["tuning_source"] = "defaults"
     diag = diagnose_record(record, args.method, pmr_settings, pcc_settings)
     diag.warnings[:0] = [
         str(w.message) for w in data_notes if str(w.message) not in diag.all_warnings()

@@ -46,6 +46,9 @@ _RETRIES = 2
 #: Set-point excitations of a campaign's PMR runs.
 EXCITATIONS = ("dither", "prbs")
 
+#: Version of the verdict rules a campaign's rows are judged by (bumped when a rule
+#: changes what a case's rows say: partial correlation against a closed-loop null).
+RULES = "2026-12-15"
 #: Parquet metadata key of a merged campaign file's signature.
 _SIGNATURE_KEY = b"mpmkit-campaign"
 
@@ -157,6 +160,8 @@ def signature(
         "noise": {k: float(v) for k, v in sorted((noise or {}).items())},
         "null_share": float(null_share),
         "draw": "craig-macleod-v1" if plant is None else "physical-v1",
+        # the verdict rules the rows were judged by: a rule change is another campaign
+        "rules": RULES,
     }
     if model is not None:
         sig["draw"] = "generic-v1"
@@ -188,7 +193,8 @@ def _signature_text(sig: dict) -> str:
     text += f", plant {sig['plant']}" if sig.get("plant") else ""
     if sig.get("model"):
         text += f", model {sig['model']} ({sig['model_digest'][:12]}), spread {sig['spread']!r}"
-    return text + f", excitation {sig.get('excitation', 'dither')}"
+    text += f", excitation {sig.get('excitation', 'dither')}"
+    return text + f", rules of {sig.get('rules', 'before 2026-12-15')}"
 
 
 def _stored_signature(out: Path) -> dict | None:

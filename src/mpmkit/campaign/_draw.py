@@ -162,7 +162,8 @@ def draw_generic(
 
     Each of a chosen channel's gain, time constant and delay changes with probability ½
     (at least one does): the static gain and the time constant by a factor 1 ± (0.5 … 1.5)
-    ``spread`` (at the same static gain, `ChannelMismatch.time_constant`; never below 0.2),
+    ``spread`` (the time constant at the same static gain, `ChannelMismatch.time_constant`;
+    ``spread`` ≤ 0.5 keeps both above 0.25),
     the delay by 1 … 3 whole samples either way (never below 0; a delay under one sample
     only lengthens), so every drawn change lies beyond the diagnosis's default tolerances.
     An integrating channel's pole is left alone: no finite record shows it.
@@ -188,7 +189,7 @@ def draw_generic(
         for param in ("gain", "tau"):
             if change[param]:
                 delta = float(rng.choice([-1.0, 1.0]) * rng.uniform(0.5, 1.5) * spread)
-                mult["gain" if param == "gain" else "time_constant"] = max(1.0 + delta, 0.2)
+                mult["gain" if param == "gain" else "time_constant"] = 1.0 + delta
         if change["delay"]:
             shift = int(rng.integers(GENERIC_DELAY_SAMPLES[0], GENERIC_DELAY_SAMPLES[1] + 1))
             shift *= int(rng.choice([-1, 1]))

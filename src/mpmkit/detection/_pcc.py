@@ -73,6 +73,14 @@ class PCCSettings:
         y(t); the difference prefilter and the two-sided partialling spread that by a
         sample or two), which on noisy null data reaches 0.4–0.9 at lag 0 and up to 1.4 ×
         the band at lag 2, and stays within it from lag 3.
+    null_runs : int
+        Closed-loop null runs the significance test is taken against (`_closed_loop_null`;
+        0: against 0, with Bartlett's band alone, the paper's test). In closed loop the
+        measurement noise feeds back into the MVs, and the two-sided partialling on the
+        other MVs turns that into correlations a matched plant shows too: Wood–Berry's
+        XB/R gave −0.47 at lag 4 on every noisy null day, against a band of ±0.09.
+    null_seed : int
+        Seed of the first null run (run k uses ``null_seed + k``).
     """
 
     max_lag: int = 50
@@ -84,10 +92,17 @@ class PCCSettings:
     confidence: float = 0.95
     min_share_left: float = 1e-3
     peak_min_lag: int = 3
+    null_runs: int = 4
+    null_seed: int = 0
 
     def __post_init__(self) -> None:
         if self.max_lag < 0 or self.fir_lags < 0 or self.setpoint_lags < 0:
             raise DataError("lags must be >= 0")
+        if isinstance(self.null_runs, bool) or not 0 <= self.null_runs <= 100:
+            raise SettingsError(
+                f"null_runs={self.null_runs!r}: a whole number from 0 to 100",
+                parameter="null_runs",
+            )
         if self.mv_signal not in ("measured", "setpoint"):
             raise DataError(f"mv_signal={self.mv_signal!r} must be 'measured' or 'setpoint'")
         if self.prefilter not in ("difference", "none"):
@@ -209,6 +224,11 @@ class PCCResult:
     peak_band: np.ndarray | None = None
     #: per MV: share of its variance left after partialling the other MVs
     share_left: np.ndarray | None = None
+    #: the closed-loop null's mean correlation per lag (None: tested against 0)
+    null: np.ndarray | None = None
+    #: channels significant against 0 that no null could check (set-points or tuning
+    #: missing): ``inconclusive``
+    unchecked: np.ndarray | None = None
 
     def channels(self) -> list[dict]:
         out = []
@@ -223,12 +243,17 @@ class PCCResult:
                         "mismatch": str(self.verdict[j, i]),
                         "average_partial_correlation": float(self.mean[j, i]),
                         "significance_band": float(self.band[j, i]),
+                        "closed_loop_null_mean": self._null_mean(j, i),
                         "mismatch_paper_rule": str(self.verdict_paper[j, i]),
                         "rules_agree": bool(self.verdict[j, i] == self.verdict_paper[j, i]),
                         **self._peak(j, i),
                     }
                 )
         return out
+
+    def _null_mean(self, j: int, i: int) -> float | None:
+        """The closed-loop null's mean over lags (None: tested against 0)."""
+        return None if self.null is None else float(self.null[j, i].mean())
 
     def _peak(self, j: int, i: int) -> dict:
         if self.peak is None:
@@ -239,6 +264,8 @@ class PCCResult:
             "peak_significance_band": float(self.peak_band[j, i]),
             "mv_share_left": float(self.share_left[i]),
         }
+        if self.null is not None:
+            out["peak_closed_loop_null"] = float(self.null[j, i, self.peak_lag[j, i]])
         if self.verdict[j, i] == "inconclusive":
             out["reason"] = self._reason(j, i)
         return out
@@ -246,19 +273,25 @@ class PCCResult:
     def _reason(self, j: int, i: int) -> str:
         """Why channel (j, i) is inconclusive, and what would decide it."""
         name = self.model.inputs[i].name
+        if self.unchecked is not None and self.unchecked[j, i]:
+            return (
+                "significant against 0, but without the record's set-points and MPC tuning "
+                "no closed-loop null tells it from noise fed back through the MPC"
+            )
         if self.share_left[i] < self.settings.min_share_left:
             return (
                 f"only {self.share_left[i]:.1e} of {name}'s variance is left after "
                 "partialling the other MVs: they moved together"
             )
-        mean, band, thr = (
-            abs(float(self.mean[j, i])),
-            float(self.band[j, i]),
-            self.settings.threshold,
+        null = self._null_mean(j, i) or 0.0
+        mean = abs(float(self.mean[j, i]) - null)
+        band, thr = float(self.band[j, i]), self.settings.threshold
+        about = f"the mean {self.mean[j, i]:+.3g}" + (
+            f" less the closed-loop null's {null:+.3g}" if self.null is not None else ""
         )
         text = (
-            f"no significant correlation, but its band ±{band:.3g} about the mean "
-            f"{self.mean[j, i]:+.3g} reaches past the paper's ±{thr:g}, so a match is not shown"
+            f"no significant correlation, but its band ±{band:.3g} about {about} reaches "
+            f"past the paper's ±{thr:g}, so a match is not shown"
         )
         if mean < thr:  # the band shrinks as 1/√N
             text += f"; about {(band / (thr - mean)) ** 2:.2g}× this record would show it"
@@ -323,7 +356,9 @@ class PCCResult:
             f"{self.settings.peak_min_lag}…{self.settings.max_lag} with its lag (samples). "
             "'mismatch' is the significance test: |mean| beyond the "
             f"{conf} Bartlett band, or the largest lag beyond its band (Bonferroni over "
-            "those lags, so opposite signs cannot cancel); 'no' only when the mean's band "
+            "those lags, so opposite signs cannot cancel), each against the closed-loop "
+            "null's correlation where one was run (a warning below says so) and against 0 "
+            "otherwise; 'no' only when the mean's band "
             f"lies within ±{self.settings.threshold:g}; the paper's "
             f"rule is |mean| > {self.settings.threshold:g}. 'inconclusive': no significant "
             f"correlation, but the band reaches past ±{self.settings.threshold:g} (more data "
@@ -436,6 +471,86 @@ def _correlations(
     return corr, band, left
 
 
+def _arrays(record: Record, settings: PCCSettings):
+    """(corr, band, share left, residual e before the prefilter) of one record."""
+    model = record.model
+    du = record.du
+    yhat = model.G.channel_outputs(du, model.sample_time).sum(axis=1).T  # (n, n_out)
+    e = record.dy - yhat  # eq. 3
+    u_sig = _mv_signal(record, du, settings)
+    ef = e
+    if settings.prefilter == "difference":
+        u_sig = np.diff(u_sig, axis=0)
+        ef = np.diff(e, axis=0)
+    corr, band, left = _correlations(model, u_sig, ef, settings)
+    return corr, band, left, e
+
+
+def noise_sigma(e: np.ndarray) -> np.ndarray:
+    """Per column, the σ of white noise in ``e`` from its second differences (a robust
+    scale, MAD / 0.6745, over √6): a smooth response adds almost nothing, and the few large
+    values at a step's transient are ignored."""
+    d2 = np.diff(e, n=2, axis=0)
+    mad = np.median(np.abs(d2 - np.median(d2, axis=0)), axis=0)
+    return mad / 0.6745 / math.sqrt(6.0)
+
+
+def _closed_loop_null(record: Record, e: np.ndarray, settings: PCCSettings):
+    """The mean correlations a matched plant shows in this closed loop (n_out, n_in, lags),
+    a note, and what is missing to simulate it ("": nothing). (None, "", "") when not
+    asked for or the record says it is noise-free (the simulator's); (None, "", WHAT) when
+    the record lacks its set-points or its MPC's tuning: a null simulated without them has
+    other correlations than the loop that ran (a dithered mill day taken at constant
+    set-points gave JT and SLEV `yes` on a matched plant).
+
+    ``null_runs`` runs of the model as its own plant under its MPC (the record's tuning,
+    else the model's), with the record's set-points and white measurement noise of the σ
+    its residuals show (`noise_sigma`), go through the same analysis; their mean is what
+    the feedback of noise puts into the partial correlations. The observed correlations
+    are tested against it, with the band widened by √(1 + 1/runs) for its own error."""
+    if settings.null_runs == 0:
+        return None, "", ""
+    if str(record.meta.get("generator", "")).startswith("mpmkit") and not record.meta.get("noise"):
+        return None, "", ""  # simulated without noise: nothing fed back
+    from mpmkit.control import MPCTuning
+    from mpmkit.simulation import ExcitationSchedule, Scenario, simulate
+
+    model = record.model
+    meta = record.meta.get("tuning")
+    r = record.r
+    missing = [what for what, lacking in (
+        ("the record's set-points", r is None or not np.all(np.isfinite(r))),
+        ("its MPC's tuning (a model file's [mpc])",
+         not meta or record.meta.get("tuning_source") == "defaults"),
+    ) if lacking]  # fmt: skip
+    if missing:
+        return None, "", " and ".join(missing)
+    sigma = noise_sigma(e)
+    noise = {v.name: float(x) for v, x in zip(model.outputs, sigma, strict=True)
+             if x > 1e-9 * v.range}  # fmt: skip
+    if not noise:
+        return None, "", ""
+    tuning = MPCTuning.from_dict(meta, where="the record's tuning")
+    sched = ExcitationSchedule(r - model.y_op, tuple(model.output_names), model.sample_time,
+                               model.time_unit, "the record's set-points")  # fmt: skip
+    runs = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for k in range(settings.null_runs):
+            sim = simulate(model, Scenario("none"), sched, record.n_samples * model.sample_time,
+                           settings.null_seed + k, noise, tuning=tuning)  # fmt: skip
+            runs.append(_arrays(sim, settings)[0])
+    sig = ", ".join(f"{k}={v:.3g}" for k, v in noise.items())
+    note = (
+        f"tested against a closed-loop null: {settings.null_runs} runs of the model as its "
+        f"own plant under the record's MPC tuning, with its set-points and noise σ {sig} "
+        "from the residuals (in closed loop the noise feeds back into the MVs, and "
+        "partialling turns it into correlations a matched plant shows too); the null is "
+        "as good as that tuning"
+    )
+    return np.mean(runs, axis=0), note, ""
+
+
 def partial_correlation(record: Record, settings: PCCSettings | None = None) -> PCCResult:
     """Partial correlation analysis of every channel (paper eq. 3, 5–7).
 
@@ -454,33 +569,50 @@ def partial_correlation(record: Record, settings: PCCSettings | None = None) -> 
     model = record.model
     n = record.n_samples
     _check_length(n, settings)
-    du = record.du
-    yhat = model.G.channel_outputs(du, model.sample_time).sum(axis=1).T  # (n, n_out)
-    e = record.dy - yhat  # eq. 3
-    u_sig = _mv_signal(record, du, settings)
-    if settings.prefilter == "difference":
-        u_sig = np.diff(u_sig, axis=0)
-        e = np.diff(e, axis=0)
-    corr, band, left = _correlations(model, u_sig, e, settings)
+    corr, band, left, e_raw = _arrays(record, settings)
+    null, note, missing = _closed_loop_null(record, e_raw, settings)
+    if note:
+        notes.append(note)
+    # against the closed-loop null: its mean taken out, the band widened for its error
+    d = corr if null is None else corr - null
+    if null is not None:
+        band = band * math.sqrt(1 + 1 / settings.null_runs)
     mean = corr.mean(axis=-1)
+    mean_d = d.mean(axis=-1)
     lo = min(settings.peak_min_lag, settings.max_lag)
-    peak_lag = lo + np.abs(corr[..., lo:]).argmax(axis=-1)
+    peak_lag = lo + np.abs(d[..., lo:]).argmax(axis=-1)
     peak = np.take_along_axis(corr, peak_lag[..., None], axis=-1)[..., 0]
+    peak_d = np.take_along_axis(d, peak_lag[..., None], axis=-1)[..., 0]
     # the largest of the searched lags: a Bonferroni band, so chance alone stays rare
     z = float(stats.norm.ppf(0.5 + settings.confidence / 2))
     n_lags = settings.max_lag + 1 - lo
     zb = float(stats.norm.ppf(1 - (1 - settings.confidence) / (2 * n_lags)))
     peak_band = band * zb / z
-    significant = (np.abs(mean) > np.maximum(band, 1e-12)) | (
-        np.abs(peak) > np.maximum(peak_band, 1e-12)
+    significant = (np.abs(mean_d) > np.maximum(band, 1e-12)) | (
+        np.abs(peak_d) > np.maximum(peak_band, 1e-12)
     )
     # 'no' only when the mean's whole band lies within the paper's threshold, as PMR's
     # 'none' needs its interval within the tolerance: a correlation too noisy to exclude
     # 0.01 is no evidence of a match
-    clear = np.abs(mean) + band <= settings.threshold
+    clear = np.abs(mean_d) + band <= settings.threshold
     verdict = np.where(significant, "yes", np.where(clear, "no", "inconclusive")).astype(object)
     verdict_paper = np.where(np.abs(mean) > settings.threshold, "yes", "no").astype(object)
     n_out, n_in = model.G.shape
+    unchecked = np.zeros((n_out, n_in), dtype=bool)
+    if missing:
+        unchecked = verdict == "yes"
+        verdict[unchecked] = "inconclusive"
+        notes.append(
+            f"without {missing} no closed-loop null can be simulated, and in closed loop "
+            "noise fed back through the MPC correlates like a mismatch (Wood–Berry XB/R: "
+            "−0.47 at lag 4 on every matched day): "
+            + (
+                f"{int(unchecked.sum())} significant correlation(s) are inconclusive; give "
+                f"{missing} to test them"
+                if unchecked.any()
+                else "no correlation was significant"
+            )
+        )
     for i in np.flatnonzero(left < settings.min_share_left):
         others = ", ".join(v.name for k, v in enumerate(model.inputs) if k != i)
         note = (
@@ -514,4 +646,6 @@ def partial_correlation(record: Record, settings: PCCSettings | None = None) -> 
         peak_lag=peak_lag,
         peak_band=peak_band,
         share_left=left,
+        null=null,
+        unchecked=unchecked,
     )

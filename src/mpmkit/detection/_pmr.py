@@ -480,10 +480,10 @@ UNIT_FACTOR = 1.8
 UNIT_MATCH = 1.15
 
 
-def _level_factors(record: Record) -> dict[str, float]:
-    """Median over operating point of each variable whose operating point is away from 0
-    (≥ 5 % of its range) and whose data sit `UNIT_FACTOR` or more from it (same sign) and
-    `FAR_FROM_OP` of its range away."""
+def _level_factors(record: Record) -> dict[str, tuple[float, bool]]:
+    """Per variable whose operating point is away from 0 (≥ 5 % of its range) and whose
+    data sit `UNIT_FACTOR` or more from it (same sign) and `FAR_FROM_OP` of its range away:
+    (median over operating point, whether the median lies outside the limits)."""
     model = record.model
     out = {}
     for v, x in (*zip(model.inputs, record.u.T, strict=True),
@@ -494,23 +494,23 @@ def _level_factors(record: Record) -> dict[str, float]:
         r = med / v.op
         far = abs(med - v.op) >= FAR_FROM_OP * v.range
         if r > 0 and abs(math.log(r)) >= math.log(UNIT_FACTOR) and far:
-            out[v.name] = r
+            out[v.name] = (r, not v.low <= med <= v.high)
     return out
 
 
 def _hold_unit_gains(result: PMRResult, record: Record) -> PMRResult:
-    """Withhold the gain directions of a variable whose data sit at a factor of its
-    operating point.
+    """Withhold the gain directions of a variable that looks recorded in another unit.
 
     A flow logged in kg/s against a model in t/h sits at 1/3.6 of its operating point,
     and its channels then fit gain ratios of 3.6 times the plant's: a furnace's matched
     TOUT/FEED read `higher` 3.78, and one changed ×0.8 read `higher` 2.86. A draft in mmH₂O
-    against Pa sits at 1/9.8 and its row fits 0.10. Such data are in another unit, or at an
-    operating point so far from the model's that its linearisation is in doubt; either way
-    the gains of the variable's channels cannot be judged, and their directions are
-    withheld with a note naming it (saying "most likely another unit" where a channel's
-    ratio matches the factor r_y / r_u the levels imply). Dynamics and delays stand: a unit
-    scales only the gain."""
+    against Pa sits at 1/9.8 and its row fits 0.10. A variable whose data sit at a factor
+    of its operating point (`_level_factors`) looks recorded in another unit when its
+    median lies outside its limits, or when a channel's gain ratio, clear of 1, matches
+    the factor r_y / r_u its CV's and MV's levels imply; the gain directions of all its
+    channels are then withheld, with a note naming it (dynamics and delays stand: a unit
+    scales only the gain). Data legitimately run far from the operating point, within the
+    limits and with no such match, keep their verdicts (a note says where they sit)."""
     factors = _level_factors(record)
     if not factors:
         return result
@@ -518,7 +518,8 @@ def _hold_unit_gains(result: PMRResult, record: Record) -> PMRResult:
     fits = [list(r) for r in result.fits]
 
     def expected(i: int, j: int) -> float:
-        return factors.get(model.outputs[i].name, 1.0) / factors.get(model.inputs[j].name, 1.0)
+        f = {n: r for n, (r, _) in factors.items()}
+        return f.get(model.outputs[i].name, 1.0) / f.get(model.inputs[j].name, 1.0)
 
     matched: dict[str, list[str]] = {n: [] for n in factors}
     for i, j, _ in model.G:
@@ -527,16 +528,23 @@ def _hold_unit_gains(result: PMRResult, record: Record) -> PMRResult:
         if f is None or not names or not math.isfinite(f.gain.estimate):
             continue
         want, (lo, hi), g = expected(i, j), f.gain.ci, f.gain.estimate
-        if lo <= want <= hi or (g > 0 and abs(math.log(g / want)) < math.log(UNIT_MATCH)):
+        clear = not lo <= 1.0 <= hi
+        if (clear and lo <= want <= hi) or (
+            g > 0 and abs(math.log(g / want)) < math.log(UNIT_MATCH)
+        ):
             for n in names:
                 matched[n].append(f"{model.outputs[i].name}/{model.inputs[j].name}")
-        if f.gain.verdict in ("none", "inconclusive"):
+    unit = {n for n, (_, outside) in factors.items() if outside or matched[n]}
+    for i, j, _ in model.G:
+        f = fits[i][j]
+        names = [n for n in (model.outputs[i].name, model.inputs[j].name) if n in unit]
+        if f is None or not names or f.gain.verdict in ("none", "inconclusive"):
             continue
         gain = f.gain.held()
         why = (
-            f"gain direction withheld: the data of {' and '.join(names)} sit at a factor of "
-            f"the operating point{'s' if len(names) > 1 else ''} (ratio {g:.3g}; the "
-            f"levels' factor {want:.3g})"
+            f"gain direction withheld: {' and '.join(names)} look"
+            f"{'s' if len(names) == 1 else ''} recorded in another unit (ratio "
+            f"{f.gain.estimate:.3g}; the levels' factor {expected(i, j):.3g})"
         )
         fits[i][j] = replace(
             f,
@@ -546,22 +554,29 @@ def _hold_unit_gains(result: PMRResult, record: Record) -> PMRResult:
         )
     variables = {v.name: v for v in (*model.inputs, *model.outputs)}
     notes = list(result.warnings)
-    for name, r in factors.items():
+    for name, (r, outside) in factors.items():
         v, chans = variables[name], matched[name]
+        where = (
+            f"{name}'s data sit at {r:.3g}× its operating point {v.op:g} {v.unit} (median "
+            f"{r * v.op:.4g}{', outside its limits' if outside else ''})"
+        )
+        if name not in unit:
+            notes.append(
+                f"{where}: no channel's gain ratio matches that factor, so the verdicts are "
+                "kept; is the model linearised where the plant runs?"
+            )
+            continue
         why = (
-            f"the gain ratio{'s' if len(chans) > 1 else ''} of {', '.join(chans)} "
-            f"match{'' if len(chans) > 1 else 'es'} that factor: {name} is most likely "
-            f"recorded in another unit than {v.unit} (kg/s against t/h is 1/3.6, mmH₂O "
-            "against Pa 1/9.8)"
+            f", and the gain ratio{'s' if len(chans) > 1 else ''} of {', '.join(chans)} "
+            f"match{'' if len(chans) > 1 else 'es'} that factor"
             if chans
-            else f"{name} may be in another unit than {v.unit}, or the plant far from where "
-            "the model holds"
+            else ""
         )
         notes.append(
-            f"{name}'s data sit at {r:.3g}× its operating point {v.op:g} {v.unit} (median "
-            f"{r * v.op:.4g}): {why}; convert the column, or correct the model's operating "
-            f"point, and diagnose again. The gain directions of {name}'s channels are "
-            "withheld"
+            f"{where}{why}: {name} is most likely recorded in another unit than {v.unit} "
+            "(kg/s against t/h is 1/3.6, mmH₂O against Pa 1/9.8); convert the column, or "
+            f"correct the model's operating point, and diagnose again. The gain directions "
+            f"of {name}'s channels are withheld"
         )
     return replace(result, fits=tuple(tuple(r) for r in fits), warnings=tuple(notes))
 

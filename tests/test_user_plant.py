@@ -409,3 +409,25 @@ def test_a_channel_the_model_leaves_out_is_found_not_blamed_on_a_matched_one(tmp
     assert all(c["mismatch"] == "inconclusive" for c in res.channels() if c["output"] == "O2")
     assert {r["output"]: r for r in same.rows}["O2"]["omitted_p"]["FEED"] > 0.01
     assert not [w for w in same.warnings if "no channel" in w]
+
+
+def test_a_historians_status_text_is_read_as_a_gap_when_named(export, tmp_path, mill):
+    """PI and IP.21 exports write 'Bad', 'I/O Timeout' into cells they have no value for:
+    refused by default (naming the cell, and how to read it as a gap); with ``missing``
+    those cells are gaps, counted in a warning, and any other text is still an error."""
+    _, df = export
+    df = df.iloc[:3000].copy().astype({"AI-300.PV": object, "FIC-100.PV": object})
+    df.loc[1000, "AI-300.PV"] = "Bad"
+    df.loc[2000, "FIC-100.PV"] = " I/O Timeout "
+    path = tmp_path / "status.csv"
+    df.to_csv(path, index=False)
+    with pytest.raises(DataError, match=r"non-numeric value ' I/O Timeout ' \(--missing TEXT"):
+        read_record(path, model=mill, columns=COLS)
+    with pytest.warns(DataWarning, match=r"1 cell\(s\) 'Bad' read as missing"):
+        rec = read_record(path, model=mill, columns=COLS, missing=("bad", "i/o timeout"))
+    assert len(rec.segment_slices()) == 3  # split at both cells, never interpolated
+    assert rec.n_samples == 3000 - 2
+    df.loc[2500, "AI-300.PV"] = "1,5"  # a decimal comma is not a status
+    df.to_csv(path, index=False)
+    with pytest.raises(DataError, match=r"non-numeric value '1,5'"):
+        read_record(path, model=mill, columns=COLS, missing=("Bad", "I/O Timeout"))

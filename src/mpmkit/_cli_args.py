@@ -150,6 +150,14 @@ def _add_diagnose(sub) -> None:
     )
     dia.add_argument("--time-column", default="time", help="time column (default: time)")
     dia.add_argument(
+        "--missing",
+        action="append",
+        default=[],
+        metavar="TEXT",
+        help="a historian's status text read as a missing value (a gap): Bad, 'I/O Timeout' "
+        "(repeatable; case ignored)",
+    )
+    dia.add_argument(
         "--time-unit",
         default=None,
         choices=list(mpmkit.models.TIME_UNITS),
@@ -346,6 +354,14 @@ def _add_monitor(sub) -> None:
         "--column", action="append", default=[], metavar="TAG=NAME", help="TAG=NAME (repeatable)"
     )
     mon.add_argument("--time-column", default="time", help="time column (default: time)")
+    mon.add_argument(
+        "--missing",
+        action="append",
+        default=[],
+        metavar="TEXT",
+        help="a historian's status text read as a missing value (a gap): Bad, 'I/O Timeout' "
+        "(repeatable; case ignored)",
+    )
     mon.add_argument(
         "--time-unit",
         default=None,

@@ -241,6 +241,7 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
             default_columns=spec.columns if spec else None,
             time_column=args.time_column,
             time_unit=args.time_unit,
+            missing=args.missing,
         )
     if spec is not None and "tuning" not in record.meta:
         # a historian export: the controller's horizon is the model file's [mpc]
@@ -320,6 +321,7 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
             default_columns=spec.columns if spec else None,
             time_column=args.time_column,
             time_unit=args.time_unit,
+            missing=args.missing,
         )
 
     data = Path(args.data)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
 
 import pandas as pd
@@ -213,6 +214,7 @@ def read_record(
     time_unit: str | None = None,
     tolerance: float = 0.01,
     default_columns: dict[str, str] | None = None,
+    missing: Sequence[str] = (),
 ) -> Record:
     """Read recorded data: a file written by `Record.write`, or a historian export.
 
@@ -235,6 +237,10 @@ def read_record(
         A map kept with the model (a model file's ``[columns]``): used for the tags the
         file has, ignored for those it has not (a file that names the model's variables
         itself); ``columns`` wins where both name a tag.
+    missing : sequence of str, optional
+        Texts a historian writes into a cell it has no value for (``Bad``, ``I/O Timeout``,
+        ``Shutdown``): read as missing values (gaps), with a warning counting them; any
+        other text in a signal column is an error naming the cell.
 
     Notes
     -----
@@ -275,6 +281,7 @@ def read_record(
         consume=True,
         header=header,
         unmapped={n: t for t, n in (default_columns or {}).items() if t not in header},
+        missing=tuple(missing),
     )
     # the table's columns live in Arrow's memory pool (a zero-copy conversion), which keeps
     # freed memory for reuse: hand it back once the record holds its own copy (a year of

@@ -250,9 +250,12 @@ def _numeric(
     tags: dict[str, str],
     row: RowLabels,
     out: np.ndarray | None = None,
+    missing: tuple[str, ...] = (),
 ) -> np.ndarray:
     """Columns ``cols`` as float64; a non-numeric, boolean, empty or implausible column is an
-    error naming the column as the file names it (``tags``: model name → file tag)."""
+    error naming the column as the file names it (``tags``: model name → file tag). Cells
+    holding one of ``missing`` (a historian's status text, ``Bad``, ``I/O Timeout``; case
+    and surrounding spaces ignored) are missing values, with a warning counting them."""
     variables = {v.name: v for v in (*model.inputs, *model.outputs)}
     out = np.empty((len(df), len(cols))) if out is None else out
     for n, c in enumerate(cols):
@@ -264,9 +267,22 @@ def _numeric(
             raise DataError(f"{where}: {label} holds true/false values, not measurements")
         values = pd.to_numeric(col, errors="coerce").to_numpy(dtype=float)
         bad = np.flatnonzero(np.isnan(values) & col.notna().to_numpy())
+        if bad.size and missing:
+            text = col.iloc[bad].astype(str).str.strip().str.casefold()
+            status = text.isin({m.strip().casefold() for m in missing}).to_numpy()
+            if status.any():
+                found = ", ".join(repr(v) for v in dict.fromkeys(col.iloc[bad[status]]))
+                warnings.warn(
+                    f"{where}: {label}: {int(status.sum())} cell(s) {found} read as missing "
+                    f"(gaps), the first at {row(bad[status][0])}",
+                    DataWarning,
+                    4,
+                )
+            bad = bad[~status]
         if bad.size:
+            hint = "" if missing else " (--missing TEXT reads a historian's status text as a gap)"
             raise DataError(
-                f"{where}: {label}, {row(bad[0])}: non-numeric value {col.iloc[bad[0]]!r}"
+                f"{where}: {label}, {row(bad[0])}: non-numeric value {col.iloc[bad[0]]!r}{hint}"
             )
         finite = np.isfinite(values)
         if not finite.any():
@@ -532,6 +548,7 @@ def to_record(
     consume: bool = False,
     header: list[str] | None = None,
     unmapped: dict[str, str] | None = None,
+    missing: tuple[str, ...] = (),
 ) -> Record:
     """Validate, split at gaps and resample a table into a `Record` (see `read_record`).
 
@@ -549,7 +566,7 @@ def to_record(
     # own pages while the table's column it replaces is freed
     values = np.empty((len(df), len(cols)), order="F")
     for k, c in enumerate(cols):
-        _numeric(df, [c], where, model, tags, row, out=values[:, k : k + 1])
+        _numeric(df, [c], where, model, tags, row, out=values[:, k : k + 1], missing=missing)
         if consume:  # the table's column is no longer needed: free it before the next
             del df[c]
             pa.default_memory_pool().release_unused()

@@ -135,3 +135,14 @@ def test_campaign_report_is_a_subcommand(tmp_path, capsys):
     assert "no such file" in capsys.readouterr().err
     assert main(["campaign", "--cases", "0", "--out", str(out)]) == 2
     assert capsys.readouterr().err.startswith("mpmkit: error: --cases: n_cases=0")
+
+
+def test_a_unitless_duration_that_makes_a_few_samples_is_warned_of(tmp_path, capsys):
+    # Wood–Berry's time unit is the minute: --duration 24 is 24 one-minute samples
+    out = tmp_path / "s.parquet"
+    assert main(["simulate", "--model", "wood-berry", "--duration", "24", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "--duration 24 is in the model's time unit (min): 24 samples" in err
+    assert main(["simulate", "--model", "wood-berry", "--duration", "24h", "--out", str(out),
+                 "--force"]) == 0  # fmt: skip
+    assert "samples; give a unit" not in capsys.readouterr().err

@@ -156,6 +156,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         plant=args.plant,
     )
     rec.meta["command"] = "mpmkit " + " ".join(sys.argv[1:])
+    _short_run(args.duration, rec.n_samples, model)
     path = rec.write(args.out, force=args.force)
     wall = rec.meta["wall_seconds"]
     rate = f"{rec.n_samples / wall:,.0f} steps/s" if wall > 0 else "too short to time"
@@ -173,6 +174,22 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     _warn(mpmkit.simulation.limit_notes(rec))
     print(f"wrote {path}")
     return 0
+
+
+def _short_run(duration: str | None, n: int, model: mpmkit.ProcessModel) -> None:
+    """Warn of a run of a few samples from a unitless ``--duration`` (24 on a model in
+    seconds is 24 s): the diagnosis would then refuse it as too little data."""
+    try:
+        plain = duration is not None and float(duration) > 0
+    except ValueError:
+        plain = False
+    if plain and n < 100:
+        _warn(
+            [
+                f"--duration {duration} is in the model's time unit ({model.time_unit}): "
+                f"{n} samples; give a unit (e.g. --duration {duration}h) for a longer run"
+            ]
+        )
 
 
 def _noise_line(noise: dict | None, model: mpmkit.ProcessModel) -> str:

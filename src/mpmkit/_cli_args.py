@@ -149,14 +149,7 @@ def _add_diagnose(sub) -> None:
         help="map a data column to a model variable (repeatable; adds to the model file's map)",
     )
     dia.add_argument("--time-column", default="time", help="time column (default: time)")
-    dia.add_argument(
-        "--missing",
-        action="append",
-        default=[],
-        metavar="TEXT",
-        help="a historian's status text read as a missing value (a gap): Bad, 'I/O Timeout' "
-        "(repeatable; case ignored)",
-    )
+    _add_missing(dia)
     dia.add_argument(
         "--time-unit",
         default=None,
@@ -188,6 +181,17 @@ def _add_diagnose(sub) -> None:
         "--force", action="store_true", help="overwrite output files that exist (never an input)"
     )
     dia.set_defaults(command="diagnose")
+
+
+def _add_missing(parser) -> None:
+    parser.add_argument(
+        "--missing",
+        action="append",
+        default=[],
+        metavar="TEXT",
+        help="a historian's status text read as a missing value (a gap): Bad, 'I/O Timeout' "
+        "(repeatable; case ignored)",
+    )
 
 
 def _add_campaign(sub) -> None:
@@ -354,14 +358,7 @@ def _add_monitor(sub) -> None:
         "--column", action="append", default=[], metavar="TAG=NAME", help="TAG=NAME (repeatable)"
     )
     mon.add_argument("--time-column", default="time", help="time column (default: time)")
-    mon.add_argument(
-        "--missing",
-        action="append",
-        default=[],
-        metavar="TEXT",
-        help="a historian's status text read as a missing value (a gap): Bad, 'I/O Timeout' "
-        "(repeatable; case ignored)",
-    )
+    _add_missing(mon)
     mon.add_argument(
         "--time-unit",
         default=None,

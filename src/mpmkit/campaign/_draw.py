@@ -101,27 +101,18 @@ def draw_case(
     ss = np.random.SeedSequence([seed, case])
     rng = np.random.default_rng(ss)
     run_seed = int(ss.generate_state(1)[0])
+
+    def spec(scenario: Scenario, **extra) -> CaseSpec:
+        return CaseSpec(case=case, seed=run_seed, hours=float(hours),
+                        noise=tuple(sorted((noise or {}).items())), scenario=scenario,
+                        excitation=excitation, **extra)  # fmt: skip
+
     if plant is not None:
-        return CaseSpec(
-            case=case,
-            seed=run_seed,
-            hours=float(hours),
-            noise=tuple(sorted((noise or {}).items())),
-            scenario=Scenario("none"),
-            plant=plant,
-            physical=draw_physical(rng, f"case-{case}", null_share),
-            excitation=excitation,
-        )
+        physical = draw_physical(rng, f"case-{case}", null_share)
+        return spec(Scenario("none"), plant=plant, physical=physical)
     if model is not None:
-        return CaseSpec(
-            case=case,
-            seed=run_seed,
-            hours=float(hours),
-            noise=tuple(sorted((noise or {}).items())),
-            scenario=draw_generic(rng, model, f"case-{case}", spread, null_share, max_channels),
-            excitation=excitation,
-            model=model,
-        )
+        drawn = draw_generic(rng, model, f"case-{case}", spread, null_share, max_channels)
+        return spec(drawn, model=model)
     channels = []
     if rng.random() >= null_share:
         keys = list(UNCERTAINTY)
@@ -139,14 +130,7 @@ def draw_case(
                 else:
                     mult["delay"] = 1.0 + delta
             channels.append(ChannelMismatch(out, inp, **mult))
-    return CaseSpec(
-        case=case,
-        seed=run_seed,
-        hours=float(hours),
-        noise=tuple(sorted((noise or {}).items())),
-        scenario=Scenario(f"case-{case}", tuple(channels)),
-        excitation=excitation,
-    )
+    return spec(Scenario(f"case-{case}", tuple(channels)))
 
 
 def draw_generic(

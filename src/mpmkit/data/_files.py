@@ -206,6 +206,13 @@ def _wanted(path: Path, header: list[str], model, columns: dict, time_column: st
     return wanted
 
 
+def _merged_columns(header: list[str], given: dict, default: dict) -> dict[str, str]:
+    """The tag map: the default's tags the file has, unless the given map names the same
+    variable (the given map wins a name), and the given map."""
+    kept = {t: n for t, n in default.items() if t in header and n not in given.values()}
+    return {**kept, **given}
+
+
 def read_record(
     path: str | Path,
     model: ProcessModel | None = None,
@@ -255,15 +262,7 @@ def read_record(
     model = _model_of(path, meta, model)
     if given is None and time_unit is None:
         time_unit = meta.get("time_unit", model.time_unit)
-    given_map = columns or {}
-    columns = {
-        **{
-            t: n
-            for t, n in (default_columns or {}).items()
-            if t in header and n not in given_map.values()  # the given map wins a name
-        },
-        **given_map,
-    }
+    columns = _merged_columns(header, columns or {}, default_columns or {})
     wanted = _wanted(path, header, model, columns, time_column)
     df = _read_columns(path, wanted, 1 if first_line == 3 else 0, header)
     meta = {k: v for k, v in meta.items() if k not in ("model", "time_unit")}

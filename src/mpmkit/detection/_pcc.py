@@ -551,6 +551,50 @@ def _closed_loop_null(record: Record, e: np.ndarray, settings: PCCSettings):
     return np.mean(runs, axis=0), note, ""
 
 
+def _unchecked(verdict: np.ndarray, missing: str, notes: list[str]) -> np.ndarray:
+    """The channels significant against 0 that no null could check (``missing`` names what
+    the null lacked), turned ``inconclusive`` in ``verdict``, with a note."""
+    unchecked = np.zeros(verdict.shape, dtype=bool)
+    if not missing:
+        return unchecked
+    unchecked = verdict == "yes"
+    verdict[unchecked] = "inconclusive"
+    notes.append(
+        f"without {missing} no closed-loop null can be simulated, and in closed loop "
+        "noise fed back through the MPC correlates like a mismatch (Wood–Berry XB/R: "
+        "−0.47 at lag 4 on every matched day): "
+        + (
+            f"{int(unchecked.sum())} significant correlation(s) are inconclusive; give "
+            f"{missing} to test them"
+            if unchecked.any()
+            else "no correlation was significant"
+        )
+    )
+    return unchecked
+
+
+def _collinear(model, left, band, settings, verdict, verdict_paper, notes) -> None:
+    """An MV of which partialling left too little: its channels ``inconclusive``, a note."""
+    n_out, n_in = model.G.shape
+    for i in np.flatnonzero(left < settings.min_share_left):
+        others = ", ".join(v.name for k, v in enumerate(model.inputs) if k != i)
+        note = (
+            f"after partialling {others}, only {left[i]:.1e} of {model.inputs[i].name}'s "
+            f"variance is left (need {settings.min_share_left:g}): the MVs moved together, so "
+            f"partial correlation cannot tell {model.inputs[i].name}'s channels from theirs"
+            + (
+                "; move the MVs independently (set-point dither on every CV) to separate them"
+                if n_in <= n_out
+                else f": with {n_in} MVs and {n_out} set-points the MPC cannot move them "
+                "independently, so only an MV test (or the PMR estimate) separates them"
+            )
+        )
+        notes.append(note)
+        rows = band[:, i] > 0  # a row whose residual is flat stays 'no': nothing to explain
+        verdict[rows, i] = "inconclusive"
+        verdict_paper[rows, i] = "inconclusive"
+
+
 def partial_correlation(record: Record, settings: PCCSettings | None = None) -> PCCResult:
     """Partial correlation analysis of every channel (paper eq. 3, 5–7).
 
@@ -597,39 +641,8 @@ def partial_correlation(record: Record, settings: PCCSettings | None = None) -> 
     clear = np.abs(mean_d) + band <= settings.threshold
     verdict = np.where(significant, "yes", np.where(clear, "no", "inconclusive")).astype(object)
     verdict_paper = np.where(np.abs(mean) > settings.threshold, "yes", "no").astype(object)
-    n_out, n_in = model.G.shape
-    unchecked = np.zeros((n_out, n_in), dtype=bool)
-    if missing:
-        unchecked = verdict == "yes"
-        verdict[unchecked] = "inconclusive"
-        notes.append(
-            f"without {missing} no closed-loop null can be simulated, and in closed loop "
-            "noise fed back through the MPC correlates like a mismatch (Wood–Berry XB/R: "
-            "−0.47 at lag 4 on every matched day): "
-            + (
-                f"{int(unchecked.sum())} significant correlation(s) are inconclusive; give "
-                f"{missing} to test them"
-                if unchecked.any()
-                else "no correlation was significant"
-            )
-        )
-    for i in np.flatnonzero(left < settings.min_share_left):
-        others = ", ".join(v.name for k, v in enumerate(model.inputs) if k != i)
-        note = (
-            f"after partialling {others}, only {left[i]:.1e} of {model.inputs[i].name}'s "
-            f"variance is left (need {settings.min_share_left:g}): the MVs moved together, so "
-            f"partial correlation cannot tell {model.inputs[i].name}'s channels from theirs"
-            + (
-                "; move the MVs independently (set-point dither on every CV) to separate them"
-                if n_in <= n_out
-                else f": with {n_in} MVs and {n_out} set-points the MPC cannot move them "
-                "independently, so only an MV test (or the PMR estimate) separates them"
-            )
-        )
-        notes.append(note)
-        rows = band[:, i] > 0  # a row whose residual is flat stays 'no': nothing to explain
-        verdict[rows, i] = "inconclusive"
-        verdict_paper[rows, i] = "inconclusive"
+    unchecked = _unchecked(verdict, missing, notes)
+    _collinear(model, left, band, settings, verdict, verdict_paper, notes)
     return PCCResult(
         model=model,
         lags=np.arange(settings.max_lag + 1),

@@ -498,6 +498,38 @@ def _level_factors(record: Record) -> dict[str, tuple[float, bool]]:
     return out
 
 
+def _unit_notes(model: ProcessModel, factors: dict, matched: dict, unit: set) -> list[str]:
+    """Per variable at a factor of its operating point: where its data sit, and whether
+    its gain directions were withheld (``unit``) or kept."""
+    variables = {v.name: v for v in (*model.inputs, *model.outputs)}
+    notes = []
+    for name, (r, outside) in factors.items():
+        v, chans = variables[name], matched[name]
+        where = (
+            f"{name}'s data sit at {r:.3g}× its operating point {v.op:g} {v.unit} (median "
+            f"{r * v.op:.4g}{', outside its limits' if outside else ''})"
+        )
+        if name not in unit:
+            notes.append(
+                f"{where}: no channel's gain ratio matches that factor, so the verdicts are "
+                "kept; is the model linearised where the plant runs?"
+            )
+            continue
+        why = (
+            f", and the gain ratio{'s' if len(chans) > 1 else ''} of {', '.join(chans)} "
+            f"match{'' if len(chans) > 1 else 'es'} that factor"
+            if chans
+            else ""
+        )
+        notes.append(
+            f"{where}{why}: {name} is most likely recorded in another unit than {v.unit} "
+            "(kg/s against t/h is 1/3.6, mmH₂O against Pa 1/9.8); convert the column, or "
+            f"correct the model's operating point, and diagnose again. The gain directions "
+            f"of {name}'s channels are withheld"
+        )
+    return notes
+
+
 def _hold_unit_gains(result: PMRResult, record: Record) -> PMRResult:
     """Withhold the gain directions of a variable that looks recorded in another unit.
 
@@ -552,32 +584,7 @@ def _hold_unit_gains(result: PMRResult, record: Record) -> PMRResult:
             mismatch=mismatch_of(gain.verdict, f.dynamics.verdict, f.delay.verdict),
             reason="; ".join(r for r in (f.reason, why) if r),
         )
-    variables = {v.name: v for v in (*model.inputs, *model.outputs)}
-    notes = list(result.warnings)
-    for name, (r, outside) in factors.items():
-        v, chans = variables[name], matched[name]
-        where = (
-            f"{name}'s data sit at {r:.3g}× its operating point {v.op:g} {v.unit} (median "
-            f"{r * v.op:.4g}{', outside its limits' if outside else ''})"
-        )
-        if name not in unit:
-            notes.append(
-                f"{where}: no channel's gain ratio matches that factor, so the verdicts are "
-                "kept; is the model linearised where the plant runs?"
-            )
-            continue
-        why = (
-            f", and the gain ratio{'s' if len(chans) > 1 else ''} of {', '.join(chans)} "
-            f"match{'' if len(chans) > 1 else 'es'} that factor"
-            if chans
-            else ""
-        )
-        notes.append(
-            f"{where}{why}: {name} is most likely recorded in another unit than {v.unit} "
-            "(kg/s against t/h is 1/3.6, mmH₂O against Pa 1/9.8); convert the column, or "
-            f"correct the model's operating point, and diagnose again. The gain directions "
-            f"of {name}'s channels are withheld"
-        )
+    notes = list(result.warnings) + _unit_notes(model, factors, matched, unit)
     return replace(result, fits=tuple(tuple(r) for r in fits), warnings=tuple(notes))
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import mpmkit
-from mpmkit.detection import PMRSettings, estimate_pmr
+from mpmkit.detection import PMRSettings, estimate_pmr, score_verdicts
 from mpmkit.simulation import ChannelMismatch, Scenario, load_scenario
 
 # SPEC §3 truth table: (gain, dynamics, delay); None = "none" or "inconclusive"
@@ -375,3 +375,32 @@ def test_an_integrating_channel_that_changes_within_the_record_is_not_averaged(t
         assert all(c["mismatch"] == "inconclusive" for c in res.channels() if c["output"] == cv)
     assert not [w for w in same.warnings if "changed within" in w]
     assert all(r["break_integrating_p"] > 1e-5 for r in same.rows if r["output"] != "PSE")
+
+
+def test_a_direction_whose_tolerance_edge_the_data_do_not_reject_is_withheld():
+    """Two cases of a noisy 24-h mill campaign (seed 3) that named wrong directions on
+    matched channels. Case 24: the PSE row's optimum lay in a basin far from the model
+    (PSE/CFF's pole 12× the model's) and put matched PSE/SFW at `lower` 0.668 [0.506,
+    0.831]; held at 0.95 and refitted from the model's values the cost rose by 2.1 σ².
+    Case 12: matched SLEV/MFO, a weak channel, `inverted` −4.6 at a delay 19 samples off,
+    picked from the delay scan (dropping it cost 12.9 σ², below the scan's Bonferroni
+    level). Both directions are now withheld, with the reason; the truly changed channels
+    keep theirs."""
+    from mpmkit.campaign import draw_case
+
+    noise = {"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}
+    m = mpmkit.models.mill()
+    for case, wrong in ((24, ("PSE", "SFW")), (12, ("SLEV", "MFO"))):
+        spec = draw_case(case, 3, 24.0, noise)
+        rec = mpmkit.simulate(m, spec.scenario, "dither", None, spec.seed, noise, hours=24.0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            chans = {(c["output"], c["input"]): c for c in estimate_pmr(rec).channels()}
+        truth = spec.scenario.visible_truth(m)
+        _, bad, _ = score_verdicts(list(chans.values()), truth)
+        assert bad == 0, [(k, c["gain"], c["dynamics"]) for k, c in chans.items()]
+        assert chans[wrong]["mismatch"] == "inconclusive"
+        assert "refitted from the model's values" in chans[wrong]["reason"]
+        if case == 12:  # JT/CFF and JT/MFO changed, and said so
+            assert chans[("JT", "CFF")]["gain"]["verdict"] == "higher"
+            assert chans[("JT", "MFO")]["gain"]["verdict"] == "higher"

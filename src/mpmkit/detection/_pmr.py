@@ -26,6 +26,7 @@ from dataclasses import dataclass, field, replace
 from typing import Literal, get_args
 
 import numpy as np
+from scipy import stats
 
 from mpmkit.data import Record
 from mpmkit.detection import _time_domain as td
@@ -44,6 +45,7 @@ from mpmkit.detection._verdicts import (
     inconclusive_fit,
     mismatch_of,
     pole_limit,
+    weak_gain,
     withhold,
 )
 from mpmkit.errors import DataError, SettingsError
@@ -648,6 +650,7 @@ def _estimate_time(prep: _Prepared, settings: PMRSettings) -> PMRResult:
                     dynamics_profile=rf.dynamics_ci[c] or None,
                 )
                 row_fits[j] = hold_weak_delay(row_fits[j], tol)
+                row_fits[j] = _edge_checked(row_fits[j], rf, c, els[c], tol, ts)
             rows.append(_row_dict(model, i, rf))
             _whiteness(model, i, rf, cols, row_fits, notes)
             _noise_gates(model, i, rf, excited, cols, row_fits, notes)
@@ -752,6 +755,66 @@ def _setpoints_move(prep: _Prepared) -> bool:
     r = np.concatenate([dr[s][prep.skip :] for s in prep.segments])
     ranges = np.array([v.range for v in prep.model.outputs])
     return bool(np.any(np.std(r, axis=0) > 1e-9 * ranges))
+
+
+#: A direction whose Wald distance from its tolerance edge is beyond this many times the
+#: edge check's level (in cost, σ²) is not checked: the Wald picture would have to be
+#: off by half in standard errors.
+EDGE_SKIP = 4.0
+_EDGES = {"higher": +1, "lower": -1, "faster": -1, "slower": +1}
+
+
+def _edge_checked(fit: ChannelFit, rf: td.RowFit, c: int, el, tol: Tolerances, ts: float):
+    """Withhold a gain or time-constant direction the data do not reject the edge of.
+
+    Each direction is tested once more where the Wald interval may mislead: with the ratio
+    held at its tolerance edge (1 ± tolerance; 0 for ``inverted``) and the row refitted
+    from the model's values (`td.edge_cost`), the cost must rise by z²σ² at the direction
+    level, Bonferroni over the whole-sample delays the channel's 95 % delay interval spans;
+    over every delay the fit scanned when the gain is weak (`weak_gain`): such a channel's
+    delay is picked from a scan, and its gain then looks significant by the look-elsewhere
+    effect (SLEV/MFO `inverted` −4.6 at a delay 19 samples off on a matched row, where
+    dropping the channel cost 12.9 σ²). Two wrong directions in a 30-case noisy mill
+    campaign were withheld by it."""
+    if rf.edge is None or fit.mismatch != "yes":
+        return fit
+    lo_d, hi_d = rf.delay_ci[c]
+    span = (hi_d - lo_d) / ts if math.isfinite(hi_d - lo_d) else 100.0
+    n_delays = max(1, math.ceil(span))
+    if weak_gain(fit, tol):
+        n_delays = max(n_delays, td.delay_grid_size(el, ts))
+    z = float(stats.norm.isf((1 - tol.direction_confidence) / 2 / n_delays))
+    limit = z * z
+    for part, tol_part in (("gain", tol.gain), ("dynamics", tol.time_constant)):
+        v = getattr(fit, part)
+        if part == "dynamics" and fit.integrating:
+            continue
+        if v.verdict == "inverted":
+            edge = 0.0
+        elif v.verdict in _EDGES:
+            edge = 1.0 + _EDGES[v.verdict] * tol_part
+        else:
+            continue
+        se = (v.ci[1] - v.ci[0]) / (2 * tol.z)
+        if se > 0 and ((v.estimate - edge) / se) ** 2 > EDGE_SKIP * limit:
+            continue
+        rise = rf.edge(c, part, edge)
+        if rise >= limit:
+            continue
+        held = v.held()
+        why = (
+            f"{part} direction withheld: held at {edge:g} and refitted from the model's "
+            f"values, the cost rises by only {rise:.1f} σ² (the direction needs {limit:.1f})"
+        )
+        fit = replace(
+            fit,
+            **{part: held},
+            reason="; ".join(r for r in (fit.reason, why) if r),
+        )
+        fit = replace(
+            fit, mismatch=mismatch_of(fit.gain.verdict, fit.dynamics.verdict, fit.delay.verdict)
+        )
+    return fit
 
 
 def _row_dict(model: ProcessModel, i: int, rf: td.RowFit) -> dict:

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -94,6 +95,8 @@ class RowFit:
     break_integrating_p: float = math.nan
     #: `omitted_test`: per MV of ``RowData.empty``, p that the CV does not respond to it
     omitted_p: dict = field(default_factory=dict)
+    #: (channel, "gain" | "dynamics", ratio) → `edge_cost` over σ² (None on a long record)
+    edge: Callable[[int, str, float], float] | None = None
 
 
 def lstsq(X: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -1260,6 +1263,64 @@ def _profile_ratios(
     return out[0], (out[1] if len(out) > 1 else [])
 
 
+def edge_cost(model: RowModel, theta: np.ndarray, c: int, kind: str, value: float) -> float:
+    """The rise in cost (SSR) from the optimum ``theta`` when channel ``c``'s static-gain
+    ratio (``kind="gain"``; the integrator-gain ratio of an integrating channel) or
+    time-constant ratio (``"dynamics"``) is held at ``value`` and every other parameter is
+    fitted again, started from the model's own values (every ratio 1, every delay the
+    model's): the null from which the fit set out.
+
+    A direction is only as sure as the data's rejection of its tolerance edge. The Wald
+    interval and the profile walk both look from the optimum; when the row has another
+    basin nearer the model they never see it. On a noisy mill day with PSE/CFF changed,
+    the PSE row's optimum had PSE/CFF's pole 12× the model's and matched PSE/SFW at
+    `lower` 0.668 [0.506, 0.831]; held at 0.95 and refitted from the model the cost rose
+    by only 2.1 σ², against 9.5 for the direction level.
+    """
+    k_rho, k_s = 3 * c, 3 * c + 1
+    integrating = model.integrating[c]
+    log_am = 0.0 if integrating else math.log(model.el[c].alpha)
+    lo, hi = _full_bounds(model, theta.size)
+    null = theta.copy()
+    for q, e in enumerate(model.el):
+        null[3 * q : 3 * q + 3] = (
+            math.copysign(1.0, theta[3 * q]) if theta[3 * q] else 1.0,
+            0.0 if model.integrating[q] else math.log(e.alpha),
+            0.0,
+        )
+    fixed = k_s if kind == "dynamics" else k_rho
+    free = [m for m in range(theta.size) if m != fixed]
+
+    def full(p: np.ndarray) -> np.ndarray:
+        t = null.copy()
+        t[free] = p
+        if kind == "dynamics":
+            t[k_s] = log_am - math.log(value)
+        else:  # K_p/K_m = ρ α_m/α_p, so ρ = value · α_p/α_m
+            t[k_rho] = value if integrating else value * math.exp(min(t[k_s] - log_am, 700.0))
+        return t
+
+    def jac(p: np.ndarray) -> np.ndarray:
+        t = full(p)
+        J = _jacobian(model, t)
+        if kind == "gain" and not integrating:
+            J[:, k_s] += t[k_rho] * J[:, k_rho]  # ∂ρ/∂s = ρ along the tie
+        return J[:, free]
+
+    f_lo, f_hi = lo[free], hi[free]
+    sol = optimize.least_squares(
+        lambda p: model.residual_full(full(p)),
+        np.clip(null[free], f_lo + 1e-12, f_hi - 1e-12),
+        jac=jac,
+        bounds=(f_lo, f_hi),
+        method="trf",
+        x_scale="jac",
+        ftol=min(1e-6, 0.004 / max(model.target.size, 1)),
+    )
+    ssr0 = float(np.sum(model.residual_full(theta) ** 2))
+    return max(float(np.sum(model.residual_full(full(sol.x)) ** 2)) - ssr0, 0.0)
+
+
 def _walk_interval(walks: list, center: float, limit: float) -> tuple[float, float]:
     """The ratio interval where the two walks out of the log-ratio optimum ``center``
     cross ``limit``, read on the root of the cost (linear in the log ratio where the cost
@@ -1394,6 +1455,11 @@ def _longest(e: Element, ts: float, more: int) -> float:
     """The largest Δθ searched: θ + ``more`` samples (a plant delay up to 2θ + ``more``
     samples), within the dead time the package supports (`MAX_DELAY_SAMPLES`)."""
     return min(e.theta + more * ts, MAX_DELAY_SAMPLES * ts - max(p.theta for p in e.parts))
+
+
+def delay_grid_size(e: Element, ts: float) -> int:
+    """How many whole-sample delays the fit scans for a channel of element ``e``."""
+    return int(_whole_samples(-e.theta, _longest(e, ts, 20), ts).size)
 
 
 def _whole_samples(lo: float, hi: float, ts: float) -> np.ndarray:
@@ -1645,6 +1711,11 @@ def _row_fit(
             else math.nan
         ),
         omitted_p=omitted_test(model, theta, J, sigma2),
+        edge=(
+            (lambda c, kind, value: edge_cost(model, theta, c, kind, value) / sigma2)
+            if J.shape[0] <= LONG_RECORD and sigma2 > 0
+            else None
+        ),
         gain_ci=tuple(tuple(g) for g, _ in ratios),
         dynamics_ci=tuple(tuple(d) for _, d in ratios),
     )

@@ -272,6 +272,16 @@ def test_a_delay_shift_is_named_a_delay_change_on_a_plant_with_dead_times():
     said = [c["delay"]["verdict"] for r in after for c in r.channels if c["output"] == "XD"
             and c["input"] == "R"]  # fmt: skip
     assert said.count("longer") >= len(said) // 2, said  # the alarm's word, not silence
+    # no update states a direction the full diagnosis has not confirmed: the screen's own
+    # directions are candidates (kept as screen_verdict), not words
+    for r in mon.results:
+        for c in r.channels:
+            if not c["source"].startswith("screen"):
+                continue
+            for part in ("gain", "dynamics", "delay"):
+                if c[part]["verdict"] in ("higher", "lower", "inverted", "faster", "slower",
+                                          "longer", "shorter"):  # fmt: skip
+                    assert c[part]["note"] == "the active alarm's diagnosis", (r.end, c)
     for r in after:
         for c in r.channels:
             if c["output"] != "XD":

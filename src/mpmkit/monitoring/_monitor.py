@@ -620,23 +620,29 @@ class Monitor:
                           row["sigma_ratio"], (None, None), unit)
                 )  # fmt: skip
         res.false_alarms_per_30_days = share * per_30_days
-        self._settle(res, full)
+        self._settle(res, full, raised)
         return raised
 
-    def _settle(self, res: WindowResult, full: dict[str, tuple[dict, float | None]]) -> None:
-        """The window's words: a row the full diagnosis looked at in this update takes its
-        channels from it (``source``: the data since the change's estimated start); every
-        other channel keeps the screen's, except in a row with an active alarm, where a
-        parameter under alarm reads the alarm's direction and every other direction of the
-        screen is withheld.
+    def _settle(
+        self, res: WindowResult, full: dict[str, tuple[dict, float | None]], raised: list
+    ) -> None:
+        """The window's words: only confirmed directions. A row the full diagnosis looked
+        at in this update takes its channels from it (``source``: the data since the
+        change's estimated start). Elsewhere a parameter under an active alarm reads the
+        alarm's direction, estimate and interval, and every other direction of the screen
+        is withheld (``inconclusive``, the screen's word kept as ``screen_verdict``, its
+        numbers as they are): it is a candidate until the full diagnosis confirms it.
 
         The screen is linearised at the model, so its directions hold only near it: on a
         furnace's O2/AIR, a delay 2 samples longer (τ 1.5 samples) read as gain ×1.24, τ
         ×3.4 and a delay 0.85 samples *shorter* once the windows had passed the change,
-        and matched O2/FUEL as gain higher, while the confirmed alarm said delay longer.
-        Such a word is withheld (``inconclusive``, the screen's word kept as
-        ``screen_verdict``); a new change in the row is still screened and confirmed."""
+        and matched O2/FUEL as gain higher, while the confirmed alarm said delay longer;
+        on a dryer a gain ×1.4 read `lower` 0.32 for three updates before the full
+        diagnosis said `higher` 1.65. A new change is still screened and confirmed: the
+        candidates are taken from the screen before its words are settled."""
         unit = self.model.time_unit
+        alarms = {(a.output, a.input, a.parameter): a for a in (*self.alarms, *raised)
+                  if a.kind == "model"}  # fmt: skip
         for k, ch in enumerate(res.channels):
             o, i = ch["output"], ch["input"]
             if o in full and (o, i) in full[o][0]:
@@ -645,18 +651,17 @@ class Monitor:
                 res.channels[k] = {**full[o][0][(o, i)], "source": f"full diagnosis of {where}"}
                 continue
             ch["source"] = "screen (linearised at the model)"
-            if not self._rule.row_active(o):
-                continue
             for part in ("gain", "dynamics", "delay"):
-                word, alarm = ch[part].get("verdict"), self._rule.direction((o, i, part))
-                if alarm is not None:
-                    ch[part] |= {"verdict": alarm, "note": "the active alarm's direction"}
-                    if word != alarm:
-                        ch[part]["screen_verdict"] = word
+                word, active = ch[part].get("verdict"), self._rule.direction((o, i, part))
+                if active is not None and (o, i, part) in alarms:
+                    a, old = alarms[(o, i, part)], ch[part]
+                    key = next((n for n in _ESTIMATES if n in old), "estimate")
+                    ch[part] = {"verdict": active, key: a.estimate, "ci": list(a.ci),
+                                "note": "the active alarm's diagnosis", "screen": old}  # fmt: skip
                 elif word in DIRECTIONS:
-                    ch[part] |= {"verdict": "inconclusive", "screen_verdict": word, "alarm": None,
-                                 "note": "the row is under alarm: the screen, linearised at "
-                                 "the model, does not read its directions"}  # fmt: skip
+                    ch[part] |= {"verdict": "inconclusive", "screen_verdict": word,
+                                 "note": "the screen's direction alone (linearised at the "
+                                 "model): said once the full diagnosis confirms it"}  # fmt: skip
             words = [ch[p]["verdict"] for p in ("gain", "dynamics", "delay")]
             ch["mismatch"] = mismatch_of(*(w for w in words if w is not None))
 
@@ -794,6 +799,8 @@ class Monitor:
 #: The columns of a `Monitor.series` row after the window end: per channel, in the
 #: model's order, these values of the window's estimate.
 SERIES = (("gain", "ratio"), ("dynamics", "time_constant_ratio"))
+#: The estimate's key in a channel part's dict, by part.
+_ESTIMATES = ("ratio", "time_constant_ratio", "plant_pole", "difference")
 
 
 def _compact(res: WindowResult) -> np.ndarray:

@@ -354,3 +354,33 @@ def test_a_template_integrator_stays_one_unless_the_data_show_a_pole():
     rec = Record(rec.time, rec.u, rec.y + noise, None, start, segments=rec.segments)
     sump = identify(rec).model.G[2, 1]
     assert sump.alpha == pytest.approx(0.5, rel=0.1)
+
+
+def test_identify_gives_static_gain_intervals_that_cover_the_truth():
+    """The static gain K = k/α gets its own 95 % interval (delta method from the fitted
+    k and α); over noisy step tests of a known plant it holds the truth about 95 % of the
+    time (54 intervals: at least 46, 4 binomial SDs below the expected 51.3)."""
+    rng = np.random.default_rng(5)
+    clean = _linear_step_tests(_TRUE)
+    sigma = np.array([2e-4, 2e-4, 0.02])
+    hits = total = 0
+    for _ in range(9):
+        rec = Record(time=clean.time, u=clean.u, y=clean.y + rng.normal(0, sigma, clean.y.shape),
+                     r=None, model=clean.model, segments=clean.segments)  # fmt: skip
+        for c in identify(rec).channels:
+            e = _TRUE[clean.model.output_index(c.output), clean.model.input_names.index(c.input)]
+            if e.alpha == 0:
+                continue
+            lo, hi = c.gain_interval
+            assert lo < c.element.k / c.element.alpha < hi
+            hits += lo <= e.k / e.alpha <= hi
+            total += 1
+    assert total == 54 and hits >= 46, (hits, total)
+
+
+def test_identify_warns_that_closed_loop_data_can_bias_it():
+    from mpmkit.data import DataWarning
+
+    rec = simulate(mill(), "none", "step", hours=3.0, seed=1, noise={"JT": 5e-4})
+    with pytest.warns(DataWarning, match="taken in closed loop"):
+        identify(rec)

@@ -559,17 +559,18 @@ def _identification_table(idn) -> str:
     """The identified elements with their 95 % intervals, and each row's fit."""
     u = idn.model.time_unit
     lines = [
-        f"{'channel':10} {'form':22} {'K or k':>12} {'τ [' + u + ']':>10} {'θ [' + u + ']':>9}"
-        f"  95 % interval of θ [{u}]"
+        f"{'channel':10} {'form':22} {'K or k':>12} {'95 % interval':>22} {'τ [' + u + ']':>10}"
+        f" {'θ [' + u + ']':>9}  95 % interval of θ [{u}]"
     ]
     for c in idn.channels:
         e = c.element
         K = e.k if e.alpha == 0 else e.static_gain
         tau = "-" if e.alpha == 0 else f"{e.time_constant:10.4g}"
         lo, hi = c.theta_interval
+        k_lo, k_hi = c.gain_interval
         lines.append(
-            f"{c.output + '/' + c.input:10} {c.form:22} {K:12.4g} {tau:>10} {e.theta:9.4f}"
-            f"  [{lo:.4f}, {hi:.4f}]"
+            f"{c.output + '/' + c.input:10} {c.form:22} {K:12.4g} "
+            f"{f'[{k_lo:.4g}, {k_hi:.4g}]':>22} {tau:>10} {e.theta:9.4f}  [{lo:.4f}, {hi:.4f}]"
         )
     for r in idn.rows:
         lines.append(

@@ -28,11 +28,12 @@ one for the other (the mill's 1-min analyser delay came out as θ = 0 and a long
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from mpmkit.data import Record
+from mpmkit.data import DataWarning, Record
 from mpmkit.detection import RowData, fit_row
 from mpmkit.errors import DataError
 from mpmkit.models import Element, ProcessModel, SumElement, TransferMatrix, convert_time
@@ -68,6 +69,8 @@ class ChannelIdentification:
     k_interval: tuple[float, float]
     alpha_interval: tuple[float, float]
     theta_interval: tuple[float, float]
+    #: 95 % interval of the static gain K = k/α (of k for an integrator), delta method
+    gain_interval: tuple[float, float] = (math.nan, math.nan)
     part: int = 0
 
     @property
@@ -89,6 +92,7 @@ class ChannelIdentification:
             "alpha": e.alpha,
             "alpha_interval": list(self.alpha_interval),
             "static_gain": None if e.alpha == 0 else e.static_gain,
+            "static_gain_interval": list(self.gain_interval),
             "time_constant": None if e.alpha == 0 else e.time_constant,
             "theta": e.theta,
             "theta_interval": list(self.theta_interval),
@@ -163,6 +167,7 @@ def identify(
             f"{', '.join(record.model.output_names)}) are not the template's "
             f"({', '.join(model.input_names)} → {', '.join(model.output_names)})"
         )
+    _closed_loop_warning(record)
     segs = [s for s in record.segment_slices() if s.stop - s.start >= MIN_SEGMENT]
     if not segs:
         raise DataError(f"no segment of at least {MIN_SEGMENT} samples to identify from")
@@ -204,6 +209,26 @@ def identify(
     return Identification(model=fitted, channels=tuple(channels), rows=tuple(rows), record=record)
 
 
+def _closed_loop_warning(record: Record) -> None:
+    """Warn when ``record`` was taken in closed loop (it carries set-points or an MPC's
+    tuning): `identify` fits the MVs as if chosen freely, while in closed loop they answer
+    the CVs, noise included, and move together. From a closed-loop set-point step of a
+    2 × 2 dryer it gave TOUT/TIN 0.359 [0.335, 0.382] for a true 0.45, with white
+    residuals: nothing in the fit shows it."""
+    if record.r is None and not record.meta.get("tuning"):
+        return
+    warnings.warn(
+        f"{record.meta.get('source', 'the record')}: taken in closed loop (it has set-points"
+        " or an MPC tuning): identify fits the MVs as if stepped freely, but here they answer"
+        " the CVs (noise included) and move together, which can bias the fit with intervals"
+        " that do not show it. Identify from open-loop step tests (one MV at a time), or"
+        " diagnose the closed-loop data against a first model (mpmkit diagnose, the"
+        " closed-loop fit)",
+        DataWarning,
+        stacklevel=3,
+    )
+
+
 def _row_elements(model: ProcessModel, cv: str, cols: list[int], fitted: list) -> tuple:
     """The row's elements (a sum where a channel has two fitted parts) and the
     `ChannelIdentification` of each channel or part."""
@@ -236,10 +261,17 @@ def _fitted(els, cols, integ, rf, longest: float, ts: float, d: int, z: float) -
             e = Element(e.k, e.alpha, e.theta if e.theta > DELAY_SNAP * ts else 0.0)
         k_sd = abs(e0.k) * sd[0]
         lo, hi = rf.delay_ci[c]
+        if alpha > 0 and rho != 0:  # K = ρ k_m/α: relative variance by the delta method
+            cv = rf.cov[c]
+            rel = cv[0, 0] / rho**2 + cv[1, 1] / alpha**2 - 2 * cv[0, 1] / (rho * alpha)
+            K, K_sd = e.k / alpha, abs(e.k / alpha) * math.sqrt(max(rel, 0.0))
+        else:
+            K, K_sd = e.k, k_sd
         intervals = (
             (e.k - z * k_sd, e.k + z * k_sd),
             (max(alpha - z * sd[1], 0.0), alpha + z * sd[1]),
             (max(e0.theta + lo, 0.0) + d * ts, e0.theta + hi + d * ts),
+            (K - z * K_sd, K + z * K_sd),
         )
         out.append((j, e, intervals))
     return out

@@ -720,7 +720,8 @@ def _whiteness(model, i: int, rf: td.RowFit, cols, row_fits, notes: list[str]) -
     fired = [b for b, level in levels if math.isfinite(b) and b < level]
     if fired:
         why.append(
-            f"the plant changed within the record (a break test, p = {min(fired):.2g}: its ratios "
+            f"the plant, or an unmeasured disturbance, changed within the record (a break "
+            f"test, p = {min(fired):.2g}: its ratios "
             "would average the plant before and after; `mpmkit monitor` finds when)"
         )
     if not why:

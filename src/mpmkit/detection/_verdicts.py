@@ -388,12 +388,20 @@ def hold_weak_delay(fit: ChannelFit, tol: Tolerances) -> ChannelFit:
 
 
 def withhold(fit: ChannelFit, reason: str) -> ChannelFit:
-    """The same fit with every verdict ``inconclusive`` (estimates kept) and a reason."""
+    """The same fit with every verdict ``inconclusive`` (estimates kept) and a reason.
+
+    No record length is promised: what withholds a whole channel (a fit that does not
+    explain the data, a plant changing within the record, a missing channel, the noise
+    model) is not cured by more of the same data."""
+
+    def held(v: Verdict) -> Verdict:
+        return replace(v.held(), record_needed=math.nan)
+
     return replace(
         fit,
-        gain=fit.gain.held(),
-        dynamics=fit.dynamics.held(),
-        delay=fit.delay.held(),
+        gain=held(fit.gain),
+        dynamics=held(fit.dynamics),
+        delay=held(fit.delay),
         mismatch="inconclusive",
         reason="; ".join(r for r in (fit.reason, reason) if r),
     )

@@ -205,6 +205,16 @@ def identify(
                 "ljung_box_p": rf.ljung_box_p,
             }
         )
+    for r in rows:
+        p = r["ljung_box_p"]
+        if math.isfinite(p) and p < 0.01:
+            warnings.warn(
+                f"row {r['output']}: residuals not white (Ljung–Box p = {p:.2g}): its "
+                "intervals assume white residuals and are too narrow; a disturbance during "
+                "the steps, or a form the element cannot hold (try --parts 2)",
+                DataWarning,
+                stacklevel=2,
+            )
     fitted = model.with_G(TransferMatrix(rows_G))
     return Identification(model=fitted, channels=tuple(channels), rows=tuple(rows), record=record)
 

@@ -373,6 +373,9 @@ def test_an_integrating_channel_that_changes_within_the_record_is_not_averaged(t
         assert rows[cv]["break_integrating_p"] < 1e-5
         assert any(w.startswith(f"row {cv}") and "changed within" in w for w in res.warnings)
         assert all(c["mismatch"] == "inconclusive" for c in res.channels() if c["output"] == cv)
+        # more of the same record would average the same two plants: no length promised
+        assert not [p for c in res.channels() if c["output"] == cv
+                    for p in ("gain", "dynamics", "delay") if "record_needed" in c[p]]  # fmt: skip
     assert not [w for w in same.warnings if "changed within" in w]
     assert all(r["break_integrating_p"] > 1e-5 for r in same.rows if r["output"] != "PSE")
 

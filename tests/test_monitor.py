@@ -282,6 +282,9 @@ def test_a_delay_shift_is_named_a_delay_change_on_a_plant_with_dead_times():
                 if c[part]["verdict"] in ("higher", "lower", "inverted", "faster", "slower",
                                           "longer", "shorter"):  # fmt: skip
                     assert c[part]["note"] == "the active alarm's diagnosis", (r.end, c)
+                    # with the alarm's own estimate and interval, not the screen's
+                    assert c[part]["difference"] == a.estimate and c[part]["ci"] == list(a.ci)
+                    assert c[part]["difference_samples"] == pytest.approx(a.estimate / 1.0)
     for r in after:
         for c in r.channels:
             if c["output"] != "XD":

@@ -379,8 +379,32 @@ def test_identify_gives_static_gain_intervals_that_cover_the_truth():
 
 
 def test_identify_warns_that_closed_loop_data_can_bias_it():
+    import warnings
+
     from mpmkit.data import DataWarning
 
     rec = simulate(mill(), "none", "step", hours=3.0, seed=1, noise={"JT": 5e-4})
     with pytest.warns(DataWarning, match="taken in closed loop"):
         identify(rec)
+    # open-loop, noise-free step tests: no closed-loop warning, and no Ljung–Box one
+    # (an exact fit has no noise to test)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DataWarning)
+        identify(_linear_step_tests(_TRUE))
+
+
+def test_a_sums_static_gain_interval_is_about_the_sums_gain():
+    from mpmkit.models import SumElement
+
+    true = TransferMatrix([[_TRUE[i, j] for j in range(3)] for i in range(3)])
+    rows = [[true[i, j] for j in range(3)] for i in range(3)]
+    rows[2][0] = SumElement([Element.fotd(-1.0, 3.4), Element.fotd(-0.5, 0.5, 0.1)])
+    clean = _linear_step_tests(TransferMatrix(rows))
+    rng = np.random.default_rng(2)
+    noisy = Record(time=clean.time, u=clean.u, y=clean.y + rng.normal(0, [2e-4, 2e-4, 0.02],
+                   clean.y.shape), r=None, model=clean.model, segments=clean.segments)  # fmt: skip
+    c = next(c for c in identify(noisy).channels if (c.output, c.input) == ("SLEV", "CFF"))
+    K = c.element.static_gain
+    assert len(c.element.parts) == 2 and c.gain_interval[0] < K < c.gain_interval[1]
+    # (the estimate itself, −1.25 for −1.5, is off: a 3-h segment reads the slow reference
+    # as integrating, which holds the fast part's pole; stop 24's "noticed")

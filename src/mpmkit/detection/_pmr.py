@@ -654,6 +654,7 @@ def _estimate_time(prep: _Prepared, settings: PMRSettings) -> PMRResult:
             rows.append(_row_dict(model, i, rf))
             _whiteness(model, i, rf, cols, row_fits, notes)
             _noise_gates(model, i, rf, excited, cols, row_fits, notes)
+            del rf  # its edge check holds the row's model and its caches
         fits.append(row_fits)
     omega = _omega_grid(prep.longest, ts)
     Pi, se = _fitted_curves(model, fits, omega, ts)
@@ -780,8 +781,10 @@ def _edge_checked(fit: ChannelFit, rf: td.RowFit, c: int, el, tol: Tolerances, t
     if rf.edge is None or fit.mismatch != "yes":
         return fit
     lo_d, hi_d = rf.delay_ci[c]
-    span = (hi_d - lo_d) / ts if math.isfinite(hi_d - lo_d) else 100.0
-    n_delays = max(1, math.ceil(span))
+    if math.isfinite(lo_d) and math.isfinite(hi_d):  # the whole samples in the interval
+        n_delays = max(1, math.floor(hi_d / ts + 1e-9) - math.ceil(lo_d / ts - 1e-9) + 1)
+    else:
+        n_delays = td.delay_grid_size(el, ts)
     if weak_gain(fit, tol):
         n_delays = max(n_delays, td.delay_grid_size(el, ts))
     z = float(stats.norm.isf((1 - tol.direction_confidence) / 2 / n_delays))

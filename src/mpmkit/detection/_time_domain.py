@@ -95,8 +95,9 @@ class RowFit:
     break_integrating_p: float = math.nan
     #: `omitted_test`: per MV of ``RowData.empty``, p that the CV does not respond to it
     omitted_p: dict = field(default_factory=dict)
-    #: (channel, "gain" | "dynamics", ratio) → `edge_cost` over σ² (None on a long record)
-    edge: Callable[[int, str, float], float] | None = None
+    #: (channel, "gain" | "dynamics", ratio) → `edge_cost` over σ² (None without ``tol``
+    #: and on a long record); it holds the row's model: drop it once the verdicts are made
+    edge: Callable[[int, str, float], float] | None = field(default=None, compare=False)
 
 
 def lstsq(X: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -1267,8 +1268,9 @@ def edge_cost(model: RowModel, theta: np.ndarray, c: int, kind: str, value: floa
     """The rise in cost (SSR) from the optimum ``theta`` when channel ``c``'s static-gain
     ratio (``kind="gain"``; the integrator-gain ratio of an integrating channel) or
     time-constant ratio (``"dynamics"``) is held at ``value`` and every other parameter is
-    fitted again, started from the model's own values (every ratio 1, every delay the
-    model's): the null from which the fit set out.
+    fitted again, started from the model's own values (every gain ratio ±1 with the
+    fitted sign, every pole and delay the model's; an integrating channel's pole at 0, a
+    sum's at its reference's as `fit_row` starts it): the null from which the fit set out.
 
     A direction is only as sure as the data's rejection of its tolerance edge. The Wald
     interval and the profile walk both look from the optimum; when the row has another
@@ -1285,7 +1287,7 @@ def edge_cost(model: RowModel, theta: np.ndarray, c: int, kind: str, value: floa
     for q, e in enumerate(model.el):
         null[3 * q : 3 * q + 3] = (
             math.copysign(1.0, theta[3 * q]) if theta[3 * q] else 1.0,
-            0.0 if model.integrating[q] else math.log(e.alpha),
+            (e.alpha if len(e.parts) > 1 else 0.0) if model.integrating[q] else math.log(e.alpha),
             0.0,
         )
     fixed = k_s if kind == "dynamics" else k_rho
@@ -1713,7 +1715,7 @@ def _row_fit(
         omitted_p=omitted_test(model, theta, J, sigma2),
         edge=(
             (lambda c, kind, value: edge_cost(model, theta, c, kind, value) / sigma2)
-            if J.shape[0] <= LONG_RECORD and sigma2 > 0
+            if tol is not None and J.shape[0] <= LONG_RECORD and sigma2 > 0
             else None
         ),
         gain_ci=tuple(tuple(g) for g, _ in ratios),

@@ -205,9 +205,10 @@ def identify(
                 "ljung_box_p": rf.ljung_box_p,
             }
         )
-    for r in rows:
+    for r, cv in zip(rows, model.outputs, strict=True):
         p = r["ljung_box_p"]
-        if math.isfinite(p) and p < 0.01:
+        exact = r["residual_sigma"] <= 1e-6 * cv.range  # noise-free data: no noise to test
+        if math.isfinite(p) and p < 0.01 and not exact:
             warnings.warn(
                 f"row {r['output']}: residuals not white (Ljung–Box p = {p:.2g}): its "
                 "intervals assume white residuals and are too narrow; a disturbance during "
@@ -225,8 +226,12 @@ def _closed_loop_warning(record: Record) -> None:
     the CVs, noise included, and move together. From a closed-loop set-point step of a
     2 × 2 dryer it gave TOUT/TIN 0.359 [0.335, 0.382] for a true 0.45, with white
     residuals: nothing in the fit shows it."""
-    if record.r is None and not record.meta.get("tuning"):
-        return
+    model = record.model
+    moving = record.r is not None and any(
+        np.std(record.r[:, k]) > 1e-9 * v.range for k, v in enumerate(model.outputs)
+    )
+    if not moving and not record.meta.get("tuning"):
+        return  # set-points logged but constant (loops in manual) are not closed loop
     warnings.warn(
         f"{record.meta.get('source', 'the record')}: taken in closed loop (it has set-points"
         " or an MPC tuning): identify fits the MVs as if stepped freely, but here they answer"
@@ -271,10 +276,12 @@ def _fitted(els, cols, integ, rf, longest: float, ts: float, d: int, z: float) -
             e = Element(e.k, e.alpha, e.theta if e.theta > DELAY_SNAP * ts else 0.0)
         k_sd = abs(e0.k) * sd[0]
         lo, hi = rf.delay_ci[c]
-        if alpha > 0 and rho != 0:  # K = ρ k_m/α: relative variance by the delta method
+        if alpha > 0 and rho != 0:  # K ∝ ρ/α_p: relative variance by the delta method
             cv = rf.cov[c]
             rel = cv[0, 0] / rho**2 + cv[1, 1] / alpha**2 - 2 * cv[0, 1] / (rho * alpha)
-            K, K_sd = e.k / alpha, abs(e.k / alpha) * math.sqrt(max(rel, 0.0))
+            # a sum's static gain scales as one: every part by ρ α_ref/α_p
+            K = e.static_gain if len(e.parts) > 1 else e.k / alpha
+            K_sd = abs(K) * math.sqrt(max(rel, 0.0))
         else:
             K, K_sd = e.k, k_sd
         intervals = (

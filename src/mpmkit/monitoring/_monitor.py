@@ -655,9 +655,11 @@ class Monitor:
                 word, active = ch[part].get("verdict"), self._rule.direction((o, i, part))
                 if active is not None and (o, i, part) in alarms:
                     a, old = alarms[(o, i, part)], ch[part]
-                    key = next((n for n in _ESTIMATES if n in old), "estimate")
-                    ch[part] = {"verdict": active, key: a.estimate, "ci": list(a.ci),
+                    ch[part] = {**old, "verdict": active, _estimate_key(part, ch): a.estimate,
+                                "ci": list(a.ci), "sd": None, "alarm": active,
                                 "note": "the active alarm's diagnosis", "screen": old}  # fmt: skip
+                    if part == "delay" and a.estimate is not None:
+                        ch[part]["difference_samples"] = a.estimate / self._ts
                 elif word in DIRECTIONS:
                     ch[part] |= {"verdict": "inconclusive", "screen_verdict": word,
                                  "note": "the screen's direction alone (linearised at the "
@@ -799,8 +801,15 @@ class Monitor:
 #: The columns of a `Monitor.series` row after the window end: per channel, in the
 #: model's order, these values of the window's estimate.
 SERIES = (("gain", "ratio"), ("dynamics", "time_constant_ratio"))
-#: The estimate's key in a channel part's dict, by part.
-_ESTIMATES = ("ratio", "time_constant_ratio", "plant_pole", "difference")
+
+
+def _estimate_key(part: str, channel: dict) -> str:
+    """The key of a channel part's estimate, as the full diagnosis names it."""
+    if part == "gain":
+        return "ratio"
+    if part == "delay":
+        return "difference"
+    return "plant_pole" if channel.get("integrating") else "time_constant_ratio"
 
 
 def _compact(res: WindowResult) -> np.ndarray:

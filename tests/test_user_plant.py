@@ -431,3 +431,52 @@ def test_a_historians_status_text_is_read_as_a_gap_when_named(export, tmp_path, 
     df.to_csv(path, index=False)
     with pytest.raises(DataError, match=r"non-numeric value '1,5'"):
         read_record(path, model=mill, columns=COLS, missing=("Bad", "I/O Timeout"))
+
+
+def test_units_rows_under_the_header_are_skipped_and_set_beside_the_models(export, tmp_path, mill):
+    """PI and IP.21 exports write a units row (and sometimes a description row) under the
+    tag names. They are skipped with a warning that sets the file's units beside the
+    model's, the record is the one without them, and later rows keep the file's line
+    numbers in messages."""
+    _, df = export
+    df = df.iloc[:2000]
+    plain = tmp_path / "plain.csv"
+    df.to_csv(plain, index=False)
+    units = {c: ("" if c == "time" else "unit") for c in df.columns}
+    units["FIC-100.PV"] = "m³/h"
+    for name, extra in (("one", [units]), ("two", [{c: "text" for c in df.columns}, units])):
+        path = tmp_path / f"{name}.csv"
+        pd.concat([pd.DataFrame(extra), df.astype(object)]).to_csv(path, index=False)
+        with pytest.warns(DataWarning, match=r"skipped \(units or description rows") as got:
+            rec = read_record(path, model=mill, columns=COLS)
+        assert any("FIC-100.PV 'm³/h' (model: m³/h)" in str(w.message) for w in got)
+        ref = read_record(plain, model=mill, columns=COLS)
+        np.testing.assert_allclose(rec.y, ref.y)
+        np.testing.assert_allclose(rec.time, ref.time)
+    bad = pd.concat([pd.DataFrame([units]), df.astype(object)])
+    bad.iloc[500, 2] = "oops"  # data row 500 is line 502 of the file (header, units row)
+    bad.to_csv(tmp_path / "bad.csv", index=False)
+    with pytest.raises(DataError, match=r"line 502: non-numeric value 'oops'"):
+        read_record(tmp_path / "bad.csv", model=mill, columns=COLS)
+
+
+def test_numbers_with_commas_and_hours_read_as_minutes_are_named_for_what_they_are(tmp_path, mill):
+    rec = mpmkit.simulate(mill, "none", "dither", hours=2, seed=0)
+    df = rec.to_pandas()
+    df["CFF"] = df["CFF"].map(lambda v: f"{v:,.3f}")  # thousands separator: 1,215.945
+    df.loc[df.index[:3], "CFF"] = "1,215.945"
+    df.to_csv(tmp_path / "sep.csv", index=False)
+    with pytest.raises(DataError, match="a decimal comma or a thousands separator"):
+        read_record(tmp_path / "sep.csv", model=mill)
+    # a 1-min tank record whose time column counts in hours, read in the model's minutes:
+    # 60 rows would be averaged into each sample, and 10 days become 4 h of nonsense
+    from _plants import PLANT
+
+    (tmp_path / "tank.toml").write_text(PLANT, encoding="utf-8")
+    tank = load_model(tmp_path / "tank.toml").tuned_model()
+    df = mpmkit.simulate(tank, "none", "dither", hours=10, seed=0).to_pandas()
+    df["time"] = np.arange(len(df)) / 60.0  # hours, the file's own count
+    df.to_csv(tmp_path / "hours.csv", index=False)
+    with pytest.raises(DataError, match=r"--time-unit h would make them about one model"):
+        read_record(tmp_path / "hours.csv", model=tank)
+    assert read_record(tmp_path / "hours.csv", model=tank, time_unit="h").n_samples == len(df)

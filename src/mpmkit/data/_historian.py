@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 import warnings
 from dataclasses import dataclass
 
@@ -280,7 +281,16 @@ def _numeric(
                 )
             bad = bad[~status]
         if bad.size:
-            hint = "" if missing else " (--missing TEXT reads a historian's status text as a gap)"
+            text = str(col.iloc[bad[0]]).strip()
+            if re.fullmatch(r"[-+]?[\d.,]*\d[\d.,]*(?:[eE][-+]?\d+)?", text):
+                hint = (
+                    " (a decimal comma or a thousands separator: export with '.' as the "
+                    "decimal mark and no separators)"
+                )
+            elif missing:
+                hint = ""
+            else:
+                hint = " (--missing TEXT reads a historian's status text as a gap)"
             raise DataError(
                 f"{where}: {label}, {row(bad[0])}: non-numeric value {col.iloc[bad[0]]!r}{hint}"
             )
@@ -525,6 +535,91 @@ def _stuck_cvs(y: np.ndarray, model, tags: dict, dt: float, row: RowLabels, note
     return out
 
 
+#: At most this many text rows under a header are taken as its units and descriptions.
+MAX_UNIT_ROWS = 3
+
+
+def _without_units_row(df, time_column: str, model, tags: dict, where: str, row):
+    """The table without the units (or description) rows under the header that PI and
+    IP.21 exports write: up to `MAX_UNIT_ROWS` first rows whose time cells are no time
+    and whose signal cells hold no number, before a row whose time is one. They are
+    dropped with a warning that sets the file's units (the last such row) beside the
+    model's; rows are then numbered as the file numbers them."""
+    signals = [c for c in df.columns if c != time_column]
+
+    def is_time(v) -> bool:
+        if isinstance(v, int | float | np.number) and not isinstance(v, bool):
+            return bool(np.isfinite(v))
+        text = str(v).strip()
+        if not text or text.lower() == "nan":
+            return False
+        try:
+            float(text)
+            return True
+        except ValueError:
+            return not pd.isna(pd.to_datetime(text, errors="coerce", format="mixed"))
+
+    # the first data row: within the first few, and every row before it text only
+    n = next((k for k in range(min(MAX_UNIT_ROWS + 1, len(df) - 1))
+              if is_time(df[time_column].iloc[k])), 0)  # fmt: skip
+    if n == 0 or pd.to_numeric(df[signals].iloc[:n].stack(), errors="coerce").notna().any():
+        return df, row
+    last = df.iloc[n - 1]
+    units = ", ".join(
+        f"{tags.get(c, c)} {str(last[c]).strip()!r}"
+        + (f" (model: {v.unit})" if (v := _variable(model, c)) is not None else "")
+        for c in signals
+    )
+    warnings.warn(
+        f"{where}: "
+        + (
+            f"{row(0)} to {row(n - 1)} hold no data and are"
+            if n > 1
+            else f"{row(0)} holds no data and is"
+        )
+        + " skipped (units or description rows under the header). The file's units "
+        f"beside the model's: {units}",
+        DataWarning,
+        5,
+    )
+    df = df.iloc[n:].reset_index(drop=True)
+    for c in df.columns:  # the text row made them text: numbers again where they are
+        if df[c].dtype == object:
+            as_num = pd.to_numeric(df[c], errors="coerce")
+            if as_num.notna().sum() == df[c].notna().sum():
+                df[c] = as_num
+    return df, lambda k: row(k + n)
+
+
+def _variable(model, column: str):
+    """The model variable a column (or its set-point) names, or None."""
+    name = column.removesuffix(SETPOINT_SUFFIX)
+    for v in (*model.inputs, *model.outputs):
+        if v.name == name:
+            return v
+    return None
+
+
+#: Numbers in a time column given no unit that would average this many rows into one
+#: model sample are in another unit (hours read as minutes: 60), not faster data.
+UNIT_AVERAGING = 30
+
+
+def _averaging_error(dt: float, factor: int, model: ProcessModel, where: str) -> str:
+    """The error for a numeric time column that, read in the model's unit, would average
+    ``factor`` rows into each sample: which ``--time-unit`` would make one row a sample."""
+    unit, ts = model.time_unit, model.sample_time
+    # read in unit u, the rows would be dt·(u/unit) apart in the model's unit
+    fits = [u for u in TIME_UNITS if abs(dt * TIME_UNITS[u] / TIME_UNITS[unit] - ts) <= 0.01 * ts]
+    guess = f" (--time-unit {fits[0]} would make them about one model sample each)" if fits else ""
+    return (
+        f"{where}: the numbers in the time column, read in the model's unit ({unit}), put "
+        f"the rows {dt:.6g} {unit} apart, so {factor} of them would be averaged into each "
+        f"{ts:g}-{unit} model sample: the file most likely counts in another unit; give it "
+        f"with --time-unit{guess}"
+    )
+
+
 def _time_hint(df: pd.DataFrame, time_column: str, time_unit: str | None, model) -> str:
     """How a numeric time column given no unit is read, said with what depends on it."""
     if time_unit is not None or not pd.api.types.is_numeric_dtype(df[time_column]):
@@ -558,6 +653,7 @@ def to_record(
     row = row or RowLabels()
     df = _named_columns(df, model, where, columns, time_column, consume, header, unmapped)
     tags = {name: tag for tag, name in columns.items() if name in df.columns}
+    df, row = _without_units_row(df, time_column, model, tags, where, row)
     hint = _time_hint(df, time_column, time_unit, model)
     t = _time_values(df[time_column], time_unit or model.time_unit, model, where, row)
     _check_order(t, where, row, model.time_unit)
@@ -583,6 +679,8 @@ def to_record(
     nu, ny = len(model.inputs), len(model.outputs)
     bad_rows |= _stuck_cvs(values[:, nu : nu + ny], model, tags, dt, row, notes)
     factor = _block_factor(dt, model, where, tolerance, hint)
+    if hint and factor >= UNIT_AVERAGING:
+        raise DataError(_averaging_error(dt, factor, model, where))
     if factor > 1:
         notes.append(f"averaged blocks of {factor} samples onto the model's sample time{hint}")
     pieces = _pieces(~bad_rows, is_gap)

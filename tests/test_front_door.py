@@ -970,8 +970,9 @@ def test_33_a_numeric_time_column_says_which_unit_it_was_read_in(tmp_path, plant
     """Numbers in the time column are read in the model's time unit unless told: a file
     counting seconds against a model in minutes looked sampled every 60 min (refused as
     slower than the model), one counting hours looked 60 × too fast (averaged into a
-    record 60 × too short, all inconclusive, unexplained). Both messages say how the
-    numbers were read and name --time-unit."""
+    record 60 × too short, all inconclusive, unexplained; since a new user's 10 days ran
+    as 216 samples of nonsense ratios, it is refused too). Both messages say how the
+    numbers were read and name --time-unit (the second, the one that fits)."""
     model = load_model(str(plant)).model
     for factor, name in ((60.0, "sec"), (1 / 60, "hours")):
         df = noisy.assign(t=noisy["time"] * factor).drop(columns="time")
@@ -982,7 +983,8 @@ def test_33_a_numeric_time_column_says_which_unit_it_was_read_in(tmp_path, plant
             with pytest.raises(DataError, match=said):
                 read_record(f, model=model, time_column="t")
         else:
-            with pytest.warns(mpmkit.data.DataWarning, match=said):
+            with pytest.raises(DataError, match=r"read in the model's unit \(min\).*60 of "
+                               r"them.*--time-unit h would make"):  # fmt: skip
                 read_record(f, model=model, time_column="t")
         rec = read_record(f, model=model, time_column="t", time_unit="s" if factor > 1 else "h")
         assert len(rec.time) == len(noisy)

@@ -480,3 +480,11 @@ def test_numbers_with_commas_and_hours_read_as_minutes_are_named_for_what_they_a
     with pytest.raises(DataError, match=r"--time-unit h would make them about one model"):
         read_record(tmp_path / "hours.csv", model=tank)
     assert read_record(tmp_path / "hours.csv", model=tank, time_unit="h").n_samples == len(df)
+
+
+def test_a_column_and_a_tag_mapped_to_it_are_both_named(export, tmp_path, mill):
+    _, df = export
+    df = df.iloc[:500].assign(CFF=df["FIC-100.PV"].iloc[:500])
+    df.to_csv(tmp_path / "both.csv", index=False)
+    with pytest.raises(DataError, match=r"a column 'CFF' and a column 'FIC-100.PV' that the tag"):
+        read_record(tmp_path / "both.csv", model=mill, columns=COLS)

@@ -184,6 +184,14 @@ def _named_columns(
         )
     if columns:
         names = {tag: name for tag, name in columns.items() if tag in df.columns}
+        clash = [(t, n) for t, n in names.items() if n in df.columns and n != t]
+        if clash:
+            t, n = clash[0]
+            raise DataError(
+                f"{where}: the file has a column {n!r} and a column {t!r} that the tag map "
+                f"(--column or the model file's [columns]) maps to {n!r}: drop one, or map "
+                "the other tag elsewhere"
+            )
         if inplace:  # the labels replaced, the columns themselves not copied
             df.columns = [names.get(c, c) for c in df.columns]
         else:

@@ -633,24 +633,7 @@ def _estimate_time(prep: _Prepared, settings: PMRSettings) -> PMRResult:
             )
             rf = td.fit_row(els, cols, data, ts, integ, noise_model=settings.noise_model, tol=tol)
             for c, j in enumerate(cols):
-                row_fits[j] = channel_verdicts(
-                    els[c],
-                    rf.rho[c],
-                    rf.alpha[c],
-                    rf.dtheta[c],
-                    rf.cov[c],
-                    ts,
-                    tol,
-                    integ[c],
-                    delay_ci=rf.delay_ci[c],
-                    length=length,
-                    n_points=rf.n_cost,
-                    delay_ci_direction=rf.delay_ci_direction[c],
-                    gain_profile=rf.gain_ci[c] or None,
-                    dynamics_profile=rf.dynamics_ci[c] or None,
-                )
-                row_fits[j] = hold_weak_delay(row_fits[j], tol)
-                row_fits[j] = _edge_checked(row_fits[j], rf, c, els[c], tol, ts)
+                row_fits[j] = _channel_fit(rf, c, els[c], integ[c], tol, ts, length)
             rows.append(_row_dict(model, i, rf))
             _whiteness(model, i, rf, cols, row_fits, notes)
             _noise_gates(model, i, rf, excited, cols, row_fits, notes)
@@ -757,6 +740,29 @@ def _setpoints_move(prep: _Prepared) -> bool:
     r = np.concatenate([dr[s][prep.skip :] for s in prep.segments])
     ranges = np.array([v.range for v in prep.model.outputs])
     return bool(np.any(np.std(r, axis=0) > 1e-9 * ranges))
+
+
+def _channel_fit(rf: td.RowFit, c: int, el, integ: bool, tol: Tolerances, ts: float,
+                 length: float) -> ChannelFit:  # fmt: skip
+    """Channel ``c`` of a row fit judged: its Table 2 verdicts, a weak gain's delay
+    direction held, and each direction checked at its tolerance edge."""
+    fit = channel_verdicts(
+        el,
+        rf.rho[c],
+        rf.alpha[c],
+        rf.dtheta[c],
+        rf.cov[c],
+        ts,
+        tol,
+        integ,
+        delay_ci=rf.delay_ci[c],
+        length=length,
+        n_points=rf.n_cost,
+        delay_ci_direction=rf.delay_ci_direction[c],
+        gain_profile=rf.gain_ci[c] or None,
+        dynamics_profile=rf.dynamics_ci[c] or None,
+    )
+    return _edge_checked(hold_weak_delay(fit, tol), rf, c, el, tol, ts)
 
 
 #: A direction whose Wald distance from its tolerance edge is beyond this many times the

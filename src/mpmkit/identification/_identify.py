@@ -205,6 +205,13 @@ def identify(
                 "ljung_box_p": rf.ljung_box_p,
             }
         )
+    _whiteness_warnings(rows, model)
+    fitted = model.with_G(TransferMatrix(rows_G))
+    return Identification(model=fitted, channels=tuple(channels), rows=tuple(rows), record=record)
+
+
+def _whiteness_warnings(rows: list[dict], model: ProcessModel) -> None:
+    """Warn of a row whose residuals are not white: its intervals are then too narrow."""
     for r, cv in zip(rows, model.outputs, strict=True):
         p = r["ljung_box_p"]
         exact = r["residual_sigma"] <= 1e-6 * cv.range  # noise-free data: no noise to test
@@ -214,10 +221,8 @@ def identify(
                 "intervals assume white residuals and are too narrow; a disturbance during "
                 "the steps, or a form the element cannot hold (try --parts 2)",
                 DataWarning,
-                stacklevel=2,
+                stacklevel=3,
             )
-    fitted = model.with_G(TransferMatrix(rows_G))
-    return Identification(model=fitted, channels=tuple(channels), rows=tuple(rows), record=record)
 
 
 def _closed_loop_warning(record: Record) -> None:

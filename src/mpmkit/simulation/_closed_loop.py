@@ -345,8 +345,7 @@ def simulate(
     scenario : Scenario or str, optional
         Plant = model with this mismatch (``"paper"``: SPEC §3, ``"none"``,
         ``"wood-berry-drift"``, or a TOML path). Default: the model's case-study scenario
-        (`ExperimentDefaults.scenario`: the mill's ``paper``), else ``paper`` for a model
-        with the mill's channels, else ``none`` (`default_scenario`).
+        (the mill's ``paper``), else `default_scenario`'s: ``paper`` or ``none``.
     excitation : Excitation, ExcitationRecipe, ExcitationSchedule or str
         Set-point profile (SPEC §4): ``"dither"``, ``"step"``, ``"prbs"``, or an excitation
         file (a ``.toml`` recipe or a ``.csv`` offset schedule, `load_excitation`). A

@@ -15,6 +15,7 @@ run, left out of the file, never recorded as a result.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -178,10 +179,8 @@ def signature(
 def model_digest(model: ProcessModel) -> str:
     """SHA-256 of the model's every number and name (its experiments' tuning included)."""
     d = model_to_dict(model)
-    exp = model.experiment
-    if exp is not None:
-        d["experiment"] = {"dither": exp.dither, "mpc": exp.mpc, "step_cv": exp.step_cv,
-                           "step_to": exp.step_to, "scenario": exp.scenario}  # fmt: skip
+    if model.experiment is not None:
+        d["experiment"] = dataclasses.asdict(model.experiment)
     text = json.dumps(d, sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()
 

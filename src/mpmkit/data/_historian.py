@@ -265,7 +265,6 @@ def _numeric(
     error naming the column as the file names it (``tags``: model name → file tag). Cells
     holding one of ``missing`` (a historian's status text, ``Bad``, ``I/O Timeout``; case
     and surrounding spaces ignored) are missing values, with a warning counting them."""
-    variables = {v.name: v for v in (*model.inputs, *model.outputs)}
     out = np.empty((len(df), len(cols))) if out is None else out
     for n, c in enumerate(cols):
         label = f"column {tags[c]!r} ({c})" if c in tags else f"column {c!r}"
@@ -305,7 +304,7 @@ def _numeric(
         finite = np.isfinite(values)
         if not finite.any():
             raise DataError(f"{where}: {label} has no values (all {len(values)} rows empty)")
-        var = variables.get(c.removesuffix(SETPOINT_SUFFIX))
+        var = _variable(model, c)
         if var is not None:
             off = np.abs(np.where(finite, values, var.op) - var.op) > _IMPLAUSIBLE * var.range
             if off.any():

@@ -486,7 +486,7 @@ def _arrays(record: Record, settings: PCCSettings):
     return corr, band, left, e
 
 
-def noise_sigma(e: np.ndarray) -> np.ndarray:
+def _noise_sigma(e: np.ndarray) -> np.ndarray:
     """Per column, the σ of white noise in ``e`` from its second differences (a robust
     scale, MAD / 0.6745, over √6): a smooth response adds almost nothing, and the few large
     values at a step's transient are ignored."""
@@ -503,9 +503,9 @@ def _closed_loop_null(record: Record, e: np.ndarray, settings: PCCSettings):
     other correlations than the loop that ran (a dithered mill day taken at constant
     set-points gave JT and SLEV `yes` on a matched plant).
 
-    ``null_runs`` runs of the model as its own plant under its MPC (the record's tuning,
-    else the model's), with the record's set-points and white measurement noise of the σ
-    its residuals show (`noise_sigma`), go through the same analysis; their mean is what
+    ``null_runs`` runs of the model as its own plant under the record's MPC tuning, with
+    its set-points and white measurement noise of the σ its residuals show
+    (`_noise_sigma`), go through the same analysis; their mean is what
     the feedback of noise puts into the partial correlations. The observed correlations
     are tested against it, with the band widened by √(1 + 1/runs) for its own error."""
     if settings.null_runs == 0:
@@ -525,7 +525,7 @@ def _closed_loop_null(record: Record, e: np.ndarray, settings: PCCSettings):
     ) if lacking]  # fmt: skip
     if missing:
         return None, "", " and ".join(missing)
-    sigma = noise_sigma(e)
+    sigma = _noise_sigma(e)
     noise = {v.name: float(x) for v, x in zip(model.outputs, sigma, strict=True)
              if x > 1e-9 * v.range}  # fmt: skip
     if not noise:

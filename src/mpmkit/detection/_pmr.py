@@ -41,9 +41,9 @@ from mpmkit.detection._verdicts import (
     ChannelFit,
     Tolerances,
     channel_verdicts,
+    hold_part,
     hold_weak_delay,
     inconclusive_fit,
-    mismatch_of,
     pole_limit,
     weak_gain,
     withhold,
@@ -551,9 +551,10 @@ def _hold_unit_gains(result: PMRResult, record: Record) -> PMRResult:
     model = result.model
     fits = [list(r) for r in result.fits]
 
+    ratio = {n: r for n, (r, _) in factors.items()}
+
     def expected(i: int, j: int) -> float:
-        f = {n: r for n, (r, _) in factors.items()}
-        return f.get(model.outputs[i].name, 1.0) / f.get(model.inputs[j].name, 1.0)
+        return ratio.get(model.outputs[i].name, 1.0) / ratio.get(model.inputs[j].name, 1.0)
 
     matched: dict[str, list[str]] = {n: [] for n in factors}
     for i, j, _ in model.G:
@@ -572,20 +573,13 @@ def _hold_unit_gains(result: PMRResult, record: Record) -> PMRResult:
     for i, j, _ in model.G:
         f = fits[i][j]
         names = [n for n in (model.outputs[i].name, model.inputs[j].name) if n in unit]
-        if f is None or not names or f.gain.verdict in ("none", "inconclusive"):
+        if f is None or not names:
             continue
-        gain = f.gain.held()
         why = (
-            f"gain direction withheld: {' and '.join(names)} look"
-            f"{'s' if len(names) == 1 else ''} recorded in another unit (ratio "
-            f"{f.gain.estimate:.3g}; the levels' factor {expected(i, j):.3g})"
+            f"{' and '.join(names)} look{'s' if len(names) == 1 else ''} recorded in another "
+            f"unit (ratio {f.gain.estimate:.3g}; the levels' factor {expected(i, j):.3g})"
         )
-        fits[i][j] = replace(
-            f,
-            gain=gain,
-            mismatch=mismatch_of(gain.verdict, f.dynamics.verdict, f.delay.verdict),
-            reason="; ".join(r for r in (f.reason, why) if r),
-        )
+        fits[i][j] = hold_part(f, "gain", why)
     notes = list(result.warnings) + _unit_notes(model, factors, matched, unit)
     return replace(result, fits=tuple(tuple(r) for r in fits), warnings=tuple(notes))
 
@@ -809,21 +803,13 @@ def _edge_checked(fit: ChannelFit, rf: td.RowFit, c: int, el, tol: Tolerances, t
         if se > 0 and ((v.estimate - edge) / se) ** 2 > EDGE_SKIP * limit:
             continue
         rise = rf.edge(c, part, edge)
-        if rise >= limit:
-            continue
-        held = v.held()
-        why = (
-            f"{part} direction withheld: held at {edge:g} and refitted from the model's "
-            f"values, the cost rises by only {rise:.1f} σ² (the direction needs {limit:.1f})"
-        )
-        fit = replace(
-            fit,
-            **{part: held},
-            reason="; ".join(r for r in (fit.reason, why) if r),
-        )
-        fit = replace(
-            fit, mismatch=mismatch_of(fit.gain.verdict, fit.dynamics.verdict, fit.delay.verdict)
-        )
+        if rise < limit:
+            fit = hold_part(
+                fit,
+                part,
+                f"held at {edge:g} and refitted from the model's values, the cost rises by "
+                f"only {rise:.1f} σ² (the direction needs {limit:.1f})",
+            )
     return fit
 
 

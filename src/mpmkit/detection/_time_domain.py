@@ -656,9 +656,9 @@ def omitted_test(model: RowModel, theta: np.ndarray, J: np.ndarray, sigma2: floa
     that the CV does not respond to it (a score test of the channel the model leaves out;
     Bonferroni over the MVs tested).
 
-    Each MV's response through a unit
-    first-order mode at the row's slowest and fastest fitted pole (an integrating row: one
-    mode at the MPC's horizon of 20 samples), with the row's shortest fitted delay, is
+    Each MV's response through a unit first-order mode at the row's slowest and fastest
+    fitted pole (an integrating row: one mode at the MPC's horizon of 20 samples), with
+    the row's shortest fitted delay, is
     added to the fit linearised at the optimum; the drop in cost over σ² is χ²(k) when
     the CV does not respond to it (Lagrange multiplier test). A channel the plant has and
     the model lacks is otherwise absorbed by the row's channels whose MVs move with it: a

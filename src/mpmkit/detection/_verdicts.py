@@ -21,6 +21,7 @@ __all__ = [
     "delay_verdict",
     "gain_verdict",
     "hold_delay",
+    "hold_part",
     "hold_weak_delay",
     "inconclusive_fit",
     "interval_verdict",
@@ -364,17 +365,23 @@ def weak_gain(fit: ChannelFit, tol: Tolerances) -> bool:
     return not g_sd <= tol.max_relative_error * abs(fit.gain.estimate)
 
 
-def hold_delay(fit: ChannelFit, why: str) -> ChannelFit:
-    """The same fit with its delay direction withheld (``inconclusive``) and the reason."""
-    if fit.delay.verdict in ("none", "inconclusive"):
+def hold_part(fit: ChannelFit, part: str, why: str) -> ChannelFit:
+    """The same fit with the direction of ``part`` (``gain``, ``dynamics`` or ``delay``)
+    withheld (``inconclusive``), the mismatch word read again, and the reason."""
+    v = getattr(fit, part)
+    if v.verdict in ("none", "inconclusive"):
         return fit
-    delay = fit.delay.held()
+    fit = replace(fit, **{part: v.held()})
     return replace(
         fit,
-        delay=delay,
-        mismatch=mismatch_of(fit.gain.verdict, fit.dynamics.verdict, delay.verdict),
-        reason="; ".join(r for r in (fit.reason, f"delay direction withheld: {why}") if r),
+        mismatch=mismatch_of(fit.gain.verdict, fit.dynamics.verdict, fit.delay.verdict),
+        reason="; ".join(r for r in (fit.reason, f"{part} direction withheld: {why}") if r),
     )
+
+
+def hold_delay(fit: ChannelFit, why: str) -> ChannelFit:
+    """The same fit with its delay direction withheld (``inconclusive``) and the reason."""
+    return hold_part(fit, "delay", why)
 
 
 def hold_weak_delay(fit: ChannelFit, tol: Tolerances) -> ChannelFit:

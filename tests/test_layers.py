@@ -1,4 +1,8 @@
-"""The package's house rules: no private module reached across packages, no backend forced."""
+"""The package's house rules: no private module reached across packages, no backend forced.
+
+A private module is shared with its own package's sub-packages (``mpmkit._lazy`` serves
+``mpmkit.detection``), never with a sibling (``mpmkit.report`` may not reach
+``mpmkit.detection._plots``)."""
 
 import ast
 import subprocess
@@ -39,7 +43,7 @@ def test_no_module_imports_another_packages_private_module():
             if module[0] != "mpmkit":
                 continue
             owner = _private_target(module)
-            if owner is not None and owner != package:
+            if owner is not None and package[: len(owner)] != owner:
                 found.append(f"{path.relative_to(SRC)}:{line} imports {'.'.join(module)}")
     assert not found, found
 
@@ -51,6 +55,7 @@ def test_checker_sees_a_private_import_across_packages():
         "detection",
     )
     assert _private_target(["mpmkit", "detection", "plot_pmr"]) is None
+    assert _private_target(["mpmkit", "_lazy", "attach"]) == ("mpmkit",)
 
 
 def test_importing_the_package_forces_no_matplotlib_backend():

@@ -1,42 +1,53 @@
-"""mpmkit: model-plant mismatch detection for MPC from closed-loop operating data."""
+"""mpmkit: model-plant mismatch detection for MPC from closed-loop operating data.
 
-from importlib.metadata import version as _version
+The public names below are imported on first use (`mpmkit._lazy`): ``import mpmkit`` loads
+no numerical library, and each layer (models → control → simulation → detection → report)
+is imported when it is first reached.
+"""
 
-from mpmkit.control import MPC, MPCTuning
-from mpmkit.data import Record, read_record
-from mpmkit.errors import (
-    DataError,
-    ModelError,
-    MpmkitError,
-    ScenarioError,
-    SettingsError,
-    SolverError,
+from mpmkit._lazy import attach as _attach
+
+_getattr, _dir, _names = _attach(
+    __name__,
+    {
+        ".control": ("MPC", "MPCTuning"),
+        ".data": ("Record", "read_record"),
+        ".errors": (
+            "DataError",
+            "ModelError",
+            "MpmkitError",
+            "ScenarioError",
+            "SettingsError",
+            "SolverError",
+        ),
+        ".models": ("Element", "ProcessModel", "TransferMatrix", "Variable", "mill"),
+        ".simulation": ("Disturbance", "Excitation", "Scenario", "load_scenario", "simulate"),
+    },
+    subpackages=(
+        "campaign",
+        "control",
+        "data",
+        "design",
+        "detection",
+        "identification",
+        "models",
+        "monitoring",
+        "plants",
+        "report",
+        "simulation",
+    ),
 )
-from mpmkit.models import Element, ProcessModel, TransferMatrix, Variable, mill
-from mpmkit.simulation import Disturbance, Excitation, Scenario, load_scenario, simulate
+__all__ = [*_names, "__version__"]
 
-__version__ = _version("mpmkit")
 
-__all__ = [
-    "MPC",
-    "DataError",
-    "Disturbance",
-    "Element",
-    "Excitation",
-    "MPCTuning",
-    "ModelError",
-    "MpmkitError",
-    "ProcessModel",
-    "Record",
-    "Scenario",
-    "ScenarioError",
-    "SettingsError",
-    "SolverError",
-    "TransferMatrix",
-    "Variable",
-    "__version__",
-    "load_scenario",
-    "mill",
-    "read_record",
-    "simulate",
-]
+def __getattr__(name: str) -> object:
+    if name == "__version__":  # read from the installed metadata (slow) only when asked
+        from importlib.metadata import version
+
+        globals()["__version__"] = version(__name__)
+        return globals()["__version__"]
+    return _getattr(name)
+
+
+def __dir__() -> list[str]:
+    return sorted({*_dir(), "__version__"})

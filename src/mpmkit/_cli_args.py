@@ -9,14 +9,12 @@ import argparse
 
 import mpmkit
 import mpmkit.detection
+import mpmkit.models
 
 __all__ = ["ESTIMATORS", "build_parser"]
 
-#: PMR estimators: the detection layer's list (``mpmkit.detection.ESTIMATORS``) when it
-#: publishes one, else the three of the original estimator.
-ESTIMATORS: tuple[str, ...] = tuple(
-    getattr(mpmkit.detection, "ESTIMATORS", ("auto", "direct", "setpoint"))
-)
+#: PMR estimators: the detection layer's list (imported without the estimators themselves).
+ESTIMATORS: tuple[str, ...] = mpmkit.detection.ESTIMATORS
 
 
 def _add_simulate(sub) -> None:
@@ -133,7 +131,7 @@ def _add_diagnose(sub) -> None:
         choices=["measured", "setpoint"],
         help="partial correlation: recorded MVs or their set-point-driven part û^r",
     )
-    default = mpmkit.detection.PMRSettings().estimator
+    default = mpmkit.detection.DEFAULT_ESTIMATOR
     dia.add_argument(
         "--estimator",
         default=default,

@@ -15,12 +15,7 @@ import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
-import mpmkit
-import mpmkit.data
-import mpmkit.detection
-import mpmkit.models
-import mpmkit.plants
-import mpmkit.simulation
+import mpmkit  # its layers are imported when a command first reaches them (`mpmkit._lazy`)
 from mpmkit._cli_args import build_parser
 from mpmkit.errors import DataError, MpmkitError, ScenarioError, SettingsError
 from mpmkit.files import check_output, write_atomic, write_text_atomic

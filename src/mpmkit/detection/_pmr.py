@@ -23,13 +23,14 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field, replace
-from typing import Literal, get_args
+from typing import Literal
 
 import numpy as np
 from scipy import stats
 
 from mpmkit.data import Record
 from mpmkit.detection import _time_domain as td
+from mpmkit.detection._estimators import DEFAULT_ESTIMATOR, ESTIMATORS, Estimator
 from mpmkit.detection._fit import fit_channel, ratio_response
 from mpmkit.detection._spectral import (
     cross_spectral_matrix,
@@ -53,10 +54,6 @@ from mpmkit.limits import FAR_FROM_OP
 from mpmkit.models import ProcessModel
 
 __all__ = ["ESTIMATE_KEYS", "ESTIMATORS", "PMRResult", "PMRSettings", "estimate_pmr"]
-
-Estimator = Literal["time", "spectral", "auto", "direct", "setpoint"]
-#: The estimator names `PMRSettings` accepts (``auto`` is the older name of ``spectral``).
-ESTIMATORS: tuple[str, ...] = get_args(Estimator)
 
 
 class MismatchWarning(UserWarning):
@@ -100,7 +97,7 @@ class PMRSettings:
     """
 
     nperseg: int | None = None
-    estimator: Estimator = "time"
+    estimator: Estimator = DEFAULT_ESTIMATOR
     noise_model: bool = True
     coherence_min: float = 0.5
     max_frequency: float = 0.9
@@ -266,7 +263,7 @@ class PMRResult:
 
         return pmr_summary(self)
 
-    def plot(self, kind: Literal["magnitude", "phase"] = "magnitude", truth=None):
+    def plot(self, kind: Literal[magnitude, phase] = "magnitude", truth=None):
         """3 × 3 grid of M(ω) or ΔP(ω) with bands (paper Figs 4–5); returns the Figure.
 
         ``truth``: optional (n_out, n_in, n_f) analytic Π(ω) at ``omega`` to overlay.

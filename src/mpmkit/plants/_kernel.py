@@ -15,14 +15,10 @@ import math
 import numpy as np
 from numba import njit
 
+from mpmkit.plants._layout import PARAMETER_NAMES
+
 __all__ = ["PARAMETER_NAMES", "flows", "measure", "rhs", "rk4"]
 
-#: The parameters' order in the array the kernel takes (`Mill2013Parameters` fields).
-PARAMETER_NAMES = (
-    "D_S", "D_B", "fines_fraction", "rock_fraction", "v_mill", "v_Pmax", "P_max", "d_Pv",
-    "d_Ps", "chi_P", "phi_Pmax", "e_sv", "V_V", "phi_r", "hardness", "a_phif", "phi_b",
-    "speed", "a_P", "a_su", "C1", "C2", "C3", "C4", "e_c", "svol_max", "power_factor",
-)  # fmt: skip
 (
     D_S, D_B, A_F, A_R, V_MILL, V_PMAX, P_MAX, D_PV, D_PS, CHI_P, PHI_PMAX, E_SV, V_V, PHI_R,
     PHI_F, A_PHIF, PHI_B, SPEED, A_P, A_SU, C1, C2, C3, C4, E_C, SVOL_MAX, POWER_FACTOR,

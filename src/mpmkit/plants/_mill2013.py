@@ -30,7 +30,7 @@ import numpy as np
 from scipy import optimize
 
 from mpmkit.errors import ModelError, SettingsError
-from mpmkit.plants import _kernel
+from mpmkit.plants._layout import PARAMETER_NAMES, kernel
 
 __all__ = [
     "MILL2013_INPUTS",
@@ -97,8 +97,8 @@ class Mill2013Parameters:
             raise ModelError("rock_fraction and fines_fraction must lie in (0, 1)")
 
     def vector(self) -> np.ndarray:
-        """The parameters in the compiled kernel's order (`_kernel.PARAMETER_NAMES`)."""
-        return np.array([getattr(self, n) for n in _kernel.PARAMETER_NAMES], dtype=float)
+        """The parameters in the compiled kernel's order (`_layout.PARAMETER_NAMES`)."""
+        return np.array([getattr(self, n) for n in PARAMETER_NAMES], dtype=float)
 
 
 def _arr(v, n: int) -> np.ndarray:
@@ -135,7 +135,7 @@ class Mill2013:
 
     def rhs(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """dx/dt, m³/h (mass balances of the mill and the sump, eqs. 1–5 and 16–18)."""
-        return _kernel.rhs(_arr(x, 8), _arr(u, 5), self.vector)
+        return kernel().rhs(_arr(x, 8), _arr(u, 5), self.vector)
 
     def rk4(self, x: np.ndarray, u: np.ndarray, h: float, substeps: int = 2) -> np.ndarray:
         """The state after ``h`` hours with ``u`` held (zero-order hold), by ``substeps``
@@ -145,12 +145,12 @@ class Mill2013:
         (the sump, an integrator with CFF held) to −77 1/h (mill discharge and sump
         mixing), so at the 10-s control interval |λ|·h ≤ 0.21, far inside RK4's
         stability limit of about 2.8; the circuit is stiff only for steps over ~2 min."""
-        return _kernel.rk4(_arr(x, 8), _arr(u, 5), self.vector, float(h), substeps)
+        return kernel().rk4(_arr(x, 8), _arr(u, 5), self.vector, float(h), substeps)
 
     def outputs(self, x: np.ndarray, u: np.ndarray) -> dict[str, float]:
         """PSE (fraction of fines in the cyclone overflow's solids), JT (fill fraction),
         SVOL (sump volume, m³), P (mill power, kW) and CFD (cyclone feed density, t/m³)."""
-        m = _kernel.measure(_arr(x, 8), _arr(u, 5), self.vector)
+        m = kernel().measure(_arr(x, 8), _arr(u, 5), self.vector)
         return dict(zip(("PSE", "JT", "SVOL", "P", "CFD"), map(float, m), strict=True))
 
     def steady_state(

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mpmkit.errors import SettingsError
-from mpmkit.plants import _kernel
+from mpmkit.plants._layout import kernel
 from mpmkit.plants._mill2013 import SURVEY3, Mill2013
 
 __all__ = ["MILL_PLANT_INPUTS", "MILL_PLANT_OUTPUTS", "MIW_PER_MFO", "MillPlant"]
@@ -91,7 +91,7 @@ class MillPlant:
 
     def true_outputs(self, u: np.ndarray) -> np.ndarray:
         """PSE, JT, SLEV now, without the measurement delays."""
-        m = _kernel.measure(self.state, self.full_inputs(np.asarray(u, dtype=float)), self._p)
+        m = kernel().measure(self.state, self.full_inputs(np.asarray(u, dtype=float)), self._p)
         return np.array(m[:3])
 
     def set_parameters(self, vector: np.ndarray) -> None:
@@ -105,10 +105,10 @@ class MillPlant:
         if u.shape != (3,) or not np.all(np.isfinite(u)) or np.any(u < 0):
             raise SettingsError(f"mill plant inputs {u!r} must be 3 finite values >= 0")
         full = self.full_inputs(u)
-        self.state = _kernel.rk4(self.state, full, self._p, self.sample_time, 2)
+        self.state = kernel().rk4(self.state, full, self._p, self.sample_time, 2)
         ring, n = self._ring, self._ring.shape[0]
         self._k += 1
-        ring[self._k % n] = _kernel.measure(self.state, full, self._p)[:3]
+        ring[self._k % n] = kernel().measure(self.state, full, self._p)[:3]
         return ring[(self._k - self._lag) % n, _CV]
 
     def run(self, U: np.ndarray) -> np.ndarray:

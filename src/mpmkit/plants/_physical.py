@@ -25,7 +25,7 @@ import numpy as np
 
 from mpmkit.errors import ScenarioError, SettingsError
 from mpmkit.models import TomlSource, load_builtin_or_file, parse_duration
-from mpmkit.plants import _kernel
+from mpmkit.plants._layout import PARAMETER_NAMES
 from mpmkit.plants._mill2013 import Mill2013
 
 __all__ = [
@@ -102,7 +102,7 @@ class PhysicalScenario:
             return None
         P = np.tile(self.circuit.vector, (t.size, 1))
         for c in self.changes:
-            k = _kernel.PARAMETER_NAMES.index(c.parameter)
+            k = PARAMETER_NAMES.index(c.parameter)
             P[:, k] *= 1.0 + (c.factor - 1.0) * c.share(t)
         return P
 

@@ -1,21 +1,17 @@
-"""The case study and its report: figures, tables and the self-contained HTML page."""
+"""The case study and its report: figures, tables and the self-contained HTML page.
 
-from mpmkit.detection import plot_pcc, plot_pmr
-from mpmkit.report._case_study import CaseStudy, reproduce, table4
-from mpmkit.report._diagnosis import Diagnosis, diagnose_record
-from mpmkit.report._nonlinear import NonlinearRun, NonlinearStudy, nonlinear_study
-from mpmkit.report._trajectories import plot_trajectories
+Names are imported on first use (`mpmkit._lazy`): `diagnose_record` loads no Matplotlib.
+"""
 
-__all__ = [
-    "CaseStudy",
-    "Diagnosis",
-    "NonlinearRun",
-    "NonlinearStudy",
-    "diagnose_record",
-    "nonlinear_study",
-    "plot_pcc",
-    "plot_pmr",
-    "plot_trajectories",
-    "reproduce",
-    "table4",
-]
+from mpmkit._lazy import attach as _attach
+
+__getattr__, __dir__, __all__ = _attach(
+    __name__,
+    {
+        "mpmkit.detection": ("plot_pcc", "plot_pmr"),
+        "._case_study": ("CaseStudy", "reproduce", "table4"),
+        "._diagnosis": ("Diagnosis", "diagnose_record"),
+        "._nonlinear": ("NonlinearRun", "NonlinearStudy", "nonlinear_study"),
+        "._trajectories": ("plot_trajectories",),
+    },
+)

@@ -18,7 +18,7 @@ from pathlib import Path
 import mpmkit  # its layers are imported when a command first reaches them (`mpmkit._lazy`)
 from mpmkit._cli_args import build_parser
 from mpmkit.errors import DataError, MpmkitError, ScenarioError, SettingsError
-from mpmkit.files import check_output, write_atomic, write_text_atomic
+from mpmkit.files import check_output, shown, write_atomic, write_text_atomic
 
 __all__ = ["build_parser", "main"]
 
@@ -826,13 +826,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         with warnings.catch_warnings():
             # the package's own warnings as one line each, as the commands print theirs
             # (not Python's file:line form with the source line under it)
-            shown = warnings.showwarning
+            default_show = warnings.showwarning
 
             def show(message, category, filename, lineno, file=None, line=None):
                 if category.__module__.startswith("mpmkit"):
                     _warn([message])
                 else:
-                    shown(message, category, filename, lineno, file, line)
+                    default_show(message, category, filename, lineno, file, line)
 
             warnings.showwarning = show
             return _COMMANDS[args.command](args)
@@ -849,7 +849,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("mpmkit: interrupted", file=sys.stderr)
         return 130
     except OSError as exc:
-        where = f"{exc.filename}: " if exc.filename else ""
+        where = f"{shown(exc.filename)}: " if exc.filename else ""
         print(f"mpmkit: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
     except Exception as exc:  # a bug: one line, and the traceback on request

@@ -1,4 +1,10 @@
-"""Writing output files safely: checked before any work, written whole or not at all.
+"""Input files checked before they are read; output files written whole or not at all.
+
+Every input file a user names (model, scenario, excitation, data, campaign files) goes
+through `check_input` first: it must be a regular file (not a folder, a named pipe, a
+device such as ``/dev/zero``, a socket or a loop of symbolic links) no larger than its
+kind's bound, so a wrong path is one message naming it instead of a hang or an exhausted
+memory.
 
 Every output file a user names (data, JSON, plots, models, recipes, schedules, campaign
 files and reports; `mpmkit reproduce` rewrites its own folder) goes through `write_atomic`:
@@ -12,14 +18,166 @@ name exists).
 
 from __future__ import annotations
 
+import errno
 import os
+import stat
 import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from mpmkit.errors import SettingsError
 
-__all__ = ["check_output", "write_atomic", "write_text_atomic"]
+__all__ = [
+    "DATA_BYTES",
+    "TEXT_BYTES",
+    "check_input",
+    "check_output",
+    "read_text_input",
+    "shown",
+    "write_atomic",
+    "write_text_atomic",
+]
+
+#: Largest settings file (model, scenario, excitation recipe, physical scenario): real ones
+#: are a few kB; 16 MiB is far beyond any and well inside memory.
+TEXT_BYTES = 16 * 2**20
+#: Largest data file (CSV or Parquet; an excitation schedule): a year of 1-s samples of
+#: 20 columns as CSV is about 7 GB; 8 GiB bounds what one process is asked to hold.
+DATA_BYTES = 8 * 2**30
+
+_KINDS = (
+    (stat.S_ISDIR, "a folder"),
+    (stat.S_ISFIFO, "a named pipe (FIFO)"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def shown(text: object, limit: int = 120) -> str:
+    """``text`` (a path, a name) for a message: cut to ``limit`` characters with its length
+    said, so a pasted megabyte is not echoed back whole.
+
+    Returns
+    -------
+    str
+        ``str(text)``, or its first ``limit`` characters and ``… (N characters)``.
+
+    Examples
+    --------
+    >>> shown("m" * 10, limit=4)
+    'mmmm… (10 characters)'
+    """
+    s = str(text)
+    return s if len(s) <= limit else f"{s[:limit]}… ({len(s)} characters)"
+
+
+def _size(n: int) -> str:
+    for unit, scale in (("GiB", 2**30), ("MiB", 2**20), ("kiB", 2**10)):
+        if n >= scale:
+            return f"{n / scale:.3g} {unit}"
+    return f"{n} bytes"
+
+
+def check_input(
+    path: str | Path,
+    what: str,
+    error: type[Exception] = SettingsError,
+    max_bytes: int = TEXT_BYTES,
+) -> Path:
+    """``path`` checked as an input file before anything reads it.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file a user named.
+    what : str
+        What it should hold, for the message (``"model"``, ``"data"``).
+    error : exception type
+        Raised (a `MpmkitError` subclass such as `DataError` or `ModelError`).
+    max_bytes : int
+        Largest size accepted (`TEXT_BYTES` for settings files, `DATA_BYTES` for data).
+
+    Returns
+    -------
+    Path
+        ``path``: an existing regular file of at most ``max_bytes``.
+
+    Raises
+    ------
+    error
+        One message naming the path and what it is instead: missing, a broken link or a
+        loop of links, a folder, a pipe, a device, a socket, unreadable or too large.
+
+    Examples
+    --------
+    >>> check_input("/dev/null", "model")
+    Traceback (most recent call last):
+    ...
+    mpmkit.errors.SettingsError: /dev/null: is a character device, not a model file
+    """
+    p = Path(path)
+    name = shown(p)
+    try:
+        st = p.stat()  # follows links: a loop says ELOOP
+    except OSError as exc:
+        if exc.errno == errno.ENAMETOOLONG:
+            raise error(f"{name}: the file name is too long") from None
+        if exc.errno == errno.ELOOP:
+            raise error(f"{name}: a loop of symbolic links, not a {what} file") from None
+        if exc.errno == errno.ENOENT:
+            broken = p.is_symlink()
+            raise error(
+                f"{name}: {'a symbolic link to a missing file' if broken else 'no such file'}"
+            ) from None
+        raise error(f"{name}: cannot be read: {exc.strerror}") from None
+    for test, kind in _KINDS:
+        if test(st.st_mode):
+            raise error(f"{name}: is {kind}, not a {what} file")
+    if not stat.S_ISREG(st.st_mode):
+        raise error(f"{name}: is not a regular file, not a {what} file")
+    if st.st_size > max_bytes:
+        raise error(
+            f"{name}: {_size(st.st_size)} is larger than a {what} file may be ({_size(max_bytes)})"
+        )
+    return p
+
+
+def read_text_input(
+    path: str | Path,
+    what: str,
+    error: type[Exception] = SettingsError,
+    max_bytes: int = TEXT_BYTES,
+) -> str:
+    """The UTF-8 text of the input file ``path`` (`check_input` first; a byte-order mark
+    allowed), read no further than ``max_bytes`` even if the file grows meanwhile.
+
+    Returns
+    -------
+    str
+        The file's text.
+
+    Raises
+    ------
+    error
+        As `check_input`, and for a file that is not UTF-8 (naming the line and byte).
+    """
+    p = check_input(path, what, error, max_bytes)
+    try:
+        with open(p, "rb") as fh:
+            data = fh.read(max_bytes + 1)
+    except OSError as exc:
+        raise error(f"{p}: cannot be read: {exc.strerror}") from None
+    if len(data) > max_bytes:
+        raise error(f"{p}: grew past {_size(max_bytes)} while being read")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise error(
+            f"{p}:{line}: not UTF-8 text (byte 0x{data[exc.start]:02x} at offset "
+            f"{exc.start}); save the {what} file as UTF-8"
+        ) from None
 
 
 def _read_umask() -> int:

@@ -14,6 +14,7 @@ import pandas as pd
 from mpmkit.campaign._campaign import read_campaign
 from mpmkit.detection import Summary
 from mpmkit.errors import DataError
+from mpmkit.files import DATA_BYTES, check_input
 
 __all__ = ["CampaignReport", "campaign_report"]
 
@@ -134,9 +135,7 @@ class CampaignReport:
 
 def report_file(path: str | Path) -> CampaignReport:
     """`campaign_report` of the campaign file ``path`` (merged file and unfinished parts)."""
-    path = Path(path)
-    if not path.exists():
-        raise DataError(f"{path}: no such file")
+    path = check_input(path, "campaign", DataError, DATA_BYTES)
     df = read_campaign(path)
     if df.empty:
         raise DataError(f"{path}: no campaign rows")

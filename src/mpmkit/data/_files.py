@@ -15,6 +15,7 @@ import pyarrow.parquet as pq
 from mpmkit.data._historian import DataWarning, RowLabels, to_record, unused_columns
 from mpmkit.data._record import _CSV_PREFIX, _META_KEY, SETPOINT_SUFFIX, Record
 from mpmkit.errors import DataError, ModelError
+from mpmkit.files import DATA_BYTES, check_input
 from mpmkit.models import ProcessModel, model_differences, model_from_dict
 
 __all__ = ["read_record"]
@@ -77,10 +78,7 @@ def _parquet_meta(path: Path, schema: pa.Schema) -> dict:
 
 def _open(path: Path) -> tuple[dict, list[str], int | None]:
     """(metadata, column names, line of the first data row or None) of a data file."""
-    if not path.exists():
-        raise DataError(f"{path}: no such file")
-    if path.is_dir():
-        raise DataError(f"{path}: is a folder, not a data file")
+    check_input(path, "data", DataError, DATA_BYTES)
     if path.stat().st_size == 0:
         raise DataError(f"{path}: file is empty")
     suffix = path.suffix.lower()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -9,6 +10,7 @@ from pathlib import Path
 from typing import TypeVar
 
 from mpmkit.errors import MpmkitError
+from mpmkit.files import read_text_input
 
 __all__ = ["TomlSource", "load_builtin_or_file", "toml_line"]
 
@@ -54,28 +56,37 @@ def load_builtin_or_file(
     if isinstance(spec, str) and spec in builtins:
         return builtins[spec]
     path = Path(spec)
-    if not path.exists():
+    if _missing(path):
         raise error(
-            f"{what} {str(spec)!r} is neither a built-in ({', '.join(builtins)}) "
+            f"{what} {_shown(spec)} is neither a built-in ({', '.join(builtins)}) "
             "nor an existing file"
         )
-    if path.is_dir():
-        raise error(f"{path}: is a folder, not a {what} file")
-    try:
-        text = path.read_bytes().decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        line = path.read_bytes()[: exc.start].count(b"\n") + 1
-        raise error(
-            f"{path}:{line}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset "
-            f"{exc.start}); save the {what} file as UTF-8"
-        ) from None
-    except OSError as exc:
-        raise error(f"{path}: cannot be read: {exc.strerror}") from None
+    text = read_text_input(path, what, error)
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise error(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:  # tables or arrays nested thousands deep
+        raise error(f"{path}: not valid TOML: nested too deeply") from None
     return TomlSource(path, text, doc)
+
+
+def _shown(spec: str | Path, limit: int = 120) -> str:
+    """``spec`` quoted for a message, cut short when long (as `mpmkit.files.shown`)."""
+    text = str(spec)
+    return repr(text) if len(text) <= limit else f"{text[:limit]!r}… ({len(text)} characters)"
+
+
+def _missing(path: Path) -> bool:
+    """Nothing at ``path``, not even a broken link (a name the system refuses is missing:
+    it cannot be a file)."""
+    try:
+        path.lstat()
+    except FileNotFoundError:
+        return True
+    except OSError as exc:
+        return exc.errno == errno.ENAMETOOLONG
+    return False
 
 
 def toml_line(text: str, table: str | None, index: int, key: str) -> int | None:

@@ -25,7 +25,7 @@ import numpy as np
 
 from mpmkit.data import DataWarning
 from mpmkit.errors import ScenarioError
-from mpmkit.files import write_atomic
+from mpmkit.files import DATA_BYTES, read_text_input, write_atomic
 from mpmkit.models import TIME_UNITS, ProcessModel, convert_time, parse_duration
 from mpmkit.models import load_builtin_or_file as _load_toml
 
@@ -419,10 +419,7 @@ class ExcitationSchedule:
 
 
 def _read_schedule(path: Path) -> ExcitationSchedule:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise ScenarioError(f"{path}: not UTF-8 text") from None
+    text = read_text_input(path, "excitation schedule", ScenarioError, DATA_BYTES)
     rows = [ln for ln in text.splitlines() if ln.strip() and not ln.startswith("#")]
     if len(rows) < 3:
         raise ScenarioError(f"{path}: an offset schedule needs a header and at least 2 rows")
@@ -490,8 +487,6 @@ def load_excitation(spec: str | Path) -> ExcitationRecipe | ExcitationSchedule:
     """
     path = Path(spec)
     if path.suffix.lower() == ".csv":
-        if not path.is_file():
-            raise ScenarioError(f"excitation {str(spec)!r} is not an existing file")
         return _read_schedule(path)
     src = _load_toml(path, {}, "excitation", ScenarioError)
     doc = src.doc

@@ -1,0 +1,117 @@
+"""Every input path is checked before it is read: a regular file of bounded size.
+
+A device, a named pipe, a folder, a socket or a loop of symbolic links given where a file
+belongs is one message naming the path and what it is (exit 2), never a hang, an
+exhausted memory or a traceback; a deeply nested TOML file is a TOML error.
+"""
+
+import os
+import socket
+import subprocess
+import sys
+
+import pytest
+
+from mpmkit.errors import DataError, ModelError
+from mpmkit.files import check_input, read_text_input
+
+
+@pytest.fixture
+def odd_paths(tmp_path):
+    """Paths that are not regular files, each with the word its message must hold."""
+    fifo = tmp_path / "pipe.toml"
+    os.mkfifo(fifo)
+    a, b = tmp_path / "a.toml", tmp_path / "b.toml"
+    a.symlink_to(b)
+    b.symlink_to(a)
+    broken = tmp_path / "gone.toml"
+    broken.symlink_to(tmp_path / "nothing-here.toml")
+    sock_path = tmp_path / "s.toml"
+    sock = socket.socket(socket.AF_UNIX)
+    sock.bind(str(sock_path))
+    yield {
+        "/dev/urandom": "character device",
+        str(fifo): "named pipe",
+        str(a): "loop of symbolic links",
+        str(broken): "symbolic link to a missing file",
+        str(tmp_path): "folder",
+        str(sock_path): "socket",
+    }
+    sock.close()
+
+
+def test_check_input_names_each_kind_of_non_file(odd_paths):
+    for path, kind in odd_paths.items():
+        with pytest.raises(ModelError, match=kind) as err:
+            check_input(path, "model", ModelError)
+        assert str(err.value).startswith(f"{path}: "), err.value
+
+
+def test_a_file_over_its_bound_is_refused_before_it_is_read(tmp_path):
+    f = tmp_path / "big.toml"
+    f.write_bytes(b"# " + b"x" * 2000 + b"\n")
+    with pytest.raises(DataError, match=r"big\.toml: 1\.96 kiB is larger than a model"):
+        read_text_input(f, "model", DataError, max_bytes=1024)
+    assert read_text_input(f, "model", DataError, max_bytes=4096).startswith("# x")
+
+
+def test_not_utf8_names_the_line_and_byte(tmp_path):
+    f = tmp_path / "latin.toml"
+    f.write_bytes(b'name = "a"\ndescription = "caf\xe9"\n')
+    with pytest.raises(ModelError, match=r"latin\.toml:2: not UTF-8 text \(byte 0xe9"):
+        read_text_input(f, "model", ModelError)
+
+
+def _mpmkit(*args, cwd):
+    return subprocess.run(
+        [sys.executable, "-m", "mpmkit", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,  # a hang (a pipe read, /dev/zero read whole) fails here, not forever
+        cwd=cwd,
+    )
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["model", "show", "{p}"],
+        ["simulate", "--scenario", "{p}", "--hours", "1", "--out", "o.csv"],
+        ["simulate", "--excitation", "{p}.csv", "--hours", "1", "--out", "o.csv"],
+        ["diagnose", "{p}.csv"],
+        ["diagnose", "data.csv", "--model", "{p}"],
+        ["campaign", "report", "{p}.parquet"],
+    ],
+    ids=["model", "scenario", "excitation", "data", "data-model", "campaign"],
+)
+def test_every_input_path_refuses_a_pipe_and_a_device(tmp_path, args):
+    (tmp_path / "data.csv").write_text("time,PSE\n0,1\n")
+    for name in ("p", "p.csv", "p.parquet"):
+        os.mkfifo(tmp_path / name)  # a reader that opened it would wait for a writer
+    run = _mpmkit(*[a.format(p="p") for a in args], cwd=tmp_path)
+    assert run.returncode == 2, run.stderr
+    assert "named pipe (FIFO)" in run.stderr and "Traceback" not in run.stderr
+    assert not (tmp_path / "o.csv").exists()
+
+
+def test_a_model_that_is_a_device_is_refused_at_once(tmp_path):
+    run = _mpmkit("diagnose", "d.csv", "--model", "/dev/zero", cwd=tmp_path)
+    assert run.returncode == 2
+    assert (
+        run.stderr.strip() == "mpmkit: error: /dev/zero: is a character device, not a model file"
+    )
+
+
+def test_deeply_nested_toml_is_a_toml_error(tmp_path):
+    f = tmp_path / "deep.toml"
+    f.write_text("a = " + "[" * 5000 + "]" * 5000 + "\n")
+    run = _mpmkit("model", "show", str(f), cwd=tmp_path)
+    assert run.returncode == 2, run.stderr
+    assert "deep.toml: not valid TOML: nested too deeply" in run.stderr
+
+
+def test_a_pasted_megabyte_is_not_echoed_whole(tmp_path):
+    name = "m" * 100_000
+    run = _mpmkit("model", "show", name, cwd=tmp_path)
+    assert run.returncode == 2
+    assert len(run.stderr) < 500 and "(100000 characters)" in run.stderr

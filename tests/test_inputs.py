@@ -12,6 +12,7 @@ import sys
 
 import pytest
 
+import mpmkit
 from mpmkit.errors import DataError, ModelError
 from mpmkit.files import check_input, read_text_input
 
@@ -115,3 +116,82 @@ def test_a_pasted_megabyte_is_not_echoed_whole(tmp_path):
     run = _mpmkit("model", "show", name, cwd=tmp_path)
     assert run.returncode == 2
     assert len(run.stderr) < 500 and "(100000 characters)" in run.stderr
+
+
+def test_a_hold_longer_than_any_run_is_refused_and_a_long_one_costs_no_memory():
+    import numpy as np
+
+    model = mpmkit.mill()
+    with pytest.raises(mpmkit.SettingsError, match=r"3\.6e\+11 samples .* from 1 to 20,000,000"):
+        mpmkit.Excitation(kind="prbs", prbs_hold="1e9h").hold_samples(model)
+    # a hold longer than the run is one block: n rows, not hold rows
+    r = mpmkit.Excitation(kind="prbs", prbs_hold="3e4h").setpoints(
+        model, 360, np.random.default_rng(0)
+    )
+    assert r.shape == (360, 3) and np.all(r == r[0])  # never switches within the run
+
+
+def test_a_design_longer_than_any_run_is_refused_before_work(tmp_path):
+    run = _mpmkit("design", "--model", "mill", "--hours", "1e12", "--noise",
+                  "PSE=0.001,JT=0.001,SLEV=0.05", cwd=tmp_path)  # fmt: skip
+    assert run.returncode == 2, run.stderr
+    assert "--hours: duration 1e+12 h is 3.6e+14 samples" in run.stderr
+
+
+def _server(kind: str):
+    """A loopback server that is not Dask: ``http`` answers at once with an HTTP error,
+    ``silent`` takes connections and never answers. Returns (address, stop)."""
+    import threading
+
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(8)
+    srv.settimeout(0.2)
+    held, stop = [], threading.Event()
+
+    def serve():
+        while not stop.is_set():
+            try:
+                conn, _ = srv.accept()
+            except TimeoutError:
+                continue
+            if kind == "http":
+                conn.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n")
+                conn.close()
+            else:
+                held.append(conn)
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+
+    def close():
+        stop.set()
+        thread.join()
+        for c in held:
+            c.close()
+        srv.close()
+
+    return f"tcp://127.0.0.1:{srv.getsockname()[1]}", close
+
+
+@pytest.mark.parametrize(
+    ("kind", "said"),
+    [("http", "answered, but not as a Dask scheduler"), ("silent", "never answered")],
+)
+def test_a_scheduler_that_is_not_dask_is_refused_and_leaves_no_file(tmp_path, kind, said):
+    from mpmkit.campaign import run_campaign
+
+    address, close = _server(kind)
+    try:
+        with pytest.raises(mpmkit.SettingsError, match=said):
+            run_campaign(2, seed=1, out=tmp_path / "c.parquet", hours=(1.0,), scheduler=address)
+    finally:
+        close()
+    assert list(tmp_path.iterdir()) == []  # no OUT.parts/, no campaign.json
+
+
+def test_a_malformed_scheduler_address_leaves_no_file(tmp_path):
+    run = _mpmkit("campaign", "--cases", "2", "--out", "c.parquet", "--scheduler", "garbage",
+                  "--hours", "1", cwd=tmp_path)  # fmt: skip
+    assert run.returncode == 2 and "expected a Dask scheduler address" in run.stderr
+    assert list(tmp_path.iterdir()) == []

@@ -38,7 +38,7 @@ from tqdm import tqdm
 from mpmkit.campaign._draw import GENERIC_SPREAD, CaseSpec, draw_case
 from mpmkit.campaign._run import case_key, run_case
 from mpmkit.errors import DataError, MpmkitError, SettingsError
-from mpmkit.files import write_atomic, write_text_atomic
+from mpmkit.files import shown, write_atomic, write_text_atomic
 from mpmkit.models import ProcessModel, mill, model_to_dict
 from mpmkit.simulation import check_seed, plant_model
 
@@ -328,44 +328,69 @@ def _die_with_parent(parent: int) -> None:  # pragma: no cover - runs in the wor
         os._exit(0)
 
 
-def _run_on_dask(todo: list[CaseSpec], seed: int, scheduler, finish, lost) -> None:
+def _connect(scheduler):
+    """A Dask client for ``scheduler`` (an address, or a Client used as it is) and whether
+    this run owns it; checked before the campaign claims its output, so a refused
+    scheduler leaves no file behind."""
+    if scheduler is None or not isinstance(scheduler, str):
+        return scheduler, False
+    if not re.match(r"^(tcp|tls|ws|wss|inproc|ucx)://[^/:]+:\d+$", scheduler):
+        raise SettingsError(
+            f"scheduler={shown(scheduler)!r}: expected a Dask scheduler address such as "
+            "tcp://10.0.0.5:8786",
+            parameter="scheduler",
+        )
     from distributed import Client
+
+    try:
+        _probe(scheduler, 10.0)
+        return Client(scheduler, timeout="10s"), True
+    except (OSError, TimeoutError) as exc:
+        raise SettingsError(
+            f"cannot reach the Dask scheduler at {scheduler} within 10 s "
+            + (f"({exc})" if str(exc) else "(it took the connection but never answered)"),
+            parameter="scheduler",
+        ) from None
+    except Exception as exc:  # something answered, but not Dask's protocol (an HTTP server)
+        raise SettingsError(
+            f"the server at {scheduler} answered, but not as a Dask scheduler "
+            f"({type(exc).__name__}); check the address and port",
+            parameter="scheduler",
+        ) from None
+
+
+def _probe(address: str, seconds: float) -> None:
+    """Open and close one connection to ``address`` with Dask's handshake, within
+    ``seconds`` in all: `distributed.Client` waits forever on a server that accepts the
+    connection and never answers."""
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def probe() -> None:
+        comm = await asyncio.wait_for(connect(address, timeout=seconds), seconds)
+        await comm.close()
+
+    asyncio.run(probe())
+
+
+def _run_on_dask(todo: list[CaseSpec], seed: int, client, finish, lost) -> None:
     from distributed import as_completed as dask_completed
 
-    if isinstance(scheduler, str):
-        if not re.match(r"^(tcp|tls|ws|wss|inproc|ucx)://[^/:]+:\d+$", scheduler):
-            raise SettingsError(
-                f"scheduler={scheduler!r}: expected a Dask scheduler address such as "
-                "tcp://10.0.0.5:8786",
-                parameter="scheduler",
-            )
+    futures = {
+        client.submit(
+            run_case, s, pure=False, retries=_RETRIES, key=f"mpmkit-{seed}-{case_key(s)}"
+        ): s
+        for s in todo
+    }
+    for fut in dask_completed(futures):
+        spec = futures[fut]
         try:
-            client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError) as exc:
-            raise SettingsError(
-                f"cannot reach the Dask scheduler at {scheduler} within 10 s ({exc})",
-                parameter="scheduler",
-            ) from None
-    else:
-        client = scheduler
-    try:
-        futures = {
-            client.submit(
-                run_case, s, pure=False, retries=_RETRIES, key=f"mpmkit-{seed}-{case_key(s)}"
-            ): s
-            for s in todo
-        }
-        for fut in dask_completed(futures):
-            spec = futures[fut]
-            try:
-                rows = fut.result()
-            except Exception as exc:  # run_case never raises: the worker was lost
-                lost(spec, exc)
-                continue
-            finish(spec, rows)
-    finally:
-        if client is not scheduler:
-            client.close()
+            rows = fut.result()
+        except Exception as exc:  # run_case never raises: the worker was lost
+            lost(spec, exc)
+            continue
+        finish(spec, rows)
 
 
 def _run_locally(todo: list[CaseSpec], n: int, finish, lost) -> None:
@@ -487,18 +512,23 @@ def run_campaign(
         raise SettingsError(f"workers={workers!r}: from 1 to 1024", parameter="workers")
     specs = plan(n_cases, seed, hours, noise, null_share, plant, excitation, model, spread)
     sig = signature(seed, hours, noise, null_share, plant, excitation, model, spread)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    _claim(out, sig, force)
-    done = read_campaign(out)
-    if not done.empty and retry_failed:
-        done = done.loc[~done["key"].isin(set(done.loc[done["error"].notna(), "key"]))]
-    done_keys = set(done["key"]) if not done.empty else set()
-    todo = [s for s in specs if case_key(s) not in done_keys]
-    _execute(todo, len(specs), out, seed, scheduler, workers, progress)
+    client, owned = _connect(scheduler)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        _claim(out, sig, force)
+        done = read_campaign(out)
+        if not done.empty and retry_failed:
+            done = done.loc[~done["key"].isin(set(done.loc[done["error"].notna(), "key"]))]
+        done_keys = set(done["key"]) if not done.empty else set()
+        todo = [s for s in specs if case_key(s) not in done_keys]
+        _execute(todo, len(specs), out, seed, client, workers, progress)
+    finally:
+        if owned:
+            client.close()
     return _merge(out, sig)
 
 
-def _execute(todo, n_specs: int, out: Path, seed: int, scheduler, workers, progress) -> None:
+def _execute(todo, n_specs: int, out: Path, seed: int, client, workers, progress) -> None:
     """Run ``todo`` (locally or on Dask) with a progress bar, each case saved as it ends;
     Ctrl-C / SIGTERM → `CampaignInterrupted`; cases the infrastructure lost →
     `CampaignIncomplete` (the parts stay unmerged, so a rerun retries just those)."""
@@ -521,8 +551,8 @@ def _execute(todo, n_specs: int, out: Path, seed: int, scheduler, workers, progr
 
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
-        if todo and scheduler is not None:
-            _run_on_dask(todo, seed, scheduler, finish, lost)
+        if todo and client is not None:
+            _run_on_dask(todo, seed, client, finish, lost)
         elif todo:
             _run_locally(todo, workers or os.cpu_count() or 1, finish, lost)
     except KeyboardInterrupt:

@@ -39,6 +39,7 @@ from mpmkit.detection import (
     row_information,
 )
 from mpmkit.errors import SettingsError
+from mpmkit.limits import MAX_SAMPLES
 from mpmkit.models import ProcessModel, convert_time
 from mpmkit.simulation import (
     Excitation,
@@ -138,12 +139,14 @@ class ClosedLoopInformation:
                 "(--noise CV=STD): without noise every parameter is known exactly",
                 parameter="noise",
             )
-        self.n = round(duration / model.sample_time)
-        if self.n < 100:
+        n = duration / model.sample_time
+        if not (math.isfinite(n) and 100 <= round(n) <= MAX_SAMPLES):
             raise SettingsError(
-                f"duration {duration:g} {model.time_unit} is {self.n} samples; need at least 100",
+                f"duration {duration:g} {model.time_unit} is {n:.4g} samples of "
+                f"{model.sample_time:g} {model.time_unit}; from 100 to {MAX_SAMPLES:,}",
                 parameter="hours",
             )
+        self.n = round(n)
         self.duration = self.n * model.sample_time
         self.seed = seed
         self.tol = tolerances or Tolerances()

@@ -10,6 +10,7 @@ import numpy as np
 from scipy.signal import lfilter
 
 from mpmkit.errors import ScenarioError, SettingsError
+from mpmkit.limits import MAX_SAMPLES
 from mpmkit.models import MILL_DITHER, ProcessModel, parse_duration
 
 __all__ = [
@@ -88,14 +89,15 @@ class Excitation:
 
     def hold_samples(self, model: ProcessModel) -> int:
         """The PRBS hold in samples of ``model`` (a duration converted by its time unit)."""
-        if not isinstance(self.prbs_hold, str):
-            return int(self.prbs_hold)
-        d = parse_duration(self.prbs_hold, model.time_unit, "prbs_hold")
-        n = d / model.sample_time
-        if abs(n - round(n)) > 1e-6 * max(1.0, n) or round(n) < 1:
+        if isinstance(self.prbs_hold, str):
+            n = parse_duration(self.prbs_hold, model.time_unit, "prbs_hold") / model.sample_time
+        else:
+            n = float(self.prbs_hold)
+        if abs(n - round(n)) > 1e-6 * max(1.0, n) or not 1 <= round(n) <= MAX_SAMPLES:
             raise SettingsError(
-                f"prbs_hold={self.prbs_hold!r} is {n:g} samples of {model.sample_time:g} "
-                f"{model.time_unit}; it must be a whole number of samples, at least 1",
+                f"prbs_hold={self.prbs_hold!r} is {n:.6g} samples of {model.sample_time:g} "
+                f"{model.time_unit}; it must be a whole number of samples from 1 to "
+                f"{MAX_SAMPLES:,} (the longest run)",
                 parameter="prbs_hold",
             )
         return round(n)
@@ -174,7 +176,7 @@ class Excitation:
         hold = self.hold_samples(model)
         n_blocks = -(-n // hold)
         signs = rng.choice([-1.0, 1.0], size=(n_blocks, ny))
-        return r + np.repeat(signs, hold, axis=0)[:n] * sig
+        return r + signs[np.arange(n) // hold] * sig  # n rows, however long the hold
 
     def to_dict(self, model: ProcessModel | None = None) -> dict:
         """Settings as recorded in data files (resolved for ``model`` when given)."""

@@ -213,7 +213,7 @@ class SetpointSignal:
                 return a * first * np.where(np.cumsum(flips) % 2 == 0, 1.0, -1.0)
             hold = self.hold_samples(model)
             signs = rng.choice([-1.0, 1.0], size=-(-n // hold))
-            return a * np.repeat(signs, hold)[:n]
+            return a * signs[np.arange(n) // hold]  # n values, however long the hold
         keep = self.mask(model, n)
         if self.family == "filtered":
             spec = np.fft.rfft(rng.standard_normal(n)) * keep

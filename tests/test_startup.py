@@ -17,7 +17,13 @@ import mpmkit
 #: Never loaded by start-up or by a diagnosis of the linear model.
 HEAVY = {"numba", "llvmlite", "dask", "distributed", "cvxpy", "matplotlib"}
 
-LAZY_PACKAGES = ("mpmkit", "mpmkit.detection", "mpmkit.models", "mpmkit.report")
+LAZY_PACKAGES = (
+    "mpmkit",
+    "mpmkit.detection",
+    "mpmkit.models",
+    "mpmkit.monitoring",
+    "mpmkit.report",
+)
 
 
 def _loaded(code: str, cwd=None) -> set[str]:

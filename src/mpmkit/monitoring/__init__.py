@@ -3,25 +3,36 @@
 `Monitor` updates a moving-window estimate of every channel's gain, time constant and
 delay ratio as data arrive, and raises alarms (`Alarm`) on persistent directions, with the
 start of the change estimated; `Follower` feeds it from a file or folder that grows.
+
+Names are imported on first use (`mpmkit._lazy`): Matplotlib only with `plot_timeline`.
 """
 
-from mpmkit.monitoring._alarms import DIRECTIONS, Alarm, AlarmRule, false_alarm_share
-from mpmkit.monitoring._follow import DATA_SUFFIXES, NOT_YET, Follower, data_files
-from mpmkit.monitoring._monitor import Monitor, MonitorSettings, WindowResult
-from mpmkit.monitoring._plots import plot_timeline, timeline_html
+from mpmkit._lazy import attach as _attach
 
-__all__ = [
-    "DATA_SUFFIXES",
-    "DIRECTIONS",
-    "NOT_YET",
-    "Alarm",
-    "AlarmRule",
-    "Follower",
-    "Monitor",
-    "MonitorSettings",
-    "WindowResult",
-    "data_files",
-    "false_alarm_share",
-    "plot_timeline",
-    "timeline_html",
-]
+__getattr__, __dir__, __all__ = _attach(
+    __name__,
+    {
+        "._alarms": (
+            "DIRECTIONS",
+            "Alarm",
+            "AlarmRule",
+            "false_alarm_share",
+        ),
+        "._follow": (
+            "DATA_SUFFIXES",
+            "NOT_YET",
+            "FollowedFileChanged",
+            "Follower",
+            "data_files",
+        ),
+        "._monitor": (
+            "Monitor",
+            "MonitorSettings",
+            "WindowResult",
+        ),
+        "._plots": (
+            "plot_timeline",
+            "timeline_html",
+        ),
+    },
+)

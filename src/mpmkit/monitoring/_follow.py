@@ -5,10 +5,18 @@ being written is left for the next read; a Parquet file that does not read yet i
 again), feeds the samples the monitor has not seen, and returns the windows they complete.
 A jump in time between two samples, or the start of a new file that does not follow on,
 is a gap (`Monitor.gap`).
+
+Each file read is identified by its device and inode and a digest of its first 4 kiB. A
+file that shrinks, whose beginning changes (another run's file moved over it, a rewrite)
+or that is deleted stops the follow with `FollowedFileChanged`, naming what happened:
+rows past the old length of a different file are not a continuation. A file rewritten
+under a new inode with the same beginning (an atomic save) is read on, with a note.
 """
 
 from __future__ import annotations
 
+import hashlib
+import os
 import tempfile
 import warnings
 from collections.abc import Callable
@@ -20,11 +28,24 @@ from mpmkit.data import Record
 from mpmkit.errors import DataError
 from mpmkit.monitoring._monitor import Monitor, WindowResult
 
-__all__ = ["DATA_SUFFIXES", "NOT_YET", "Follower", "data_files"]
+__all__ = ["DATA_SUFFIXES", "NOT_YET", "FollowedFileChanged", "Follower", "data_files"]
 
 DATA_SUFFIXES = (".csv", ".parquet", ".pq")
 #: What a CSV being started says when read: not an error yet, the next read may have rows.
 NOT_YET = ("no data rows", "empty", "fewer than 2 rows")
+
+
+#: Bytes of a file's beginning that identify it.
+HEAD_BYTES = 4096
+
+
+class FollowedFileChanged(DataError):
+    """A followed file was truncated, replaced, rewritten or deleted: the follow stops."""
+
+
+def _head_digest(path: Path, n: int) -> bytes:
+    with open(path, "rb") as fh:
+        return hashlib.sha256(fh.read(n)).digest()
 
 
 def data_files(path: Path) -> list[Path]:
@@ -49,6 +70,8 @@ class Follower:
         self._fed: dict[Path, int] = {}  # rows of each file fed
         self._seen: dict[Path, tuple[int, float]] = {}  # (size, mtime) at the last read
         self._last_time: float | None = None
+        #: (device, inode, size, head length, head digest) of each file at its last read
+        self._ident: dict[Path, tuple[int, int, int, int, bytes]] = {}
         self._tmp = tempfile.TemporaryDirectory(prefix="mpmkit-follow-")
         #: what the reads said (data warnings, gaps), each once; the caller prints them
         self.notes: list[str] = []
@@ -57,22 +80,62 @@ class Follower:
         self._tmp.cleanup()
 
     def files(self) -> list[Path]:
+        if not self.path.exists():
+            raise FollowedFileChanged(self._stopped(self.path, "was deleted"))
         return data_files(self.path)
 
     def update(self) -> list[WindowResult]:
-        """Feed whatever became complete since the last call; the windows it completes."""
+        """Feed whatever became complete since the last call; the windows it completes.
+
+        Raises `FollowedFileChanged` when a file read before is gone, shorter or begins
+        otherwise than it did."""
         done: list[WindowResult] = []
+        for f in self._ident:
+            if not f.exists():
+                raise FollowedFileChanged(self._stopped(f, "was deleted"))
         for f in self.files():
             stat = f.stat()
-            key = (stat.st_size, stat.st_mtime)
+            key = (stat.st_size, stat.st_mtime, stat.st_ino)
             if self._seen.get(f) == key:
                 continue
+            self._check_identity(f, stat)
             rec = self._complete(f)
             if rec is None:
                 continue
             self._seen[f] = key
+            self._remember(f, stat)
             done += self._feed(f, rec)
         return done
+
+    def _stopped(self, f: Path, what: str) -> str:
+        n = self.monitor.updates
+        return (
+            f"{f}: {what} while followed; the follow stops (the timeline holds the {n} "
+            f"update{'' if n == 1 else 's'} read before)"
+        )
+
+    def _check_identity(self, f: Path, stat: os.stat_result) -> None:
+        known = self._ident.get(f)
+        if known is None:
+            return
+        dev, ino, size, n, digest = known
+        if stat.st_size < size:
+            raise FollowedFileChanged(
+                self._stopped(f, f"was truncated from {size:,} to {stat.st_size:,} bytes")
+            )
+        moved = (stat.st_dev, stat.st_ino) != (dev, ino)
+        if _head_digest(f, n) != digest:
+            what = "was replaced by another file" if moved else "was rewritten"
+            raise FollowedFileChanged(self._stopped(f, f"{what} (its first {n:,} bytes differ)"))
+        if moved:
+            self._note(
+                f"{f.name}: saved anew (another inode) with the same beginning; read on as "
+                "its continuation"
+            )
+
+    def _remember(self, f: Path, stat: os.stat_result) -> None:
+        n = min(stat.st_size, HEAD_BYTES)
+        self._ident[f] = (stat.st_dev, stat.st_ino, stat.st_size, n, _head_digest(f, n))
 
     def _complete(self, f: Path) -> Record | None:
         """The file's complete part as a record (None: nothing complete or not readable

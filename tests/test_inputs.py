@@ -10,6 +10,7 @@ import socket
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 import mpmkit
@@ -119,8 +120,6 @@ def test_a_pasted_megabyte_is_not_echoed_whole(tmp_path):
 
 
 def test_a_hold_longer_than_any_run_is_refused_and_a_long_one_costs_no_memory():
-    import numpy as np
-
     model = mpmkit.mill()
     with pytest.raises(mpmkit.SettingsError, match=r"3\.6e\+11 samples .* from 1 to 20,000,000"):
         mpmkit.Excitation(kind="prbs", prbs_hold="1e9h").hold_samples(model)
@@ -195,3 +194,59 @@ def test_a_malformed_scheduler_address_leaves_no_file(tmp_path):
                   "--hours", "1", cwd=tmp_path)  # fmt: skip
     assert run.returncode == 2 and "expected a Dask scheduler address" in run.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_model_variable_named_time_is_refused():
+    with pytest.raises(mpmkit.ModelError, match="variable name 'time' is the data files' time"):
+        mpmkit.Variable("time", "h", 1.0, 0.0, 2.0)
+
+
+def test_a_time_column_that_is_a_model_variable_is_refused(tmp_path):
+    rec = mpmkit.simulate(duration="1h", seed=1)
+    f = rec.write(tmp_path / "d.csv")
+    with pytest.raises(mpmkit.DataError, match="time column 'PSE' is also a variable"):
+        mpmkit.read_record(f, time_column="PSE")
+
+
+@pytest.mark.parametrize("flag", ["--noise", "--dither"])
+def test_a_value_given_twice_is_refused(tmp_path, flag):
+    run = _mpmkit("simulate", flag, "JT=0.001,JT=0.002", "--hours", "1", "--out", "o.csv",
+                  cwd=tmp_path)  # fmt: skip
+    assert run.returncode == 2
+    assert "JT is given twice (0.001 and 0.002)" in run.stderr
+    assert not (tmp_path / "o.csv").exists()
+
+
+def test_a_csv_cut_inside_its_last_value_leaves_that_row_out(tmp_path):
+    import warnings
+
+    rec = mpmkit.simulate(duration="1h", seed=2)
+    f = rec.write(tmp_path / "d.csv")
+    whole = f.read_bytes()
+    cut = whole[: whole.rstrip(b"\n").rfind(b",") + 3]  # "4.487…" becomes "4."
+    f.write_bytes(cut)
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
+        back = mpmkit.read_record(f)
+    assert back.n_samples == rec.n_samples - 1
+    assert any("last line has no line end" in str(w.message) for w in said)
+    # the values read are the file's own (CSV text of 10 significant digits)
+    np.testing.assert_allclose(back.y, rec.y[:-1], rtol=1e-9)
+
+
+def test_a_cv_held_at_its_limit_is_not_called_another_unit(tmp_path):
+    import warnings
+
+    rec = mpmkit.simulate(
+        excitation=mpmkit.Excitation.step(cv="SLEV", to=9.5),
+        duration="6h",
+        seed=3,
+        noise={"SLEV": 0.05},
+    )
+    f = rec.write(tmp_path / "step.csv")
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
+        mpmkit.read_record(f)
+    text = [str(w.message) for w in said]
+    assert not any("another unit" in t and "SLEV" in t for t in text), text
+    assert any("'SLEV': median" in t and "sits at its high limit 9.5" in t for t in text), text

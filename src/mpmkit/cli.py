@@ -38,9 +38,15 @@ def _sigmas(text: str, flag: str) -> dict[str, float]:
         try:
             if not sep:
                 raise ValueError
-            out[name.strip()] = float(value)
+            number = float(value)
         except ValueError:
             raise ScenarioError(f"{flag} {text!r}: expected NAME=VALUE[,NAME=VALUE…]") from None
+        if name.strip() in out:
+            raise ScenarioError(
+                f"{flag} {text!r}: {name.strip()} is given twice "
+                f"({out[name.strip()]:g} and {number:g}); give it once"
+            )
+        out[name.strip()] = number
     return out
 
 

@@ -128,7 +128,25 @@ def _read_columns(
         raise DataError(f"{path}: cannot be read: {exc}") from None
     if len(df) == 0:
         raise DataError(f"{path}: file has no data rows")
+    if path.suffix.lower() == ".csv" and _unterminated(path):
+        # a file cut while written ends inside a value (4. for 4.487): never data
+        warnings.warn(
+            f"{path}: the last line has no line end (a file cut while being written?): "
+            f"its row is left out; end the file with a newline to keep it",
+            DataWarning,
+            stacklevel=4,
+        )
+        df = df.iloc[:-1]
+        if len(df) == 0:
+            raise DataError(f"{path}: file has no complete data rows")
     return df
+
+
+def _unterminated(path: Path) -> bool:
+    """True when the file's last byte is not a line end."""
+    with open(path, "rb") as fh:
+        fh.seek(-1, 2)
+        return fh.read(1) not in (b"\n", b"\r")
 
 
 def _parquet_column(pf: pq.ParquetFile, name: str) -> pd.Series:

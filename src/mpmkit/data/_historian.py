@@ -166,6 +166,12 @@ def _named_columns(
     a default map's tag the file lacks, said with its name)."""
     variables = {*model.input_names, *model.output_names}
     variables |= {c + SETPOINT_SUFFIX for c in model.output_names}
+    if time_column in variables:
+        raise DataError(
+            f"{where}: the time column {time_column!r} is also a variable of model "
+            f"{model.name}: name the file's time column with --time-column",
+            parameter="time_column",
+        )
     for tag, name in columns.items():
         if name not in variables:
             raise DataError(
@@ -319,6 +325,20 @@ def _numeric(
     return out
 
 
+#: A median within this share of the range of a limit sits at the limit (noise about a
+#: set-point held there puts half the samples just beyond it).
+AT_LIMIT = 0.05
+
+
+def _limit_at(med: float, var) -> str | None:
+    """``"high limit 9.5"`` (or low) when ``med`` lies within `AT_LIMIT` of the range of
+    that limit, inside or out; else None."""
+    for name, value in (("low", var.low), ("high", var.high)):
+        if abs(med - value) <= AT_LIMIT * var.range:
+            return f"{name} limit {value:g}"
+    return None
+
+
 def _check_level(values: np.ndarray, var, label: str, where: str) -> None:
     """A column whose typical value lies far outside its variable's limits was logged in
     another unit (a pressure in bar against a model in kPa) or belongs to another tag.
@@ -327,6 +347,17 @@ def _check_level(values: np.ndarray, var, label: str, where: str) -> None:
     more than a range beyond the limits and half the operating point away from it; else a
     warning (CV limits are soft: a CV may run outside them)."""
     med = float(np.median(values))
+    limit = _limit_at(med, var)
+    if limit is not None:  # held at a limit (a set-point step to it): operation, not a unit
+        if abs(med - var.op) > FAR_FROM_OP * var.range:
+            warnings.warn(
+                f"{where}: {label}: median {med:g} sits at its {limit} {var.unit}, "
+                f"{abs(med - var.op) / var.range:.0%} of its range from the operating point "
+                f"{var.op:g}: the diagnosis takes the model to hold there",
+                DataWarning,
+                5,
+            )
+        return
     if var.low <= med <= var.high:
         if abs(med - var.op) > FAR_FROM_OP * var.range:
             warnings.warn(

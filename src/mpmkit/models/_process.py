@@ -48,6 +48,11 @@ class Variable:
     def __post_init__(self) -> None:
         if not self.name or not self.name.replace("_", "").isalnum():
             raise ModelError(f"variable name {self.name!r} must be a non-empty alphanumeric tag")
+        if self.name == "time":
+            raise ModelError(
+                "variable name 'time' is the data files' time column; name the variable "
+                "otherwise (a tag map in [columns] can still read a file's 'time' tag into it)"
+            )
         for key in ("op", "low", "high"):
             v = getattr(self, key)
             if not math.isfinite(float(v)) or abs(float(v)) > MAGNITUDE:

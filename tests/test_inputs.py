@@ -250,3 +250,93 @@ def test_a_cv_held_at_its_limit_is_not_called_another_unit(tmp_path):
     text = [str(w.message) for w in said]
     assert not any("another unit" in t and "SLEV" in t for t in text), text
     assert any("'SLEV': median" in t and "sits at its high limit 9.5" in t for t in text), text
+
+
+def _mill_file(tmp_path, edit=lambda s: s):
+    run = _mpmkit("model", "show", "mill", cwd=tmp_path)
+    f = tmp_path / "m.toml"
+    f.write_text(edit(run.stdout), encoding="utf-8")
+    return f
+
+
+def test_a_bad_time_cell_is_named_at_its_own_line(tmp_path):
+    rec = mpmkit.simulate(duration="1h", seed=4)
+    f = rec.write(tmp_path / "d.csv")
+    lines = f.read_text(encoding="utf-8").splitlines(keepends=True)
+    assert lines[0].startswith("#") and lines[1].startswith("time,")  # line 3: first row
+    lines[12] = "abc" + lines[12][lines[12].index(",") :]  # line 13
+    f.write_text("".join(lines), encoding="utf-8")
+    with pytest.raises(mpmkit.DataError, match=r"time column, line 13: 'abc' is not a number"):
+        mpmkit.read_record(f)
+
+
+def test_an_unknown_key_under_a_commented_table_header_has_its_line(tmp_path):
+    f = _mill_file(tmp_path, lambda s: s.replace("horizon = 20", "foo = 1\nhorizon = 20", 1))
+    want = f.read_text(encoding="utf-8").splitlines().index("foo = 1") + 1
+    assert "[mpc]  " in f.read_text(encoding="utf-8")  # the header carries a comment
+    run = _mpmkit("model", "show", str(f), cwd=tmp_path)
+    assert run.returncode == 2
+    assert f"m.toml:{want}: unknown key 'foo' in [mpc]" in run.stderr
+
+
+def test_a_tiny_sample_time_is_not_printed_as_a_300_digit_number(tmp_path):
+    import re
+
+    f = _mill_file(
+        tmp_path, lambda s: re.sub(r"(?m)^sample_time = \S+", "sample_time = 1e-300", s)
+    )
+    run = _mpmkit("model", "show", str(f), cwd=tmp_path)
+    assert run.returncode == 2
+    assert len(run.stderr) < 300 and "e+" in run.stderr, run.stderr
+
+
+def test_a_model_name_of_megabytes_is_refused_and_never_echoed_whole(tmp_path):
+    big = "n" * 2_000_000
+    f = _mill_file(tmp_path, lambda s: s.replace('name = "mill"', f'name = "{big}"', 1))
+    run = _mpmkit("model", "show", str(f), cwd=tmp_path)
+    assert run.returncode == 2 and len(run.stderr) < 400
+    assert "model name of 2,000,000 characters" in run.stderr
+
+
+def test_a_disturbance_beyond_ten_ranges_is_named_before_the_qp_fails(tmp_path):
+    run = _mpmkit("simulate", "--hours", "1", "--disturbance", "JT:step@0.5=1e12", "--out",
+                  "o.csv", cwd=tmp_path)  # fmt: skip
+    assert run.returncode == 2, run.stderr
+    assert "--disturbance: disturbance JT:step@0.5: it reaches 1e+12 fraction" in run.stderr
+    assert "daqp" not in run.stderr
+
+
+def test_a_missing_column_blames_no_flag(tmp_path):
+    rec = mpmkit.simulate(duration="1h", seed=5)
+    f = rec.write(tmp_path / "d.csv")
+    lines = f.read_text(encoding="utf-8").splitlines()[1:]  # without the metadata line
+    k = lines[0].split(",").index("SLEV")
+    f.write_text(
+        "\n".join(",".join(c for n, c in enumerate(x.split(",")) if n != k) for x in lines) + "\n",
+        encoding="utf-8",
+    )
+    run = _mpmkit("diagnose", "d.csv", "--model", "mill", cwd=tmp_path)
+    assert run.returncode == 2
+    assert run.stderr.startswith("mpmkit: error: d.csv: missing column(s) SLEV"), run.stderr
+
+
+def test_ctrl_c_on_a_campaign_leaves_no_leaked_semaphore_warning(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "c.parquet"
+    p = subprocess.Popen(
+        [sys.executable, "-m", "mpmkit", "campaign", "--cases", "200", "--out", str(out),
+         "--hours", "24", "--workers", "2", "--quiet"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )  # fmt: skip
+    parts = tmp_path / "c.parquet.parts"
+    deadline = time.time() + 180  # spawned workers import for seconds before a first case
+    while time.time() < deadline and len(list(parts.glob("*.parquet"))) < 1:
+        time.sleep(0.2)
+    os.killpg(p.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
+    _, err = p.communicate(timeout=120)
+    time.sleep(0.5)  # multiprocessing's tracker writes its report as the last process ends
+    assert p.returncode == 130, err
+    assert "campaign interrupted" in err
+    assert "leaked" not in err and "Traceback" not in err, err

@@ -27,7 +27,7 @@ _FLAGS = {"duration": "--duration", "hours": "--hours", "noise": "--noise", "mod
 _FLAGS.update(n_cases="--cases", out="--out", columns="--column", time_column="--time-column")
 _FLAGS.update(prbs_hold="--prbs-hold", cv_budget="--cv-budget", move_budget="--move-budget")
 _FLAGS.update(seed="--seed", null_share="--null-share", workers="--workers")
-_FLAGS.update(scheduler="--scheduler", confidence="--confidence")
+_FLAGS.update(scheduler="--scheduler", confidence="--confidence", disturbance="--disturbance")
 
 
 def _sigmas(text: str, flag: str) -> dict[str, float]:

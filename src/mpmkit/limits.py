@@ -14,12 +14,15 @@ __all__ = [
     "MAX_CONTROL_HORIZON",
     "MAX_DELAY_SAMPLES",
     "MAX_HORIZON",
+    "MAX_NAME",
     "MAX_SAMPLES",
     "MAX_SEED",
 ]
 
 #: Largest dead time of one element, in samples (10 h of 10-s samples is 3,600).
 MAX_DELAY_SAMPLES = 10_000
+#: Longest name of a model or scenario (it appears in every message and file).
+MAX_NAME = 200
 #: Largest MPC prediction horizon N_P, samples.
 MAX_HORIZON = 2_000
 #: Largest MPC control horizon N_C, samples (the QP has N_C × n_MV variables).

@@ -25,6 +25,7 @@ import re
 import shutil
 import signal
 import sys
+import threading
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
@@ -317,6 +318,9 @@ def _die_with_parent(parent: int) -> None:  # pragma: no cover - runs in the wor
     or more first) stops at once."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's handler: just stop
+    # tqdm's default lock is a multiprocessing semaphore made on first use; a worker
+    # stopped by SIGTERM never releases it, and multiprocessing reports it leaked at exit
+    tqdm.set_lock(threading.RLock())
     if sys.platform.startswith("linux"):
         try:
             import ctypes

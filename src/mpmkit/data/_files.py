@@ -169,6 +169,12 @@ def _model_of(path: Path, meta: dict, model: ProcessModel | None) -> ProcessMode
                     f"{path}: stored model is unusable ({exc}); name the model",
                     parameter="model",
                 ) from None
+            warnings.warn(
+                f"{path}: the file's stored model is unusable ({exc}); it is diagnosed "
+                f"against model {model.name} as asked",
+                DataWarning,
+                stacklevel=3,
+            )
     if model is None:
         if stored is None:
             raise DataError(

@@ -127,6 +127,20 @@ def _day_first(text: pd.Series, where: str, utc: bool = False) -> bool:
     return False
 
 
+def _numbers_with_a_bad_cell(col: pd.Series, where: str, row: RowLabels) -> None:
+    """A time column of numbers but for a few cells names its first bad cell (read as
+    timestamps, the whole column would fail at its first number instead)."""
+    numbers = pd.to_numeric(col, errors="coerce")
+    given = col.notna().to_numpy()
+    bad = np.flatnonzero(numbers.isna().to_numpy() & given)
+    if bad.size and bad.size < 0.5 * max(int(given.sum()), 1):
+        k = int(bad[0])
+        raise DataError(
+            f"{where}: time column, {row(k)}: {col.iloc[k]!r} is not a number (the column's "
+            f"other values are; {bad.size} such cell{'s' if bad.size > 1 else ''})"
+        )
+
+
 def _time_values(
     col: pd.Series, unit: str, model: ProcessModel, where: str, row: RowLabels
 ) -> np.ndarray:
@@ -142,6 +156,7 @@ def _time_values(
             )
         return values * _unit_factor(unit, model.time_unit, where)
     else:
+        _numbers_with_a_bad_cell(col, where, row)
         stamps = _parse_stamps(col, where, row)
     if stamps.isna().any():
         k = int(np.flatnonzero(stamps.isna().to_numpy())[0])
@@ -218,11 +233,13 @@ def _named_columns(
             f"{c} (mapped from {mapped[c]!r}, which the file does not have)" if c in mapped else c
             for c in missing
         ]
-        hint = "; map tags with [columns] in the model file or the columns map (TAG=NAME)"
-        raise DataError(
+        hint = (
+            "; map tags with [columns] in the model file or the columns map "
+            "(--column TAG=NAME)"
+        )
+        raise DataError(  # no parameter: no flag was wrong, the file lacks a column
             f"{where}: missing column(s) {', '.join(missing)} of model {model.name}{hint} "
-            f"(the file's columns: {_listed(header if header is not None else df.columns)})",
-            parameter="columns",
+            f"(the file's columns: {_listed(header if header is not None else df.columns)})"
         )
     return df
 

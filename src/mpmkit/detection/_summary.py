@@ -110,7 +110,7 @@ def duration_text(value: float, unit: str) -> str:
     if abs(sec) >= 1e4 * year:
         return "more than 10,000 years"
     if abs(sec) >= 100 * year:
-        return f"{sec / year:,.0f} years"
+        return f"{sec / year:,.6g} years"
     if abs(sec) >= year:
         return f"{sec / year:.3g} years"
     for name in ("d", "h", "min", "s"):

@@ -173,7 +173,7 @@ class Element:
         ratio = self.theta / ts
         if ratio > MAX_DELAY_SAMPLES:
             raise ModelError(
-                f"theta={self.theta:g} is {ratio:,.0f} samples of {ts:g}; at most "
+                f"theta={self.theta:g} is {ratio:,.6g} samples of {ts:g}; at most "
                 f"{MAX_DELAY_SAMPLES:,} samples of dead time are supported"
             )
         d = math.floor(ratio)

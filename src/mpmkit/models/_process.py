@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mpmkit.errors import ModelError
-from mpmkit.limits import MAGNITUDE, MAX_DELAY_SAMPLES
+from mpmkit.limits import MAGNITUDE, MAX_DELAY_SAMPLES, MAX_NAME
 from mpmkit.models._matrix import TransferMatrix
 
 __all__ = [
@@ -138,6 +138,11 @@ class ProcessModel:
 
     def __post_init__(self) -> None:
         n_out, n_in = self.G.shape
+        if len(str(self.name)) > MAX_NAME:
+            raise ModelError(
+                f"model name of {len(str(self.name)):,} characters ({str(self.name)[:40]!r}…): "
+                f"a name has at most {MAX_NAME} (a long text belongs in description)"
+            )
         if len(self.inputs) != n_in or len(self.outputs) != n_out:
             raise ModelError(
                 f"model {self.name}: {len(self.outputs)} outputs × {len(self.inputs)} inputs "
@@ -154,7 +159,7 @@ class ProcessModel:
                 raise ModelError(
                     f"model {self.name}: element {self.outputs[i].name}/{self.inputs[j].name}: "
                     f"delay {e.theta:g} {self.time_unit} is "
-                    f"{e.theta / self.sample_time:,.0f} samples; at most "
+                    f"{e.theta / self.sample_time:,.6g} samples; at most "
                     f"{MAX_DELAY_SAMPLES:,} are supported"
                 )
         if self.experiment is not None:

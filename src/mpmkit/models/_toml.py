@@ -102,7 +102,7 @@ def toml_line(text: str, table: str | None, index: int, key: str) -> int | None:
         heads = [
             n
             for n, ln in enumerate(lines)
-            if ln.strip().replace(" ", "") in (f"[[{table}]]", f"[{table}]")
+            if ln.split("#")[0].strip().replace(" ", "") in (f"[[{table}]]", f"[{table}]")
         ]
         if index >= len(heads):
             return None

@@ -231,8 +231,25 @@ def _noise_and_disturbances(
     t = np.arange(n) * model.sample_time
     for d, stream in zip(disturbances, streams, strict=True):
         gen = None if stream is None else np.random.default_rng(stream)
-        v[:, model.output_index(d.cv)] += d.signal(t, gen)
+        signal = d.signal(t, gen)
+        _check_disturbance(model, d, signal, t)
+        v[:, model.output_index(d.cv)] += signal
     return v
+
+
+def _check_disturbance(model, d: Disturbance, signal: np.ndarray, t: np.ndarray) -> None:
+    """A disturbance that moves its CV by more than 10 × the CV's range (as noise may)
+    within the run is refused, naming it, before the controller's QP meets it."""
+    var = model.outputs[model.output_index(d.cv)]
+    k = int(np.argmax(np.abs(signal))) if signal.size else 0
+    peak = float(abs(signal[k])) if signal.size else 0.0
+    if not np.isfinite(peak) or peak > 10 * var.range:
+        raise SettingsError(
+            f"disturbance {d.cv}:{d.kind}@{d.at:g}: it reaches {peak:.3g} {var.unit} at "
+            f"{t[k]:g} {model.time_unit}, more than 10 × the CV's range "
+            f"({10 * var.range:g} {var.unit}); at most that is supported",
+            parameter="disturbance",
+        )
 
 
 def disturbance_streams(

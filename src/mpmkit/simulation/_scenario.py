@@ -202,7 +202,7 @@ class Scenario:
             if theta / model.sample_time > MAX_DELAY_SAMPLES:
                 raise ScenarioError(
                     f"scenario {self.name}: channel {c.output}/{c.input} would get a delay of "
-                    f"{theta:g} {model.time_unit} ({theta / model.sample_time:,.0f} samples); "
+                    f"{theta:g} {model.time_unit} ({theta / model.sample_time:,.6g} samples); "
                     f"at most {MAX_DELAY_SAMPLES:,} samples are supported"
                 )
 

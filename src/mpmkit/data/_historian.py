@@ -233,10 +233,7 @@ def _named_columns(
             f"{c} (mapped from {mapped[c]!r}, which the file does not have)" if c in mapped else c
             for c in missing
         ]
-        hint = (
-            "; map tags with [columns] in the model file or the columns map "
-            "(--column TAG=NAME)"
-        )
+        hint = "; map tags with [columns] in the model file or the columns map (--column TAG=NAME)"
         raise DataError(  # no parameter: no flag was wrong, the file lacks a column
             f"{where}: missing column(s) {', '.join(missing)} of model {model.name}{hint} "
             f"(the file's columns: {_listed(header if header is not None else df.columns)})"

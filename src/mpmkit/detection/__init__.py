@@ -57,6 +57,8 @@ __getattr__, __dir__, __all__ = _attach(
         "._summary": (
             "Summary",
             "comparison_summary",
+            "duration_text",
+            "parameter_cells",
         ),
         "._time_domain": (
             "RowData",

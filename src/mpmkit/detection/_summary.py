@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from mpmkit.data import TIME_UNITS
 from mpmkit.detection._verdicts import pole_limit
 
-__all__ = ["Summary", "comparison_summary", "duration_text", "pmr_summary"]
+__all__ = ["Summary", "comparison_summary", "duration_text", "parameter_cells", "pmr_summary"]
 
 
 @dataclass(frozen=True)
@@ -110,7 +110,7 @@ def duration_text(value: float, unit: str) -> str:
     if abs(sec) >= 1e4 * year:
         return "more than 10,000 years"
     if abs(sec) >= 100 * year:
-        return f"{sec / year:,.6g} years"
+        return f"{sec / year:,.0f} years"
     if abs(sec) >= year:
         return f"{sec / year:.3g} years"
     for name in ("d", "h", "min", "s"):
@@ -190,6 +190,38 @@ def _estimator_note(result) -> str:
     )
 
 
+def parameter_cells(result, c: dict) -> tuple[str, str, str]:
+    """Gain, dynamics and delay of one channel as the tables print them: verdict, estimate
+    and interval at the precision a reader uses (ratios to 0.001, delays in samples to
+    0.01, an integrator's pole to 3 digits and zero below a thousandth of its limit).
+
+    Parameters
+    ----------
+    result : PMRResult
+        The diagnosis.
+    c : dict
+        One of ``result.channels()``.
+
+    Returns
+    -------
+    tuple of str
+        The gain, dynamics and delay cells (a delay in samples of the model's sample time).
+    """
+    ts = result.model.sample_time
+    dyn = c["dynamics"]
+    if c["integrating"]:
+        limit = pole_limit(ts, result.settings.tolerances)
+        dyn_cell = _param_cell(dyn, "plant_pole", 1e3 * limit, fmt=".3g", floor=1e-3 * limit)
+        dyn_cell += f" α_p [1/{result.model.time_unit}]"
+    else:
+        dyn_cell = _param_cell(dyn, "time_constant_ratio", 100.0)
+    return (
+        _param_cell(c["gain"], "ratio", 100.0),
+        dyn_cell,
+        _param_cell(c["delay"], "difference", 1e3, scale=1.0 / ts, fmt=".2f", floor=5e-3),
+    )
+
+
 def pmr_summary(result) -> Summary:
     """The channel table of a `PMRResult`: verdict, estimate and CI per parameter.
 
@@ -201,23 +233,10 @@ def pmr_summary(result) -> Summary:
     delay_head = f"delay Δθ [samples of {duration_text(ts, unit)}]"
     conf = f"{result.settings.tolerances.confidence:.0%}"
     limit = pole_limit(ts, result.settings.tolerances)
-    rows = []
-    for c in result.channels():
-        dyn = c["dynamics"]
-        if c["integrating"]:
-            dyn_cell = _param_cell(dyn, "plant_pole", 1e3 * limit, fmt=".3g", floor=1e-3 * limit)
-            dyn_cell += f" α_p [1/{unit}]"
-        else:
-            dyn_cell = _param_cell(dyn, "time_constant_ratio", 100.0)
-        rows.append(
-            (
-                f"{c['output']}/{c['input']}",
-                c["mismatch"],
-                _param_cell(c["gain"], "ratio", 100.0),
-                dyn_cell,
-                _param_cell(c["delay"], "difference", 1e3, scale=1.0 / ts, fmt=".2f"),
-            )
-        )
+    rows = [
+        (f"{c['output']}/{c['input']}", c["mismatch"], *parameter_cells(result, c))
+        for c in result.channels()
+    ]
     t = result.settings.tolerances
     pole_note = (
         f" (plant pole α_p for integrating channels: 'none' while its effect over "

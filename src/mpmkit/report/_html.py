@@ -11,8 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mpmkit.detection import ESTIMATE_KEYS
-from mpmkit.models import convert_time
+from mpmkit.detection import duration_text, parameter_cells
 from mpmkit.report._paper import PAPER_TABLE3
 
 __all__ = ["render_report"]
@@ -81,21 +80,23 @@ def _estimates(case) -> list[tuple[str, object]]:
     return out
 
 
-def _pmr_cells(c: dict, want: tuple, flag: str, to_seconds: float) -> list[str]:
-    """Mismatch and the three parameters of one channel of one PMR estimate."""
+def _pmr_cells(result, c: dict, want: tuple, flag: str) -> list[str]:
+    """Mismatch and the three parameters of one channel of one PMR estimate, as the text
+    table prints them (`parameter_cells`: delays in samples), a delay's estimate also in
+    the model's time unit."""
     cls = _verdict_cls(c["mismatch"]) + (
         " wrong" if c["mismatch"] not in (flag, "inconclusive") else ""
     )
     cells = [_cell(c["mismatch"], cls)]
-    for part, scale, want_v in zip(
-        ("gain", "dynamics", "delay"), (1.0, 1.0, to_seconds), want, strict=True
-    ):
+    texts = list(parameter_cells(result, c))
+    delay = c["delay"].get("difference")
+    if delay is not None and math.isfinite(delay) and "not estimable" not in texts[2]:
+        samples = round(delay / result.model.sample_time, 2)  # as printed: 0.01 sample
+        if samples:
+            took = duration_text(samples * result.model.sample_time, result.model.time_unit)
+            texts[2] += f" ({took})"
+    for part, text, want_v in zip(("gain", "dynamics", "delay"), texts, want, strict=True):
         d = c[part]
-        name = next(k for k in ESTIMATE_KEYS if k in d)
-        est = d[name]
-        lo, hi = d["ci"]
-        est, lo, hi = (None if x is None else x * scale for x in (est, lo, hi))
-        text = f"{d['verdict']} {_fmt(est)} [{_fmt(lo)}, {_fmt(hi)}]"
         ok = d["verdict"] in ("none", "inconclusive") if want_v is None else d["verdict"] == want_v
         cells.append(_cell(text, _verdict_cls(d["verdict"]) + ("" if ok else " wrong")))
     return cells
@@ -123,10 +124,9 @@ def _diagnosis_table(case) -> str:
     """One row per channel and PMR estimate (time-domain first, spectral beneath), with the
     truth and partial correlation spanning the channel's rows."""
     model = case.pmr.model
-    to_seconds = convert_time(1.0, model.time_unit, "s")  # delays shown in s
     pcc = {(c["output"], c["input"]): c for c in case.pcc.channels()}
     estimates = [
-        (name, {(c["output"], c["input"]): c for c in r.channels()})
+        (name, r, {(c["output"], c["input"]): c for c in r.channels()})
         for name, r in _estimates(case)
     ]
     n = len(estimates)
@@ -136,7 +136,8 @@ def _diagnosis_table(case) -> str:
         "<th colspan=3>partial correlation (step run)</th></tr>"
         "<tr><th>estimate</th><th>mismatch</th><th>gain K<sub>p</sub>/K<sub>m</sub> [95% CI]</th>"
         f"<th>dynamics τ<sub>p</sub>/τ<sub>m</sub> or α<sub>p</sub> [1/{model.time_unit}]</th>"
-        "<th>delay θ<sub>p</sub>−θ<sub>m</sub> [s]</th>"
+        "<th>delay θ<sub>p</sub>−θ<sub>m</sub> [samples of "
+        f"{duration_text(model.sample_time, model.time_unit)}]</th>"
         "<th>mismatch</th><th>mean ρ [-]</th><th>0.01 rule</th></tr>"
     )
     rows = []
@@ -149,8 +150,8 @@ def _diagnosis_table(case) -> str:
             _cell(f"{key[0]}/{key[1]}", rows=n),
             _cell(" / ".join(w or "not visible" for w in want), rows=n),
         ]
-        for k, (name, by_key) in enumerate(estimates):
-            cells = [_cell(name), *_pmr_cells(by_key[key], want, flag, to_seconds)]
+        for k, (name, result, by_key) in enumerate(estimates):
+            cells = [_cell(name), *_pmr_cells(result, by_key[key], want, flag)]
             if k == 0:
                 cells = first + cells + _pcc_cells(pcc.get(key), flag, n)
             rows.append("<tr>" + "".join(cells) + "</tr>")

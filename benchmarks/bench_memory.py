@@ -1,9 +1,10 @@
-"""Memory and time of reading and diagnosing a long record (issue 13, item 28).
+"""Memory and time of simulating, reading and diagnosing a long record (issue 13, item 28).
 
 A year of the mill at 10 s (8,880 h: 3,196,800 rows × 9 columns, Parquet) is simulated
 once (cached beside this script in .cache/), then each step runs in a fresh process under
 ``/usr/bin/time -v``: peak resident memory and wall time, against the same steps on a 60 h
-record measured in the same run (the baseline; ratios printed).
+record measured in the same run (the baseline; ratios printed). The first step is the
+simulation itself, written to a scratch file (a year is to be simulated within 1.5 GB).
 
     .venv/bin/python benchmarks/bench_memory.py             # read + diagnose (minutes)
     .venv/bin/python benchmarks/bench_memory.py --read-only # only reading
@@ -87,7 +88,15 @@ def main() -> None:
     base, long = record(60.0), record(args.hours)
     if args.faster > 1:
         long = faster(long, args.faster)
-    steps = [("read", lambda p: [sys.executable, "-c", READ, str(p)])]
+    scratch = CACHE / "scratch.parquet"
+
+    def simulate(p: Path) -> list[str]:
+        hours = args.hours if p == long else 60.0
+        return [*MPMKIT, "simulate", "--hours", str(hours), "--noise", NOISE, "--seed", "1",
+                "--out", str(scratch), "--force"]  # fmt: skip
+
+    steps = [] if args.read_only or args.faster > 1 else [("simulate", simulate)]
+    steps.append(("read", lambda p: [sys.executable, "-c", READ, str(p)]))
     if not args.read_only:
         steps.append(("diagnose", lambda p: [*MPMKIT, "diagnose", str(p)]))
     print(f"{'step':<10}{'record':>12}{'peak RSS [MB]':>16}{'wall [s]':>11}{'× baseline':>22}")
@@ -99,12 +108,19 @@ def main() -> None:
             f"{name:<10}{f'{args.hours:g} h':>12}{rl:>16.0f}{tl:>11.1f}"
             f"{f'RSS {rl / rb:.1f}×, time {tl / tb:.1f}×':>22}"
         )
+        if name == "simulate" and args.hours == 8880.0:
+            ok = rl <= TARGET_MB
+            print(
+                f"a year simulated and written in {rl:.0f} MB and {tl:.1f} s: "
+                f"{'meets' if ok else 'misses'} the target of ≤ {TARGET_MB} MB"
+            )
         if name == "diagnose" and args.hours == 8880.0 and args.faster == 1:
             ok = rl <= TARGET_MB and tl <= TARGET_S
             print(
                 f"a year diagnosed in {rl:.0f} MB and {tl:.1f} s: "
                 f"{'meets' if ok else 'misses'} the target of ≤ {TARGET_MB} MB and ≤ {TARGET_S} s"
             )
+    scratch.unlink(missing_ok=True)
     rows = round(args.hours * 360) * args.faster
     print(f"long record: {rows:,} rows × 9 columns = {rows * 9 * 8 / 2**20:.0f} MB of float64")
 

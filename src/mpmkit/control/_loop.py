@@ -120,12 +120,8 @@ class ClosedLoop:
         mpc, ns, n_du = self.mpc, self.ns, self.n_du
         ny, nu = mpc.ny, mpc.nu
         n = r.shape[0]
-        pv = v @ self.Pd.T  # measurement part of p, all steps at once
-        g = pv @ mpc.Fp.T - r @ mpc.Fr.T  # per-step known part of f
-        moving_v = False
-        if mpc.tuning.soft_constraints:
-            pvs = pv * mpc.output_scale
-            moving_v = bool(np.any(pvs))
+        soft = mpc.tuning.soft_constraints
+        moving_v = soft and bool(np.any(v))  # the soft CV bounds move with the noise
         ws = self._workspace(n)
         lo, hi, c_lo, c_hi, lo_mv, hi_mv, lo_y, hi_y = ws[:8]
         z, buf, DU, Y = ws.z, ws.buf, ws.du, ws.y
@@ -135,6 +131,8 @@ class ClosedLoop:
         i_w = slice(ns + n_du + ny, None)
         n_soft = 0
         for k in range(n):
+            if k % chunk == 0:  # the noise's and set-points' known parts, a block at a time
+                g, pvs = self._known_parts(r, v, k, k + chunk, soft)
             np.dot(K, z, out=buf)
             z[:ns] = buf[:ns]
             Y[k] = buf[i_y]
@@ -142,10 +140,10 @@ class ClosedLoop:
             np.subtract(c_lo, w, out=lo_mv)
             np.subtract(c_hi, w, out=hi_mv)
             if moving_v:
-                lo_y -= pvs[k]
-                hi_y -= pvs[k]
+                lo_y -= pvs[k % chunk]
+                hi_y -= pvs[k % chunk]
             f = buf[i_f]
-            f += g[k]
+            f += g[k % chunk]
             x, flag = self._solve(k, f, lo, hi)
             if flag == 2:
                 n_soft += 1
@@ -153,6 +151,16 @@ class ClosedLoop:
             if progress is not None and k % chunk == chunk - 1:
                 progress(k + 1)
         return LoopResult(du=DU, y=Y, soft_steps=n_soft)
+
+    def _known_parts(self, r: np.ndarray, v: np.ndarray, a: int, b: int, soft: bool):
+        """For steps a … b − 1: the known part of f (Fp Pd v_k − Fr r_k) and the soft rows'
+        share of p (the measurement part Pd v_k, scaled). Computed a block at a time: the
+        whole run's would hold (horizon × n_CV + n_moves) floats a step (4 GB for a year
+        of 10-s samples)."""
+        mpc = self.mpc
+        pv = v[a:b] @ self.Pd.T
+        g = pv @ mpc.Fp.T - r[a:b] @ mpc.Fr.T
+        return g, (pv * mpc.output_scale if soft else None)
 
     def run_plant(
         self,

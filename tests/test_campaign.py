@@ -34,6 +34,7 @@ def test_drawn_cases_are_reproducible_and_within_the_uncertainty():
     assert 0 < sum(c.null for c in a) < 15
     for c in a:
         for ch in c.scenario.channels:
+            # drawn bounds; 1e-12 is the round-off of the draw's arithmetic
             assert 0.2 - 1e-12 <= ch.gain <= 2.0 and ch.delay >= 0.2 - 1e-12
 
 
@@ -92,7 +93,13 @@ def test_dask_local_cluster_gives_the_same_rows_as_the_local_pool(local_run, tmp
                 progress=False,
             )
     assert len(dask_rows) == 6
-    pd.testing.assert_frame_equal(comparable(dask_rows), comparable(local_run))
+    # other processes (dask workers at one BLAS thread, the pool's at the default): the
+    # words exactly, the numbers to 1e-3 relative, what the fits' stopping rule promises
+    # (least_squares ftol 0.004/n: parameters within ~0.06 SE, `_refine` in
+    # src/mpmkit/detection/_time_domain.py); another case or seed differs by far more
+    pd.testing.assert_frame_equal(
+        comparable(dask_rows), comparable(local_run), check_exact=False, rtol=1e-3, atol=1e-9
+    )
 
 
 def test_resume_skips_finished_cases_and_keeps_their_rows(tmp_path):
@@ -163,8 +170,10 @@ def _synthetic():
 def test_report_rates_on_a_campaign_with_known_answers():
     rep = campaign_report(_synthetic())
     rows = {r[0]: r for r in rep.overview.rows}
+    # rates of synthetic rows with known answers: exactly 0 or 1, printed
     assert rows["PMR"][1:5] == ("1.000", "0.000", "0.000", "1.000")
     assert rows["PCC"][1:5] == ("0.000", "1.000", "0.000", "0.000")
+    # synthetic rows with known answers: an area of 1 or 0 from a few exact sums (1e-6 default)
     assert rep.roc["pmr"][2] == pytest.approx(1.0)
     assert rep.roc["pcc"][2] == pytest.approx(0.0)
     assert "<img" in rep.as_html()
@@ -178,6 +187,7 @@ def test_physical_cases_are_reproducible_and_physically_sensible():
         assert c.plant == "nonlinear-mill" and not c.scenario.channels
         assert 1 <= len(c.physical.changes) <= 2 or c.null
         for ch in c.physical.changes:
+            # drawn in [0.05, 0.15]: 1e-12 is the round-off of 1 ± draw
             assert 0.05 - 1e-12 <= abs(ch.factor - 1) <= 0.15 + 1e-12
             if ch.parameter == "power_factor":
                 assert ch.factor < 1  # liners wear; they do not grow
@@ -199,7 +209,10 @@ def test_a_nonlinear_plant_campaign_runs_locally_and_on_dask_alike(tmp_path):
         with Client(cluster) as client:
             dask_rows = run_campaign(2, seed=2, out=tmp_path / "d.parquet", scheduler=client, **kw)
     assert local["error"].isna().all(), local["error"].dropna().tolist()
-    pd.testing.assert_frame_equal(comparable(dask_rows), comparable(local))
+    # other processes: words exactly, numbers to the fits' stopping rule (as above)
+    pd.testing.assert_frame_equal(
+        comparable(dask_rows), comparable(local), check_exact=False, rtol=1e-3, atol=1e-9
+    )
     assert set(local["plant"]) == {"nonlinear-mill"}
     # the truth is physics re-linearised, not a drawn channel mismatch: a null case moves
     # no channel (a small change may move none beyond the tolerance either)
@@ -231,6 +244,8 @@ def test_a_prbs_campaign_runs_its_pmr_cases_under_prbs_and_is_another_campaign(t
     want = {
         f"{c['output']}/{c['input']}": c["gain"]["ratio"] for c in estimate_pmr(rec).channels()
     }
+    # workers=1 runs the case in this process: the same deterministic code on the same seed
+    # (the parquet round trip is exact), so equal to round-off
     assert pmr["JT/MFO.gain_ratio"] == pytest.approx(want["JT/MFO"], rel=1e-12)
     assert "PMR excitation: prbs" in campaign_report(rows).as_text()
     with pytest.raises(SettingsError, match="holds another campaign"):
@@ -270,6 +285,7 @@ def test_cases_drawn_over_a_model_file_change_its_own_channels_beyond_the_tolera
             # every drawn size lies outside the default tolerance band (±5 %, ±0.3 sample)
             for mult, kind in ((ch.gain, "gain"), (ch.time_constant, "tau")):
                 if mult != 1.0:
+                    # drawn in [0.1, 0.3]: 1e-12 is the round-off of 1 ± draw
                     assert 0.1 - 1e-12 <= abs(mult - 1.0) <= 0.3 + 1e-12
                     assert abs(mult - 1.0) > max(tol.gain, tol.time_constant)
                     seen.add((key, kind))
@@ -311,6 +327,7 @@ def test_a_campaign_over_a_model_file_runs_it_under_its_tuning_and_refuses_anoth
                    noise={"TT": 0.05, "LT": 0.1})  # fmt: skip
     want = {f"{c['output']}/{c['input']}": c for c in estimate_pmr(rec).channels()}
     pmr = rows.loc[(rows["method"] == "pmr") & (rows["case"] == 1)].iloc[0]
+    # --workers 1: the case ran in this process, same code and seed: equal to round-off
     assert pmr["TT/FH.gain_ratio"] == pytest.approx(want["TT/FH"]["gain"]["ratio"], rel=1e-12)
     for (o, i), t in spec.scenario.visible_truth(model).items():
         assert pmr[f"{o}/{i}.truth_mismatch"] == t["mismatch"]

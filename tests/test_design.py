@@ -31,6 +31,7 @@ def mill():
 
 
 def test_frequency_units():
+    # unit conversions: one multiplication, round-off (pytest.approx's default 1e-6 holds it)
     assert parse_frequency("0.5rad/h", "h") == pytest.approx(0.5)
     # 1 rad/min is 60 rad/h; 60 rad/h is 1 rad/min
     assert parse_frequency("1rad/min", "h") == pytest.approx(60.0)
@@ -46,7 +47,8 @@ def test_excluded_band_is_30_db_below_the_band(mill, family):
     s = SetpointSignal(family, 0.1, band=("2rad/h", "400rad/h"), exclude=(("20rad/h", "40rad/h"),))
     n = 2**15
     x = s.realise(mill, n, np.random.default_rng(3))
-    assert x.std() == pytest.approx(0.1, rel=1e-9)  # scaled to its amplitude exactly
+    # scaled to its amplitude exactly: round-off of a std over 2**15 samples, ~1e-14
+    assert x.std() == pytest.approx(0.1, rel=1e-9)
     fs = 1 / mill.sample_time  # per hour
     f, p = welch(x, fs=fs, nperseg=4096)
     w = 2 * np.pi * f
@@ -58,6 +60,7 @@ def test_excluded_band_is_30_db_below_the_band(mill, family):
     X = np.abs(np.fft.rfft(x)) ** 2
     wk = 2 * np.pi * np.arange(X.size) / (n * mill.sample_time)
     ref = X[(wk > 50) & (wk < 350)].mean()
+    # (zero to the FFT's round-off: power ~eps² n of the band's, far below 1e-12)
     assert X[(wk < 1.9) | ((wk > 20.1) & (wk < 39.9)) | (wk > 401)].max() < 1e-12 * ref
 
 
@@ -69,6 +72,7 @@ def test_prbs_hold_and_switching_probability(mill):
     y = SetpointSignal("prbs", 1.0, switch_probability=0.1).realise(
         mill, 200_000, np.random.default_rng(2)
     )
+    # binomial share over 2e5 draws: SD 0.0007; 0.005 is 7 SDs
     assert np.mean(y[1:] != y[:-1]) == pytest.approx(0.1, abs=0.005)
 
 
@@ -98,6 +102,8 @@ def test_recipe_round_trip_and_components_add(mill, tmp_path):
     off = r.offsets(mill, 36_000, np.random.default_rng(0))
     assert off[:, 0].std() == 0  # PSE held
     # independent components add in variance
+    # (a sample SD of two independent random parts: a few %, 3 %; the multisine alone is
+    # scaled to its amplitude exactly, round-off of a std over 36,000 samples)
     assert off[:, 1].std() == pytest.approx(math.hypot(0.001, 0.0005), rel=0.03)
     assert off[:, 2].std() == pytest.approx(0.1, rel=1e-9)
 
@@ -120,6 +126,8 @@ def test_schedule_reproduces_the_recipe_run(mill, tmp_path):
     sched = load_excitation(path)
     again = mpmkit.simulate(mill, "paper", str(path), seed=4)  # its length is the default
     assert len(again.time) == len(run.time)
+    # the schedule's CSV keeps each offset to round-off (1e-12 on set-points of O(1)); the
+    # closed loop of the same process on those set-points: the QPs' round-off, 1e-9
     np.testing.assert_allclose(again.r, run.r, atol=1e-12)
     np.testing.assert_allclose(again.y, run.y, atol=1e-9)
     with pytest.raises(ScenarioError, match="has 360 samples; the run needs 720"):
@@ -133,6 +141,8 @@ def test_predicted_bound_matches_the_bound_of_a_simulated_record(mill):
     rec = mpmkit.simulate(mill, "paper", dither, hours=24, seed=11, noise=NOISE)
     plant = load_scenario("paper").plant(mill)
     direct = {(b.output, b.input): b for b in cramer_rao_bound(rec, plant, NOISE)}
+    # prediction (superposed per-CV responses, seed 3) vs one simulated record (seed 11):
+    # the bounds of two noise realisations of a day agree to some 10 %; 20 % with margin
     for b in pred.bounds:
         d = direct[(b.output, b.input)]
         assert b.gain_sd == pytest.approx(d.gain_sd, rel=0.2)
@@ -142,7 +152,7 @@ def test_predicted_bound_matches_the_bound_of_a_simulated_record(mill):
     # information grows with the length: 4× the hours halves the half-widths
     h1, h4 = pred.half_widths(), pred.half_widths(96)
     key = ("SLEV", "CFF", "gain")
-    assert h4[key] == pytest.approx(h1[key] / 2)
+    assert h4[key] == pytest.approx(h1[key] / 2, rel=1e-12)  # a sqrt scaling: round-off
 
 
 def test_parameter_gradients_give_the_bounds_standard_deviations(mill):
@@ -159,6 +169,8 @@ def test_parameter_gradients_give_the_bounds_standard_deviations(mill):
         for o, u, part, c in rows:
             b = bounds[(o, u)]
             sd = {"gain": b.gain_sd, "dynamics": b.dynamics_sd, "delay": b.delay_sd}[part]
+            # two delta methods on one information matrix, inverted: its condition number
+            # (up to 1.5e9 here) times eps, ~2e-7 relative; 1e-5 with margin
             assert math.sqrt(c @ cov @ c) == pytest.approx(sd, rel=1e-5), (o, u, part)
 
 

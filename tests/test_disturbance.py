@@ -29,6 +29,8 @@ def test_random_walk_increments_have_the_stated_std_per_sample():
     x = d.signal(t, np.random.default_rng(1))
     assert np.all(x[t < 10.0] == 0.0)
     inc = np.diff(x[t >= 10.0])
+    # ~40,000 increments: the sample SD is within 0.4 % (1 SE), 3 %; the mean within 3 SEs;
+    # each autocorrelation's SE is 0.005, 0.03 is 6 SEs
     assert inc.std() == pytest.approx(2e-4, rel=0.03)
     assert abs(inc.mean()) < 3 * 2e-4 / np.sqrt(inc.size)
     # integrated white noise: increments uncorrelated, the walk itself not stationary
@@ -40,6 +42,8 @@ def test_arma_autocorrelation_matches_the_closed_form(a, c):
     d = Disturbance.arma("JT", 3e-4, a, c)
     x = d.signal(np.arange(400_000.0), np.random.default_rng(2))
     lags = [1, 2, 3]
+    # 400,000 samples: the ACF's SE is at most ~0.01 (a = 0.95), 0.02; the variance's
+    # SE ~2.5 % at a = 0.95 (long memory), 8 % is 3 SEs
     assert sample_acf(x, lags) == pytest.approx(arma_rho(a, c, lags), abs=0.02)
     var = 3e-4**2 * (1 + 2 * a * c + c**2) / (1 - a**2)
     assert x.var() == pytest.approx(var, rel=0.08)
@@ -49,6 +53,7 @@ def test_arma_starts_in_its_stationary_state():
     d = Disturbance.arma("JT", 1.0, 0.9, 0.5, at=2.0)
     t = np.arange(6.0)
     first = np.array([d.signal(t, np.random.default_rng(s))[2] for s in range(4000)])
+    # 4,000 draws: the variance's SE is 2.2 %, 10 % is 4.5 SEs
     assert first.var() == pytest.approx((1 + 2 * 0.45 + 0.25) / (1 - 0.81), rel=0.1)
     assert np.all(d.signal(t, np.random.default_rng(0))[:2] == 0.0)
 
@@ -126,6 +131,7 @@ def test_disturbances_add_to_the_noise_without_changing_it():
     streams = disturbance_streams(3, dist)
     diff = v(dist) - v(())
     for i, (d, s) in enumerate(zip(dist, streams, strict=True)):
+        # (noise + disturbance) − noise: round-off of one addition on O(1e-3), ~1e-19
         assert np.allclose(diff[:, i], d.signal(t, np.random.default_rng(s)), rtol=0, atol=1e-15)
     assert np.all(diff[:, 2] == 0.0)
 
@@ -167,4 +173,4 @@ def test_a_negative_duration_is_called_negative_not_malformed():
 
     with pytest.raises(SettingsError, match=r"'-2h' must be a positive duration"):
         parse_duration("-2h", "h", "ramp")
-    assert parse_duration("+90min", "h") == pytest.approx(1.5)
+    assert parse_duration("+90min", "h") == pytest.approx(1.5)  # a unit conversion: round-off

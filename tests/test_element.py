@@ -40,7 +40,7 @@ def zoh_closed_form(k, alpha, theta, omega):
     z = np.exp(1j * omega * TS)
     x = 1.0 / z
     m = math.floor(theta / TS + 1e-12) + 1  # first sample strictly after the delay
-    if abs(theta / TS - round(theta / TS)) < 1e-9:
+    if abs(theta / TS - round(theta / TS)) < 1e-9:  # a whole number of samples up to round-off
         m = round(theta / TS) + 1
     if alpha == 0:
         # Σ_{n≥m} k (nT − θ) x^n
@@ -62,6 +62,9 @@ def test_discrete_step_response_equals_closed_form(k, alpha, theta):
     e = Element(k, alpha, theta)
     n = np.arange(2000)
     y = e.discretize(TS).simulate(np.ones(n.size))
+    # closed forms against the code, round-off only: the recursion's 2,000 steps (and
+    # near-integrators' cancellation, α = 1e-6) leave ~1e-12 relative: 1e-9; the sampled
+    # continuous step is a formula, 1e-12
     assert rel_err(y, step_closed_form(k, alpha, theta, n * TS)) < 1e-9
     assert rel_err(e.step(n * TS), step_closed_form(k, alpha, theta, n * TS)) < 1e-12
 
@@ -70,6 +73,8 @@ def test_discrete_step_response_equals_closed_form(k, alpha, theta):
 def test_discrete_frequency_response_equals_zoh_closed_form(k, alpha, theta):
     omega = np.logspace(-2, math.log10(0.99 * math.pi / TS), 200)
     d = Element(k, alpha, theta).discretize(TS)
+    # two closed forms, round-off amplified by the (1 − x)² and (1 − a x) cancellations at
+    # low ω and slow poles (~1e-11): 1e-9
     assert rel_err(d.freqresp(omega), zoh_closed_form(k, alpha, theta, omega)) < 1e-9
 
 
@@ -78,16 +83,17 @@ def test_continuous_frequency_response_equals_formula(k, alpha, theta):
     omega = np.logspace(-3, 3, 100)
     g = Element(k, alpha, theta).freqresp(omega)
     mag = abs(k) / np.sqrt(omega**2 + alpha**2)
-    assert rel_err(np.abs(g), mag) < 1e-12
+    assert rel_err(np.abs(g), mag) < 1e-12  # a formula: round-off
     # the phase of e^{-jωθ}/(jω+α) is −ωθ − atan2(ω, α); compare as unit phasors
     phase = -omega * theta - np.arctan2(omega, alpha) + (math.pi if k < 0 else 0.0)
+    # phases up to ωθ = 1e3 rad: round-off of a large argument, eps·1e3·… ~1e-12: 1e-9
     assert np.max(np.abs(g / np.abs(g) - np.exp(1j * phase))) < 1e-9
 
 
 def test_alternative_forms_are_the_same_element():
     assert Element.fotd(2.0, 0.5, 0.1) == Element(4.0, 2.0, 0.1)
     assert Element.integrator(3.0, 0.2) == Element(3.0, 0.0, 0.2)
-    assert Element.fotd(2.0, 0.5).static_gain == pytest.approx(2.0)
+    assert Element.fotd(2.0, 0.5).static_gain == pytest.approx(2.0, rel=1e-12)  # round-off
 
 
 def test_matrix_realisation_matches_every_element():
@@ -95,6 +101,9 @@ def test_matrix_realisation_matches_every_element():
     ss = G.realize(TS)
     omega = np.logspace(-2, 3, 60)
     H = ss.freqresp(omega)
+    # the realisation's response is a linear solve on 41 states (LAPACK: its rounding
+    # varies with the kernel, ~1e-12 here, conditioning of (e^{jωT} I − A) included): 1e-8;
+    # the step recursions as above, 1e-9
     for i, j, e in G:
         assert rel_err(H[i, j], e.discretize(TS).freqresp(omega)) < 1e-8
     # step on each input separately: every output equals its closed form
@@ -127,6 +136,7 @@ def test_channel_outputs_equal_state_space_contributions():
     for n in range(u.shape[0]):
         ref[:, :, n] = ss.C_channel @ x
         x = ss.A @ x + ss.B @ u[n]
+    # the same recursions two ways (filters vs A x + B u): round-off over 500 steps
     assert np.max(np.abs(yc - ref)) < 1e-12 * np.max(np.abs(ref))
 
 
@@ -166,13 +176,14 @@ def test_a_sum_of_elements_steps_as_the_sum_of_its_parts_closed_forms():
         K * np.where(t > th, 1 - np.exp(-(t - th) / tau), 0.0)
         for K, tau, th in ((1.5, 2.0, 1.0), (-4.0, 12.0, 3.0))
     )
+    # closed form vs three implementations on O(1) values: round-off (~1e-15), 1e-12
     np.testing.assert_allclose(g.step(t), want, atol=1e-12)
     u = np.ones(80)
     np.testing.assert_allclose(g.discretize(1.0).filter(u), want, atol=1e-12)
     ss = TransferMatrix([[g]]).realize(1.0)
     np.testing.assert_allclose(ss.simulate(u[:, None])[:, 0], want, atol=1e-12)
-    assert g.static_gain == pytest.approx(-2.5)
-    assert g.reference == 1 and g.alpha == pytest.approx(1 / 12) and g.theta == 1.0
+    assert g.static_gain == pytest.approx(-2.5, rel=1e-12)  # a sum of ratios: round-off
+    assert g.reference == 1 and g.alpha == pytest.approx(1 / 12, rel=1e-12) and g.theta == 1.0
 
 
 def test_a_mismatched_sum_is_the_model_on_another_time_scale():
@@ -187,10 +198,11 @@ def test_a_mismatched_sum_is_the_model_on_another_time_scale():
         rho * (K / tau) * np.exp(-1j * w * (th + dth)) / (1j * w + lam / tau)
         for K, tau, th in ((1.5, 2.0, 1.0), (-4.0, 12.0, 3.0))
     )
+    # formulas on O(1) values: round-off
     np.testing.assert_allclose(p.freqresp(w), want, rtol=1e-12)
-    assert p.static_gain / g.static_gain == pytest.approx(rho / lam)
-    assert p.time_constant / g.time_constant == pytest.approx(1 / lam)
-    assert p.theta - g.theta == pytest.approx(dth)
+    assert p.static_gain / g.static_gain == pytest.approx(rho / lam, rel=1e-12)
+    assert p.time_constant / g.time_constant == pytest.approx(1 / lam, rel=1e-12)
+    assert p.theta - g.theta == pytest.approx(dth, rel=1e-12)
     # a scenario's scaling moves every part alike
     assert g.scaled(gain=rho, pole=lam, delay_shift=dth) == p
 

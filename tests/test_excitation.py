@@ -29,6 +29,7 @@ def test_prbs_holds_its_level_at_the_dither_amplitude(mill):
     exc = Excitation(kind="prbs", prbs_hold="30min")
     r = exc.setpoints(mill, 1800, np.random.default_rng(0)) - mill.y_op
     sigma = np.array(list(exc.sigmas(mill).values()))
+    # ±σ exactly up to round-off (assert_allclose's default rtol 1e-7)
     np.testing.assert_allclose(np.abs(r), np.broadcast_to(sigma, r.shape))
     blocks = r.reshape(10, 180, 3)
     assert np.all(blocks == blocks[:, :1, :])  # constant within each 30 min block

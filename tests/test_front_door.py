@@ -78,13 +78,15 @@ def test_01_hours_are_hours_on_a_minute_plant(tmp_path, plant, capsys):
 def test_02_delay_shift_is_in_the_model_time_unit(tmp_path, plant):
     model = load_model(plant).model
     shifted = load_scenario(_scenario(tmp_path, "delay_shift = 2.0\n")).plant(model)
-    assert shifted.G[0, 0].theta == 3.0  # 1 min + 2 min
+    assert shifted.G[0, 0].theta == 3.0  # 1 min + 2 min: a sum of whole numbers, exact
 
 
 def test_03_time_constant_changes_tau_and_keeps_the_gain(tmp_path, plant):
     model = load_model(plant).model
     p = load_scenario(_scenario(tmp_path, "time_constant = 1.5\n")).plant(model).G[0, 0]
-    assert p.static_gain == pytest.approx(0.5) and p.time_constant == pytest.approx(7.5)
+    # a scaled element: a few flops on the file's values, round-off
+    assert p.static_gain == pytest.approx(0.5, rel=1e-12)
+    assert p.time_constant == pytest.approx(7.5, rel=1e-12)
 
 
 def test_04_delays_name_their_unit_in_text_and_json(tmp_path, run, capsys):
@@ -212,7 +214,7 @@ def test_11_step_names_its_cv_and_can_choose_another(tmp_path, plant, capsys):
     assert main([*base, "--step-cv", "LT", "--step-to", "55", "--out", str(out), "--force"]) == 0
     assert "set-point of LT from 50 to 55 %" in capsys.readouterr().out
     rec = read_record(out)
-    assert rec.r[-1, 1] == 55.0 and rec.r[-1, 0] == 40.0
+    assert rec.r[-1, 1] == 55.0 and rec.r[-1, 0] == 40.0  # the given set-points, exact
 
 
 def test_12_a_closed_pipe_is_not_an_error(run):
@@ -269,6 +271,7 @@ def test_15_partial_correlation_peak_and_collinear_mvs(tmp_path, plant, paper_st
     pcc = mpmkit.detection.partial_correlation(rec)
     ch = {(c["output"], c["input"]): c for c in pcc.channels()}
     tt = ch[("TT", "FH")]
+    # (the bands are the estimator's own 95 % ones; the peak clears twice its band)
     assert abs(tt["average_partial_correlation"]) < tt["significance_band"]  # mean: no
     assert abs(tt["peak_partial_correlation"]) > 2 * tt["peak_significance_band"]
     assert tt["mismatch"] == "yes" and tt["mismatch_paper_rule"] == "no"
@@ -388,7 +391,7 @@ def test_22_a_ten_hour_delay_works_and_extreme_mv_values_are_refused(tmp_path, r
     f = _model_file(tmp_path, "delay = 2.0", "delay = 600.0")  # 10 h on LT/FH
     out = tmp_path / "long.parquet"
     assert main(["simulate", "--model", str(f), "--hours", "12", "--out", str(out)]) == 0
-    assert read_record(out).model.G[1, 0].theta == 600.0
+    assert read_record(out).model.G[1, 0].theta == 600.0  # the file's value, kept exactly
     df = pd.read_csv(run, skiprows=1)
     df["FH"] = np.where(np.arange(len(df)) % 2, 1e308, -1e308)
     alt = tmp_path / "alt.csv"
@@ -469,6 +472,7 @@ def test_24_misleading_messages_are_now_right(tmp_path, run, plant, capsys):
     tz = tmp_path / "tz.csv"
     df.to_csv(tz, index=False)
     rec = read_record(tz, model=load_model(plant).model)
+    # time stamps to model minutes: a subtraction and a division, round-off (default rtol)
     assert rec.n_samples == len(df) and np.allclose(np.diff(rec.time), 1.0)
     empty = tmp_path / "empty.csv"
     pd.read_csv(run, skiprows=1).assign(FC=np.nan).to_csv(empty, index=False)
@@ -610,6 +614,7 @@ def test_27_concurrent_writers_never_mix_and_existing_outputs_are_refused(tmp_pa
         for t in threads:
             t.join()
         back = read_record(target)
+        # one of the two records, written whole (parquet keeps float64 exactly)
         assert np.allclose(back.u, (a if back.meta["seed"] == 1 else b).u)
     assert not list(tmp_path.glob("*.part"))
     with pytest.raises(SettingsError, match="exists"):
@@ -716,7 +721,7 @@ def test_csv_shapes_a_historian_writes(tmp_path, run, plant):
     with pytest.warns(UserWarning, match=r"no set-point column for TT: taken as constant"):
         r = read_record(f, model=model).r
     np.testing.assert_array_equal(r[:, 0], 40.0)
-    np.testing.assert_allclose(r[:, 1], df["LT_SP"].to_numpy())
+    np.testing.assert_allclose(r[:, 1], df["LT_SP"].to_numpy())  # the file's values (1e-7)
 
 
 def test_campaign_files_are_guarded(tmp_path, run, capsys):
@@ -745,7 +750,8 @@ def test_a_historian_export_uses_the_model_files_horizon(tmp_path, run, capsys):
     js = tmp_path / "h.json"
     assert main(["diagnose", str(bare), "--model", str(f), "--json", str(js)]) == 0
     want = pole_limit(1.0, Tolerances(horizon_samples=40))
-    assert json.loads(js.read_text())["pole_limit"] == pytest.approx(want)
+    # one formula, written to JSON with repr: round-off only
+    assert json.loads(js.read_text())["pole_limit"] == pytest.approx(want, rel=1e-12)
 
 
 def test_a_missing_time_column_lists_the_files_columns(tmp_path, run, plant):
@@ -816,6 +822,8 @@ def test_write_model_keeps_the_files_forms_and_tag_map(tmp_path, plant, run, cap
             np.testing.assert_allclose(
                 [back.model.G[i, j].k, back.model.G[i, j].alpha, back.model.G[i, j].theta],
                 [e.k, e.alpha, e.theta],
+                # unchanged elements written back as gain/τ/θ with 15 significant
+                # digits and read again: round-off of the conversion, ~1e-15
                 rtol=1e-12,
             )
 
@@ -1053,7 +1061,10 @@ def test_36_write_model_keeps_a_sums_parts_and_comments_it_once(tmp_path, capsys
     fixed = load_model(str(out)).model.G[0, 0]
     assert len(fixed.parts) == 2
     gains = [p.k / q.k for p, q in zip(fixed.parts, model.G[0, 0].parts, strict=True)]
-    assert gains == pytest.approx([gains[0]] * 2) and gains[0] == pytest.approx(1.3, rel=0.05)
+    # every part scaled by one fitted ρ (written with 15 digits: equal to 1e-12); ρ itself
+    # from 48 h of noisy data, its 95 % interval ~±2 %: 5 % (a 1.0, no change, fails)
+    assert gains == pytest.approx([gains[0]] * 2, rel=1e-12)
+    assert gains[0] == pytest.approx(1.3, rel=0.05)
     text = out.read_text()
     assert text.count("# re-identified from data") == 1
 
@@ -1072,7 +1083,7 @@ def test_37_a_given_column_map_wins_over_the_model_files_and_its_absent_tags_are
     rec = read_record(
         f, model=model.model, columns={"TI-9.PV": "TT"}, default_columns=model.columns
     )
-    np.testing.assert_allclose(rec.y[:, 0], df["TI-9.PV"].to_numpy())
+    np.testing.assert_allclose(rec.y[:, 0], df["TI-9.PV"].to_numpy())  # the file's values
     with pytest.warns(mpmkit.data.DataWarning, match=r"mapped tag 'NOPE\.PV' is not in the file"):
         with pytest.raises(DataError, match=r"missing column\(s\) TT \(mapped from 'NOPE\.PV'"):
             read_record(

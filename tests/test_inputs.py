@@ -177,9 +177,12 @@ def _server(kind: str):
     ("kind", "said"),
     [("http", "answered, but not as a Dask scheduler"), ("silent", "never answered")],
 )
-def test_a_scheduler_that_is_not_dask_is_refused_and_leaves_no_file(tmp_path, kind, said):
-    from mpmkit.campaign import run_campaign
+def test_a_scheduler_that_is_not_dask_is_refused_and_leaves_no_file(
+    tmp_path, monkeypatch, kind, said
+):
+    from mpmkit.campaign import _campaign, run_campaign
 
+    monkeypatch.setattr(_campaign, "SCHEDULER_TIMEOUT", 1.0)  # the silent one waits it out
     address, close = _server(kind)
     try:
         with pytest.raises(mpmkit.SettingsError, match=said):

@@ -44,6 +44,7 @@ def test_a_gain_drop_raises_one_alarm_naming_channel_direction_and_start(fault):
     assert len(model_alarms) == 1, [a.text() for a in mon.alarms]
     a = model_alarms[0]
     assert (a.output, a.input, a.parameter, a.direction) == ("JT", "MFO", "gain", "lower")
+    # physical margins of a 2-h-window monitor on a noisy week (not round-off):
     assert 48.0 < a.raised_at <= 48.0 + 12.0  # within 12 h of the change
     assert abs(a.start - 48.0) <= 3.0  # the start, within ±3 h
     assert a.start_range[0] <= 48.0 <= a.start_range[1] + 1.0
@@ -69,6 +70,7 @@ def test_the_null_plant_raises_no_alarm_and_a_noisier_sensor_only_a_noise_change
     mon = Monitor(mill(), SETTINGS)
     mon.run(noisy)
     assert [(a.kind, a.output, a.direction) for a in mon.alarms] == [("noise", "JT", "noisier")]
+    # a window's σ estimate from ~700 samples: SE ~3 %, 10 % is 3 SEs
     assert mon.results[-1].rows[1]["sigma_ratio"] == pytest.approx(2.0, rel=0.1)
 
 
@@ -84,6 +86,8 @@ def test_feeding_in_pieces_gives_the_windows_of_one_batch(fault):
     for a, b in zip(pieces.results, batch.results, strict=True):
         assert a.end == b.end
         for ca, cb in zip(a.channels, b.channels, strict=True):
+            # the same windows fitted by the same code in this process (only the buffering
+            # differs): equal to round-off
             assert ca["gain"]["ratio"] == pytest.approx(cb["gain"]["ratio"], rel=1e-9, abs=1e-12)
     assert [x.text() for x in pieces.alarms] == [x.text() for x in batch.alarms]
 
@@ -183,6 +187,8 @@ def test_follow_picks_up_each_new_hour_of_a_file_another_process_writes(tmp_path
     windows = [json.loads(x) for x in out.read_text().splitlines()]
     ends = [x["end"] for x in windows]
     assert ends == sorted(ends) and len(windows) >= want
+    # window ends are sample times (the subprocess's via JSON repr): round-off of a
+    # product of a count and the sample time, far below pytest.approx's default 1e-6
     assert np.allclose(np.diff(ends), 0.5)
     # the same windows as a batch run over the finished file
     batch = Monitor(mill(), MonitorSettings(window="2h", every="30min"))
@@ -226,7 +232,7 @@ def test_follow_reads_a_folder_of_hourly_files_and_stops_on_ctrl_c(tmp_path):
     ends = [json.loads(x)["end"] for x in out.read_text().splitlines()]
     batch = Monitor(mill(), MonitorSettings(window="2h", every="30min"))
     batch.run(rec)
-    assert ends == pytest.approx([r.end for r in batch.results])
+    assert ends == pytest.approx([r.end for r in batch.results])  # sample times: round-off
 
 
 def test_a_gap_in_the_record_raises_no_false_alarm(tmp_path, capsys):
@@ -263,6 +269,7 @@ def test_a_delay_shift_is_named_a_delay_change_on_a_plant_with_dead_times():
         ("XD", "R", "delay", "longer")
     ], [a.text() for a in mon.alarms]
     a = mon.alarms[0]
+    # physical margins: the interval covers the true shift, the alarm within 12 h (in min)
     assert a.ci[0] < 3.0 < a.ci[1] and 2880.0 < a.raised_at <= 2880.0 + 720.0
     assert a.start_range[0] <= 2880.0 < a.start_range[1]
     # every window after the alarm reads the row in its words, none against them: the
@@ -284,6 +291,7 @@ def test_a_delay_shift_is_named_a_delay_change_on_a_plant_with_dead_times():
                     assert c[part]["note"] == "the active alarm's diagnosis", (r.end, c)
                     # with the alarm's own estimate and interval, not the screen's
                     assert c[part]["difference"] == a.estimate and c[part]["ci"] == list(a.ci)
+                    # the estimate over a 1-min sample: one division, round-off
                     assert c[part]["difference_samples"] == pytest.approx(a.estimate / 1.0)
     for r in after:
         for c in r.channels:
@@ -325,7 +333,7 @@ def test_a_change_after_a_gap_is_still_found_on_time(tmp_path):
     assert found and found[0].direction == "higher" and found[0].raised_at <= 48.0 + 8.0
     assert found[0].ci[0] < 1.3 < found[0].ci[1]
     # the start's search spans the gap: each segment keeps its own constant there too
-    assert abs(found[0].start - 48.0) <= 1.0
+    assert abs(found[0].start - 48.0) <= 1.0  # physical margin: the start within ±1 h
 
 
 def test_a_folder_file_with_one_row_is_waited_for(tmp_path):
@@ -372,6 +380,7 @@ def test_a_gap_inside_the_reference_window_leaves_its_noise_model_white():
     mon.run(cut)
     assert [row.ar.size - 1 for row in mon.rows] == [0, 0, 0]
     for row, sigma in zip(mon.rows, (NOISE["PSE"], NOISE["JT"], NOISE["SLEV"]), strict=True):
+        # the reference σ from ~17,000 samples (48 h less the warm-up): SE < 1 %, 5 %
         assert row.sigma_ref == pytest.approx(sigma, rel=0.05)
     assert mon.alarms == []
 

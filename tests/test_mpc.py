@@ -29,6 +29,10 @@ def test_unconstrained_move_equals_least_squares(mill):
     ref = lstsq_moves(mpc, p, r)
     sol = mpc.solve(x_hat, u_prev, d_hat, r)
     assert sol.exitflag == 1
+    # one well-conditioned least-squares problem (cond 94) solved three ways: measured
+    # 1e-13 of the largest move, 4e-11 relative on the smallest entries, under other BLAS
+    # kernels too; daqp (1e-6 relative, 1e-9 of the largest move) and the direct solve (1e-8)
+    # keep a margin of 100 and more
     np.testing.assert_allclose(sol.dU, ref, rtol=1e-6, atol=1e-9 * np.abs(ref).max())
     np.testing.assert_allclose(mpc.unconstrained(mpc.linear_term(p, r)), ref, rtol=1e-8)
 
@@ -43,12 +47,14 @@ def test_input_bounds_bind_when_the_unconstrained_move_exceeds_them(mill):
     assert np.any(u_free > mpc.u_high + 1) or np.any(u_free < mpc.u_low - 1)
     sol = mpc.solve(z, np.zeros(3), np.zeros(3), r)
     u = np.cumsum(sol.dU.reshape(-1, 3), axis=0)
+    # hard bounds: daqp's primal_tol (1e-6; the QP's MV rows are in engineering units)
     assert np.all(u <= mpc.u_high + 1e-6) and np.all(u >= mpc.u_low - 1e-6)
 
 
 def test_rate_bounds_hold(mill):
     mpc = MPC(mill, MPCTuning(rate_limits=(5.0, 2.0, 5.0)))
     sol = mpc.solve(np.zeros(mpc.nx), np.zeros(3), np.zeros(3), np.array([0.0, 0.05, 0.0]))
+    # hard rate bounds: daqp's primal_tol, 1e-6
     assert np.all(np.abs(sol.dU.reshape(-1, 3)) <= np.array([5.0, 2.0, 5.0]) + 1e-6)
 
 
@@ -61,6 +67,7 @@ def test_solver_failure_is_reported(mill):
 
 def test_weights_scale_with_ranges(mill):
     q, r = MPCTuning().weights(mill)
+    # a division each: round-off (assert_allclose's default rtol 1e-7)
     np.testing.assert_allclose(q, 1 / np.array([0.3, 0.2, 7.5]) ** 2)
     np.testing.assert_allclose(r, 0.1 / np.array([800.0, 200.0, 400.0]) ** 2)
 
@@ -101,12 +108,14 @@ def test_fused_closed_loop_equals_solve_step_by_step(mill, tuning):
     fused = MPC(mill, tuning).closed_loop(plant).run(r, v)
     du, y = step_by_step(MPC(mill, tuning), plant, r, v)
     u = np.cumsum(du, axis=0) + mill.u_op
+    # on the bound / rate limit to daqp's primal_tol, 1e-6 (engineering units)
     if tuning.rate_limits is None:  # MFO at its bound
         assert u[:, 1].max() == pytest.approx(mill.inputs[1].high, abs=1e-6)
     else:  # MFO at its rate limit
         assert np.abs(du[:, 1]).max() == pytest.approx(tuning.rate_limits[1], abs=1e-6)
     # moves as fractions of each MV's range (CFF spans 800 m³/h): warm-started daqp on two
-    # workspaces differs in the last digits only
+    # workspaces differs in the last digits only (round-off of moves of O(100): 1e-13 of
+    # the range; 1e-10 with margin, as for y of O(1))
     ranges = np.array([v.range for v in mill.inputs])
     np.testing.assert_allclose(fused.du / ranges, du / ranges, rtol=0, atol=1e-10)
     np.testing.assert_allclose(fused.y, y, rtol=0, atol=1e-10)

@@ -6,6 +6,8 @@ loop must equal step by step on a linear plant), the MV limits (which the closed
 the ODE must respect), and physics (harder ore needs less feed to hold the fill).
 """
 
+import tomllib
+
 import numpy as np
 import pytest
 
@@ -60,7 +62,66 @@ def _linear_step_tests(true: TransferMatrix, gain: float = 1.3, pole: float = 0.
     )
 
 
+#: Relative tolerance of an identified parameter of the mill's noise-free step tests.
+#: `identify` fits with least_squares ftol = 0.004/n (src/mpmkit/detection/_time_domain.py,
+#: `_refine`): it stops with the cost within about 0.002 σ² of its optimum, a parameter
+#: within about 0.06 of its standard error; the best-determined mill parameters have
+#: standard errors of 0.4 % (their 95 % intervals are ±0.8 %), so 3e-4: 1e-3 with margin.
+#: A 5 % mismatch, the smallest the diagnosis's tolerances call, is 50 times this.
+IDENTIFIED_REL = 1e-3
+#: Absolute tolerance of an identified delay, h: a thousandth of the 10-s sample (a delay
+#: can be 0, where a relative tolerance holds nothing).
+IDENTIFIED_DELAY_ABS = 1e-3 * 10 / 3600
+#: The model file's keys that `identify` fits; every other number (operating points from
+#: the circuit's steady state, a root at xtol 1e-12 in src/mpmkit/plants/_mill2013.py;
+#: limits, sample time and tuning, constants) is held to round-off, 1e-9.
+_FITTED = {"gain", "time_constant", "k", "alpha"}
+_DELAYS = {"delay", "theta"}
+
+
+def _assert_same_toml(got, want, where: str = "") -> None:
+    """Parsed TOML ``got`` is ``want``: the same keys, strings, booleans and integers;
+    fitted floats within `IDENTIFIED_REL` (delays also `IDENTIFIED_DELAY_ABS`), the
+    others within 1e-9."""
+    assert type(got) is type(want), where
+    if isinstance(want, dict):
+        assert list(got) == list(want), where
+        for k in want:
+            _assert_same_toml(got[k], want[k], f"{where}.{k}")
+    elif isinstance(want, list):
+        assert len(got) == len(want), where
+        for n, (a, b) in enumerate(zip(got, want, strict=True)):
+            _assert_same_toml(a, b, f"{where}[{n}]")
+    elif isinstance(want, float):
+        key = where.rsplit(".", 1)[-1]
+        if key in _DELAYS:
+            tol = pytest.approx(want, rel=IDENTIFIED_REL, abs=IDENTIFIED_DELAY_ABS)
+        elif key in _FITTED:
+            tol = pytest.approx(want, rel=IDENTIFIED_REL, abs=0.0)
+        else:
+            tol = pytest.approx(want, rel=1e-9, abs=0.0)
+        assert got == tol, where
+    else:
+        assert got == want, where
+
+
+def _comment_lines(text: str) -> list[str]:
+    """The file's whole-line comments (its header and section notes: no numbers in them)."""
+    return [line for line in text.splitlines() if line.lstrip().startswith("#")]
+
+
+def _assert_is_shipped_mill_2013(text: str) -> None:
+    """``text`` is the shipped mill-2013 model file up to the identification's precision."""
+    shipped = MILL_2013_FILE.read_text(encoding="utf-8")
+    assert _comment_lines(text) == _comment_lines(shipped)
+    _assert_same_toml(tomllib.loads(text), tomllib.loads(shipped))
+
+
 def _assert_elements(got_G: TransferMatrix, true: TransferMatrix) -> None:
+    # noise-free step tests of a linear plant in the fitted form: the fit is exact up to
+    # the optimiser's stopping rule (xtol 1e-10 on η, the cost to ~0.002 σ² of a residual
+    # that is round-off): 1e-4 holds it with orders of margin and still fails a 0.01 %
+    # error; θ to 1e-4 h (0.04 of a 10-s sample), α abs 1e-9 for the integrator (α = 0)
     for i, j, e in true:
         got = got_G[i, j]
         if e is None:
@@ -84,6 +145,7 @@ _TRUE = TransferMatrix(
 def test_identify_recovers_a_linear_plants_elements_from_its_step_tests():
     idn = identify(_linear_step_tests(_TRUE))
     _assert_elements(idn.model.G, _TRUE)
+    # an exact fit: R² 1 up to round-off and the stopping rule (a wrong form gives < 0.999)
     assert all(r["r_squared"] > 0.999999 for r in idn.rows)
 
 
@@ -100,6 +162,7 @@ def test_a_known_measurement_delay_is_taken_out_of_the_fit_and_added_back():
     idn = identify(rec, measurement_delays={"JT": d})
     _assert_elements(idn.model.G, true)
     jt = [c for c in idn.channels if c.output == "JT"]
+    # the interval's floor is the known delay, added back as d: round-off of one addition
     assert all(c.theta_interval[0] >= d - 1e-12 for c in jt)
     with pytest.raises(DataError, match="'XX': not a CV"):
         identify(rec, measurement_delays={"XX": d})
@@ -129,7 +192,9 @@ def test_a_known_delay_is_kept_where_a_first_order_fit_would_trade_it_for_lag():
     free = identify(second)
     known = identify(second, measurement_delays={"JT": d})
     thetas = lambda idn: [c.element.theta for c in idn.channels if c.output == "JT"]  # noqa: E731
-    assert min(thetas(free)) < d - 1e-6  # the case discriminates: alone, the fit trades
+    # the case discriminates: alone, the fit trades (by far more than 1e-6 h, 0.0004 of a
+    # sample); with the delay known it is added to a fitted Δθ >= 0 (round-off of one sum)
+    assert min(thetas(free)) < d - 1e-6
     assert min(thetas(known)) >= d - 1e-12
 
 
@@ -151,6 +216,9 @@ def test_the_external_loop_equals_the_fused_loop_on_a_linear_plant():
         return plant.C @ x
 
     got = MPC(model, tuning).external_loop().run_plant(r, measure, v)
+    # the same QPs (same active sets) in the same process by two code paths (fused vs
+    # step by step): they differ by round-off only, measured 3e-11 on moves up to 190 and
+    # 6e-14 on y of O(0.3) (also under another BLAS kernel / one thread): 1e-9 and 1e-12
     assert np.allclose(got.du, ref.du, atol=1e-9)
     assert np.allclose(got.y, ref.y, atol=1e-12)
 
@@ -161,19 +229,23 @@ def test_mpc_on_the_nonlinear_mill_is_stable_keeps_the_mv_limits_and_tracks_a_st
     m = rec.model
     lo = np.array([v.low for v in m.inputs])
     hi = np.array([v.high for v in m.inputs])
-    assert np.all(rec.u >= lo - 1e-9) and np.all(rec.u <= hi + 1e-9)
+    # hard MV limits of the QP: held to daqp's primal_tol (1e-6, engineering units; was
+    # 1e-9, below what the solver promises)
+    assert np.all(rec.u >= lo - 1e-6) and np.all(rec.u <= hi + 1e-6)
     assert rec.meta["plant"] == "nonlinear-mill"
     # the default step moves one CV's set-point; in the last hour that CV sits on it
     last = rec.time >= rec.time[-1] - 1.0
     err = rec.y[last] - rec.r[last]
+    # physical margins: 1 % of the CVs' ranges (0.25, 0.2, 8), noise σ 0.0005, 0.0005, 0.05
     assert np.all(np.abs(err.mean(axis=0)) < [0.003, 0.002, 0.1])
     moved = np.ptp(rec.r, axis=0) > 0
     assert moved.any()
 
 
 def test_shipped_mill_2013_model_is_what_identification_gives_today():
-    text = mill_2013_file(identify_mill_2013())
-    assert text == MILL_2013_FILE.read_text(encoding="utf-8")
+    # the parsed values, not the text: the last digits are round-off of the BLAS kernel,
+    # the processor and numba's compiled code (`IDENTIFIED_REL`)
+    _assert_is_shipped_mill_2013(mill_2013_file(identify_mill_2013()))
     assert mill_2013().experiment.mpc["horizon"] == 120
 
 
@@ -182,9 +254,13 @@ def test_null_truth_is_the_model_and_harder_ore_needs_less_feed():
     null = linearised_truth(load_physical("none"), model)
     for v in null.channels.values():
         assert v["mismatch"] == "no"
-        assert v["ratios"]["gain"] == pytest.approx(1.0, abs=1e-9)
+        # a re-identification against the shipped file: equal up to the fit's stopping
+        # rule (`IDENTIFIED_REL`; was 1e-9, and another machine's round-off gave 1.5e-6)
+        assert v["ratios"]["gain"] == pytest.approx(1.0, abs=IDENTIFIED_REL)
     hard = linearised_truth(load_physical("harder-ore"), model)
     assert hard.inputs["MFO"] < model.inputs[1].op  # the mill grinds less ore per hour
+    # the steady state is a root at xtol 1e-12 with residual checked below 1e-7
+    # (`operating_point`): JT (O(0.3)) holds the model's value to 1e-9 with margin
     assert hard.outputs["JT"] == pytest.approx(model.outputs[1].op, abs=1e-9)
 
 
@@ -196,7 +272,8 @@ def test_physical_scenario_files_and_errors(tmp_path):
     assert sc.changes[0].start == 2.0 and sc.changes[0].ramp == 24.0
     P = sc.parameters(np.array([0.0, 2.0, 14.0, 26.0, 100.0]))
     k = list(sc.circuit.params.__dataclass_fields__).index("power_factor")
-    assert P[:, k] == pytest.approx([1.0, 1.0, 0.95, 0.9, 0.9])
+    # a linear ramp of the factor: a few flops on O(1) values (round-off, 1e-12)
+    assert P[:, k] == pytest.approx([1.0, 1.0, 0.95, 0.9, 0.9], rel=1e-12)
     f.write_text('[[change]]\nparameter = "speed"\nfactor = 1.1\n')
     with pytest.raises(ScenarioError, match=r"wear\.toml:2.*speed"):
         load_physical(str(f))
@@ -225,8 +302,9 @@ def test_cli_identifies_the_mill_and_simulates_on_the_plant(tmp_path, capsys):
         == 0
     )
     text = capsys.readouterr().out
+    # (printed R² of the rows: 0.9973–0.9994, so "0.99" reads the same on any machine)
     assert "SLEV/MFO   integrator" in text and "R² 0.99" in text
-    assert out.read_text(encoding="utf-8") == MILL_2013_FILE.read_text(encoding="utf-8")
+    _assert_is_shipped_mill_2013(out.read_text(encoding="utf-8"))  # parsed, `IDENTIFIED_REL`
     data = tmp_path / "d.parquet"
     assert main(["simulate", "--plant", "nonlinear-mill", "--scenario", "liner-wear",
                  "--hours", "1", "--out", str(data)]) == 0  # fmt: skip
@@ -253,8 +331,10 @@ def test_a_fitted_pole_sliding_to_zero_is_the_integrator():
     u = np.ones(50)
     ts = 0.1
     integ = response(2.0, 0.0, 0.0, ts, u)
-    assert np.allclose(response(2.0, 2.9e-159, 0.0, ts, u), integ)
-    assert integ[-1] == pytest.approx(2.0 * ts * 49, rel=1e-12)  # k·t, one sample late
+    # α = 3e-159 differs from 0 by far less than round-off: the responses agree to it
+    assert np.allclose(response(2.0, 2.9e-159, 0.0, ts, u), integ, rtol=1e-12, atol=0.0)
+    # k·t, one sample late: a sum of 49 equal O(0.2) terms, round-off ~1e-14 relative
+    assert integ[-1] == pytest.approx(2.0 * ts * 49, rel=1e-12)
 
 
 def test_a_delay_profile_keeps_the_other_channels_within_their_bounds():
@@ -271,6 +351,7 @@ def test_a_delay_profile_keeps_the_other_channels_within_their_bounds():
     for c in res.channels():
         theta_m = model.G[model.output_index(c["output"]), model.input_index(c["input"])].theta
         lo, hi = c["delay"]["ci"]
+        # the bounds the profile is clipped to: round-off of one subtraction on O(0.1) h
         assert lo >= -theta_m - 1e-12 and hi <= MAX_DELAY_SAMPLES * ts, c
 
 
@@ -293,6 +374,7 @@ def test_identify_with_two_parts_finds_an_inverse_response_one_element_cannot_ho
     # the shape: a fast positive part and a slow negative one, the total gain kept (the
     # slow part's delay can stop in a local minimum of the coordinate-wise delay grid, which
     # trades 0.02 h of its delay for some of its gain: gains and τ are held to 10 %)
+    # (the total gain is well determined: 1 %; a 5 % error still fails)
     fast, slow = sorted(got.parts, key=lambda e: -e.alpha)
     assert fast.static_gain > 0 > slow.static_gain
     assert got.static_gain == pytest.approx(inverse.static_gain, rel=1e-2)
@@ -315,6 +397,8 @@ def test_identify_with_two_parts_keeps_a_template_sum_as_its_shape():
     rec = _linear_step_tests(true)
     start = rec.model.G.map(lambda i, j, e: shape.scaled(gain=1.2) if i + j == 0 else e)
     rec = replace(rec, model=rec.model.with_G(start))
+    # noise-free steps of the template's shape: exact up to the fit's stopping rule (as in
+    # `_assert_elements`: 1e-4 relative, θ to 1e-4 h)
     for parts in (1, 2):
         got = identify(rec, parts=parts).model.G[0, 0]
         assert len(got.parts) == 2
@@ -338,6 +422,7 @@ def test_a_template_integrator_stays_one_unless_the_data_show_a_pole():
     got = identify(noisy)
     sump = next(c for c in got.channels if (c.output, c.input) == ("SLEV", "MFO"))
     assert got.model.G[2, 1].alpha == 0.0 and sump.form == "integrator"
+    # noisy steps: the 95 % interval of k is about ±2.5 %; 5 % is 4σ
     assert got.model.G[2, 1].k == pytest.approx(0.7, rel=0.05)
     leaky = TransferMatrix(
         [[_TRUE[i, j] for j in range(3)] for i in range(2)]
@@ -353,6 +438,7 @@ def test_a_template_integrator_stays_one_unless_the_data_show_a_pole():
     noise = np.array([5e-4, 5e-4, 0.05]) * rng.standard_normal(rec.y.shape)
     rec = Record(rec.time, rec.u, rec.y + noise, None, start, segments=rec.segments)
     sump = identify(rec).model.G[2, 1]
+    # noisy steps: α of a 2-h lag over 3-h steps is known to a few %; 10 % tells it from 0
     assert sump.alpha == pytest.approx(0.5, rel=0.1)
 
 

@@ -14,9 +14,11 @@ def test_independent_white_signals_stay_inside_the_band():
         x, y = rng.standard_normal((2, 4000))
         z = rng.standard_normal((4000, 2))
         corr, band = partial_cross_correlation(x, y, z, max_lag=50, fir_lags=5)
+        # the band is 1.96/√n up to the FIR prewhitening's lost degrees of freedom (< 10 %)
         assert band == pytest.approx(1.96 / np.sqrt(4000), rel=0.1)
         inside.append(np.mean(np.abs(corr) <= band))
-    assert np.mean(inside) > 0.93  # ~95 % of lags inside a 95 % band
+    # ~95 % of lags inside a 95 % band: 1,020 lags, SE 0.7 %, 0.93 is 3 SEs below
+    assert np.mean(inside) > 0.93
 
 
 def test_known_linear_dependence_gives_its_analytic_partial_correlation():
@@ -27,6 +29,8 @@ def test_known_linear_dependence_gives_its_analytic_partial_correlation():
     z = rng.standard_normal((n, 1))
     a = 0.75
     corr, band = partial_cross_correlation(x, a * x + noise, z, max_lag=10, fir_lags=3)
+    # a correlation from 20,000 samples: SE ~0.005, 0.02 is 4 SEs; the other lags within
+    # 3 × their 95 % band (≈ 6 SEs: none of 10 crosses it by chance)
     assert corr[0] == pytest.approx(a / np.sqrt(a**2 + 1), abs=0.02)
     assert np.all(np.abs(corr[1:]) < 3 * band)
 
@@ -40,7 +44,7 @@ def test_a_confounder_shared_by_both_signals_is_removed():
     plain = np.corrcoef(x, y)[0, 1]
     assert plain > 0.5
     corr, band = partial_cross_correlation(x, y, z[:, None], max_lag=5, fir_lags=3)
-    assert np.all(np.abs(corr) < 3 * band)
+    assert np.all(np.abs(corr) < 3 * band)  # 3 × the 95 % band, ~6 SEs
 
 
 @pytest.fixture(scope="module")
@@ -128,6 +132,7 @@ def test_noise_fed_back_through_the_mpc_is_not_called_a_mismatch():
         res = partial_correlation(rec)
         new = {(c["output"], c["input"]): c for c in res.channels()}
         old = partial_correlation(rec, PCCSettings(null_runs=0))
+        # physical margin: a strong correlation (< −0.4) that the null runs reproduce to 0.1
         assert res.corr[1, 0, 4] < -0.4 and abs(res.corr[1, 0, 4] - res.null[1, 0, 4]) < 0.1
         assert all(c["mismatch"] != "yes" for c in new.values()), new
         assert old.verdict[1, 0] == "yes"  # the paper's test against 0

@@ -28,6 +28,9 @@ def check_a():
 
 
 def test_survey3_steady_state_matches_check_a_to_half_a_percent(check_a):
+    # the notes' check (a) is printed to 3–5 digits: half a per cent holds its rounding
+    # and the paper's; the held sump volume is the root's own target (xtol 1e-12,
+    # src/mpmkit/plants/_mill2013.py): 1e-9
     assert np.allclose(check_a.states, CHECK_A["states"], rtol=5e-3)
     assert check_a.inputs["CFF"] == pytest.approx(CHECK_A["CFF"], rel=5e-3)
     for key in ("P", "CFD", "PSE", "JT"):
@@ -43,6 +46,7 @@ def test_the_sump_integrates_any_cff_imbalance(check_a):
     u = np.array([check_a.inputs[k] for k in ("MIW", "MFS", "MFB", "SFW", "CFF")])
     u[4] += 10.0
     dx = mill.rhs(x, u)
+    # a balance by construction: round-off of sums of O(400) m³/h flows, ~1e-13: 1e-9
     assert dx[5] + dx[6] == pytest.approx(-10.0, abs=1e-9)
     assert np.all(np.isfinite(dx)) and np.any(dx[:5] != 0)  # the cyclone returns to the mill
 
@@ -82,6 +86,8 @@ def test_rk4_at_the_control_interval_follows_a_stiff_library_integrator(check_a)
         lambda t, z: mill.rhs(z, u), (0, n * h), check_a.states, method="Radau", rtol=1e-10,
         atol=1e-12,
     )  # fmt: skip
+    # RK4's global error at h = 10 s is O(h⁴): measured 2e-12 relative (Radau at rtol
+    # 1e-10): 1e-6 holds any kernel and still fails a first-order (Euler) step, ~1e-3
     assert np.allclose(x, ref.y[:, -1], rtol=1e-6)
     assert not np.allclose(x, check_a.states, rtol=1e-3)  # the step did move the mill
 
@@ -92,7 +98,8 @@ def test_mill_plant_holds_its_steady_state_and_delays_pse_and_jt_by_a_minute(che
     plant = MillPlant()
     u0 = plant.inputs.copy()
     y = plant.run(np.tile(u0, (30, 1)))
-    assert np.allclose(y, y[0], rtol=1e-9)  # at rest
+    # at rest: RK4 steps from a root at xtol 1e-12 move it by round-off only; 1e-9
+    assert np.allclose(y, y[0], rtol=1e-9)
     assert y[0] == pytest.approx([check_a.outputs[k] for k in ("PSE", "JT", "SVOL")], rel=1e-9)
     truth = []
     u = u0 * np.array([1.0, 1.1, 1.0])  # 10 % more ore
@@ -101,6 +108,7 @@ def test_mill_plant_holds_its_steady_state_and_delays_pse_and_jt_by_a_minute(che
         measured.append(plant.step(u))
         truth.append(plant.true_outputs(u))
     measured, truth = np.array(measured), np.array(truth)
+    # the same states read now or 6 samples later: equal to round-off (default rtol 1e-5)
     assert np.allclose(measured[6:, :2], truth[:-6, :2])  # PSE, JT: 6 samples of 10 s late
     assert np.allclose(measured[:, 2], truth[:, 2])  # SLEV at once
     assert truth[-1, 1] > truth[0, 1]  # more ore fills the mill

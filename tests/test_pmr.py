@@ -74,6 +74,7 @@ def test_estimate_lies_in_its_band_around_the_analytic_ratio(spectral_result, mi
         b = r.coherent[i]
         assert b.sum() > 100
         inside = np.abs(r.Pi[i][:, b] - truth[i][:, b]) <= z * r.stderr[i][:, b]
+        # a 95 % band over > 100 correlated frequencies: at least 90 % inside
         assert np.all(inside.mean(axis=1) > 0.9), (i, inside.mean(axis=1))
 
 
@@ -84,6 +85,7 @@ def test_rows_jt_slev_within_2_percent_pse_within_10_percent_at_low_frequency(
     cont = load_scenario("paper").true_ratio(mill, r.omega)  # continuous analytic Π (SPEC §5)
     for i in (1, 2):
         b = r.coherent[i]
+        # the spectral estimate's smoothing and leakage bias (SPEC §5): 2 %, PSE 10 %
         assert np.max(np.abs(r.Pi[i][:, b] / cont[i][:, b] - 1)) < 0.02
     low = r.coherent[0] & (r.omega < 10.0)
     err = np.median(np.abs(r.Pi[0][:, low] / cont[0][:, low] - 1), axis=1)
@@ -92,7 +94,9 @@ def test_rows_jt_slev_within_2_percent_pse_within_10_percent_at_low_frequency(
 
 def test_fitted_parameters_match_the_scenario(paper_result, mill):
     fits = paper_result.fits
-    # static-gain ratios (SPEC §3 table) and integrator-gain ratios
+    # static-gain ratios (SPEC §3 table) and integrator-gain ratios: the spectral
+    # estimator's bias (smoothing, leakage) is a few %; the time-domain fit is exact on this
+    # noise-free run. 1–5 % still fails the smallest paper mismatch (11 %)
     np.testing.assert_allclose(
         [fits[0][j].gain.estimate for j in range(3)], [1.31 / 1.18, 1.14, 1.31 / 1.19], rtol=0.02
     )
@@ -102,7 +106,7 @@ def test_fitted_parameters_match_the_scenario(paper_result, mill):
     np.testing.assert_allclose(fits[0][0].dynamics.estimate, 1 / 1.18, rtol=0.03)
     np.testing.assert_allclose(fits[0][0].delay.estimate, 0.011 * 0.27, rtol=0.05)
     lo, hi = fits[0][0].delay.ci
-    assert lo <= 0.011 * 0.27 * 1.001 and hi >= 0.011 * 0.27 * 0.999
+    assert lo <= 0.011 * 0.27 * 1.001 and hi >= 0.011 * 0.27 * 0.999  # covers it (0.1 %)
 
 
 def test_swapped_cross_spectrum_conjugates_pi_and_flips_the_phase(spectral_result):
@@ -121,7 +125,11 @@ def test_time_domain_ratio_equals_the_analytic_ratio_on_clean_data(mill):
     r = diagnose(rec)
     assert r.estimator == "time"
     truth = discrete_truth(mill, load_scenario("paper"), r.omega)
-    assert np.max(np.abs(r.Pi / truth - 1)) < 1e-5
+    # noise-free data in the fitted form: exact up to the fit's stopping rule (least_squares
+    # ftol/xtol, `_refine` in src/mpmkit/detection/_time_domain.py), measured 9.6e-7 under
+    # two BLAS kernels; one iteration more or less moves it by up to ~10×: 1e-4 (was 1e-5),
+    # which still fails a 1 % error
+    assert np.max(np.abs(r.Pi / truth - 1)) < 1e-4
 
 
 @pytest.mark.parametrize("estimator", ["direct", "setpoint", "time"])
@@ -293,12 +301,15 @@ def test_a_sum_channel_is_diagnosed_and_corrected_as_its_shape():
     assert [c[p]["verdict"] for p in ("gain", "dynamics", "delay")] == [
         truth[p] for p in ("gain", "dynamics", "delay")
     ]
+    # noise-free run, the sum fitted as its shape: exact up to the stopping rule, 1e-3
     assert c["gain"]["ratio"] == pytest.approx(plant.static_gain / shape.static_gain, rel=1e-3)
     fixed, changed = corrected_model(res)
     assert (0, 0) in changed
     got = fixed.G[0, 0]
     assert len(got.parts) == 2
     w = np.array([0.1, 1.0, 10.0])
+    # the corrected sum is the fitted one (exact up to the stopping rule on this noise-free
+    # run): 1 % over 0.1–10 rad/h, which still fails the scenario's 30 % change
     np.testing.assert_allclose(got.freqresp(w), plant.freqresp(w), rtol=1e-2)
 
 

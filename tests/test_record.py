@@ -29,6 +29,7 @@ def test_file_round_trip_keeps_data_and_metadata(tmp_path, short_run, suffix):
         "JT_SP",
         "SLEV_SP",
     ]
+    # parquet keeps float64 exactly; CSV text with the writer's digits: 1e-9 relative
     tol = 1e-9 if suffix == ".csv" else 0
     np.testing.assert_allclose(back.u, short_run.u, rtol=tol)
     np.testing.assert_allclose(back.y, short_run.y, rtol=tol)
@@ -39,6 +40,8 @@ def test_file_round_trip_keeps_data_and_metadata(tmp_path, short_run, suffix):
 
 
 def test_engineering_units_are_operating_point_plus_deviation(short_run):
+    # physical margins: near the operating point (50 of ranges of 200–800), not in deviation
+    # units (which would be near 0)
     assert short_run.u[0] == pytest.approx(short_run.model.u_op, abs=50)
     assert short_run.to_pandas()["JT_SP"].iloc[0] == pytest.approx(0.45, abs=0.01)
 

@@ -36,6 +36,7 @@ def test_reproduce_writes_report_figures_tables_and_data(case):
     html = case.report.read_text()
     assert html.count("data:image/png;base64,") == 6
     assert "http://" not in html and "https://" not in html  # self-contained
+    # the paper's own Table 3/4 values (constants in src/mpmkit/report/_paper.py), not results
     for text in ("Table 3", "Table 4", "Settings", "0.940", "1.143"):
         assert text in html
     doc = json.loads(case.files["results"].read_text())
@@ -70,6 +71,8 @@ def test_results_carry_both_pmr_estimates(case):
     for step in ("M(0)", "M slope", "dP slope"):
         assert {"paper", "truth", "ours", "ours_spectral"} <= set(doc["table4"][step])
     t = doc["table4"]["M(0)"]
+    # a day of noisy dither: the estimate's 95 % intervals are about ±1 % of M(0); 2 %
+    # holds it and still fails the paper's smallest mismatch (the 0.89 gain ratio, 11 %)
     np.testing.assert_allclose(t["ours_spectral"], t["truth"], rtol=0.02)
     lo, hi = np.moveaxis(np.array(t["ours_spectral_ci"]), -1, 0)
     assert np.all(lo <= np.array(t["ours_spectral"])) and np.all(
@@ -134,10 +137,14 @@ def test_pmr_figure_overlays_the_time_domain_fit_on_the_spectral_estimate(case):
 
 def test_table4_truth_is_the_analytic_ratio(case):
     t = case.table4["M(0)"]
+    # the truth is the plant's and model's elements at ω = 0: a few divisions of the
+    # scenario's constants, round-off only (assert_allclose's default rtol 1e-7 holds it)
     np.testing.assert_allclose(t["truth"][0], [1.31 / 1.18, 1.14, 1.31 / 1.19])
     np.testing.assert_allclose(t["truth"][1], [0.35, 0.89, 0.84])
+    # a day of noisy dither: the fitted M(0) within its ~±1 % 95 % interval; 2 % with margin
     np.testing.assert_allclose(t["ours"], t["truth"], rtol=0.02)
     # longer PSE/CFF delay: ΔP falls with ω at high frequency by about Δθ = 0.00297 h
+    # (a slope of the ratio over the frequency grid: 10 % reads it, a 0 slope fails)
     assert case.table4["dP slope"]["truth"][0][0] == pytest.approx(-0.00297, rel=0.1)
     assert case.table4["dP slope"]["ours"][0][0] == pytest.approx(-0.00297, rel=0.1)
 
@@ -222,9 +229,12 @@ def test_nonlinear_case_study_scores_against_physics_and_keeps_the_limits(nonlin
     runs = {r["scenario"]: r for r in doc["runs"]}
     assert list(runs) == ["none", "harder-ore", "liner-wear"]
     # the nominal circuit re-linearised is the shipped model: every ratio 1, no mismatch
+    # (up to the identification's stopping rule: least_squares ftol 0.004/n leaves the
+    # parameters within ~0.06 standard errors, ~3e-4 relative on the mill's step tests;
+    # see IDENTIFIED_REL in test_nonlinear.py. Was 1e-6; another machine gave 1.5e-6)
     for c in runs["none"]["truth"]["channels"]:
         assert c["mismatch"] == "no"
-        assert c["ratios"]["gain"] == pytest.approx(1.0, abs=1e-6)
+        assert c["ratios"]["gain"] == pytest.approx(1.0, abs=1e-3)
     # physics: harder ore needs less feed to hold the charge at its set-point
     survey3 = runs["none"]["truth"]["operating_point"]["inputs"]["MFO"]
     assert runs["harder-ore"]["truth"]["operating_point"]["inputs"]["MFO"] < 0.95 * survey3
@@ -236,9 +246,11 @@ def test_nonlinear_case_study_scores_against_physics_and_keeps_the_limits(nonlin
     rec = read_record(nonlinear / "nonlinear_step.parquet")
     lo = np.array([v.low for v in rec.model.inputs])
     hi = np.array([v.high for v in rec.model.inputs])
-    assert np.all((rec.u >= lo) & (rec.u <= hi))
+    # hard QP limits: held to daqp's primal_tol (1e-6, engineering units; was exact)
+    assert np.all((rec.u >= lo - 1e-6) & (rec.u <= hi + 1e-6))
     assert doc["closed_loop_step"]["mv_samples_outside_limits"] == 0
     jt = rec.model.output_names.index("JT")
+    # physical margin: within 5 % of the step's size at its end (noise σ 0.0005 of 0.013)
     assert abs(rec.y[-1, jt] - 0.35) < 0.05 * abs(0.35 - rec.y[0, jt])
     assert doc["settings"]["model_is_shipped_identification"] is True
 

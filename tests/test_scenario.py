@@ -16,7 +16,7 @@ from mpmkit.simulation import (
 def test_paper_scenario_matches_spec_section_3(mill):
     plant = load_scenario("paper").plant(mill)
     G, P = mill.G, plant.G
-    # gains k, row 1 and 2 (SPEC §3)
+    # gains k, row 1 and 2 (SPEC §3); a product each: round-off, far below approx's 1e-6
     for j, g in enumerate([1.31, 1.14, 1.31]):
         assert P[0, j].k == pytest.approx(G[0, j].k * g)
     for j, g in enumerate([0.35, 0.89, 0.84]):
@@ -37,6 +37,7 @@ def test_true_ratio_is_the_analytic_pmr(mill):
     tm, tp = 1 / Km.alpha, 1 / Kp.alpha
     mag = (1.31 / 1.18) * np.sqrt((1 + tm**2 * w**2) / (1 + tp**2 * w**2))
     dphase = -w * (Kp.theta - Km.theta) + np.arctan(tm * w) - np.arctan(tp * w)
+    # two formulas for one ratio: round-off
     np.testing.assert_allclose(pi[0, 0], mag * np.exp(1j * dphase), rtol=1e-12)
     np.testing.assert_allclose(pi[2], 1.0)
 
@@ -119,12 +120,15 @@ def test_a_channel_changing_during_the_run_follows_its_ramp_exactly():
     e = model.G[i, j].discretize(model.sample_time)
     want += (0.7 - 1) * e.filter(share * du[:, j])
     got = rec.y[:, i] - model.y_op[i]
+    # the same linear filters two ways (the plant's realisation vs the elements): round-off
+    # of 3,600-step recursions on O(0.01) outputs, ~1e-14: 1e-9
     assert np.max(np.abs(got - want)) < 1e-9
     # JT/MFO integrates: after the ramp its rate is 0.7 × the model's, its level continuous
-    assert np.max(np.abs(np.diff(got))) < 10 * np.std(np.diff(got))
+    assert np.max(np.abs(np.diff(got))) < 10 * np.std(np.diff(got))  # no jump: 10 SDs
     # before the start the run is the run without the change, sample for sample
     ref = simulate(model, "none", "dither", duration=10.0, seed=4)
     before = rec.time < start
+    # the same QPs in this process (the plant differs only later): round-off, 1e-9
     assert np.allclose(rec.u[before], ref.u[before], rtol=0, atol=1e-9)
     # the metadata keeps when: a record of it reads back the same scenario
     back = Scenario.from_dict(rec.meta["scenario"])

@@ -35,18 +35,20 @@ def test_cross_spectral_matrix_equals_scipy_csd_for_every_pair():
     for a in range(3):
         for b in range(3):
             f, ref = signal.csd(x[a], x[b], fs=2.0, nperseg=256, detrend="constant")
+            # the same Welch averages by our FFTs and scipy's: round-off of sums over 39
+            # segments on O(1) densities, ~1e-15; 1e-10 relative, 1e-14 near zeros
             np.testing.assert_allclose(cs.freqs, f)
             np.testing.assert_allclose(cs.S[a, b], ref, rtol=1e-10, atol=1e-14)
     # swapping the arguments conjugates (scipy: csd(a, b) = E[A* B])
-    np.testing.assert_allclose(cs.S[1, 0], cs.S[0, 1].conj())
+    np.testing.assert_allclose(cs.S[1, 0], cs.S[0, 1].conj())  # exact up to round-off
 
 
 def test_coherence_of_a_signal_with_itself_is_one_and_of_independent_noise_small():
     rng = np.random.default_rng(2)
     x = rng.standard_normal((2, 2**14))
     cs = cross_spectral_matrix(x, fs=1.0, nperseg=256)
-    np.testing.assert_allclose(coherence(cs.S, 0, 0), 1.0)
-    # E[γ²] of independent signals is about 1/n_averages
+    np.testing.assert_allclose(coherence(cs.S, 0, 0), 1.0)  # |S|²/(S S): round-off
+    # E[γ²] of independent signals is about 1/n_averages (3× it: far in its tail)
     assert np.mean(coherence(cs.S, 0, 1)) < 3.0 / cs.n_averages
 
 
@@ -57,8 +59,10 @@ def test_multi_input_frf_recovers_both_filters(two_input_system):
     w = cs.omega
     for k, h in enumerate((h1, h2)):
         _, true = signal.freqz(h, worN=w)
+        # noise-free FIR filters: the only error is Welch leakage at 512-point segments
+        # (bias ~1/nperseg of the peak): 0.5 % of the largest gain
         np.testing.assert_allclose(est.H[:, k], true, rtol=0, atol=5e-3 * np.abs(true).max())
-    assert np.all(multiple_coherence(cs.S, [0, 1], 2) > 0.999)
+    assert np.all(multiple_coherence(cs.S, [0, 1], 2) > 0.999)  # noise-free: 1 up to leakage
 
 
 def test_pcsd_ratio_of_eq_17_equals_the_multi_input_entry(two_input_system):
@@ -67,6 +71,8 @@ def test_pcsd_ratio_of_eq_17_equals_the_multi_input_entry(two_input_system):
     est = regression_frf(cs, [0, 1], 2)
     for j, other in ((0, [1]), (1, [0])):
         C = conditioned_spectra(cs.S, [j, 2], other)  # eq. 16 given Z = the other input
+        # two algebraic forms of one 2 × 2 solve per frequency (well conditioned inputs):
+        # round-off, ~1e-14; 1e-9
         np.testing.assert_allclose(C[0, 1] / C[0, 0].real, est.H[:, j], rtol=1e-9)
 
 
@@ -77,6 +83,7 @@ def test_partial_coherence_removes_a_shared_confounder():
     a = z + 0.3 * rng.standard_normal(n)
     b = signal.lfilter([0.5, 0.5], [1.0], z) + 0.3 * rng.standard_normal(n)
     cs = cross_spectral_matrix(np.vstack([a, b, z]), fs=1.0, nperseg=256)
+    # physical margins: the confounded coherence ~0.8; the partial one ~1/n_averages, 3×
     assert np.median(coherence(cs.S, 0, 1)) > 0.6
     assert np.median(partial_coherence(cs.S, 0, 1, [2])) < 3.0 / cs.n_averages
 
@@ -92,6 +99,9 @@ def test_instrumented_frf_is_unbiased_when_noise_feeds_back():
     direct = regression_frf(cs, [0], 1)
     iv = regression_frf(cs, [0], 1, instruments=[2])
     assert abs(np.median(direct.H[:, 0].real) - 2.0) > 0.3  # analytic bias: −0.5/1.25 = −0.4
+    # the median of 129 IV estimates, each with SE ≈ 1/√n_averages ≈ 0.05: its SE under
+    # 0.01 (0.02 is over 2 SEs, and 20× below the bias 0.4); a 95 % interval covers at
+    # least 90 % of the frequencies
     assert abs(np.median(iv.H[:, 0].real) - 2.0) < 0.02
     inside = np.abs(iv.H[:, 0] - 2.0) <= 1.96 * iv.stderr[:, 0]
     assert inside.mean() > 0.9
@@ -103,6 +113,7 @@ def test_segments_split_at_gaps_are_averaged_not_joined():
     whole = cross_spectral_matrix(x, fs=1.0, nperseg=256)
     parts = cross_spectral_matrix([x[:, :2000], x[:, 2000:]], fs=1.0, nperseg=256)
     assert parts.n_averages < whole.n_averages  # no segment straddles the split
+    # the same white noise averaged over fewer segments: its mean density within ~3 %, 10 %
     np.testing.assert_allclose(parts.S[0, 0].mean(), whole.S[0, 0].mean(), rtol=0.1)
 
 
@@ -143,4 +154,4 @@ def test_the_spectral_ratio_of_a_sum_of_elements_is_plant_over_model():
     scale = 0.1 / model.alpha
     plant = SumElement([Element(1.3 * p.k, p.alpha * scale, p.theta + 1.5) for p in model.parts])
     want = plant.discretize(1.0).freqresp(w) / model.discretize(1.0).freqresp(w)
-    np.testing.assert_allclose(got, want, rtol=1e-12)
+    np.testing.assert_allclose(got, want, rtol=1e-12)  # two closed forms: round-off

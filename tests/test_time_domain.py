@@ -53,6 +53,8 @@ def test_clean_closed_loop_data_give_the_plant_exactly():
     u, y = closed_loop(PLANT, 600, seed=1, noise=0.0)
     f = fit(u, y)
     rho, alpha, dth = truth_of()
+    # noise-free data in the fitted form: the cost goes to round-off and the fit stops on
+    # least_squares xtol 1e-10 (`_refine`): 1e-6 leaves margin for the delay's refinement
     np.testing.assert_allclose([f.rho[0], f.alpha[0], f.dtheta[0]], [rho, alpha, dth], rtol=1e-6)
 
 
@@ -87,6 +89,7 @@ def test_95_percent_intervals_cover_the_truth_about_95_percent_of_the_time(ar):
         for k, (v, true) in enumerate(((c.gain, K), (c.dynamics, tau), (c.delay, dth))):
             hits[k] += v.ci[0] <= true <= v.ci[1]
     coverage = hits / n_seeds
+    # 95 % intervals over the seeds: binomial margins (about 3 SDs each way)
     assert np.all((coverage >= 0.89) & (coverage <= 0.99)), coverage
     assert 0.92 <= coverage.mean() <= 0.985, coverage
 
@@ -100,6 +103,7 @@ def test_cramer_rao_bound_matches_the_spread_of_the_estimates():
         cov = row_fisher([PLANT], [MODEL], [0], RowData([u], [y], 0), TS, [False], 0.5)
         bounds.append(math.sqrt(cov[0, 0, 0]))
     ratio = np.std(est) / np.mean(bounds)
+    # an SD from 40 seeds is known to ±11 % (1 SE): 0.7–1.4 is about 3 SEs
     assert 0.7 < ratio < 1.4, ratio
 
 
@@ -107,6 +111,7 @@ def test_pole_limit_is_where_the_horizon_response_falls_short_by_the_gain_tolera
     tol = Tolerances(gain=0.05, horizon_samples=20)
     a = pole_limit(10.0, tol)
     T = 200.0
+    # a root of this formula (brentq, default xtol 2e-12 on αT ≈ 0.1): ~1e-11; 1e-9
     assert 1 - (1 - math.exp(-a * T)) / (a * T) == pytest.approx(0.05, rel=1e-9)
 
 
@@ -151,6 +156,7 @@ def test_corrected_model_removes_the_model_residual(tmp_path):
     text = out.read_text()
     assert "# re-identified from data" in text
     back = load_model(out).model
+    # written with 15 significant digits (repr of a %.15g) and read back: ~1e-15
     for i, j in changed:
         np.testing.assert_allclose(back.G[i, j].k, new.G[i, j].k, rtol=1e-12)
         np.testing.assert_allclose(back.G[i, j].theta, new.G[i, j].theta, rtol=1e-12)
@@ -180,6 +186,7 @@ def test_a_whole_sample_shift_of_a_response_is_the_response_with_that_much_more_
     raw = model.raw_basis(0, s, d0)
     for k in (0, 1, 4, 9):
         direct = model.basis(0, s, d0 + k * TS)
+        # one filtered response shifted vs filtered again: the same recursions, round-off
         assert np.allclose(model.shifted(raw, k), direct, rtol=1e-10, atol=1e-12)
 
 
@@ -201,6 +208,8 @@ def test_lagged_inner_products_are_those_of_the_responses_at_each_delay(ar):
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(td, "LAG_BLOCK", 64)
         (C, c1), S = model.lagged(raws, [M, model.target], 50)
+    # inner products of O(1) vectors of ~1,000 samples, blocked vs whole (BLAS summation
+    # orders differ): round-off ~1e-13 of their size; 1e-10
     for k in range(50):
         x = [model.basis(0, s, d0 + k * TS), model.basis(1, s - 0.3, d0 + k * TS)]
         for r in range(2):
@@ -225,6 +234,8 @@ def test_the_delay_grid_costs_are_those_of_the_projection_at_each_delay():
     for n, d in enumerate(grid):
         trial = eta.copy()
         trial[3] = d
+        # the same least squares by inner products vs a projection (well conditioned
+        # random data): round-off of the cost, ~1e-12; 1e-9
         assert got[n] == pytest.approx(np.sum(model.project(trial)[1] ** 2), rel=1e-9)
 
 
@@ -238,6 +249,8 @@ def test_the_gram_pseudo_inverse_gives_a_least_squares_solution():
     X = np.column_stack([X, 2.0 * X[:, 1]])
     y = rng.standard_normal(500)
     x = pinv_solve(X.T @ X, X.T @ y)
+    # fitted values of O(1) and scaled coefficients: measured 1e-14 under three BLAS
+    # settings (the repeated column is cut by the pseudo-inverse's rank rule); 1e-10
     np.testing.assert_allclose(X @ x, X @ np.linalg.lstsq(X, y, rcond=None)[0], atol=1e-10)
     d = np.linalg.norm(X, axis=0)
     np.testing.assert_allclose(x * d, np.linalg.lstsq(X / d, y, rcond=None)[0], atol=1e-10)
@@ -258,6 +271,7 @@ def test_gram_scan_equals_the_projected_least_squares():
     coef = np.linalg.lstsq(Xp, base, rcond=None)[0]
     want = float(np.sum((base - Xp @ coef) ** 2))
     got = _GramScan(J, cols, base).ssr(X.T @ X, J.T @ X, X.T @ base)
+    # one residual sum of squares two ways on random, well-conditioned 4000 × 8: round-off
     assert got == pytest.approx(want, rel=1e-9)
 
 
@@ -273,6 +287,8 @@ def test_a_long_record_gives_the_ordinary_fit(monkeypatch):
             mp.setattr(td, "LONG_RECORD", 1500)
             long = fit(u, y)
         sd = np.sqrt(np.diag(ordinary.cov[0]))
+        # two optimisers on one cost, each stopping within ~0.06 SE of the minimum (ftol
+        # 0.004/n, `_refine` / `_gauss_newton`): they agree to a fraction of an SE
         assert abs(long.rho[0] - ordinary.rho[0]) < 0.05 * sd[0]
         assert abs(long.alpha[0] - ordinary.alpha[0]) < 0.05 * sd[1]
         assert abs(long.dtheta[0] - ordinary.dtheta[0]) < 0.05 * sd[2]
@@ -291,12 +307,13 @@ def test_the_noise_model_recovers_a_known_autoregression():
     segs = [signal.lfilter([1.0], [1.0, -1.2, 0.5], rng.standard_normal(n)) for n in (7000, 13000)]
     a = ar_fit(segs, 5, 10)
     assert a.size == 3
+    # within 4 of their asymptotic standard errors √((1 − a₂²)/n)
     np.testing.assert_allclose(a, [1.0, -1.2, 0.5], atol=4 * math.sqrt((1 - 0.5**2) / 20000))
     kept = [x[5:] for x in segs]  # the warm-up left out, then 10 samples of lags
     X = np.vstack([np.column_stack([x[10 - k : x.size - k] for k in (1, 2)]) for x in kept])
     t = np.concatenate([x[10:] for x in kept])
     want = np.linalg.lstsq(X, t, rcond=None)[0]
-    np.testing.assert_allclose(-a[1:], want, rtol=1e-9)
+    np.testing.assert_allclose(-a[1:], want, rtol=1e-9)  # one 2-column least squares: round-off
 
 
 def test_the_block_r_factor_has_the_singular_values_of_the_whole():
@@ -312,6 +329,8 @@ def test_the_block_r_factor_has_the_singular_values_of_the_whole():
         R = td._r_factor(J)
     assert R.shape == (6, 6)
     want = np.linalg.svd(J, compute_uv=False)
+    # Householder QR is backward stable column by column: measured 9e-14 relative on the
+    # smallest singular value too, under three BLAS settings; 1e-9
     np.testing.assert_allclose(np.linalg.svd(R, compute_uv=False), want, rtol=1e-9)
 
 
@@ -401,6 +420,9 @@ def test_a_long_record_with_collinear_mvs_gives_the_ordinary_fit(monkeypatch):
         mp.setattr(td, "LONG_RECORD", 400)
         mp.setattr(td, "LAG_BLOCK", 113)
         long = fit_row(*args)
+    # noise 0.05 on collinear MVs: the delays within 0.05 samples of the truth; the two
+    # optimisers' answers on one cost within the stopping rule (1e-3, ~0.06 SE; a wrong
+    # local minimum is samples away)
     np.testing.assert_allclose(ordinary.dtheta, [1.4, 1.4], atol=0.05)
     np.testing.assert_allclose(long.dtheta, ordinary.dtheta, atol=1e-3)
     np.testing.assert_allclose(long.rho, ordinary.rho, rtol=1e-3)
@@ -417,7 +439,12 @@ def test_the_block_qr_least_squares_is_as_exact_as_an_svd(monkeypatch):
     y = 1e3 * (X[:, 1] - X[:, 0]) + 1e-6 * rng.standard_normal(3000)
     monkeypatch.setattr(td, "LAG_BLOCK", 250)
     want = np.linalg.lstsq(X, y, rcond=None)[0]
-    np.testing.assert_allclose(td.qr_lstsq(X, y), want, rtol=1e-6)
+    # cond(X) = 2e7: the ±1000 coefficients to κ·eps ~ 4e-9 relative (measured 2e-10; the
+    # normal equations, κ²·eps, lose them entirely): rtol 1e-6. The third, 1.4e-8, is the
+    # noise's share on an orthogonal column, known to ~1e-14 absolute (was rtol alone:
+    # 3.7e-7 of it under another BLAS kernel, a margin of 3): atol 1e-13
+    np.testing.assert_allclose(td.qr_lstsq(X, y), want, rtol=1e-6, atol=1e-13)
+    # the well-conditioned sub-problem: round-off (assert_allclose's default rtol 1e-7)
     np.testing.assert_allclose(td.qr_lstsq(X, y, [0, 2]), np.linalg.lstsq(X[:, [0, 2]], y)[0])
 
 
@@ -430,6 +457,7 @@ def test_the_curvature_with_nuisance_columns_is_the_block_of_the_whole_inverse()
     J = rng.standard_normal((2000, 4)) * [1.0, 10.0, 0.1, 1.0]
     N = 0.6 * J[:, [0, 1]] + rng.standard_normal((2000, 2))  # correlated with J
     full = np.linalg.inv(np.column_stack([J, N]).T @ np.column_stack([J, N]))[:4, :4]
+    # a block of the inverse two ways (cond ~1e4): measured 2e-13 under three BLAS settings
     np.testing.assert_allclose(inverse_curvature(J, nuisance=N), full, rtol=1e-9)
     alone = np.linalg.inv(J.T @ J)
     assert np.all(np.diag(inverse_curvature(J, nuisance=N)) > np.diag(alone))
@@ -518,6 +546,8 @@ def test_the_profile_is_the_minimum_over_every_other_parameter(monkeypatch):
                 x_scale="jac",
                 args=(model, theta, c, kind, x, free),
             )
+            # scipy's default ftol 1e-8 on a cost of n σ²: the profile's points within
+            # 2 % of the top it reads the crossing at
             assert abs(v - (2 * sol.cost - ssr0)) <= 0.02 * top, (kind, c, x, v / top)
 
 
@@ -595,7 +625,7 @@ def test_the_chance_of_a_verdict_is_that_of_an_estimate_scattering_about_the_tru
     else:
         want = words[0] if value < 0 else (words[1] if value < 1 else words[2])
     share = np.mean([v == want for v in got])
-    assert abs(chance - share) < 0.035, (chance, share)
+    assert abs(chance - share) < 0.035, (chance, share)  # 3 binomial SDs of 2,000 draws
 
 
 def test_the_past_input_test_is_calibrated_for_a_slowly_varying_input():
@@ -690,11 +720,11 @@ def test_the_profile_limit_carries_the_noise_models_share_of_the_variance(monkey
         (lo, hi), _ = inner(model, theta, cov_fixed, cov, c, sigma2, tol)[0]
         wald = tol.z * math.sqrt(g @ cov[blk] @ g)
         ratio = (math.log(hi) - math.log(lo)) / 2 / wald
-        assert 0.9 <= ratio <= 1.25, (inflation, ratio)
+        assert 0.9 <= ratio <= 1.25, (inflation, ratio)  # profile vs Wald: a physical margin
     strict = Tolerances(gain=0.001, time_constant=0.001, max_relative_error=1e-3)
     (lo, hi), (s_lo, s_hi) = inner(model, theta, cov_fixed, cov_fixed, c, sigma2, strict)[0]
     widen = (math.log(s_hi) - math.log(s_lo)) / (math.log(hi) - math.log(lo))
-    assert abs(widen / (strict.z_direction / strict.z) - 1) < 0.1, widen
+    assert abs(widen / (strict.z_direction / strict.z) - 1) < 0.1, widen  # ~Wald: 10 %
 
 
 def test_a_profile_open_on_its_far_side_still_gives_a_direction():
@@ -739,13 +769,14 @@ def test_a_sum_of_elements_is_fitted_as_its_shape_and_its_ratios_cover_the_truth
         x = ss.A @ x + ss.B[:, 0] * u[k]
     f = fit_row([model], [0], RowData([u[:, None]], [y], 0), TS, [False])
     sd = np.sqrt(np.diag(f.cov[0]))
-    assert abs(f.rho[0] - 1.25 * lam) < 3 * sd[0]
+    assert abs(f.rho[0] - 1.25 * lam) < 3 * sd[0]  # 3 standard errors
     assert abs(f.alpha[0] - lam * model.alpha) < 3 * sd[1]
     lo, hi = f.delay_ci[0]
     assert lo <= 2.0 <= hi
     # and on clean data exactly
     y0 = ss.simulate(u[:, None])[:, 0]
     g = fit_row([model], [0], RowData([u[:, None]], [y0], 0), TS, [False], noise_model=False)
+    # noise-free: exact up to the fit's stopping rule (xtol 1e-10), 1e-5
     np.testing.assert_allclose(
         [g.rho[0], g.alpha[0], g.dtheta[0]], [1.25 * lam, lam * model.alpha, 2.0], rtol=1e-5
     )
@@ -763,7 +794,7 @@ def test_an_integrating_sum_moves_only_its_integrators_pole():
     y = plant.discretize(TS).filter(u) + 0.01 * rng.standard_normal(u.size)
     f = fit_row([model], [0], RowData([u[:, None]], [y], 0), TS, [True])
     sd = np.sqrt(np.diag(f.cov[0]))
-    assert abs(f.alpha[0] - 0.005) < 3 * sd[1] and abs(f.rho[0] - 1.0) < 3 * sd[0]
+    assert abs(f.alpha[0] - 0.005) < 3 * sd[1] and abs(f.rho[0] - 1.0) < 3 * sd[0]  # 3 SEs
     # a near-integrator reference (α = 1e-6, read as integrating) moves only its own pole
     # too: the lag's stays where it is
     near = SumElement([Element(0.01, 1e-6), Element(-0.05, 0.1, 2.0)])
@@ -808,7 +839,8 @@ def test_a_delay_that_trades_for_a_weak_neighbours_reaches_the_truth(monkeypatch
     sfw, cff = 3 * 2 + 2, 3 * 0 + 2
     assert not before[2][0][0] <= 0.0 <= before[2][0][1], "the case no longer trades"
     assert after[2][0][0] <= 0.0 <= after[2][0][1]
-    assert res.fits[0][2].delay.ci == pytest.approx(after[2][0])
+    # what the diagnosis reports is the spied call's result, same process: round-off
+    assert res.fits[0][2].delay.ci == pytest.approx(after[2][0], rel=1e-12)
     lo, hi = td._full_bounds(model, theta.size)
     free = [m for m in range(theta.size) if m not in (sfw, cff)]
     ssr0 = float(np.sum(model.residual_full(theta) ** 2))

@@ -109,8 +109,9 @@ def test_heater_file_gives_its_elements(heater_file):
     spec = load_model(heater_file)
     m = spec.model
     assert m.input_names == ["STEAM", "BYPASS"] and m.output_names == ["TOUT", "LEVEL"]
-    assert m.G[0, 0].static_gain == pytest.approx(0.8)
-    assert m.G[0, 0].time_constant == pytest.approx(6.0)
+    # the file's gain/τ through k/α and back: round-off
+    assert m.G[0, 0].static_gain == pytest.approx(0.8, rel=1e-12)
+    assert m.G[0, 0].time_constant == pytest.approx(6.0, rel=1e-12)
     assert m.G[1, 0].alpha == 0 and m.G[1, 1].theta == 0.25
     assert spec.columns == {"TI-201.PV": "TOUT"}
     assert load_model(_write(heater_file.parent, model_to_toml(m))).model == m
@@ -161,6 +162,7 @@ def test_a_different_plant_simulates_and_diagnoses_end_to_end(heater_file, tmp_p
     got = {(c["output"], c["input"]): c for c in doc["channels"]}
     assert got[("TOUT", "STEAM")]["mismatch"] == "yes"
     assert got[("TOUT", "STEAM")]["gain"]["verdict"] == "higher"
+    # the fitted ratio of a noisy run: its 95 % interval is about ±1 %; 2 %
     assert got[("TOUT", "STEAM")]["gain"]["ratio"] == pytest.approx(1.3, rel=0.02)
     assert all(c["mismatch"] != "yes" for k, c in got.items() if k != ("TOUT", "STEAM"))
     assert doc["time_unit"] == "min"
@@ -186,6 +188,7 @@ def test_historian_export_with_timestamps_and_tag_map_gives_the_same_verdicts(
     path = tmp_path / "export.csv"
     df.to_csv(path, index=False)
     back = read_record(path, model=mill, columns=COLS)
+    # a CSV round trip (pandas writes repr digits, time stamps re-read as hours): round-off
     np.testing.assert_allclose(back.time, rec.time, atol=1e-9)
     np.testing.assert_allclose(back.u, rec.u, rtol=1e-9)
     ours = [c["gain"]["verdict"] for c in estimate_pmr(back).channels()]
@@ -202,7 +205,7 @@ def test_faster_data_are_averaged_onto_the_model_grid(tmp_path, mill):
     with pytest.warns(DataWarning, match="averaged blocks of 10"):
         rec = read_record(path, model=mill, time_unit="s")
     assert rec.n_samples == 180
-    assert rec.u[0, 1] == pytest.approx(df["MFO"].iloc[:10].mean())
+    assert rec.u[0, 1] == pytest.approx(df["MFO"].iloc[:10].mean(), rel=1e-12)  # a mean of 10
 
 
 def test_faster_data_with_a_gap_are_averaged_piece_by_piece(tmp_path, mill):
@@ -218,6 +221,7 @@ def test_faster_data_with_a_gap_are_averaged_piece_by_piece(tmp_path, mill):
         with pytest.warns(DataWarning, match="averaged blocks of 10"):
             rec = read_record(path, model=mill, time_unit="s")
         assert rec.segments == (0, 60) and rec.n_samples == 60 + 119
+        # means of 10 values read back exactly (parquet, CSV with repr digits): round-off
         assert rec.u[59, 0] == pytest.approx(df["CFF"].iloc[590:600].mean(), rel=1e-12)
         assert rec.y[60, 2] == pytest.approx(df["SLEV"].iloc[606:616].mean(), rel=1e-12)
         assert rec.time[60] == pytest.approx(606 / 3600, rel=1e-12)
@@ -349,6 +353,7 @@ def test_a_column_in_another_unit_gives_no_gain_direction(tmp_path):
     b = {(c["output"], c["input"]): c for c in kgs.channels()}
     assert a[("TOUT", "FEED")]["gain"]["verdict"] == "lower"  # truth: ×0.8
     # in kg/s its ratio is 3.6 × 0.8 ≈ 2.9: fitted as it is, a wrong 'higher'
+    # (10 %: the point is 2.9 against 0.8, a unit factor, not the fit's precision)
     assert b[("TOUT", "FEED")]["gain"]["ratio"] == pytest.approx(3.6 * 0.8, rel=0.1)
     for (o, i), c in b.items():
         if i == "FEED":
@@ -374,6 +379,7 @@ def test_a_column_in_another_unit_gives_no_gain_direction(tmp_path):
         warnings.simplefilter("ignore")
         high = estimate_pmr(read_record(tmp_path / "o2high.csv", model=model))
     c = {(c["output"], c["input"]): c for c in high.channels()}[("O2", "AIR")]
+    # a noisy run near a limit: the ratio's 95 % interval ~±3 %; 5 %
     assert c["gain"]["verdict"] == "higher" and c["gain"]["ratio"] == pytest.approx(1.3, rel=0.05)
     assert any(w.startswith("O2's data sit at") and "kept" in w for w in high.warnings)
 
@@ -451,6 +457,7 @@ def test_units_rows_under_the_header_are_skipped_and_set_beside_the_models(expor
             rec = read_record(path, model=mill, columns=COLS)
         assert any("FIC-100.PV 'm³/h' (model: m³/h)" in str(w.message) for w in got)
         ref = read_record(plain, model=mill, columns=COLS)
+        # the same numbers read from two files: exact up to round-off (default rtol 1e-7)
         np.testing.assert_allclose(rec.y, ref.y)
         np.testing.assert_allclose(rec.time, ref.time)
     bad = pd.concat([pd.DataFrame([units]), df.astype(object)])

@@ -31,7 +31,10 @@ def test_model_is_the_published_column(model):
     assert (model.time_unit, model.sample_time) == ("min", 1.0)
     for (out, inp), (gain, tau, delay) in WB.items():
         e = element(model, model.G, out, inp)
-        assert (e.static_gain, e.time_constant, e.theta) == pytest.approx((gain, tau, delay))
+        # the published numbers through k/α and back: round-off
+        assert (e.static_gain, e.time_constant, e.theta) == pytest.approx(
+            (gain, tau, delay), rel=1e-12
+        )
     delays = [e.discretize(model.sample_time).d for _, _, e in model.G]
     assert delays == [1, 3, 7, 3]
     assert model.y_op.tolist() == [96.0, 0.5] and model.u_op.tolist() == [1.95, 1.71]
@@ -48,6 +51,7 @@ def test_builtin_name_carries_tuning_and_round_trips_as_a_file(tmp_path, model):
     assert back.model.experiment.dither == model.experiment.dither
     assert back.model.experiment.scenario == "wood-berry-drift"
     for (_, _, a), (_, _, b) in zip(back.model.G, model.G, strict=True):
+        # written with 15 significant digits and read back: round-off
         assert (a.k, a.alpha, a.theta) == pytest.approx((b.k, b.alpha, b.theta), rel=1e-12)
 
 
@@ -55,6 +59,7 @@ def test_drift_scenario_changes_three_channels(model):
     sc = load_scenario("wood-berry-drift")
     plant = sc.plant(model).G
     xd_r = element(model, plant, "XD", "R")
+    # the scenario's factors times the published numbers: round-off (approx's 1e-6 default)
     assert xd_r.static_gain == pytest.approx(1.3 * 12.8)
     assert (xd_r.time_constant, xd_r.theta) == pytest.approx((16.7, 1.0))
     xb_r = element(model, plant, "XB", "R")
@@ -84,7 +89,7 @@ def test_time_constant_key_keeps_the_static_gain(tmp_path, model, mill):
     f = tmp_path / "s.toml"
     f.write_text('[[channel]]\noutput = "XB"\ninput = "S"\ntime_constant = 0.5\n')
     e = element(model, load_scenario(f).plant(model).G, "XB", "S")
-    assert (e.static_gain, e.time_constant) == pytest.approx((-19.4, 7.2))
+    assert (e.static_gain, e.time_constant) == pytest.approx((-19.4, 7.2))  # round-off
     assert load_scenario(f).to_toml().count("time_constant = 0.5") == 1
     with pytest.raises(ScenarioError, match="time_constant"):
         ChannelMismatch("XB", "S", time_constant=0.0)
@@ -108,10 +113,11 @@ def test_xd_step_settles_without_sustained_oscillation(model, scenario):
     err = xd - 97.0
     outside = np.flatnonzero(np.abs(err) > 0.05)  # 5 % of the 1 mol % step
     assert rec.time[outside[-1] + 1] - 10.0 <= 20.0
+    # physical margins of the step response (noise-free run)
     assert err.max() < 0.1  # overshoot below 10 %
     assert np.abs(xb - 0.5).max() < 0.25  # interaction
     late = rec.time > 120.0
-    assert np.abs(err[late]).max() < 1e-3 and np.abs(xb[late] - 0.5).max() < 1e-3
+    assert np.abs(err[late]).max() < 1e-3 and np.abs(xb[late] - 0.5).max() < 1e-3  # 0.1 %
     # well damped: once inside the band the error crosses zero at most a few times
     after = err[outside[-1] + 1 :]
     crossings = np.count_nonzero(np.diff(np.sign(after[np.abs(after) > 1e-3])))

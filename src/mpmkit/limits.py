@@ -17,6 +17,7 @@ __all__ = [
     "MAX_NAME",
     "MAX_SAMPLES",
     "MAX_SEED",
+    "count_text",
 ]
 
 #: Largest dead time of one element, in samples (10 h of 10-s samples is 3,600).
@@ -39,3 +40,20 @@ MAX_CONFIDENCE = 0.999999
 #: it: the data checks warn of such a column, and the diagnosis withholds the gains of a
 #: variable that is also at a factor of its operating point (another unit).
 FAR_FROM_OP = 0.4
+
+
+def count_text(x: float) -> str:
+    """A count for a message: ``1,000,000`` up to a billion, ``1.1e+298`` beyond (a tiny
+    sample time makes a delay of 10^298 samples; its 300 digits are no help).
+
+    Returns
+    -------
+    str
+        The count with thousands separators, or in 3 significant digits when huge.
+
+    Examples
+    --------
+    >>> count_text(1e6), count_text(1.1e298)
+    ('1,000,000', '1.1e+298')
+    """
+    return f"{x:,.0f}" if abs(x) < 1e9 else f"{x:.3g}"

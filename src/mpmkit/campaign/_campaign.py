@@ -43,6 +43,8 @@ from mpmkit.files import shown, write_atomic, write_text_atomic
 from mpmkit.models import ProcessModel, mill, model_to_dict
 from mpmkit.simulation import check_seed, plant_model
 
+#: Seconds a Dask scheduler has to answer before the campaign is refused.
+SCHEDULER_TIMEOUT = 10.0
 #: How often a case lost to a dead worker is tried again.
 _RETRIES = 2
 #: Set-point excitations of a campaign's PMR runs.
@@ -347,11 +349,11 @@ def _connect(scheduler):
     from distributed import Client
 
     try:
-        _probe(scheduler, 10.0)
-        return Client(scheduler, timeout="10s"), True
+        _probe(scheduler, SCHEDULER_TIMEOUT)
+        return Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT:g}s"), True
     except (OSError, TimeoutError) as exc:
         raise SettingsError(
-            f"cannot reach the Dask scheduler at {scheduler} within 10 s "
+            f"cannot reach the Dask scheduler at {scheduler} within {SCHEDULER_TIMEOUT:g} s "
             + (f"({exc})" if str(exc) else "(it took the connection but never answered)"),
             parameter="scheduler",
         ) from None

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mpmkit.errors import ModelError
-from mpmkit.limits import MAGNITUDE, MAX_DELAY_SAMPLES
+from mpmkit.limits import MAGNITUDE, MAX_DELAY_SAMPLES, count_text
 
 __all__ = ["DiscreteElement", "DiscreteSum", "Element", "SumElement"]
 
@@ -173,7 +173,7 @@ class Element:
         ratio = self.theta / ts
         if ratio > MAX_DELAY_SAMPLES:
             raise ModelError(
-                f"theta={self.theta:g} is {ratio:,.6g} samples of {ts:g}; at most "
+                f"theta={self.theta:g} is {count_text(ratio)} samples of {ts:g}; at most "
                 f"{MAX_DELAY_SAMPLES:,} samples of dead time are supported"
             )
         d = math.floor(ratio)

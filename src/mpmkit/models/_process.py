@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mpmkit.errors import ModelError
-from mpmkit.limits import MAGNITUDE, MAX_DELAY_SAMPLES, MAX_NAME
+from mpmkit.limits import MAGNITUDE, MAX_DELAY_SAMPLES, MAX_NAME, count_text
 from mpmkit.models._matrix import TransferMatrix
 
 __all__ = [
@@ -159,7 +159,7 @@ class ProcessModel:
                 raise ModelError(
                     f"model {self.name}: element {self.outputs[i].name}/{self.inputs[j].name}: "
                     f"delay {e.theta:g} {self.time_unit} is "
-                    f"{e.theta / self.sample_time:,.6g} samples; at most "
+                    f"{count_text(e.theta / self.sample_time)} samples; at most "
                     f"{MAX_DELAY_SAMPLES:,} are supported"
                 )
         if self.experiment is not None:

@@ -39,7 +39,7 @@ from mpmkit.identification import (
     linearised_truth,
     plot_identification,
 )
-from mpmkit.models import MILL_2013_FILE, ProcessModel, mill_2013
+from mpmkit.models import ProcessModel, mill_2013, model_differences
 from mpmkit.plants import load_physical
 from mpmkit.report._case_study import NOISY_DAY, _Clock, _versions
 from mpmkit.report._html import _CHECK_IMAGES, _CSS, _img
@@ -56,6 +56,9 @@ HOURS = 24.0
 STEP_AT, STEP_HOURS = 1.0, 12.0
 #: Settling band of the step, share of the step.
 SETTLE_BAND = 0.05
+#: Relative precision of an identified parameter (the fit's stopping rule, ~3e-4): the
+#: study's identification is the shipped mill-2013 when every element agrees to this.
+IDENTIFIED_RTOL = 1e-3
 _PARTS = ("gain", "dynamics", "delay")
 
 
@@ -220,7 +223,8 @@ def _tracking(rec: Record) -> dict:
         "other_cvs": others,
         "final_errors": dict(zip(m.output_names, map(float, rec.y[-1] - rec.r[-1]), strict=True)),
         "jt_final_error_share": float(err[-1] / abs(step_to - m.y_op[jt])),
-        "mv_samples_outside_limits": int(np.sum((rec.u < lo - 1e-9) | (rec.u > hi + 1e-9))),
+        # beyond daqp's primal feasibility tolerance (1e-6, engineering units here)
+        "mv_samples_outside_limits": int(np.sum((rec.u < lo - 1e-6) | (rec.u > hi + 1e-6))),
         "cv_samples_outside_limits": int(
             np.sum((rec.y < [v.low for v in m.outputs]) | (rec.y > [v.high for v in m.outputs]))
         ),
@@ -339,9 +343,10 @@ def nonlinear_study(
         fig = plot_identification(idn)
         files["fig_identification"] = out / "fig_identification.png"
         fig.savefig(files["fig_identification"], dpi=80)
-        from mpmkit.identification import mill_2013_file
-
-        shipped = mill_2013_file(idn) == MILL_2013_FILE.read_text(encoding="utf-8")
+        # the shipped file's elements, to the identification's precision: its stopping rule
+        # (ftol = 0.004/n) leaves a parameter within ~3e-4 of the optimum; machines differ
+        # in the last digits, so the file's text is no test
+        shipped = not model_differences(idn.model, model, rtol=IDENTIFIED_RTOL)
     with clock.stage("step", f"[2/{n}] closed-loop JT set-point step on the circuit"):
         step = _closed_loop_step(model, out, files, seed)
     runs = []

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from mpmkit.errors import ScenarioError, SettingsError
-from mpmkit.limits import MAX_DELAY_SAMPLES
+from mpmkit.limits import MAX_DELAY_SAMPLES, count_text
 from mpmkit.models import (
     PAPER_DESCRIPTION,
     PAPER_MISMATCH,
@@ -202,7 +202,8 @@ class Scenario:
             if theta / model.sample_time > MAX_DELAY_SAMPLES:
                 raise ScenarioError(
                     f"scenario {self.name}: channel {c.output}/{c.input} would get a delay of "
-                    f"{theta:g} {model.time_unit} ({theta / model.sample_time:,.6g} samples); "
+                    f"{theta:g} {model.time_unit} "
+                    f"({count_text(theta / model.sample_time)} samples); "
                     f"at most {MAX_DELAY_SAMPLES:,} samples are supported"
                 )
 

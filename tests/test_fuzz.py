@@ -1,4 +1,5 @@
-"""Fuzz: seeded random mutations of a valid CSV, Parquet, model TOML and scenario TOML.
+"""Fuzz: seeded random mutations of a valid CSV, Parquet, model TOML and scenario TOML;
+drawn non-files given as every input, absurd sizes and names given twice.
 
 No mutation may give a traceback (any exception but `MpmkitError`), hang (a time limit per
 case), or a silent diagnosis of a file it made invalid: the mutations that surely make a
@@ -295,3 +296,95 @@ def test_fuzz_scenario_files(valid, tmp_path):
     text = valid["scenario"].read_text(encoding="utf-8")
     keys = ("gain", "time_constant", "delay_shift")
     _fuzz_toml(random.Random(SEED + 3), text, tmp_path, "scenario", run, keys)
+
+
+def _odd_path(rng: random.Random, d, n: int, suffix: str):
+    """A path that is no regular file, drawn: a pipe, a device, a folder, a socket, a loop
+    of 1–3 links, a broken link, a name too long for the system."""
+    import os
+    import socket
+
+    kind = rng.choice(["fifo", "device", "folder", "socket", "loop", "broken", "long"])
+    p = d / f"odd{n}{suffix}"
+    if kind == "fifo":
+        os.mkfifo(p)
+    elif kind == "device":
+        p = rng.choice(["/dev/null", "/dev/zero", "/dev/full", "/dev/urandom"])
+    elif kind == "folder":
+        p.mkdir()
+    elif kind == "socket":
+        s = socket.socket(socket.AF_UNIX)
+        s.bind(str(p))  # closed with the process; the path stays a socket
+        _SOCKETS.append(s)
+    elif kind == "loop":
+        links = [d / f"odd{n}-{k}{suffix}" for k in range(rng.randint(1, 3))]
+        for a, b in zip(links, [*links[1:], links[0]], strict=True):
+            a.symlink_to(b)
+        p = links[0]
+    elif kind == "broken":
+        p.symlink_to(d / f"missing{n}{suffix}")
+    else:
+        p = d / ("x" * rng.randint(256, 5000) + suffix)
+    return kind, p
+
+
+_SOCKETS: list = []
+
+
+def test_fuzz_input_paths_are_refused_by_every_reader(valid, tmp_path):
+    """Every reader (model, scenario, excitation recipe and schedule, data as CSV and
+    Parquet, campaign) refuses every kind of non-file at once, with an error of its own."""
+    from mpmkit.campaign import report_file
+    from mpmkit.simulation import load_excitation, load_scenario
+
+    readers = [
+        (".toml", load_model),
+        (".toml", load_scenario),
+        (".toml", load_excitation),
+        (".csv", load_excitation),
+        (".csv", read_record),
+        (".parquet", read_record),
+        (".parquet", report_file),
+    ]
+    rng = random.Random(SEED + 7)
+    for n in range(60):
+        suffix, read = rng.choice(readers)
+        kind, p = _odd_path(rng, tmp_path, n, suffix)
+        with time_limit(LIMIT_S, f"case {n}: {read.__name__} of a {kind}"):
+            with pytest.raises(MpmkitError) as err:
+                read(str(p))
+        assert len(str(err.value)) < 600, (n, kind)  # a long name is cut, not echoed
+    for s in _SOCKETS:
+        s.close()
+
+
+def test_fuzz_sizes_and_repeats_are_refused_before_any_work():
+    """Holds, design lengths and disturbances of drawn absurd sizes, and option strings
+    with a name given twice: errors, never an allocation or a silent last-wins."""
+    from mpmkit.cli import _sigmas
+    from mpmkit.design import ClosedLoopInformation
+
+    model = mpmkit.mill()
+    rng = random.Random(SEED + 11)
+    for n in range(40):
+        exp = rng.uniform(8, 40)
+        unit = rng.choice(["", "h", "d", "min", "s"])
+        hold = f"{10**exp:.3g}{unit}" if unit else 10**exp
+        with time_limit(LIMIT_S, f"case {n}: hold {hold}"):
+            with pytest.raises(MpmkitError, match="prbs_hold="):
+                mpmkit.Excitation(kind="prbs", prbs_hold=hold).hold_samples(model)
+        with pytest.raises(MpmkitError, match=r"samples of .* from 100 to 20,000,000"):
+            ClosedLoopInformation(model, mpmkit.load_scenario("none"), mpmkit.MPCTuning(),
+                                  {"PSE": 0.001}, 10**exp * model.sample_time, 1)  # fmt: skip
+        cv = rng.choice(model.output_names)
+        size = 10 ** rng.uniform(2, 30) * model.outputs[model.output_index(cv)].range
+        kind = rng.choice(["step", "drift"])
+        d = mpmkit.Disturbance.parse(f"{cv}:{kind}@0.1={size:.3g}")
+        with pytest.raises(MpmkitError, match=f"disturbance {cv}:{kind}"):
+            simulate(model, duration="1h", seed=n, disturbances=[d])
+        names = [rng.choice(model.output_names) for _ in range(rng.randint(2, 5))]
+        names.append(rng.choice(names))  # one name at least twice
+        rng.shuffle(names)
+        text = ",".join(f"{c}={rng.uniform(0, 0.01):.4f}" for c in names)
+        with pytest.raises(MpmkitError, match="given twice"):
+            _sigmas(text, "--noise")

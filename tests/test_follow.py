@@ -30,16 +30,23 @@ def _follower(path):
     return Follower(path, mon, lambda p: read_record(p, model=mill()))
 
 
+def _started(tmp_path, run, n=None):
+    """``live.csv`` holding the first ``n`` lines of ``run`` (all: None), and a follower
+    that has read it."""
+    live = tmp_path / "live.csv"
+    live.write_text("".join(_lines(run, n)), encoding="utf-8")
+    f = _follower(live)
+    f.update()
+    return live, f
+
+
 def _lines(path, n=None):
     lines = path.read_text(encoding="utf-8").splitlines(keepends=True)
     return lines if n is None else lines[:n]
 
 
 def test_rows_appended_are_read_as_the_continuation(tmp_path, runs):
-    live = tmp_path / "live.csv"
-    live.write_text("".join(_lines(runs[0], 900)), encoding="utf-8")
-    f = _follower(live)
-    f.update()
+    live, f = _started(tmp_path, runs[0], 900)
     with open(live, "a", encoding="utf-8") as fh:
         fh.writelines(_lines(runs[0])[900:])
     f.update()
@@ -48,10 +55,7 @@ def test_rows_appended_are_read_as_the_continuation(tmp_path, runs):
 
 
 def test_a_file_replaced_by_another_runs_file_stops_the_follow(tmp_path, runs):
-    live = tmp_path / "live.csv"
-    live.write_text("".join(_lines(runs[0], 900)), encoding="utf-8")
-    f = _follower(live)
-    f.update()
+    live, f = _started(tmp_path, runs[0], 900)
     other = tmp_path / "other.csv"
     other.write_text("".join(_lines(runs[1])), encoding="utf-8")
     os.replace(other, live)  # longer, so its rows past the old length look like new ones
@@ -61,10 +65,7 @@ def test_a_file_replaced_by_another_runs_file_stops_the_follow(tmp_path, runs):
 
 
 def test_a_truncated_file_stops_the_follow(tmp_path, runs):
-    live = tmp_path / "live.csv"
-    live.write_text("".join(_lines(runs[0])), encoding="utf-8")
-    f = _follower(live)
-    f.update()
+    live, f = _started(tmp_path, runs[0])
     size = live.stat().st_size
     with open(live, "r+", encoding="utf-8") as fh:  # cut to its first 2 h, same inode
         fh.truncate(len("".join(_lines(runs[0], 722)).encode()))
@@ -74,10 +75,7 @@ def test_a_truncated_file_stops_the_follow(tmp_path, runs):
 
 
 def test_a_file_rewritten_in_place_stops_the_follow(tmp_path, runs):
-    live = tmp_path / "live.csv"
-    live.write_text("".join(_lines(runs[0], 900)), encoding="utf-8")
-    f = _follower(live)
-    f.update()
+    live, f = _started(tmp_path, runs[0], 900)
     with open(live, "w", encoding="utf-8") as fh:  # same inode, another run's rows
         fh.writelines(_lines(runs[1]))
     with pytest.raises(FollowedFileChanged, match=r"was rewritten \(its first 4,096 bytes"):
@@ -86,10 +84,7 @@ def test_a_file_rewritten_in_place_stops_the_follow(tmp_path, runs):
 
 
 def test_an_atomic_save_with_the_same_beginning_is_read_on_with_a_note(tmp_path, runs):
-    live = tmp_path / "live.csv"
-    live.write_text("".join(_lines(runs[0], 900)), encoding="utf-8")
-    f = _follower(live)
-    f.update()
+    live, f = _started(tmp_path, runs[0], 900)
     tmp = tmp_path / ".live.csv.tmp"
     tmp.write_text("".join(_lines(runs[0])), encoding="utf-8")
     os.replace(tmp, live)  # a new inode holding the old rows and more

@@ -343,3 +343,11 @@ def test_ctrl_c_on_a_campaign_leaves_no_leaked_semaphore_warning(tmp_path):
     assert p.returncode == 130, err
     assert "campaign interrupted" in err
     assert "leaked" not in err and "Traceback" not in err, err
+
+
+def test_a_design_budget_beyond_reason_is_refused_not_an_internal_error(tmp_path):
+    noise = "PSE=0.001,JT=0.001,SLEV=0.05"
+    run = _mpmkit("design", "--model", "mill", "--hours", "1", "--noise", noise,
+                  "--cv-budget", "1e300", cwd=tmp_path)  # fmt: skip
+    assert run.returncode == 2, run.stderr  # was 70: an overflow squaring the budget
+    assert "--cv-budget: cv_budget=1e+300: a multiple of the paper dither's" in run.stderr

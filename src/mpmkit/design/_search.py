@@ -255,6 +255,11 @@ def _scale_to_budget(w, V, W, limits_cv, limits_mv) -> float:
     return t
 
 
+#: Largest CV or move budget, × the paper dither's standard deviation (beyond, the
+#: excitation would dwarf the operation it is meant to leave alone).
+MAX_BUDGET = 1e3
+
+
 def design_excitation(
     cli: ClosedLoopInformation,
     hours: float,
@@ -281,8 +286,11 @@ def design_excitation(
         Called with a short text at each step.
     """
     for name, b in (("cv_budget", cv_budget), ("move_budget", move_budget)):
-        if not (math.isfinite(b) and b > 0):
-            raise SettingsError(f"{name}={b!r} must be a positive number", parameter=name)
+        if not (math.isfinite(b) and 0 < b <= MAX_BUDGET):
+            raise SettingsError(
+                f"{name}={b!r}: a multiple of the paper dither's, from 0 to {MAX_BUDGET:g}",
+                parameter=name,
+            )
     model = cli.model
     say = progress or (lambda text: None)
     paper = paper_dither(model, cli.noise)

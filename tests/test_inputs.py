@@ -351,3 +351,40 @@ def test_a_design_budget_beyond_reason_is_refused_not_an_internal_error(tmp_path
                   "--cv-budget", "1e300", cwd=tmp_path)  # fmt: skip
     assert run.returncode == 2, run.stderr  # was 70: an overflow squaring the budget
     assert "--cv-budget: cv_budget=1e+300: a multiple of the paper dither's" in run.stderr
+
+
+def test_deviation_variables_at_op_zero_are_not_called_another_unit(tmp_path):
+    import warnings
+
+    from mpmkit.models import ProcessModel, TransferMatrix
+
+    g = TransferMatrix([[mpmkit.Element(k=0.5, alpha=1.0, theta=0.1)]])
+    model = ProcessModel(
+        "dev", (mpmkit.Variable("u1", "-", 0.0, -1.0, 1.0),),
+        (mpmkit.Variable("y1", "-", 0.0, -0.5, 0.5),), g, "h", 0.05,
+    )  # fmt: skip
+    t = np.arange(400) * 0.05
+    y = np.where(t > 1, 0.56, 0.0) + 0.001 * np.sin(t)  # a step test ending past its limit
+    f = tmp_path / "steps.csv"
+    f.write_text(
+        "time,u1,y1\n" + "".join(f"{a:g},{1.0 if a > 1 else 0.0:g},{b:g}\n" for a, b in
+                                  zip(t, y, strict=True)),
+        encoding="utf-8",
+    )  # fmt: skip
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
+        rec = mpmkit.read_record(f, model=model)  # was refused: "logged in another unit"
+    assert rec.n_samples == 400
+    assert not any("×" in str(w.message) and "inf" in str(w.message) for w in said)
+
+
+def test_a_reader_that_stops_reading_the_table_loses_no_file(tmp_path):
+    rec = mpmkit.simulate(duration="2h", seed=6)
+    rec.write(tmp_path / "d.parquet")
+    run = subprocess.run(
+        f"{sys.executable} -m mpmkit diagnose d.parquet --json out.json | head -1",
+        shell=True, capture_output=True, text=True, timeout=300, cwd=tmp_path,
+    )  # fmt: skip
+    assert run.stdout.startswith("Plant-model ratio diagnosis")
+    doc = __import__("json").loads((tmp_path / "out.json").read_text(encoding="utf-8"))
+    assert doc["method"] == "pmr" and len(doc["channels"]) == 9

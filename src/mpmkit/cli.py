@@ -271,6 +271,14 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
         str(w.message) for w in data_notes if str(w.message) not in diag.all_warnings()
     ]
     text = sys.stderr if to_stdout else sys.stdout
+    # the files first: a reader that stops reading the table (`| head`) loses none of them
+    wrote = []
+    if args.json and not to_stdout:
+        wrote.append(f"wrote {diag.save(args.json, data=str(args.data), force=args.force)}")
+    if args.plot:
+        wrote += [f"wrote {p}" for p in diag.save_plots(args.plot, force=args.force)]
+    if args.write_model:
+        wrote.append(_write_model(args, diag, spec, record.meta.get("tuning")))
     in_tables = {w for r in (diag.pmr, diag.pcc) if r is not None for w in r.warnings}
     _warn([w for w in diag.all_warnings() if w not in in_tables])  # the tables print theirs
     for summary in diag.summaries():
@@ -278,17 +286,12 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
         print(file=text)
     if to_stdout:
         sys.stdout.write(diag.to_json(data=str(args.data)))
-    elif args.json:
-        print(f"wrote {diag.save(args.json, data=str(args.data), force=args.force)}")
-    if args.plot:
-        for path in diag.save_plots(args.plot, force=args.force):
-            print(f"wrote {path}", file=text)
-    if args.write_model:
-        _write_model(args, diag, spec, text, record.meta.get("tuning"))
+    for line in wrote:
+        print(line, file=text)
     return 0
 
 
-def _write_model(args: argparse.Namespace, diag, spec, text, tuning: dict | None) -> None:
+def _write_model(args: argparse.Namespace, diag, spec, tuning: dict | None) -> str:
     """The corrected model file: the ``[mpc]`` table of the model file given, else the
     tuning the data file recorded (a model taken from the data keeps its controller)."""
     from mpmkit.detection import corrected_model, corrected_model_toml
@@ -307,10 +310,7 @@ def _write_model(args: argparse.Namespace, diag, spec, text, tuning: dict | None
     names = [
         f"{diag.pmr.model.outputs[i].name}/{diag.pmr.model.inputs[j].name}" for i, j in changed
     ]
-    print(
-        f"wrote {out}: {len(changed)} channel(s) re-identified ({', '.join(names) or 'none'})",
-        file=text,
-    )
+    return f"wrote {out}: {len(changed)} channel(s) re-identified ({', '.join(names) or 'none'})"
 
 
 class _Stop(Exception):

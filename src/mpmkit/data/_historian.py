@@ -388,13 +388,16 @@ def _check_level(values: np.ndarray, var, label: str, where: str) -> None:
     # another unit moves it by a factor (%, fraction; kPa, bar; kg/h, t/h: 10× or more;
     # °C, °F: far beyond the range): CV limits are soft, and a CV may run outside them
     ratio = abs(med / var.op) if var.op != 0 else math.inf
-    scaled = not 0.1 <= ratio <= 10
+    # at an operating point of 0 (deviation variables) a factor says nothing: only the
+    # distance beyond the limits does
+    scaled = var.op != 0 and not 0.1 <= ratio <= 10
     beyond = min(abs(med - var.low), abs(med - var.high)) > var.range
     far = beyond and abs(med - var.op) > 0.5 * abs(var.op)
     if not (scaled or far):
+        factor = f" ({ratio:.3g}× the operating point)" if var.op != 0 else ""
         warnings.warn(
-            f"{where_}: logged in another unit than the model's {var.unit} "
-            f"({ratio:.3g}× the operating point), or is the model's operating range wrong?",
+            f"{where_}: logged in another unit than the model's {var.unit}{factor}, or is "
+            "the model's operating range wrong?",
             DataWarning,
             5,
         )

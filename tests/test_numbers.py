@@ -36,3 +36,22 @@ def test_the_report_gives_a_delay_in_samples_and_seconds(paper_clean):
     matched = re.sub(r"<[^>]+>", "", _pmr_cells(paper_clean, by["PSE", "MFO"], (None,) * 3,
                                                  "yes")[3])  # fmt: skip
     assert matched == "none 0.00 [0.00, 0.00]", matched  # no "(5.95e-07 s)"
+
+
+def test_a_designs_bands_never_reach_above_the_nyquist_frequency():
+    import math
+    from types import SimpleNamespace
+
+    from mpmkit.design._search import _candidates
+    from mpmkit.simulation import parse_frequency
+
+    for model in (mpmkit.mill(), mpmkit.models.wood_berry()):
+        nyq = math.pi / model.sample_time
+        cli = SimpleNamespace(model=model, n=8640)
+        tops = [
+            parse_frequency(s["band"][1], model.time_unit, "band")
+            for family, s in _candidates(cli, ())
+            if family == "multisine" and "band" in s
+        ]
+        assert tops and max(tops) <= nyq  # written rounded up, every run of it warned
+        assert max(tops) > 0.999 * nyq  # still the whole band: 4 digits, rounded down

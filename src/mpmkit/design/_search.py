@@ -441,5 +441,11 @@ def _binding(model, basis: Basis, t: float, lim_cv, lim_mv) -> str:
 
 
 def _freq(w: float, model) -> str:
-    """A frequency in rad per the model's time unit, written with its unit."""
-    return f"{float(w):.4g}rad/{model.time_unit}"
+    """A frequency in rad per the model's time unit, written with its unit in 4 significant
+    digits, rounded down (the top edge is the Nyquist frequency: rounded up, every run of
+    the recipe would warn that its band reaches above it)."""
+    w = float(w)
+    if w > 0:
+        step = 10.0 ** (math.floor(math.log10(w)) - 3)
+        w = math.floor(w / step * (1 + 1e-12)) * step  # 1e-12: a power of ten stays whole
+    return f"{w:.4g}rad/{model.time_unit}"

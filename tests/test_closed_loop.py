@@ -132,3 +132,28 @@ def test_duration_is_in_model_time_units_and_takes_a_unit():
     assert err.value.parameter == "duration"
     with pytest.raises(SettingsError, match="horizon=0"):
         MPCTuning(horizon=0)
+
+
+def test_the_loop_in_blocks_equals_one_pass_whatever_its_length_and_progress_cadence():
+    from mpmkit.control import MPC, _loop
+
+    m = mpmkit.mill()
+    loop = MPC(m, MPCTuning()).closed_loop(m.G.realize(m.sample_time))
+    rng = np.random.default_rng(3)
+    n = 4567  # not a multiple of the block
+    r = rng.standard_normal((n, 3)) * 0.001
+    v = rng.standard_normal((n, 3)) * np.array([0.0005, 0.0005, 0.05])
+    a = loop.run(r, v, progress=lambda k: None, chunk=7)
+    b = loop.run(r, v, chunk=2000)
+    # the same arithmetic in the same order: equal to the last bit
+    assert np.array_equal(a.du, b.du) and np.array_equal(a.y, b.y)
+    old = _loop._BLOCK
+    try:
+        _loop._BLOCK = n  # the whole run's known parts at once, as before blocks
+        c = loop.run(r, v)
+    finally:
+        _loop._BLOCK = old
+    # one matrix product against 3 blocks of it: BLAS may order a row's sum alike or not,
+    # a few ulp of O(1) values carried through a stable loop
+    np.testing.assert_allclose(c.du, b.du, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(c.y, b.y, rtol=0, atol=1e-12)

@@ -115,3 +115,43 @@ def test_a_deleted_file_stops_the_follow_and_the_timeline_is_written(tmp_path, r
     assert "Traceback" not in stderr
     assert page.exists() and "<html" in page.read_text(encoding="utf-8").lower()
     assert "updates" in stdout
+
+
+def test_a_parquet_file_written_anew_with_more_rows_is_read_on(tmp_path):
+    a = simulate(mill(), "none", "dither", duration=4.0, seed=5, noise=NOISE)
+    live = tmp_path / "live.parquet"
+
+    def part(n):
+        from mpmkit.data import Record
+
+        Record(time=a.time[:n], u=a.u[:n], y=a.y[:n], r=a.r[:n], model=a.model,
+               meta=a.meta).write(live, force=True)  # fmt: skip
+
+    part(900)
+    f = _follower(live)
+    f.update()
+    part(1440)  # a Parquet file grows only by being written anew: a new inode, new bytes
+    f.update()
+    assert f.monitor.n_seen == 1440
+    b = simulate(mill(), "none", "dither", duration=4.0, seed=6, noise=NOISE)
+    b.write(live, force=True)  # another run's file of the same length and start time
+    f._seen.clear()  # as if its size and time had changed too
+    with pytest.raises(FollowedFileChanged, match="replaced by another file"):
+        f.update()
+    f.close()
+
+
+def test_a_file_removed_from_a_followed_folder_after_it_was_read_is_a_note(tmp_path, runs):
+    folder = tmp_path / "hours"
+    folder.mkdir()
+    lines = _lines(runs[0])
+    head = lines[:2]  # the metadata line and the header
+    (folder / "a.csv").write_text("".join(lines[:722]), encoding="utf-8")
+    f = _follower(folder)
+    f.update()
+    (folder / "b.csv").write_text("".join(head + lines[722:]), encoding="utf-8")
+    (folder / "a.csv").unlink()  # a retention job
+    f.update()
+    assert any("a.csv: removed from the folder after it was read" in n for n in f.notes)
+    assert f.monitor.n_seen == read_record(runs[0], model=mill()).n_samples
+    f.close()

@@ -388,3 +388,30 @@ def test_a_reader_that_stops_reading_the_table_loses_no_file(tmp_path):
     assert run.stdout.startswith("Plant-model ratio diagnosis")
     doc = __import__("json").loads((tmp_path / "out.json").read_text(encoding="utf-8"))
     assert doc["method"] == "pmr" and len(doc["channels"]) == 9
+
+
+def test_the_scheduler_probe_works_inside_a_running_event_loop_and_names_tls(monkeypatch):
+    import asyncio
+
+    from mpmkit.campaign import _campaign
+
+    monkeypatch.setattr(_campaign, "SCHEDULER_TIMEOUT", 1.0)
+    address, close = _server("http")
+
+    async def in_a_notebook():  # a caller whose thread already runs an event loop
+        with pytest.raises(mpmkit.SettingsError, match="answered, but not as a Dask"):
+            _campaign._connect(address)
+
+    try:
+        asyncio.run(in_a_notebook())
+    finally:
+        close()
+    with pytest.raises(mpmkit.SettingsError, match=r"cannot connect .* tls://.*TLS"):
+        _campaign._connect("tls://127.0.0.1:9")
+
+
+def test_spaces_after_the_last_line_end_keep_the_last_row(tmp_path):
+    rec = mpmkit.simulate(duration="1h", seed=7)
+    f = rec.write(tmp_path / "d.csv")
+    f.write_bytes(f.read_bytes() + b"   \t")
+    assert mpmkit.read_record(f).n_samples == rec.n_samples

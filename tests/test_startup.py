@@ -104,3 +104,10 @@ def test_lazy_names_are_the_defining_modules_objects():
     from mpmkit import MPC, mill  # a from-import goes through the same path
 
     assert MPC is mpmkit.control.MPC and mill is mpmkit.models.mill
+
+
+def test_the_packages_plain_modules_stay_attributes_and_dir_keeps_the_module():
+    assert mpmkit.errors.DataError is mpmkit.DataError
+    assert mpmkit.limits.MAX_SAMPLES > 0 and callable(mpmkit.files.check_input)
+    assert {"__file__", "__path__", "simulate", "detection"} <= set(dir(mpmkit))
+    assert {"__file__", "estimate_pmr"} <= set(dir(mpmkit.detection))

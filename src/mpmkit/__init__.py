@@ -29,7 +29,10 @@ _getattr, _dir, _names = _attach(
         "data",
         "design",
         "detection",
+        "errors",
+        "files",
         "identification",
+        "limits",
         "models",
         "monitoring",
         "plants",
@@ -50,4 +53,4 @@ def __getattr__(name: str) -> object:
 
 
 def __dir__() -> list[str]:
-    return sorted({*_dir(), "__version__"})
+    return sorted({*_dir(), "__version__"})  # _dir: the module's globals and lazy names

@@ -52,6 +52,7 @@ def attach(
         return value
 
     def __dir__() -> list[str]:
-        return sorted({*public, *subpackages})
+        here = vars(importlib.import_module(package))  # __file__, __path__, loaded modules
+        return sorted({*here, *public, *subpackages})
 
     return __getattr__, __dir__, public

@@ -41,9 +41,10 @@ __all__ = [
 #: Largest settings file (model, scenario, excitation recipe, physical scenario): real ones
 #: are a few kB; 16 MiB is far beyond any and well inside memory.
 TEXT_BYTES = 16 * 2**20
-#: Largest data file (CSV or Parquet; an excitation schedule): a year of 1-s samples of
-#: 20 columns as CSV is about 7 GB; 8 GiB bounds what one process is asked to hold.
-DATA_BYTES = 8 * 2**30
+#: Largest data file (CSV or Parquet; an excitation schedule). Only the model's columns are
+#: read from it, so a wide historian export may be far larger than what is held: 64 GiB
+#: keeps an endless device or a wrong path from being read, not a real export.
+DATA_BYTES = 64 * 2**30
 
 _KINDS = (
     (stat.S_ISDIR, "a folder"),
@@ -167,15 +168,15 @@ def read_text_input(
         with open(p, "rb") as fh:
             data = fh.read(max_bytes + 1)
     except OSError as exc:
-        raise error(f"{p}: cannot be read: {exc.strerror}") from None
+        raise error(f"{shown(p)}: cannot be read: {exc.strerror}") from None
     if len(data) > max_bytes:
-        raise error(f"{p}: grew past {_size(max_bytes)} while being read")
+        raise error(f"{shown(p)}: grew past {_size(max_bytes)} while being read")
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         line = data[: exc.start].count(b"\n") + 1
         raise error(
-            f"{p}:{line}: not UTF-8 text (byte 0x{data[exc.start]:02x} at offset "
+            f"{shown(p)}:{line}: not UTF-8 text (byte 0x{data[exc.start]:02x} at offset "
             f"{exc.start}); save the {what} file as UTF-8"
         ) from None
 

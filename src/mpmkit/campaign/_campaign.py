@@ -357,6 +357,11 @@ def _connect(scheduler):
             + (f"({exc})" if str(exc) else "(it took the connection but never answered)"),
             parameter="scheduler",
         ) from None
+    except TypeError as exc:  # e.g. tls:// without Dask's TLS settings configured
+        raise SettingsError(
+            f"cannot connect to the Dask scheduler at {scheduler}: {exc}",
+            parameter="scheduler",
+        ) from None
     except Exception as exc:  # something answered, but not Dask's protocol (an HTTP server)
         raise SettingsError(
             f"the server at {scheduler} answered, but not as a Dask scheduler "
@@ -366,18 +371,36 @@ def _connect(scheduler):
 
 
 def _probe(address: str, seconds: float) -> None:
-    """Open and close one connection to ``address`` with Dask's handshake, within
-    ``seconds`` in all: `distributed.Client` waits forever on a server that accepts the
-    connection and never answers."""
+    """Open and close one connection to ``address`` with Dask's handshake (and its TLS
+    settings from Dask's configuration), within ``seconds`` in all: `distributed.Client`
+    waits forever on a server that accepts the connection and never answers. Run on a
+    thread of its own, so a caller inside an event loop (a notebook) is no obstacle."""
     import asyncio
+    import threading
 
     from distributed.comm import connect
+    from distributed.security import Security
+
+    said: list[BaseException] = []
 
     async def probe() -> None:
-        comm = await asyncio.wait_for(connect(address, timeout=seconds), seconds)
+        args = Security().get_connection_args("client")
+        comm = await asyncio.wait_for(connect(address, timeout=seconds, **args), seconds)
         await comm.close()
 
-    asyncio.run(probe())
+    def run() -> None:
+        try:
+            asyncio.run(probe())
+        except BaseException as exc:  # handed to the caller's thread
+            said.append(exc)
+
+    thread = threading.Thread(target=run, name="mpmkit-scheduler-probe", daemon=True)
+    thread.start()
+    thread.join(seconds + 5.0)
+    if thread.is_alive():
+        raise TimeoutError
+    if said:
+        raise said[0]
 
 
 def _run_on_dask(todo: list[CaseSpec], seed: int, client, finish, lost) -> None:

@@ -24,6 +24,10 @@ if TYPE_CHECKING:
 
 __all__ = ["ClosedLoop", "LoopResult"]
 
+#: Steps whose known parts of the QP (`ClosedLoop._known_parts`) are computed at once: fixed,
+#: so the progress cadence never changes the round-off.
+_BLOCK = 2000
+
 
 class _Workspace(NamedTuple):
     lo: np.ndarray
@@ -131,8 +135,8 @@ class ClosedLoop:
         i_w = slice(ns + n_du + ny, None)
         n_soft = 0
         for k in range(n):
-            if k % chunk == 0:  # the noise's and set-points' known parts, a block at a time
-                g, pvs = self._known_parts(r, v, k, k + chunk, soft)
+            if k % _BLOCK == 0:  # the noise's and set-points' known parts, a block at a time
+                g, pvs = self._known_parts(r, v, k, k + _BLOCK, soft)
             np.dot(K, z, out=buf)
             z[:ns] = buf[:ns]
             Y[k] = buf[i_y]
@@ -140,10 +144,10 @@ class ClosedLoop:
             np.subtract(c_lo, w, out=lo_mv)
             np.subtract(c_hi, w, out=hi_mv)
             if moving_v:
-                lo_y -= pvs[k % chunk]
-                hi_y -= pvs[k % chunk]
+                lo_y -= pvs[k % _BLOCK]
+                hi_y -= pvs[k % _BLOCK]
             f = buf[i_f]
-            f += g[k % chunk]
+            f += g[k % _BLOCK]
             x, flag = self._solve(k, f, lo, hi)
             if flag == 2:
                 n_soft += 1

@@ -143,10 +143,12 @@ def _read_columns(
 
 
 def _unterminated(path: Path) -> bool:
-    """True when the file's last byte is not a line end."""
+    """True when the file's last line has no line end (spaces or tabs after the last line
+    end are no line)."""
     with open(path, "rb") as fh:
-        fh.seek(-1, 2)
-        return fh.read(1) not in (b"\n", b"\r")
+        fh.seek(max(0, path.stat().st_size - 256))
+        tail = fh.read().rstrip(b" \t")
+    return bool(tail) and not tail.endswith((b"\n", b"\r"))
 
 
 def _parquet_column(pf: pq.ParquetFile, name: str) -> pd.Series:

@@ -263,7 +263,7 @@ class PMRResult:
 
         return pmr_summary(self)
 
-    def plot(self, kind: Literal[magnitude, phase] = "magnitude", truth=None):
+    def plot(self, kind: Literal["magnitude", "phase"] = "magnitude", truth=None):
         """3 × 3 grid of M(ω) or ΔP(ω) with bands (paper Figs 4–5); returns the Figure.
 
         ``truth``: optional (n_out, n_in, n_f) analytic Π(ω) at ``omega`` to overlay.

@@ -6,11 +6,13 @@ again), feeds the samples the monitor has not seen, and returns the windows they
 A jump in time between two samples, or the start of a new file that does not follow on,
 is a gap (`Monitor.gap`).
 
-Each file read is identified by its device and inode and a digest of its first 4 kiB. A
-file that shrinks, whose beginning changes (another run's file moved over it, a rewrite)
-or that is deleted stops the follow with `FollowedFileChanged`, naming what happened:
-rows past the old length of a different file are not a continuation. A file rewritten
-under a new inode with the same beginning (an atomic save) is read on, with a note.
+Each CSV read is identified by its device and inode and a digest of its first 4 kiB; a
+Parquet file (which grows only by being written anew) by its first rows and row count. A
+followed file that shrinks, whose beginning changes (another run's file moved over it, a
+rewrite) or that is deleted stops the follow with `FollowedFileChanged`, naming what
+happened: rows past the old length of a different file are not a continuation. A CSV
+saved under a new inode with the same beginning (an atomic save) is read on, with a note;
+in a followed folder, a file removed after it was read (a retention job) is a note.
 """
 
 from __future__ import annotations
@@ -72,6 +74,7 @@ class Follower:
         self._last_time: float | None = None
         #: (device, inode, size, head length, head digest) of each file at its last read
         self._ident: dict[Path, tuple[int, int, int, int, bytes]] = {}
+        self._first: dict[Path, np.ndarray] = {}  # each file's first rows, as first read
         self._tmp = tempfile.TemporaryDirectory(prefix="mpmkit-follow-")
         #: what the reads said (data warnings, gaps), each once; the caller prints them
         self.notes: list[str] = []
@@ -90,9 +93,13 @@ class Follower:
         Raises `FollowedFileChanged` when a file read before is gone, shorter or begins
         otherwise than it did."""
         done: list[WindowResult] = []
-        for f in self._ident:
+        for f in list(self._ident):
             if not f.exists():
-                raise FollowedFileChanged(self._stopped(f, "was deleted"))
+                if f == self.path:  # the followed file itself
+                    raise FollowedFileChanged(self._stopped(f, "was deleted"))
+                self._note(f"{f.name}: removed from the folder after it was read")
+                for known in (self._ident, self._seen, self._fed, self._first):
+                    known.pop(f, None)
         for f in self.files():
             stat = f.stat()
             key = (stat.st_size, stat.st_mtime, stat.st_ino)
@@ -116,7 +123,7 @@ class Follower:
 
     def _check_identity(self, f: Path, stat: os.stat_result) -> None:
         known = self._ident.get(f)
-        if known is None:
+        if known is None or f.suffix.lower() != ".csv":  # Parquet: checked by its rows
             return
         dev, ino, size, n, digest = known
         if stat.st_size < size:
@@ -181,6 +188,16 @@ class Follower:
 
     def _feed(self, f: Path, rec: Record) -> list[WindowResult]:
         start = self._fed.get(f, 0)
+        first = np.concatenate([rec.u[:8].ravel(), rec.y[:8].ravel()])  # read alike each time
+        if f in self._first and not np.array_equal(first, self._first[f], equal_nan=True):
+            raise FollowedFileChanged(
+                self._stopped(f, "was replaced by another file (its first rows differ)")
+            )
+        if rec.n_samples < start:
+            raise FollowedFileChanged(
+                self._stopped(f, f"now holds {rec.n_samples} samples, fewer than the {start} read")
+            )
+        self._first.setdefault(f, first)
         if rec.n_samples <= start:
             return []
         done: list[WindowResult] = []

@@ -223,8 +223,10 @@ def _tracking(rec: Record) -> dict:
         "other_cvs": others,
         "final_errors": dict(zip(m.output_names, map(float, rec.y[-1] - rec.r[-1]), strict=True)),
         "jt_final_error_share": float(err[-1] / abs(step_to - m.y_op[jt])),
-        # beyond daqp's primal feasibility tolerance (1e-6, engineering units here)
-        "mv_samples_outside_limits": int(np.sum((rec.u < lo - 1e-6) | (rec.u > hi + 1e-6))),
+        # beyond daqp's primal feasibility tolerance (1e-6 of the QP's range-scaled moves)
+        "mv_samples_outside_limits": int(
+            np.sum((rec.u < lo - 1e-6 * (hi - lo)) | (rec.u > hi + 1e-6 * (hi - lo)))
+        ),
         "cv_samples_outside_limits": int(
             np.sum((rec.y < [v.low for v in m.outputs]) | (rec.y > [v.high for v in m.outputs]))
         ),

@@ -244,10 +244,16 @@ def _check_disturbance(model, d: Disturbance, signal: np.ndarray, t: np.ndarray)
     k = int(np.argmax(np.abs(signal))) if signal.size else 0
     peak = float(abs(signal[k])) if signal.size else 0.0
     if not np.isfinite(peak) or peak > 10 * var.range:
+        drawn = (
+            " in this draw (the run's seed and length set it; a smaller σ or a shorter run "
+            "stays within)"
+            if d.kind in ("walk", "arma")
+            else ""
+        )
         raise SettingsError(
             f"disturbance {d.cv}:{d.kind}@{d.at:g}: it reaches {peak:.3g} {var.unit} at "
-            f"{t[k]:g} {model.time_unit}, more than 10 × the CV's range "
-            f"({10 * var.range:g} {var.unit}); at most that is supported",
+            f"{t[k]:g} {model.time_unit}{drawn}; {d.cv}'s range is {var.range:g} {var.unit} "
+            f"and a disturbance may reach 10 × that ({10 * var.range:g} {var.unit})",
             parameter="disturbance",
         )
 

@@ -530,6 +530,23 @@ def run_campaign(
     CampaignInterrupted
         On Ctrl-C / SIGTERM, after the workers are stopped; finished cases are kept.
     """
+    out = _checked_out(out, workers)
+    specs = plan(n_cases, seed, hours, noise, null_share, plant, excitation, model, spread)
+    sig = signature(seed, hours, noise, null_share, plant, excitation, model, spread)
+    client, owned = _connect(scheduler)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        _claim(out, sig, force)
+        todo = _not_done(specs, out, retry_failed)
+        _execute(todo, len(specs), out, seed, client, workers, progress)
+    finally:
+        if owned:
+            client.close()
+    return _merge(out, sig)
+
+
+def _checked_out(out: str | Path, workers: int | None) -> Path:
+    """``out`` as a campaign file name, and ``workers`` checked."""
     out = Path(out)
     if out.suffix.lower() not in (".parquet", ".pq"):
         raise SettingsError(
@@ -539,22 +556,16 @@ def run_campaign(
         raise SettingsError(f"out={str(out)!r} is a folder; name a file", parameter="out")
     if workers is not None and (isinstance(workers, bool) or not 1 <= workers <= 1024):
         raise SettingsError(f"workers={workers!r}: from 1 to 1024", parameter="workers")
-    specs = plan(n_cases, seed, hours, noise, null_share, plant, excitation, model, spread)
-    sig = signature(seed, hours, noise, null_share, plant, excitation, model, spread)
-    client, owned = _connect(scheduler)
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        _claim(out, sig, force)
-        done = read_campaign(out)
-        if not done.empty and retry_failed:
-            done = done.loc[~done["key"].isin(set(done.loc[done["error"].notna(), "key"]))]
-        done_keys = set(done["key"]) if not done.empty else set()
-        todo = [s for s in specs if case_key(s) not in done_keys]
-        _execute(todo, len(specs), out, seed, client, workers, progress)
-    finally:
-        if owned:
-            client.close()
-    return _merge(out, sig)
+    return out
+
+
+def _not_done(specs: list[CaseSpec], out: Path, retry_failed: bool) -> list[CaseSpec]:
+    """The cases ``out`` holds no rows of (with ``retry_failed``, also those that failed)."""
+    done = read_campaign(out)
+    if not done.empty and retry_failed:
+        done = done.loc[~done["key"].isin(set(done.loc[done["error"].notna(), "key"]))]
+    done_keys = set(done["key"]) if not done.empty else set()
+    return [s for s in specs if case_key(s) not in done_keys]
 
 
 def _execute(todo, n_specs: int, out: Path, seed: int, client, workers, progress) -> None:

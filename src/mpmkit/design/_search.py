@@ -260,6 +260,15 @@ def _scale_to_budget(w, V, W, limits_cv, limits_mv) -> float:
 MAX_BUDGET = 1e3
 
 
+def _check_budgets(**budgets: float) -> None:
+    for name, b in budgets.items():
+        if not (math.isfinite(b) and 0 < b <= MAX_BUDGET):
+            raise SettingsError(
+                f"{name}={b!r}: a multiple of the paper dither's, from 0 to {MAX_BUDGET:g}",
+                parameter=name,
+            )
+
+
 def design_excitation(
     cli: ClosedLoopInformation,
     hours: float,
@@ -285,12 +294,7 @@ def design_excitation(
     progress : callable, optional
         Called with a short text at each step.
     """
-    for name, b in (("cv_budget", cv_budget), ("move_budget", move_budget)):
-        if not (math.isfinite(b) and 0 < b <= MAX_BUDGET):
-            raise SettingsError(
-                f"{name}={b!r}: a multiple of the paper dither's, from 0 to {MAX_BUDGET:g}",
-                parameter=name,
-            )
+    _check_budgets(cv_budget=cv_budget, move_budget=move_budget)
     model = cli.model
     say = progress or (lambda text: None)
     paper = paper_dither(model, cli.noise)

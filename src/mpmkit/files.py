@@ -144,6 +144,19 @@ def check_input(
     return p
 
 
+def _read_bounded(fh, limit: int, block: int = 1 << 20) -> bytes:
+    """At most ``limit`` bytes of ``fh``, read a block at a time (one read of ``limit``
+    would ask for that much memory up front)."""
+    parts, n = [], 0
+    while n < limit:
+        part = fh.read(min(block, limit - n))
+        if not part:
+            break
+        parts.append(part)
+        n += len(part)
+    return b"".join(parts)
+
+
 def read_text_input(
     path: str | Path,
     what: str,
@@ -166,7 +179,7 @@ def read_text_input(
     p = check_input(path, what, error, max_bytes)
     try:
         with open(p, "rb") as fh:
-            data = fh.read(max_bytes + 1)
+            data = _read_bounded(fh, max_bytes + 1)
     except OSError as exc:
         raise error(f"{shown(p)}: cannot be read: {exc.strerror}") from None
     if len(data) > max_bytes:

@@ -153,7 +153,8 @@ def test_the_loop_in_blocks_equals_one_pass_whatever_its_length_and_progress_cad
         c = loop.run(r, v)
     finally:
         _loop._BLOCK = old
-    # one matrix product against 3 blocks of it: BLAS may order a row's sum alike or not,
-    # a few ulp of O(1) values carried through a stable loop
-    np.testing.assert_allclose(c.du, b.du, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(c.y, b.y, rtol=0, atol=1e-12)
+    # one matrix product against 3 blocks of it: BLAS may sum a row in another order (seen
+    # on another kernel: 3e-12 on moves of 18 m³/h), carried through the loop and its QP;
+    # 1e-10 of the largest value holds that with margin and fails any real difference
+    for got, want in ((c.du, b.du), (c.y, b.y)):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-10 * np.abs(want).max())

@@ -55,9 +55,9 @@ _KINDS = (
 )
 
 
-def shown(text: object, limit: int = 120) -> str:
+def shown(text: object, limit: int = 120, quote: bool = False) -> str:
     """``text`` (a path, a name) for a message: cut to ``limit`` characters with its length
-    said, so a pasted megabyte is not echoed back whole.
+    said, so a pasted megabyte is not echoed back whole; ``quote``: in Python's quotes.
 
     Returns
     -------
@@ -66,11 +66,13 @@ def shown(text: object, limit: int = 120) -> str:
 
     Examples
     --------
-    >>> shown("m" * 10, limit=4)
-    'mmmm… (10 characters)'
+    >>> shown("m" * 10, limit=4), shown("m" * 10, limit=4, quote=True)
+    ('mmmm… (10 characters)', "'mmmm'… (10 characters)")
     """
     s = str(text)
-    return s if len(s) <= limit else f"{s[:limit]}… ({len(s)} characters)"
+    head = s[:limit]
+    head = repr(head) if quote else head
+    return head if len(s) <= limit else f"{head}… ({len(s)} characters)"
 
 
 def _size(n: int) -> str:

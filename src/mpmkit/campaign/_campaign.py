@@ -376,7 +376,6 @@ def _probe(address: str, seconds: float) -> None:
     waits forever on a server that accepts the connection and never answers. Run on a
     thread of its own, so a caller inside an event loop (a notebook) is no obstacle."""
     import asyncio
-    import threading
 
     from distributed.comm import connect
     from distributed.security import Security

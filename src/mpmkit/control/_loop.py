@@ -135,7 +135,8 @@ class ClosedLoop:
         i_w = slice(ns + n_du + ny, None)
         n_soft = 0
         for k in range(n):
-            if k % _BLOCK == 0:  # the noise's and set-points' known parts, a block at a time
+            j = k % _BLOCK
+            if j == 0:  # the noise's and set-points' known parts, a block at a time
                 g, pvs = self._known_parts(r, v, k, k + _BLOCK, soft)
             np.dot(K, z, out=buf)
             z[:ns] = buf[:ns]
@@ -144,10 +145,10 @@ class ClosedLoop:
             np.subtract(c_lo, w, out=lo_mv)
             np.subtract(c_hi, w, out=hi_mv)
             if moving_v:
-                lo_y -= pvs[k % _BLOCK]
-                hi_y -= pvs[k % _BLOCK]
+                lo_y -= pvs[j]
+                hi_y -= pvs[j]
             f = buf[i_f]
-            f += g[k % _BLOCK]
+            f += g[j]
             x, flag = self._solve(k, f, lo, hi)
             if flag == 2:
                 n_soft += 1

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import TypeVar
 
 from mpmkit.errors import MpmkitError
-from mpmkit.files import read_text_input
+from mpmkit.files import read_text_input, shown
 
 __all__ = ["TomlSource", "load_builtin_or_file", "toml_line"]
 
@@ -58,7 +58,7 @@ def load_builtin_or_file(
     path = Path(spec)
     if _missing(path):
         raise error(
-            f"{what} {_shown(spec)} is neither a built-in ({', '.join(builtins)}) "
+            f"{what} {shown(spec, quote=True)} is neither a built-in ({', '.join(builtins)}) "
             "nor an existing file"
         )
     text = read_text_input(path, what, error)
@@ -69,12 +69,6 @@ def load_builtin_or_file(
     except RecursionError:  # tables or arrays nested thousands deep
         raise error(f"{path}: not valid TOML: nested too deeply") from None
     return TomlSource(path, text, doc)
-
-
-def _shown(spec: str | Path, limit: int = 120) -> str:
-    """``spec`` quoted for a message, cut short when long (as `mpmkit.files.shown`)."""
-    text = str(spec)
-    return repr(text) if len(text) <= limit else f"{text[:limit]!r}… ({len(text)} characters)"
 
 
 def _missing(path: Path) -> bool:

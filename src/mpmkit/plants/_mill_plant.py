@@ -76,6 +76,8 @@ class MillPlant:
         self.state = np.array(self.state, dtype=float)
         self.inputs = np.array(self.inputs, dtype=float)
         self._p = self.circuit.vector
+        # the compiled functions looked up once: `step` runs every sample
+        self._rk4, self._measure = kernel().rk4, kernel().measure
         y0 = self.true_outputs(self.inputs)
         # one ring buffer per CV: the value measured now was true `lag` samples ago
         self._lag = np.array(
@@ -91,7 +93,7 @@ class MillPlant:
 
     def true_outputs(self, u: np.ndarray) -> np.ndarray:
         """PSE, JT, SLEV now, without the measurement delays."""
-        m = kernel().measure(self.state, self.full_inputs(np.asarray(u, dtype=float)), self._p)
+        m = self._measure(self.state, self.full_inputs(np.asarray(u, dtype=float)), self._p)
         return np.array(m[:3])
 
     def set_parameters(self, vector: np.ndarray) -> None:
@@ -105,10 +107,10 @@ class MillPlant:
         if u.shape != (3,) or not np.all(np.isfinite(u)) or np.any(u < 0):
             raise SettingsError(f"mill plant inputs {u!r} must be 3 finite values >= 0")
         full = self.full_inputs(u)
-        self.state = kernel().rk4(self.state, full, self._p, self.sample_time, 2)
+        self.state = self._rk4(self.state, full, self._p, self.sample_time, 2)
         ring, n = self._ring, self._ring.shape[0]
         self._k += 1
-        ring[self._k % n] = kernel().measure(self.state, full, self._p)[:3]
+        ring[self._k % n] = self._measure(self.state, full, self._p)[:3]
         return ring[(self._k - self._lag) % n, _CV]
 
     def run(self, U: np.ndarray) -> np.ndarray:

@@ -2,7 +2,8 @@
 
 Layers run from the base up; a module may import from its own package and from any lower
 layer, never from a sibling of its own layer or from above. Every import counts, including
-one inside a function: a lazy import hides a circle from Python, not from the design. The
+one inside a function: a lazy import hides a circle from Python, not from the design (an
+``if TYPE_CHECKING:`` import, which never runs, is for type checkers and does not). The
 ``mpmkit`` facade (``mpmkit/__init__.py``) sits on top and is for users: inside the package
 a module imports from the sub-package that defines a name.
 """
@@ -64,6 +65,9 @@ def _targets(module: str, path: Path) -> set[str]:
     package's ``__init__`` also reaches the modules its lazy table names."""
     package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
     tree = ast.parse(path.read_text(encoding="utf-8"))
+    for node in ast.walk(tree):  # `if TYPE_CHECKING:` imports are for type checkers only
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            node.body = []
     found = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom):

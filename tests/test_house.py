@@ -180,6 +180,15 @@ def _parameters(node: ast.FunctionDef | ast.AsyncFunctionDef) -> int:
     return n - bool(names and names[0].arg in ("self", "cls"))
 
 
+def _code_lines(node: ast.FunctionDef | ast.AsyncFunctionDef) -> int:
+    """Lines from the ``def`` to the end, without the docstring (which numpydoc makes long
+    by design: Parameters, Returns, Examples)."""
+    body = node.body
+    has_doc = isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
+    doc = body[0].end_lineno - body[0].lineno + 1 if has_doc and len(body) > 1 else 0
+    return node.end_lineno - node.lineno + 1 - doc
+
+
 def test_no_file_is_long():
     long = [
         f"{p.relative_to(SRC)}: {n} lines"
@@ -192,7 +201,7 @@ def test_no_file_is_long():
 @pytest.mark.parametrize(
     ("what", "measure", "limit"),
     [
-        ("lines", lambda f: f.end_lineno - f.lineno + 1, MAX_FUNCTION_LINES),
+        ("lines", _code_lines, MAX_FUNCTION_LINES),
         ("parameters", _parameters, MAX_PARAMETERS),
     ],
 )

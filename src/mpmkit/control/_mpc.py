@@ -186,14 +186,22 @@ class QPSolution:
 class MPC:
     """Constrained MPC for ``model`` with ``tuning``; everything in deviation variables.
 
-    Attributes (built in the constructor, never changed)
-    ----------------------------------------------------
-    H : (nU, nU) Hessian of the condensed QP.
-    Theta : (N_P·ny, N_C·nu) dynamic matrix of step-response coefficients.
-    P : (N_P·ny, nx + nu + ny) map from (x̂, u_{k−1}, d̂) to the predicted free response p.
-    output_scale : (N_P·ny,) 1/range scaling of the soft CV-limit rows.
-    rate_bounds : (N_C·nu,) largest |Δu| per move, or None.
-    solver : the daqp workspace, set up once and warm-started by every solve.
+    The attributes below are built in the constructor and never changed.
+
+    Attributes
+    ----------
+    H : ndarray, shape (nU, nU)
+        Hessian of the condensed QP.
+    Theta : ndarray, shape (N_P·ny, N_C·nu)
+        Dynamic matrix of step-response coefficients.
+    P : ndarray, shape (N_P·ny, nx + nu + ny)
+        Map from (x̂, u_{k−1}, d̂) to the predicted free response p.
+    output_scale : ndarray, shape (N_P·ny,)
+        1/range scaling of the soft CV-limit rows.
+    rate_bounds : ndarray, shape (N_C·nu,), or None
+        Largest |Δu| per move.
+    solver : object
+        The daqp workspace, set up once and warm-started by every solve.
     """
 
     model: ProcessModel

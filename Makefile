@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test docs docs-check lint bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -19,10 +19,18 @@ test: $(STAMP)
 	tools/ensure-browser
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
+	$(MAKE) docs-check
 	$(BIN)/python -m pytest
+
+# The documentation builds without a warning (a fresh environment: docstrings are re-read).
+docs-check: $(STAMP)
+	$(BIN)/python -m sphinx -W --keep-going -E -q -b dummy -d docs/_build/doctrees docs docs/_build/dummy
+
+docs: $(STAMP)
+	$(BIN)/python -m sphinx -W --keep-going -q -b html -d docs/_build/doctrees docs docs/_build/html
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_closed_loop.py
 
 clean:
-	rm -rf $(VENV) build src/*.egg-info .pytest_cache .ruff_cache
+	rm -rf $(VENV) build src/*.egg-info .pytest_cache .ruff_cache docs/_build

@@ -10,7 +10,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 project = "mpmkit"
 author = "mpmkit developers"
-copyright = "mpmkit developers"  # noqa: A001 (Sphinx's name)
+copyright = "mpmkit developers"
 
 extensions = [
     "sphinx.ext.autodoc",

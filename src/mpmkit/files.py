@@ -177,6 +177,15 @@ def read_text_input(
     ------
     error
         As `check_input`, and for a file that is not UTF-8 (naming the line and byte).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> path = Path(tempfile.mkdtemp()) / "model.toml"
+    >>> _ = path.write_text('name = "heater"\\n', encoding="utf-8")
+    >>> read_text_input(path, "model")
+    'name = "heater"\\n'
     """
     p = check_input(path, what, error, max_bytes)
     try:
@@ -215,8 +224,26 @@ def check_output(
 ) -> Path:
     """``path`` checked as an output before any work is done.
 
-    Raises `SettingsError` (naming ``parameter``) when it names a folder, one of
-    ``inputs``, has a suffix outside ``suffixes``, or exists and ``force`` is false.
+    Returns
+    -------
+    Path
+        ``path`` as a `Path`: not a folder, not one of ``inputs``, with one of ``suffixes``,
+        and not an existing file unless ``force``.
+
+    Raises
+    ------
+    SettingsError
+        Naming ``parameter``, when ``path`` names a folder, one of ``inputs``, has a suffix
+        outside ``suffixes``, or exists and ``force`` is false.
+
+    Examples
+    --------
+    >>> check_output("diag.json", suffixes=(".json",))
+    PosixPath('diag.json')
+    >>> check_output("diag.txt", suffixes=(".json",), parameter="json")
+    Traceback (most recent call last):
+    ...
+    mpmkit.errors.SettingsError: json='diag.txt': the file name must end in .json
     """
     out = Path(path)
     label = f"{parameter}={str(path)!r}" if parameter else str(path)
@@ -249,7 +276,26 @@ def _same(a: Path, b: Path) -> bool:
 def write_atomic(path: str | Path, write: Callable[[Path], None], force: bool = True) -> Path:
     """Call ``write(tmp)`` on a unique temporary file beside ``path``, then rename it onto
     ``path`` (refusing an existing ``path`` unless ``force``); the temporary file is
-    removed whatever happens."""
+    removed whatever happens, so ``path`` is whole or absent.
+
+    Returns
+    -------
+    Path
+        ``path``, now written.
+
+    Raises
+    ------
+    SettingsError
+        When ``path`` exists and ``force`` is false.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> path = Path(tempfile.mkdtemp()) / "out.txt"
+    >>> write_atomic(path, lambda tmp: tmp.write_text("done")).read_text()
+    'done'
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
@@ -278,5 +324,19 @@ def write_atomic(path: str | Path, write: Callable[[Path], None], force: bool = 
 
 
 def write_text_atomic(path: str | Path, text: str, force: bool = True) -> Path:
-    """`write_atomic` of a UTF-8 text."""
+    """`write_atomic` of a UTF-8 text.
+
+    Returns
+    -------
+    Path
+        ``path``, now holding ``text``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> path = write_text_atomic(Path(tempfile.mkdtemp()) / "note.txt", "matched\\n")
+    >>> path.read_text()
+    'matched\\n'
+    """
     return write_atomic(path, lambda p: p.write_text(text, encoding="utf-8"), force)

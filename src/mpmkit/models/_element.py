@@ -58,6 +58,12 @@ class Element:
         Pole magnitude α ≥ 0 in 1/time unit; α = 0 is a pure integrator.
     theta : float
         Dead time θ ≥ 0 in the time unit.
+
+    Examples
+    --------
+    >>> e = Element(k=2.0, alpha=0.5, theta=1.0)  # 4 e^{-s} / (2 s + 1)
+    >>> e.static_gain, e.time_constant
+    (4.0, 2.0)
     """
 
     k: float
@@ -197,7 +203,14 @@ class Element:
 
 @dataclass(frozen=True)
 class DiscreteElement:
-    """``x_{n+1} = a x_n + b0 u_{n-d} + b1 u_{n-d-1}``, ``y_n = x_n`` (`Element.discretize`)."""
+    """``x_{n+1} = a x_n + b0 u_{n-d} + b1 u_{n-d-1}``, ``y_n = x_n`` (`Element.discretize`).
+
+    Examples
+    --------
+    >>> d = Element(k=2.0, alpha=0.5, theta=1.0).discretize(0.1)
+    >>> d.d, round(d.a, 6)
+    (10, 0.951229)
+    """
 
     a: float
     b0: float
@@ -264,6 +277,12 @@ class SumElement(Element):
         At least two first-order elements (not sums).
     reference : int, optional
         Index of the reference part (default: the slowest).
+
+    Examples
+    --------
+    >>> s = SumElement([Element(1.0, 1.0), Element(-0.5, 4.0)])  # an inverse response
+    >>> s.reference, s.static_gain
+    (0, 0.875)
     """
 
     def __init__(self, parts, reference: int | None = None) -> None:
@@ -388,7 +407,14 @@ class SumElement(Element):
 
 @dataclass(frozen=True)
 class DiscreteSum:
-    """The discrete sum of a `SumElement`'s parts (each a `DiscreteElement`)."""
+    """The discrete sum of a `SumElement`'s parts (each a `DiscreteElement`).
+
+    Examples
+    --------
+    >>> d = SumElement([Element(1.0, 1.0), Element(-0.5, 4.0)]).discretize(0.1)
+    >>> len(d.parts), d.ts
+    (2, 0.1)
+    """
 
     parts: tuple[DiscreteElement, ...]
     ts: float

@@ -77,7 +77,19 @@ MILL_2013_FILE = Path(__file__).parent / "data" / "mill-2013.toml"
 def mill_2013() -> ProcessModel:
     """The MPC's model of the nonlinear 2013 grinding circuit at Survey 3: identified from
     step tests of the circuit (`mpmkit.identification.identify_mill_2013`), time in hours,
-    sample time 10 s."""
+    sample time 10 s.
+
+    Returns
+    -------
+    ProcessModel
+        The ``mill-2013`` model: CVs PSE, JT, SLEV; MVs CFF, MFO, SFW.
+
+    Examples
+    --------
+    >>> model = mill_2013()
+    >>> model.name, model.input_names
+    ('mill-2013', ['CFF', 'MFO', 'SFW'])
+    """
     return load_model(MILL_2013_FILE).tuned_model()
 
 
@@ -116,7 +128,14 @@ _MPC = ("horizon", "control_horizon", "q", "r", "rate_limits", "soft_constraints
 
 @dataclass(frozen=True)
 class ModelSpec:
-    """A model with what its file may add: MPC tuning (as keyword arguments) and a column map."""
+    """A model with what its file may add: MPC tuning (as keyword arguments) and a column map.
+
+    Examples
+    --------
+    >>> spec = load_model("wood-berry")
+    >>> spec.model.name, spec.mpc["horizon"], spec.columns
+    ('wood-berry', 40, {})
+    """
 
     model: ProcessModel
     mpc: dict = field(default_factory=dict)
@@ -323,7 +342,20 @@ def _experiment(src: TomlSource) -> ExperimentDefaults | None:
 def load_model(spec: str | Path) -> ModelSpec:
     """A built-in model by name (``mill``, ``wood-berry``) or a TOML model file.
 
-    A built-in model's ``mpc`` is its case study's tuning (`ExperimentDefaults.mpc`)."""
+    A built-in model's ``mpc`` is its case study's tuning (`ExperimentDefaults.mpc`).
+
+    Returns
+    -------
+    ModelSpec
+        The model, the file's ``[mpc]`` tuning (keyword arguments of
+        `mpmkit.control.MPCTuning`) and its ``[columns]`` map from tags to variable names.
+
+    Examples
+    --------
+    >>> spec = load_model("mill")
+    >>> spec.model.output_names
+    ['PSE', 'JT', 'SLEV']
+    """
     src = load_builtin_or_file(spec, BUILTIN_MODELS, "model", ModelError)
     if not isinstance(src, TomlSource):
         model = src()
@@ -422,7 +454,19 @@ def model_to_toml(
 
     ``mpc`` and ``columns`` are the file's ``[mpc]`` and ``[columns]`` tables; ``forms``
     the form each element was written in (`ModelSpec.forms`; default k/α/θ), so a file
-    shown reads back as written."""
+    shown reads back as written.
+
+    Returns
+    -------
+    str
+        The TOML text of a model file, which `load_model` reads back as the same model.
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> print(model_to_toml(wood_berry()).splitlines()[1])
+    name = "wood-berry"
+    """
     out = [
         f"# mpmkit model file: {model.description or model.name}",
         f"name = {_q(model.name)}",

@@ -54,6 +54,19 @@ def to_control(
 
     A `ProcessModel` is discretised at its ``sample_time`` (unless ``continuous``) and names
     the inputs and outputs; a `TransferMatrix` is continuous unless ``ts`` is given.
+
+    Returns
+    -------
+    control.TransferFunction
+        Discrete (at the model's sample time, delays as exact ``z^-(d+1)`` factors) or
+        continuous (delays in its ``delays`` attribute).
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> sysd = to_control(wood_berry())
+    >>> sysd.noutputs, sysd.ninputs, sysd.dt
+    (2, 2, 1.0)
     """
     control = _control()
     G, names = _matrix_and_names(obj)
@@ -88,7 +101,19 @@ def to_control(
 
 def to_control_ss(model: ProcessModel):
     """The model's discrete realisation (`TransferMatrix.realize`) as a python-control
-    ``StateSpace``: delays are states of the delay lines, exact."""
+    ``StateSpace``: delays are states of the delay lines, exact.
+
+    Returns
+    -------
+    control.StateSpace
+        The discrete state-space model at the model's sample time.
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> to_control_ss(wood_berry()).nstates
+    14
+    """
     control = _control()
     ss = model.G.realize(model.sample_time)
     D = np.zeros((ss.C.shape[0], ss.B.shape[1]))
@@ -153,6 +178,18 @@ def from_control(sys, delays: np.ndarray | None = None) -> TransferMatrix:
 
     For a continuous ``sys`` the delays come from ``delays`` (n_out × n_in, time unit), else
     from its ``delays`` attribute, else zero; a discrete ``sys`` carries them itself.
+
+    Returns
+    -------
+    TransferMatrix
+        One first-order `Element` per non-zero entry of ``sys``.
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> G = from_control(to_control(wood_berry().G))
+    >>> G.shape, round(G[0, 0].static_gain, 6)
+    ((2, 2), 12.8)
     """
     control = _control()
     if not isinstance(sys, control.TransferFunction):

@@ -20,6 +20,14 @@ class StateSpace:
     The state holds one delay line per input, shared by every element of that column, then
     one state per element. ``C_channel[i, j]`` picks the contribution ŷ_ij of element
     (i, j), so ``C = C_channel.sum(axis=1)``.
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> model = wood_berry()
+    >>> ss = model.G.realize(model.sample_time)
+    >>> ss.A.shape, ss.C_channel.shape
+    ((14, 14), (2, 2, 14))
     """
 
     A: np.ndarray
@@ -59,6 +67,13 @@ class TransferMatrix:
     ----------
     elements : sequence of sequences of Element or None
         Row i, column j is the element from input j to output i (paper eq. 2a).
+
+    Examples
+    --------
+    >>> from mpmkit.models import Element
+    >>> G = TransferMatrix([[Element(2.0, 0.5, 1.0), None], [None, Element(1.0, 0.0)]])
+    >>> G.shape, G[1, 1].alpha
+    ((2, 2), 0.0)
     """
 
     def __init__(self, elements: Sequence[Sequence[Element | None]]) -> None:

@@ -90,6 +90,17 @@ def mill() -> ProcessModel:
     """The grinding mill circuit model of paper eq. 2, time in hours, sample time 10 s.
 
     Rows (CVs) PSE, JT, SLEV; columns (MVs) CFF, MFO, SFW. PSE and JT are fractions.
+
+    Returns
+    -------
+    ProcessModel
+        The 3 × 3 model with its experiment defaults (`MILL_EXPERIMENT`).
+
+    Examples
+    --------
+    >>> model = mill()
+    >>> model.output_names, model.input_names, model.time_unit
+    (['PSE', 'JT', 'SLEV'], ['CFF', 'MFO', 'SFW'], 'h')
     """
     G = TransferMatrix(
         [

@@ -36,6 +36,12 @@ class Variable:
         Operating limits (input bounds for an MV, soft output limits for a CV).
     description : str
         One line for people.
+
+    Examples
+    --------
+    >>> v = Variable("TOUT", "degC", op=80.0, low=60.0, high=95.0, description="outlet")
+    >>> v.high - v.low
+    35.0
     """
 
     name: str
@@ -93,6 +99,12 @@ class ExperimentDefaults:
     mpc : dict
         The case study's MPC tuning as `mpmkit.control.MPCTuning` keywords (`simulate`
         uses it when given no tuning; a built-in model's ``[mpc]``); empty: the defaults.
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> wood_berry().experiment.step_cv, ExperimentDefaults().dither
+    ('XD', {})
     """
 
     dither: dict[str, float] = field(default_factory=dict)
@@ -124,6 +136,17 @@ class ProcessModel:
         Controller and data sample time, in ``time_unit``.
     experiment : ExperimentDefaults, optional
         The case study's default dither and set-point step (the mill's: `MILL_EXPERIMENT`).
+
+    Examples
+    --------
+    >>> from mpmkit.models import Element, TransferMatrix
+    >>> model = ProcessModel(
+    ...     "tank", (Variable("F", "m3/h", 10.0, 0.0, 20.0),),
+    ...     (Variable("L", "%", 50.0, 0.0, 100.0),),
+    ...     TransferMatrix([[Element(k=0.5, alpha=0.0, theta=0.1)]]), "h", 0.01,
+    ... )
+    >>> model.input_names, model.output_names, model.G.shape
+    (['F'], ['L'], (1, 1))
     """
 
     name: str
@@ -215,7 +238,20 @@ class ProcessModel:
 
 
 def model_to_dict(model: ProcessModel) -> dict:
-    """A plain, JSON-ready description of ``model`` (what data files carry as metadata)."""
+    """A plain, JSON-ready description of ``model`` (what data files carry as metadata).
+
+    Returns
+    -------
+    dict
+        ``name``, ``description``, ``time_unit``, ``sample_time``, ``inputs``,
+        ``outputs`` and ``elements``, in plain Python types.
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> list(model_to_dict(wood_berry()))
+    ['name', 'description', 'time_unit', 'sample_time', 'inputs', 'outputs', 'elements']
+    """
 
     def var(v: Variable) -> dict:
         return {
@@ -250,7 +286,21 @@ def model_to_dict(model: ProcessModel) -> dict:
 def model_differences(a: ProcessModel, b: ProcessModel, rtol: float = 1e-9) -> list[str]:
     """What differs between models ``a`` and ``b``, one phrase each (empty: the same).
 
-    Names, time unit, sample time, variables and every element (k, α, θ to ``rtol``)."""
+    Names, time unit, sample time, variables and every element (k, α, θ to ``rtol``).
+
+    Returns
+    -------
+    list of str
+        One phrase per difference, e.g. ``"sample time 0.00277778 h, not 1 min"``.
+
+    Examples
+    --------
+    >>> from mpmkit.models import mill, wood_berry
+    >>> model_differences(mill(), mill())
+    []
+    >>> model_differences(mill(), wood_berry())[0]
+    "name 'mill', not 'wood-berry'"
+    """
     out = []
     if a.name != b.name:
         out.append(f"name {a.name!r}, not {b.name!r}")
@@ -286,7 +336,19 @@ def model_differences(a: ProcessModel, b: ProcessModel, rtol: float = 1e-9) -> l
 
 
 def model_from_dict(d: dict) -> ProcessModel:
-    """Inverse of `model_to_dict`; raises `ModelError` naming what is missing or wrong."""
+    """Inverse of `model_to_dict`; raises `ModelError` naming what is missing or wrong.
+
+    Returns
+    -------
+    ProcessModel
+        The model ``d`` describes.
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> model_from_dict(model_to_dict(wood_berry())) == wood_berry()
+    True
+    """
     from mpmkit.models._element import Element, SumElement
 
     try:

@@ -19,7 +19,18 @@ T = TypeVar("T")
 
 @dataclass(frozen=True)
 class TomlSource:
-    """A parsed TOML file: its path, its text (for line numbers) and its content."""
+    """A parsed TOML file: its path, its text (for line numbers) and its content.
+
+    Examples
+    --------
+    >>> from mpmkit.errors import ModelError
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> path = Path(tempfile.mkdtemp()) / "heater.toml"
+    >>> _ = path.write_text('name = "heater"\\n', encoding="utf-8")
+    >>> load_builtin_or_file(path, {}, "model", ModelError).doc
+    {'name': 'heater'}
+    """
 
     path: Path
     text: str
@@ -52,6 +63,17 @@ def load_builtin_or_file(
     """``builtins[spec]`` when ``spec`` names a built-in, else the parsed TOML file ``spec``.
 
     Raises ``error`` (a `MpmkitError` subclass) when it is neither, or not valid TOML.
+
+    Returns
+    -------
+    object or TomlSource
+        The built-in (``builtins[spec]``), or the file's path, text and parsed content.
+
+    Examples
+    --------
+    >>> from mpmkit.errors import ModelError
+    >>> load_builtin_or_file("mill", {"mill": "the built-in"}, "model", ModelError)
+    'the built-in'
     """
     if isinstance(spec, str) and spec in builtins:
         return builtins[spec]
@@ -84,7 +106,19 @@ def _missing(path: Path) -> bool:
 
 
 def toml_line(text: str, table: str | None, index: int, key: str) -> int | None:
-    """1-based line of ``key`` inside the ``index``-th ``[[table]]`` (top level if None)."""
+    """1-based line of ``key`` inside the ``index``-th ``[[table]]`` (top level if None).
+
+    Returns
+    -------
+    int or None
+        The line number, or None when the key is not found.
+
+    Examples
+    --------
+    >>> text = 'name = "x"\\n[[element]]\\noutput = "A"\\n[[element]]\\noutput = "B"\\n'
+    >>> toml_line(text, "element", 1, "output")
+    5
+    """
     lines = text.splitlines()
     if table is None:
         start, stop = 0, len(lines)

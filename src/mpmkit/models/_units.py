@@ -16,7 +16,18 @@ _DURATION = re.compile(r"^\s*([-+]?[0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*([a-z]
 
 
 def convert_time(value: float, unit: str, to: str) -> float:
-    """``value`` in ``unit`` expressed in ``to`` (both keys of `TIME_UNITS`)."""
+    """``value`` in ``unit`` expressed in ``to`` (both keys of `TIME_UNITS`).
+
+    Returns
+    -------
+    float
+        ``value`` in the unit ``to``.
+
+    Examples
+    --------
+    >>> convert_time(90, "min", "h")
+    1.5
+    """
     for u in (unit, to):
         if u not in TIME_UNITS:
             raise SettingsError(f"unknown time unit {u!r} (use {', '.join(TIME_UNITS)})")
@@ -27,7 +38,18 @@ def convert_time(value: float, unit: str, to: str) -> float:
 
 def parse_duration(text: str | float, unit: str, name: str = "duration") -> float:
     """A duration in time unit ``unit``: a plain number is already in ``unit``; a number
-    with a unit of `TIME_UNITS` (``24h``, ``1440min``, ``2d``, ``90s``) is converted."""
+    with a unit of `TIME_UNITS` (``24h``, ``1440min``, ``2d``, ``90s``) is converted.
+
+    Returns
+    -------
+    float
+        The duration in ``unit``.
+
+    Examples
+    --------
+    >>> parse_duration("24h", "min"), parse_duration(2, "h")
+    (1440.0, 2.0)
+    """
     if isinstance(text, int | float):
         value, given = float(text), unit
     else:

@@ -76,6 +76,17 @@ def wood_berry() -> ProcessModel:
     """The Wood–Berry distillation column model, time in minutes, sample time 1 min.
 
     Rows (CVs) XD, XB (mol %); columns (MVs) R, S (lb/min).
+
+    Returns
+    -------
+    ProcessModel
+        The 2 × 2 column with its experiment defaults and MPC tuning.
+
+    Examples
+    --------
+    >>> model = wood_berry()
+    >>> model.output_names, model.sample_time, model.time_unit
+    (['XD', 'XB'], 1.0, 'min')
     """
     outputs = (
         Variable("XD", "mol %", 96.0, 90.0, 99.5, "top (distillate) composition, methanol"),

@@ -47,7 +47,19 @@ class _Workspace(NamedTuple):
 @dataclass(frozen=True)
 class LoopResult:
     """Moves Δu_k (n, nu) and noise-free plant outputs y_k − v_k (n, ny), deviation variables;
-    ``soft_steps``: steps at which daqp reported a soft CV limit violated."""
+    ``soft_steps``: steps at which daqp reported a soft CV limit violated.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.control import MPC, MPCTuning
+    >>> from mpmkit.models import wood_berry
+    >>> model = wood_berry()
+    >>> loop = MPC(model, MPCTuning(horizon=40)).closed_loop(model.G.realize(model.sample_time))
+    >>> result = loop.run(np.tile([1.0, 0.0], (30, 1)), np.zeros((30, 2)))
+    >>> result.y.shape, result.soft_steps
+    ((30, 2), 0)
+    """
 
     du: np.ndarray
     y: np.ndarray
@@ -55,7 +67,19 @@ class LoopResult:
 
 
 class ClosedLoop:
-    """``mpc`` controlling the discrete plant ``plant`` (same inputs and outputs)."""
+    """``mpc`` controlling the discrete plant ``plant`` (same inputs and outputs).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.control import MPC, MPCTuning
+    >>> from mpmkit.models import wood_berry
+    >>> model = wood_berry()
+    >>> loop = MPC(model, MPCTuning(horizon=40)).closed_loop(model.G.realize(model.sample_time))
+    >>> r = np.tile([1.0, 0.0], (30, 1))  # XD set-point 1 mol % up, deviation variables
+    >>> loop.run(r, np.zeros((30, 2))).y[-1].round(3)
+    array([0.997, 0.   ])
+    """
 
     def __init__(self, mpc: MPC, plant: StateSpace) -> None:
         self.mpc, self.plant = mpc, plant

@@ -55,6 +55,12 @@ class MPCTuning:
         Largest |Δu| per sample for each MV, engineering units; None for no rate bounds.
     soft_constraints : bool
         Keep the CV limits as soft constraints over the horizon.
+
+    Examples
+    --------
+    >>> tuning = MPCTuning(horizon=40, r=(1.0, 1.0))
+    >>> tuning.horizon, tuning.control_horizon, tuning.soft_constraints
+    (40, 5, True)
     """
 
     horizon: int = 20
@@ -170,7 +176,17 @@ class MPCTuning:
 
 @dataclass(frozen=True)
 class QPSolution:
-    """First move of the optimal sequence, the whole sequence and the solver's report."""
+    """First move of the optimal sequence, the whole sequence and the solver's report.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import wood_berry
+    >>> mpc = MPC(wood_berry(), MPCTuning(horizon=40))
+    >>> sol = mpc.solve(np.zeros(mpc.nx), np.zeros(2), np.zeros(2), np.array([1.0, 0.0]))
+    >>> sol.status, sol.du.shape, sol.dU.shape
+    ('optimal', (2,), (10,))
+    """
 
     du: np.ndarray
     dU: np.ndarray
@@ -202,6 +218,17 @@ class MPC:
         Largest |Δu| per move.
     solver : object
         The daqp workspace, set up once and warm-started by every solve.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import wood_berry
+    >>> mpc = MPC(wood_berry(), MPCTuning(horizon=40))
+    >>> mpc.H.shape  # N_C × n_MV moves
+    (10, 10)
+    >>> sol = mpc.solve(np.zeros(mpc.nx), np.zeros(2), np.zeros(2), np.array([1.0, 0.0]))
+    >>> sol.du.round(3)  # the first move towards XD 1 mol % above its operating point
+    array([ 0.421, -0.02 ])
     """
 
     model: ProcessModel

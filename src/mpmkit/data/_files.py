@@ -279,6 +279,26 @@ def read_record(
     intervals, are gaps: the record is split into segments there (never interpolated
     across), with a warning. Data sampled faster than the model are averaged into blocks of
     the model's sample time; data sampled slower are an error.
+
+    Returns
+    -------
+    Record
+        The data in the model's variable order and engineering units, split into segments at
+        the gaps; ``meta`` holds what the file carried (or ``source`` and ``data_notes``).
+
+    Examples
+    --------
+    A historian export with a numeric time column in the model's time unit (minutes):
+
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from mpmkit.models import wood_berry
+    >>> path = Path(tempfile.mkdtemp()) / "export.csv"
+    >>> rows = [f"{t},1.95,1.71,{96 + 0.1 * (t % 2)},0.5\\n" for t in range(4)]
+    >>> _ = path.write_text("time,R,S,XD,XB\\n" + "".join(rows))
+    >>> rec = read_record(path, model=wood_berry())
+    >>> rec.n_samples, rec.y[:, 0].tolist()
+    (4, [96.0, 96.1, 96.0, 96.1])
     """
     path = Path(path)
     meta, header, first_line = _open(path)

@@ -26,7 +26,17 @@ _IMPLAUSIBLE = 1e6
 
 
 class DataWarning(UserWarning):
-    """Data that were used with a change: gaps split, rows dropped, resampled."""
+    """Data that were used with a change: gaps split, rows dropped, resampled.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     warnings.warn("run.csv: 2 gaps; 3 segments used", DataWarning)
+    >>> caught[0].category.__name__
+    'DataWarning'
+    """
 
 
 def _unit_factor(unit: str, to: str, where: str) -> float:

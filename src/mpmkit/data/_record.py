@@ -48,6 +48,20 @@ class Record:
         The controller's model the data are to be judged against.
     meta : dict
         How the data came about (scenario, seed, excitation, …), JSON-ready.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import wood_berry
+    >>> rec = Record(
+    ...     time=np.array([0.0, 1.0]),
+    ...     u=np.array([[1.95, 1.71], [1.96, 1.71]]),
+    ...     y=np.array([[96.0, 0.5], [96.1, 0.5]]),
+    ...     r=None,
+    ...     model=wood_berry(),
+    ... )
+    >>> rec.n_samples, rec.dy.round(2).tolist()  # dy: deviations from the operating point
+    (2, [[0.0, 0.0], [0.1, 0.0]])
     """
 
     time: np.ndarray

@@ -59,6 +59,12 @@ class Mill2013Parameters:
 
     ``power_factor`` scales the power that breaks ore (rocks, balls, fines): liner wear
     lowers it; 1 is a new liner. ``hardness`` is φ_f and ``rock_fraction`` α_r.
+
+    Examples
+    --------
+    >>> p = Mill2013Parameters()
+    >>> p.hardness, p.rock_fraction, p.power_factor
+    (29.6, 0.465, 1.0)
     """
 
     D_S: float = 3.2  # ore density, t/m³
@@ -110,7 +116,15 @@ def _arr(v, n: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class SteadyState:
-    """A steady state: states (m³), inputs and the outputs of `Mill2013.outputs`."""
+    """A steady state: states (m³), inputs and the outputs of `Mill2013.outputs`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> s = SteadyState(np.zeros(8), {"CFF": 370.12, "MFO": 65.2, "SFW": 140.5})
+    >>> s.inputs["MFO"], s.outputs
+    (65.2, {})
+    """
 
     states: np.ndarray
     inputs: dict[str, float]
@@ -120,7 +134,14 @@ class SteadyState:
 @dataclass(frozen=True)
 class Mill2013:
     """The circuit: ``rhs(x, u)`` is dx/dt (m³/h) for states ``x`` and inputs ``u``
-    (`MILL2013_INPUTS` order), ``outputs(x, u)`` the measured quantities."""
+    (`MILL2013_INPUTS` order), ``outputs(x, u)`` the measured quantities.
+
+    Examples
+    --------
+    >>> harder = Mill2013().with_params(hardness=34.04)
+    >>> harder.params.hardness, Mill2013().params.hardness
+    (34.04, 29.6)
+    """
 
     params: Mill2013Parameters = field(default_factory=Mill2013Parameters)
 

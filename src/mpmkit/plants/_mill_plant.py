@@ -46,6 +46,14 @@ class MillPlant:
     inputs : array, optional
         The inputs (CFF, MFO, SFW) at the initial state, which fill the measurement delay
         lines (default: those of the Survey 3 steady state, CFF 370.12 m³/h).
+
+    Examples
+    --------
+    >>> MILL_PLANT_INPUTS, MILL_PLANT_OUTPUTS
+    (('CFF', 'MFO', 'SFW'), ('PSE', 'JT', 'SLEV'))
+    >>> plant = MillPlant()  # doctest: +SKIP
+    >>> plant.inputs.round(2)  # doctest: +SKIP
+    array([370.12,  65.2 , 140.5 ])
     """
 
     circuit: Mill2013 = field(default_factory=Mill2013)

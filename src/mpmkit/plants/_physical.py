@@ -58,7 +58,13 @@ def _hours(value: object, key: str, where: str) -> float:
 
 @dataclass(frozen=True)
 class PhysicalChange:
-    """``parameter`` becomes ``factor`` × nominal, from ``start`` over ``ramp`` hours."""
+    """``parameter`` becomes ``factor`` × nominal, from ``start`` over ``ramp`` hours.
+
+    Examples
+    --------
+    >>> PhysicalChange("hardness", 1.15, ramp=48.0)
+    PhysicalChange(parameter='hardness', factor=1.15, start=0.0, ramp=48.0)
+    """
 
     parameter: str
     factor: float
@@ -88,7 +94,14 @@ class PhysicalChange:
 
 @dataclass(frozen=True)
 class PhysicalScenario:
-    """Changes of the circuit's physics; none: the plant is the nominal circuit."""
+    """Changes of the circuit's physics; none: the plant is the nominal circuit.
+
+    Examples
+    --------
+    >>> drift = PhysicalScenario("drift", (PhysicalChange("hardness", 1.15, ramp=48.0),))
+    >>> round(drift.final().params.hardness, 2)
+    34.04
+    """
 
     name: str
     changes: tuple[PhysicalChange, ...] = ()
@@ -149,7 +162,18 @@ BUILTIN_PHYSICAL = {
 
 def load_physical(spec: str | PhysicalScenario) -> PhysicalScenario:
     """A built-in physical scenario by name (`BUILTIN_PHYSICAL`) or a TOML file (module
-    docstring); errors name the file and line."""
+    docstring); errors name the file and line.
+
+    Returns
+    -------
+    PhysicalScenario
+        The scenario, its changes checked against `PHYSICAL_PARAMETERS`.
+
+    Examples
+    --------
+    >>> load_physical("harder-ore").changes
+    (PhysicalChange(parameter='hardness', factor=1.15, start=0.0, ramp=0.0),)
+    """
     if isinstance(spec, PhysicalScenario):
         return spec
     src = load_builtin_or_file(spec, BUILTIN_PHYSICAL, "physical scenario", ScenarioError)

@@ -1,4 +1,4 @@
-"""Constrained linear MPC in internal-model form (paper eq. 1, Fig. 2; SPEC §2).
+"""Constrained linear MPC in internal-model form (paper eq. 1, Fig. 2).
 
 The condensed QP over the move sequence ΔU = (Δu_k, …, Δu_{k+Nc−1}) is built once:
 

@@ -15,7 +15,19 @@ MILL_DESIGN_FILE = "mill-24h.toml"
 
 
 def mill_design() -> ExcitationRecipe:
-    """The designed set-point excitation for 24 h of the mill at realistic noise."""
+    """The designed set-point excitation for 24 h of the mill at realistic noise.
+
+    Returns
+    -------
+    ExcitationRecipe
+        The shipped recipe (``design/data/mill-24h.toml``), two signals per CV.
+
+    Examples
+    --------
+    >>> recipe = mill_design()
+    >>> recipe.name, sorted(recipe.signals)
+    ('designed excitation', ['JT', 'PSE', 'SLEV'])
+    """
     path = files("mpmkit.design").joinpath("data", MILL_DESIGN_FILE)
     recipe = load_excitation(str(path))
     assert isinstance(recipe, ExcitationRecipe)

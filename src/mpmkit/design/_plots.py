@@ -38,7 +38,22 @@ def plot_prediction(
     """Top: each CV set-point's power spectrum, paper dither (dashed) and ``other`` (solid),
     with every channel's corner frequency α_m (dotted) and 1/θ_m (dash-dot). Below, one panel
     per channel: predicted 95 % half-width over the gap to the tolerance against test hours
-    (≤ 1: decidable), paper dither dashed, ``other`` solid; marks at the prediction length."""
+    (≤ 1: decidable), paper dither dashed, ``other`` solid; marks at the prediction length.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (saved to ``path`` too when given), not managed by pyplot.
+
+    Examples
+    --------
+    >>> from mpmkit.design import ClosedLoopInformation, paper_dither
+    >>> from mpmkit.models import wood_berry
+    >>> model = wood_berry()
+    >>> cli = ClosedLoopInformation(model, noise={"XD": 0.03, "XB": 0.015}, duration=240.0)
+    >>> p = cli.predict(paper_dither(model), hours=24.0)
+    >>> fig = plot_prediction(model, p, p)  # doctest: +SKIP
+    """
     n_out, n_in = len(model.outputs), len(model.inputs)
     fig = Figure(figsize=(3.6 * n_in, 2.6 * (n_out + 1.3)), layout="constrained")
     gs = fig.add_gridspec(n_out + 1, n_in, height_ratios=[1.3] + [1] * n_out)

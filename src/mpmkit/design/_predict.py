@@ -54,8 +54,21 @@ __all__ = ["Basis", "ClosedLoopInformation", "Prediction", "paper_dither", "pred
 
 def paper_dither(model: ProcessModel, noise: dict[str, float] | None = None) -> ExcitationRecipe:
     """The paper's excitation as a recipe: white dither held one sample on every CV at the
-    model's case-study σ (the mill's 0.001, 0.001, 0.1; SPEC §4), else the default
-    dither `simulate` runs with that ``noise`` (`Excitation.sigmas`)."""
+    model's case-study σ (the mill's 0.001, 0.001, 0.1), else the default
+    dither `simulate` runs with that ``noise`` (`Excitation.sigmas`).
+
+    Returns
+    -------
+    ExcitationRecipe
+        One ``white`` `SetpointSignal` per CV, named ``paper dither``.
+
+    Examples
+    --------
+    >>> from mpmkit.models import mill
+    >>> recipe = paper_dither(mill())
+    >>> recipe.name, recipe.signals["SLEV"][0].amplitude
+    ('paper dither', 0.1)
+    """
     sig = Excitation().sigmas(model, noise)
     return ExcitationRecipe(
         {cv: (SetpointSignal("white", s),) for cv, s in sig.items() if s > 0},
@@ -70,6 +83,15 @@ class Basis:
 
     ``info``: row → JᵀJ; ``cv_var``, ``move_var``: variances of each CV's excursion and of
     each MV's moves Δu; ``du``: the moves (n, nu), kept to measure travel of mixes exactly.
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> model = wood_berry()
+    >>> cli = ClosedLoopInformation(model, noise={"XD": 0.03, "XB": 0.015}, duration=240.0)
+    >>> basis = cli.basis("XD", paper_dither(model).signals["XD"][0])
+    >>> basis.label, basis.du.shape
+    ('XD:white', (240, 2))
     """
 
     label: str
@@ -103,6 +125,15 @@ class ClosedLoopInformation:
         Seed of the basis realisations.
     tolerances : Tolerances, optional
         Verdict tolerances and confidence levels.
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> model = wood_berry()
+    >>> cli = ClosedLoopInformation(model, noise={"XD": 0.03, "XB": 0.015}, duration=240.0)
+    >>> prediction = cli.predict(paper_dither(model), hours=24.0)
+    >>> prediction.decidable, prediction.total
+    (4, 16)
     """
 
     #: Independent realisations averaged per signal (`basis`).
@@ -268,6 +299,14 @@ class ExcitationCost:
     (moves below 1e-6 of the MV's range ignored). Keys: variable names. In a `Prediction`
     the two standard deviations are the expectation over the draws of
     `ClosedLoopInformation.basis`; travel and reversals are those of one draw.
+
+    Examples
+    --------
+    >>> cost = ExcitationCost(
+    ...     cv_std={"XD": 0.036}, move_std={"R": 0.026}, travel={"R": 1.26}, reversals={"R": 35.3}
+    ... )
+    >>> cost.travel["R"]
+    1.26
     """
 
     cv_std: dict[str, float]
@@ -309,6 +348,15 @@ class Prediction:
     ``decidable`` of ``total`` verdicts (`decidable_verdicts`); ``needed``: hours each
     parameter (output, input, part) needs to be decided (0 when no record can see it,
     inf when unidentifiable or on a tolerance edge); ``cost``: `ExcitationCost`.
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> model = wood_berry()
+    >>> cli = ClosedLoopInformation(model, noise={"XD": 0.03, "XB": 0.015}, duration=240.0)
+    >>> prediction = cli.predict(paper_dither(model), hours=24.0)
+    >>> prediction.hours, sorted(prediction.cost.cv_std)
+    (24.0, ['XB', 'XD'])
     """
 
     excitation: ExcitationRecipe
@@ -387,6 +435,20 @@ def predict(
 
     See `ClosedLoopInformation`; ``scenario`` is the plant the prediction is for (its
     mismatch sets which verdicts are directions), ``"none"`` for a matched model.
+
+    Returns
+    -------
+    Prediction
+        The bound of every channel parameter, how many verdicts are decidable, the hours
+        each needs and the excitation's cost.
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> model = wood_berry()
+    >>> p = predict(model, paper_dither(model), 24.0, {"XD": 0.03, "XB": 0.015})  # doctest: +SKIP
+    >>> p.decidable, p.total  # doctest: +SKIP
+    (4, 16)
     """
     duration = convert_time(hours, "h", model.time_unit)
     cli = ClosedLoopInformation(model, scenario, tuning, noise, duration, seed, tolerances)

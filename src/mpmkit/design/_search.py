@@ -62,6 +62,17 @@ class Design:
     ``unreachable``: (output, input, part) → (best half-width any single searched signal
     reaches within the budgets, the gap it must clear, hours that signal needs, the
     budget that binds it).
+
+    Examples
+    --------
+    The search solves a semidefinite programme per step (seconds to a minute):
+
+    >>> from mpmkit.models import wood_berry
+    >>> noise = {"XD": 0.03, "XB": 0.015}
+    >>> cli = ClosedLoopInformation(wood_berry(), noise=noise, duration=1440.0)
+    >>> design = design_excitation(cli, hours=24.0)  # doctest: +SKIP
+    >>> design.prediction.decidable >= design.paper.decidable  # doctest: +SKIP
+    True
     """
 
     recipe: ExcitationRecipe
@@ -293,6 +304,20 @@ def design_excitation(
         band-limited multisines are searched then.
     progress : callable, optional
         Called with a short text at each step.
+
+    Returns
+    -------
+    Design
+        The recipe found, its prediction beside the paper dither's, the budgets and what
+        stays out of reach.
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> noise = {"XD": 0.03, "XB": 0.015}
+    >>> cli = ClosedLoopInformation(wood_berry(), noise=noise, duration=1440.0)
+    >>> design = design_excitation(cli, hours=24.0, cv_budget=4.0)  # doctest: +SKIP
+    >>> print(design.recipe.to_toml())  # doctest: +SKIP
     """
     _check_budgets(cv_budget=cv_budget, move_budget=move_budget)
     model = cli.model

@@ -36,7 +36,23 @@ def comparison_text(
     model: ProcessModel, paper: Prediction, other: Prediction, unreachable: dict | None = None
 ) -> str:
     """Predicted 95 % half-widths and hours to decide per channel parameter, the paper
-    dither beside ``other``; the excitations' costs; the hours for 90 % of the verdicts."""
+    dither beside ``other``; the excitations' costs; the hours for 90 % of the verdicts.
+
+    Returns
+    -------
+    str
+        The table ``mpmkit design`` prints.
+
+    Examples
+    --------
+    >>> from mpmkit.design import ClosedLoopInformation, paper_dither
+    >>> from mpmkit.models import wood_berry
+    >>> model = wood_berry()
+    >>> cli = ClosedLoopInformation(model, noise={"XD": 0.03, "XB": 0.015}, duration=240.0)
+    >>> p = cli.predict(paper_dither(model), hours=24.0)
+    >>> print(comparison_text(model, p, p).splitlines()[0])
+    Predicted after 24 h (Cramér–Rao bound of the time-domain fit; delays in samples of 1 min):
+    """
     ts, unit = model.sample_time, model.time_unit
     hp, ho = paper.half_widths(), other.half_widths()
     head = (

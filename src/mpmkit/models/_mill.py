@@ -1,6 +1,6 @@
 """The grinding mill case study, all of it in one place (paper eq. 2, Table 1, §6, eq. 18).
 
-- `mill`: the run-of-mine ore grinding mill circuit model (SPEC §2), carrying its
+- `mill`: the run-of-mine ore grinding mill circuit model (paper eq. 2), carrying its
   experiment defaults (`MILL_EXPERIMENT`: the dither σ per CV and the JT step to 0.50);
 - `MILL_DEFAULT_HOURS`: default run length per excitation (60 h of dither, 10 h of step);
 - `PAPER_MISMATCH`: the paper's mismatch scenario (eq. 18 values; built as the ``paper``
@@ -29,20 +29,20 @@ __all__ = [
     "mill",
 ]
 
-#: Sample time of the case study: 10 s, in hours (SPEC §2, an assumption of the project).
+#: Sample time of the case study: 10 s, in hours (the paper does not give one; 10 s is assumed).
 MILL_SAMPLE_TIME = 10.0 / 3600.0
 
 #: Pole of the near-integrating rows 2 and 3 (paper eq. 2c), 1/h.
 NEAR_INTEGRATOR = 1e-6
 
 #: Default run length per excitation, in samples (any model): for the mill 60 h of dither
-#: or PRBS and 10 h around the step (see the accuracy-vs-length study in the README).
+#: or PRBS and 10 h around the step (see the accuracy-vs-length study in the docs).
 DEFAULT_SAMPLES = {"dither": 21600, "step": 3600, "prbs": 21600}
 #: The same in hours at the mill's 10 s sample time.
 MILL_DEFAULT_HOURS = {k: v * MILL_SAMPLE_TIME for k, v in DEFAULT_SAMPLES.items()}
 
 #: Dither standard deviations per CV of the mill, model units: "signal power 0.01" in
-#: display units (%, %, m³) read as σ = 0.1 %, 0.1 %, 0.1 m³ (SPEC §4, an assumption).
+#: display units (%, %, m³) read as σ = 0.1 %, 0.1 %, 0.1 m³ (an assumed reading).
 MILL_DITHER = {"PSE": 0.001, "JT": 0.001, "SLEV": 0.1}
 
 #: The mill's experiments: that dither, the JT set-point step to 0.50 (paper §6.1) and the
@@ -51,7 +51,7 @@ MILL_EXPERIMENT = ExperimentDefaults(
     dither=MILL_DITHER, step_cv="JT", step_to=0.50, scenario="paper"
 )
 
-#: Paper eq. 18 scenario: (output, input) → multipliers of k, α, θ (SPEC §3). Rows PSE and
+#: Paper eq. 18 scenario: (output, input) → multipliers of k, α, θ. Rows PSE and
 #: JT of k and α changed, θ of PSE/CFF × 1.27, row SLEV exact.
 PAPER_MISMATCH: dict[tuple[str, str], dict[str, float]] = {
     (out, inp): {

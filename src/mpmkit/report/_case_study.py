@@ -2,7 +2,7 @@
 
 `reproduce` runs what the paper did (§6): a JT set-point step 0.45 → 0.50 analysed by
 partial correlation (§6.1) and set-point dither analysed by the plant-model ratio (§6.2),
-on the paper's mismatch (SPEC §3). It writes the data, then diagnoses the written files
+on the paper's mismatch (eq. 18). It writes the data, then diagnoses the written files
 with the same functions and default settings as ``mpmkit diagnose`` (one source of truth),
 and renders a self-contained HTML report with the paper's numbers and the analytic truth.
 The dither run is diagnosed by both PMR estimators: the time-domain fit (the default of

@@ -2,8 +2,8 @@
 
 Reference: IFAC PapersOnLine 56-2 (2023) 11778–11783, Table 3 (average partial cross
 correlation) and Table 4 (PMR results). Rows are CVs (PSE, JT, SLEV), columns MVs
-(CFF, MFO, SFW). SPEC §7 explains where these are wrong: Table 4's step-1 rows repeat one
-value across each row, and Table 3's e_3 entries exceed the paper's own 0.01 threshold.
+(CFF, MFO, SFW). Some are wrong and are shown as published: Table 4's step-1 rows repeat
+one value across each row, and Table 3's e_3 entries exceed the paper's own 0.01 threshold.
 """
 
 from __future__ import annotations

@@ -61,7 +61,17 @@ SPLIT_LAG = 0.05
 class ChannelIdentification:
     """One identified channel (or one part of a sum): the element and its 95 % intervals.
 
-    ``part`` is 0 for a channel of one element, else the part's number (1, 2) in its sum."""
+    ``part`` is 0 for a channel of one element, else the part's number (1, 2) in its sum.
+
+    Examples
+    --------
+    >>> from mpmkit.models import Element
+    >>> ch = ChannelIdentification(
+    ...     "TOUT", "STEAM", Element(0.3, 0.2, 1.5), (0.29, 0.31), (0.19, 0.21), (1.4, 1.6)
+    ... )
+    >>> round(ch.element.static_gain, 3), ch.part
+    (1.5, 0)
+    """
 
     output: str
     input: str
@@ -103,7 +113,28 @@ class ChannelIdentification:
 @dataclass(frozen=True)
 class Identification:
     """The identified model and how well each row fits: residual σ, the share of the
-    row's variance explained (R²), the residuals' Ljung–Box p-value."""
+    row's variance explained (R²), the residuals' Ljung–Box p-value.
+
+    Examples
+    --------
+    A step of the steam valve from 50 to 55 % on a heater whose outlet answers
+    0.3 e^{-1.5 s}/(s + 0.2) (static gain 1.5 degC/%), noise-free:
+
+    >>> import numpy as np
+    >>> from mpmkit.data import Record
+    >>> from mpmkit.models import Element, ProcessModel, TransferMatrix, Variable
+    >>> template = ProcessModel(
+    ...     "heater", (Variable("STEAM", "%", 50.0, 0.0, 100.0),),
+    ...     (Variable("TOUT", "degC", 80.0, 60.0, 95.0),),
+    ...     TransferMatrix([[Element(0.2, 0.25, 1.0)]]), "min", 0.5,
+    ... )
+    >>> t = np.arange(120) * 0.5
+    >>> u = np.where(t > 0, 55.0, 50.0)[:, None]
+    >>> y = 80.0 + 5.0 * Element(0.3, 0.2, 1.5).step(np.maximum(t - 0.5, 0.0))[:, None]
+    >>> idn = identify(Record(t, u, y, None, template))
+    >>> round(idn.rows[0]["r_squared"], 3), idn.model.output_names
+    (1.0, ['TOUT'])
+    """
 
     model: ProcessModel
     channels: tuple[ChannelIdentification, ...]
@@ -157,6 +188,33 @@ def identify(
     measurement_delays : dict, optional
         Known dead time per CV name, model time unit (a whole number of samples): the
         row is fitted on the CV shifted back by it, and it is added to the row's delays.
+
+    Returns
+    -------
+    Identification
+        The identified model (the template's variables, the fitted elements), each
+        channel's 95 % intervals, and each row's residual σ, R² and Ljung–Box p-value.
+
+    Examples
+    --------
+    A step of the steam valve from 50 to 55 % on a heater whose outlet answers
+    0.3 e^{-1.5 s}/(s + 0.2) (static gain 1.5 degC/%), noise-free:
+
+    >>> import numpy as np
+    >>> from mpmkit.data import Record
+    >>> from mpmkit.models import Element, ProcessModel, TransferMatrix, Variable
+    >>> template = ProcessModel(
+    ...     "heater", (Variable("STEAM", "%", 50.0, 0.0, 100.0),),
+    ...     (Variable("TOUT", "degC", 80.0, 60.0, 95.0),),
+    ...     TransferMatrix([[Element(0.2, 0.25, 1.0)]]), "min", 0.5,
+    ... )
+    >>> t = np.arange(120) * 0.5
+    >>> u = np.where(t > 0, 55.0, 50.0)[:, None]
+    >>> y = 80.0 + 5.0 * Element(0.3, 0.2, 1.5).step(np.maximum(t - 0.5, 0.0))[:, None]
+    >>> idn = identify(Record(t, u, y, None, template))
+    >>> e = idn.channels[0].element
+    >>> round(e.static_gain, 3), round(e.time_constant, 3), round(e.theta, 3)
+    (1.5, 5.0, 1.5)
     """
     model = template or record.model
     if record.model.input_names != model.input_names or (

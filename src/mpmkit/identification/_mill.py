@@ -61,7 +61,20 @@ _LIMITS = {
 
 def mill_2013_template(plant: MillPlant | None = None) -> ProcessModel:
     """The MPC's variables at the plant's steady state, with the paper model's elements as
-    the identification's starting values."""
+    the identification's starting values.
+
+    Returns
+    -------
+    ProcessModel
+        The template: variables CFF, MFO, SFW → PSE, JT, SLEV at the steady state, the
+        paper's elements.
+
+    Examples
+    --------
+    >>> template = mill_2013_template()  # doctest: +SKIP
+    >>> template.input_names  # doctest: +SKIP
+    ['CFF', 'MFO', 'SFW']
+    """
     plant = plant or MillPlant()
     y0 = plant.true_outputs(plant.inputs)
     ops = dict(zip(MILL_PLANT_INPUTS + MILL_PLANT_OUTPUTS, [*plant.inputs, *y0], strict=True))
@@ -99,7 +112,22 @@ def step_tests(
 ) -> Record:
     """One step test per MV on the circuit from a steady state (default Survey 3; else
     ``state`` with its MVs ``inputs``), noise-free: ``amplitude`` × the MV's value there,
-    held ``hours``; a segment each."""
+    held ``hours``; a segment each.
+
+    Returns
+    -------
+    Record
+        Three segments, one per MV step, in the template's variables (CFF, MFO, SFW →
+        PSE, JT, SLEV).
+
+    Examples
+    --------
+    The circuit is integrated in compiled code (seconds on first use):
+
+    >>> record = step_tests(hours=1.0)  # doctest: +SKIP
+    >>> record.segments  # doctest: +SKIP
+    (0, 390, 780)
+    """
     circuit = circuit or Mill2013()
     template = template or mill_2013_template(MillPlant(circuit, state=state, inputs=inputs))
     ts = template.sample_time
@@ -135,7 +163,19 @@ def step_tests(
 def identify_mill_2013(
     amplitude: float = STEP_AMPLITUDE, hours: float = STEP_HOURS
 ) -> Identification:
-    """The ``mill-2013`` model: `identify` on `step_tests` of the nominal circuit."""
+    """The ``mill-2013`` model: `identify` on `step_tests` of the nominal circuit.
+
+    Returns
+    -------
+    Identification
+        The identified ``mill-2013`` model and its fit.
+
+    Examples
+    --------
+    >>> idn = identify_mill_2013()  # doctest: +SKIP
+    >>> idn.model.output_names  # doctest: +SKIP
+    ['PSE', 'JT', 'SLEV']
+    """
     return identify(
         step_tests(amplitude=amplitude, hours=hours), measurement_delays=MEASUREMENT_DELAYS
     )
@@ -143,7 +183,19 @@ def identify_mill_2013(
 
 def mill_2013_file(idn: Identification) -> str:
     """The model file of the built-in ``mill-2013``: the identified model in gain / time
-    constant / delay form, with its MPC tuning and how it was made."""
+    constant / delay form, with its MPC tuning and how it was made.
+
+    Returns
+    -------
+    str
+        The TOML text of ``models/data/mill-2013.toml``.
+
+    Examples
+    --------
+    >>> text = mill_2013_file(identify_mill_2013())  # doctest: +SKIP
+    >>> 'name = "mill-2013"' in text  # doctest: +SKIP
+    True
+    """
     from mpmkit.models import model_to_toml
 
     m = idn.model

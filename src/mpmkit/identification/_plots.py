@@ -11,7 +11,19 @@ __all__ = ["plot_identification"]
 
 def plot_identification(idn: Identification) -> Figure:
     """One column per step test (segment), one row per CV: the measured response and the
-    identified model's, from the same start. A figure not managed by pyplot."""
+    identified model's, from the same start. A figure not managed by pyplot.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One panel per step test and CV.
+
+    Examples
+    --------
+    >>> from mpmkit.identification import identify_mill_2013
+    >>> fig = plot_identification(identify_mill_2013())  # doctest: +SKIP
+    >>> fig.savefig("id.png")  # doctest: +SKIP
+    """
     rec, model = idn.record, idn.model
     fitted = idn.simulated()
     segs = rec.segment_slices()

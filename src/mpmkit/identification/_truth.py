@@ -32,7 +32,16 @@ __all__ = ["LinearisedTruth", "linearised_truth", "operating_point"]
 @dataclass(frozen=True)
 class LinearisedTruth:
     """The circuit's steady state under the MPC after a scenario, its identified linear
-    model there, and per channel the words and ratios against the controller's model."""
+    model there, and per channel the words and ratios against the controller's model.
+
+    Examples
+    --------
+    >>> from mpmkit.models import mill_2013
+    >>> from mpmkit.plants import load_physical
+    >>> truth = linearised_truth(load_physical("harder-ore"), mill_2013())  # doctest: +SKIP
+    >>> sorted(truth.channels)[0]  # doctest: +SKIP
+    ('JT', 'CFF')
+    """
 
     scenario: str
     inputs: dict[str, float]
@@ -55,7 +64,19 @@ class LinearisedTruth:
 
 def operating_point(circuit: Mill2013, targets: np.ndarray, plant: MillPlant | None = None):
     """(states, MVs CFF/MFO/SFW) of the circuit's steady state with (PSE, JT, SVOL) at
-    ``targets``: where an MPC with integral action takes it. `SettingsError` if none."""
+    ``targets``: where an MPC with integral action takes it. `SettingsError` if none.
+
+    Returns
+    -------
+    tuple of ndarray
+        The steady state's states and its MVs (CFF, MFO, SFW).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.plants import Mill2013
+    >>> states, mvs = operating_point(Mill2013(), np.array([0.8, 0.34, 6.0]))  # doctest: +SKIP
+    """
     plant = plant or MillPlant()
 
     def f(z):
@@ -79,7 +100,24 @@ def operating_point(circuit: Mill2013, targets: np.ndarray, plant: MillPlant | N
 def linearised_truth(
     physical: PhysicalScenario, model: ProcessModel, tolerances=None
 ) -> LinearisedTruth:
-    """The re-linearised truth of ``physical`` against the controller's ``model``."""
+    """The re-linearised truth of ``physical`` against the controller's ``model``.
+
+    Returns
+    -------
+    LinearisedTruth
+        The steady state, the identified plant model there and per channel the words
+        and ratios against ``model``.
+
+    Examples
+    --------
+    Step tests of the circuit at its new steady state (seconds):
+
+    >>> from mpmkit.models import mill_2013
+    >>> from mpmkit.plants import load_physical
+    >>> truth = linearised_truth(load_physical("none"), mill_2013())  # doctest: +SKIP
+    >>> truth.plant.name  # doctest: +SKIP
+    'mill-2013'
+    """
     from mpmkit.detection import Tolerances
 
     tolerances = tolerances or Tolerances()

@@ -60,7 +60,14 @@ SPECTRAL = PMRSettings(estimator="spectral")
 
 @dataclass
 class CaseStudy:
-    """What `reproduce` produced: results, tables, files and timings."""
+    """What `reproduce` produced: results, tables, files and timings.
+
+    Examples
+    --------
+    >>> study = reproduce("results", dither_hours=24.0)  # doctest: +SKIP
+    >>> study.files["report"]  # doctest: +SKIP
+    PosixPath('results/report.html')
+    """
 
     out: Path
     pmr: PMRResult
@@ -169,6 +176,21 @@ def table4(
     Slopes of ours are taken on the fitted ratio over the same grid as the truth's.
     ``ours`` is ``pmr``; with ``spectral`` given, its quantities are added as
     ``ours_spectral`` (and ``ours_spectral_ci`` for M(0)) on the same grids.
+
+    Returns
+    -------
+    dict
+        Per channel ``"OUT/IN"``: ``paper``, ``truth`` and ``ours`` (and ``ours_spectral``),
+        each with ``M(0)``, ``M slope`` and ``dP slope``; ``ours_ci`` for M(0).
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> from mpmkit.detection import estimate_pmr
+    >>> model = mpmkit.mill()
+    >>> plant = mpmkit.load_scenario("paper").plant(model)
+    >>> pmr = estimate_pmr(mpmkit.simulate(model, "paper", "dither", seed=7))  # doctest: +SKIP
+    >>> table4(pmr, model, plant)["PSE/CFF"]["truth"]  # doctest: +SKIP
     """
     grids = {
         "M slope": np.linspace(max(pmr.omega[1], LOW_BAND[0]), LOW_BAND[1], 50),
@@ -465,6 +487,20 @@ def reproduce(
         Receives one line per stage (the CLI prints them).
     show_bars : bool
         Progress bars of the simulations on standard error.
+
+    Returns
+    -------
+    CaseStudy
+        The diagnoses (PMR time-domain and spectral, partial correlation), Table 4, the
+        files written, the settings and the timings.
+
+    Examples
+    --------
+    What ``mpmkit reproduce`` runs (about 25 s on 2 cores):
+
+    >>> study = reproduce("results", progress=print)  # doctest: +SKIP
+    [1/6] simulating the JT set-point step (paper §6.1)
+    ...
     """
     from mpmkit.report._html import render_report
 

@@ -47,7 +47,19 @@ def true_ratio_of(result: PMRResult, record: Record) -> np.ndarray | None:
 
 @dataclass
 class Diagnosis:
-    """The results of `diagnose_record`; ``warnings``: what the estimators warned of."""
+    """The results of `diagnose_record`; ``warnings``: what the estimators warned of.
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> from mpmkit.models import wood_berry
+    >>> record = mpmkit.simulate(wood_berry(), "wood-berry-drift", "dither", duration="3h")
+    >>> diagnosis = diagnose_record(record)
+    >>> diagnosis.pcc is None, diagnosis.all_warnings()
+    (True, [])
+    >>> [c["mismatch"] for c in diagnosis.to_dict()["channels"]]  # XD/R, XD/S, XB/R, XB/S
+    ['yes', 'no', 'yes', 'yes']
+    """
 
     record: Record
     pmr: PMRResult | None = None
@@ -126,7 +138,30 @@ def diagnose_record(
     pmr_settings: PMRSettings | None = None,
     pcc_settings: PCCSettings | None = None,
 ) -> Diagnosis:
-    """Run the chosen method(s) on ``record``; mismatch warnings are collected, not shown."""
+    """Run the chosen method(s) on ``record``; mismatch warnings are collected, not shown.
+
+    Returns
+    -------
+    Diagnosis
+        The record, each method's result (None for a method not run) and the warnings.
+
+    Examples
+    --------
+    The Wood–Berry column with its drifted plant (XD/R gain × 1.3, XB/R delay + 2 min,
+    XB/S time constant × 1.4), 3 h of dither without noise:
+
+    >>> import mpmkit
+    >>> from mpmkit.models import wood_berry
+    >>> record = mpmkit.simulate(wood_berry(), "wood-berry-drift", "dither", duration="3h")
+    >>> diagnosis = diagnose_record(record)
+    >>> for c in diagnosis.to_dict()["channels"]:
+    ...     print(c["output"], c["input"], c["mismatch"], c["gain"]["verdict"],
+    ...           c["dynamics"]["verdict"], c["delay"]["verdict"])
+    XD R yes higher none none
+    XD S no none none none
+    XB R yes none none longer
+    XB S yes none slower none
+    """
     diag = Diagnosis(record)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", MismatchWarning)

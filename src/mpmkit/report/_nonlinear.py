@@ -64,7 +64,15 @@ _PARTS = ("gain", "dynamics", "delay")
 
 @dataclass
 class NonlinearRun:
-    """One physical scenario: its truth, its day of data and the diagnosis of it."""
+    """One physical scenario: its truth, its day of data and the diagnosis of it.
+
+    Examples
+    --------
+    >>> study = nonlinear_study("results-nonlinear", scenarios=("none",))  # doctest: +SKIP
+    >>> run = study.runs[0]  # doctest: +SKIP
+    >>> run.scenario, run.score["wrong"]  # doctest: +SKIP
+    ('none', 0)
+    """
 
     scenario: str
     description: str
@@ -98,7 +106,14 @@ class NonlinearRun:
 
 @dataclass
 class NonlinearStudy:
-    """What `nonlinear_study` produced."""
+    """What `nonlinear_study` produced.
+
+    Examples
+    --------
+    >>> study = nonlinear_study("results-nonlinear")  # doctest: +SKIP
+    >>> [run.scenario for run in study.runs]  # doctest: +SKIP
+    ['none', 'harder-ore', 'liner-wear']
+    """
 
     out: Path
     identification: Identification
@@ -331,6 +346,18 @@ def nonlinear_study(
         Physical scenarios (`mpmkit.plants.load_physical` names or files).
     progress : callable, optional
         Receives one line per stage.
+
+    Returns
+    -------
+    NonlinearStudy
+        The identification, the set-point step, one diagnosed run per scenario against its
+        re-linearised truth, the files written and the timings.
+
+    Examples
+    --------
+    What ``mpmkit reproduce --case nonlinear`` runs (about 15 s):
+
+    >>> study = nonlinear_study("results-nonlinear", progress=print)  # doctest: +SKIP
     """
     _excitation(excitation)
     seed = check_seed(seed)

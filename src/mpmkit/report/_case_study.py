@@ -491,16 +491,11 @@ def reproduce(
     Returns
     -------
     CaseStudy
-        The diagnoses (PMR time-domain and spectral, partial correlation), Table 4, the
-        files written, the settings and the timings.
+        The diagnoses, Table 4, the files written, the settings and the timings.
 
     Examples
     --------
-    What ``mpmkit reproduce`` runs (about 25 s on 2 cores):
-
     >>> study = reproduce("results", progress=print)  # doctest: +SKIP
-    [1/6] simulating the JT set-point step (paper §6.1)
-    ...
     """
     from mpmkit.report._html import render_report
 

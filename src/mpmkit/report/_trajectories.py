@@ -15,20 +15,15 @@ _MAX_POINTS = 4000
 def plot_trajectories(record: Record, title: str = ""):
     """One panel per CV (measured, set-point, limits) and per MV (applied, limits).
 
-    A `matplotlib.figure.Figure` not managed by pyplot: no backend is chosen or forced, so it
-    saves the same headless and shows inline in a notebook.
-
     Returns
     -------
     matplotlib.figure.Figure
-        One row of panels per CV and per MV, against the record's time.
+        Not managed by pyplot: no backend is chosen or forced, so it saves the same
+        headless and shows inline in a notebook.
 
     Examples
     --------
-    >>> import mpmkit
-    >>> record = mpmkit.simulate(mpmkit.mill(), "none", "step", duration="2h")
     >>> fig = plot_trajectories(record, "JT set-point step")  # doctest: +SKIP
-    >>> fig.savefig("step.png")  # doctest: +SKIP
     """
     m = record.model
     n_y, n_u = len(m.outputs), len(m.inputs)

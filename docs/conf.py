@@ -20,6 +20,7 @@ extensions = [
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 exclude_patterns = ["_build"]
 root_doc = "index"
+default_role = "py:obj"  # `name` in a docstring links to it when documented
 
 myst_heading_anchors = 3
 autodoc_default_options = {"members": True}

@@ -1,6 +1,6 @@
-"""Transfer-function models with delays, their discretisation, units of time, the mill
-case study (`mpmkit.models._mill`: model, experiment defaults, paper scenario, eq. 18) and
-the Wood–Berry column (`mpmkit.models._wood_berry`).
+"""Transfer-function models with delays, their discretisation, units of time, model files,
+the mill case study (`mill`: model, experiment defaults, the paper's scenario of eq. 18)
+and the Wood–Berry column (`wood_berry`).
 
 Names are imported on first use (`mpmkit._lazy`): `TIME_UNITS` loads no NumPy.
 """

@@ -475,18 +475,9 @@ def reproduce(
 ) -> CaseStudy:
     """Run the case study and write data, figures, tables and ``report.html`` to ``out``.
 
-    Parameters
-    ----------
-    out : path
-        Output folder (created).
-    seed : int
-        Seed of the dither run; the step run (deterministic without noise) uses seed + 1.
-    dither_hours, step_hours : float, optional
-        Run lengths (default `DEFAULT_HOURS`: 60 h of dither, 10 h with the step at 1 h).
-    progress : callable, optional
-        Receives one line per stage (the CLI prints them).
-    show_bars : bool
-        Progress bars of the simulations on standard error.
+    ``seed`` seeds the dither run (the step run, noise-free, uses seed + 1); the run lengths
+    default to `DEFAULT_HOURS` (60 h of dither, 10 h with the step at 1 h); ``progress``
+    receives one line per stage, ``show_bars`` draws progress bars on standard error.
 
     Returns
     -------

@@ -10,6 +10,7 @@ import importlib
 import importlib.util
 import inspect
 import re
+from pathlib import Path
 
 import pytest
 
@@ -75,3 +76,31 @@ def test_every_public_name_has_returns_and_examples(package):
     }
     listed = "\n".join(f"  {name}: no {', no '.join(lacks)}" for name, lacks in lacking.items())
     assert not lacking, f"{len(lacking)} public names lack a docstring section:\n{listed}"
+
+
+ROOT = Path(__file__).parents[1]
+
+
+def test_the_api_reference_documents_every_package():
+    api = (ROOT / "docs" / "api.rst").read_text(encoding="utf-8")
+    missing = [p for p in PRESENT if f".. automodule:: {p}\n" not in api]
+    assert not missing, f"add to docs/api.rst: {missing}"
+
+
+def test_the_readme_is_short_and_cites_only_what_the_repository_holds():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert len(readme.splitlines()) <= 200
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+    citing = [p.name for p in pages if "SPEC §" in p.read_text(encoding="utf-8")]
+    assert not citing, f"'SPEC §' cites a document the repository does not hold: {citing}"
+    for link in re.findall(r"\]\((docs/[^)#]+)", readme):
+        assert (ROOT / link).is_file(), f"README links to a missing page: {link}"
+
+
+def test_the_readme_python_example_runs(capsys):
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    block = re.search(r"## In Python\n+```python\n(.*?)```", readme, flags=re.DOTALL)
+    assert block is not None, "the README's Python example is under '## In Python'"
+    exec(compile(block.group(1), "README.md", "exec"), {})
+    out = capsys.readouterr().out
+    assert "PSE/CFF" in out and "mismatch" in out

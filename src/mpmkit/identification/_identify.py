@@ -134,6 +134,9 @@ class Identification:
     >>> idn = identify(Record(t, u, y, None, template))
     >>> round(idn.rows[0]["r_squared"], 3), idn.model.output_names
     (1.0, ['TOUT'])
+    >>> e = idn.channels[0].element
+    >>> round(e.static_gain, 3), round(e.time_constant, 3), round(e.theta, 3)
+    (1.5, 5.0, 1.5)
     """
 
     model: ProcessModel
@@ -197,24 +200,11 @@ def identify(
 
     Examples
     --------
-    A step of the steam valve from 50 to 55 % on a heater whose outlet answers
-    0.3 e^{-1.5 s}/(s + 0.2) (static gain 1.5 degC/%), noise-free:
+    A step test to run is in `Identification`; its channel comes out exact:
 
-    >>> import numpy as np
-    >>> from mpmkit.data import Record
-    >>> from mpmkit.models import Element, ProcessModel, TransferMatrix, Variable
-    >>> template = ProcessModel(
-    ...     "heater", (Variable("STEAM", "%", 50.0, 0.0, 100.0),),
-    ...     (Variable("TOUT", "degC", 80.0, 60.0, 95.0),),
-    ...     TransferMatrix([[Element(0.2, 0.25, 1.0)]]), "min", 0.5,
-    ... )
-    >>> t = np.arange(120) * 0.5
-    >>> u = np.where(t > 0, 55.0, 50.0)[:, None]
-    >>> y = 80.0 + 5.0 * Element(0.3, 0.2, 1.5).step(np.maximum(t - 0.5, 0.0))[:, None]
-    >>> idn = identify(Record(t, u, y, None, template))
-    >>> e = idn.channels[0].element
-    >>> round(e.static_gain, 3), round(e.time_constant, 3), round(e.theta, 3)
-    (1.5, 5.0, 1.5)
+    >>> idn = identify(record, template)  # doctest: +SKIP
+    >>> idn.channels[0].element  # doctest: +SKIP
+    Element(k=0.3..., alpha=0.2..., theta=1.5...)
     """
     model = template or record.model
     if record.model.input_names != model.input_names or (

@@ -32,6 +32,7 @@ numpydoc_validation_checks: set[str] = set()
 
 html_theme = "alabaster"
 html_title = "mpmkit"
+html_theme_options = {"page_width": "1240px", "body_max_width": "none"}  # wide tables
 html_static_path: list[str] = []
 
 _LITERAL = re.compile(r"(``.+?``|`[^`]+`)")

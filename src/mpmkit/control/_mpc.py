@@ -1,4 +1,4 @@
-"""Constrained linear MPC in internal-model form (paper eq. 1, Fig. 2; SPEC §2).
+"""Constrained linear MPC in internal-model form (paper eq. 1, Fig. 2).
 
 The condensed QP over the move sequence ΔU = (Δu_k, …, Δu_{k+Nc−1}) is built once:
 
@@ -55,6 +55,12 @@ class MPCTuning:
         Largest |Δu| per sample for each MV, engineering units; None for no rate bounds.
     soft_constraints : bool
         Keep the CV limits as soft constraints over the horizon.
+
+    Examples
+    --------
+    >>> tuning = MPCTuning(horizon=40, r=(1.0, 1.0))
+    >>> tuning.horizon, tuning.control_horizon, tuning.soft_constraints
+    (40, 5, True)
     """
 
     horizon: int = 20
@@ -170,7 +176,17 @@ class MPCTuning:
 
 @dataclass(frozen=True)
 class QPSolution:
-    """First move of the optimal sequence, the whole sequence and the solver's report."""
+    """First move of the optimal sequence, the whole sequence and the solver's report.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import wood_berry
+    >>> mpc = MPC(wood_berry(), MPCTuning(horizon=40))
+    >>> sol = mpc.solve(np.zeros(mpc.nx), np.zeros(2), np.zeros(2), np.array([1.0, 0.0]))
+    >>> sol.status, sol.du.shape, sol.dU.shape
+    ('optimal', (2,), (10,))
+    """
 
     du: np.ndarray
     dU: np.ndarray
@@ -186,14 +202,33 @@ class QPSolution:
 class MPC:
     """Constrained MPC for ``model`` with ``tuning``; everything in deviation variables.
 
-    Attributes (built in the constructor, never changed)
-    ----------------------------------------------------
-    H : (nU, nU) Hessian of the condensed QP.
-    Theta : (N_P·ny, N_C·nu) dynamic matrix of step-response coefficients.
-    P : (N_P·ny, nx + nu + ny) map from (x̂, u_{k−1}, d̂) to the predicted free response p.
-    output_scale : (N_P·ny,) 1/range scaling of the soft CV-limit rows.
-    rate_bounds : (N_C·nu,) largest |Δu| per move, or None.
-    solver : the daqp workspace, set up once and warm-started by every solve.
+    The attributes below are built in the constructor and never changed.
+
+    Attributes
+    ----------
+    H : ndarray, shape (nU, nU)
+        Hessian of the condensed QP.
+    Theta : ndarray, shape (N_P·ny, N_C·nu)
+        Dynamic matrix of step-response coefficients.
+    P : ndarray, shape (N_P·ny, nx + nu + ny)
+        Map from (x̂, u_{k−1}, d̂) to the predicted free response p.
+    output_scale : ndarray, shape (N_P·ny,)
+        1/range scaling of the soft CV-limit rows.
+    rate_bounds : ndarray, shape (N_C·nu,), or None
+        Largest |Δu| per move.
+    solver : object
+        The daqp workspace, set up once and warm-started by every solve.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import wood_berry
+    >>> mpc = MPC(wood_berry(), MPCTuning(horizon=40))
+    >>> mpc.H.shape  # N_C × n_MV moves
+    (10, 10)
+    >>> sol = mpc.solve(np.zeros(mpc.nx), np.zeros(2), np.zeros(2), np.array([1.0, 0.0]))
+    >>> sol.du.round(3)  # the first move towards XD 1 mol % above its operating point
+    array([ 0.421, -0.02 ])
     """
 
     model: ProcessModel

@@ -2,7 +2,7 @@
 
 `reproduce` runs what the paper did (§6): a JT set-point step 0.45 → 0.50 analysed by
 partial correlation (§6.1) and set-point dither analysed by the plant-model ratio (§6.2),
-on the paper's mismatch (SPEC §3). It writes the data, then diagnoses the written files
+on the paper's mismatch (eq. 18). It writes the data, then diagnoses the written files
 with the same functions and default settings as ``mpmkit diagnose`` (one source of truth),
 and renders a self-contained HTML report with the paper's numbers and the analytic truth.
 The dither run is diagnosed by both PMR estimators: the time-domain fit (the default of
@@ -60,7 +60,14 @@ SPECTRAL = PMRSettings(estimator="spectral")
 
 @dataclass
 class CaseStudy:
-    """What `reproduce` produced: results, tables, files and timings."""
+    """What `reproduce` produced: results, tables, files and timings.
+
+    Examples
+    --------
+    >>> study = reproduce("results", dither_hours=24.0)  # doctest: +SKIP
+    >>> study.files["report"]  # doctest: +SKIP
+    PosixPath('results/report.html')
+    """
 
     out: Path
     pmr: PMRResult
@@ -169,6 +176,21 @@ def table4(
     Slopes of ours are taken on the fitted ratio over the same grid as the truth's.
     ``ours`` is ``pmr``; with ``spectral`` given, its quantities are added as
     ``ours_spectral`` (and ``ours_spectral_ci`` for M(0)) on the same grids.
+
+    Returns
+    -------
+    dict
+        Per channel ``"OUT/IN"``: ``paper``, ``truth`` and ``ours`` (and ``ours_spectral``),
+        each with ``M(0)``, ``M slope`` and ``dP slope``; ``ours_ci`` for M(0).
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> from mpmkit.detection import estimate_pmr
+    >>> model = mpmkit.mill()
+    >>> plant = mpmkit.load_scenario("paper").plant(model)
+    >>> pmr = estimate_pmr(mpmkit.simulate(model, "paper", "dither", seed=7))  # doctest: +SKIP
+    >>> table4(pmr, model, plant)["PSE/CFF"]["truth"]  # doctest: +SKIP
     """
     grids = {
         "M slope": np.linspace(max(pmr.omega[1], LOW_BAND[0]), LOW_BAND[1], 50),
@@ -453,18 +475,18 @@ def reproduce(
 ) -> CaseStudy:
     """Run the case study and write data, figures, tables and ``report.html`` to ``out``.
 
-    Parameters
-    ----------
-    out : path
-        Output folder (created).
-    seed : int
-        Seed of the dither run; the step run (deterministic without noise) uses seed + 1.
-    dither_hours, step_hours : float, optional
-        Run lengths (default `DEFAULT_HOURS`: 60 h of dither, 10 h with the step at 1 h).
-    progress : callable, optional
-        Receives one line per stage (the CLI prints them).
-    show_bars : bool
-        Progress bars of the simulations on standard error.
+    ``seed`` seeds the dither run (the step run, noise-free, uses seed + 1); the run lengths
+    default to `DEFAULT_HOURS` (60 h of dither, 10 h with the step at 1 h); ``progress``
+    receives one line per stage, ``show_bars`` draws progress bars on standard error.
+
+    Returns
+    -------
+    CaseStudy
+        The diagnoses, Table 4, the files written, the settings and the timings.
+
+    Examples
+    --------
+    >>> study = reproduce("results", progress=print)  # doctest: +SKIP
     """
     from mpmkit.report._html import render_report
 

@@ -15,8 +15,16 @@ _MAX_POINTS = 4000
 def plot_trajectories(record: Record, title: str = ""):
     """One panel per CV (measured, set-point, limits) and per MV (applied, limits).
 
-    A `matplotlib.figure.Figure` not managed by pyplot: no backend is chosen or forced, so it
-    saves the same headless and shows inline in a notebook."""
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Not managed by pyplot: no backend is chosen or forced, so it saves the same
+        headless and shows inline in a notebook.
+
+    Examples
+    --------
+    >>> fig = plot_trajectories(record, "JT set-point step")  # doctest: +SKIP
+    """
     m = record.model
     n_y, n_u = len(m.outputs), len(m.inputs)
     rows = max(n_y, n_u)

@@ -54,6 +54,7 @@ __getattr__, __dir__, __all__ = _attach(
         ),
         "._toml": (
             "TomlSource",
+            "dump_toml",
             "load_builtin_or_file",
             "toml_line",
         ),

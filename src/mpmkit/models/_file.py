@@ -57,7 +57,7 @@ from mpmkit.models._element import Element, SumElement
 from mpmkit.models._matrix import TransferMatrix
 from mpmkit.models._mill import mill
 from mpmkit.models._process import ExperimentDefaults, ProcessModel, Variable
-from mpmkit.models._toml import TomlSource, load_builtin_or_file, toml_line
+from mpmkit.models._toml import TomlSource, dump_toml, load_builtin_or_file, toml_line
 from mpmkit.models._units import TIME_UNITS
 from mpmkit.models._wood_berry import wood_berry
 
@@ -360,10 +360,6 @@ def load_model(spec: str | Path) -> ModelSpec:
     return ModelSpec(model, mpc, columns, str(path), lines, forms)
 
 
-def _q(s: str) -> str:
-    return json.dumps(s, ensure_ascii=False)
-
-
 #: The ``[mpc]`` keys: (comment, default shown when the file sets none).
 MPC_KEYS = {
     "horizon": ("prediction horizon N_P, samples (1 to 2,000)", 20),
@@ -375,41 +371,74 @@ MPC_KEYS = {
 }
 
 
-def _num(x: float) -> str:
+def _num(x: float) -> float:
     """``x`` to 15 significant digits: what k/α rounding leaves of the number written
     (``-0.05``, not ``-0.049999999999999996``), read back within 1e-15."""
-    return repr(float(f"{x:.15g}"))
+    return float(f"{x:.15g}")
 
 
-def _element_lines(model: ProcessModel, i: int, j: int, e: Element, form: str) -> list[str]:
+def _element_tables(model: ProcessModel, i: int, j: int, e: Element, form: str) -> list[dict]:
+    """The ``[[element]]`` tables of channel (i, j): one, or one per part of a sum."""
     if len(e.parts) > 1:
         forms = form.split("+")
         forms = forms if len(forms) == len(e.parts) else [forms[0]] * len(e.parts)
         default = SumElement(e.parts).reference
         out = []
         for r, (p, f) in enumerate(zip(e.parts, forms, strict=True)):
-            lines = _element_lines(model, i, j, p, f)
+            (table,) = _element_tables(model, i, j, p, f)
             if r == e.reference and r != default:
-                lines.insert(-1, "reference = true   # the part the mismatch ratios refer to")
-            out += lines
+                table["reference"] = True
+            out.append(table)
         return out
-    head = [
-        "[[element]]",
-        f"output = {_q(model.outputs[i].name)}",
-        f"input = {_q(model.inputs[j].name)}",
-    ]
-    u = model.time_unit
+    table: dict = {"output": model.outputs[i].name, "input": model.inputs[j].name}
     if form == "gain" and e.alpha > 0:
-        body = [
-            f"gain = {_num(e.static_gain)}   # static gain K",
-            f"time_constant = {_num(e.time_constant)}   # τ, {u}",
-        ]
+        table |= {"gain": _num(e.static_gain), "time_constant": _num(e.time_constant)}
     elif e.alpha == 0:
-        body = [f"k = {e.k!r}   # integrator gain, per {u}", "integrator = true"]
+        table |= {"k": e.k, "integrator": True}
     else:
-        body = [f"k = {e.k!r}", f"alpha = {e.alpha!r}   # pole, 1/{u}"]
-    key = "delay" if form == "gain" and e.alpha > 0 else "theta"
-    return [*head, *body, f"{key} = {e.theta!r}   # θ, {u}", ""]
+        table |= {"k": e.k, "alpha": e.alpha}
+    table["delay" if form == "gain" and e.alpha > 0 else "theta"] = e.theta
+    return [table]
+
+
+def _model_comments(model: ProcessModel, mpc: dict) -> list[str]:
+    """The header of a model file: what each part is, the ``[mpc]`` keys it leaves out."""
+    u = model.time_unit
+    out = [
+        f"mpmkit model file: {model.description or model.name}",
+        f"time_unit: the unit of every pole, delay and rate; sample_time in {u}",
+        "input: the MVs (columns of G), output: the CVs (rows of G); op: operating point",
+        "element: k, alpha, theta for k e^{-theta s}/(s + alpha); gain (static gain K),",
+        "time_constant (τ), delay for K e^{-theta s}/(tau s + 1); k, integrator = true,",
+        f"theta for k e^{{-theta s}}/s; times in {u}, poles in 1/{u}, integrator gains per {u};",
+        "several tables for one channel are the parts of a sum, reference = true the part",
+        "the mismatch ratios refer to",
+    ]
+    if model.experiment is not None:
+        out += [
+            "experiment: defaults of the set-point experiments (dither: σ per CV, model",
+            "units; step_to in engineering units; scenario: when a run names none)",
+        ]
+    out.append("mpc: MPC tuning; every key is optional")
+    for key, (comment, default) in MPC_KEYS.items():
+        if mpc.get(key) is None:
+            shown = "[...]" if default is None else json.dumps(default)
+            out.append(f"  {key} = {shown}   ({comment})")
+        else:
+            out.append(f"  {key}: {comment}")
+    out += ["columns (optional): data-file tags → model names, e.g.", '  "FIC-101.PV" = "CFF"']
+    return out
+
+
+def _experiment_table(exp: ExperimentDefaults) -> dict:
+    """The ``[experiment]`` table of ``exp`` (the keys it sets)."""
+    table: dict = {}
+    if exp.dither:
+        table["dither"] = dict(exp.dither)
+    for key in ("step_cv", "step_to", "scenario"):
+        if getattr(exp, key) is not None:
+            table[key] = getattr(exp, key)
+    return table
 
 
 def model_to_toml(
@@ -418,71 +447,55 @@ def model_to_toml(
     columns: dict[str, str] | None = None,
     forms: dict[str, str] | None = None,
 ) -> str:
-    """The model as a model file (a template to copy: comments say what each part is).
+    """The model as a model file (a template to copy: its header says what each part is).
 
-    ``mpc`` and ``columns`` are the file's ``[mpc]`` and ``[columns]`` tables; ``forms``
-    the form each element was written in (`ModelSpec.forms`; default k/α/θ), so a file
-    shown reads back as written."""
-    out = [
-        f"# mpmkit model file: {model.description or model.name}",
-        f"name = {_q(model.name)}",
-        f"description = {_q(model.description)}",
-        f"time_unit = {_q(model.time_unit)}          # unit of every pole, delay and rate",
-        f"sample_time = {model.sample_time!r}   # in {model.time_unit}",
-    ]
+    Parameters
+    ----------
+    model
+        The model written.
+    mpc, columns
+        The file's ``[mpc]`` and ``[columns]`` tables (none: the header shows the defaults).
+    forms
+        The form each element was written in (`ModelSpec.forms`; default k/α/θ), so a file
+        shown reads back as written.
+
+    Returns
+    -------
+    str
+        The model file's text: `load_model` reads it back as ``model``.
+
+    Examples
+    --------
+    >>> import tomllib
+    >>> from mpmkit.models import mill
+    >>> doc = tomllib.loads(model_to_toml(mill(), mpc={"horizon": 30}))
+    >>> doc["name"], doc["element"][0]["k"], doc["mpc"]
+    ('mill', -0.00024, {'horizon': 30})
+    """
+    mpc, forms = mpc or {}, forms or {}
+    doc: dict = {
+        "name": model.name,
+        "description": model.description,
+        "time_unit": model.time_unit,
+        "sample_time": model.sample_time,
+    }
     for kind, vars_ in (("input", model.inputs), ("output", model.outputs)):
-        out.append("")
-        out.append(f"# {'MVs (columns of G)' if kind == 'input' else 'CVs (rows of G)'}")
-        for v in vars_:
-            out += [
-                f"[[{kind}]]",
-                f"name = {_q(v.name)}",
-                f"unit = {_q(v.unit)}",
-                f"op = {v.op!r}          # operating point",
-                f"low = {v.low!r}",
-                f"high = {v.high!r}",
-                f"description = {_q(v.description)}",
-                "",
-            ]
-    out.append("# elements: k, alpha, theta for k e^{-theta s}/(s + alpha); gain, time_constant,")
-    out.append(
-        "# delay for K e^{-theta s}/(tau s + 1); k, integrator = true, theta for k e^{-theta s}/s;"
-    )
-    out.append("# several tables for one channel are the parts of a sum")
-    forms = forms or {}
-    for i, j, e in model.G:
-        if e is not None:
-            name = f"{model.outputs[i].name}/{model.inputs[j].name}"
-            out += _element_lines(model, i, j, e, forms.get(name, "k"))
-    exp = model.experiment
-    if exp is not None:
-        out.append("[experiment]              # defaults of the set-point experiments")
-        if exp.dither:
-            pairs = ", ".join(f"{_q(k)} = {v!r}" for k, v in exp.dither.items())
-            out.append(f"dither = {{ {pairs} }}   # σ per CV, model units")
-        if exp.step_cv is not None:
-            out.append(f"step_cv = {_q(exp.step_cv)}")
-        if exp.step_to is not None:
-            out.append(f"step_to = {exp.step_to!r}          # engineering units")
-        if exp.scenario is not None:
-            out.append(f"scenario = {_q(exp.scenario)}   # when a run names none")
-        out.append("")
-    mpc = mpc or {}
-    out.append("[mpc]                      # MPC tuning; every key is optional")
-    for key, (comment, default) in MPC_KEYS.items():
-        if mpc.get(key) is not None:
-            out.append(f"{key} = {json.dumps(mpc[key])}   # {comment}")
-        else:
-            shown = "[...]" if default is None else json.dumps(default)
-            out.append(f"# {key} = {shown}   # {comment}")
-    out.append("")
-    if columns:
-        out.append("[columns]                  # data-file tags → model names")
-        out += [f"{_q(tag)} = {_q(name)}" for tag, name in columns.items()]
-    else:
-        out += [
-            "# optional: map data-file tags to model names",
-            "# [columns]",
-            '# "FIC-101.PV" = "CFF"',
+        doc[kind] = [
+            {"name": v.name, "unit": v.unit, "op": v.op, "low": v.low, "high": v.high}
+            | {"description": v.description}
+            for v in vars_
         ]
-    return "\n".join(out) + "\n"
+    doc["element"] = [
+        table
+        for i, j, e in model.G
+        if e is not None
+        for table in _element_tables(
+            model, i, j, e, forms.get(f"{model.outputs[i].name}/{model.inputs[j].name}", "k")
+        )
+    ]
+    if model.experiment is not None:
+        doc["experiment"] = _experiment_table(model.experiment)
+    doc["mpc"] = {key: mpc[key] for key in MPC_KEYS if mpc.get(key) is not None}
+    if columns:
+        doc["columns"] = dict(columns)
+    return dump_toml(doc, _model_comments(model, mpc))

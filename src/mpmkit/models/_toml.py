@@ -1,18 +1,21 @@
-"""TOML input files: "a built-in name or a file" in one place, and lines for error messages."""
+"""TOML files: "a built-in name or a file" in one place, lines for error messages, and the
+one writer (`dump_toml`) every file mpmkit writes goes through."""
 
 from __future__ import annotations
 
 import errno
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TypeVar
+from typing import Any, TypeVar
+
+import tomli_w
 
 from mpmkit.errors import MpmkitError
 from mpmkit.files import read_text_input, shown
 
-__all__ = ["TomlSource", "load_builtin_or_file", "toml_line"]
+__all__ = ["TomlSource", "dump_toml", "load_builtin_or_file", "toml_line"]
 
 T = TypeVar("T")
 
@@ -109,3 +112,78 @@ def toml_line(text: str, table: str | None, index: int, key: str) -> int | None:
         if lines[n].split("=")[0].strip().strip('"') == key:
             return n + 1
     return start + 1 if table is not None else None
+
+
+def dump_toml(data: Mapping[str, Any], comments: Iterable[str] = ()) -> str:
+    """``data`` as TOML text, after a header of ``comments`` (one ``#`` line each).
+
+    The header is followed by a blank line. The values are written by ``tomli-w``, so any
+    string (quotes, backslashes, newlines, unicode) reads back as given; tuples are written
+    as arrays. A top-level array of flat
+    tables is written one ``[[name]]`` table after another, however short (``tomli-w``
+    would write a short one inline). A comment holding a line break becomes several
+    comment lines. TOML has no null: ``data`` holds no ``None``.
+
+    Parameters
+    ----------
+    data
+        The document: tables are mappings, arrays of tables lists of mappings.
+    comments
+        The header, before the data (each without its ``#``).
+
+    Returns
+    -------
+    str
+        The TOML text, ending in a newline.
+
+    Examples
+    --------
+    >>> import tomllib
+    >>> text = dump_toml({"name": 'a "q"', "element": [{"k": 1.5}]}, ["a model file"])
+    >>> print(text, end="")
+    # a model file
+    <BLANKLINE>
+    name = "a \\"q\\""
+    <BLANKLINE>
+    [[element]]
+    k = 1.5
+    >>> tomllib.loads(text)["name"]
+    'a "q"'
+    """
+    head = "".join(
+        f"# {line}".rstrip() + "\n" for c in comments for line in str(c).splitlines() or [""]
+    )
+    data = _plain(data)
+    first = {k: v for k, v in data.items() if not (isinstance(v, dict) or _flat_tables(v))}
+    chunks = [tomli_w.dumps(first)] if first else []
+    for key, v in data.items():
+        if isinstance(v, dict):
+            chunks.append(tomli_w.dumps({key: v}))
+        elif _flat_tables(v):
+            name = tomli_w.dumps({key: 0}).removesuffix(" = 0\n")
+            chunks += [f"[[{name}]]\n" + tomli_w.dumps(t) for t in v]
+    return head + ("\n" if head else "") + "\n".join(chunks)
+
+
+def _flat_tables(v: Any) -> bool:
+    """A non-empty array of tables none of which holds a table (each can be written under
+    its own ``[[name]]`` head)."""
+    return (
+        isinstance(v, list)
+        and bool(v)
+        and all(isinstance(t, dict) for t in v)
+        and not any(
+            isinstance(x, dict) or (isinstance(x, list) and any(isinstance(y, dict) for y in x))
+            for t in v
+            for x in t.values()
+        )
+    )
+
+
+def _plain(v: Any) -> Any:
+    """``v`` with every mapping a dict and every tuple a list (what ``tomli-w`` writes)."""
+    if isinstance(v, Mapping):
+        return {str(k): _plain(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_plain(x) for x in v]
+    return v

@@ -18,6 +18,7 @@ from mpmkit.models import (
     Element,
     ProcessModel,
     TomlSource,
+    dump_toml,
     load_builtin_or_file,
     parse_duration,
 )
@@ -275,16 +276,33 @@ class Scenario:
         return cls(str(d.get("name", "recorded")), channels, str(d.get("description", "")))
 
     def to_toml(self) -> str:
-        """`to_dict` as a scenario file (`load_scenario` reads it back)."""
+        """`to_dict` as a scenario file (`load_scenario` reads it back).
+
+        Returns
+        -------
+        str
+            The file's text: ``name``, ``description``, then one ``[[channel]]`` each.
+
+        Examples
+        --------
+        >>> print(Scenario("x", (ChannelMismatch("Y", "U", gain=2.0),), 'a "q"').to_toml())
+        name = "x"
+        description = "a \\"q\\""
+        <BLANKLINE>
+        [[channel]]
+        output = "Y"
+        input = "U"
+        gain = 2.0
+        pole = 1.0
+        delay = 1.0
+        delay_shift = 0.0
+        <BLANKLINE>
+        """
         d = self.to_dict()
-        lines = [f"{k} = {_toml_value(d[k])}" for k in ("name", "description") if k in d]
-        for c in d["channels"]:
-            lines += ["", "[[channel]]", *(f"{k} = {_toml_value(v)}" for k, v in c.items())]
-        return "\n".join(lines) + "\n"
-
-
-def _toml_value(v: object) -> str:
-    return f'"{v}"' if isinstance(v, str) else repr(v)
+        doc = {k: d[k] for k in ("name", "description") if k in d}
+        if d["channels"]:
+            doc["channel"] = d["channels"]
+        return dump_toml(doc)
 
 
 def _paper() -> Scenario:

@@ -26,7 +26,7 @@ import numpy as np
 from mpmkit.data import DataWarning
 from mpmkit.errors import ScenarioError
 from mpmkit.files import DATA_BYTES, read_text_input, write_atomic
-from mpmkit.models import TIME_UNITS, ProcessModel, convert_time, parse_duration
+from mpmkit.models import TIME_UNITS, ProcessModel, convert_time, dump_toml, parse_duration
 from mpmkit.models import load_builtin_or_file as _load_toml
 
 __all__ = [
@@ -304,26 +304,36 @@ class ExcitationRecipe:
         return d
 
     def to_toml(self) -> str:
-        """The recipe as a TOML file `load_excitation` reads back."""
-        lines = [
-            "# mpmkit excitation recipe: one [[signal]] per excited CV set-point",
-            "# amplitude: standard deviation of the set-point offset (PRBS: the +/- level),",
-            "# in the CV's engineering unit; frequencies in rad per time unit (0.5rad/h).",
-            f"name = {_toml(self.name)}",
+        """The recipe as a TOML file `load_excitation` reads back (numbers to 10 digits).
+
+        Returns
+        -------
+        str
+            The file's text: a header saying what the keys are, then the recipe.
+
+        Examples
+        --------
+        >>> r = ExcitationRecipe({"JT": SetpointSignal("prbs", 0.001, hold="5min")})
+        >>> print(r.to_toml().split("\\n\\n")[-1], end="")
+        [[signal]]
+        cv = "JT"
+        family = "prbs"
+        amplitude = 0.001
+        hold = "5min"
+        """
+        comments = [
+            "mpmkit excitation recipe: one signal table per excited CV set-point",
+            "amplitude: standard deviation of the set-point offset (PRBS: the +/- level),",
+            "in the CV's engineering unit; frequencies in rad per time unit (0.5rad/h).",
         ]
+        doc: dict = {"name": self.name}
         if self.description:
-            lines.append(f"description = {_toml(self.description)}")
-        for cv, _, s in self.components():
-            lines += ["", "[[signal]]", f"cv = {_toml(cv)}"]
-            lines += [f"{k} = {_toml(v)}" for k, v in s.to_dict().items()]
+            doc["description"] = self.description
+        doc["signal"] = [{"cv": cv, **s.to_dict()} for cv, _, s in self.components()]
         if self.design:
-            lines += [
-                "",
-                "# how the design came about (read by people; not used to run)",
-                "[design]",
-            ]
-            lines += [f"{k} = {_toml(v)}" for k, v in self.design.items()]
-        return "\n".join(lines) + "\n"
+            comments.append("design: how the design came about (read by people; not used to run)")
+            doc["design"] = self.design
+        return dump_toml(_ten_digits(doc), comments)
 
     def schedule(self, model: ProcessModel, n: int, seed: int) -> ExcitationSchedule:
         """The realisation a run with ``seed`` uses (the simulator's set-point stream)."""
@@ -337,17 +347,18 @@ class ExcitationRecipe:
         )
 
 
-def _toml(v: object) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int | float):
-        return repr(v) if isinstance(v, int) else f"{v:.10g}"
+def _ten_digits(v: object) -> object:
+    """``v`` as a recipe file holds it: every float to 10 significant digits, any value
+    neither number, string, list nor table as its text."""
+    if isinstance(v, bool | int | str):
+        return v
+    if isinstance(v, float):
+        return float(f"{v:.10g}")
     if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml(x) for x in v) + "]"
+        return [_ten_digits(x) for x in v]
     if isinstance(v, dict):
-        return "{ " + ", ".join(f"{k} = {_toml(x)}" for k, x in v.items()) + " }"
-    s = str(v).replace("\\", "\\\\").replace('"', '\\"')
-    return f'"{s}"'
+        return {k: _ten_digits(x) for k, x in v.items()}
+    return str(v)
 
 
 @dataclass(frozen=True)

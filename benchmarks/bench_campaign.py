@@ -14,13 +14,15 @@ import tempfile
 import time
 from pathlib import Path
 
-from mpmkit.campaign import run_campaign
+from mpmkit.campaign import CampaignSettings, run_campaign
 
 
 def timed(n: int, hours: float, **kw) -> float:
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        run_campaign(n, seed=1, out=Path(tmp) / "c.parquet", hours=(hours,), progress=False, **kw)
+        run_campaign(
+            CampaignSettings(n, 1, (hours,)), Path(tmp) / "c.parquet", progress=False, **kw
+        )
         return n / (time.perf_counter() - t0)
 
 

@@ -5,6 +5,7 @@ import pandas as pd
 import pytest
 
 from mpmkit.campaign import (
+    CampaignSettings,
     campaign_report,
     draw_case,
     read_campaign,
@@ -28,8 +29,8 @@ def comparable(df):
 
 
 def test_drawn_cases_are_reproducible_and_within_the_uncertainty():
-    a = [draw_case(k, 5, 12.0, None) for k in range(30)]
-    b = [draw_case(k, 5, 12.0, None) for k in range(30)]
+    a = [draw_case(k, CampaignSettings(1, 5, (12.0,), None)) for k in range(30)]
+    b = [draw_case(k, CampaignSettings(1, 5, (12.0,), None)) for k in range(30)]
     assert a == b
     assert 0 < sum(c.null for c in a) < 15
     for c in a:
@@ -39,7 +40,7 @@ def test_drawn_cases_are_reproducible_and_within_the_uncertainty():
 
 
 def test_truth_follows_the_analytic_ratios(mill):
-    spec = draw_case(0, 0, 12.0, None)
+    spec = draw_case(0, CampaignSettings(1, 0, (12.0,), None))
     spec = type(spec)(
         0,
         1,
@@ -74,7 +75,7 @@ def test_truth_follows_the_analytic_ratios(mill):
 @pytest.fixture(scope="module")
 def local_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("local") / "c.parquet"
-    return run_campaign(3, seed=11, out=out, hours=(12.0,), workers=2, progress=False)
+    return run_campaign(CampaignSettings(3, 11, (12.0,)), out, workers=2, progress=False)
 
 
 def test_dask_local_cluster_gives_the_same_rows_as_the_local_pool(local_run, tmp_path):
@@ -85,10 +86,8 @@ def test_dask_local_cluster_gives_the_same_rows_as_the_local_pool(local_run, tmp
     ) as cluster:
         with Client(cluster) as client:
             dask_rows = run_campaign(
-                3,
-                seed=11,
-                out=tmp_path / "d.parquet",
-                hours=(12.0,),
+                CampaignSettings(3, 11, (12.0,)),
+                tmp_path / "d.parquet",
                 scheduler=client,
                 progress=False,
             )
@@ -104,8 +103,8 @@ def test_dask_local_cluster_gives_the_same_rows_as_the_local_pool(local_run, tmp
 
 def test_resume_skips_finished_cases_and_keeps_their_rows(tmp_path):
     out = tmp_path / "r.parquet"
-    first = run_campaign(2, seed=3, out=out, hours=(12.0,), workers=1, progress=False)
-    second = run_campaign(3, seed=3, out=out, hours=(12.0,), workers=1, progress=False)
+    first = run_campaign(CampaignSettings(2, 3, (12.0,)), out, workers=1, progress=False)
+    second = run_campaign(CampaignSettings(3, 3, (12.0,)), out, workers=1, progress=False)
     assert second["key"].nunique() == 3
     kept = second[second["key"].isin(first["key"])].sort_values(["key", "method"])
     np.testing.assert_array_equal(
@@ -115,11 +114,11 @@ def test_resume_skips_finished_cases_and_keeps_their_rows(tmp_path):
 
 def test_an_interrupted_run_loses_nothing_written(tmp_path):
     out = tmp_path / "i.parquet"
-    spec = draw_case(0, 9, 12.0, None)
+    spec = draw_case(0, CampaignSettings(1, 9, (12.0,), None))
     rows = run_case(spec)
     _write_part(out, rows)  # as if the run had been killed after its first case
     assert len(read_campaign(out)) == 2 and not out.exists()
-    df = run_campaign(2, seed=9, out=out, hours=(12.0,), workers=1, progress=False)
+    df = run_campaign(CampaignSettings(2, 9, (12.0,)), out, workers=1, progress=False)
     again = df[df["case"] == 0].sort_values("method")
     np.testing.assert_array_equal(
         again["wall_s"].to_numpy(), pd.DataFrame(rows).sort_values("method")["wall_s"].to_numpy()
@@ -130,7 +129,7 @@ def test_an_interrupted_run_loses_nothing_written(tmp_path):
 def test_a_failing_case_is_recorded_and_the_campaign_goes_on(tmp_path):
     # case 0 runs 0.3 h: too little data for either method; case 1 is fine
     df = run_campaign(
-        2, seed=4, out=tmp_path / "e.parquet", hours=(0.3, 12.0), workers=2, progress=False
+        CampaignSettings(2, 4, (0.3, 12.0)), tmp_path / "e.parquet", workers=2, progress=False
     )
     bad = df[df["case"] == 0]
     good = df[df["case"] == 1]
@@ -180,8 +179,14 @@ def test_report_rates_on_a_campaign_with_known_answers():
 
 
 def test_physical_cases_are_reproducible_and_physically_sensible():
-    a = [draw_case(k, 5, 12.0, None, plant="nonlinear-mill") for k in range(40)]
-    assert a == [draw_case(k, 5, 12.0, None, plant="nonlinear-mill") for k in range(40)]
+    a = [
+        draw_case(k, CampaignSettings(1, 5, (12.0,), None, plant="nonlinear-mill"))
+        for k in range(40)
+    ]
+    assert a == [
+        draw_case(k, CampaignSettings(1, 5, (12.0,), None, plant="nonlinear-mill"))
+        for k in range(40)
+    ]
     assert 0 < sum(c.null for c in a) < 20
     for c in a:
         assert c.plant == "nonlinear-mill" and not c.scenario.channels
@@ -194,20 +199,22 @@ def test_physical_cases_are_reproducible_and_physically_sensible():
     # the same case number of a linear campaign is another case (another key)
     from mpmkit.campaign._run import case_key
 
-    assert case_key(a[0]) != case_key(draw_case(0, 5, 12.0, None))
+    assert case_key(a[0]) != case_key(draw_case(0, CampaignSettings(1, 5, (12.0,), None)))
 
 
 def test_a_nonlinear_plant_campaign_runs_locally_and_on_dask_alike(tmp_path):
     from distributed import Client, LocalCluster
 
-    kw = dict(hours=(3.0,), noise={"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05},
-              plant="nonlinear-mill", progress=False)  # fmt: skip
-    local = run_campaign(2, seed=2, out=tmp_path / "l.parquet", workers=2, **kw)
+    noise = {"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}
+    settings = CampaignSettings(2, 2, (3.0,), noise, plant="nonlinear-mill")
+    local = run_campaign(settings, tmp_path / "l.parquet", workers=2, progress=False)
     with LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
     ) as cluster:
         with Client(cluster) as client:
-            dask_rows = run_campaign(2, seed=2, out=tmp_path / "d.parquet", scheduler=client, **kw)
+            dask_rows = run_campaign(
+                settings, tmp_path / "d.parquet", scheduler=client, progress=False
+            )
     assert local["error"].isna().all(), local["error"].dropna().tolist()
     # other processes: words exactly, numbers to the fits' stopping rule (as above)
     pd.testing.assert_frame_equal(
@@ -224,8 +231,7 @@ def test_a_nonlinear_plant_campaign_runs_locally_and_on_dask_alike(tmp_path):
     assert "re-linearised" in rep.as_text()
     # the same file asked for without the plant is another campaign: refused
     with pytest.raises(SettingsError, match="holds another campaign"):
-        run_campaign(2, seed=2, out=tmp_path / "l.parquet", hours=(3.0,), noise=kw["noise"],
-                     progress=False)  # fmt: skip
+        run_campaign(CampaignSettings(2, 2, (3.0,), noise), tmp_path / "l.parquet", progress=False)
 
 
 def test_a_prbs_campaign_runs_its_pmr_cases_under_prbs_and_is_another_campaign(tmp_path):
@@ -234,12 +240,12 @@ def test_a_prbs_campaign_runs_its_pmr_cases_under_prbs_and_is_another_campaign(t
     from mpmkit.simulation import simulate
 
     out = tmp_path / "p.parquet"
-    rows = run_campaign(1, seed=4, out=out, hours=(2.0,), workers=1, progress=False,
-                        excitation="prbs")  # fmt: skip
+    settings = CampaignSettings(1, 4, (2.0,), excitation="prbs")
+    rows = run_campaign(settings, out, workers=1, progress=False)
     pmr = rows.loc[rows["method"] == "pmr"].iloc[0]
     assert pmr["excitation"] == "prbs" and pmr["error"] is None
     # truth: the same case simulated under PRBS by hand gives the same estimate
-    spec = draw_case(0, 4, 2.0, None, excitation="prbs")
+    spec = draw_case(0, CampaignSettings(1, 4, (2.0,), None, excitation="prbs"))
     rec = simulate(mill(), spec.scenario, "prbs", hours=2.0, seed=spec.seed)
     want = {
         f"{c['output']}/{c['input']}": c["gain"]["ratio"] for c in estimate_pmr(rec).channels()
@@ -249,9 +255,9 @@ def test_a_prbs_campaign_runs_its_pmr_cases_under_prbs_and_is_another_campaign(t
     assert pmr["JT/MFO.gain_ratio"] == pytest.approx(want["JT/MFO"], rel=1e-12)
     assert "PMR excitation: prbs" in campaign_report(rows).as_text()
     with pytest.raises(SettingsError, match="holds another campaign"):
-        run_campaign(1, seed=4, out=out, hours=(2.0,), workers=1, progress=False)
+        run_campaign(CampaignSettings(1, 4, (2.0,)), out, workers=1, progress=False)
     with pytest.raises(SettingsError, match="excitation='white'"):
-        run_campaign(1, seed=4, out=tmp_path / "q.parquet", hours=(2.0,), excitation="white")
+        run_campaign(CampaignSettings(1, 4, (2.0,), excitation="white"), tmp_path / "q.parquet")
 
 
 def _tank_model(tmp_path, text=None, name="tank.toml"):
@@ -272,8 +278,10 @@ def test_cases_drawn_over_a_model_file_change_its_own_channels_beyond_the_tolera
     from mpmkit.detection import Tolerances
 
     _, model = _tank_model(tmp_path)
-    a = [draw_case(k, 3, 6.0, None, model=model) for k in range(200)]
-    assert a == [draw_case(k, 3, 6.0, None, model=model) for k in range(200)]
+    a = [draw_case(k, CampaignSettings(1, 3, (6.0,), None, model=model)) for k in range(200)]
+    assert a == [
+        draw_case(k, CampaignSettings(1, 3, (6.0,), None, model=model)) for k in range(200)
+    ]
     assert 20 < sum(c.null for c in a) < 60  # null share 0.2 of 200
     tol = Tolerances()
     names = {(o.name, i.name) for o in model.outputs for i in model.inputs}
@@ -322,7 +330,7 @@ def test_a_campaign_over_a_model_file_runs_it_under_its_tuning_and_refuses_anoth
     rows = read_campaign(out)
     assert set(rows["model"]) == {"tank"} and rows["error"].isna().all()
     # the PMR row is the case simulated and diagnosed by hand, and its truth the drawn one
-    spec = draw_case(1, 2, 8.0, {"TT": 0.05, "LT": 0.1}, model=model)
+    spec = draw_case(1, CampaignSettings(1, 2, (8.0,), {"TT": 0.05, "LT": 0.1}, model=model))
     rec = simulate(model, spec.scenario, "dither", hours=8.0, seed=spec.seed,
                    noise={"TT": 0.05, "LT": 0.1})  # fmt: skip
     want = {f"{c['output']}/{c['input']}": c for c in estimate_pmr(rec).channels()}
@@ -337,11 +345,15 @@ def test_a_campaign_over_a_model_file_runs_it_under_its_tuning_and_refuses_anoth
     edited = path.read_text().replace("gain = 0.3\n", "gain = 0.31\n")
     _, other = _tank_model(tmp_path, edited, "edited.toml")
     with pytest.raises(SettingsError, match=r"holds another campaign.*model tank"):
-        run_campaign(2, seed=2, out=out, hours=(8.0,), noise={"TT": 0.05, "LT": 0.1},
-                     progress=False, model=other)  # fmt: skip
+        run_campaign(
+            CampaignSettings(2, 2, (8.0,), {"TT": 0.05, "LT": 0.1}, model=other),
+            out,
+            progress=False,
+        )
     assert read_campaign(out).equals(rows)
     with pytest.raises(SettingsError, match=r"spread=0\.9"):
-        run_campaign(1, seed=2, out=tmp_path / "s.parquet", model=model, spread=0.9)
+        run_campaign(CampaignSettings(1, 2, model=model, spread=0.9), tmp_path / "s.parquet")
     with pytest.raises(SettingsError, match="give one or the other"):
-        run_campaign(1, seed=2, out=tmp_path / "s.parquet", model=model, plant="nonlinear-mill")
+        settings = CampaignSettings(1, 2, model=model, plant="nonlinear-mill")
+        run_campaign(settings, tmp_path / "s.parquet")
     assert main(["campaign", "--spread", "0.1", "--cases", "1", "--out", str(out)]) == 2

@@ -511,7 +511,9 @@ def test_25_a_killed_worker_is_retried_not_recorded(tmp_path, monkeypatch):
 
     monkeypatch.setenv("MPMKIT_TEST_MARKER", str(tmp_path / "marker"))
     monkeypatch.setattr(camp, "run_case", _die_once)
-    df = camp.run_campaign(3, 0, tmp_path / "c.parquet", hours=(1,), workers=2, progress=False)
+    df = camp.run_campaign(
+        camp.CampaignSettings(3, 0, (1,)), tmp_path / "c.parquet", workers=2, progress=False
+    )
     assert (tmp_path / "marker").exists()  # the worker did die once
     assert df["key"].nunique() == 3 and df["error"].isna().all()
 
@@ -529,12 +531,14 @@ def test_25_case_errors_are_kept_and_retried_on_request(tmp_path, monkeypatch):
         return rows
 
     monkeypatch.setattr(camp, "run_case", broken)
-    df = camp.run_campaign(2, 0, out, hours=(1,), workers=1, progress=False)
+    df = camp.run_campaign(camp.CampaignSettings(2, 0, (1,)), out, workers=1, progress=False)
     assert df.loc[df["case"] == 0, "error"].notna().all()
     monkeypatch.setattr(camp, "run_case", real)
-    again = camp.run_campaign(2, 0, out, hours=(1,), workers=1, progress=False)
+    again = camp.run_campaign(camp.CampaignSettings(2, 0, (1,)), out, workers=1, progress=False)
     assert again.loc[again["case"] == 0, "error"].notna().all()  # not retried by default
-    fixed = camp.run_campaign(2, 0, out, hours=(1,), workers=1, progress=False, retry_failed=True)
+    fixed = camp.run_campaign(
+        camp.CampaignSettings(2, 0, (1,)), out, workers=1, progress=False, retry_failed=True
+    )
     assert fixed["error"].isna().all()
 
 

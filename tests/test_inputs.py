@@ -180,13 +180,14 @@ def _server(kind: str):
 def test_a_scheduler_that_is_not_dask_is_refused_and_leaves_no_file(
     tmp_path, monkeypatch, kind, said
 ):
-    from mpmkit.campaign import _campaign, run_campaign
+    from mpmkit.campaign import CampaignSettings, _campaign, run_campaign
 
     monkeypatch.setattr(_campaign, "SCHEDULER_TIMEOUT", 1.0)  # the silent one waits it out
     address, close = _server(kind)
     try:
         with pytest.raises(mpmkit.SettingsError, match=said):
-            run_campaign(2, seed=1, out=tmp_path / "c.parquet", hours=(1.0,), scheduler=address)
+            settings = CampaignSettings(2, 1, (1.0,))
+            run_campaign(settings, tmp_path / "c.parquet", scheduler=address)
     finally:
         close()
     assert list(tmp_path.iterdir()) == []  # no OUT.parts/, no campaign.json
@@ -274,7 +275,9 @@ def test_a_bad_time_cell_is_named_at_its_own_line(tmp_path):
 
 
 def test_an_unknown_key_under_a_commented_table_header_has_its_line(tmp_path):
-    f = _mill_file(tmp_path, lambda s: s.replace("horizon = 20", "foo = 1\nhorizon = 20", 1))
+    # a header with a comment, as a person writes one (the written file's carry none)
+    edit = lambda s: s.replace("[mpc]\n", "[mpc]      # MPC tuning\nfoo = 1\n", 1)  # noqa: E731
+    f = _mill_file(tmp_path, edit)
     want = f.read_text(encoding="utf-8").splitlines().index("foo = 1") + 1
     assert "[mpc]  " in f.read_text(encoding="utf-8")  # the header carries a comment
     run = _mpmkit("model", "show", str(f), cwd=tmp_path)

@@ -400,12 +400,12 @@ def test_a_direction_whose_tolerance_edge_the_data_do_not_reject_is_withheld():
     picked from the delay scan (dropping it cost 12.9 σ², below the scan's Bonferroni
     level). Both directions are now withheld, with the reason; the truly changed channels
     keep theirs."""
-    from mpmkit.campaign import draw_case
+    from mpmkit.campaign import CampaignSettings, draw_case
 
     noise = {"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}
     m = mpmkit.models.mill()
     for case, wrong in ((24, ("PSE", "SFW")), (12, ("SLEV", "MFO"))):
-        spec = draw_case(case, 3, 24.0, noise)
+        spec = draw_case(case, CampaignSettings(1, 3, (24.0,), noise))
         rec = mpmkit.simulate(m, spec.scenario, "dither", None, spec.seed, noise, hours=24.0)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

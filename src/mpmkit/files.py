@@ -121,8 +121,23 @@ def check_input(
     """
     p = Path(path)
     name = shown(p)
+    st = _stat(p, name, what, error)
+    for test, kind in _KINDS:
+        if test(st.st_mode):
+            raise error(f"{name}: is {kind}, not a {what} file")
+    if not stat.S_ISREG(st.st_mode):
+        raise error(f"{name}: is not a regular file, not a {what} file")
+    if st.st_size > max_bytes:
+        raise error(
+            f"{name}: {_size(st.st_size)} is larger than a {what} file may be ({_size(max_bytes)})"
+        )
+    return p
+
+
+def _stat(p: Path, name: str, what: str, error: type[Exception]) -> os.stat_result:
+    """``p``'s status, following links; ``error`` saying why there is none."""
     try:
-        st = p.stat()  # follows links: a loop says ELOOP
+        return p.stat()  # follows links: a loop says ELOOP
     except OSError as exc:
         if exc.errno == errno.ENAMETOOLONG:
             raise error(f"{name}: the file name is too long") from None
@@ -134,16 +149,6 @@ def check_input(
                 f"{name}: {'a symbolic link to a missing file' if broken else 'no such file'}"
             ) from None
         raise error(f"{name}: cannot be read: {exc.strerror}") from None
-    for test, kind in _KINDS:
-        if test(st.st_mode):
-            raise error(f"{name}: is {kind}, not a {what} file")
-    if not stat.S_ISREG(st.st_mode):
-        raise error(f"{name}: is not a regular file, not a {what} file")
-    if st.st_size > max_bytes:
-        raise error(
-            f"{name}: {_size(st.st_size)} is larger than a {what} file may be ({_size(max_bytes)})"
-        )
-    return p
 
 
 def _read_bounded(fh, limit: int, block: int = 1 << 20) -> bytes:

@@ -3,22 +3,21 @@
 from mpmkit.campaign._campaign import (
     CampaignIncomplete,
     CampaignInterrupted,
-    campaign_summary,
-    check_campaign,
     plan,
-    read_campaign,
     run_campaign,
-    signature,
 )
 from mpmkit.campaign._draw import UNCERTAINTY, CaseSpec, draw_case, truth_of
 from mpmkit.campaign._report import CampaignReport, campaign_report, report_file
 from mpmkit.campaign._run import run_case
+from mpmkit.campaign._settings import CampaignSettings, check_campaign
+from mpmkit.campaign._store import campaign_summary, read_campaign, signature
 
 __all__ = [
     "UNCERTAINTY",
     "CampaignIncomplete",
     "CampaignInterrupted",
     "CampaignReport",
+    "CampaignSettings",
     "CaseSpec",
     "campaign_report",
     "campaign_summary",

@@ -15,299 +15,63 @@ run, left out of the file, never recorded as a result.
 
 from __future__ import annotations
 
-import dataclasses
-import hashlib
-import json
-import math
 import multiprocessing
 import os
 import re
-import shutil
 import signal
 import sys
 import threading
-from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import pandas as pd
-import pyarrow as pa
-import pyarrow.parquet as pq
 from tqdm import tqdm
 
-from mpmkit.campaign._draw import GENERIC_SPREAD, CaseSpec, draw_case
+from mpmkit.campaign._draw import CaseSpec, draw_case
 from mpmkit.campaign._run import case_key, run_case
-from mpmkit.errors import DataError, MpmkitError, SettingsError
-from mpmkit.files import shown, write_atomic, write_text_atomic
-from mpmkit.models import ProcessModel, mill, model_to_dict
-from mpmkit.simulation import check_seed, plant_model
+from mpmkit.campaign._settings import EXCITATIONS, CampaignSettings, check_campaign
+from mpmkit.campaign._store import (
+    _claim,
+    _has_rows,
+    _merge,
+    _parts_dir,
+    _write_part,
+    read_campaign,
+    signature,
+)
+from mpmkit.errors import MpmkitError, SettingsError
+from mpmkit.files import shown
 
 #: Seconds a Dask scheduler has to answer before the campaign is refused.
 SCHEDULER_TIMEOUT = 10.0
 #: How often a case lost to a dead worker is tried again.
 _RETRIES = 2
-#: Set-point excitations of a campaign's PMR runs.
-EXCITATIONS = ("dither", "prbs")
 
-#: Version of the verdict rules a campaign's rows are judged by (bumped when a rule
-#: changes what a case's rows say: partial correlation against a closed-loop null).
-RULES = "2026-12-15"
-#: Parquet metadata key of a merged campaign file's signature.
-_SIGNATURE_KEY = b"mpmkit-campaign"
-
-__all__ = [
-    "CampaignIncomplete",
-    "CampaignInterrupted",
-    "campaign_summary",
-    "check_campaign",
-    "plan",
-    "read_campaign",
-    "run_campaign",
-    "signature",
-]
+__all__ = ["CampaignIncomplete", "CampaignInterrupted", "plan", "run_campaign"]
 
 
-def plan(
-    n_cases: int,
-    seed: int,
-    hours: Sequence[float],
-    noise: dict[str, float] | None,
-    null_share: float = 0.2,
-    plant: str | None = None,
-    excitation: str = "dither",
-    model: ProcessModel | None = None,
-    spread: float = GENERIC_SPREAD,
-) -> list[CaseSpec]:
-    """The campaign's cases: case k draws its scenario from (seed, k) and its length from
-    ``hours`` in turn. Every argument is checked here, before any case runs."""
-    check_campaign(n_cases, seed, hours, noise, null_share, plant, model, spread)
-    if excitation not in EXCITATIONS:
+def plan(settings: CampaignSettings) -> list[CaseSpec]:
+    """The campaign's cases, every setting checked first (before any case runs).
+
+    Returns
+    -------
+    list of CaseSpec
+        Case k for k in ``range(settings.n_cases)`` (`draw_case`).
+
+    Examples
+    --------
+    >>> cases = plan(CampaignSettings(3, seed=1, hours=(6.0, 12.0)))
+    >>> [(c.case, c.hours) for c in cases]
+    [(0, 6.0), (1, 12.0), (2, 6.0)]
+    """
+    check_campaign(settings)
+    if settings.excitation not in EXCITATIONS:
         raise SettingsError(
-            f"excitation={excitation!r}: one of {', '.join(EXCITATIONS)}", parameter="excitation"
+            f"excitation={settings.excitation!r}: one of {', '.join(EXCITATIONS)}",
+            parameter="excitation",
         )
-    return [
-        draw_case(k, seed, hours[k % len(hours)], noise, null_share, plant=plant,
-                  excitation=excitation, model=model, spread=spread)
-        for k in range(n_cases)
-    ]  # fmt: skip
-
-
-def check_campaign(
-    n_cases: int,
-    seed: int,
-    hours: Sequence[float],
-    noise: dict[str, float] | None,
-    null_share: float,
-    plant: str | None = None,
-    model: ProcessModel | None = None,
-    spread: float = GENERIC_SPREAD,
-) -> None:
-    """`SettingsError` naming the first bad argument of a campaign."""
-    if isinstance(n_cases, bool) or not isinstance(n_cases, int) or not 1 <= n_cases <= 10**6:
-        raise SettingsError(
-            f"n_cases={n_cases!r}: need a whole number of cases from 1 to 1,000,000",
-            parameter="n_cases",
-        )
-    check_seed(seed)
-    if not hours or any(not (math.isfinite(h) and 0 < h <= 24 * 365) for h in hours):
-        raise SettingsError(
-            f"hours={list(hours)}: run lengths must be finite, > 0 and at most a year (8760 h)",
-            parameter="hours",
-        )
-    if model is not None and plant is not None:
-        raise SettingsError(
-            f"model={model.name!r} with plant={plant!r}: a nonlinear plant's campaign runs "
-            "under its own model; give one or the other",
-            parameter="model",
-        )
-    if not (math.isfinite(spread) and 0 < spread <= 0.5):
-        raise SettingsError(
-            f"spread={spread!r}: the relative size of drawn changes, above 0 and at most 0.5",
-            parameter="spread",
-        )
-    if model is None:
-        model = mill() if plant is None else plant_model(plant)
-    for cv, sigma in (noise or {}).items():
-        if cv not in model.output_names:
-            raise SettingsError(
-                f"noise {cv}={sigma}: {cv!r} is not a CV of {model.name} "
-                f"({', '.join(model.output_names)})",
-                parameter="noise",
-            )
-        if not (math.isfinite(sigma) and sigma >= 0):
-            raise SettingsError(
-                f"noise {cv}={sigma}: σ must be finite and >= 0", parameter="noise"
-            )
-    if not (math.isfinite(null_share) and 0 <= null_share <= 1):
-        raise SettingsError(
-            f"null_share={null_share}: a share from 0 to 1", parameter="null_share"
-        )
-
-
-def signature(
-    seed: int,
-    hours: Sequence[float],
-    noise: dict[str, float] | None,
-    null_share: float,
-    plant: str | None = None,
-    excitation: str = "dither",
-    model: ProcessModel | None = None,
-    spread: float = GENERIC_SPREAD,
-) -> dict:
-    """What makes the cases of a campaign what they are (its cache key beyond the case):
-    for a campaign over a model file, the model itself (a digest of every number in it,
-    its tuning included) and the spread of the drawn changes."""
-    sig = {
-        "seed": int(seed),
-        "hours": [float(h) for h in hours],
-        "noise": {k: float(v) for k, v in sorted((noise or {}).items())},
-        "null_share": float(null_share),
-        "draw": "craig-macleod-v1" if plant is None else "physical-v1",
-        # the verdict rules the rows were judged by: a rule change is another campaign
-        "rules": RULES,
-    }
-    if model is not None:
-        sig["draw"] = "generic-v1"
-        sig["model"] = model.name
-        sig["model_digest"] = model_digest(model)
-        sig["spread"] = float(spread)
-    if plant is not None:
-        sig["plant"] = plant
-    if excitation != "dither":
-        sig["excitation"] = excitation
-    return sig
-
-
-def model_digest(model: ProcessModel) -> str:
-    """SHA-256 of the model's every number and name (its experiments' tuning included)."""
-    d = model_to_dict(model)
-    if model.experiment is not None:
-        d["experiment"] = dataclasses.asdict(model.experiment)
-    text = json.dumps(d, sort_keys=True, default=repr)
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
-def _signature_text(sig: dict) -> str:
-    noise = ",".join(f"{k}={v!r}" for k, v in sig["noise"].items()) or "none"
-    hours = ",".join(repr(h) for h in sig["hours"])
-    text = f"seed {sig['seed']}, hours {hours}, noise {noise}, null share {sig['null_share']!r}"
-    text += f", plant {sig['plant']}" if sig.get("plant") else ""
-    if sig.get("model"):
-        text += f", model {sig['model']} ({sig['model_digest'][:12]}), spread {sig['spread']!r}"
-    text += f", excitation {sig.get('excitation', 'dither')}"
-    return text + f", rules of {sig.get('rules', 'before 2026-12-15')}"
-
-
-def _stored_signature(out: Path) -> dict | None:
-    meta_file = _parts_dir(out) / "campaign.json"
-    if meta_file.exists():
-        try:
-            sig = json.loads(meta_file.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError, UnicodeDecodeError):
-            raise DataError(f"{meta_file}: unreadable campaign signature") from None
-        if not isinstance(sig, dict) or not {"seed", "hours", "noise", "null_share"} <= set(sig):
-            raise DataError(f"{meta_file}: not a campaign signature")
-        return sig
-    if out.exists():
-        try:
-            raw = (pq.read_schema(out).metadata or {}).get(_SIGNATURE_KEY)
-        except (pa.ArrowInvalid, OSError) as exc:
-            raise DataError(f"{out}: not a campaign file ({exc})") from None
-        if raw is None:
-            return None
-        try:
-            sig = json.loads(raw)
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            raise DataError(f"{out}: its campaign signature is not valid JSON") from None
-        if not isinstance(sig, dict) or not {"seed", "hours", "noise", "null_share"} <= set(sig):
-            raise DataError(f"{out}: its campaign signature is not a campaign's")
-        return sig
-    return None
-
-
-def _claim(out: Path, sig: dict, force: bool) -> None:
-    """Refuse to mix two campaigns in ``out``; record ``sig`` as its signature."""
-    stored = _stored_signature(out)
-    if stored is not None and stored != sig and not force:
-        raise SettingsError(
-            f"{out} holds another campaign ({_signature_text(stored)}); this run asks "
-            f"{_signature_text(sig)}. Use another --out, or --force to start it afresh",
-            parameter="out",
-        )
-    if out.exists() and stored is None:
-        try:
-            cols = set(pq.read_schema(out).names)
-        except (pa.ArrowInvalid, OSError) as exc:
-            raise DataError(f"{out}: not a campaign file ({exc})") from None
-        if not {"key", "method"} <= cols:
-            raise SettingsError(
-                f"{out} exists and is not a campaign file; use another --out (--force "
-                "overwrites campaign files only)",
-                parameter="out",
-            )
-    if force and stored != sig:
-        out.unlink(missing_ok=True)
-        shutil.rmtree(_parts_dir(out), ignore_errors=True)
-    parts = _parts_dir(out)
-    parts.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(parts / "campaign.json", json.dumps(sig))
-
-
-def _parts_dir(out: Path) -> Path:
-    return out.with_name(out.name + ".parts")
-
-
-def read_campaign(out: str | Path) -> pd.DataFrame:
-    """All rows written so far: the merged file plus parts of an unfinished run."""
-    out = Path(out)
-    frames = []
-    if out.exists():
-        try:
-            frames.append(pd.read_parquet(out))
-        except Exception as exc:
-            raise DataError(f"{out}: not a campaign file: {exc}") from None
-    parts = _parts_dir(out)
-    if parts.exists():
-        frames += [pd.read_parquet(p) for p in sorted(parts.glob("*.parquet"))]
-    if not frames:
-        return pd.DataFrame()
-    df = pd.concat(frames, ignore_index=True)
-    if not {"key", "method"} <= set(df.columns):
-        raise DataError(
-            f"{out}: not a campaign file (no 'key' and 'method' columns); campaign files "
-            "are written by mpmkit campaign --out"
-        )
-    return df.drop_duplicates(subset=["key", "method"], keep="last").reset_index(drop=True)
-
-
-def _write_part(out: Path, rows: list[dict]) -> None:
-    parts = _parts_dir(out)
-    parts.mkdir(parents=True, exist_ok=True)
-    name = rows[0]["key"].replace("|", "_").replace("=", "-").replace(",", "+").replace("/", "-")
-    write_atomic(parts / f"{name}.parquet", pd.DataFrame(rows).to_parquet)
-
-
-def _merge(out: Path, sig: dict | None = None) -> pd.DataFrame:
-    df = read_campaign(out)
-    if df.empty:
-        return df
-    df = df.sort_values(["case", "hours", "noise", "method"]).reset_index(drop=True)
-    table = pa.Table.from_pandas(df, preserve_index=False)
-    if sig is not None:
-        meta = {**(table.schema.metadata or {}), _SIGNATURE_KEY: json.dumps(sig).encode()}
-        table = table.replace_schema_metadata(meta)
-    write_atomic(out, lambda tmp: pq.write_table(table, tmp))
-    parts = _parts_dir(out)
-    if parts.exists():
-        for p in parts.glob("*.parquet"):
-            p.unlink()
-        (parts / "campaign.json").unlink(missing_ok=True)
-        try:
-            parts.rmdir()
-        except OSError:
-            pass
-    return df
+    return [draw_case(k, settings) for k in range(settings.n_cases)]
 
 
 class CampaignInterrupted(KeyboardInterrupt):
@@ -471,73 +235,59 @@ def _kill(pool: ProcessPoolExecutor) -> None:
 
 
 def run_campaign(
-    n_cases: int,
-    seed: int,
+    settings: CampaignSettings,
     out: str | Path,
-    hours: Sequence[float] = (60.0,),
-    noise: dict[str, float] | None = None,
+    *,
     workers: int | None = None,
     scheduler: str | object | None = None,
-    null_share: float = 0.2,
     progress: bool = True,
     retry_failed: bool = False,
     force: bool = False,
-    plant: str | None = None,
-    excitation: str = "dither",
-    model: ProcessModel | None = None,
-    spread: float = GENERIC_SPREAD,
 ) -> pd.DataFrame:
-    """Run (or resume) a campaign and return every row of ``out``.
+    """Run (or resume) the campaign ``settings`` and return every row of ``out``.
 
     Parameters
     ----------
-    n_cases, seed : int
-        Number of cases and the campaign seed; case k is the same in every run.
+    settings : CampaignSettings
+        The cases: how many, their seed, run lengths, noise, draw and excitation.
     out : path
         Parquet file of results (one row per case × method).
-    hours : sequence of float
-        Run lengths; case k uses ``hours[k % len(hours)]``.
-    noise : dict, optional
-        Measurement-noise σ per CV for every case.
-    workers : int, optional
-        Local process pool size (default: all cores).
-    scheduler : str or distributed.Client, optional
-        Address of a Dask scheduler (or a Client): the same tasks run on that cluster.
-    null_share : float
-        Share of null cases (plant = model).
-    retry_failed : bool
-        Run again the cases whose rows hold an error.
-    force : bool
-        Start afresh when ``out`` holds a campaign with another signature.
-    plant : str, optional
-        A nonlinear plant (``"nonlinear-mill"``): each case is a random physical change of
-        it under its model (``mill-2013``), scored against the re-linearised truth.
-    excitation : {"dither", "prbs"}
-        Set-point excitation of every case's PMR run (the paper's white dither, or a PRBS
-        of the same amplitude held 6 samples).
-    model : ProcessModel, optional
-        A model other than the mill (a model file's, `ModelSpec.tuned_model`, so its
-        ``[mpc]`` tunes the runs): each case is a random change of its channels
-        (`draw_generic`), scored against the analytic truth. Run lengths stay in hours.
-    spread : float
-        Relative size of a generic model's drawn gain and time-constant changes.
+    workers, scheduler
+        Local process pool size (default: all cores), or the address of a Dask scheduler
+        (or a ``distributed.Client``) on whose cluster the same tasks run.
+    progress, retry_failed, force
+        Show a progress bar on standard error; run again the cases whose rows hold an
+        error; start afresh when ``out`` holds a campaign with another signature.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Every row of ``out``, sorted by case, hours, noise and method.
 
     Raises
     ------
     SettingsError
-        A bad argument, or ``out`` holding another campaign (before any case runs).
+        A bad setting, or ``out`` holding another campaign (before any case runs).
     CampaignInterrupted
         On Ctrl-C / SIGTERM, after the workers are stopped; finished cases are kept.
+
+    Examples
+    --------
+    >>> run_campaign(CampaignSettings(2, seed=1, hours=(0.0,)), "c.parquet")
+    ... # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    mpmkit.errors.SettingsError: hours=[0.0]: run lengths must be finite, > 0 and at most ...
     """
     out = _checked_out(out, workers)
-    specs = plan(n_cases, seed, hours, noise, null_share, plant, excitation, model, spread)
-    sig = signature(seed, hours, noise, null_share, plant, excitation, model, spread)
+    specs = plan(settings)
+    sig = signature(settings)
     client, owned = _connect(scheduler)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         _claim(out, sig, force)
         todo = _not_done(specs, out, retry_failed)
-        _execute(todo, len(specs), out, seed, client, workers, progress)
+        _execute(todo, len(specs), out, settings.seed, client, workers, progress)
     finally:
         if owned:
             client.close()
@@ -618,20 +368,3 @@ class CampaignIncomplete(MpmkitError, RuntimeError):
 
 def _raise_interrupt(signum, frame) -> None:
     raise KeyboardInterrupt
-
-
-def _has_rows(out: Path) -> bool:
-    return out.exists() or any(_parts_dir(out).glob("*.parquet"))
-
-
-def campaign_summary(df: pd.DataFrame) -> str:
-    """What a campaign table holds: cases, cases with errors, and the first error."""
-    if df.empty:
-        return "0 cases"
-    failed = df.loc[df["error"].notna()]
-    errors = int(failed["key"].nunique())
-    text = f"{df['key'].nunique()} cases ({errors} with errors)"
-    if errors:
-        first = failed[["case", "method", "error"]].iloc[0]
-        text += f"\nfirst error: case {first['case']} {first['method']}: {first['error']}"
-    return text

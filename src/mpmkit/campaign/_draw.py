@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mpmkit.campaign._settings import GENERIC_SPREAD, CampaignSettings
 from mpmkit.models import UNCERTAINTY, ProcessModel
 from mpmkit.plants import PHYSICAL_PARAMETERS, PhysicalChange, PhysicalScenario
 from mpmkit.simulation import ChannelMismatch, Scenario
@@ -40,8 +41,6 @@ __all__ = [
 
 #: Size of a drawn physical change, share of the nominal value.
 PHYSICAL_CHANGE = (0.05, 0.15)
-#: Relative spread of a generic model's drawn gain and time-constant changes (`draw_generic`).
-GENERIC_SPREAD = 0.2
 #: Whole samples a generic model's drawn delay change moves by (either sign).
 GENERIC_DELAY_SAMPLES = (1, 3)
 #: A channel whose model pole is below this (per time unit) is integrating (the truth's rule).
@@ -83,21 +82,28 @@ class CaseSpec:
         return ",".join(f"{k}={v:g}" for k, v in self.noise) or "none"
 
 
-def draw_case(
-    case: int,
-    seed: int,
-    hours: float,
-    noise: dict[str, float] | None,
-    null_share: float = 0.2,
-    max_channels: int = 3,
-    plant: str | None = None,
-    excitation: str = "dither",
-    model: ProcessModel | None = None,
-    spread: float = GENERIC_SPREAD,
-) -> CaseSpec:
-    """Draw case number ``case`` of the campaign seeded ``seed`` (independent of the others);
-    with a ``plant``, a physical change of it (`draw_physical`); with a ``model``, a change of
-    its channels (`draw_generic`)."""
+def draw_case(case: int, settings: CampaignSettings, max_channels: int = 3) -> CaseSpec:
+    """Draw case number ``case`` of the campaign ``settings`` (independent of the others).
+
+    With ``settings.plant``, a physical change of it (`draw_physical`); with
+    ``settings.model``, a change of its channels (`draw_generic`); else a change of the
+    mill's uncertain channels (paper eq. 18). Its run length is ``settings.hours_of(case)``.
+
+    Returns
+    -------
+    CaseSpec
+        Everything needed to run the case anywhere.
+
+    Examples
+    --------
+    >>> spec = draw_case(0, CampaignSettings(1, seed=5, hours=(12.0,)))
+    >>> spec.case, spec.hours, spec == draw_case(0, CampaignSettings(9, seed=5, hours=(12.0,)))
+    (0, 12.0, True)
+    """
+    seed, hours, noise, null_share = (
+        settings.seed, settings.hours_of(case), settings.noise, settings.null_share
+    )  # fmt: skip
+    plant, excitation, model = settings.plant, settings.excitation, settings.model
     ss = np.random.SeedSequence([seed, case])
     rng = np.random.default_rng(ss)
     run_seed = int(ss.generate_state(1)[0])
@@ -111,8 +117,17 @@ def draw_case(
         physical = draw_physical(rng, f"case-{case}", null_share)
         return spec(Scenario("none"), plant=plant, physical=physical)
     if model is not None:
-        drawn = draw_generic(rng, model, f"case-{case}", spread, null_share, max_channels)
+        name = f"case-{case}"
+        drawn = draw_generic(rng, model, name, settings.spread, null_share, max_channels)
         return spec(drawn, model=model)
+    return spec(_draw_mill(rng, f"case-{case}", null_share, max_channels))
+
+
+def _draw_mill(
+    rng: np.random.Generator, name: str, null_share: float, max_channels: int
+) -> Scenario:
+    """A random change of one to ``max_channels`` of the mill's uncertain channels, each
+    parameter by ±(0.5 … 1.5)·σ of paper eq. 18 (none with ``null_share``)."""
     channels = []
     if rng.random() >= null_share:
         keys = list(UNCERTAINTY)
@@ -130,7 +145,7 @@ def draw_case(
                 else:
                     mult["delay"] = 1.0 + delta
             channels.append(ChannelMismatch(out, inp, **mult))
-    return spec(Scenario(f"case-{case}", tuple(channels)))
+    return Scenario(name, tuple(channels))
 
 
 def draw_generic(

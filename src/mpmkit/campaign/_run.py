@@ -103,34 +103,7 @@ def run_case(spec: CaseSpec) -> list[dict]:
         row = _base(spec, method, model.name)
         t0 = time.perf_counter()
         try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                if method == "pmr":
-                    rec = simulate(
-                        model,
-                        scenario,
-                        spec.excitation,
-                        None,
-                        spec.seed,
-                        noise,
-                        hours=spec.hours,
-                        plant=spec.plant,
-                    )
-                    channels = estimate_pmr(rec).channels()
-                    fields = _pmr_fields
-                else:
-                    rec = simulate(
-                        model,
-                        scenario,
-                        Excitation.step(),
-                        None,
-                        spec.seed,
-                        noise,
-                        hours=spec.hours,
-                        plant=spec.plant,
-                    )
-                    channels = partial_correlation(rec).channels()
-                    fields = _pcc_fields
+            channels, fields = _method_channels(method, spec, model, scenario, noise)
             for ch in channels:
                 name = f"{ch['output']}/{ch['input']}"
                 for k, v in truth[(ch["output"], ch["input"])].items():
@@ -143,3 +116,17 @@ def run_case(spec: CaseSpec) -> list[dict]:
         row["wall_s"] = time.perf_counter() - t0
         rows.append(row)
     return rows
+
+
+def _method_channels(method: str, spec: CaseSpec, model, scenario, noise: dict | None):
+    """The case's run for ``method`` diagnosed: its channel rows and their field maker
+    (warnings silenced: a campaign's rows carry what the warnings would say)."""
+    excitation = spec.excitation if method == "pmr" else Excitation.step()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rec = simulate(
+            model, scenario, excitation, None, spec.seed, noise, hours=spec.hours, plant=spec.plant
+        )
+        if method == "pmr":
+            return estimate_pmr(rec).channels(), _pmr_fields
+        return partial_correlation(rec).channels(), _pcc_fields

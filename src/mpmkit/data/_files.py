@@ -12,7 +12,14 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from mpmkit.data._historian import DataWarning, RowLabels, to_record, unused_columns
+from mpmkit.data._historian import (
+    DataWarning,
+    HistorianSettings,
+    RowLabels,
+    TableSource,
+    to_record,
+    unused_columns,
+)
 from mpmkit.data._record import _CSV_PREFIX, _META_KEY, SETPOINT_SUFFIX, Record
 from mpmkit.errors import DataError, ModelError
 from mpmkit.files import DATA_BYTES, check_input
@@ -291,21 +298,14 @@ def read_record(
     df = _read_columns(path, wanted, 1 if first_line == 3 else 0, header)
     meta = {k: v for k, v in meta.items() if k not in ("model", "time_unit")}
     meta["source"] = str(path)
-    record = to_record(
-        df,
-        model,
-        meta,
+    settings = HistorianSettings(columns, time_column, time_unit, tolerance, tuple(missing))
+    source = TableSource(
         str(path),
-        columns,
-        time_column,
-        time_unit,
-        tolerance,
         RowLabels(first_line, path if first_line else None),
-        consume=True,
         header=header,
         unmapped={n: t for t, n in (default_columns or {}).items() if t not in header},
-        missing=tuple(missing),
     )
+    record = to_record(df, model, meta, settings, source, consume=True)
     # the table's columns live in Arrow's memory pool (a zero-copy conversion), which keeps
     # freed memory for reuse: hand it back once the record holds its own copy (a year of
     # 10-s data: 280 MB)

@@ -42,7 +42,37 @@ def plot_prediction(
     n_out, n_in = len(model.outputs), len(model.inputs)
     fig = Figure(figsize=(3.6 * n_in, 2.6 * (n_out + 1.3)), layout="constrained")
     gs = fig.add_gridspec(n_out + 1, n_in, height_ratios=[1.3] + [1] * n_out)
-    ax = fig.add_subplot(gs[0, :])
+    _plot_spectra(fig.add_subplot(gs[0, :]), model, paper, other, seed)
+    hours = np.geomspace(1, 1e5, 60)
+    by_paper = {(b.output, b.input): b for b in paper.bounds}
+    for b in other.bounds:
+        i, j = model.output_index(b.output), model.input_names.index(b.input)
+        a = fig.add_subplot(gs[1 + i, j])
+        _plot_channel(
+            a,
+            other.truth[(b.output, b.input)],
+            (paper, by_paper[(b.output, b.input)]),
+            (other, b),
+            hours,
+        )
+        a.axhline(1.0, color="k", lw=0.6)
+        a.axvline(other.hours, color="0.5", lw=0.6, ls=":")
+        a.set_ylim(1e-2, 1e3)
+        a.set_title(f"{b.output}/{b.input}", fontsize=9)
+        if i == n_out - 1:
+            a.set_xlabel("test length [h]")
+        if j == 0:
+            a.set_ylabel("half-width / gap [-]")
+        if i == 0 and j == 0:
+            a.legend(fontsize=7)
+    if path is not None:
+        fig.savefig(path, dpi=110)
+    return fig
+
+
+def _plot_spectra(ax, model: ProcessModel, paper: Prediction, other: Prediction, seed: int):
+    """Each CV set-point's power spectrum, paper dither dashed and ``other`` solid, with
+    every channel's corner frequency α_m (dotted) and 1/θ_m (dash-dot)."""
     n = min(round(convert_time(other.hours, "h", model.time_unit) / model.sample_time), 2**17)
     for i, cv in enumerate(model.output_names):
         for pred, style in ((paper, "--"), (other, "-")):
@@ -68,38 +98,25 @@ def plot_prediction(
     ax.set_ylabel("set-point PSD [CV unit² per rad/h]")
     ax.set_title("Set-point excitation: paper dither (dashed) and design (solid)")
     ax.legend(fontsize=7, ncol=3)
-    hours = np.geomspace(1, 1e5, 60)
-    by_paper = {(b.output, b.input): b for b in paper.bounds}
-    for b in other.bounds:
-        i, j = model.output_index(b.output), model.input_names.index(b.input)
-        a = fig.add_subplot(gs[1 + i, j])
-        t = other.truth[(b.output, b.input)]
-        for part in ("gain", "dynamics", "delay"):
-            if t[part] is None:
+
+
+def _plot_channel(a, t: dict, paper: tuple, other: tuple, hours: np.ndarray) -> None:
+    """One channel's half-width over gap against test hours, per part its truth ``t``
+    names: ``paper`` (the paper dither's prediction and the channel's bound) dashed,
+    ``other`` (the same of the design) solid."""
+    for part in ("gain", "dynamics", "delay"):
+        if t[part] is None:
+            continue
+        for (pred, bb), style in ((paper, "--"), (other, "-")):
+            half, gap = bb.margin[part]
+            if gap <= 0 or not math.isfinite(half):
                 continue
-            for pred, bb, style in ((paper, by_paper[(b.output, b.input)], "--"), (other, b, "-")):
-                half, gap = bb.margin[part]
-                if gap <= 0 or not math.isfinite(half):
-                    continue
-                ratio = half / gap * np.sqrt(pred.hours / hours)
-                a.loglog(
-                    hours,
-                    ratio,
-                    style,
-                    color=_COLOURS[part],
-                    lw=1,
-                    label=part if pred is other else None,
-                )
-        a.axhline(1.0, color="k", lw=0.6)
-        a.axvline(other.hours, color="0.5", lw=0.6, ls=":")
-        a.set_ylim(1e-2, 1e3)
-        a.set_title(f"{b.output}/{b.input}", fontsize=9)
-        if i == n_out - 1:
-            a.set_xlabel("test length [h]")
-        if j == 0:
-            a.set_ylabel("half-width / gap [-]")
-        if i == 0 and j == 0:
-            a.legend(fontsize=7)
-    if path is not None:
-        fig.savefig(path, dpi=110)
-    return fig
+            ratio = half / gap * np.sqrt(pred.hours / hours)
+            a.loglog(
+                hours,
+                ratio,
+                style,
+                color=_COLOURS[part],
+                lw=1,
+                label=part if pred is other[0] else None,
+            )

@@ -154,10 +154,9 @@ AIM = 0.95
 MARGIN = 0.9
 
 
-def _convex_split(
-    cli, hours, bases, V, W, lim_cv, lim_mv, paper, score_of, say
-) -> np.ndarray | None:
-    """The κ² split that makes the most parameters decidable after ``hours``.
+def _convex_split(cli, hours, bases, limits, paper, score_of, say) -> np.ndarray | None:
+    """The κ² split that makes the most parameters decidable after ``hours`` (``limits``:
+    (V, W, CV limits, MV limits) of `_scale_to_budget`).
 
     The information M(q) = M_v + Σ q_n M_n is linear in the squared scales q and so are
     the budgets; "the bound decides parameter k" is cᵀM(q)⁻¹c ≤ t_k, a linear matrix
@@ -170,6 +169,7 @@ def _convex_split(
     to decide them (if that solve fails, the last feasible split of the growth is kept).
     Returns None when no parameter can be targeted or the solver finds no split at all.
     """
+    V, W, lim_cv, lim_mv = limits
     targets, scales = _targets(cli, hours, bases, paper)
     n = len(bases)
     if not targets:
@@ -319,11 +319,27 @@ def design_excitation(
         if k > 0:
             signals.setdefault(cv, []).append(_signal(*cands[c], float(k * amp[cv]), exclude))
     table = dict(zip(keys, bases, strict=True))
+    budgets = (cv_budget, move_budget)
+    recipe, pred = _designed_recipe(cli, hours, signals, budgets, paper_pred)
+    unreachable = _unreachable(cli, hours, table, lim_cv, lim_mv, pred)
+    return Design(recipe, pred, paper_pred, cv_budget, move_budget, unreachable, len(cands))
+
+
+def _designed_recipe(
+    cli: ClosedLoopInformation,
+    hours: float,
+    signals: dict[str, list[SetpointSignal]],
+    budgets: tuple[float, float],
+    paper_pred: Prediction,
+) -> tuple[ExcitationRecipe, Prediction]:
+    """The recipe of ``signals``, with how it came about (``budgets``: the CV and move
+    budgets), and its prediction after ``hours``."""
+    cv_budget, move_budget = budgets
     recipe = ExcitationRecipe(
         {cv: tuple(c) for cv, c in signals.items()},
         name="designed excitation",
         description=(
-            f"designed for {hours:g} h on model {model.name} at plant hypothesis "
+            f"designed for {hours:g} h on model {cli.model.name} at plant hypothesis "
             f"{cli.scenario.name!r}, within {cv_budget:g}× the paper dither's CV std and "
             f"{move_budget:g}× its MV move std and travel per hour"
         ),
@@ -341,9 +357,7 @@ def design_excitation(
             "paper_dither_decidable": f"{paper_pred.decidable} of {paper_pred.total}",
         },
     )
-    pred = replace(pred, excitation=recipe)  # the provenance does not change the signal
-    unreachable = _unreachable(cli, hours, table, lim_cv, lim_mv, pred)
-    return Design(recipe, pred, paper_pred, cv_budget, move_budget, unreachable, len(cands))
+    return recipe, replace(pred, excitation=recipe)  # the provenance: not the signal
 
 
 def _split(cli, hours, bases, keys, n_shapes, limits, paper: Prediction, say) -> np.ndarray:
@@ -353,7 +367,7 @@ def _split(cli, hours, bases, keys, n_shapes, limits, paper: Prediction, say) ->
     V, W, lim_cv, lim_mv = limits
     say("convex search of the split (a semidefinite programme per step)")
     score = _score(cli, hours, bases)
-    best_q = _convex_split(cli, hours, bases, V, W, lim_cv, lim_mv, paper, score, say)
+    best_q = _convex_split(cli, hours, bases, limits, paper, score, say)
     if best_q is None or not np.any(best_q > 0):
         say("the convex search found no split: the best single signal instead")
         best_q = _best_single(keys, n_shapes, V, W, lim_cv, lim_mv, score)

@@ -71,8 +71,26 @@ def comparison_text(
         "",
         "Cost of the excitation (its own effect, noise-free closed loop):",
     ]
+    lines += _cost_lines(model, paper, other)
+    if unreachable:
+        lines += [
+            "",
+            f"Not decidable in {other.hours:g} h by any searched signal within the budgets:",
+        ]
+        for (o, i, part), (half, gap, need, why) in sorted(unreachable.items()):
+            lines.append(
+                f"  {o}/{i} {part}: best {_half(half, part, ts, unit)} against a gap of "
+                f"{_half(gap, part, ts, unit).lstrip('±')} ({why}); needs {_hours(need)}"
+            )
+    for n in other.notes:
+        lines.append(f"note: {n}")
+    return "\n".join(lines)
+
+
+def _cost_lines(model: ProcessModel, paper: Prediction, other: Prediction) -> list[str]:
+    """The cost table: per variable, each figure for the paper dither and ``other``."""
     cost_head = f"{'variable':<10}{'figure':<24}{'paper':>12}{'design':>12}{'ratio':>8}"
-    lines += [cost_head, "-" * len(cost_head)]
+    lines = [cost_head, "-" * len(cost_head)]
     units = {v.name: v.unit for v in (*model.outputs, *model.inputs)}
     rows = (
         ("cv_std", "CV std", model.outputs, ""),
@@ -89,16 +107,4 @@ def comparison_text(
                 f"{v.name:<10}{label + ' [' + u + ']' if not fixed else label:<24}"
                 f"{a[v.name]:>12.4g}{b[v.name]:>12.4g}{r:>8.2f}"
             )
-    if unreachable:
-        lines += [
-            "",
-            f"Not decidable in {other.hours:g} h by any searched signal within the budgets:",
-        ]
-        for (o, i, part), (half, gap, need, why) in sorted(unreachable.items()):
-            lines.append(
-                f"  {o}/{i} {part}: best {_half(half, part, ts, unit)} against a gap of "
-                f"{_half(gap, part, ts, unit).lstrip('±')} ({why}); needs {_hours(need)}"
-            )
-    for n in other.notes:
-        lines.append(f"note: {n}")
-    return "\n".join(lines)
+    return lines

@@ -159,25 +159,11 @@ def identify(
         row is fitted on the CV shifted back by it, and it is added to the row's delays.
     """
     model = template or record.model
-    if record.model.input_names != model.input_names or (
-        record.model.output_names != model.output_names
-    ):
-        raise DataError(
-            f"the data's variables ({', '.join(record.model.input_names)} → "
-            f"{', '.join(record.model.output_names)}) are not the template's "
-            f"({', '.join(model.input_names)} → {', '.join(model.output_names)})"
-        )
+    _check_variables(record, model)
     _closed_loop_warning(record)
-    segs = [s for s in record.segment_slices() if s.stop - s.start >= MIN_SEGMENT]
-    if not segs:
-        raise DataError(f"no segment of at least {MIN_SEGMENT} samples to identify from")
+    segs, du = _step_segments(record, model)
     ts = model.sample_time
     longest = max(s.stop - s.start for s in segs) * ts
-    du = [record.u[s] - record.u[s][0] for s in segs]
-    moved = np.array([np.any(np.abs(d) > 0, axis=0) for d in du]).any(axis=0)
-    for j, v in enumerate(model.inputs):
-        if not moved[j]:
-            raise DataError(f"MV {v.name} never moves in the data: its channels cannot be fitted")
     shifts = _shifts(measurement_delays or {}, model, min(s.stop - s.start for s in segs))
     rows_G: list[list[Element | None]] = []
     channels, rows = [], []
@@ -196,18 +182,47 @@ def identify(
         row, found = _row_elements(model, cv.name, cols, fitted)
         rows_G.append(row)
         channels += found
-        rows.append(
-            {
-                "output": cv.name,
-                "residual_sigma": rf.sigma,
-                "unit": cv.unit,
-                "r_squared": 1.0 - (rf.sigma / spread) ** 2 if spread > 0 else math.nan,
-                "ljung_box_p": rf.ljung_box_p,
-            }
-        )
+        rows.append(_row_summary(cv, rf, spread))
     _whiteness_warnings(rows, model)
     fitted = model.with_G(TransferMatrix(rows_G))
     return Identification(model=fitted, channels=tuple(channels), rows=tuple(rows), record=record)
+
+
+def _check_variables(record: Record, model: ProcessModel) -> None:
+    """`DataError` unless the record's MVs and CVs are the template's, in its order."""
+    if record.model.input_names != model.input_names or (
+        record.model.output_names != model.output_names
+    ):
+        raise DataError(
+            f"the data's variables ({', '.join(record.model.input_names)} → "
+            f"{', '.join(record.model.output_names)}) are not the template's "
+            f"({', '.join(model.input_names)} → {', '.join(model.output_names)})"
+        )
+
+
+def _step_segments(record: Record, model: ProcessModel) -> tuple[list[slice], list]:
+    """The segments long enough to fit, and the MV moves from each one's first sample;
+    `DataError` when there is none or an MV never moves."""
+    segs = [s for s in record.segment_slices() if s.stop - s.start >= MIN_SEGMENT]
+    if not segs:
+        raise DataError(f"no segment of at least {MIN_SEGMENT} samples to identify from")
+    du = [record.u[s] - record.u[s][0] for s in segs]
+    moved = np.array([np.any(np.abs(d) > 0, axis=0) for d in du]).any(axis=0)
+    for j, v in enumerate(model.inputs):
+        if not moved[j]:
+            raise DataError(f"MV {v.name} never moves in the data: its channels cannot be fitted")
+    return segs, du
+
+
+def _row_summary(cv, rf, spread: float) -> dict:
+    """A row's fit in numbers: residual σ (CV unit), R² against the row's spread, Ljung–Box."""
+    return {
+        "output": cv.name,
+        "residual_sigma": rf.sigma,
+        "unit": cv.unit,
+        "r_squared": 1.0 - (rf.sigma / spread) ** 2 if spread > 0 else math.nan,
+        "ljung_box_p": rf.ljung_box_p,
+    }
 
 
 def _whiteness_warnings(rows: list[dict], model: ProcessModel) -> None:

@@ -12,7 +12,8 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from mpmkit.monitoring._alarms import Alarm
-from mpmkit.monitoring._monitor import SERIES, Monitor
+from mpmkit.monitoring._monitor import Monitor
+from mpmkit.monitoring._window import SERIES
 
 __all__ = ["plot_timeline", "timeline_html"]
 

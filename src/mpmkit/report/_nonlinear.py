@@ -340,15 +340,7 @@ def nonlinear_study(
     files: dict[str, Path] = {}
     n = 2 + len(scenarios) + 1
     with clock.stage("identify", f"[1/{n}] identifying mill-2013 from step tests of the circuit"):
-        idn = identify_mill_2013()
-        model = mill_2013()
-        fig = plot_identification(idn)
-        files["fig_identification"] = out / "fig_identification.png"
-        fig.savefig(files["fig_identification"], dpi=80)
-        # the shipped file's elements, to the identification's precision: its stopping rule
-        # (ftol = 0.004/n) leaves a parameter within ~3e-4 of the optimum; machines differ
-        # in the last digits, so the file's text is no test
-        shipped = not model_differences(idn.model, model, rtol=IDENTIFIED_RTOL)
+        idn, model, shipped = _identified(out, files)
     with clock.stage("step", f"[2/{n}] closed-loop JT set-point step on the circuit"):
         step = _closed_loop_step(model, out, files, seed)
     runs = []
@@ -360,18 +352,7 @@ def nonlinear_study(
         fig = plot_against_truth(runs)
         files["fig_truth"] = out / "fig_nonlinear_truth.png"
         fig.savefig(files["fig_truth"], dpi=90)
-        settings = {
-            "seed": seed,
-            "excitation": excitation,
-            "hours": hours,
-            "noise": NOISY_DAY,
-            "model": model.name,
-            "model_is_shipped_identification": shipped,
-            "scenarios": list(scenarios),
-            "command": f"mpmkit reproduce --case nonlinear --seed {seed} "
-            f"--excitation {excitation}",
-            "versions": _versions(),
-        }
+        settings = _settings(seed, excitation, hours, model.name, shipped, scenarios)
         study = NonlinearStudy(out, idn, model, step, runs, settings, files)
         files["results"] = out / "nonlinear.json"
         files["results"].write_text(json.dumps(_to_dict(study), indent=2), encoding="utf-8")
@@ -381,6 +362,37 @@ def nonlinear_study(
     files["report"] = out / "report.html"
     files["report"].write_text(render_nonlinear(study), encoding="utf-8")
     return study
+
+
+def _identified(out: Path, files: dict[str, Path]):
+    """(identification, shipped model, whether they agree): ``mill-2013`` identified again
+    from step tests of the circuit, its figure written to ``out``."""
+    idn = identify_mill_2013()
+    model = mill_2013()
+    fig = plot_identification(idn)
+    files["fig_identification"] = out / "fig_identification.png"
+    fig.savefig(files["fig_identification"], dpi=80)
+    # the shipped file's elements, to the identification's precision: its stopping rule
+    # (ftol = 0.004/n) leaves a parameter within ~3e-4 of the optimum; machines differ
+    # in the last digits, so the file's text is no test
+    return idn, model, not model_differences(idn.model, model, rtol=IDENTIFIED_RTOL)
+
+
+def _settings(
+    seed: int, excitation: str, hours: float, model: str, shipped: bool, scenarios: tuple
+) -> dict:
+    """The study's settings as its results and report record them."""
+    return {
+        "seed": seed,
+        "excitation": excitation,
+        "hours": hours,
+        "noise": NOISY_DAY,
+        "model": model,
+        "model_is_shipped_identification": shipped,
+        "scenarios": list(scenarios),
+        "command": f"mpmkit reproduce --case nonlinear --seed {seed} --excitation {excitation}",
+        "versions": _versions(),
+    }
 
 
 def _to_dict(study: NonlinearStudy) -> dict:
@@ -482,34 +494,9 @@ def _step_text(study: NonlinearStudy) -> str:
 def render_nonlinear(study: NonlinearStudy) -> str:
     """The nonlinear case study as one self-contained HTML page."""
     s, f = study.settings, study.files
-    id_rows = "".join(
-        f"<tr><td>{html.escape(r['output'])}</td><td>{r['r_squared']:.4f}</td>"
-        f"<td>{r['residual_sigma']:.3g} {html.escape(r['unit'])}</td>"
-        f"<td>{r['ljung_box_p']:.2g}</td></tr>"
-        for r in study.identification.rows
-    )
-    scores = "".join(
-        f"<tr><td>{html.escape(r.scenario)}</td><td>{len(r.beyond_tolerance())}</td>"
-        f"<td>{html.escape(', '.join(r.flagged()) or 'none')}</td><td>{r.score['right']}</td>"
-        f"<td>{r.score['wrong']}</td><td>{r.score['inconclusive']}</td></tr>"
-        for r in study.runs
-    )
+    id_rows, scores = _html_rows(study)
     parts = [
-        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
-        "<title>mpmkit: the nonlinear grinding mill case study</title>",
-        f"<style>{_CSS}</style></head><body>",
-        "<h1>Model-plant mismatch on the nonlinear grinding mill</h1>",
-        "<p>The plant is the le Roux et al. (2013) run-of-mine milling circuit (mill, sump, "
-        "hydrocyclone; 8 states, measurement delays of 1 min on PSE and JT). The MPC runs on "
-        f"<code>{html.escape(study.model.name)}</code>, the first-order-plus-delay model "
-        "identified from its step tests at Survey 3. The mismatch is physics: harder ore and "
-        "worn liners. The truth of each scenario is the circuit re-linearised where the MPC "
-        "takes it (the steady state with the CVs at their set-points), identified exactly "
-        "as the model was, and set against the model channel by channel.</p>",
-        f"<p>Command: <code>{html.escape(s['command'])}</code>. Each scenario: "
-        f"{s['hours']:g} h, {html.escape(s['excitation'])} excitation, noise "
-        f"{html.escape(', '.join(f'{k} {v:g}' for k, v in s['noise'].items()))} "
-        f"(σ, model units), seed {s['seed']}.</p>",
+        *_html_head(study),
         "<h2>1. The model: identified from step tests</h2>",
         "<table><tr><th>row</th><th>R²</th><th>residual σ</th><th>Ljung–Box p</th></tr>"
         + id_rows
@@ -551,3 +538,43 @@ def render_nonlinear(study: NonlinearStudy) -> str:
         "</body></html>",
     ]
     return "\n".join(parts)
+
+
+def _html_head(study: NonlinearStudy) -> list[str]:
+    """The page's head, title and opening paragraphs (what the study is, its command)."""
+    s = study.settings
+    return [
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
+        "<title>mpmkit: the nonlinear grinding mill case study</title>",
+        f"<style>{_CSS}</style></head><body>",
+        "<h1>Model-plant mismatch on the nonlinear grinding mill</h1>",
+        "<p>The plant is the le Roux et al. (2013) run-of-mine milling circuit (mill, sump, "
+        "hydrocyclone; 8 states, measurement delays of 1 min on PSE and JT). The MPC runs on "
+        f"<code>{html.escape(study.model.name)}</code>, the first-order-plus-delay model "
+        "identified from its step tests at Survey 3. The mismatch is physics: harder ore and "
+        "worn liners. The truth of each scenario is the circuit re-linearised where the MPC "
+        "takes it (the steady state with the CVs at their set-points), identified exactly "
+        "as the model was, and set against the model channel by channel.</p>",
+        f"<p>Command: <code>{html.escape(s['command'])}</code>. Each scenario: "
+        f"{s['hours']:g} h, {html.escape(s['excitation'])} excitation, noise "
+        f"{html.escape(', '.join(f'{k} {v:g}' for k, v in s['noise'].items()))} "
+        f"(σ, model units), seed {s['seed']}.</p>",
+    ]
+
+
+def _html_rows(study: NonlinearStudy) -> tuple[str, str]:
+    """The table rows of the identification (one per CV row) and of the scores (one per
+    scenario)."""
+    id_rows = "".join(
+        f"<tr><td>{html.escape(r['output'])}</td><td>{r['r_squared']:.4f}</td>"
+        f"<td>{r['residual_sigma']:.3g} {html.escape(r['unit'])}</td>"
+        f"<td>{r['ljung_box_p']:.2g}</td></tr>"
+        for r in study.identification.rows
+    )
+    scores = "".join(
+        f"<tr><td>{html.escape(r.scenario)}</td><td>{len(r.beyond_tolerance())}</td>"
+        f"<td>{html.escape(', '.join(r.flagged()) or 'none')}</td><td>{r.score['right']}</td>"
+        f"<td>{r.score['wrong']}</td><td>{r.score['inconclusive']}</td></tr>"
+        for r in study.runs
+    )
+    return id_rows, scores

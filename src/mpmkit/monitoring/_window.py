@@ -1,0 +1,183 @@
+"""What the monitor is set to (`MonitorSettings`) and what each update says
+(`WindowResult`), with the pieces a channel's estimate is written in."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mpmkit.detection import Tolerances
+from mpmkit.errors import SettingsError
+from mpmkit.models import ProcessModel, parse_duration
+from mpmkit.monitoring._alarms import Alarm
+
+__all__ = ["SERIES", "MonitorSettings", "WindowResult"]
+
+
+@dataclass(frozen=True)
+class MonitorSettings:
+    """How the record is rolled through.
+
+    Parameters
+    ----------
+    window, every : float or str
+        Window length and update interval: a number in the model's time unit or a
+        duration (``"24h"``, ``"1h"``). ``window`` must be a whole number of ``every``.
+    tolerances : Tolerances
+        The verdicts' tolerances and confidence levels (paper Table 2 rules).
+    persist : int
+        An alarm needs the same direction in this many consecutive updates.
+    alarm_confidence : float
+        Level of the interval an alarm's direction must clear (the verdicts of each
+        window use ``tolerances``' own levels); see `mpmkit.monitoring` for the false-alarm
+        rate it implies.
+    noise_ratio : float
+        A row whose residual σ leaves [1/noise_ratio, noise_ratio] × the reference
+        window's for ``persist`` updates is reported as a noise change.
+    history : int or None
+        Updates kept in `Monitor.results` (None: all). A run of months keeps only the last
+        ones whole; `Monitor.series` keeps every update's ratios for the timeline.
+    warmup : float or str or None
+        Samples left out at the start (the model's response to MV moves made before the
+        record began is unknown): default three times the slowest time constant, at most a
+        quarter of the window.
+    """
+
+    window: float | str = "24h"
+    every: float | str = "1h"
+    tolerances: Tolerances = field(default_factory=Tolerances)
+    persist: int = 3
+    alarm_confidence: float = 0.999999
+    noise_ratio: float = 1.3
+    warmup: float | str | None = None
+    history: int | None = None
+
+    def samples(self, model: ProcessModel) -> tuple[int, int, int]:
+        """(window, every, warm-up) in samples of ``model``; `SettingsError` if unusable."""
+        ts, unit = model.sample_time, model.time_unit
+        w = parse_duration(self.window, unit, "window") / ts
+        e = parse_duration(self.every, unit, "every") / ts
+        for name, v in (("window", w), ("every", e)):
+            if abs(v - round(v)) > 1e-6 or round(v) < 1:
+                raise SettingsError(
+                    f"{name}={self.window if name == 'window' else self.every!r}: not a whole "
+                    f"number of samples of {ts:g} {unit}",
+                    parameter=name,
+                )
+        w, e = round(w), round(e)
+        if w % e or w // e < 2:
+            raise SettingsError(
+                f"window={self.window!r} must be a whole number (at least 2) of every="
+                f"{self.every!r}",
+                parameter="window",
+            )
+        if not (isinstance(self.persist, int) and 1 <= self.persist <= 100):
+            raise SettingsError(f"persist={self.persist!r}: 1 to 100", parameter="persist")
+        if self.history is not None and not (isinstance(self.history, int) and self.history >= 1):
+            raise SettingsError(f"history={self.history!r}: None or >= 1", parameter="history")
+        if not (math.isfinite(self.noise_ratio) and self.noise_ratio > 1):
+            raise SettingsError(
+                f"noise_ratio={self.noise_ratio!r} must be > 1", parameter="noise_ratio"
+            )
+        if self.warmup is None:
+            taus = [1 / el.alpha for _, _, el in model.G if el is not None and el.alpha > 0]
+            warm = min(3 * max(taus, default=0.0) / ts, w / 4)
+        else:
+            zero = self.warmup in (0, "0") or str(self.warmup).strip() in ("0h", "0min", "0s")
+            warm = 0.0 if zero else parse_duration(self.warmup, unit, "warmup") / ts
+        # whole blocks: updates then fall on whole multiples of ``every`` from the start
+        return w, e, math.ceil(math.ceil(warm) / e) * e
+
+
+@dataclass
+class WindowResult:
+    """One update: the window [start, end) (model time unit), per channel the estimates and
+    verdicts, per row the noise, the alarms raised by it, and the false-alarm rate that
+    its intervals imply (alarms per 30 days, at most)."""
+
+    start: float
+    end: float
+    channels: list[dict]
+    rows: list[dict]
+    alarms: list[Alarm] = field(default_factory=list)
+    false_alarms_per_30_days: float = math.nan
+    #: screened directions the full diagnosis of the window did not confirm
+    unconfirmed: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return {
+            "start": self.start,
+            "end": self.end,
+            "rows": self.rows,
+            "channels": self.channels,
+            "alarms": [a.to_dict() for a in self.alarms],
+            "unconfirmed": self.unconfirmed,
+            "false_alarms_per_30_days": self.false_alarms_per_30_days,
+        }
+
+    def line(self, time_unit: str) -> str:
+        """The running text line of the update."""
+        names = {"gain": "gain", "dynamics": "τ", "delay": "delay"}
+        flagged = [
+            f"{c['output']}/{c['input']} "
+            + " ".join(
+                f"{name} {c[p]['verdict']}"
+                for p, name in names.items()
+                if c[p]["verdict"] not in (None, "none")
+            )
+            for c in self.channels
+            if c["mismatch"] == "yes"
+        ]
+        noise = ", ".join(
+            f"{r['output']} σ×{r['sigma_ratio']:.2f}" if r["sigma_ratio"] is not None
+            else f"{r['output']} σ –"
+            for r in self.rows
+        )  # fmt: skip
+        return (
+            f"[{self.start:g}, {self.end:g}) {time_unit}: yes {len(flagged)}"
+            f"{' (' + '; '.join(flagged) + ')' if flagged else ''}; noise {noise}; "
+            f"alarms {len(self.alarms)}"
+        )
+
+
+#: The columns of a `Monitor.series` row after the window end: per channel, in the
+#: model's order, these values of the window's estimate.
+SERIES = (("gain", "ratio"), ("dynamics", "time_constant_ratio"))
+
+
+def _estimate_key(part: str, channel: dict) -> str:
+    """The key of a channel part's estimate, as the full diagnosis names it."""
+    if part == "gain":
+        return "ratio"
+    if part == "delay":
+        return "difference"
+    return "plant_pole" if channel.get("integrating") else "time_constant_ratio"
+
+
+def _compact(res: WindowResult) -> np.ndarray:
+    """[end, then per channel: estimate, ci low, ci high for each of `SERIES`]."""
+    out = [res.end]
+    for c in res.channels:
+        for part, key in SERIES:
+            v = c[part]
+            ci = v.get("ci") or [None, None]
+            out += [math.nan if x is None else x for x in (v.get(key), *ci)]
+    return np.array(out, dtype=float)
+
+
+def _finite(v: float) -> float | None:
+    return float(v) if math.isfinite(v) else None
+
+
+def _part(est: float, sd: float, z: float, verdict: str, name: str) -> dict:
+    def clean(v: float) -> float | None:
+        return float(v) if math.isfinite(v) else None
+
+    return {
+        "verdict": verdict,
+        name: clean(est),
+        "sd": clean(sd),
+        "ci": [clean(est - z * sd), clean(est + z * sd)],
+    }

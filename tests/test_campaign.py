@@ -14,6 +14,7 @@ from mpmkit.campaign import (
     truth_of,
 )
 from mpmkit.campaign._campaign import _write_part
+from mpmkit.detection import Summary
 from mpmkit.errors import SettingsError
 from mpmkit.simulation import ChannelMismatch, Scenario
 
@@ -176,6 +177,11 @@ def test_report_rates_on_a_campaign_with_known_answers():
     assert rep.roc["pmr"][2] == pytest.approx(1.0)
     assert rep.roc["pcc"][2] == pytest.approx(0.0)
     assert "<img" in rep.as_html()
+    # summary() is the table type of every result: the overview, what the plant was first
+    summary = rep.summary()
+    assert isinstance(summary, Summary) and summary.rows == rep.overview.rows
+    assert summary.notes[0] == rep.plant_text()
+    assert str(summary) == summary.as_text() and "<table" in summary.as_html()
 
 
 def test_physical_cases_are_reproducible_and_physically_sensible():

@@ -13,6 +13,7 @@ import pytest
 
 from mpmkit.control import MPC, MPCTuning
 from mpmkit.data import Record
+from mpmkit.detection import Summary
 from mpmkit.errors import DataError, ScenarioError, SettingsError
 from mpmkit.identification import (
     identify,
@@ -147,6 +148,11 @@ def test_identify_recovers_a_linear_plants_elements_from_its_step_tests():
     _assert_elements(idn.model.G, _TRUE)
     # an exact fit: R² 1 up to round-off and the stopping rule (a wrong form gives < 0.999)
     assert all(r["r_squared"] > 0.999999 for r in idn.rows)
+    # its summary is the table type of every result: a row per channel, a note per CV row
+    table = idn.summary()
+    assert isinstance(table, Summary)
+    assert [r[0] for r in table.rows] == [f"{c.output}/{c.input}" for c in idn.channels]
+    assert [n.split(":")[0] for n in table.notes] == [f"row {r['output']}" for r in idn.rows]
 
 
 def test_a_known_measurement_delay_is_taken_out_of_the_fit_and_added_back():

@@ -5,13 +5,13 @@ from __future__ import annotations
 import base64
 import html
 import io
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from mpmkit.campaign._campaign import read_campaign
+from mpmkit.campaign._store import read_campaign
 from mpmkit.detection import Summary
 from mpmkit.errors import DataError
 from mpmkit.files import DATA_BYTES, check_input
@@ -71,9 +71,26 @@ class CampaignReport:
     #: The controllers' models (a file written before models were recorded: the mill).
     models: tuple[str, ...] = ("mill",)
 
-    def summary(self) -> str:
-        """The report as text (`as_text`)."""
-        return self.as_text()
+    def summary(self) -> Summary:
+        """The overview table (rates per method), what the plant was as its first note.
+
+        Returns
+        -------
+        Summary
+            The table type of every result's ``summary()``: ``as_text``, ``as_html``,
+            ``as_csv``; `as_text` of the report holds the other tables too.
+
+        Examples
+        --------
+        >>> t = Summary("Campaign overview", ("method", "detection rate"), (("PMR", "1.000"),))
+        >>> s = CampaignReport(t, t, t, {}, n_cases=1, n_errors=0).summary()
+        >>> print(s.as_text().splitlines()[3])
+        PMR     1.000
+        >>> s.notes[0].startswith("plant: the mill model with a drawn mismatch")
+        True
+        """
+        first = self.overview
+        return replace(first, notes=(self.plant_text(), *first.notes))
 
     def _repr_html_(self) -> str:
         return self.as_html()

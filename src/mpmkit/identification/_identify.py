@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mpmkit.data import DataWarning, Record
-from mpmkit.detection import RowData, fit_row
+from mpmkit.detection import RowData, Summary, fit_row
 from mpmkit.errors import DataError
 from mpmkit.models import Element, ProcessModel, SumElement, TransferMatrix, convert_time
 
@@ -120,6 +120,56 @@ class Identification:
             "channels": [c.to_dict(unit) for c in self.channels],
             "rows": list(self.rows),
         }
+
+    def summary(self) -> Summary:
+        """The identified elements with their 95 % intervals; each row's fit as a note.
+
+        Returns
+        -------
+        Summary
+            One row per channel (or part of a sum): its form, static gain K (integrator
+            gain k) with its interval, time constant τ, delay θ with its interval (time
+            in the model's unit); the notes give each CV row's residual σ, R², Ljung–Box p.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from mpmkit.data import Record
+        >>> from mpmkit.models import Element, ProcessModel, TransferMatrix, Variable
+        >>> G = TransferMatrix([[Element.fotd(2.0, 5.0, 1.0)]])  # K 2, τ 5 min, θ 1 min
+        >>> m = ProcessModel("p", (Variable("U", "", 0, -1, 1),), (Variable("Y", "", 0, -9, 9),),
+        ...                  G, "min", 0.5)
+        >>> u = np.r_[np.zeros(10), np.ones(190)][:, None]  # a unit step at 5 min
+        >>> y = G.realize(0.5).simulate(u)
+        >>> table = identify(Record(np.arange(200) * 0.5, u, y, None, m)).summary()
+        >>> table.header[:3], table.rows[0][:3], table.rows[0][4:6]
+        (('channel', 'form', 'K or k'), ('Y/U', 'first order', '2'), ('5', '1.0000'))
+        """
+        u = self.model.time_unit
+        rows = []
+        for c in self.channels:
+            e = c.element
+            K = e.k if e.alpha == 0 else e.static_gain
+            (k_lo, k_hi), (lo, hi) = c.gain_interval, c.theta_interval
+            rows.append(
+                (
+                    f"{c.output}/{c.input}",
+                    c.form,
+                    f"{K:.4g}",
+                    f"[{k_lo:.4g}, {k_hi:.4g}]",
+                    "-" if e.alpha == 0 else f"{e.time_constant:.4g}",
+                    f"{e.theta:.4f}",
+                    f"[{lo:.4f}, {hi:.4f}]",
+                )
+            )
+        notes = tuple(
+            f"row {r['output']}: residual σ {r['residual_sigma']:.3g} {r['unit']}, "
+            f"R² {r['r_squared']:.4f}, Ljung–Box p {r['ljung_box_p']:.2g}"
+            for r in self.rows
+        )
+        header = ("channel", "form", "K or k", "95 % interval", f"τ [{u}]", f"θ [{u}]")
+        header += (f"95 % interval of θ [{u}]",)
+        return Summary(f"Identified model {self.model.name}", header, tuple(rows), notes)
 
     def simulated(self) -> np.ndarray:
         """The identified model's outputs (n, n_out, engineering units) for the record's

@@ -71,7 +71,19 @@ def signature(settings: CampaignSettings) -> dict:
 
 
 def model_digest(model: ProcessModel) -> str:
-    """SHA-256 of the model's every number and name (its experiments' tuning included)."""
+    """SHA-256 of the model's every number and name (its experiments' tuning included).
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits: another number anywhere in the model, another digest.
+
+    Examples
+    --------
+    >>> from mpmkit.models import mill
+    >>> len(model_digest(mill())), model_digest(mill()) == model_digest(mill())
+    (64, True)
+    """
     d = model_to_dict(model)
     if model.experiment is not None:
         d["experiment"] = dataclasses.asdict(model.experiment)
@@ -150,7 +162,18 @@ def _parts_dir(out: Path) -> Path:
 
 
 def read_campaign(out: str | Path) -> pd.DataFrame:
-    """All rows written so far: the merged file plus parts of an unfinished run."""
+    """All rows written so far: the merged file plus parts of an unfinished run.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per case × method (the last written of each); empty when nothing is.
+
+    Examples
+    --------
+    >>> read_campaign("no-such-campaign.parquet").empty
+    True
+    """
     out = Path(out)
     frames = []
     if out.exists():
@@ -206,7 +229,22 @@ def _has_rows(out: Path) -> bool:
 
 
 def campaign_summary(df: pd.DataFrame) -> str:
-    """What a campaign table holds: cases, cases with errors, and the first error."""
+    """What a campaign table holds: cases, cases with errors, and the first error.
+
+    Returns
+    -------
+    str
+        ``N cases (M with errors)``, then the first error's case, method and text.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> rows = pd.DataFrame({"key": ["a", "a", "b"], "case": [0, 0, 1],
+    ...                      "method": ["pmr", "pcc", "pmr"], "error": [None, None, "boom"]})
+    >>> print(campaign_summary(rows))
+    2 cases (1 with errors)
+    first error: case 1 pmr: boom
+    """
     if df.empty:
         return "0 cases"
     failed = df.loc[df["error"].notna()]

@@ -114,7 +114,24 @@ def unused_columns(
 ) -> None:
     """Warn when the record will have no set-points for every CV while the file has
     columns nothing reads (an unmapped ``TI-101.SP``): the spectral estimate and the
-    gates need them, and a silent drop changes verdicts. ``columns``: tag → model name."""
+    gates need them, and a silent drop changes verdicts. ``columns``: tag → model name.
+
+    Returns
+    -------
+    None
+        A `DataWarning` naming the unused columns, when there are some.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> from mpmkit.models import mill
+    >>> header = ["time", "CFF", "MFO", "SFW", "PSE", "JT", "SLEV", "TI-101.SP"]
+    >>> with warnings.catch_warnings(record=True) as said:
+    ...     warnings.simplefilter("always")
+    ...     unused_columns(header, {}, "time", mill(), "plant.csv")
+    >>> "TI-101.SP" in str(said[0].message)
+    True
+    """
     names = {*model.input_names, *model.output_names}
     sp = [c + SETPOINT_SUFFIX for c in model.output_names]
     present = {h for h in header if h in names or h in sp}

@@ -12,13 +12,29 @@ __all__ = ["DataWarning", "HistorianSettings", "RowLabels", "TableSource"]
 
 
 class DataWarning(UserWarning):
-    """Data that were used with a change: gaps split, rows dropped, resampled."""
+    """Data that were used with a change: gaps split, rows dropped, resampled.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> with warnings.catch_warnings(record=True) as said:
+    ...     warnings.simplefilter("always")
+    ...     warnings.warn("2 rows dropped", DataWarning)
+    >>> said[0].category.__name__
+    'DataWarning'
+    """
 
 
 @dataclass(frozen=True)
 class RowLabels:
     """How the file numbers data row k (0-based): ``line N`` of a CSV, counting the
-    header and the metadata line (``first_line``: the line of row 0), else ``row N``."""
+    header and the metadata line (``first_line``: the line of row 0), else ``row N``.
+
+    Examples
+    --------
+    >>> RowLabels()(0), RowLabels(first_line=3)(0)
+    ('row 1', 'line 3')
+    """
 
     first_line: int | None = None
     #: the CSV itself: blank lines, which the reader skips, are counted (only when a

@@ -43,6 +43,12 @@ class MonitorSettings:
         Samples left out at the start (the model's response to MV moves made before the
         record began is unknown): default three times the slowest time constant, at most a
         quarter of the window.
+
+    Examples
+    --------
+    >>> from mpmkit.models import mill
+    >>> MonitorSettings(window="24h", every="1h", warmup=0).samples(mill())
+    (8640, 360, 0)
     """
 
     window: float | str = "24h"
@@ -95,7 +101,13 @@ class MonitorSettings:
 class WindowResult:
     """One update: the window [start, end) (model time unit), per channel the estimates and
     verdicts, per row the noise, the alarms raised by it, and the false-alarm rate that
-    its intervals imply (alarms per 30 days, at most)."""
+    its intervals imply (alarms per 30 days, at most).
+
+    Examples
+    --------
+    >>> WindowResult(0.0, 24.0, [], []).to_dict()["end"]
+    24.0
+    """
 
     start: float
     end: float

@@ -17,7 +17,10 @@ __all__ = [
     "MAX_NAME",
     "MAX_SAMPLES",
     "MAX_SEED",
+    "STILL",
     "count_text",
+    "moves",
+    "never_moves",
 ]
 
 #: Largest dead time of one element, in samples (10 h of 10-s samples is 3,600).
@@ -40,6 +43,9 @@ MAX_CONFIDENCE = 0.999999
 #: it: the data checks warn of such a column, and the diagnosis withholds the gains of a
 #: variable that is also at a factor of its operating point (another unit).
 FAR_FROM_OP = 0.4
+#: A signal whose standard deviation is at most this share of its variable's range never
+#: moves (`never_moves`): round-off, not excitation.
+STILL = 1e-9
 
 
 def count_text(x: float) -> str:
@@ -57,3 +63,43 @@ def count_text(x: float) -> str:
     ('1,000,000', '1.1e+298')
     """
     return f"{x:,.0f}" if abs(x) < 1e9 else f"{x:.3g}"
+
+
+def never_moves(x, span, axis: int | None = None):
+    """Whether ``x`` never moves: its standard deviation (along ``axis``) is at most
+    `STILL` × ``span`` (its variable's range).
+
+    Returns
+    -------
+    bool or numpy.ndarray
+        ``np.std(x, axis=axis) <= STILL * span``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> bool(never_moves(np.full(5, 3.0), 10.0)), bool(never_moves(np.arange(5.0), 10.0))
+    (True, False)
+    """
+    import numpy as np
+
+    return np.std(x, axis=axis) <= STILL * span
+
+
+def moves(x, span, axis: int | None = None):
+    """Whether ``x`` moves: its standard deviation (along ``axis``) exceeds `STILL` ×
+    ``span`` (not `never_moves`, but false for a NaN standard deviation too).
+
+    Returns
+    -------
+    bool or numpy.ndarray
+        ``np.std(x, axis=axis) > STILL * span``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> bool(moves(np.arange(5.0), 10.0)), bool(moves(np.array([1.0, np.nan]), 10.0))
+    (True, False)
+    """
+    import numpy as np
+
+    return np.std(x, axis=axis) > STILL * span

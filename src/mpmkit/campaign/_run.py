@@ -9,14 +9,16 @@ import traceback
 import warnings
 
 from mpmkit.campaign._draw import CaseSpec, truth_of
-from mpmkit.detection import estimate_pmr, partial_correlation
+from mpmkit.detection import Tolerances, estimate_pmr, partial_correlation
 from mpmkit.models import mill
 from mpmkit.simulation import Excitation, plant_model, simulate
 
 __all__ = ["METHODS", "case_key", "run_case"]
 
 METHODS = ("pmr", "pcc")
-_Z95 = 1.959963984540054
+#: The normal quantile of the intervals the cases are diagnosed with (the default
+#: confidence of `Tolerances`, 95 %): a row's interval back to its standard error.
+_Z95 = Tolerances().z
 
 
 def case_key(spec: CaseSpec) -> str:

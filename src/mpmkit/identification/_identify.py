@@ -36,6 +36,7 @@ import numpy as np
 from mpmkit.data import DataWarning, Record
 from mpmkit.detection import RowData, Summary, fit_row
 from mpmkit.errors import DataError
+from mpmkit.limits import moves
 from mpmkit.models import Element, ProcessModel, SumElement, TransferMatrix, convert_time
 
 __all__ = ["ChannelIdentification", "Identification", "identify"]
@@ -55,6 +56,9 @@ SPLIT_POLES = (5.0, 100.0)
 #: left is rounding, not form).
 SPLIT_FLOOR = 1e-6
 SPLIT_LAG = 0.05
+#: Normal quantile of the identification's intervals: 95 %, as 1.96 (the time-domain
+#: fit's default too; the exact quantile, 1.95996…, would move printed intervals).
+Z_95 = 1.96
 
 
 @dataclass(frozen=True)
@@ -189,7 +193,7 @@ def _simulate(model: ProcessModel, record: Record) -> np.ndarray:
 def identify(
     record: Record,
     template: ProcessModel | None = None,
-    z: float = 1.96,
+    z: float = Z_95,
     measurement_delays: dict[str, float] | None = None,
     parts: int = 1,
 ) -> Identification:
@@ -203,7 +207,7 @@ def identify(
     template : ProcessModel, optional
         Variables, sample time and starting elements (their form and rough values).
     z : float
-        Normal quantile of the intervals (1.96: 95 %).
+        Normal quantile of the intervals (`Z_95`, 1.96: 95 %).
     measurement_delays : dict, optional
         Known dead time per CV name, model time unit (a whole number of samples): the
         row is fitted on the CV shifted back by it, and it is added to the row's delays.
@@ -298,7 +302,7 @@ def _closed_loop_warning(record: Record) -> None:
     residuals: nothing in the fit shows it."""
     model = record.model
     moving = record.r is not None and any(
-        np.std(record.r[:, k]) > 1e-9 * v.range for k, v in enumerate(model.outputs)
+        moves(record.r[:, k], v.range) for k, v in enumerate(model.outputs)
     )
     if not moving and not record.meta.get("tuning"):
         return  # set-points logged but constant (loops in manual) are not closed loop

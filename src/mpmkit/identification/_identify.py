@@ -34,8 +34,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from mpmkit.data import DataWarning, Record
-from mpmkit.detection import RowData, fit_row
+from mpmkit.detection import RowData, Summary, fit_row
 from mpmkit.errors import DataError
+from mpmkit.limits import moves
 from mpmkit.models import Element, ProcessModel, SumElement, TransferMatrix, convert_time
 
 __all__ = ["ChannelIdentification", "Identification", "identify"]
@@ -55,6 +56,9 @@ SPLIT_POLES = (5.0, 100.0)
 #: left is rounding, not form).
 SPLIT_FLOOR = 1e-6
 SPLIT_LAG = 0.05
+#: Normal quantile of the identification's intervals: 95 %, as 1.96 (the time-domain
+#: fit's default too; the exact quantile, 1.95996…, would move printed intervals).
+Z_95 = 1.96
 
 
 @dataclass(frozen=True)
@@ -155,6 +159,56 @@ class Identification:
             "rows": list(self.rows),
         }
 
+    def summary(self) -> Summary:
+        """The identified elements with their 95 % intervals; each row's fit as a note.
+
+        Returns
+        -------
+        Summary
+            One row per channel (or part of a sum): its form, static gain K (integrator
+            gain k) with its interval, time constant τ, delay θ with its interval (time
+            in the model's unit); the notes give each CV row's residual σ, R², Ljung–Box p.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from mpmkit.data import Record
+        >>> from mpmkit.models import Element, ProcessModel, TransferMatrix, Variable
+        >>> G = TransferMatrix([[Element.fotd(2.0, 5.0, 1.0)]])  # K 2, τ 5 min, θ 1 min
+        >>> m = ProcessModel("p", (Variable("U", "", 0, -1, 1),), (Variable("Y", "", 0, -9, 9),),
+        ...                  G, "min", 0.5)
+        >>> u = np.r_[np.zeros(10), np.ones(190)][:, None]  # a unit step at 5 min
+        >>> y = G.realize(0.5).simulate(u)
+        >>> table = identify(Record(np.arange(200) * 0.5, u, y, None, m)).summary()
+        >>> table.header[:3], table.rows[0][:3], table.rows[0][4:6]
+        (('channel', 'form', 'K or k'), ('Y/U', 'first order', '2'), ('5', '1.0000'))
+        """
+        u = self.model.time_unit
+        rows = []
+        for c in self.channels:
+            e = c.element
+            K = e.k if e.alpha == 0 else e.static_gain
+            (k_lo, k_hi), (lo, hi) = c.gain_interval, c.theta_interval
+            rows.append(
+                (
+                    f"{c.output}/{c.input}",
+                    c.form,
+                    f"{K:.4g}",
+                    f"[{k_lo:.4g}, {k_hi:.4g}]",
+                    "-" if e.alpha == 0 else f"{e.time_constant:.4g}",
+                    f"{e.theta:.4f}",
+                    f"[{lo:.4f}, {hi:.4f}]",
+                )
+            )
+        notes = tuple(
+            f"row {r['output']}: residual σ {r['residual_sigma']:.3g} {r['unit']}, "
+            f"R² {r['r_squared']:.4f}, Ljung–Box p {r['ljung_box_p']:.2g}"
+            for r in self.rows
+        )
+        header = ("channel", "form", "K or k", "95 % interval", f"τ [{u}]", f"θ [{u}]")
+        header += (f"95 % interval of θ [{u}]",)
+        return Summary(f"Identified model {self.model.name}", header, tuple(rows), notes)
+
     def simulated(self) -> np.ndarray:
         """The identified model's outputs (n, n_out, engineering units) for the record's
         MVs, each segment from rest at its first sample (as the fit saw it)."""
@@ -173,7 +227,7 @@ def _simulate(model: ProcessModel, record: Record) -> np.ndarray:
 def identify(
     record: Record,
     template: ProcessModel | None = None,
-    z: float = 1.96,
+    z: float = Z_95,
     measurement_delays: dict[str, float] | None = None,
     parts: int = 1,
 ) -> Identification:
@@ -187,7 +241,7 @@ def identify(
     template : ProcessModel, optional
         Variables, sample time and starting elements (their form and rough values).
     z : float
-        Normal quantile of the intervals (1.96: 95 %).
+        Normal quantile of the intervals (`Z_95`, 1.96: 95 %).
     measurement_delays : dict, optional
         Known dead time per CV name, model time unit (a whole number of samples): the
         row is fitted on the CV shifted back by it, and it is added to the row's delays.
@@ -207,25 +261,11 @@ def identify(
     Element(k=0.3..., alpha=0.2..., theta=1.5...)
     """
     model = template or record.model
-    if record.model.input_names != model.input_names or (
-        record.model.output_names != model.output_names
-    ):
-        raise DataError(
-            f"the data's variables ({', '.join(record.model.input_names)} → "
-            f"{', '.join(record.model.output_names)}) are not the template's "
-            f"({', '.join(model.input_names)} → {', '.join(model.output_names)})"
-        )
+    _check_variables(record, model)
     _closed_loop_warning(record)
-    segs = [s for s in record.segment_slices() if s.stop - s.start >= MIN_SEGMENT]
-    if not segs:
-        raise DataError(f"no segment of at least {MIN_SEGMENT} samples to identify from")
+    segs, du = _step_segments(record, model)
     ts = model.sample_time
     longest = max(s.stop - s.start for s in segs) * ts
-    du = [record.u[s] - record.u[s][0] for s in segs]
-    moved = np.array([np.any(np.abs(d) > 0, axis=0) for d in du]).any(axis=0)
-    for j, v in enumerate(model.inputs):
-        if not moved[j]:
-            raise DataError(f"MV {v.name} never moves in the data: its channels cannot be fitted")
     shifts = _shifts(measurement_delays or {}, model, min(s.stop - s.start for s in segs))
     rows_G: list[list[Element | None]] = []
     channels, rows = [], []
@@ -244,18 +284,47 @@ def identify(
         row, found = _row_elements(model, cv.name, cols, fitted)
         rows_G.append(row)
         channels += found
-        rows.append(
-            {
-                "output": cv.name,
-                "residual_sigma": rf.sigma,
-                "unit": cv.unit,
-                "r_squared": 1.0 - (rf.sigma / spread) ** 2 if spread > 0 else math.nan,
-                "ljung_box_p": rf.ljung_box_p,
-            }
-        )
+        rows.append(_row_summary(cv, rf, spread))
     _whiteness_warnings(rows, model)
     fitted = model.with_G(TransferMatrix(rows_G))
     return Identification(model=fitted, channels=tuple(channels), rows=tuple(rows), record=record)
+
+
+def _check_variables(record: Record, model: ProcessModel) -> None:
+    """`DataError` unless the record's MVs and CVs are the template's, in its order."""
+    if record.model.input_names != model.input_names or (
+        record.model.output_names != model.output_names
+    ):
+        raise DataError(
+            f"the data's variables ({', '.join(record.model.input_names)} → "
+            f"{', '.join(record.model.output_names)}) are not the template's "
+            f"({', '.join(model.input_names)} → {', '.join(model.output_names)})"
+        )
+
+
+def _step_segments(record: Record, model: ProcessModel) -> tuple[list[slice], list]:
+    """The segments long enough to fit, and the MV moves from each one's first sample;
+    `DataError` when there is none or an MV never moves."""
+    segs = [s for s in record.segment_slices() if s.stop - s.start >= MIN_SEGMENT]
+    if not segs:
+        raise DataError(f"no segment of at least {MIN_SEGMENT} samples to identify from")
+    du = [record.u[s] - record.u[s][0] for s in segs]
+    moved = np.array([np.any(np.abs(d) > 0, axis=0) for d in du]).any(axis=0)
+    for j, v in enumerate(model.inputs):
+        if not moved[j]:
+            raise DataError(f"MV {v.name} never moves in the data: its channels cannot be fitted")
+    return segs, du
+
+
+def _row_summary(cv, rf, spread: float) -> dict:
+    """A row's fit in numbers: residual σ (CV unit), R² against the row's spread, Ljung–Box."""
+    return {
+        "output": cv.name,
+        "residual_sigma": rf.sigma,
+        "unit": cv.unit,
+        "r_squared": 1.0 - (rf.sigma / spread) ** 2 if spread > 0 else math.nan,
+        "ljung_box_p": rf.ljung_box_p,
+    }
 
 
 def _whiteness_warnings(rows: list[dict], model: ProcessModel) -> None:
@@ -281,7 +350,7 @@ def _closed_loop_warning(record: Record) -> None:
     residuals: nothing in the fit shows it."""
     model = record.model
     moving = record.r is not None and any(
-        np.std(record.r[:, k]) > 1e-9 * v.range for k, v in enumerate(model.outputs)
+        moves(record.r[:, k], v.range) for k, v in enumerate(model.outputs)
     )
     if not moving and not record.meta.get("tuning"):
         return  # set-points logged but constant (loops in manual) are not closed loop

@@ -1,4 +1,4 @@
-"""Random mismatch scenarios from the Craig & MacLeod uncertainty description (SPEC §3).
+"""Random mismatch scenarios from the Craig & MacLeod uncertainty description.
 
 Paper eq. 18 gives the relative standard deviation of each mill parameter fitted to real
 data (`mpmkit.models.UNCERTAINTY`, kept with the mill case study): k of rows PSE and JT,

@@ -131,7 +131,7 @@ def _diagnosis_table(case) -> str:
     ]
     n = len(estimates)
     head = (
-        "<tr><th rowspan=2>channel</th><th rowspan=2>truth (SPEC §3)<br>gain / dynamics / delay"
+        "<tr><th rowspan=2>channel</th><th rowspan=2>truth (paper eq. 18)<br>gain / dynamics / delay"
         "</th><th colspan=5>plant-model ratio (dither run)</th>"
         "<th colspan=3>partial correlation (step run)</th></tr>"
         "<tr><th>estimate</th><th>mismatch</th><th>gain K<sub>p</sub>/K<sub>m</sub> [95% CI]</th>"
@@ -197,7 +197,7 @@ def _intro(case) -> list[str]:
         f"<style>{_CSS}</style></head><body>",
         "<h1>Model-plant mismatch in the grinding mill circuit under MPC</h1>",
         "<p>The controller's model of the run-of-mine ore grinding mill circuit (paper eq. 2) "
-        "is compared with a plant that differs from it as in the paper's eq. 18 (SPEC §3): "
+        "is compared with a plant that differs from it as in the paper's eq. 18: "
         "gains and poles of rows PSE and JT changed, the PSE/CFF delay 27 % longer, row SLEV "
         "exact. Two experiments are simulated under constrained MPC, as in paper §6: a JT "
         "set-point step analysed by partial correlation, and white-noise set-point dither "
@@ -249,7 +249,7 @@ def _experiment_step(case, figures: dict[str, Path]) -> list[str]:
         f"({flagged or 'none'}). "
         "Row SLEV is exact in this scenario, so its residual is zero and its correlations are "
         "0; the paper's own Table 3 has 0.026 there, above its threshold, yet calls row 3 "
-        "clean (SPEC §7). Signs and sizes differ from the paper's: the paper does not give "
+        "clean. Signs and sizes differ from the paper's: the paper does not give "
         "its regression lags, and with one step the MVs CFF and SFW move almost together: "
         f"after partialling the other MVs only {_shares(case)} of their variance is left, so "
         "their columns are noise and our verdict there is <i>inconclusive</i> (below a share "
@@ -312,7 +312,7 @@ def _experiment_dither(case, figures: dict[str, Path]) -> list[str]:
         "<p class='note'>Ours twice: from the time-domain fit (the default estimate, whose "
         "verdicts lead the diagnosis) and from the spectral estimate; slopes of both are "
         "taken on their fitted ratios over the truth's grid.</p>",
-        "<p class='note'>Why the columns differ (SPEC §7): the paper's step-1 rows repeat "
+        "<p class='note'>Why the columns differ: the paper's step-1 rows repeat "
         "Π<sub>12</sub> and Π<sub>22</sub> across each row (1.144, 0.89), where the truth "
         "is 1.110 / 1.140 / 1.101 and 0.35 / 0.89 / 0.84. The paper credits the positive "
         "low-frequency ΔP<sub>11</sub> slope to the delay; by §5's signatures it comes from "

@@ -1,20 +1,37 @@
-"""The argument parser of the ``mpmkit`` command (`mpmkit.cli` runs the commands).
+"""The argument parser of the ``mpmkit`` command (`mpmkit.cli` runs the commands), and
+the readers that turn an option's text into the library's values.
 
-Each sub-command's parser sets ``command`` (its name) for `mpmkit.cli` to dispatch on.
+Each sub-command's parser sets ``command`` (its name) for `mpmkit.cli` to dispatch on;
+`check_outputs` checks a command's output files before any work.
 """
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
-import mpmkit
-import mpmkit.detection
-import mpmkit.models
+from mpmkit.detection import DEFAULT_ESTIMATOR
+from mpmkit.detection import ESTIMATORS as _ESTIMATORS
+from mpmkit.files import check_output
+from mpmkit.models import TIME_UNITS
 
-__all__ = ["ESTIMATORS", "build_parser"]
+__all__ = [
+    "ESTIMATORS",
+    "FLAGS",
+    "build_parser",
+    "check_outputs",
+    "read_options",
+]
 
 #: PMR estimators: the detection layer's list (imported without the estimators themselves).
-ESTIMATORS: tuple[str, ...] = mpmkit.detection.ESTIMATORS
+ESTIMATORS: tuple[str, ...] = _ESTIMATORS
+
+#: Library parameter → the flag that sets it, for error messages.
+FLAGS = {"duration": "--duration", "hours": "--hours", "noise": "--noise", "model": "--model"}
+FLAGS.update(n_cases="--cases", out="--out", columns="--column", time_column="--time-column")
+FLAGS.update(prbs_hold="--prbs-hold", cv_budget="--cv-budget", move_budget="--move-budget")
+FLAGS.update(seed="--seed", null_share="--null-share", workers="--workers")
+FLAGS.update(scheduler="--scheduler", confidence="--confidence", disturbance="--disturbance")
 
 
 def _add_simulate(sub) -> None:
@@ -56,32 +73,7 @@ def _add_simulate(sub) -> None:
         "--hours", type=float, default=None, help="run length in hours (same as --duration Nh)"
     )
     sim.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
-    sim.add_argument(
-        "--noise",
-        default="",
-        help="measurement noise σ per CV, model units: PSE=0.0005,JT=0.0005,SLEV=0.05",
-    )
-    sim.add_argument(
-        "--dither",
-        default="",
-        help="dither σ per CV, model units (default: the model's case study, for the mill "
-        "PSE=0.001,JT=0.001,SLEV=0.1; other models 0.5 %% of each CV range)",
-    )
-    sim.add_argument(
-        "--prbs-hold",
-        default=None,
-        help="PRBS hold for --excitation prbs: a duration, 30min, 0.5h, 90s, or a plain number "
-        "in the model's time unit; it must be a whole number of samples (default: 6 samples)",
-    )
-    sim.add_argument(
-        "--disturbance",
-        action="append",
-        default=[],
-        help="unmeasured output disturbance (repeatable), model units, T in the model's time "
-        "unit: CV:step@T=SIZE, CV:drift@T=RATE (per time unit), CV:walk[@T]=STD (random walk, "
-        "increment σ per sample), CV:arma[@T]=STD,A,C (ARMA(1,1) (1+c/q)/(1-a/q) e, innovation "
-        "σ per sample; also std=…,a=…,c=…); the random ones draw from streams of --seed",
-    )
+    _add_simulate_signals(sim)
     _add_simulate_outputs(sim)
     sim.add_argument(
         "--progress",
@@ -131,7 +123,7 @@ def _add_diagnose(sub) -> None:
         choices=["measured", "setpoint"],
         help="partial correlation: recorded MVs or their set-point-driven part û^r",
     )
-    default = mpmkit.detection.DEFAULT_ESTIMATOR
+    default = DEFAULT_ESTIMATOR
     dia.add_argument(
         "--estimator",
         default=default,
@@ -151,33 +143,11 @@ def _add_diagnose(sub) -> None:
     dia.add_argument(
         "--time-unit",
         default=None,
-        choices=list(mpmkit.models.TIME_UNITS),
+        choices=list(TIME_UNITS),
         help="unit of a numeric time column (default: the model's)",
     )
     dia.add_argument("--nperseg", type=int, default=None, help="Welch segment length, samples")
-    dia.add_argument(
-        "--confidence", type=float, default=0.95, help="confidence level of intervals"
-    )
-    dia.add_argument(
-        "--json", default=None, help="write the diagnosis as JSON here (- for standard output)"
-    )
-    dia.add_argument(
-        "--plot",
-        default=None,
-        help="write M(ω) here, ΔP(ω) beside it as NAME-phase.EXT and the partial "
-        "correlations as NAME-pcc.EXT (.png, .pdf or .svg; none of them is overwritten "
-        "without --force)",
-    )
-    dia.add_argument(
-        "--write-model",
-        default=None,
-        metavar="FILE.toml",
-        help="write the model with every channel diagnosed 'yes' replaced by its fitted "
-        "element (intervals as comments), the others kept",
-    )
-    dia.add_argument(
-        "--force", action="store_true", help="overwrite output files that exist (never an input)"
-    )
+    _add_diagnose_outputs(dia)
     dia.set_defaults(command="diagnose")
 
 
@@ -238,16 +208,7 @@ def _add_campaign(sub) -> None:
     camp.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:port)")
     camp.add_argument("--out", default=None, help="results, .parquet (resumable)")
     camp.add_argument("--quiet", action="store_true", help="no progress bar")
-    camp.add_argument(
-        "--retry-failed",
-        action="store_true",
-        help="run again the cases whose rows hold an error (a rerun otherwise skips them)",
-    )
-    camp.add_argument(
-        "--force",
-        action="store_true",
-        help="start afresh when --out holds a campaign with other arguments (it is deleted)",
-    )
+    _add_campaign_runs(camp)
     camp.set_defaults(command="campaign", campaign_command=None)
     camp_sub = camp.add_subparsers(dest="campaign_command")
     rep = camp_sub.add_parser("report", help="summarise a campaign file")
@@ -360,7 +321,7 @@ def _add_monitor(sub) -> None:
     mon.add_argument(
         "--time-unit",
         default=None,
-        choices=list(mpmkit.models.TIME_UNITS),
+        choices=list(TIME_UNITS),
         help="unit of a numeric time column (default: the model's)",
     )
     mon.add_argument("--quiet", action="store_true", help="no running line per update")
@@ -447,12 +408,85 @@ def _add_others(sub) -> None:
     rep.set_defaults(command="reproduce")
 
 
+def _add_campaign_runs(camp) -> None:
+    """How a campaign runs and resumes."""
+    camp.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="run again the cases whose rows hold an error (a rerun otherwise skips them)",
+    )
+    camp.add_argument(
+        "--force",
+        action="store_true",
+        help="start afresh when --out holds a campaign with other arguments (it is deleted)",
+    )
+
+
+def _add_diagnose_outputs(dia) -> None:
+    """The estimator settings and output files of ``diagnose``."""
+    dia.add_argument(
+        "--confidence", type=float, default=0.95, help="confidence level of intervals"
+    )
+    dia.add_argument(
+        "--json", default=None, help="write the diagnosis as JSON here (- for standard output)"
+    )
+    dia.add_argument(
+        "--plot",
+        default=None,
+        help="write M(ω) here, ΔP(ω) beside it as NAME-phase.EXT and the partial "
+        "correlations as NAME-pcc.EXT (.png, .pdf or .svg; none of them is overwritten "
+        "without --force)",
+    )
+    dia.add_argument(
+        "--write-model",
+        default=None,
+        metavar="FILE.toml",
+        help="write the model with every channel diagnosed 'yes' replaced by its fitted "
+        "element (intervals as comments), the others kept",
+    )
+    dia.add_argument(
+        "--force", action="store_true", help="overwrite output files that exist (never an input)"
+    )
+
+
+def _add_simulate_signals(sim) -> None:
+    """The noise, dither, PRBS hold and disturbances of ``simulate``."""
+    sim.add_argument(
+        "--noise",
+        default="",
+        help="measurement noise σ per CV, model units: PSE=0.0005,JT=0.0005,SLEV=0.05",
+    )
+    sim.add_argument(
+        "--dither",
+        default="",
+        help="dither σ per CV, model units (default: the model's case study, for the mill "
+        "PSE=0.001,JT=0.001,SLEV=0.1; other models 0.5 %% of each CV range)",
+    )
+    sim.add_argument(
+        "--prbs-hold",
+        default=None,
+        help="PRBS hold for --excitation prbs: a duration, 30min, 0.5h, 90s, or a plain number "
+        "in the model's time unit; it must be a whole number of samples (default: 6 samples)",
+    )
+    sim.add_argument(
+        "--disturbance",
+        action="append",
+        default=[],
+        help="unmeasured output disturbance (repeatable), model units, T in the model's time "
+        "unit: CV:step@T=SIZE, CV:drift@T=RATE (per time unit), CV:walk[@T]=STD (random walk, "
+        "increment σ per sample), CV:arma[@T]=STD,A,C (ARMA(1,1) (1+c/q)/(1-a/q) e, innovation "
+        "σ per sample; also std=…,a=…,c=…); the random ones draw from streams of --seed",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mpmkit",
         description="Model-plant mismatch detection for MPC from closed-loop data.",
     )
-    parser.add_argument("--version", action="version", version=f"mpmkit {mpmkit.__version__}")
+    from importlib.metadata import version  # reads the installed metadata: at build time only
+
+    parser.add_argument("--version", action="version", version=f"mpmkit {version('mpmkit')}")
     sub = parser.add_subparsers(dest="subcommand", required=True)
     for add in (
         _add_simulate,
@@ -465,3 +499,102 @@ def build_parser() -> argparse.ArgumentParser:
     ):
         add(sub)
     return parser
+
+
+_PLOTS = (".png", ".pdf", ".svg")
+_JSON, _HTML, _TOML = (".json",), (".html", ".htm"), (".toml",)
+_DATA_IN, _MODEL_IN = ("data", "model"), ("model", "scenario", "excitation")
+#: Per command: (attribute, flag, allowed suffixes) of each output file; the inputs an
+#: output must not be.
+_OUTPUTS = {
+    "simulate": ([("out", "--out", (".csv", ".parquet", ".pq"))], _MODEL_IN),
+    "diagnose": (
+        [
+            ("json", "--json", _JSON),
+            ("plot", "--plot", _PLOTS),
+            ("write_model", "--write-model", _TOML),
+        ],
+        _DATA_IN,
+    ),
+    "monitor": (
+        [
+            ("json", "--json", (".jsonl", ".json")),
+            ("plot", "--plot", _PLOTS),
+            ("html", "--html", _HTML),
+        ],
+        _DATA_IN,
+    ),
+    "identify": (
+        [("out", "--out", _TOML), ("report", "--report", _JSON), ("plot", "--plot", _PLOTS)],
+        _DATA_IN,
+    ),
+    "design": (
+        [
+            ("out", "--out", _TOML),
+            ("schedule", "--schedule", (".csv",)),
+            ("json", "--json", _JSON),
+            ("plot", "--plot", _PLOTS),
+        ],
+        _MODEL_IN,
+    ),
+    "campaign report": ([("html", "--html", _HTML)], ("file",)),
+}
+
+
+def _check(path, args: argparse.Namespace, flag: str, suffixes, inputs) -> None:
+    check_output(
+        path,
+        force=getattr(args, "force", False),
+        inputs=[p for p in inputs if p and Path(p).exists()],
+        suffixes=suffixes,
+        parameter=flag,
+    )
+
+
+def check_outputs(args: argparse.Namespace, command: str | None = None) -> None:
+    """Check a command's output files before any work: each one's suffix, not an input,
+    and not an existing file unless ``--force`` (``-`` is standard output).
+
+    Returns
+    -------
+    None
+
+    Examples
+    --------
+    >>> check_outputs(argparse.Namespace(out=None, model=None, scenario=None,
+    ...                                  excitation="dither"), "simulate")
+    """
+    outputs, inputs = _OUTPUTS[command or args.command]
+    given = [getattr(args, name, None) for name in inputs]
+    for name, flag, suffixes in outputs:
+        path = getattr(args, name, None)
+        if path is None or path == "-":
+            continue
+        _check(path, args, flag, suffixes, given)
+        if name == "plot" and (command or args.command) == "diagnose":
+            base = Path(path)  # the phase and partial-correlation figures beside it
+            for tag in ("-phase", "-pcc"):
+                _check(str(base.with_name(base.stem + tag + base.suffix)), args, flag, None, given)
+
+
+def read_options(args: argparse.Namespace, spec) -> dict:
+    """The keywords of `mpmkit.data.read_record` the data options and the model file
+    (``spec``, or None) give.
+
+    Returns
+    -------
+    dict
+        ``model``, ``columns``, ``default_columns``, ``time_column`` and, where the
+        command has them, ``time_unit`` and ``missing``.
+
+    Examples
+    --------
+    >>> read_options(argparse.Namespace(column=[], time_column="t"), None)["time_column"]
+    't'
+    """
+    from mpmkit.cases import parse_columns
+
+    out = {"model": None if spec is None else spec.model, "columns": parse_columns(args.column)}
+    out.update(default_columns=spec.columns if spec else None, time_column=args.time_column)
+    out.update({n: getattr(args, n) for n in ("time_unit", "missing") if hasattr(args, n)})
+    return out

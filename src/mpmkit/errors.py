@@ -11,6 +11,7 @@ __all__ = [
     "DataError",
     "ModelError",
     "MpmkitError",
+    "NoDataYet",
     "ScenarioError",
     "SettingsError",
     "SolverError",
@@ -39,6 +40,17 @@ class ScenarioError(MpmkitError, ValueError):
 
 class DataError(MpmkitError, ValueError):
     """Recorded data (a CSV or Parquet file) cannot be used as asked."""
+
+
+class NoDataYet(DataError):
+    """A data file holds no data yet (it is empty, or has no data row or fewer than two
+    rows): a file being written may still become one, so a follower waits for it.
+
+    Examples
+    --------
+    >>> isinstance(NoDataYet("d.csv: file is empty"), DataError)
+    True
+    """
 
 
 class SettingsError(MpmkitError, ValueError):

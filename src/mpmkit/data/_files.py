@@ -14,7 +14,7 @@ import pyarrow.parquet as pq
 
 from mpmkit.data._historian import DataWarning, RowLabels, to_record, unused_columns
 from mpmkit.data._record import _CSV_PREFIX, _META_KEY, SETPOINT_SUFFIX, Record
-from mpmkit.errors import DataError, ModelError
+from mpmkit.errors import DataError, ModelError, NoDataYet
 from mpmkit.files import DATA_BYTES, check_input
 from mpmkit.models import ProcessModel, model_differences, model_from_dict
 
@@ -80,7 +80,7 @@ def _open(path: Path) -> tuple[dict, list[str], int | None]:
     """(metadata, column names, line of the first data row or None) of a data file."""
     check_input(path, "data", DataError, DATA_BYTES)
     if path.stat().st_size == 0:
-        raise DataError(f"{path}: file is empty")
+        raise NoDataYet(f"{path}: file is empty")
     suffix = path.suffix.lower()
     if suffix == ".csv":
         meta, header = _csv_head(path)
@@ -124,10 +124,10 @@ def _read_columns(
             df = pd.DataFrame({c: _parquet_column(pf, c) for c in cols}, copy=False)
     except (ValueError, pa.ArrowException, UnicodeDecodeError, OSError, csv.Error) as exc:
         if isinstance(exc, pd.errors.EmptyDataError):
-            raise DataError(f"{path}: file has no data rows") from None
+            raise NoDataYet(f"{path}: file has no data rows") from None
         raise DataError(f"{path}: cannot be read: {exc}") from None
     if len(df) == 0:
-        raise DataError(f"{path}: file has no data rows")
+        raise NoDataYet(f"{path}: file has no data rows")
     if path.suffix.lower() == ".csv" and _unterminated(path):
         # a file cut while written ends inside a value (4. for 4.487): never data
         warnings.warn(

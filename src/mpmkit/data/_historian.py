@@ -12,7 +12,7 @@ import pandas as pd
 import pyarrow as pa
 
 from mpmkit.data._record import SETPOINT_SUFFIX, Record
-from mpmkit.errors import DataError
+from mpmkit.errors import DataError, NoDataYet
 from mpmkit.limits import FAR_FROM_OP
 from mpmkit.models import TIME_UNITS, ProcessModel
 
@@ -430,7 +430,7 @@ def _sampling(
     dt_all = np.diff(t)
     # sample interval: the median of the steps; steps far above it are gaps
     if t.size < 2:
-        raise DataError(f"{where}: fewer than 2 rows of data")
+        raise NoDataYet(f"{where}: fewer than 2 rows of data")
     dt = float(np.median(dt_all))
     is_gap = dt_all > _GAP_FACTOR * dt
     off = np.flatnonzero(~is_gap & (np.abs(dt_all - dt) > tolerance * dt))

@@ -5,7 +5,14 @@ closed loop (`mpmkit.simulation`) and asks detection's Cramér–Rao bound what 
 decide.
 """
 
-from mpmkit.design._builtin import mill_design
+from mpmkit.design._builtin import (
+    DesignFiles,
+    DesignOutcome,
+    design_against_paper,
+    mill_design,
+    quiet_cvs_note,
+    write_design,
+)
 from mpmkit.design._plots import plot_prediction
 from mpmkit.design._predict import (
     Basis,
@@ -22,12 +29,17 @@ __all__ = [
     "Basis",
     "ClosedLoopInformation",
     "Design",
+    "DesignFiles",
+    "DesignOutcome",
     "ExcitationCost",
     "Prediction",
     "comparison_text",
+    "design_against_paper",
     "design_excitation",
     "mill_design",
     "paper_dither",
     "plot_prediction",
     "predict",
+    "quiet_cvs_note",
+    "write_design",
 ]

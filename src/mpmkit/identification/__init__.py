@@ -4,6 +4,7 @@
 tests on the nonlinear 2013 circuit and identifies the MPC's model of it (``mill-2013``).
 """
 
+from mpmkit.identification._files import write_reports
 from mpmkit.identification._identify import ChannelIdentification, Identification, identify
 from mpmkit.identification._mill import (
     MEASUREMENT_DELAYS,
@@ -16,6 +17,7 @@ from mpmkit.identification._mill import (
     step_tests,
 )
 from mpmkit.identification._plots import plot_identification
+from mpmkit.identification._table import identification_summary, parse_measurement_delays
 from mpmkit.identification._truth import LinearisedTruth, linearised_truth, operating_point
 
 __all__ = [
@@ -26,12 +28,15 @@ __all__ = [
     "ChannelIdentification",
     "Identification",
     "LinearisedTruth",
+    "identification_summary",
     "identify",
     "identify_mill_2013",
     "linearised_truth",
     "mill_2013_file",
     "mill_2013_template",
     "operating_point",
+    "parse_measurement_delays",
     "plot_identification",
     "step_tests",
+    "write_reports",
 ]

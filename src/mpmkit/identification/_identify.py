@@ -121,6 +121,13 @@ class Identification:
             "rows": list(self.rows),
         }
 
+    def summary(self):
+        """The identified elements with their 95 % intervals and each row's fit, as a
+        `mpmkit.detection.Summary` (`identification_summary`)."""
+        from mpmkit.identification._table import identification_summary
+
+        return identification_summary(self)
+
     def simulated(self) -> np.ndarray:
         """The identified model's outputs (n, n_out, engineering units) for the record's
         MVs, each segment from rest at its first sample (as the fit saw it)."""

@@ -30,6 +30,17 @@ __getattr__, __dir__, __all__ = _attach(
             "MonitorSettings",
             "WindowResult",
         ),
+        "._watch": (
+            "WatchSettings",
+            "check_alarm_confidence",
+            "check_poll",
+            "first_record",
+            "run_monitor",
+            "no_window_text",
+            "summary_line",
+            "timeline_files",
+            "watch",
+        ),
         "._plots": (
             "plot_timeline",
             "timeline_html",

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from mpmkit.data import Record
-from mpmkit.errors import DataError
+from mpmkit.errors import DataError, NoDataYet
 from mpmkit.monitoring._monitor import Monitor, WindowResult
 
 __all__ = ["DATA_SUFFIXES", "NOT_YET", "FollowedFileChanged", "Follower", "data_files"]
@@ -160,10 +160,8 @@ class Follower:
         part.write_bytes(data[: end + 1])
         try:
             return self._read(part, f)
-        except DataError as exc:
-            if any(w in str(exc) for w in NOT_YET):
-                return None
-            raise
+        except NoDataYet:
+            return None
 
     def _read(self, path: Path, name: Path | None = None) -> Record:
         with warnings.catch_warnings(record=True) as said:
@@ -172,7 +170,7 @@ class Follower:
                 rec = self.read(path)
             except DataError as exc:
                 if name is not None:
-                    raise DataError(str(exc).replace(str(path), str(name))) from None
+                    raise type(exc)(str(exc).replace(str(path), str(name))) from None
                 raise
         for w in said:
             # gaps are said per gap below; the rest (averaging, a mapped tag not in the

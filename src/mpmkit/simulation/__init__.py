@@ -1,5 +1,15 @@
 """Closed loop: mismatch scenarios, excitation signals and the simulator."""
 
+from mpmkit.simulation._build import (
+    BUILT_IN_EXCITATIONS,
+    ExcitationOptions,
+    build_excitation,
+    excitation_from_text,
+    parse_bands,
+    parse_sigmas,
+    run_lines,
+    short_run_notes,
+)
 from mpmkit.simulation._closed_loop import (
     DEFAULT_HOURS,
     DEFAULT_SAMPLES,
@@ -30,6 +40,7 @@ from mpmkit.simulation._signals import (
 
 __all__ = [
     "BUILTIN_SCENARIOS",
+    "BUILT_IN_EXCITATIONS",
     "DEFAULT_DITHER",
     "DEFAULT_HOURS",
     "DEFAULT_SAMPLES",
@@ -37,20 +48,27 @@ __all__ = [
     "ChannelMismatch",
     "Disturbance",
     "Excitation",
+    "ExcitationOptions",
     "ExcitationRecipe",
     "ExcitationSchedule",
     "Scenario",
     "SetpointSignal",
+    "build_excitation",
     "channel_truth",
     "check_scenario_file",
     "check_seed",
     "default_scenario",
     "disturbance_streams",
+    "excitation_from_text",
     "limit_notes",
     "load_excitation",
     "load_scenario",
+    "parse_bands",
     "parse_frequency",
+    "parse_sigmas",
     "plant_model",
+    "run_lines",
     "scenario_from_meta",
+    "short_run_notes",
     "simulate",
 ]

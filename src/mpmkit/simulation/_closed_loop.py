@@ -37,10 +37,11 @@ from mpmkit.models import (
     parse_duration,
 )
 from mpmkit.plants import load_physical
+from mpmkit.simulation._build import excitation_from_text
 from mpmkit.simulation._excitation import Disturbance, Excitation
 from mpmkit.simulation._plant_loop import plant_model, plant_run, varying_run
 from mpmkit.simulation._scenario import Scenario, load_scenario
-from mpmkit.simulation._signals import ExcitationRecipe, ExcitationSchedule, load_excitation
+from mpmkit.simulation._signals import ExcitationRecipe, ExcitationSchedule
 
 __all__ = [
     "DEFAULT_HOURS",
@@ -311,11 +312,9 @@ def _resolve(model, scenario, excitation, tuning):
         scenario = default_scenario(model)
     if isinstance(scenario, str):
         scenario = load_scenario(scenario)
-    if isinstance(excitation, str) and excitation.lower().endswith((".toml", ".csv")):
-        excitation = load_excitation(excitation)
-    elif isinstance(excitation, str):
-        excitation = Excitation(kind=excitation) if excitation != "step" else Excitation.step()
-    if isinstance(excitation, ExcitationRecipe | ExcitationSchedule):
+    if isinstance(excitation, str):
+        excitation = excitation_from_text(excitation, model)
+    elif isinstance(excitation, ExcitationRecipe | ExcitationSchedule):
         excitation.check(model)
     if tuning is None:
         case_mpc = model.experiment.mpc if model.experiment else {}

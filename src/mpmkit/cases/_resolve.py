@@ -1,0 +1,311 @@
+"""Names a user types, resolved through the case registry: models, scenarios, plants."""
+
+from __future__ import annotations
+
+from mpmkit.cases._registry import PlantCase, cases, find_model, find_plant, find_scenario
+from mpmkit.errors import DataError, ModelError, SettingsError
+
+__all__ = [
+    "DEFAULT_MODEL",
+    "add_model_tuning",
+    "campaign_model",
+    "default_scenario",
+    "identified_file",
+    "model_spec",
+    "model_tuning",
+    "parse_columns",
+    "plant_case",
+    "read_data",
+    "scenario_for",
+    "simulation_inputs",
+    "write_corrected_model",
+]
+
+#: The model of a run that names none: the paper's case study.
+DEFAULT_MODEL = "mill"
+
+
+def model_spec(name: str):
+    """A case's model by name (with its case-study MPC tuning), else a model file.
+
+    Returns
+    -------
+    ModelSpec
+        The model and what its file adds.
+
+    Examples
+    --------
+    >>> model_spec("wood-berry").mpc["horizon"]
+    40
+    """
+    from mpmkit.models import ModelSpec, load_model
+
+    factory = find_model(name)
+    if factory is None:
+        return load_model(name)
+    model = factory()
+    mpc = dict(model.experiment.mpc) if model.experiment else {}
+    return ModelSpec(model, mpc=mpc, source=str(name))
+
+
+def default_scenario(model) -> str:
+    """The scenario of a run of ``model`` that names none: its case study's
+    (`ExperimentDefaults.scenario`), else the first case's that fits it, else ``none``.
+
+    Returns
+    -------
+    str
+        A scenario name.
+
+    Examples
+    --------
+    >>> default_scenario(model_spec("mill").model)
+    'paper'
+    """
+    exp = model.experiment
+    if exp is not None and exp.scenario:
+        return exp.scenario
+    for case in cases():
+        name = case.default_for(model) if case.default_for else None
+        if name:
+            return name
+    return "none"
+
+
+def scenario_for(name: str, model):
+    """A case's scenario by name, else a scenario file, checked against ``model``.
+
+    Returns
+    -------
+    Scenario
+        The mismatch.
+
+    Examples
+    --------
+    >>> scenario_for("paper", model_spec("mill").model).name
+    'paper'
+    """
+    from mpmkit.simulation import check_scenario_file
+
+    factory = find_scenario(name)
+    if factory is None:
+        return check_scenario_file(name, model)
+    scenario = factory()
+    scenario.check(model)
+    return scenario
+
+
+def plant_case(name: str) -> PlantCase:
+    """The plant of a case by name, or `SettingsError` naming those there are.
+
+    Returns
+    -------
+    PlantCase
+        The plant.
+
+    Examples
+    --------
+    >>> plant_case("nonlinear-mill").name
+    'nonlinear-mill'
+    """
+    plant = find_plant(name)
+    if plant is None:
+        names = [p.name for c in cases() for p in c.plants]
+        raise SettingsError(f"plant {name!r} is not one of {', '.join(names)}", parameter="plant")
+    return plant
+
+
+def simulation_inputs(model: str | None, scenario: str | None, plant: str | None):
+    """The model (a `ModelSpec`) and the scenario of a run as typed: with a ``plant``, its
+    model by default and a physical scenario (default ``none``); else the default model
+    and its default scenario.
+
+    Returns
+    -------
+    tuple of (ModelSpec, Scenario or PhysicalScenario)
+        The controller's model and what the plant does.
+
+    Examples
+    --------
+    >>> spec, scenario = simulation_inputs("wood-berry", None, None)
+    >>> scenario.name
+    'wood-berry-drift'
+    """
+    if plant is not None:
+        from mpmkit.plants import load_physical
+        from mpmkit.simulation import plant_model
+
+        spec = model_spec(model or plant_case(plant).model)
+        plant_model(plant, spec.model)
+        return spec, load_physical(scenario or "none")
+    spec = model_spec(model or DEFAULT_MODEL)
+    return spec, scenario_for(scenario or default_scenario(spec.model), spec.model)
+
+
+def identified_file(idn, spec, plant: PlantCase | None) -> str:
+    """The model file of an identification: the plant's own form when a plant was
+    step-tested, else the template file's ``[mpc]`` and element forms kept.
+
+    Returns
+    -------
+    str
+        The TOML text.
+
+    Examples
+    --------
+    >>> identified_file.__name__
+    'identified_file'
+    """
+    if plant is not None:
+        return plant.model_file(idn)
+    from mpmkit.models import model_to_toml
+
+    forms = None if spec is None else spec.forms
+    mpc = None if spec is None else spec.mpc
+    return model_to_toml(idn.model, mpc=mpc, forms=forms)
+
+
+def campaign_model(name: str):
+    """The model a campaign over ``name`` runs on: None for a model whose case draws its
+    own mismatches (the mill's eq. 18), else the model with its file's MPC tuning.
+
+    Returns
+    -------
+    ProcessModel or None
+        The model, or None for the case's own campaign.
+
+    Examples
+    --------
+    >>> campaign_model("mill") is None
+    True
+    """
+    if any(name in c.own_draw for c in cases()):
+        return None
+    return model_spec(name).tuned_model()
+
+
+def model_tuning(spec):
+    """A model file's ``[mpc]`` table as tuning; errors name the file, line and key.
+
+    Returns
+    -------
+    MPCTuning
+        The controller settings the file gives (the defaults where it gives none).
+
+    Examples
+    --------
+    >>> model_tuning(model_spec("wood-berry")).horizon
+    40
+    """
+    from mpmkit.control import MPCTuning
+
+    where = f"{spec.source}: [mpc]"
+    tuning = MPCTuning.from_dict(spec.mpc, where=where, lines=spec.mpc_lines)
+    try:  # the per-variable lists against the model's sizes, with the file's line
+        tuning.weights(spec.model)
+        tuning.rate_bounds(spec.model)
+    except SettingsError as exc:
+        line = spec.mpc_lines.get(exc.parameter or "")
+        raise ModelError(
+            f"{spec.source}:{line}: [mpc] {exc}" if line else f"{where}: {exc}"
+        ) from None
+    return tuning
+
+
+def add_model_tuning(record, spec) -> None:
+    """Give a record without a controller's tuning (a historian export) the model file's
+    ``[mpc]``; a file without one gives the defaults, marked as a guess
+    (``tuning_source``), which the partial correlation's closed-loop null needs not.
+
+    Returns
+    -------
+    None
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> add_model_tuning(NS(meta={"tuning": {}}), None)
+    """
+    if spec is not None and "tuning" not in record.meta:
+        record.meta["tuning"] = model_tuning(spec).to_dict()
+        if not spec.mpc:
+            record.meta["tuning_source"] = "defaults"
+
+
+def write_corrected_model(path: str, pmr, spec, tuning: dict | None, force: bool = False) -> str:
+    """Write the corrected model file of a PMR diagnosis (`corrected_model_toml`): the
+    ``[mpc]`` table of the model file given (``spec``), else the ``tuning`` the data file
+    recorded (a model taken from the data keeps its controller).
+
+    Returns
+    -------
+    str
+        ``wrote PATH: N channel(s) re-identified (…)``.
+
+    Examples
+    --------
+    >>> write_corrected_model("m.toml", None, None, None)
+    Traceback (most recent call last):
+    mpmkit.errors.SettingsError: --write-model needs the PMR diagnosis (--method pmr or both)
+    """
+    from mpmkit.detection import corrected_model, corrected_model_toml
+    from mpmkit.files import write_text_atomic
+
+    if pmr is None:
+        raise SettingsError("--write-model needs the PMR diagnosis (--method pmr or both)")
+    mpc = spec.mpc if spec else {k: v for k, v in (tuning or {}).items() if v is not None}
+    forms = {"columns": spec.columns, "forms": spec.forms} if spec else {}
+    out = write_text_atomic(path, corrected_model_toml(pmr, mpc=mpc, **forms), force=force)
+    _, changed = corrected_model(pmr)
+    m = pmr.model
+    names = ", ".join(f"{m.outputs[i].name}/{m.inputs[j].name}" for i, j in changed)
+    return f"wrote {out}: {len(changed)} channel(s) re-identified ({names or 'none'})"
+
+
+def read_data(path, spec, options: dict):
+    """Read recorded data as the model file (``spec``, or None) maps it, the data layer's
+    warnings kept as notes, and a historian export given the file's ``[mpc]``
+    (`add_model_tuning`).
+
+    Returns
+    -------
+    tuple of (Record, list of str)
+        The record and the data warnings it raised.
+
+    Examples
+    --------
+    >>> read_data("no-such.csv", None, {})
+    Traceback (most recent call last):
+    mpmkit.errors.DataError: no-such.csv: no such file
+    """
+    import warnings
+
+    from mpmkit.data import DataWarning, read_record
+
+    with warnings.catch_warnings(record=True) as notes:
+        warnings.simplefilter("always", DataWarning)
+        record = read_record(path, **options)
+    add_model_tuning(record, spec)
+    return record, [str(w.message) for w in notes]
+
+
+def parse_columns(flags: list[str]) -> dict[str, str]:
+    """The ``--column TAG=NAME`` map (the model file's ``[columns]`` is read as the default).
+
+    Returns
+    -------
+    dict of str to str
+        Tag → model variable.
+
+    Examples
+    --------
+    >>> parse_columns(["FIC101=CFF"])
+    {'FIC101': 'CFF'}
+    """
+    out = {}
+    for item in flags:
+        tag, sep, name = item.partition("=")
+        if not sep or not tag or not name:
+            raise DataError(f"--column {item!r}: expected TAG=NAME")
+        out[tag] = name
+    return out

@@ -1,0 +1,338 @@
+"""Watching a record as it grows: the first readable file, the read-update-print loop with
+its stop on Ctrl-C or SIGTERM, and what a monitoring run says at its end.
+
+`watch` drives a `Follower` until the data end (or, following, until a signal) and writes
+each update as a JSON line and a running text line; `first_record` waits for a file being
+started (`mpmkit.errors.NoDataYet`) while following.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import sys
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TextIO
+
+from mpmkit.data import Record
+from mpmkit.detection import Tolerances
+from mpmkit.errors import DataError, MpmkitError, NoDataYet, SettingsError
+from mpmkit.limits import MAX_CONFIDENCE
+from mpmkit.monitoring._follow import Follower, data_files
+from mpmkit.monitoring._monitor import Monitor, MonitorSettings
+
+__all__ = [
+    "WatchSettings",
+    "check_alarm_confidence",
+    "check_poll",
+    "first_record",
+    "no_window_text",
+    "run_monitor",
+    "summary_line",
+    "timeline_files",
+    "watch",
+]
+
+
+class _Stop(Exception):
+    """SIGTERM, raised in the main thread where Ctrl-C would be."""
+
+
+def _raise_stop(signum, frame) -> None:
+    raise _Stop
+
+
+def _no_nan(v):
+    raise TypeError(f"{v!r} is not JSON")
+
+
+@dataclass(frozen=True)
+class WatchSettings:
+    """How `watch` runs: keep reading (``follow``) every ``poll`` seconds, print a line per
+    update unless ``quiet``, write JSON lines to ``jsonl`` (a path, ``"-"`` for standard
+    output, or None); and what `run_monitor` writes at the end: the timeline figure
+    (``plot``) and page (``html``), overwriting them with ``force``.
+
+    Examples
+    --------
+    >>> WatchSettings(follow=True, poll=0.5).poll
+    0.5
+    """
+
+    follow: bool = False
+    poll: float = 2.0
+    quiet: bool = False
+    jsonl: str | None = None
+    plot: str | None = None
+    html: str | None = None
+    force: bool = False
+
+
+def check_poll(poll: float) -> float:
+    """``poll`` if it is a number of seconds from 0.05 to 3600, else `SettingsError`.
+
+    Returns
+    -------
+    float
+        ``poll``.
+
+    Examples
+    --------
+    >>> check_poll(2.0)
+    2.0
+    """
+    if not (math.isfinite(poll) and 0.05 <= poll <= 3600):
+        raise SettingsError(f"--poll {poll!r}: seconds from 0.05 to 3600")
+    return poll
+
+
+def check_alarm_confidence(level: float, direction_confidence: float) -> float:
+    """``level`` if it lies from the verdicts' ``direction_confidence`` to
+    `MAX_CONFIDENCE`, else `SettingsError`.
+
+    Returns
+    -------
+    float
+        ``level``.
+
+    Examples
+    --------
+    >>> check_alarm_confidence(0.999999, 0.998)
+    0.999999
+    """
+    if not (math.isfinite(level) and direction_confidence <= level <= MAX_CONFIDENCE):
+        raise SettingsError(
+            f"--alarm-confidence {level!r}: from {direction_confidence} (the verdicts' "
+            f"direction level) to {MAX_CONFIDENCE}"
+        )
+    return level
+
+
+def first_record(data: Path, read: Callable[[Path], Record], follow: bool, poll: float) -> Record:
+    """The first readable record under ``data`` (its model is the monitor's); with
+    ``follow``, waited for while the file or folder holds no data yet (`NoDataYet`).
+
+    Returns
+    -------
+    Record
+        The first file's record as ``read`` reads it.
+
+    Examples
+    --------
+    >>> first_record(Path("no-such-file.csv"), None, False, 1.0)
+    Traceback (most recent call last):
+    mpmkit.errors.DataError: no-such-file.csv: no such file or folder
+    """
+    if not data.exists():
+        raise DataError(f"{data}: no such file or folder")
+    while True:
+        files = data_files(data)
+        try:
+            if not files:
+                raise NoDataYet(f"{data}: no .csv or .parquet file in the folder")
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                return read(files[0])
+        except NoDataYet:
+            if not follow:
+                raise
+        try:
+            time.sleep(poll)
+        except KeyboardInterrupt:
+            raise SettingsError("stopped before any data arrived") from None
+
+
+def _sink(jsonl: str | None) -> TextIO | None:
+    if jsonl == "-":
+        return sys.stdout
+    return open(jsonl, "w", encoding="utf-8") if jsonl else None
+
+
+def watch(
+    follower: Follower, text: TextIO, settings: WatchSettings
+) -> tuple[bool, Exception | None]:
+    """Read, update and print until the data end (or, following, a stop by Ctrl-C or
+    SIGTERM): each window as a JSON line and, unless quiet, a text line; each alarm's text;
+    the follower's notes as warnings on standard error.
+
+    Returns
+    -------
+    tuple of (bool, Exception or None)
+        Whether a signal stopped it, and the error that ended a following run (bad data
+        arriving: what came before is kept).
+
+    Examples
+    --------
+    >>> WatchSettings().follow  # watch(follower, sys.stdout, WatchSettings()) reads once
+    False
+    """
+    unit = follower.monitor.model.time_unit
+    sink = _sink(settings.jsonl)
+    previous = signal.signal(signal.SIGTERM, _raise_stop)
+    said = 0
+    try:
+        while True:
+            windows = follower.update()
+            for note in follower.notes[said:]:
+                print(f"warning: {note}", file=sys.stderr)
+            said = len(follower.notes)
+            for w in windows:
+                if sink is not None:
+                    sink.write(json.dumps(w.to_dict(), allow_nan=False, default=_no_nan) + "\n")
+                    sink.flush()
+                if not settings.quiet:
+                    print(w.line(unit), file=text, flush=True)
+                for a in w.alarms:
+                    print(a.text(), file=text, flush=True)
+            if not settings.follow:
+                return False, None
+            time.sleep(settings.poll)
+    except (KeyboardInterrupt, _Stop):
+        return True, None
+    except MpmkitError as exc:
+        if not settings.follow:
+            raise
+        return False, exc
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        follower.close()
+        if sink is not None and sink is not sys.stdout:
+            sink.close()
+
+
+def no_window_text(monitor) -> str:
+    """Why a monitoring run gave no window: the samples read against those the first
+    window needs (a warm-up and the reference window).
+
+    Returns
+    -------
+    str
+        One sentence.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> m = NS(model=NS(time_unit="h", sample_time=1.0), n_seen=5, n_warm=2, n_window=24)
+    >>> no_window_text(m)[:60]
+    'no window: 5 samples read (5 h); the first window needs 26 h'
+    """
+    unit, ts = monitor.model.time_unit, monitor.model.sample_time
+    return (
+        f"no window: {monitor.n_seen} samples read ({monitor.n_seen * ts:g} {unit}); the first "
+        f"window needs {(monitor.n_warm + monitor.n_window) * ts:g} {unit} (a warm-up and the "
+        "reference window)"
+    )
+
+
+def summary_line(monitor) -> str:
+    """A monitoring run in one line: updates, model alarms, noise changes, the reference
+    window and the false model alarms per 30 days the intervals imply (their median).
+
+    Returns
+    -------
+    str
+        The line.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> m = NS(rates=[0.1, 0.2, 0.3], model=NS(time_unit="h"), alarms=[], updates=4,
+    ...        reference=(0.0, 24.0))
+    >>> summary_line(m)[:42]
+    '4 updates, 0 model alarms, 0 noise changes'
+    """
+    rates, unit = monitor.rates, monitor.model.time_unit
+    n_model = sum(a.kind == "model" for a in monitor.alarms)
+    return (
+        f"{monitor.updates} updates, {n_model} model alarms, {len(monitor.alarms) - n_model} "
+        f"noise changes; reference window {monitor.reference[0]:g}–{monitor.reference[1]:g} "
+        f"{unit}; the intervals imply at most {sorted(rates)[len(rates) // 2]:.3g} false model "
+        "alarms per 30 days"
+    )
+
+
+def timeline_files(
+    monitor, data: str, plot: str | None, html: str | None, force: bool = False
+) -> list[str]:
+    """Write the timeline figure (``plot``) and page (``html``) of a monitoring run of
+    ``data``, each when asked for.
+
+    Returns
+    -------
+    list of str
+        One line per file written (``figure: …``, ``report: …``).
+
+    Examples
+    --------
+    >>> timeline_files(None, "d.csv", None, None)
+    []
+    """
+    from mpmkit.files import write_atomic, write_text_atomic
+
+    lines = []
+    if plot:
+        from mpmkit.monitoring._plots import plot_timeline
+
+        fig = plot_timeline(monitor)
+        fmt = Path(plot).suffix.lstrip(".").lower()
+        write_atomic(plot, lambda tmp: fig.savefig(tmp, dpi=100, format=fmt), force)
+        lines.append(f"figure: {plot}")
+    if html:
+        from mpmkit.monitoring._plots import timeline_html
+
+        page = write_text_atomic(html, timeline_html(monitor, data), force=force)
+        lines.append(f"report: {page}")
+    return lines
+
+
+def run_monitor(
+    data: Path, read: Callable[[Path], Record], window: dict, how: WatchSettings, text: TextIO
+) -> int:
+    """Monitor the record under ``data`` (read with ``read``): a `Monitor` of the first
+    file's model with the ``window`` settings (``window``, ``every``, ``persist``,
+    ``alarm_confidence``), `watch`-ed as ``how`` says, then its summary and timeline files
+    printed to ``text``.
+
+    Returns
+    -------
+    int
+        The exit status: 0, or 2 when bad data ended a following run.
+
+    Examples
+    --------
+    >>> run_monitor(Path("no-such-file.csv"), None, {}, WatchSettings(), sys.stdout)
+    Traceback (most recent call last):
+    mpmkit.errors.DataError: no-such-file.csv: no such file or folder
+    """
+    first = first_record(data, read, how.follow, how.poll)
+    tol = Tolerances()
+    level = check_alarm_confidence(window["alarm_confidence"], tol.direction_confidence)
+    settings = MonitorSettings(
+        window=window["window"],
+        every=window["every"],
+        tolerances=tol,
+        persist=window["persist"],
+        alarm_confidence=level,
+        history=100,  # the JSON lines hold every update; memory holds the last ones
+    )
+    mon = Monitor(first.model, settings)
+    stopped, failed = watch(Follower(data, mon, read), text, how)
+    if not mon.updates:
+        msg = no_window_text(mon) + ("; no timeline written" if how.plot or how.html else "")
+        if not how.follow and failed is None:
+            raise DataError(f"{data}: {msg}")
+        print(msg, file=text)
+    else:
+        lines = timeline_files(mon, str(data), how.plot, how.html, how.force)
+        print("\n".join([summary_line(mon), *lines]), file=text)
+    if stopped:
+        print("stopped", file=text)
+    if failed is not None:
+        print(f"mpmkit: error: {failed}", file=sys.stderr)
+        return 2
+    return 0

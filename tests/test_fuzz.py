@@ -361,8 +361,8 @@ def test_fuzz_input_paths_are_refused_by_every_reader(valid, tmp_path):
 def test_fuzz_sizes_and_repeats_are_refused_before_any_work():
     """Holds, design lengths and disturbances of drawn absurd sizes, and option strings
     with a name given twice: errors, never an allocation or a silent last-wins."""
-    from mpmkit.cli import _sigmas
     from mpmkit.design import ClosedLoopInformation
+    from mpmkit.simulation import parse_sigmas as _sigmas
 
     model = mpmkit.mill()
     rng = random.Random(SEED + 11)

@@ -224,7 +224,7 @@ def test_the_external_loop_equals_the_fused_loop_on_a_linear_plant():
 
 
 def test_mpc_on_the_nonlinear_mill_is_stable_keeps_the_mv_limits_and_tracks_a_step():
-    rec = simulate(plant="nonlinear-mill", excitation="step", hours=6, seed=0,
+    rec = simulate(mill_2013(), plant="nonlinear-mill", excitation="step", hours=6, seed=0,
                    noise={"PSE": 0.0005, "JT": 0.0005, "SLEV": 0.05})  # fmt: skip
     m = rec.model
     lo = np.array([v.low for v in m.inputs])

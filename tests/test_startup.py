@@ -95,15 +95,16 @@ def test_every_public_name_resolves_to_its_module_object(package):
 
 
 def test_lazy_names_are_the_defining_modules_objects():
+    from mpmkit.cases import simulate  # the simulator with the case studies' defaults
     from mpmkit.detection._pmr import estimate_pmr
-    from mpmkit.simulation import simulate
 
     assert mpmkit.simulate is simulate
     assert mpmkit.detection.estimate_pmr is estimate_pmr
     assert mpmkit.__version__ == __import__("importlib.metadata").metadata.version("mpmkit")
     from mpmkit import MPC, mill  # a from-import goes through the same path
+    from mpmkit.cases.mill import mill as the_case_mill
 
-    assert MPC is mpmkit.control.MPC and mill is mpmkit.models.mill
+    assert MPC is mpmkit.control.MPC and mill is the_case_mill
 
 
 def test_the_packages_plain_modules_stay_attributes_and_dir_keeps_the_module():

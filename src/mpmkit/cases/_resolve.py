@@ -11,12 +11,14 @@ __all__ = [
     "campaign_model",
     "default_scenario",
     "identified_file",
+    "load_scenario",
     "model_spec",
     "model_tuning",
     "parse_columns",
     "plant_case",
     "read_data",
     "scenario_for",
+    "simulate",
     "simulation_inputs",
     "write_corrected_model",
 ]
@@ -309,3 +311,48 @@ def parse_columns(flags: list[str]) -> dict[str, str]:
             raise DataError(f"--column {item!r}: expected TAG=NAME")
         out[tag] = name
     return out
+
+
+def simulate(model=None, scenario=None, *args, **kwargs):
+    """`mpmkit.simulation.simulate` with the case studies' defaults: with no ``model``, the
+    plant's own model (``plant=…``) or the grinding mill (paper eq. 2); with no
+    ``scenario``, the model's (`default_scenario`, a case's scenario that fits it).
+
+    Returns
+    -------
+    Record
+        What a historian would record.
+
+    Examples
+    --------
+    >>> simulate(duration="1h", seed=1).meta["scenario"]["name"]
+    'paper'
+    """
+    from mpmkit.simulation import simulate as run
+
+    plant = kwargs.get("plant")
+    if model is None:
+        model = model_spec(plant_case(plant).model if plant else DEFAULT_MODEL).model
+    if scenario is None and plant is None:
+        scenario = default_scenario(model)
+    return run(model, scenario, *args, **kwargs)
+
+
+def load_scenario(spec):
+    """A scenario by name, a case's (``paper``, ``wood-berry-drift``) or a built-in one
+    (``none``), or a TOML file (`mpmkit.simulation.load_scenario`).
+
+    Returns
+    -------
+    Scenario
+        The mismatch.
+
+    Examples
+    --------
+    >>> load_scenario("wood-berry-drift").channels[0].gain
+    1.3
+    """
+    from mpmkit.simulation import load_scenario as load
+
+    factory = find_scenario(spec) if isinstance(spec, str) else None
+    return load(spec) if factory is None else factory()

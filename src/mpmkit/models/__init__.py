@@ -34,8 +34,6 @@ __getattr__, __dir__, __all__ = _attach(
             "TransferMatrix",
         ),
         "._mill": (
-            "DEFAULT_SAMPLES",
-            "MILL_DEFAULT_HOURS",
             "MILL_DITHER",
             "MILL_EXPERIMENT",
             "MILL_SAMPLE_TIME",

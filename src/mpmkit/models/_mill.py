@@ -2,7 +2,6 @@
 
 - `mill`: the run-of-mine ore grinding mill circuit model (SPEC §2), carrying its
   experiment defaults (`MILL_EXPERIMENT`: the dither σ per CV and the JT step to 0.50);
-- `MILL_DEFAULT_HOURS`: default run length per excitation (60 h of dither, 10 h of step);
 - `PAPER_MISMATCH`: the paper's mismatch scenario (eq. 18 values; built as the ``paper``
   scenario by `mpmkit.simulation`);
 - `UNCERTAINTY`: the relative standard deviations of eq. 18a–c that campaigns draw from.
@@ -18,8 +17,6 @@ from mpmkit.models._matrix import TransferMatrix
 from mpmkit.models._process import ExperimentDefaults, ProcessModel, Variable
 
 __all__ = [
-    "DEFAULT_SAMPLES",
-    "MILL_DEFAULT_HOURS",
     "MILL_DITHER",
     "MILL_EXPERIMENT",
     "MILL_SAMPLE_TIME",
@@ -34,12 +31,6 @@ MILL_SAMPLE_TIME = 10.0 / 3600.0
 
 #: Pole of the near-integrating rows 2 and 3 (paper eq. 2c), 1/h.
 NEAR_INTEGRATOR = 1e-6
-
-#: Default run length per excitation, in samples (any model): for the mill 60 h of dither
-#: or PRBS and 10 h around the step (see the accuracy-vs-length study in the README).
-DEFAULT_SAMPLES = {"dither": 21600, "step": 3600, "prbs": 21600}
-#: The same in hours at the mill's 10 s sample time.
-MILL_DEFAULT_HOURS = {k: v * MILL_SAMPLE_TIME for k, v in DEFAULT_SAMPLES.items()}
 
 #: Dither standard deviations per CV of the mill, model units: "signal power 0.01" in
 #: display units (%, %, m³) read as σ = 0.1 %, 0.1 %, 0.1 m³ (SPEC §4, an assumption).

@@ -24,6 +24,9 @@ from mpmkit.plants._physical import (
     load_physical,
 )
 
+#: Plants the simulator runs besides a model with a mismatch, by the name a user types.
+PHYSICAL_PLANTS = {"nonlinear-mill": MillPlant}
+
 __all__ = [
     "BUILTIN_PHYSICAL",
     "MILL2013_INPUTS",
@@ -32,6 +35,7 @@ __all__ = [
     "MILL_PLANT_OUTPUTS",
     "MIW_PER_MFO",
     "PHYSICAL_PARAMETERS",
+    "PHYSICAL_PLANTS",
     "SURVEY3",
     "Mill2013",
     "Mill2013Parameters",

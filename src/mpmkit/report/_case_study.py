@@ -25,6 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mpmkit.cases.mill import DEFAULT_HOURS
+from mpmkit.cases.mill import DITHER as DEFAULT_DITHER
 from mpmkit.control import MPCTuning
 from mpmkit.data import Record, read_record
 from mpmkit.detection import (
@@ -42,8 +44,6 @@ from mpmkit.models import ProcessModel, convert_time, mill
 from mpmkit.report._paper import PAPER_TABLE3, PAPER_TABLE4
 from mpmkit.report._trajectories import plot_trajectories
 from mpmkit.simulation import (
-    DEFAULT_DITHER,
-    DEFAULT_HOURS,
     Excitation,
     Scenario,
     load_scenario,

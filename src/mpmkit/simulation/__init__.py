@@ -11,7 +11,6 @@ from mpmkit.simulation._build import (
     short_run_notes,
 )
 from mpmkit.simulation._closed_loop import (
-    DEFAULT_HOURS,
     DEFAULT_SAMPLES,
     check_seed,
     default_scenario,
@@ -19,8 +18,8 @@ from mpmkit.simulation._closed_loop import (
     limit_notes,
     simulate,
 )
-from mpmkit.simulation._excitation import DEFAULT_DITHER, Disturbance, Excitation
-from mpmkit.simulation._plant_loop import PLANTS, plant_model
+from mpmkit.simulation._excitation import Disturbance, Excitation
+from mpmkit.simulation._plant_loop import plant_model
 from mpmkit.simulation._scenario import (
     BUILTIN_SCENARIOS,
     ChannelMismatch,
@@ -41,10 +40,7 @@ from mpmkit.simulation._signals import (
 __all__ = [
     "BUILTIN_SCENARIOS",
     "BUILT_IN_EXCITATIONS",
-    "DEFAULT_DITHER",
-    "DEFAULT_HOURS",
     "DEFAULT_SAMPLES",
-    "PLANTS",
     "ChannelMismatch",
     "Disturbance",
     "Excitation",

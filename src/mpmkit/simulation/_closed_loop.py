@@ -28,14 +28,7 @@ from mpmkit.control import MPC, MPCTuning
 from mpmkit.data import DataWarning, Record
 from mpmkit.errors import SettingsError
 from mpmkit.limits import MAX_SAMPLES, MAX_SEED
-from mpmkit.models import (
-    DEFAULT_SAMPLES,
-    MILL_DEFAULT_HOURS,
-    ProcessModel,
-    convert_time,
-    mill,
-    parse_duration,
-)
+from mpmkit.models import ProcessModel, convert_time, parse_duration
 from mpmkit.plants import load_physical
 from mpmkit.simulation._build import excitation_from_text
 from mpmkit.simulation._excitation import Disturbance, Excitation
@@ -44,7 +37,6 @@ from mpmkit.simulation._scenario import Scenario, load_scenario
 from mpmkit.simulation._signals import ExcitationRecipe, ExcitationSchedule
 
 __all__ = [
-    "DEFAULT_HOURS",
     "DEFAULT_SAMPLES",
     "check_seed",
     "default_scenario",
@@ -55,8 +47,9 @@ __all__ = [
     "simulate",
 ]
 
-#: The mill's default run lengths in hours (`mpmkit.models.MILL_DEFAULT_HOURS`).
-DEFAULT_HOURS = MILL_DEFAULT_HOURS
+#: Default run length per excitation, in samples (any model; the mill case study's 60 h of
+#: dither or PRBS and 10 h around the step at its 10 s sample time).
+DEFAULT_SAMPLES = {"dither": 21600, "step": 3600, "prbs": 21600}
 
 _PROGRESS_CHUNK = 2000
 #: A variable within this share of its range of a limit is at the limit.
@@ -153,16 +146,26 @@ def check_seed(seed: object, name: str = "seed") -> int:
 
 
 def default_scenario(model: ProcessModel) -> str:
-    """The scenario of a run of ``model`` that names none: its case study's, else the
-    paper's when the model has the mill's channels, else ``none`` (plant = model)."""
+    """The scenario of a run of ``model`` that names none: its case study's
+    (`ExperimentDefaults.scenario`), else ``none`` (plant = model); `mpmkit.cases` also
+    offers a case's scenario for a model with its channels (`cases.default_scenario`).
+
+    Returns
+    -------
+    str
+        A scenario name.
+
+    Examples
+    --------
+    >>> from mpmkit.models import Element, ProcessModel, TransferMatrix, Variable
+    >>> m = ProcessModel("m", (Variable("U", "", 0.0, -1.0, 1.0),),
+    ...                  (Variable("Y", "", 0.0, -1.0, 1.0),),
+    ...                  TransferMatrix([[Element(1.0, 1.0)]]), "h", 0.1)
+    >>> default_scenario(m)
+    'none'
+    """
     exp = model.experiment
-    if exp is not None and exp.scenario:
-        return exp.scenario
-    paper = load_scenario("paper")
-    fits = all(
-        c.output in model.output_names and c.input in model.input_names for c in paper.channels
-    )
-    return "paper" if fits else "none"
+    return exp.scenario if exp is not None and exp.scenario else "none"
 
 
 def _run_meta(model, tuning, res, u: np.ndarray, wall: float) -> dict:
@@ -306,8 +309,7 @@ def _stream_dict(s: np.random.SeedSequence) -> dict:
 
 
 def _resolve(model, scenario, excitation, tuning):
-    """The defaults of `simulate`: the mill, the model's case-study scenario and tuning."""
-    model = model or mill()
+    """The defaults of `simulate`: the model's case-study scenario and tuning."""
     if scenario is None:
         scenario = default_scenario(model)
     if isinstance(scenario, str):
@@ -323,8 +325,8 @@ def _resolve(model, scenario, excitation, tuning):
 
 
 def _plant_side(model, scenario, plant: str | None):
-    """(model, scenario, physical scenario) of a run: with a ``plant`` its default model
-    and a physical scenario (the model scenario is then ``none``)."""
+    """(model, scenario, physical scenario) of a run: with a ``plant`` the model checked
+    against it and a physical scenario (the model scenario is then ``none``)."""
     if plant is None:
         return model, scenario, None
     model = plant_model(plant, model)
@@ -345,7 +347,7 @@ def _run(run, n: int, progress: bool):
 
 
 def simulate(
-    model: ProcessModel | None = None,
+    model: ProcessModel,
     scenario: Scenario | str | None = None,
     excitation: Excitation | str = "dither",
     duration: float | str | None = None,
@@ -362,19 +364,20 @@ def simulate(
 
     Parameters
     ----------
-    model : ProcessModel, optional
-        The controller's model (default: the grinding mill, paper eq. 2).
+    model : ProcessModel
+        The controller's model (`mpmkit.cases` has the case studies': ``mpmkit.simulate``
+        runs the grinding mill, paper eq. 2, when given none).
     scenario : Scenario or str, optional
         Plant = model with this mismatch (``"paper"``: SPEC §3, ``"none"``,
         ``"wood-berry-drift"``, or a TOML path). Default: the model's case-study scenario
-        (the mill's ``paper``), else `default_scenario`'s: ``paper`` or ``none``.
+        (the mill's ``paper``), else ``none`` (`default_scenario`).
     excitation : Excitation, ExcitationRecipe, ExcitationSchedule or str
         Set-point profile (SPEC §4): ``"dither"``, ``"step"``, ``"prbs"``, or an excitation
         file (a ``.toml`` recipe or a ``.csv`` offset schedule, `load_excitation`). A
         schedule's length is the default run length.
     duration : float or str, optional
         Run length in the model's time unit, or with a unit: ``"24h"``, ``"1440min"``,
-        ``"2d"`` (default `DEFAULT_SAMPLES` of the excitation: 60 h or 10 h for the mill).
+        ``"2d"`` (default `DEFAULT_SAMPLES` of the excitation).
     seed : int
         Seed of every random stream: set-points (dither, PRBS), measurement noise and, one
         each, the stochastic disturbances (`disturbance_streams`, recorded in the metadata).

@@ -11,10 +11,9 @@ from scipy.signal import lfilter
 
 from mpmkit.errors import ScenarioError, SettingsError
 from mpmkit.limits import MAX_SAMPLES
-from mpmkit.models import MILL_DITHER, ProcessModel, parse_duration
+from mpmkit.models import ProcessModel, parse_duration
 
 __all__ = [
-    "DEFAULT_DITHER",
     "Disturbance",
     "DisturbanceKind",
     "Excitation",
@@ -22,10 +21,6 @@ __all__ = [
 ]
 
 ExcitationKind = Literal["step", "dither", "prbs"]
-
-#: The mill's dither σ per CV (kept here under its old name; it lives in the mill case study,
-#: `mpmkit.models.MILL_DITHER`, and reaches runs through `ProcessModel.experiment`).
-DEFAULT_DITHER = MILL_DITHER
 
 #: For a CV the model's experiment defaults do not name: σ as this share of the CV's range.
 DEFAULT_DITHER_SHARE = 0.005

@@ -14,23 +14,37 @@ import numpy as np
 
 from mpmkit.control import MPC, LoopResult, MPCTuning
 from mpmkit.errors import SettingsError
-from mpmkit.models import ProcessModel, TransferMatrix, convert_time, mill_2013
-from mpmkit.plants import MILL_PLANT_INPUTS, MILL_PLANT_OUTPUTS, MillPlant, PhysicalScenario
+from mpmkit.models import ProcessModel, TransferMatrix, convert_time
+from mpmkit.plants import (
+    MILL_PLANT_INPUTS,
+    MILL_PLANT_OUTPUTS,
+    PHYSICAL_PLANTS,
+    MillPlant,
+    PhysicalScenario,
+)
 
-__all__ = ["PLANTS", "plant_model", "plant_run"]
-
-#: Plants the simulator can run besides the model itself, and their default model.
-PLANTS = {"nonlinear-mill": mill_2013}
+__all__ = ["plant_model", "plant_run"]
 
 
-def plant_model(plant: str, model: ProcessModel | None = None) -> ProcessModel:
-    """``model`` (default: the plant's own, `PLANTS`) checked against ``plant``:
-    `SettingsError` unless the plant is known and the model has its variables."""
-    if plant not in PLANTS:
+def plant_model(plant: str, model: ProcessModel) -> ProcessModel:
+    """``model`` checked against ``plant``: `SettingsError` unless the plant is one the
+    simulator runs (`mpmkit.plants.PHYSICAL_PLANTS`) and the model has its variables.
+
+    Returns
+    -------
+    ProcessModel
+        ``model``.
+
+    Examples
+    --------
+    >>> plant_model("no-such-plant", None)
+    Traceback (most recent call last):
+    mpmkit.errors.SettingsError: plant 'no-such-plant' is not one of nonlinear-mill
+    """
+    if plant not in PHYSICAL_PLANTS:
         raise SettingsError(
-            f"plant {plant!r} is not one of {', '.join(PLANTS)}", parameter="plant"
+            f"plant {plant!r} is not one of {', '.join(PHYSICAL_PLANTS)}", parameter="plant"
         )
-    model = model or PLANTS[plant]()
     if tuple(model.input_names) != MILL_PLANT_INPUTS or (
         tuple(model.output_names) != MILL_PLANT_OUTPUTS
     ):

@@ -7,10 +7,26 @@ from __future__ import annotations
 
 from mpmkit.cases._registry import Case
 
-__all__ = ["CASE", "NOISE", "mill", "paper"]
+__all__ = ["CASE", "DEFAULT_HOURS", "DITHER", "NOISE", "mill", "paper"]
 
 #: Realistic measurement-noise σ per CV, model units (the paper case study's).
 NOISE = {"PSE": 0.0005, "JT": 0.0005, "SLEV": 0.05}
+
+
+def __getattr__(name: str) -> object:
+    """``DITHER`` (the dither σ per CV, `mpmkit.models.MILL_DITHER`) and ``DEFAULT_HOURS``
+    (the default run length per excitation in hours: `DEFAULT_SAMPLES` at 10 s), computed
+    on first use so that finding the cases loads no simulation."""
+    if name == "DITHER":
+        from mpmkit.models import MILL_DITHER
+
+        return MILL_DITHER
+    if name == "DEFAULT_HOURS":
+        from mpmkit.models import MILL_SAMPLE_TIME
+        from mpmkit.simulation import DEFAULT_SAMPLES
+
+        return {k: v * MILL_SAMPLE_TIME for k, v in DEFAULT_SAMPLES.items()}
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def mill():

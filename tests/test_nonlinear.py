@@ -6,6 +6,7 @@ loop must equal step by step on a linear plant), the MV limits (which the closed
 the ODE must respect), and physics (harder ore needs less feed to hold the fill).
 """
 
+import re
 import tomllib
 
 import numpy as np
@@ -303,7 +304,7 @@ def test_cli_identifies_the_mill_and_simulates_on_the_plant(tmp_path, capsys):
     )
     text = capsys.readouterr().out
     # (printed R² of the rows: 0.9973–0.9994, so "0.99" reads the same on any machine)
-    assert "SLEV/MFO   integrator" in text and "R² 0.99" in text
+    assert re.search(r"SLEV/MFO +integrator", text) and "R² 0.99" in text
     _assert_is_shipped_mill_2013(out.read_text(encoding="utf-8"))  # parsed, `IDENTIFIED_REL`
     data = tmp_path / "d.parquet"
     assert main(["simulate", "--plant", "nonlinear-mill", "--scenario", "liner-wear",

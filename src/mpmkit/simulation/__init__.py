@@ -12,6 +12,7 @@ from mpmkit.simulation._build import (
 )
 from mpmkit.simulation._closed_loop import (
     DEFAULT_SAMPLES,
+    RunOptions,
     check_seed,
     default_scenario,
     disturbance_streams,
@@ -47,6 +48,7 @@ __all__ = [
     "ExcitationOptions",
     "ExcitationRecipe",
     "ExcitationSchedule",
+    "RunOptions",
     "Scenario",
     "SetpointSignal",
     "build_excitation",

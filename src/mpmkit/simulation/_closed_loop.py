@@ -19,6 +19,7 @@ import sys
 import time as _time
 import warnings
 from collections.abc import Sequence
+from dataclasses import dataclass
 from importlib.metadata import version
 
 import numpy as np
@@ -38,6 +39,7 @@ from mpmkit.simulation._signals import ExcitationRecipe, ExcitationSchedule
 
 __all__ = [
     "DEFAULT_SAMPLES",
+    "RunOptions",
     "check_seed",
     "default_scenario",
     "disturbance_streams",
@@ -346,43 +348,13 @@ def _run(run, n: int, progress: bool):
     return res, wall
 
 
-def simulate(
-    model: ProcessModel,
-    scenario: Scenario | str | None = None,
-    excitation: Excitation | str = "dither",
-    duration: float | str | None = None,
-    seed: int = 0,
-    noise: dict[str, float] | None = None,
-    disturbances: Sequence[Disturbance] = (),
-    tuning: MPCTuning | None = None,
-    progress: bool = False,
-    *,
-    hours: float | None = None,
-    plant: str | None = None,
-) -> Record:
-    """Simulate the plant under MPC and return what a historian would record.
+@dataclass(frozen=True)
+class RunOptions:
+    """The options of a run beyond its model, scenario, excitation, length, seed and noise
+    (`simulate`'s keywords).
 
     Parameters
     ----------
-    model : ProcessModel
-        The controller's model (`mpmkit.cases` has the case studies': ``mpmkit.simulate``
-        runs the grinding mill, paper eq. 2, when given none).
-    scenario : Scenario or str, optional
-        Plant = model with this mismatch (``"paper"``: SPEC §3, ``"none"``,
-        ``"wood-berry-drift"``, or a TOML path). Default: the model's case-study scenario
-        (the mill's ``paper``), else ``none`` (`default_scenario`).
-    excitation : Excitation, ExcitationRecipe, ExcitationSchedule or str
-        Set-point profile (SPEC §4): ``"dither"``, ``"step"``, ``"prbs"``, or an excitation
-        file (a ``.toml`` recipe or a ``.csv`` offset schedule, `load_excitation`). A
-        schedule's length is the default run length.
-    duration : float or str, optional
-        Run length in the model's time unit, or with a unit: ``"24h"``, ``"1440min"``,
-        ``"2d"`` (default `DEFAULT_SAMPLES` of the excitation).
-    seed : int
-        Seed of every random stream: set-points (dither, PRBS), measurement noise and, one
-        each, the stochastic disturbances (`disturbance_streams`, recorded in the metadata).
-    noise : dict, optional
-        Measurement-noise standard deviation per CV, model units.
     disturbances : sequence of Disturbance
         Unmeasured output disturbances: steps, drifts, random walks, ARMA(1,1) noise.
     tuning : MPCTuning, optional
@@ -393,13 +365,82 @@ def simulate(
     hours : float, optional
         Run length in hours (converted to the model's time unit), instead of ``duration``.
     plant : str, optional
-        A plant other than the model with a mismatch: ``"nonlinear-mill"``, the 2013
-        grinding circuit (default model ``mill-2013``). ``scenario`` is then a physical
+        A plant other than the model with a mismatch (`mpmkit.plants.PHYSICAL_PLANTS`:
+        ``"nonlinear-mill"``, the 2013 grinding circuit). ``scenario`` is then a physical
         scenario (`mpmkit.plants.load_physical`: ``none``, ``harder-ore``, ``liner-wear``,
         ``coarser-feed``, ``hardness-drift`` or a TOML file; default ``none``).
+
+    Examples
+    --------
+    >>> RunOptions(hours=2.0).progress
+    False
     """
+
+    disturbances: Sequence[Disturbance] = ()
+    tuning: MPCTuning | None = None
+    progress: bool = False
+    hours: float | None = None
+    plant: str | None = None
+
+
+def simulate(
+    model: ProcessModel,
+    scenario: Scenario | str | None = None,
+    excitation: Excitation | str = "dither",
+    duration: float | str | None = None,
+    seed: int = 0,
+    noise: dict[str, float] | None = None,
+    **options,
+) -> Record:
+    """Simulate the plant under MPC and return what a historian would record.
+
+    Parameters
+    ----------
+    model : ProcessModel
+        The controller's model (`mpmkit.cases` has the case studies': ``mpmkit.simulate``
+        runs the grinding mill, paper eq. 2, when given none).
+    scenario : Scenario or str, optional
+        Plant = model with this mismatch (a scenario or a TOML path). Default: the
+        model's case-study scenario (the mill's ``paper``), else ``none``
+        (`default_scenario`).
+    excitation : Excitation, ExcitationRecipe, ExcitationSchedule or str
+        Set-point profile: ``"dither"``, ``"step"``, ``"prbs"``, or an excitation file (a
+        ``.toml`` recipe or a ``.csv`` offset schedule, `load_excitation`). A schedule's
+        length is the default run length.
+    duration : float or str, optional
+        Run length in the model's time unit, or with a unit: ``"24h"``, ``"1440min"``,
+        ``"2d"`` (default `DEFAULT_SAMPLES` of the excitation).
+    seed : int
+        Seed of every random stream: set-points (dither, PRBS), measurement noise and, one
+        each, the stochastic disturbances (`disturbance_streams`, recorded in the metadata).
+    noise : dict, optional
+        Measurement-noise standard deviation per CV, model units.
+    **options
+        `RunOptions`' fields: ``disturbances``, ``tuning``, ``progress``, ``hours``,
+        ``plant``.
+
+    Returns
+    -------
+    Record
+        Time, MVs, CVs and set-points in engineering units, and how the run was made.
+
+    Examples
+    --------
+    >>> from mpmkit.models import Element, ProcessModel, TransferMatrix, Variable
+    >>> m = ProcessModel("m", (Variable("U", "", 0.0, -10.0, 10.0),),
+    ...                  (Variable("Y", "", 0.0, -10.0, 10.0),),
+    ...                  TransferMatrix([[Element(1.0, 1.0)]]), "h", 0.1)
+    >>> simulate(m, duration=2.0, seed=1).n_samples
+    20
+    """
+    return _simulate(model, scenario, excitation, duration, seed, noise, RunOptions(**options))
+
+
+def _simulate(model, scenario, excitation, duration, seed, noise, opt: RunOptions) -> Record:
+    """`simulate` with its options as a `RunOptions`."""
+    plant, hours = opt.plant, opt.hours
     model, scenario, physical = _plant_side(model, scenario, plant)
-    model, scenario, excitation, tuning = _resolve(model, scenario, excitation, tuning)
+    model, scenario, excitation, tuning = _resolve(model, scenario, excitation, opt.tuning)
     if isinstance(excitation, ExcitationSchedule) and duration is None and hours is None:
         duration = len(excitation) * model.sample_time  # the whole schedule
     duration, n = run_length(model, excitation.kind, duration, hours)
@@ -410,12 +451,12 @@ def simulate(
         excitation = excitation.resolved(model, noise)  # default dither above the noise
     rng_sp, rng_noise = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
     r = excitation.setpoints(model, n, rng_sp) - model.y_op
-    streams = disturbance_streams(seed, disturbances)
-    v = _noise_and_disturbances(model, n, rng_noise, noise, disturbances, streams)
-    res, wall = _loop(model, tuning, scenario, physical if plant else None, r, v, progress)
+    streams = disturbance_streams(seed, opt.disturbances)
+    v = _noise_and_disturbances(model, n, rng_noise, noise, opt.disturbances, streams)
+    res, wall = _loop(model, tuning, scenario, physical if plant else None, r, v, opt.progress)
     u = np.cumsum(res.du, axis=0) + model.u_op
     meta = {
-        **_settings_meta(model, scenario, excitation, duration, seed, noise, disturbances),
+        **_settings_meta(model, scenario, excitation, duration, seed, noise, opt.disturbances),
         **({} if plant is None else {"plant": plant, "physical": physical.to_dict()}),
         **_run_meta(model, tuning, res, u, wall),
     }

@@ -55,7 +55,18 @@ class DesignOutcome:
 
     def as_text(self, model, recipe: bool = True) -> str:
         """Both predictions side by side (`comparison_text`) and, with ``recipe``, the
-        recipe's TOML after a blank line."""
+        recipe's TOML after a blank line.
+
+        Returns
+        -------
+        str
+            The text, ending with a newline.
+
+        Examples
+        --------
+        >>> DesignOutcome.as_text.__name__  # a prediction takes a closed loop
+        'as_text'
+        """
         from mpmkit.design._text import comparison_text
 
         text = comparison_text(model, self.paper, self.other, self.unreachable) + "\n"

@@ -122,8 +122,19 @@ class Identification:
         }
 
     def summary(self):
-        """The identified elements with their 95 % intervals and each row's fit, as a
-        `mpmkit.detection.Summary` (`identification_summary`)."""
+        """The identified elements with their 95 % intervals and each row's fit.
+
+        Returns
+        -------
+        Summary
+            A `mpmkit.detection.Summary` (`identification_summary`); ``as_text()``
+            prints it.
+
+        Examples
+        --------
+        >>> Identification.summary.__name__  # an identification takes a fit of data
+        'summary'
+        """
         from mpmkit.identification._table import identification_summary
 
         return identification_summary(self)

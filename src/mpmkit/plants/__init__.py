@@ -27,6 +27,16 @@ from mpmkit.plants._physical import (
 #: Plants the simulator runs besides a model with a mismatch, by the name a user types.
 PHYSICAL_PLANTS = {"nonlinear-mill": MillPlant}
 
+
+def _mill_2013():
+    from mpmkit.models import mill_2013
+
+    return mill_2013()
+
+
+#: The controller's model of each plant when a run gives none (the identified ``mill-2013``).
+PLANT_MODELS = {"nonlinear-mill": _mill_2013}
+
 __all__ = [
     "BUILTIN_PHYSICAL",
     "MILL2013_INPUTS",
@@ -36,6 +46,7 @@ __all__ = [
     "MIW_PER_MFO",
     "PHYSICAL_PARAMETERS",
     "PHYSICAL_PLANTS",
+    "PLANT_MODELS",
     "SURVEY3",
     "Mill2013",
     "Mill2013Parameters",

@@ -19,6 +19,7 @@ from mpmkit.plants import (
     MILL_PLANT_INPUTS,
     MILL_PLANT_OUTPUTS,
     PHYSICAL_PLANTS,
+    PLANT_MODELS,
     MillPlant,
     PhysicalScenario,
 )
@@ -26,9 +27,10 @@ from mpmkit.plants import (
 __all__ = ["plant_model", "plant_run"]
 
 
-def plant_model(plant: str, model: ProcessModel) -> ProcessModel:
-    """``model`` checked against ``plant``: `SettingsError` unless the plant is one the
-    simulator runs (`mpmkit.plants.PHYSICAL_PLANTS`) and the model has its variables.
+def plant_model(plant: str, model: ProcessModel | None = None) -> ProcessModel:
+    """``model`` (default: the plant's own, `mpmkit.plants.PLANT_MODELS`) checked against
+    ``plant``: `SettingsError` unless the plant is one the simulator runs
+    (`mpmkit.plants.PHYSICAL_PLANTS`) and the model has its variables.
 
     Returns
     -------
@@ -45,6 +47,7 @@ def plant_model(plant: str, model: ProcessModel) -> ProcessModel:
         raise SettingsError(
             f"plant {plant!r} is not one of {', '.join(PHYSICAL_PLANTS)}", parameter="plant"
         )
+    model = model or PLANT_MODELS[plant]()
     if tuple(model.input_names) != MILL_PLANT_INPUTS or (
         tuple(model.output_names) != MILL_PLANT_OUTPUTS
     ):

@@ -11,6 +11,7 @@ __all__ = [
     "DataError",
     "ModelError",
     "MpmkitError",
+    "NoDataYet",
     "ScenarioError",
     "SettingsError",
     "SolverError",
@@ -68,6 +69,17 @@ class DataError(MpmkitError, ValueError):
     ... except ValueError as err:
     ...     print(err)
     run.csv:12: column PSE: 'Bad' is not a number
+    """
+
+
+class NoDataYet(DataError):
+    """A data file holds no data yet (it is empty, or has no data row or fewer than two
+    rows): a file being written may still become one, so a follower waits for it.
+
+    Examples
+    --------
+    >>> isinstance(NoDataYet("d.csv: file is empty"), DataError)
+    True
     """
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 
 from mpmkit.data._table import DataWarning, RowLabels
-from mpmkit.errors import DataError
+from mpmkit.errors import DataError, NoDataYet
 from mpmkit.models import TIME_UNITS, ProcessModel
 
 #: A jump in time larger than this many sample intervals is a gap.
@@ -148,7 +148,7 @@ def _sampling(
     dt_all = np.diff(t)
     # sample interval: the median of the steps; steps far above it are gaps
     if t.size < 2:
-        raise DataError(f"{where}: fewer than 2 rows of data")
+        raise NoDataYet(f"{where}: fewer than 2 rows of data")
     dt = float(np.median(dt_all))
     is_gap = dt_all > _GAP_FACTOR * dt
     off = np.flatnonzero(~is_gap & (np.abs(dt_all - dt) > tolerance * dt))

@@ -4,6 +4,8 @@
 tests on the nonlinear 2013 circuit and identifies the MPC's model of it (``mill-2013``).
 """
 
+from mpmkit.identification._delays import parse_measurement_delays
+from mpmkit.identification._files import write_reports
 from mpmkit.identification._identify import ChannelIdentification, Identification, identify
 from mpmkit.identification._mill import (
     MEASUREMENT_DELAYS,
@@ -32,6 +34,8 @@ __all__ = [
     "mill_2013_file",
     "mill_2013_template",
     "operating_point",
+    "parse_measurement_delays",
     "plot_identification",
     "step_tests",
+    "write_reports",
 ]

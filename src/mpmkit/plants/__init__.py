@@ -24,6 +24,19 @@ from mpmkit.plants._physical import (
     load_physical,
 )
 
+#: Plants the simulator runs besides a model with a mismatch, by the name a user types.
+PHYSICAL_PLANTS = {"nonlinear-mill": MillPlant}
+
+
+def _mill_2013():
+    from mpmkit.models import mill_2013
+
+    return mill_2013()
+
+
+#: The controller's model of each plant when a run gives none (the identified ``mill-2013``).
+PLANT_MODELS = {"nonlinear-mill": _mill_2013}
+
 __all__ = [
     "BUILTIN_PHYSICAL",
     "MILL2013_INPUTS",
@@ -32,6 +45,8 @@ __all__ = [
     "MILL_PLANT_OUTPUTS",
     "MIW_PER_MFO",
     "PHYSICAL_PARAMETERS",
+    "PHYSICAL_PLANTS",
+    "PLANT_MODELS",
     "SURVEY3",
     "Mill2013",
     "Mill2013Parameters",

@@ -131,8 +131,8 @@ def _diagnosis_table(case) -> str:
     ]
     n = len(estimates)
     head = (
-        "<tr><th rowspan=2>channel</th><th rowspan=2>truth (paper eq. 18)<br>gain / dynamics / delay"
-        "</th><th colspan=5>plant-model ratio (dither run)</th>"
+        "<tr><th rowspan=2>channel</th><th rowspan=2>truth (paper eq. 18)<br>"
+        "gain / dynamics / delay</th><th colspan=5>plant-model ratio (dither run)</th>"
         "<th colspan=3>partial correlation (step run)</th></tr>"
         "<tr><th>estimate</th><th>mismatch</th><th>gain K<sub>p</sub>/K<sub>m</sub> [95% CI]</th>"
         f"<th>dynamics τ<sub>p</sub>/τ<sub>m</sub> or α<sub>p</sub> [1/{model.time_unit}]</th>"

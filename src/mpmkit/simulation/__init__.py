@@ -1,16 +1,26 @@
 """Closed loop: mismatch scenarios, excitation signals and the simulator."""
 
+from mpmkit.simulation._build import (
+    BUILT_IN_EXCITATIONS,
+    ExcitationOptions,
+    build_excitation,
+    excitation_from_text,
+    parse_bands,
+    parse_sigmas,
+    run_lines,
+    short_run_notes,
+)
 from mpmkit.simulation._closed_loop import (
-    DEFAULT_HOURS,
     DEFAULT_SAMPLES,
+    RunOptions,
     check_seed,
     default_scenario,
     disturbance_streams,
     limit_notes,
     simulate,
 )
-from mpmkit.simulation._excitation import DEFAULT_DITHER, Disturbance, Excitation
-from mpmkit.simulation._plant_loop import PLANTS, plant_model
+from mpmkit.simulation._excitation import Disturbance, Excitation
+from mpmkit.simulation._plant_loop import plant_model
 from mpmkit.simulation._scenario import (
     BUILTIN_SCENARIOS,
     ChannelMismatch,
@@ -30,27 +40,33 @@ from mpmkit.simulation._signals import (
 
 __all__ = [
     "BUILTIN_SCENARIOS",
-    "DEFAULT_DITHER",
-    "DEFAULT_HOURS",
+    "BUILT_IN_EXCITATIONS",
     "DEFAULT_SAMPLES",
-    "PLANTS",
     "ChannelMismatch",
     "Disturbance",
     "Excitation",
+    "ExcitationOptions",
     "ExcitationRecipe",
     "ExcitationSchedule",
+    "RunOptions",
     "Scenario",
     "SetpointSignal",
+    "build_excitation",
     "channel_truth",
     "check_scenario_file",
     "check_seed",
     "default_scenario",
     "disturbance_streams",
+    "excitation_from_text",
     "limit_notes",
     "load_excitation",
     "load_scenario",
+    "parse_bands",
     "parse_frequency",
+    "parse_sigmas",
     "plant_model",
+    "run_lines",
     "scenario_from_meta",
+    "short_run_notes",
     "simulate",
 ]

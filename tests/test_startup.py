@@ -61,9 +61,9 @@ def test_help_loads_no_numerical_library():
     assert loaded == {"mpmkit"}, loaded
 
 
-def test_model_show_loads_numpy_and_the_qp_solver_only():
+def test_model_show_loads_numpy_the_qp_solver_and_the_toml_writer_only():
     loaded = _loaded(_command(["model", "show", "mill"]))
-    assert loaded <= {"mpmkit", "numpy", "daqp"}, loaded
+    assert loaded <= {"mpmkit", "numpy", "daqp", "tomli_w"}, loaded  # no SciPy, pandas
     assert "numpy" in loaded  # the check is not vacuous: the command ran
 
 

@@ -30,7 +30,8 @@ import numpy as np
 from scipy import optimize
 
 from mpmkit.errors import ModelError, SettingsError
-from mpmkit.plants._layout import PARAMETER_NAMES, kernel
+from mpmkit.plants._compiled import kernel
+from mpmkit.plants._layout import PARAMETER_NAMES
 
 __all__ = [
     "MILL2013_INPUTS",

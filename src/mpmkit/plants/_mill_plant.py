@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mpmkit.errors import SettingsError
-from mpmkit.plants._layout import kernel
+from mpmkit.plants._compiled import kernel
 from mpmkit.plants._mill2013 import SURVEY3, Mill2013
 
 __all__ = ["MILL_PLANT_INPUTS", "MILL_PLANT_OUTPUTS", "MIW_PER_MFO", "MillPlant"]

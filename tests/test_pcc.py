@@ -150,7 +150,7 @@ def test_without_set_points_or_tuning_no_null_is_simulated_and_no_yes_is_given()
 
     noise = {"XD": 0.03, "XB": 0.015}
     rec = mpmkit.simulate(wood_berry(), "none", "step", seed=0, noise=noise, hours=24)
-    no_tuning = dataclasses.replace(rec, meta={k: v for k, v in rec.meta.items() if k != "tuning"})
+    no_tuning = dataclasses.replace(rec, tuning=None, tuning_source=None)
     for bare, missing in ((dataclasses.replace(rec, r=None), "set-points"),
                           (no_tuning, "tuning")):  # fmt: skip
         res = partial_correlation(bare)

@@ -108,7 +108,7 @@ def test_time_constant_key_keeps_the_static_gain(tmp_path, model, mill):
 @pytest.mark.parametrize("scenario", ["none", "wood-berry-drift"])
 def test_xd_step_settles_without_sustained_oscillation(model, scenario):
     rec = mpmkit.simulate(model, scenario, mpmkit.Excitation.step(at=10.0), duration="5h")
-    assert rec.meta["tuning"]["horizon"] == 40  # the model's tuning is the default
+    assert rec.tuning.horizon == 40  # the model's tuning is the default
     xd, xb = rec.y[:, 0], rec.y[:, 1]
     err = xd - 97.0
     outside = np.flatnonzero(np.abs(err) > 0.05)  # 5 % of the 1 mol % step

@@ -6,6 +6,7 @@ Library errors name the parameter at fault (`MpmkitError.parameter`); `main` add
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -261,11 +262,11 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
             time_unit=args.time_unit,
             missing=args.missing,
         )
-    if spec is not None and "tuning" not in record.meta:
+    if spec is not None and record.tuning is None:
         # a historian export: the controller's horizon is the model file's [mpc]
-        record.meta["tuning"] = _tuning(spec).to_dict()
-        if not spec.mpc:  # the defaults: a guess, which the PCC's closed-loop null needs not
-            record.meta["tuning_source"] = "defaults"
+        # (the defaults when it has none: a guess, which the PCC's closed-loop null needs not)
+        source = "model file" if spec.mpc else "defaults"
+        record = dataclasses.replace(record, tuning=_tuning(spec), tuning_source=source)
     diag = diagnose_record(record, args.method, pmr_settings, pcc_settings)
     diag.warnings[:0] = [
         str(w.message) for w in data_notes if str(w.message) not in diag.all_warnings()
@@ -278,7 +279,7 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
     if args.plot:
         wrote += [f"wrote {p}" for p in diag.save_plots(args.plot, force=args.force)]
     if args.write_model:
-        wrote.append(_write_model(args, diag, spec, record.meta.get("tuning")))
+        wrote.append(_write_model(args, diag, spec, record.tuning and record.tuning.to_dict()))
     in_tables = {w for r in (diag.pmr, diag.pcc) if r is not None for w in r.warnings}
     _warn([w for w in diag.all_warnings() if w not in in_tables])  # the tables print theirs
     for summary in diag.summaries():

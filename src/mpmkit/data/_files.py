@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import warnings
 from collections.abc import Sequence
@@ -13,7 +14,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from mpmkit.data._historian import DataWarning, RowLabels, to_record, unused_columns
-from mpmkit.data._record import _CSV_PREFIX, _META_KEY, SETPOINT_SUFFIX, Record
+from mpmkit.data._record import _CSV_PREFIX, _META_KEY, SETPOINT_SUFFIX, Record, split_tuning
 from mpmkit.errors import DataError, ModelError
 from mpmkit.files import DATA_BYTES, check_input
 from mpmkit.models import ProcessModel, model_differences, model_from_dict
@@ -290,6 +291,7 @@ def read_record(
     wanted = _wanted(path, header, model, columns, time_column)
     df = _read_columns(path, wanted, 1 if first_line == 3 else 0, header)
     meta = {k: v for k, v in meta.items() if k not in ("model", "time_unit")}
+    meta, tuning = split_tuning(meta, where=f"{path}: the record's tuning")
     meta["source"] = str(path)
     record = to_record(
         df,
@@ -311,4 +313,4 @@ def read_record(
     # 10-s data: 280 MB)
     del df
     pa.default_memory_pool().release_unused()
-    return record
+    return dataclasses.replace(record, **tuning) if tuning["tuning"] is not None else record

@@ -13,6 +13,7 @@ import itertools
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import pandas as pd
@@ -23,7 +24,12 @@ from mpmkit.errors import DataError
 from mpmkit.files import write_atomic
 from mpmkit.models import ProcessModel, model_to_dict
 
-__all__ = ["SETPOINT_SUFFIX", "Record"]
+if TYPE_CHECKING:
+    from mpmkit.control import MPCTuning
+
+__all__ = ["SETPOINT_SUFFIX", "Record", "TuningSource"]
+
+TuningSource = Literal["record", "model file", "defaults"]
 
 _META_KEY = "mpmkit"
 _CSV_PREFIX = "# mpmkit-meta: "
@@ -48,6 +54,24 @@ class Record:
         The controller's model the data are to be judged against.
     meta : dict
         How the data came about (scenario, seed, excitation, …), JSON-ready.
+    segments : tuple of int
+        First sample of each gap-free segment.
+    tuning : MPCTuning or None
+        The MPC tuning the loop ran with, when known.
+    tuning_source : {"record", "model file", "defaults"} or None
+        Where ``tuning`` comes from: the record itself (the simulator's), a model file's
+        ``[mpc]`` table, or the controller's defaults (a guess).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import mill
+    >>> m = mill()
+    >>> n = 4
+    >>> rec = Record(np.arange(n) * m.sample_time, np.tile(m.u_op, (n, 1)),
+    ...              np.tile(m.y_op, (n, 1)), None, m)
+    >>> rec.n_samples, rec.tuning is None, rec.noise_free
+    (4, True, False)
     """
 
     time: np.ndarray
@@ -57,6 +81,8 @@ class Record:
     model: ProcessModel
     meta: dict = field(default_factory=dict)
     segments: tuple[int, ...] = (0,)
+    tuning: MPCTuning | None = None
+    tuning_source: TuningSource | None = None
 
     def __post_init__(self) -> None:
         n = self.time.shape[0]
@@ -120,6 +146,13 @@ class Record:
             "mpmkit"
         )
 
+    @property
+    def noise_free(self) -> bool:
+        """Whether the record says it was simulated without measurement noise (by mpmkit,
+        with no ``noise`` in its metadata): nothing was fed back through the controller."""
+        meta = self.meta
+        return str(meta.get("generator", "")).startswith("mpmkit") and not meta.get("noise")
+
     def summary(self) -> str:
         """Per variable: unit, min, mean, max and limits (a text table, one line each)."""
         m = self.model
@@ -143,7 +176,16 @@ class Record:
         return f"{head}<pre>{html.escape(self.summary())}</pre>"
 
     def metadata(self) -> dict:
-        return {**self.meta, "model": model_to_dict(self.model), "time_unit": self.model.time_unit}
+        """What a file stores beside the data: `meta`, the tuning, the model and time unit."""
+        tuning = {} if self.tuning is None else {"tuning": self.tuning.to_dict()}
+        if self.tuning_source is not None:
+            tuning["tuning_source"] = self.tuning_source
+        return {
+            **self.meta,
+            **tuning,
+            "model": model_to_dict(self.model),
+            "time_unit": self.model.time_unit,
+        }
 
     def write(self, path: str | Path, force: bool = True) -> Path:
         """Write CSV (``.csv``) or Parquet (``.parquet``/``.pq``) with the metadata.
@@ -172,3 +214,33 @@ class Record:
                 pq.write_table(table, tmp)
 
         return write_atomic(path, write, force)
+
+
+def split_tuning(meta: dict, where: str = "the record's tuning") -> tuple[dict, dict]:
+    """``meta`` without its ``tuning`` and ``tuning_source`` keys, and those two as the
+    `Record` fields (``{"tuning": MPCTuning | None, "tuning_source": …}``): a file's stored
+    tuning (source ``"record"`` unless the file says otherwise).
+
+    Returns
+    -------
+    tuple of dict
+        ``(meta, fields)``: the remaining metadata, and keyword arguments for `Record`.
+
+    Examples
+    --------
+    >>> rest, fields = split_tuning({"seed": 1, "tuning": {"horizon": 40}})
+    >>> rest, fields["tuning"].horizon, fields["tuning_source"]
+    ({'seed': 1}, 40, 'record')
+    """
+    rest = {k: v for k, v in meta.items() if k not in ("tuning", "tuning_source")}
+    stored = meta.get("tuning")
+    if not stored:
+        return rest, {"tuning": None, "tuning_source": None}
+    from mpmkit.control import MPCTuning
+
+    if not isinstance(stored, dict):
+        raise DataError(f"{where} is not a table of settings: {stored!r}")
+    source = meta.get("tuning_source") or "record"
+    if source not in ("record", "model file", "defaults"):
+        raise DataError(f"{where}: tuning_source={source!r} is not known")
+    return rest, {"tuning": MPCTuning.from_dict(stored, where=where), "tuning_source": source}

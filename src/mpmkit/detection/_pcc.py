@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
@@ -404,14 +404,10 @@ def _longest_segment(record: Record) -> tuple[Record, list[str]]:
         f"({seg.stop - seg.start} samples)"
     )
     warnings.warn(note, UserWarning, stacklevel=3)
-    return Record(
-        record.time[seg],
-        record.u[seg],
-        record.y[seg],
-        None if record.r is None else record.r[seg],
-        record.model,
-        record.meta,
-    ), [note]
+    r = None if record.r is None else record.r[seg]
+    part = replace(record, time=record.time[seg], u=record.u[seg], y=record.y[seg], r=r,
+                   segments=(0,))  # fmt: skip
+    return part, [note]
 
 
 def _check_length(n: int, settings: PCCSettings) -> None:
@@ -510,18 +506,16 @@ def _closed_loop_null(record: Record, e: np.ndarray, settings: PCCSettings):
     are tested against it, with the band widened by √(1 + 1/runs) for its own error."""
     if settings.null_runs == 0:
         return None, "", ""
-    if str(record.meta.get("generator", "")).startswith("mpmkit") and not record.meta.get("noise"):
+    if record.noise_free:
         return None, "", ""  # simulated without noise: nothing fed back
-    from mpmkit.control import MPCTuning
     from mpmkit.simulation import ExcitationSchedule, Scenario, simulate
 
     model = record.model
-    meta = record.meta.get("tuning")
     r = record.r
     missing = [what for what, lacking in (
         ("the record's set-points", r is None or not np.all(np.isfinite(r))),
         ("its MPC's tuning (a model file's [mpc])",
-         not meta or record.meta.get("tuning_source") == "defaults"),
+         record.tuning is None or record.tuning_source == "defaults"),
     ) if lacking]  # fmt: skip
     if missing:
         return None, "", " and ".join(missing)
@@ -530,7 +524,7 @@ def _closed_loop_null(record: Record, e: np.ndarray, settings: PCCSettings):
              if x > 1e-9 * v.range}  # fmt: skip
     if not noise:
         return None, "", ""
-    tuning = MPCTuning.from_dict(meta, where="the record's tuning")
+    tuning = record.tuning
     sched = ExcitationSchedule(r - model.y_op, tuple(model.output_names), model.sample_time,
                                model.time_unit, "the record's set-points")  # fmt: skip
     runs = []

@@ -431,14 +431,14 @@ def _units(unit: str) -> dict[str, str]:
 
 
 def _with_horizon(settings: PMRSettings, record: Record) -> PMRSettings:
-    """The pole tolerance over the MPC's own prediction horizon when the record names it
-    (the simulator records its tuning) and the settings keep the default."""
-    horizon = (record.meta.get("tuning") or {}).get("horizon")
+    """The settings with the pole tolerance's horizon resolved: ``horizon_samples`` as set,
+    or when None the MPC's own prediction horizon when the record has its tuning (the
+    simulator records it; a model file's ``[mpc]`` gives it), else 20 (paper eq. 1)."""
     tol = settings.tolerances
-    default = Tolerances().horizon_samples
-    if isinstance(horizon, int) and horizon >= 1 and tol.horizon_samples == default:
-        return replace(settings, tolerances=replace(tol, horizon_samples=horizon))
-    return settings
+    if tol.horizon_samples is not None:
+        return settings
+    horizon = 20 if record.tuning is None else record.tuning.horizon
+    return replace(settings, tolerances=replace(tol, horizon_samples=horizon))
 
 
 def estimate_pmr(record: Record, settings: PMRSettings | None = None) -> PMRResult:

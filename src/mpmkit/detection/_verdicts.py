@@ -51,10 +51,11 @@ class Tolerances:
     pole : float
         A model channel whose pole lies below ``pole`` × the lowest frequency the record
         resolves is integrating for the purposes of the verdicts.
-    horizon_samples : int
+    horizon_samples : int or None
         For integrating channels the plant pole α_p is ``none`` when its effect on the step
         response over this many samples (the MPC's prediction horizon, paper eq. 1:
         N_P = 20) stays within the gain tolerance: 1 − (1 − e^{−α T})/(α T) ≤ ``gain``.
+        None (default): the MPC's own horizon when the record names its tuning, else 20.
     confidence : float
         Two-sided confidence level of every interval, and of the ``none`` test.
     direction_confidence : float
@@ -73,7 +74,7 @@ class Tolerances:
     time_constant: float = 0.05
     delay_samples: float = 0.3
     pole: float = 0.1
-    horizon_samples: int = 20
+    horizon_samples: int | None = None
     confidence: float = 0.95
     direction_confidence: float = 0.998
     max_relative_error: float = 0.2
@@ -99,7 +100,8 @@ class Tolerances:
                 f"[confidence, {MAX_CONFIDENCE}]",
                 parameter="direction_confidence",
             )
-        if not (isinstance(self.horizon_samples, int) and self.horizon_samples >= 1):
+        h = self.horizon_samples
+        if h is not None and not (isinstance(h, int) and h >= 1):
             raise SettingsError(
                 f"horizon_samples={self.horizon_samples!r} must be an integer >= 1",
                 parameter="horizon_samples",
@@ -245,7 +247,7 @@ def pole_limit(ts: float, tol: Tolerances) -> float:
         return 1.0 + math.expm1(-x) / x - target
 
     x = optimize.brentq(short, 1e-9, 50.0)
-    return x / (tol.horizon_samples * ts)
+    return x / ((tol.horizon_samples or 20) * ts)  # None: the paper's N_P = 20
 
 
 def pole_verdict(a: float, lo: float, hi: float, ts: float, tol: Tolerances) -> str:

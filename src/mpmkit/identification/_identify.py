@@ -235,7 +235,7 @@ def _closed_loop_warning(record: Record) -> None:
     moving = record.r is not None and any(
         np.std(record.r[:, k]) > 1e-9 * v.range for k, v in enumerate(model.outputs)
     )
-    if not moving and not record.meta.get("tuning"):
+    if not moving and record.tuning is None:
         return  # set-points logged but constant (loops in manual) are not closed loop
     warnings.warn(
         f"{record.meta.get('source', 'the record')}: taken in closed loop (it has set-points"

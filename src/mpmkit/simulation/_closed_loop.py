@@ -164,10 +164,9 @@ def default_scenario(model: ProcessModel) -> str:
     return "paper" if fits else "none"
 
 
-def _run_meta(model, tuning, res, u: np.ndarray, wall: float) -> dict:
-    """What the run did: the tuning, soft-limit steps, limit samples, wall time."""
+def _run_meta(model, res, u: np.ndarray, wall: float) -> dict:
+    """What the run did: soft-limit steps, limit samples, wall time."""
     return {
-        "tuning": tuning.to_dict(),
         "soft_limit_steps": res.soft_steps,
         **limit_samples(model, u, res.y + model.y_op),
         "wall_seconds": round(wall, 3),
@@ -415,7 +414,7 @@ def simulate(
     meta = {
         **_settings_meta(model, scenario, excitation, duration, seed, noise, disturbances),
         **({} if plant is None else {"plant": plant, "physical": physical.to_dict()}),
-        **_run_meta(model, tuning, res, u, wall),
+        **_run_meta(model, res, u, wall),
     }
     return Record(
         time=np.arange(n) * model.sample_time,
@@ -424,4 +423,6 @@ def simulate(
         r=r + model.y_op,
         model=model,
         meta=meta,
+        tuning=tuning,
+        tuning_source="record",
     )

@@ -5,6 +5,7 @@ import pytest
 
 import mpmkit
 from mpmkit.detection import PCCSettings, partial_correlation, partial_cross_correlation
+from mpmkit.simulation import closed_loop_null
 
 
 def test_independent_white_signals_stay_inside_the_band():
@@ -72,7 +73,7 @@ def test_both_rules_are_reported_and_disagreements_named():
     rec = mpmkit.simulate(
         scenario="none", excitation="step", seed=1, noise={"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}
     )
-    r = partial_correlation(rec)
+    r = partial_correlation(rec, null=closed_loop_null)
     for c in r.channels():
         assert c["mismatch_paper_rule"] == (
             "yes" if abs(c["average_partial_correlation"]) > 0.01 else "no"
@@ -129,7 +130,7 @@ def test_noise_fed_back_through_the_mpc_is_not_called_a_mismatch():
     noise = {"XD": 0.03, "XB": 0.015}
     for seed in (0, 1, 2):
         rec = mpmkit.simulate(wood_berry(), "none", "step", seed=seed, noise=noise, hours=24)
-        res = partial_correlation(rec)
+        res = partial_correlation(rec, null=closed_loop_null)
         new = {(c["output"], c["input"]): c for c in res.channels()}
         old = partial_correlation(rec, PCCSettings(null_runs=0))
         # physical margin: a strong correlation (< −0.4) that the null runs reproduce to 0.1
@@ -153,10 +154,33 @@ def test_without_set_points_or_tuning_no_null_is_simulated_and_no_yes_is_given()
     no_tuning = dataclasses.replace(rec, tuning=None, tuning_source=None)
     for bare, missing in ((dataclasses.replace(rec, r=None), "set-points"),
                           (no_tuning, "tuning")):  # fmt: skip
-        res = partial_correlation(bare)
+        res = partial_correlation(bare, null=closed_loop_null)
         assert res.null is None and res.unchecked[1, 0]  # XB/R: significant against 0
         chans = {(c["output"], c["input"]): c for c in res.channels()}
         assert chans[("XB", "R")]["mismatch"] == "inconclusive"
         assert "no closed-loop null" in chans[("XB", "R")]["reason"]
         assert all(c["mismatch"] != "yes" for c in chans.values())
         assert any(missing in w and "no closed-loop null" in w for w in res.warnings)
+
+
+def test_without_a_null_to_run_noisy_closed_loop_data_get_no_yes():
+    """Detection simulates nothing itself: the closed-loop null is handed in (``null=``).
+    Without it, on noisy closed-loop data, what is significant against 0 is `inconclusive`
+    and the note says what to give; with it the null is the one the simulator makes."""
+    from mpmkit.models import wood_berry
+
+    noise = {"XD": 0.03, "XB": 0.015}
+    rec = mpmkit.simulate(wood_berry(), "none", "step", seed=0, noise=noise, hours=24)
+    res = partial_correlation(rec)
+    assert res.null is None and res.unchecked[1, 0]  # XB/R: significant against 0
+    assert all(c["mismatch"] != "yes" for c in res.channels())
+    assert any("null=" in w and "no closed-loop null" in w for w in res.warnings)
+    calls = []
+
+    def null(record, sigma, runs, seed):
+        calls.append((runs, seed, sorted(sigma)))
+        return closed_loop_null(record, sigma, runs, seed)
+
+    given = partial_correlation(rec, null=null)
+    assert calls == [(4, 0, ["XB", "XD"])]
+    assert given.null is not None and not given.unchecked.any()

@@ -11,7 +11,7 @@ import warnings
 from mpmkit.campaign._draw import CaseSpec, truth_of
 from mpmkit.detection import estimate_pmr, partial_correlation
 from mpmkit.models import mill
-from mpmkit.simulation import Excitation, plant_model, simulate
+from mpmkit.simulation import Excitation, closed_loop_null, plant_model, simulate
 
 __all__ = ["METHODS", "case_key", "run_case"]
 
@@ -129,7 +129,7 @@ def run_case(spec: CaseSpec) -> list[dict]:
                         hours=spec.hours,
                         plant=spec.plant,
                     )
-                    channels = partial_correlation(rec).channels()
+                    channels = partial_correlation(rec, null=closed_loop_null).channels()
                     fields = _pcc_fields
             for ch in channels:
                 name = f"{ch['output']}/{ch['input']}"

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Literal
 
@@ -35,6 +36,11 @@ __all__ = ["PCCResult", "PCCSettings", "partial_correlation", "partial_cross_cor
 
 MVSignal = Literal["measured", "setpoint"]
 Prefilter = Literal["difference", "none"]
+#: The closed-loop null: ``null(record, sigma, runs, seed)`` → ``runs`` records of the model
+#: as its own plant in the record's loop, with white noise σ per CV
+#: (`mpmkit.simulation.closed_loop_null`).
+NullRuns = Callable[[Record, dict[str, float], int, int], Sequence[Record]]
+_NO_NULL = "a closed-loop null to run (partial_correlation's null=)"
 
 
 @dataclass(frozen=True)
@@ -74,8 +80,9 @@ class PCCSettings:
         sample or two), which on noisy null data reaches 0.4–0.9 at lag 0 and up to 1.4 ×
         the band at lag 2, and stays within it from lag 3.
     null_runs : int
-        Closed-loop null runs the significance test is taken against (`_closed_loop_null`;
-        0: against 0, with Bartlett's band alone, the paper's test). In closed loop the
+        Closed-loop null runs the significance test is taken against (the ``null`` of
+        `partial_correlation`, `mpmkit.simulation.closed_loop_null`; 0: against 0, with
+        Bartlett's band alone, the paper's test). In closed loop the
         measurement noise feeds back into the MVs, and the two-sided partialling on the
         other MVs turns that into correlations a matched plant shows too: Wood–Berry's
         XB/R gave −0.47 at lag 4 on every noisy null day, against a band of ±0.09.
@@ -491,31 +498,28 @@ def _noise_sigma(e: np.ndarray) -> np.ndarray:
     return mad / 0.6745 / math.sqrt(6.0)
 
 
-def _closed_loop_null(record: Record, e: np.ndarray, settings: PCCSettings):
+def _closed_loop_null(record: Record, e: np.ndarray, settings: PCCSettings, null: NullRuns | None):
     """The mean correlations a matched plant shows in this closed loop (n_out, n_in, lags),
     a note, and what is missing to simulate it ("": nothing). (None, "", "") when not
     asked for or the record says it is noise-free (the simulator's); (None, "", WHAT) when
-    the record lacks its set-points or its MPC's tuning: a null simulated without them has
-    other correlations than the loop that ran (a dithered mill day taken at constant
-    set-points gave JT and SLEV `yes` on a matched plant).
+    the record lacks its set-points or its MPC's tuning, or no ``null`` was given: a null
+    simulated without them has other correlations than the loop that ran (a dithered mill
+    day taken at constant set-points gave JT and SLEV `yes` on a matched plant).
 
-    ``null_runs`` runs of the model as its own plant under the record's MPC tuning, with
-    its set-points and white measurement noise of the σ its residuals show
-    (`_noise_sigma`), go through the same analysis; their mean is what
-    the feedback of noise puts into the partial correlations. The observed correlations
-    are tested against it, with the band widened by √(1 + 1/runs) for its own error."""
-    if settings.null_runs == 0:
-        return None, "", ""
-    if record.noise_free:
-        return None, "", ""  # simulated without noise: nothing fed back
-    from mpmkit.simulation import ExcitationSchedule, Scenario, simulate
-
+    ``null_runs`` runs from ``null`` (the model as its own plant under the record's MPC
+    tuning, with its set-points and white measurement noise of the σ its residuals show,
+    `_noise_sigma`) go through the same analysis; their mean is what the feedback of noise
+    puts into the partial correlations. The observed correlations are tested against it,
+    with the band widened by √(1 + 1/runs) for its own error."""
+    if settings.null_runs == 0 or record.noise_free:
+        return None, "", ""  # not asked for, or simulated without noise: nothing fed back
     model = record.model
     r = record.r
     missing = [what for what, lacking in (
         ("the record's set-points", r is None or not np.all(np.isfinite(r))),
         ("its MPC's tuning (a model file's [mpc])",
          record.tuning is None or record.tuning_source == "defaults"),
+        (_NO_NULL, null is None),
     ) if lacking]  # fmt: skip
     if missing:
         return None, "", " and ".join(missing)
@@ -524,16 +528,10 @@ def _closed_loop_null(record: Record, e: np.ndarray, settings: PCCSettings):
              if x > 1e-9 * v.range}  # fmt: skip
     if not noise:
         return None, "", ""
-    tuning = record.tuning
-    sched = ExcitationSchedule(r - model.y_op, tuple(model.output_names), model.sample_time,
-                               model.time_unit, "the record's set-points")  # fmt: skip
-    runs = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        for k in range(settings.null_runs):
-            sim = simulate(model, Scenario("none"), sched, record.n_samples * model.sample_time,
-                           settings.null_seed + k, noise, tuning=tuning)  # fmt: skip
-            runs.append(_arrays(sim, settings)[0])
+        sims = null(record, noise, settings.null_runs, settings.null_seed)
+        runs = [_arrays(sim, settings)[0] for sim in sims]
     sig = ", ".join(f"{k}={v:.3g}" for k, v in noise.items())
     note = (
         f"tested against a closed-loop null: {settings.null_runs} runs of the model as its "
@@ -589,28 +587,10 @@ def _collinear(model, left, band, settings, verdict, verdict_paper, notes) -> No
         verdict_paper[rows, i] = "inconclusive"
 
 
-def partial_correlation(record: Record, settings: PCCSettings | None = None) -> PCCResult:
-    """Partial correlation analysis of every channel (paper eq. 3, 5–7).
-
-    Parameters
-    ----------
-    record : Record
-        Recorded MVs and CVs (and set-points for ``mv_signal="setpoint"``) with the model.
-    settings : PCCSettings, optional
-
-    Returns
-    -------
-    PCCResult
-    """
-    settings = settings or PCCSettings()
-    record, notes = _longest_segment(record)
-    model = record.model
-    n = record.n_samples
-    _check_length(n, settings)
-    corr, band, left, e_raw = _arrays(record, settings)
-    null, note, missing = _closed_loop_null(record, e_raw, settings)
-    if note:
-        notes.append(note)
+def _tested(corr: np.ndarray, band: np.ndarray, null: np.ndarray | None,
+            settings: PCCSettings) -> dict:  # fmt: skip
+    """Means, largest lags, their bands and both verdicts of the correlations ``corr``,
+    against the closed-loop ``null`` when one was run (and against 0 otherwise)."""
     # against the closed-loop null: its mean taken out, the band widened for its error
     d = corr if null is None else corr - null
     if null is not None:
@@ -635,13 +615,63 @@ def partial_correlation(record: Record, settings: PCCSettings | None = None) -> 
     clear = np.abs(mean_d) + band <= settings.threshold
     verdict = np.where(significant, "yes", np.where(clear, "no", "inconclusive")).astype(object)
     verdict_paper = np.where(np.abs(mean) > settings.threshold, "yes", "no").astype(object)
+    return {
+        "mean": mean,
+        "band": band,
+        "peak": peak,
+        "peak_lag": peak_lag,
+        "peak_band": peak_band,
+        "verdict": verdict,
+        "verdict_paper": verdict_paper,
+    }
+
+
+def partial_correlation(
+    record: Record, settings: PCCSettings | None = None, *, null: NullRuns | None = None
+) -> PCCResult:
+    """Partial correlation analysis of every channel (paper eq. 3, 5–7).
+
+    Parameters
+    ----------
+    record : Record
+        Recorded MVs and CVs (and set-points for ``mv_signal="setpoint"``) with the model.
+    settings : PCCSettings, optional
+    null : callable, optional
+        ``null(record, sigma, runs, seed)`` → the runs of the closed-loop null the
+        significance test is taken against (`mpmkit.simulation.closed_loop_null`; used
+        when ``settings.null_runs`` > 0 and the record is noisy). Without it, a
+        correlation significant against 0 on noisy data is ``inconclusive``, with a note.
+
+    Returns
+    -------
+    PCCResult
+        Correlations, their means and bands, both verdicts per channel.
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> rec = mpmkit.simulate(mpmkit.models.wood_berry(), "none", "step", hours=5)
+    >>> res = partial_correlation(rec, null=mpmkit.simulation.closed_loop_null)
+    >>> res.corr.shape, res.verdict.tolist()
+    ((2, 2, 51), [['no', 'no'], ['no', 'no']])
+    """
+    settings = settings or PCCSettings()
+    record, notes = _longest_segment(record)
+    model = record.model
+    n = record.n_samples
+    _check_length(n, settings)
+    corr, band, left, e_raw = _arrays(record, settings)
+    null_mean, note, missing = _closed_loop_null(record, e_raw, settings, null)
+    notes += [note] if note else []
+    t = _tested(corr, band, null_mean, settings)
+    verdict, verdict_paper, band = t["verdict"], t["verdict_paper"], t["band"]
     unchecked = _unchecked(verdict, missing, notes)
     _collinear(model, left, band, settings, verdict, verdict_paper, notes)
     return PCCResult(
         model=model,
         lags=np.arange(settings.max_lag + 1),
         corr=corr,
-        mean=mean,
+        mean=t["mean"],
         band=band,
         verdict=verdict.astype(str),
         verdict_paper=verdict_paper.astype(str),
@@ -649,10 +679,10 @@ def partial_correlation(record: Record, settings: PCCSettings | None = None) -> 
         n_samples=n,
         mv_signal=settings.mv_signal,
         warnings=tuple(notes),
-        peak=peak,
-        peak_lag=peak_lag,
-        peak_band=peak_band,
+        peak=t["peak"],
+        peak_lag=t["peak_lag"],
+        peak_band=t["peak_band"],
         share_left=left,
-        null=null,
+        null=null_mean,
         unchecked=unchecked,
     )

@@ -46,6 +46,7 @@ from mpmkit.simulation import (
     DEFAULT_HOURS,
     Excitation,
     Scenario,
+    closed_loop_null,
     load_scenario,
     simulate,
 )
@@ -278,7 +279,7 @@ def _diagnose(files: dict) -> _Runs:
     dither = read_record(files["dither data"])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        pcc = partial_correlation(step)
+        pcc = partial_correlation(step, null=closed_loop_null)
         pmr = estimate_pmr(dither)
         spectral = estimate_pmr(dither, SPECTRAL)
     return _Runs(step, dither, pcc, pmr, spectral)

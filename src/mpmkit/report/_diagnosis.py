@@ -27,7 +27,7 @@ from mpmkit.detection import (
 )
 from mpmkit.errors import MpmkitError
 from mpmkit.files import write_atomic, write_text_atomic
-from mpmkit.simulation import scenario_from_meta
+from mpmkit.simulation import closed_loop_null, scenario_from_meta
 
 __all__ = ["Diagnosis", "diagnose_record", "true_ratio_of"]
 
@@ -133,7 +133,9 @@ def diagnose_record(
         if method in ("pmr", "both"):
             diag.pmr = estimate_pmr(record, pmr_settings or PMRSettings())
         if method in ("pcc", "both"):
-            diag.pcc = partial_correlation(record, pcc_settings or PCCSettings())
+            diag.pcc = partial_correlation(
+                record, pcc_settings or PCCSettings(), null=closed_loop_null
+            )
     source = record.meta.get("source")
     notes = [f"{source}: {n}" if source else n for n in record.meta.get("data_notes", [])]
     diag.warnings = notes + [str(w.message) for w in caught]

@@ -10,6 +10,7 @@ from mpmkit.simulation._closed_loop import (
     simulate,
 )
 from mpmkit.simulation._excitation import DEFAULT_DITHER, Disturbance, Excitation
+from mpmkit.simulation._null import closed_loop_null
 from mpmkit.simulation._plant_loop import PLANTS, plant_model
 from mpmkit.simulation._scenario import (
     BUILTIN_SCENARIOS,
@@ -44,6 +45,7 @@ __all__ = [
     "channel_truth",
     "check_scenario_file",
     "check_seed",
+    "closed_loop_null",
     "default_scenario",
     "disturbance_streams",
     "limit_notes",

@@ -1103,3 +1103,19 @@ def test_38_local_times_across_the_autumn_clock_change_name_the_cause(tmp_path, 
     model = load_model(str(plant)).model
     with pytest.raises(DataError, match=r"time decreases at line \d+, by 59 min .*clock change"):
         read_record(f, model=model, time_column="Timestamp")
+
+
+def test_mpmkit_diagnose_takes_a_record_or_its_file_and_runs_the_null(tmp_path):
+    """`mpmkit.diagnose` is the library's front door: a record or a data file, the methods
+    by name, partial correlation tested against the simulator's closed-loop null."""
+    from mpmkit.models import wood_berry
+
+    rec = mpmkit.simulate(wood_berry(), "none", "step", seed=0, noise={"XB": 0.015}, hours=12)
+    path = rec.write(tmp_path / "wb.parquet")
+    from_file = mpmkit.diagnose(path, method="pcc")
+    from_record = mpmkit.diagnose(rec, method="pcc")
+    assert isinstance(from_file, mpmkit.Diagnosis) and from_file.pmr is None
+    assert from_file.pcc.null is not None  # the record has set-points and tuning: a null ran
+    np.testing.assert_array_equal(from_file.pcc.corr, from_record.pcc.corr)
+    with pytest.raises(mpmkit.SettingsError, match="method="):
+        mpmkit.diagnose(rec, method="pmv")

@@ -12,6 +12,7 @@ _getattr, _dir, _names = _attach(
     {
         ".control": ("MPC", "MPCTuning"),
         ".data": ("Record", "read_record"),
+        ".diagnosis": ("Diagnosis", "diagnose"),
         ".errors": (
             "DataError",
             "ModelError",
@@ -29,6 +30,7 @@ _getattr, _dir, _names = _attach(
         "data",
         "design",
         "detection",
+        "diagnosis",
         "errors",
         "files",
         "identification",

@@ -10,7 +10,7 @@ __getattr__, __dir__, __all__ = _attach(
     {
         "mpmkit.detection": ("plot_pcc", "plot_pmr"),
         "._case_study": ("CaseStudy", "reproduce", "table4"),
-        "._diagnosis": ("Diagnosis", "diagnose_record"),
+        "mpmkit.diagnosis": ("Diagnosis", "diagnose_record"),
         "._nonlinear": ("NonlinearRun", "NonlinearStudy", "nonlinear_study"),
         "._trajectories": ("plot_trajectories",),
     },

@@ -1,11 +1,14 @@
 """A diagnosis of one record: PMR and/or partial correlation, with its JSON and its plots.
 
 What ``mpmkit diagnose`` prints and writes, assembled here so the CLI only parses and
-prints. (`Diagnosis` is a candidate to move into `mpmkit.detection`.)
+prints: `diagnose` (also ``mpmkit.diagnose``) reads or takes a record and runs the chosen
+method(s), the partial correlation against the closed-loop null the simulator makes
+(`mpmkit.simulation.closed_loop_null`); `Diagnosis` holds the results.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import warnings
 from dataclasses import dataclass, field
@@ -14,7 +17,7 @@ from typing import Literal
 
 import numpy as np
 
-from mpmkit.data import Record
+from mpmkit.data import Record, read_record
 from mpmkit.detection import (
     MismatchWarning,
     PCCResult,
@@ -25,17 +28,33 @@ from mpmkit.detection import (
     estimate_pmr,
     partial_correlation,
 )
-from mpmkit.errors import MpmkitError
+from mpmkit.errors import MpmkitError, SettingsError
 from mpmkit.files import write_atomic, write_text_atomic
+from mpmkit.models import ProcessModel
 from mpmkit.simulation import closed_loop_null, scenario_from_meta
 
-__all__ = ["Diagnosis", "diagnose_record", "true_ratio_of"]
+__all__ = ["Diagnosis", "diagnose", "diagnose_record", "true_ratio_of"]
 
 Method = Literal["pmr", "pcc", "both"]
 
 
 def true_ratio_of(result: PMRResult, record: Record) -> np.ndarray | None:
-    """Analytic Π(ω) when the record says which scenario made it and the model is its own."""
+    """Analytic Π(ω) when the record says which scenario made it and the model is its own.
+
+    Returns
+    -------
+    (n_out, n_in, n_freq) complex array or None
+        The true plant-model ratio at ``result.omega``, or None when the record does not
+        name its scenario or the scenario does not fit the model.
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> rec = mpmkit.simulate(mpmkit.models.wood_berry(), "none", "step", hours=5)
+    >>> d = diagnose(rec, method="pmr")
+    >>> float(abs(true_ratio_of(d.pmr, rec)).max())
+    1.0
+    """
     scenario = scenario_from_meta(record.meta)
     if scenario is None:
         return None
@@ -47,7 +66,27 @@ def true_ratio_of(result: PMRResult, record: Record) -> np.ndarray | None:
 
 @dataclass
 class Diagnosis:
-    """The results of `diagnose_record`; ``warnings``: what the estimators warned of."""
+    """The results of `diagnose`: one record's PMR and/or partial correlation.
+
+    Parameters
+    ----------
+    record : Record
+        The record diagnosed.
+    pmr : PMRResult or None
+        The plant-model ratio estimate, when asked for.
+    pcc : PCCResult or None
+        The partial correlation analysis, when asked for.
+    warnings : list of str
+        What the data and the estimators warned of (`all_warnings` adds each method's).
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> rec = mpmkit.simulate(mpmkit.models.wood_berry(), "none", "step", hours=5)
+    >>> d = diagnose(rec, method="pcc")
+    >>> d.pmr is None, sorted(d.to_dict())[:2]
+    (True, ['channels', 'confidence'])
+    """
 
     record: Record
     pmr: PMRResult | None = None
@@ -126,7 +165,29 @@ def diagnose_record(
     pmr_settings: PMRSettings | None = None,
     pcc_settings: PCCSettings | None = None,
 ) -> Diagnosis:
-    """Run the chosen method(s) on ``record``; mismatch warnings are collected, not shown."""
+    """Run the chosen method(s) on ``record``; mismatch warnings are collected, not shown.
+
+    Parameters
+    ----------
+    record : Record
+        Recorded closed-loop data with the model to judge them against.
+    method : {"pmr", "pcc", "both"}
+        The plant-model ratio, partial correlation, or both.
+    pmr_settings, pcc_settings : PMRSettings, PCCSettings, optional
+        Each method's settings (default: their defaults).
+
+    Returns
+    -------
+    Diagnosis
+        The results, with the data's notes and the estimators' warnings.
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> rec = mpmkit.simulate(mpmkit.models.wood_berry(), "none", "step", hours=5)
+    >>> diagnose_record(rec, "pcc").pcc.verdict.tolist()
+    [['no', 'no'], ['no', 'no']]
+    """
     diag = Diagnosis(record)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", MismatchWarning)
@@ -140,3 +201,55 @@ def diagnose_record(
     notes = [f"{source}: {n}" if source else n for n in record.meta.get("data_notes", [])]
     diag.warnings = notes + [str(w.message) for w in caught]
     return diag
+
+
+def diagnose(
+    record: Record | str | Path,
+    model: ProcessModel | None = None,
+    method: Method = "pmr",
+    *,
+    pmr_settings: PMRSettings | None = None,
+    pcc_settings: PCCSettings | None = None,
+) -> Diagnosis:
+    """Diagnose model-plant mismatch in closed-loop data: PMR, partial correlation or both.
+
+    Partial correlation is tested against the closed-loop null the simulator makes (the
+    model as its own plant under the record's MPC tuning, `mpmkit.simulation.closed_loop_null`)
+    when the data are noisy and the record has its set-points and tuning.
+
+    Parameters
+    ----------
+    record : Record or path
+        Recorded data, or a data file (`mpmkit.read_record`: CSV or Parquet).
+    model : ProcessModel, optional
+        The controller's model to judge the data against; default the record's (or the
+        model stored in the file).
+    method : {"pmr", "pcc", "both"}
+        The plant-model ratio (paper §3), partial correlation (paper §4), or both.
+    pmr_settings : PMRSettings, optional
+        Settings of the PMR estimate (`mpmkit.detection.PMRSettings`).
+    pcc_settings : PCCSettings, optional
+        Settings of the partial correlation (`mpmkit.detection.PCCSettings`).
+
+    Returns
+    -------
+    Diagnosis
+        The results per method, their summaries, JSON and plots.
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> rec = mpmkit.simulate(mpmkit.models.wood_berry(), "none", "step", hours=5)
+    >>> d = mpmkit.diagnose(rec, method="pcc")
+    >>> [(c["output"], c["input"], c["mismatch"]) for c in d.pcc.channels()][:2]
+    [('XD', 'R', 'no'), ('XD', 'S', 'no')]
+    """
+    if method not in ("pmr", "pcc", "both"):
+        raise SettingsError(
+            f"method={method!r} must be 'pmr', 'pcc' or 'both'", parameter="method"
+        )
+    if not isinstance(record, Record):
+        record = read_record(record, model=model)
+    elif model is not None and model is not record.model:
+        record = dataclasses.replace(record, model=model)
+    return diagnose_record(record, method, pmr_settings, pcc_settings)

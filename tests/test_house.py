@@ -17,7 +17,7 @@ import mpmkit
 SRC = Path(mpmkit.__file__).parent
 
 LAYERS: list[set[str]] = [
-    {"_lazy"},
+    {"_lazy", "_json"},
     {"errors"},
     {"limits"},
     {"files"},

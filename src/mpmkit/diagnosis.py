@@ -9,7 +9,6 @@ method(s), the partial correlation against the closed-loop null the simulator ma
 from __future__ import annotations
 
 import dataclasses
-import json
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,6 +16,7 @@ from typing import Literal
 
 import numpy as np
 
+from mpmkit._json import dumps
 from mpmkit.data import Record, read_record
 from mpmkit.detection import (
     MismatchWarning,
@@ -125,7 +125,7 @@ class Diagnosis:
         return doc
 
     def to_json(self, data: str | None = None) -> str:
-        return json.dumps(self.to_dict(data), indent=2) + "\n"
+        return dumps(self.to_dict(data), indent=2) + "\n"
 
     def save(self, path: str | Path, data: str | None = None, force: bool = True) -> Path:
         """Write `to_json` to ``path`` (whole or not at all)."""

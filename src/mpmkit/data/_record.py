@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import html
 import itertools
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Literal
@@ -20,6 +19,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from mpmkit._json import dumps
 from mpmkit.errors import DataError
 from mpmkit.files import write_atomic
 from mpmkit.models import ProcessModel, model_to_dict
@@ -199,7 +199,7 @@ class Record:
         if path.is_dir():
             raise DataError(f"{path} is a folder; name a file in it")
         df = self.to_pandas()
-        meta = json.dumps(self.metadata(), separators=(",", ":"))
+        meta = dumps(self.metadata(), separators=(",", ":"))
 
         def write(tmp: Path) -> None:
             if suffix == ".csv":

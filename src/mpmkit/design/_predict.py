@@ -30,6 +30,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from mpmkit._json import finite as _finite
 from mpmkit.control import MPC, MPCTuning
 from mpmkit.detection import (
     ChannelBound,
@@ -367,10 +368,6 @@ class Prediction:
             "cost": self.cost.__dict__,
             "notes": self.notes,
         }
-
-
-def _finite(x: float) -> float | None:
-    return x if math.isfinite(x) else None
 
 
 def predict(

@@ -28,6 +28,7 @@ from typing import Literal
 import numpy as np
 from scipy import stats
 
+from mpmkit._json import finite as _finite
 from mpmkit.data import Record
 from mpmkit.detection import _time_domain as td
 from mpmkit.detection._estimators import DEFAULT_ESTIMATOR, ESTIMATORS, Estimator
@@ -275,10 +276,6 @@ class PMRResult:
 
 #: The key of the estimate in each parameter's dict of `PMRResult.channels`.
 ESTIMATE_KEYS = ("ratio", "time_constant_ratio", "plant_pole", "difference")
-
-
-def _finite(v: float) -> float | None:
-    return float(v) if math.isfinite(v) else None
 
 
 def _delay_dict(fit: ChannelFit, model: ProcessModel) -> dict:

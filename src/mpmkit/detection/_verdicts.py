@@ -13,6 +13,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy import optimize, stats
 
+from mpmkit._json import finite
+
 __all__ = [
     "ChannelFit",
     "Tolerances",
@@ -133,11 +135,8 @@ class Verdict:
     record_needed: float = math.nan
 
     def to_dict(self, name: str) -> dict:
-        def clean(v: float) -> float | None:
-            return None if not math.isfinite(v) else float(v)
-
-        d = {"verdict": self.verdict, name: clean(self.estimate)}
-        d["ci"] = [clean(self.ci[0]), clean(self.ci[1])]
+        d = {"verdict": self.verdict, name: finite(self.estimate)}
+        d["ci"] = [finite(self.ci[0]), finite(self.ci[1])]
         if self.verdict == "inconclusive" and math.isfinite(self.record_needed):
             d["record_needed"] = float(self.record_needed)
         return d

@@ -34,6 +34,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy import signal
 
+from mpmkit._json import finite as _finite
 from mpmkit.data import Record
 from mpmkit.detection import (
     Tolerances,
@@ -823,19 +824,12 @@ def _compact(res: WindowResult) -> np.ndarray:
     return np.array(out, dtype=float)
 
 
-def _finite(v: float) -> float | None:
-    return float(v) if math.isfinite(v) else None
-
-
 def _part(est: float, sd: float, z: float, verdict: str, name: str) -> dict:
-    def clean(v: float) -> float | None:
-        return float(v) if math.isfinite(v) else None
-
     return {
         "verdict": verdict,
-        name: clean(est),
-        "sd": clean(sd),
-        "ci": [clean(est - z * sd), clean(est + z * sd)],
+        name: _finite(est),
+        "sd": _finite(sd),
+        "ci": [_finite(est - z * sd), _finite(est + z * sd)],
     }
 
 

@@ -17,7 +17,7 @@ import mpmkit
 SRC = Path(mpmkit.__file__).parent
 
 LAYERS: list[set[str]] = [
-    {"_lazy", "_json"},
+    {"_lazy", "_json", "_summary"},
     {"errors"},
     {"limits"},
     {"files"},

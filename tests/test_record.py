@@ -68,3 +68,20 @@ def test_missing_column_and_bad_value_are_named(tmp_path, short_run):
     df.to_csv(tmp_path / "c.csv", index=False)
     with pytest.raises(DataError, match="no model metadata"):
         read_record(tmp_path / "c.csv")
+
+
+def test_a_records_summary_is_the_one_summary_type(short_run):
+    from mpmkit.detection import Summary
+
+    s = short_run.summary()
+    assert isinstance(s, Summary) and s.header[0] == "variable"
+    assert [r[0] for r in s.rows] == [*short_run.model.input_names, *short_run.model.output_names]
+    assert float(s.rows[0][2]) == pytest.approx(short_run.u[:, 0].min(), rel=1e-4)
+    assert str(s) == s.as_text() and "<table" in short_run._repr_html_()
+    assert s.to_pandas().shape == (len(s.rows), 6)
+
+
+def test_a_files_tuning_is_the_records_typed_tuning(tmp_path, short_run):
+    back = read_record(short_run.write(tmp_path / "t.csv"))
+    assert back.tuning == short_run.tuning and back.tuning_source == "record"
+    assert "tuning" not in back.meta

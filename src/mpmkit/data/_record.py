@@ -8,7 +8,6 @@ a Parquet file stores the same JSON under the key-value metadata key ``mpmkit``.
 
 from __future__ import annotations
 
-import html
 import itertools
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,6 +19,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from mpmkit._json import dumps
+from mpmkit._summary import Summary
 from mpmkit.errors import DataError
 from mpmkit.files import write_atomic
 from mpmkit.models import ProcessModel, model_to_dict
@@ -153,27 +153,41 @@ class Record:
         meta = self.meta
         return str(meta.get("generator", "")).startswith("mpmkit") and not meta.get("noise")
 
-    def summary(self) -> str:
-        """Per variable: unit, min, mean, max and limits (a text table, one line each)."""
+    def summary(self) -> Summary:
+        """Per variable: unit, min, mean, max and limits.
+
+        Returns
+        -------
+        Summary
+            One row per MV, then per CV; ``str()`` or ``as_text()`` for a terminal.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from mpmkit.models import wood_berry
+        >>> m = wood_berry()
+        >>> rec = Record(np.arange(3.0), np.tile(m.u_op, (3, 1)), np.tile(m.y_op, (3, 1)),
+        ...              None, m)
+        >>> rec.summary().rows[2][:3]
+        ('XD', 'mol %', '96')
+        """
         m = self.model
-        lines = [f"{'variable':<10}{'unit':<10}{'min':>12}{'mean':>12}{'max':>12}{'limits':>22}"]
+        rows = []
         for arr, vars_ in ((self.u, m.inputs), (self.y, m.outputs)):
             for j, v in enumerate(vars_):
                 col = arr[:, j]
-                lim = f"[{v.low:g}, {v.high:g}]"
-                lines.append(
-                    f"{v.name:<10}{v.unit:<10}{col.min():>12.5g}{col.mean():>12.5g}"
-                    f"{col.max():>12.5g}{lim:>22}"
-                )
-        return "\n".join(lines)
+                rows.append(
+                    (v.name, v.unit, f"{col.min():.5g}", f"{col.mean():.5g}",
+                     f"{col.max():.5g}", f"[{v.low:g}, {v.high:g}]")
+                )  # fmt: skip
+        title = (
+            f"Record of model {m.name}: {self.n_samples} samples of {m.sample_time:g} "
+            f"{m.time_unit}, {len(self.segments)} segment(s)"
+        )
+        return Summary(title, ("variable", "unit", "min", "mean", "max", "limits"), tuple(rows))
 
     def _repr_html_(self) -> str:
-        head = (
-            f"<p>Record of model {html.escape(self.model.name)}: {self.n_samples} samples of "
-            f"{self.model.sample_time:g} {html.escape(self.model.time_unit)}, "
-            f"{len(self.segments)} segment(s)</p>"
-        )
-        return f"{head}<pre>{html.escape(self.summary())}</pre>"
+        return self.summary().as_html()
 
     def metadata(self) -> dict:
         """What a file stores beside the data: `meta`, the tuning, the model and time unit."""

@@ -333,7 +333,7 @@ class PCCResult:
         )
 
     def summary(self):
-        from mpmkit.detection._summary import Summary
+        from mpmkit._summary import Summary
 
         rows = []
         disagree = []

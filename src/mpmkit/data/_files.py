@@ -7,6 +7,7 @@ import dataclasses
 import json
 import warnings
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
@@ -274,21 +275,55 @@ def read_record(
         ``Shutdown``): read as missing values (gaps), with a warning counting them; any
         other text in a signal column is an error naming the cell.
 
+    Returns
+    -------
+    Record
+        The data in the model's units, split into gap-free segments.
+
     Notes
     -----
     Rows with a missing or non-finite value, and jumps in time of more than 1.5 sample
     intervals, are gaps: the record is split into segments there (never interpolated
     across), with a warning. Data sampled faster than the model are averaged into blocks of
     the model's sample time; data sampled slower are an error.
+
+    Examples
+    --------
+    >>> import mpmkit, tempfile
+    >>> rec = mpmkit.simulate(mpmkit.models.wood_berry(), "none", "step", hours=2)
+    >>> read_record(rec.write(tempfile.mkdtemp() + "/wb.csv")).tuning == rec.tuning
+    True
     """
     path = Path(path)
     meta, header, first_line = _open(path)
-    given = model
-    model = _model_of(path, meta, model)
+    asked = _Asked(columns, time_column, time_unit, tolerance, default_columns, missing)
+    return _to_record(path, model, meta, header, first_line, asked)
+
+
+@dataclass(frozen=True)
+class _Asked:
+    """What `read_record` was asked for beside the file and the model."""
+
+    columns: dict[str, str] | None
+    time_column: str
+    time_unit: str | None
+    tolerance: float
+    default_columns: dict[str, str] | None
+    missing: Sequence[str]
+
+
+def _to_record(path: Path, given: ProcessModel | None, meta: dict, header: list[str],
+               first_line: int | None, asked: _Asked) -> Record:  # fmt: skip
+    """`read_record` once the file is open: the model, the columns to read, the record of
+    them (`to_record`), the file's metadata kept (its tuning typed, `split_tuning`) but for
+    the model and time unit."""
+    model = _model_of(path, meta, given)
+    time_unit = asked.time_unit
     if given is None and time_unit is None:
         time_unit = meta.get("time_unit", model.time_unit)
-    columns = _merged_columns(header, columns or {}, default_columns or {})
-    wanted = _wanted(path, header, model, columns, time_column)
+    default_columns = asked.default_columns or {}
+    columns = _merged_columns(header, asked.columns or {}, default_columns)
+    wanted = _wanted(path, header, model, columns, asked.time_column)
     df = _read_columns(path, wanted, 1 if first_line == 3 else 0, header)
     meta = {k: v for k, v in meta.items() if k not in ("model", "time_unit")}
     meta, tuning = split_tuning(meta, where=f"{path}: the record's tuning")
@@ -299,14 +334,14 @@ def read_record(
         meta,
         str(path),
         columns,
-        time_column,
+        asked.time_column,
         time_unit,
-        tolerance,
+        asked.tolerance,
         RowLabels(first_line, path if first_line else None),
         consume=True,
         header=header,
-        unmapped={n: t for t, n in (default_columns or {}).items() if t not in header},
-        missing=tuple(missing),
+        unmapped={n: t for t, n in default_columns.items() if t not in header},
+        missing=tuple(asked.missing),
     )
     # the table's columns live in Arrow's memory pool (a zero-copy conversion), which keeps
     # freed memory for reuse: hand it back once the record holds its own copy (a year of

@@ -27,7 +27,15 @@ from typing import Literal
 import numpy as np
 from scipy import stats
 
+from mpmkit._summary import Summary
 from mpmkit.data import Record
+from mpmkit.detection._partial import (
+    bartlett_sd,
+    lagged,
+    partial_cross_correlation,
+    residual,
+    xcorr,
+)
 from mpmkit.errors import DataError, SettingsError
 from mpmkit.limits import MAX_CONFIDENCE
 from mpmkit.models import ProcessModel
@@ -119,91 +127,6 @@ class PCCSettings:
                 f"confidence={self.confidence!r} must be in (0, {MAX_CONFIDENCE}]",
                 parameter="confidence",
             )
-
-
-def _lagged(x: np.ndarray, lags: range) -> np.ndarray:
-    """Columns x(t − k) for k in ``lags`` (zero outside the record), x of shape (n, m)."""
-    n = x.shape[0]
-    cols = []
-    for k in lags:
-        shifted = np.zeros_like(x)
-        if k >= 0:
-            shifted[k:] = x[: n - k] if k < n else 0.0
-        else:
-            shifted[:k] = x[-k:]
-        cols.append(shifted)
-    return np.hstack(cols) if cols else np.zeros((n, 0))
-
-
-def _residual(target: np.ndarray, regressors: np.ndarray) -> np.ndarray:
-    """Least-squares residual of target (n, m) on regressors (n, p) with an intercept."""
-    X = np.hstack([np.ones((regressors.shape[0], 1)), regressors])
-    coef, *_ = np.linalg.lstsq(X, target, rcond=None)
-    return target - X @ coef
-
-
-def _xcorr(a: np.ndarray, b: np.ndarray, max_lag: int) -> np.ndarray:
-    """r(k) = Σ_t a(t) b(t + k) / (N σ_a σ_b), k = 0 … max_lag (zero when one is flat)."""
-    n = a.size
-    a = a - a.mean()
-    b = b - b.mean()
-    den = n * a.std() * b.std()
-    if den == 0 or not math.isfinite(den):
-        return np.zeros(max_lag + 1)
-    return np.array([np.dot(a[: n - k], b[k:]) for k in range(max_lag + 1)]) / den
-
-
-def _acf(a: np.ndarray, max_lag: int) -> np.ndarray:
-    a = a - a.mean()
-    n = a.size
-    nfft = 1 << (2 * n - 1).bit_length()
-    f = np.fft.rfft(a, nfft)
-    r = np.fft.irfft(f * np.conj(f), nfft)[: max_lag + 1]
-    return r / r[0] if r[0] > 0 else np.zeros(max_lag + 1)
-
-
-def _bartlett_sd(a: np.ndarray, b: np.ndarray) -> float:
-    """sd of a cross-correlation estimate of independent a, b (Bartlett), with a floor 1/√N."""
-    n = a.size
-    m = min(n - 1, max(50, n // 4))
-    ra, rb = _acf(a, m), _acf(b, m)
-    var = (1.0 + 2.0 * np.sum(ra[1:] * rb[1:])) / n
-    return math.sqrt(max(var, 1.0 / n))
-
-
-def partial_cross_correlation(
-    x: np.ndarray,
-    y: np.ndarray,
-    z: np.ndarray,
-    max_lag: int = 50,
-    fir_lags: int = 10,
-    confidence: float = 0.95,
-) -> tuple[np.ndarray, float]:
-    """Cross-correlation of x and y after removing two-sided FIR fits on z (eq. 5–7).
-
-    Parameters
-    ----------
-    x, y : (n,) arrays
-        The two signals (ε_u from x, ε_e from y).
-    z : (n, m) array
-        Conditioning signals, each entering over lags −fir_lags … fir_lags.
-    max_lag : int
-        Correlation at lags 0 … max_lag of x(t) with y(t + k).
-    confidence : float
-        Level of the Bartlett significance band.
-
-    Returns
-    -------
-    corr : (max_lag + 1,) array
-    band : float
-        Half-width of the significance band of one lag (and of their mean).
-    """
-    z = np.asarray(z, dtype=float).reshape(len(x), -1)
-    Z = _lagged(z, range(-fir_lags, fir_lags + 1))
-    ex = _residual(np.asarray(x, dtype=float)[:, None], Z)[:, 0]
-    ey = _residual(np.asarray(y, dtype=float)[:, None], Z)[:, 0]
-    zq = float(stats.norm.ppf(0.5 + confidence / 2))
-    return _xcorr(ex, ey, max_lag), zq * _bartlett_sd(ex, ey)
 
 
 @dataclass(frozen=True)
@@ -332,65 +255,16 @@ class PCCResult:
             columns=[f"u_{v.name}" for v in self.model.inputs],
         )
 
-    def summary(self):
-        from mpmkit._summary import Summary
+    def summary(self) -> Summary:
+        """The per-channel table, with what the words mean and the warnings (`pcc_summary`).
 
-        rows = []
-        disagree = []
-        for c in self.channels():
-            peak = (
-                f"{c['peak_partial_correlation']:+.3f} @ {c['peak_lag_samples']} "
-                f"(±{c['peak_significance_band']:.3f})"
-                if "peak_lag_samples" in c
-                else "—"
-            )
-            rows.append(
-                (
-                    f"{c['output']}/{c['input']}",
-                    c["mismatch"],
-                    f"{c['average_partial_correlation']:+.3f}",
-                    f"±{c['significance_band']:.3f}",
-                    peak,
-                    c["mismatch_paper_rule"],
-                )
-            )
-            if not c["rules_agree"]:
-                disagree.append(f"{c['output']}/{c['input']}")
-        conf = f"{self.settings.confidence:.0%}"
-        notes = [
-            f"Mean of the partial cross-correlation of ε_u and ε_e over lags 0…"
-            f"{self.settings.max_lag} samples (paper Table 3), and the largest one at lags "
-            f"{self.settings.peak_min_lag}…{self.settings.max_lag} with its lag (samples). "
-            "'mismatch' is the significance test: |mean| beyond the "
-            f"{conf} Bartlett band, or the largest lag beyond its band (Bonferroni over "
-            "those lags, so opposite signs cannot cancel), each against the closed-loop "
-            "null's correlation where one was run (a warning below says so) and against 0 "
-            "otherwise; 'no' only when the mean's band "
-            f"lies within ±{self.settings.threshold:g}; the paper's "
-            f"rule is |mean| > {self.settings.threshold:g}. 'inconclusive': no significant "
-            f"correlation, but the band reaches past ±{self.settings.threshold:g} (more data "
-            "would decide), or the MV moved with the others and partialling left too "
-            "little of it (a warning below says so).",
-            f"MV signal: {self.mv_signal}, prefilter {self.settings.prefilter}; "
-            f"regressions on the other MVs over lags "
-            f"±{self.settings.fir_lags} samples; {self.n_samples} samples.",
-        ]
-        if disagree:
-            notes.append("The two rules disagree on: " + ", ".join(disagree))
-        notes += [f"warning: {w}" for w in self.warnings]
-        return Summary(
-            title="Partial correlation analysis (paper §4, Table 3)",
-            header=(
-                "channel",
-                "mismatch",
-                "mean ρ [-]",
-                "band [-]",
-                "largest ρ [-] @ lag",
-                "paper rule (0.01)",
-            ),
-            rows=tuple(rows),
-            notes=tuple(notes),
-        )
+        Returns
+        -------
+        Summary
+        """
+        from mpmkit.detection._summary import pcc_summary
+
+        return pcc_summary(self)
 
     def plot(self):
         """3 × 3 grid of partial cross-correlation against lag (paper Fig. 3)."""
@@ -435,14 +309,14 @@ def _mv_signal(record: Record, du: np.ndarray, settings: PCCSettings) -> np.ndar
     if record.r is None:
         raise DataError("mv_signal='setpoint' needs recorded set-points")
     dr = record.dr
-    moving = [k for k in range(n_out) if np.std(dr[:, k]) > 1e-9 * model.outputs[k].range]
+    moving = [k for k in range(n_out) if model.outputs[k].moves(dr[:, k])]
     if len(moving) < n_in:
         raise DataError(
             f"mv_signal='setpoint' needs at least {n_in} moving set-points; "
             f"the record has {len(moving)}"
         )
-    R = _lagged(dr[:, moving], range(settings.setpoint_lags + 1))
-    return du - _residual(du, R)
+    R = lagged(dr[:, moving], range(settings.setpoint_lags + 1))
+    return du - residual(du, R)
 
 
 def _correlations(
@@ -460,17 +334,17 @@ def _correlations(
     e_scale = np.array([v.range for v in model.outputs])
     for i in range(n_in):
         others = [k for k in range(n_in) if k != i]
-        Z = _lagged(u_sig[:, others], lags)
-        eps_u = _residual(u_sig[:, [i]], Z)[:, 0]  # eq. 6
+        Z = lagged(u_sig[:, others], lags)
+        eps_u = residual(u_sig[:, [i]], Z)[:, 0]  # eq. 6
         var_u = float(np.var(u_sig[:, i]))
         left[i] = float(np.var(eps_u)) / var_u if var_u > 0 else 0.0
-        eps_e = _residual(e, Z)  # eq. 7, every CV at once
+        eps_e = residual(e, Z)  # eq. 7, every CV at once
         for j in range(n_out):
             ej = eps_e[:, j]
             if np.std(e[:, j]) <= 1e-12 * e_scale[j]:
                 ej = np.zeros_like(ej)  # the model is exact on this CV: no correlation
-            corr[j, i] = _xcorr(eps_u, ej, settings.max_lag)
-            band[j, i] = z * _bartlett_sd(eps_u, ej) if np.any(ej) else 0.0
+            corr[j, i] = xcorr(eps_u, ej, settings.max_lag)
+            band[j, i] = z * bartlett_sd(eps_u, ej) if np.any(ej) else 0.0
     return corr, band, left
 
 

@@ -8,7 +8,14 @@ from mpmkit._summary import Summary
 from mpmkit.data import TIME_UNITS
 from mpmkit.detection._verdicts import pole_limit
 
-__all__ = ["Summary", "comparison_summary", "duration_text", "parameter_cells", "pmr_summary"]
+__all__ = [
+    "Summary",
+    "comparison_summary",
+    "duration_text",
+    "parameter_cells",
+    "pcc_summary",
+    "pmr_summary",
+]
 
 
 def _num(v: float | None, fmt: str = ".3f", floor: float = 0.0) -> str:
@@ -196,6 +203,67 @@ def pmr_summary(result) -> Summary:
     return Summary(
         title="Plant-model ratio diagnosis (paper §5, Table 2)",
         header=("channel", "mismatch", "gain K_p/K_m", "dynamics τ_p/τ_m", delay_head),
+        rows=tuple(rows),
+        notes=tuple(notes),
+    )
+
+
+def pcc_summary(result) -> Summary:
+    """The partial correlation table of a `PCCResult`: per channel the verdict, the mean and
+    its band, the largest lag and the paper's rule; notes say what the words mean."""
+    rows = []
+    disagree = []
+    for c in result.channels():
+        peak = (
+            f"{c['peak_partial_correlation']:+.3f} @ {c['peak_lag_samples']} "
+            f"(±{c['peak_significance_band']:.3f})"
+            if "peak_lag_samples" in c
+            else "—"
+        )
+        rows.append(
+            (
+                f"{c['output']}/{c['input']}",
+                c["mismatch"],
+                f"{c['average_partial_correlation']:+.3f}",
+                f"±{c['significance_band']:.3f}",
+                peak,
+                c["mismatch_paper_rule"],
+            )
+        )
+        if not c["rules_agree"]:
+            disagree.append(f"{c['output']}/{c['input']}")
+    conf = f"{result.settings.confidence:.0%}"
+    notes = [
+        f"Mean of the partial cross-correlation of ε_u and ε_e over lags 0…"
+        f"{result.settings.max_lag} samples (paper Table 3), and the largest one at lags "
+        f"{result.settings.peak_min_lag}…{result.settings.max_lag} with its lag (samples). "
+        "'mismatch' is the significance test: |mean| beyond the "
+        f"{conf} Bartlett band, or the largest lag beyond its band (Bonferroni over "
+        "those lags, so opposite signs cannot cancel), each against the closed-loop "
+        "null's correlation where one was run (a warning below says so) and against 0 "
+        "otherwise; 'no' only when the mean's band "
+        f"lies within ±{result.settings.threshold:g}; the paper's "
+        f"rule is |mean| > {result.settings.threshold:g}. 'inconclusive': no significant "
+        f"correlation, but the band reaches past ±{result.settings.threshold:g} (more data "
+        "would decide), or the MV moved with the others and partialling left too "
+        "little of it (a warning below says so).",
+        f"MV signal: {result.mv_signal}, prefilter {result.settings.prefilter}; "
+        f"regressions on the other MVs over lags "
+        f"±{result.settings.fir_lags} samples; {result.n_samples} samples.",
+    ]
+    if disagree:
+        notes.append("The two rules disagree on: " + ", ".join(disagree))
+    notes += [f"warning: {w}" for w in result.warnings]
+    return Summary(
+        title="Partial correlation analysis (paper §4, Table 3)",
+        header=(
+            "channel",
+            "mismatch",
+            "mean ρ [-]",
+            "band [-]",
+            "largest ρ [-] @ lag",
+            "paper rule (0.01)",
+        ),
         rows=tuple(rows),
         notes=tuple(notes),
     )

@@ -76,6 +76,23 @@ class Variable:
     def label(self) -> str:
         return f"{self.name} [{self.unit}]"
 
+    def moves(self, x: np.ndarray) -> bool:
+        """Whether ``x``, a signal of this variable, moves: its standard deviation is above
+        1e-9 of the variable's range (below that it is held, e.g. in manual or at a limit).
+
+        Returns
+        -------
+        bool
+            False for a constant signal (and for one with NaN in it).
+
+        Examples
+        --------
+        >>> v = Variable("T", "K", 300.0, 250.0, 350.0)
+        >>> v.moves(np.full(5, 300.0)), v.moves(np.array([300.0, 301.0]))
+        (False, True)
+        """
+        return bool(np.std(x) > 1e-9 * self.range)
+
 
 @dataclass(frozen=True)
 class ExperimentDefaults:

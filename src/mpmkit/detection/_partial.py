@@ -16,7 +16,18 @@ __all__ = ["bartlett_sd", "lagged", "partial_cross_correlation", "residual", "xc
 
 
 def lagged(x: np.ndarray, lags: range) -> np.ndarray:
-    """Columns x(t − k) for k in ``lags`` (zero outside the record), x of shape (n, m)."""
+    """Columns x(t − k) for k in ``lags`` (zero outside the record), x of shape (n, m).
+
+    Returns
+    -------
+    (n, m · len(lags)) array
+        One block of m columns per lag, in the order of ``lags``.
+
+    Examples
+    --------
+    >>> lagged(np.arange(1.0, 4.0)[:, None], range(-1, 2)).tolist()
+    [[2.0, 1.0, 0.0], [3.0, 2.0, 1.0], [0.0, 3.0, 2.0]]
+    """
     n = x.shape[0]
     cols = []
     for k in lags:
@@ -30,14 +41,36 @@ def lagged(x: np.ndarray, lags: range) -> np.ndarray:
 
 
 def residual(target: np.ndarray, regressors: np.ndarray) -> np.ndarray:
-    """Least-squares residual of target (n, m) on regressors (n, p) with an intercept."""
+    """Least-squares residual of target (n, m) on regressors (n, p) with an intercept.
+
+    Returns
+    -------
+    (n, m) array
+
+    Examples
+    --------
+    >>> t = np.arange(5.0)[:, None]
+    >>> bool(np.allclose(residual(2 * t + 1, t), 0))
+    True
+    """
     X = np.hstack([np.ones((regressors.shape[0], 1)), regressors])
     coef, *_ = np.linalg.lstsq(X, target, rcond=None)
     return target - X @ coef
 
 
 def xcorr(a: np.ndarray, b: np.ndarray, max_lag: int) -> np.ndarray:
-    """r(k) = Σ_t a(t) b(t + k) / (N σ_a σ_b), k = 0 … max_lag (zero when one is flat)."""
+    """r(k) = Σ_t a(t) b(t + k) / (N σ_a σ_b), k = 0 … max_lag (zero when one is flat).
+
+    Returns
+    -------
+    (max_lag + 1,) array
+
+    Examples
+    --------
+    >>> a = np.array([1.0, -1.0, 1.0, -1.0])
+    >>> xcorr(a, a, 1).tolist()
+    [1.0, -0.75]
+    """
     n = a.size
     a = a - a.mean()
     b = b - b.mean()
@@ -57,7 +90,19 @@ def _acf(a: np.ndarray, max_lag: int) -> np.ndarray:
 
 
 def bartlett_sd(a: np.ndarray, b: np.ndarray) -> float:
-    """sd of a cross-correlation estimate of independent a, b (Bartlett), with a floor 1/√N."""
+    """sd of a cross-correlation estimate of independent a, b (Bartlett), with a floor 1/√N.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> a, b = rng.standard_normal((2, 400))
+    >>> round(bartlett_sd(a, b) * 20, 1)  # white series: about 1/√N
+    1.0
+    """
     n = a.size
     m = min(n - 1, max(50, n // 4))
     ra, rb = _acf(a, m), _acf(b, m)

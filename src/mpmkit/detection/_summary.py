@@ -210,7 +210,20 @@ def pmr_summary(result) -> Summary:
 
 def pcc_summary(result) -> Summary:
     """The partial correlation table of a `PCCResult`: per channel the verdict, the mean and
-    its band, the largest lag and the paper's rule; notes say what the words mean."""
+    its band, the largest lag and the paper's rule; notes say what the words mean.
+
+    Returns
+    -------
+    Summary
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> from mpmkit.detection import partial_correlation
+    >>> rec = mpmkit.simulate(mpmkit.models.wood_berry(), "none", "step", hours=5)
+    >>> pcc_summary(partial_correlation(rec)).rows[0][:2]
+    ('XD/R', 'no')
+    """
     rows = []
     disagree = []
     for c in result.channels():

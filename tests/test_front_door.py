@@ -1119,3 +1119,22 @@ def test_mpmkit_diagnose_takes_a_record_or_its_file_and_runs_the_null(tmp_path):
     np.testing.assert_array_equal(from_file.pcc.corr, from_record.pcc.corr)
     with pytest.raises(mpmkit.SettingsError, match="method="):
         mpmkit.diagnose(rec, method="pmv")
+
+
+def test_a_pole_horizon_set_to_20_is_kept_on_a_loop_with_another():
+    """The pole tolerance's horizon is the settings' when set (20 included), else the MPC's
+    own (Wood–Berry's tuning: 40), else the paper's 20."""
+    import dataclasses
+
+    from mpmkit.detection import PMRSettings, Tolerances, estimate_pmr
+    from mpmkit.models import wood_berry
+
+    rec = mpmkit.simulate(wood_berry(), "none", "step", hours=5)
+    assert rec.tuning.horizon == 40
+
+    def horizon(record, settings=None):
+        return estimate_pmr(record, settings).settings.tolerances.horizon_samples
+
+    assert horizon(rec) == 40
+    assert horizon(rec, PMRSettings(tolerances=Tolerances(horizon_samples=20))) == 20
+    assert horizon(dataclasses.replace(rec, tuning=None, tuning_source=None)) == 20

@@ -48,7 +48,7 @@ Prefilter = Literal["difference", "none"]
 #: as its own plant in the record's loop, with white noise σ per CV
 #: (`mpmkit.simulation.closed_loop_null`).
 NullRuns = Callable[[Record, dict[str, float], int, int], Sequence[Record]]
-_NO_NULL = "a closed-loop null to run (partial_correlation's null=)"
+_NO_NULL = "a simulator of the loop (partial_correlation's null=)"
 
 
 @dataclass(frozen=True)

@@ -67,7 +67,8 @@ def _cmd_diagnose(args) -> int:
     text = sys.stderr if args.json == "-" else sys.stdout
     # the files first: a reader that stops reading the table (`| head`) loses none of them
     files = dict(json=args.json, plot=args.plot, write_model=args.write_model, force=args.force)
-    wrote = cases.diagnosis_files(diag, str(args.data), files, spec, record.meta.get("tuning"))
+    tuning = record.tuning and record.tuning.to_dict()
+    wrote = cases.diagnosis_files(diag, str(args.data), files, spec, tuning)
     in_tables = {w for r in (diag.pmr, diag.pcc) if r is not None for w in r.warnings}
     _warn([w for w in diag.all_warnings() if w not in in_tables])  # the tables print theirs
     for summary in diag.summaries():

@@ -11,7 +11,7 @@ import warnings
 from mpmkit.campaign._draw import CaseSpec, truth_of
 from mpmkit.detection import Tolerances, estimate_pmr, partial_correlation
 from mpmkit.models import mill
-from mpmkit.simulation import Excitation, plant_model, simulate
+from mpmkit.simulation import Excitation, closed_loop_null, plant_model, simulate
 
 __all__ = ["METHODS", "case_key", "run_case"]
 
@@ -131,4 +131,4 @@ def _method_channels(method: str, spec: CaseSpec, model, scenario, noise: dict |
         )
         if method == "pmr":
             return estimate_pmr(rec).channels(), _pmr_fields
-        return partial_correlation(rec).channels(), _pcc_fields
+        return partial_correlation(rec, null=closed_loop_null).channels(), _pcc_fields

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 from mpmkit.cases._registry import PlantCase, cases, find_model, find_plant, find_scenario
 from mpmkit.errors import DataError, ModelError, SettingsError
 
@@ -214,24 +216,28 @@ def model_tuning(spec):
     return tuning
 
 
-def add_model_tuning(record, spec) -> None:
-    """Give a record without a controller's tuning (a historian export) the model file's
+def add_model_tuning(record, spec):
+    """A record without a controller's tuning (a historian export) with the model file's
     ``[mpc]``; a file without one gives the defaults, marked as a guess
-    (``tuning_source``), which the partial correlation's closed-loop null needs not.
+    (``tuning_source="defaults"``), which the partial correlation's closed-loop null needs
+    not.
 
     Returns
     -------
-    None
+    Record
+        ``record`` itself when it has a tuning or there is no model file, else a copy with
+        ``tuning`` and ``tuning_source`` set.
 
     Examples
     --------
     >>> from types import SimpleNamespace as NS
-    >>> add_model_tuning(NS(meta={"tuning": {}}), None)
+    >>> add_model_tuning(NS(tuning=None), None).tuning is None
+    True
     """
-    if spec is not None and "tuning" not in record.meta:
-        record.meta["tuning"] = model_tuning(spec).to_dict()
-        if not spec.mpc:
-            record.meta["tuning_source"] = "defaults"
+    if spec is None or record.tuning is not None:
+        return record
+    source = "model file" if spec.mpc else "defaults"
+    return dataclasses.replace(record, tuning=model_tuning(spec), tuning_source=source)
 
 
 def write_corrected_model(path: str, pmr, spec, tuning: dict | None, force: bool = False) -> str:
@@ -287,8 +293,7 @@ def read_data(path, spec, options: dict):
     with warnings.catch_warnings(record=True) as notes:
         warnings.simplefilter("always", DataWarning)
         record = read_record(path, **options)
-    add_model_tuning(record, spec)
-    return record, [str(w.message) for w in notes]
+    return add_model_tuning(record, spec), [str(w.message) for w in notes]
 
 
 def parse_columns(flags: list[str]) -> dict[str, str]:

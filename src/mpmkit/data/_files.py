@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import warnings
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
@@ -20,7 +22,7 @@ from mpmkit.data._historian import (
     to_record,
     unused_columns,
 )
-from mpmkit.data._record import _CSV_PREFIX, _META_KEY, SETPOINT_SUFFIX, Record
+from mpmkit.data._record import _CSV_PREFIX, _META_KEY, SETPOINT_SUFFIX, Record, split_tuning
 from mpmkit.errors import DataError, ModelError, NoDataYet
 from mpmkit.files import DATA_BYTES, check_input
 from mpmkit.models import ProcessModel, model_differences, model_from_dict
@@ -280,6 +282,11 @@ def read_record(
         ``Shutdown``): read as missing values (gaps), with a warning counting them; any
         other text in a signal column is an error naming the cell.
 
+    Returns
+    -------
+    Record
+        The data in the model's units, split into gap-free segments.
+
     Notes
     -----
     Rows with a missing or non-finite value, and jumps in time of more than 1.5 sample
@@ -287,43 +294,55 @@ def read_record(
     across), with a warning. Data sampled faster than the model are averaged into blocks of
     the model's sample time; data sampled slower are an error.
 
-    Returns
-    -------
-    Record
-        The data in the model's variable order and engineering units, split into segments at
-        the gaps; ``meta`` holds what the file carried (or ``source`` and ``data_notes``).
-
     Examples
     --------
-    A historian export with a numeric time column in the model's time unit (minutes):
-
-    >>> import tempfile
-    >>> from pathlib import Path
-    >>> from mpmkit.models import wood_berry
-    >>> path = Path(tempfile.mkdtemp()) / "export.csv"
-    >>> rows = [f"{t},1.95,1.71,{96 + 0.1 * (t % 2)},0.5\\n" for t in range(4)]
-    >>> _ = path.write_text("time,R,S,XD,XB\\n" + "".join(rows))
-    >>> rec = read_record(path, model=wood_berry())
-    >>> rec.n_samples, rec.y[:, 0].tolist()
-    (4, [96.0, 96.1, 96.0, 96.1])
+    >>> import mpmkit, tempfile
+    >>> rec = mpmkit.simulate(mpmkit.models.wood_berry(), "none", "step", hours=2)
+    >>> read_record(rec.write(tempfile.mkdtemp() + "/wb.csv")).tuning == rec.tuning
+    True
     """
     path = Path(path)
     meta, header, first_line = _open(path)
-    given = model
-    model = _model_of(path, meta, model)
+    asked = _Asked(columns, time_column, time_unit, tolerance, default_columns, missing)
+    return _to_record(path, model, meta, header, first_line, asked)
+
+
+@dataclass(frozen=True)
+class _Asked:
+    """What `read_record` was asked for beside the file and the model."""
+
+    columns: dict[str, str] | None
+    time_column: str
+    time_unit: str | None
+    tolerance: float
+    default_columns: dict[str, str] | None
+    missing: Sequence[str]
+
+
+def _to_record(path: Path, given: ProcessModel | None, meta: dict, header: list[str],
+               first_line: int | None, asked: _Asked) -> Record:  # fmt: skip
+    """`read_record` once the file is open: the model, the columns to read, the record of
+    them (`to_record`), the file's metadata kept (its tuning typed, `split_tuning`) but for
+    the model and time unit."""
+    model = _model_of(path, meta, given)
+    time_unit = asked.time_unit
     if given is None and time_unit is None:
         time_unit = meta.get("time_unit", model.time_unit)
-    columns = _merged_columns(header, columns or {}, default_columns or {})
-    wanted = _wanted(path, header, model, columns, time_column)
+    default_columns = asked.default_columns or {}
+    columns = _merged_columns(header, asked.columns or {}, default_columns)
+    wanted = _wanted(path, header, model, columns, asked.time_column)
     df = _read_columns(path, wanted, 1 if first_line == 3 else 0, header)
     meta = {k: v for k, v in meta.items() if k not in ("model", "time_unit")}
+    meta, tuning = split_tuning(meta, where=f"{path}: the record's tuning")
     meta["source"] = str(path)
-    settings = HistorianSettings(columns, time_column, time_unit, tolerance, tuple(missing))
+    settings = HistorianSettings(
+        columns, asked.time_column, time_unit, asked.tolerance, tuple(asked.missing)
+    )
     source = TableSource(
         str(path),
         RowLabels(first_line, path if first_line else None),
         header=header,
-        unmapped={n: t for t, n in (default_columns or {}).items() if t not in header},
+        unmapped={n: t for t, n in default_columns.items() if t not in header},
     )
     record = to_record(df, model, meta, settings, source, consume=True)
     # the table's columns live in Arrow's memory pool (a zero-copy conversion), which keeps
@@ -331,4 +350,4 @@ def read_record(
     # 10-s data: 280 MB)
     del df
     pa.default_memory_pool().release_unused()
-    return record
+    return dataclasses.replace(record, **tuning) if tuning["tuning"] is not None else record

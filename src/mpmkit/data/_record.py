@@ -8,22 +8,28 @@ a Parquet file stores the same JSON under the key-value metadata key ``mpmkit``.
 
 from __future__ import annotations
 
-import html
 import itertools
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from mpmkit._json import dumps
+from mpmkit._summary import Summary
 from mpmkit.errors import DataError
 from mpmkit.files import write_atomic
 from mpmkit.models import ProcessModel, model_to_dict
 
-__all__ = ["SETPOINT_SUFFIX", "Record"]
+if TYPE_CHECKING:
+    from mpmkit.control import MPCTuning
+
+__all__ = ["SETPOINT_SUFFIX", "Record", "TuningSource"]
+
+TuningSource = Literal["record", "model file", "defaults"]
 
 _META_KEY = "mpmkit"
 _CSV_PREFIX = "# mpmkit-meta: "
@@ -48,20 +54,24 @@ class Record:
         The controller's model the data are to be judged against.
     meta : dict
         How the data came about (scenario, seed, excitation, …), JSON-ready.
+    segments : tuple of int
+        First sample of each gap-free segment.
+    tuning : MPCTuning or None
+        The MPC tuning the loop ran with, when known.
+    tuning_source : {"record", "model file", "defaults"} or None
+        Where ``tuning`` comes from: the record itself (the simulator's), a model file's
+        ``[mpc]`` table, or the controller's defaults (a guess).
 
     Examples
     --------
     >>> import numpy as np
-    >>> from mpmkit.models import wood_berry
-    >>> rec = Record(
-    ...     time=np.array([0.0, 1.0]),
-    ...     u=np.array([[1.95, 1.71], [1.96, 1.71]]),
-    ...     y=np.array([[96.0, 0.5], [96.1, 0.5]]),
-    ...     r=None,
-    ...     model=wood_berry(),
-    ... )
-    >>> rec.n_samples, rec.dy.round(2).tolist()  # dy: deviations from the operating point
-    (2, [[0.0, 0.0], [0.1, 0.0]])
+    >>> from mpmkit.models import mill
+    >>> m = mill()
+    >>> n = 4
+    >>> rec = Record(np.arange(n) * m.sample_time, np.tile(m.u_op, (n, 1)),
+    ...              np.tile(m.y_op, (n, 1)), None, m)
+    >>> rec.n_samples, rec.tuning is None, rec.noise_free
+    (4, True, False)
     """
 
     time: np.ndarray
@@ -71,6 +81,8 @@ class Record:
     model: ProcessModel
     meta: dict = field(default_factory=dict)
     segments: tuple[int, ...] = (0,)
+    tuning: MPCTuning | None = None
+    tuning_source: TuningSource | None = None
 
     def __post_init__(self) -> None:
         n = self.time.shape[0]
@@ -134,30 +146,60 @@ class Record:
             "mpmkit"
         )
 
-    def summary(self) -> str:
-        """Per variable: unit, min, mean, max and limits (a text table, one line each)."""
+    @property
+    def noise_free(self) -> bool:
+        """Whether the record says it was simulated without measurement noise (by mpmkit,
+        with no ``noise`` in its metadata): nothing was fed back through the controller."""
+        meta = self.meta
+        return str(meta.get("generator", "")).startswith("mpmkit") and not meta.get("noise")
+
+    def summary(self) -> Summary:
+        """Per variable: unit, min, mean, max and limits.
+
+        Returns
+        -------
+        Summary
+            One row per MV, then per CV; ``str()`` or ``as_text()`` for a terminal.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from mpmkit.models import wood_berry
+        >>> m = wood_berry()
+        >>> rec = Record(np.arange(3.0), np.tile(m.u_op, (3, 1)), np.tile(m.y_op, (3, 1)),
+        ...              None, m)
+        >>> rec.summary().rows[2][:3]
+        ('XD', 'mol %', '96')
+        """
         m = self.model
-        lines = [f"{'variable':<10}{'unit':<10}{'min':>12}{'mean':>12}{'max':>12}{'limits':>22}"]
+        rows = []
         for arr, vars_ in ((self.u, m.inputs), (self.y, m.outputs)):
             for j, v in enumerate(vars_):
                 col = arr[:, j]
-                lim = f"[{v.low:g}, {v.high:g}]"
-                lines.append(
-                    f"{v.name:<10}{v.unit:<10}{col.min():>12.5g}{col.mean():>12.5g}"
-                    f"{col.max():>12.5g}{lim:>22}"
-                )
-        return "\n".join(lines)
+                rows.append(
+                    (v.name, v.unit, f"{col.min():.5g}", f"{col.mean():.5g}",
+                     f"{col.max():.5g}", f"[{v.low:g}, {v.high:g}]")
+                )  # fmt: skip
+        title = (
+            f"Record of model {m.name}: {self.n_samples} samples of {m.sample_time:g} "
+            f"{m.time_unit}, {len(self.segments)} segment(s)"
+        )
+        return Summary(title, ("variable", "unit", "min", "mean", "max", "limits"), tuple(rows))
 
     def _repr_html_(self) -> str:
-        head = (
-            f"<p>Record of model {html.escape(self.model.name)}: {self.n_samples} samples of "
-            f"{self.model.sample_time:g} {html.escape(self.model.time_unit)}, "
-            f"{len(self.segments)} segment(s)</p>"
-        )
-        return f"{head}<pre>{html.escape(self.summary())}</pre>"
+        return self.summary().as_html()
 
     def metadata(self) -> dict:
-        return {**self.meta, "model": model_to_dict(self.model), "time_unit": self.model.time_unit}
+        """What a file stores beside the data: `meta`, the tuning, the model and time unit."""
+        tuning = {} if self.tuning is None else {"tuning": self.tuning.to_dict()}
+        if self.tuning_source is not None:
+            tuning["tuning_source"] = self.tuning_source
+        return {
+            **self.meta,
+            **tuning,
+            "model": model_to_dict(self.model),
+            "time_unit": self.model.time_unit,
+        }
 
     def write(self, path: str | Path, force: bool = True) -> Path:
         """Write CSV (``.csv``) or Parquet (``.parquet``/``.pq``) with the metadata.
@@ -171,7 +213,7 @@ class Record:
         if path.is_dir():
             raise DataError(f"{path} is a folder; name a file in it")
         df = self.to_pandas()
-        meta = json.dumps(self.metadata(), separators=(",", ":"))
+        meta = dumps(self.metadata(), separators=(",", ":"))
 
         def write(tmp: Path) -> None:
             if suffix == ".csv":
@@ -186,3 +228,33 @@ class Record:
                 pq.write_table(table, tmp)
 
         return write_atomic(path, write, force)
+
+
+def split_tuning(meta: dict, where: str = "the record's tuning") -> tuple[dict, dict]:
+    """``meta`` without its ``tuning`` and ``tuning_source`` keys, and those two as the
+    `Record` fields (``{"tuning": MPCTuning | None, "tuning_source": …}``): a file's stored
+    tuning (source ``"record"`` unless the file says otherwise).
+
+    Returns
+    -------
+    tuple of dict
+        ``(meta, fields)``: the remaining metadata, and keyword arguments for `Record`.
+
+    Examples
+    --------
+    >>> rest, fields = split_tuning({"seed": 1, "tuning": {"horizon": 40}})
+    >>> rest, fields["tuning"].horizon, fields["tuning_source"]
+    ({'seed': 1}, 40, 'record')
+    """
+    rest = {k: v for k, v in meta.items() if k not in ("tuning", "tuning_source")}
+    stored = meta.get("tuning")
+    if not stored:
+        return rest, {"tuning": None, "tuning_source": None}
+    from mpmkit.control import MPCTuning
+
+    if not isinstance(stored, dict):
+        raise DataError(f"{where} is not a table of settings: {stored!r}")
+    source = meta.get("tuning_source") or "record"
+    if source not in ("record", "model file", "defaults"):
+        raise DataError(f"{where}: tuning_source={source!r} is not known")
+    return rest, {"tuning": MPCTuning.from_dict(stored, where=where), "tuning_source": source}

@@ -20,13 +20,22 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
 from scipy import stats
 
+from mpmkit._summary import Summary
 from mpmkit.data import Record
+from mpmkit.detection._partial import (
+    bartlett_sd,
+    lagged,
+    partial_cross_correlation,
+    residual,
+    xcorr,
+)
 from mpmkit.errors import DataError, SettingsError
 from mpmkit.limits import MAX_CONFIDENCE
 from mpmkit.models import ProcessModel
@@ -35,6 +44,11 @@ __all__ = ["PCCResult", "PCCSettings", "partial_correlation", "partial_cross_cor
 
 MVSignal = Literal["measured", "setpoint"]
 Prefilter = Literal["difference", "none"]
+#: The closed-loop null: ``null(record, sigma, runs, seed)`` → ``runs`` records of the model
+#: as its own plant in the record's loop, with white noise σ per CV
+#: (`mpmkit.simulation.closed_loop_null`).
+NullRuns = Callable[[Record, dict[str, float], int, int], Sequence[Record]]
+_NO_NULL = "a simulator of the loop (partial_correlation's null=)"
 
 
 @dataclass(frozen=True)
@@ -74,8 +88,9 @@ class PCCSettings:
         sample or two), which on noisy null data reaches 0.4–0.9 at lag 0 and up to 1.4 ×
         the band at lag 2, and stays within it from lag 3.
     null_runs : int
-        Closed-loop null runs the significance test is taken against (`_closed_loop_null`;
-        0: against 0, with Bartlett's band alone, the paper's test). In closed loop the
+        Closed-loop null runs the significance test is taken against (the ``null`` of
+        `partial_correlation`, `mpmkit.simulation.closed_loop_null`; 0: against 0, with
+        Bartlett's band alone, the paper's test). In closed loop the
         measurement noise feeds back into the MVs, and the two-sided partialling on the
         other MVs turns that into correlations a matched plant shows too: Wood–Berry's
         XB/R gave −0.47 at lag 4 on every noisy null day, against a band of ±0.09.
@@ -112,91 +127,6 @@ class PCCSettings:
                 f"confidence={self.confidence!r} must be in (0, {MAX_CONFIDENCE}]",
                 parameter="confidence",
             )
-
-
-def _lagged(x: np.ndarray, lags: range) -> np.ndarray:
-    """Columns x(t − k) for k in ``lags`` (zero outside the record), x of shape (n, m)."""
-    n = x.shape[0]
-    cols = []
-    for k in lags:
-        shifted = np.zeros_like(x)
-        if k >= 0:
-            shifted[k:] = x[: n - k] if k < n else 0.0
-        else:
-            shifted[:k] = x[-k:]
-        cols.append(shifted)
-    return np.hstack(cols) if cols else np.zeros((n, 0))
-
-
-def _residual(target: np.ndarray, regressors: np.ndarray) -> np.ndarray:
-    """Least-squares residual of target (n, m) on regressors (n, p) with an intercept."""
-    X = np.hstack([np.ones((regressors.shape[0], 1)), regressors])
-    coef, *_ = np.linalg.lstsq(X, target, rcond=None)
-    return target - X @ coef
-
-
-def _xcorr(a: np.ndarray, b: np.ndarray, max_lag: int) -> np.ndarray:
-    """r(k) = Σ_t a(t) b(t + k) / (N σ_a σ_b), k = 0 … max_lag (zero when one is flat)."""
-    n = a.size
-    a = a - a.mean()
-    b = b - b.mean()
-    den = n * a.std() * b.std()
-    if den == 0 or not math.isfinite(den):
-        return np.zeros(max_lag + 1)
-    return np.array([np.dot(a[: n - k], b[k:]) for k in range(max_lag + 1)]) / den
-
-
-def _acf(a: np.ndarray, max_lag: int) -> np.ndarray:
-    a = a - a.mean()
-    n = a.size
-    nfft = 1 << (2 * n - 1).bit_length()
-    f = np.fft.rfft(a, nfft)
-    r = np.fft.irfft(f * np.conj(f), nfft)[: max_lag + 1]
-    return r / r[0] if r[0] > 0 else np.zeros(max_lag + 1)
-
-
-def _bartlett_sd(a: np.ndarray, b: np.ndarray) -> float:
-    """sd of a cross-correlation estimate of independent a, b (Bartlett), with a floor 1/√N."""
-    n = a.size
-    m = min(n - 1, max(50, n // 4))
-    ra, rb = _acf(a, m), _acf(b, m)
-    var = (1.0 + 2.0 * np.sum(ra[1:] * rb[1:])) / n
-    return math.sqrt(max(var, 1.0 / n))
-
-
-def partial_cross_correlation(
-    x: np.ndarray,
-    y: np.ndarray,
-    z: np.ndarray,
-    max_lag: int = 50,
-    fir_lags: int = 10,
-    confidence: float = 0.95,
-) -> tuple[np.ndarray, float]:
-    """Cross-correlation of x and y after removing two-sided FIR fits on z (eq. 5–7).
-
-    Parameters
-    ----------
-    x, y : (n,) arrays
-        The two signals (ε_u from x, ε_e from y).
-    z : (n, m) array
-        Conditioning signals, each entering over lags −fir_lags … fir_lags.
-    max_lag : int
-        Correlation at lags 0 … max_lag of x(t) with y(t + k).
-    confidence : float
-        Level of the Bartlett significance band.
-
-    Returns
-    -------
-    corr : (max_lag + 1,) array
-    band : float
-        Half-width of the significance band of one lag (and of their mean).
-    """
-    z = np.asarray(z, dtype=float).reshape(len(x), -1)
-    Z = _lagged(z, range(-fir_lags, fir_lags + 1))
-    ex = _residual(np.asarray(x, dtype=float)[:, None], Z)[:, 0]
-    ey = _residual(np.asarray(y, dtype=float)[:, None], Z)[:, 0]
-    zq = float(stats.norm.ppf(0.5 + confidence / 2))
-    return _xcorr(ex, ey, max_lag), zq * _bartlett_sd(ex, ey)
 
 
 @dataclass(frozen=True)
@@ -325,65 +255,16 @@ class PCCResult:
             columns=[f"u_{v.name}" for v in self.model.inputs],
         )
 
-    def summary(self):
-        from mpmkit.detection._summary import Summary
+    def summary(self) -> Summary:
+        """The per-channel table, with what the words mean and the warnings (`pcc_summary`).
 
-        rows = []
-        disagree = []
-        for c in self.channels():
-            peak = (
-                f"{c['peak_partial_correlation']:+.3f} @ {c['peak_lag_samples']} "
-                f"(±{c['peak_significance_band']:.3f})"
-                if "peak_lag_samples" in c
-                else "—"
-            )
-            rows.append(
-                (
-                    f"{c['output']}/{c['input']}",
-                    c["mismatch"],
-                    f"{c['average_partial_correlation']:+.3f}",
-                    f"±{c['significance_band']:.3f}",
-                    peak,
-                    c["mismatch_paper_rule"],
-                )
-            )
-            if not c["rules_agree"]:
-                disagree.append(f"{c['output']}/{c['input']}")
-        conf = f"{self.settings.confidence:.0%}"
-        notes = [
-            f"Mean of the partial cross-correlation of ε_u and ε_e over lags 0…"
-            f"{self.settings.max_lag} samples (paper Table 3), and the largest one at lags "
-            f"{self.settings.peak_min_lag}…{self.settings.max_lag} with its lag (samples). "
-            "'mismatch' is the significance test: |mean| beyond the "
-            f"{conf} Bartlett band, or the largest lag beyond its band (Bonferroni over "
-            "those lags, so opposite signs cannot cancel), each against the closed-loop "
-            "null's correlation where one was run (a warning below says so) and against 0 "
-            "otherwise; 'no' only when the mean's band "
-            f"lies within ±{self.settings.threshold:g}; the paper's "
-            f"rule is |mean| > {self.settings.threshold:g}. 'inconclusive': no significant "
-            f"correlation, but the band reaches past ±{self.settings.threshold:g} (more data "
-            "would decide), or the MV moved with the others and partialling left too "
-            "little of it (a warning below says so).",
-            f"MV signal: {self.mv_signal}, prefilter {self.settings.prefilter}; "
-            f"regressions on the other MVs over lags "
-            f"±{self.settings.fir_lags} samples; {self.n_samples} samples.",
-        ]
-        if disagree:
-            notes.append("The two rules disagree on: " + ", ".join(disagree))
-        notes += [f"warning: {w}" for w in self.warnings]
-        return Summary(
-            title="Partial correlation analysis (paper §4, Table 3)",
-            header=(
-                "channel",
-                "mismatch",
-                "mean ρ [-]",
-                "band [-]",
-                "largest ρ [-] @ lag",
-                "paper rule (0.01)",
-            ),
-            rows=tuple(rows),
-            notes=tuple(notes),
-        )
+        Returns
+        -------
+        Summary
+        """
+        from mpmkit.detection._summary import pcc_summary
+
+        return pcc_summary(self)
 
     def plot(self):
         """3 × 3 grid of partial cross-correlation against lag (paper Fig. 3)."""
@@ -404,14 +285,10 @@ def _longest_segment(record: Record) -> tuple[Record, list[str]]:
         f"({seg.stop - seg.start} samples)"
     )
     warnings.warn(note, UserWarning, stacklevel=3)
-    return Record(
-        record.time[seg],
-        record.u[seg],
-        record.y[seg],
-        None if record.r is None else record.r[seg],
-        record.model,
-        record.meta,
-    ), [note]
+    r = None if record.r is None else record.r[seg]
+    part = replace(record, time=record.time[seg], u=record.u[seg], y=record.y[seg], r=r,
+                   segments=(0,))  # fmt: skip
+    return part, [note]
 
 
 def _check_length(n: int, settings: PCCSettings) -> None:
@@ -432,14 +309,14 @@ def _mv_signal(record: Record, du: np.ndarray, settings: PCCSettings) -> np.ndar
     if record.r is None:
         raise DataError("mv_signal='setpoint' needs recorded set-points")
     dr = record.dr
-    moving = [k for k in range(n_out) if np.std(dr[:, k]) > 1e-9 * model.outputs[k].range]
+    moving = [k for k in range(n_out) if model.outputs[k].moves(dr[:, k])]
     if len(moving) < n_in:
         raise DataError(
             f"mv_signal='setpoint' needs at least {n_in} moving set-points; "
             f"the record has {len(moving)}"
         )
-    R = _lagged(dr[:, moving], range(settings.setpoint_lags + 1))
-    return du - _residual(du, R)
+    R = lagged(dr[:, moving], range(settings.setpoint_lags + 1))
+    return du - residual(du, R)
 
 
 def _correlations(
@@ -457,17 +334,17 @@ def _correlations(
     e_scale = np.array([v.range for v in model.outputs])
     for i in range(n_in):
         others = [k for k in range(n_in) if k != i]
-        Z = _lagged(u_sig[:, others], lags)
-        eps_u = _residual(u_sig[:, [i]], Z)[:, 0]  # eq. 6
+        Z = lagged(u_sig[:, others], lags)
+        eps_u = residual(u_sig[:, [i]], Z)[:, 0]  # eq. 6
         var_u = float(np.var(u_sig[:, i]))
         left[i] = float(np.var(eps_u)) / var_u if var_u > 0 else 0.0
-        eps_e = _residual(e, Z)  # eq. 7, every CV at once
+        eps_e = residual(e, Z)  # eq. 7, every CV at once
         for j in range(n_out):
             ej = eps_e[:, j]
             if np.std(e[:, j]) <= 1e-12 * e_scale[j]:
                 ej = np.zeros_like(ej)  # the model is exact on this CV: no correlation
-            corr[j, i] = _xcorr(eps_u, ej, settings.max_lag)
-            band[j, i] = z * _bartlett_sd(eps_u, ej) if np.any(ej) else 0.0
+            corr[j, i] = xcorr(eps_u, ej, settings.max_lag)
+            band[j, i] = z * bartlett_sd(eps_u, ej) if np.any(ej) else 0.0
     return corr, band, left
 
 
@@ -495,33 +372,28 @@ def _noise_sigma(e: np.ndarray) -> np.ndarray:
     return mad / 0.6745 / math.sqrt(6.0)
 
 
-def _closed_loop_null(record: Record, e: np.ndarray, settings: PCCSettings):
+def _closed_loop_null(record: Record, e: np.ndarray, settings: PCCSettings, null: NullRuns | None):
     """The mean correlations a matched plant shows in this closed loop (n_out, n_in, lags),
     a note, and what is missing to simulate it ("": nothing). (None, "", "") when not
     asked for or the record says it is noise-free (the simulator's); (None, "", WHAT) when
-    the record lacks its set-points or its MPC's tuning: a null simulated without them has
-    other correlations than the loop that ran (a dithered mill day taken at constant
-    set-points gave JT and SLEV `yes` on a matched plant).
+    the record lacks its set-points or its MPC's tuning, or no ``null`` was given: a null
+    simulated without them has other correlations than the loop that ran (a dithered mill
+    day taken at constant set-points gave JT and SLEV `yes` on a matched plant).
 
-    ``null_runs`` runs of the model as its own plant under the record's MPC tuning, with
-    its set-points and white measurement noise of the σ its residuals show
-    (`_noise_sigma`), go through the same analysis; their mean is what
-    the feedback of noise puts into the partial correlations. The observed correlations
-    are tested against it, with the band widened by √(1 + 1/runs) for its own error."""
-    if settings.null_runs == 0:
-        return None, "", ""
-    if str(record.meta.get("generator", "")).startswith("mpmkit") and not record.meta.get("noise"):
-        return None, "", ""  # simulated without noise: nothing fed back
-    from mpmkit.control import MPCTuning
-    from mpmkit.simulation import ExcitationSchedule, Scenario, simulate
-
+    ``null_runs`` runs from ``null`` (the model as its own plant under the record's MPC
+    tuning, with its set-points and white measurement noise of the σ its residuals show,
+    `_noise_sigma`) go through the same analysis; their mean is what the feedback of noise
+    puts into the partial correlations. The observed correlations are tested against it,
+    with the band widened by √(1 + 1/runs) for its own error."""
+    if settings.null_runs == 0 or record.noise_free:
+        return None, "", ""  # not asked for, or simulated without noise: nothing fed back
     model = record.model
-    meta = record.meta.get("tuning")
     r = record.r
     missing = [what for what, lacking in (
         ("the record's set-points", r is None or not np.all(np.isfinite(r))),
         ("its MPC's tuning (a model file's [mpc])",
-         not meta or record.meta.get("tuning_source") == "defaults"),
+         record.tuning is None or record.tuning_source == "defaults"),
+        (_NO_NULL, null is None),
     ) if lacking]  # fmt: skip
     if missing:
         return None, "", " and ".join(missing)
@@ -530,16 +402,10 @@ def _closed_loop_null(record: Record, e: np.ndarray, settings: PCCSettings):
              if x > 1e-9 * v.range}  # fmt: skip
     if not noise:
         return None, "", ""
-    tuning = MPCTuning.from_dict(meta, where="the record's tuning")
-    sched = ExcitationSchedule(r - model.y_op, tuple(model.output_names), model.sample_time,
-                               model.time_unit, "the record's set-points")  # fmt: skip
-    runs = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        for k in range(settings.null_runs):
-            sim = simulate(model, Scenario("none"), sched, record.n_samples * model.sample_time,
-                           settings.null_seed + k, noise, tuning=tuning)  # fmt: skip
-            runs.append(_arrays(sim, settings)[0])
+        sims = null(record, noise, settings.null_runs, settings.null_seed)
+        runs = [_arrays(sim, settings)[0] for sim in sims]
     sig = ", ".join(f"{k}={v:.3g}" for k, v in noise.items())
     note = (
         f"tested against a closed-loop null: {settings.null_runs} runs of the model as its "
@@ -595,28 +461,10 @@ def _collinear(model, left, band, settings, verdict, verdict_paper, notes) -> No
         verdict_paper[rows, i] = "inconclusive"
 
 
-def partial_correlation(record: Record, settings: PCCSettings | None = None) -> PCCResult:
-    """Partial correlation analysis of every channel (paper eq. 3, 5–7).
-
-    Parameters
-    ----------
-    record : Record
-        Recorded MVs and CVs (and set-points for ``mv_signal="setpoint"``) with the model.
-    settings : PCCSettings, optional
-
-    Returns
-    -------
-    PCCResult
-    """
-    settings = settings or PCCSettings()
-    record, notes = _longest_segment(record)
-    model = record.model
-    n = record.n_samples
-    _check_length(n, settings)
-    corr, band, left, e_raw = _arrays(record, settings)
-    null, note, missing = _closed_loop_null(record, e_raw, settings)
-    if note:
-        notes.append(note)
+def _tested(corr: np.ndarray, band: np.ndarray, null: np.ndarray | None,
+            settings: PCCSettings) -> dict:  # fmt: skip
+    """Means, largest lags, their bands and both verdicts of the correlations ``corr``,
+    against the closed-loop ``null`` when one was run (and against 0 otherwise)."""
     # against the closed-loop null: its mean taken out, the band widened for its error
     d = corr if null is None else corr - null
     if null is not None:
@@ -641,13 +489,63 @@ def partial_correlation(record: Record, settings: PCCSettings | None = None) -> 
     clear = np.abs(mean_d) + band <= settings.threshold
     verdict = np.where(significant, "yes", np.where(clear, "no", "inconclusive")).astype(object)
     verdict_paper = np.where(np.abs(mean) > settings.threshold, "yes", "no").astype(object)
+    return {
+        "mean": mean,
+        "band": band,
+        "peak": peak,
+        "peak_lag": peak_lag,
+        "peak_band": peak_band,
+        "verdict": verdict,
+        "verdict_paper": verdict_paper,
+    }
+
+
+def partial_correlation(
+    record: Record, settings: PCCSettings | None = None, *, null: NullRuns | None = None
+) -> PCCResult:
+    """Partial correlation analysis of every channel (paper eq. 3, 5–7).
+
+    Parameters
+    ----------
+    record : Record
+        Recorded MVs and CVs (and set-points for ``mv_signal="setpoint"``) with the model.
+    settings : PCCSettings, optional
+    null : callable, optional
+        ``null(record, sigma, runs, seed)`` → the runs of the closed-loop null the
+        significance test is taken against (`mpmkit.simulation.closed_loop_null`; used
+        when ``settings.null_runs`` > 0 and the record is noisy). Without it, a
+        correlation significant against 0 on noisy data is ``inconclusive``, with a note.
+
+    Returns
+    -------
+    PCCResult
+        Correlations, their means and bands, both verdicts per channel.
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> rec = mpmkit.simulate(mpmkit.models.wood_berry(), "none", "step", hours=5)
+    >>> res = partial_correlation(rec, null=mpmkit.simulation.closed_loop_null)
+    >>> res.corr.shape, res.verdict.tolist()
+    ((2, 2, 51), [['no', 'no'], ['no', 'no']])
+    """
+    settings = settings or PCCSettings()
+    record, notes = _longest_segment(record)
+    model = record.model
+    n = record.n_samples
+    _check_length(n, settings)
+    corr, band, left, e_raw = _arrays(record, settings)
+    null_mean, note, missing = _closed_loop_null(record, e_raw, settings, null)
+    notes += [note] if note else []
+    t = _tested(corr, band, null_mean, settings)
+    verdict, verdict_paper, band = t["verdict"], t["verdict_paper"], t["band"]
     unchecked = _unchecked(verdict, missing, notes)
     _collinear(model, left, band, settings, verdict, verdict_paper, notes)
     return PCCResult(
         model=model,
         lags=np.arange(settings.max_lag + 1),
         corr=corr,
-        mean=mean,
+        mean=t["mean"],
         band=band,
         verdict=verdict.astype(str),
         verdict_paper=verdict_paper.astype(str),
@@ -655,10 +553,10 @@ def partial_correlation(record: Record, settings: PCCSettings | None = None) -> 
         n_samples=n,
         mv_signal=settings.mv_signal,
         warnings=tuple(notes),
-        peak=peak,
-        peak_lag=peak_lag,
-        peak_band=peak_band,
+        peak=t["peak"],
+        peak_lag=t["peak_lag"],
+        peak_band=t["peak_band"],
         share_left=left,
-        null=null,
+        null=null_mean,
         unchecked=unchecked,
     )

@@ -2,82 +2,20 @@
 
 from __future__ import annotations
 
-import html
-import io
 import math
-import textwrap
-from dataclasses import dataclass, field
 
+from mpmkit._summary import Summary
 from mpmkit.data import TIME_UNITS
 from mpmkit.detection._verdicts import pole_limit
 
-__all__ = ["Summary", "comparison_summary", "duration_text", "parameter_cells", "pmr_summary"]
-
-
-@dataclass(frozen=True)
-class Summary:
-    """A titled table with notes; the terminal and the report render the same object."""
-
-    title: str
-    header: tuple[str, ...]
-    rows: tuple[tuple[str, ...], ...]
-    notes: tuple[str, ...] = field(default=())
-
-    def as_text(self, width: int = 100) -> str:
-        """The table for a terminal, at most ``width`` columns where it can be: a row too
-        wide is printed on two lines (each cell's first word, then the rest beneath it),
-        and the notes are wrapped."""
-        rows = [tuple(r) for r in self.rows]
-        lines = self._lines([self.header], rows)
-        if max(map(len, lines)) > width:
-
-            def halves(r: tuple[str, ...]) -> list[tuple[str, ...]]:
-                parts = [c.split(" ", 1) for c in r]
-                return [
-                    tuple(p[0] for p in parts),
-                    tuple(p[1] if len(p) > 1 else "" for p in parts),
-                ]
-
-            body = [h for r in rows for h in halves(r) if any(h)]
-            lines = self._lines(halves(self.header), body)
-        out = [self.title, *lines]
-        for note in self.notes:
-            out += textwrap.wrap(note, width, subsequent_indent="  ", break_on_hyphens=False)
-        return "\n".join(out)
-
-    @staticmethod
-    def _lines(heads: list[tuple[str, ...]], rows: list[tuple[str, ...]]) -> list[str]:
-        every = [*heads, *rows]
-        widths = [max(len(r[k]) for r in every) for k in range(len(heads[0]))]
-
-        def fmt(r: tuple[str, ...]) -> str:
-            return "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip()
-
-        rule = "-" * (sum(widths) + 2 * (len(widths) - 1))
-        return [*map(fmt, heads), rule, *map(fmt, rows)]
-
-    def as_html(self) -> str:
-        head = "".join(f"<th>{html.escape(h)}</th>" for h in self.header)
-        body = "".join(
-            "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in self.rows
-        )
-        notes = "".join(f"<p class='note'>{html.escape(n)}</p>" for n in self.notes)
-        return (
-            f"<table class='summary'><caption>{html.escape(self.title)}</caption>"
-            f"<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>{notes}"
-        )
-
-    def as_csv(self) -> str:
-        import csv
-
-        buf = io.StringIO()
-        w = csv.writer(buf)
-        w.writerow(self.header)
-        w.writerows(self.rows)
-        return buf.getvalue()
-
-    def __str__(self) -> str:
-        return self.as_text()
+__all__ = [
+    "Summary",
+    "comparison_summary",
+    "duration_text",
+    "parameter_cells",
+    "pcc_summary",
+    "pmr_summary",
+]
 
 
 def _num(v: float | None, fmt: str = ".3f", floor: float = 0.0) -> str:
@@ -265,6 +203,80 @@ def pmr_summary(result) -> Summary:
     return Summary(
         title="Plant-model ratio diagnosis (paper §5, Table 2)",
         header=("channel", "mismatch", "gain K_p/K_m", "dynamics τ_p/τ_m", delay_head),
+        rows=tuple(rows),
+        notes=tuple(notes),
+    )
+
+
+def pcc_summary(result) -> Summary:
+    """The partial correlation table of a `PCCResult`: per channel the verdict, the mean and
+    its band, the largest lag and the paper's rule; notes say what the words mean.
+
+    Returns
+    -------
+    Summary
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> from mpmkit.detection import partial_correlation
+    >>> rec = mpmkit.simulate(mpmkit.models.wood_berry(), "none", "step", hours=5)
+    >>> pcc_summary(partial_correlation(rec)).rows[0][:2]
+    ('XD/R', 'no')
+    """
+    rows = []
+    disagree = []
+    for c in result.channels():
+        peak = (
+            f"{c['peak_partial_correlation']:+.3f} @ {c['peak_lag_samples']} "
+            f"(±{c['peak_significance_band']:.3f})"
+            if "peak_lag_samples" in c
+            else "—"
+        )
+        rows.append(
+            (
+                f"{c['output']}/{c['input']}",
+                c["mismatch"],
+                f"{c['average_partial_correlation']:+.3f}",
+                f"±{c['significance_band']:.3f}",
+                peak,
+                c["mismatch_paper_rule"],
+            )
+        )
+        if not c["rules_agree"]:
+            disagree.append(f"{c['output']}/{c['input']}")
+    conf = f"{result.settings.confidence:.0%}"
+    notes = [
+        f"Mean of the partial cross-correlation of ε_u and ε_e over lags 0…"
+        f"{result.settings.max_lag} samples (paper Table 3), and the largest one at lags "
+        f"{result.settings.peak_min_lag}…{result.settings.max_lag} with its lag (samples). "
+        "'mismatch' is the significance test: |mean| beyond the "
+        f"{conf} Bartlett band, or the largest lag beyond its band (Bonferroni over "
+        "those lags, so opposite signs cannot cancel), each against the closed-loop "
+        "null's correlation where one was run (a warning below says so) and against 0 "
+        "otherwise; 'no' only when the mean's band "
+        f"lies within ±{result.settings.threshold:g}; the paper's "
+        f"rule is |mean| > {result.settings.threshold:g}. 'inconclusive': no significant "
+        f"correlation, but the band reaches past ±{result.settings.threshold:g} (more data "
+        "would decide), or the MV moved with the others and partialling left too "
+        "little of it (a warning below says so).",
+        f"MV signal: {result.mv_signal}, prefilter {result.settings.prefilter}; "
+        f"regressions on the other MVs over lags "
+        f"±{result.settings.fir_lags} samples; {result.n_samples} samples.",
+    ]
+    if disagree:
+        notes.append("The two rules disagree on: " + ", ".join(disagree))
+    notes += [f"warning: {w}" for w in result.warnings]
+    return Summary(
+        title="Partial correlation analysis (paper §4, Table 3)",
+        header=(
+            "channel",
+            "mismatch",
+            "mean ρ [-]",
+            "band [-]",
+            "largest ρ [-] @ lag",
+            "paper rule (0.01)",
+        ),
         rows=tuple(rows),
         notes=tuple(notes),
     )

@@ -34,6 +34,7 @@ from dataclasses import replace
 import numpy as np
 from scipy import signal
 
+from mpmkit._json import finite as _finite
 from mpmkit.data import Record
 from mpmkit.detection import (
     Tolerances,
@@ -52,7 +53,6 @@ from mpmkit.monitoring._window import (
     WindowResult,
     _compact,
     _estimate_key,
-    _finite,
     _part,
 )
 

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from mpmkit._json import finite
 from mpmkit.detection import Tolerances
 from mpmkit.errors import SettingsError
 from mpmkit.models import ProcessModel, parse_duration
@@ -179,17 +180,10 @@ def _compact(res: WindowResult) -> np.ndarray:
     return np.array(out, dtype=float)
 
 
-def _finite(v: float) -> float | None:
-    return float(v) if math.isfinite(v) else None
-
-
 def _part(est: float, sd: float, z: float, verdict: str, name: str) -> dict:
-    def clean(v: float) -> float | None:
-        return float(v) if math.isfinite(v) else None
-
     return {
         "verdict": verdict,
-        name: clean(est),
-        "sd": clean(sd),
-        "ci": [clean(est - z * sd), clean(est + z * sd)],
+        name: finite(est),
+        "sd": finite(sd),
+        "ci": [finite(est - z * sd), finite(est + z * sd)],
     }

@@ -46,6 +46,7 @@ from mpmkit.report._trajectories import plot_trajectories
 from mpmkit.simulation import (
     Excitation,
     Scenario,
+    closed_loop_null,
     load_scenario,
     simulate,
 )
@@ -300,7 +301,7 @@ def _diagnose(files: dict) -> _Runs:
     dither = read_record(files["dither data"])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        pcc = partial_correlation(step)
+        pcc = partial_correlation(step, null=closed_loop_null)
         pmr = estimate_pmr(dither)
         spectral = estimate_pmr(dither, SPECTRAL)
     return _Runs(step, dither, pcc, pmr, spectral)

@@ -196,7 +196,7 @@ def run_lines(record: Record, scenario: str, excitation) -> list[str]:
         f"excitation {excitation.kind}, seed {meta['seed']}: {wall:.2f} s, {rate}",
         _excitation_line(excitation, model),
         _noise_line(meta["noise"], model),
-        record.summary(),
+        record.summary().as_text(),
     ]
     if meta["soft_limit_steps"]:
         lines.append(f"note: a CV limit was violated (softly) at {meta['soft_limit_steps']} steps")

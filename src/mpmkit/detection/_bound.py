@@ -21,9 +21,16 @@ from scipy import stats
 
 from mpmkit.data import Record
 from mpmkit.detection import _time_domain as td
-from mpmkit.detection._verdicts import Tolerances, pole_limit, static_gain_ratio
 from mpmkit.errors import SettingsError
 from mpmkit.models import ProcessModel
+from mpmkit.verdicts import (
+    INCONCLUSIVE,
+    NONE,
+    UNDECIDED,
+    Tolerances,
+    pole_limit,
+    static_gain_ratio,
+)
 
 __all__ = [
     "ChannelBound",
@@ -239,7 +246,7 @@ def decidable_verdicts(bounds: list[ChannelBound], truth: dict) -> int:
         t = truth[(b.output, b.input)]
         ok = {p: (t[p] is None) or b.decidable[p] for p in PARTS}
         n += sum(ok.values())
-        directional = [p for p in PARTS if t[p] not in (None, "none")]
+        directional = [p for p in PARTS if t[p] not in (None, NONE)]
         n += any(ok[p] for p in directional) if directional else all(ok.values())
     return n
 
@@ -258,7 +265,7 @@ def expected_verdicts(bounds: list[ChannelBound], truth: dict) -> float:
         t = truth[(b.output, b.input)]
         p = {k: 1.0 if t[k] is None else b.chance[k] for k in PARTS}
         n += sum(p.values())
-        directional = [k for k in PARTS if t[k] not in (None, "none")]
+        directional = [k for k in PARTS if t[k] not in (None, NONE)]
         if directional:
             n += 1.0 - math.prod(1.0 - p[k] for k in directional)
         else:
@@ -278,12 +285,12 @@ def score_verdicts(channels: list[dict], truth: dict) -> tuple[int, int, int]:
         pairs += [(c[p]["verdict"], t[p]) for p in PARTS]
         for got, want in pairs:
             if want is None:
-                ok = got in ("none", "inconclusive")
+                ok = got in UNDECIDED
                 right += ok
                 wrong += not ok
             elif got == want:
                 right += 1
-            elif got == "inconclusive":
+            elif got == INCONCLUSIVE:
                 undecided += 1
             else:
                 wrong += 1

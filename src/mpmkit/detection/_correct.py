@@ -13,19 +13,17 @@ from __future__ import annotations
 
 from mpmkit.detection._pmr import PMRResult
 from mpmkit.models import Element, ProcessModel, model_to_toml
+from mpmkit.verdicts import UNDECIDED, YES
 
 __all__ = ["corrected_model", "corrected_model_toml"]
-
-
-_UNDECIDED = ("none", "inconclusive")
 
 
 def _fitted(e: Element, fit) -> Element:
     """The model's element with the decided parameters taken from the fit (a sum of
     elements keeps its shape: `Element.mismatched`)."""
-    gain = fit.gain.verdict not in _UNDECIDED
-    dyn = fit.dynamics.verdict not in _UNDECIDED
-    dtheta = fit.dtheta if fit.delay.verdict not in _UNDECIDED else 0.0
+    gain = fit.gain.verdict not in UNDECIDED
+    dyn = fit.dynamics.verdict not in UNDECIDED
+    dtheta = fit.dtheta if fit.delay.verdict not in UNDECIDED else 0.0
     alpha = fit.alpha_p if dyn else e.alpha
     if fit.integrating:
         return e.mismatched(fit.rho if gain else 1.0, alpha, dtheta, integrating=True)
@@ -47,7 +45,7 @@ def corrected_model(result: PMRResult) -> tuple[ProcessModel, list[tuple[int, in
 
     def change(i: int, j: int, e: Element) -> Element:
         fit = result.fits[i][j]
-        if fit is None or fit.mismatch != "yes":
+        if fit is None or fit.mismatch != YES:
             return e
         changed.append((i, j))
         return _fitted(e, fit)

@@ -52,6 +52,7 @@ from mpmkit.detection._verdicts import (
 from mpmkit.errors import DataError, SettingsError
 from mpmkit.limits import FAR_FROM_OP
 from mpmkit.models import ProcessModel
+from mpmkit.verdicts import FASTER, HIGHER, INVERTED, LOWER, SLOWER, YES
 
 __all__ = ["ESTIMATE_KEYS", "ESTIMATORS", "PMRResult", "PMRSettings", "estimate_pmr"]
 
@@ -760,7 +761,7 @@ def _channel_fit(rf: td.RowFit, c: int, el, integ: bool, tol: Tolerances, ts: fl
 #: edge check's level (in cost, σ²) is not checked: the Wald picture would have to be
 #: off by half in standard errors.
 EDGE_SKIP = 4.0
-_EDGES = {"higher": +1, "lower": -1, "faster": -1, "slower": +1}
+_EDGES = {HIGHER: +1, LOWER: -1, FASTER: -1, SLOWER: +1}
 
 
 def _edge_checked(fit: ChannelFit, rf: td.RowFit, c: int, el, tol: Tolerances, ts: float):
@@ -775,7 +776,7 @@ def _edge_checked(fit: ChannelFit, rf: td.RowFit, c: int, el, tol: Tolerances, t
     effect (SLEV/MFO `inverted` −4.6 at a delay 19 samples off on a matched row, where
     dropping the channel cost 12.9 σ²). Two wrong directions in a 30-case noisy mill
     campaign were withheld by it."""
-    if rf.edge is None or fit.mismatch != "yes":
+    if rf.edge is None or fit.mismatch != YES:
         return fit
     lo_d, hi_d = rf.delay_ci[c]
     if math.isfinite(lo_d) and math.isfinite(hi_d):  # the whole samples in the interval
@@ -790,7 +791,7 @@ def _edge_checked(fit: ChannelFit, rf: td.RowFit, c: int, el, tol: Tolerances, t
         v = getattr(fit, part)
         if part == "dynamics" and fit.integrating:
             continue
-        if v.verdict == "inverted":
+        if v.verdict == INVERTED:
             edge = 0.0
         elif v.verdict in _EDGES:
             edge = 1.0 + _EDGES[v.verdict] * tol_part

@@ -36,9 +36,9 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from scipy import linalg, optimize, signal, stats
 
-from mpmkit.detection._verdicts import Tolerances, gain_verdict, time_constant_verdict
 from mpmkit.limits import MAX_DELAY_SAMPLES
 from mpmkit.models import Element
+from mpmkit.verdicts import INCONCLUSIVE, Tolerances, gain_verdict, time_constant_verdict
 
 __all__ = ["RowData", "RowFit", "fit_row", "row_fisher"]
 
@@ -1347,9 +1347,9 @@ def _wald_decides(kind: str, center: float, se: float, negative: bool, tol: Tole
     if kind == "gain":
         g = -r if negative else r
         ci = (g - tol.z * r * se, g + tol.z * r * se)
-        return gain_verdict(g, *ci, tol) != "inconclusive"
+        return gain_verdict(g, *ci, tol) != INCONCLUSIVE
     ci = (r * math.exp(-tol.z * se), r * math.exp(tol.z * se))
-    return time_constant_verdict(r, *ci, tol) != "inconclusive"
+    return time_constant_verdict(r, *ci, tol) != INCONCLUSIVE
 
 
 def _ratio_walk(

@@ -11,7 +11,23 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy import optimize, stats
+
+from mpmkit.verdicts import (
+    INCONCLUSIVE,
+    UNDECIDED,
+    Tolerances,
+    Verdict,
+    delay_verdict,
+    gain_verdict,
+    interval_verdict,
+    mismatch_of,
+    pole_limit,
+    pole_verdict,
+    static_gain_ratio,
+    strict_interval,
+    time_constant_verdict,
+    time_to_decide,
+)
 
 __all__ = [
     "ChannelFit",
@@ -34,289 +50,6 @@ __all__ = [
     "weak_gain",
     "withhold",
 ]
-
-
-@dataclass(frozen=True)
-class Tolerances:
-    """Practical tolerances of the verdicts (SPEC §8).
-
-    Parameters
-    ----------
-    gain : float
-        Relative tolerance on the static-gain (integrator-gain) ratio: 0.05 is ±5 %.
-    time_constant : float
-        Relative tolerance on the time-constant ratio τ_p/τ_m.
-    delay_samples : float
-        Tolerance on θ_p − θ_m, in samples.
-    pole : float
-        A model channel whose pole lies below ``pole`` × the lowest frequency the record
-        resolves is integrating for the purposes of the verdicts.
-    horizon_samples : int
-        For integrating channels the plant pole α_p is ``none`` when its effect on the step
-        response over this many samples (the MPC's prediction horizon, paper eq. 1:
-        N_P = 20) stays within the gain tolerance: 1 − (1 − e^{−α T})/(α T) ≤ ``gain``.
-    confidence : float
-        Two-sided confidence level of every interval, and of the ``none`` test.
-    direction_confidence : float
-        Level of the interval a direction (``higher``, ``slower``, ``longer``, …) must
-        clear. Higher than ``confidence``: a wrong direction sends an engineer to
-        re-identify the wrong sub-model, an ``inconclusive`` only asks for more data.
-        0.998 is a 5 % family-wise error over the 27 parameters of a 3 × 3 diagnosis
-        (Bonferroni).
-    max_relative_error : float
-        A gain or time-constant ratio whose relative standard error is above this is too
-        weakly excited for its linearised interval to be trusted: that parameter alone is
-        ``inconclusive``.
-    """
-
-    gain: float = 0.05
-    time_constant: float = 0.05
-    delay_samples: float = 0.3
-    pole: float = 0.1
-    horizon_samples: int = 20
-    confidence: float = 0.95
-    direction_confidence: float = 0.998
-    max_relative_error: float = 0.2
-
-    def __post_init__(self) -> None:
-        from mpmkit.errors import SettingsError
-        from mpmkit.limits import MAX_CONFIDENCE
-
-        for name in ("gain", "time_constant", "delay_samples", "pole", "max_relative_error"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise SettingsError(
-                    f"tolerance {name}={v!r} must be a finite number > 0", parameter=name
-                )
-        if not (0.5 <= self.confidence <= MAX_CONFIDENCE):
-            raise SettingsError(
-                f"confidence={self.confidence!r} must be in [0.5, {MAX_CONFIDENCE}]",
-                parameter="confidence",
-            )
-        if not (self.confidence <= self.direction_confidence <= MAX_CONFIDENCE):
-            raise SettingsError(
-                f"direction_confidence={self.direction_confidence!r} must be in "
-                f"[confidence, {MAX_CONFIDENCE}]",
-                parameter="direction_confidence",
-            )
-        if not (isinstance(self.horizon_samples, int) and self.horizon_samples >= 1):
-            raise SettingsError(
-                f"horizon_samples={self.horizon_samples!r} must be an integer >= 1",
-                parameter="horizon_samples",
-            )
-
-    @property
-    def z(self) -> float:
-        """Two-sided normal quantile of the confidence level."""
-        return float(stats.norm.ppf(0.5 + self.confidence / 2))
-
-    @property
-    def z_direction(self) -> float:
-        """Two-sided normal quantile of the direction confidence level."""
-        return float(stats.norm.ppf(0.5 + self.direction_confidence / 2))
-
-
-@dataclass(frozen=True)
-class Verdict:
-    """One parameter's verdict, estimate and confidence interval.
-
-    ``record_needed`` is, for an ``inconclusive`` verdict, the record length (model time
-    unit) of the same excitation after which the interval would clear its tolerance,
-    assuming the half-width shrinks as 1/√T; NaN when it cannot be said.
-    """
-
-    verdict: str
-    estimate: float
-    ci: tuple[float, float]
-    record_needed: float = math.nan
-
-    def to_dict(self, name: str) -> dict:
-        def clean(v: float) -> float | None:
-            return None if not math.isfinite(v) else float(v)
-
-        d = {"verdict": self.verdict, name: clean(self.estimate)}
-        d["ci"] = [clean(self.ci[0]), clean(self.ci[1])]
-        if self.verdict == "inconclusive" and math.isfinite(self.record_needed):
-            d["record_needed"] = float(self.record_needed)
-        return d
-
-    def held(self) -> Verdict:
-        """The same estimate and interval, verdict withheld."""
-        return replace(self, verdict="inconclusive")
-
-
-def interval_verdict(
-    lo: float,
-    hi: float,
-    center: float,
-    tol: float,
-    above: str,
-    below: str,
-    strict: tuple[float, float] | None = None,
-) -> str:
-    """``none`` when [lo, hi] lies within center ± tol; ``above``/``below`` when the
-    ``strict`` interval (default [lo, hi]) lies beyond it; else ``inconclusive``. A
-    direction needs only its near end finite: a profile interval may stay open on the
-    far side (a pole at its bound), and [1.3, ∞) still lies beyond the tolerance."""
-    if math.isnan(lo) or math.isnan(hi):
-        return "inconclusive"
-    s_lo, s_hi = strict if strict is not None else (lo, hi)
-    if math.isfinite(s_lo) and s_lo > center + tol and lo > center + tol:
-        return above
-    if math.isfinite(s_hi) and s_hi < center - tol and hi < center - tol:
-        return below
-    if math.isfinite(lo) and math.isfinite(hi) and lo >= center - tol and hi <= center + tol:
-        return "none"
-    return "inconclusive"
-
-
-def strict_interval(
-    estimate: float, ci: tuple[float, float], tol: Tolerances, bounds=(-math.inf, math.inf)
-) -> tuple[float, float]:
-    """The interval at ``direction_confidence``: each side of ``ci`` widened about the
-    estimate by z_direction / z (exact for a Wald interval and for a quadratic profile),
-    kept within the parameter's ``bounds``."""
-    k = tol.z_direction / tol.z
-    lo, hi = ci
-    return (
-        max(estimate - k * (estimate - lo), bounds[0]),
-        min(estimate + k * (hi - estimate), bounds[1]),
-    )
-
-
-def gain_verdict(
-    g: float, lo: float, hi: float, tol: Tolerances, strict: tuple[float, float] | None = None
-) -> str:
-    """Static-gain ratio: ``inverted`` when the whole strict interval is negative; no
-    ``lower`` while the strict interval reaches zero (the sign is then not established).
-    ``strict``: the interval at the direction level (a profile-likelihood one; default
-    [lo, hi] widened by `strict_interval`)."""
-    if strict is None:
-        strict = strict_interval(g, (lo, hi), tol)
-    if math.isfinite(strict[1]) and strict[1] < 0:
-        return "inverted"
-    verdict = interval_verdict(lo, hi, 1.0, tol.gain, "higher", "lower", strict)
-    if verdict == "lower" and strict[0] <= 0:
-        return "inconclusive"
-    return verdict
-
-
-def time_constant_verdict(
-    t: float, lo: float, hi: float, tol: Tolerances, strict: tuple[float, float] | None = None
-) -> str:
-    """τ_p/τ_m: ``slower`` above the tolerance, ``faster`` below (log-normal interval, or
-    a profile-likelihood one with its own ``strict`` interval at the direction level)."""
-    if strict is not None:
-        return interval_verdict(lo, hi, 1.0, tol.time_constant, "slower", "faster", strict)
-    if not (t > 0 and lo > 0 and math.isfinite(hi)):
-        return interval_verdict(lo, hi, 1.0, tol.time_constant, "slower", "faster")
-    logs = strict_interval(math.log(t), (math.log(lo), math.log(hi)), tol)
-    strict = (math.exp(logs[0]), math.exp(logs[1]))
-    return interval_verdict(lo, hi, 1.0, tol.time_constant, "slower", "faster", strict)
-
-
-def delay_verdict(
-    d: float,
-    lo: float,
-    hi: float,
-    ts: float,
-    tol: Tolerances,
-    bound: float = -math.inf,
-    strict: tuple[float, float] | None = None,
-) -> str:
-    """θ_p − θ_m in the model's time unit against ± ``delay_samples`` samples; ``bound``
-    is the lowest possible value (θ_p ≥ 0); ``strict`` the interval at the direction level
-    (a profile-likelihood one; default [lo, hi] widened by `strict_interval`)."""
-    if strict is None:
-        strict = strict_interval(d, (lo, hi), tol, (bound, math.inf))
-    return interval_verdict(lo, hi, 0.0, tol.delay_samples * ts, "longer", "shorter", strict)
-
-
-def pole_limit(ts: float, tol: Tolerances) -> float:
-    """Largest plant pole (1/time unit) of an integrating channel that is still ``none``.
-
-    Over the horizon T = ``horizon_samples`` × ts the step response of k/(s + α) falls
-    short of the integrator's k·t by 1 − (1 − e^{−αT})/(αT); the limit is the α at which
-    that equals the gain tolerance.
-    """
-    target = tol.gain
-
-    def short(x: float) -> float:
-        return 1.0 + math.expm1(-x) / x - target
-
-    x = optimize.brentq(short, 1e-9, 50.0)
-    return x / (tol.horizon_samples * ts)
-
-
-def pole_verdict(a: float, lo: float, hi: float, ts: float, tol: Tolerances) -> str:
-    """Integrating channel: ``faster`` when the plant has a pole that matters (strict
-    interval beyond the limit), ``none`` when the interval stays below it."""
-    if not (math.isfinite(lo) and math.isfinite(hi)):
-        return "inconclusive"
-    limit = pole_limit(ts, tol)
-    if hi <= limit:
-        return "none"
-    if strict_interval(a, (lo, hi), tol, (0.0, math.inf))[0] > limit:
-        return "faster"
-    return "inconclusive"
-
-
-def mismatch_of(*verdicts: str) -> str:
-    """``yes`` when any parameter shows a direction, ``no`` when all are ``none``."""
-    if any(v not in ("none", "inconclusive") for v in verdicts):
-        return "yes"
-    if all(v == "none" for v in verdicts):
-        return "no"
-    return "inconclusive"
-
-
-def time_to_decide(
-    estimate: float,
-    ci: tuple[float, float],
-    edges: tuple[float, ...],
-    length: float,
-    direction_factor: float = 1.0,
-) -> float:
-    """Record length at which an interval like this one would clear the tolerance.
-
-    The half-width of each side of the interval shrinks as 1/√T. An estimate inside the
-    tolerance band needs both sides inside it (``none``); one beyond an edge needs the side
-    facing that edge to clear it (a direction).
-
-    Parameters
-    ----------
-    estimate : float
-        The current estimate.
-    ci : (float, float)
-        Its interval (possibly asymmetric: a profile interval, or one closed by a bound).
-    edges : tuple of float
-        The tolerance edges (for example 0.95 and 1.05 of a ratio).
-    length : float
-        The length of the record that gave ``ci`` (model time unit).
-    direction_factor : float
-        z_direction / z: a direction must clear the tolerance at the direction level, so
-        the half-width facing the edge counts this many times.
-
-    Returns
-    -------
-    float
-        The length needed; NaN when the estimate sits on an edge or nothing is finite.
-    """
-    lo, hi = ci
-    if not all(math.isfinite(v) for v in (estimate, lo, hi, length)):
-        return math.nan
-    lower, upper = min(edges), max(edges)
-
-    def factor(edge: float) -> float:
-        gap = abs(edge - estimate)
-        side = (hi - estimate) if edge > estimate else (estimate - lo)
-        return math.inf if gap <= 1e-12 * max(abs(edge), 1.0) else (max(side, 0.0) / gap) ** 2
-
-    if lower <= estimate <= upper:
-        f = max(factor(lower), factor(upper)) if len(edges) > 1 else factor(upper)
-    else:
-        f = factor(lower if estimate < lower else upper) * direction_factor**2
-    return length * f if math.isfinite(f) else math.nan
 
 
 @dataclass(frozen=True)
@@ -352,9 +85,9 @@ class ChannelFit:
 def inconclusive_fit(integrating: bool, reason: str) -> ChannelFit:
     """A channel the data cannot diagnose at all (an MV that never moves, no band)."""
     nan = float("nan")
-    v = Verdict("inconclusive", nan, (nan, nan))
+    v = Verdict(INCONCLUSIVE, nan, (nan, nan))
     return ChannelFit(
-        integrating, nan, nan, nan, np.full((3, 3), nan), nan, 0, v, v, v, "inconclusive", reason
+        integrating, nan, nan, nan, np.full((3, 3), nan), nan, 0, v, v, v, INCONCLUSIVE, reason
     )
 
 
@@ -369,7 +102,7 @@ def hold_part(fit: ChannelFit, part: str, why: str) -> ChannelFit:
     """The same fit with the direction of ``part`` (``gain``, ``dynamics`` or ``delay``)
     withheld (``inconclusive``), the mismatch word read again, and the reason."""
     v = getattr(fit, part)
-    if v.verdict in ("none", "inconclusive"):
+    if v.verdict in UNDECIDED:
         return fit
     fit = replace(fit, **{part: v.held()})
     return replace(
@@ -409,7 +142,7 @@ def withhold(fit: ChannelFit, reason: str) -> ChannelFit:
         gain=held(fit.gain),
         dynamics=held(fit.dynamics),
         delay=held(fit.delay),
-        mismatch="inconclusive",
+        mismatch=INCONCLUSIVE,
         reason="; ".join(r for r in (fit.reason, reason) if r),
     )
 
@@ -427,7 +160,7 @@ def _needed(
     Both conditions must come true: the interval clears the tolerance, and a gated ratio's
     relative standard error ``rel_se`` falls to the gate (both shrink as 1/√T).
     """
-    if v.verdict != "inconclusive":
+    if v.verdict != INCONCLUSIVE:
         return v
     need = time_to_decide(v.estimate, v.ci, edges, length, direction_factor)
     if rel_se > gate and math.isfinite(need):
@@ -437,18 +170,6 @@ def _needed(
         # not established): a longer record is not what it takes
         need = math.nan
     return replace(v, record_needed=need)
-
-
-def static_gain_ratio(
-    alpha_m: float, rho: float, alpha_p: float, cov: np.ndarray
-) -> tuple[float, float]:
-    """K_p/K_m = ρ α_m/α_p and its standard error by the delta method on
-    log|K_p/K_m| = log|ρ| + log α_m − log α_p (``cov`` of (ρ, α_p, …))."""
-    if rho == 0 or alpha_p <= 0:
-        return math.inf, math.inf
-    g = rho * alpha_m / alpha_p
-    var_log = cov[0, 0] / rho**2 + cov[1, 1] / alpha_p**2 - 2 * cov[0, 1] / (rho * alpha_p)
-    return g, abs(g) * math.sqrt(max(var_log, 0.0))
 
 
 def _gain(

@@ -247,7 +247,7 @@ class Scenario:
     ) -> dict[tuple[str, str], dict]:
         """What data can show per channel, plant relative to model (SPEC §3 table).
 
-        The words come from the diagnosis's own Table 2 rules (`mpmkit.detection`'s
+        The words come from the diagnosis's own Table 2 rules (`mpmkit.verdicts`'s
         `gain_verdict`, `time_constant_verdict`, `delay_verdict`, `mismatch_of`) applied to
         the exact change with no tolerance: any change is a direction. ``gain``: of the
         static-gain ratio (the integrator gain for channels whose model pole is below
@@ -255,7 +255,7 @@ class Scenario:
         where an integrating channel's pole moves (no finite record can see it); ``delay``:
         of θ_p − θ_m.
         """
-        from mpmkit.detection import Tolerances
+        from mpmkit.verdicts import Tolerances
 
         exact = Tolerances(gain=1e-12, time_constant=1e-12, delay_samples=1e-12)
         return channel_truth(model, self.plant(model), exact, integrating_below, ratios=False)
@@ -329,12 +329,18 @@ def channel_truth(
     ratios: bool = True,
 ) -> dict[tuple[str, str], dict]:
     """Per channel the Table 2 words of ``plant`` against ``model`` (both in the element
-    form) under ``tolerances`` (`mpmkit.detection.Tolerances`), with the diagnosis's own
+    form) under ``tolerances`` (`mpmkit.verdicts.Tolerances`), with the diagnosis's own
     rules applied to the exact ratios: ``gain`` of the static-gain ratio (the integrator
     gain's where the model pole is below ``integrating_below``), ``dynamics`` of the
     time-constant ratio (None where an integrating channel's pole moves: no finite record
     can see it), ``delay`` of θ_p − θ_m; and, with ``ratios``, the ratios themselves."""
-    from mpmkit.detection import delay_verdict, gain_verdict, mismatch_of, time_constant_verdict
+    from mpmkit.verdicts import (
+        NONE,
+        delay_verdict,
+        gain_verdict,
+        mismatch_of,
+        time_constant_verdict,
+    )
 
     ts = model.sample_time
     out: dict[tuple[str, str], dict] = {}
@@ -347,14 +353,14 @@ def channel_truth(
         gain = gain_verdict(g, g, g, tolerances)
         t = math.nan
         if integrating:
-            dyn = None if p.alpha != e.alpha else "none"
+            dyn = None if p.alpha != e.alpha else NONE
         else:
             t = e.alpha / p.alpha if p.alpha > 0 else math.inf
             dyn = time_constant_verdict(t, t, t, tolerances)
         d = p.theta - e.theta
         delay = delay_verdict(d, d, d, ts, tolerances)
         words = {
-            "mismatch": mismatch_of(gain, dyn or "none", delay),
+            "mismatch": mismatch_of(gain, dyn or NONE, delay),
             "gain": gain,
             "dynamics": dyn,
             "delay": delay,

@@ -19,8 +19,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import stats
 
+import mpmkit.detection._time_domain as td
 from mpmkit.data import Record
-from mpmkit.detection import _time_domain as td
 from mpmkit.errors import SettingsError
 from mpmkit.models import ProcessModel
 from mpmkit.verdicts import (

@@ -34,6 +34,7 @@ import math
 import numpy as np
 from scipy import ndimage, optimize
 
+from mpmkit.detection._ratio import RatioModel, ratio_response
 from mpmkit.detection._time_domain import crossing, inverse_curvature
 from mpmkit.detection._verdicts import (
     ChannelFit,
@@ -52,38 +53,6 @@ __all__ = ["ChannelFit", "Tolerances", "Verdict", "fit_channel", "ratio_response
 WEIGHT_SMOOTHING = 9
 #: Neighbouring-bin lags whose residual correlation widens the covariance.
 BIN_LAGS = 3
-
-
-def ratio_response(
-    e: Element,
-    omega: np.ndarray,
-    ts: float,
-    rho: float,
-    alpha_p: float,
-    dtheta: float,
-    integrating: bool | None = None,
-) -> np.ndarray:
-    """Π(ω; ρ, α_p, Δθ) as the ratio of exact ZOH responses (plant over model element)."""
-    return _RatioModel(e, omega, ts, integrating)(rho, alpha_p, dtheta)
-
-
-class _RatioModel:
-    """Π(ω; ρ, α_p, Δθ) as the ratio of exact ZOH responses, with the model's part cached."""
-
-    def __init__(
-        self, e: Element, omega: np.ndarray, ts: float, integrating: bool | None = None
-    ) -> None:
-        self.e, self.ts, self.integrating = e, ts, integrating
-        self.wts = omega * ts
-        self.z = np.exp(1j * self.wts)
-        self.model = e.discretize(ts).freqresp(omega)
-
-    def __call__(self, rho: float, alpha_p: float, dtheta: float) -> np.ndarray:
-        e = self.e
-        out = 0.0
-        for d in e.mismatched(rho, alpha_p, dtheta, self.integrating).discretize(self.ts).parts:
-            out = out + (d.b0 + d.b1 / self.z) * np.exp(-1j * self.wts * d.d) / (self.z - d.a)
-        return out / self.model
 
 
 def smoothed_weights(stderr: np.ndarray, width: int = WEIGHT_SMOOTHING) -> np.ndarray:
@@ -255,7 +224,7 @@ def fit_channel(
     if omega.size < 4:
         return inconclusive_fit(integrating, "fewer than 4 coherent frequencies")
     wts = smoothed_weights(stderr)
-    ratio = _RatioModel(element, omega, ts, integrating)
+    ratio = RatioModel(element, omega, ts, integrating)
     starts = _delay_starts(ratio, element, ts, pi_hat, wts)
     scale_a = max(element.alpha, w_low, 1e-3)
 

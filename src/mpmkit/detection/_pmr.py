@@ -28,10 +28,11 @@ from typing import Literal
 import numpy as np
 from scipy import stats
 
+import mpmkit.detection._time_domain as td
 from mpmkit.data import Record
-from mpmkit.detection import _time_domain as td
 from mpmkit.detection._estimators import DEFAULT_ESTIMATOR, ESTIMATORS, Estimator
-from mpmkit.detection._fit import fit_channel, ratio_response
+from mpmkit.detection._fit import fit_channel
+from mpmkit.detection._ratio import ratio_response
 from mpmkit.detection._spectral import (
     cross_spectral_matrix,
     multiple_coherence,

@@ -12,6 +12,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from mpmkit.detection._ratio import ratio_response
 from mpmkit.verdicts import (
     INCONCLUSIVE,
     UNDECIDED,
@@ -75,8 +76,6 @@ class ChannelFit:
 
     def predict(self, element, omega: np.ndarray, ts: float) -> np.ndarray:
         """Π(ω) of the fitted parameters against ``element`` (paper eq. 11)."""
-        from mpmkit.detection._fit import ratio_response
-
         return ratio_response(
             element, omega, ts, self.rho, self.alpha_p, self.dtheta, self.integrating
         )

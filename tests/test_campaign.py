@@ -96,7 +96,7 @@ def test_dask_local_cluster_gives_the_same_rows_as_the_local_pool(local_run, tmp
     # other processes (dask workers at one BLAS thread, the pool's at the default): the
     # words exactly, the numbers to 1e-3 relative, what the fits' stopping rule promises
     # (least_squares ftol 0.004/n: parameters within ~0.06 SE, `_refine` in
-    # src/mpmkit/detection/_time_domain.py); another case or seed differs by far more
+    # src/mpmkit/detection/timedomain/); another case or seed differs by far more
     pd.testing.assert_frame_equal(
         comparable(dask_rows), comparable(local_run), check_exact=False, rtol=1e-3, atol=1e-9
     )

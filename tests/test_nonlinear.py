@@ -63,7 +63,7 @@ def _linear_step_tests(true: TransferMatrix, gain: float = 1.3, pole: float = 0.
 
 
 #: Relative tolerance of an identified parameter of the mill's noise-free step tests.
-#: `identify` fits with least_squares ftol = 0.004/n (src/mpmkit/detection/_time_domain.py,
+#: `identify` fits with least_squares ftol = 0.004/n (src/mpmkit/detection/timedomain/,
 #: `_refine`): it stops with the cost within about 0.002 σ² of its optimum, a parameter
 #: within about 0.06 of its standard error; the best-determined mill parameters have
 #: standard errors of 0.4 % (their 95 % intervals are ±0.8 %), so 3e-4: 1e-3 with margin.
@@ -326,7 +326,7 @@ def test_cli_identifies_the_mill_and_simulates_on_the_plant(tmp_path, capsys):
 def test_a_fitted_pole_sliding_to_zero_is_the_integrator():
     # a null run on mill-2013 (exact integrator SLEV/MFO) drove α_p to 3e-159, which the
     # element refused (magnitudes below 1e-100) and the diagnosis crashed
-    from mpmkit.detection._time_domain import mode_response as response
+    from mpmkit.detection.timedomain import mode_response as response
 
     u = np.ones(50)
     ts = 0.1

@@ -126,7 +126,7 @@ def test_time_domain_ratio_equals_the_analytic_ratio_on_clean_data(mill):
     assert r.estimator == "time"
     truth = discrete_truth(mill, load_scenario("paper"), r.omega)
     # noise-free data in the fitted form: exact up to the fit's stopping rule (least_squares
-    # ftol/xtol, `_refine` in src/mpmkit/detection/_time_domain.py), measured 9.6e-7 under
+    # ftol/xtol, `_refine` in src/mpmkit/detection/timedomain/_optimize.py), measured 9.6e-7 under
     # two BLAS kernels; one iteration more or less moves it by up to ~10×: 1e-4 (was 1e-5),
     # which still fails a 1 % error
     assert np.max(np.abs(r.Pi / truth - 1)) < 1e-4

@@ -11,8 +11,18 @@ import numpy as np
 import pytest
 
 from mpmkit.detection import Tolerances, pole_limit
-from mpmkit.detection._time_domain import RowData, fit_row, response, row_fisher
 from mpmkit.detection._verdicts import channel_verdicts
+from mpmkit.detection.timedomain import (
+    RowData,
+    _fit,
+    _linalg,
+    _model,
+    _optimize,
+    _profiles,
+    fit_row,
+    response,
+    row_fisher,
+)
 from mpmkit.models import Element
 
 TS = 1.0
@@ -176,7 +186,7 @@ def test_corrected_model_removes_the_model_residual(tmp_path):
 def test_a_whole_sample_shift_of_a_response_is_the_response_with_that_much_more_delay():
     # the delay scan shifts one filtered response instead of filtering again; the truth is
     # the element's own exact discretisation at each delay, through the same A(q) prefilter
-    from mpmkit.detection._time_domain import RowModel
+    from mpmkit.detection.timedomain import RowModel
 
     rng = np.random.default_rng(4)
     segs = [rng.standard_normal((n, 1)) for n in (300, 41, 500)]
@@ -196,7 +206,7 @@ def test_lagged_inner_products_are_those_of_the_responses_at_each_delay(ar):
     # its warm-up, one of warm-up + 1 samples, shifts longer than a segment, a block
     # boundary inside a segment) against the element's own exact discretisation at each
     # delay, through the same A(q) prefilter (none for white noise)
-    import mpmkit.detection._time_domain as td
+    import mpmkit.detection.timedomain as td
 
     rng = np.random.default_rng(8)
     segs = [rng.standard_normal((n, 2)) for n in (300, 5, 41, 9, 700)]
@@ -206,7 +216,7 @@ def test_lagged_inner_products_are_those_of_the_responses_at_each_delay(ar):
     raws = [model.raw_basis(0, s, d0), model.raw_basis(1, s - 0.3, d0)]
     M = rng.standard_normal((model.target.size, 3))
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(td, "LAG_BLOCK", 64)
+        mp.setattr(_linalg, "LAG_BLOCK", 64)
         (C, c1), S = model.lagged(raws, [M, model.target], 50)
     # inner products of O(1) vectors of ~1,000 samples, blocked vs whole (BLAS summation
     # orders differ): round-off ~1e-13 of their size; 1e-10
@@ -222,15 +232,15 @@ def test_lagged_inner_products_are_those_of_the_responses_at_each_delay(ar):
 def test_the_delay_grid_costs_are_those_of_the_projection_at_each_delay():
     # the grid's costs from inner products against the variable projection it replaces
     # (every channel's ρ and the constants refitted at each trial delay)
-    import mpmkit.detection._time_domain as td
+    import mpmkit.detection.timedomain as td
 
     rng = np.random.default_rng(9)
     segs = [rng.standard_normal((n, 2)) for n in (400, 900)]
     data = RowData(segs, [rng.standard_normal(len(s)) for s in segs], skip=7)
     model = td.RowModel([MODEL, MODEL], [0, 1], data, TS, [False, False], ar=[1.0, -0.5])
     eta = np.array([math.log(MODEL.alpha), 0.3 * TS, math.log(MODEL.alpha) - 0.2, 0.0])
-    grid = td._whole_samples(-MODEL.theta + 0.4 * TS, MODEL.theta + 6 * TS, TS)
-    got = td._grid_costs(model, eta, 1, grid)
+    grid = _model._whole_samples(-MODEL.theta + 0.4 * TS, MODEL.theta + 6 * TS, TS)
+    got = _optimize._grid_costs(model, eta, 1, grid)
     for n, d in enumerate(grid):
         trial = eta.copy()
         trial[3] = d
@@ -242,7 +252,7 @@ def test_the_delay_grid_costs_are_those_of_the_projection_at_each_delay():
 def test_the_gram_pseudo_inverse_gives_a_least_squares_solution():
     # a rank-deficient X (a column repeated, columns of very different scales): the fit of
     # the SVD's least squares, and the minimum norm in the columns' unit-norm scaling
-    from mpmkit.detection._time_domain import pinv_solve
+    from mpmkit.detection.timedomain._linalg import pinv_solve
 
     rng = np.random.default_rng(3)
     X = rng.standard_normal((500, 4)) * [1.0, 1e3, 1.0, 1e-2]
@@ -258,7 +268,7 @@ def test_the_gram_pseudo_inverse_gives_a_least_squares_solution():
 
 def test_gram_scan_equals_the_projected_least_squares():
     # the long-record scan's SSR from inner products against the QR projection it replaces
-    from mpmkit.detection._time_domain import _GramScan
+    from mpmkit.detection.timedomain._linalg import _GramScan
 
     rng = np.random.default_rng(5)
     J = rng.standard_normal((4000, 8))
@@ -278,13 +288,12 @@ def test_gram_scan_equals_the_projected_least_squares():
 def test_a_long_record_gives_the_ordinary_fit(monkeypatch):
     # the long-record arithmetic (Gauss-Newton holding one Jacobian, Gram projections)
     # against the ordinary one (scipy's trust region, QR) on the same data: the same fit
-    import mpmkit.detection._time_domain as td
 
     for seed in (11, 12, 13):
         u, y = closed_loop(PLANT, 6000, seed=seed, noise=0.05)
         ordinary = fit(u, y)
         with monkeypatch.context() as mp:
-            mp.setattr(td, "LONG_RECORD", 1500)
+            mp.setattr(_linalg, "LONG_RECORD", 1500)
             long = fit(u, y)
         sd = np.sqrt(np.diag(ordinary.cov[0]))
         # two optimisers on one cost, each stopping within ~0.06 SE of the minimum (ftol
@@ -318,15 +327,14 @@ def test_the_noise_model_recovers_a_known_autoregression():
 
 def test_the_block_r_factor_has_the_singular_values_of_the_whole():
     # the tall-skinny QR of a long Jacobian against the singular values of the whole
-    import mpmkit.detection._time_domain as td
 
     rng = np.random.default_rng(6)
     J = rng.standard_normal((5000, 6)) * np.logspace(0, 5, 6)
     J[:, 5] = J[:, 0] + 1e-9 * J[:, 5]  # a nearly dependent column
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(td, "LONG_RECORD", 1000)
-        mp.setattr(td, "LAG_BLOCK", 700)
-        R = td._r_factor(J)
+        mp.setattr(_linalg, "LONG_RECORD", 1000)
+        mp.setattr(_linalg, "LAG_BLOCK", 700)
+        R = _linalg._r_factor(J)
     assert R.shape == (6, 6)
     want = np.linalg.svd(J, compute_uv=False)
     # Householder QR is backward stable column by column: measured 9e-14 relative on the
@@ -411,14 +419,13 @@ def test_a_long_record_with_collinear_mvs_gives_the_ordinary_fit(monkeypatch):
     # two MVs that move almost as one, two segments: the long-record arithmetic (blocks of
     # 113 rows) must reach the ordinary fit; a Gram pseudo-inverse as the least-squares
     # fallback took one delay to +13.5 samples (truth +1.4) at 900 times the cost
-    import mpmkit.detection._time_domain as td
 
     els, data = _collinear_case(7, 17)
     args = (els, list(range(len(els))), data, 1.0, [False] * len(els))
     ordinary = fit_row(*args)
     with monkeypatch.context() as mp:
-        mp.setattr(td, "LONG_RECORD", 400)
-        mp.setattr(td, "LAG_BLOCK", 113)
+        mp.setattr(_linalg, "LONG_RECORD", 400)
+        mp.setattr(_linalg, "LAG_BLOCK", 113)
         long = fit_row(*args)
     # noise 0.05 on collinear MVs: the delays within 0.05 samples of the truth; the two
     # optimisers' answers on one cost within the stopping rule (1e-3, ~0.06 SE; a wrong
@@ -431,27 +438,26 @@ def test_a_long_record_with_collinear_mvs_gives_the_ordinary_fit(monkeypatch):
 def test_the_block_qr_least_squares_is_as_exact_as_an_svd(monkeypatch):
     # nearly dependent columns (1e-7 apart), where the normal equations lose the answer:
     # the fitted values and coefficients of numpy's SVD least squares
-    import mpmkit.detection._time_domain as td
 
     rng = np.random.default_rng(12)
     a, b, c = rng.standard_normal((3, 3000))
     X = np.column_stack([a, a + 1e-7 * b, c])
     y = 1e3 * (X[:, 1] - X[:, 0]) + 1e-6 * rng.standard_normal(3000)
-    monkeypatch.setattr(td, "LAG_BLOCK", 250)
+    monkeypatch.setattr(_linalg, "LAG_BLOCK", 250)
     want = np.linalg.lstsq(X, y, rcond=None)[0]
     # cond(X) = 2e7: the ±1000 coefficients to κ·eps ~ 4e-9 relative (measured 2e-10; the
     # normal equations, κ²·eps, lose them entirely): rtol 1e-6. The third, 1.4e-8, is the
     # noise's share on an orthogonal column, known to ~1e-14 absolute (was rtol alone:
     # 3.7e-7 of it under another BLAS kernel, a margin of 3): atol 1e-13
-    np.testing.assert_allclose(td.qr_lstsq(X, y), want, rtol=1e-6, atol=1e-13)
+    np.testing.assert_allclose(_linalg.qr_lstsq(X, y), want, rtol=1e-6, atol=1e-13)
     # the well-conditioned sub-problem: round-off (assert_allclose's default rtol 1e-7)
-    np.testing.assert_allclose(td.qr_lstsq(X, y, [0, 2]), np.linalg.lstsq(X[:, [0, 2]], y)[0])
+    np.testing.assert_allclose(_linalg.qr_lstsq(X, y, [0, 2]), np.linalg.lstsq(X[:, [0, 2]], y)[0])
 
 
 def test_the_curvature_with_nuisance_columns_is_the_block_of_the_whole_inverse():
     # the channel block of the inverse of the whole curvature [J N]ᵀ[J N] (numpy's inverse):
     # the noise model's uncertainty carried into the channels' (Frisch–Waugh)
-    from mpmkit.detection._time_domain import inverse_curvature
+    from mpmkit.detection.timedomain._linalg import inverse_curvature
 
     rng = np.random.default_rng(13)
     J = rng.standard_normal((2000, 4)) * [1.0, 10.0, 0.1, 1.0]
@@ -514,17 +520,16 @@ def test_the_profile_is_the_minimum_over_every_other_parameter(monkeypatch):
 
     import mpmkit
     from mpmkit.detection import PMRSettings, estimate_pmr
-    from mpmkit.detection import _time_domain as td
 
     walks = []
-    walk = td._ratio_walk
+    walk = _profiles._ratio_walk
 
     def record(model, theta, c, kind, center, step0, top):
         pts = walk(model, theta, c, kind, center, step0, top)
         walks.append((model, theta.copy(), c, kind, pts, top))
         return pts
 
-    monkeypatch.setattr(td, "_ratio_walk", record)
+    monkeypatch.setattr(_profiles, "_ratio_walk", record)
     noise = {"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}
     rec = mpmkit.simulate(scenario="paper", hours=24, seed=3, noise=noise)
     with warnings.catch_warnings():
@@ -535,7 +540,7 @@ def test_the_profile_is_the_minimum_over_every_other_parameter(monkeypatch):
     for model, theta, c, kind, pts, top in walks[:6]:
         k = 3 * c if kind == "gain" else 3 * c + 1
         free = [m for m in range(theta.size) if m != k]
-        lo, hi = td._full_bounds(model, theta.size)
+        lo, hi = _model._full_bounds(model, theta.size)
         ssr0 = float(np.sum(model.residual_full(theta) ** 2))
         for x, v in pts[1:]:
             x0 = np.clip(theta[free], lo[free] + 1e-12, hi[free] - 1e-12)
@@ -636,7 +641,7 @@ def test_the_past_input_test_is_calibrated_for_a_slowly_varying_input():
     withheld mill rows that fitted as well as the true parameters."""
     from scipy import signal
 
-    from mpmkit.detection._time_domain import RowModel, input_correlation
+    from mpmkit.detection.timedomain import RowModel, input_correlation
 
     rng = np.random.default_rng(3)
     p = []
@@ -696,16 +701,15 @@ def test_the_profile_limit_carries_the_noise_models_share_of_the_variance(monkey
     scale inverted gave 1.07, 0.54, 0.27). At the default direction level the profile's
     direction interval must be z_dir / z times as wide (±10 %: the cost is near
     quadratic here)."""
-    from mpmkit.detection import _time_domain as td
 
     calls = []
-    inner = td._profile_ratios
+    inner = _fit._profile_ratios
 
     def spy(*args):
         calls.append(args)
         return inner(*args)
 
-    monkeypatch.setattr(td, "_profile_ratios", spy)
+    monkeypatch.setattr(_fit, "_profile_ratios", spy)
     tol = Tolerances(
         gain=0.001, time_constant=0.001, max_relative_error=1e-3, direction_confidence=0.95
     )
@@ -814,18 +818,17 @@ def test_a_delay_that_trades_for_a_weak_neighbours_reaches_the_truth(monkeypatch
 
     import mpmkit
     from mpmkit.detection import PMRSettings, estimate_pmr
-    from mpmkit.detection import _time_domain as td
     from mpmkit.simulation import Excitation
 
     calls = []
-    traded = td._traded_delays
+    traded = _fit._traded_delays
 
     def record(model, theta, J, profiles, sigma2, zs):
         out = traded(model, theta, J, profiles, sigma2, zs)
         calls.append((model, theta.copy(), profiles, out, sigma2, zs))
         return out
 
-    monkeypatch.setattr(td, "_traded_delays", record)
+    monkeypatch.setattr(_fit, "_traded_delays", record)
     noise = {"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}
     ex = Excitation(kind="prbs", prbs_hold=180)
     rec = mpmkit.simulate(scenario="paper", excitation=ex, hours=24, seed=2, noise=noise)
@@ -841,7 +844,7 @@ def test_a_delay_that_trades_for_a_weak_neighbours_reaches_the_truth(monkeypatch
     assert after[2][0][0] <= 0.0 <= after[2][0][1]
     # what the diagnosis reports is the spied call's result, same process: round-off
     assert res.fits[0][2].delay.ci == pytest.approx(after[2][0], rel=1e-12)
-    lo, hi = td._full_bounds(model, theta.size)
+    lo, hi = _model._full_bounds(model, theta.size)
     free = [m for m in range(theta.size) if m not in (sfw, cff)]
     ssr0 = float(np.sum(model.residual_full(theta) ** 2))
 

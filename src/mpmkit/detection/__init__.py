@@ -60,7 +60,7 @@ __getattr__, __dir__, __all__ = _attach(
             "duration_text",
             "parameter_cells",
         ),
-        "._time_domain": (
+        ".timedomain": (
             "RowData",
             "RowFit",
             "ar_fit",

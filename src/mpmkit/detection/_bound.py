@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import stats
 
-import mpmkit.detection._time_domain as td
+import mpmkit.detection.timedomain as td
 from mpmkit.data import Record
 from mpmkit.errors import SettingsError
 from mpmkit.models import ProcessModel

@@ -9,5 +9,5 @@ __all__ = ["DEFAULT_ESTIMATOR", "ESTIMATORS", "Estimator"]
 Estimator = Literal["time", "spectral", "auto", "direct", "setpoint"]
 #: The estimator names `PMRSettings` accepts (``auto`` is the older name of ``spectral``).
 ESTIMATORS: tuple[str, ...] = get_args(Estimator)
-#: The prediction-error fit in the time domain (`mpmkit.detection._time_domain`).
+#: The prediction-error fit in the time domain (`mpmkit.detection.timedomain`).
 DEFAULT_ESTIMATOR: Estimator = "time"

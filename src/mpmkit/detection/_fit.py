@@ -35,7 +35,6 @@ import numpy as np
 from scipy import ndimage, optimize
 
 from mpmkit.detection._ratio import RatioModel, ratio_response
-from mpmkit.detection._time_domain import crossing, inverse_curvature
 from mpmkit.detection._verdicts import (
     ChannelFit,
     Tolerances,
@@ -45,6 +44,7 @@ from mpmkit.detection._verdicts import (
     hold_weak_delay,
     inconclusive_fit,
 )
+from mpmkit.detection.timedomain._linalg import crossing, inverse_curvature
 from mpmkit.models import Element
 
 __all__ = ["ChannelFit", "Tolerances", "Verdict", "fit_channel", "ratio_response"]

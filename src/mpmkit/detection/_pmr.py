@@ -10,7 +10,7 @@ eq. 17, with Z = {ŷ_ik, k ≠ j}, equals the j-th entry of the multi-input esti
 instrumented form Π_i = (S_RX)⁻¹ s_Ry stays unbiased when measurement noise on y feeds back
 into u through the controller.
 
-The default estimate is in the time domain (`mpmkit.detection._time_domain`): a
+The default estimate is in the time domain (`mpmkit.detection.timedomain`): a
 prediction-error fit of each row on the recorded MVs, which uses all the MV motion, also
 the part that noise drives through the controller; Π̂(ω) is then G(p̂)/Ĝ. Both estimators
 run through the same stages: prepare the record (sampling, warm-up, segments, MVs that never
@@ -28,7 +28,7 @@ from typing import Literal
 import numpy as np
 from scipy import stats
 
-import mpmkit.detection._time_domain as td
+import mpmkit.detection.timedomain as td
 from mpmkit.data import Record
 from mpmkit.detection._estimators import DEFAULT_ESTIMATOR, ESTIMATORS, Estimator
 from mpmkit.detection._fit import fit_channel

@@ -1,0 +1,247 @@
+"""The prediction-error fit of one CV row (the package docstring): the starting point, the
+noise model, the fit and its intervals and tests.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+import mpmkit.detection.timedomain._linalg as _linalg
+from mpmkit.detection.timedomain._checks import (
+    break_test,
+    form_test,
+    input_correlation,
+    ljung_box,
+    omitted_test,
+)
+from mpmkit.detection.timedomain._intervals import _profile_delay, _traded_delays
+from mpmkit.detection.timedomain._linalg import inverse_curvature
+from mpmkit.detection.timedomain._model import RowData, RowModel, _jacobian, _log_to_pole
+from mpmkit.detection.timedomain._noise import _bic, _noise_columns, _noise_model
+from mpmkit.detection.timedomain._optimize import _best_start, _refine
+from mpmkit.detection.timedomain._profiles import _profile_ratios, edge_cost
+from mpmkit.models import Element
+from mpmkit.verdicts import Tolerances
+
+__all__ = ["RowFit", "fit_row"]
+
+
+@dataclass(frozen=True)
+class RowFit:
+    """Fitted parameters of one row: per channel (ρ, α_p, Δθ), their covariance, noise.
+
+    ``cov[c]`` is the 3 × 3 covariance of (ρ, α_p, Δθ) of column ``cols[c]`` from the
+    Gauss–Newton curvature; ``delay_ci[c]`` the profile-likelihood interval of Δθ.
+    """
+
+    cols: tuple[int, ...]
+    rho: np.ndarray
+    alpha: np.ndarray
+    dtheta: np.ndarray
+    cov: np.ndarray
+    delay_ci: tuple[tuple[float, float], ...]
+    delay_ci_direction: tuple[tuple[float, float], ...]
+    sigma: float
+    ar: np.ndarray
+    ljung_box_p: float
+    n_cost: int
+    noise_sensitive: str = ""
+    input_correlation_p: float = math.nan
+    gain_ci: tuple = ()
+    dynamics_ci: tuple = ()
+    form_p: float = math.nan
+    break_p: float = math.nan
+    #: `break_test` of the integrating channels' gains (its own, stricter level)
+    break_integrating_p: float = math.nan
+    #: `omitted_test`: per MV of ``RowData.empty``, p that the CV does not respond to it
+    omitted_p: dict = field(default_factory=dict)
+    #: (channel, "gain" | "dynamics", ratio) → `edge_cost` over σ² (None without ``tol``
+    #: and on a long record); it holds the row's model: drop it once the verdicts are made
+    edge: Callable[[int, str, float], float] | None = field(default=None, compare=False)
+
+
+def fit_row(
+    elements: list[Element],
+    cols: list[int],
+    data: RowData,
+    ts: float,
+    integrating: list[bool],
+    z: float = 1.96,
+    noise_model: bool = True,
+    z_direction: float | None = None,
+    tol: Tolerances | None = None,
+) -> RowFit:
+    """Fit every channel of one row (the prediction-error fit of the module docstring).
+
+    Parameters
+    ----------
+    elements : list of Element
+        The model's elements of the fitted channels (the starting point of the fit).
+    cols : list of int
+        The MV index of each element.
+    data : RowData
+        The row's signals per segment.
+    ts : float
+        Sample time, model time unit.
+    integrating : list of bool
+        Per channel: the plant pole is fitted as α_p ≥ 0 (an integrating model channel)
+        rather than as log α_p.
+    z : float
+        Normal quantile of the intervals (1.96 for 95 %).
+    z_direction : float, optional
+        Normal quantile of the delay interval a direction must clear (default ``z``).
+    noise_model : bool
+        Fit an autoregressive noise model (True) or take the noise as white.
+    tol : Tolerances, optional
+        The verdicts' tolerances: given, a gain or time-constant ratio too weakly
+        estimated for its Wald interval (`_profile_ratios`) whose Wald interval would
+        decide its verdict gets profile-likelihood intervals (``gain_ci``,
+        ``dynamics_ci``); ``z`` and ``z_direction`` are then those of ``tol``.
+    """
+    if tol is not None:
+        z, z_direction = tol.z, tol.z_direction
+    z_direction = z if z_direction is None else z_direction
+    # an integrating channel starts at α_p = 0, a sum of elements at its reference's pole
+    # (its other parts' poles scale with it: at 0 they would all integrate)
+    eta = np.ravel(
+        [
+            [(e.alpha if len(e.parts) > 1 else 0.0) if ig else math.log(e.alpha), 0.0]
+            for e, ig in zip(elements, integrating, strict=True)
+        ]
+    )
+    white = RowModel(elements, cols, data, ts, integrating)
+    eta0 = eta
+    eta = _best_start(white, eta)
+    if not noise_model:
+        return _row_fit(white, eta, z, z_direction, tol)
+    ranked = _noise_model(white, eta, eta0, data)
+    fit = _row_fit(*ranked[0], z, z_direction, tol)
+    return replace(fit, noise_sensitive=_sensitivity(ranked, fit))
+
+
+#: Noise models whose BIC (over the whole record) is within this of the best are plausible
+#: alternatives; a fit whose channel parameters move between them by more than
+#: `SENSITIVITY_SD` of their standard errors depends on the noise model.
+PLAUSIBLE_BIC, SENSITIVITY_SD = 10.0, 2.0
+
+
+def _sensitivity(ranked: list, fit: RowFit) -> str:
+    """Why the fit depends on the noise model ('' when the plausible alternatives agree)."""
+    best_model, best_eta = ranked[0]
+    n = best_model.target.size
+    b0 = _bic(best_model, best_eta)
+    for model, eta in ranked[1:]:
+        if (_bic(model, eta) - b0) * n > PLAUSIBLE_BIC:
+            continue
+        beta, _ = model.project(eta)
+        for c in range(len(fit.cols)):
+            sd_rho, sd_d = np.sqrt(np.diag(fit.cov[c]))[[0, 2]]
+            floor = 1e-3 * abs(fit.rho[c])  # far below any tolerance: rounding on clean data
+            moved = abs(beta[c] - fit.rho[c]) > max(SENSITIVITY_SD * sd_rho, floor)
+            moved |= abs(eta[2 * c + 1] - fit.dtheta[c]) > max(SENSITIVITY_SD * sd_d, model.ts)
+            if not model.integrating[c] and fit.alpha[c] > 0:
+                # the pole on a log scale: log α_p has standard error sd(α_p)/α_p
+                sd_log = math.sqrt(max(fit.cov[c][1, 1], 0.0)) / fit.alpha[c]
+                shift = abs(eta[2 * c] - math.log(fit.alpha[c]))
+                moved |= shift > max(SENSITIVITY_SD * sd_log, 1e-3)
+            if moved:
+                return (
+                    f"the fit depends on the noise model: with an AR({model.ar.size - 1}) noise "
+                    f"model (almost as likely by BIC) the gain ratio of MV column "
+                    f"{fit.cols[c] + 1} is {beta[c]:.3g} against {fit.rho[c]:.3g}, "
+                    f"its delay change {eta[2 * c + 1] / model.ts:+.2f} against "
+                    f"{fit.dtheta[c] / model.ts:+.2f} samples"
+                )
+    return ""
+
+
+#: A delay scan point this many σ² below the fit's cost restarts the fit from it.
+RESTART_BELOW = 1.0
+
+
+def _row_fit(
+    model: RowModel,
+    eta: np.ndarray,
+    z: float,
+    z_direction: float,
+    tol: Tolerances | None = None,
+    restart: bool = True,
+) -> RowFit:
+    """Covariance from the Gauss–Newton curvature, delay intervals from the profile.
+
+    When a channel's delay scan finds a cost below the fit's (MVs that move together under
+    a slow PRBS let one channel's delay trade for another's, and the fit can stop in the
+    wrong trade: PSE/SFW's delay covered 68 % under a 30-min PRBS), the fit starts once
+    more from that delay and the lower cost is kept."""
+    beta, r = model.project(eta)
+    nc = len(model.cols)
+    theta = np.concatenate(
+        [np.ravel([[beta[c], eta[2 * c], eta[2 * c + 1]] for c in range(nc)]), beta[nc:]]
+    )
+    J = _jacobian(model, theta)
+    n_par = theta.size + model.ar.size - 1
+    sigma2 = float(np.sum(r**2)) / max(r.size - n_par, 1)
+    nuisance = _noise_columns(model, eta, beta)
+    cov_full = sigma2 * inverse_curvature(J, nuisance=nuisance)
+    cov = np.zeros((nc, 3, 3))
+    alpha = np.zeros(nc)
+    for c in range(nc):
+        blk = cov_full[3 * c : 3 * c + 3, 3 * c : 3 * c + 3].copy()
+        alpha[c] = model.alpha_of(c, theta[3 * c + 1])
+        if not model.integrating[c]:
+            # from (ρ, log α_p, Δθ) to (ρ, α_p, Δθ)
+            blk = _log_to_pole(blk, alpha[c])
+        cov[c] = blk
+    found = [_profile_delay(model, theta, J, c, sigma2, (z, z_direction)) for c in range(nc)]
+    profiles = [f[0] for f in found]
+    worst = min(range(nc), key=lambda c: found[c][1][0]) if nc else -1
+    if restart and nc and found[worst][1][0] < -RESTART_BELOW * sigma2:
+        again = eta.copy()
+        again[2 * worst + 1] = found[worst][1][1]
+        again = _refine(model, again)
+        if np.sum(model.project(again)[1] ** 2) < np.sum(r**2):
+            return _row_fit(model, again, z, z_direction, tol, restart=False)
+    if nc > 1 and J.shape[0] <= _linalg.LONG_RECORD:
+        profiles = _traded_delays(model, theta, J, profiles, sigma2, (z, z_direction))
+    cov_fixed = cov_full if nuisance is None else sigma2 * inverse_curvature(J)
+    ratios = [
+        _profile_ratios(model, theta, cov_fixed, cov_full, c, sigma2, tol)
+        if tol is not None
+        else ([], [])
+        for c in range(nc)
+    ]
+    return RowFit(
+        cols=tuple(model.cols),
+        rho=theta[0 : 3 * nc : 3].copy(),
+        alpha=alpha,
+        dtheta=theta[2 : 3 * nc : 3].copy(),
+        cov=cov,
+        delay_ci=tuple(p[0] for p in profiles),
+        delay_ci_direction=tuple(p[1] for p in profiles),
+        sigma=math.sqrt(sigma2),
+        ar=model.ar,
+        ljung_box_p=ljung_box(r, n_params=model.ar.size - 1),
+        n_cost=int(r.size),
+        input_correlation_p=input_correlation(model, r),
+        form_p=form_test(model, theta, J, sigma2),
+        break_p=break_test(model, theta, J, sigma2)
+        if J.shape[0] <= _linalg.LONG_RECORD
+        else math.nan,
+        break_integrating_p=(
+            break_test(model, theta, J, sigma2, integrating=True)
+            if J.shape[0] <= _linalg.LONG_RECORD
+            else math.nan
+        ),
+        omitted_p=omitted_test(model, theta, J, sigma2),
+        edge=(
+            (lambda c, kind, value: edge_cost(model, theta, c, kind, value) / sigma2)
+            if tol is not None and J.shape[0] <= _linalg.LONG_RECORD and sigma2 > 0
+            else None
+        ),
+        gain_ci=tuple(tuple(g) for g, _ in ratios),
+        dynamics_ci=tuple(tuple(d) for _, d in ratios),
+    )

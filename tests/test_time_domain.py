@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from mpmkit.detection import Tolerances, pole_limit
-from mpmkit.detection._verdicts import channel_verdicts
+from mpmkit.detection._estimate import ChannelEstimate
+from mpmkit.detection._verdicts import judge
 from mpmkit.detection.timedomain import (
     RowData,
     _fit,
@@ -93,9 +94,10 @@ def test_95_percent_intervals_cover_the_truth_about_95_percent_of_the_time(ar):
     for seed in range(n_seeds):
         u, y = closed_loop(PLANT, 500, seed=100 + seed, noise=0.5, ar=ar)
         f = fit(u, y)
-        c = channel_verdicts(
-            MODEL, f.rho[0], f.alpha[0], f.dtheta[0], f.cov[0], TS, tol, False, f.delay_ci[0]
+        est = ChannelEstimate(
+            False, f.rho[0], f.alpha[0], f.dtheta[0], f.cov[0], delay_ci=f.delay_ci[0]
         )
+        c = judge(MODEL, est, tol, TS)
         for k, (v, true) in enumerate(((c.gain, K), (c.dynamics, tau), (c.delay, dth))):
             hits[k] += v.ci[0] <= true <= v.ci[1]
     coverage = hits / n_seeds
@@ -567,7 +569,8 @@ def test_a_profile_interval_replaces_the_gate_on_a_weak_ratio():
     cov = np.diag([0.1**2, (0.01 * alpha) ** 2, 0.01])
 
     def gain(profile=None):
-        fit = channel_verdicts(model, rho, alpha, 0.0, cov, TS, tol, False, gain_profile=profile)
+        est = ChannelEstimate(False, rho, alpha, 0.0, cov, gain_profile=profile)
+        fit = judge(model, est, tol, TS)
         return fit.gain.verdict, fit.gain.ci
 
     assert gain()[0] == "inconclusive"
@@ -575,9 +578,8 @@ def test_a_profile_interval_replaces_the_gate_on_a_weak_ratio():
     assert gain(((0.25, 0.60), (0.0, 0.75)))[0] == "inconclusive"
     assert gain(((0.25, 0.60), (0.18, 0.97)))[0] == "inconclusive"
     # the same for a time-constant ratio: τ_p/τ_m profile [1.3, 1.9], [1.2, 2.3] → slower
-    fit = channel_verdicts(
-        model, 1.0, alpha, 0.0, cov, TS, tol, False, dynamics_profile=((1.3, 1.9), (1.2, 2.3))
-    )
+    est = ChannelEstimate(False, 1.0, alpha, 0.0, cov, dynamics_profile=((1.3, 1.9), (1.2, 2.3)))
+    fit = judge(model, est, tol, TS)
     assert fit.dynamics.verdict == "slower"
 
 
@@ -738,19 +740,17 @@ def test_a_profile_open_on_its_far_side_still_gives_a_direction():
     tol = Tolerances()
     model = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
     cov = np.diag([0.1**2, (0.01 * model.alpha) ** 2, 0.01])
-    fit = channel_verdicts(
-        model,
+    est = ChannelEstimate(
+        False,
         0.4 / 1.5,  # K_p/K_m = ρ α/α_p = 0.4 and τ_p/τ_m = α/α_p = 1.5
         model.alpha / 1.5,
         0.0,
         cov,
-        TS,
-        tol,
-        False,
         length=100.0,
         dynamics_profile=((1.3, math.inf), (1.2, math.inf)),
         gain_profile=((0.25, 0.60), (0.0, 0.75)),
     )
+    fit = judge(model, est, tol, TS)
     assert fit.dynamics.verdict == "slower"
     assert fit.gain.verdict == "inconclusive" and math.isnan(fit.gain.record_needed)
 

@@ -34,20 +34,21 @@ import math
 import numpy as np
 from scipy import ndimage, optimize
 
+from mpmkit.detection._estimate import ChannelEstimate
+from mpmkit.detection._gates import Evidence, apply_gates
 from mpmkit.detection._ratio import RatioModel, ratio_response
-from mpmkit.detection._verdicts import (
-    ChannelFit,
-    Tolerances,
-    Verdict,
-    channel_verdicts,
-    hold_delay,
-    hold_weak_delay,
-    inconclusive_fit,
-)
+from mpmkit.detection._verdicts import ChannelFit, Tolerances, Verdict, judge
 from mpmkit.detection.timedomain._linalg import crossing, inverse_curvature
 from mpmkit.models import Element
 
-__all__ = ["ChannelFit", "Tolerances", "Verdict", "fit_channel", "ratio_response"]
+__all__ = [
+    "ChannelFit",
+    "Tolerances",
+    "Verdict",
+    "estimate_channel",
+    "fit_channel",
+    "ratio_response",
+]
 
 #: Bins over which the standard errors are smoothed into weights.
 WEIGHT_SMOOTHING = 9
@@ -186,7 +187,7 @@ def _least_squares(resid, starts, element, scale_a, ts, integrating, lower):
     return sol
 
 
-def fit_channel(
+def estimate_channel(
     element: Element,
     omega: np.ndarray,
     pi_hat: np.ndarray,
@@ -195,8 +196,8 @@ def fit_channel(
     tol: Tolerances | None = None,
     omega_min: float | None = None,
     length: float = math.nan,
-) -> ChannelFit:
-    """Fit (ρ, α_p, Δθ) to Π̂ over the given frequencies and apply the Table 2 tests.
+) -> ChannelEstimate:
+    """Fit (ρ, α_p, Δθ) to Π̂ over the given frequencies (weighted least squares).
 
     Parameters
     ----------
@@ -209,12 +210,29 @@ def fit_channel(
     ts : float
         Sample time, time unit.
     tol : Tolerances
-        Verdict tolerances and confidence level.
+        Verdict tolerances and confidence level (of the delay's profile interval).
     omega_min : float, optional
         Lowest frequency the data resolve (default ``omega.min()``): a model pole well below
         it makes the channel integrating for the purposes of the verdicts.
     length : float
         Record length (time unit), for the time an undecided verdict needs.
+
+    Returns
+    -------
+    ChannelEstimate
+        The fitted parameters, their covariance, the delay's profile interval and χ²/dof;
+        no estimate (``missing``) with fewer than 4 usable frequencies.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> e = Element(2.0, 0.01, 30.0)
+    >>> w = np.geomspace(1e-3, 0.2, 40)
+    >>> pi = ratio_response(e, w, 10.0, 1.3, 0.01, 0.0)
+    >>> est = estimate_channel(e, w, pi, np.full(40, 0.01), 10.0, length=1e5)
+    >>> round(float(est.rho), 4), round(float(est.dtheta), 4)
+    (1.3, 0.0)
     """
     tol = tol or Tolerances()
     ok = np.isfinite(pi_hat) & np.isfinite(stderr) & (stderr > 0)
@@ -222,7 +240,7 @@ def fit_channel(
     w_low = float(omega.min()) if omega_min is None and omega.size else (omega_min or 0.0)
     integrating = element.alpha < tol.pole * w_low
     if omega.size < 4:
-        return inconclusive_fit(integrating, "fewer than 4 coherent frequencies")
+        return ChannelEstimate.none(integrating, "fewer than 4 coherent frequencies")
     wts = smoothed_weights(stderr)
     ratio = RatioModel(element, omega, ts, integrating)
     starts = _delay_starts(ratio, element, ts, pi_hat, wts)
@@ -234,14 +252,7 @@ def fit_channel(
 
     lower = np.array([-np.inf, 0.0, -element.theta / ts])
     sol = _least_squares(resid, starts, element, scale_a, ts, integrating, lower)
-    J = sol.jac
-    dof = max(J.shape[0] - 3, 1)
-    chi2 = float(np.sum(sol.fun**2)) / dof
-    half = sol.fun.size // 2
-    corr = bin_correlation_factor(sol.fun[:half] + 1j * sol.fun[half:])
-    cov_s = inverse_curvature(J) * chi2 * corr
-    D = np.diag([1.0, scale_a, ts])
-    cov = D @ cov_s @ D
+    cov, chi2, corr = _covariance(sol, scale_a, ts)
     rho, alpha_p, dtheta = sol.x[0], sol.x[1] * scale_a, sol.x[2] * ts
     # the profile of the cost over Δθ: Δcost ≤ z² × the covariance's inflation, with χ²/dof
     # floored at 1 (module docstring)
@@ -250,29 +261,64 @@ def fit_channel(
     span_a = (0.0, 3 * max(alpha_p, w_low)) if integrating else (alpha_p / 20, alpha_p * 20)
     fit = (float(np.sum(sol.fun**2)), alpha_p, sol.x[2], span_a)
     lo_s, hi_s = _widen_by_scan(ratio, element, pi_hat, wts, ts, fit, (lo_s, hi_s), limit)
-    fit = channel_verdicts(
-        element,
+    return ChannelEstimate(
+        integrating,
         rho,
         alpha_p,
         dtheta,
         cov,
-        ts,
-        tol,
-        integrating,
         delay_ci=(lo_s * ts, hi_s * ts),
         length=length,
         chi2_dof=chi2,
         n_points=int(omega.size),
     )
-    return _hold_unsupported_delay(fit, element, tol)
 
 
-def _hold_unsupported_delay(fit: ChannelFit, element: Element, tol) -> ChannelFit:
-    """The spectral delay is read off the phase of Π̂: its direction is withheld when the
-    gain ratio is not known to within the gate (a weak channel's phase is mostly noise and
-    bias: two of 120 noisy spectral runs named a wrong delay so; `hold_weak_delay`), or
-    when the fit ran into the bound θ_p = 0 (the fit, not the data, set it there)."""
-    at_bound = element.theta > 0 and fit.dtheta <= -element.theta + 1e-6 * element.theta
-    if at_bound:
-        return hold_delay(fit, "delay at the bound θ_p = 0")
-    return hold_weak_delay(fit, tol)
+def _covariance(sol, scale_a: float, ts: float) -> tuple[np.ndarray, float, float]:
+    """The covariance of (ρ, α_p, Δθ) from the Jacobian, scaled by χ²/dof and the
+    bins' correlation (module docstring); also χ²/dof and that correlation factor."""
+    J = sol.jac
+    dof = max(J.shape[0] - 3, 1)
+    chi2 = float(np.sum(sol.fun**2)) / dof
+    half = sol.fun.size // 2
+    corr = bin_correlation_factor(sol.fun[:half] + 1j * sol.fun[half:])
+    cov_s = inverse_curvature(J) * chi2 * corr
+    D = np.diag([1.0, scale_a, ts])
+    return D @ cov_s @ D, chi2, corr
+
+
+def fit_channel(
+    element: Element,
+    omega: np.ndarray,
+    pi_hat: np.ndarray,
+    stderr: np.ndarray,
+    ts: float,
+    tol: Tolerances | None = None,
+    omega_min: float | None = None,
+    length: float = math.nan,
+) -> ChannelFit:
+    """Fit (ρ, α_p, Δθ) to Π̂ (`estimate_channel`), judge it and apply the delay's gates.
+
+    The parameters are those of `estimate_channel`. The delay read off the phase is
+    withheld at the bound θ_p = 0 and where the gain ratio is weakly estimated
+    (`mpmkit.detection._gates`).
+
+    Returns
+    -------
+    ChannelFit
+        The fit with its Table 2 verdicts.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> e = Element(2.0, 0.01, 30.0)
+    >>> w = np.geomspace(1e-3, 0.2, 40)
+    >>> pi = ratio_response(e, w, 10.0, 1.3, 0.01, 0.0)
+    >>> fit_channel(e, w, pi, np.full(40, 0.01), 10.0, length=1e5).gain.verdict
+    'higher'
+    """
+    tol = tol or Tolerances()
+    est = estimate_channel(element, omega, pi_hat, stderr, ts, tol, omega_min, length)
+    fit = judge(element, est, tol, ts)
+    return apply_gates(fit, Evidence(element, tol, ts, delay_from_phase=True))

@@ -26,12 +26,12 @@ from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
-from scipy import stats
 
 import mpmkit.detection.timedomain as td
 from mpmkit.data import Record
 from mpmkit.detection._estimators import DEFAULT_ESTIMATOR, ESTIMATORS, Estimator
-from mpmkit.detection._fit import fit_channel
+from mpmkit.detection._fit import estimate_channel
+from mpmkit.detection._gates import RECORD_GATES, Evidence, apply_gates
 from mpmkit.detection._ratio import ratio_response
 from mpmkit.detection._spectral import (
     cross_spectral_matrix,
@@ -39,21 +39,10 @@ from mpmkit.detection._spectral import (
     partial_coherence,
     regression_frf,
 )
-from mpmkit.detection._verdicts import (
-    ChannelFit,
-    Tolerances,
-    channel_verdicts,
-    hold_part,
-    hold_weak_delay,
-    inconclusive_fit,
-    pole_limit,
-    weak_gain,
-    withhold,
-)
+from mpmkit.detection._verdicts import ChannelFit, Tolerances, inconclusive_fit, judge, pole_limit
 from mpmkit.errors import DataError, SettingsError
 from mpmkit.limits import FAR_FROM_OP
 from mpmkit.models import ProcessModel
-from mpmkit.verdicts import FASTER, HIGHER, INVERTED, LOWER, SLOWER, YES
 
 __all__ = ["ESTIMATE_KEYS", "ESTIMATORS", "PMRResult", "PMRSettings", "estimate_pmr"]
 
@@ -578,7 +567,8 @@ def _hold_unit_gains(result: PMRResult, record: Record) -> PMRResult:
             f"{' and '.join(names)} look{'s' if len(names) == 1 else ''} recorded in another "
             f"unit (ratio {f.gain.estimate:.3g}; the levels' factor {expected(i, j):.3g})"
         )
-        fits[i][j] = hold_part(f, "gain", why)
+        ev = Evidence(model.G[i, j], result.settings.tolerances, model.sample_time, unit=why)
+        fits[i][j] = apply_gates(f, ev, RECORD_GATES)
     notes = list(result.warnings) + _unit_notes(model, factors, matched, unit)
     return replace(result, fits=tuple(tuple(r) for r in fits), warnings=tuple(notes))
 
@@ -624,13 +614,22 @@ def _estimate_time(prep: _Prepared, settings: PMRSettings) -> PMRResult:
                     j for j in range(n_in) if model.G[i, j] is None and j not in prep.still
                 ),
             )
-            rf = td.fit_row(els, cols, data, ts, integ, noise_model=settings.noise_model, tol=tol)
-            for c, j in enumerate(cols):
-                row_fits[j] = _channel_fit(rf, c, els[c], integ[c], tol, ts, length)
+            rf, edge = td.fit_row_with_edges(
+                els, cols, data, ts, integ, noise_model=settings.noise_model, tol=tol
+            )
+            estimates = rf.estimates(integ, length)
+            judged = [judge(e, est, tol, ts) for e, est in zip(els, estimates, strict=True)]
             rows.append(_row_dict(model, i, rf))
-            _whiteness(model, i, rf, cols, row_fits, notes)
-            _noise_gates(model, i, rf, excited, cols, row_fits, notes)
-            del rf  # its edge check holds the row's model and its caches
+            misfit = _misfit(model, i, rf, notes)
+            noise = _noise_dependence(rf, excited)
+            if noise:
+                notes.append(f"row {model.outputs[i].name}: {noise}; verdicts withheld")
+            for c, j in enumerate(cols):
+                ev = Evidence(
+                    els[c], tol, ts, edge=_channel_edge(edge, c), misfit=misfit, noise=noise
+                )
+                row_fits[j] = apply_gates(judged[c], ev)
+            del rf, edge  # the edge check holds the row's model and its caches
         fits.append(row_fits)
     omega = _omega_grid(prep.longest, ts)
     Pi, se = _fitted_curves(model, fits, omega, ts)
@@ -668,13 +667,14 @@ BREAK_WITHHOLD = 1e-3
 BREAK_WITHHOLD_INTEGRATING = 1e-5
 
 
-def _whiteness(model, i: int, rf: td.RowFit, cols, row_fits, notes: list[str]) -> None:
-    """Withhold a row whose residuals are not white (Ljung–Box), correlate with past MVs,
-    or whose channels have a mode their element form cannot hold (`td.form_test`): its
-    model does not explain the data and its intervals cannot be trusted."""
+def _misfit(model, i: int, rf: td.RowFit, notes: list[str]) -> str:
+    """Why a row's model does not explain its data, and its intervals cannot be trusted:
+    residuals not white (Ljung–Box), correlated with past MVs, a mode the element form
+    cannot hold (`td.form_test`), an MV the model omits, a break within the record; empty
+    when none is (the note for the report goes to ``notes``)."""
     exact = rf.sigma <= 1e-6 * model.outputs[i].range  # noise-free data: below any sensor
     if exact:
-        return
+        return ""
     why = []
     p, q = rf.ljung_box_p, rf.input_correlation_p
     if math.isfinite(p) and p < WHITENESS_WITHHOLD:
@@ -702,27 +702,23 @@ def _whiteness(model, i: int, rf: td.RowFit, cols, row_fits, notes: list[str]) -
             "would average the plant before and after; `mpmkit monitor` finds when)"
         )
     if not why:
-        return
+        return ""
     reason = " and ".join(why) + ": the fit does not explain the data"
     notes.append(f"row {model.outputs[i].name}: {reason}; its verdicts are withheld")
-    for j in cols:
-        row_fits[j] = withhold(row_fits[j], reason)
+    return reason
 
 
-def _noise_gates(model, i: int, rf: td.RowFit, excited: bool, cols, row_fits, notes) -> None:
-    """Withhold a row whose fit rests on its noise model: the plausible noise models
-    disagree, or no set-point moves and the noise is coloured (the closed-loop direct
-    method is then consistent only with the exact noise model)."""
+def _noise_dependence(rf: td.RowFit, excited: bool) -> str:
+    """Why a row's fit rests on its noise model: the plausible noise models disagree, or no
+    set-point moves and the noise is coloured (the closed-loop direct method is then
+    consistent only with the exact noise model); empty when it does not."""
     why = rf.noise_sensitive
     if not why and not excited and rf.ar.size > 1:
         why = (
             f"no set-point moves and the noise is coloured (AR({rf.ar.size - 1})): in closed "
             "loop the fit then rests on the noise model alone"
         )
-    if why:
-        notes.append(f"row {model.outputs[i].name}: {why}; verdicts withheld")
-        for j in cols:
-            row_fits[j] = withhold(row_fits[j], why)
+    return why
 
 
 def _setpoints_move(prep: _Prepared) -> bool:
@@ -735,81 +731,11 @@ def _setpoints_move(prep: _Prepared) -> bool:
     return bool(np.any(np.std(r, axis=0) > 1e-9 * ranges))
 
 
-def _channel_fit(rf: td.RowFit, c: int, el, integ: bool, tol: Tolerances, ts: float,
-                 length: float) -> ChannelFit:  # fmt: skip
-    """Channel ``c`` of a row fit judged: its Table 2 verdicts, a weak gain's delay
-    direction held, and each direction checked at its tolerance edge."""
-    fit = channel_verdicts(
-        el,
-        rf.rho[c],
-        rf.alpha[c],
-        rf.dtheta[c],
-        rf.cov[c],
-        ts,
-        tol,
-        integ,
-        delay_ci=rf.delay_ci[c],
-        length=length,
-        n_points=rf.n_cost,
-        delay_ci_direction=rf.delay_ci_direction[c],
-        gain_profile=rf.gain_ci[c] or None,
-        dynamics_profile=rf.dynamics_ci[c] or None,
-    )
-    return _edge_checked(hold_weak_delay(fit, tol), rf, c, el, tol, ts)
-
-
-#: A direction whose Wald distance from its tolerance edge is beyond this many times the
-#: edge check's level (in cost, σ²) is not checked: the Wald picture would have to be
-#: off by half in standard errors.
-EDGE_SKIP = 4.0
-_EDGES = {HIGHER: +1, LOWER: -1, FASTER: -1, SLOWER: +1}
-
-
-def _edge_checked(fit: ChannelFit, rf: td.RowFit, c: int, el, tol: Tolerances, ts: float):
-    """Withhold a gain or time-constant direction the data do not reject the edge of.
-
-    Each direction is tested once more where the Wald interval may mislead: with the ratio
-    held at its tolerance edge (1 ± tolerance; 0 for ``inverted``) and the row refitted
-    from the model's values (`td.edge_cost`), the cost must rise by z²σ² at the direction
-    level, Bonferroni over the whole-sample delays the channel's 95 % delay interval spans;
-    over every delay the fit scanned when the gain is weak (`weak_gain`): such a channel's
-    delay is picked from a scan, and its gain then looks significant by the look-elsewhere
-    effect (SLEV/MFO `inverted` −4.6 at a delay 19 samples off on a matched row, where
-    dropping the channel cost 12.9 σ²). Two wrong directions in a 30-case noisy mill
-    campaign were withheld by it."""
-    if rf.edge is None or fit.mismatch != YES:
-        return fit
-    lo_d, hi_d = rf.delay_ci[c]
-    if math.isfinite(lo_d) and math.isfinite(hi_d):  # the whole samples in the interval
-        n_delays = max(1, math.floor(hi_d / ts + 1e-9) - math.ceil(lo_d / ts - 1e-9) + 1)
-    else:
-        n_delays = td.delay_grid_size(el, ts)
-    if weak_gain(fit, tol):
-        n_delays = max(n_delays, td.delay_grid_size(el, ts))
-    z = float(stats.norm.isf((1 - tol.direction_confidence) / 2 / n_delays))
-    limit = z * z
-    for part, tol_part in (("gain", tol.gain), ("dynamics", tol.time_constant)):
-        v = getattr(fit, part)
-        if part == "dynamics" and fit.integrating:
-            continue
-        if v.verdict == INVERTED:
-            edge = 0.0
-        elif v.verdict in _EDGES:
-            edge = 1.0 + _EDGES[v.verdict] * tol_part
-        else:
-            continue
-        se = (v.ci[1] - v.ci[0]) / (2 * tol.z)
-        if se > 0 and ((v.estimate - edge) / se) ** 2 > EDGE_SKIP * limit:
-            continue
-        rise = rf.edge(c, part, edge)
-        if rise < limit:
-            fit = hold_part(
-                fit,
-                part,
-                f"held at {edge:g} and refitted from the model's values, the cost rises by "
-                f"only {rise:.1f} σ² (the direction needs {limit:.1f})",
-            )
-    return fit
+def _channel_edge(edge: td.EdgeCost | None, c: int):
+    """Channel ``c``'s edge cost (kind, ratio) → σ², or None without one."""
+    if edge is None:
+        return None
+    return lambda kind, value: edge(c, kind, value)
 
 
 def _row_dict(model: ProcessModel, i: int, rf: td.RowFit) -> dict:
@@ -921,7 +847,7 @@ def _stationary_share(spectra, settings: PMRSettings) -> tuple[np.ndarray, float
 def _estimate_spectral(prep: _Prepared, settings: PMRSettings) -> PMRResult:
     """Stage 2 (spectral): Welch cross-spectra, per-row ratio estimate, fit per channel."""
     model = prep.model
-    ts = model.sample_time
+    ts, tol = model.sample_time, settings.tolerances
     n_out, n_in = model.G.shape
     notes = list(prep.notes)
     parts, sig = _spectral_stack(prep)
@@ -954,28 +880,30 @@ def _estimate_spectral(prep: _Prepared, settings: PMRSettings) -> PMRResult:
         if cols:
             est = _row_estimator(settings, sig, cols, model, i)
             used.add(est)
-            _spectral_row(prep, settings, spectra, sig, i, cols, est, out, row_fits, notes)
+            estimates = _spectral_row(prep, settings, spectra, sig, i, cols, est, out, notes)
+            direct = ""
             if est == "direct" and settings.estimator in ("auto", "spectral"):
-                why = _fallback_reason(prep, sig, i, cols)
-                notes.append(why)
-                for j in cols:
-                    row_fits[j] = withhold(row_fits[j], "direct spectral estimate (eq. 17)")
+                notes.append(_fallback_reason(prep, sig, i, cols))
+                direct = "direct spectral estimate (eq. 17)"
             elif est == "direct" and i == 0:
                 notes.append(
                     "the direct spectral estimate (eq. 17), as asked: in closed loop the "
                     "noise fed back through the controller biases it, by an amount the data "
                     "cannot bound; its verdicts hold for open-loop or noise-free data"
                 )
-            for j in cols:
+            for c, j in enumerate(cols):
                 k = sig.yhat(i, j)
+                still = ""
                 if share[k] > share_limit:
-                    row_fits[j] = withhold(
-                        row_fits[j],
+                    still = (
                         f"excitation not stationary: one of {spectra.n_averages} segments "
                         f"holds {share[k]:.0%} of the power of ŷ_{model.outputs[i].name},"
                         f"{model.inputs[j].name} (stationary: {expected:.0%}); PMR needs "
-                        "broadband excitation such as set-point dither",
+                        "broadband excitation such as set-point dither"
                     )
+                el = model.G[i, j]
+                ev = Evidence(el, tol, ts, True, direct=direct, nonstationary=still)
+                row_fits[j] = apply_gates(judge(el, estimates[c], tol, ts), ev)
         _still_fits(prep, i, row_fits)
         fits.append(row_fits)
     return PMRResult(
@@ -1027,8 +955,9 @@ def _row_estimator(settings: PMRSettings, sig: _Signals, cols, model, i: int) ->
     return est
 
 
-def _spectral_row(prep, settings, spectra, sig, i, cols, est, out, row_fits, notes) -> None:
-    """The ratio estimate of row i over its coherent band and the fit of each channel."""
+def _spectral_row(prep, settings, spectra, sig, i, cols, est, out, notes) -> list:
+    """The ratio estimate of row i over its coherent band and the fit of each channel
+    (a `ChannelEstimate` per column of ``cols``)."""
     model = prep.model
     ts = model.sample_time
     omega = spectra.omega
@@ -1044,24 +973,28 @@ def _spectral_row(prep, settings, spectra, sig, i, cols, est, out, row_fits, not
         for k in idx:
             band &= multiple_coherence(spectra.S, sig.r, k) >= settings.coherence_min
     out["coherent"][i] = band
+    estimates = []
     for c, j in enumerate(cols):
         out["Pi"][i, j] = frf.H[:, c]
         # a numerical floor: noise-free data give errors at rounding level
         out["se"][i, j] = np.maximum(frf.stderr[:, c], 1e-9 * np.abs(frf.H[:, c]))
         others = [k for k in idx if k != idx[c]]
         out["pcoh"][i, j] = partial_coherence(spectra.S, idx[c], sig.y(i), others)
-        row_fits[j] = fit_channel(
-            model.G[i, j],
-            omega[band],
-            out["Pi"][i, j, band],
-            out["se"][i, j, band],
-            ts,
-            settings.tolerances,
-            omega_min=float(omega[1]),
-            length=prep.n_cost * ts,
+        estimates.append(
+            estimate_channel(
+                model.G[i, j],
+                omega[band],
+                out["Pi"][i, j, band],
+                out["se"][i, j, band],
+                ts,
+                settings.tolerances,
+                omega_min=float(omega[1]),
+                length=prep.n_cost * ts,
+            )
         )
     if band.sum() < 4:
         notes.append(
             f"row {model.outputs[i].name}: only {int(band.sum())} coherent frequencies "
             f"(multiple coherence ≥ {settings.coherence_min})"
         )
+    return estimates

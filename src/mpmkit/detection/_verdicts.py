@@ -1,4 +1,4 @@
-"""The verdicts of paper Table 2 (SPEC §8), one set of rules for every estimator.
+"""A channel's Table 2 verdicts from its estimate, one set of rules for every estimator.
 
 A parameter's verdict is a test of its confidence interval against a practical tolerance:
 a direction only when the whole interval lies beyond the tolerance, ``none`` only when it
@@ -12,7 +12,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from mpmkit.detection._estimate import ChannelEstimate
 from mpmkit.detection._ratio import ratio_response
+from mpmkit.models import Element
 from mpmkit.verdicts import (
     INCONCLUSIVE,
     UNDECIDED,
@@ -34,14 +36,13 @@ __all__ = [
     "ChannelFit",
     "Tolerances",
     "Verdict",
-    "channel_verdicts",
     "delay_verdict",
     "gain_verdict",
     "hold_delay",
     "hold_part",
-    "hold_weak_delay",
     "inconclusive_fit",
     "interval_verdict",
+    "judge",
     "mismatch_of",
     "pole_limit",
     "pole_verdict",
@@ -116,16 +117,6 @@ def hold_delay(fit: ChannelFit, why: str) -> ChannelFit:
     return hold_part(fit, "delay", why)
 
 
-def hold_weak_delay(fit: ChannelFit, tol: Tolerances) -> ChannelFit:
-    """A delay direction needs a channel whose gain ratio is known within the gate: where
-    it is not, the delay is read off a response buried in noise, and its interval can sit
-    on a local minimum (a SLEV/MFO delay 'longer' at 10–14 samples against a truth of 0,
-    once in 20 noisy days of designed excitation, whose bound's SD is 10 samples)."""
-    if weak_gain(fit, tol):
-        return hold_delay(fit, "ratio too weakly estimated")
-    return fit
-
-
 def withhold(fit: ChannelFit, reason: str) -> ChannelFit:
     """The same fit with every verdict ``inconclusive`` (estimates kept) and a reason.
 
@@ -171,19 +162,10 @@ def _needed(
     return replace(v, record_needed=need)
 
 
-def _gain(
-    element,
-    rho,
-    alpha_p,
-    cov,
-    sd,
-    tol: Tolerances,
-    integrating: bool,
-    length: float,
-    profile=None,
-):
+def _gain(element, fitted: tuple, tol: Tolerances, integrating: bool, length: float, profile=None):
     """K_p/K_m = ρ α/α_p (the integrator-gain ratio ρ when integrating), delta method; or
     the ``profile`` (interval, interval at the direction level) where the fit gave one."""
+    rho, alpha_p, cov, sd = fitted
     z = tol.z
     if integrating:
         g, g_sd = rho, sd[0]
@@ -236,62 +218,62 @@ def _dynamics(
     return _needed(dynamics, edges, length, r, tol.max_relative_error, k)
 
 
-def channel_verdicts(
-    element,
-    rho: float,
-    alpha_p: float,
-    dtheta: float,
-    cov: np.ndarray,
-    ts: float,
-    tol: Tolerances,
-    integrating: bool,
-    delay_ci: tuple[float, float] | None = None,
-    length: float = math.nan,
-    chi2_dof: float = math.nan,
-    n_points: int = 0,
-    delay_ci_direction: tuple[float, float] | None = None,
-    gain_profile: tuple | None = None,
-    dynamics_profile: tuple | None = None,
+def judge(
+    element: Element, estimate: ChannelEstimate, tolerances: Tolerances, ts: float
 ) -> ChannelFit:
-    """Table 2 verdicts of one channel from its fitted (ρ, α_p, Δθ) and their covariance.
+    """Table 2 verdicts of one channel from its estimated (ρ, α_p, Δθ) and their covariance.
 
     Each parameter is judged on its own (paper Table 2): a gain or time-constant ratio
-    whose relative standard error exceeds ``tol.max_relative_error`` is ``inconclusive``
-    without withholding the others.
+    whose relative standard error exceeds ``tolerances.max_relative_error`` is
+    ``inconclusive`` without withholding the others. A profile-likelihood interval of the
+    estimate replaces the delta-method interval and that limit (which exists because the
+    linearised interval under-covers on weakly excited channels). An estimate that could
+    not be made (``estimate.missing``) has every verdict ``inconclusive``. The rules that
+    withhold a verdict afterwards are the gates of `mpmkit.detection._gates`.
 
     Parameters
     ----------
     element : Element
         The model's element (α and θ of the model).
-    rho, alpha_p, dtheta : float
-        k_p/k_m, the plant pole and θ_p − θ_m.
-    cov : (3, 3) array
-        Their covariance.
+    estimate : ChannelEstimate
+        The channel's estimate.
+    tolerances : Tolerances
     ts : float
         Sample time (the delay tolerance is in samples).
-    tol : Tolerances
-    integrating : bool
-        Judge the gain as an integrator-gain ratio and the pole by `pole_verdict`.
-    delay_ci : (float, float), optional
-        An interval of Δθ (a profile-likelihood one); default the Wald interval.
-    delay_ci_direction : (float, float), optional
-        The interval of Δθ at ``tol.direction_confidence`` a direction must clear; default
-        ``delay_ci`` widened by `strict_interval`.
-    length : float
-        Record length (model time unit), for the time each undecided verdict needs.
-    gain_profile, dynamics_profile : ((float, float), (float, float)), optional
-        Profile-likelihood intervals of K_p/K_m and τ_p/τ_m, at ``tol.confidence`` and at
-        ``tol.direction_confidence``. Given, they replace the delta-method interval and
-        the ``max_relative_error`` gate (which exists because that interval under-covers
-        on weakly excited channels).
+
+    Returns
+    -------
+    ChannelFit
+        The estimate with its three verdicts and the mismatch word.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> from mpmkit.detection._estimate import ChannelEstimate
+    >>> from mpmkit.verdicts import Tolerances
+    >>> e = Element(2.0, 0.01, 30.0)
+    >>> est = ChannelEstimate(False, 1.5, 0.01, 0.0, np.diag([1e-4, 1e-8, 1.0]), length=1e5)
+    >>> fit = judge(e, est, Tolerances(), 10.0)
+    >>> fit.gain.verdict, fit.dynamics.verdict, fit.delay.verdict, fit.mismatch
+    ('higher', 'none', 'none', 'yes')
     """
+    if estimate.missing:
+        return inconclusive_fit(estimate.integrating, estimate.missing)
+    tol, length, cov = tolerances, estimate.length, estimate.cov
+    rho, alpha_p, dtheta = estimate.rho, estimate.alpha_p, estimate.dtheta
+    integrating = estimate.integrating
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    gain = _gain(element, rho, alpha_p, cov, sd, tol, integrating, length, gain_profile)
-    dynamics = _dynamics(element, alpha_p, sd, ts, tol, integrating, length, dynamics_profile)
+    gain = _gain(element, (rho, alpha_p, cov, sd), tol, integrating, length, estimate.gain_profile)
+    dynamics = _dynamics(
+        element, alpha_p, sd, ts, tol, integrating, length, estimate.dynamics_profile
+    )
     z = tol.z
-    d_ci = delay_ci if delay_ci is not None else (dtheta - z * sd[2], dtheta + z * sd[2])
+    d_ci = estimate.delay_ci
+    if d_ci is None:
+        d_ci = (dtheta - z * sd[2], dtheta + z * sd[2])
     delay = Verdict(
-        delay_verdict(dtheta, *d_ci, ts, tol, -element.theta, delay_ci_direction),
+        delay_verdict(dtheta, *d_ci, ts, tol, -element.theta, estimate.delay_ci_direction),
         dtheta,
         tuple(d_ci),
     )
@@ -303,8 +285,8 @@ def channel_verdicts(
         alpha_p=float(alpha_p),
         dtheta=float(dtheta),
         cov=cov,
-        chi2_dof=float(chi2_dof),
-        n_points=int(n_points),
+        chi2_dof=float(estimate.chi2_dof),
+        n_points=int(estimate.n_points),
         gain=gain,
         dynamics=dynamics,
         delay=delay,

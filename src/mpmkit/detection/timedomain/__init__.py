@@ -37,7 +37,13 @@ from mpmkit.detection.timedomain._checks import (
     ljung_box,
     omitted_test,
 )
-from mpmkit.detection.timedomain._fit import RowFit, fit_row
+from mpmkit.detection.timedomain._fit import (
+    DEFAULT_Z,
+    EdgeCost,
+    RowFit,
+    fit_row,
+    fit_row_with_edges,
+)
 from mpmkit.detection.timedomain._information import (
     information_covariance,
     row_fisher,
@@ -64,6 +70,8 @@ from mpmkit.detection.timedomain._profiles import edge_cost
 
 __all__ = [
     "AR_MAX_ORDER",
+    "DEFAULT_Z",
+    "EdgeCost",
     "RowData",
     "RowFit",
     "RowModel",
@@ -73,6 +81,7 @@ __all__ = [
     "delay_grid_size",
     "edge_cost",
     "fit_row",
+    "fit_row_with_edges",
     "form_test",
     "information_covariance",
     "input_correlation",

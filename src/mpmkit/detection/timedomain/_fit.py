@@ -11,6 +11,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 import mpmkit.detection.timedomain._linalg as _linalg
+from mpmkit.detection._estimate import ChannelEstimate
 from mpmkit.detection.timedomain._checks import (
     break_test,
     form_test,
@@ -27,7 +28,7 @@ from mpmkit.detection.timedomain._profiles import _profile_ratios, edge_cost
 from mpmkit.models import Element
 from mpmkit.verdicts import Tolerances
 
-__all__ = ["RowFit", "fit_row"]
+__all__ = ["DEFAULT_Z", "EdgeCost", "RowFit", "fit_row", "fit_row_with_edges"]
 
 
 @dataclass(frozen=True)
@@ -59,9 +60,39 @@ class RowFit:
     break_integrating_p: float = math.nan
     #: `omitted_test`: per MV of ``RowData.empty``, p that the CV does not respond to it
     omitted_p: dict = field(default_factory=dict)
-    #: (channel, "gain" | "dynamics", ratio) → `edge_cost` over σ² (None without ``tol``
-    #: and on a long record); it holds the row's model: drop it once the verdicts are made
-    edge: Callable[[int, str, float], float] | None = field(default=None, compare=False)
+
+    def estimates(self, integrating: list[bool], length: float) -> list[ChannelEstimate]:
+        r"""The row's channels as `ChannelEstimate`\ s, in the order of ``cols``.
+
+        Returns
+        -------
+        list of ChannelEstimate
+            Per channel its (ρ, α_p, Δθ), covariance, profile intervals, the record
+            ``length`` and the number of samples of the cost.
+        """
+        return [
+            ChannelEstimate(
+                integrating[c],
+                self.rho[c],
+                self.alpha[c],
+                self.dtheta[c],
+                self.cov[c],
+                delay_ci=self.delay_ci[c],
+                delay_ci_direction=self.delay_ci_direction[c],
+                gain_profile=self.gain_ci[c] or None,
+                dynamics_profile=self.dynamics_ci[c] or None,
+                length=length,
+                n_points=self.n_cost,
+            )
+            for c in range(len(self.cols))
+        ]
+
+
+#: (channel, "gain" | "dynamics", ratio) → `edge_cost` over σ²: the cost of a ratio held at
+#: a tolerance edge. It holds the row's model: drop it once the verdicts are made.
+EdgeCost = Callable[[int, str, float], float]
+#: Normal quantile of the intervals when no tolerances are given (95 %, to two decimals).
+DEFAULT_Z = 1.96
 
 
 def fit_row(
@@ -70,12 +101,11 @@ def fit_row(
     data: RowData,
     ts: float,
     integrating: list[bool],
-    z: float = 1.96,
+    z: float = DEFAULT_Z,
     noise_model: bool = True,
-    z_direction: float | None = None,
     tol: Tolerances | None = None,
 ) -> RowFit:
-    """Fit every channel of one row (the prediction-error fit of the module docstring).
+    """Fit every channel of one row (the prediction-error fit of the package docstring).
 
     Parameters
     ----------
@@ -91,20 +121,78 @@ def fit_row(
         Per channel: the plant pole is fitted as α_p ≥ 0 (an integrating model channel)
         rather than as log α_p.
     z : float
-        Normal quantile of the intervals (1.96 for 95 %).
-    z_direction : float, optional
-        Normal quantile of the delay interval a direction must clear (default ``z``).
+        Normal quantile of the intervals (`DEFAULT_Z` for 95 %); also that of the delay
+        interval a direction must clear.
     noise_model : bool
         Fit an autoregressive noise model (True) or take the noise as white.
     tol : Tolerances, optional
         The verdicts' tolerances: given, a gain or time-constant ratio too weakly
         estimated for its Wald interval (`_profile_ratios`) whose Wald interval would
         decide its verdict gets profile-likelihood intervals (``gain_ci``,
-        ``dynamics_ci``); ``z`` and ``z_direction`` are then those of ``tol``.
+        ``dynamics_ci``); the quantiles are then those of ``tol.confidence`` and
+        ``tol.direction_confidence``.
+
+    Returns
+    -------
+    RowFit
+        Per channel the fitted (ρ, α_p, Δθ), covariance and intervals; the noise model
+        and the residual tests of the row.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> from mpmkit.detection.timedomain import response
+    >>> e = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
+    >>> u = np.random.default_rng(0).standard_normal((300, 1))
+    >>> y = response(e, 1.0, None, 0.0, 1.0, u[:, 0])
+    >>> f = fit_row([e], [0], RowData([u], [y], 0), 1.0, [False], noise_model=False)
+    >>> round(float(f.rho[0]), 6), round(float(f.dtheta[0]), 6)
+    (1.0, 0.0)
     """
+    return fit_row_with_edges(elements, cols, data, ts, integrating, z, noise_model, tol)[0]
+
+
+def fit_row_with_edges(
+    elements: list[Element],
+    cols: list[int],
+    data: RowData,
+    ts: float,
+    integrating: list[bool],
+    z: float = DEFAULT_Z,
+    noise_model: bool = True,
+    tol: Tolerances | None = None,
+) -> tuple[RowFit, EdgeCost | None]:
+    """`fit_row`, and the cost of each ratio held at a tolerance edge (`edge_cost`).
+
+    Returns
+    -------
+    RowFit
+        As `fit_row`.
+    callable or None
+        (channel, ``"gain"`` | ``"dynamics"``, ratio) → the rise of the row's cost, in
+        σ², with that ratio held there and the row refitted; None without ``tol`` and on
+        a long record. It holds the row's model and its caches.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> from mpmkit.verdicts import Tolerances
+    >>> from mpmkit.detection.timedomain import response
+    >>> e = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.standard_normal((300, 1))
+    >>> y = response(e, 1.0, None, 0.0, 1.0, u[:, 0]) + 0.1 * rng.standard_normal(300)
+    >>> data = RowData([u], [y], 0)
+    >>> f, edge = fit_row_with_edges([e], [0], data, 1.0, [False], noise_model=False,
+    ...                              tol=Tolerances())
+    >>> edge(0, "gain", 1.5) > 100
+    True
+    """
+    z_direction = z
     if tol is not None:
         z, z_direction = tol.z, tol.z_direction
-    z_direction = z if z_direction is None else z_direction
     # an integrating channel starts at α_p = 0, a sum of elements at its reference's pole
     # (its other parts' poles scale with it: at 0 they would all integrate)
     eta = np.ravel(
@@ -119,8 +207,8 @@ def fit_row(
     if not noise_model:
         return _row_fit(white, eta, z, z_direction, tol)
     ranked = _noise_model(white, eta, eta0, data)
-    fit = _row_fit(*ranked[0], z, z_direction, tol)
-    return replace(fit, noise_sensitive=_sensitivity(ranked, fit))
+    fit, edge = _row_fit(*ranked[0], z, z_direction, tol)
+    return replace(fit, noise_sensitive=_sensitivity(ranked, fit)), edge
 
 
 #: Noise models whose BIC (over the whole record) is within this of the best are plausible
@@ -170,7 +258,7 @@ def _row_fit(
     z_direction: float,
     tol: Tolerances | None = None,
     restart: bool = True,
-) -> RowFit:
+) -> tuple[RowFit, EdgeCost | None]:
     """Covariance from the Gauss–Newton curvature, delay intervals from the profile.
 
     When a channel's delay scan finds a cost below the fit's (MVs that move together under
@@ -214,7 +302,7 @@ def _row_fit(
         else ([], [])
         for c in range(nc)
     ]
-    return RowFit(
+    fit = RowFit(
         cols=tuple(model.cols),
         rho=theta[0 : 3 * nc : 3].copy(),
         alpha=alpha,
@@ -237,11 +325,10 @@ def _row_fit(
             else math.nan
         ),
         omitted_p=omitted_test(model, theta, J, sigma2),
-        edge=(
-            (lambda c, kind, value: edge_cost(model, theta, c, kind, value) / sigma2)
-            if tol is not None and J.shape[0] <= _linalg.LONG_RECORD and sigma2 > 0
-            else None
-        ),
         gain_ci=tuple(tuple(g) for g, _ in ratios),
         dynamics_ci=tuple(tuple(d) for _, d in ratios),
     )
+    long = J.shape[0] > _linalg.LONG_RECORD
+    if tol is None or long or not sigma2 > 0:
+        return fit, None
+    return fit, lambda c, kind, value: edge_cost(model, theta, c, kind, value) / sigma2

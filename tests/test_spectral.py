@@ -144,7 +144,7 @@ def test_ratio_fit_intervals_cover_95_percent_with_exact_complex_errors():
 
 
 def test_the_spectral_ratio_of_a_sum_of_elements_is_plant_over_model():
-    from mpmkit.detection._fit import ratio_response
+    from mpmkit.detection._ratio import ratio_response
     from mpmkit.models import Element, SumElement
 
     model = SumElement([Element.fotd(1.5, 2.0, 1.0), Element.fotd(-4.0, 12.0, 3.0)])

@@ -23,11 +23,13 @@ __getattr__, __dir__, __all__ = _attach(
             "corrected_model",
             "corrected_model_toml",
         ),
+        "._estimate": ("ChannelEstimate",),
+        "._gates": ("Evidence", "GATES", "apply_gates"),
         "._estimators": (
             "DEFAULT_ESTIMATOR",
             "ESTIMATORS",
         ),
-        "._fit": ("fit_channel",),
+        ".spectral._fit": ("estimate_channel", "fit_channel"),
         "._pcc": (
             "PCCResult",
             "PCCSettings",
@@ -38,14 +40,14 @@ __getattr__, __dir__, __all__ = _attach(
             "plot_pcc",
             "plot_pmr",
         ),
-        "._pmr": (
+        "._pmr": ("estimate_pmr",),
+        "._result": (
             "ESTIMATE_KEYS",
             "MismatchWarning",
             "PMRResult",
             "PMRSettings",
-            "estimate_pmr",
         ),
-        "._spectral": (
+        ".spectral._core": (
             "CrossSpectra",
             "coherence",
             "conditioned_spectra",
@@ -72,6 +74,7 @@ __getattr__, __dir__, __all__ = _attach(
             "Verdict",
             "delay_verdict",
             "gain_verdict",
+            "judge",
             "mismatch_of",
             "pole_limit",
             "time_constant_verdict",

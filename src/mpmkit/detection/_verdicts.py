@@ -218,25 +218,37 @@ def _dynamics(
     return _needed(dynamics, edges, length, r, tol.max_relative_error, k)
 
 
+def _delay(element, estimate: ChannelEstimate, sd: float, ts: float, tol: Tolerances) -> Verdict:
+    """θ_p − θ_m against ± ``delay_samples`` on the estimate's interval (default Wald)."""
+    z, dtheta = tol.z, estimate.dtheta
+    d_ci = estimate.delay_ci
+    if d_ci is None:
+        d_ci = (dtheta - z * sd, dtheta + z * sd)
+    delay = Verdict(
+        delay_verdict(dtheta, *d_ci, ts, tol, -element.theta, estimate.delay_ci_direction),
+        dtheta,
+        tuple(d_ci),
+    )
+    edges = (-tol.delay_samples * ts, tol.delay_samples * ts)
+    return _needed(delay, edges, estimate.length, 0.0, 1.0, tol.z_direction / tol.z)
+
+
 def judge(
     element: Element, estimate: ChannelEstimate, tolerances: Tolerances, ts: float
 ) -> ChannelFit:
     """Table 2 verdicts of one channel from its estimated (ρ, α_p, Δθ) and their covariance.
 
-    Each parameter is judged on its own (paper Table 2): a gain or time-constant ratio
-    whose relative standard error exceeds ``tolerances.max_relative_error`` is
-    ``inconclusive`` without withholding the others. A profile-likelihood interval of the
-    estimate replaces the delta-method interval and that limit (which exists because the
-    linearised interval under-covers on weakly excited channels). An estimate that could
-    not be made (``estimate.missing``) has every verdict ``inconclusive``. The rules that
-    withhold a verdict afterwards are the gates of `mpmkit.detection._gates`.
+    Each parameter is judged on its own: a gain or time-constant ratio whose relative
+    standard error exceeds ``tolerances.max_relative_error`` is ``inconclusive`` (its
+    linearised interval under-covers on weakly excited channels) unless the estimate gives
+    a profile-likelihood interval. No estimate (``estimate.missing``): every verdict is
+    ``inconclusive``. What withholds a verdict afterwards is in `mpmkit.detection._gates`.
 
     Parameters
     ----------
     element : Element
         The model's element (α and θ of the model).
     estimate : ChannelEstimate
-        The channel's estimate.
     tolerances : Tolerances
     ts : float
         Sample time (the delay tolerance is in samples).
@@ -250,8 +262,6 @@ def judge(
     --------
     >>> import numpy as np
     >>> from mpmkit.models import Element
-    >>> from mpmkit.detection._estimate import ChannelEstimate
-    >>> from mpmkit.verdicts import Tolerances
     >>> e = Element(2.0, 0.01, 30.0)
     >>> est = ChannelEstimate(False, 1.5, 0.01, 0.0, np.diag([1e-4, 1e-8, 1.0]), length=1e5)
     >>> fit = judge(e, est, Tolerances(), 10.0)
@@ -268,17 +278,7 @@ def judge(
     dynamics = _dynamics(
         element, alpha_p, sd, ts, tol, integrating, length, estimate.dynamics_profile
     )
-    z = tol.z
-    d_ci = estimate.delay_ci
-    if d_ci is None:
-        d_ci = (dtheta - z * sd[2], dtheta + z * sd[2])
-    delay = Verdict(
-        delay_verdict(dtheta, *d_ci, ts, tol, -element.theta, estimate.delay_ci_direction),
-        dtheta,
-        tuple(d_ci),
-    )
-    edges = (-tol.delay_samples * ts, tol.delay_samples * ts)
-    delay = _needed(delay, edges, length, 0.0, 1.0, tol.z_direction / tol.z)
+    delay = _delay(element, estimate, sd[2], ts, tol)
     return ChannelFit(
         integrating=integrating,
         rho=float(rho),

@@ -15,6 +15,7 @@ from mpmkit.detection._prepare import Prepared, row_columns, still_fits
 from mpmkit.detection._result import PMRResult, PMRSettings
 from mpmkit.detection._verdicts import ChannelFit, judge
 from mpmkit.detection.spectral._core import (
+    CrossSpectra,
     cross_spectral_matrix,
     multiple_coherence,
     partial_coherence,
@@ -23,7 +24,7 @@ from mpmkit.detection.spectral._core import (
 from mpmkit.detection.spectral._fit import estimate_channel
 from mpmkit.errors import DataError
 
-__all__ = []
+__all__ = ["estimate_spectral"]
 
 
 def _default_nperseg(n: int) -> int:
@@ -91,12 +92,21 @@ def _stationary_share(spectra, settings: PMRSettings) -> tuple[np.ndarray, float
     return share, expected, settings.stationarity_factor * expected
 
 
-def estimate_spectral(prep: Prepared, settings: PMRSettings) -> PMRResult:
-    """Stage 2 (spectral): Welch cross-spectra, per-row ratio estimate, fit per channel."""
-    model = prep.model
-    ts, tol = model.sample_time, settings.tolerances
-    n_out, n_in = model.G.shape
-    notes = list(prep.notes)
+@dataclass(frozen=True)
+class _Run:
+    """One spectral estimate in progress: the record, its settings, the cross-spectra and
+    the stack's layout, the arrays each row fills (``out``) and the notes."""
+
+    prep: Prepared
+    settings: PMRSettings
+    spectra: CrossSpectra
+    sig: _Signals
+    out: dict
+    notes: list[str]
+
+
+def _spectra(prep: Prepared, settings: PMRSettings, notes: list[str]):
+    """The Welch cross-spectral matrix of the stack, its layout and the segment length."""
     parts, sig = _spectral_stack(prep)
     n, longest = prep.n_cost, prep.longest
     nperseg = settings.nperseg or _default_nperseg(longest)
@@ -109,10 +119,18 @@ def estimate_spectral(prep: Prepared, settings: PMRSettings) -> PMRResult:
     short = sum(p.shape[1] < nperseg for p in parts)
     if len(parts) > 1 and short:
         notes.append(f"{short} of {len(parts)} segments are shorter than {nperseg} samples")
-    spectra = cross_spectral_matrix(parts, fs=1.0 / ts, nperseg=nperseg)
-    share, expected, share_limit = _stationary_share(spectra, settings)
-    omega = spectra.omega
-    nf = omega.size
+    spectra = cross_spectral_matrix(parts, fs=1.0 / prep.model.sample_time, nperseg=nperseg)
+    return spectra, sig, nperseg
+
+
+def estimate_spectral(prep: Prepared, settings: PMRSettings) -> PMRResult:
+    """Stage 2 (spectral): Welch cross-spectra, per-row ratio estimate, fit per channel."""
+    model = prep.model
+    n_out, n_in = model.G.shape
+    notes = list(prep.notes)
+    spectra, sig, nperseg = _spectra(prep, settings, notes)
+    stationarity = _stationary_share(spectra, settings)
+    nf = spectra.omega.size
     out = {
         "Pi": np.full((n_out, n_in, nf), np.nan + 0j),
         "se": np.full((n_out, n_in, nf), np.nan),
@@ -120,6 +138,7 @@ def estimate_spectral(prep: Prepared, settings: PMRSettings) -> PMRResult:
         "mcoh": np.zeros((n_out, nf)),
         "coherent": np.zeros((n_out, nf), dtype=bool),
     }
+    run = _Run(prep, settings, spectra, sig, out, notes)
     fits, used = [], set()
     for i in range(n_out):
         row_fits: list[ChannelFit | None] = [None] * n_in
@@ -127,35 +146,12 @@ def estimate_spectral(prep: Prepared, settings: PMRSettings) -> PMRResult:
         if cols:
             est = _row_estimator(settings, sig, cols, model, i)
             used.add(est)
-            estimates = _spectral_row(prep, settings, spectra, sig, i, cols, est, out, notes)
-            direct = ""
-            if est == "direct" and settings.estimator in ("auto", "spectral"):
-                notes.append(_fallback_reason(prep, sig, i, cols))
-                direct = "direct spectral estimate (eq. 17)"
-            elif est == "direct" and i == 0:
-                notes.append(
-                    "the direct spectral estimate (eq. 17), as asked: in closed loop the "
-                    "noise fed back through the controller biases it, by an amount the data "
-                    "cannot bound; its verdicts hold for open-loop or noise-free data"
-                )
-            for c, j in enumerate(cols):
-                k = sig.yhat(i, j)
-                still = ""
-                if share[k] > share_limit:
-                    still = (
-                        f"excitation not stationary: one of {spectra.n_averages} segments "
-                        f"holds {share[k]:.0%} of the power of ŷ_{model.outputs[i].name},"
-                        f"{model.inputs[j].name} (stationary: {expected:.0%}); PMR needs "
-                        "broadband excitation such as set-point dither"
-                    )
-                el = model.G[i, j]
-                ev = Evidence(el, tol, ts, True, direct=direct, nonstationary=still)
-                row_fits[j] = apply_gates(judge(el, estimates[c], tol, ts), ev)
+            _judge_row(run, i, cols, est, stationarity, row_fits)
         still_fits(prep, i, row_fits)
         fits.append(row_fits)
     return PMRResult(
         model=model,
-        omega=omega,
+        omega=spectra.omega,
         Pi=out["Pi"],
         stderr=out["se"],
         coherent=out["coherent"],
@@ -166,8 +162,54 @@ def estimate_spectral(prep: Prepared, settings: PMRSettings) -> PMRResult:
         estimator="+".join(sorted(used)) or "none",
         n_averages=spectra.n_averages,
         nperseg=nperseg,
-        n_samples=n,
+        n_samples=prep.n_cost,
         warnings=tuple(notes),
+    )
+
+
+def _judge_row(run: _Run, i: int, cols, est: str, stationarity, row_fits: list) -> None:
+    """Row ``i``'s channels estimated, judged and passed through the gates."""
+    model, tol = run.prep.model, run.settings.tolerances
+    ts = model.sample_time
+    estimates = _spectral_row(run, i, cols, est)
+    direct = _direct(run, i, cols, est)
+    for c, j in enumerate(cols):
+        el = model.G[i, j]
+        ev = Evidence(
+            el, tol, ts, True, direct=direct, nonstationary=_nonstationary(run, i, j, stationarity)
+        )
+        row_fits[j] = apply_gates(judge(el, estimates[c], tol, ts), ev)
+
+
+def _direct(run: _Run, i: int, cols, est: str) -> str:
+    """Why row ``i``'s verdicts rest on the direct estimate (eq. 17) when the spectral
+    estimator fell back to it; empty when it did not (the notes say what the user asked)."""
+    if est != "direct":
+        return ""
+    if run.settings.estimator in ("auto", "spectral"):
+        run.notes.append(_fallback_reason(run.prep, run.sig, i, cols))
+        return "direct spectral estimate (eq. 17)"
+    if i == 0:
+        run.notes.append(
+            "the direct spectral estimate (eq. 17), as asked: in closed loop the "
+            "noise fed back through the controller biases it, by an amount the data "
+            "cannot bound; its verdicts hold for open-loop or noise-free data"
+        )
+    return ""
+
+
+def _nonstationary(run: _Run, i: int, j: int, stationarity) -> str:
+    """Why channel (i, j)'s excitation is not stationary; empty when it is."""
+    share, expected, share_limit = stationarity
+    k = run.sig.yhat(i, j)
+    if not share[k] > share_limit:
+        return ""
+    model = run.prep.model
+    return (
+        f"excitation not stationary: one of {run.spectra.n_averages} segments "
+        f"holds {share[k]:.0%} of the power of ŷ_{model.outputs[i].name},"
+        f"{model.inputs[j].name} (stationary: {expected:.0%}); PMR needs "
+        "broadband excitation such as set-point dither"
     )
 
 
@@ -202,9 +244,10 @@ def _row_estimator(settings: PMRSettings, sig: _Signals, cols, model, i: int) ->
     return est
 
 
-def _spectral_row(prep, settings, spectra, sig, i, cols, est, out, notes) -> list:
+def _spectral_row(run: _Run, i: int, cols, est: str) -> list:
     """The ratio estimate of row i over its coherent band and the fit of each channel
     (a `ChannelEstimate` per column of ``cols``)."""
+    prep, settings, spectra, sig, out = run.prep, run.settings, run.spectra, run.sig, run.out
     model = prep.model
     ts = model.sample_time
     omega = spectra.omega
@@ -240,7 +283,7 @@ def _spectral_row(prep, settings, spectra, sig, i, cols, est, out, notes) -> lis
             )
         )
     if band.sum() < 4:
-        notes.append(
+        run.notes.append(
             f"row {model.outputs[i].name}: only {int(band.sum())} coherent frequencies "
             f"(multiple coherence ≥ {settings.coherence_min})"
         )

@@ -241,7 +241,28 @@ def estimate_channel(
     integrating = element.alpha < tol.pole * w_low
     if omega.size < 4:
         return ChannelEstimate.none(integrating, "fewer than 4 coherent frequencies")
-    wts = smoothed_weights(stderr)
+    band = (omega, pi_hat, smoothed_weights(stderr))
+    (rho, alpha_p, dtheta), cov, chi2, delay_ci = _fit_ratio(
+        element, band, ts, tol, w_low, integrating
+    )
+    return ChannelEstimate(
+        integrating,
+        rho,
+        alpha_p,
+        dtheta,
+        cov,
+        delay_ci=delay_ci,
+        length=length,
+        chi2_dof=chi2,
+        n_points=int(omega.size),
+    )
+
+
+def _fit_ratio(element: Element, band: tuple, ts: float, tol: Tolerances, w_low: float,
+               integrating: bool):  # fmt: skip
+    """(ρ, α_p, Δθ), their covariance, χ²/dof and the delay's profile interval from the
+    weighted least squares over ``band`` = (ω, Π̂, weights)."""
+    omega, pi_hat, wts = band
     ratio = RatioModel(element, omega, ts, integrating)
     starts = _delay_starts(ratio, element, ts, pi_hat, wts)
     scale_a = max(element.alpha, w_low, 1e-3)
@@ -261,17 +282,7 @@ def estimate_channel(
     span_a = (0.0, 3 * max(alpha_p, w_low)) if integrating else (alpha_p / 20, alpha_p * 20)
     fit = (float(np.sum(sol.fun**2)), alpha_p, sol.x[2], span_a)
     lo_s, hi_s = _widen_by_scan(ratio, element, pi_hat, wts, ts, fit, (lo_s, hi_s), limit)
-    return ChannelEstimate(
-        integrating,
-        rho,
-        alpha_p,
-        dtheta,
-        cov,
-        delay_ci=(lo_s * ts, hi_s * ts),
-        length=length,
-        chi2_dof=chi2,
-        n_points=int(omega.size),
-    )
+    return (rho, alpha_p, dtheta), cov, chi2, (lo_s * ts, hi_s * ts)
 
 
 def _covariance(sol, scale_a: float, ts: float) -> tuple[np.ndarray, float, float]:

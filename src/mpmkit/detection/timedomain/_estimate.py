@@ -22,6 +22,7 @@ __all__ = [
     "BREAK_WITHHOLD_INTEGRATING",
     "MIN_SAMPLES_TIME",
     "WHITENESS_WITHHOLD",
+    "estimate_time",
 ]
 
 
@@ -32,8 +33,8 @@ MIN_SAMPLES_TIME = 100
 
 def estimate_time(prep: Prepared, settings: PMRSettings) -> PMRResult:
     """Stage 2 (time domain): fit each row, judge each channel, report Π(ω) from the fit."""
-    model, rec = prep.model, prep.record
-    ts, tol = model.sample_time, settings.tolerances
+    model = prep.model
+    ts = model.sample_time
     n_out, n_in = model.G.shape
     notes = list(prep.notes)
     if prep.longest < MIN_SAMPLES_TIME:
@@ -41,10 +42,8 @@ def estimate_time(prep: Prepared, settings: PMRSettings) -> PMRResult:
             f"too little data for PMR: the longest segment has {prep.longest} samples after "
             f"a warm-up of {prep.skip}; the time-domain fit needs at least {MIN_SAMPLES_TIME}"
         )
-    length = prep.n_cost * ts
-    w_low = 2 * math.pi / (prep.longest * ts)
-    du = rec.du  # the CVs' deviations one row at a time (a year of 10-s data: 25 MB each)
     excited = _setpoints_move(prep)
+    du = prep.record.du  # the CVs' deviations one row at a time (a year of 10-s data: 25 MB each)
     fits: list[list[ChannelFit | None]] = []
     rows: list[dict] = []
     for i in range(n_out):
@@ -52,36 +51,10 @@ def estimate_time(prep: Prepared, settings: PMRSettings) -> PMRResult:
         row_fits: list[ChannelFit | None] = [None] * n_in
         still_fits(prep, i, row_fits)
         if cols:
-            els = [model.G[i, j] for j in cols]
-            integ = [e.alpha < tol.pole * w_low for e in els]
-            data = td.RowData(
-                u=[du[s] for s in prep.segments],
-                y=[
-                    without_still(prep, i, du[s], rec.y[s, i] - model.y_op[i])
-                    for s in prep.segments
-                ],
-                skip=prep.skip,
-                away=tuple(not (rec.starts_at_rest and s.start == 0) for s in prep.segments),
-                empty=tuple(
-                    j for j in range(n_in) if model.G[i, j] is None and j not in prep.still
-                ),
-            )
-            rf, edge = td.fit_row_with_edges(
-                els, cols, data, ts, integ, noise_model=settings.noise_model, tol=tol
-            )
-            estimates = rf.estimates(integ, length)
-            judged = [judge(e, est, tol, ts) for e, est in zip(els, estimates, strict=True)]
-            rows.append(_row_dict(model, i, rf))
-            misfit = _misfit(model, i, rf, notes)
-            noise = _noise_dependence(rf, excited)
-            if noise:
-                notes.append(f"row {model.outputs[i].name}: {noise}; verdicts withheld")
+            judged, row = _judge_row(prep, settings, (i, cols, du), excited, notes)
             for c, j in enumerate(cols):
-                ev = Evidence(
-                    els[c], tol, ts, edge=_channel_edge(edge, c), misfit=misfit, noise=noise
-                )
-                row_fits[j] = apply_gates(judged[c], ev)
-            del rf, edge  # the edge check holds the row's model and its caches
+                row_fits[j] = judged[c]
+            rows.append(row)
         fits.append(row_fits)
     omega = _omega_grid(prep.longest, ts)
     Pi, se = _fitted_curves(model, fits, omega, ts)
@@ -103,6 +76,45 @@ def estimate_time(prep: Prepared, settings: PMRSettings) -> PMRResult:
         warnings=tuple(notes),
         rows=tuple(rows),
     )
+
+
+def _row_data(prep: Prepared, i: int, du: np.ndarray) -> td.RowData:
+    """Row ``i``'s signals per segment, the response to the MVs that never move removed."""
+    model, rec = prep.model, prep.record
+    n_in = model.G.shape[1]
+    return td.RowData(
+        u=[du[s] for s in prep.segments],
+        y=[without_still(prep, i, du[s], rec.y[s, i] - model.y_op[i]) for s in prep.segments],
+        skip=prep.skip,
+        away=tuple(not (rec.starts_at_rest and s.start == 0) for s in prep.segments),
+        empty=tuple(j for j in range(n_in) if model.G[i, j] is None and j not in prep.still),
+    )
+
+
+def _judge_row(prep: Prepared, settings: PMRSettings, row: tuple, excited: bool, notes):
+    """Row ``i`` of ``row`` = (i, its MV columns, the MVs' deviations) fitted, its channels
+    judged and passed through the gates; also the row's noise model and tests."""
+    i, cols, du = row
+    model = prep.model
+    ts, tol = model.sample_time, settings.tolerances
+    w_low = 2 * math.pi / (prep.longest * ts)
+    els = [model.G[i, j] for j in cols]
+    integ = [e.alpha < tol.pole * w_low for e in els]
+    rf, edge = td.fit_row_with_edges(
+        els, cols, _row_data(prep, i, du), ts, integ, noise_model=settings.noise_model, tol=tol
+    )
+    estimates = rf.estimates(integ, prep.n_cost * ts)
+    judged = [judge(e, est, tol, ts) for e, est in zip(els, estimates, strict=True)]
+    info = _row_dict(model, i, rf)
+    misfit = _misfit(model, i, rf, notes)
+    noise = _noise_dependence(rf, excited)
+    if noise:
+        notes.append(f"row {model.outputs[i].name}: {noise}; verdicts withheld")
+    out = []
+    for c in range(len(cols)):
+        ev = Evidence(els[c], tol, ts, edge=_channel_edge(edge, c), misfit=misfit, noise=noise)
+        out.append(apply_gates(judged[c], ev))
+    return out, info  # the edge check, which holds the row's model, goes with this frame
 
 
 #: Below this p-value of the residual tests (whiteness, correlation with past MVs) a row's

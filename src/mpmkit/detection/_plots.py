@@ -66,6 +66,33 @@ def _set_ylim(ax, values: list[np.ndarray]) -> None:
         ax.set_ylim(mid - half, mid + half)
 
 
+def _draw_channel(ax, result, where: tuple, curves: tuple, extra: tuple) -> None:
+    """Channel (i, j) of ``where`` = (i, j, kind): the estimate's band and curve over the
+    coherent band, the fit, the overlay and the truth (``extra``)."""
+    i, j, kind = where
+    est, lo, hi = curves
+    truth, overlay, second = extra
+    m, w = result.model, result.omega
+    k = _log_spaced(np.flatnonzero(result.coherent[i] & (w > 0)), w)
+    ax.fill_between(w[k], lo[i, j, k], hi[i, j, k], color="C1", alpha=0.25, lw=0)
+    ax.plot(w[k], est[i, j, k], color="C1", lw=0.8, label="estimate")
+    fit = result.fits[i][j]
+    if fit is not None and np.isfinite(fit.rho):
+        pred = fit.predict(m.G[i, j], w[k], m.sample_time)
+        val = np.abs(pred) if kind == "magnitude" else np.unwrap(np.angle(pred))
+        ax.plot(w[k], val, color="C0", lw=1.2, ls="--", label="fit")
+    drawn = [lo[i, j, k], hi[i, j, k], est[i, j, k]]
+    if second is not None:
+        span = (w[k[0]], w[k[-1]]) if k.size else None
+        drawn.append(_draw_overlay(ax, overlay, second, i, j, span))
+    if truth is not None:
+        t = truth[i, j, k]
+        val = np.abs(t) if kind == "magnitude" else np.unwrap(np.angle(t))
+        ax.plot(w[k], val, color="k", lw=1.0, label="truth")
+    if k.size:
+        _set_ylim(ax, drawn)
+
+
 def plot_pmr(
     result,
     kind: Literal["magnitude", "phase"] = "magnitude",
@@ -91,36 +118,17 @@ def plot_pmr(
     n_out, n_in = m.G.shape
     fig = Figure(figsize=(3.6 * n_in, 2.6 * n_out))
     axes = fig.subplots(n_out, n_in, sharex=True, squeeze=False)
-    w = result.omega
     est, lo, hi = _curves(result, kind)
     second = None if overlay is None else _curves(overlay, kind)
     unit = m.time_unit
     for i in range(n_out):
-        band = result.coherent[i]
         for j in range(n_in):
             ax = axes[i][j]
             ax.set_xscale("log")
             if m.G[i, j] is None:
                 ax.set_axis_off()
                 continue
-            k = _log_spaced(np.flatnonzero(band & (w > 0)), w)
-            ax.fill_between(w[k], lo[i, j, k], hi[i, j, k], color="C1", alpha=0.25, lw=0)
-            ax.plot(w[k], est[i, j, k], color="C1", lw=0.8, label="estimate")
-            fit = result.fits[i][j]
-            if fit is not None and np.isfinite(fit.rho):
-                pred = fit.predict(m.G[i, j], w[k], m.sample_time)
-                val = np.abs(pred) if kind == "magnitude" else np.unwrap(np.angle(pred))
-                ax.plot(w[k], val, color="C0", lw=1.2, ls="--", label="fit")
-            drawn = [lo[i, j, k], hi[i, j, k], est[i, j, k]]
-            if second is not None:
-                span = (w[k[0]], w[k[-1]]) if k.size else None
-                drawn.append(_draw_overlay(ax, overlay, second, i, j, span))
-            if truth is not None:
-                t = truth[i, j, k]
-                val = np.abs(t) if kind == "magnitude" else np.unwrap(np.angle(t))
-                ax.plot(w[k], val, color="k", lw=1.0, label="truth")
-            if k.size:
-                _set_ylim(ax, drawn)
+            _draw_channel(ax, result, (i, j, kind), (est, lo, hi), (truth, overlay, second))
             ax.set_title(f"{m.outputs[i].name} / {m.inputs[j].name}", fontsize=9)
             ax.grid(True, which="both", alpha=0.3)
             ax.tick_params(labelsize=7)

@@ -57,6 +57,20 @@ class CrossSpectra:
         return 2 * np.pi * self.freqs
 
 
+def _segment_ffts(rec: np.ndarray, win: np.ndarray, step: int, detrend: Detrend):
+    """The FFTs of one record's windowed Welch segments, (n_seg, n, n_f); None when the
+    record is shorter than one segment."""
+    nperseg = win.size
+    if rec.shape[1] < nperseg:
+        return None
+    starts = np.arange(0, rec.shape[1] - nperseg + 1, step)
+    idx = starts[:, None] + np.arange(nperseg)
+    seg = rec[:, idx].transpose(1, 0, 2)  # (n_seg, n, nperseg)
+    if detrend:
+        seg = signal.detrend(seg, axis=-1, type=detrend)
+    return np.fft.rfft(seg * win, axis=-1)
+
+
 def cross_spectral_matrix(
     x: np.ndarray | list[np.ndarray],
     fs: float,
@@ -94,19 +108,10 @@ def cross_spectral_matrix(
     noverlap = nperseg // 2 if noverlap is None else noverlap
     if not 0 <= noverlap < nperseg:
         raise DataError(f"{noverlap=} must be at least 0 and less than {nperseg=}")
-    step = nperseg - noverlap
     win = signal.get_window(window, nperseg)
     scale = 1.0 / (fs * np.sum(win**2))
-    chunks = []
-    for rec in records:
-        if rec.shape[1] < nperseg:
-            continue
-        starts = np.arange(0, rec.shape[1] - nperseg + 1, step)
-        idx = starts[:, None] + np.arange(nperseg)
-        seg = rec[:, idx].transpose(1, 0, 2)  # (n_seg, n, nperseg)
-        if detrend:
-            seg = signal.detrend(seg, axis=-1, type=detrend)
-        chunks.append(np.fft.rfft(seg * win, axis=-1))
+    chunks = [_segment_ffts(rec, win, nperseg - noverlap, detrend) for rec in records]
+    chunks = [c for c in chunks if c is not None]
     if not chunks:
         longest = max(r.shape[1] for r in records)
         raise DataError(

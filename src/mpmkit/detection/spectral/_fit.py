@@ -203,34 +203,31 @@ def estimate_channel(
     ----------
     element : Element
         The model's element of this channel.
-    omega : (n,) array
-        Angular frequencies of the coherent band, rad per time unit.
-    pi_hat, stderr : (n,) arrays
-        Estimated ratio and its standard error at ``omega``.
+    omega, pi_hat, stderr : (n,) arrays
+        The coherent band (rad per time unit), the ratio estimate and its standard error.
     ts : float
         Sample time, time unit.
     tol : Tolerances
-        Verdict tolerances and confidence level (of the delay's profile interval).
+        Tolerances and confidence level (of the delay's profile interval).
     omega_min : float, optional
         Lowest frequency the data resolve (default ``omega.min()``): a model pole well below
         it makes the channel integrating for the purposes of the verdicts.
     length : float
-        Record length (time unit), for the time an undecided verdict needs.
+        Record length (time unit).
 
     Returns
     -------
     ChannelEstimate
-        The fitted parameters, their covariance, the delay's profile interval and χ²/dof;
-        no estimate (``missing``) with fewer than 4 usable frequencies.
+        (ρ, α_p, Δθ), covariance, the delay's profile interval and χ²/dof; no estimate
+        (``missing``) with fewer than 4 usable frequencies.
 
     Examples
     --------
     >>> import numpy as np
     >>> from mpmkit.models import Element
-    >>> e = Element(2.0, 0.01, 30.0)
-    >>> w = np.geomspace(1e-3, 0.2, 40)
+    >>> e, w = Element(2.0, 0.01, 30.0), np.geomspace(1e-3, 0.2, 12)
     >>> pi = ratio_response(e, w, 10.0, 1.3, 0.01, 0.0)
-    >>> est = estimate_channel(e, w, pi, np.full(40, 0.01), 10.0, length=1e5)
+    >>> est = estimate_channel(e, w, pi, np.full(12, 0.01), 10.0, length=1e5)
     >>> round(float(est.rho), 4), round(float(est.dtheta), 4)
     (1.3, 0.0)
     """
@@ -242,19 +239,9 @@ def estimate_channel(
     if omega.size < 4:
         return ChannelEstimate.none(integrating, "fewer than 4 coherent frequencies")
     band = (omega, pi_hat, smoothed_weights(stderr))
-    (rho, alpha_p, dtheta), cov, chi2, delay_ci = _fit_ratio(
-        element, band, ts, tol, w_low, integrating
-    )
+    x, cov, chi2, delay_ci = _fit_ratio(element, band, ts, tol, w_low, integrating)
     return ChannelEstimate(
-        integrating,
-        rho,
-        alpha_p,
-        dtheta,
-        cov,
-        delay_ci=delay_ci,
-        length=length,
-        chi2_dof=chi2,
-        n_points=int(omega.size),
+        integrating, *x, cov, delay_ci=delay_ci, length=length, chi2_dof=chi2, n_points=omega.size
     )
 
 
@@ -323,10 +310,9 @@ def fit_channel(
     --------
     >>> import numpy as np
     >>> from mpmkit.models import Element
-    >>> e = Element(2.0, 0.01, 30.0)
-    >>> w = np.geomspace(1e-3, 0.2, 40)
+    >>> e, w = Element(2.0, 0.01, 30.0), np.geomspace(1e-3, 0.2, 12)
     >>> pi = ratio_response(e, w, 10.0, 1.3, 0.01, 0.0)
-    >>> fit_channel(e, w, pi, np.full(40, 0.01), 10.0, length=1e5).gain.verdict
+    >>> fit_channel(e, w, pi, np.full(12, 0.01), 10.0, length=1e5).gain.verdict
     'higher'
     """
     tol = tol or Tolerances()

@@ -263,8 +263,7 @@ def _row_fit(
 
     When a channel's delay scan finds a cost below the fit's (MVs that move together under
     a slow PRBS let one channel's delay trade for another's, and the fit can stop in the
-    wrong trade: PSE/SFW's delay covered 68 % under a 30-min PRBS), the fit starts once
-    more from that delay and the lower cost is kept."""
+    wrong trade), the fit starts once more from that delay and the lower cost is kept."""
     beta, r = model.project(eta)
     nc = len(model.cols)
     theta = np.concatenate(
@@ -275,15 +274,7 @@ def _row_fit(
     sigma2 = float(np.sum(r**2)) / max(r.size - n_par, 1)
     nuisance = _noise_columns(model, eta, beta)
     cov_full = sigma2 * inverse_curvature(J, nuisance=nuisance)
-    cov = np.zeros((nc, 3, 3))
-    alpha = np.zeros(nc)
-    for c in range(nc):
-        blk = cov_full[3 * c : 3 * c + 3, 3 * c : 3 * c + 3].copy()
-        alpha[c] = model.alpha_of(c, theta[3 * c + 1])
-        if not model.integrating[c]:
-            # from (ρ, log α_p, Δθ) to (ρ, α_p, Δθ)
-            blk = _log_to_pole(blk, alpha[c])
-        cov[c] = blk
+    alpha, cov = _channel_covariances(model, theta, cov_full)
     found = [_profile_delay(model, theta, J, c, sigma2, (z, z_direction)) for c in range(nc)]
     profiles = [f[0] for f in found]
     worst = min(range(nc), key=lambda c: found[c][1][0]) if nc else -1
@@ -302,7 +293,36 @@ def _row_fit(
         else ([], [])
         for c in range(nc)
     ]
-    fit = RowFit(
+    fit = _assemble(model, theta, (alpha, cov, profiles, ratios), (J, r, sigma2))
+    long = J.shape[0] > _linalg.LONG_RECORD
+    if tol is None or long or not sigma2 > 0:
+        return fit, None
+    return fit, lambda c, kind, value: edge_cost(model, theta, c, kind, value) / sigma2
+
+
+def _channel_covariances(model: RowModel, theta: np.ndarray, cov_full: np.ndarray):
+    """Per channel the plant pole and the 3 × 3 covariance of (ρ, α_p, Δθ)."""
+    nc = len(model.cols)
+    cov = np.zeros((nc, 3, 3))
+    alpha = np.zeros(nc)
+    for c in range(nc):
+        blk = cov_full[3 * c : 3 * c + 3, 3 * c : 3 * c + 3].copy()
+        alpha[c] = model.alpha_of(c, theta[3 * c + 1])
+        if not model.integrating[c]:
+            # from (ρ, log α_p, Δθ) to (ρ, α_p, Δθ)
+            blk = _log_to_pole(blk, alpha[c])
+        cov[c] = blk
+    return alpha, cov
+
+
+def _assemble(model: RowModel, theta: np.ndarray, channels: tuple, cost: tuple) -> RowFit:
+    """The `RowFit` of the fitted ``theta``: ``channels`` = (poles, covariances, delay
+    profiles, ratio profiles), ``cost`` = (Jacobian, residuals, σ²), and the residual
+    tests."""
+    alpha, cov, profiles, ratios = channels
+    J, r, sigma2 = cost
+    nc = len(model.cols)
+    return RowFit(
         cols=tuple(model.cols),
         rho=theta[0 : 3 * nc : 3].copy(),
         alpha=alpha,
@@ -328,7 +348,3 @@ def _row_fit(
         gain_ci=tuple(tuple(g) for g, _ in ratios),
         dynamics_ci=tuple(tuple(d) for _, d in ratios),
     )
-    long = J.shape[0] > _linalg.LONG_RECORD
-    if tol is None or long or not sigma2 > 0:
-        return fit, None
-    return fit, lambda c, kind, value: edge_cost(model, theta, c, kind, value) / sigma2

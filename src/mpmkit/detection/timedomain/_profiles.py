@@ -28,6 +28,33 @@ PROFILE_STEP = 1.5
 PROFILE_REACH = 12.0
 
 
+def _log_ratio(model: RowModel, theta: np.ndarray, covs: tuple, c: int, kind: str):
+    """The log of channel ``c``'s gain (``kind="gain"``) or time-constant ratio and its Wald
+    variance with and without the noise model's coefficients (``covs`` = (cov,
+    cov_fixed))."""
+    cov, cov_fixed = covs
+    k_rho, k_s = 3 * c, 3 * c + 1
+    rho, s = theta[k_rho], theta[k_s]
+    integrating = model.integrating[c]
+    log_am = 0.0 if integrating else math.log(model.el[c].alpha)
+    # log K_p/K_m = log|ρ| + log α − s: gradient (1/ρ, −1); log τ_p/τ_m = log α − s; an
+    # integrating channel's gain ratio is ρ itself (its pole is judged on its own bound,
+    # and may be unidentifiable: its infinite variance must not enter as 0·∞)
+    if kind == "gain" and integrating:
+        var = float(cov[k_rho, k_rho]) / rho**2
+        var_fixed = float(cov_fixed[k_rho, k_rho]) / rho**2
+    else:
+        grad = np.array([1.0 / rho, -1.0]) if kind == "gain" else np.array([0.0, -1.0])
+        blk = np.ix_([k_rho, k_s], [k_rho, k_s])
+        var = float(grad @ cov[blk] @ grad)
+        var_fixed = float(grad @ cov_fixed[blk] @ grad)
+    if kind == "dynamics":
+        center = log_am - s
+    else:
+        center = math.log(abs(rho)) + (0.0 if integrating else log_am - s)
+    return center, var, var_fixed
+
+
 def _profile_ratios(
     model: RowModel,
     theta: np.ndarray,
@@ -43,11 +70,9 @@ def _profile_ratios(
 
     A ratio whose Wald relative standard error is above ``tol.max_relative_error`` is too
     weakly excited for that interval: the cost is far from quadratic in it (K_p/K_m =
-    ρ α/α_p divides by a poorly known pole), and on a 3 × 3 mill at 24 h the Wald
-    interval covers the two weakest gains 71–78 % of the time. Such a ratio used to be
-    withheld whatever its estimate (an integrating JT/CFF gain of 0.37 ± 0.08 among them).
-    It gets a profile instead when its Wald interval would decide its verdict (elsewhere
-    the profile could only confirm ``inconclusive``, at a few tenths of a second each):
+    ρ α/α_p divides by a poorly known pole), and the Wald interval under-covers. It gets
+    a profile when its Wald interval would decide its verdict (elsewhere the profile
+    could only confirm ``inconclusive``, at a few tenths of a second each):
     the log ratio is fixed, every other parameter fitted again within the fit's bounds
     with the full nonlinear model (`_ratio_walk`), and the interval read where the cost
     has risen by z²σ². The noise model's coefficients stay fixed in the profile; the
@@ -56,30 +81,14 @@ def _profile_ratios(
     Not on a long record (`LONG_RECORD`): scipy's fit keeps several n × p Jacobians,
     and a year's ratios are not weak.
     """
-    k_rho, k_s = 3 * c, 3 * c + 1
-    rho, s = theta[k_rho], theta[k_s]
+    rho = theta[3 * c]
     if rho == 0 or model.target.size > _linalg.LONG_RECORD:
         return [], []
     integrating = model.integrating[c]
-    log_am = 0.0 if integrating else math.log(model.el[c].alpha)
-    # log K_p/K_m = log|ρ| + log α − s: gradient (1/ρ, −1); log τ_p/τ_m = log α − s; an
-    # integrating channel's gain ratio is ρ itself (its pole is judged on its own bound,
-    # and may be unidentifiable: its infinite variance must not enter as 0·∞)
     out = []
     for kind in ("gain",) if integrating else ("gain", "dynamics"):
-        if kind == "gain" and integrating:
-            var = float(cov[k_rho, k_rho]) / rho**2
-            var_fixed = float(cov_fixed[k_rho, k_rho]) / rho**2
-        else:
-            grad = np.array([1.0 / rho, -1.0]) if kind == "gain" else np.array([0.0, -1.0])
-            blk = np.ix_([k_rho, k_s], [k_rho, k_s])
-            var = float(grad @ cov[blk] @ grad)
-            var_fixed = float(grad @ cov_fixed[blk] @ grad)
+        center, var, var_fixed = _log_ratio(model, theta, (cov, cov_fixed), c, kind)
         se = math.sqrt(var) if math.isfinite(var) and var > 0 else math.inf
-        if kind == "dynamics":
-            center = log_am - s
-        else:
-            center = math.log(abs(rho)) + (0.0 if integrating else log_am - s)
         if not (tol.max_relative_error < se < math.inf and var_fixed > 0) or not _wald_decides(
             kind, center, se, rho < 0, tol
         ):
@@ -189,6 +198,42 @@ def _wald_decides(kind: str, center: float, se: float, negative: bool, tol: Tole
     return time_constant_verdict(r, *ci, tol) != INCONCLUSIVE
 
 
+class _Tied:
+    """Channel ``c``'s gain or time-constant ratio (``kind``) tied to a given log value x,
+    the other parameters free: the full parameter vector and its Jacobian along the tie."""
+
+    def __init__(self, model: RowModel, theta: np.ndarray, c: int, kind: str) -> None:
+        self.model, self.theta, self.kind = model, theta, kind
+        self.k_rho, self.k_s = 3 * c, 3 * c + 1
+        self.sgn = 1.0 if theta[self.k_rho] > 0 else -1.0
+        self.integrating = model.integrating[c]
+        self.log_am = 0.0 if self.integrating else math.log(model.el[c].alpha)
+        fixed = self.k_s if kind == "dynamics" else self.k_rho
+        self.free = [m for m in range(theta.size) if m != fixed]
+
+    def tie(self, t: np.ndarray, x: float) -> np.ndarray:
+        k_rho, k_s, log_am = self.k_rho, self.k_s, self.log_am
+        if self.kind == "gain":
+            t[k_rho] = self.sgn * math.exp(
+                min(x if self.integrating else x - log_am + t[k_s], 700.0)
+            )
+        else:
+            t[k_s] = log_am - x
+        return t
+
+    def full(self, p: np.ndarray, x: float) -> np.ndarray:
+        t = self.theta.copy()
+        t[self.free] = p
+        return self.tie(t, x)
+
+    def jac(self, p: np.ndarray, x: float) -> np.ndarray:
+        t = self.full(p, x)
+        J = _jacobian(self.model, t)
+        if self.kind == "gain" and not self.integrating:
+            J[:, self.k_s] += t[self.k_rho] * J[:, self.k_rho]  # ∂ρ/∂s = ρ along the tie
+        return J[:, self.free]
+
+
 def _ratio_walk(
     model: RowModel,
     theta: np.ndarray,
@@ -203,37 +248,13 @@ def _ratio_walk(
     Each point is a bounded least-squares fit (scipy's trust-region reflective, with the
     analytic Jacobian of `_jacobian` along the tie) of every other parameter, started
     from the previous points' path. A Gauss–Newton step clipped to the bounds does not
-    do: with a plant pole at α_p = 0 its clipped pole step drags the others' step, and on
-    the mill's JT row it stalled at 1.7 × the limit where the minimum is 0.002 ×.
+    do: with a plant pole at α_p = 0 its clipped pole step drags the others' step, and it
+    can stall well above the limit where the minimum is far below it.
     """
-    k_rho, k_s = 3 * c, 3 * c + 1
-    sgn = 1.0 if theta[k_rho] > 0 else -1.0
-    integrating = model.integrating[c]
-    log_am = 0.0 if integrating else math.log(model.el[c].alpha)
+    tied = _Tied(model, theta, c, kind)
+    free, log_am, k_s = tied.free, tied.log_am, tied.k_s
     lo, hi = _full_bounds(model, theta.size)
-    fixed = k_s if kind == "dynamics" else k_rho
-    free = [m for m in range(theta.size) if m != fixed]
     ssr0 = float(np.sum(model.residual_full(theta) ** 2))
-
-    def tie(t: np.ndarray, x: float) -> np.ndarray:
-        if kind == "gain":
-            t[k_rho] = sgn * math.exp(min(x if integrating else x - log_am + t[k_s], 700.0))
-        else:
-            t[k_s] = log_am - x
-        return t
-
-    def full(p: np.ndarray, x: float) -> np.ndarray:
-        t = theta.copy()
-        t[free] = p
-        return tie(t, x)
-
-    def jac(p: np.ndarray, x: float) -> np.ndarray:
-        t = full(p, x)
-        J = _jacobian(model, t)
-        if kind == "gain" and not integrating:
-            J[:, k_s] += t[k_rho] * J[:, k_rho]  # ∂ρ/∂s = ρ along the tie
-        return J[:, free]
-
     f_lo, f_hi = lo[free], hi[free]
     pts, p = [(center, 0.0)], theta[free].copy()
     x, step, prev = center, step0, None
@@ -246,9 +267,9 @@ def _ratio_walk(
             p if prev is None else p + (p - prev[1]) * (x - pts[-1][0]) / (pts[-1][0] - prev[0])
         )
         sol = optimize.least_squares(
-            lambda q, x=x: model.residual_full(full(q, x)),
+            lambda q, x=x: model.residual_full(tied.full(q, x)),
             np.clip(start, f_lo + 1e-12, f_hi - 1e-12),
-            jac=lambda q, x=x: jac(q, x),
+            jac=lambda q, x=x: tied.jac(q, x),
             bounds=(f_lo, f_hi),
             method="trf",
             x_scale="jac",

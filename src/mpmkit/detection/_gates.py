@@ -85,7 +85,26 @@ class Evidence:
 
 
 def delay_at_bound(fit: ChannelFit, ev: Evidence) -> ChannelFit:
-    """A delay read off the phase at the bound θ_p = 0: the fit set it there, not the data."""
+    """A delay read off the phase at the bound θ_p = 0: the fit set it there, not the data.
+
+    Returns
+    -------
+    ChannelFit
+        ``fit``, or ``fit`` with the verdicts its evidence does not support withheld.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> from mpmkit.detection._estimate import ChannelEstimate
+    >>> from mpmkit.detection._verdicts import judge
+    >>> from mpmkit.verdicts import Tolerances
+    >>> e, tol = Element(2.0, 0.01, 30.0), Tolerances()
+    >>> est = ChannelEstimate(False, 1.5, 0.01, -30.0, np.diag([1e-4, 1e-8, 1.0]), length=1e5)
+    >>> fit = judge(e, est, tol, 10.0)
+    >>> fit.delay.verdict, delay_at_bound(fit, Evidence(e, tol, 10.0, True)).delay.verdict
+    ('shorter', 'inconclusive')
+    """
     theta = ev.element.theta
     if ev.delay_from_phase and theta > 0 and fit.dtheta <= -theta + 1e-6 * theta:
         return hold_delay(fit, "delay at the bound θ_p = 0")
@@ -96,7 +115,26 @@ def weak_delay(fit: ChannelFit, ev: Evidence) -> ChannelFit:
     """A delay direction needs a gain ratio known within ``max_relative_error``.
 
     Where it is not, the delay is read off a response (or a phase) buried in noise, and
-    its interval can sit on a local minimum of the cost."""
+    its interval can sit on a local minimum of the cost.
+
+    Returns
+    -------
+    ChannelFit
+        ``fit``, or ``fit`` with the verdicts its evidence does not support withheld.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> from mpmkit.detection._estimate import ChannelEstimate
+    >>> from mpmkit.detection._verdicts import judge
+    >>> from mpmkit.verdicts import Tolerances
+    >>> e, tol = Element(2.0, 0.01, 30.0), Tolerances()
+    >>> est = ChannelEstimate(False, 1.5, 0.01, 40.0, np.diag([0.25, 1e-8, 1.0]), length=1e5)
+    >>> fit = judge(e, est, tol, 10.0)
+    >>> fit.delay.verdict, weak_delay(fit, Evidence(e, tol, 10.0)).delay.verdict
+    ('longer', 'inconclusive')
+    """
     if weak_gain(fit, ev.tolerances):
         return hold_delay(fit, "ratio too weakly estimated")
     return fit
@@ -125,7 +163,27 @@ def edge_check(fit: ChannelFit, ev: Evidence) -> ChannelFit:
     held at its tolerance edge (1 ± tolerance; 0 for ``inverted``) and the row refitted
     from the model's values, the cost must rise by `_edge_level`. A weakly excited
     channel's gain can look significant by the look-elsewhere effect of its delay scan;
-    this is the check that catches it."""
+    this is the check that catches it.
+
+    Returns
+    -------
+    ChannelFit
+        ``fit``, or ``fit`` with the verdicts its evidence does not support withheld.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> from mpmkit.detection._estimate import ChannelEstimate
+    >>> from mpmkit.detection._verdicts import judge
+    >>> from mpmkit.verdicts import Tolerances
+    >>> e, tol = Element(2.0, 0.01, 30.0), Tolerances()
+    >>> est = ChannelEstimate(False, 1.5, 0.01, 40.0, np.diag([1e-4, 1e-8, 1.0]), length=1e5)
+    >>> fit = judge(e, est, tol, 10.0)
+    >>> ev = Evidence(e, tol, 10.0, edge=lambda kind, value: 0.5)
+    >>> fit.gain.verdict, edge_check(fit, ev).gain.verdict
+    ('higher', 'higher')
+    """
     if ev.edge is None or fit.mismatch != YES:
         return fit
     tol = ev.tolerances
@@ -155,27 +213,123 @@ def edge_check(fit: ChannelFit, ev: Evidence) -> ChannelFit:
 
 
 def misfit(fit: ChannelFit, ev: Evidence) -> ChannelFit:
-    """Withhold every verdict of a row whose fit does not explain its data."""
+    """Withhold every verdict of a row whose fit does not explain its data.
+
+    Returns
+    -------
+    ChannelFit
+        ``fit``, or ``fit`` with the verdicts its evidence does not support withheld.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> from mpmkit.detection._estimate import ChannelEstimate
+    >>> from mpmkit.detection._verdicts import judge
+    >>> from mpmkit.verdicts import Tolerances
+    >>> e, tol = Element(2.0, 0.01, 30.0), Tolerances()
+    >>> est = ChannelEstimate(False, 1.5, 0.01, 40.0, np.diag([1e-4, 1e-8, 1.0]), length=1e5)
+    >>> fit = judge(e, est, tol, 10.0)
+    >>> misfit(fit, Evidence(e, tol, 10.0, misfit="residuals not white")).mismatch
+    'inconclusive'
+    """
     return withhold(fit, ev.misfit) if ev.misfit else fit
 
 
 def noise_dependence(fit: ChannelFit, ev: Evidence) -> ChannelFit:
-    """Withhold every verdict of a row whose fit rests on its noise model."""
+    """Withhold every verdict of a row whose fit rests on its noise model.
+
+    Returns
+    -------
+    ChannelFit
+        ``fit``, or ``fit`` with the verdicts its evidence does not support withheld.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> from mpmkit.detection._estimate import ChannelEstimate
+    >>> from mpmkit.detection._verdicts import judge
+    >>> from mpmkit.verdicts import Tolerances
+    >>> e, tol = Element(2.0, 0.01, 30.0), Tolerances()
+    >>> est = ChannelEstimate(False, 1.5, 0.01, 40.0, np.diag([1e-4, 1e-8, 1.0]), length=1e5)
+    >>> fit = judge(e, est, tol, 10.0)
+    >>> noise_dependence(fit, Evidence(e, tol, 10.0, noise="noise models disagree")).mismatch
+    'inconclusive'
+    """
     return withhold(fit, ev.noise) if ev.noise else fit
 
 
 def direct_estimate(fit: ChannelFit, ev: Evidence) -> ChannelFit:
-    """Withhold every verdict of a direct spectral estimate the closed loop biases."""
+    """Withhold every verdict of a direct spectral estimate the closed loop biases.
+
+    Returns
+    -------
+    ChannelFit
+        ``fit``, or ``fit`` with the verdicts its evidence does not support withheld.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> from mpmkit.detection._estimate import ChannelEstimate
+    >>> from mpmkit.detection._verdicts import judge
+    >>> from mpmkit.verdicts import Tolerances
+    >>> e, tol = Element(2.0, 0.01, 30.0), Tolerances()
+    >>> est = ChannelEstimate(False, 1.5, 0.01, 40.0, np.diag([1e-4, 1e-8, 1.0]), length=1e5)
+    >>> fit = judge(e, est, tol, 10.0)
+    >>> direct_estimate(fit, Evidence(e, tol, 10.0, direct="direct estimate")).mismatch
+    'inconclusive'
+    """
     return withhold(fit, ev.direct) if ev.direct else fit
 
 
 def nonstationary(fit: ChannelFit, ev: Evidence) -> ChannelFit:
-    """Withhold every verdict of a channel whose excitation is not stationary."""
+    """Withhold every verdict of a channel whose excitation is not stationary.
+
+    Returns
+    -------
+    ChannelFit
+        ``fit``, or ``fit`` with the verdicts its evidence does not support withheld.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> from mpmkit.detection._estimate import ChannelEstimate
+    >>> from mpmkit.detection._verdicts import judge
+    >>> from mpmkit.verdicts import Tolerances
+    >>> e, tol = Element(2.0, 0.01, 30.0), Tolerances()
+    >>> est = ChannelEstimate(False, 1.5, 0.01, 40.0, np.diag([1e-4, 1e-8, 1.0]), length=1e5)
+    >>> fit = judge(e, est, tol, 10.0)
+    >>> nonstationary(fit, Evidence(e, tol, 10.0, nonstationary="a step")).mismatch
+    'inconclusive'
+    """
     return withhold(fit, ev.nonstationary) if ev.nonstationary else fit
 
 
 def unit_gain(fit: ChannelFit, ev: Evidence) -> ChannelFit:
-    """Withhold the gain direction of a channel with a variable in another unit."""
+    """Withhold the gain direction of a channel with a variable in another unit.
+
+    Returns
+    -------
+    ChannelFit
+        ``fit``, or ``fit`` with the verdicts its evidence does not support withheld.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> from mpmkit.detection._estimate import ChannelEstimate
+    >>> from mpmkit.detection._verdicts import judge
+    >>> from mpmkit.verdicts import Tolerances
+    >>> e, tol = Element(2.0, 0.01, 30.0), Tolerances()
+    >>> est = ChannelEstimate(False, 1.5, 0.01, 40.0, np.diag([1e-4, 1e-8, 1.0]), length=1e5)
+    >>> fit = judge(e, est, tol, 10.0)
+    >>> held = unit_gain(fit, Evidence(e, tol, 10.0, unit="MFO in kg/s"))
+    >>> held.gain.verdict, held.delay.verdict
+    ('inconclusive', 'longer')
+    """
     return hold_part(fit, "gain", ev.unit) if ev.unit else fit
 
 

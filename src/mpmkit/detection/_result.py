@@ -143,7 +143,7 @@ class PMRResult:
 
     # -- tables ----------------------------------------------------------------------------
     def channels(self) -> list[dict]:
-        """One JSON-ready dict per channel of the model (SPEC §8 vocabulary)."""
+        """One JSON-ready dict per channel of the model, in the words of `mpmkit.verdicts`."""
         out = []
         for i, yv in enumerate(self.model.outputs):
             for j, uv in enumerate(self.model.inputs):

@@ -81,9 +81,8 @@ def hold_unit_gains(result: PMRResult, record: Record) -> PMRResult:
     """Withhold the gain directions of a variable that looks recorded in another unit.
 
     A flow logged in kg/s against a model in t/h sits at 1/3.6 of its operating point,
-    and its channels then fit gain ratios of 3.6 times the plant's: a furnace's matched
-    TOUT/FEED read `higher` 3.78, and one changed ×0.8 read `higher` 2.86. A draft in mmH₂O
-    against Pa sits at 1/9.8 and its row fits 0.10. A variable whose data sit at a factor
+    and its channels then fit gain ratios 3.6 times the plant's; a draft in mmH₂O against
+    Pa sits at 1/9.8 and its row fits gains of about 0.1. A variable whose data sit at a factor
     of its operating point (`_level_factors`) looks recorded in another unit when its
     median lies outside its limits, or when a channel's gain ratio, clear of 1, matches
     the factor r_y / r_u its CV's and MV's levels imply; the gain directions of all its

@@ -60,6 +60,18 @@ class ChannelFit:
 
     ``rho`` = k_p/k_m (high-frequency gain ratio), ``alpha_p`` the plant pole (1/time unit),
     ``dtheta`` = θ_p − θ_m (time unit), with their covariance ``cov`` (in that order).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> e = Element(2.0, 0.01, 30.0)
+    >>> est = ChannelEstimate(False, 1.5, 0.01, 40.0, np.diag([1e-4, 1e-8, 1.0]), length=1e5)
+    >>> fit = judge(e, est, Tolerances(), 10.0)
+    >>> fit.mismatch, fit.gain.verdict, fit.delay.verdict
+    ('yes', 'higher', 'longer')
+    >>> bool(np.allclose(fit.predict(e, np.array([1e-4]), 10.0), 1.5, rtol=1e-2))
+    True
     """
 
     integrating: bool
@@ -76,14 +88,31 @@ class ChannelFit:
     reason: str = ""
 
     def predict(self, element, omega: np.ndarray, ts: float) -> np.ndarray:
-        """Π(ω) of the fitted parameters against ``element`` (paper eq. 11)."""
+        """Π(ω) of the fitted parameters against ``element`` (paper eq. 11).
+
+        Returns
+        -------
+        complex array
+            The ratio at ``omega``.
+        """
         return ratio_response(
             element, omega, ts, self.rho, self.alpha_p, self.dtheta, self.integrating
         )
 
 
 def inconclusive_fit(integrating: bool, reason: str) -> ChannelFit:
-    """A channel the data cannot diagnose at all (an MV that never moves, no band)."""
+    """A channel the data cannot diagnose at all (an MV that never moves, no band).
+
+    Returns
+    -------
+    ChannelFit
+        NaN parameters, every verdict ``inconclusive``, and the reason.
+
+    Examples
+    --------
+    >>> inconclusive_fit(False, "MV never moves").mismatch
+    'inconclusive'
+    """
     nan = float("nan")
     v = Verdict(INCONCLUSIVE, nan, (nan, nan))
     return ChannelFit(
@@ -92,7 +121,23 @@ def inconclusive_fit(integrating: bool, reason: str) -> ChannelFit:
 
 
 def weak_gain(fit: ChannelFit, tol: Tolerances) -> bool:
-    """Whether the channel's gain ratio is known to worse than ``tol.max_relative_error``."""
+    """Whether the channel's gain ratio is known to worse than ``tol.max_relative_error``.
+
+    Returns
+    -------
+    bool
+        True when the gain interval's standard error exceeds that share of the estimate.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> e = Element(2.0, 0.01, 30.0)
+    >>> est = ChannelEstimate(False, 1.5, 0.01, 40.0, np.diag([1e-4, 1e-8, 1.0]), length=1e5)
+    >>> fit = judge(e, est, Tolerances(), 10.0)
+    >>> weak_gain(fit, Tolerances())
+    False
+    """
     lo, hi = fit.gain.ci
     g_sd = (hi - lo) / (2 * tol.z) if math.isfinite(hi - lo) else math.inf
     return not g_sd <= tol.max_relative_error * abs(fit.gain.estimate)
@@ -100,7 +145,24 @@ def weak_gain(fit: ChannelFit, tol: Tolerances) -> bool:
 
 def hold_part(fit: ChannelFit, part: str, why: str) -> ChannelFit:
     """The same fit with the direction of ``part`` (``gain``, ``dynamics`` or ``delay``)
-    withheld (``inconclusive``), the mismatch word read again, and the reason."""
+    withheld (``inconclusive``), the mismatch word read again, and the reason.
+
+    Returns
+    -------
+    ChannelFit
+        ``fit`` unchanged when that part names no direction.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> e = Element(2.0, 0.01, 30.0)
+    >>> est = ChannelEstimate(False, 1.5, 0.01, 40.0, np.diag([1e-4, 1e-8, 1.0]), length=1e5)
+    >>> fit = judge(e, est, Tolerances(), 10.0)
+    >>> held = hold_part(fit, "gain", "unit")
+    >>> held.gain.verdict, held.mismatch, held.reason
+    ('inconclusive', 'yes', 'gain direction withheld: unit')
+    """
     v = getattr(fit, part)
     if v.verdict in UNDECIDED:
         return fit
@@ -113,7 +175,23 @@ def hold_part(fit: ChannelFit, part: str, why: str) -> ChannelFit:
 
 
 def hold_delay(fit: ChannelFit, why: str) -> ChannelFit:
-    """The same fit with its delay direction withheld (``inconclusive``) and the reason."""
+    """The same fit with its delay direction withheld (``inconclusive``) and the reason.
+
+    Returns
+    -------
+    ChannelFit
+        As `hold_part` of ``"delay"``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> e = Element(2.0, 0.01, 30.0)
+    >>> est = ChannelEstimate(False, 1.5, 0.01, 40.0, np.diag([1e-4, 1e-8, 1.0]), length=1e5)
+    >>> fit = judge(e, est, Tolerances(), 10.0)
+    >>> hold_delay(fit, "at the bound").delay.verdict
+    'inconclusive'
+    """
     return hold_part(fit, "delay", why)
 
 
@@ -122,7 +200,23 @@ def withhold(fit: ChannelFit, reason: str) -> ChannelFit:
 
     No record length is promised: what withholds a whole channel (a fit that does not
     explain the data, a plant changing within the record, a missing channel, the noise
-    model) is not cured by more of the same data."""
+    model) is not cured by more of the same data.
+
+    Returns
+    -------
+    ChannelFit
+        The fit with ``mismatch`` ``inconclusive`` and ``reason`` extended.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> e = Element(2.0, 0.01, 30.0)
+    >>> est = ChannelEstimate(False, 1.5, 0.01, 40.0, np.diag([1e-4, 1e-8, 1.0]), length=1e5)
+    >>> fit = judge(e, est, Tolerances(), 10.0)
+    >>> withhold(fit, "residuals not white").mismatch
+    'inconclusive'
+    """
 
     def held(v: Verdict) -> Verdict:
         return replace(v.held(), record_needed=math.nan)

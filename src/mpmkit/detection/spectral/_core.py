@@ -42,6 +42,16 @@ class CrossSpectra:
     nperseg : segment length in samples.
     enbw : equivalent noise bandwidth of the window, in bins (1.5 for Hann).
     segments : (n_avg, n, n_f) windowed FFTs, kept for the regression statistics.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.random.default_rng(0).standard_normal((3, 4096))
+    >>> x[1] += x[0]
+    >>> x[2] = x[1] + 0.1 * x[2]
+    >>> cs = cross_spectral_matrix(x, fs=1.0, nperseg=256)
+    >>> cs.S.shape, cs.n_averages
+    ((3, 3, 129), 31)
     """
 
     freqs: np.ndarray
@@ -101,6 +111,16 @@ def cross_spectral_matrix(
     -------
     CrossSpectra
         Densities scaled like ``scipy.signal.csd(..., scaling="density")`` (one-sided).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.random.default_rng(0).standard_normal((3, 4096))
+    >>> x[1] += x[0]
+    >>> x[2] = x[1] + 0.1 * x[2]
+    >>> cs = cross_spectral_matrix(x, fs=1.0, nperseg=256)
+    >>> round(float(cs.omega[-1]), 4)
+    3.1416
     """
     records = [
         np.atleast_2d(np.asarray(r, dtype=float)) for r in (x if isinstance(x, list) else [x])
@@ -128,7 +148,23 @@ def cross_spectral_matrix(
 
 
 def coherence(S: np.ndarray, a: int, b: int) -> np.ndarray:
-    """Magnitude-squared coherence |S_ab|² / (S_aa S_bb)."""
+    """Magnitude-squared coherence |S_ab|² / (S_aa S_bb).
+
+    Returns
+    -------
+    (n_f,) array
+        The coherence in [0, 1]; 0 where a spectrum is zero.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.random.default_rng(0).standard_normal((3, 4096))
+    >>> x[1] += x[0]
+    >>> x[2] = x[1] + 0.1 * x[2]
+    >>> cs = cross_spectral_matrix(x, fs=1.0, nperseg=256)
+    >>> bool(np.all(coherence(cs.S, 0, 0) > 1 - 1e-12))
+    True
+    """
     den = S[a, a].real * S[b, b].real
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(den > 0, np.abs(S[a, b]) ** 2 / den, 0.0)
@@ -139,6 +175,21 @@ def conditioned_spectra(S: np.ndarray, keep: list[int], given: list[int]) -> np.
 
     ``S_{kk|z} = S_kk − S_kz S_zz⁻¹ S_zk`` per frequency: eq. 16 with a vector z, the CSD
     of the residuals of eq. 13 after the optimal (two-sided) filters of eq. 15.
+
+    Returns
+    -------
+    (len(keep), len(keep), n_f) array
+        The conditioned cross-spectral matrix.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.random.default_rng(0).standard_normal((3, 4096))
+    >>> x[1] += x[0]
+    >>> x[2] = x[1] + 0.1 * x[2]
+    >>> cs = cross_spectral_matrix(x, fs=1.0, nperseg=256)
+    >>> conditioned_spectra(cs.S, [1, 2], [0]).shape
+    (2, 2, 129)
     """
     Skk = S[np.ix_(keep, keep)].transpose(2, 0, 1)
     if not given:
@@ -151,12 +202,44 @@ def conditioned_spectra(S: np.ndarray, keep: list[int], given: list[int]) -> np.
 
 
 def partial_coherence(S: np.ndarray, a: int, b: int, given: list[int]) -> np.ndarray:
-    """Partial coherence of a and b given ``given``: coherence of the conditioned spectra."""
+    """Partial coherence of a and b given ``given``: coherence of the conditioned spectra.
+
+    Returns
+    -------
+    (n_f,) array
+        The partial coherence in [0, 1].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.random.default_rng(0).standard_normal((3, 4096))
+    >>> x[1] += x[0]
+    >>> x[2] = x[1] + 0.1 * x[2]
+    >>> cs = cross_spectral_matrix(x, fs=1.0, nperseg=256)
+    >>> float(np.median(partial_coherence(cs.S, 1, 2, [0]))) > 0.9
+    True
+    """
     return coherence(conditioned_spectra(S, [a, b], given), 0, 1)
 
 
 def multiple_coherence(S: np.ndarray, inputs: list[int], output: int) -> np.ndarray:
-    """γ²_{y:X} = s_Xyᴴ S_XX⁻¹ s_Xy / S_yy: share of the output's power the inputs explain."""
+    """γ²_{y:X} = s_Xyᴴ S_XX⁻¹ s_Xy / S_yy: share of the output's power the inputs explain.
+
+    Returns
+    -------
+    (n_f,) array
+        The multiple coherence in [0, 1].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.random.default_rng(0).standard_normal((3, 4096))
+    >>> x[1] += x[0]
+    >>> x[2] = x[1] + 0.1 * x[2]
+    >>> cs = cross_spectral_matrix(x, fs=1.0, nperseg=256)
+    >>> float(np.median(multiple_coherence(cs.S, [0, 1], 2))) > 0.9
+    True
+    """
     Sxx = S[np.ix_(inputs, inputs)].transpose(2, 0, 1)
     sxy = S[inputs, output].T[..., None]
     syy = S[output, output].real
@@ -167,7 +250,17 @@ def multiple_coherence(S: np.ndarray, inputs: list[int], output: int) -> np.ndar
 
 @dataclass(frozen=True)
 class FRFEstimate:
-    """Multi-input frequency-response estimate ``H`` (n_f, n_in) and its standard errors."""
+    """Multi-input frequency-response estimate ``H`` (n_f, n_in) and its standard errors.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.random.default_rng(0).standard_normal((2, 4096))
+    >>> x[1] = 2.0 * x[0] + 0.01 * x[1]
+    >>> frf = regression_frf(cross_spectral_matrix(x, 1.0, 256), [0], 1)
+    >>> frf.H.shape, bool(np.allclose(frf.H[1:], 2.0, rtol=1e-2))
+    ((129, 1), True)
+    """
 
     H: np.ndarray
     stderr: np.ndarray
@@ -192,6 +285,20 @@ def regression_frf(
     the equivalent-noise bandwidth widens a bin, not the variance of its estimate (an
     open-loop Monte Carlo gives empirical/reported variance 1.03 without it, 0.69 with).
     The estimate of each entry equals the PCSD ratio of eq. 17 (Schur complement).
+
+    Returns
+    -------
+    FRFEstimate
+        ``H`` (n_f, n_in), its standard errors, the residual power and degrees of freedom.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.random.default_rng(0).standard_normal((2, 4096))
+    >>> x[1] = 2.0 * x[0] + 0.01 * x[1]
+    >>> frf = regression_frf(cross_spectral_matrix(x, 1.0, 256), [0], 1)
+    >>> round(float(np.median(frf.H[:, 0].real)), 3)
+    2.0
     """
     F = spectra.segments  # (n_seg, n_sig, n_f)
     X = F[:, inputs, :].transpose(2, 0, 1)  # (n_f, n_seg, n_in)

@@ -1,4 +1,4 @@
-"""Parametric fit of one channel's spectral plant-model ratio (paper eq. 11, SPEC §5).
+"""Parametric fit of one channel's spectral plant-model ratio (paper eq. 11).
 
 For a model element ĝ = k e^{-θs}/(s+α) the plant is taken to be of the same form with
 k_p = ρ k, pole α_p and delay θ + Δθ, so that
@@ -9,7 +9,7 @@ The data are sampled, so the fit compares the estimate with the ratio of the exa
 discretisations of g_p and ĝ (which equals the continuous Π well below Nyquist and stays
 exact for fractional delays). Weighted least squares over the coherent band.
 
-Statistics (each checked by the coverage benchmark):
+Statistics (the coverage benchmark checks each):
 - weights are the inverse standard errors of Π̂ **smoothed over neighbouring bins**: a
   per-bin error from a few degrees of freedom, used as its own weight, biases the fit
   toward bins whose noise happened to be small;
@@ -18,11 +18,11 @@ Statistics (each checked by the coverage benchmark):
   neighbouring bins (an effective number of independent bins), and by χ²/dof, the
   residuals' own scale. A bin's standard error is that of the complex Π̂, and its real
   and imaginary parts, stacked as two residuals, carry half its variance each: with exact
-  errors χ²/dof is 1/2 (0.5–0.9 on a noisy mill day), and with χ²/dof floored at 1 the
-  gain intervals were √2 too wide and covered 98.5–99.5 % (200 seeds);
-- the delay profile's limit keeps that floor, √2 on the conservative side: without it a
-  weakly excited JT/CFF delay came out 'longer' on 1 of 180 noisy runs of the accuracy
-  table;
+  errors χ²/dof is 1/2, so the covariance takes χ²/dof as it is (floored at 1 it would
+  make the gain intervals √2 too wide);
+- the delay profile's limit keeps that floor, √2 on the conservative side: a weakly
+  excited channel's delay profile has local minima, and the wider limit keeps a wrong
+  direction from clearing it;
 - the delay interval comes from the profile of the cost over Δθ (never a Wald interval,
   so it stays honest at the bound θ_p = 0 and across the kinks at whole samples).
 """

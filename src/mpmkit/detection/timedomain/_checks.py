@@ -31,12 +31,10 @@ def input_correlation(model: RowModel, r: np.ndarray, lags: tuple[int, ...] = IN
     like the residual, the correlations r = (r_1 … r_L) of a white residual have
     covariance P/N with P the Toeplitz matrix of the MV's own autocorrelation, so
     N rᵀP⁻¹r ~ χ²(L) (directions of P below 1e-6 of its largest eigenvalue are left out,
-    and with them degrees of freedom). N Σ r_k² ~ χ²(L) holds only for a white MV: with
-    the mill's closed-loop MVs under a 30-min PRBS it rejected the *true* parameters at
-    p < 0.01 in 7 of 24 rows (60 h) and withheld rows that fitted as well as the truth.
-    The smallest p-value over the MVs and windows is Bonferroni-corrected. The long
-    window is what sees a first-order element's misfit on the nonlinear circuit's JT row
-    (p < 0.002 in 9 of 10 days of PRBS where 25 lags gave 0.004–0.52).
+    and with them degrees of freedom). N Σ r_k² ~ χ²(L) holds only for a white MV: a
+    closed loop's MVs are coloured, and that form would reject the true parameters. The
+    smallest p-value over the MVs and windows is Bonferroni-corrected. The long window
+    sees a first-order element's misfit of a slower mode, which the short one misses.
     """
     e = r - r.mean()
     n = e.size
@@ -132,9 +130,8 @@ def form_test(model: RowModel, theta: np.ndarray, J: np.ndarray, sigma2: float) 
     test; Ljung, *System Identification*, §16.4). A first-order element fitted to a
     response with a fast and a slow part passes the residual tests, because other
     parameters absorb the misfit, and names directions that depend on the band the data
-    excite: on the nonlinear circuit under the dither the JT row gave JT/CFF gain 0.57–0.78
-    and τ 0.32–0.42 where step tests give 1 and 1, which this test sees at p ≤ 0.006 in
-    10 of 10 days (a mode 4× faster and one 4× slower: 7 of 10).
+    excite (a gain and time-constant ratio well below 1 where step tests give 1); this test
+    sees such a missing mode, faster or slower than the element's.
     """
     modes = []
     for c in range(len(model.cols)):
@@ -220,7 +217,20 @@ def _score_p(model: RowModel, theta: np.ndarray, J: np.ndarray, sigma2: float, k
 
 
 def ljung_box(e: np.ndarray, lags: int = 20, n_params: int = 0) -> float:
-    """p-value of the Ljung–Box test that ``e`` is white (Ljung & Box, 1978)."""
+    """p-value of the Ljung–Box test that ``e`` is white (Ljung & Box, 1978).
+
+    Returns
+    -------
+    float
+        The p-value; NaN for a series shorter than 3 × ``lags`` or without variance.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> p = ljung_box(np.random.default_rng(0).standard_normal(1000))
+    >>> bool(0.01 < p <= 1.0)
+    True
+    """
     e = e - e.mean()
     n = e.size
     if n < 3 * lags:

@@ -129,9 +129,8 @@ BREAK_WITHHOLD = 1e-3
 
 #: The same for the integrating channels' gains: stricter again, because the regressor (the
 #: integral of an MV the loop moves) is not stationary and the χ² reference holds only
-#: roughly. Measured on the mill's matched JT row (24 h, realistic noise, dither): 3 of 100
-#: days below 1e-3, none below 2.5e-5; an integrating gain ×0.8 or ×1.2 from half way
-#: gives p < 1e-5 on 19 of 20 days (JT/MFO) and 20 of 20 (SLEV/SFW).
+#: roughly: a matched integrating row falls below 1e-3 now and then, while an integrating
+#: gain that changes by 20 % within the record gives p far below this level.
 BREAK_WITHHOLD_INTEGRATING = 1e-5
 
 

@@ -81,5 +81,19 @@ def information_covariance(
     M: np.ndarray, sigma: float, plant: list[Element], integrating: list[bool]
 ) -> np.ndarray:
     """(n_cols, 3, 3) covariances of (ρ, α_p, Δθ) from a row's information M = Σ JᵀJ
-    (`row_sensitivity`) and white noise σ: the Cramér–Rao bound σ² M⁻¹."""
+    (`row_sensitivity`) and white noise σ: the Cramér–Rao bound σ² M⁻¹.
+
+    Returns
+    -------
+    (n_cols, 3, 3) array
+        Per channel the bound on the covariance of (ρ, α_p, Δθ).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> e = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
+    >>> information_covariance(np.eye(3) * 100.0, 1.0, [e], [False]).shape
+    (1, 3, 3)
+    """
     return _channel_blocks(sigma**2 * inverse_information(M), plant, integrating)

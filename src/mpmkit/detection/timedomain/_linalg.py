@@ -32,6 +32,19 @@ def lstsq(X: np.ndarray, y: np.ndarray) -> np.ndarray:
     Orders of magnitude faster than an SVD for tall X; columns are scaled to unit norm so
     that the Gram matrix stays well conditioned for the solve, with an SVD fallback (on a
     long record the block QR of `qr_lstsq`: an SVD of X would copy it twice).
+
+    Returns
+    -------
+    array
+        x minimising |X x − y|.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> X = np.random.default_rng(0).standard_normal((50, 3))
+    >>> y = X @ np.array([1.0, -2.0, 0.5])
+    >>> bool(np.allclose(lstsq(X, y), [1.0, -2.0, 0.5]))
+    True
     """
     G, b = X.T @ X, X.T @ y
     if X.shape[0] > LONG_RECORD:
@@ -44,7 +57,21 @@ def qr_lstsq(X: np.ndarray, y: np.ndarray, cols: list[int] | None = None) -> np.
     [X | y], block by block (`_r_factor`): as exact as an SVD of X (the conditioning is not
     squared, as in the normal equations), without its n × p copies. The small problem
     R_11 x ≈ r_12 is solved by an SVD with the cut-off of an SVD of X (minimum norm on a
-    rank-deficient X)."""
+    rank-deficient X).
+
+    Returns
+    -------
+    array
+        x minimising |X[:, cols] x − y|.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> X = np.random.default_rng(0).standard_normal((50, 3))
+    >>> y = X @ np.array([1.0, -2.0, 0.5])
+    >>> bool(np.allclose(qr_lstsq(X, y), [1.0, -2.0, 0.5]))
+    True
+    """
     y2 = y[:, None] if y.ndim == 1 else y
     p = X.shape[1] if cols is None else len(cols)
 
@@ -63,7 +90,21 @@ def pinv_solve(G: np.ndarray, b: np.ndarray, rcond: float = 1e-12) -> np.ndarray
     """A least-squares solution of X x ≈ y from G = XᵀX and b = Xᵀy alone: the
     pseudo-inverse of G scaled to unit diagonal (the minimum-norm solution in X's
     unit-norm column scaling), eigenvalues below ``rcond`` of the largest (singular values
-    of X below 1e-6 of the largest) dropped. No n × p copy, as an SVD of X would need."""
+    of X below 1e-6 of the largest) dropped. No n × p copy, as an SVD of X would need.
+
+    Returns
+    -------
+    array
+        The solution x.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> X = np.random.default_rng(0).standard_normal((50, 3))
+    >>> y = X @ np.array([1.0, -2.0, 0.5])
+    >>> bool(np.allclose(pinv_solve(X.T @ X, X.T @ y), [1.0, -2.0, 0.5]))
+    True
+    """
     d = np.sqrt(np.clip(np.diag(G), 0.0, None))
     d = np.where(d > 0, d, 1.0)
     w, v = np.linalg.eigh(G / np.outer(d, d))
@@ -77,7 +118,21 @@ def solve_gram(G: np.ndarray, b: np.ndarray, fallback) -> np.ndarray:
     """Solve G x = b (G = XᵀX, b = Xᵀy; b may have several columns) with the columns of X
     scaled to unit norm; ``fallback()`` (an SVD least squares) when the scaled G is
     ill-conditioned. Lets a caller that holds X once solve for subsets of its columns
-    without copying them."""
+    without copying them.
+
+    Returns
+    -------
+    array
+        The solution x (that of ``fallback()`` when G is ill-conditioned).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> X = np.random.default_rng(0).standard_normal((50, 3))
+    >>> y = X @ np.array([1.0, -2.0, 0.5])
+    >>> bool(np.allclose(solve_gram(X.T @ X, X.T @ y, None), [1.0, -2.0, 0.5]))
+    True
+    """
     d = np.sqrt(np.diag(G))
     d = np.where(d > 0, d, 1.0)
     Gs = G / np.outer(d, d)
@@ -104,6 +159,20 @@ def inverse_curvature(
     (the noise model's); the result is then the block of J's parameters in the inverse of
     the whole curvature, [Jᵀ(I − P_N)J]⁻¹ with P_N the projection on those columns (the
     Frisch–Waugh form), so their uncertainty is carried into J's.
+
+    Returns
+    -------
+    (p, p) array
+        The inverse curvature (without J's noise scale σ²).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> J = np.random.default_rng(0).standard_normal((50, 2))
+    >>> bool(np.allclose(inverse_curvature(J), np.linalg.inv(J.T @ J)))
+    True
+    >>> bool(np.isinf(inverse_curvature(np.column_stack([J[:, 0], J[:, 0]]))[0, 0]))
+    True
     """
     B = None
     if nuisance is not None and nuisance.shape[1]:
@@ -209,7 +278,18 @@ class _GramScan:
 
 
 def crossing(d0: float, v0: float, d1: float, v1: float, limit: float) -> float:
-    """Where the straight line through (d0, v0) and (d1, v1) reaches ``limit``."""
+    """Where the straight line through (d0, v0) and (d1, v1) reaches ``limit``.
+
+    Returns
+    -------
+    float
+        The abscissa of the crossing (``d1`` on a flat line).
+
+    Examples
+    --------
+    >>> crossing(0.0, 0.0, 2.0, 4.0, 1.0)
+    0.5
+    """
     if v1 == v0:
         return d1
     return d0 + (limit - v0) * (d1 - d0) / (v1 - v0)
@@ -218,7 +298,20 @@ def crossing(d0: float, v0: float, d1: float, v1: float, limit: float) -> float:
 def inverse_information(M: np.ndarray, rcond: float = 1e-12) -> np.ndarray:
     """M⁻¹ of a Fisher information (Gram) matrix, scaled to unit diagonal first; an
     unidentifiable direction (eigenvalue below rcond² of the largest) gets an infinite
-    variance, as in `inverse_curvature`."""
+    variance, as in `inverse_curvature`.
+
+    Returns
+    -------
+    (p, p) array
+        The covariance the information implies.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> inverse_information(np.diag([4.0, 0.25]))
+    array([[0.25, 0.  ],
+           [0.  , 4.  ]])
+    """
     d = np.sqrt(np.clip(np.diag(M), 0.0, None))
     d = np.where(d > 0, d, 1.0)
     w, v = np.linalg.eigh(M / np.outer(d, d))

@@ -31,6 +31,14 @@ class RowData:
     x₀ e^{−α_p t} at each part's plant pole, are fitted with it (`RowModel.free_spec`).
     ``empty``: the MVs (columns of ``u``) the model gives the row no channel from, that
     move: whether the CV responds to them is tested (`omitted_test`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> u = np.zeros((100, 2))
+    >>> data = RowData([u], [np.zeros(100)], skip=5)
+    >>> data.skip, data.away
+    (5, ())
     """
 
     u: list[np.ndarray]
@@ -51,12 +59,40 @@ def response(
 ) -> np.ndarray:
     """Output of the plant channel (ρ, α_p, Δθ) against model channel ``e`` for a held
     input ``u`` from rest (exact ZOH; `Element.mismatched`: a sum of elements keeps its
-    shape, and an integrating one moves only its reference's pole)."""
+    shape, and an integrating one moves only its reference's pole).
+
+    Returns
+    -------
+    (n,) array
+        The channel's output.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> e = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
+    >>> y = response(e, 1.0, None, 0.0, 1.0, np.ones(200))
+    >>> round(float(y[-1]), 4), float(y[2])
+    (2.0, 0.0)
+    """
     return e.mismatched(rho, alpha, dtheta, integrating).discretize(ts).filter(u)
 
 
 def mode_response(k: float, alpha: float, theta: float, ts: float, u: np.ndarray) -> np.ndarray:
-    """Output of one first-order mode k e^{−θs}/(s+α) for a held input ``u`` from rest."""
+    """Output of one first-order mode k e^{−θs}/(s+α) for a held input ``u`` from rest.
+
+    Returns
+    -------
+    (n,) array
+        The mode's output.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> y = mode_response(1.0, 0.5, 0.0, 1.0, np.ones(100))
+    >>> round(float(y[-1]), 6)
+    2.0
+    """
     return Element.fitted(k, alpha, theta).discretize(ts).filter(u)
 
 
@@ -70,6 +106,17 @@ class RowModel:
 
     Parameters are held as, per channel c, (ρ_c, s_c, Δθ_c) with s_c = log α_p for a
     channel whose model has a pole and s_c = α_p for an integrating one (bounded at 0).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> e = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
+    >>> u = np.random.default_rng(0).standard_normal((200, 1))
+    >>> data = RowData([u], [response(e, 1.0, None, 0.0, 1.0, u[:, 0])], 0)
+    >>> model = RowModel([e], [0], data, 1.0, [False])
+    >>> model.cols, model.target.size
+    ([0], 200)
     """
 
     def __init__(
@@ -313,7 +360,19 @@ def _longest(e: Element, ts: float, more: int) -> float:
 
 
 def delay_grid_size(e: Element, ts: float) -> int:
-    """How many whole-sample delays the fit scans for a channel of element ``e``."""
+    """How many whole-sample delays the fit scans for a channel of element ``e``.
+
+    Returns
+    -------
+    int
+        The number of whole-sample delays.
+
+    Examples
+    --------
+    >>> from mpmkit.models import Element
+    >>> delay_grid_size(Element.fotd(gain=2.0, time_constant=8.0, delay=3.0), 1.0)
+    28
+    """
     return int(_whole_samples(-e.theta, _longest(e, ts, 20), ts).size)
 
 

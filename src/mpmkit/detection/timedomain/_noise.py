@@ -27,6 +27,21 @@ def ar_fit(v: list[np.ndarray], skip: int, max_order: int) -> np.ndarray:
     Every order is fitted on the same samples (each segment from ``skip + max_order`` on),
     all from one Gram matrix of the lagged series, G[i, k] = Σ x(n − i) x(n − k), summed
     over blocks of rows: no n × p lag matrix (256 MB on a year of 10-s samples) is formed.
+
+    Returns
+    -------
+    array
+        [1, a_1 … a_p]; [1] when no segment is long enough.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from scipy import signal
+    >>> e = np.random.default_rng(0).standard_normal(5000)
+    >>> x = signal.lfilter([1.0], [1.0, -0.6], e)
+    >>> a = ar_fit([x], 0, 10)
+    >>> a.size, round(float(a[1]), 1)
+    (2, -0.6)
     """
     P = max_order
     segs = [x[skip:] for x in v if x.size - skip > 4 * P + 10]

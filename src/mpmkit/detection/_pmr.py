@@ -70,6 +70,18 @@ def estimate_pmr(record: Record, settings: PMRSettings | None = None) -> PMRResu
     PMRResult
         Ratios with standard errors, the band each row is judged on, and for each channel
         the fitted (K_p/K_m, τ_p/τ_m, θ_p − θ_m) with Table 2 verdicts.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> import mpmkit
+    >>> from mpmkit.models import wood_berry
+    >>> record = mpmkit.simulate(wood_berry(), hours=8, seed=0)
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("ignore")
+    ...     result = estimate_pmr(record)
+    >>> result.fits[0][0].gain.verdict in ("higher", "lower")
+    True
     """
     settings = _with_horizon(settings or PMRSettings(), record)
     prep = prepare_record(record, settings)

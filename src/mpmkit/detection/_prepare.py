@@ -20,7 +20,17 @@ __all__ = []
 
 @dataclass(frozen=True)
 class Prepared:
-    """A record made ready for estimation: deviation signals per gap-free segment."""
+    """A record made ready for estimation: deviation signals per gap-free segment.
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> from mpmkit.models import wood_berry
+    >>> record = mpmkit.simulate(wood_berry(), hours=8, seed=0)
+    >>> prep = prepare_record(record, PMRSettings())
+    >>> prep.skip, prep.still, prep.n_cost
+    (0, [], 480)
+    """
 
     record: Record
     segments: list[slice]
@@ -67,7 +77,28 @@ def _check_sampling(record: Record) -> None:
 
 
 def prepare_record(record: Record, settings: PMRSettings) -> Prepared:
-    """Stage 1: sampling checks, warm-up, segments and MVs that never move."""
+    """Stage 1: sampling checks, warm-up, segments and MVs that never move.
+
+    Returns
+    -------
+    Prepared
+        The segments left after the warm-up, the MVs that never move, the dead CVs and the
+        notes for the report.
+
+    Raises
+    ------
+    DataError
+        On a sampling interval other than the model's, a non-finite value, or no segment
+        longer than the warm-up.
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> from mpmkit.models import wood_berry
+    >>> record = mpmkit.simulate(wood_berry(), hours=8, seed=0)
+    >>> len(prepare_record(record, PMRSettings()).segments)
+    1
+    """
     model = record.model
     _check_sampling(record)
     ts = model.sample_time
@@ -114,6 +145,22 @@ def _not_at_rest(record: Record) -> str:
 
 
 def row_columns(prep: Prepared, i: int) -> list[int]:
+    """The MV columns row ``i`` is fitted on: its channels whose MV moves (none for a CV
+    that never changes).
+
+    Returns
+    -------
+    list of int
+        MV indices.
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> from mpmkit.models import wood_berry
+    >>> record = mpmkit.simulate(wood_berry(), hours=8, seed=0)
+    >>> row_columns(prepare_record(record, PMRSettings()), 0)
+    [0, 1]
+    """
     G = prep.model.G
     if i in prep.dead:
         return []
@@ -123,7 +170,23 @@ def row_columns(prep: Prepared, i: int) -> list[int]:
 def without_still(prep: Prepared, i: int, du: np.ndarray, dy: np.ndarray) -> np.ndarray:
     """Row ``i``'s CV less the model's response to the MVs that never move: they teach
     nothing about their channels, whose part is taken at the model (an integrating
-    channel's MV held off its operating point is a ramp, which no constant absorbs)."""
+    channel's MV held off its operating point is a ramp, which no constant absorbs).
+
+    Returns
+    -------
+    (n,) array
+        ``dy`` less those responses.
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> from mpmkit.models import wood_berry
+    >>> record = mpmkit.simulate(wood_berry(), hours=8, seed=0)
+    >>> prep = prepare_record(record, PMRSettings())
+    >>> dy = record.dy[:, 0]
+    >>> bool((without_still(prep, 0, record.du, dy) == dy).all())
+    True
+    """
     model = prep.model
     out = dy
     for j in prep.still:
@@ -134,6 +197,24 @@ def without_still(prep: Prepared, i: int, du: np.ndarray, dy: np.ndarray) -> np.
 
 
 def still_fits(prep: Prepared, i: int, fits: list[ChannelFit | None]) -> None:
+    """Put into ``fits`` (row ``i``'s, by MV) the channels that have no estimate: an MV
+    that never moves, a CV that never changes.
+
+    Returns
+    -------
+    None
+        ``fits`` is filled in place.
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> from mpmkit.models import wood_berry
+    >>> record = mpmkit.simulate(wood_berry(), hours=8, seed=0)
+    >>> fits = [None, None]
+    >>> still_fits(prepare_record(record, PMRSettings()), 0, fits)
+    >>> fits
+    [None, None]
+    """
     for j in prep.still:
         if prep.model.G[i, j] is not None:
             fits[j] = inconclusive_fit(False, "MV never moves")

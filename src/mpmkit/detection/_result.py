@@ -17,7 +17,13 @@ __all__ = ["ESTIMATE_KEYS", "MismatchWarning", "PMRResult", "PMRSettings"]
 
 
 class MismatchWarning(UserWarning):
-    """Data that limit the diagnosis (an MV that never moves, a short record, …)."""
+    """Data that limit the diagnosis (an MV that never moves, a short record, …).
+
+    Examples
+    --------
+    >>> issubclass(MismatchWarning, UserWarning)
+    True
+    """
 
 
 @dataclass(frozen=True)
@@ -54,6 +60,12 @@ class PMRSettings:
         ``inconclusive``.
     tolerances : Tolerances
         Practical tolerances and confidence level of the verdicts.
+
+    Examples
+    --------
+    >>> s = PMRSettings(estimator="spectral")
+    >>> s.spectral, s.tolerances.confidence
+    (True, 0.95)
     """
 
     nperseg: int | None = None
@@ -101,6 +113,21 @@ class PMRResult:
     fits : n_out × n_in tuple of `ChannelFit` (None where no element).
     rows : per CV row, the time-domain fit's noise model and whiteness test (empty for a
         spectral estimate).
+
+    Examples
+    --------
+    >>> import warnings
+    >>> import mpmkit
+    >>> from mpmkit.detection import estimate_pmr
+    >>> from mpmkit.models import wood_berry
+    >>> record = mpmkit.simulate(wood_berry(), hours=8, seed=0)
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("ignore")
+    ...     result = estimate_pmr(record)
+    >>> [(c["output"], c["input"], c["mismatch"]) for c in result.channels()]
+    [('XD', 'R', 'yes'), ('XD', 'S', 'no'), ('XB', 'R', 'yes'), ('XB', 'S', 'yes')]
+    >>> result.Pi.shape[:2], result.estimator
+    ((2, 2), 'time')
     """
 
     model: ProcessModel
@@ -232,6 +259,17 @@ ESTIMATE_KEYS = ("ratio", "time_constant_ratio", "plant_pole", "difference")
 
 
 def finite_or_none(v: float) -> float | None:
+    """A number for JSON: the float, or None when it is not finite.
+
+    Returns
+    -------
+    float or None
+
+    Examples
+    --------
+    >>> finite_or_none(1.5), finite_or_none(float("nan"))
+    (1.5, None)
+    """
     return float(v) if math.isfinite(v) else None
 
 

@@ -88,7 +88,27 @@ def hold_unit_gains(result: PMRResult, record: Record) -> PMRResult:
     the factor r_y / r_u its CV's and MV's levels imply; the gain directions of all its
     channels are then withheld, with a note naming it (dynamics and delays stand: a unit
     scales only the gain). Data legitimately run far from the operating point, within the
-    limits and with no such match, keep their verdicts (a note says where they sit)."""
+    limits and with no such match, keep their verdicts (a note says where they sit).
+
+    Returns
+    -------
+    PMRResult
+        ``result``, the gains of such channels withheld by the gate `unit_gain` and a
+        note per such variable added to its warnings.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> import mpmkit
+    >>> from mpmkit.detection import estimate_pmr
+    >>> from mpmkit.models import wood_berry
+    >>> record = mpmkit.simulate(wood_berry(), hours=8, seed=0)
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("ignore")
+    ...     result = estimate_pmr(record)
+    >>> hold_unit_gains(result, record) is result  # every column near its operating point
+    True
+    """
     factors = _level_factors(record)
     if not factors:
         return result

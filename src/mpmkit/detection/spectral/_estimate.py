@@ -124,7 +124,26 @@ def _spectra(prep: Prepared, settings: PMRSettings, notes: list[str]):
 
 
 def estimate_spectral(prep: Prepared, settings: PMRSettings) -> PMRResult:
-    """Stage 2 (spectral): Welch cross-spectra, per-row ratio estimate, fit per channel."""
+    """Stage 2 (spectral): Welch cross-spectra, per-row ratio estimate, fit per channel.
+
+    Returns
+    -------
+    PMRResult
+        Π̂(ω) with standard errors and coherences on the Welch grid, the coherent band of
+        each row, and per channel the judged and gated fit.
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> from mpmkit.detection._prepare import prepare_record
+    >>> from mpmkit.detection._result import PMRSettings
+    >>> from mpmkit.models import wood_berry
+    >>> record = mpmkit.simulate(wood_berry(), hours=24, seed=0)
+    >>> settings = PMRSettings(estimator="direct")
+    >>> result = estimate_spectral(prepare_record(record, settings), settings)
+    >>> result.estimator, result.Pi.shape[:2]
+    ('direct', (2, 2))
+    """
     model = prep.model
     n_out, n_in = model.G.shape
     notes = list(prep.notes)

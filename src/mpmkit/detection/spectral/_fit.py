@@ -57,7 +57,19 @@ BIN_LAGS = 3
 
 
 def smoothed_weights(stderr: np.ndarray, width: int = WEIGHT_SMOOTHING) -> np.ndarray:
-    """1 / (standard error smoothed geometrically over ``width`` neighbouring bins)."""
+    """1 / (standard error smoothed geometrically over ``width`` neighbouring bins).
+
+    Returns
+    -------
+    array
+        The weights.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> smoothed_weights(np.full(20, 0.5))[:3]
+    array([2., 2., 2.])
+    """
     if stderr.size < 3:
         return 1.0 / stderr
     w = min(width, stderr.size)
@@ -65,7 +77,20 @@ def smoothed_weights(stderr: np.ndarray, width: int = WEIGHT_SMOOTHING) -> np.nd
 
 
 def bin_correlation_factor(resid: np.ndarray, lags: int = BIN_LAGS) -> float:
-    """1 + 2 Σ_l r_l of weighted complex residuals across neighbouring bins (≥ 1)."""
+    """1 + 2 Σ_l r_l of weighted complex residuals across neighbouring bins (≥ 1).
+
+    Returns
+    -------
+    float
+        The factor, at least 1.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> r = np.random.default_rng(0).standard_normal(200) + 0j
+    >>> bool(1.0 <= bin_correlation_factor(r) < 1.5)
+    True
+    """
     r = resid - resid.mean()
     den = float(np.real(np.vdot(r, r)))
     if r.size <= 2 * lags or den <= 0:

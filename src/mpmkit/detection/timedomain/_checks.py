@@ -35,6 +35,26 @@ def input_correlation(model: RowModel, r: np.ndarray, lags: tuple[int, ...] = IN
     closed loop's MVs are coloured, and that form would reject the true parameters. The
     smallest p-value over the MVs and windows is Bonferroni-corrected. The long window
     sees a first-order element's misfit of a slower mode, which the short one misses.
+
+    Returns
+    -------
+    float
+        The Bonferroni-corrected p-value that the residual is uncorrelated with past MVs.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> from mpmkit.detection.timedomain._model import RowData, RowModel, _jacobian, response
+    >>> e = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.standard_normal((400, 1))
+    >>> y = response(e, 1.0, None, 0.0, 1.0, u[:, 0]) + 0.1 * rng.standard_normal(400)
+    >>> model = RowModel([e], [0], RowData([u], [y], 0), 1.0, [False])
+    >>> theta = np.array([1.0, np.log(e.alpha), 0.0, 0.0])
+    >>> J, r = _jacobian(model, theta), model.residual_full(theta)
+    >>> bool(input_correlation(model, r) > 0.01)
+    True
     """
     e = r - r.mean()
     n = e.size
@@ -89,7 +109,29 @@ def break_test(
     χ² reference holds only roughly and the caller judges them at a stricter level. A plant
     that changes within the record is fitted as an average of before and after, with an
     interval as narrow as a constant plant's: a gain ×1.3 ramped in half way came out
-    1.19 [1.16, 1.23]."""
+    1.19 [1.16, 1.23].
+
+    Returns
+    -------
+    float
+        The p-value that the parameters stay the same over the record (NaN where the
+        test cannot be made).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> from mpmkit.detection.timedomain._model import RowData, RowModel, _jacobian, response
+    >>> e = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.standard_normal((400, 1))
+    >>> y = response(e, 1.0, None, 0.0, 1.0, u[:, 0]) + 0.1 * rng.standard_normal(400)
+    >>> model = RowModel([e], [0], RowData([u], [y], 0), 1.0, [False])
+    >>> theta = np.array([1.0, np.log(e.alpha), 0.0, 0.0])
+    >>> J, r = _jacobian(model, theta), model.residual_full(theta)
+    >>> bool(break_test(model, theta, J, 0.01) > 0.001)
+    True
+    """
     n, p = J.shape
     if not sigma2 > 0 or n < 8 * p:
         return math.nan
@@ -132,6 +174,26 @@ def form_test(model: RowModel, theta: np.ndarray, J: np.ndarray, sigma2: float) 
     parameters absorb the misfit, and names directions that depend on the band the data
     excite (a gain and time-constant ratio well below 1 where step tests give 1); this test
     sees such a missing mode, faster or slower than the element's.
+
+    Returns
+    -------
+    float
+        The p-value that the channels hold no faster or slower mode.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> from mpmkit.detection.timedomain._model import RowData, RowModel, _jacobian, response
+    >>> e = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.standard_normal((400, 1))
+    >>> y = response(e, 1.0, None, 0.0, 1.0, u[:, 0]) + 0.1 * rng.standard_normal(400)
+    >>> model = RowModel([e], [0], RowData([u], [y], 0), 1.0, [False])
+    >>> theta = np.array([1.0, np.log(e.alpha), 0.0, 0.0])
+    >>> J, r = _jacobian(model, theta), model.residual_full(theta)
+    >>> bool(form_test(model, theta, J, 0.01) > 0.01)
+    True
     """
     modes = []
     for c in range(len(model.cols)):
@@ -165,6 +227,26 @@ def omitted_test(model: RowModel, theta: np.ndarray, J: np.ndarray, sigma2: floa
     the model lacks is otherwise absorbed by the row's channels whose MVs move with it: a
     furnace whose O₂ responds to FEED (gain 0.01 %/(t/h), τ 4 min) against a model without
     O2/FEED fitted matched O2/FUEL `lower` 0.862 [0.821, 0.903], every residual test passed.
+
+    Returns
+    -------
+    dict
+        Per MV of ``RowData.empty`` the p-value that the CV does not respond to it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> from mpmkit.detection.timedomain._model import RowData, RowModel, _jacobian, response
+    >>> e = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.standard_normal((400, 1))
+    >>> y = response(e, 1.0, None, 0.0, 1.0, u[:, 0]) + 0.1 * rng.standard_normal(400)
+    >>> model = RowModel([e], [0], RowData([u], [y], 0), 1.0, [False])
+    >>> theta = np.array([1.0, np.log(e.alpha), 0.0, 0.0])
+    >>> J, r = _jacobian(model, theta), model.residual_full(theta)
+    >>> omitted_test(model, theta, J, 0.01)
+    {}
     """
     empty = model.data.empty
     if not empty or not sigma2 > 0:

@@ -32,7 +32,26 @@ MIN_SAMPLES_TIME = 100
 
 
 def estimate_time(prep: Prepared, settings: PMRSettings) -> PMRResult:
-    """Stage 2 (time domain): fit each row, judge each channel, report Π(ω) from the fit."""
+    """Stage 2 (time domain): fit each row, judge each channel, report Π(ω) from the fit.
+
+    Returns
+    -------
+    PMRResult
+        Per channel the judged and gated fit; Π̂(ω) = G(p̂)/Ĝ on a log grid with its
+        delta-method standard error; per row the noise model and the residual tests.
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> from mpmkit.detection._prepare import prepare_record
+    >>> from mpmkit.detection._result import PMRSettings
+    >>> from mpmkit.models import wood_berry
+    >>> record = mpmkit.simulate(wood_berry(), hours=8, seed=0)
+    >>> settings = PMRSettings()
+    >>> result = estimate_time(prepare_record(record, settings), settings)
+    >>> result.estimator, len(result.rows)
+    ('time', 2)
+    """
     model = prep.model
     ts = model.sample_time
     n_out, n_in = model.G.shape

@@ -49,6 +49,26 @@ def row_fisher(
     The inverse Fisher information σ² (JᵀJ)⁻¹ of the row's output-error fit, with J the
     sensitivity of the prediction to every parameter at the plant's values on the
     recorded MVs; returns (n_cols, 3, 3) covariances.
+
+    Returns
+    -------
+    (n_cols, 3, 3) array
+        Per channel the bound on the covariance of (ρ, α_p, Δθ).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> from mpmkit.detection.timedomain._model import RowData, RowModel, _jacobian, response
+    >>> e = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.standard_normal((400, 1))
+    >>> y = response(e, 1.0, None, 0.0, 1.0, u[:, 0]) + 0.1 * rng.standard_normal(400)
+    >>> model = RowModel([e], [0], RowData([u], [y], 0), 1.0, [False])
+    >>> theta = np.array([1.0, np.log(e.alpha), 0.0, 0.0])
+    >>> J, r = _jacobian(model, theta), model.residual_full(theta)
+    >>> row_fisher([e], [e], [0], RowData([u], [y], 0), 1.0, [False], 0.1).shape
+    (1, 3, 3)
     """
     rm = RowModel(model, cols, data, ts, integrating)
     theta = np.array(_plant_theta(plant, model, integrating) + [0.0] * rm.constants.shape[1])
@@ -70,6 +90,26 @@ def row_sensitivity(
     Each column is demeaned (the fit's constant projected out). It is linear in ``u``: the
     sensitivity of a sum of inputs is the sum of their sensitivities, so the Fisher
     information of a mix of excitations is a weighted sum of JᵀJ of each.
+
+    Returns
+    -------
+    (n, 3·n_cols) array
+        The sensitivity columns.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> from mpmkit.detection.timedomain._model import RowData, RowModel, _jacobian, response
+    >>> e = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.standard_normal((400, 1))
+    >>> y = response(e, 1.0, None, 0.0, 1.0, u[:, 0]) + 0.1 * rng.standard_normal(400)
+    >>> model = RowModel([e], [0], RowData([u], [y], 0), 1.0, [False])
+    >>> theta = np.array([1.0, np.log(e.alpha), 0.0, 0.0])
+    >>> J, r = _jacobian(model, theta), model.residual_full(theta)
+    >>> row_sensitivity([e], [e], [0], u, 1.0, [False]).shape
+    (400, 3)
     """
     rm = RowModel(model, cols, RowData([u], [np.zeros(len(u))], 0), ts, integrating)
     theta = np.array(_plant_theta(plant, model, integrating) + [0.0] * rm.constants.shape[1])

@@ -124,6 +124,26 @@ def edge_cost(model: RowModel, theta: np.ndarray, c: int, kind: str, value: floa
     the PSE row's optimum had PSE/CFF's pole 12× the model's and matched PSE/SFW at
     `lower` 0.668 [0.506, 0.831]; held at 0.95 and refitted from the model the cost rose
     by only 2.1 σ², against 9.5 for the direction level.
+
+    Returns
+    -------
+    float
+        The rise in cost (not scaled by σ²).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> from mpmkit.detection.timedomain._model import RowData, RowModel, _jacobian, response
+    >>> e = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.standard_normal((400, 1))
+    >>> y = response(e, 1.0, None, 0.0, 1.0, u[:, 0]) + 0.1 * rng.standard_normal(400)
+    >>> model = RowModel([e], [0], RowData([u], [y], 0), 1.0, [False])
+    >>> theta = np.array([1.0, np.log(e.alpha), 0.0, 0.0])
+    >>> J, r = _jacobian(model, theta), model.residual_full(theta)
+    >>> bool(edge_cost(model, theta, 0, "gain", 1.5) > 0)
+    True
     """
     k_rho, k_s = 3 * c, 3 * c + 1
     integrating = model.integrating[c]

@@ -1,5 +1,12 @@
 """Mismatch detection: spectral core, plant-model ratio, parametric fit and verdicts.
 
+Layers, from the bottom: the verdict words and interval rules (`mpmkit.verdicts`); the
+element-form ratio (`_ratio`); one `ChannelEstimate` per channel from either estimator
+(`timedomain`, `spectral`); `judge` (`_verdicts`) turning it into Table 2 verdicts; the
+gates that withhold what the data do not support, in one declared order (`_gates`); and
+`estimate_pmr` (`_pmr`), which prepares the record (`_prepare`), runs one estimation path
+and returns a `PMRResult` (`_result`).
+
 Names are imported on first use (`mpmkit._lazy`): reaching `ESTIMATORS` loads no SciPy,
 and `plot_pmr` is the first name that loads Matplotlib.
 """
@@ -63,6 +70,7 @@ __getattr__, __dir__, __all__ = _attach(
             "parameter_cells",
         ),
         ".timedomain": (
+            "AR_MAX_ORDER",
             "RowData",
             "RowFit",
             "ar_fit",

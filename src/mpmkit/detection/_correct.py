@@ -11,7 +11,7 @@ the gain is the integrator gain and the pole is only taken when it is ``faster``
 
 from __future__ import annotations
 
-from mpmkit.detection._pmr import PMRResult
+from mpmkit.detection._result import PMRResult
 from mpmkit.models import Element, ProcessModel, model_to_toml
 from mpmkit.verdicts import UNDECIDED, YES
 

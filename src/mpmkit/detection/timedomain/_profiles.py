@@ -206,7 +206,7 @@ def _walk_interval(walks: list, center: float, limit: float) -> tuple[float, flo
 
 def _wald_decides(kind: str, center: float, se: float, negative: bool, tol: Tolerances) -> bool:
     """Whether the Wald interval of a ratio (log ratio ``center`` ± ``se``; the gain's on
-    the ratio itself, as `channel_verdicts` forms it) would give a verdict."""
+    the ratio itself, as `judge` forms it) would give a verdict."""
     if not (se < 50 and abs(center) < 700):
         return False  # an interval this wide decides nothing (and e^x would overflow)
     r = math.exp(center)

@@ -178,11 +178,11 @@ def edge_check(fit: ChannelFit, ev: Evidence) -> ChannelFit:
     >>> from mpmkit.detection._verdicts import judge
     >>> from mpmkit.verdicts import Tolerances
     >>> e, tol = Element(2.0, 0.01, 30.0), Tolerances()
-    >>> est = ChannelEstimate(False, 1.5, 0.01, 40.0, np.diag([1e-4, 1e-8, 1.0]), length=1e5)
+    >>> est = ChannelEstimate(False, 1.5, 0.01, 40.0, np.diag([1e-2, 1e-8, 1.0]), length=1e5)
     >>> fit = judge(e, est, tol, 10.0)
-    >>> ev = Evidence(e, tol, 10.0, edge=lambda kind, value: 0.5)
+    >>> ev = Evidence(e, tol, 10.0, edge=lambda kind, value: 0.5)  # a cost that hardly rises
     >>> fit.gain.verdict, edge_check(fit, ev).gain.verdict
-    ('higher', 'higher')
+    ('higher', 'inconclusive')
     """
     if ev.edge is None or fit.mismatch != YES:
         return fit

@@ -21,7 +21,6 @@ from dataclasses import dataclass
 from scipy import stats
 
 from mpmkit.detection._verdicts import ChannelFit, hold_delay, hold_part, weak_gain, withhold
-from mpmkit.detection.timedomain._model import delay_grid_size
 from mpmkit.models import Element
 from mpmkit.verdicts import FASTER, HIGHER, INVERTED, LOWER, SLOWER, YES, Tolerances
 
@@ -51,6 +50,8 @@ class Evidence:
     edge : callable, optional
         (``"gain"`` | ``"dynamics"``, ratio) → the rise of the row's cost, in σ², with the
         ratio held there and the row refitted (`mpmkit.detection.timedomain.edge_cost`).
+    delay_grid : int
+        How many whole-sample delays the fit scanned for the channel (with ``edge``).
     misfit : str
         Why the row's fit does not explain its data (residual tests); empty when it does.
     noise : str
@@ -77,6 +78,7 @@ class Evidence:
     ts: float
     delay_from_phase: bool = False
     edge: Callable[[str, float], float] | None = None
+    delay_grid: int = 0
     misfit: str = ""
     noise: str = ""
     direct: str = ""
@@ -144,14 +146,14 @@ def _edge_level(fit: ChannelFit, ev: Evidence) -> float:
     """The cost rise, in σ², a direction needs at its edge: z² at the direction level,
     Bonferroni over the whole-sample delays the delay interval spans, or over every delay
     the fit scanned when the gain is weak (its delay was picked from a scan)."""
-    tol, ts, el = ev.tolerances, ev.ts, ev.element
+    tol, ts = ev.tolerances, ev.ts
     lo_d, hi_d = fit.delay.ci
     if math.isfinite(lo_d) and math.isfinite(hi_d):  # the whole samples in the interval
         n_delays = max(1, math.floor(hi_d / ts + 1e-9) - math.ceil(lo_d / ts - 1e-9) + 1)
     else:
-        n_delays = delay_grid_size(el, ts)
+        n_delays = ev.delay_grid
     if weak_gain(fit, tol):
-        n_delays = max(n_delays, delay_grid_size(el, ts))
+        n_delays = max(n_delays, ev.delay_grid)
     z = float(stats.norm.isf((1 - tol.direction_confidence) / 2 / n_delays))
     return z * z
 

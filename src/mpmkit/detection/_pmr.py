@@ -30,8 +30,8 @@ from mpmkit.detection._prepare import prepare_record
 from mpmkit.detection._result import ESTIMATE_KEYS, MismatchWarning, PMRResult, PMRSettings
 from mpmkit.detection._unit_check import hold_unit_gains
 from mpmkit.detection._verdicts import Tolerances
-from mpmkit.detection.spectral._estimate import estimate_spectral
-from mpmkit.detection.timedomain._estimate import estimate_time
+from mpmkit.detection.spectral import estimate_spectral
+from mpmkit.detection.timedomain import estimate_time
 
 __all__ = [
     "ESTIMATE_KEYS",

@@ -8,7 +8,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-import mpmkit.detection.timedomain as td
 from mpmkit.data import Record
 from mpmkit.detection._result import PMRSettings
 from mpmkit.detection._verdicts import ChannelFit, inconclusive_fit
@@ -165,35 +164,6 @@ def row_columns(prep: Prepared, i: int) -> list[int]:
     if i in prep.dead:
         return []
     return [j for j in range(G.shape[1]) if G[i, j] is not None and j not in prep.still]
-
-
-def without_still(prep: Prepared, i: int, du: np.ndarray, dy: np.ndarray) -> np.ndarray:
-    """Row ``i``'s CV less the model's response to the MVs that never move: they teach
-    nothing about their channels, whose part is taken at the model (an integrating
-    channel's MV held off its operating point is a ramp, which no constant absorbs).
-
-    Returns
-    -------
-    (n,) array
-        ``dy`` less those responses.
-
-    Examples
-    --------
-    >>> import mpmkit
-    >>> from mpmkit.models import wood_berry
-    >>> record = mpmkit.simulate(wood_berry(), hours=8, seed=0)
-    >>> prep = prepare_record(record, PMRSettings())
-    >>> dy = record.dy[:, 0]
-    >>> bool((without_still(prep, 0, record.du, dy) == dy).all())
-    True
-    """
-    model = prep.model
-    out = dy
-    for j in prep.still:
-        e = model.G[i, j]
-        if e is not None:
-            out = out - td.response(e, 1.0, None, 0.0, model.sample_time, du[:, j])
-    return out
 
 
 def still_fits(prep: Prepared, i: int, fits: list[ChannelFit | None]) -> None:

@@ -77,18 +77,34 @@ def _unit_notes(model: ProcessModel, factors: dict, matched: dict, unit: set) ->
     return notes
 
 
+def _matched(model: ProcessModel, fits: list, factors: dict, expected) -> dict[str, list[str]]:
+    """Per variable at a factor of its operating point, the channels whose gain ratio,
+    clear of 1, holds the factor the levels imply (``expected(i, j)``) or lies near it."""
+    matched: dict[str, list[str]] = {n: [] for n in factors}
+    for i, j, _ in model.G:
+        f = fits[i][j]
+        names = [n for n in (model.outputs[i].name, model.inputs[j].name) if n in factors]
+        if f is None or not names or not math.isfinite(f.gain.estimate):
+            continue
+        want, (lo, hi), g = expected(i, j), f.gain.ci, f.gain.estimate
+        clear = not lo <= 1.0 <= hi
+        if (clear and lo <= want <= hi) or (
+            g > 0 and abs(math.log(g / want)) < math.log(UNIT_MATCH)
+        ):
+            for n in names:
+                matched[n].append(f"{model.outputs[i].name}/{model.inputs[j].name}")
+    return matched
+
+
 def hold_unit_gains(result: PMRResult, record: Record) -> PMRResult:
     """Withhold the gain directions of a variable that looks recorded in another unit.
 
-    A flow logged in kg/s against a model in t/h sits at 1/3.6 of its operating point,
-    and its channels then fit gain ratios 3.6 times the plant's; a draft in mmH₂O against
-    Pa sits at 1/9.8 and its row fits gains of about 0.1. A variable whose data sit at a factor
-    of its operating point (`_level_factors`) looks recorded in another unit when its
-    median lies outside its limits, or when a channel's gain ratio, clear of 1, matches
-    the factor r_y / r_u its CV's and MV's levels imply; the gain directions of all its
-    channels are then withheld, with a note naming it (dynamics and delays stand: a unit
-    scales only the gain). Data legitimately run far from the operating point, within the
-    limits and with no such match, keep their verdicts (a note says where they sit).
+    A flow logged in kg/s against a model in t/h sits at 1/3.6 of its operating point, and
+    its channels fit gain ratios 3.6 times the plant's. A variable whose data sit at a
+    factor of its operating point (`_level_factors`) looks recorded in another unit when
+    its median lies outside its limits, or when a channel's gain ratio, clear of 1,
+    matches the factor its CV's and MV's levels imply: the gain directions of its channels
+    are then withheld (a unit scales only the gain), with a note naming it.
 
     Returns
     -------
@@ -98,14 +114,9 @@ def hold_unit_gains(result: PMRResult, record: Record) -> PMRResult:
 
     Examples
     --------
-    >>> import warnings
     >>> import mpmkit
-    >>> from mpmkit.detection import estimate_pmr
-    >>> from mpmkit.models import wood_berry
-    >>> record = mpmkit.simulate(wood_berry(), hours=8, seed=0)
-    >>> with warnings.catch_warnings():
-    ...     warnings.simplefilter("ignore")
-    ...     result = estimate_pmr(record)
+    >>> record = mpmkit.simulate(mpmkit.models.wood_berry(), hours=8, seed=0)
+    >>> result = mpmkit.detection.estimate_pmr(record)
     >>> hold_unit_gains(result, record) is result  # every column near its operating point
     True
     """
@@ -120,19 +131,7 @@ def hold_unit_gains(result: PMRResult, record: Record) -> PMRResult:
     def expected(i: int, j: int) -> float:
         return ratio.get(model.outputs[i].name, 1.0) / ratio.get(model.inputs[j].name, 1.0)
 
-    matched: dict[str, list[str]] = {n: [] for n in factors}
-    for i, j, _ in model.G:
-        f = fits[i][j]
-        names = [n for n in (model.outputs[i].name, model.inputs[j].name) if n in factors]
-        if f is None or not names or not math.isfinite(f.gain.estimate):
-            continue
-        want, (lo, hi), g = expected(i, j), f.gain.ci, f.gain.estimate
-        clear = not lo <= 1.0 <= hi
-        if (clear and lo <= want <= hi) or (
-            g > 0 and abs(math.log(g / want)) < math.log(UNIT_MATCH)
-        ):
-            for n in names:
-                matched[n].append(f"{model.outputs[i].name}/{model.inputs[j].name}")
+    matched = _matched(model, fits, factors, expected)
     unit = {n for n, (_, outside) in factors.items() if outside or matched[n]}
     for i, j, _ in model.G:
         f = fits[i][j]

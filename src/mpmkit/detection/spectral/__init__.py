@@ -13,6 +13,7 @@ from mpmkit.detection.spectral._core import (
     partial_coherence,
     regression_frf,
 )
+from mpmkit.detection.spectral._estimate import estimate_spectral
 from mpmkit.detection.spectral._fit import estimate_channel, fit_channel
 
 __all__ = [
@@ -22,6 +23,7 @@ __all__ = [
     "conditioned_spectra",
     "cross_spectral_matrix",
     "estimate_channel",
+    "estimate_spectral",
     "fit_channel",
     "multiple_coherence",
     "partial_coherence",

@@ -98,14 +98,11 @@ def cross_spectral_matrix(
         Welch segments and all of them are averaged together; nothing is joined across.
     fs : float
         Sampling frequency, samples per time unit.
-    nperseg : int
-        Welch segment length in samples.
-    noverlap : int, optional
-        Overlap in samples (default ``nperseg // 2``).
+    nperseg, noverlap : int
+        Welch segment length and overlap in samples (default ``nperseg // 2``).
     window : str
-        Window name for `scipy.signal.get_window`.
-    detrend : {"constant", "linear", False}
-        Detrending of each segment before windowing.
+        Window name for `scipy.signal.get_window` (each segment detrended first by
+        ``detrend``: "constant", "linear" or False).
 
     Returns
     -------
@@ -116,11 +113,9 @@ def cross_spectral_matrix(
     --------
     >>> import numpy as np
     >>> x = np.random.default_rng(0).standard_normal((3, 4096))
-    >>> x[1] += x[0]
-    >>> x[2] = x[1] + 0.1 * x[2]
     >>> cs = cross_spectral_matrix(x, fs=1.0, nperseg=256)
-    >>> round(float(cs.omega[-1]), 4)
-    3.1416
+    >>> cs.S.shape, round(float(cs.omega[-1]), 4)
+    ((3, 3, 129), 3.1416)
     """
     records = [
         np.atleast_2d(np.asarray(r, dtype=float)) for r in (x if isinstance(x, list) else [x])
@@ -268,6 +263,26 @@ class FRFEstimate:
     dof: int
 
 
+def _two_stage(Z: np.ndarray, X: np.ndarray, y: np.ndarray, rcond: float):
+    """The instrumented estimate of `regression_frf` (instruments ``Z`` (n_f, n_seg, n_r)):
+    H, the residual power, the variance of each entry and the degrees of freedom."""
+    n_seg, n_in = X.shape[1], X.shape[2]
+    ZX = np.swapaxes(Z.conj(), 1, 2) @ X
+    Zy = np.swapaxes(Z.conj(), 1, 2) @ y
+    ZZ = np.swapaxes(Z.conj(), 1, 2) @ Z
+    # two-stage least squares: W = (ZX)ᴴ ZZ⁻¹ (ZX)
+    W = np.swapaxes(ZX.conj(), 1, 2) @ np.linalg.solve(ZZ, ZX)
+    v = np.swapaxes(ZX.conj(), 1, 2) @ np.linalg.solve(ZZ, Zy)
+    scale = np.max(np.abs(W), axis=(1, 2), keepdims=True)
+    scale = np.where(scale > 0, scale, 1.0)
+    H = _solve(W / scale, v / scale, rcond)
+    resid = y - X @ H
+    dof = max(n_seg - n_in, 1)
+    sigma2 = np.sum(np.abs(resid) ** 2, axis=(1, 2)) / dof
+    var = sigma2[:, None] * np.real(np.einsum("fjj->fj", _pinv(W / scale, rcond))) / scale[:, 0]
+    return H, sigma2, var, dof
+
+
 def regression_frf(
     spectra: CrossSpectra,
     inputs: list[int],
@@ -281,10 +296,9 @@ def regression_frf(
     more instruments than inputs), unbiased when noise on y feeds back into X.
 
     The standard error of each entry is that of complex least squares over the segments:
-    Var(Ĥ_j) = σ²·[(Σ XᴴX)⁻¹]_jj with σ² the residual power per segment. No window factor:
-    the equivalent-noise bandwidth widens a bin, not the variance of its estimate (an
-    open-loop Monte Carlo gives empirical/reported variance 1.03 without it, 0.69 with).
-    The estimate of each entry equals the PCSD ratio of eq. 17 (Schur complement).
+    Var(Ĥ_j) = σ²·[(Σ XᴴX)⁻¹]_jj with σ² the residual power per segment; no window factor
+    (the equivalent-noise bandwidth widens a bin, not the variance of its estimate). Each
+    entry equals the PCSD ratio of eq. 17 (Schur complement).
 
     Returns
     -------
@@ -296,8 +310,7 @@ def regression_frf(
     >>> import numpy as np
     >>> x = np.random.default_rng(0).standard_normal((2, 4096))
     >>> x[1] = 2.0 * x[0] + 0.01 * x[1]
-    >>> frf = regression_frf(cross_spectral_matrix(x, 1.0, 256), [0], 1)
-    >>> round(float(np.median(frf.H[:, 0].real)), 3)
+    >>> round(float(np.median(regression_frf(cross_spectral_matrix(x, 1.0, 256), [0], 1).H)), 3)
     2.0
     """
     F = spectra.segments  # (n_seg, n_sig, n_f)
@@ -317,22 +330,7 @@ def regression_frf(
         inv_diag = np.real(np.einsum("fjj->fj", _pinv(An, rcond))) / scale[:, 0]
         var = sigma2[:, None] * inv_diag
     else:
-        Z = F[:, instruments, :].transpose(2, 0, 1)  # (n_f, n_seg, n_r)
-        ZX = np.swapaxes(Z.conj(), 1, 2) @ X
-        Zy = np.swapaxes(Z.conj(), 1, 2) @ y
-        ZZ = np.swapaxes(Z.conj(), 1, 2) @ Z
-        # two-stage least squares: W = (ZX)ᴴ ZZ⁻¹ (ZX)
-        W = np.swapaxes(ZX.conj(), 1, 2) @ np.linalg.solve(ZZ, ZX)
-        v = np.swapaxes(ZX.conj(), 1, 2) @ np.linalg.solve(ZZ, Zy)
-        scale = np.max(np.abs(W), axis=(1, 2), keepdims=True)
-        scale = np.where(scale > 0, scale, 1.0)
-        H = _solve(W / scale, v / scale, rcond)
-        resid = y - X @ H
-        dof = max(n_seg - n_in, 1)
-        sigma2 = np.sum(np.abs(resid) ** 2, axis=(1, 2)) / dof
-        var = (
-            sigma2[:, None] * np.real(np.einsum("fjj->fj", _pinv(W / scale, rcond))) / scale[:, 0]
-        )
+        H, sigma2, var, dof = _two_stage(F[:, instruments, :].transpose(2, 0, 1), X, y, rcond)
     stderr = np.sqrt(np.maximum(var, 0.0))
     return FRFEstimate(H=H[..., 0], stderr=stderr, residual=sigma2, dof=dof)
 

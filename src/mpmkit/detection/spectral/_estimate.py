@@ -135,10 +135,8 @@ def estimate_spectral(prep: Prepared, settings: PMRSettings) -> PMRResult:
     Examples
     --------
     >>> import mpmkit
-    >>> from mpmkit.detection._prepare import prepare_record
-    >>> from mpmkit.detection._result import PMRSettings
-    >>> from mpmkit.models import wood_berry
-    >>> record = mpmkit.simulate(wood_berry(), hours=24, seed=0)
+    >>> from mpmkit.detection._prepare import PMRSettings, prepare_record
+    >>> record = mpmkit.simulate(mpmkit.models.wood_berry(), hours=24, seed=0)
     >>> settings = PMRSettings(estimator="direct")
     >>> result = estimate_spectral(prepare_record(record, settings), settings)
     >>> result.estimator, result.Pi.shape[:2]

@@ -38,7 +38,7 @@ from mpmkit.detection._estimate import ChannelEstimate
 from mpmkit.detection._gates import Evidence, apply_gates
 from mpmkit.detection._ratio import RatioModel, ratio_response
 from mpmkit.detection._verdicts import ChannelFit, Tolerances, Verdict, judge
-from mpmkit.detection.timedomain._linalg import crossing, inverse_curvature
+from mpmkit.detection.timedomain import crossing, inverse_curvature
 from mpmkit.models import Element
 
 __all__ = [

@@ -37,6 +37,7 @@ from mpmkit.detection.timedomain._checks import (
     ljung_box,
     omitted_test,
 )
+from mpmkit.detection.timedomain._estimate import estimate_time
 from mpmkit.detection.timedomain._fit import (
     DEFAULT_Z,
     EdgeCost,
@@ -80,6 +81,7 @@ __all__ = [
     "crossing",
     "delay_grid_size",
     "edge_cost",
+    "estimate_time",
     "fit_row",
     "fit_row_with_edges",
     "form_test",

@@ -43,15 +43,8 @@ def input_correlation(model: RowModel, r: np.ndarray, lags: tuple[int, ...] = IN
 
     Examples
     --------
-    >>> import numpy as np
-    >>> from mpmkit.models import Element
-    >>> from mpmkit.detection.timedomain._model import RowData, RowModel, _jacobian, response
-    >>> e = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
-    >>> rng = np.random.default_rng(0)
-    >>> u = rng.standard_normal((400, 1))
-    >>> y = response(e, 1.0, None, 0.0, 1.0, u[:, 0]) + 0.1 * rng.standard_normal(400)
-    >>> model = RowModel([e], [0], RowData([u], [y], 0), 1.0, [False])
-    >>> theta = np.array([1.0, np.log(e.alpha), 0.0, 0.0])
+    >>> from mpmkit.detection.timedomain._model import _example_row, _jacobian
+    >>> model, theta = _example_row()
     >>> J, r = _jacobian(model, theta), model.residual_full(theta)
     >>> bool(input_correlation(model, r) > 0.01)
     True
@@ -119,15 +112,8 @@ def break_test(
 
     Examples
     --------
-    >>> import numpy as np
-    >>> from mpmkit.models import Element
-    >>> from mpmkit.detection.timedomain._model import RowData, RowModel, _jacobian, response
-    >>> e = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
-    >>> rng = np.random.default_rng(0)
-    >>> u = rng.standard_normal((400, 1))
-    >>> y = response(e, 1.0, None, 0.0, 1.0, u[:, 0]) + 0.1 * rng.standard_normal(400)
-    >>> model = RowModel([e], [0], RowData([u], [y], 0), 1.0, [False])
-    >>> theta = np.array([1.0, np.log(e.alpha), 0.0, 0.0])
+    >>> from mpmkit.detection.timedomain._model import _example_row, _jacobian
+    >>> model, theta = _example_row()
     >>> J, r = _jacobian(model, theta), model.residual_full(theta)
     >>> bool(break_test(model, theta, J, 0.01) > 0.001)
     True
@@ -182,15 +168,8 @@ def form_test(model: RowModel, theta: np.ndarray, J: np.ndarray, sigma2: float) 
 
     Examples
     --------
-    >>> import numpy as np
-    >>> from mpmkit.models import Element
-    >>> from mpmkit.detection.timedomain._model import RowData, RowModel, _jacobian, response
-    >>> e = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
-    >>> rng = np.random.default_rng(0)
-    >>> u = rng.standard_normal((400, 1))
-    >>> y = response(e, 1.0, None, 0.0, 1.0, u[:, 0]) + 0.1 * rng.standard_normal(400)
-    >>> model = RowModel([e], [0], RowData([u], [y], 0), 1.0, [False])
-    >>> theta = np.array([1.0, np.log(e.alpha), 0.0, 0.0])
+    >>> from mpmkit.detection.timedomain._model import _example_row, _jacobian
+    >>> model, theta = _example_row()
     >>> J, r = _jacobian(model, theta), model.residual_full(theta)
     >>> bool(form_test(model, theta, J, 0.01) > 0.01)
     True
@@ -235,15 +214,8 @@ def omitted_test(model: RowModel, theta: np.ndarray, J: np.ndarray, sigma2: floa
 
     Examples
     --------
-    >>> import numpy as np
-    >>> from mpmkit.models import Element
-    >>> from mpmkit.detection.timedomain._model import RowData, RowModel, _jacobian, response
-    >>> e = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
-    >>> rng = np.random.default_rng(0)
-    >>> u = rng.standard_normal((400, 1))
-    >>> y = response(e, 1.0, None, 0.0, 1.0, u[:, 0]) + 0.1 * rng.standard_normal(400)
-    >>> model = RowModel([e], [0], RowData([u], [y], 0), 1.0, [False])
-    >>> theta = np.array([1.0, np.log(e.alpha), 0.0, 0.0])
+    >>> from mpmkit.detection.timedomain._model import _example_row, _jacobian
+    >>> model, theta = _example_row()
     >>> J, r = _jacobian(model, theta), model.residual_full(theta)
     >>> omitted_test(model, theta, J, 0.01)
     {}

@@ -8,12 +8,13 @@ import math
 
 import numpy as np
 
-import mpmkit.detection.timedomain as td
 from mpmkit.detection._gates import Evidence, apply_gates
-from mpmkit.detection._prepare import Prepared, row_columns, still_fits, without_still
+from mpmkit.detection._prepare import Prepared, row_columns, still_fits
 from mpmkit.detection._ratio import ratio_response
 from mpmkit.detection._result import PMRResult, PMRSettings, finite_or_none
 from mpmkit.detection._verdicts import ChannelFit, judge
+from mpmkit.detection.timedomain._fit import EdgeCost, RowFit, fit_row_with_edges
+from mpmkit.detection.timedomain._model import RowData, delay_grid_size, response
 from mpmkit.errors import DataError
 from mpmkit.models import ProcessModel
 
@@ -37,16 +38,14 @@ def estimate_time(prep: Prepared, settings: PMRSettings) -> PMRResult:
     Returns
     -------
     PMRResult
-        Per channel the judged and gated fit; Π̂(ω) = G(p̂)/Ĝ on a log grid with its
-        delta-method standard error; per row the noise model and the residual tests.
+        Per channel the judged and gated fit, Π̂(ω) = G(p̂)/Ĝ with its standard error, and
+        per row the noise model and the residual tests.
 
     Examples
     --------
     >>> import mpmkit
-    >>> from mpmkit.detection._prepare import prepare_record
-    >>> from mpmkit.detection._result import PMRSettings
-    >>> from mpmkit.models import wood_berry
-    >>> record = mpmkit.simulate(wood_berry(), hours=8, seed=0)
+    >>> from mpmkit.detection._prepare import PMRSettings, prepare_record
+    >>> record = mpmkit.simulate(mpmkit.models.wood_berry(), hours=8, seed=0)
     >>> settings = PMRSettings()
     >>> result = estimate_time(prepare_record(record, settings), settings)
     >>> result.estimator, len(result.rows)
@@ -56,11 +55,7 @@ def estimate_time(prep: Prepared, settings: PMRSettings) -> PMRResult:
     ts = model.sample_time
     n_out, n_in = model.G.shape
     notes = list(prep.notes)
-    if prep.longest < MIN_SAMPLES_TIME:
-        raise DataError(
-            f"too little data for PMR: the longest segment has {prep.longest} samples after "
-            f"a warm-up of {prep.skip}; the time-domain fit needs at least {MIN_SAMPLES_TIME}"
-        )
+    _check_length(prep)
     excited = _setpoints_move(prep)
     du = prep.record.du  # the CVs' deviations one row at a time (a year of 10-s data: 25 MB each)
     fits: list[list[ChannelFit | None]] = []
@@ -97,11 +92,48 @@ def estimate_time(prep: Prepared, settings: PMRSettings) -> PMRResult:
     )
 
 
-def _row_data(prep: Prepared, i: int, du: np.ndarray) -> td.RowData:
+def without_still(prep: Prepared, i: int, du: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    """Row ``i``'s CV less the model's response to the MVs that never move: they teach
+    nothing about their channels, whose part is taken at the model (an integrating
+    channel's MV held off its operating point is a ramp, which no constant absorbs).
+
+    Returns
+    -------
+    (n,) array
+        ``dy`` less those responses.
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> from mpmkit.detection._prepare import PMRSettings, prepare_record
+    >>> record = mpmkit.simulate(mpmkit.models.wood_berry(), hours=8, seed=0)
+    >>> prep = prepare_record(record, PMRSettings())
+    >>> dy = record.dy[:, 0]
+    >>> bool((without_still(prep, 0, record.du, dy) == dy).all())
+    True
+    """
+    model = prep.model
+    out = dy
+    for j in prep.still:
+        e = model.G[i, j]
+        if e is not None:
+            out = out - response(e, 1.0, None, 0.0, model.sample_time, du[:, j])
+    return out
+
+
+def _check_length(prep: Prepared) -> None:
+    if prep.longest < MIN_SAMPLES_TIME:
+        raise DataError(
+            f"too little data for PMR: the longest segment has {prep.longest} samples after "
+            f"a warm-up of {prep.skip}; the time-domain fit needs at least {MIN_SAMPLES_TIME}"
+        )
+
+
+def _row_data(prep: Prepared, i: int, du: np.ndarray) -> RowData:
     """Row ``i``'s signals per segment, the response to the MVs that never move removed."""
     model, rec = prep.model, prep.record
     n_in = model.G.shape[1]
-    return td.RowData(
+    return RowData(
         u=[du[s] for s in prep.segments],
         y=[without_still(prep, i, du[s], rec.y[s, i] - model.y_op[i]) for s in prep.segments],
         skip=prep.skip,
@@ -119,7 +151,7 @@ def _judge_row(prep: Prepared, settings: PMRSettings, row: tuple, excited: bool,
     w_low = 2 * math.pi / (prep.longest * ts)
     els = [model.G[i, j] for j in cols]
     integ = [e.alpha < tol.pole * w_low for e in els]
-    rf, edge = td.fit_row_with_edges(
+    rf, edge = fit_row_with_edges(
         els, cols, _row_data(prep, i, du), ts, integ, noise_model=settings.noise_model, tol=tol
     )
     estimates = rf.estimates(integ, prep.n_cost * ts)
@@ -131,7 +163,16 @@ def _judge_row(prep: Prepared, settings: PMRSettings, row: tuple, excited: bool,
         notes.append(f"row {model.outputs[i].name}: {noise}; verdicts withheld")
     out = []
     for c in range(len(cols)):
-        ev = Evidence(els[c], tol, ts, edge=_channel_edge(edge, c), misfit=misfit, noise=noise)
+        grid = delay_grid_size(els[c], ts)
+        ev = Evidence(
+            els[c],
+            tol,
+            ts,
+            edge=_channel_edge(edge, c),
+            delay_grid=grid,
+            misfit=misfit,
+            noise=noise,
+        )
         out.append(apply_gates(judged[c], ev))
     return out, info  # the edge check, which holds the row's model, goes with this frame
 
@@ -141,7 +182,7 @@ def _judge_row(prep: Prepared, settings: PMRSettings, row: tuple, excited: bool,
 WHITENESS_WITHHOLD = 0.01
 
 
-#: The break test's level (`td.break_test`): stricter than the others, because the
+#: The break test's level (`break_test`): stricter than the others, because the
 #: changes it must catch are the large ones, and a withheld row costs a day's verdicts.
 BREAK_WITHHOLD = 1e-3
 
@@ -153,10 +194,10 @@ BREAK_WITHHOLD = 1e-3
 BREAK_WITHHOLD_INTEGRATING = 1e-5
 
 
-def _misfit(model, i: int, rf: td.RowFit, notes: list[str]) -> str:
+def _misfit(model, i: int, rf: RowFit, notes: list[str]) -> str:
     """Why a row's model does not explain its data, and its intervals cannot be trusted:
     residuals not white (Ljung–Box), correlated with past MVs, a mode the element form
-    cannot hold (`td.form_test`), an MV the model omits, a break within the record; empty
+    cannot hold (`form_test`), an MV the model omits, a break within the record; empty
     when none is (the note for the report goes to ``notes``)."""
     exact = rf.sigma <= 1e-6 * model.outputs[i].range  # noise-free data: below any sensor
     if exact:
@@ -194,7 +235,7 @@ def _misfit(model, i: int, rf: td.RowFit, notes: list[str]) -> str:
     return reason
 
 
-def _noise_dependence(rf: td.RowFit, excited: bool) -> str:
+def _noise_dependence(rf: RowFit, excited: bool) -> str:
     """Why a row's fit rests on its noise model: the plausible noise models disagree, or no
     set-point moves and the noise is coloured (the closed-loop direct method is then
     consistent only with the exact noise model); empty when it does not."""
@@ -217,14 +258,14 @@ def _setpoints_move(prep: Prepared) -> bool:
     return bool(np.any(np.std(r, axis=0) > 1e-9 * ranges))
 
 
-def _channel_edge(edge: td.EdgeCost | None, c: int):
+def _channel_edge(edge: EdgeCost | None, c: int):
     """Channel ``c``'s edge cost (kind, ratio) → σ², or None without one."""
     if edge is None:
         return None
     return lambda kind, value: edge(c, kind, value)
 
 
-def _row_dict(model: ProcessModel, i: int, rf: td.RowFit) -> dict:
+def _row_dict(model: ProcessModel, i: int, rf: RowFit) -> dict:
     return {
         "output": model.outputs[i].name,
         "noise_sigma": rf.sigma,

@@ -40,18 +40,11 @@ class RowFit:
 
     Examples
     --------
-    >>> import numpy as np
-    >>> from mpmkit.models import Element
-    >>> from mpmkit.detection.timedomain._model import RowData, RowModel, _jacobian, response
-    >>> e = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
-    >>> rng = np.random.default_rng(0)
-    >>> u = rng.standard_normal((400, 1))
-    >>> y = response(e, 1.0, None, 0.0, 1.0, u[:, 0]) + 0.1 * rng.standard_normal(400)
-    >>> model = RowModel([e], [0], RowData([u], [y], 0), 1.0, [False])
-    >>> theta = np.array([1.0, np.log(e.alpha), 0.0, 0.0])
+    >>> from mpmkit.detection.timedomain._model import _example_row, _jacobian
+    >>> model, theta = _example_row()
     >>> J, r = _jacobian(model, theta), model.residual_full(theta)
     >>> from mpmkit.detection.timedomain import fit_row
-    >>> f = fit_row([e], [0], RowData([u], [y], 0), 1.0, [False], noise_model=False)
+    >>> f = fit_row(model.el, [0], model.data, 1.0, [False], noise_model=False)
     >>> f.cols, bool(abs(f.rho[0] - 1.0) < 0.05), f.estimates([False], 400.0)[0].n_points
     ((0,), True, 400)
     """

@@ -57,17 +57,11 @@ def row_fisher(
 
     Examples
     --------
-    >>> import numpy as np
-    >>> from mpmkit.models import Element
-    >>> from mpmkit.detection.timedomain._model import RowData, RowModel, _jacobian, response
-    >>> e = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
-    >>> rng = np.random.default_rng(0)
-    >>> u = rng.standard_normal((400, 1))
-    >>> y = response(e, 1.0, None, 0.0, 1.0, u[:, 0]) + 0.1 * rng.standard_normal(400)
-    >>> model = RowModel([e], [0], RowData([u], [y], 0), 1.0, [False])
-    >>> theta = np.array([1.0, np.log(e.alpha), 0.0, 0.0])
+    >>> from mpmkit.detection.timedomain._model import _example_row, _jacobian
+    >>> model, theta = _example_row()
     >>> J, r = _jacobian(model, theta), model.residual_full(theta)
-    >>> row_fisher([e], [e], [0], RowData([u], [y], 0), 1.0, [False], 0.1).shape
+    >>> e, data = model.el[0], model.data
+    >>> row_fisher([e], [e], [0], data, 1.0, [False], 0.1).shape
     (1, 3, 3)
     """
     rm = RowModel(model, cols, data, ts, integrating)
@@ -98,17 +92,10 @@ def row_sensitivity(
 
     Examples
     --------
-    >>> import numpy as np
-    >>> from mpmkit.models import Element
-    >>> from mpmkit.detection.timedomain._model import RowData, RowModel, _jacobian, response
-    >>> e = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
-    >>> rng = np.random.default_rng(0)
-    >>> u = rng.standard_normal((400, 1))
-    >>> y = response(e, 1.0, None, 0.0, 1.0, u[:, 0]) + 0.1 * rng.standard_normal(400)
-    >>> model = RowModel([e], [0], RowData([u], [y], 0), 1.0, [False])
-    >>> theta = np.array([1.0, np.log(e.alpha), 0.0, 0.0])
+    >>> from mpmkit.detection.timedomain._model import _example_row, _jacobian
+    >>> model, theta = _example_row()
     >>> J, r = _jacobian(model, theta), model.residual_full(theta)
-    >>> row_sensitivity([e], [e], [0], u, 1.0, [False]).shape
+    >>> row_sensitivity(model.el, model.el, [0], model.data.u[0], 1.0, [False]).shape
     (400, 3)
     """
     rm = RowModel(model, cols, RowData([u], [np.zeros(len(u))], 0), ts, integrating)

@@ -421,3 +421,13 @@ def _log_to_pole(blk: np.ndarray, alpha: float) -> np.ndarray:
     d = np.array([1.0, alpha, 1.0])
     with np.errstate(invalid="ignore"):
         return blk * np.outer(d, d)
+
+
+def _example_row() -> tuple[RowModel, np.ndarray]:
+    """A one-channel row model of 400 noisy samples and its true parameters, for examples."""
+    e = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
+    rng = np.random.default_rng(0)
+    u = rng.standard_normal((400, 1))
+    y = response(e, 1.0, None, 0.0, 1.0, u[:, 0]) + 0.1 * rng.standard_normal(400)
+    model = RowModel([e], [0], RowData([u], [y], 0), 1.0, [False])
+    return model, np.array([1.0, math.log(e.alpha), 0.0, 0.0])

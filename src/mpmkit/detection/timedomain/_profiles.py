@@ -110,20 +110,27 @@ def _profile_ratios(
     return out[0], (out[1] if len(out) > 1 else [])
 
 
+def _model_start(model: RowModel, theta: np.ndarray) -> np.ndarray:
+    """``theta`` with every channel at the model's own values (gain ratio ±1 with the
+    fitted sign, the model's pole and delay), the start of `edge_cost`'s refit."""
+    null = theta.copy()
+    for q, e in enumerate(model.el):
+        null[3 * q : 3 * q + 3] = (
+            math.copysign(1.0, theta[3 * q]) if theta[3 * q] else 1.0,
+            (e.alpha if len(e.parts) > 1 else 0.0) if model.integrating[q] else math.log(e.alpha),
+            0.0,
+        )
+    return null
+
+
 def edge_cost(model: RowModel, theta: np.ndarray, c: int, kind: str, value: float) -> float:
     """The rise in cost (SSR) from the optimum ``theta`` when channel ``c``'s static-gain
     ratio (``kind="gain"``; the integrator-gain ratio of an integrating channel) or
     time-constant ratio (``"dynamics"``) is held at ``value`` and every other parameter is
-    fitted again, started from the model's own values (every gain ratio ±1 with the
-    fitted sign, every pole and delay the model's; an integrating channel's pole at 0, a
-    sum's at its reference's as `fit_row` starts it): the null from which the fit set out.
+    fitted again, started from the model's own values (`_model_start`).
 
-    A direction is only as sure as the data's rejection of its tolerance edge. The Wald
-    interval and the profile walk both look from the optimum; when the row has another
-    basin nearer the model they never see it. On a noisy mill day with PSE/CFF changed,
-    the PSE row's optimum had PSE/CFF's pole 12× the model's and matched PSE/SFW at
-    `lower` 0.668 [0.506, 0.831]; held at 0.95 and refitted from the model the cost rose
-    by only 2.1 σ², against 9.5 for the direction level.
+    A direction is only as sure as the data's rejection of its tolerance edge: the Wald
+    interval and the profile walk look from the optimum, and miss a basin nearer the model.
 
     Returns
     -------
@@ -132,16 +139,8 @@ def edge_cost(model: RowModel, theta: np.ndarray, c: int, kind: str, value: floa
 
     Examples
     --------
-    >>> import numpy as np
-    >>> from mpmkit.models import Element
-    >>> from mpmkit.detection.timedomain._model import RowData, RowModel, _jacobian, response
-    >>> e = Element.fotd(gain=2.0, time_constant=8.0, delay=3.0)
-    >>> rng = np.random.default_rng(0)
-    >>> u = rng.standard_normal((400, 1))
-    >>> y = response(e, 1.0, None, 0.0, 1.0, u[:, 0]) + 0.1 * rng.standard_normal(400)
-    >>> model = RowModel([e], [0], RowData([u], [y], 0), 1.0, [False])
-    >>> theta = np.array([1.0, np.log(e.alpha), 0.0, 0.0])
-    >>> J, r = _jacobian(model, theta), model.residual_full(theta)
+    >>> from mpmkit.detection.timedomain._model import _example_row
+    >>> model, theta = _example_row()
     >>> bool(edge_cost(model, theta, 0, "gain", 1.5) > 0)
     True
     """
@@ -149,13 +148,7 @@ def edge_cost(model: RowModel, theta: np.ndarray, c: int, kind: str, value: floa
     integrating = model.integrating[c]
     log_am = 0.0 if integrating else math.log(model.el[c].alpha)
     lo, hi = _full_bounds(model, theta.size)
-    null = theta.copy()
-    for q, e in enumerate(model.el):
-        null[3 * q : 3 * q + 3] = (
-            math.copysign(1.0, theta[3 * q]) if theta[3 * q] else 1.0,
-            (e.alpha if len(e.parts) > 1 else 0.0) if model.integrating[q] else math.log(e.alpha),
-            0.0,
-        )
+    null = _model_start(model, theta)
     fixed = k_s if kind == "dynamics" else k_rho
     free = [m for m in range(theta.size) if m != fixed]
 

@@ -1,5 +1,12 @@
 """Mismatch detection: spectral core, plant-model ratio, parametric fit and verdicts.
 
+Layers, from the bottom: the verdict words and interval rules (`mpmkit.verdicts`); the
+element-form ratio (`_ratio`); one `ChannelEstimate` per channel from either estimator
+(`timedomain`, `spectral`); `judge` (`_verdicts`) turning it into Table 2 verdicts; the
+gates that withhold what the data do not support, in one declared order (`_gates`); and
+`estimate_pmr` (`_pmr`), which prepares the record (`_prepare`), runs one estimation path
+and returns a `PMRResult` (`_result`).
+
 Names are imported on first use (`mpmkit._lazy`): reaching `ESTIMATORS` loads no SciPy,
 and `plot_pmr` is the first name that loads Matplotlib.
 """
@@ -23,11 +30,13 @@ __getattr__, __dir__, __all__ = _attach(
             "corrected_model",
             "corrected_model_toml",
         ),
+        "._estimate": ("ChannelEstimate",),
+        "._gates": ("Evidence", "GATES", "apply_gates"),
         "._estimators": (
             "DEFAULT_ESTIMATOR",
             "ESTIMATORS",
         ),
-        "._fit": ("fit_channel",),
+        ".spectral._fit": ("estimate_channel", "fit_channel"),
         "._pcc": (
             "PCCResult",
             "PCCSettings",
@@ -38,14 +47,14 @@ __getattr__, __dir__, __all__ = _attach(
             "plot_pcc",
             "plot_pmr",
         ),
-        "._pmr": (
+        "._pmr": ("estimate_pmr",),
+        "._result": (
             "ESTIMATE_KEYS",
             "MismatchWarning",
             "PMRResult",
             "PMRSettings",
-            "estimate_pmr",
         ),
-        "._spectral": (
+        ".spectral._core": (
             "CrossSpectra",
             "coherence",
             "conditioned_spectra",
@@ -60,7 +69,8 @@ __getattr__, __dir__, __all__ = _attach(
             "duration_text",
             "parameter_cells",
         ),
-        "._time_domain": (
+        ".timedomain": (
+            "AR_MAX_ORDER",
             "RowData",
             "RowFit",
             "ar_fit",
@@ -72,6 +82,7 @@ __getattr__, __dir__, __all__ = _attach(
             "Verdict",
             "delay_verdict",
             "gain_verdict",
+            "judge",
             "mismatch_of",
             "pole_limit",
             "time_constant_verdict",

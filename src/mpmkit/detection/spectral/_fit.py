@@ -1,4 +1,4 @@
-"""Parametric fit of one channel's spectral plant-model ratio (paper eq. 11, SPEC §5).
+"""Parametric fit of one channel's spectral plant-model ratio (paper eq. 11).
 
 For a model element ĝ = k e^{-θs}/(s+α) the plant is taken to be of the same form with
 k_p = ρ k, pole α_p and delay θ + Δθ, so that
@@ -9,7 +9,7 @@ The data are sampled, so the fit compares the estimate with the ratio of the exa
 discretisations of g_p and ĝ (which equals the continuous Π well below Nyquist and stays
 exact for fractional delays). Weighted least squares over the coherent band.
 
-Statistics (each checked by the coverage benchmark):
+Statistics (the coverage benchmark checks each):
 - weights are the inverse standard errors of Π̂ **smoothed over neighbouring bins**: a
   per-bin error from a few degrees of freedom, used as its own weight, biases the fit
   toward bins whose noise happened to be small;
@@ -18,11 +18,11 @@ Statistics (each checked by the coverage benchmark):
   neighbouring bins (an effective number of independent bins), and by χ²/dof, the
   residuals' own scale. A bin's standard error is that of the complex Π̂, and its real
   and imaginary parts, stacked as two residuals, carry half its variance each: with exact
-  errors χ²/dof is 1/2 (0.5–0.9 on a noisy mill day), and with χ²/dof floored at 1 the
-  gain intervals were √2 too wide and covered 98.5–99.5 % (200 seeds);
-- the delay profile's limit keeps that floor, √2 on the conservative side: without it a
-  weakly excited JT/CFF delay came out 'longer' on 1 of 180 noisy runs of the accuracy
-  table;
+  errors χ²/dof is 1/2, so the covariance takes χ²/dof as it is (floored at 1 it would
+  make the gain intervals √2 too wide);
+- the delay profile's limit keeps that floor, √2 on the conservative side: a weakly
+  excited channel's delay profile has local minima, and the wider limit keeps a wrong
+  direction from clearing it;
 - the delay interval comes from the profile of the cost over Δθ (never a Wald interval,
   so it stays honest at the bound θ_p = 0 and across the kinks at whole samples).
 """
@@ -34,19 +34,21 @@ import math
 import numpy as np
 from scipy import ndimage, optimize
 
-from mpmkit.detection._time_domain import crossing, inverse_curvature
-from mpmkit.detection._verdicts import (
-    ChannelFit,
-    Tolerances,
-    Verdict,
-    channel_verdicts,
-    hold_delay,
-    hold_weak_delay,
-    inconclusive_fit,
-)
+from mpmkit.detection._estimate import ChannelEstimate
+from mpmkit.detection._gates import Evidence, apply_gates
+from mpmkit.detection._ratio import RatioModel, ratio_response
+from mpmkit.detection._verdicts import ChannelFit, Tolerances, Verdict, judge
+from mpmkit.detection.timedomain import crossing, inverse_curvature
 from mpmkit.models import Element
 
-__all__ = ["ChannelFit", "Tolerances", "Verdict", "fit_channel", "ratio_response"]
+__all__ = [
+    "ChannelFit",
+    "Tolerances",
+    "Verdict",
+    "estimate_channel",
+    "fit_channel",
+    "ratio_response",
+]
 
 #: Bins over which the standard errors are smoothed into weights.
 WEIGHT_SMOOTHING = 9
@@ -54,40 +56,20 @@ WEIGHT_SMOOTHING = 9
 BIN_LAGS = 3
 
 
-def ratio_response(
-    e: Element,
-    omega: np.ndarray,
-    ts: float,
-    rho: float,
-    alpha_p: float,
-    dtheta: float,
-    integrating: bool | None = None,
-) -> np.ndarray:
-    """Π(ω; ρ, α_p, Δθ) as the ratio of exact ZOH responses (plant over model element)."""
-    return _RatioModel(e, omega, ts, integrating)(rho, alpha_p, dtheta)
-
-
-class _RatioModel:
-    """Π(ω; ρ, α_p, Δθ) as the ratio of exact ZOH responses, with the model's part cached."""
-
-    def __init__(
-        self, e: Element, omega: np.ndarray, ts: float, integrating: bool | None = None
-    ) -> None:
-        self.e, self.ts, self.integrating = e, ts, integrating
-        self.wts = omega * ts
-        self.z = np.exp(1j * self.wts)
-        self.model = e.discretize(ts).freqresp(omega)
-
-    def __call__(self, rho: float, alpha_p: float, dtheta: float) -> np.ndarray:
-        e = self.e
-        out = 0.0
-        for d in e.mismatched(rho, alpha_p, dtheta, self.integrating).discretize(self.ts).parts:
-            out = out + (d.b0 + d.b1 / self.z) * np.exp(-1j * self.wts * d.d) / (self.z - d.a)
-        return out / self.model
-
-
 def smoothed_weights(stderr: np.ndarray, width: int = WEIGHT_SMOOTHING) -> np.ndarray:
-    """1 / (standard error smoothed geometrically over ``width`` neighbouring bins)."""
+    """1 / (standard error smoothed geometrically over ``width`` neighbouring bins).
+
+    Returns
+    -------
+    array
+        The weights.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> smoothed_weights(np.full(20, 0.5))[:3]
+    array([2., 2., 2.])
+    """
     if stderr.size < 3:
         return 1.0 / stderr
     w = min(width, stderr.size)
@@ -95,7 +77,20 @@ def smoothed_weights(stderr: np.ndarray, width: int = WEIGHT_SMOOTHING) -> np.nd
 
 
 def bin_correlation_factor(resid: np.ndarray, lags: int = BIN_LAGS) -> float:
-    """1 + 2 Σ_l r_l of weighted complex residuals across neighbouring bins (≥ 1)."""
+    """1 + 2 Σ_l r_l of weighted complex residuals across neighbouring bins (≥ 1).
+
+    Returns
+    -------
+    float
+        The factor, at least 1.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> r = np.random.default_rng(0).standard_normal(200) + 0j
+    >>> bool(1.0 <= bin_correlation_factor(r) < 1.5)
+    True
+    """
     r = resid - resid.mean()
     den = float(np.real(np.vdot(r, r)))
     if r.size <= 2 * lags or den <= 0:
@@ -217,6 +212,104 @@ def _least_squares(resid, starts, element, scale_a, ts, integrating, lower):
     return sol
 
 
+def estimate_channel(
+    element: Element,
+    omega: np.ndarray,
+    pi_hat: np.ndarray,
+    stderr: np.ndarray,
+    ts: float,
+    tol: Tolerances | None = None,
+    omega_min: float | None = None,
+    length: float = math.nan,
+) -> ChannelEstimate:
+    """Fit (ρ, α_p, Δθ) to Π̂ over the given frequencies (weighted least squares).
+
+    Parameters
+    ----------
+    element : Element
+        The model's element of this channel.
+    omega, pi_hat, stderr : (n,) arrays
+        The coherent band (rad per time unit), the ratio estimate and its standard error.
+    ts : float
+        Sample time, time unit.
+    tol : Tolerances
+        Tolerances and confidence level (of the delay's profile interval).
+    omega_min : float, optional
+        Lowest frequency the data resolve (default ``omega.min()``): a model pole well below
+        it makes the channel integrating for the purposes of the verdicts.
+    length : float
+        Record length (time unit).
+
+    Returns
+    -------
+    ChannelEstimate
+        (ρ, α_p, Δθ), covariance, the delay's profile interval and χ²/dof; no estimate
+        (``missing``) with fewer than 4 usable frequencies.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> e, w = Element(2.0, 0.01, 30.0), np.geomspace(1e-3, 0.2, 12)
+    >>> pi = ratio_response(e, w, 10.0, 1.3, 0.01, 0.0)
+    >>> est = estimate_channel(e, w, pi, np.full(12, 0.01), 10.0, length=1e5)
+    >>> round(float(est.rho), 4), round(float(est.dtheta), 4)
+    (1.3, 0.0)
+    """
+    tol = tol or Tolerances()
+    ok = np.isfinite(pi_hat) & np.isfinite(stderr) & (stderr > 0)
+    omega, pi_hat, stderr = omega[ok], pi_hat[ok], stderr[ok]
+    w_low = float(omega.min()) if omega_min is None and omega.size else (omega_min or 0.0)
+    integrating = element.alpha < tol.pole * w_low
+    if omega.size < 4:
+        return ChannelEstimate.none(integrating, "fewer than 4 coherent frequencies")
+    band = (omega, pi_hat, smoothed_weights(stderr))
+    x, cov, chi2, delay_ci = _fit_ratio(element, band, ts, tol, w_low, integrating)
+    return ChannelEstimate(
+        integrating, *x, cov, delay_ci=delay_ci, length=length, chi2_dof=chi2, n_points=omega.size
+    )
+
+
+def _fit_ratio(element: Element, band: tuple, ts: float, tol: Tolerances, w_low: float,
+               integrating: bool):  # fmt: skip
+    """(ρ, α_p, Δθ), their covariance, χ²/dof and the delay's profile interval from the
+    weighted least squares over ``band`` = (ω, Π̂, weights)."""
+    omega, pi_hat, wts = band
+    ratio = RatioModel(element, omega, ts, integrating)
+    starts = _delay_starts(ratio, element, ts, pi_hat, wts)
+    scale_a = max(element.alpha, w_low, 1e-3)
+
+    def resid(p: np.ndarray) -> np.ndarray:
+        r = (pi_hat - ratio(p[0], p[1] * scale_a, p[2] * ts)) * wts
+        return np.concatenate([r.real, r.imag])
+
+    lower = np.array([-np.inf, 0.0, -element.theta / ts])
+    sol = _least_squares(resid, starts, element, scale_a, ts, integrating, lower)
+    cov, chi2, corr = _covariance(sol, scale_a, ts)
+    rho, alpha_p, dtheta = sol.x[0], sol.x[1] * scale_a, sol.x[2] * ts
+    # the profile of the cost over Δθ: Δcost ≤ z² × the covariance's inflation, with χ²/dof
+    # floored at 1 (module docstring)
+    limit = tol.z**2 * max(chi2, 1.0) * corr
+    lo_s, hi_s = _profile_interval(resid, sol.x, lower, 2, limit, span=40.0, step0=0.05)
+    span_a = (0.0, 3 * max(alpha_p, w_low)) if integrating else (alpha_p / 20, alpha_p * 20)
+    fit = (float(np.sum(sol.fun**2)), alpha_p, sol.x[2], span_a)
+    lo_s, hi_s = _widen_by_scan(ratio, element, pi_hat, wts, ts, fit, (lo_s, hi_s), limit)
+    return (rho, alpha_p, dtheta), cov, chi2, (lo_s * ts, hi_s * ts)
+
+
+def _covariance(sol, scale_a: float, ts: float) -> tuple[np.ndarray, float, float]:
+    """The covariance of (ρ, α_p, Δθ) from the Jacobian, scaled by χ²/dof and the
+    bins' correlation (module docstring); also χ²/dof and that correlation factor."""
+    J = sol.jac
+    dof = max(J.shape[0] - 3, 1)
+    chi2 = float(np.sum(sol.fun**2)) / dof
+    half = sol.fun.size // 2
+    corr = bin_correlation_factor(sol.fun[:half] + 1j * sol.fun[half:])
+    cov_s = inverse_curvature(J) * chi2 * corr
+    D = np.diag([1.0, scale_a, ts])
+    return D @ cov_s @ D, chi2, corr
+
+
 def fit_channel(
     element: Element,
     omega: np.ndarray,
@@ -227,83 +320,27 @@ def fit_channel(
     omega_min: float | None = None,
     length: float = math.nan,
 ) -> ChannelFit:
-    """Fit (ρ, α_p, Δθ) to Π̂ over the given frequencies and apply the Table 2 tests.
+    """Fit (ρ, α_p, Δθ) to Π̂ (`estimate_channel`), judge it and apply the delay's gates.
 
-    Parameters
-    ----------
-    element : Element
-        The model's element of this channel.
-    omega : (n,) array
-        Angular frequencies of the coherent band, rad per time unit.
-    pi_hat, stderr : (n,) arrays
-        Estimated ratio and its standard error at ``omega``.
-    ts : float
-        Sample time, time unit.
-    tol : Tolerances
-        Verdict tolerances and confidence level.
-    omega_min : float, optional
-        Lowest frequency the data resolve (default ``omega.min()``): a model pole well below
-        it makes the channel integrating for the purposes of the verdicts.
-    length : float
-        Record length (time unit), for the time an undecided verdict needs.
+    The parameters are those of `estimate_channel`. The delay read off the phase is
+    withheld at the bound θ_p = 0 and where the gain ratio is weakly estimated
+    (`mpmkit.detection._gates`).
+
+    Returns
+    -------
+    ChannelFit
+        The fit with its Table 2 verdicts.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.models import Element
+    >>> e, w = Element(2.0, 0.01, 30.0), np.geomspace(1e-3, 0.2, 12)
+    >>> pi = ratio_response(e, w, 10.0, 1.3, 0.01, 0.0)
+    >>> fit_channel(e, w, pi, np.full(12, 0.01), 10.0, length=1e5).gain.verdict
+    'higher'
     """
     tol = tol or Tolerances()
-    ok = np.isfinite(pi_hat) & np.isfinite(stderr) & (stderr > 0)
-    omega, pi_hat, stderr = omega[ok], pi_hat[ok], stderr[ok]
-    w_low = float(omega.min()) if omega_min is None and omega.size else (omega_min or 0.0)
-    integrating = element.alpha < tol.pole * w_low
-    if omega.size < 4:
-        return inconclusive_fit(integrating, "fewer than 4 coherent frequencies")
-    wts = smoothed_weights(stderr)
-    ratio = _RatioModel(element, omega, ts, integrating)
-    starts = _delay_starts(ratio, element, ts, pi_hat, wts)
-    scale_a = max(element.alpha, w_low, 1e-3)
-
-    def resid(p: np.ndarray) -> np.ndarray:
-        r = (pi_hat - ratio(p[0], p[1] * scale_a, p[2] * ts)) * wts
-        return np.concatenate([r.real, r.imag])
-
-    lower = np.array([-np.inf, 0.0, -element.theta / ts])
-    sol = _least_squares(resid, starts, element, scale_a, ts, integrating, lower)
-    J = sol.jac
-    dof = max(J.shape[0] - 3, 1)
-    chi2 = float(np.sum(sol.fun**2)) / dof
-    half = sol.fun.size // 2
-    corr = bin_correlation_factor(sol.fun[:half] + 1j * sol.fun[half:])
-    cov_s = inverse_curvature(J) * chi2 * corr
-    D = np.diag([1.0, scale_a, ts])
-    cov = D @ cov_s @ D
-    rho, alpha_p, dtheta = sol.x[0], sol.x[1] * scale_a, sol.x[2] * ts
-    # the profile of the cost over Δθ: Δcost ≤ z² × the covariance's inflation, with χ²/dof
-    # floored at 1 (module docstring)
-    limit = tol.z**2 * max(chi2, 1.0) * corr
-    lo_s, hi_s = _profile_interval(resid, sol.x, lower, 2, limit, span=40.0, step0=0.05)
-    span_a = (0.0, 3 * max(alpha_p, w_low)) if integrating else (alpha_p / 20, alpha_p * 20)
-    fit = (float(np.sum(sol.fun**2)), alpha_p, sol.x[2], span_a)
-    lo_s, hi_s = _widen_by_scan(ratio, element, pi_hat, wts, ts, fit, (lo_s, hi_s), limit)
-    fit = channel_verdicts(
-        element,
-        rho,
-        alpha_p,
-        dtheta,
-        cov,
-        ts,
-        tol,
-        integrating,
-        delay_ci=(lo_s * ts, hi_s * ts),
-        length=length,
-        chi2_dof=chi2,
-        n_points=int(omega.size),
-    )
-    return _hold_unsupported_delay(fit, element, tol)
-
-
-def _hold_unsupported_delay(fit: ChannelFit, element: Element, tol) -> ChannelFit:
-    """The spectral delay is read off the phase of Π̂: its direction is withheld when the
-    gain ratio is not known to within the gate (a weak channel's phase is mostly noise and
-    bias: two of 120 noisy spectral runs named a wrong delay so; `hold_weak_delay`), or
-    when the fit ran into the bound θ_p = 0 (the fit, not the data, set it there)."""
-    at_bound = element.theta > 0 and fit.dtheta <= -element.theta + 1e-6 * element.theta
-    if at_bound:
-        return hold_delay(fit, "delay at the bound θ_p = 0")
-    return hold_weak_delay(fit, tol)
+    est = estimate_channel(element, omega, pi_hat, stderr, ts, tol, omega_min, length)
+    fit = judge(element, est, tol, ts)
+    return apply_gates(fit, Evidence(element, tol, ts, delay_from_phase=True))

@@ -42,6 +42,16 @@ class CrossSpectra:
     nperseg : segment length in samples.
     enbw : equivalent noise bandwidth of the window, in bins (1.5 for Hann).
     segments : (n_avg, n, n_f) windowed FFTs, kept for the regression statistics.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.random.default_rng(0).standard_normal((3, 4096))
+    >>> x[1] += x[0]
+    >>> x[2] = x[1] + 0.1 * x[2]
+    >>> cs = cross_spectral_matrix(x, fs=1.0, nperseg=256)
+    >>> cs.S.shape, cs.n_averages
+    ((3, 3, 129), 31)
     """
 
     freqs: np.ndarray
@@ -55,6 +65,20 @@ class CrossSpectra:
     def omega(self) -> np.ndarray:
         """Angular frequencies, rad per time unit."""
         return 2 * np.pi * self.freqs
+
+
+def _segment_ffts(rec: np.ndarray, win: np.ndarray, step: int, detrend: Detrend):
+    """The FFTs of one record's windowed Welch segments, (n_seg, n, n_f); None when the
+    record is shorter than one segment."""
+    nperseg = win.size
+    if rec.shape[1] < nperseg:
+        return None
+    starts = np.arange(0, rec.shape[1] - nperseg + 1, step)
+    idx = starts[:, None] + np.arange(nperseg)
+    seg = rec[:, idx].transpose(1, 0, 2)  # (n_seg, n, nperseg)
+    if detrend:
+        seg = signal.detrend(seg, axis=-1, type=detrend)
+    return np.fft.rfft(seg * win, axis=-1)
 
 
 def cross_spectral_matrix(
@@ -74,19 +98,24 @@ def cross_spectral_matrix(
         Welch segments and all of them are averaged together; nothing is joined across.
     fs : float
         Sampling frequency, samples per time unit.
-    nperseg : int
-        Welch segment length in samples.
-    noverlap : int, optional
-        Overlap in samples (default ``nperseg // 2``).
+    nperseg, noverlap : int
+        Welch segment length and overlap in samples (default ``nperseg // 2``).
     window : str
-        Window name for `scipy.signal.get_window`.
-    detrend : {"constant", "linear", False}
-        Detrending of each segment before windowing.
+        Window name for `scipy.signal.get_window` (each segment detrended first by
+        ``detrend``: "constant", "linear" or False).
 
     Returns
     -------
     CrossSpectra
         Densities scaled like ``scipy.signal.csd(..., scaling="density")`` (one-sided).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.random.default_rng(0).standard_normal((3, 4096))
+    >>> cs = cross_spectral_matrix(x, fs=1.0, nperseg=256)
+    >>> cs.S.shape, round(float(cs.omega[-1]), 4)
+    ((3, 3, 129), 3.1416)
     """
     records = [
         np.atleast_2d(np.asarray(r, dtype=float)) for r in (x if isinstance(x, list) else [x])
@@ -94,19 +123,10 @@ def cross_spectral_matrix(
     noverlap = nperseg // 2 if noverlap is None else noverlap
     if not 0 <= noverlap < nperseg:
         raise DataError(f"{noverlap=} must be at least 0 and less than {nperseg=}")
-    step = nperseg - noverlap
     win = signal.get_window(window, nperseg)
     scale = 1.0 / (fs * np.sum(win**2))
-    chunks = []
-    for rec in records:
-        if rec.shape[1] < nperseg:
-            continue
-        starts = np.arange(0, rec.shape[1] - nperseg + 1, step)
-        idx = starts[:, None] + np.arange(nperseg)
-        seg = rec[:, idx].transpose(1, 0, 2)  # (n_seg, n, nperseg)
-        if detrend:
-            seg = signal.detrend(seg, axis=-1, type=detrend)
-        chunks.append(np.fft.rfft(seg * win, axis=-1))
+    chunks = [_segment_ffts(rec, win, nperseg - noverlap, detrend) for rec in records]
+    chunks = [c for c in chunks if c is not None]
     if not chunks:
         longest = max(r.shape[1] for r in records)
         raise DataError(
@@ -123,7 +143,23 @@ def cross_spectral_matrix(
 
 
 def coherence(S: np.ndarray, a: int, b: int) -> np.ndarray:
-    """Magnitude-squared coherence |S_ab|² / (S_aa S_bb)."""
+    """Magnitude-squared coherence |S_ab|² / (S_aa S_bb).
+
+    Returns
+    -------
+    (n_f,) array
+        The coherence in [0, 1]; 0 where a spectrum is zero.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.random.default_rng(0).standard_normal((3, 4096))
+    >>> x[1] += x[0]
+    >>> x[2] = x[1] + 0.1 * x[2]
+    >>> cs = cross_spectral_matrix(x, fs=1.0, nperseg=256)
+    >>> bool(np.all(coherence(cs.S, 0, 0) > 1 - 1e-12))
+    True
+    """
     den = S[a, a].real * S[b, b].real
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(den > 0, np.abs(S[a, b]) ** 2 / den, 0.0)
@@ -134,6 +170,21 @@ def conditioned_spectra(S: np.ndarray, keep: list[int], given: list[int]) -> np.
 
     ``S_{kk|z} = S_kk − S_kz S_zz⁻¹ S_zk`` per frequency: eq. 16 with a vector z, the CSD
     of the residuals of eq. 13 after the optimal (two-sided) filters of eq. 15.
+
+    Returns
+    -------
+    (len(keep), len(keep), n_f) array
+        The conditioned cross-spectral matrix.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.random.default_rng(0).standard_normal((3, 4096))
+    >>> x[1] += x[0]
+    >>> x[2] = x[1] + 0.1 * x[2]
+    >>> cs = cross_spectral_matrix(x, fs=1.0, nperseg=256)
+    >>> conditioned_spectra(cs.S, [1, 2], [0]).shape
+    (2, 2, 129)
     """
     Skk = S[np.ix_(keep, keep)].transpose(2, 0, 1)
     if not given:
@@ -146,12 +197,44 @@ def conditioned_spectra(S: np.ndarray, keep: list[int], given: list[int]) -> np.
 
 
 def partial_coherence(S: np.ndarray, a: int, b: int, given: list[int]) -> np.ndarray:
-    """Partial coherence of a and b given ``given``: coherence of the conditioned spectra."""
+    """Partial coherence of a and b given ``given``: coherence of the conditioned spectra.
+
+    Returns
+    -------
+    (n_f,) array
+        The partial coherence in [0, 1].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.random.default_rng(0).standard_normal((3, 4096))
+    >>> x[1] += x[0]
+    >>> x[2] = x[1] + 0.1 * x[2]
+    >>> cs = cross_spectral_matrix(x, fs=1.0, nperseg=256)
+    >>> float(np.median(partial_coherence(cs.S, 1, 2, [0]))) > 0.9
+    True
+    """
     return coherence(conditioned_spectra(S, [a, b], given), 0, 1)
 
 
 def multiple_coherence(S: np.ndarray, inputs: list[int], output: int) -> np.ndarray:
-    """γ²_{y:X} = s_Xyᴴ S_XX⁻¹ s_Xy / S_yy: share of the output's power the inputs explain."""
+    """γ²_{y:X} = s_Xyᴴ S_XX⁻¹ s_Xy / S_yy: share of the output's power the inputs explain.
+
+    Returns
+    -------
+    (n_f,) array
+        The multiple coherence in [0, 1].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.random.default_rng(0).standard_normal((3, 4096))
+    >>> x[1] += x[0]
+    >>> x[2] = x[1] + 0.1 * x[2]
+    >>> cs = cross_spectral_matrix(x, fs=1.0, nperseg=256)
+    >>> float(np.median(multiple_coherence(cs.S, [0, 1], 2))) > 0.9
+    True
+    """
     Sxx = S[np.ix_(inputs, inputs)].transpose(2, 0, 1)
     sxy = S[inputs, output].T[..., None]
     syy = S[output, output].real
@@ -162,12 +245,42 @@ def multiple_coherence(S: np.ndarray, inputs: list[int], output: int) -> np.ndar
 
 @dataclass(frozen=True)
 class FRFEstimate:
-    """Multi-input frequency-response estimate ``H`` (n_f, n_in) and its standard errors."""
+    """Multi-input frequency-response estimate ``H`` (n_f, n_in) and its standard errors.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.random.default_rng(0).standard_normal((2, 4096))
+    >>> x[1] = 2.0 * x[0] + 0.01 * x[1]
+    >>> frf = regression_frf(cross_spectral_matrix(x, 1.0, 256), [0], 1)
+    >>> frf.H.shape, bool(np.allclose(frf.H[1:], 2.0, rtol=1e-2))
+    ((129, 1), True)
+    """
 
     H: np.ndarray
     stderr: np.ndarray
     residual: np.ndarray
     dof: int
+
+
+def _two_stage(Z: np.ndarray, X: np.ndarray, y: np.ndarray, rcond: float):
+    """The instrumented estimate of `regression_frf` (instruments ``Z`` (n_f, n_seg, n_r)):
+    H, the residual power, the variance of each entry and the degrees of freedom."""
+    n_seg, n_in = X.shape[1], X.shape[2]
+    ZX = np.swapaxes(Z.conj(), 1, 2) @ X
+    Zy = np.swapaxes(Z.conj(), 1, 2) @ y
+    ZZ = np.swapaxes(Z.conj(), 1, 2) @ Z
+    # two-stage least squares: W = (ZX)ᴴ ZZ⁻¹ (ZX)
+    W = np.swapaxes(ZX.conj(), 1, 2) @ np.linalg.solve(ZZ, ZX)
+    v = np.swapaxes(ZX.conj(), 1, 2) @ np.linalg.solve(ZZ, Zy)
+    scale = np.max(np.abs(W), axis=(1, 2), keepdims=True)
+    scale = np.where(scale > 0, scale, 1.0)
+    H = _solve(W / scale, v / scale, rcond)
+    resid = y - X @ H
+    dof = max(n_seg - n_in, 1)
+    sigma2 = np.sum(np.abs(resid) ** 2, axis=(1, 2)) / dof
+    var = sigma2[:, None] * np.real(np.einsum("fjj->fj", _pinv(W / scale, rcond))) / scale[:, 0]
+    return H, sigma2, var, dof
 
 
 def regression_frf(
@@ -183,10 +296,22 @@ def regression_frf(
     more instruments than inputs), unbiased when noise on y feeds back into X.
 
     The standard error of each entry is that of complex least squares over the segments:
-    Var(Ĥ_j) = σ²·[(Σ XᴴX)⁻¹]_jj with σ² the residual power per segment. No window factor:
-    the equivalent-noise bandwidth widens a bin, not the variance of its estimate (an
-    open-loop Monte Carlo gives empirical/reported variance 1.03 without it, 0.69 with).
-    The estimate of each entry equals the PCSD ratio of eq. 17 (Schur complement).
+    Var(Ĥ_j) = σ²·[(Σ XᴴX)⁻¹]_jj with σ² the residual power per segment; no window factor
+    (the equivalent-noise bandwidth widens a bin, not the variance of its estimate). Each
+    entry equals the PCSD ratio of eq. 17 (Schur complement).
+
+    Returns
+    -------
+    FRFEstimate
+        ``H`` (n_f, n_in), its standard errors, the residual power and degrees of freedom.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> x = np.random.default_rng(0).standard_normal((2, 4096))
+    >>> x[1] = 2.0 * x[0] + 0.01 * x[1]
+    >>> round(float(np.median(regression_frf(cross_spectral_matrix(x, 1.0, 256), [0], 1).H)), 3)
+    2.0
     """
     F = spectra.segments  # (n_seg, n_sig, n_f)
     X = F[:, inputs, :].transpose(2, 0, 1)  # (n_f, n_seg, n_in)
@@ -205,22 +330,7 @@ def regression_frf(
         inv_diag = np.real(np.einsum("fjj->fj", _pinv(An, rcond))) / scale[:, 0]
         var = sigma2[:, None] * inv_diag
     else:
-        Z = F[:, instruments, :].transpose(2, 0, 1)  # (n_f, n_seg, n_r)
-        ZX = np.swapaxes(Z.conj(), 1, 2) @ X
-        Zy = np.swapaxes(Z.conj(), 1, 2) @ y
-        ZZ = np.swapaxes(Z.conj(), 1, 2) @ Z
-        # two-stage least squares: W = (ZX)ᴴ ZZ⁻¹ (ZX)
-        W = np.swapaxes(ZX.conj(), 1, 2) @ np.linalg.solve(ZZ, ZX)
-        v = np.swapaxes(ZX.conj(), 1, 2) @ np.linalg.solve(ZZ, Zy)
-        scale = np.max(np.abs(W), axis=(1, 2), keepdims=True)
-        scale = np.where(scale > 0, scale, 1.0)
-        H = _solve(W / scale, v / scale, rcond)
-        resid = y - X @ H
-        dof = max(n_seg - n_in, 1)
-        sigma2 = np.sum(np.abs(resid) ** 2, axis=(1, 2)) / dof
-        var = (
-            sigma2[:, None] * np.real(np.einsum("fjj->fj", _pinv(W / scale, rcond))) / scale[:, 0]
-        )
+        H, sigma2, var, dof = _two_stage(F[:, instruments, :].transpose(2, 0, 1), X, y, rcond)
     stderr = np.sqrt(np.maximum(var, 0.0))
     return FRFEstimate(H=H[..., 0], stderr=stderr, residual=sigma2, dof=dof)
 

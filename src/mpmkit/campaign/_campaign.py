@@ -75,7 +75,13 @@ def plan(settings: CampaignSettings) -> list[CaseSpec]:
 
 
 class CampaignInterrupted(KeyboardInterrupt):
-    """Ctrl-C (or SIGTERM) stopped a campaign; the finished cases are saved."""
+    """Ctrl-C (or SIGTERM) stopped a campaign; the finished cases are saved.
+
+    Examples
+    --------
+    >>> issubclass(CampaignInterrupted, KeyboardInterrupt)
+    True
+    """
 
 
 def _die_with_parent(parent: int) -> None:  # pragma: no cover - runs in the workers
@@ -363,7 +369,13 @@ def _execute(todo, n_specs: int, out: Path, seed: int, client, workers, progress
 
 
 class CampaignIncomplete(MpmkitError, RuntimeError):
-    """Some cases could not run because workers died; the finished ones are saved."""
+    """Some cases could not run because workers died; the finished ones are saved.
+
+    Examples
+    --------
+    >>> issubclass(CampaignIncomplete, MpmkitError), issubclass(CampaignIncomplete, RuntimeError)
+    (True, True)
+    """
 
 
 def _raise_interrupt(signum, frame) -> None:

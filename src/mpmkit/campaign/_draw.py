@@ -49,7 +49,19 @@ INTEGRATING_BELOW = 1e-3
 
 @dataclass(frozen=True)
 class CaseSpec:
-    """One case of a campaign: everything needed to rerun it anywhere."""
+    """One case of a campaign: everything needed to rerun it anywhere.
+
+    Examples
+    --------
+    >>> from mpmkit.campaign import CampaignSettings, plan
+    >>> from mpmkit.models import wood_berry
+    >>> model = wood_berry()
+    >>> spec = plan(CampaignSettings(2, seed=1, hours=(6.0,), model=model, null_share=0.0))[1]
+    >>> spec.case, spec.hours, spec.null, spec.noise_label
+    (1, 6.0, False, 'none')
+    >>> [(c["output"], c["input"]) for c in spec.changes()]
+    [('XD', 'S'), ('XB', 'R')]
+    """
 
     case: int
     seed: int
@@ -219,7 +231,23 @@ def draw_physical(
 
 def truth_of(spec: CaseSpec, model) -> dict[tuple[str, str], dict[str, str | None]]:
     """What the data of this case can show per channel: `Scenario.visible_truth`, or for a
-    nonlinear plant the re-linearised truth (`mpmkit.identification.linearised_truth`)."""
+    nonlinear plant the re-linearised truth (`mpmkit.identification.linearised_truth`).
+
+    Returns
+    -------
+    dict
+        Keyed by (output, input) name: the Table 2 words ``mismatch``, ``gain``,
+        ``dynamics`` and ``delay`` of the plant against ``model``.
+
+    Examples
+    --------
+    >>> from mpmkit.campaign import CampaignSettings, plan
+    >>> from mpmkit.models import wood_berry
+    >>> model = wood_berry()
+    >>> spec = plan(CampaignSettings(2, seed=1, hours=(6.0,), model=model, null_share=0.0))[1]
+    >>> truth_of(spec, model)[("XB", "R")]
+    {'mismatch': 'yes', 'gain': 'none', 'dynamics': 'slower', 'delay': 'none'}
+    """
     if spec.physical is not None:
         from mpmkit.identification import linearised_truth
 

@@ -56,7 +56,16 @@ def _roc(scores: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray,
 
 @dataclass(frozen=True)
 class CampaignReport:
-    """Tables and curves of one campaign file."""
+    """Tables and curves of one campaign file.
+
+    Examples
+    --------
+    >>> t = Summary("Campaign overview", ("method", "detection rate"), (("PMR", "1.000"),))
+    >>> report = CampaignReport(t, t, t, {}, n_cases=1, n_errors=0, models=("wood-berry",))
+    >>> print(report.plant_text())
+    plant: the wood-berry model with a drawn mismatch of its channels (truth: the analytic
+    ratios); PMR excitation: dither
+    """
 
     overview: Summary
     directions: Summary
@@ -151,7 +160,24 @@ class CampaignReport:
 
 
 def report_file(path: str | Path) -> CampaignReport:
-    """`campaign_report` of the campaign file ``path`` (merged file and unfinished parts)."""
+    """`campaign_report` of the campaign file ``path`` (merged file and unfinished parts).
+
+    Returns
+    -------
+    CampaignReport
+        The report of every row the file and its parts hold; `DataError` when none.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from mpmkit.campaign import CampaignSettings, run_campaign
+    >>> from mpmkit.models import wood_berry
+    >>> settings = CampaignSettings(2, seed=1, hours=(6.0,), model=wood_berry())
+    >>> out = Path(tempfile.mkdtemp()) / "wb.parquet"
+    >>> _ = run_campaign(settings, out, workers=1, progress=False)
+    >>> report_file(out).n_cases
+    2
+    """
     path = check_input(path, "campaign", DataError, DATA_BYTES)
     df = read_campaign(path)
     if df.empty:
@@ -266,7 +292,25 @@ def _by_condition(long: pd.DataFrame) -> Summary:
 def campaign_report(df: pd.DataFrame) -> CampaignReport:
     """Per method: detection, false-alarm, inconclusive and isolation rates, direction
     accuracy per parameter (PMR), ROC over the decision threshold, and the same against
-    data length and noise."""
+    data length and noise.
+
+    Returns
+    -------
+    CampaignReport
+        The overview, direction and by-condition tables, the ROC per method and the counts
+        of cases and of cases with an error.
+
+    Examples
+    --------
+    >>> from mpmkit.campaign import CampaignSettings, plan, run_case
+    >>> from mpmkit.models import wood_berry
+    >>> settings = CampaignSettings(2, seed=1, hours=(6.0,), model=wood_berry(), null_share=0.0)
+    >>> report = campaign_report(pd.DataFrame(run_case(plan(settings)[1])))
+    >>> report.n_cases, report.n_errors, report.models
+    (1, 0, ('wood-berry',))
+    >>> [row[0] for row in report.overview.rows]
+    ['PMR', 'PCC']
+    """
     if df.empty:
         raise DataError("the campaign file has no rows")
     n_cases = df["key"].nunique()

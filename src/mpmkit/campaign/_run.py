@@ -88,7 +88,27 @@ def run_case(spec: CaseSpec) -> list[dict]:
     Campaigns are of the mill case study: its model, its eq. 18 uncertainty (`draw_case`)
     and run lengths in hours; of any other model (``spec.model``) with a drawn change of
     its channels; or of a nonlinear plant (``spec.plant``) under its model, with a physical
-    change."""
+    change.
+
+    Returns
+    -------
+    list of dict
+        One row per method of `METHODS` (``pmr``, ``pcc``): the case's settings, and per
+        channel ``OUT/IN.truth_*`` (`truth_of`) beside the method's verdicts and score;
+        ``error`` is None unless the method raised.
+
+    Examples
+    --------
+    >>> from mpmkit.campaign import CampaignSettings, plan
+    >>> from mpmkit.models import wood_berry
+    >>> model = wood_berry()
+    >>> spec = plan(CampaignSettings(2, seed=1, hours=(6.0,), model=model, null_share=0.0))[1]
+    >>> rows = run_case(spec)
+    >>> [(row["method"], row["error"]) for row in rows]
+    [('pmr', None), ('pcc', None)]
+    >>> rows[0]["XB/R.truth_dynamics"], rows[0]["XB/R.dynamics"]
+    ('slower', 'slower')
+    """
     if spec.model is not None:
         model = spec.model
     else:

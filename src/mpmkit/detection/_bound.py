@@ -39,6 +39,7 @@ __all__ = [
     "decidable_verdicts",
     "expected_verdicts",
     "parameter_gradients",
+    "row_information",
     "score_verdicts",
 ]
 
@@ -53,6 +54,19 @@ class ChannelBound:
 
     ``gain``: K_p/K_m (integrator-gain ratio when integrating); ``dynamics``: τ_p/τ_m (the
     plant pole α_p when integrating); ``delay``: θ_p − θ_m (model time unit).
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> from mpmkit.cases import load_scenario
+    >>> noise = {"XD": 0.05, "XB": 0.05}
+    >>> record = mpmkit.simulate(mpmkit.models.wood_berry(), hours=8, seed=0, noise=noise)
+    >>> plant = load_scenario("wood-berry-drift").plant(record.model)
+    >>> b = cramer_rao_bound(record, plant, noise)[0]
+    >>> b.output, b.input, b.gain, round(b.gain_sd, 3), b.decidable
+    ('XD', 'R', 1.3, 0.254, {'gain': False, 'dynamics': False, 'delay': True})
+    >>> round(b.needed(480.0)["gain"] / 60)  # hours of this excitation to decide the gain
+    79
     """
 
     output: str
@@ -113,6 +127,16 @@ def cramer_rao_bound(
     -------
     list of ChannelBound
         One per channel of the model, row by row.
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> from mpmkit.cases import load_scenario
+    >>> noise = {"XD": 0.05, "XB": 0.05}
+    >>> record = mpmkit.simulate(mpmkit.models.wood_berry(), hours=8, seed=0, noise=noise)
+    >>> plant = load_scenario("wood-berry-drift").plant(record.model)
+    >>> [(b.output, b.input, b.decidable["delay"]) for b in cramer_rao_bound(record, plant, noise)]
+    [('XD', 'R', True), ('XD', 'S', True), ('XB', 'R', True), ('XB', 'S', True)]
     """
     tol = tolerances or Tolerances()
     model = record.model
@@ -157,6 +181,24 @@ def bound_from_information(
         which channels count as integrating, as in `cramer_rao_bound`).
     tolerances : Tolerances, optional
         Verdict tolerances and confidence levels.
+
+    Returns
+    -------
+    list of ChannelBound
+        One per channel of the rows with noise and information, row by row.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.cases import load_scenario
+    >>> from mpmkit.models import wood_berry
+    >>> model = wood_berry()
+    >>> plant = load_scenario("wood-berry-drift").plant(model)
+    >>> u = np.random.default_rng(0).standard_normal((480, 2))  # 8 h of white MV deviations
+    >>> info = row_information(model, plant, u, 480.0)
+    >>> bounds = bound_from_information(model, plant, info, {"XD": 0.5, "XB": 0.5}, 480.0)
+    >>> [(b.output, b.input, round(b.gain_sd, 4)) for b in bounds[:2]]
+    [('XD', 'R', 0.0222), ('XD', 'S', 0.0158)]
     """
     tol = tolerances or Tolerances()
     _check_plant(plant, model)
@@ -180,7 +222,27 @@ def row_information(
 ) -> dict[int, np.ndarray]:
     """Per row, the information JᵀJ of the output-error fit on MV deviations ``u`` (n, n_in)
     from rest (`row_sensitivity`), at the plant's values: without noise scaling, so the
-    information of a mix of independent excitations is the weighted sum of these."""
+    information of a mix of independent excitations is the weighted sum of these.
+
+    Returns
+    -------
+    dict of int to ndarray
+        Row index → its (3 n_c, 3 n_c) information, n_c the row's channels, with
+        (ρ, log α_p, Δθ) per channel (α_p itself when integrating); rows without a
+        channel are left out.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from mpmkit.cases import load_scenario
+    >>> from mpmkit.models import wood_berry
+    >>> model = wood_berry()
+    >>> plant = load_scenario("wood-berry-drift").plant(model)
+    >>> u = np.random.default_rng(0).standard_normal((480, 2))
+    >>> info = row_information(model, plant, u, 480.0)
+    >>> sorted(info), info[0].shape
+    ([0, 1], (6, 6))
+    """
     tol = tolerances or Tolerances()
     out = {}
     for i in range(len(model.outputs)):
@@ -204,8 +266,32 @@ def parameter_gradients(
     information (`row_information`): the gain K_p/K_m = ρ α_m/α_p has c = K_p/K_m ·
     (1/ρ, −1, 0) (the integrator-gain ratio ρ: (1, 0, 0)), the time-constant ratio
     τ_p/τ_m = α_m/α_p has (0, −τ_p/τ_m, 0) (the integrating plant pole: (0, 1, 0)), the
-    delay difference (0, 0, 1). Returns row → [(output, input, part, c)], the parts in the
-    order of `PARTS`.
+    delay difference (0, 0, 1).
+
+    Returns
+    -------
+    dict of int to list of (str, str, str, ndarray)
+        Row index → [(output, input, part, c)], per channel its parts in the order of
+        `PARTS`; c has the length of the row's fit parameters (3 per channel).
+
+    Examples
+    --------
+    >>> import math
+    >>> import numpy as np
+    >>> from mpmkit.cases import load_scenario
+    >>> from mpmkit.models import wood_berry
+    >>> model = wood_berry()
+    >>> plant = load_scenario("wood-berry-drift").plant(model)  # XD/R gain × 1.3
+    >>> output, input, part, c = parameter_gradients(model, plant, 480.0)[0][0]
+    >>> output, input, part, c.tolist()
+    ('XD', 'R', 'gain', [1.0, -1.3, 0.0, 0.0, 0.0, 0.0])
+
+    The bound's standard deviation of that gain ratio at σ = 0.5 is σ √(cᵀ M⁻¹ c):
+
+    >>> u = np.random.default_rng(0).standard_normal((480, 2))
+    >>> M = row_information(model, plant, u, 480.0)[0]
+    >>> round(0.5 * math.sqrt(c @ np.linalg.solve(M, c)), 4)
+    0.0222
     """
     tol = tolerances or Tolerances()
     _check_plant(plant, model)
@@ -240,6 +326,22 @@ def decidable_verdicts(bounds: list[ChannelBound], truth: dict) -> int:
     counts as decidable (``none`` or ``inconclusive`` are both right); a channel's mismatch
     word is decidable when any of its true directions is, or, for a channel without one,
     when all its parameters are.
+
+    Returns
+    -------
+    int
+        The number of decidable verdicts, at most 4 × ``len(bounds)``.
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> from mpmkit.cases import load_scenario
+    >>> noise = {"XD": 0.05, "XB": 0.05}
+    >>> record = mpmkit.simulate(mpmkit.models.wood_berry(), hours=8, seed=0, noise=noise)
+    >>> scenario = load_scenario("wood-berry-drift")
+    >>> bounds = cramer_rao_bound(record, scenario.plant(record.model), noise)
+    >>> decidable_verdicts(bounds, scenario.visible_truth(record.model)), 4 * len(bounds)
+    (5, 16)
     """
     n = 0
     for b in bounds:
@@ -259,6 +361,22 @@ def expected_verdicts(bounds: list[ChannelBound], truth: dict) -> float:
     scattering about the truth does only about half the time. A channel's mismatch word
     is taken as right when any true direction is decided (a channel without one: when all
     its parameters are), treating the parameters as independent.
+
+    Returns
+    -------
+    float
+        The expected number of right verdicts, at most 4 × ``len(bounds)``.
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> from mpmkit.cases import load_scenario
+    >>> noise = {"XD": 0.05, "XB": 0.05}
+    >>> record = mpmkit.simulate(mpmkit.models.wood_berry(), hours=8, seed=0, noise=noise)
+    >>> scenario = load_scenario("wood-berry-drift")
+    >>> bounds = cramer_rao_bound(record, scenario.plant(record.model), noise)
+    >>> round(expected_verdicts(bounds, scenario.visible_truth(record.model)), 2)
+    3.46
     """
     n = 0.0
     for b in bounds:
@@ -277,7 +395,23 @@ def score_verdicts(channels: list[dict], truth: dict) -> tuple[int, int, int]:
     """(right, wrong, inconclusive) of a diagnosis's channels (`PMRResult.channels`) over
     the mismatch word and the three parameter words per channel, against ``truth``
     (`Scenario.visible_truth`; the rule of ../shared/checks/pmr-paper): a change no finite
-    record can see is right as ``none`` or ``inconclusive``; another direction is wrong."""
+    record can see is right as ``none`` or ``inconclusive``; another direction is wrong.
+
+    Returns
+    -------
+    tuple of int
+        (right, wrong, inconclusive) counts; they sum to 4 × ``len(channels)``.
+
+    Examples
+    --------
+    >>> truth = {("XD", "R"): {"mismatch": "yes", "gain": "higher", "dynamics": "none",
+    ...                        "delay": None}}
+    >>> got = [{"output": "XD", "input": "R", "mismatch": "yes",
+    ...         "gain": {"verdict": "inconclusive"}, "dynamics": {"verdict": "faster"},
+    ...         "delay": {"verdict": "none"}}]
+    >>> score_verdicts(got, truth)  # mismatch and delay right, dynamics wrong
+    (2, 1, 1)
+    """
     right = wrong = undecided = 0
     for c in channels:
         t = truth[(c["output"], c["input"])]

@@ -39,6 +39,21 @@ def corrected_model(result: PMRResult) -> tuple[ProcessModel, list[tuple[int, in
     -------
     (ProcessModel, list of (i, j))
         The corrected model and the channels that were replaced.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> import mpmkit
+    >>> from mpmkit.detection import estimate_pmr
+    >>> record = mpmkit.simulate(mpmkit.models.wood_berry(), hours=8, seed=0)
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("ignore")
+    ...     result = estimate_pmr(record)
+    >>> new, changed = corrected_model(result)
+    >>> changed
+    [(0, 0), (1, 0), (1, 1)]
+    >>> record.model.G[1, 0].theta, new.G[1, 0].theta  # XB/R: the delay 2 min longer
+    (7.0, 9.0)
     """
     model = result.model
     changed: list[tuple[int, int]] = []
@@ -64,7 +79,29 @@ def corrected_model_toml(
 
     ``mpc``, ``columns`` and ``forms`` are those of the model file diagnosed (its ``[mpc]``,
     its tag map, the form each element was written in), so the file written reads like
-    the one given."""
+    the one given.
+
+    Returns
+    -------
+    str
+        The TOML text of the corrected model (`model_to_toml`), a comment with the
+        estimate, verdict and interval of each parameter above each replaced element.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> import mpmkit
+    >>> from mpmkit.detection import estimate_pmr
+    >>> record = mpmkit.simulate(mpmkit.models.wood_berry(), hours=8, seed=0)
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("ignore")
+    ...     result = estimate_pmr(record)
+    >>> text = corrected_model_toml(result)
+    >>> text.count("# re-identified from data")
+    3
+    >>> print(text.split("[[element]]")[1].splitlines()[2])  # XD/R
+    #   gain higher 1.3 [1.3, 1.3]
+    """
     new, changed = corrected_model(result)
     text = model_to_toml(new, mpc=mpc, columns=columns, forms=forms).splitlines()
     out: list[str] = []

@@ -96,6 +96,16 @@ class PCCSettings:
         XB/R gave −0.47 at lag 4 on every noisy null day, against a band of ±0.09.
     null_seed : int
         Seed of the first null run (run k uses ``null_seed + k``).
+
+    Examples
+    --------
+    >>> s = PCCSettings(max_lag=30, null_runs=0)
+    >>> s.max_lag, s.fir_lags, s.threshold, s.confidence
+    (30, 10, 0.01, 0.95)
+    >>> PCCSettings(prefilter="ewma")
+    Traceback (most recent call last):
+        ...
+    mpmkit.errors.DataError: prefilter='ewma' must be 'difference' or 'none'
     """
 
     max_lag: int = 50
@@ -134,6 +144,16 @@ class PCCResult:
     """Partial cross-correlations of every channel, their means and verdicts.
 
     Arrays are (n_out, n_in, …): ``corr[j, i, k]`` correlates ε_ui(t) with ε_ej(t + k).
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> record = mpmkit.simulate(mpmkit.models.wood_berry(), hours=8, seed=0)
+    >>> res = partial_correlation(record)
+    >>> res.corr.shape, int(res.lags[-1]), res.n_samples
+    ((2, 2, 51), 50, 480)
+    >>> res.verdict.tolist()  # rows: CVs XD, XB; columns: MVs R, S
+    [['inconclusive', 'inconclusive'], ['yes', 'yes']]
     """
 
     model: ProcessModel

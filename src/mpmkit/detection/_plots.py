@@ -111,6 +111,27 @@ def plot_pmr(
         A second estimate of the same model (the time-domain fit beside a spectral
         estimate), drawn on its own frequency grid with its band, over the frequencies
         shown for ``result``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axis per element of the model, rows CVs and columns MVs (an absent element's
+        axis is hidden); not managed by pyplot.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> import mpmkit
+    >>> from mpmkit.cases import load_scenario
+    >>> from mpmkit.detection import estimate_pmr
+    >>> record = mpmkit.simulate(mpmkit.models.wood_berry(), hours=8, seed=0)
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("ignore")
+    ...     result = estimate_pmr(record)
+    >>> truth = load_scenario("wood-berry-drift").true_ratio(record.model, result.omega)
+    >>> fig = plot_pmr(result, "phase", truth=truth)
+    >>> [ax.get_title() for ax in fig.axes]
+    ['XD / R', 'XD / S', 'XB / R', 'XB / S']
     """
     if kind not in ("magnitude", "phase"):
         raise SettingsError(f"{kind=} must be 'magnitude' or 'phase'")
@@ -146,7 +167,29 @@ def plot_pmr(
 
 
 def plot_pcc(result):
-    """Partial cross-correlation against lag for every channel, with bands (paper Fig. 3)."""
+    """Partial cross-correlation against lag for every channel, with bands (paper Fig. 3).
+
+    Parameters
+    ----------
+    result : PCCResult
+        The partial correlation analysis (`partial_correlation`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axis per element of the model, rows ε_e (CVs) and columns ε_u (MVs): ρ(k), its
+        mean, the significance band and the paper's ±0.01, the verdict in the title; not
+        managed by pyplot.
+
+    Examples
+    --------
+    >>> import mpmkit
+    >>> from mpmkit.detection import partial_correlation
+    >>> record = mpmkit.simulate(mpmkit.models.wood_berry(), hours=8, seed=0)
+    >>> fig = plot_pcc(partial_correlation(record))
+    >>> fig.axes[2].get_title()
+    'ε_e XB / ε_u R: yes'
+    """
     m = result.model
     n_out, n_in = m.G.shape
     fig = Figure(figsize=(3.6 * n_in, 2.4 * n_out))

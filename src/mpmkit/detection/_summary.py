@@ -39,8 +39,22 @@ def _cell(d: dict, key: str, scale: float = 1.0, fmt: str = ".3f", floor: float 
 
 
 def duration_text(value: float, unit: str) -> str:
-    """A duration in a readable unit: 0.00278 h → ``10 s``, 140 h → ``5.8 d``, 9000 h →
-    ``1.03 years``; beyond 10,000 years, ``more than 10,000 years``."""
+    """A duration in a readable unit: 0.00278 h → ``10 s``, 140 h → ``5.83 d``, 9000 h →
+    ``1.03 years``; beyond 10,000 years, ``more than 10,000 years``.
+
+    Returns
+    -------
+    str
+        The value to 3 significant digits in the largest unit (s, min, h, d, years) it
+        reaches; a unit not in `TIME_UNITS` or a value not finite is left in ``unit``.
+
+    Examples
+    --------
+    >>> duration_text(10 / 3600, "h"), duration_text(140.0, "h"), duration_text(9000.0, "h")
+    ('10 s', '5.83 d', '1.03 years')
+    >>> duration_text(1e9, "h"), duration_text(90.0, "min")
+    ('more than 10,000 years', '1.5 h')
+    """
     if unit not in TIME_UNITS or not math.isfinite(value):
         return f"{value:.3g} {unit}"
     sec = value * TIME_UNITS[unit]
@@ -144,6 +158,18 @@ def parameter_cells(result, c: dict) -> tuple[str, str, str]:
     -------
     tuple of str
         The gain, dynamics and delay cells (a delay in samples of the model's sample time).
+
+    Examples
+    --------
+    >>> import warnings
+    >>> import mpmkit
+    >>> from mpmkit.detection import estimate_pmr
+    >>> record = mpmkit.simulate(mpmkit.models.wood_berry(), hours=8, seed=0)  # noise-free
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("ignore")
+    ...     result = estimate_pmr(record)
+    >>> parameter_cells(result, result.channels()[2])  # XB/R: delay 2 samples longer
+    ('none 1.000 [1.000, 1.000]', 'none 1.000 [1.000, 1.000]', 'longer 2.00 [2.00, 2.00]')
     """
     ts = result.model.sample_time
     dyn = c["dynamics"]
@@ -283,7 +309,38 @@ def pcc_summary(result) -> Summary:
 
 
 def comparison_summary(pmr, pcc) -> Summary:
-    """Both methods side by side, one row per channel (the same verdicts as each alone)."""
+    """Both methods side by side, one row per channel (the same verdicts as each alone).
+
+    Parameters
+    ----------
+    pmr : PMRResult
+        The plant-model ratio diagnosis (paper §5).
+    pcc : PCCResult
+        The partial correlation analysis of the same model (paper §4); a channel it lacks
+        is printed ``—``.
+
+    Returns
+    -------
+    Summary
+        Per channel the PMR mismatch and parameter verdicts, the PCC mismatch, its mean
+        partial correlation and the paper's 0.01 rule.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> import mpmkit
+    >>> from mpmkit.detection import estimate_pmr, partial_correlation
+    >>> record = mpmkit.simulate(mpmkit.models.wood_berry(), hours=8, seed=0)
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("ignore")
+    ...     pmr = estimate_pmr(record)
+    >>> s = comparison_summary(pmr, partial_correlation(record))
+    >>> s.header[:6]
+    ('channel', 'PMR mismatch', 'gain', 'dynamics', 'delay', 'PCC mismatch')
+    >>> [row[:6] for row in s.rows[2:]]
+    [('XB/R', 'yes', 'none', 'none', 'longer', 'yes'),
+     ('XB/S', 'yes', 'none', 'slower', 'none', 'yes')]
+    """
     by_channel = {(c["output"], c["input"]): c for c in pcc.channels()}
     rows = []
     for c in pmr.channels():

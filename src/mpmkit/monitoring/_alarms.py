@@ -40,7 +40,18 @@ _PARTS = ("gain", "dynamics", "delay")
 
 @dataclass(frozen=True)
 class Alarm:
-    """One alarm: a model change on a channel's parameter, or a noise change on a CV."""
+    """One alarm: a model change on a channel's parameter, or a noise change on a CV.
+
+    Examples
+    --------
+    >>> a = Alarm("model", "XD", "R", "gain", "higher", raised_at=850.0, start=600.0,
+    ...           start_range=(600.0, 650.0), estimate=1.95, ci=(1.68, 2.22), time_unit="min")
+    >>> print(a.text())
+    ALARM XD/R gain higher at 850 min: 1.95 [1.68, 2.22] (95 %; plant/model), started ≈ 600
+    min (between 600 and 650 min)
+    >>> a.to_dict()["start_range"]
+    [600.0, 650.0]
+    """
 
     kind: str  # "model" or "noise"
     output: str
@@ -112,7 +123,21 @@ def _n(v: float | None) -> str:
 
 def false_alarm_share(sd: float | None, tol: float, z_alarm: float) -> float:
     """Largest chance that one update shows a direction on a parameter that has not moved:
-    2 Φ(−z_alarm − tol/sd) (1 where sd is unknown)."""
+    2 Φ(−z_alarm − tol/sd) (1 where sd is unknown).
+
+    Returns
+    -------
+    float
+        The probability, in [0, 1]: 0 for ``sd`` = 0, 1 for ``sd`` None, infinite or
+        negative.
+
+    Examples
+    --------
+    >>> round(false_alarm_share(0.1, 0.1, 2.0), 6)
+    0.0027
+    >>> false_alarm_share(None, 0.1, 2.0), false_alarm_share(0.0, 0.1, 2.0)
+    (1.0, 0.0)
+    """
     if sd is None or not math.isfinite(sd) or sd <= 0:
         return 0.0 if sd == 0 else 1.0
     return float(2 * stats.norm.sf(z_alarm + tol / sd))
@@ -124,7 +149,20 @@ class AlarmRule:
     A model alarm's key (output, input, parameter) becomes a candidate when the screen's
     direction at the alarm level has held for ``persist`` updates; it is active once
     confirmed (`activate`), and cleared when the window's verdict on it has been ``none``
-    for ``persist`` updates (the plant is back within the tolerance)."""
+    for ``persist`` updates (the plant is back within the tolerance).
+
+    Examples
+    --------
+    >>> rule = AlarmRule(persist=2, noise_ratio=1.3)
+    >>> higher = {"verdict": "higher", "alarm": "higher"}
+    >>> channel = {"output": "XD", "input": "R", "gain": higher,
+    ...            "dynamics": {"verdict": "none"}, "delay": {"verdict": "none"}}
+    >>> rule.candidates(channel, 50.0), rule.candidates(channel, 100.0)
+    ([], [('gain', 'higher')])
+    >>> rule.activate(("XD", "R", "gain"), "higher")
+    >>> rule.direction(("XD", "R", "gain")), rule.row_active("XD")
+    ('higher', True)
+    """
 
     def __init__(self, persist: int, noise_ratio: float) -> None:
         self.persist = persist

@@ -42,7 +42,13 @@ HEAD_BYTES = 4096
 
 
 class FollowedFileChanged(DataError):
-    """A followed file was truncated, replaced, rewritten or deleted: the follow stops."""
+    """A followed file was truncated, replaced, rewritten or deleted: the follow stops.
+
+    Examples
+    --------
+    >>> issubclass(FollowedFileChanged, DataError)
+    True
+    """
 
 
 def _head_digest(path: Path, n: int) -> bytes:
@@ -51,7 +57,23 @@ def _head_digest(path: Path, n: int) -> bytes:
 
 
 def data_files(path: Path) -> list[Path]:
-    """``path`` itself, or the data files of the folder ``path`` in name order."""
+    """``path`` itself, or the data files of the folder ``path`` in name order.
+
+    Returns
+    -------
+    list of Path
+        ``[path]`` for a file; else the folder's files ending in one of `DATA_SUFFIXES`.
+
+    Examples
+    --------
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> for name in ("b.csv", "a.parquet", "notes.txt"):
+    ...     _ = (folder / name).write_text("", encoding="utf-8")
+    >>> [p.name for p in data_files(folder)]
+    ['a.parquet', 'b.csv']
+    >>> data_files(folder / "b.csv") == [folder / "b.csv"]
+    True
+    """
     if path.is_file():
         return [path]
     return sorted(p for p in path.iterdir() if p.is_file() and p.suffix.lower() in DATA_SUFFIXES)
@@ -59,7 +81,23 @@ def data_files(path: Path) -> list[Path]:
 
 class Follower:
     """Feeds a `Monitor` from ``path`` (a data file or a folder of them, in name order),
-    read by ``read`` (a path → `Record`, e.g. `mpmkit.read_record` with the model)."""
+    read by ``read`` (a path → `Record`, e.g. `mpmkit.read_record` with the model).
+
+    Examples
+    --------
+    >>> from mpmkit.data import read_record
+    >>> from mpmkit.models import wood_berry
+    >>> from mpmkit.monitoring import MonitorSettings
+    >>> from mpmkit.simulation import simulate
+    >>> model = wood_berry()
+    >>> rec = simulate(model, "none", duration=400, seed=1, noise={"XD": 0.01, "XB": 0.005})
+    >>> path = rec.write(Path(tempfile.mkdtemp()) / "wb.csv")
+    >>> monitor = Monitor(model, MonitorSettings(window=200, every=50, warmup=0))
+    >>> follower = Follower(path, monitor, lambda p: read_record(p, model))
+    >>> len(follower.update()), follower.update()  # five windows, then nothing new
+    (5, [])
+    >>> follower.close()
+    """
 
     def __init__(self, path: str | Path, monitor: Monitor, read: Callable[[Path], Record]):
         self.path = Path(path)

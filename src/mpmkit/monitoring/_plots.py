@@ -32,7 +32,25 @@ def plot_timeline(monitor: Monitor) -> Figure:
     """One panel per channel of the model grid: the gain ratio K_p/K_m (blue) and, where
     the channel has a time constant, τ_p/τ_m (orange) with their 95 % intervals at each
     update's window end; the tolerance band; model alarms (red lines, the estimated start
-    dashed) and noise changes of the row (grey lines). Not managed by pyplot."""
+    dashed) and noise changes of the row (grey lines). Not managed by pyplot.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes per element of the model grid (those without an element switched off).
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> from mpmkit.monitoring import MonitorSettings
+    >>> from mpmkit.simulation import simulate
+    >>> model = wood_berry()
+    >>> rec = simulate(model, "none", duration=400, seed=1, noise={"XD": 0.01, "XB": 0.005})
+    >>> monitor = Monitor(model, MonitorSettings(window=200, every=50, warmup=0))
+    >>> _ = monitor.run(rec)
+    >>> len(plot_timeline(monitor).axes)
+    4
+    """
     m = monitor.model
     n_y, n_u = len(m.outputs), len(m.inputs)
     fig = Figure(figsize=(3.8 * n_u, 2.4 * n_y), layout="constrained")
@@ -82,7 +100,26 @@ def plot_timeline(monitor: Monitor) -> Figure:
 
 
 def timeline_html(monitor: Monitor, source: str) -> str:
-    """The timeline as one self-contained HTML page: the figure, the alarms, the settings."""
+    """The timeline as one self-contained HTML page: the figure, the alarms, the settings.
+
+    Returns
+    -------
+    str
+        The page, the `plot_timeline` figure embedded as a PNG; ``source`` names the data.
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> from mpmkit.monitoring import MonitorSettings
+    >>> from mpmkit.simulation import simulate
+    >>> model = wood_berry()
+    >>> rec = simulate(model, "none", duration=400, seed=1, noise={"XD": 0.01, "XB": 0.005})
+    >>> monitor = Monitor(model, MonitorSettings(window=200, every=50, warmup=0))
+    >>> _ = monitor.run(rec)
+    >>> page = timeline_html(monitor, "wb.csv")
+    >>> page.startswith("<!DOCTYPE html>"), "no alarm" in page
+    (True, True)
+    """
     buf = io.BytesIO()
     plot_timeline(monitor).savefig(buf, format="png", dpi=90)
     img = base64.b64encode(buf.getvalue()).decode("ascii")

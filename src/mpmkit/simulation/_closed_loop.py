@@ -119,7 +119,24 @@ def limit_samples(model: ProcessModel, u: np.ndarray, y: np.ndarray) -> dict:
 
 
 def limit_notes(record: Record) -> list[str]:
-    """The warnings `limit_samples` implies for a simulated record, one line each."""
+    """The warnings `limit_samples` implies for a simulated record, one line each.
+
+    Returns
+    -------
+    list of str
+        One note per CV or MV the record's ``cv_at_limits`` / ``mv_at_limits`` metadata
+        names; empty when none sat at a limit.
+
+    Examples
+    --------
+    >>> from mpmkit.data import Record
+    >>> from mpmkit.models import wood_berry
+    >>> m, n = wood_berry(), 4
+    >>> rec = Record(np.arange(n) * m.sample_time, np.tile(m.u_op, (n, 1)),
+    ...              np.tile(m.y_op, (n, 1)), None, m, meta={"cv_at_limits": {"XD": 3}})
+    >>> print(limit_notes(rec)[0])  # doctest: +ELLIPSIS
+    CV XD was at or beyond its limits [90, 99.5] mol % at 3 of 4 samples: ...
+    """
     meta, model, n = record.meta, record.model, record.n_samples
     notes = []
     variables = {v.name: v for v in (*model.inputs, *model.outputs)}
@@ -135,7 +152,22 @@ def limit_notes(record: Record) -> list[str]:
 
 
 def check_seed(seed: object, name: str = "seed") -> int:
-    """``seed`` as an int in [0, `MAX_SEED`], or `SettingsError` naming ``name``."""
+    """``seed`` as an int in [0, `MAX_SEED`], or `SettingsError` naming ``name``.
+
+    Returns
+    -------
+    int
+        ``seed`` as a plain Python int.
+
+    Examples
+    --------
+    >>> check_seed(np.int64(7))
+    7
+    >>> check_seed(-1, "base_seed")
+    Traceback (most recent call last):
+    ...
+    mpmkit.errors.SettingsError: base_seed=-1 must be a whole number from 0 to 9223372036854775807
+    """
     if (
         isinstance(seed, bool)
         or not isinstance(seed, int | np.integer)
@@ -269,7 +301,21 @@ def disturbance_streams(
     """The random stream of each stochastic disturbance of a run with ``seed`` (None for
     the deterministic ones): child ``i`` of the run's third stream, ``i`` the disturbance's
     position in the list. The first two streams (set-points, measurement noise) do not
-    depend on the disturbances."""
+    depend on the disturbances.
+
+    Returns
+    -------
+    list of numpy.random.SeedSequence or None
+        One entry per disturbance, in order.
+
+    Examples
+    --------
+    >>> streams = disturbance_streams(
+    ...     42, [Disturbance("XD", "step", 5.0, 0.1), Disturbance.random_walk("XB", 0.01)]
+    ... )
+    >>> streams[0] is None, streams[1].spawn_key
+    (True, (2, 1))
+    """
     return [
         np.random.SeedSequence(seed, spawn_key=(_DISTURBANCE_STREAM, i)) if d.stochastic else None
         for i, d in enumerate(disturbances)

@@ -53,6 +53,17 @@ class Excitation:
         ``"30min"``, ``"0.5h"`` (a plain number in the model's time unit), converted with
         the model's sample time and required to be a whole number of samples
         (`hold_samples`).
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> model = wood_berry()
+    >>> Excitation().sigmas(model)
+    {'XD': 0.1, 'XB': 0.05}
+    >>> Excitation("prbs", {"XD": 0.2}, prbs_hold="5min").hold_samples(model)
+    5
+    >>> Excitation.step("XD", 97.0, at=5.0).step_target(model)
+    ('XD', 97.0)
     """
 
     kind: ExcitationKind = "dither"
@@ -216,6 +227,16 @@ class Disturbance:
     The stochastic kinds draw from their own random stream (`simulate` spawns it from the
     run's seed, one per disturbance, and records it), so adding one changes neither the
     dither nor the measurement noise of the same seed.
+
+    Examples
+    --------
+    >>> d = Disturbance.parse("XD:step@10=0.5")
+    >>> d.kind, d.at, d.size, d.stochastic
+    ('step', 10.0, 0.5, False)
+    >>> d.signal(np.arange(0.0, 16.0, 2.0))
+    array([0. , 0. , 0. , 0. , 0. , 0.5, 0.5, 0.5])
+    >>> Disturbance.parse("XB:arma=0.01,0.9").to_dict()
+    {'cv': 'XB', 'kind': 'arma', 'at': 0.0, 'size': 0.01, 'a': 0.9, 'c': 0.0}
     """
 
     cv: str

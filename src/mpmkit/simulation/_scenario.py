@@ -57,6 +57,14 @@ class ChannelMismatch:
     channel's own dynamics (`varying_run`: an integrating channel's rate changes, not the
     level it has reached). A number is in the model's time unit, a string a duration
     (``"72h"``, ``"7d"``).
+
+    Examples
+    --------
+    >>> c = ChannelMismatch("XD", "R", gain=1.3, start="2h")
+    >>> c.varying, c.time_in("start", "min")
+    (True, 120.0)
+    >>> c.element_factors
+    {'gain': 1.3, 'pole': 1.0, 'delay': 1.0, 'delay_shift': 0.0}
     """
 
     output: str
@@ -152,7 +160,18 @@ class ChannelMismatch:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A named set of channel mismatches; channels not listed are exact."""
+    """A named set of channel mismatches; channels not listed are exact.
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> model = wood_berry()
+    >>> scenario = Scenario("drift", (ChannelMismatch("XD", "R", gain=1.3),))
+    >>> model.G[0, 0].static_gain, scenario.plant(model).G[0, 0].static_gain
+    (12.8, 16.64)
+    >>> float(abs(scenario.true_ratio(model, np.array([0.0]))[0, 0, 0]))
+    1.3
+    """
 
     name: str
     channels: tuple[ChannelMismatch, ...] = ()
@@ -329,7 +348,22 @@ BUILTIN_SCENARIOS = {
 
 
 def scenario_from_meta(meta: dict) -> Scenario | None:
-    """The scenario a simulated record was made with (its ``scenario`` metadata), if any."""
+    """The scenario a simulated record was made with (its ``scenario`` metadata), if any.
+
+    Returns
+    -------
+    Scenario or None
+        The scenario of ``meta["scenario"]`` (`Scenario.from_dict`); None when the record
+        has none or it is malformed.
+
+    Examples
+    --------
+    >>> sc = Scenario("drift", (ChannelMismatch("XD", "R", gain=1.3),))
+    >>> scenario_from_meta({"scenario": sc.to_dict()}) == sc
+    True
+    >>> scenario_from_meta({}) is None
+    True
+    """
     sc = meta.get("scenario")
     if not isinstance(sc, dict) or "channels" not in sc:
         return None
@@ -351,7 +385,25 @@ def channel_truth(
     rules applied to the exact ratios: ``gain`` of the static-gain ratio (the integrator
     gain's where the model pole is below ``integrating_below``), ``dynamics`` of the
     time-constant ratio (None where an integrating channel's pole moves: no finite record
-    can see it), ``delay`` of θ_p − θ_m; and, with ``ratios``, the ratios themselves."""
+    can see it), ``delay`` of θ_p − θ_m; and, with ``ratios``, the ratios themselves.
+
+    Returns
+    -------
+    dict
+        Keyed by (output, input) name: ``mismatch``, ``gain``, ``dynamics``, ``delay``
+        (Table 2 words) and, with ``ratios``, ``ratios`` (``gain``, ``time_constant``,
+        ``delay_difference``).
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> from mpmkit.verdicts import Tolerances
+    >>> model = wood_berry()
+    >>> plant = Scenario("x", (ChannelMismatch("XD", "R", gain=1.3),)).plant(model)
+    >>> channel_truth(model, plant, Tolerances())[("XD", "R")]
+    {'mismatch': 'yes', 'gain': 'higher', 'dynamics': 'none', 'delay': 'none',
+     'ratios': {'gain': 1.3, 'time_constant': 1.0, 'delay_difference': 0.0}}
+    """
     from mpmkit.verdicts import (
         NONE,
         delay_verdict,
@@ -404,6 +456,18 @@ def load_scenario(spec: str | Path) -> Scenario:
     ``ramp`` (when the change happens: a number in the model's time unit or a duration
     such as ``"7d"``; default 0, from the start). Unknown keys and wrong types are errors
     naming the file and line.
+
+    Returns
+    -------
+    Scenario
+        The built-in scenario, or the file's (named by its ``name``, else the file's stem).
+
+    Examples
+    --------
+    >>> [c.output + "/" + c.input for c in load_scenario("wood-berry-drift").channels]
+    ['XD/R', 'XB/R', 'XB/S']
+    >>> load_scenario("none").channels
+    ()
     """
     src = load_builtin_or_file(spec, BUILTIN_SCENARIOS, "scenario", ScenarioError)
     if not isinstance(src, TomlSource):
@@ -451,7 +515,24 @@ def load_scenario(spec: str | Path) -> Scenario:
 
 
 def check_scenario_file(spec: str | Path, model: ProcessModel) -> Scenario:
-    """`load_scenario` then `Scenario.check`, with the file's lines in name errors."""
+    """`load_scenario` then `Scenario.check`, with the file's lines in name errors.
+
+    Returns
+    -------
+    Scenario
+        The scenario, checked against ``model``; `ScenarioError` names the file and line of
+        a variable ``model`` does not have.
+
+    Examples
+    --------
+    >>> from mpmkit.models import mill, wood_berry
+    >>> check_scenario_file("wood-berry-drift", wood_berry()).name
+    'wood-berry-drift'
+    >>> check_scenario_file("wood-berry-drift", mill())  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    mpmkit.errors.ScenarioError: scenario wood-berry-drift: output 'XD' is not in model mill ...
+    """
     scenario = load_scenario(spec)
     try:
         scenario.check(model)

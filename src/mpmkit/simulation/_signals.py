@@ -45,7 +45,23 @@ _FREQ = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(?:rad/([a-z]+)
 
 def parse_frequency(value: float | str, unit: str, name: str = "frequency") -> float:
     """A frequency in rad per ``unit``: a plain number already is; ``"0.5rad/h"`` is
-    converted (units of `TIME_UNITS`)."""
+    converted (units of `TIME_UNITS`).
+
+    Returns
+    -------
+    float
+        The frequency in rad per ``unit``; `ScenarioError` naming ``name`` when ``value`` is
+        no frequency or negative.
+
+    Examples
+    --------
+    >>> parse_frequency(2, "min")
+    2.0
+    >>> parse_frequency("2rad/min", "h")
+    120.0
+    >>> parse_frequency("0.5rad/h", "min")
+    0.008333333333333333
+    """
     if isinstance(value, bool):
         raise ScenarioError(f"{name}={value!r} is not a frequency")
     if isinstance(value, int | float):
@@ -91,6 +107,19 @@ class SetpointSignal:
     exclude : tuple of (low, high)
         Bands left out (``filtered`` / ``multisine`` only): a known process oscillation,
         frequencies the operators forbid.
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> model = wood_berry()
+    >>> s = SetpointSignal("prbs", 0.2, hold="3min")
+    >>> s.hold_samples(model)
+    3
+    >>> s.realise(model, 6, np.random.default_rng(0))
+    array([0.2, 0.2, 0.2, 0.2, 0.2, 0.2])
+    >>> m = SetpointSignal("multisine", 0.1, band=(0.1, 1.0), exclude=((0.3, 0.4),))
+    >>> round(float(np.std(m.realise(model, 64, np.random.default_rng(0)))), 6)
+    0.1
     """
 
     family: SignalFamily
@@ -246,6 +275,18 @@ class ExcitationRecipe:
     ``design`` carries how a designed recipe came about (budgets, hours, prediction),
     JSON-ready; it does not change the signal. The components draw from the run's
     set-point stream in the model's CV order, so a seed reproduces the realisation.
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> model = wood_berry()
+    >>> recipe = ExcitationRecipe(
+    ...     {"XD": SetpointSignal("prbs", 0.2, hold=2), "XB": SetpointSignal("white", 0.05)}
+    ... )
+    >>> [(cv, s.family) for cv, _, s in recipe.components()]
+    [('XD', 'prbs'), ('XB', 'white')]
+    >>> recipe.setpoints(model, 4, np.random.default_rng(0)).shape
+    (4, 2)
     """
 
     signals: dict[str, tuple[SetpointSignal, ...]]
@@ -367,6 +408,18 @@ class ExcitationSchedule:
 
     ``offsets``: (n, len(cvs)) in CV engineering units; ``cvs``: the CV names of the
     columns; ``sample_time`` and ``time_unit`` must be the model's.
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> model = wood_berry()
+    >>> sched = ExcitationSchedule(np.array([[0.1], [-0.1], [0.1]]), ("XD",), 1.0, "min")
+    >>> len(sched)
+    3
+    >>> sched.setpoints(model, 3, np.random.default_rng(0))
+    array([[96.1,  0.5],
+           [95.9,  0.5],
+           [96.1,  0.5]])
     """
 
     offsets: np.ndarray
@@ -495,6 +548,26 @@ def load_excitation(spec: str | Path) -> ExcitationRecipe | ExcitationSchedule:
     ``[design]`` table of provenance. A schedule is a CSV whose first column is
     ``time [UNIT]`` from 0 in steps of the sample time and whose other columns are CV
     set-point offsets (`ExcitationSchedule.write_csv`). Errors name file and line.
+
+    Returns
+    -------
+    ExcitationRecipe or ExcitationSchedule
+        The recipe of a TOML file (named by its ``name``, else the file's stem), or the
+        schedule of a CSV file (named by the file's name).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from mpmkit.models import wood_berry
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> recipe = ExcitationRecipe({"XD": SetpointSignal("prbs", 0.2, hold="3min")})
+    >>> _ = (folder / "jt.toml").write_text(recipe.to_toml(), encoding="utf-8")
+    >>> load_excitation(folder / "jt.toml") == recipe
+    True
+    >>> _ = recipe.schedule(wood_berry(), 5, seed=1).write_csv(folder / "jt.csv")
+    >>> sched = load_excitation(folder / "jt.csv")
+    >>> sched.cvs, len(sched), sched.sample_time, sched.time_unit
+    (('XD', 'XB'), 5, 1.0, 'min')
     """
     path = Path(spec)
     if path.suffix.lower() == ".csv":

@@ -399,3 +399,18 @@ def test_an_alarm_on_a_change_never_seen_within_tolerance_says_it_may_predate_th
         never.text()
     )
     assert never.to_dict()["from_start"] is True
+
+
+def test_a_noise_free_record_is_monitored_to_its_end():
+    # exact data leave a split's residual sum at round-off, possibly below 0: dating the
+    # change (here the noise alarm's) must still find its best cut (it raised on an empty
+    # band of cuts)
+    from mpmkit.models import wood_berry
+    from mpmkit.monitoring import Monitor, MonitorSettings
+    from mpmkit.simulation import simulate
+
+    m = wood_berry()
+    rec = simulate(m, "wood-berry-drift", duration=1200, seed=1)  # 1200 samples of 1 min
+    windows = Monitor(m, MonitorSettings(window=200, every=50, warmup=0)).run(rec)
+    assert len(windows) == (1200 - 200) // 50 + 1  # one window per update, to the end
+    assert windows[-1].end == rec.time[-1] + m.sample_time

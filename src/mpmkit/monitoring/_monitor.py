@@ -74,6 +74,22 @@ class Monitor:
 
     `feed` takes the next rows of the record (MVs and CVs in engineering units) and
     returns the windows completed by them; `results` holds every window so far.
+
+    Examples
+    --------
+    A gain change on XD/R at 600 min, raised after three updates of 200-min windows:
+
+    >>> from mpmkit.models import wood_berry
+    >>> from mpmkit.simulation import ChannelMismatch, Scenario, simulate
+    >>> model = wood_berry()
+    >>> later = Scenario("later", (ChannelMismatch("XD", "R", gain=2.0, start=600),))
+    >>> rec = simulate(model, later, duration=2000, seed=2, noise={"XD": 0.01, "XB": 0.005})
+    >>> monitor = Monitor(model, MonitorSettings(window=200, every=50, warmup=0))
+    >>> len(monitor.run(rec)), monitor.reference
+    (37, (0.0, 200.0))
+    >>> [(a.output, a.input, a.parameter, a.direction, a.start)
+    ...  for a in monitor.alarms if a.kind == "model"]
+    [('XD', 'R', 'gain', 'higher', 600.0)]
     """
 
     def __init__(self, model: ProcessModel, settings: MonitorSettings | None = None) -> None:
@@ -540,7 +556,9 @@ class Monitor:
         if not ssr:
             return None, None
         best, cut = min(ssr)
-        sigma2 = best / max(n - m - 2, 1)
+        # a residual sum is >= 0, but noise-free data leave round-off below it: the best cut
+        # must stay within its own band
+        sigma2 = max(best, 0.0) / max(n - m - 2, 1)
         near = [q for v, q in ssr if v - best <= 3.84 * sigma2]
         start = lambda c: self.block_ends[c] - self.n_every * self._ts  # noqa: E731
         # a boundary stands for its block: the start lies within [first, last + one block)

@@ -12,6 +12,7 @@ from mpmkit.data import Record
 from mpmkit.detection._result import PMRSettings
 from mpmkit.detection._verdicts import ChannelFit, inconclusive_fit
 from mpmkit.errors import DataError
+from mpmkit.limits import never_moves
 from mpmkit.models import ProcessModel
 
 __all__ = []
@@ -124,7 +125,7 @@ def prepare_record(record: Record, settings: PMRSettings) -> Prepared:
     if not segments:
         raise DataError(f"no segment is longer than the warm-up of {skip} samples")
     u = np.concatenate([record.u[s][skip:] for s in segments])
-    still = [j for j, v in enumerate(model.inputs) if np.std(u[:, j]) <= 1e-9 * v.range]
+    still = [j for j, v in enumerate(model.inputs) if never_moves(u[:, j], v.range)]
     for j in still:
         notes.append(f"MV {model.inputs[j].name} never moves: its channels are inconclusive")
     y = np.concatenate([record.y[s][skip:] for s in segments])

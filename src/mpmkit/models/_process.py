@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mpmkit.errors import ModelError
-from mpmkit.limits import MAGNITUDE, MAX_DELAY_SAMPLES, MAX_NAME, count_text
+from mpmkit.limits import MAGNITUDE, MAX_DELAY_SAMPLES, MAX_NAME, count_text, moves
 from mpmkit.models._matrix import TransferMatrix
 
 __all__ = [
@@ -97,7 +97,7 @@ class Variable:
         >>> v.moves(np.full(5, 300.0)), v.moves(np.array([300.0, 301.0]))
         (False, True)
         """
-        return bool(np.std(x) > 1e-9 * self.range)
+        return bool(moves(x, self.range))
 
 
 @dataclass(frozen=True)

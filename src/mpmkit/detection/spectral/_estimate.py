@@ -66,7 +66,7 @@ def _spectral_stack(prep: Prepared) -> tuple[list[np.ndarray], _Signals]:
     moving_r: list[int] = []
     if dr is not None:
         r_all = np.concatenate([dr[s][k0:] for s in prep.segments])
-        moving_r = [i for i in range(n_out) if np.std(r_all[:, i]) > 1e-9 * model.outputs[i].range]
+        moving_r = [i for i in range(n_out) if model.outputs[i].moves(r_all[:, i])]
     parts = []
     for seg in prep.segments:
         yh = model.G.channel_outputs(rec.du[seg], ts)[..., k0:]  # (n_out, n_in, n_seg)

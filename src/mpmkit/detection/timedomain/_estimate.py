@@ -16,6 +16,7 @@ from mpmkit.detection._verdicts import ChannelFit, judge
 from mpmkit.detection.timedomain._fit import EdgeCost, RowFit, fit_row_with_edges
 from mpmkit.detection.timedomain._model import RowData, delay_grid_size, response
 from mpmkit.errors import DataError
+from mpmkit.limits import moves
 from mpmkit.models import ProcessModel
 
 __all__ = [
@@ -255,7 +256,7 @@ def _setpoints_move(prep: Prepared) -> bool:
         return False
     r = np.concatenate([dr[s][prep.skip :] for s in prep.segments])
     ranges = np.array([v.range for v in prep.model.outputs])
-    return bool(np.any(np.std(r, axis=0) > 1e-9 * ranges))
+    return bool(np.any(moves(r, ranges, axis=0)))
 
 
 def _channel_edge(edge: EdgeCost | None, c: int):

@@ -310,7 +310,8 @@ def regression_frf(
     >>> import numpy as np
     >>> x = np.random.default_rng(0).standard_normal((2, 4096))
     >>> x[1] = 2.0 * x[0] + 0.01 * x[1]
-    >>> round(float(np.median(regression_frf(cross_spectral_matrix(x, 1.0, 256), [0], 1).H)), 3)
+    >>> frf = regression_frf(cross_spectral_matrix(x, 1.0, 256), [0], 1)
+    >>> round(float(np.median(frf.H.real)), 3)
     2.0
     """
     F = spectra.segments  # (n_seg, n_sig, n_f)

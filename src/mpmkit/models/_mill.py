@@ -56,9 +56,7 @@ PAPER_MISMATCH: dict[tuple[str, str], dict[str, float]] = {
     )
     for inp, gain, pole in zip(("CFF", "MFO", "SFW"), gains, poles, strict=True)
 }
-PAPER_DESCRIPTION = (
-    "paper eq. 18: rows PSE and JT of k and alpha changed, theta_11 x 1.27 (SPEC §3)"
-)
+PAPER_DESCRIPTION = "paper eq. 18: rows PSE and JT of k and alpha changed, theta_11 x 1.27"
 
 #: Relative standard deviations (paper eq. 18a–c): (output, input) → {parameter: σ}.
 UNCERTAINTY: dict[tuple[str, str], dict[str, float]] = {

@@ -1,4 +1,4 @@
-"""Set-point profiles, measurement noise and unmeasured output disturbances (SPEC §4)."""
+"""Set-point profiles, measurement noise and unmeasured output disturbances."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Mismatch scenarios: the plant is the model with some parameters changed (SPEC §3)."""
+"""Mismatch scenarios: the plant is the model with some parameters changed (as in eq. 18)."""
 
 from __future__ import annotations
 
@@ -265,7 +265,7 @@ class Scenario:
     def visible_truth(
         self, model: ProcessModel, integrating_below: float = 1e-3
     ) -> dict[tuple[str, str], dict]:
-        """What data can show per channel, plant relative to model (SPEC §3 table).
+        """What data can show per channel, plant relative to model, as a truth table.
 
         The words come from the diagnosis's own Table 2 rules (`mpmkit.verdicts`'s
         `gain_verdict`, `time_constant_verdict`, `delay_verdict`, `mismatch_of`) applied to

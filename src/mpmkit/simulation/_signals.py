@@ -1,7 +1,7 @@
 """Set-point excitation signals per CV: white, PRBS / generalised binary noise, band-limited
 noise and multisines with excluded bands; as a recipe (TOML) and as a realised schedule (CSV).
 
-The paper dithers every set-point with white noise held one sample (SPEC §4) and names as
+The paper dithers every set-point with white noise held one sample (paper §6) and names as
 future work shaping the dither to exclude frequencies and to spare the actuators. An
 `ExcitationRecipe` says per CV which signal, how large (its standard deviation, in the CV's
 engineering unit) and in which band; `ExcitationSchedule` is a realised recipe, the set-point

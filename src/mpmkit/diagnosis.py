@@ -17,6 +17,7 @@ from typing import Literal
 import numpy as np
 
 from mpmkit._json import dumps
+from mpmkit.control import MPCTuning
 from mpmkit.data import Record, read_record
 from mpmkit.detection import (
     MismatchWarning,
@@ -30,7 +31,7 @@ from mpmkit.detection import (
 )
 from mpmkit.errors import MpmkitError, SettingsError
 from mpmkit.files import write_atomic, write_text_atomic
-from mpmkit.models import ProcessModel
+from mpmkit.models import ModelSpec, ProcessModel, load_model
 from mpmkit.simulation import closed_loop_null, scenario_from_meta
 
 __all__ = ["Diagnosis", "diagnose", "diagnose_record", "true_ratio_of"]
@@ -205,7 +206,7 @@ def diagnose_record(
 
 def diagnose(
     record: Record | str | Path,
-    model: ProcessModel | None = None,
+    model: ProcessModel | ModelSpec | str | Path | None = None,
     method: Method = "pmr",
     *,
     pmr_settings: PMRSettings | None = None,
@@ -221,9 +222,12 @@ def diagnose(
     ----------
     record : Record or path
         Recorded data, or a data file (`mpmkit.read_record`: CSV or Parquet).
-    model : ProcessModel, optional
-        The controller's model to judge the data against; default the record's (or the
-        model stored in the file).
+    model : ProcessModel, ModelSpec, str or path, optional
+        The controller's model to judge the data against: a model, a model file (or its
+        name, ``"mill"``) whose ``[columns]`` map a data file's tags and whose ``[mpc]`` is
+        the tuning of a record that carries none, as ``mpmkit diagnose --model`` reads it.
+        Default: the record's (or the model stored in the file). Its MVs and CVs must be
+        the record's.
     method : {"pmr", "pcc", "both"}
         The plant-model ratio (paper §3), partial correlation (paper §4), or both.
     pmr_settings : PMRSettings, optional
@@ -248,8 +252,32 @@ def diagnose(
         raise SettingsError(
             f"method={method!r} must be 'pmr', 'pcc' or 'both'", parameter="method"
         )
+    spec = load_model(model) if isinstance(model, str | Path) else model
+    if isinstance(spec, ModelSpec):
+        model = spec.model
     if not isinstance(record, Record):
-        record = read_record(record, model=model)
+        columns = spec.columns if isinstance(spec, ModelSpec) else None
+        record = read_record(record, model=model, default_columns=columns)
     elif model is not None and model is not record.model:
+        _check_same_variables(record.model, model)
         record = dataclasses.replace(record, model=model)
+    if isinstance(spec, ModelSpec) and record.tuning is None:
+        # a historian export: its controller is the model file's [mpc] (defaults: a guess)
+        tuning = MPCTuning.from_dict(spec.mpc, where=f"{spec.source}: [mpc]")
+        source = "model file" if spec.mpc else "defaults"
+        record = dataclasses.replace(record, tuning=tuning, tuning_source=source)
     return diagnose_record(record, method, pmr_settings, pcc_settings)
+
+
+def _check_same_variables(have: ProcessModel, given: ProcessModel) -> None:
+    """A model given for a record must name the record's MVs and CVs, in its order."""
+    for kind, a, b in (
+        ("MVs", have.input_names, given.input_names),
+        ("CVs", have.output_names, given.output_names),
+    ):
+        if tuple(a) != tuple(b):
+            raise SettingsError(
+                f"model {given.name!r} has {kind} {', '.join(b)}; the record has "
+                f"{', '.join(a)} (model {have.name!r})",
+                parameter="model",
+            )

@@ -17,7 +17,7 @@ from typing import Literal
 import numpy as np
 
 from mpmkit._json import dumps
-from mpmkit.control import MPCTuning
+from mpmkit.control import model_tuning
 from mpmkit.data import Record, read_record
 from mpmkit.detection import (
     MismatchWarning,
@@ -34,7 +34,7 @@ from mpmkit.files import write_atomic, write_text_atomic
 from mpmkit.models import ModelSpec, ProcessModel, load_model
 from mpmkit.simulation import closed_loop_null, scenario_from_meta
 
-__all__ = ["Diagnosis", "diagnose", "diagnose_record", "true_ratio_of"]
+__all__ = ["Diagnosis", "add_model_tuning", "diagnose", "diagnose_record", "true_ratio_of"]
 
 Method = Literal["pmr", "pcc", "both"]
 
@@ -261,12 +261,33 @@ def diagnose(
     elif model is not None and model is not record.model:
         _check_same_variables(record.model, model)
         record = dataclasses.replace(record, model=model)
-    if isinstance(spec, ModelSpec) and record.tuning is None:
-        # a historian export: its controller is the model file's [mpc] (defaults: a guess)
-        tuning = MPCTuning.from_dict(spec.mpc, where=f"{spec.source}: [mpc]")
-        source = "model file" if spec.mpc else "defaults"
-        record = dataclasses.replace(record, tuning=tuning, tuning_source=source)
+    if isinstance(spec, ModelSpec):
+        record = add_model_tuning(record, spec)
     return diagnose_record(record, method, pmr_settings, pcc_settings)
+
+
+def add_model_tuning(record: Record, spec: ModelSpec | None) -> Record:
+    """A record without a controller's tuning (a historian export) with the model file's
+    ``[mpc]``; a file without one gives the defaults, marked as a guess
+    (``tuning_source="defaults"``), which the partial correlation's closed-loop null needs
+    not.
+
+    Returns
+    -------
+    Record
+        ``record`` itself when it has a tuning or there is no model file, else a copy with
+        ``tuning`` and ``tuning_source`` set.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> add_model_tuning(NS(tuning=None), None).tuning is None
+    True
+    """
+    if spec is None or record.tuning is not None:
+        return record
+    source = "model file" if spec.mpc else "defaults"
+    return dataclasses.replace(record, tuning=model_tuning(spec), tuning_source=source)
 
 
 def _check_same_variables(have: ProcessModel, given: ProcessModel) -> None:

@@ -9,7 +9,6 @@ folders, so adding a plant is one new folder. The names a user types resolve her
 from mpmkit.cases._registry import Case, PlantCase, cases, find_model, find_plant, find_scenario
 from mpmkit.cases._resolve import (
     DEFAULT_MODEL,
-    add_model_tuning,
     campaign_model,
     default_scenario,
     identified_file,
@@ -38,7 +37,6 @@ __all__ = [
     "RETRY_NOTE",
     "Case",
     "PlantCase",
-    "add_model_tuning",
     "campaign_model",
     "campaign_outcome",
     "campaign_request",

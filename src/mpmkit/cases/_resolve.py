@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 from mpmkit.cases._registry import PlantCase, cases, find_model, find_plant, find_scenario
-from mpmkit.errors import DataError, ModelError, SettingsError
+from mpmkit.control import model_tuning
+from mpmkit.errors import DataError, SettingsError
 
 __all__ = [
     "DEFAULT_MODEL",
-    "add_model_tuning",
     "campaign_model",
     "default_scenario",
     "identified_file",
@@ -188,58 +186,6 @@ def campaign_model(name: str):
     return model_spec(name).tuned_model()
 
 
-def model_tuning(spec):
-    """A model file's ``[mpc]`` table as tuning; errors name the file, line and key.
-
-    Returns
-    -------
-    MPCTuning
-        The controller settings the file gives (the defaults where it gives none).
-
-    Examples
-    --------
-    >>> model_tuning(model_spec("wood-berry")).horizon
-    40
-    """
-    from mpmkit.control import MPCTuning
-
-    where = f"{spec.source}: [mpc]"
-    tuning = MPCTuning.from_dict(spec.mpc, where=where, lines=spec.mpc_lines)
-    try:  # the per-variable lists against the model's sizes, with the file's line
-        tuning.weights(spec.model)
-        tuning.rate_bounds(spec.model)
-    except SettingsError as exc:
-        line = spec.mpc_lines.get(exc.parameter or "")
-        raise ModelError(
-            f"{spec.source}:{line}: [mpc] {exc}" if line else f"{where}: {exc}"
-        ) from None
-    return tuning
-
-
-def add_model_tuning(record, spec):
-    """A record without a controller's tuning (a historian export) with the model file's
-    ``[mpc]``; a file without one gives the defaults, marked as a guess
-    (``tuning_source="defaults"``), which the partial correlation's closed-loop null needs
-    not.
-
-    Returns
-    -------
-    Record
-        ``record`` itself when it has a tuning or there is no model file, else a copy with
-        ``tuning`` and ``tuning_source`` set.
-
-    Examples
-    --------
-    >>> from types import SimpleNamespace as NS
-    >>> add_model_tuning(NS(tuning=None), None).tuning is None
-    True
-    """
-    if spec is None or record.tuning is not None:
-        return record
-    source = "model file" if spec.mpc else "defaults"
-    return dataclasses.replace(record, tuning=model_tuning(spec), tuning_source=source)
-
-
 def write_corrected_model(path: str, pmr, spec, tuning: dict | None, force: bool = False) -> str:
     """Write the corrected model file of a PMR diagnosis (`corrected_model_toml`): the
     ``[mpc]`` table of the model file given (``spec``), else the ``tuning`` the data file
@@ -273,7 +219,7 @@ def write_corrected_model(path: str, pmr, spec, tuning: dict | None, force: bool
 def read_data(path, spec, options: dict):
     """Read recorded data as the model file (``spec``, or None) maps it, the data layer's
     warnings kept as notes, and a historian export given the file's ``[mpc]``
-    (`add_model_tuning`).
+    (`mpmkit.diagnosis.add_model_tuning`).
 
     Returns
     -------
@@ -293,6 +239,8 @@ def read_data(path, spec, options: dict):
     with warnings.catch_warnings(record=True) as notes:
         warnings.simplefilter("always", DataWarning)
         record = read_record(path, **options)
+    from mpmkit.diagnosis import add_model_tuning
+
     return add_model_tuning(record, spec), [str(w.message) for w in notes]
 
 

@@ -21,7 +21,8 @@ def test_the_tiny_plant_simulates_and_diagnoses_through_the_cli_by_name(tmp_path
     args = ["simulate", "--model", "tiny", "--hours", "24", "--seed", "1"]
     assert main([*args, "--noise", "Y1=0.01,Y2=0.01", "--out", str(data), "--no-progress"]) == 0
     assert "scenario tiny-drift" in capsys.readouterr().out  # the model's own scenario
-    assert main(["diagnose", str(data), "--json", str(report)]) == 0
+    # tiny-drift's words are stated at the strict tolerances
+    assert main(["diagnose", str(data), "--json", str(report), "--tolerance", "strict"]) == 0
     channels = {
         f"{c['output']}/{c['input']}": c for c in json.loads(report.read_text())["channels"]
     }

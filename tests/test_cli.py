@@ -90,7 +90,8 @@ def test_diagnose_both_methods_json_and_side_by_side_table(tmp_path, capsys):
     data = tmp_path / "step.csv"
     assert main(["simulate", "--excitation", "step", "--seed", "1", "--out", str(data)]) == 0
     out = tmp_path / "both.json"
-    assert main(["diagnose", str(data), "--method", "both", "--json", str(out)]) == 0
+    strict = ["--tolerance", "strict"]  # the paper's truth table is a strict one
+    assert main(["diagnose", str(data), "--method", "both", "--json", str(out), *strict]) == 0
     text = capsys.readouterr().out
     assert "plant-model ratio beside partial correlation" in text
     doc = json.loads(out.read_text())

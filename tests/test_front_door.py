@@ -1060,7 +1060,8 @@ def test_36_write_model_keeps_a_sums_parts_and_comments_it_once(tmp_path, capsys
     # seed 1: on seed 0 the element-form test withholds row TT (a 1 % test, 1 row in 40)
     assert main([*args, "--noise", "TT=0.01,LT=0.02", "--seed", "1", "--out", str(run)]) == 0
     out = tmp_path / "fixed.toml"
-    assert main(["diagnose", str(run), "--write-model", str(out)]) == 0
+    strict = ["--tolerance", "strict"]  # a 30 % gain is beyond ±5 %, not beyond TT/FH's band
+    assert main(["diagnose", str(run), "--write-model", str(out), *strict]) == 0
     assert "TT/FH" in capsys.readouterr().out
     fixed = load_model(str(out)).model.G[0, 0]
     assert len(fixed.parts) == 2

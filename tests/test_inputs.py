@@ -388,7 +388,7 @@ def test_a_reader_that_stops_reading_the_table_loses_no_file(tmp_path):
         f"{sys.executable} -m mpmkit diagnose d.parquet --json out.json | head -1",
         shell=True, capture_output=True, text=True, timeout=300, cwd=tmp_path,
     )  # fmt: skip
-    assert run.stdout.startswith("Plant-model ratio diagnosis")
+    assert run.stdout.startswith("Control relevance")  # the controller's answer comes first
     doc = __import__("json").loads((tmp_path / "out.json").read_text(encoding="utf-8"))
     assert doc["method"] == "pmr" and len(doc["channels"]) == 9
 

@@ -34,13 +34,18 @@ def test_reproduce_writes_report_figures_tables_and_data(case):
     assert {"report.html", "results.json", "diagnosis.csv", "table3.csv"} <= names
     assert {"step.parquet", "dither.parquet", "fig4_pmr_magnitude.png"} <= names
     html = case.report.read_text()
-    assert html.count("data:image/png;base64,") == 6
+    assert html.count("data:image/png;base64,") == 7
+    assert "what does each mismatch cost" in html and "Control-relevant tolerances" in html
     assert "http://" not in html and "https://" not in html  # self-contained
     # the paper's own Table 3/4 values (constants in src/mpmkit/report/_paper.py), not results
     for text in ("Table 3", "Table 4", "Settings", "0.940", "1.143"):
         assert text in html
     doc = json.loads(case.files["results"].read_text())
     assert doc["settings"]["seed_dither"] == 7 and doc["settings"]["sample_time_s"] == 10
+    # the control answer of the noise-free dither run against the true cost of each of
+    # the paper's mismatches alone: no wrong relevance word
+    assert doc["pmr_control"]["score"]["wrong"] == 0
+    assert doc["pmr_control"]["control"]["verdict"] in ("harmless", "matters", "inconclusive")
 
 
 def test_experiment_3_designed_excitation_beside_the_paper_dither(case):
@@ -151,9 +156,11 @@ def test_table4_truth_is_the_analytic_ratio(case):
 
 def test_report_verdicts_equal_those_of_diagnose_on_the_same_files(case, tmp_path):
     doc = json.loads(case.files["results"].read_text())
+    strict = ["--tolerance", "strict"]
     for name, method, data, extra in (
-        ("pmr", "pmr", "dither data", []),
-        ("pmr_spectral", "pmr", "dither data", ["--estimator", "spectral"]),
+        ("pmr_control", "pmr", "dither data", []),
+        ("pmr", "pmr", "dither data", strict),
+        ("pmr_spectral", "pmr", "dither data", ["--estimator", "spectral", *strict]),
         ("pcc", "pcc", "step data", []),
     ):
         out = tmp_path / f"{name}.json"
@@ -167,6 +174,11 @@ def test_report_verdicts_equal_those_of_diagnose_on_the_same_files(case, tmp_pat
                 va = a[k]["verdict"] if isinstance(a[k], dict) else a[k]
                 vb = b[k]["verdict"] if isinstance(b[k], dict) else b[k]
                 assert va == vb, (name, a["output"], a["input"], k)
+            if name == "pmr_control":  # the same costs, to the digit: the same computation
+                assert a["control"]["verdict"] == b["control"]["verdict"]
+                assert a["control"]["cost_increase"] == pytest.approx(
+                    b["control"]["cost_increase"], rel=1e-6, abs=1e-12
+                )
 
 
 def _chromium() -> str:

@@ -164,7 +164,8 @@ def test_corrected_model_removes_the_model_residual(tmp_path):
     data = tmp_path / "d.parquet"
     rec.write(data)
     out = tmp_path / "corrected.toml"
-    assert main(["diagnose", str(data), "--write-model", str(out)]) == 0
+    strict = ["--tolerance", "strict"]  # the decided parameters of the paper's strict table
+    assert main(["diagnose", str(data), "--write-model", str(out), *strict]) == 0
     text = out.read_text()
     assert "# re-identified from data" in text
     back = load_model(out).model
@@ -616,7 +617,7 @@ def test_the_chance_of_a_verdict_is_that_of_an_estimate_scattering_about_the_tru
         est = value + sd * x
         got = [gain_verdict(g, g - tol.z * sd, g + tol.z * sd, tol) for g in est]
         words = ("inverted", "lower", "higher")
-        chance = _chance(value, sd, 1.0, tol.gain, tol, gain=True)
+        chance = _chance(value, sd, tol.gain_edges, tol, gain=True)
     else:
         r = sd / value
         est = value * np.exp(r * x)
@@ -625,7 +626,7 @@ def test_the_chance_of_a_verdict_is_that_of_an_estimate_scattering_about_the_tru
             for t in est
         ]
         words = ("faster", "faster", "slower")
-        chance = _chance(value, sd, 1.0, tol.time_constant, tol, log=True)
+        chance = _chance(value, sd, tol.time_constant_edges, tol, log=True)
     edge = tol.gain if kind == "gain" else tol.time_constant
     if abs(value - 1) <= edge:
         want = "none"

@@ -157,8 +157,10 @@ def test_a_different_plant_simulates_and_diagnoses_end_to_end(heater_file, tmp_p
     assert main([*args, "--out", str(data)]) == 0
     assert "samples of 30 s" in capsys.readouterr().out
     out = tmp_path / "d.json"
-    assert main(["diagnose", str(data), "--json", str(out)]) == 0
+    # the scenario's words are those of the strict tolerances (±5 %)
+    assert main(["diagnose", str(data), "--json", str(out), "--tolerance", "strict"]) == 0
     doc = json.loads(out.read_text())
+    assert "control" not in doc
     got = {(c["output"], c["input"]): c for c in doc["channels"]}
     assert got[("TOUT", "STEAM")]["mismatch"] == "yes"
     assert got[("TOUT", "STEAM")]["gain"]["verdict"] == "higher"
@@ -166,6 +168,13 @@ def test_a_different_plant_simulates_and_diagnoses_end_to_end(heater_file, tmp_p
     assert got[("TOUT", "STEAM")]["gain"]["ratio"] == pytest.approx(1.3, rel=0.02)
     assert all(c["mismatch"] != "yes" for k, c in got.items() if k != ("TOUT", "STEAM"))
     assert doc["time_unit"] == "min"
+    # by default the same channel is also costed against the heater's own MPC
+    assert main(["diagnose", str(data), "--json", str(out), "--force"]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["control"]["verdict"] in ("matters", "harmless", "inconclusive")
+    steam = next(c for c in doc["channels"] if (c["output"], c["input"]) == ("TOUT", "STEAM"))
+    assert steam["control"]["verdict"] in ("matters", "harmless", "inconclusive")
+    assert steam["control"]["cost_increase"] is not None
 
 
 @pytest.fixture(scope="module")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from mpmkit._cli_relevance import add_question, add_tolerances
 from mpmkit.detection import DEFAULT_ESTIMATOR
 from mpmkit.detection import ESTIMATORS as _ESTIMATORS
 from mpmkit.files import check_output
@@ -147,6 +148,7 @@ def _add_diagnose(sub) -> None:
         help="unit of a numeric time column (default: the model's)",
     )
     dia.add_argument("--nperseg", type=int, default=None, help="Welch segment length, samples")
+    add_question(dia)
     _add_diagnose_outputs(dia)
     dia.set_defaults(command="diagnose")
 
@@ -488,15 +490,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser.add_argument("--version", action="version", version=f"mpmkit {version('mpmkit')}")
     sub = parser.add_subparsers(dest="subcommand", required=True)
-    for add in (
-        _add_simulate,
-        _add_diagnose,
-        _add_monitor,
-        _add_identify,
-        _add_campaign,
-        _add_design,
-        _add_others,
-    ):
+    for add in (_add_simulate, _add_diagnose, add_tolerances, _add_monitor, _add_identify):
+        add(sub)
+    for add in (_add_campaign, _add_design, _add_others):
         add(sub)
     return parser
 
@@ -538,6 +534,7 @@ _OUTPUTS = {
         _MODEL_IN,
     ),
     "campaign report": ([("html", "--html", _HTML)], ("file",)),
+    "tolerances": ([("json", "--json", _JSON)], ("model",)),
 }
 
 

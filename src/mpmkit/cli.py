@@ -12,6 +12,7 @@ from pathlib import Path
 
 from mpmkit import _cli_args as opt
 from mpmkit._cli_args import build_parser
+from mpmkit._cli_relevance import profile_of
 from mpmkit.errors import MpmkitError, SettingsError
 from mpmkit.files import shown, write_text_atomic
 
@@ -62,7 +63,8 @@ def _cmd_diagnose(args) -> int:
     pmr = PMRSettings(nperseg=args.nperseg, estimator=args.estimator, tolerances=tol)
     pcc = PCCSettings(mv_signal=args.mv_signal, confidence=args.confidence)
     record, notes = cases.read_data(args.data, spec, opt.read_options(args, spec))
-    diag = diagnose_record(record, args.method, pmr, pcc)
+    question = dict(tolerance=args.tolerance, performance_loss=args.performance_loss)
+    diag = diagnose_record(record, args.method, pmr, pcc, profile=profile_of(args), **question)
     diag.warnings[:0] = [w for w in notes if w not in diag.all_warnings()]
     text = sys.stderr if args.json == "-" else sys.stdout
     # the files first: a reader that stops reading the table (`| head`) loses none of them
@@ -78,6 +80,23 @@ def _cmd_diagnose(args) -> int:
         sys.stdout.write(diag.to_json(data=str(args.data)))
     for line in wrote:
         print(line, file=text)
+    return 0
+
+
+def _cmd_tolerances(args) -> int:
+    from mpmkit import cases
+    from mpmkit import relevance as rel
+    from mpmkit._json import dumps
+
+    opt.check_outputs(args)
+    spec = cases.model_spec(args.model)
+    model, tuning = spec.model, cases.model_tuning(spec)
+    loss = rel.DEFAULT_PERFORMANCE_LOSS if args.performance_loss is None else args.performance_loss
+    table = rel.control_tolerances(model, tuning, profile_of(args), loss, not args.no_cache)
+    print(rel.tolerance_summary(table, model.time_unit).as_text())
+    if args.json:
+        path = write_text_atomic(args.json, dumps(table.to_dict(), indent=2) + "\n", args.force)
+        print(f"wrote {shown(path)}")
     return 0
 
 
@@ -201,7 +220,8 @@ def _cmd_reproduce(args) -> int:
         raise SettingsError("--excitation is for --case nonlinear (the paper's case is fixed)")
     bars = sys.stderr.isatty()
     case = report.reproduce(args.out or "results", args.seed, progress=_say, show_bars=bars)
-    print(case.summary().as_text(), "", *cases.case_study_lines(case), sep="\n")
+    first = [case.control.answer.summary().as_text(), ""] if case.control else []
+    print(*first, case.summary().as_text(), "", *cases.case_study_lines(case), sep="\n")
     return 0
 
 

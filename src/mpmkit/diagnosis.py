@@ -12,12 +12,12 @@ import dataclasses
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from mpmkit._json import dumps
-from mpmkit.control import model_tuning
+from mpmkit.control import MPCTuning, model_tuning
 from mpmkit.data import Record, read_record
 from mpmkit.detection import (
     MismatchWarning,
@@ -34,9 +34,24 @@ from mpmkit.files import write_atomic, write_text_atomic
 from mpmkit.models import ModelSpec, ProcessModel, load_model
 from mpmkit.simulation import closed_loop_null, scenario_from_meta
 
-__all__ = ["Diagnosis", "add_model_tuning", "diagnose", "diagnose_record", "true_ratio_of"]
+if TYPE_CHECKING:
+    from mpmkit.relevance import ControlAnswer, OperatingProfile
+
+__all__ = [
+    "TOLERANCES",
+    "Diagnosis",
+    "add_model_tuning",
+    "diagnose",
+    "diagnose_record",
+    "true_ratio_of",
+]
 
 Method = Literal["pmr", "pcc", "both"]
+Tolerance = Literal["control", "strict"]
+
+#: ``control``: each channel's bands from what the mismatch costs the MPC
+#: (`mpmkit.relevance.control_tolerances`); ``strict``: the paper's ±5 % / ±0.3 sample.
+TOLERANCES = ("control", "strict")
 
 
 def true_ratio_of(result: PMRResult, record: Record) -> np.ndarray | None:
@@ -93,10 +108,12 @@ class Diagnosis:
     pmr: PMRResult | None = None
     pcc: PCCResult | None = None
     warnings: list[str] = field(default_factory=list)
+    control: ControlAnswer | None = None
 
     def summaries(self) -> list:
-        """The tables to show: the side-by-side comparison (both methods), then each."""
-        out = []
+        """The tables to show: the control-relevant answer first (with the control
+        tolerances), the side-by-side comparison (both methods), then each method's."""
+        out = [] if self.control is None else [self.control.summary()]
         if self.pmr is not None and self.pcc is not None:
             out.append(comparison_summary(self.pmr, self.pcc))
         out += [r.summary() for r in (self.pmr, self.pcc) if r is not None]
@@ -120,6 +137,11 @@ class Diagnosis:
             doc = {"pmr": self.pmr.to_dict(), "pcc": self.pcc.to_dict()}
         else:
             doc = (self.pmr or self.pcc).to_dict()
+        if self.control is not None:
+            pmr = doc.get("pmr", doc)
+            for c in pmr["channels"]:
+                c["control"] = self.control.channel_dict(c["output"], c["input"])
+            doc["control"] = self.control.to_dict()
         doc["warnings"] = self.all_warnings()
         if data is not None:
             doc["data"] = data
@@ -165,6 +187,10 @@ def diagnose_record(
     method: Method = "pmr",
     pmr_settings: PMRSettings | None = None,
     pcc_settings: PCCSettings | None = None,
+    *,
+    tolerance: Tolerance = "control",
+    performance_loss: float | None = None,
+    profile: OperatingProfile | None = None,
 ) -> Diagnosis:
     """Run the chosen method(s) on ``record``; mismatch warnings are collected, not shown.
 
@@ -176,6 +202,17 @@ def diagnose_record(
         The plant-model ratio, partial correlation, or both.
     pmr_settings, pcc_settings : PMRSettings, PCCSettings, optional
         Each method's settings (default: their defaults).
+    tolerance : {"control", "strict"}
+        ``control`` (default): each channel's gain, dynamics and delay words are judged
+        against the bands at which the MPC's cost rises by ``performance_loss``
+        (`mpmkit.relevance.control_tolerances`, for the record's tuning), and the
+        diagnosis says what each fitted mismatch costs (`Diagnosis.control`). ``strict``:
+        ``pmr_settings``' tolerances (±5 % / ±0.3 sample), no cost.
+    performance_loss : float, optional
+        The cost rise that matters (default 0.1: +10 %).
+    profile : OperatingProfile, optional
+        The set-point changes the loop is meant to handle
+        (default: `mpmkit.relevance.OperatingProfile`'s).
 
     Returns
     -------
@@ -189,11 +226,23 @@ def diagnose_record(
     >>> diagnose_record(rec, "pcc").pcc.verdict.tolist()
     [['no', 'no'], ['no', 'no']]
     """
+    if tolerance not in TOLERANCES:
+        raise SettingsError(
+            f"tolerance={tolerance!r} must be one of {', '.join(TOLERANCES)}",
+            parameter="tolerance",
+        )
     diag = Diagnosis(record)
+    settings = pmr_settings or PMRSettings()
+    control = None
+    if tolerance == "control" and method in ("pmr", "both"):
+        control = _control_table(record, performance_loss, profile)
+        settings = dataclasses.replace(
+            settings, tolerances=control[0].tolerances(settings.tolerances)
+        )
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", MismatchWarning)
         if method in ("pmr", "both"):
-            diag.pmr = estimate_pmr(record, pmr_settings or PMRSettings())
+            diag.pmr = estimate_pmr(record, settings)
         if method in ("pcc", "both"):
             diag.pcc = partial_correlation(
                 record, pcc_settings or PCCSettings(), null=closed_loop_null
@@ -201,7 +250,30 @@ def diagnose_record(
     source = record.meta.get("source")
     notes = [f"{source}: {n}" if source else n for n in record.meta.get("data_notes", [])]
     diag.warnings = notes + [str(w.message) for w in caught]
+    if control is not None:
+        from mpmkit.relevance import control_answer
+
+        table, tuning, where = control
+        pmr = diag.pmr
+        diag.control = control_answer(
+            table, pmr.fits, pmr.rows, record.model, tuning, where, profile
+        )
+        if where == "defaults":
+            diag.warnings.append(
+                "the record names no MPC tuning: the control-relevant tolerances and costs "
+                "are those of the default tuning (give the model file's [mpc])"
+            )
     return diag
+
+
+def _control_table(record: Record, loss: float | None, profile):
+    """The record's control-relevant tolerance table, its MPC tuning and where that came from."""
+    from mpmkit.relevance import DEFAULT_PERFORMANCE_LOSS, control_tolerances
+
+    tuning = record.tuning or MPCTuning()
+    where = "defaults" if record.tuning is None else (record.tuning_source or "record")
+    loss = DEFAULT_PERFORMANCE_LOSS if loss is None else loss
+    return control_tolerances(record.model, tuning, profile, loss), tuning, where
 
 
 def diagnose(
@@ -211,6 +283,9 @@ def diagnose(
     *,
     pmr_settings: PMRSettings | None = None,
     pcc_settings: PCCSettings | None = None,
+    tolerance: Tolerance = "control",
+    performance_loss: float | None = None,
+    profile: OperatingProfile | None = None,
 ) -> Diagnosis:
     """Diagnose model-plant mismatch in closed-loop data: PMR, partial correlation or both.
 
@@ -234,6 +309,9 @@ def diagnose(
         Settings of the PMR estimate (`mpmkit.detection.PMRSettings`).
     pcc_settings : PCCSettings, optional
         Settings of the partial correlation (`mpmkit.detection.PCCSettings`).
+    tolerance, performance_loss, profile
+        The question the verdicts answer: see `diagnose_record` (default: the
+        control-relevant bands at +10 % of the MPC's cost, and what each mismatch costs).
 
     Returns
     -------
@@ -263,7 +341,15 @@ def diagnose(
         record = dataclasses.replace(record, model=model)
     if isinstance(spec, ModelSpec):
         record = add_model_tuning(record, spec)
-    return diagnose_record(record, method, pmr_settings, pcc_settings)
+    return diagnose_record(
+        record,
+        method,
+        pmr_settings,
+        pcc_settings,
+        tolerance=tolerance,
+        performance_loss=performance_loss,
+        profile=profile,
+    )
 
 
 def add_model_tuning(record: Record, spec: ModelSpec | None) -> Record:

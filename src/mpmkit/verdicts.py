@@ -15,28 +15,33 @@ import math
 from dataclasses import dataclass, replace
 from typing import Final, Literal
 
-from scipy import optimize, stats
+from scipy import optimize
 
 from mpmkit._json import finite
+from mpmkit._tolerances import ChannelBands, Tolerances, normal_quantile
 
 __all__ = [
     "FASTER",
+    "HARMLESS",
     "HIGHER",
     "INCONCLUSIVE",
     "INVERTED",
     "LONGER",
     "LOWER",
+    "MATTERS",
     "NO",
     "NONE",
     "SHORTER",
     "SLOWER",
     "UNDECIDED",
     "YES",
+    "ChannelBands",
     "DelayWord",
     "DynamicsWord",
     "GainWord",
     "MismatchWord",
     "ParameterWord",
+    "RelevanceWord",
     "Tolerances",
     "Verdict",
     "delay_verdict",
@@ -69,6 +74,10 @@ SHORTER: Final = "shorter"
 #: A channel's mismatch: some parameter shows a direction, all are ``none``.
 YES: Final = "yes"
 NO: Final = "no"
+#: A channel's mismatch against the controller: its cost's interval lies beyond the chosen
+#: performance loss (``MATTERS``) or within it (``HARMLESS``).
+MATTERS: Final = "matters"
+HARMLESS: Final = "harmless"
 #: The words that name no direction.
 UNDECIDED: Final = (NONE, INCONCLUSIVE)
 
@@ -77,115 +86,7 @@ DynamicsWord = Literal["faster", "slower", "none", "inconclusive"]
 DelayWord = Literal["longer", "shorter", "none", "inconclusive"]
 ParameterWord = GainWord | DynamicsWord | DelayWord
 MismatchWord = Literal["yes", "no", "inconclusive"]
-
-
-def normal_quantile(confidence: float) -> float:
-    """The two-sided normal quantile of a confidence level.
-
-    Parameters
-    ----------
-    confidence : float
-        Two-sided confidence level in (0, 1).
-
-    Returns
-    -------
-    float
-        z with P(|N(0, 1)| ≤ z) = ``confidence``.
-
-    Examples
-    --------
-    >>> round(normal_quantile(0.95), 4)
-    1.96
-    """
-    return float(stats.norm.ppf(0.5 + confidence / 2))
-
-
-@dataclass(frozen=True)
-class Tolerances:
-    """Practical tolerances of the verdicts.
-
-    Parameters
-    ----------
-    gain : float
-        Relative tolerance on the static-gain (integrator-gain) ratio: 0.05 is ±5 %.
-    time_constant : float
-        Relative tolerance on the time-constant ratio τ_p/τ_m.
-    delay_samples : float
-        Tolerance on θ_p − θ_m, in samples.
-    pole : float
-        A model channel whose pole lies below ``pole`` × the lowest frequency the record
-        resolves is integrating for the purposes of the verdicts.
-    horizon_samples : int or None
-        For integrating channels the plant pole α_p is ``none`` when its effect on the step
-        response over this many samples (the MPC's prediction horizon, paper eq. 1:
-        N_P = 20) stays within the gain tolerance: 1 − (1 − e^{−α T})/(α T) ≤ ``gain``.
-        None (default): the MPC's own horizon when the record names its tuning, else 20.
-    confidence : float
-        Two-sided confidence level of every interval, and of the ``none`` test.
-    direction_confidence : float
-        Level of the interval a direction (``higher``, ``slower``, ``longer``, …) must
-        clear. Higher than ``confidence``: a wrong direction sends an engineer to
-        re-identify the wrong sub-model, an ``inconclusive`` only asks for more data.
-        0.998 is a 5 % family-wise error over the 27 parameters of a 3 × 3 diagnosis
-        (Bonferroni).
-    max_relative_error : float
-        A gain or time-constant ratio whose relative standard error is above this is too
-        weakly excited for its linearised interval to be trusted: that parameter alone is
-        ``inconclusive``.
-
-    Examples
-    --------
-    >>> tol = Tolerances(gain=0.1)
-    >>> tol.gain, round(tol.z, 3)
-    (0.1, 1.96)
-    """
-
-    gain: float = 0.05
-    time_constant: float = 0.05
-    delay_samples: float = 0.3
-    pole: float = 0.1
-    horizon_samples: int | None = None
-    confidence: float = 0.95
-    direction_confidence: float = 0.998
-    max_relative_error: float = 0.2
-
-    def __post_init__(self) -> None:
-        from mpmkit.errors import SettingsError
-        from mpmkit.limits import MAX_CONFIDENCE
-
-        for name in ("gain", "time_constant", "delay_samples", "pole", "max_relative_error"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise SettingsError(
-                    f"tolerance {name}={v!r} must be a finite number > 0", parameter=name
-                )
-        if not (0.5 <= self.confidence <= MAX_CONFIDENCE):
-            raise SettingsError(
-                f"confidence={self.confidence!r} must be in [0.5, {MAX_CONFIDENCE}]",
-                parameter="confidence",
-            )
-        if not (self.confidence <= self.direction_confidence <= MAX_CONFIDENCE):
-            raise SettingsError(
-                f"direction_confidence={self.direction_confidence!r} must be in "
-                f"[confidence, {MAX_CONFIDENCE}]",
-                parameter="direction_confidence",
-            )
-        h = self.horizon_samples
-        if h is not None and not (isinstance(h, int) and h >= 1):
-            raise SettingsError(
-                f"horizon_samples={self.horizon_samples!r} must be an integer >= 1",
-                parameter="horizon_samples",
-            )
-
-    @property
-    def z(self) -> float:
-        """Two-sided normal quantile of the confidence level."""
-        return normal_quantile(self.confidence)
-
-    @property
-    def z_direction(self) -> float:
-        """Two-sided normal quantile of the direction confidence level."""
-        return normal_quantile(self.direction_confidence)
+RelevanceWord = Literal["matters", "harmless", "inconclusive"]
 
 
 @dataclass(frozen=True)
@@ -245,8 +146,10 @@ def interval_verdict(
     above: str,
     below: str,
     strict: tuple[float, float] | None = None,
+    edges: tuple[float, float] | None = None,
 ) -> str:
-    """The word of an interval against a tolerance band about ``center``.
+    """The word of an interval against a tolerance band about ``center`` (or the band
+    ``edges``, lower and upper, where given).
 
     ``none`` when [lo, hi] lies within center ± tol; ``above``/``below`` when the
     ``strict`` interval (default [lo, hi]) lies beyond it; else ``inconclusive``. A
@@ -269,12 +172,13 @@ def interval_verdict(
     """
     if math.isnan(lo) or math.isnan(hi):
         return INCONCLUSIVE
+    e_lo, e_hi = edges if edges is not None else (center - tol, center + tol)
     s_lo, s_hi = strict if strict is not None else (lo, hi)
-    if math.isfinite(s_lo) and s_lo > center + tol and lo > center + tol:
+    if math.isfinite(s_lo) and s_lo > e_hi and lo > e_hi:
         return above
-    if math.isfinite(s_hi) and s_hi < center - tol and hi < center - tol:
+    if math.isfinite(s_hi) and s_hi < e_lo and hi < e_lo:
         return below
-    if math.isfinite(lo) and math.isfinite(hi) and lo >= center - tol and hi <= center + tol:
+    if math.isfinite(lo) and math.isfinite(hi) and lo >= e_lo and hi <= e_hi:
         return NONE
     return INCONCLUSIVE
 
@@ -332,7 +236,7 @@ def gain_verdict(
         strict = strict_interval(g, (lo, hi), tol)
     if math.isfinite(strict[1]) and strict[1] < 0:
         return INVERTED
-    verdict = interval_verdict(lo, hi, 1.0, tol.gain, HIGHER, LOWER, strict)
+    verdict = interval_verdict(lo, hi, 1.0, tol.gain, HIGHER, LOWER, strict, tol.gain_edges)
     if verdict == LOWER and strict[0] <= 0:
         return INCONCLUSIVE
     return verdict
@@ -356,12 +260,18 @@ def time_constant_verdict(
     'faster'
     """
     if strict is not None:
-        return interval_verdict(lo, hi, 1.0, tol.time_constant, SLOWER, FASTER, strict)
+        return interval_verdict(
+            lo, hi, 1.0, tol.time_constant, SLOWER, FASTER, strict, tol.time_constant_edges
+        )
     if not (t > 0 and lo > 0 and math.isfinite(hi)):
-        return interval_verdict(lo, hi, 1.0, tol.time_constant, SLOWER, FASTER)
+        return interval_verdict(
+            lo, hi, 1.0, tol.time_constant, SLOWER, FASTER, None, tol.time_constant_edges
+        )
     logs = strict_interval(math.log(t), (math.log(lo), math.log(hi)), tol)
     strict = (math.exp(logs[0]), math.exp(logs[1]))
-    return interval_verdict(lo, hi, 1.0, tol.time_constant, SLOWER, FASTER, strict)
+    return interval_verdict(
+        lo, hi, 1.0, tol.time_constant, SLOWER, FASTER, strict, tol.time_constant_edges
+    )
 
 
 def delay_verdict(
@@ -393,7 +303,9 @@ def delay_verdict(
     """
     if strict is None:
         strict = strict_interval(d, (lo, hi), tol, (bound, math.inf))
-    return interval_verdict(lo, hi, 0.0, tol.delay_samples * ts, LONGER, SHORTER, strict)
+    return interval_verdict(
+        lo, hi, 0.0, tol.delay_samples * ts, LONGER, SHORTER, strict, tol.delay_edges(ts)
+    )
 
 
 def pole_limit(ts: float, tol: Tolerances) -> float:
@@ -413,6 +325,8 @@ def pole_limit(ts: float, tol: Tolerances) -> float:
     >>> round(pole_limit(10.0, Tolerances()), 6)
     0.000517
     """
+    if tol.pole_band is not None:
+        return tol.pole_band
     target = tol.gain
 
     def short(x: float) -> float:

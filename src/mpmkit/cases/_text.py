@@ -92,6 +92,14 @@ def case_study_lines(case) -> list[str]:
         f"(PMR on {case.settings['hours_dither']:g} h of dither, partial correlation on "
         f"{case.settings['hours_step']:g} h around the JT step)"
     ]
+    control = getattr(case, "control", None)
+    if control is not None:
+        s = control.score()
+        lines.append(
+            f"control relevance of the dither run: {s['right']}/{sum(s.values())} right, "
+            f"{s['wrong']} wrong, {s['inconclusive']} inconclusive (against the true cost of "
+            "each mismatch alone); the strict table above answers the paper's ±5 % question"
+        )
     ex = case.excitation
     for key, label in (("paper", "paper dither"), ("design", "designed excitation")) * bool(ex):
         m, pred = ex["measured"][key], ex["predicted"][key]

@@ -469,6 +469,7 @@ def _row(model, plant, i, duration, tol):
 
 
 def _channel(out_name, in_name, e, p, cov, integrating, ts, tol) -> ChannelBound:
+    tol = tol.for_channel(out_name, in_name)
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
     rho = p.k / e.k
     if integrating:
@@ -481,22 +482,22 @@ def _channel(out_name, in_name, e, p, cov, integrating, ts, tol) -> ChannelBound
         g, g_sd = static_gain_ratio(e.alpha, rho, p.alpha, cov)
         dyn = e.alpha / p.alpha
         dyn_sd = dyn * sd[1] / p.alpha
-        dyn_m = _margin(dyn, dyn_sd, 1.0, tol.time_constant, tol)
+        dyn_m = _margin(dyn, dyn_sd, tol.time_constant_edges, tol)
     dth = p.theta - e.theta
     margin = {
-        "gain": _margin(g, g_sd, 1.0, tol.gain, tol),
+        "gain": _margin(g, g_sd, tol.gain_edges, tol),
         "dynamics": dyn_m,
-        "delay": _margin(dth, float(sd[2]), 0.0, tol.delay_samples * ts, tol),
+        "delay": _margin(dth, float(sd[2]), tol.delay_edges(ts), tol),
     }
     decidable = {k: bool(h < gap) for k, (h, gap) in margin.items()}
     chance = {
-        "gain": _chance(g, g_sd, 1.0, tol.gain, tol, gain=True),
+        "gain": _chance(g, g_sd, tol.gain_edges, tol, gain=True),
         "dynamics": (
             _pole_chance(dyn_m[1], dyn_sd, z)
             if integrating
-            else _chance(dyn, dyn_sd, 1.0, tol.time_constant, tol, log=True)
+            else _chance(dyn, dyn_sd, tol.time_constant_edges, tol, log=True)
         ),
-        "delay": _chance(dth, float(sd[2]), 0.0, tol.delay_samples * ts, tol),
+        "delay": _chance(dth, float(sd[2]), tol.delay_edges(ts), tol),
     }
     return ChannelBound(
         out_name,
@@ -517,8 +518,7 @@ def _channel(out_name, in_name, e, p, cov, integrating, ts, tol) -> ChannelBound
 def _chance(
     value: float,
     sd: float,
-    center: float,
-    tol_abs: float,
+    edges: tuple[float, float],
     tol: Tolerances,
     gain: bool = False,
     log: bool = False,
@@ -534,7 +534,7 @@ def _chance(
         return 0.0
     if not (sd > 0 and math.isfinite(sd)):
         return 1.0 if sd == 0 else 0.0
-    lo, hi = center - tol_abs, center + tol_abs
+    lo, hi = edges
     if log:
         if not value > 0:
             return 0.0
@@ -560,12 +560,13 @@ def _pole_chance(gap: float, sd: float, z: float) -> float:
 
 
 def _margin(
-    value: float, sd: float, center: float, tol_abs: float, tol: Tolerances
+    value: float, sd: float, edges: tuple[float, float], tol: Tolerances
 ) -> tuple[float, float]:
     """(half-width, gap): the bound's interval centred on the truth clears the tolerance
     when its half-width is below the gap to the nearest edge; the direction level for a
     true direction, the ``none`` level for a value within tolerance."""
-    inside = abs(value - center) <= tol_abs
+    lo, hi = edges
+    inside = lo <= value <= hi
     z = tol.z if inside else tol.z_direction
-    gap = min(abs(value - (center - tol_abs)), abs(value - (center + tol_abs)))
+    gap = min(abs(value - lo), abs(value - hi))
     return float(z * sd), float(gap)

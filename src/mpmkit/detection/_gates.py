@@ -30,7 +30,7 @@ __all__ = ["CHANNEL_GATES", "GATES", "RECORD_GATES", "Evidence", "apply_gates"]
 #: edge check's level (in cost, σ²) is not checked: the Wald picture would have to be
 #: off by half in standard errors.
 EDGE_SKIP = 4.0
-_EDGES = {HIGHER: +1, LOWER: -1, FASTER: -1, SLOWER: +1}
+_EDGES = {HIGHER: 1, LOWER: 0, FASTER: 0, SLOWER: 1}  # which end of the band
 
 
 @dataclass(frozen=True)
@@ -190,14 +190,14 @@ def edge_check(fit: ChannelFit, ev: Evidence) -> ChannelFit:
         return fit
     tol = ev.tolerances
     limit = _edge_level(fit, ev)
-    for part, tol_part in (("gain", tol.gain), ("dynamics", tol.time_constant)):
+    for part, edges in (("gain", tol.gain_edges), ("dynamics", tol.time_constant_edges)):
         v = getattr(fit, part)
         if part == "dynamics" and fit.integrating:
             continue
         if v.verdict == INVERTED:
             edge = 0.0
         elif v.verdict in _EDGES:
-            edge = 1.0 + _EDGES[v.verdict] * tol_part
+            edge = edges[_EDGES[v.verdict]]
         else:
             continue
         se = (v.ci[1] - v.ci[0]) / (2 * tol.z)

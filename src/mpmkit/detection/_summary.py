@@ -116,15 +116,15 @@ def _beyond(result, c: dict, part: str) -> bool:
     """Whether the printed interval of an undecided parameter lies wholly beyond its
     tolerance: a direction the 95 % interval shows and the direction level does not yet
     (a reader of the numbers alone would take it for decided)."""
-    t, d = result.settings.tolerances, c[part]
+    t, d = result.settings.tolerances.for_channel(c["output"], c["input"]), c[part]
     lo, hi = d["ci"]
     if lo is None or hi is None or (part == "dynamics" and c["integrating"]):
         return False
     if part == "delay":
-        edge = t.delay_samples * result.model.sample_time
-        return lo > edge or hi < -edge
-    tol = t.gain if part == "gain" else t.time_constant
-    return lo > 1 + tol or hi < 1 - tol
+        e_lo, e_hi = t.delay_edges(result.model.sample_time)
+    else:
+        e_lo, e_hi = t.gain_edges if part == "gain" else t.time_constant_edges
+    return lo > e_hi or hi < e_lo
 
 
 def _estimator_note(result) -> str:

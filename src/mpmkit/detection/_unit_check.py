@@ -142,7 +142,8 @@ def hold_unit_gains(result: PMRResult, record: Record) -> PMRResult:
             f"{' and '.join(names)} look{'s' if len(names) == 1 else ''} recorded in another "
             f"unit (ratio {f.gain.estimate:.3g}; the levels' factor {expected(i, j):.3g})"
         )
-        ev = Evidence(model.G[i, j], result.settings.tolerances, model.sample_time, unit=why)
+        tol = result.settings.tolerances.for_channel(model.outputs[i].name, model.inputs[j].name)
+        ev = Evidence(model.G[i, j], tol, model.sample_time, unit=why)
         fits[i][j] = apply_gates(f, ev, RECORD_GATES)
     notes = list(result.warnings) + _unit_notes(model, factors, matched, unit)
     return replace(result, fits=tuple(tuple(r) for r in fits), warnings=tuple(notes))

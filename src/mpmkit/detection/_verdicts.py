@@ -267,7 +267,7 @@ def _gain(element, fitted: tuple, tol: Tolerances, integrating: bool, length: fl
         g, g_sd = static_gain_ratio(element.alpha, rho, alpha_p, cov)
     g_rel = g_sd / abs(g) if g != 0 else math.inf
     k = tol.z_direction / tol.z
-    edges = (1 - tol.gain, 1 + tol.gain)
+    edges = tol.gain_edges
     if profile:
         g_ci, strict = profile
         gain = Verdict(gain_verdict(g, *g_ci, tol, strict), g, tuple(g_ci))
@@ -297,7 +297,7 @@ def _dynamics(
         dynamics = Verdict(pole_verdict(alpha_p, *a_ci, ts, tol), alpha_p, a_ci)
         return _needed(dynamics, (0.0, pole_limit(ts, tol)), length, 0.0, 1.0, k)
     t_ratio = element.alpha / alpha_p if alpha_p > 0 else math.inf
-    edges = (1 - tol.time_constant, 1 + tol.time_constant)
+    edges = tol.time_constant_edges
     if profile:
         t_ci, strict = profile
         dynamics = Verdict(
@@ -323,7 +323,7 @@ def _delay(element, estimate: ChannelEstimate, sd: float, ts: float, tol: Tolera
         dtheta,
         tuple(d_ci),
     )
-    edges = (-tol.delay_samples * ts, tol.delay_samples * ts)
+    edges = tol.delay_edges(ts)
     return _needed(delay, edges, estimate.length, 0.0, 1.0, tol.z_direction / tol.z)
 
 

@@ -41,6 +41,7 @@ from mpmkit.detection import (
     score_verdicts,
 )
 from mpmkit.models import ProcessModel, convert_time, mill
+from mpmkit.report._control import ControlRun, control_run, plot_control
 from mpmkit.report._paper import PAPER_TABLE3, PAPER_TABLE4
 from mpmkit.report._trajectories import plot_trajectories
 from mpmkit.simulation import (
@@ -82,6 +83,8 @@ class CaseStudy:
     pmr_spectral: PMRResult | None = None
     #: Experiment 3: paper dither vs the designed excitation under realistic noise.
     excitation: dict = field(default_factory=dict)
+    #: The dither run under the control-relevant bands, with what each mismatch costs.
+    control: ControlRun | None = None
 
     @property
     def report(self) -> Path:
@@ -261,6 +264,7 @@ class _Runs:
     pcc: PCCResult
     pmr: PMRResult
     spectral: PMRResult
+    control: ControlRun
 
 
 def _simulate(
@@ -294,9 +298,10 @@ def _simulate(
     return step, dither
 
 
-def _diagnose(files: dict) -> _Runs:
+def _diagnose(files: dict, plant) -> _Runs:
     """The written files diagnosed exactly as ``mpmkit diagnose`` does: partial correlation
-    of the step, both PMR estimates of the dither."""
+    of the step, both PMR estimates of the dither at the strict tolerances, and the dither
+    under the control-relevant bands with what each mismatch costs (against ``plant``'s)."""
     step = read_record(files["step data"])
     dither = read_record(files["dither data"])
     with warnings.catch_warnings():
@@ -304,7 +309,7 @@ def _diagnose(files: dict) -> _Runs:
         pcc = partial_correlation(step, null=closed_loop_null)
         pmr = estimate_pmr(dither)
         spectral = estimate_pmr(dither, SPECTRAL)
-    return _Runs(step, dither, pcc, pmr, spectral)
+    return _Runs(step, dither, pcc, pmr, spectral, control_run(dither, plant))
 
 
 def _figures(setup: _Setup, out: Path, files: dict, runs: _Runs) -> None:
@@ -322,6 +327,7 @@ def _figures(setup: _Setup, out: Path, files: dict, runs: _Runs) -> None:
         "fig3_partial_correlation": runs.pcc.plot(),
         "fig4_pmr_magnitude": plot_pmr(spectral, "magnitude", truth=truth, overlay=runs.pmr),
         "fig5_pmr_phase": plot_pmr(spectral, "phase", truth=truth, overlay=runs.pmr),
+        "fig0_control_cost": plot_control(runs.control),
     }
     for key, fig in figures.items():
         path = out / f"{key}.png"
@@ -382,6 +388,11 @@ def _write_tables(
         },
         "settings": settings,
         "pmr": {**pmr.to_dict(), "data": str(files["dither data"])},
+        "pmr_control": {
+            **runs.control.diagnosis.to_dict(data=str(files["dither data"])),
+            "truth": {f"{o}/{i}": v for (o, i), v in runs.control.truth.items()},
+            "score": runs.control.score(),
+        },
         "pmr_spectral": {**spectral.to_dict(), "data": str(files["dither data"])},
         "pcc": {**pcc.to_dict(), "data": str(files["step data"])},
         "table3": {"ours": pcc.mean.tolist(), "paper": PAPER_TABLE3.tolist()},
@@ -500,7 +511,7 @@ def reproduce(
     sims = _simulate(setup, out, files, clock, seed, (dither_hours, step_hours), show_bars)
     msg = "[3/6] diagnosing: partial correlation (step), PMR time-domain and spectral (dither)"
     with clock.stage("diagnose", msg):
-        runs = _diagnose(files)
+        runs = _diagnose(files, scenario.plant(model))
         t4 = table4(runs.pmr, model, scenario.plant(model), spectral=runs.spectral)
     with clock.stage("figures", "[4/6] drawing figures"):
         _figures(setup, out, files, runs)
@@ -522,6 +533,7 @@ def reproduce(
         clock.total(),
         runs.spectral,
         excitation,
+        runs.control,
     )
     files["report"] = out / "report.html"
     files["report"].write_text(render_report(case, figures=files), encoding="utf-8")

@@ -369,8 +369,11 @@ def _settings(case) -> list[str]:
 
 def render_report(case, figures: dict[str, Path]) -> str:
     """The whole report as one HTML string."""
+    from mpmkit.report._control import control_section
+
     parts = [
         *_intro(case),
+        *control_section(case.control, case.pmr.model, figures.get("fig0_control_cost")),
         *_experiment_step(case, figures),
         *_experiment_dither(case, figures),
         *_experiment_excitation(case, figures),

@@ -419,16 +419,17 @@ def channel_truth(
         if e is None or p is None:
             continue
         integrating = e.alpha < integrating_below
+        tol = tolerances.for_channel(model.outputs[i].name, model.inputs[j].name)
         g = p.k / e.k if integrating else p.static_gain / e.static_gain
-        gain = gain_verdict(g, g, g, tolerances)
+        gain = gain_verdict(g, g, g, tol)
         t = math.nan
         if integrating:
             dyn = None if p.alpha != e.alpha else NONE
         else:
             t = e.alpha / p.alpha if p.alpha > 0 else math.inf
-            dyn = time_constant_verdict(t, t, t, tolerances)
+            dyn = time_constant_verdict(t, t, t, tol)
         d = p.theta - e.theta
-        delay = delay_verdict(d, d, d, ts, tolerances)
+        delay = delay_verdict(d, d, d, ts, tol)
         words = {
             "mismatch": mismatch_of(gain, dyn or NONE, delay),
             "gain": gain,

@@ -192,10 +192,16 @@ def _judge_row(run: _Run, i: int, cols, est: str, stationarity, row_fits: list) 
     direct = _direct(run, i, cols, est)
     for c, j in enumerate(cols):
         el = model.G[i, j]
+        tol_c = tol.for_channel(model.outputs[i].name, model.inputs[j].name)
         ev = Evidence(
-            el, tol, ts, True, direct=direct, nonstationary=_nonstationary(run, i, j, stationarity)
+            el,
+            tol_c,
+            ts,
+            True,
+            direct=direct,
+            nonstationary=_nonstationary(run, i, j, stationarity),
         )
-        row_fits[j] = apply_gates(judge(el, estimates[c], tol, ts), ev)
+        row_fits[j] = apply_gates(judge(el, estimates[c], tol_c, ts), ev)
 
 
 def _direct(run: _Run, i: int, cols, est: str) -> str:

@@ -156,7 +156,9 @@ def _judge_row(prep: Prepared, settings: PMRSettings, row: tuple, excited: bool,
         els, cols, _row_data(prep, i, du), ts, integ, noise_model=settings.noise_model, tol=tol
     )
     estimates = rf.estimates(integ, prep.n_cost * ts)
-    judged = [judge(e, est, tol, ts) for e, est in zip(els, estimates, strict=True)]
+    names = (model.outputs[i].name, [model.inputs[j].name for j in cols])
+    tols = [tol.for_channel(names[0], n) for n in names[1]]
+    judged = [judge(e, est, t, ts) for e, est, t in zip(els, estimates, tols, strict=True)]
     info = _row_dict(model, i, rf)
     misfit = _misfit(model, i, rf, notes)
     noise = _noise_dependence(rf, excited)
@@ -167,7 +169,7 @@ def _judge_row(prep: Prepared, settings: PMRSettings, row: tuple, excited: bool,
         grid = delay_grid_size(els[c], ts)
         ev = Evidence(
             els[c],
-            tol,
+            tols[c],
             ts,
             edge=_channel_edge(edge, c),
             delay_grid=grid,

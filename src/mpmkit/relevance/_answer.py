@@ -1,0 +1,170 @@
+"""The controller's answer to a diagnosis: the bands used, what each mismatch costs, and
+which sub-model to re-identify first (`ControlAnswer`, `control_answer`)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from mpmkit._summary import Summary
+from mpmkit.control import MPC, MPCTuning
+from mpmkit.relevance._impact import Impact, control_impact
+from mpmkit.relevance._loop import LinearController
+from mpmkit.relevance._profile import OperatingProfile
+from mpmkit.relevance._table import ToleranceTable
+from mpmkit.verdicts import MATTERS
+
+__all__ = ["ControlAnswer", "control_answer", "tolerance_summary"]
+
+
+@dataclass(frozen=True)
+class ControlAnswer:
+    """The control-relevant answer of one diagnosis.
+
+    Attributes
+    ----------
+    table : ToleranceTable
+        The bands the verdict words used.
+    impact : Impact
+        The fitted mismatches' cost, per channel and together, and the ranking.
+    profile : OperatingProfile
+        The operating profile of the impact (the table's set-points and the disturbances
+        the fit estimated).
+    tuning_source : str
+        Where the MPC's tuning came from (``record``, ``model file``, ``defaults``).
+    """
+
+    table: ToleranceTable
+    impact: Impact
+    profile: OperatingProfile
+    tuning_source: str
+
+    def to_dict(self) -> dict:
+        d = self.impact.to_dict()
+        d["profile"] = self.profile.to_dict()
+        d["tuning_source"] = self.tuning_source
+        d["nominal_cost"] = self.impact.nominal_cost
+        return d
+
+    def channel_dict(self, output: str, input: str) -> dict:
+        return self.impact.channel(output, input).to_dict()
+
+    def summary(self) -> Summary:
+        """The ranked answer: each channel's relevance verdict and cost, most costly first."""
+        imp = self.impact
+        thr = imp.threshold
+        order = sorted(imp.channels, key=lambda c: _order(c))
+        rows = tuple(
+            (
+                f"{c.output}/{c.input}",
+                c.verdict,
+                _pct(c.cost_increase),
+                f"[{_pct(c.interval[0])}, {_pct(c.interval[1])}]",
+                _pct(c.recovery),
+            )
+            for c in order
+        )
+        ranked = imp.ranking()
+        first = (
+            f"Re-identify first: {ranked[0].output}/{ranked[0].input} (correcting it recovers "
+            f"{_pct(ranked[0].recovery)} of the cost)."
+            if ranked and ranked[0].verdict == MATTERS
+            else "No sub-model's mismatch is shown to matter."
+            if not any(c.verdict == MATTERS for c in imp.channels)
+            else ""
+        )
+        notes = (
+            f"Whole plant: cost {_pct(imp.cost_increase)} "
+            f"[{_pct(imp.interval[0])}, {_pct(imp.interval[1])}], {imp.verdict}.",
+            first,
+            f"Cost: the MPC's own objective per sample (its weights) on the operating profile "
+            f"(set-point σ {_levels(self.profile)}, mean hold {self.profile.hold:g} samples, "
+            f"the fitted disturbances), plant estimate against the model as plant; 95 % "
+            f"intervals over {imp.draws} parameter draws (seed {imp.seed}), an unstable draw "
+            f"counting as +∞. matters: the interval lies beyond +{thr:.0%}; harmless: within. "
+            f"Tuning: {self.tuning_source}.",
+        )
+        return Summary(
+            f"Control relevance (performance loss {thr:.0%} of the MPC's cost)",
+            ("channel", "relevance", "cost rise", "95 % interval", "recovers"),
+            rows,
+            tuple(n for n in notes if n),
+        )
+
+
+def _order(c) -> tuple:
+    rank = {"matters": 0, "inconclusive": 1, "harmless": 2}.get(c.verdict, 3)
+    v = c.cost_increase if math.isfinite(c.cost_increase) else -math.inf
+    return (rank, -v)
+
+
+def _pct(x: float) -> str:
+    if math.isnan(x):
+        return "n/a"
+    if math.isinf(x):
+        return "unstable" if x > 0 else "-inf"
+    return f"{100 * x:+.1f} %"
+
+
+def _levels(profile: OperatingProfile) -> str:
+    return ", ".join(f"{k} {v:.3g}" for k, v in (profile.setpoint_std or {}).items())
+
+
+def control_answer(
+    table: ToleranceTable,
+    fits,
+    rows,
+    model,
+    tuning: MPCTuning,
+    tuning_source: str,
+    profile: OperatingProfile | None = None,
+) -> ControlAnswer:
+    """The impact of a diagnosis's ``fits`` on the table's profile plus the disturbances of
+    its noise-model ``rows`` (`mpmkit.detection.PMRResult.rows`)."""
+    base = (profile or OperatingProfile()).resolve(model, tuning.horizon)
+    prof = base.with_disturbances(rows).resolve(model, tuning.horizon)
+    lc = LinearController.of(MPC(model, tuning))
+    impact = control_impact(lc, fits, prof.shaping(model, lc.w), table.performance_loss)
+    return ControlAnswer(table, impact, prof, tuning_source)
+
+
+def tolerance_summary(table: ToleranceTable, time_unit: str) -> Summary:
+    """The bands of a tolerance table: one row per channel."""
+
+    def edge(pair, fmt) -> str:
+        lo, hi = pair
+        mark = {"unstable": "!", "limit": "", "loss": ""}
+        left = ("≤" if lo.kind == "limit" else "") + fmt(lo.value) + mark[lo.kind]
+        right = ("≥" if hi.kind == "limit" else "") + fmt(hi.value) + mark[hi.kind]
+        return f"{left} … {right}"
+
+    def ratio(v):
+        return f"{v:.3g}"
+
+    def samples(v):
+        return "-inf" if math.isinf(v) else f"{v:+.2f}"
+
+    rows = []
+    for c in table.channels:
+        dyn_fmt = (lambda v: f"{v:.3g} 1/{time_unit}") if c.integrating else ratio
+        rows.append(
+            (
+                f"{c.output}/{c.input}",
+                edge(c.gain, ratio),
+                edge(c.dynamics, dyn_fmt),
+                edge(c.delay, samples),
+            )
+        )
+    return Summary(
+        f"Control-relevant tolerances of {table.model} (cost rise {table.performance_loss:.0%})",
+        ("channel", "gain ratio", "time constant ratio (integrating: plant pole)",
+         "delay (samples)"),
+        tuple(rows),
+        (
+            "Each band is the plant deviation, one parameter of one channel at a time, at "
+            f"which the MPC's own cost on the operating profile rises by "
+            f"{table.performance_loss:.0%}. '!': the loop loses stability just beyond the "
+            "edge (a cliff); '≤', '≥': no such rise within the search range (or the physical "
+            "limit: no delay below zero).",
+        ),
+    )  # fmt: skip

@@ -1,0 +1,264 @@
+"""What each fitted mismatch costs the controller, with an interval, and what to fix first.
+
+From a diagnosis's fitted ratio parameters (ρ, α_p, Δθ) and their covariance (paper
+eq. 11; `mpmkit.detection.ChannelEstimate`), the plant estimate is the model with each
+channel replaced by `Element.mismatched`. Its cost on the operating profile (the design
+set-points and the disturbances the fit estimated, `mpmkit.relevance.OperatingProfile`)
+against the model's own gives the impact. The interval is not a delta-method band (the
+cost has cliffs where the loop loses stability): it is the 2.5–97.5 % range of the impact
+over parameter draws from the fit's normal approximation, an unstable draw counting as an
+unbounded rise. Channels are drawn independently (the estimates give each channel's
+covariance, not the covariance between channels of a row).
+
+An integrating channel keeps the model's integrator in the plant estimate: its pole
+estimate bounds how far from an integrator the plant may be, and that (often a loss of
+stability, see the channel's ``dynamics`` band) is reported by the dynamics word, not
+folded into the impact.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from mpmkit.relevance._channels import replace_element
+from mpmkit.relevance._loop import SMALL_GAIN, LinearController
+from mpmkit.verdicts import HARMLESS, INCONCLUSIVE, MATTERS
+
+__all__ = ["ChannelImpact", "Impact", "relevance_verdict"]
+
+#: Parameter draws per interval (seeded: `IMPACT_SEED`).
+DRAWS = 100
+IMPACT_SEED = 20261222
+_LEVEL = 0.95
+
+
+def relevance_verdict(lo: float, hi: float, threshold: float) -> str:
+    """``matters`` when the impact's interval lies beyond the threshold, ``harmless`` when
+    within it, else ``inconclusive``.
+
+    Examples
+    --------
+    >>> relevance_verdict(0.2, 0.5, 0.1), relevance_verdict(-0.01, 0.03, 0.1)
+    ('matters', 'harmless')
+    >>> relevance_verdict(0.05, math.inf, 0.1)
+    'inconclusive'
+    """
+    if math.isnan(lo) or math.isnan(hi):
+        return INCONCLUSIVE
+    if lo > threshold:
+        return MATTERS
+    if hi < threshold:
+        return HARMLESS
+    return INCONCLUSIVE
+
+
+@dataclass(frozen=True)
+class ChannelImpact:
+    """One channel's mismatch alone: the cost rise (a share: 0.1 is +10 %), its interval,
+    the relevance verdict, and what correcting it would recover of the whole plant's rise."""
+
+    output: str
+    input: str
+    verdict: str
+    cost_increase: float
+    interval: tuple[float, float]
+    recovery: float = math.nan
+    reason: str = ""
+
+    def to_dict(self) -> dict:
+        d = {
+            "verdict": self.verdict,
+            "cost_increase": _finite(self.cost_increase),
+            "interval": [_finite(self.interval[0]), _finite(self.interval[1])],
+            "recovery": _finite(self.recovery),
+        }
+        if self.reason:
+            d["reason"] = self.reason
+        return d
+
+
+@dataclass(frozen=True)
+class Impact:
+    """The whole plant's cost rise with every fitted mismatch, its interval, per-channel
+    impacts and the ranking (which sub-model to re-identify first)."""
+
+    threshold: float
+    cost_increase: float
+    interval: tuple[float, float]
+    channels: tuple[ChannelImpact, ...]
+    nominal_cost: float
+    draws: int
+    seed: int
+
+    @property
+    def verdict(self) -> str:
+        return relevance_verdict(*self.interval, self.threshold)
+
+    def ranking(self) -> list[ChannelImpact]:
+        """Channels whose correction recovers cost, most first (only ``matters`` and
+        ``inconclusive`` ones: a ``harmless`` channel is not worth a re-identification)."""
+        cands = [
+            c
+            for c in self.channels
+            if c.verdict != HARMLESS and math.isfinite(c.recovery) and c.recovery > 0
+        ]
+        return sorted(cands, key=lambda c: -c.recovery)
+
+    def channel(self, output: str, input: str) -> ChannelImpact:
+        return next(c for c in self.channels if (c.output, c.input) == (output, input))
+
+    def to_dict(self) -> dict:
+        return {
+            "performance_loss": self.threshold,
+            "verdict": self.verdict,
+            "cost_increase": _finite(self.cost_increase),
+            "interval": [_finite(self.interval[0]), _finite(self.interval[1])],
+            "ranking": [
+                {"output": c.output, "input": c.input, "recovery": _finite(c.recovery)}
+                for c in self.ranking()
+            ],
+            "draws": self.draws,
+            "seed": self.seed,
+        }
+
+
+def _finite(v: float) -> float | None:
+    return float(v) if math.isfinite(v) else None
+
+
+class _Plants:
+    """Plant estimates built from fitted channels: the point and the draws."""
+
+    def __init__(self, lc: LinearController, fits, rng: np.random.Generator, draws: int):
+        self.lc, self.model = lc, lc.model
+        self.P0 = lc.plant_response(self.model.G)
+        self.N = lc.nominal_gain(self.P0)
+        self.point: dict = {}
+        self.samples: dict = {}
+        for i, j, e in self.model.G:
+            fit = fits[i][j]
+            if e is None or fit is None or not _usable(fit):
+                continue
+            self.point[i, j] = _element(e, fit, fit.rho, fit.alpha_p, fit.dtheta)
+            self.samples[i, j] = [_element(e, fit, *p) for p in _draws(e, fit, rng, draws)]
+
+    def response(self, elements: dict) -> np.ndarray:
+        P = self.P0.copy()
+        for (i, j), e in elements.items():
+            P[:, i, j] = self.lc.channel_response(e)
+        return P
+
+    def stable(self, elements: dict, P: np.ndarray) -> bool:
+        if not elements:
+            return True
+        if len(elements) == 1:  # one channel: the scalar loop it closes, |δ_ij N_ji|
+            ((i, j),) = elements
+            gain = np.abs((P[:, i, j] - self.P0[:, i, j]) * self.N[:, j, i])
+        else:  # the Frobenius norm bounds the 2-norm of N Δ from above
+            gain = np.sqrt(np.sum(np.abs(self.N @ (P - self.P0)) ** 2, axis=(-2, -1)))
+        if np.max(gain) < SMALL_GAIN:
+            return True
+        G = self.model.G
+        for (i, j), e in elements.items():
+            G = replace_element(G, i, j, e)
+        return self.lc.stable(G)
+
+    def rises(self, sets: list[dict], shaping, J0: float) -> np.ndarray:
+        """The cost rise of each plant in ``sets`` (elements by channel), unstable: +∞."""
+        P = np.stack([self.response(s) for s in sets])
+        rise = self.lc.cost(P, *shaping) / J0 - 1.0
+        for n, s in enumerate(sets):
+            if not self.stable(s, P[n]):
+                rise[n] = math.inf
+        return rise
+
+
+def _usable(fit) -> bool:
+    """An estimate whose verdicts were not all withheld by a failed check."""
+    if not all(math.isfinite(v) for v in (fit.rho, fit.alpha_p, fit.dtheta)):
+        return False
+    held = all(v.verdict == INCONCLUSIVE for v in (fit.gain, fit.dynamics, fit.delay))
+    return not (held and fit.reason)
+
+
+def _element(e, fit, rho, alpha_p, dtheta):
+    """The plant channel of fitted parameters; an integrating channel keeps its pole."""
+    alpha = None if fit.integrating else max(alpha_p, 1e-9 * max(e.alpha, 1e-300))
+    return e.mismatched(rho, alpha, max(dtheta, -e.theta), fit.integrating)
+
+
+def _draws(e, fit, rng, n):
+    cov = np.nan_to_num(np.asarray(fit.cov, dtype=float))
+    mean = np.array([fit.rho, fit.alpha_p, fit.dtheta])
+    if fit.integrating:
+        cov = cov.copy()
+        cov[1, :] = cov[:, 1] = 0.0
+    x = rng.multivariate_normal(mean, cov, size=n, method="eigh")
+    return [tuple(row) for row in x]
+
+
+def _interval(values: np.ndarray) -> tuple[float, float]:
+    a = (1.0 - _LEVEL) / 2.0
+    v = np.sort(values)
+    lo = v[math.floor(a * (v.size - 1))]
+    hi = v[math.ceil((1.0 - a) * (v.size - 1))]
+    return float(lo), float(hi)
+
+
+def control_impact(
+    lc: LinearController,
+    fits,
+    shaping,
+    threshold: float,
+    draws: int = DRAWS,
+    seed: int = IMPACT_SEED,
+) -> Impact:
+    """The impact of the fitted mismatches ``fits`` (n_out × n_in `ChannelFit` or None).
+
+    Parameters
+    ----------
+    lc : LinearController
+        The model's MPC as a linear controller.
+    fits : nested sequence of ChannelFit or None
+        A diagnosis's fits (`PMRResult.fits`).
+    shaping : (Fr, Fv)
+        The operating profile's shaping filters at ``lc.w`` (`OperatingProfile.shaping`).
+    threshold : float
+        The performance loss that matters (0.1 is +10 % of the MPC's cost).
+    draws, seed : int
+        Parameter draws per interval and their seed.
+
+    Returns
+    -------
+    Impact
+    """
+    rng = np.random.default_rng(seed)
+    plants = _Plants(lc, fits, rng, draws)
+    J0 = float(lc.cost(plants.P0, *shaping))
+    point_all = plants.rises([plants.point], shaping, J0)[0]
+    joint = [{ij: s[n] for ij, s in plants.samples.items()} for n in range(draws)]
+    all_draws = plants.rises(joint, shaping, J0) if joint and plants.samples else np.zeros(1)
+    m = lc.model
+    channels = []
+    for i, j, e in m.G:
+        if e is None:
+            continue
+        name = (m.outputs[i].name, m.inputs[j].name)
+        if (i, j) not in plants.point:
+            channels.append(ChannelImpact(*name, INCONCLUSIVE, math.nan, (math.nan, math.nan),
+                                          reason="no usable estimate"))  # fmt: skip
+            continue
+        alone = plants.rises([{(i, j): plants.point[i, j]}], shaping, J0)[0]
+        samples = plants.rises([{(i, j): s} for s in plants.samples[i, j]], shaping, J0)
+        lo, hi = _interval(samples)
+        rest = {ij: el for ij, el in plants.point.items() if ij != (i, j)}
+        recovery = point_all - plants.rises([rest], shaping, J0)[0]
+        channels.append(
+            ChannelImpact(*name, relevance_verdict(lo, hi, threshold), alone, (lo, hi), recovery)
+        )
+    return Impact(
+        threshold, float(point_all), _interval(all_draws), tuple(channels), J0, draws, seed
+    )

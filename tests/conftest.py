@@ -5,6 +5,21 @@ import pytest
 import mpmkit
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _tolerance_cache(tmp_path_factory):
+    """The control-relevant tolerance tables of the run cached in a folder of its own, not
+    in the user's ~/.cache (subprocesses inherit it)."""
+    import os
+
+    old = os.environ.get("MPMKIT_CACHE_DIR")
+    os.environ["MPMKIT_CACHE_DIR"] = str(tmp_path_factory.mktemp("mpmkit-cache"))
+    yield
+    if old is None:
+        os.environ.pop("MPMKIT_CACHE_DIR", None)
+    else:
+        os.environ["MPMKIT_CACHE_DIR"] = old
+
+
 @pytest.fixture(scope="session")
 def mill():
     return mpmkit.mill()

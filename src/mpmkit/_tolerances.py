@@ -193,3 +193,9 @@ class ChannelBands:
     time_constant: tuple[float, float] | None
     delay_samples: tuple[float, float]
     pole: float | None = None
+
+
+# Their public home is `mpmkit.verdicts` (what the documentation and reprs name).
+for _obj in (ChannelBands, Tolerances, normal_quantile):
+    _obj.__module__ = "mpmkit.verdicts"
+del _obj

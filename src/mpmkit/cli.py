@@ -93,10 +93,11 @@ def _cmd_tolerances(args) -> int:
     model, tuning = spec.model, cases.model_tuning(spec)
     loss = rel.DEFAULT_PERFORMANCE_LOSS if args.performance_loss is None else args.performance_loss
     table = rel.control_tolerances(model, tuning, profile_of(args), loss, not args.no_cache)
-    print(rel.tolerance_summary(table, model.time_unit).as_text())
+    wrote = []  # the file first: a reader that stops reading the table loses nothing
     if args.json:
         path = write_text_atomic(args.json, dumps(table.to_dict(), indent=2) + "\n", args.force)
-        print(f"wrote {shown(path)}")
+        wrote.append(f"wrote {shown(path)}")
+    print(rel.tolerance_summary(table, model.time_unit).as_text(), *wrote, sep="\n")
     return 0
 
 

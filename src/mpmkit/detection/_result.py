@@ -188,6 +188,7 @@ class PMRResult:
                             "plant_pole" if fit.integrating else "time_constant_ratio"
                         ),
                         "delay": _delay_dict(fit, self.model),
+                        "band": self._band(yv.name, uv.name, fit.integrating),
                         "fit": {
                             "high_frequency_gain_ratio": finite_or_none(fit.rho),
                             "plant_pole": finite_or_none(fit.alpha_p),
@@ -198,6 +199,22 @@ class PMRResult:
                     }
                 )
         return out
+
+    def _band(self, output: str, input: str, integrating: bool) -> dict:
+        """The channel's tolerance band each parameter was judged against."""
+        t = self.settings.tolerances.for_channel(output, input)
+        ts = self.model.sample_time
+        lo, hi = t.delay_edges(ts)
+        dyn = (
+            {"plant_pole_max": finite_or_none(pole_limit(ts, t))}
+            if integrating
+            else {"time_constant_ratio": [finite_or_none(x) for x in t.time_constant_edges]}
+        )
+        return {
+            "gain_ratio": [finite_or_none(x) for x in t.gain_edges],
+            **dyn,
+            "delay_samples": [finite_or_none(lo / ts), finite_or_none(hi / ts)],
+        }
 
     def to_dict(self) -> dict:
         t = self.settings.tolerances
@@ -212,6 +229,7 @@ class PMRResult:
             "n_averages": self.n_averages,
             "confidence": t.confidence,
             "tolerances": {
+                "name": t.name,
                 "gain_ratio": t.gain,
                 "time_constant_ratio": t.time_constant,
                 "delay_samples": t.delay_samples,

@@ -78,8 +78,9 @@ class ControlAnswer:
             f"[{_pct(imp.interval[0])}, {_pct(imp.interval[1])}], {imp.verdict}.",
             first,
             f"Cost: the MPC's own objective per sample (its weights) on the operating profile "
-            f"(set-point σ {_levels(self.profile)}, mean hold {self.profile.hold:g} samples, "
-            f"the fitted disturbances), plant estimate against the model as plant; 95 % "
+            f"(set-point σ {_levels(self.profile)}{_scaled(self.profile)}, mean hold "
+            f"{self.profile.hold:g} samples, the fitted disturbances), plant estimate "
+            f"against the model as plant; 95 % "
             f"intervals over {imp.draws} parameter draws (seed {imp.seed}), an unstable draw "
             f"counting as +∞. matters: the interval lies beyond +{thr:.0%}; harmless: within. "
             f"Tuning: {self.tuning_source}.",
@@ -106,6 +107,12 @@ def _pct(x: float) -> str:
     return f"{100 * x:+.1f} %"
 
 
+def _scaled(profile: OperatingProfile) -> str:
+    if profile.scale == 1.0:
+        return ""
+    return f", {profile.scale:.2g} × 5 % of each range to keep the loop within its limits"
+
+
 def _levels(profile: OperatingProfile) -> str:
     return ", ".join(f"{k} {v:.3g}" for k, v in (profile.setpoint_std or {}).items())
 
@@ -121,9 +128,9 @@ def control_answer(
 ) -> ControlAnswer:
     """The impact of a diagnosis's ``fits`` on the table's profile plus the disturbances of
     its noise-model ``rows`` (`mpmkit.detection.PMRResult.rows`)."""
-    base = (profile or OperatingProfile()).resolve(model, tuning.horizon)
-    prof = base.with_disturbances(rows).resolve(model, tuning.horizon)
     lc = LinearController.of(MPC(model, tuning))
+    base = (profile or OperatingProfile()).resolve(model, tuning.horizon).within_limits(lc)
+    prof = base.with_disturbances(rows).resolve(model, tuning.horizon)
     impact = control_impact(lc, fits, prof.shaping(model, lc.w), table.performance_loss)
     return ControlAnswer(table, impact, prof, tuning_source)
 

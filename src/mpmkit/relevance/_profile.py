@@ -12,7 +12,12 @@ The profile here is
   diagnosis fits, `mpmkit.detection` rows' ``noise_sigma`` and ``ar``).
 
 Defaults: σ_r = 5 % of the CV's range (its limits), a hold of five prediction horizons
-(the horizon is the settling time the controller was designed for), no disturbance.
+(the horizon is the settling time the controller was designed for), no disturbance. The
+analysis is that of the MPC with no constraint active, so the default set-point σ are
+scaled down, all by one factor, until the nominal loop's MVs and CVs stay within their
+limits at three standard deviations (`OperatingProfile.within_limits`). The cost's relative
+rise does not depend on that factor where no constraint acts (the loop is linear); a
+profile the user gives is kept as given.
 """
 
 from __future__ import annotations
@@ -87,6 +92,10 @@ class OperatingProfile:
     setpoint_std: Mapping[str, float] | None = None
     hold: float | None = None
     disturbances: Mapping[str, Disturbance] = field(default_factory=dict)
+    #: The factor `within_limits` scaled the default set-point σ by (1: none).
+    scale: float = 1.0
+    #: The CVs whose σ the user gave (never scaled).
+    given: tuple[str, ...] = ()
 
     def resolve(self, model: ProcessModel, horizon: int) -> OperatingProfile:
         """The profile with every default filled in for ``model`` and ``horizon``."""
@@ -107,7 +116,34 @@ class OperatingProfile:
         hold = float(self.hold if self.hold is not None else DEFAULT_HOLD_HORIZONS * horizon)
         if not (math.isfinite(hold) and hold > 1):
             raise SettingsError(f"hold={hold!r} must be a finite number of samples > 1")
-        return OperatingProfile(std, hold, dict(self.disturbances))
+        given = tuple(sorted(set(self.given) | set(given)))
+        return OperatingProfile(std, hold, dict(self.disturbances), self.scale, given)
+
+    def within_limits(self, lc, margin: float = 3.0) -> OperatingProfile:
+        """This (resolved) profile with its default set-point σ scaled down, one factor for
+        all, until the nominal loop of ``lc`` (`LinearController`, the model as plant) keeps
+        every MV and CV ``margin`` standard deviations from its limits, from the operating
+        point. Given σ are kept; a profile already scaled is returned as it is."""
+        model = lc.model
+        if self.scale != 1.0 or set(self.given) >= set(model.output_names):
+            return self
+        w = lc.w
+        Fr, _ = self.shaping(model, w)
+        z1 = (1.0 - np.exp(-1j * w))[:, None, None]
+        P0 = lc.plant_response(model.G)
+        M = np.linalg.inv(np.eye(len(model.inputs)) - lc.Ky @ (P0 / z1))
+        Tu = (M @ lc.Kr) / z1 * Fr[:, None, :]
+        Ty = P0 @ Tu
+        sd_u = np.sqrt(np.trapezoid(np.sum(np.abs(Tu) ** 2, axis=2), w, axis=0) / math.pi)
+        sd_y = np.sqrt(np.trapezoid(np.sum(np.abs(Ty) ** 2, axis=2), w, axis=0) / math.pi)
+        room = [min(v.op - v.low, v.high - v.op) for v in model.inputs]
+        room_y = [min(v.op - v.low, v.high - v.op) for v in model.outputs]
+        ratios = [r / (margin * s) for r, s in zip(room + room_y, [*sd_u, *sd_y], strict=True)]
+        factor = min([1.0] + [x for x in ratios if x > 0 and math.isfinite(x)])
+        if factor >= 1.0:
+            return self
+        std = {k: (s if k in self.given else s * factor) for k, s in self.setpoint_std.items()}
+        return OperatingProfile(std, self.hold, dict(self.disturbances), factor, self.given)
 
     def shaping(self, model: ProcessModel, w: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """Diagonal shaping filters at ``w`` (rad/sample): set-points (n_w, ny) and
@@ -133,11 +169,12 @@ class OperatingProfile:
             for r in rows
             if r.get("noise_sigma") is not None and r.get("ar")
         }
-        return OperatingProfile(self.setpoint_std, self.hold, dist)
+        return OperatingProfile(self.setpoint_std, self.hold, dist, self.scale, self.given)
 
     def to_dict(self) -> dict:
         return {
             "setpoint_std": dict(self.setpoint_std or {}),
+            "setpoint_scale": self.scale,
             "hold_samples": self.hold,
             "disturbances": {
                 k: {"sigma": d.sigma, "ar": list(d.ar)} for k, d in self.disturbances.items()

@@ -31,7 +31,7 @@ __all__ = ["DEFAULT_PERFORMANCE_LOSS", "ToleranceTable", "control_tolerances"]
 DEFAULT_PERFORMANCE_LOSS = 0.10
 
 #: Bumped whenever the search or the cost changes what a table holds.
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 
 _MEMORY: dict[str, ToleranceTable] = {}
 
@@ -160,7 +160,7 @@ def control_tolerances(
         )
     tuning = tuning or MPCTuning()
     profile = (profile or OperatingProfile()).resolve(model, tuning.horizon)
-    key = _key(model, tuning, profile, performance_loss)
+    key = _key(model, tuning, profile, performance_loss)  # before `within_limits`: cheap
     if cache and key in _MEMORY:
         return _MEMORY[key]
     path = _cache_dir() / f"tolerances-{key}.json"
@@ -184,6 +184,7 @@ def control_tolerances(
 
 def _compute(model, tuning, profile, loss) -> ToleranceTable:
     lc = LinearController.of(MPC(model, tuning))
+    profile = profile.within_limits(lc)
     shaping = profile.shaping(model, lc.w)
     P0 = lc.plant_response(model.G)
     J0 = float(lc.cost(P0, *shaping))

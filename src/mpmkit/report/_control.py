@@ -7,7 +7,6 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
-from pathlib import Path
 
 from mpmkit.data import Record
 from mpmkit.diagnosis import Diagnosis, diagnose_record
@@ -125,11 +124,11 @@ def _finite_or(v: float, default: float) -> float:
     return v if math.isfinite(v) else default
 
 
-def control_section(run: ControlRun | None, model, figure: Path | None) -> list[str]:
-    """The report's section of the control-relevant answer."""
+def control_section(run: ControlRun | None, model, figure: str | None) -> list[str]:
+    """The report's section of the control-relevant answer; ``figure``: the ranked figure
+    as the report's HTML."""
     if run is None:
         return []
-    from mpmkit.report._html import _img
 
     ans = run.answer
     s = run.score()
@@ -147,5 +146,5 @@ def control_section(run: ControlRun | None, model, figure: Path | None) -> list[
         tolerance_summary(ans.table, model.time_unit).as_html(),
     ]
     if figure is not None:
-        parts.append(_img(figure, "Cost rise of each fitted mismatch alone, ranked"))
+        parts.append(figure)
     return parts

@@ -371,9 +371,11 @@ def render_report(case, figures: dict[str, Path]) -> str:
     """The whole report as one HTML string."""
     from mpmkit.report._control import control_section
 
+    fig0 = figures.get("fig0_control_cost")
+    fig0 = fig0 and _img(fig0, "Cost rise of each fitted mismatch alone, ranked")
     parts = [
         *_intro(case),
-        *control_section(case.control, case.pmr.model, figures.get("fig0_control_cost")),
+        *control_section(case.control, case.pmr.model, fig0),
         *_experiment_step(case, figures),
         *_experiment_dither(case, figures),
         *_experiment_excitation(case, figures),

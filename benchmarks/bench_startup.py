@@ -4,12 +4,15 @@ Run:  .venv/bin/python benchmarks/bench_startup.py [--repeat R] [--hours H]
 
 Times whole processes (as a shell starts them): ``python -c pass`` (the baseline, in the
 same run), ``python -c "import mpmkit"``, ``mpmkit --help``, ``mpmkit model show mill`` and
-``mpmkit diagnose`` on H hours (default 24) of noisy mill data, written first by
+``mpmkit tolerances`` (computed afresh), ``mpmkit diagnose`` (the control answer: bands
+read from the cache, impacts computed) and ``--tolerance strict`` on H hours (default 24)
+of noisy mill data, written first by
 ``mpmkit simulate`` (the paper's scenario and dither, PSE = JT = 0.0005, SLEV = 0.05, seed
 11). Each is run once to warm the file cache, then R times (default 5), interleaved with
 the baseline; prints the median, min and max wall seconds, the median's ratio to the
-baseline, and the targets (``--help`` and ``model show`` ≤ 0.5 s, ``diagnose`` ≤ 3 s, on
-an idle machine). Quote it from an idle machine: a busy core doubles these figures.
+baseline, and the targets (``--help``, ``model show`` ≤ 0.5 s, ``tolerances`` ≤ 10 s,
+``diagnose`` ≤ 3 s, on an idle machine). Quote it from an idle machine: a busy core
+doubles these figures.
 """
 
 from __future__ import annotations
@@ -26,7 +29,14 @@ from pathlib import Path
 BIN = Path(sys.executable).parent
 NOISE = "PSE=0.0005,JT=0.0005,SLEV=0.05"
 #: Command label → wall-time target in seconds (None: reported only).
-TARGETS = {"import mpmkit": None, "--help": 0.5, "model show mill": 0.5, "diagnose": 3.0}
+TARGETS = {
+    "import mpmkit": None,
+    "--help": 0.5,
+    "model show mill": 0.5,
+    "tolerances --model mill (no cache)": 10.0,
+    "diagnose": 3.0,
+    "diagnose --tolerance strict": None,
+}
 
 
 def _mpmkit() -> str:
@@ -63,7 +73,9 @@ def main() -> None:
             "import mpmkit": [sys.executable, "-c", "import mpmkit"],
             "--help": [exe, "--help"],
             "model show mill": [exe, "model", "show", "mill"],
+            "tolerances --model mill (no cache)": [exe, "tolerances", "--no-cache"],
             "diagnose": [exe, "diagnose", str(data)],
+            "diagnose --tolerance strict": [exe, "diagnose", str(data), "--tolerance", "strict"],
         }
         times: dict[str, list[float]] = {k: [] for k in commands}
         for cmd in commands.values():
@@ -79,9 +91,9 @@ def main() -> None:
         verdict = (
             "" if target is None else f"≤ {target:g} s: {'met' if med <= target else 'NOT met'}"
         )
-        name = f"mpmkit {label}" if label in ("--help", "model show mill") else label
-        if label == "diagnose":
-            name = f"mpmkit diagnose ({args.hours:g} h)"
+        name = label if label.startswith(("python", "import")) else f"mpmkit {label}"
+        if label.startswith("diagnose"):
+            name = f"mpmkit {label} ({args.hours:g} h)"
         print(f"{name:34} {med:9.3f} {min(ts):7.3f} {max(ts):7.3f} {med / base:8.1f}  {verdict}")
     print(f"{args.repeat} runs each, interleaved, after one warm-up; baseline python -c pass")
 

@@ -8,13 +8,16 @@ from dataclasses import dataclass
 
 from mpmkit._summary import Summary
 from mpmkit.control import MPC, MPCTuning
-from mpmkit.relevance._impact import Impact, control_impact
-from mpmkit.relevance._loop import LinearController
+from mpmkit.relevance._impact import Impact, control_impact, point_plant
+from mpmkit.relevance._loop import LinearController, frequency_grid
 from mpmkit.relevance._profile import OperatingProfile
 from mpmkit.relevance._table import ToleranceTable
 from mpmkit.verdicts import MATTERS
 
-__all__ = ["ControlAnswer", "control_answer", "tolerance_summary"]
+__all__ = ["IMPACT_GRID", "ControlAnswer", "control_answer", "tolerance_summary"]
+
+#: Frequencies of the impact's grid (`frequency_grid`).
+IMPACT_GRID = 512
 
 
 @dataclass(frozen=True)
@@ -128,9 +131,13 @@ def control_answer(
 ) -> ControlAnswer:
     """The impact of a diagnosis's ``fits`` on the table's profile plus the disturbances of
     its noise-model ``rows`` (`mpmkit.detection.PMRResult.rows`)."""
-    lc = LinearController.of(MPC(model, tuning))
-    base = (profile or OperatingProfile()).resolve(model, tuning.horizon).within_limits(lc)
+    # 512 frequencies: the cost rises agree with 4,096 to 1 % of the rise (Wood–Berry's
+    # sharpest resonance), far inside the draws' intervals, at half the time of 1,024
+    lc = LinearController.of(MPC(model, tuning), frequency_grid(IMPACT_GRID))
+    estimate = lc.plant_response(point_plant(model, fits))
+    base = (profile or OperatingProfile()).resolve(model, tuning.horizon)
     prof = base.with_disturbances(rows).resolve(model, tuning.horizon)
+    prof = prof.within_limits(lc, plants=(estimate,))  # the estimate's loop stays linear too
     impact = control_impact(lc, fits, prof.shaping(model, lc.w), table.performance_loss)
     return ControlAnswer(table, impact, prof, tuning_source)
 

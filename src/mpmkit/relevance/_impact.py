@@ -27,7 +27,7 @@ from mpmkit.relevance._channels import replace_element
 from mpmkit.relevance._loop import SMALL_GAIN, LinearController
 from mpmkit.verdicts import HARMLESS, INCONCLUSIVE, MATTERS
 
-__all__ = ["ChannelImpact", "Impact", "relevance_verdict"]
+__all__ = ["ChannelImpact", "Impact", "control_impact", "point_plant", "relevance_verdict"]
 
 #: Parameter draws per interval (seeded: `IMPACT_SEED`).
 DRAWS = 100
@@ -174,6 +174,16 @@ class _Plants:
             if not self.stable(s, P[n]):
                 rise[n] = math.inf
         return rise
+
+
+def point_plant(model, fits):
+    """The plant estimate: the model with every usable fitted channel replaced."""
+    G = model.G
+    for i, j, e in model.G:
+        fit = fits[i][j]
+        if e is not None and fit is not None and _usable(fit):
+            G = replace_element(G, i, j, _element(e, fit, fit.rho, fit.alpha_p, fit.dtheta))
+    return G
 
 
 def _usable(fit) -> bool:

@@ -14,8 +14,9 @@ The profile here is
 Defaults: σ_r = 5 % of the CV's range (its limits), a hold of five prediction horizons
 (the horizon is the settling time the controller was designed for), no disturbance. The
 analysis is that of the MPC with no constraint active, so the default set-point σ are
-scaled down, all by one factor, until the nominal loop's MVs and CVs stay within their
-limits at three standard deviations (`OperatingProfile.within_limits`). The cost's relative
+scaled down, all by one factor, until the nominal loop's MVs and CVs (and, for an impact,
+those of the loop on the plant estimate) stay within their limits at four standard
+deviations (`OperatingProfile.within_limits`). The cost's relative
 rise does not depend on that factor where no constraint acts (the loop is linear); a
 profile the user gives is kept as given.
 """
@@ -66,6 +67,21 @@ class Disturbance:
         return self.sigma / a
 
 
+def _excursions(lc, P: np.ndarray, F: np.ndarray, from_setpoints: bool = True) -> np.ndarray:
+    """Variance of every MV and CV about the operating point in the loop of ``lc`` on
+    ``P``, driven by the set-points shaped by ``F`` (or, ``from_setpoints`` False, by output
+    disturbances shaped by ``F``)."""
+    w = lc.w
+    z1 = (1.0 - np.exp(-1j * w))[:, None, None]
+    M = np.linalg.inv(np.eye(P.shape[2]) - lc.Ky @ (P / z1))
+    K = lc.Kr if from_setpoints else lc.Ky
+    Tu = (M @ K) / z1 * F[:, None, :]
+    Ty = P @ Tu if from_setpoints else P @ Tu + np.eye(P.shape[1]) * F[:, None, :]
+    var_u = np.trapezoid(np.sum(np.abs(Tu) ** 2, axis=2), w, axis=0) / math.pi
+    var_y = np.trapezoid(np.sum(np.abs(Ty) ** 2, axis=2), w, axis=0) / math.pi
+    return np.concatenate([var_u, var_y])
+
+
 @dataclass(frozen=True)
 class OperatingProfile:
     """Set-point changes and disturbances the loop is meant to handle.
@@ -96,9 +112,13 @@ class OperatingProfile:
     scale: float = 1.0
     #: The CVs whose σ the user gave (never scaled).
     given: tuple[str, ...] = ()
+    #: Every default filled in (`resolve`).
+    resolved: bool = False
 
     def resolve(self, model: ProcessModel, horizon: int) -> OperatingProfile:
         """The profile with every default filled in for ``model`` and ``horizon``."""
+        if self.resolved:
+            return self
         given = dict(self.setpoint_std or {})
         unknown = sorted((set(given) | set(self.disturbances)) - set(model.output_names))
         if unknown:
@@ -117,33 +137,36 @@ class OperatingProfile:
         if not (math.isfinite(hold) and hold > 1):
             raise SettingsError(f"hold={hold!r} must be a finite number of samples > 1")
         given = tuple(sorted(set(self.given) | set(given)))
-        return OperatingProfile(std, hold, dict(self.disturbances), self.scale, given)
+        return OperatingProfile(std, hold, dict(self.disturbances), self.scale, given, True)
 
-    def within_limits(self, lc, margin: float = 3.0) -> OperatingProfile:
+    def within_limits(self, lc, margin: float = 4.0, plants=()) -> OperatingProfile:
         """This (resolved) profile with its default set-point σ scaled down, one factor for
-        all, until the nominal loop of ``lc`` (`LinearController`, the model as plant) keeps
-        every MV and CV ``margin`` standard deviations from its limits, from the operating
-        point. Given σ are kept; a profile already scaled is returned as it is."""
+        all, until the loop of ``lc`` (`LinearController`) on the model as plant, and on each
+        of ``plants`` (frequency responses, `LinearController.plant_response`: a plant
+        estimate), keeps every MV and CV ``margin`` standard deviations from its limits,
+        from the operating point. Given σ are kept; a profile already scaled is returned as
+        it is."""
         model = lc.model
         if self.scale != 1.0 or set(self.given) >= set(model.output_names):
             return self
-        w = lc.w
-        Fr, _ = self.shaping(model, w)
-        z1 = (1.0 - np.exp(-1j * w))[:, None, None]
-        P0 = lc.plant_response(model.G)
-        M = np.linalg.inv(np.eye(len(model.inputs)) - lc.Ky @ (P0 / z1))
-        Tu = (M @ lc.Kr) / z1 * Fr[:, None, :]
-        Ty = P0 @ Tu
-        sd_u = np.sqrt(np.trapezoid(np.sum(np.abs(Tu) ** 2, axis=2), w, axis=0) / math.pi)
-        sd_y = np.sqrt(np.trapezoid(np.sum(np.abs(Ty) ** 2, axis=2), w, axis=0) / math.pi)
-        room = [min(v.op - v.low, v.high - v.op) for v in model.inputs]
-        room_y = [min(v.op - v.low, v.high - v.op) for v in model.outputs]
-        ratios = [r / (margin * s) for r, s in zip(room + room_y, [*sd_u, *sd_y], strict=True)]
-        factor = min([1.0] + [x for x in ratios if x > 0 and math.isfinite(x)])
+        Fr, Fv = self.shaping(model, lc.w)
+        room = np.array(
+            [min(v.op - v.low, v.high - v.op) for v in (*model.inputs, *model.outputs)]
+        )
+        factor = 1.0
+        for P in (lc.plant_response(model.G), *plants):
+            var_r = _excursions(lc, P, Fr)
+            var_v = 0.0 if Fv is None else _excursions(lc, P, Fv, from_setpoints=False)
+            # margin² (s² var_r + var_v) ≤ room²: the disturbances' share is not scaled
+            left = np.maximum((room / margin) ** 2 - var_v, 0.0)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                s = np.sqrt(left / var_r)
+            factor = min(factor, *[x for x in s if math.isfinite(x)])
+        factor = max(factor, 1e-3)
         if factor >= 1.0:
             return self
         std = {k: (s if k in self.given else s * factor) for k, s in self.setpoint_std.items()}
-        return OperatingProfile(std, self.hold, dict(self.disturbances), factor, self.given)
+        return OperatingProfile(std, self.hold, dict(self.disturbances), factor, self.given, True)
 
     def shaping(self, model: ProcessModel, w: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """Diagonal shaping filters at ``w`` (rad/sample): set-points (n_w, ny) and
@@ -169,7 +192,9 @@ class OperatingProfile:
             for r in rows
             if r.get("noise_sigma") is not None and r.get("ar")
         }
-        return OperatingProfile(self.setpoint_std, self.hold, dist, self.scale, self.given)
+        return OperatingProfile(
+            self.setpoint_std, self.hold, dist, self.scale, self.given, self.resolved
+        )
 
     def to_dict(self) -> dict:
         return {

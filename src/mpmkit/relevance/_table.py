@@ -31,7 +31,7 @@ __all__ = ["DEFAULT_PERFORMANCE_LOSS", "ToleranceTable", "control_tolerances"]
 DEFAULT_PERFORMANCE_LOSS = 0.10
 
 #: Bumped whenever the search or the cost changes what a table holds.
-CACHE_VERSION = 2
+CACHE_VERSION = 3
 
 _MEMORY: dict[str, ToleranceTable] = {}
 

@@ -99,8 +99,26 @@ def widths(res, bounds) -> list[float]:
     return out
 
 
+#: ``--tolerance``: strict (±5 % / ±0.3 sample) or control (each channel's band from the
+#: MPC's cost, `mpmkit.relevance.control_tolerances`); the truth is then the scenario's
+#: change judged against the same bands (`channel_truth`).
+TOLERANCE = {"name": "strict"}
+
+
+def _question(model, scenario, tuning):
+    """The verdicts' tolerances and the truth under them."""
+    if TOLERANCE["name"] == "strict":
+        return Tolerances(), scenario.visible_truth(model)
+    from mpmkit.relevance import control_tolerances
+    from mpmkit.simulation import channel_truth
+
+    tol = control_tolerances(model, tuning).tolerances()
+    return tol, channel_truth(model, scenario.plant(model), tol, ratios=False)
+
+
 def run(job: tuple) -> tuple:
-    plant, scen, hours, noisy, excitation, seed = job
+    plant, scen, hours, noisy, excitation, seed, tolerance = job
+    TOLERANCE["name"] = tolerance
     model_name, _, noise_sd, hold = PLANTS[plant]
     model = model_of(model_name)
     exc = Excitation(kind="prbs", prbs_hold=hold) if excitation == "prbs" else excitation
@@ -109,8 +127,8 @@ def run(job: tuple) -> tuple:
         model=model, scenario=scen, excitation=exc, hours=hours, seed=seed, noise=noise
     )
     scenario = load_scenario(scen)
-    truth = scenario.visible_truth(model)
-    bounds = cramer_rao_bound(rec, scenario.plant(model), noise) if noisy else []
+    tol, truth = _question(model, scenario, rec.tuning)
+    bounds = cramer_rao_bound(rec, scenario.plant(model), noise, tol) if noisy else []
     out = {
         "decidable": decidable_verdicts(bounds, truth) if noisy else None,
         "expected": expected_verdicts(bounds, truth) if noisy else None,
@@ -119,7 +137,7 @@ def run(job: tuple) -> tuple:
         t0 = time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            res = estimate_pmr(rec, PMRSettings(estimator=est))
+            res = estimate_pmr(rec, PMRSettings(estimator=est, tolerances=tol))
         out[est] = {
             "score": score(res.channels(), truth),
             "width": widths(res, bounds),
@@ -138,9 +156,14 @@ def jobs_of(args) -> list[tuple]:
         for h in (float(x) for x in args.hours.split(",")):
             for noisy in (False, True):
                 for exc in args.excitations.split(","):
-                    jobs += [(plant, scen, h, noisy, exc, s) for s in range(args.seeds)]
+                    jobs += [
+                        (plant, scen, h, noisy, exc, s, args.tolerance) for s in range(args.seeds)
+                    ]
         hours = float(dict(kv.split("=") for kv in args.null_hours.split(","))[plant])
-        jobs += [(plant, "none", hours, True, "dither", 1000 + s) for s in range(args.null_seeds)]
+        jobs += [
+            (plant, "none", hours, True, "dither", 1000 + s, args.tolerance)
+            for s in range(args.null_seeds)
+        ]
     return jobs
 
 
@@ -148,7 +171,7 @@ def report(results, args) -> None:
     cells: dict = {}
     nulls: dict = {}
     for job, out in results:
-        plant, scen, h, noisy, exc, _ = job
+        plant, scen, h, noisy, exc, _, _ = job
         if scen == "none":
             for est in ESTIMATORS:
                 a = nulls.setdefault((plant, est), [0] * 6)
@@ -223,6 +246,7 @@ def main() -> None:
     ap.add_argument("--hours", default="12,24,60")
     ap.add_argument("--plants", default="mill,wood-berry")
     ap.add_argument("--excitations", default="dither,prbs")
+    ap.add_argument("--tolerance", choices=("strict", "control"), default="strict")
     args = ap.parse_args()
     t0 = time.perf_counter()
     jobs = jobs_of(args)

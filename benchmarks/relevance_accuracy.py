@@ -151,7 +151,7 @@ def coverage(plant: str, cases: int, hours: float, holds: int) -> None:
             simulate, model, scen, "dither", hours=hours, seed=500 + case,
             noise=NOISE[plant], tuning=tuning,
         )  # fmt: skip
-        diag = _quiet(diagnose_record, rec, "pmr", tolerance="control")
+        diag = _quiet(diagnose_record, rec, "pmr")
         imp = diag.control.impact
         measured = _measured_rise(
             model, tuning, scen.plant(model), diag.control.profile, NOISE[plant], holds, case

@@ -26,7 +26,7 @@ LAYERS: list[set[str]] = [
     {"plants", "control"},
     {"data"},
     {"_tolerances"},
-    {"verdicts"},
+    {"verdicts", "_bands"},
     {"detection", "simulation"},
     {"relevance"},
     {"identification", "design", "monitoring"},

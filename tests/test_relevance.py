@@ -240,3 +240,41 @@ def test_cli_tolerances_writes_the_table(tmp_path, monkeypatch):
     kinds = {c[p][s]["kind"] for c in doc["channels"] for p in ("gain", "delay")
              for s in ("low", "high")}  # fmt: skip
     assert kinds <= {"loss", "unstable", "limit"} and "loss" in kinds
+
+
+def test_user_bands_from_the_model_file_and_the_command_line(tmp_path, capsys):
+    """A model file's [[tolerance]] and --band replace the bands they name: XD/R's gain
+    ×1.3 (wood-berry-drift) is `higher` at ±5 %, `none` in a band up to ×1.5 given in the
+    file, `higher` again when --band narrows it back; a band of a channel the model lacks,
+    or one that does not contain 1, is refused naming the file and line."""
+    from mpmkit.cli import main
+    from mpmkit.models import model_to_toml
+
+    model = wood_berry()
+    text = model_to_toml(model, mpc={"horizon": 40, "r": [1.0, 1.0]})
+    good = tmp_path / "wb.toml"
+    good.write_text(text + '\n[[tolerance]]\noutput = "XD"\ninput = "R"\ngain = [0.5, 1.5]\n')
+    data = tmp_path / "d.parquet"
+    args = ["simulate", "--model", "wood-berry", "--hours", "48", "--seed", "3"]
+    assert main([*args, "--out", str(data), "--no-progress"]) == 0
+    out = tmp_path / "d.json"
+
+    def xd_r(*extra) -> dict:
+        diag = ["diagnose", str(data), "--json", str(out), "--force", "--tolerance", "strict"]
+        assert main([*diag, *extra]) == 0
+        doc = json.loads(out.read_text())
+        return next(c for c in doc["channels"] if (c["output"], c["input"]) == ("XD", "R"))
+
+    assert xd_r()["gain"]["verdict"] == "higher"
+    wide = xd_r("--model", str(good))
+    assert wide["gain"]["verdict"] == "none" and wide["band"]["gain_ratio"] == [0.5, 1.5]
+    narrow = xd_r("--model", str(good), "--band", "XD/R:gain=0.95..1.05")
+    assert narrow["gain"]["verdict"] == "higher"
+    capsys.readouterr()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text + '\n[[tolerance]]\noutput = "XD"\ninput = "R"\ngain = [1.1, 1.5]\n')
+    assert main(["diagnose", str(data), "--model", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "bad.toml:" in err and "must contain 1" in err
+    assert main(["diagnose", str(data), "--band", "XD/Q:gain=0.5..2"]) == 2
+    assert "no such channel" in capsys.readouterr().err

@@ -208,7 +208,7 @@ def test_report_renders_in_a_headless_browser(case, tmp_path):
         timeout=120,
     )
     assert dom.returncode == 0, dom.stderr[-2000:]
-    assert 'data-images-loaded="6/6"' in dom.stdout  # every embedded figure decoded
+    assert 'data-images-loaded="7/7"' in dom.stdout  # every embedded figure decoded
     console = [ln for ln in dom.stderr.splitlines() if ":CONSOLE" in ln]
     assert not console, console
     run = subprocess.run(

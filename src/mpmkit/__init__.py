@@ -12,7 +12,7 @@ _getattr, _dir, _names = _attach(
     {
         ".control": ("MPC", "MPCTuning"),
         ".data": ("Record", "read_record"),
-        ".diagnosis": ("Diagnosis", "diagnose"),
+        ".diagnosis": ("Diagnosis", "Question", "diagnose"),
         ".errors": (
             "DataError",
             "ModelError",

@@ -32,6 +32,15 @@ def add_question(parser) -> None:
         "band at which the MPC's cost rises by --performance-loss, and say what each "
         "mismatch costs; strict: the paper's ±5 %% gain and time constant, ±0.3 sample delay",
     )
+    parser.add_argument(
+        "--band",
+        action="append",
+        default=[],
+        metavar="OUT/IN:KEY=LOW..HIGH,...",
+        help="your own band for one channel (repeatable; replaces what it names, after the "
+        "model file's [[tolerance]]): gain, time_constant (ratios), delay (samples), "
+        "plant_pole=MAX; e.g. PSE/CFF:gain=0.8..1.3,delay=-1..2",
+    )
     _add_profile(parser)
 
 

@@ -8,6 +8,7 @@ import os
 import sys
 import warnings
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 from mpmkit import _cli_args as opt
@@ -53,7 +54,9 @@ def _cmd_simulate(args) -> int:
 
 def _cmd_diagnose(args) -> int:
     from mpmkit import cases
+    from mpmkit._bands import bands_of
     from mpmkit.detection import PCCSettings, PMRSettings, Tolerances
+    from mpmkit.diagnosis import Question
     from mpmkit.report import diagnose_record
 
     opt.check_outputs(args)
@@ -63,8 +66,9 @@ def _cmd_diagnose(args) -> int:
     pmr = PMRSettings(nperseg=args.nperseg, estimator=args.estimator, tolerances=tol)
     pcc = PCCSettings(mv_signal=args.mv_signal, confidence=args.confidence)
     record, notes = cases.read_data(args.data, spec, opt.read_options(args, spec))
-    question = dict(tolerance=args.tolerance, performance_loss=args.performance_loss)
-    diag = diagnose_record(record, args.method, pmr, pcc, profile=profile_of(args), **question)
+    question = Question(args.tolerance, args.performance_loss, profile_of(args))
+    question = replace(question, bands=bands_of(spec, args.band))
+    diag = diagnose_record(record, args.method, pmr, pcc, question)
     diag.warnings[:0] = [w for w in notes if w not in diag.all_warnings()]
     text = sys.stderr if args.json == "-" else sys.stdout
     # the files first: a reader that stops reading the table (`| head`) loses none of them

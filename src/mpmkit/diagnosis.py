@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
+from mpmkit._bands import apply_bands, bands_of
 from mpmkit._json import dumps
 from mpmkit.control import MPCTuning, model_tuning
 from mpmkit.data import Record, read_record
@@ -40,6 +41,7 @@ if TYPE_CHECKING:
 __all__ = [
     "TOLERANCES",
     "Diagnosis",
+    "Question",
     "add_model_tuning",
     "diagnose",
     "diagnose_record",
@@ -52,6 +54,47 @@ Tolerance = Literal["control", "strict"]
 #: ``control``: each channel's bands from what the mismatch costs the MPC
 #: (`mpmkit.relevance.control_tolerances`); ``strict``: the paper's ±5 % / ±0.3 sample.
 TOLERANCES = ("control", "strict")
+
+
+@dataclass(frozen=True)
+class Question:
+    """The question a diagnosis answers.
+
+    Parameters
+    ----------
+    tolerance : {"control", "strict"}
+        ``control`` (default): each channel's gain, dynamics and delay words are judged
+        against the bands at which the MPC's cost rises by ``performance_loss``
+        (`mpmkit.relevance.control_tolerances`, for the record's tuning), and the
+        diagnosis says what each fitted mismatch costs (`Diagnosis.control`). ``strict``:
+        the PMR settings' tolerances (±5 % / ±0.3 sample), no cost.
+    performance_loss : float, optional
+        The cost rise that matters (default 0.1: +10 %).
+    profile : OperatingProfile, optional
+        The set-point changes the loop is meant to handle
+        (default: `mpmkit.relevance.OperatingProfile`'s).
+    bands : dict, optional
+        The user's own bands, (output, input) → {``gain``, ``time_constant``, ``delay``,
+        ``plant_pole``: band} (`mpmkit._bands.bands_of`): they replace what they name of
+        the control-relevant or strict band of that channel.
+
+    Examples
+    --------
+    >>> Question().tolerance, Question("strict").performance_loss
+    ('control', None)
+    """
+
+    tolerance: Tolerance = "control"
+    performance_loss: float | None = None
+    profile: OperatingProfile | None = None
+    bands: dict | None = None
+
+    def __post_init__(self) -> None:
+        if self.tolerance not in TOLERANCES:
+            raise SettingsError(
+                f"tolerance={self.tolerance!r} must be one of {', '.join(TOLERANCES)}",
+                parameter="tolerance",
+            )
 
 
 def true_ratio_of(result: PMRResult, record: Record) -> np.ndarray | None:
@@ -187,10 +230,7 @@ def diagnose_record(
     method: Method = "pmr",
     pmr_settings: PMRSettings | None = None,
     pcc_settings: PCCSettings | None = None,
-    *,
-    tolerance: Tolerance = "control",
-    performance_loss: float | None = None,
-    profile: OperatingProfile | None = None,
+    question: Question | None = None,
 ) -> Diagnosis:
     """Run the chosen method(s) on ``record``; mismatch warnings are collected, not shown.
 
@@ -202,17 +242,9 @@ def diagnose_record(
         The plant-model ratio, partial correlation, or both.
     pmr_settings, pcc_settings : PMRSettings, PCCSettings, optional
         Each method's settings (default: their defaults).
-    tolerance : {"control", "strict"}
-        ``control`` (default): each channel's gain, dynamics and delay words are judged
-        against the bands at which the MPC's cost rises by ``performance_loss``
-        (`mpmkit.relevance.control_tolerances`, for the record's tuning), and the
-        diagnosis says what each fitted mismatch costs (`Diagnosis.control`). ``strict``:
-        ``pmr_settings``' tolerances (±5 % / ±0.3 sample), no cost.
-    performance_loss : float, optional
-        The cost rise that matters (default 0.1: +10 %).
-    profile : OperatingProfile, optional
-        The set-point changes the loop is meant to handle
-        (default: `mpmkit.relevance.OperatingProfile`'s).
+    question : Question, optional
+        The question the verdicts answer (default `Question()`: the control-relevant
+        bands and what each mismatch costs).
 
     Returns
     -------
@@ -226,19 +258,18 @@ def diagnose_record(
     >>> diagnose_record(rec, "pcc").pcc.verdict.tolist()
     [['no', 'no'], ['no', 'no']]
     """
-    if tolerance not in TOLERANCES:
-        raise SettingsError(
-            f"tolerance={tolerance!r} must be one of {', '.join(TOLERANCES)}",
-            parameter="tolerance",
-        )
+    q = question or Question()
     diag = Diagnosis(record)
     settings = pmr_settings or PMRSettings()
     control = None
-    if tolerance == "control" and method in ("pmr", "both"):
-        control = _control_table(record, performance_loss, profile)
+    if q.tolerance == "control" and method in ("pmr", "both"):
+        control = _control_table(record, q.performance_loss, q.profile)
         settings = dataclasses.replace(
             settings, tolerances=control[0].tolerances(settings.tolerances)
         )
+    if q.bands:
+        tol = apply_bands(settings.tolerances, q.bands, record.model)
+        settings = dataclasses.replace(settings, tolerances=tol)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", MismatchWarning)
         if method in ("pmr", "both"):
@@ -256,7 +287,7 @@ def diagnose_record(
         table, tuning, where = control
         pmr = diag.pmr
         diag.control = control_answer(
-            table, pmr.fits, pmr.rows, record.model, tuning, where, profile
+            table, pmr.fits, pmr.rows, record.model, tuning, where, q.profile
         )
         if where == "defaults":
             diag.warnings.append(
@@ -283,9 +314,7 @@ def diagnose(
     *,
     pmr_settings: PMRSettings | None = None,
     pcc_settings: PCCSettings | None = None,
-    tolerance: Tolerance = "control",
-    performance_loss: float | None = None,
-    profile: OperatingProfile | None = None,
+    question: Question | None = None,
 ) -> Diagnosis:
     """Diagnose model-plant mismatch in closed-loop data: PMR, partial correlation or both.
 
@@ -309,9 +338,10 @@ def diagnose(
         Settings of the PMR estimate (`mpmkit.detection.PMRSettings`).
     pcc_settings : PCCSettings, optional
         Settings of the partial correlation (`mpmkit.detection.PCCSettings`).
-    tolerance, performance_loss, profile
-        The question the verdicts answer: see `diagnose_record` (default: the
-        control-relevant bands at +10 % of the MPC's cost, and what each mismatch costs).
+    question : Question, optional
+        The question the verdicts answer (default: the control-relevant bands at +10 % of
+        the MPC's cost, and what each mismatch costs); a model file's ``[[tolerance]]``
+        bands are used unless the question gives ``bands``.
 
     Returns
     -------
@@ -341,15 +371,10 @@ def diagnose(
         record = dataclasses.replace(record, model=model)
     if isinstance(spec, ModelSpec):
         record = add_model_tuning(record, spec)
-    return diagnose_record(
-        record,
-        method,
-        pmr_settings,
-        pcc_settings,
-        tolerance=tolerance,
-        performance_loss=performance_loss,
-        profile=profile,
-    )
+    q = question or Question()
+    if q.bands is None and isinstance(spec, ModelSpec):
+        q = dataclasses.replace(q, bands=bands_of(spec))
+    return diagnose_record(record, method, pmr_settings, pcc_settings, q)
 
 
 def add_model_tuning(record: Record, spec: ModelSpec | None) -> Record:

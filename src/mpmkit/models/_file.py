@@ -108,6 +108,7 @@ _TOP = (
     "mpc",
     "columns",
     "experiment",
+    "tolerance",
 )
 _VAR = ("name", "unit", "op", "low", "high", "description")
 _ELEM = (
@@ -146,6 +147,10 @@ class ModelSpec:
     #: the form each element was written in ("OUT/IN" → "gain", "k" or "integrator"; the
     #: parts of a sum joined by "+")
     forms: dict[str, str] = field(default_factory=dict)
+    #: the file's ``[[tolerance]]`` bands: (output, input) → {key: value} as written, and
+    #: where each table starts ("file:line"), for `mpmkit._bands.check_band`
+    tolerances: dict[tuple[str, str], dict] = field(default_factory=dict)
+    tolerance_where: dict[tuple[str, str], str] = field(default_factory=dict)
 
     def tuned_model(self) -> ProcessModel:
         """The model with the file's ``[mpc]`` as its experiments' MPC tuning (what a
@@ -389,7 +394,27 @@ def load_model(spec: str | Path) -> ModelSpec:
         form = "gain" if "gain" in t else ("integrator" if t.get("integrator") else "k")
         name = f"{t['output']}/{t['input']}"
         forms[name] = f"{forms[name]}+{form}" if name in forms else form
-    return ModelSpec(model, mpc, columns, str(path), lines, forms)
+    bands, where = _tolerance_tables(src, in_names, out_names)
+    return ModelSpec(model, mpc, columns, str(path), lines, forms, bands, where)
+
+
+def _tolerance_tables(src: TomlSource, in_names, out_names) -> tuple[dict, dict]:
+    """The ``[[tolerance]]`` tables: a channel of the model each, its bands as written."""
+    tables = src.doc.get("tolerance", [])
+    if not isinstance(tables, list):
+        raise ModelError(f"{src.path}: tolerance must be [[tolerance]] tables")
+    bands, where = {}, {}
+    for n, t in enumerate(tables):
+        at = f"{src.path}:{src.line('tolerance', n, 'output') or '?'}"
+        out, inp = t.get("output"), t.get("input")
+        if out not in out_names or inp not in in_names:
+            raise ModelError(
+                f"{at}: [[tolerance]] needs output and input of the model (CVs "
+                f"{', '.join(out_names)}; MVs {', '.join(in_names)}), got {out!r}/{inp!r}"
+            )
+        bands[out, inp] = {k: v for k, v in t.items() if k not in ("output", "input")}
+        where[out, inp] = f"{at}: [[tolerance]] {out}/{inp}"
+    return bands, where
 
 
 #: The ``[mpc]`` keys: (comment, default shown when the file sets none).

@@ -18,6 +18,7 @@ __getattr__, __dir__, __all__ = _attach(
         "._profile": ("DEFAULT_HOLD_HORIZONS", "DEFAULT_SETPOINT_SHARE", "Disturbance",
                       "OperatingProfile"),
         "._loop": ("LinearController", "frequency_grid"),
+        "._channels": ("PARTS", "changed", "replace_element"),
         "._tolerances": ("ChannelTolerance", "Edge"),
         "._table": ("DEFAULT_PERFORMANCE_LOSS", "ToleranceTable", "control_tolerances"),
         "._answer": ("ControlAnswer", "control_answer", "tolerance_summary"),

@@ -138,7 +138,8 @@ def control_answer(
     base = (profile or OperatingProfile()).resolve(model, tuning.horizon)
     prof = base.with_disturbances(rows).resolve(model, tuning.horizon)
     prof = prof.within_limits(lc, plants=(estimate,))  # the estimate's loop stays linear too
-    impact = control_impact(lc, fits, prof.shaping(model, lc.w), table.performance_loss)
+    shaping = prof.shaping(model, lc.w)
+    impact = control_impact(lc, fits, shaping, table.performance_loss, rows=rows)
     return ControlAnswer(table, impact, prof, tuning_source)
 
 

@@ -7,8 +7,9 @@ set-points and the disturbances the fit estimated, `mpmkit.relevance.OperatingPr
 against the model's own gives the impact. The interval is not a delta-method band (the
 cost has cliffs where the loop loses stability): it is the 2.5–97.5 % range of the impact
 over parameter draws from the fit's normal approximation, an unstable draw counting as an
-unbounded rise. Channels are drawn independently (the estimates give each channel's
-covariance, not the covariance between channels of a row).
+unbounded rise. The channels of a row are drawn together from the row's joint covariance
+where the time-domain fit gives it (a row's gains trade against each other when its MVs
+move together); rows, and the channels of a spectral estimate, independently.
 
 An integrating channel keeps the model's integrator in the plant estimate: its pole
 estimate bounds how far from an integrator the plant may be, and that (often a loss of
@@ -130,20 +131,24 @@ def _finite(v: float) -> float | None:
 
 
 class _Plants:
-    """Plant estimates built from fitted channels: the point and the draws."""
+    """Plant estimates built from fitted channels: the point and the draws (a row's
+    channels jointly where the fit gives the row's covariance, else one by one)."""
 
-    def __init__(self, lc: LinearController, fits, rng: np.random.Generator, draws: int):
+    def __init__(self, lc: LinearController, fits, rng: np.random.Generator, draws: int, rows):
         self.lc, self.model = lc, lc.model
         self.P0 = lc.plant_response(self.model.G)
         self.N = lc.nominal_gain(self.P0)
         self.point: dict = {}
         self.samples: dict = {}
-        for i, j, e in self.model.G:
-            fit = fits[i][j]
-            if e is None or fit is None or not _usable(fit):
-                continue
-            self.point[i, j] = _element(e, fit, fit.rho, fit.alpha_p, fit.dtheta)
-            self.samples[i, j] = [_element(e, fit, *p) for p in _draws(e, fit, rng, draws)]
+        m = self.model
+        for i in range(m.G.shape[0]):
+            usable = [j for j in range(m.G.shape[1]) if _usable_at(m, fits, i, j)]
+            joint = _row_draws(m, fits, i, usable, rows, rng, draws)
+            for j in usable:
+                e, fit = m.G[i, j], fits[i][j]
+                self.point[i, j] = _element(e, fit, fit.rho, fit.alpha_p, fit.dtheta)
+                params = joint[j] if joint else _draws(e, fit, rng, draws)
+                self.samples[i, j] = [_element(e, fit, *p) for p in params]
 
     def response(self, elements: dict) -> np.ndarray:
         P = self.P0.copy()
@@ -174,6 +179,34 @@ class _Plants:
             if not self.stable(s, P[n]):
                 rise[n] = math.inf
         return rise
+
+
+def _usable_at(model, fits, i: int, j: int) -> bool:
+    return model.G[i, j] is not None and fits[i][j] is not None and _usable(fits[i][j])
+
+
+def _row_draws(model, fits, i, usable, rows, rng, n) -> dict | None:
+    """Draws of row ``i``'s usable channels from the row's joint covariance (the
+    time-domain fit's ``rows[i]["covariance"]``), per column j a list of (ρ, α_p, Δθ);
+    None where the row gives none (a spectral estimate) or it is not finite."""
+    row = next((r for r in rows if r.get("output") == model.outputs[i].name), None)
+    if not usable or row is None or row.get("covariance") is None:
+        return None
+    names = row["columns"]
+    idx = [names.index(model.inputs[j].name) for j in usable]
+    pick = np.concatenate([[3 * k, 3 * k + 1, 3 * k + 2] for k in idx])
+    cov = np.array(row["covariance"], dtype=float)[np.ix_(pick, pick)]
+    if not np.all(np.isfinite(cov)):
+        return None
+    mean, keep = [], []
+    for j in usable:
+        f = fits[i][j]
+        mean += [f.rho, f.alpha_p, f.dtheta]
+        keep += [True, not f.integrating, True]
+    keep = np.array(keep)
+    cov = cov * np.outer(keep, keep)  # an integrating channel keeps its pole
+    x = rng.multivariate_normal(np.array(mean), cov, size=n, method="eigh")
+    return {j: [tuple(r) for r in x[:, 3 * c : 3 * c + 3]] for c, j in enumerate(usable)}
 
 
 def point_plant(model, fits):
@@ -225,6 +258,7 @@ def control_impact(
     threshold: float,
     draws: int = DRAWS,
     seed: int = IMPACT_SEED,
+    rows=(),
 ) -> Impact:
     """The impact of the fitted mismatches ``fits`` (n_out × n_in `ChannelFit` or None).
 
@@ -240,13 +274,16 @@ def control_impact(
         The performance loss that matters (0.1 is +10 % of the MPC's cost).
     draws, seed : int
         Parameter draws per interval and their seed.
+    rows : sequence of dict
+        A diagnosis's rows (`PMRResult.rows`): where a row gives the joint covariance of
+        its channels, they are drawn together.
 
     Returns
     -------
     Impact
     """
     rng = np.random.default_rng(seed)
-    plants = _Plants(lc, fits, rng, draws)
+    plants = _Plants(lc, fits, rng, draws, rows)
     J0 = float(lc.cost(plants.P0, *shaping))
     point_all = plants.rises([plants.point], shaping, J0)[0]
     joint = [{ij: s[n] for ij, s in plants.samples.items()} for n in range(draws)]

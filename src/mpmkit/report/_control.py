@@ -9,9 +9,8 @@ import warnings
 from dataclasses import dataclass
 
 from mpmkit.data import Record
-from mpmkit.diagnosis import Diagnosis, diagnose_record
-from mpmkit.relevance import LinearController, tolerance_summary
-from mpmkit.relevance._channels import replace_element
+from mpmkit.diagnosis import Diagnosis, Question, diagnose_record
+from mpmkit.relevance import LinearController, replace_element, tolerance_summary
 from mpmkit.verdicts import HARMLESS, INCONCLUSIVE, MATTERS
 
 __all__ = ["ControlRun", "control_run", "plot_control", "relevance_score"]
@@ -39,7 +38,7 @@ def control_run(record: Record, plant) -> ControlRun:
     scenario's plant model) on the answer's own profile."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        diag = diagnose_record(record, "pmr", tolerance="control")
+        diag = diagnose_record(record, "pmr", question=Question("control"))
     ans = diag.control
     model, tuning = record.model, record.tuning
     from mpmkit.control import MPC, MPCTuning

@@ -282,6 +282,10 @@ def _row_dict(model: ProcessModel, i: int, rf: RowFit) -> dict:
         "omitted_p": {model.inputs[j].name: p for j, p in rf.omitted_p.items()} or None,
         "noise_model_sensitive": rf.noise_sensitive or None,
         "n_samples": rf.n_cost,
+        "columns": [model.inputs[j].name for j in rf.cols],
+        "covariance": None
+        if rf.joint_cov is None
+        else [[finite_or_none(x) for x in row] for row in rf.joint_cov],
     }
 
 

@@ -70,6 +70,9 @@ class RowFit:
     break_integrating_p: float = math.nan
     #: `omitted_test`: per MV of ``RowData.empty``, p that the CV does not respond to it
     omitted_p: dict = field(default_factory=dict)
+    #: the joint covariance of every channel's (ρ, α_p, Δθ), in the order of ``cols``
+    #: (3 n × 3 n): what draws of the whole row need (`mpmkit.relevance`)
+    joint_cov: np.ndarray | None = None
 
     def estimates(self, integrating: list[bool], length: float) -> list[ChannelEstimate]:
         r"""The row's channels as `ChannelEstimate`\ s, in the order of ``cols``.
@@ -284,7 +287,7 @@ def _row_fit(
     sigma2 = float(np.sum(r**2)) / max(r.size - n_par, 1)
     nuisance = _noise_columns(model, eta, beta)
     cov_full = sigma2 * inverse_curvature(J, nuisance=nuisance)
-    alpha, cov = _channel_covariances(model, theta, cov_full)
+    alpha, cov, joint = _channel_covariances(model, theta, cov_full)
     found = [_profile_delay(model, theta, J, c, sigma2, (z, z_direction)) for c in range(nc)]
     profiles = [f[0] for f in found]
     worst = min(range(nc), key=lambda c: found[c][1][0]) if nc else -1
@@ -303,7 +306,9 @@ def _row_fit(
         else ([], [])
         for c in range(nc)
     ]
-    fit = _assemble(model, theta, (alpha, cov, profiles, ratios), (J, r, sigma2))
+    fit = replace(
+        _assemble(model, theta, (alpha, cov, profiles, ratios), (J, r, sigma2)), joint_cov=joint
+    )
     long = J.shape[0] > _linalg.LONG_RECORD
     if tol is None or long or not sigma2 > 0:
         return fit, None
@@ -311,18 +316,23 @@ def _row_fit(
 
 
 def _channel_covariances(model: RowModel, theta: np.ndarray, cov_full: np.ndarray):
-    """Per channel the plant pole and the 3 × 3 covariance of (ρ, α_p, Δθ)."""
+    """Per channel the plant pole and the 3 × 3 covariance of (ρ, α_p, Δθ), and the joint
+    covariance of all channels' (ρ, α_p, Δθ)."""
     nc = len(model.cols)
     cov = np.zeros((nc, 3, 3))
     alpha = np.zeros(nc)
+    scale = np.ones(3 * nc)
     for c in range(nc):
         blk = cov_full[3 * c : 3 * c + 3, 3 * c : 3 * c + 3].copy()
         alpha[c] = model.alpha_of(c, theta[3 * c + 1])
         if not model.integrating[c]:
             # from (ρ, log α_p, Δθ) to (ρ, α_p, Δθ)
             blk = _log_to_pole(blk, alpha[c])
+            scale[3 * c + 1] = alpha[c]
         cov[c] = blk
-    return alpha, cov
+    with np.errstate(invalid="ignore"):
+        joint = cov_full[: 3 * nc, : 3 * nc] * np.outer(scale, scale)
+    return alpha, cov, joint
 
 
 def _assemble(model: RowModel, theta: np.ndarray, channels: tuple, cost: tuple) -> RowFit:

@@ -11,6 +11,14 @@ unbounded rise. The channels of a row are drawn together from the row's joint co
 where the time-domain fit gives it (a row's gains trade against each other when its MVs
 move together); rows, and the channels of a spectral estimate, independently.
 
+``matters`` needs the channel's mismatch word to be ``yes`` (some parameter's interval at
+the direction level lies beyond its control-relevant band, with every check of the fit
+passed): the cost alone does not establish a direction. It must also hold with the draws
+widened to the direction level (z_direction / z
+as far from the estimate, the same random numbers: 99.8 % against 95 %), as a parameter's
+direction must: a day of an ill-conditioned row can put both its gains 60 % high with a
+95 % interval excluding the truth.
+
 An integrating channel keeps the model's integrator in the plant estimate: its pole
 estimate bounds how far from an integrator the plant may be, and that (often a loss of
 stability, see the channel's ``dynamics`` band) is reported by the dynamics word, not
@@ -26,12 +34,16 @@ import numpy as np
 
 from mpmkit.relevance._channels import replace_element
 from mpmkit.relevance._loop import SMALL_GAIN, LinearController
-from mpmkit.verdicts import HARMLESS, INCONCLUSIVE, MATTERS
+from mpmkit.verdicts import HARMLESS, INCONCLUSIVE, MATTERS, YES, Tolerances
 
 __all__ = ["ChannelImpact", "Impact", "control_impact", "point_plant", "relevance_verdict"]
 
 #: Parameter draws per interval (seeded: `IMPACT_SEED`).
 DRAWS = 100
+#: ``matters`` must hold at the direction level too: the draws widened by z_direction / z of
+#: the default `Tolerances` (99.8 % against 95 %), as a direction's interval is
+#: (`mpmkit.verdicts.strict_interval`). A needless re-identification costs a plant test.
+WIDEN = Tolerances().z_direction / Tolerances().z
 IMPACT_SEED = 20261222
 _LEVEL = 0.95
 
@@ -93,10 +105,7 @@ class Impact:
     nominal_cost: float
     draws: int
     seed: int
-
-    @property
-    def verdict(self) -> str:
-        return relevance_verdict(*self.interval, self.threshold)
+    verdict: str = INCONCLUSIVE
 
     def ranking(self) -> list[ChannelImpact]:
         """Channels whose correction recovers cost, most first (only ``matters`` and
@@ -135,11 +144,12 @@ class _Plants:
     channels jointly where the fit gives the row's covariance, else one by one)."""
 
     def __init__(self, lc: LinearController, fits, rng: np.random.Generator, draws: int, rows):
-        self.lc, self.model = lc, lc.model
+        self.lc, self.model, self.fits = lc, lc.model, fits
         self.P0 = lc.plant_response(self.model.G)
         self.N = lc.nominal_gain(self.P0)
         self.point: dict = {}
         self.samples: dict = {}
+        self.params: dict = {}
         m = self.model
         for i in range(m.G.shape[0]):
             usable = [j for j in range(m.G.shape[1]) if _usable_at(m, fits, i, j)]
@@ -149,6 +159,14 @@ class _Plants:
                 self.point[i, j] = _element(e, fit, fit.rho, fit.alpha_p, fit.dtheta)
                 params = joint[j] if joint else _draws(e, fit, rng, draws)
                 self.samples[i, j] = [_element(e, fit, *p) for p in params]
+                self.params[i, j] = (np.array([fit.rho, fit.alpha_p, fit.dtheta]), params)
+
+    def widened(self, ij, k: float) -> list:
+        """Channel ``ij``'s draws moved k times as far from the estimate (the same random
+        numbers): draws of the interval at the direction level."""
+        mean, params = self.params[ij]
+        e, fit = self.model.G[ij], self.fits[ij[0]][ij[1]]
+        return [_element(e, fit, *(mean + k * (np.array(p) - mean))) for p in params]
 
     def response(self, elements: dict) -> np.ndarray:
         P = self.P0.copy()
@@ -288,6 +306,13 @@ def control_impact(
     point_all = plants.rises([plants.point], shaping, J0)[0]
     joint = [{ij: s[n] for ij, s in plants.samples.items()} for n in range(draws)]
     all_draws = plants.rises(joint, shaping, J0) if joint and plants.samples else np.zeros(1)
+    whole = relevance_verdict(*_interval(all_draws), threshold)
+    if whole == MATTERS and not any(_decided(fits, ij) for ij in plants.point):
+        whole = INCONCLUSIVE
+    if whole == MATTERS:
+        wide = {ij: plants.widened(ij, WIDEN) for ij in plants.samples}
+        sets = [{ij: s[n] for ij, s in wide.items()} for n in range(draws)]
+        whole = _confirmed(plants.rises(sets, shaping, J0), threshold)
     m = lc.model
     channels = []
     for i, j, e in m.G:
@@ -303,9 +328,24 @@ def control_impact(
         lo, hi = _interval(samples)
         rest = {ij: el for ij, el in plants.point.items() if ij != (i, j)}
         recovery = point_all - plants.rises([rest], shaping, J0)[0]
-        channels.append(
-            ChannelImpact(*name, relevance_verdict(lo, hi, threshold), alone, (lo, hi), recovery)
-        )
+        word = relevance_verdict(lo, hi, threshold)
+        if word == MATTERS and not _decided(fits, (i, j)):
+            word = INCONCLUSIVE
+        if word == MATTERS:
+            wide = plants.rises([{(i, j): s} for s in plants.widened((i, j), WIDEN)], shaping, J0)
+            word = _confirmed(wide, threshold)
+        channels.append(ChannelImpact(*name, word, alone, (lo, hi), recovery))
     return Impact(
-        threshold, float(point_all), _interval(all_draws), tuple(channels), J0, draws, seed
-    )
+        threshold, float(point_all), _interval(all_draws), tuple(channels), J0, draws, seed,
+        whole,
+    )  # fmt: skip
+
+
+def _decided(fits, ij) -> bool:
+    """Whether the channel's fit names a direction beyond its band (mismatch ``yes``)."""
+    return getattr(fits[ij[0]][ij[1]], "mismatch", YES) == YES
+
+
+def _confirmed(wide: np.ndarray, threshold: float) -> str:
+    """``matters`` when the widened draws' lower 2.5 % still lie beyond the threshold."""
+    return MATTERS if _interval(wide)[0] > threshold else INCONCLUSIVE

@@ -165,13 +165,14 @@ def test_tolerance_edges_cost_the_threshold_or_border_instability(tmp_path, monk
 class _Fit:
     """A diagnosis's fit of one channel: parameters, covariance and verdicts."""
 
-    def __init__(self, rho, alpha_p, dtheta, sd, integrating=False):
+    def __init__(self, rho, alpha_p, dtheta, sd, gain_word="none"):
         from mpmkit.verdicts import Verdict
 
-        self.rho, self.alpha_p, self.dtheta, self.integrating = rho, alpha_p, dtheta, integrating
+        self.rho, self.alpha_p, self.dtheta, self.integrating = rho, alpha_p, dtheta, False
         self.cov = np.diag(np.square(sd))
         v = Verdict("none", 1.0, (1.0, 1.0))
-        self.gain = self.dynamics = self.delay = v
+        self.gain, self.dynamics, self.delay = Verdict(gain_word, rho, (rho, rho)), v, v
+        self.mismatch = "no" if gain_word == "none" else "yes"
         self.reason = ""
 
 
@@ -182,7 +183,7 @@ def _fits(model, changes, sd=(1e-4, 1e-6, 1e-4)):
         for j in range(model.G.shape[1]):
             e = model.G[i, j]
             rho, alpha, dth = changes.get((i, j), (1.0, e.alpha, 0.0))
-            row.append(_Fit(rho, alpha, dth, sd))
+            row.append(_Fit(rho, alpha, dth, sd, "higher" if rho > 1 else "none"))
         out.append(row)
     return out
 

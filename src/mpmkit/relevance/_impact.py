@@ -13,7 +13,9 @@ move together); rows, and the channels of a spectral estimate, independently.
 
 ``matters`` needs the channel's mismatch word to be ``yes`` (some parameter's interval at
 the direction level lies beyond its control-relevant band, with every check of the fit
-passed): the cost alone does not establish a direction. It must also hold with the draws
+passed), and what the data establish (the parameters with a direction, the others at the
+model's values) must cost more than the threshold on its own: the cost alone does not
+establish a direction. It must also hold with the draws
 widened to the direction level (z_direction / z
 as far from the estimate, the same random numbers: 99.8 % against 95 %), as a parameter's
 direction must: a day of an ill-conditioned row can put both its gains 60 % high with a
@@ -32,9 +34,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mpmkit.relevance._channels import replace_element
+from mpmkit.relevance._channels import PARTS, replace_element
 from mpmkit.relevance._loop import SMALL_GAIN, LinearController
-from mpmkit.verdicts import HARMLESS, INCONCLUSIVE, MATTERS, YES, Tolerances
+from mpmkit.verdicts import HARMLESS, INCONCLUSIVE, MATTERS, UNDECIDED, YES, Tolerances
 
 __all__ = ["ChannelImpact", "Impact", "control_impact", "point_plant", "relevance_verdict"]
 
@@ -331,6 +333,10 @@ def control_impact(
         word = relevance_verdict(lo, hi, threshold)
         if word == MATTERS and not _decided(fits, (i, j)):
             word = INCONCLUSIVE
+        if word == MATTERS:  # what the data establish must cost that much on its own
+            sure = _established(e, fits[i][j])
+            if not plants.rises([{(i, j): sure}], shaping, J0)[0] > threshold:
+                word = INCONCLUSIVE
         if word == MATTERS:
             wide = plants.rises([{(i, j): s} for s in plants.widened((i, j), WIDEN)], shaping, J0)
             word = _confirmed(wide, threshold)
@@ -339,6 +345,20 @@ def control_impact(
         threshold, float(point_all), _interval(all_draws), tuple(channels), J0, draws, seed,
         whole,
     )  # fmt: skip
+
+
+def _established(e, fit):
+    """The plant channel of what the fit establishes: each parameter whose word names a
+    direction at its fitted value, the others at the model's (paper eq. 11's ρ, α_p, Δθ
+    from the static-gain and time-constant ratios)."""
+    words = {p: getattr(getattr(fit, p, None), "verdict", "higher") for p in PARTS}
+    gain_known = words["gain"] not in UNDECIDED
+    delay = fit.dtheta if words["delay"] not in UNDECIDED else 0.0
+    if fit.integrating:
+        return _element(e, fit, fit.rho if gain_known else 1.0, fit.alpha_p, delay)
+    alpha = fit.alpha_p if words["dynamics"] not in UNDECIDED else e.alpha
+    static = fit.rho * e.alpha / fit.alpha_p if gain_known else 1.0
+    return _element(e, fit, static * alpha / e.alpha, alpha, delay)
 
 
 def _decided(fits, ij) -> bool:

@@ -122,7 +122,8 @@ def _random_scenario(model, rng) -> Scenario:
     return Scenario("random", tuple(chans), "random")
 
 
-def _measured_rise(model, tuning, plant, profile, noise, holds, seed) -> float:
+def _measured_rise(model, tuning, plant, profile, noise, holds, seed) -> tuple[float, float]:
+    """The measured rise and its standard error (ten batch means of the same run)."""
     mpc = MPC(model, tuning)
     rng = np.random.default_rng(seed)
     n = int(holds * profile.hold)
@@ -134,16 +135,39 @@ def _measured_rise(model, tuning, plant, profile, noise, holds, seed) -> float:
         res = mpc.closed_loop(G.realize(model.sample_time)).run(r, v)
         e = r - (res.y + v)
         if not np.all(np.isfinite(e)) or np.abs(e).max() > 1e6:
-            return math.inf
-        costs.append(float(np.mean(e**2 @ q + res.du**2 @ w)))
-    return costs[1] / costs[0] - 1
+            return math.inf, 0.0
+        costs.append(e**2 @ q + res.du**2 @ w)
+    batches = [c[: n - n % 10].reshape(10, -1).mean(axis=1) for c in costs]
+    ratios = batches[1] / batches[0] - 1
+    return float(costs[1].mean() / costs[0].mean() - 1), float(ratios.std(ddof=1) / math.sqrt(10))
+
+
+def _expected_rise(model, tuning, plant, profile, noise) -> float:
+    """The exact expectation of the measured rise: the linear loop on the true plant, the
+    answer's set-points and the true (white) noise."""
+    from mpmkit.relevance import Disturbance, LinearController, OperatingProfile
+
+    lc = LinearController.of(MPC(model, tuning))
+    prof = OperatingProfile(
+        profile.setpoint_std,
+        profile.hold,
+        {k: Disturbance(s) for k, s in noise.items()},
+        profile.scale,
+        tuple(profile.setpoint_std),
+        True,
+    )
+    sh = prof.shaping(model, lc.w)
+    if not lc.stable(plant.G):
+        return math.inf
+    J0 = float(lc.cost(lc.plant_response(model.G), *sh))
+    return float(lc.cost(lc.plant_response(plant.G), *sh)) / J0 - 1
 
 
 def coverage(plant: str, cases: int, hours: float, holds: int) -> None:
     spec = model_spec(MODELS[plant])
     model, tuning = spec.model, model_tuning(spec)
     rng = np.random.default_rng(2026)
-    inside = total = 0
+    inside = total = inside_exp = inside_se = 0
     t0 = time.perf_counter()
     for case in range(cases):
         scen = _random_scenario(model, rng)
@@ -153,21 +177,26 @@ def coverage(plant: str, cases: int, hours: float, holds: int) -> None:
         )  # fmt: skip
         diag = _quiet(diagnose_record, rec, "pmr")
         imp = diag.control.impact
-        measured = _measured_rise(
-            model, tuning, scen.plant(model), diag.control.profile, NOISE[plant], holds, case
-        )
+        true_plant, prof = scen.plant(model), diag.control.profile
+        measured, se = _measured_rise(model, tuning, true_plant, prof, NOISE[plant], holds, case)
+        expected = _expected_rise(model, tuning, true_plant, prof, NOISE[plant])
         lo, hi = imp.interval
         ok = lo <= measured <= hi
         inside += ok
+        inside_exp += lo <= expected <= hi
+        inside_se += lo - 2 * se <= measured <= hi + 2 * se
         total += 1
         print(
             f"  {plant} case {case:2d}: predicted {100 * imp.cost_increase:+7.2f} % "
             f"[{100 * lo:+7.2f}, {100 * hi:+7.2f}] measured {100 * measured:+7.2f} % "
-            f"{'in' if ok else 'OUT'}"
+            f"(± {100 * se:.2f} s.e.) {'in' if ok else 'OUT'}; expected "
+            f"{100 * expected:+7.2f} % {'in' if lo <= expected <= hi else 'OUT'}"
         )
     print(
         f"{plant}: measured rise inside the predicted 95 % interval in {inside}/{total} "
-        f"({100 * inside / total:.0f} %) ({time.perf_counter() - t0:.0f} s)"
+        f"({100 * inside / total:.0f} %), within it ± 2 measurement s.e. {inside_se}/{total}; "
+        f"the exact expectation inside in {inside_exp}/{total} "
+        f"({time.perf_counter() - t0:.0f} s)"
     )
 
 

@@ -279,3 +279,29 @@ def test_user_bands_from_the_model_file_and_the_command_line(tmp_path, capsys):
     assert "bad.toml:" in err and "must contain 1" in err
     assert main(["diagnose", str(data), "--band", "XD/Q:gain=0.5..2"]) == 2
     assert "no such channel" in capsys.readouterr().err
+
+
+def test_a_cliffs_e_folding_time_is_the_growth_of_the_constrained_run(tmp_path, monkeypatch):
+    """The ill-conditioned LV column (benchmarks/plants): its yD/L gain band ends in a
+    cliff. Just beyond it, the MPC's own run from a tiny set-point step grows at the rate the
+    table's e-folding time says: measured between two windows of the run before any limit
+    is reached, within 10 % (the envelope of an oscillating mode read at its peaks)."""
+    from pathlib import Path
+
+    from mpmkit.cases import model_spec, model_tuning
+
+    monkeypatch.setenv("MPMKIT_CACHE_DIR", str(tmp_path))
+    spec = model_spec(str(Path(__file__).parents[1] / "benchmarks/plants/lv-column.toml"))
+    model, tuning = spec.model, model_tuning(spec)
+    edge = control_tolerances(model, tuning).channel("yD", "L").gain[0]
+    assert edge.kind == "unstable" and 20 < edge.efold < 1e4
+    el = changed(model.G[0, 0], "gain", edge.value / 1.05, False, model.sample_time)
+    G = replace_element(model.G, 0, 0, el)
+    n = int(8 * edge.efold)
+    r = np.tile([1e-9, 0.0], (n, 1))  # far from every limit for the whole run
+    res = MPC(model, tuning).closed_loop(G.realize(model.sample_time)).run(r, np.zeros_like(r))
+    e = np.abs(r - res.y).max(axis=1)
+    a, b = int(3 * edge.efold), int(7 * edge.efold)
+    span = int(edge.efold)
+    rate = math.log(e[b : b + span].max() / e[a : a + span].max()) / (b - a)
+    assert rate * edge.efold == pytest.approx(1.0, rel=0.1)

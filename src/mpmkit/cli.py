@@ -101,7 +101,8 @@ def _cmd_tolerances(args) -> int:
     if args.json:
         path = write_text_atomic(args.json, dumps(table.to_dict(), indent=2) + "\n", args.force)
         wrote.append(f"wrote {shown(path)}")
-    print(rel.tolerance_summary(table, model.time_unit).as_text(), *wrote, sep="\n")
+    summary = rel.tolerance_summary(table, model.time_unit, model.sample_time)
+    print(summary.as_text(), *wrote, sep="\n")
     return 0
 
 

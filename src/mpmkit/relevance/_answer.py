@@ -143,8 +143,11 @@ def control_answer(
     return ControlAnswer(table, impact, prof, tuning_source)
 
 
-def tolerance_summary(table: ToleranceTable, time_unit: str) -> Summary:
-    """The bands of a tolerance table: one row per channel."""
+def tolerance_summary(
+    table: ToleranceTable, time_unit: str, sample_time: float | None = None
+) -> Summary:
+    """The bands of a tolerance table: one row per channel (``sample_time``: to say the
+    cliffs' e-folding times in ``time_unit``)."""
 
     def edge(pair, fmt) -> str:
         lo, hi = pair
@@ -160,6 +163,13 @@ def tolerance_summary(table: ToleranceTable, time_unit: str) -> Summary:
         return "-inf" if math.isinf(v) else f"{v:+.2f}"
 
     rows = []
+    slow = [
+        (f"{c.output}/{c.input} {p}", e.efold)
+        for c in table.channels
+        for p in ("gain", "dynamics", "delay")
+        for e in getattr(c, p)
+        if e.kind == "unstable" and math.isfinite(e.efold)
+    ]
     for c in table.channels:
         dyn_fmt = (lambda v: f"{v:.3g} 1/{time_unit}") if c.integrating else ratio
         rows.append(
@@ -181,5 +191,18 @@ def tolerance_summary(table: ToleranceTable, time_unit: str) -> Summary:
             f"{table.performance_loss:.0%}. '!': the loop loses stability just beyond the "
             "edge (a cliff); '≤', '≥': no such rise within the search range (or the physical "
             "limit: no delay below zero).",
+            *(
+                ["Just beyond each cliff the loop's growing mode e-folds in "
+                 + ", ".join(f"{name} {_efold(n, sample_time, time_unit)}" for name, n in slow)
+                 + "."]
+                if slow else []
+            ),
         ),
     )  # fmt: skip
+
+
+def _efold(samples: float, ts: float | None, unit: str) -> str:
+    """An e-folding time in samples, or in the model's time unit given the sample time."""
+    if ts is None:
+        return f"{samples:,.0f} samples"
+    return f"{samples:,.0f} samples ({samples * ts:.3g} {unit})"

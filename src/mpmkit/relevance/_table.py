@@ -31,7 +31,7 @@ __all__ = ["DEFAULT_PERFORMANCE_LOSS", "ToleranceTable", "control_tolerances"]
 DEFAULT_PERFORMANCE_LOSS = 0.10
 
 #: Bumped whenever the search or the cost changes what a table holds.
-CACHE_VERSION = 3
+CACHE_VERSION = 4
 
 _MEMORY: dict[str, ToleranceTable] = {}
 
@@ -81,9 +81,11 @@ class ToleranceTable:
 
     @classmethod
     def from_dict(cls, d: dict) -> ToleranceTable:
+        def one(e):
+            return Edge(e["value"], e["kind"], e.get("efold_samples", math.nan))
+
         def edges(e):
-            return (Edge(e["low"]["value"], e["low"]["kind"]),
-                    Edge(e["high"]["value"], e["high"]["kind"]))  # fmt: skip
+            return (one(e["low"]), one(e["high"]))
 
         chans = tuple(
             ChannelTolerance(

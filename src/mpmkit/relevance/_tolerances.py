@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mpmkit.relevance._channels import PARTS, changed, replace_element
-from mpmkit.relevance._loop import SMALL_GAIN, LinearController
+from mpmkit.relevance._loop import SMALL_GAIN, LinearController, spectral_radius
 
 __all__ = ["ChannelTolerance", "Edge", "channel_edges"]
 
@@ -36,19 +36,26 @@ _CLIFF_RATIO, _CLIFF_SAMPLES = 1.05, 0.25
 @dataclass(frozen=True)
 class Edge:
     """One side of a band: the parameter's value there and what lies beyond (``loss``,
-    ``unstable`` or ``limit``).
+    ``unstable`` or ``limit``); for ``unstable``, ``efold``: the samples in which the
+    loop's growing mode e-folds just beyond the edge (a slow drift or a fast blow-up).
 
     Examples
     --------
     >>> Edge(1.4, "loss").to_dict()
     {'value': 1.4, 'kind': 'loss'}
+    >>> Edge(1.2, "unstable", 8000.0).to_dict()["efold_samples"]
+    8000.0
     """
 
     value: float
     kind: str
+    efold: float = math.nan
 
     def to_dict(self) -> dict:
-        return {"value": float(self.value), "kind": self.kind}
+        d = {"value": float(self.value), "kind": self.kind}
+        if math.isfinite(self.efold):
+            d["efold_samples"] = float(self.efold)
+        return d
 
 
 @dataclass(frozen=True)
@@ -156,7 +163,11 @@ def _edge(ch: _Channel, part: str, sign: int, threshold: float, horizon: int) ->
     if part == "dynamics" and ch.integrating:
         beyond = good * _CLIFF_RATIO
     _, s = ch.rise(part, [beyond])
-    return Edge(good, "loss" if s[0] else "unstable")
+    if s[0]:
+        return Edge(good, "loss")
+    G = replace_element(ch.lc.model.G, ch.i, ch.j, ch.plant(part, beyond))
+    rad = spectral_radius(ch.lc, G)
+    return Edge(good, "unstable", 1.0 / math.log(rad) if rad > 1 else math.inf)
 
 
 def channel_edges(

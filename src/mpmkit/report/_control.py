@@ -142,7 +142,7 @@ def control_section(run: ControlRun | None, model, figure: str | None) -> list[s
         "strict answer (±5 % / ±0.3 sample, the paper's question) follows in sections 1–3."
         "</p>",
         ans.summary().as_html(),
-        tolerance_summary(ans.table, model.time_unit).as_html(),
+        tolerance_summary(ans.table, model.time_unit, model.sample_time).as_html(),
     ]
     if figure is not None:
         parts.append(figure)

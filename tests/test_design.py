@@ -187,6 +187,7 @@ def test_prediction_needs_noise(mill):
         predict(mill, paper_dither(mill), 24, {})
 
 
+@pytest.mark.slow  # a 40-s study; the shipped design's budgets are checked in the default run
 def test_design_stays_within_its_budgets_and_decides_no_less(mill):
     cli = ClosedLoopInformation(mill, "none", noise=NOISE, duration=12.0)
     d = design_excitation(cli, 12.0)

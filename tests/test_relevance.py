@@ -305,3 +305,23 @@ def test_a_cliffs_e_folding_time_is_the_growth_of_the_constrained_run(tmp_path, 
     span = int(edge.efold)
     rate = math.log(e[b : b + span].max() / e[a : a + span].max()) / (b - a)
     assert rate * edge.efold == pytest.approx(1.0, rel=0.1)
+
+
+def test_write_model_names_what_matters_first(tmp_path, capsys):
+    """wood-berry-drift, noise-free: XB/R's longer delay and XB/S's slower dynamics are both
+    beyond their bands; --write-model re-identifies both and names XB/R first, with what
+    correcting it recovers (the ranking's first entry)."""
+    from mpmkit.cli import main
+
+    data, fixed = tmp_path / "d.parquet", tmp_path / "fixed.toml"
+    args = ["simulate", "--model", "wood-berry", "--hours", "48", "--seed", "3"]
+    assert main([*args, "--out", str(data), "--no-progress"]) == 0
+    capsys.readouterr()
+    assert main(["diagnose", str(data), "--write-model", str(fixed), "--json", "-"]) == 0
+    out = capsys.readouterr()
+    doc = json.loads(out.out)
+    first = doc["control"]["ranking"][0]
+    line = next(s for s in out.err.splitlines() if s.startswith("wrote"))
+    assert (first["output"], first["input"]) == ("XB", "R")
+    named = line.split("re-identified (", 1)[1]
+    assert named.startswith(f"XB/R recovers {100 * first['recovery']:.1f} %")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from mpmkit.cases._registry import PlantCase, cases, find_model, find_plant, find_scenario
 from mpmkit.control import model_tuning
 from mpmkit.errors import DataError, SettingsError
@@ -186,10 +188,14 @@ def campaign_model(name: str):
     return model_spec(name).tuned_model()
 
 
-def write_corrected_model(path: str, pmr, spec, tuning: dict | None, force: bool = False) -> str:
+def write_corrected_model(
+    path: str, pmr, spec, tuning: dict | None, force: bool = False, ranking=()
+) -> str:
     """Write the corrected model file of a PMR diagnosis (`corrected_model_toml`): the
     ``[mpc]`` table of the model file given (``spec``), else the ``tuning`` the data file
-    recorded (a model taken from the data keeps its controller).
+    recorded (a model taken from the data keeps its controller). ``ranking``: the control
+    answer's (output, input, recovery), most first: the channels are named in its order,
+    with what correcting each recovers of the MPC's cost.
 
     Returns
     -------
@@ -212,7 +218,13 @@ def write_corrected_model(path: str, pmr, spec, tuning: dict | None, force: bool
     out = write_text_atomic(path, corrected_model_toml(pmr, mpc=mpc, **forms), force=force)
     _, changed = corrected_model(pmr)
     m = pmr.model
-    names = ", ".join(f"{m.outputs[i].name}/{m.inputs[j].name}" for i, j in changed)
+    recovers = {(o, i): r for o, i, r in ranking}
+    pairs = [(m.outputs[i].name, m.inputs[j].name) for i, j in changed]
+    pairs.sort(key=lambda p: -recovers.get(p, -math.inf))  # what matters most first
+    names = ", ".join(
+        f"{o}/{i}" + (f" recovers {100 * recovers[o, i]:.1f} %" if (o, i) in recovers else "")
+        for o, i in pairs
+    )
     return f"wrote {out}: {len(changed)} channel(s) re-identified ({names or 'none'})"
 
 

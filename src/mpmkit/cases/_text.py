@@ -183,5 +183,9 @@ def diagnosis_files(diag, data: str, files: Mapping, spec, tuning: dict | None) 
     if files["plot"]:
         wrote += [f"wrote {p}" for p in diag.save_plots(files["plot"], force=force)]
     if files["write_model"]:
-        wrote.append(write_corrected_model(files["write_model"], diag.pmr, spec, tuning, force))
+        ranked = getattr(diag, "control", None)
+        ranking = [] if ranked is None else ranked.impact.ranking()
+        order = [(c.output, c.input, c.recovery) for c in ranking]
+        args = (files["write_model"], diag.pmr, spec, tuning, force, order)
+        wrote.append(write_corrected_model(*args))
     return wrote

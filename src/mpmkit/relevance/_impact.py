@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mpmkit.relevance._channels import PARTS, replace_element
-from mpmkit.relevance._loop import SMALL_GAIN, LinearController
+from mpmkit.relevance._loop import LinearController
 from mpmkit.verdicts import HARMLESS, INCONCLUSIVE, MATTERS, UNDECIDED, YES, Tolerances
 
 __all__ = ["ChannelImpact", "Impact", "control_impact", "point_plant", "relevance_verdict"]
@@ -176,27 +176,12 @@ class _Plants:
             P[:, i, j] = self.lc.channel_response(e)
         return P
 
-    def stable(self, elements: dict, P: np.ndarray) -> bool:
-        if not elements:
-            return True
-        if len(elements) == 1:  # one channel: the scalar loop it closes, |δ_ij N_ji|
-            ((i, j),) = elements
-            gain = np.abs((P[:, i, j] - self.P0[:, i, j]) * self.N[:, j, i])
-        else:  # the Frobenius norm bounds the 2-norm of N Δ from above
-            gain = np.sqrt(np.sum(np.abs(self.N @ (P - self.P0)) ** 2, axis=(-2, -1)))
-        if np.max(gain) < SMALL_GAIN:
-            return True
-        G = self.model.G
-        for (i, j), e in elements.items():
-            G = replace_element(G, i, j, e)
-        return self.lc.stable(G)
-
     def rises(self, sets: list[dict], shaping, J0: float) -> np.ndarray:
         """The cost rise of each plant in ``sets`` (elements by channel), unstable: +∞."""
         P = np.stack([self.response(s) for s in sets])
         rise = self.lc.cost(P, *shaping) / J0 - 1.0
         for n, s in enumerate(sets):
-            if not self.stable(s, P[n]):
+            if not self.lc.stable_with(s, P[n], self.P0, self.N):
                 rise[n] = math.inf
         return rise
 

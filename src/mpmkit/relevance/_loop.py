@@ -32,6 +32,7 @@ import numpy as np
 
 from mpmkit.control import MPC
 from mpmkit.models import ProcessModel
+from mpmkit.relevance._channels import replace_element
 
 __all__ = ["LinearController", "frequency_grid"]
 
@@ -140,10 +141,8 @@ class LinearController:
         """J per sample for plant responses ``P`` (..., n_w, ny, nu) under set-point shaping
         ``Fr`` and disturbance shaping ``Fv`` (n_w, ny) (diagonal filters of unit white
         noise). Returns an array of the leading shape of ``P``."""
-        z1 = (1.0 - np.exp(-1j * self.w))[:, None, None]
-        Pt = P / z1
-        nu = self.Ky.shape[1]
-        M = np.linalg.inv(np.eye(nu) - self.Ky @ Pt)
+        Pt = P / self._z1
+        M = self.loop(P)
         PM = Pt @ M
         ny = P.shape[-2]
         c = _part(PM @ self.Kr, M @ self.Kr, Fr, self.q, self.r, np.eye(ny), -1.0)
@@ -154,9 +153,37 @@ class LinearController:
     def nominal_gain(self, P: np.ndarray) -> np.ndarray:
         """N(e^{jω}): the nominal loop's map from an additive disturbance at the outputs to
         the inputs u, (n_w, nu, ny): the small-gain screen's loop."""
-        z1 = (1.0 - np.exp(-1j * self.w))[:, None, None]
-        M = np.linalg.inv(np.eye(self.Ky.shape[1]) - self.Ky @ (P / z1))
-        return (M @ self.Ky) / z1
+        return (self.loop(P) @ self.Ky) / self._z1
+
+    @property
+    def _z1(self) -> np.ndarray:
+        """1 − z⁻¹ at the grid, shaped to divide (…, n_w, ·, ·) arrays."""
+        return (1.0 - np.exp(-1j * self.w))[:, None, None]
+
+    def loop(self, P: np.ndarray) -> np.ndarray:
+        """M = (I − K_y P/(1 − z⁻¹))⁻¹ of the loop on plant responses ``P`` (…, n_w, ny, nu):
+        Δu = M (K_y v + K_r r)."""
+        return np.linalg.inv(np.eye(self.Ky.shape[1]) - self.Ky @ (P / self._z1))
+
+    def stable_with(self, elements: dict, P: np.ndarray, P0: np.ndarray, N: np.ndarray) -> bool:
+        """Whether the loop stays stable with the model's channels replaced by ``elements``
+        ((i, j) → element; ``P`` their responses, ``P0`` the model's, ``N`` its
+        `nominal_gain`): the small-gain screen first (one channel: the scalar loop it
+        closes, |δ_ij N_ji|; several: the Frobenius norm of N Δ, above its 2-norm), the
+        eigenvalues where it does not clear."""
+        if not elements:
+            return True
+        if len(elements) == 1:
+            ((i, j),) = elements
+            gain = np.abs((P[:, i, j] - P0[:, i, j]) * N[:, j, i])
+        else:
+            gain = np.sqrt(np.sum(np.abs(N @ (P - P0)) ** 2, axis=(-2, -1)))
+        if np.max(gain) < SMALL_GAIN:
+            return True
+        G = self.model.G
+        for (i, j), e in elements.items():
+            G = replace_element(G, i, j, e)
+        return self.stable(G)
 
     def stable(self, G) -> bool:
         """Whether the loop of this controller on the plant ``G`` is stable: every

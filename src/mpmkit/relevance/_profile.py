@@ -73,9 +73,8 @@ def _excursions(lc, P: np.ndarray, F: np.ndarray, from_setpoints: bool = True) -
     disturbances shaped by ``F``)."""
     w = lc.w
     z1 = (1.0 - np.exp(-1j * w))[:, None, None]
-    M = np.linalg.inv(np.eye(P.shape[2]) - lc.Ky @ (P / z1))
     K = lc.Kr if from_setpoints else lc.Ky
-    Tu = (M @ K) / z1 * F[:, None, :]
+    Tu = (lc.loop(P) @ K) / z1 * F[:, None, :]
     Ty = P @ Tu if from_setpoints else P @ Tu + np.eye(P.shape[1]) * F[:, None, :]
     var_u = np.trapezoid(np.sum(np.abs(Tu) ** 2, axis=2), w, axis=0) / math.pi
     var_y = np.trapezoid(np.sum(np.abs(Ty) ** 2, axis=2), w, axis=0) / math.pi

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mpmkit.relevance._channels import PARTS, changed, replace_element
-from mpmkit.relevance._loop import SMALL_GAIN, LinearController, spectral_radius
+from mpmkit.relevance._loop import LinearController, spectral_radius
 
 __all__ = ["ChannelTolerance", "Edge", "channel_edges"]
 
@@ -96,7 +96,7 @@ class _Channel:
         self.lc, self.P0, self.shaping, self.J0 = lc, P0, shaping, J0
         self.i, self.j, self.integrating = i, j, integrating
         self.element = lc.model.G[i, j]
-        self.N = lc.nominal_gain(P0)[:, j, i]
+        self.N = lc.nominal_gain(P0)
 
     def plant(self, part: str, value: float):
         ts = self.lc.model.sample_time
@@ -105,19 +105,14 @@ class _Channel:
     def rise(self, part: str, values) -> tuple[np.ndarray, np.ndarray]:
         """Relative cost rise and stability at each of ``values``."""
         P = np.repeat(self.P0[None], len(values), axis=0)
-        deltas = []
-        for n, v in enumerate(values):
-            resp = self.lc.channel_response(self.plant(part, v))
-            deltas.append(resp - self.P0[:, self.i, self.j])
-            P[n, :, self.i, self.j] = resp
+        plants = [self.plant(part, v) for v in values]
+        for n, el in enumerate(plants):
+            P[n, :, self.i, self.j] = self.lc.channel_response(el)
         J = self.lc.cost(P, *self.shaping)
-        stable = np.empty(len(values), dtype=bool)
-        for n, (v, d) in enumerate(zip(values, deltas, strict=True)):
-            if np.max(np.abs(d * self.N)) < SMALL_GAIN:
-                stable[n] = True
-            else:
-                G = replace_element(self.lc.model.G, self.i, self.j, self.plant(part, v))
-                stable[n] = self.lc.stable(G)
+        ij = (self.i, self.j)
+        stable = np.array(
+            [self.lc.stable_with({ij: el}, P[n], self.P0, self.N) for n, el in enumerate(plants)]
+        )
         return J / self.J0 - 1.0, stable
 
 

@@ -330,11 +330,15 @@ def test_ctrl_c_on_a_campaign_leaves_no_leaked_semaphore_warning(tmp_path):
     import signal
     import time
 
+    def ignore_sigint() -> None:  # as a shell starts `cmd &`: SIGINT ignored, inherited
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
     out = tmp_path / "c.parquet"
     p = subprocess.Popen(
         [sys.executable, "-m", "mpmkit", "campaign", "--cases", "200", "--out", str(out),
          "--hours", "24", "--workers", "2", "--quiet"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        preexec_fn=ignore_sigint,
     )  # fmt: skip
     parts = tmp_path / "c.parquet.parts"
     deadline = time.time() + 180  # spawned workers import for seconds before a first case

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import functools
 import os
+import signal
 import sys
 import warnings
 from collections.abc import Sequence
@@ -231,9 +232,21 @@ def _cmd_reproduce(args) -> int:
     return 0
 
 
+def _honour_ctrl_c() -> None:
+    """Let SIGINT stop the command (as Ctrl-C does) even when it was started with SIGINT
+    ignored, as a shell starts ``cmd &`` without job control: a campaign or a monitor
+    asked to stop must save what it has, not run on or die unsaved."""
+    try:
+        if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+    except ValueError:  # not the main thread (main called from a thread): leave it
+        pass
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; bad input prints one line naming the problem and returns 2."""
     args = build_parser().parse_args(argv)
+    _honour_ctrl_c()
     try:
         with warnings.catch_warnings():
             default = warnings.showwarning  # the package's warnings as one line each

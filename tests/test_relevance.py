@@ -63,6 +63,39 @@ def test_step_cost_by_parseval_equals_the_mpc_run_in_time(wb, mismatch):
     J_freq = float(lc.cost(lc.plant_response(G), Fr))
     J_time = sum(_step_cost_simulated(mpc, G, step * np.eye(2)[k]) for k in range(2))
     assert J_freq == pytest.approx(J_time, rel=2e-3)
+    if mismatch is not None:  # the impact's rank-one path: one channel changed
+        _, i, j, _ = mismatch
+        one = lc.channel_cost(lc.plant_response(model.G), i, j, Fr)
+        J_rank_one = float(one(lc.channel_response(G[i, j])))
+        assert J_rank_one == pytest.approx(J_time, rel=2e-3)  # the same quadrature
+        assert J_rank_one == pytest.approx(J_freq, rel=1e-9)  # the same algebra: round-off
+
+
+def test_rank_one_cost_is_the_loop_inverse_on_the_mill_with_its_integrator():
+    """The impact's rank-one update (Sherman–Morrison) against the loop inverse on the
+    mill, 20 random changes of every channel, with set-points and disturbances. 1e-5
+    relative: at the lowest frequencies (1e-6 rad/sample) SLEV's integrator puts the loop
+    matrix's condition near 1e9, where the two paths round differently (3e-7 seen)."""
+    model = mill()
+    lc = LinearController.of(MPC(model, MPCTuning()), np.geomspace(1e-6, math.pi, 512))
+    prof = OperatingProfile().resolve(model, 20)
+    Fr, _ = prof.shaping(model, lc.w)
+    Fv = 0.3 * Fr
+    P0 = lc.plant_response(model.G)
+    rng = np.random.default_rng(7)
+    for i, j, e in model.G:
+        if e is None:
+            continue
+        els = []
+        for _ in range(20):
+            pole = e.alpha * rng.uniform(0.5, 2.0) if e.alpha > 0 else None  # integrator kept
+            shift = rng.uniform(0, 3) * model.sample_time
+            els.append(e.mismatched(rng.uniform(0.5, 2.0), pole, shift))
+        P = np.repeat(P0[None], len(els), axis=0)
+        for n, el in enumerate(els):
+            P[n, :, i, j] = lc.channel_response(el)
+        fast = lc.channel_cost(P0, i, j, Fr, Fv)(P[:, :, i, j])
+        np.testing.assert_allclose(fast, lc.cost(P, Fr, Fv), rtol=1e-5)
 
 
 def test_stability_agrees_with_the_growth_of_the_time_domain_run(wb):

@@ -152,6 +152,7 @@ class _Plants:
         self.point: dict = {}
         self.samples: dict = {}
         self.params: dict = {}
+        self._channel_costs: dict = {}
         m = self.model
         for i in range(m.G.shape[0]):
             usable = [j for j in range(m.G.shape[1]) if _usable_at(m, fits, i, j)]
@@ -179,7 +180,15 @@ class _Plants:
     def rises(self, sets: list[dict], shaping, J0: float) -> np.ndarray:
         """The cost rise of each plant in ``sets`` (elements by channel), unstable: +∞."""
         P = np.stack([self.response(s) for s in sets])
-        rise = self.lc.cost(P, *shaping) / J0 - 1.0
+        one = {ij for s in sets for ij in s}
+        if len(one) == 1 and all(len(s) == 1 for s in sets):  # one channel: a rank-one update
+            ((i, j),) = one
+            key = (i, j, id(shaping))
+            if key not in self._channel_costs:
+                self._channel_costs[key] = self.lc.channel_cost(self.P0, i, j, *shaping)
+            rise = self._channel_costs[key](P[:, :, i, j]) / J0 - 1.0
+        else:
+            rise = self.lc.cost(P, *shaping) / J0 - 1.0
         for n, s in enumerate(sets):
             if not self.lc.stable_with(s, P[n], self.P0, self.N):
                 rise[n] = math.inf

@@ -34,7 +34,7 @@ from mpmkit.control import MPC
 from mpmkit.models import ProcessModel
 from mpmkit.relevance._channels import replace_element
 
-__all__ = ["LinearController", "frequency_grid"]
+__all__ = ["ChannelCost", "LinearController", "frequency_grid"]
 
 #: Closed-loop eigenvalues above 1 + this are unstable. The model's near-integrators
 #: (pole 1e-6 1/h on the mill) sit within 1e-8 of the unit circle inside the loop, where the
@@ -150,6 +150,11 @@ class LinearController:
             c = c + _part(PM @ self.Ky, M @ self.Ky, Fv, self.q, self.r, np.eye(ny), 1.0)
         return _integrate(c, self.w)
 
+    def channel_cost(self, P0: np.ndarray, i: int, j: int, Fr: np.ndarray, Fv=None):
+        """`cost` as a function of channel (i, j)'s response alone, the others at ``P0``
+        (n_w, ny, nu): a `ChannelCost`, exact for any change of that channel."""
+        return ChannelCost.of(self, P0, i, j, Fr, Fv)
+
     def nominal_gain(self, P: np.ndarray) -> np.ndarray:
         """N(e^{jω}): the nominal loop's map from an additive disturbance at the outputs to
         the inputs u, (n_w, nu, ny): the small-gain screen's loop."""
@@ -189,6 +194,60 @@ class LinearController:
         """Whether the loop of this controller on the plant ``G`` is stable: every
         eigenvalue of the closed loop within 1 + `UNSTABLE_MARGIN`."""
         return spectral_radius(self, G) <= 1.0 + UNSTABLE_MARGIN
+
+
+@dataclass(frozen=True)
+class ChannelCost:
+    """The loop's cost with one channel (i, j) of the plant ``P0`` changed by δ(ω), as the
+    rank-one update it is (Sherman–Morrison): with k = K_y e_i / (1 − z⁻¹),
+    p = M₀ k, qᵀ = e_jᵀ M₀, g = p_j = N_ji and β = δ / (1 − δ g),
+
+        M = M₀ + β p qᵀ,   P̃ M = P̃₀ M₀ + β (P̃₀ p + e_i / (1 − z⁻¹)) qᵀ,
+
+    so each error and move map is its nominal one plus β times a rank-one term, and the
+    cost density is c₀ + 2 Re(β X) + |β|² Y at every frequency: one multiply per draw and
+    frequency instead of a loop inverse (`LinearController.cost`, which it equals to
+    round-off; a test holds them together)."""
+
+    w: np.ndarray
+    p0: np.ndarray
+    g: np.ndarray
+    c0: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+
+    @classmethod
+    def of(cls, lc: LinearController, P0, i: int, j: int, Fr, Fv=None) -> ChannelCost:
+        z1 = lc._z1[:, 0, 0]
+        Pt0 = P0 / z1[:, None, None]
+        M0 = lc.loop(P0)
+        PM0 = Pt0 @ M0
+        p = np.einsum("wab,wb->wa", M0, lc.Ky[:, :, i] / z1[:, None])
+        qrow = M0[:, j, :]
+        a = np.einsum("wab,wb->wa", Pt0, p)
+        a[:, i] += 1.0 / z1
+        c0 = np.zeros(z1.size)
+        x = np.zeros(z1.size, dtype=complex)
+        y = np.zeros(z1.size)
+        sources = [(lc.Kr, Fr, -1.0)] + ([] if Fv is None else [(lc.Ky, Fv, 1.0)])
+        eye = np.eye(P0.shape[-2])
+        for K, F, sign in sources:
+            B0 = (eye + sign * (PM0 @ K)) * F[:, None, :]
+            U0 = (M0 @ K) * F[:, None, :]
+            c = np.einsum("wa,wak->wk", qrow, K) * F
+            c0 += np.einsum("wik,i->w", np.abs(B0) ** 2, lc.q)
+            c0 += np.einsum("wik,i->w", np.abs(U0) ** 2, lc.r)
+            x += sign * np.einsum("wik,i,wi,wk->w", B0.conj(), lc.q, a, c)
+            x += np.einsum("wik,i,wi,wk->w", U0.conj(), lc.r, p, c)
+            y += (np.abs(a) ** 2 @ lc.q + np.abs(p) ** 2 @ lc.r) * np.sum(np.abs(c) ** 2, -1)
+        return cls(lc.w, P0[:, i, j].copy(), p[:, j], c0, x, y)
+
+    def __call__(self, responses: np.ndarray) -> np.ndarray:
+        """J per sample with the channel's response ``responses`` (..., n_w)."""
+        d = responses - self.p0
+        beta = d / (1.0 - d * self.g)
+        dens = self.c0 + 2.0 * np.real(beta * self.x) + np.abs(beta) ** 2 * self.y
+        return _integrate(dens, self.w)
 
 
 def spectral_radius(lc: LinearController, G) -> float:

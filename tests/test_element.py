@@ -262,3 +262,22 @@ def test_a_copied_element_table_is_an_error_not_a_sum(tmp_path):
     path.write_text(text.replace(block, block + block, 1), encoding="utf-8")
     with pytest.raises(ModelError, match="given twice"):
         load_model(path)
+
+
+@pytest.mark.parametrize(
+    "e",
+    [
+        Element.fotd(2.0, 8.0, 3.4),  # a fraction of a sample of delay: both taps
+        Element.fotd(-0.5, 0.3, 0.0),  # fast pole, no delay
+        Element.integrator(0.7, 2.6),  # a = 1
+    ],
+)
+def test_the_vectorised_filter_is_the_reference_recursion(e):
+    d = e.discretize(1.0)
+    u = np.random.default_rng(3).standard_normal(3000)
+    # forward substitution against the loop of `simulate`: the same recursion, the same
+    # order of operations but one (b0 u + b1 u₋₁ filtered, not filtered then combined):
+    # round-off growing with the integrator's running sum, ~1e-13 of its size here
+    want = d.simulate(u)
+    np.testing.assert_allclose(d.filter(u), want, rtol=0, atol=1e-11 * (1 + np.abs(want).max()))
+    assert d.filter(u[:0]).shape == (0,) and d.filter(u[:1]).tolist() == [0.0]

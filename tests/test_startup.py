@@ -43,6 +43,21 @@ def _loaded(code: str, cwd=None) -> set[str]:
     return set(json.loads(run.stdout.strip().splitlines()[-1]))
 
 
+def _modules(code: str, cwd=None, env=None) -> set[str]:
+    """Every module (dotted names) ``code`` loaded, in a fresh interpreter."""
+    probe = (
+        "import json, sys\nbefore = set(sys.modules)\n"
+        f"{code}\n"
+        "print(json.dumps(sorted(set(sys.modules) - before)))"
+    )
+    run = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, timeout=300, cwd=cwd,
+        env=env,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr[-3000:]
+    return set(json.loads(run.stdout.strip().splitlines()[-1]))
+
+
 def _command(args: list[str]) -> str:
     """Run ``mpmkit ARGS`` in-process (its exit swallowed) inside the probe."""
     return (
@@ -112,3 +127,38 @@ def test_the_packages_plain_modules_stay_attributes_and_dir_keeps_the_module():
     assert mpmkit.limits.MAX_SAMPLES > 0 and callable(mpmkit.files.check_input)
     assert {"__file__", "__path__", "simulate", "detection"} <= set(dir(mpmkit))
     assert {"__file__", "estimate_pmr"} <= set(dir(mpmkit.detection))
+
+
+def test_the_default_diagnosis_loads_neither_scipy_stats_nor_scipy_signal(tmp_path):
+    # each costs about half a second of start-up: the diagnosis takes the normal and χ²
+    # functions from scipy.special and filters with LAPACK (a 24-h diagnosis ≤ 3 s)
+    rec = mpmkit.simulate(duration="2h", seed=3, noise={"PSE": 0.0005, "JT": 0.0005})
+    rec.write(tmp_path / "d.parquet")
+    loaded = _modules(_command(["diagnose", "d.parquet"]), cwd=tmp_path)
+    assert "mpmkit.relevance._impact" in loaded  # it did answer the control question
+    heavy = {m for m in loaded if m.split(".")[:2] in (["scipy", "stats"], ["scipy", "signal"])}
+    assert not heavy, sorted(heavy)[:5]
+
+
+@pytest.mark.parametrize(
+    ("env", "threads"),
+    [({}, "1"), ({"OMP_NUM_THREADS": "2"}, None), ({"OPENBLAS_NUM_THREADS": "2"}, "2")],
+)
+def test_the_command_runs_blas_on_one_thread_unless_the_user_chose(env, threads):
+    import os
+
+    base = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
+    }
+    code = _command(["--version"]) + "\nimport os; print(os.environ.get('OPENBLAS_NUM_THREADS'))"
+    run = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**base, **env},
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert run.stdout.strip().splitlines()[-1] == str(threads)

@@ -232,6 +232,19 @@ def _cmd_reproduce(args) -> int:
     return 0
 
 
+#: Variables OpenBLAS reads for its thread count; the user's setting of any wins.
+_BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
+
+
+def _one_blas_thread() -> None:
+    """One BLAS thread unless the user chose: the fits are many small products, where a
+    second thread only adds hand-offs (measured on 2 cores: a 24-h diagnosis 2.9 s on one
+    thread, 3.5 s on two; 30 days 13.5 s and 15.1 s), and a busy core makes a threaded
+    BLAS many times slower. Takes effect only before numpy is first imported, as here."""
+    if not any(v in os.environ for v in _BLAS_THREAD_VARS):
+        os.environ["OPENBLAS_NUM_THREADS"] = "1"
+
+
 def _honour_ctrl_c() -> None:
     """Let SIGINT stop the command (as Ctrl-C does) even when it was started with SIGINT
     ignored, as a shell starts ``cmd &`` without job control: a campaign or a monitor
@@ -245,6 +258,7 @@ def _honour_ctrl_c() -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; bad input prints one line naming the problem and returns 2."""
+    _one_blas_thread()
     args = build_parser().parse_args(argv)
     _honour_ctrl_c()
     try:

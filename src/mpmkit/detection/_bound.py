@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import stats
+from scipy.special import ndtr
 
 import mpmkit.detection.timedomain as td
 from mpmkit.data import Record
@@ -541,22 +541,22 @@ def _chance(
         value, sd, lo, hi = math.log(value), sd / value, math.log(lo), math.log(hi)
     zd = tol.z_direction
     if lo <= value <= hi:
-        p = stats.norm.cdf((hi - value) / sd - tol.z) + stats.norm.cdf((value - lo) / sd - tol.z)
+        p = ndtr((hi - value) / sd - tol.z) + ndtr((value - lo) / sd - tol.z)
         return float(max(p - 1.0, 0.0))
     if gain and value < 0:
-        return float(stats.norm.cdf(-value / sd - zd))
+        return float(ndtr(-value / sd - zd))
     if gain and value < lo:
-        p = stats.norm.cdf((lo - value) / sd - zd) - stats.norm.cdf(zd - value / sd)
+        p = ndtr((lo - value) / sd - zd) - ndtr(zd - value / sd)
         return float(max(p, 0.0))
     gap = min(abs(value - lo), abs(value - hi))
-    return float(stats.norm.cdf(gap / sd - zd))
+    return float(ndtr(gap / sd - zd))
 
 
 def _pole_chance(gap: float, sd: float, z: float) -> float:
     """`_chance` of an integrating channel's plant pole against its one-sided limit."""
     if math.isnan(sd) or math.isnan(gap):
         return 0.0
-    return float(stats.norm.cdf(gap / sd - z)) if sd > 0 else 1.0
+    return float(ndtr(gap / sd - z)) if sd > 0 else 1.0
 
 
 def _margin(

@@ -18,7 +18,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from scipy import stats
+from scipy.special import ndtri
 
 from mpmkit.detection._verdicts import ChannelFit, hold_delay, hold_part, weak_gain, withhold
 from mpmkit.models import Element
@@ -154,7 +154,7 @@ def _edge_level(fit: ChannelFit, ev: Evidence) -> float:
         n_delays = ev.delay_grid
     if weak_gain(fit, tol):
         n_delays = max(n_delays, ev.delay_grid)
-    z = float(stats.norm.isf((1 - tol.direction_confidence) / 2 / n_delays))
+    z = float(-ndtri((1 - tol.direction_confidence) / 2 / n_delays))
     return z * z
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import stats
+from scipy.special import ndtri
 
 __all__ = ["bartlett_sd", "lagged", "partial_cross_correlation", "residual", "xcorr"]
 
@@ -151,5 +151,5 @@ def partial_cross_correlation(
     Z = lagged(z, range(-fir_lags, fir_lags + 1))
     ex = residual(np.asarray(x, dtype=float)[:, None], Z)[:, 0]
     ey = residual(np.asarray(y, dtype=float)[:, None], Z)[:, 0]
-    zq = float(stats.norm.ppf(0.5 + confidence / 2))
+    zq = float(ndtri(0.5 + confidence / 2))
     return xcorr(ex, ey, max_lag), zq * bartlett_sd(ex, ey)

@@ -25,7 +25,7 @@ from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
-from scipy import stats
+from scipy.special import ndtri
 
 from mpmkit._summary import Summary
 from mpmkit.data import Record
@@ -348,7 +348,7 @@ def _correlations(
     n_out, n_in = model.G.shape
     left = np.ones(n_in)
     lags = range(-settings.fir_lags, settings.fir_lags + 1)
-    z = float(stats.norm.ppf(0.5 + settings.confidence / 2))
+    z = float(ndtri(0.5 + settings.confidence / 2))
     corr = np.zeros((n_out, n_in, settings.max_lag + 1))
     band = np.zeros((n_out, n_in))
     e_scale = np.array([v.range for v in model.outputs])
@@ -496,9 +496,9 @@ def _tested(corr: np.ndarray, band: np.ndarray, null: np.ndarray | None,
     peak = np.take_along_axis(corr, peak_lag[..., None], axis=-1)[..., 0]
     peak_d = np.take_along_axis(d, peak_lag[..., None], axis=-1)[..., 0]
     # the largest of the searched lags: a Bonferroni band, so chance alone stays rare
-    z = float(stats.norm.ppf(0.5 + settings.confidence / 2))
+    z = float(ndtri(0.5 + settings.confidence / 2))
     n_lags = settings.max_lag + 1 - lo
-    zb = float(stats.norm.ppf(1 - (1 - settings.confidence) / (2 * n_lags)))
+    zb = float(ndtri(1 - (1 - settings.confidence) / (2 * n_lags)))
     peak_band = band * zb / z
     significant = (np.abs(mean_d) > np.maximum(band, 1e-12)) | (
         np.abs(peak_d) > np.maximum(peak_band, 1e-12)

@@ -45,6 +45,25 @@ def _finite(name: str, value: float) -> float:
     return value
 
 
+def _pole_filter(a: float, u: np.ndarray) -> np.ndarray:
+    """x_n = a·x_{n−1} + u_n from rest (what ``lfilter([1], [1, −a], u)`` computes), as
+    the unit lower-bidiagonal solve (I − a·q⁻¹) x = u by LAPACK's banded triangular solver:
+    forward substitution, the same recursion, without importing scipy.signal for it (half
+    a second of start-up)."""
+    from scipy.linalg import lapack
+
+    u = np.array(u, dtype=float)  # a copy: the solver overwrites it
+    if a == 0.0 or u.size < 2:
+        return u
+    ab = np.empty((2, u.size))
+    ab[0] = 1.0  # the unit diagonal (not read: diag="U")
+    ab[1] = -a  # the sub-diagonal; its last entry lies outside the matrix and is not read
+    x, info = lapack.dtbtrs(ab, u[:, None], uplo="L", diag="U", overwrite_b=1)
+    if info != 0:  # only a malformed argument can fail: the diagonal is unit
+        raise ModelError(f"first-order filter: LAPACK dtbtrs returned info={info}")
+    return x[:, 0]
+
+
 @dataclass(frozen=True)
 class Element:
     """One transfer-function element ``k e^{-θs} / (s + α)``.
@@ -236,14 +255,27 @@ class DiscreteElement:
     def filter(self, u: np.ndarray) -> np.ndarray:
         """Output for an input sequence ``u`` from rest: the exact discrete filter
         ``z^{-d-1}(b0 + b1 z^{-1}) / (1 − a z^{-1})`` (vectorised; equals `simulate`)."""
-        from scipy import signal  # imported here: it is slow to import
-
         u = np.asarray(u, dtype=float)
-        x = signal.lfilter([self.b0, self.b1], [1.0, -self.a], u)
-        out = np.empty_like(x)
-        shift = min(self.d + 1, x.size)  # y_n = x_n: one sample of transport through the state
+        if u.ndim != 1:
+            raise ValueError(f"filter takes one input sequence, got an array of shape {u.shape}")
+        return self.from_pole(self.pole_filter(u))
+
+    def pole_filter(self, u: np.ndarray) -> np.ndarray:
+        """The pole's part alone, ``u / (1 − a z^{-1})`` from rest: what `from_pole` turns
+        into the output. It depends on the pole only, so a fit that tries many gains,
+        delays and delay fractions at one pole filters each input once."""
+        return _pole_filter(self.a, u)
+
+    def from_pole(self, x: np.ndarray) -> np.ndarray:
+        """The output from the input's `pole_filter` ``x``: ``z^{-d-1}(b0 + b1 z^{-1}) x``
+        (the element is linear and time-invariant, so the order of its factors is free)."""
+        v = self.b0 * x
+        if self.b1 != 0.0:
+            v[1:] += self.b1 * x[:-1]
+        out = np.empty_like(v)
+        shift = min(self.d + 1, v.size)  # y_n = x_n: one sample of transport through the state
         out[:shift] = 0.0
-        out[shift:] = x[: x.size - shift]
+        out[shift:] = v[: v.size - shift]
         return out
 
     def simulate(self, u: np.ndarray) -> np.ndarray:

@@ -7,7 +7,6 @@ from dataclasses import dataclass, replace
 from typing import Literal, get_args
 
 import numpy as np
-from scipy.signal import lfilter
 
 from mpmkit.errors import ScenarioError, SettingsError
 from mpmkit.limits import MAX_SAMPLES
@@ -328,6 +327,8 @@ class Disturbance:
         e = rng.standard_normal(n_on + 1) * self.size
         x = np.empty(n_on + 1)
         x[0] = e[0] / np.sqrt(1.0 - self.a**2)
+        from scipy.signal import lfilter  # a second of start-up: only ARMA disturbances
+
         x[1:] = lfilter([1.0], [1.0, -self.a], e[1:], zi=[self.a * x[0]])[0]
         out[active] = x[1:] + self.c * x[:-1]
         return out

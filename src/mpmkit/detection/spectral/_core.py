@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from scipy import signal
 
 from mpmkit.errors import DataError
 
@@ -77,6 +76,8 @@ def _segment_ffts(rec: np.ndarray, win: np.ndarray, step: int, detrend: Detrend)
     idx = starts[:, None] + np.arange(nperseg)
     seg = rec[:, idx].transpose(1, 0, 2)  # (n_seg, n, nperseg)
     if detrend:
+        from scipy import signal  # a second of start-up: only the spectral path pays it
+
         seg = signal.detrend(seg, axis=-1, type=detrend)
     return np.fft.rfft(seg * win, axis=-1)
 
@@ -123,6 +124,8 @@ def cross_spectral_matrix(
     noverlap = nperseg // 2 if noverlap is None else noverlap
     if not 0 <= noverlap < nperseg:
         raise DataError(f"{noverlap=} must be at least 0 and less than {nperseg=}")
+    from scipy import signal  # a second of start-up: only the spectral path pays it
+
     win = signal.get_window(window, nperseg)
     scale = 1.0 / (fs * np.sum(win**2))
     chunks = [_segment_ffts(rec, win, nperseg - noverlap, detrend) for rec in records]

@@ -7,7 +7,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import linalg, stats
+from scipy import linalg
+from scipy.special import chdtrc
 
 from mpmkit.detection.timedomain._linalg import pinv_solve, solve_gram
 from mpmkit.detection.timedomain._model import RowModel, _full_bounds, mode_response
@@ -19,6 +20,14 @@ __all__ = ["break_test", "form_test", "input_correlation", "ljung_box", "omitted
 #: sensitive to misfit within the channels' delays and first moves, the long one to misfit
 #: over their settling (a first-order element fitted to a higher-order response).
 INPUT_LAGS = (25, 100)
+
+
+def _chi2_sf(stat: float, df: int) -> float:
+    """P(χ²_df > stat), as ``scipy.stats.chi2.sf`` gives it (1 below 0, NaN for df < 1),
+    from `scipy.special` alone: scipy.stats costs a second of start-up."""
+    if df < 1:
+        return math.nan
+    return float(chdtrc(df, max(stat, 0.0)))
 
 
 def input_correlation(model: RowModel, r: np.ndarray, lags: tuple[int, ...] = INPUT_LAGS) -> float:
@@ -70,7 +79,7 @@ def input_correlation(model: RowModel, r: np.ndarray, lags: tuple[int, ...] = IN
             keep = w > 1e-6 * w.max()
             q = V[:, keep].T @ rk[:L]
             stat = n * float(np.sum(q**2 / w[keep]))
-            p_min = min(p_min, float(stats.chi2.sf(stat, int(keep.sum()))))
+            p_min = min(p_min, _chi2_sf(stat, int(keep.sum())))
             tests += 1
     return min(1.0, p_min * max(tests, 1))
 
@@ -144,7 +153,7 @@ def break_test(
         if rank == 0:
             continue
         stat = float(g @ np.linalg.pinv(A, hermitian=True, rcond=1e-10) @ g) / sigma2
-        best = min(best, float(stats.chi2.sf(stat, rank)))
+        best = min(best, _chi2_sf(stat, rank))
     return min(1.0, best * len(BREAK_AT))
 
 
@@ -267,7 +276,7 @@ def _score_p(model: RowModel, theta: np.ndarray, J: np.ndarray, sigma2: float, k
     w, V = np.linalg.eigh(A / np.outer(d, d))
     keep = w > 1e-8 * w.max()
     drop = float(np.sum((V[:, keep].T @ (g / d)) ** 2 / w[keep]))
-    return float(stats.chi2.sf(drop / sigma2, int(keep.sum())))
+    return _chi2_sf(drop / sigma2, int(keep.sum()))
 
 
 def ljung_box(e: np.ndarray, lags: int = 20, n_params: int = 0) -> float:
@@ -294,4 +303,4 @@ def ljung_box(e: np.ndarray, lags: int = 20, n_params: int = 0) -> float:
         return math.nan
     r = np.array([np.dot(e[k:], e[:-k]) / denom for k in range(1, lags + 1)])
     q = n * (n + 2) * float(np.sum(r**2 / (n - np.arange(1, lags + 1))))
-    return float(stats.chi2.sf(q, max(lags - n_params, 1)))
+    return _chi2_sf(q, max(lags - n_params, 1))

@@ -10,7 +10,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
-from scipy import signal
 
 import mpmkit.detection.timedomain._linalg as _linalg
 from mpmkit.detection.timedomain._linalg import lstsq
@@ -131,6 +130,7 @@ class RowModel:
         self.el, self.cols, self.data, self.ts = elements, cols, data, ts
         self.integrating = integrating
         self._cache: dict[tuple[int, float, float], np.ndarray] = {}
+        self._pole_cache: dict[tuple[float, int, int], np.ndarray] = {}
         self.ar = np.array([1.0]) if ar is None else np.asarray(ar, dtype=float)
         p = self.ar.size - 1
         self.keep = [np.arange(len(y)) >= data.skip + p for y in data.y]
@@ -199,7 +199,14 @@ class RowModel:
 
     def _prefilter(self, x: np.ndarray) -> np.ndarray:
         """A(q) x from rest (x itself for white noise, A = 1: no copy)."""
-        return x if self.ar.size == 1 and self.ar[0] == 1.0 else signal.lfilter(self.ar, [1.0], x)
+        if self.ar.size == 1 and self.ar[0] == 1.0:
+            return x
+        # the FIR filter A(q) along the last axis, as lfilter(ar, [1], x) computes it,
+        # without importing scipy.signal (a second of start-up) for it
+        out = self.ar[0] * x
+        for k in range(1, min(self.ar.size, x.shape[-1])):
+            out[..., k:] += self.ar[k] * x[..., :-k]
+        return out
 
     def _filter(self, series: list[np.ndarray]) -> np.ndarray:
         out = [self._prefilter(s)[m] for s, m in zip(series, self.keep, strict=True)]
@@ -215,12 +222,8 @@ class RowModel:
         hit = self._cache.get(key)
         if hit is not None:
             return hit
-        e, j = self.el[c], self.cols[c]
         a = self.alpha_of(c, s)
-        ig = self.integrating[c]
-        out = self._filter(
-            [response(e, 1.0, a, dtheta, self.ts, u[:, j], ig) for u in self.data.u]
-        )
+        out = self._filter([self._response(c, a, dtheta, k) for k in range(len(self.data.u))])
         # a few responses per channel, and at most `CACHE_BYTES` of them on long records
         # (but always the current one of every channel and two more)
         room = max(len(self.cols) + 2, CACHE_BYTES // max(out.nbytes, 1))
@@ -231,12 +234,29 @@ class RowModel:
 
     def raw_basis(self, c: int, s: float, dtheta: float) -> list[np.ndarray]:
         """Per segment, A(q)·φ_c before the warm-up is cut off (the start of `shifted`)."""
-        e, j = self.el[c], self.cols[c]
         a = self.alpha_of(c, s)
-        return [
-            self._prefilter(response(e, 1.0, a, dtheta, self.ts, u[:, j], self.integrating[c]))
-            for u in self.data.u
-        ]
+        return [self._prefilter(self._response(c, a, dtheta, k)) for k in range(len(self.data.u))]
+
+    def _response(self, c: int, alpha: float, dtheta: float, k: int) -> np.ndarray:
+        """`response` of channel ``c`` with ρ = 1 in segment ``k``, each input filtered by a
+        pole once (`DiscreteElement.pole_filter`, cached): the fit tries many delays and
+        delay fractions at one pole."""
+        j = self.cols[c]
+        disc = self.el[c].mismatched(1.0, alpha, dtheta, self.integrating[c]).discretize(self.ts)
+        u = self.data.u[k][:, j]
+        out = None
+        for p in disc.parts:
+            key = (float(p.a), k, j)
+            x = self._pole_cache.get(key)
+            if x is None:
+                # as the responses' cache: `CACHE_BYTES`, but always one per channel
+                room = max(len(self.cols), CACHE_BYTES // max(u.nbytes, 1))
+                if len(self._pole_cache) >= room:
+                    self._pole_cache.pop(next(iter(self._pole_cache)))
+                x = self._pole_cache[key] = p.pole_filter(u)
+            y = p.from_pole(x)
+            out = y if out is None else out + y
+        return out
 
     def shifted(self, raw: list[np.ndarray], k: int) -> np.ndarray:
         """`basis` with k more whole samples of delay, from its `raw_basis`.

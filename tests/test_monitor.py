@@ -414,3 +414,68 @@ def test_a_noise_free_record_is_monitored_to_its_end():
     windows = Monitor(m, MonitorSettings(window=200, every=50, warmup=0)).run(rec)
     assert len(windows) == (1200 - 200) // 50 + 1  # one window per update, to the end
     assert windows[-1].end == rec.time[-1] + m.sample_time
+
+
+def _wood_berry_change(channel: ChannelMismatch) -> Record:
+    from mpmkit.models import wood_berry
+
+    sc = Scenario("later", (channel,))
+    return simulate(wood_berry(), sc, duration=2000, seed=2, noise={"XD": 0.01, "XB": 0.005})
+
+
+def test_an_alarm_says_what_the_change_costs_and_the_truth_lies_in_its_interval():
+    """Wood–Berry, XB/S gain ×1.6 from 600 min (the channel's control band ends at ×1.27):
+    the alarm's cost interval holds the true plant's cost rise on the same profile, and
+    the verdict is ``matters``; XD/R gain ×2 (its band reaches ×4) is ``harmless``."""
+    from mpmkit.control import MPC
+    from mpmkit.models import wood_berry
+    from mpmkit.relevance import IMPACT_GRID, LinearController, frequency_grid, impact_of
+    from mpmkit.relevance._channels import changed, replace_element
+
+    model = wood_berry()
+    rec = _wood_berry_change(ChannelMismatch("XB", "S", gain=1.6, start=600))
+    mon = Monitor(model, MonitorSettings(window=200, every=50, warmup=0))
+    mon.run(rec)
+    (a,) = [a for a in mon.alarms if a.kind == "model"]
+    assert (a.output, a.input, a.parameter, a.direction) == ("XB", "S", "gain", "higher")
+    c = a.control
+    assert c["verdict"] == "matters" and c["performance_loss"] == 0.1 and c["tuning"] == "given"
+    assert "costs the MPC +" in a.text() and "(matters at +10 %)" in a.text()
+    # the truth: the plant's XB/S gain ×1.6, costed on the profile of the alarm's impact
+    lc = LinearController.of(MPC(model, rec.tuning), frequency_grid(IMPACT_GRID))
+    _, prof = impact_of(mon._pmr.fits, mon._pmr.rows, model, rec.tuning, 0.1, controller=lc)
+    Fr, Fv = prof.shaping(model, lc.w)
+    G = replace_element(model.G, 1, 1, changed(model.G[1, 1], "gain", 1.6, False, 1.0))
+    true = (
+        float(lc.cost(lc.plant_response(G), Fr, Fv) / lc.cost(lc.plant_response(model.G), Fr, Fv))
+        - 1
+    )
+    lo, hi = c["interval"]
+    assert 0.1 < lo <= true <= hi, (lo, true, hi)
+    harmless = Monitor(model, MonitorSettings(window=200, every=50, warmup=0))
+    harmless.run(_wood_berry_change(ChannelMismatch("XD", "R", gain=2.0, start=600)))
+    (b,) = [a for a in harmless.alarms if a.kind == "model"]
+    assert b.control["verdict"] == "harmless" and b.control["interval"][1] < 0.1
+
+
+def test_alarm_on_matters_lists_a_harmless_change_and_raises_one_that_matters(tmp_path, capsys):
+    quiet = _wood_berry_change(ChannelMismatch("XD", "R", gain=2.0, start=600))
+    data = quiet.write(tmp_path / "q.parquet")
+    out = tmp_path / "q.jsonl"
+    args = ["monitor", str(data), "--window", "200", "--every", "50", "--alarm-on", "matters",
+            "--json", str(out), "--quiet"]  # fmt: skip
+    assert main(args) == 0
+    text = capsys.readouterr().out
+    assert "ALARM XD/R" not in text and "not raised, XD/R gain higher" in text
+    assert "harmless at +10 %" in text
+    lines = [json.loads(x) for x in out.read_text(encoding="utf-8").splitlines()]
+    assert not any(a["kind"] == "model" for x in lines for a in x["alarms"])
+    assert sum(len(x["below_loss"]) for x in lines) == 1
+    loud = _wood_berry_change(ChannelMismatch("XB", "S", gain=1.6, start=600))
+    data = loud.write(tmp_path / "l.parquet")
+    assert main(["monitor", str(data), "--window", "200", "--every", "50", "--alarm-on",
+                 "matters", "--performance-loss", "20%", "--quiet"]) == 0  # fmt: skip
+    assert "ALARM XB/S gain higher" in (t := capsys.readouterr().out)
+    assert "(matters at +20 %)" in t
+    with pytest.raises(SettingsError, match="alarm_on"):
+        Monitor(mill(), MonitorSettings(alarm_on="sometimes"))

@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from mpmkit._cli_relevance import add_question, add_tolerances
+from mpmkit._cli_relevance import add_alarm_cost, add_question, add_tolerances
 from mpmkit.detection import DEFAULT_ESTIMATOR
 from mpmkit.detection import ESTIMATORS as _ESTIMATORS
 from mpmkit.files import check_output
@@ -326,6 +326,7 @@ def _add_monitor(sub) -> None:
         choices=list(TIME_UNITS),
         help="unit of a numeric time column (default: the model's)",
     )
+    add_alarm_cost(mon)
     mon.add_argument("--quiet", action="store_true", help="no running line per update")
     mon.add_argument("--force", action="store_true", help="overwrite existing outputs")
     mon.set_defaults(command="monitor")

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-__all__ = ["add_question", "add_tolerances", "profile_of"]
+__all__ = ["add_alarm_cost", "add_question", "add_tolerances", "profile_of"]
 
 
 def _share(text: str) -> float:
@@ -40,6 +40,19 @@ def add_question(parser) -> None:
         help="your own band for one channel (repeatable; replaces what it names, after the "
         "model file's [[tolerance]]): gain, time_constant (ratios), delay (samples), "
         "plant_pole=MAX; e.g. PSE/CFF:gain=0.8..1.3,delay=-1..2",
+    )
+    _add_profile(parser)
+
+
+def add_alarm_cost(parser) -> None:
+    """``--alarm-on`` and the cost options of a monitor's alarms."""
+    parser.add_argument(
+        "--alarm-on",
+        default="any",
+        choices=("any", "matters"),
+        help="any (default): every confirmed change is an alarm, with what it costs the "
+        "MPC; matters: only a change whose cost's 95 %% interval lies beyond "
+        "--performance-loss (the others are listed, not raised)",
     )
     _add_profile(parser)
 

@@ -117,7 +117,8 @@ def _cmd_monitor(args) -> int:
     spec = None if args.model is None else model_spec(args.model)
     options = opt.read_options(args, spec)
     window = dict(window=args.window, every=args.every, persist=args.persist)
-    window.update(alarm_confidence=args.alarm_confidence)
+    window.update(alarm_confidence=args.alarm_confidence, alarm_on=args.alarm_on)
+    window.update(performance_loss=args.performance_loss, profile=profile_of(args))
     how = (args.follow, args.poll, args.quiet, args.json, args.plot, args.html, args.force)
     text = sys.stderr if args.json == "-" else sys.stdout
     return mo.run_monitor(

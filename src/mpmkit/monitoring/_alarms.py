@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from scipy import stats
+from scipy.special import ndtr
 
 __all__ = ["DIRECTIONS", "Alarm", "AlarmRule", "false_alarm_share"]
 
@@ -66,6 +66,9 @@ class Alarm:
     time_unit: str
     #: never seen within tolerance since monitoring began: it may predate the record
     from_start: bool = False
+    #: what the change costs the MPC (`mpmkit.relevance.ChannelImpact.to_dict` and the
+    #: ``performance_loss``), or None where it was not costed
+    control: dict | None = None
 
     def text(self) -> str:
         """One line an operator reads."""
@@ -97,7 +100,7 @@ class Alarm:
         )
         return (
             f"ALARM {self.output}/{self.input} {name} {self.direction} at {self.raised_at:g} "
-            f"{u}: {est}{when}"
+            f"{u}: {est}{when}{_cost_text(self.control)}"
         )
 
     def to_dict(self) -> dict:
@@ -114,7 +117,25 @@ class Alarm:
             "ci": list(self.ci),
             "time_unit": self.time_unit,
             "from_start": self.from_start,
+            "control": self.control,
         }
+
+
+def _cost_text(control: dict | None) -> str:
+    """``; costs the MPC +12.3 % [+8.1 %, +17.0 %] (matters at +10 %)``, or nothing."""
+    if not control:
+        return ""
+
+    def pct(v) -> str:
+        return "unstable" if v is None else f"{100 * v:+.1f} %"
+
+    if control.get("cost_increase") is None and control.get("reason"):
+        return f"; cost not known ({control['reason']})"
+    lo, hi = control["interval"]
+    return (
+        f"; costs the MPC {pct(control['cost_increase'])} [{pct(lo)}, {pct(hi)}] "
+        f"({control['verdict']} at +{100 * control['performance_loss']:g} %)"
+    )
 
 
 def _n(v: float | None) -> str:
@@ -140,7 +161,7 @@ def false_alarm_share(sd: float | None, tol: float, z_alarm: float) -> float:
     """
     if sd is None or not math.isfinite(sd) or sd <= 0:
         return 0.0 if sd == 0 else 1.0
-    return float(2 * stats.norm.sf(z_alarm + tol / sd))
+    return float(2 * ndtr(-(z_alarm + tol / sd)))
 
 
 class AlarmRule:

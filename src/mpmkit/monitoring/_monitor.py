@@ -35,6 +35,7 @@ import numpy as np
 from scipy import signal
 
 from mpmkit._json import finite as _finite
+from mpmkit.control import MPCTuning
 from mpmkit.data import Record
 from mpmkit.detection import (
     Tolerances,
@@ -47,6 +48,7 @@ from mpmkit.detection import (
 from mpmkit.errors import DataError, MpmkitError
 from mpmkit.models import ProcessModel, convert_time
 from mpmkit.monitoring._alarms import DIRECTIONS, Alarm, AlarmRule, false_alarm_share
+from mpmkit.monitoring._costs import AlarmCosts
 from mpmkit.monitoring._rows import _DELAY_STEP, _by_segment, _centred, _Fir, _Row, _solve
 from mpmkit.monitoring._window import (
     MonitorSettings,
@@ -70,7 +72,9 @@ class Monitor:
     model : ProcessModel
         The controller's model.
     settings : MonitorSettings, optional
-        Window, update interval, tolerances, alarm persistence.
+        Window, update interval, tolerances, alarm persistence, what alarms cost.
+    tuning : MPCTuning, optional
+        The MPC the alarms are costed under (default: `run`'s record's, else defaults).
 
     `feed` takes the next rows of the record (MVs and CVs in engineering units) and
     returns the windows completed by them; `results` holds every window so far.
@@ -92,9 +96,17 @@ class Monitor:
     [('XD', 'R', 'gain', 'higher', 600.0)]
     """
 
-    def __init__(self, model: ProcessModel, settings: MonitorSettings | None = None) -> None:
+    def __init__(
+        self,
+        model: ProcessModel,
+        settings: MonitorSettings | None = None,
+        tuning: MPCTuning | None = None,
+    ) -> None:
         self.model = model
         self.settings = settings or MonitorSettings()
+        self.tuning = tuning  # the alarms' costs' MPC (None: a record's in `run`, else defaults)
+        self._costs = AlarmCosts(model, self.settings)
+        self._pmr = None  # the last full diagnosis (`_confirm`): the fits an alarm costs
         self.n_window, self.n_every, self.n_warm = self.settings.samples(model)
         w_low = 2 * math.pi / (self.n_window * model.sample_time)
         tol = self.settings.tolerances
@@ -387,7 +399,9 @@ class Monitor:
             if confirmed is None:
                 continue  # too little data since the change yet: the candidates wait
             full[out] = (confirmed, start)
-            raised += self._confirmed_alarms(out, confirmed, res)
+            new = self._confirmed_alarms(out, confirmed, res)
+            new, quiet = self._costs.settle(new, self._pmr, self.tuning)
+            raised, res.below_loss = raised + new, res.below_loss + quiet
             for o, i, part, direction in mine:
                 if not self._rule.active((o, i, part)):
                     self._rule.rewind((o, i, part))
@@ -475,6 +489,7 @@ class Monitor:
                 res = estimate_pmr(rec, settings)
         except MpmkitError:
             return None
+        self._pmr = res
         return {(c["output"], c["input"]): c for c in res.channels()}
 
     def _confirmed_alarms(self, out: str, confirmed, res: WindowResult) -> list[Alarm]:
@@ -567,7 +582,10 @@ class Monitor:
     # the record in one go -------------------------------------------------------------------
 
     def run(self, record: Record) -> list[WindowResult]:
-        """Feed a whole record (a batch run; the same windows as feeding it in pieces)."""
+        """Feed a whole record (a batch run; the same windows as feeding it in pieces); its
+        MPC tuning costs the alarms if the monitor was given none."""
+        if self.tuning is None:
+            self.tuning = record.tuning
         if record.model.input_names != self.model.input_names or (
             record.model.output_names != self.model.output_names
         ):

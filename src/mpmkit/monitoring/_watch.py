@@ -189,6 +189,8 @@ def watch(
                     print(w.line(unit), file=text, flush=True)
                 for a in w.alarms:
                     print(a.text(), file=text, flush=True)
+                for change in w.below_loss:  # confirmed, but not shown to matter
+                    print("not raised, " + change.removeprefix("ALARM "), file=text, flush=True)
             if not settings.follow:
                 return False, None
             time.sleep(settings.poll)
@@ -295,7 +297,8 @@ def run_monitor(
 ) -> int:
     """Monitor the record under ``data`` (read with ``read``): a `Monitor` of the first
     file's model with the ``window`` settings (``window``, ``every``, ``persist``,
-    ``alarm_confidence``), `watch`-ed as ``how`` says, then its summary and timeline files
+    ``alarm_confidence``; optional ``alarm_on``, ``performance_loss``, ``profile``) and
+    its MPC tuning, `watch`-ed as ``how`` says, then its summary and timeline files
     printed to ``text``.
 
     Returns
@@ -319,8 +322,11 @@ def run_monitor(
         persist=window["persist"],
         alarm_confidence=level,
         history=100,  # the JSON lines hold every update; memory holds the last ones
+        alarm_on=window.get("alarm_on", "any"),
+        performance_loss=window.get("performance_loss"),
+        profile=window.get("profile"),
     )
-    mon = Monitor(first.model, settings)
+    mon = Monitor(first.model, settings, tuning=first.tuning)
     stopped, failed = watch(Follower(data, mon, read), text, how)
     if not mon.updates:
         msg = no_window_text(mon) + ("; no timeline written" if how.plot or how.html else "")

@@ -40,6 +40,18 @@ class MonitorSettings:
     history : int or None
         Updates kept in `Monitor.results` (None: all). A run of months keeps only the last
         ones whole; `Monitor.series` keeps every update's ratios for the timeline.
+    alarm_on : {"any", "matters"}
+        ``any``: every confirmed change is an alarm, with what it costs the MPC (when
+        ``costs``); ``matters``: only a change whose cost's 95 % interval lies beyond
+        ``performance_loss`` (`mpmkit.relevance.relevance_verdict`), the others listed in
+        the update's ``below_loss``. A change is costed once, when it is confirmed.
+    performance_loss : float or None
+        The rise of the MPC's own cost that matters (0.1: +10 %; None: the default of
+        `mpmkit.relevance`).
+    costs : bool
+        Cost each model alarm on the operating profile (`mpmkit.relevance.impact_of`).
+    profile : OperatingProfile or None
+        The operating profile of the costs (None: `mpmkit.relevance.OperatingProfile`).
     warmup : float or str or None
         Samples left out at the start (the model's response to MV moves made before the
         record began is unknown): default three times the slowest time constant, at most a
@@ -60,6 +72,10 @@ class MonitorSettings:
     noise_ratio: float = 1.3
     warmup: float | str | None = None
     history: int | None = None
+    alarm_on: str = "any"
+    performance_loss: float | None = None
+    costs: bool = True
+    profile: object = None
 
     def samples(self, model: ProcessModel) -> tuple[int, int, int]:
         """(window, every, warm-up) in samples of ``model``; `SettingsError` if unusable."""
@@ -84,6 +100,18 @@ class MonitorSettings:
             raise SettingsError(f"persist={self.persist!r}: 1 to 100", parameter="persist")
         if self.history is not None and not (isinstance(self.history, int) and self.history >= 1):
             raise SettingsError(f"history={self.history!r}: None or >= 1", parameter="history")
+        if self.alarm_on not in ("any", "matters"):
+            raise SettingsError(
+                f"alarm_on={self.alarm_on!r}: 'any' or 'matters'", parameter="alarm_on"
+            )
+        if self.alarm_on == "matters" and not self.costs:
+            raise SettingsError("alarm_on='matters' needs costs=True", parameter="alarm_on")
+        loss = self.performance_loss
+        if loss is not None and not (isinstance(loss, int | float) and 0 < loss < 100):
+            raise SettingsError(
+                f"performance_loss={loss!r} must be a share > 0 (0.1 is +10 %)",
+                parameter="performance_loss",
+            )
         if not (math.isfinite(self.noise_ratio) and self.noise_ratio > 1):
             raise SettingsError(
                 f"noise_ratio={self.noise_ratio!r} must be > 1", parameter="noise_ratio"
@@ -118,6 +146,9 @@ class WindowResult:
     false_alarms_per_30_days: float = math.nan
     #: screened directions the full diagnosis of the window did not confirm
     unconfirmed: list[str] = field(default_factory=list)
+    #: confirmed changes not raised: their cost lies within the performance loss, or is
+    #: not shown to lie beyond it (``alarm_on="matters"``), each as its alarm's text
+    below_loss: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return {
@@ -127,6 +158,7 @@ class WindowResult:
             "channels": self.channels,
             "alarms": [a.to_dict() for a in self.alarms],
             "unconfirmed": self.unconfirmed,
+            "below_loss": self.below_loss,
             "false_alarms_per_30_days": self.false_alarms_per_30_days,
         }
 

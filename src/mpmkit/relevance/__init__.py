@@ -21,7 +21,8 @@ __getattr__, __dir__, __all__ = _attach(
         "._channels": ("PARTS", "changed", "replace_element"),
         "._tolerances": ("ChannelTolerance", "Edge"),
         "._table": ("DEFAULT_PERFORMANCE_LOSS", "ToleranceTable", "control_tolerances"),
-        "._answer": ("ControlAnswer", "control_answer", "tolerance_summary"),
+        "._answer": ("IMPACT_GRID", "ControlAnswer", "control_answer", "impact_of",
+                     "tolerance_summary"),
         "._impact": ("ChannelImpact", "Impact", "control_impact", "relevance_verdict"),
     },
 )  # fmt: skip

@@ -14,7 +14,7 @@ from mpmkit.relevance._profile import OperatingProfile
 from mpmkit.relevance._table import ToleranceTable
 from mpmkit.verdicts import MATTERS
 
-__all__ = ["IMPACT_GRID", "ControlAnswer", "control_answer", "tolerance_summary"]
+__all__ = ["IMPACT_GRID", "ControlAnswer", "control_answer", "impact_of", "tolerance_summary"]
 
 #: Frequencies of the impact's grid (`frequency_grid`).
 IMPACT_GRID = 512
@@ -131,16 +131,38 @@ def control_answer(
 ) -> ControlAnswer:
     """The impact of a diagnosis's ``fits`` on the table's profile plus the disturbances of
     its noise-model ``rows`` (`mpmkit.detection.PMRResult.rows`)."""
+    impact, prof = impact_of(fits, rows, model, tuning, table.performance_loss, profile)
+    return ControlAnswer(table, impact, prof, tuning_source)
+
+
+def impact_of(
+    fits,
+    rows,
+    model,
+    tuning: MPCTuning,
+    performance_loss: float,
+    profile: OperatingProfile | None = None,
+    controller: LinearController | None = None,
+) -> tuple[Impact, OperatingProfile]:
+    """`control_impact` of a diagnosis's ``fits`` under the MPC ``tuning``, on ``profile``
+    (default `OperatingProfile`) plus the disturbances of its noise-model ``rows``, the
+    set-points scaled so the loops on the model and on the estimate stay within their
+    limits; and that profile. ``controller``: the MPC's `LinearController` on the
+    `IMPACT_GRID`, when the caller keeps one (a monitor costs many alarms).
+
+    Returns
+    -------
+    (Impact, OperatingProfile)
+    """
     # 512 frequencies: the cost rises agree with 4,096 to 1 % of the rise (Wood–Berry's
     # sharpest resonance), far inside the draws' intervals, at half the time of 1,024
-    lc = LinearController.of(MPC(model, tuning), frequency_grid(IMPACT_GRID))
+    lc = controller or LinearController.of(MPC(model, tuning), frequency_grid(IMPACT_GRID))
     estimate = lc.plant_response(point_plant(model, fits))
     base = (profile or OperatingProfile()).resolve(model, tuning.horizon)
     prof = base.with_disturbances(rows).resolve(model, tuning.horizon)
     prof = prof.within_limits(lc, plants=(estimate,))  # the estimate's loop stays linear too
     shaping = prof.shaping(model, lc.w)
-    impact = control_impact(lc, fits, shaping, table.performance_loss, rows=rows)
-    return ControlAnswer(table, impact, prof, tuning_source)
+    return control_impact(lc, fits, shaping, performance_loss, rows=rows), prof
 
 
 def tolerance_summary(

@@ -26,6 +26,7 @@ PACKAGES = [
     "mpmkit.verdicts",
     "mpmkit.detection",
     "mpmkit.simulation",
+    "mpmkit.relevance",
     "mpmkit.identification",
     "mpmkit.design",
     "mpmkit.monitoring",

@@ -35,6 +35,17 @@ class ControlAnswer:
         the fit estimated).
     tuning_source : str
         Where the MPC's tuning came from (``record``, ``model file``, ``defaults``).
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> from mpmkit.relevance import ChannelImpact, Impact, OperatingProfile, ToleranceTable
+    >>> c = ChannelImpact("XB", "S", "matters", 0.45, (0.41, 0.49), recovery=0.44)
+    >>> imp = Impact(0.1, 0.45, (0.41, 0.49), (c,), 1.0, 100, 1, "matters")
+    >>> prof = OperatingProfile().resolve(wood_berry(), 40)
+    >>> answer = ControlAnswer(ToleranceTable("wood-berry", 0.1, 1.0, {}, ()), imp, prof, "record")
+    >>> print(answer.summary().as_text().splitlines()[3])
+    XB/S     matters    +45.0 %    [+41.0 %, +49.0 %]  +44.0 %
     """
 
     table: ToleranceTable
@@ -130,7 +141,28 @@ def control_answer(
     profile: OperatingProfile | None = None,
 ) -> ControlAnswer:
     """The impact of a diagnosis's ``fits`` on the table's profile plus the disturbances of
-    its noise-model ``rows`` (`mpmkit.detection.PMRResult.rows`)."""
+    its noise-model ``rows`` (`mpmkit.detection.PMRResult.rows`).
+
+    Returns
+    -------
+    ControlAnswer
+        The bands, the impact and its profile, and where the tuning came from.
+
+    Examples
+    --------
+    >>> from mpmkit.detection import estimate_pmr
+    >>> from mpmkit.models import wood_berry
+    >>> from mpmkit.simulation import ChannelMismatch, Scenario, simulate
+    >>> model = wood_berry()  # XB/S gain ×1.6: beyond its band (×0.84 … ×1.27)
+    >>> sc = Scenario("s", (ChannelMismatch("XB", "S", gain=1.6),))
+    >>> rec = simulate(model, sc, duration=2000, seed=2, noise={"XD": 0.01, "XB": 0.005})
+    >>> pmr = estimate_pmr(rec)
+    >>> from mpmkit.relevance import control_tolerances
+    >>> table = control_tolerances(model, rec.tuning, cache=False)
+    >>> answer = control_answer(table, pmr.fits, pmr.rows, model, rec.tuning, "record")
+    >>> answer.impact.verdict, answer.to_dict()["ranking"][0]["input"]
+    ('matters', 'S')
+    """
     impact, prof = impact_of(fits, rows, model, tuning, table.performance_loss, profile)
     return ControlAnswer(table, impact, prof, tuning_source)
 
@@ -153,6 +185,20 @@ def impact_of(
     Returns
     -------
     (Impact, OperatingProfile)
+
+    Examples
+    --------
+    >>> from mpmkit.detection import estimate_pmr
+    >>> from mpmkit.models import wood_berry
+    >>> from mpmkit.simulation import ChannelMismatch, Scenario, simulate
+    >>> model = wood_berry()  # XB/S gain ×1.6: beyond its band (×0.84 … ×1.27)
+    >>> sc = Scenario("s", (ChannelMismatch("XB", "S", gain=1.6),))
+    >>> rec = simulate(model, sc, duration=2000, seed=2, noise={"XD": 0.01, "XB": 0.005})
+    >>> pmr = estimate_pmr(rec)
+    >>> impact, profile = impact_of(pmr.fits, pmr.rows, model, rec.tuning, 0.1)
+    >>> c = impact.channel("XB", "S")
+    >>> c.verdict, bool(0.3 < c.cost_increase < 0.6), impact.ranking()[0].input
+    ('matters', True, 'S')
     """
     # 512 frequencies: the cost rises agree with 4,096 to 1 % of the rise (Wood–Berry's
     # sharpest resonance), far inside the draws' intervals, at half the time of 1,024
@@ -169,7 +215,21 @@ def tolerance_summary(
     table: ToleranceTable, time_unit: str, sample_time: float | None = None
 ) -> Summary:
     """The bands of a tolerance table: one row per channel (``sample_time``: to say the
-    cliffs' e-folding times in ``time_unit``)."""
+    cliffs' e-folding times in ``time_unit``).
+
+    Returns
+    -------
+    Summary
+        The table (`mpmkit._summary.Summary`: ``as_text``, ``as_html``).
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> from mpmkit.relevance import control_tolerances
+    >>> table = control_tolerances(wood_berry(), MPCTuning(horizon=40), cache=False)
+    >>> print(tolerance_summary(table, "min").as_text().splitlines()[0])
+    Control-relevant tolerances of wood-berry (cost rise 10%)
+    """
 
     def edge(pair, fmt) -> str:
         lo, hi = pair

@@ -36,6 +36,13 @@ def integrating_channels(model: ProcessModel) -> dict[tuple[int, int], bool]:
 def changed(element: Element, part: str, value: float, integrating: bool, ts: float) -> Element:
     """``element`` with one parameter set to ``value`` (see the module's parameters).
 
+    Returns
+    -------
+    Element
+        The changed element (``gain``: the static gain × value at the same dynamics;
+        ``dynamics``: the time constant × value at the same static gain, or an integrating
+        channel's plant pole = value; ``delay``: value samples of ``ts`` more dead time).
+
     Examples
     --------
     >>> e = Element.fotd(2.0, 10.0, 3.0)
@@ -58,7 +65,21 @@ def changed(element: Element, part: str, value: float, integrating: bool, ts: fl
 
 
 def replace_element(G: TransferMatrix, i: int, j: int, element: Element) -> TransferMatrix:
-    """``G`` with element (i, j) replaced."""
+    """``G`` with element (i, j) replaced.
+
+    Returns
+    -------
+    TransferMatrix
+        A new matrix; ``G`` is left as it was.
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> G = wood_berry().G
+    >>> H = replace_element(G, 0, 1, Element.fotd(-10.0, 21.0, 3.0))
+    >>> round(H[0, 1].static_gain, 6), round(G[0, 1].static_gain, 6)
+    (-10.0, -18.9)
+    """
     rows = [[G[a, b] for b in range(G.shape[1])] for a in range(G.shape[0])]
     rows[i][j] = element
     return TransferMatrix(rows)

@@ -54,6 +54,11 @@ def relevance_verdict(lo: float, hi: float, threshold: float) -> str:
     """``matters`` when the impact's interval lies beyond the threshold, ``harmless`` when
     within it, else ``inconclusive``.
 
+    Returns
+    -------
+    str
+        ``matters``, ``harmless`` or ``inconclusive`` (a NaN bound: no estimate).
+
     Examples
     --------
     >>> relevance_verdict(0.2, 0.5, 0.1), relevance_verdict(-0.01, 0.03, 0.1)
@@ -73,7 +78,15 @@ def relevance_verdict(lo: float, hi: float, threshold: float) -> str:
 @dataclass(frozen=True)
 class ChannelImpact:
     """One channel's mismatch alone: the cost rise (a share: 0.1 is +10 %), its interval,
-    the relevance verdict, and what correcting it would recover of the whole plant's rise."""
+    the relevance verdict, and what correcting it would recover of the whole plant's rise.
+
+    Examples
+    --------
+    >>> ChannelImpact("XB", "S", "matters", 0.45, (0.41, 0.49), recovery=0.44).to_dict()
+    {'verdict': 'matters', 'cost_increase': 0.45, 'interval': [0.41, 0.49], 'recovery': 0.44}
+    >>> ChannelImpact("XB", "S", "inconclusive", 0.2, (0.05, math.inf)).to_dict()["interval"]
+    [0.05, None]
+    """
 
     output: str
     input: str
@@ -98,7 +111,16 @@ class ChannelImpact:
 @dataclass(frozen=True)
 class Impact:
     """The whole plant's cost rise with every fitted mismatch, its interval, per-channel
-    impacts and the ranking (which sub-model to re-identify first)."""
+    impacts and the ranking (which sub-model to re-identify first).
+
+    Examples
+    --------
+    >>> a = ChannelImpact("XD", "R", "harmless", -0.07, (-0.08, -0.06), recovery=-0.07)
+    >>> b = ChannelImpact("XB", "S", "matters", 0.45, (0.41, 0.49), recovery=0.44)
+    >>> imp = Impact(0.1, 0.38, (0.34, 0.42), (a, b), 1.0, 100, 1, "matters")
+    >>> [(c.output, c.input) for c in imp.ranking()], imp.to_dict()["ranking"][0]["recovery"]
+    ([('XB', 'S')], 0.44)
+    """
 
     threshold: float
     cost_increase: float
@@ -295,6 +317,23 @@ def control_impact(
     Returns
     -------
     Impact
+
+    Examples
+    --------
+    >>> from mpmkit.detection import estimate_pmr
+    >>> from mpmkit.models import wood_berry
+    >>> from mpmkit.simulation import ChannelMismatch, Scenario, simulate
+    >>> model = wood_berry()  # XB/S gain ×1.6: beyond its band (×0.84 … ×1.27)
+    >>> sc = Scenario("s", (ChannelMismatch("XB", "S", gain=1.6),))
+    >>> rec = simulate(model, sc, duration=2000, seed=2, noise={"XD": 0.01, "XB": 0.005})
+    >>> pmr = estimate_pmr(rec)
+    >>> from mpmkit.control import MPC
+    >>> from mpmkit.relevance import OperatingProfile, frequency_grid
+    >>> lc = LinearController.of(MPC(model, rec.tuning), frequency_grid(512))
+    >>> shaping = OperatingProfile().resolve(model, 40).shaping(model, lc.w)
+    >>> imp = control_impact(lc, pmr.fits, shaping, 0.1, rows=pmr.rows)
+    >>> imp.channel("XB", "S").verdict, imp.channel("XD", "R").verdict
+    ('matters', 'harmless')
     """
     rng = np.random.default_rng(seed)
     plants = _Plants(lc, fits, rng, draws, rows)

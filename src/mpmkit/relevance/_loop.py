@@ -48,7 +48,19 @@ SMALL_GAIN = 0.8
 
 def frequency_grid(n: int = 1024, low: float = 1e-6) -> np.ndarray:
     """Log-spaced frequencies from ``low`` to π rad/sample (1.5 % apart at n = 1024: the
-    mill's and Wood–Berry's cost rises agree with a 4096-point grid to 0.1 % of the rise)."""
+    mill's and Wood–Berry's cost rises agree with a 4096-point grid to 0.1 % of the rise).
+
+    Returns
+    -------
+    (n,) ndarray
+        The frequencies, rad/sample.
+
+    Examples
+    --------
+    >>> w = frequency_grid(512)
+    >>> w.size, float(w[0]), round(float(w[-1]), 6)
+    (512, 1e-06, 3.141593)
+    """
     return np.geomspace(low, math.pi, n)
 
 

@@ -51,6 +51,15 @@ class ToleranceTable:
     profile : dict
         The operating profile (`OperatingProfile.to_dict`).
     channels : tuple of ChannelTolerance
+
+    Examples
+    --------
+    >>> from mpmkit.control import MPCTuning
+    >>> from mpmkit.models import wood_berry
+    >>> table = control_tolerances(wood_berry(), MPCTuning(horizon=40), cache=False)
+    >>> lo, hi = table.channel("XB", "S").band("gain")
+    >>> 0.7 < lo < 1.0 < hi < 1.5, table.performance_loss
+    (True, 0.1)
     """
 
     model: str

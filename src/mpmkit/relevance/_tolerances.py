@@ -64,6 +64,14 @@ class ChannelTolerance:
 
     ``gain`` and ``dynamics`` are ratios (an integrating channel's ``dynamics``: the plant
     pole, 1/time unit), ``delay`` is in samples.
+
+    Examples
+    --------
+    >>> c = ChannelTolerance("XB", "S", False, (Edge(0.84, "loss"), Edge(1.27, "loss")),
+    ...                      (Edge(0.74, "loss"), Edge(1.24, "loss")),
+    ...                      (Edge(-1.4, "loss"), Edge(0.58, "unstable", 900.0)))
+    >>> c.band("gain"), c.to_dict()["delay"]["high"]["kind"]
+    ((0.84, 1.27), 'unstable')
     """
 
     output: str

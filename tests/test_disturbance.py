@@ -125,7 +125,7 @@ def test_disturbances_add_to_the_noise_without_changing_it():
 
     def v(d):
         rng = np.random.default_rng(np.random.SeedSequence(3).spawn(2)[1])
-        return _noise_and_disturbances(model, n, rng, noise, d, disturbance_streams(3, d))
+        return _noise_and_disturbances(model, n, rng, noise, d, disturbance_streams(3, d))[0]
 
     t = np.arange(n) * model.sample_time
     streams = disturbance_streams(3, dist)
@@ -174,3 +174,21 @@ def test_a_negative_duration_is_called_negative_not_malformed():
     with pytest.raises(SettingsError, match=r"'-2h' must be a positive duration"):
         parse_duration("-2h", "h", "ramp")
     assert parse_duration("+90min", "h") == pytest.approx(1.5)  # a unit conversion: round-off
+
+
+def test_the_limit_warning_counts_the_cv_as_the_disturbance_moves_it():
+    """A drift the MPC rejects keeps SLEV at its set-point (4.8–5.2 m³) while the plant's
+    own level falls 7.6 m³ below it: no sample is at its limits [2, 9.5], so no warning
+    (it counted the plant's output without the disturbance: 8,292 of 17,280 samples).
+    A set-point step onto the limit is still counted."""
+    model = mpmkit.mill()
+    rec = mpmkit.simulate(duration="48h", seed=1,
+                          disturbances=[Disturbance.parse("SLEV:drift@10=0.2")])  # fmt: skip
+    slev = rec.y[:, model.output_index("SLEV")]
+    assert 2.0 + 2.0 < slev.min() and slev.max() < 9.5 - 2.0  # the truth: far inside
+    assert "SLEV" not in rec.meta["cv_at_limits"]
+    from mpmkit.simulation._closed_loop import limit_samples
+
+    y = np.tile(model.y_op, (10, 1))
+    y[:4, model.output_index("SLEV")] = 9.5  # four samples on the upper limit
+    assert limit_samples(model, np.tile(model.u_op, (10, 1)), y)["cv_at_limits"] == {"SLEV": 4}

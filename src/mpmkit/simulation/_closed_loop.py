@@ -202,11 +202,12 @@ def default_scenario(model: ProcessModel) -> str:
     return exp.scenario if exp is not None and exp.scenario else "none"
 
 
-def _run_meta(model, res, u: np.ndarray, wall: float) -> dict:
-    """What the run did: soft-limit steps, limit samples, wall time."""
+def _run_meta(model, res, u: np.ndarray, moved: np.ndarray, wall: float) -> dict:
+    """What the run did: soft-limit steps, limit samples (of the CVs as the disturbances
+    ``moved`` them, without the measurement noise), wall time."""
     return {
         "soft_limit_steps": res.soft_steps,
-        **limit_samples(model, u, res.y + model.y_op),
+        **limit_samples(model, u, res.y + moved + model.y_op),
         "wall_seconds": round(wall, 3),
     }
 
@@ -244,8 +245,9 @@ def _noise_and_disturbances(
     noise: dict[str, float],
     disturbances: Sequence[Disturbance],
     streams: Sequence[np.random.SeedSequence | None],
-) -> np.ndarray:
-    """Measurement noise plus unmeasured output disturbances v (n, ny), model units."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """Measurement noise plus unmeasured output disturbances v (n, ny), model units, and
+    the disturbances alone (what moves the CV itself, not its measurement)."""
     for cv, s in noise.items():
         if cv not in model.output_names:
             raise SettingsError(
@@ -266,12 +268,13 @@ def _noise_and_disturbances(
         [noise.get(c, 0.0) for c in model.output_names]
     )
     t = np.arange(n) * model.sample_time
+    moved = np.zeros_like(v)
     for d, stream in zip(disturbances, streams, strict=True):
         gen = None if stream is None else np.random.default_rng(stream)
         signal = d.signal(t, gen)
         _check_disturbance(model, d, signal, t)
-        v[:, model.output_index(d.cv)] += signal
-    return v
+        moved[:, model.output_index(d.cv)] += signal
+    return v + moved, moved
 
 
 def _check_disturbance(model, d: Disturbance, signal: np.ndarray, t: np.ndarray) -> None:
@@ -497,13 +500,13 @@ def _simulate(model, scenario, excitation, duration, seed, noise, opt: RunOption
     rng_sp, rng_noise = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
     r = excitation.setpoints(model, n, rng_sp) - model.y_op
     streams = disturbance_streams(seed, opt.disturbances)
-    v = _noise_and_disturbances(model, n, rng_noise, noise, opt.disturbances, streams)
+    v, moved = _noise_and_disturbances(model, n, rng_noise, noise, opt.disturbances, streams)
     res, wall = _loop(model, tuning, scenario, physical if plant else None, r, v, opt.progress)
     u = np.cumsum(res.du, axis=0) + model.u_op
     meta = {
         **_settings_meta(model, scenario, excitation, duration, seed, noise, opt.disturbances),
         **({} if plant is None else {"plant": plant, "physical": physical.to_dict()}),
-        **_run_meta(model, res, u, wall),
+        **_run_meta(model, res, u, moved, wall),
     }
     return Record(
         time=np.arange(n) * model.sample_time,

@@ -53,6 +53,10 @@ def test_a_gain_drop_raises_one_alarm_naming_channel_direction_and_start(fault):
     jt_mfo = next(c for c in last.channels if (c["output"], c["input"]) == ("JT", "MFO"))
     lo, hi = jt_mfo["gain"]["ci"]
     assert lo < 0.7 < hi and hi < 0.95
+    # the running line counts the alarm as active long after the update that raised it
+    raised = next(r for r in mon.results if r.alarms and r.alarms[0].kind == "model")
+    assert "alarms 1 active, 1 new" in raised.line("h")
+    assert "alarms 1 active, 0 new" in last.line("h") and last.to_dict()["active_alarms"] == 1
 
 
 def test_the_null_plant_raises_no_alarm_and_a_noisier_sensor_only_a_noise_change():

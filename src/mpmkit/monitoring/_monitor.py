@@ -263,6 +263,8 @@ class Monitor:
             series = _compact(res)  # the screen's estimates, before `_judge` settles words
             res.alarms = self._judge(res)
             self.alarms += res.alarms
+            raised = {(a.output, a.input, a.parameter) for a in self.alarms if a.kind == "model"}
+            res.active = sum(self._rule.active(key) for key in raised)
             done.append(res)
             self.results.append(res)
             self.updates += 1

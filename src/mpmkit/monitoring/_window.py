@@ -149,6 +149,8 @@ class WindowResult:
     #: confirmed changes not raised: their cost lies within the performance loss, or is
     #: not shown to lie beyond it (``alarm_on="matters"``), each as its alarm's text
     below_loss: list[str] = field(default_factory=list)
+    #: model alarms active after this update (raised by it or before, not yet cleared)
+    active: int = 0
 
     def to_dict(self) -> dict:
         return {
@@ -159,6 +161,7 @@ class WindowResult:
             "alarms": [a.to_dict() for a in self.alarms],
             "unconfirmed": self.unconfirmed,
             "below_loss": self.below_loss,
+            "active_alarms": self.active,
             "false_alarms_per_30_days": self.false_alarms_per_30_days,
         }
 
@@ -183,7 +186,7 @@ class WindowResult:
         return (
             f"[{self.start:g}, {self.end:g}) {time_unit}: yes {len(flagged)}"
             f"{' (' + '; '.join(flagged) + ')' if flagged else ''}; noise {noise}; "
-            f"alarms {len(self.alarms)}"
+            f"alarms {self.active} active, {len(self.alarms)} new"
         )
 
 

@@ -200,7 +200,9 @@ def test_follow_picks_up_each_new_hour_of_a_file_another_process_writes(tmp_path
     assert [r.end for r in batch.results][: len(ends)] == pytest.approx(ends)
 
 
-def test_follow_reads_a_folder_of_hourly_files_and_stops_on_ctrl_c(tmp_path):
+@pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGHUP])
+def test_follow_reads_a_folder_of_hourly_files_and_stops_on_ctrl_c(tmp_path, stop):
+    """Ctrl-C and SIGHUP (the terminal closed) stop a follow cleanly, what was read kept."""
     rec = simulate(mill(), "none", "dither", duration=6.0, seed=4, noise=NOISE)
     n_hour = round(1.0 / rec.model.sample_time)
     folder = tmp_path / "hours"
@@ -229,7 +231,7 @@ def test_follow_reads_a_folder_of_hourly_files_and_stops_on_ctrl_c(tmp_path):
         not out.exists() or len(out.read_text().splitlines()) < want
     ):
         time.sleep(0.2)
-    mon.send_signal(signal.SIGINT)
+    mon.send_signal(stop)
     stdout, stderr = mon.communicate(timeout=60)
     assert mon.returncode == 0, stderr
     assert "stopped" in stdout and "Traceback" not in stderr

@@ -310,7 +310,7 @@ def _add_monitor(sub) -> None:
     mon.add_argument(
         "--follow",
         action="store_true",
-        help="keep reading DATA as it grows until Ctrl-C or SIGTERM",
+        help="keep reading DATA as it grows until Ctrl-C, SIGTERM or SIGHUP",
     )
     mon.add_argument(
         "--poll", type=float, default=2.0, help="--follow: seconds between reads (default: 2)"

@@ -40,7 +40,7 @@ __all__ = [
 
 
 class _Stop(Exception):
-    """SIGTERM, raised in the main thread where Ctrl-C would be."""
+    """SIGTERM or SIGHUP, raised in the main thread where Ctrl-C would be."""
 
 
 def _raise_stop(signum, frame) -> None:
@@ -156,9 +156,9 @@ def _sink(jsonl: str | None) -> TextIO | None:
 def watch(
     follower: Follower, text: TextIO, settings: WatchSettings
 ) -> tuple[bool, Exception | None]:
-    """Read, update and print until the data end (or, following, a stop by Ctrl-C or
-    SIGTERM): each window as a JSON line and, unless quiet, a text line; each alarm's text;
-    the follower's notes as warnings on standard error.
+    """Read, update and print until the data end (or, following, a stop by Ctrl-C,
+    SIGTERM or SIGHUP): each window as a JSON line and, unless quiet, a text line; each
+    alarm's text; the follower's notes as warnings on standard error.
 
     Returns
     -------
@@ -173,7 +173,9 @@ def watch(
     """
     unit = follower.monitor.model.time_unit
     sink = _sink(settings.jsonl)
-    previous = signal.signal(signal.SIGTERM, _raise_stop)
+    # SIGHUP (the terminal closed) stops as SIGTERM does, unless it is ignored (nohup)
+    hup = [signal.SIGHUP] if signal.getsignal(signal.SIGHUP) is not signal.SIG_IGN else []
+    previous = {s: signal.signal(s, _raise_stop) for s in [signal.SIGTERM, *hup]}
     said = 0
     try:
         while True:
@@ -201,7 +203,8 @@ def watch(
             raise
         return False, exc
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
         follower.close()
         if sink is not None and sink is not sys.stdout:
             sink.close()

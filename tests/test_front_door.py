@@ -1106,8 +1106,25 @@ def test_38_local_times_across_the_autumn_clock_change_name_the_cause(tmp_path, 
     f = tmp_path / "local.csv"
     f.write_text(df.to_csv(index=False))
     model = load_model(str(plant)).model
-    with pytest.raises(DataError, match=r"time decreases at line \d+, by 59 min .*clock change"):
+    with pytest.raises(
+        DataError, match=r"time decreases at line \d+ \(.*\), by 59 min .*clock change"
+    ):
         read_record(f, model=model, time_column="Timestamp")
+
+
+def test_a_malformed_time_is_named_on_its_own_line_not_the_next(tmp_path, plant, noisy):
+    """An appended row whose time leaps to 1e9 made the next row "decrease": the error
+    named only the next line and suggested a clock change. It names both, and the
+    leaping line as the likely culprit."""
+    f = tmp_path / "leap.csv"
+    df = noisy.copy()
+    df.loc[10, "time"] = 1e9  # row 10 is line 12 (the header is line 1)
+    f.write_text(df.to_csv(index=False))
+    model = load_model(str(plant)).model
+    with pytest.raises(
+        DataError, match=r"at line 13 .* from line 12 \(1e\+09 .*\) \(line 12 leaps ahead"
+    ):
+        read_record(f, model=model)
 
 
 def test_mpmkit_diagnose_takes_a_record_or_its_file_and_runs_the_null(tmp_path):

@@ -134,10 +134,18 @@ def _check_order(t: np.ndarray, where: str, row: RowLabels, unit: str) -> None:
     back = np.flatnonzero(dt_all < 0)
     if back.size:
         k = int(back[0])
+        # one row whose time leaps ahead of both neighbours is a malformed row, not a clock
+        ahead = k >= 1 and t[k + 1] > t[k - 1] and dt_all[k - 1] > 10 * np.median(dt_all[:k])
+        why = (
+            f"{row(k)} leaps ahead of the rows on both sides of it: a malformed or "
+            "mistyped time there?"
+            if ahead
+            else "local times across a clock change set back? export them with UTC offsets, "
+            "or in UTC"
+        )
         raise DataError(
-            f"{where}: time decreases at {row(k + 1)}, by {-dt_all[k]:g} {unit} from the "
-            "row before (local times across a clock change set back? export them with UTC "
-            "offsets, or in UTC)"
+            f"{where}: time decreases at {row(k + 1)} ({t[k + 1]:g} {unit}), by "
+            f"{-dt_all[k]:g} {unit} from {row(k)} ({t[k]:g} {unit}) ({why})"
         )
 
 

@@ -485,3 +485,27 @@ def test_alarm_on_matters_lists_a_harmless_change_and_raises_one_that_matters(tm
     assert "(matters at +20 %)" in t
     with pytest.raises(SettingsError, match="alarm_on"):
         Monitor(mill(), MonitorSettings(alarm_on="sometimes"))
+
+
+def test_a_batch_run_reports_progress_and_keeps_its_windows(tmp_path):
+    from mpmkit.data import read_record
+    from mpmkit.models import wood_berry
+    from mpmkit.monitoring import Follower
+
+    rec = _wood_berry_change(ChannelMismatch("XB", "S", gain=1.6, start=600))
+    path = rec.write(tmp_path / "r.parquet")
+
+    def windows(progress):
+        mon = Monitor(wood_berry(), MonitorSettings(window=200, every=50, warmup=0))
+        follower = Follower(path, mon, lambda p: read_record(p, wood_berry()))
+        follower.progress = progress
+        out = follower.update()
+        follower.close()
+        return [(w.end, [a.text() for a in w.alarms]) for w in out]
+
+    calls = []
+    with_bar = windows(lambda fed, total: calls.append((fed, total)))
+    assert with_bar == windows(None)  # fed in pieces: the same windows and alarms
+    fed = [c[0] for c in calls]
+    assert fed == sorted(fed) and calls[-1] == (rec.n_samples, rec.n_samples)
+    assert len(calls) >= 10

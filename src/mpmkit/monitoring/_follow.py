@@ -116,6 +116,9 @@ class Follower:
         self._tmp = tempfile.TemporaryDirectory(prefix="mpmkit-follow-")
         #: what the reads said (data warnings, gaps), each once; the caller prints them
         self.notes: list[str] = []
+        #: called as ``progress(fed, total)`` with the samples of the current read fed so
+        #: far: a long batch run feeds in about 200 pieces (the same windows as in one)
+        self.progress: Callable[[int, int], None] | None = None
 
     def close(self) -> None:
         self._tmp.cleanup()
@@ -252,7 +255,20 @@ class Follower:
                     f"it and {self.monitor.n_warm * ts:g} {self.monitor.model.time_unit} of "
                     "warm-up are left out"
                 )
-            done += self.monitor.feed(rec.u[lo:hi], rec.y[lo:hi], t)
+            done += self._feed_pieces(rec, lo, hi, t, start)
             self._last_time = float(np.asarray(t)[-1])
         self._fed[f] = rec.n_samples
+        return done
+
+    def _feed_pieces(self, rec: Record, lo: int, hi: int, t: np.ndarray, start: int) -> list:
+        """Feed rows lo … hi − 1 (times ``t``) of a read whose new rows begin at ``start``,
+        in pieces when someone watches the progress."""
+        if self.progress is None:
+            return self.monitor.feed(rec.u[lo:hi], rec.y[lo:hi], t)
+        step = max(self.monitor.n_every, (rec.n_samples - start) // 200)
+        done = []
+        for a in range(lo, hi, step):
+            b = min(a + step, hi)
+            done += self.monitor.feed(rec.u[a:b], rec.y[a:b], t[a - lo : b - lo])
+            self.progress(b - start, rec.n_samples - start)
         return done

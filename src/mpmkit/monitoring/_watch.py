@@ -173,6 +173,7 @@ def watch(
     """
     unit = follower.monitor.model.time_unit
     sink = _sink(settings.jsonl)
+    bar = _progress_bar(follower) if not settings.follow and sys.stderr.isatty() else None
     # SIGHUP (the terminal closed) stops as SIGTERM does, unless it is ignored (nohup)
     hup = [signal.SIGHUP] if signal.getsignal(signal.SIGHUP) is not signal.SIG_IGN else []
     previous = {s: signal.signal(s, _raise_stop) for s in [signal.SIGTERM, *hup]}
@@ -205,9 +206,29 @@ def watch(
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
+        if bar is not None:
+            bar.close()
         follower.close()
         if sink is not None and sink is not sys.stdout:
             sink.close()
+
+
+def _progress_bar(follower: Follower):
+    """A bar on standard error for a batch run: samples fed, updates and alarms so far."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=0, unit=" samples", file=sys.stderr, leave=False, dynamic_ncols=True)
+    mon = follower.monitor
+
+    def show(fed: int, total: int) -> None:
+        bar.total = total
+        bar.n = fed
+        model = sum(a.kind == "model" for a in mon.alarms)
+        bar.set_postfix_str(f"{mon.updates} updates, {model} model alarms", refresh=False)
+        bar.refresh()
+
+    follower.progress = show
+    return bar
 
 
 def no_window_text(monitor) -> str:

@@ -14,6 +14,7 @@ from mpmkit.campaign import (
     truth_of,
 )
 from mpmkit.campaign._campaign import _write_part
+from mpmkit.campaign._run import METHODS
 from mpmkit.detection import Summary
 from mpmkit.errors import SettingsError
 from mpmkit.simulation import ChannelMismatch, Scenario
@@ -92,7 +93,7 @@ def test_dask_local_cluster_gives_the_same_rows_as_the_local_pool(local_run, tmp
                 scheduler=client,
                 progress=False,
             )
-    assert len(dask_rows) == 6
+    assert len(dask_rows) == 3 * len(METHODS)  # a row per case and method
     # other processes (dask workers at one BLAS thread, the pool's at the default): the
     # words exactly, the numbers to 1e-3 relative, what the fits' stopping rule promises
     # (least_squares ftol 0.004/n: parameters within ~0.06 SE, `_refine` in
@@ -118,7 +119,7 @@ def test_an_interrupted_run_loses_nothing_written(tmp_path):
     spec = draw_case(0, CampaignSettings(1, 9, (12.0,), None))
     rows = run_case(spec)
     _write_part(out, rows)  # as if the run had been killed after its first case
-    assert len(read_campaign(out)) == 2 and not out.exists()
+    assert len(read_campaign(out)) == len(METHODS) and not out.exists()
     df = run_campaign(CampaignSettings(2, 9, (12.0,)), out, workers=1, progress=False)
     again = df[df["case"] == 0].sort_values("method")
     np.testing.assert_array_equal(
@@ -363,3 +364,39 @@ def test_a_campaign_over_a_model_file_runs_it_under_its_tuning_and_refuses_anoth
         settings = CampaignSettings(1, 2, model=model, plant="nonlinear-mill")
         run_campaign(settings, tmp_path / "s.parquet")
     assert main(["campaign", "--spread", "0.1", "--cases", "1", "--out", str(out)]) == 2
+
+
+def test_each_case_is_judged_under_the_strict_and_the_control_relevant_bands():
+    """The same PMR run judged twice: ``pmr`` against ±5 % (any drawn change is a
+    direction), ``pmr-control`` against each channel's control band, its truth the drawn
+    gain ratio against the band's edges (read off the tolerance table here)."""
+    from mpmkit.control import MPCTuning
+    from mpmkit.models import wood_berry
+    from mpmkit.relevance import control_tolerances
+
+    model = wood_berry()
+    from mpmkit.campaign import plan
+
+    spec = plan(CampaignSettings(2, seed=1, hours=(6.0,), model=model, null_share=0.0))[1]
+    strict, control, _ = run_case(spec)
+    assert (strict["method"], control["method"]) == ("pmr", "pmr-control")
+    assert control["error"] is None and control["key"] == strict["key"]
+    table = control_tolerances(model, MPCTuning(**wood_berry_mpc()))
+    plant = spec.scenario.plant(model)
+    for i, j, e in model.G:
+        name = f"{model.outputs[i].name}/{model.inputs[j].name}"
+        ratio = plant.G[i, j].static_gain / e.static_gain
+        lo, hi = table.channel(*name.split("/")).band("gain")
+        want = "higher" if ratio > hi else "lower" if ratio < lo else "none"
+        assert control[f"{name}.truth_gain"] == want, (name, ratio, lo, hi)
+        if abs(ratio - 1) > 0.05:  # beyond ±5 %: a direction under the strict tolerances
+            assert strict[f"{name}.truth_gain"] in ("higher", "lower")
+    rep = campaign_report(pd.DataFrame([strict, control]))
+    assert [r[0] for r in rep.overview.rows] == ["PMR", "PMR-CONTROL"]
+    assert {r[0] for r in rep.directions.rows} == {"PMR", "PMR-CONTROL"}
+
+
+def wood_berry_mpc() -> dict:
+    from mpmkit.models import load_model
+
+    return load_model("wood-berry").mpc

@@ -230,10 +230,11 @@ def _overview(long: pd.DataFrame) -> tuple[Summary, dict]:
 
 
 def _directions(long: pd.DataFrame) -> Summary:
-    """PMR: share of right, wrong and inconclusive directions per parameter kind."""
+    """PMR: share of right, wrong and inconclusive directions per parameter kind, under the
+    strict tolerances and (``pmr-control``) under the control-relevant bands."""
     drows = []
-    pmr = long[long["method"] == "pmr"]
-    for part in PARTS:
+    for method, part in ((m, p) for m in ("pmr", "pmr-control") for p in PARTS):
+        pmr = long[long["method"] == method]
         if pmr.empty or f"truth_{part}" not in pmr:
             continue
         t = pmr[f"truth_{part}"]
@@ -242,6 +243,7 @@ def _directions(long: pd.DataFrame) -> Summary:
         wrong = (v != t) & (v != "inconclusive") & (v != "none")
         drows.append(
             (
+                method.upper(),
                 part,
                 str(int(has_dir.sum())),
                 f"{_rate(v[has_dir] == t[has_dir]):.3f}",
@@ -253,6 +255,7 @@ def _directions(long: pd.DataFrame) -> Summary:
     directions = Summary(
         title="PMR direction accuracy per parameter kind",
         header=(
+            "method",
             "parameter",
             "channels with a change",
             "right direction",
@@ -261,6 +264,11 @@ def _directions(long: pd.DataFrame) -> Summary:
             "'none' right when unchanged",
         ),
         rows=tuple(drows),
+        notes=(
+            "PMR: the strict tolerances (±5 % gain and time constant, ±0.3 sample delay), "
+            "any change a direction; PMR-CONTROL: each channel's control-relevant band "
+            "(the MPC's cost rise of 10 %), a change within its band 'none'.",
+        ),
     )
     return directions
 

@@ -9,13 +9,16 @@ import traceback
 import warnings
 
 from mpmkit.campaign._draw import CaseSpec, truth_of
-from mpmkit.detection import Tolerances, estimate_pmr, partial_correlation
+from mpmkit.detection import PMRSettings, Tolerances, estimate_pmr, partial_correlation
 from mpmkit.models import mill
 from mpmkit.simulation import Excitation, closed_loop_null, plant_model, simulate
 
 __all__ = ["METHODS", "case_key", "run_case"]
 
-METHODS = ("pmr", "pcc")
+#: ``pmr-control``: the same PMR run judged against each channel's control-relevant band
+#: (`mpmkit.relevance.control_tolerances`), its truth the change judged against the same
+#: bands (`mpmkit.simulation.channel_truth`); not for a physical plant's cases.
+METHODS = ("pmr", "pmr-control", "pcc")
 #: The normal quantile of the intervals the cases are diagnosed with (the default
 #: confidence of `Tolerances`, 95 %): a row's interval back to its standard error.
 _Z95 = Tolerances().z
@@ -93,8 +96,9 @@ def run_case(spec: CaseSpec) -> list[dict]:
     Returns
     -------
     list of dict
-        One row per method of `METHODS` (``pmr``, ``pcc``): the case's settings, and per
-        channel ``OUT/IN.truth_*`` (`truth_of`) beside the method's verdicts and score;
+        One row per method of `METHODS` (``pmr``, ``pmr-control`` but on a physical
+        plant, ``pcc``): the case's settings, and per channel ``OUT/IN.truth_*``
+        (`truth_of`, or under the control bands) beside the method's verdicts and score;
         ``error`` is None unless the method raised.
 
     Examples
@@ -105,7 +109,7 @@ def run_case(spec: CaseSpec) -> list[dict]:
     >>> spec = plan(CampaignSettings(2, seed=1, hours=(6.0,), model=model, null_share=0.0))[1]
     >>> rows = run_case(spec)
     >>> [(row["method"], row["error"]) for row in rows]
-    [('pmr', None), ('pcc', None)]
+    [('pmr', None), ('pmr-control', None), ('pcc', None)]
     >>> rows[0]["XB/R.truth_dynamics"], rows[0]["XB/R.dynamics"]
     ('slower', 'slower')
     """
@@ -121,14 +125,17 @@ def run_case(spec: CaseSpec) -> list[dict]:
         error = f"{type(exc).__name__}: {exc}"
         return [{**_base(spec, m, model.name), "error": error} for m in METHODS]
     noise = dict(spec.noise) or None
+    runs: dict = {}  # the PMR run, judged twice
     for method in METHODS:
+        if method == "pmr-control" and spec.physical is not None:
+            continue
         row = _base(spec, method, model.name)
         t0 = time.perf_counter()
         try:
-            channels, fields = _method_channels(method, spec, model, scenario, noise)
+            channels, fields, said = _method_channels(method, spec, model, scenario, noise, runs)
             for ch in channels:
                 name = f"{ch['output']}/{ch['input']}"
-                for k, v in truth[(ch["output"], ch["input"])].items():
+                for k, v in (said or truth)[(ch["output"], ch["input"])].items():
                     row[f"{name}.truth_{k}"] = v
                 for k, v in fields(ch).items():
                     row[f"{name}.{k}"] = v
@@ -140,15 +147,28 @@ def run_case(spec: CaseSpec) -> list[dict]:
     return rows
 
 
-def _method_channels(method: str, spec: CaseSpec, model, scenario, noise: dict | None):
-    """The case's run for ``method`` diagnosed: its channel rows and their field maker
-    (warnings silenced: a campaign's rows carry what the warnings would say)."""
-    excitation = spec.excitation if method == "pmr" else Excitation.step()
+def _method_channels(method: str, spec: CaseSpec, model, scenario, noise, runs: dict):
+    """The case's run for ``method`` diagnosed: its channel rows, their field maker and the
+    truth they are judged against when it is not `truth_of`'s (warnings silenced: a
+    campaign's rows carry what the warnings would say). ``runs`` keeps the PMR run for
+    ``pmr-control``."""
+    pmr = method.startswith("pmr")
+    excitation = spec.excitation if pmr else Excitation.step()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        rec = simulate(
-            model, scenario, excitation, None, spec.seed, noise, hours=spec.hours, plant=spec.plant
-        )
+        if pmr and "pmr" in runs:
+            rec = runs["pmr"]
+        else:
+            rec = simulate(model, scenario, excitation, None, spec.seed, noise,
+                           hours=spec.hours, plant=spec.plant)  # fmt: skip
         if method == "pmr":
-            return estimate_pmr(rec).channels(), _pmr_fields
-        return partial_correlation(rec, null=closed_loop_null).channels(), _pcc_fields
+            runs["pmr"] = rec
+            return estimate_pmr(rec).channels(), _pmr_fields, None
+        if method == "pmr-control":
+            from mpmkit.relevance import control_tolerances
+            from mpmkit.simulation import channel_truth
+
+            tol = control_tolerances(model, rec.tuning).tolerances()
+            truth = channel_truth(model, scenario.plant(model), tol, ratios=False)
+            return estimate_pmr(rec, PMRSettings(tolerances=tol)).channels(), _pmr_fields, truth
+        return partial_correlation(rec, null=closed_loop_null).channels(), _pcc_fields, None

@@ -216,10 +216,14 @@ def test_follow_reads_a_folder_of_hourly_files_and_stops_on_ctrl_c(tmp_path, sto
 
     hour(0)
     out = tmp_path / "f.jsonl"
+
+    def default_hup() -> None:  # as from a terminal: the suite itself may run under nohup
+        signal.signal(signal.SIGHUP, signal.SIG_DFL)
+
     mon = subprocess.Popen(
         [sys.executable, "-m", "mpmkit", "monitor", str(folder), "--window", "2h", "--every",
          "30min", "--follow", "--poll", "0.1", "--json", str(out)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=default_hup,
     )  # fmt: skip
     for k in range(1, 6):
         time.sleep(0.4)

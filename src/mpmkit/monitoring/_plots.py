@@ -99,8 +99,9 @@ def plot_timeline(monitor: Monitor) -> Figure:
     return fig
 
 
-def timeline_html(monitor: Monitor, source: str) -> str:
-    """The timeline as one self-contained HTML page: the figure, the alarms, the settings.
+def timeline_html(monitor: Monitor, source: str, figure: Figure | None = None) -> str:
+    """The timeline as one self-contained HTML page: the figure (``figure``, else
+    `plot_timeline`'s: a caller writing both draws it once), the alarms, the settings.
 
     Returns
     -------
@@ -121,7 +122,7 @@ def timeline_html(monitor: Monitor, source: str) -> str:
     (True, True)
     """
     buf = io.BytesIO()
-    plot_timeline(monitor).savefig(buf, format="png", dpi=90)
+    (figure or plot_timeline(monitor)).savefig(buf, format="png", dpi=90)
     img = base64.b64encode(buf.getvalue()).decode("ascii")
     rows = "".join(_alarm_row(a) for a in monitor.alarms) or (
         "<tr><td colspan=6>no alarm</td></tr>"
@@ -136,6 +137,8 @@ def timeline_html(monitor: Monitor, source: str) -> str:
         "persist": st.persist,
         "alarm_confidence": st.alarm_confidence,
         "noise_ratio": st.noise_ratio,
+        "alarm_on": st.alarm_on,
+        "performance_loss": st.performance_loss,
         "reference_window": monitor.reference,
         "updates": monitor.updates,
     }

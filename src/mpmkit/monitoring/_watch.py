@@ -301,17 +301,17 @@ def timeline_files(
     from mpmkit.files import write_atomic, write_text_atomic
 
     lines = []
-    if plot:
-        from mpmkit.monitoring._plots import plot_timeline
+    if not (plot or html):
+        return lines
+    from mpmkit.monitoring._plots import plot_timeline, timeline_html
 
-        fig = plot_timeline(monitor)
+    fig = plot_timeline(monitor)  # drawn once for both files
+    if plot:
         fmt = Path(plot).suffix.lstrip(".").lower()
         write_atomic(plot, lambda tmp: fig.savefig(tmp, dpi=100, format=fmt), force)
         lines.append(f"figure: {plot}")
     if html:
-        from mpmkit.monitoring._plots import timeline_html
-
-        page = write_text_atomic(html, timeline_html(monitor, data), force=force)
+        page = write_text_atomic(html, timeline_html(monitor, data, fig), force=force)
         lines.append(f"report: {page}")
     return lines
 

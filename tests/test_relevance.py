@@ -358,3 +358,23 @@ def test_write_model_names_what_matters_first(tmp_path, capsys):
     assert (first["output"], first["input"]) == ("XB", "R")
     named = line.split("re-identified (", 1)[1]
     assert named.startswith(f"XB/R recovers {100 * first['recovery']:.1f} %")
+
+
+def test_a_correction_that_restores_stability_ranks_first_and_says_so():
+    """A channel whose mismatch alone makes the loop unstable recovers an unbounded cost:
+    it ranks before any finite recovery (it had been left out of the ranking), the JSON
+    and the answer say so; no recovery (NaN) is not ranked."""
+    from mpmkit.models import wood_berry
+    from mpmkit.relevance import ChannelImpact, ControlAnswer, Impact, ToleranceTable
+
+    cliff = ChannelImpact("XB", "S", "matters", math.inf, (math.inf, math.inf), math.inf)
+    big = ChannelImpact("XD", "R", "matters", 0.8, (0.6, 1.0), 0.9)
+    lost = ChannelImpact("XB", "R", "inconclusive", math.inf, (0.1, math.inf), math.nan)
+    imp = Impact(0.1, math.inf, (math.inf, math.inf), (big, cliff, lost), 1.0, 100, 1, "matters")
+    assert [(c.output, c.input) for c in imp.ranking()] == [("XB", "S"), ("XD", "R")]
+    first = imp.to_dict()["ranking"][0]
+    assert first["recovery"] is None and first["restores_stability"] is True
+    prof = OperatingProfile().resolve(wood_berry(), 40)
+    table = ToleranceTable("wood-berry", 0.1, 1.0, {}, ())
+    text = ControlAnswer(table, imp, prof, "record").summary().as_text()
+    assert "Re-identify first: XB/S (correcting it restores the loop's stability)" in text

@@ -317,7 +317,7 @@ def campaign_report(df: pd.DataFrame) -> CampaignReport:
     >>> report.n_cases, report.n_errors, report.models
     (1, 0, ('wood-berry',))
     >>> [row[0] for row in report.overview.rows]
-    ['PMR', 'PCC']
+    ['PMR', 'PMR-CONTROL', 'PCC']
     """
     if df.empty:
         raise DataError("the campaign file has no rows")

@@ -222,7 +222,7 @@ def write_corrected_model(
     pairs = [(m.outputs[i].name, m.inputs[j].name) for i, j in changed]
     pairs.sort(key=lambda p: -recovers.get(p, -math.inf))  # what matters most first
     names = ", ".join(
-        f"{o}/{i}" + (f" recovers {100 * recovers[o, i]:.1f} %" if (o, i) in recovers else "")
+        f"{o}/{i}" + (_recovery_text(recovers[o, i]) if (o, i) in recovers else "")
         for o, i in pairs
     )
     return f"wrote {out}: {len(changed)} channel(s) re-identified ({names or 'none'})"
@@ -321,3 +321,7 @@ def load_scenario(spec):
 
     factory = find_scenario(spec) if isinstance(spec, str) else None
     return load(spec) if factory is None else factory()
+
+
+def _recovery_text(r: float) -> str:
+    return " restores the loop's stability" if math.isinf(r) else f" recovers {100 * r:.1f} %"

@@ -80,8 +80,8 @@ class ControlAnswer:
         )
         ranked = imp.ranking()
         first = (
-            f"Re-identify first: {ranked[0].output}/{ranked[0].input} (correcting it recovers "
-            f"{_pct(ranked[0].recovery)} of the cost)."
+            f"Re-identify first: {ranked[0].output}/{ranked[0].input} (correcting it "
+            f"{_recovers(ranked[0].recovery)})."
             if ranked and ranked[0].verdict == MATTERS
             else "No sub-model's mismatch is shown to matter."
             if not any(c.verdict == MATTERS for c in imp.channels)
@@ -111,6 +111,12 @@ def _order(c) -> tuple:
     rank = {"matters": 0, "inconclusive": 1, "harmless": 2}.get(c.verdict, 3)
     v = c.cost_increase if math.isfinite(c.cost_increase) else -math.inf
     return (rank, -v)
+
+
+def _recovers(x: float) -> str:
+    if math.isinf(x):
+        return "restores the loop's stability"
+    return f"recovers {_pct(x)} of the cost"
 
 
 def _pct(x: float) -> str:

@@ -137,9 +137,9 @@ class Impact:
         cands = [
             c
             for c in self.channels
-            if c.verdict != HARMLESS and math.isfinite(c.recovery) and c.recovery > 0
+            if c.verdict != HARMLESS and not math.isnan(c.recovery) and c.recovery > 0
         ]
-        return sorted(cands, key=lambda c: -c.recovery)
+        return sorted(cands, key=lambda c: -c.recovery)  # one that restores stability first
 
     def channel(self, output: str, input: str) -> ChannelImpact:
         return next(c for c in self.channels if (c.output, c.input) == (output, input))
@@ -151,7 +151,12 @@ class Impact:
             "cost_increase": _finite(self.cost_increase),
             "interval": [_finite(self.interval[0]), _finite(self.interval[1])],
             "ranking": [
-                {"output": c.output, "input": c.input, "recovery": _finite(c.recovery)}
+                {
+                    "output": c.output,
+                    "input": c.input,
+                    "recovery": _finite(c.recovery),
+                    "restores_stability": math.isinf(c.recovery),
+                }
                 for c in self.ranking()
             ],
             "draws": self.draws,
@@ -362,7 +367,12 @@ def control_impact(
         samples = plants.rises([{(i, j): s} for s in plants.samples[i, j]], shaping, J0)
         lo, hi = _interval(samples)
         rest = {ij: el for ij, el in plants.point.items() if ij != (i, j)}
-        recovery = point_all - plants.rises([rest], shaping, J0)[0]
+        without = plants.rises([rest], shaping, J0)[0]
+        # unstable with and without the correction: nothing to say (∞ − ∞); unstable only
+        # with the mismatch: correcting it restores stability, an unbounded recovery
+        recovery = (
+            math.nan if math.isinf(point_all) and math.isinf(without) else point_all - without
+        )
         word = relevance_verdict(lo, hi, threshold)
         if word == MATTERS and not _decided(fits, (i, j)):
             word = INCONCLUSIVE

@@ -274,6 +274,15 @@ def test_the_record_needed_reads_as_a_sentence_beyond_ten_thousand_years():
     assert far == (
         "TR/FC gain: inconclusive, more than 10,000 years of this excitation would decide it"
     )
+    # an estimate next to an edge inside its interval: no extrapolated years, the reason
+    on_edge = channel(1e6, ci=(0.751, 1.351))
+    on_edge["gain"]["ratio"] = 1.051
+    (edge,) = _needs(result, on_edge)
+    assert edge == (
+        "TR/FC gain: inconclusive, its estimate 1.051 sits 0.001 from the tolerance edge "
+        "1.05, inside its interval [0.751, 1.351]: no record of practical length decides "
+        "which side it is on (a band of your own, --band, asks another question)"
+    ), edge
     # a 95 % interval beyond the tolerance whose direction level is not yet says so
     (beyond,) = _needs(result, channel(24 + 103.2, ci=(0.80, 0.93)))
     assert beyond.startswith(

@@ -101,6 +101,10 @@ def _needs(result, c: dict) -> list[str]:
                 f"interval lies beyond the tolerance, its {t.direction_confidence:.1%} one "
                 "not yet), "
             )
+        edge = _at_edge(result, c, part) if need > _PRACTICAL * have else None
+        if edge is not None:  # 1/√T extrapolated to an edge the estimate sits on
+            out.append(f"{head}{edge}")
+            continue
         more_text = duration_text(more, unit)
         if more_text.startswith("more than"):  # not "about more than …, (… in all)"
             out.append(f"{head}{more_text} of this excitation would decide it")
@@ -110,6 +114,38 @@ def _needs(result, c: dict) -> list[str]:
             f"({duration_text(need, unit)} in all)"
         )
     return out
+
+
+#: Records longer than this many times the one at hand are not advice but extrapolation.
+_PRACTICAL = 100
+_ESTIMATE_KEYS = {"gain": ("ratio",), "dynamics": ("time_constant_ratio", "plant_pole"),
+                  "delay": ("difference",)}  # fmt: skip
+
+
+def _at_edge(result, c: dict, part: str) -> str | None:
+    """Why no record of practical length decides a parameter whose estimate sits next to
+    a tolerance edge inside its own interval (the rule's 1/√T extrapolation gave "4,982
+    years more" for a gain 1.051 ± 0.30 against the edge 1.05); None otherwise."""
+    d = c[part]
+    est = next((d[k] for k in _ESTIMATE_KEYS[part] if d.get(k) is not None), None)
+    lo, hi = d["ci"]
+    if est is None or lo is None or hi is None or (part == "dynamics" and c["integrating"]):
+        return None
+    t = result.settings.tolerances.for_channel(c["output"], c["input"])
+    if part == "delay":
+        edges = t.delay_edges(result.model.sample_time)
+    else:
+        edges = t.gain_edges if part == "gain" else t.time_constant_edges
+    edge = min(edges, key=lambda e: abs(e - est))
+    if not lo <= edge <= hi:
+        return None
+    unit = f" {result.model.time_unit}" if part == "delay" else ""
+    return (
+        f"its estimate {est:.4g}{unit} sits {abs(est - edge):.2g}{unit} from the tolerance "
+        f"edge {edge:.4g}{unit}, inside its interval [{lo:.4g}, {hi:.4g}]: no record of "
+        "practical length decides which side it is on (a band of your own, --band, asks "
+        "another question)"
+    )
 
 
 def _beyond(result, c: dict, part: str) -> bool:

@@ -20,7 +20,9 @@ test: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
 	$(MAKE) docs-check
-	$(BIN)/python -m pytest
+	# one BLAS thread, as the mpmkit command runs (the suite: 410 s against 576 s on two
+	# threads on 2 cores); a caller's OPENBLAS_NUM_THREADS wins (tools/vary-machine)
+	OPENBLAS_NUM_THREADS=$${OPENBLAS_NUM_THREADS:-1} $(BIN)/python -m pytest
 
 # The documentation builds without a warning (a fresh environment: docstrings are re-read).
 docs-check: $(STAMP)

@@ -283,6 +283,10 @@ def test_the_record_needed_reads_as_a_sentence_beyond_ten_thousand_years():
         "1.05, inside its interval [0.751, 1.351]: no record of practical length decides "
         "which side it is on (a band of your own, --band, asks another question)"
     ), edge
+    # ... but an interval the table calls "not estimable" keeps the plain line
+    wild = channel(1e9, ci=(-4.4e37, 4.4e37))
+    wild["gain"]["ratio"] = -2.8e18
+    assert _needs(result, wild) == [far]
     # a 95 % interval beyond the tolerance whose direction level is not yet says so
     (beyond,) = _needs(result, channel(24 + 103.2, ci=(0.80, 0.93)))
     assert beyond.startswith(

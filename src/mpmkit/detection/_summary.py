@@ -131,6 +131,9 @@ def _at_edge(result, c: dict, part: str) -> str | None:
     lo, hi = d["ci"]
     if est is None or lo is None or hi is None or (part == "dynamics" and c["integrating"]):
         return None
+    # an interval the table calls "not estimable" (as `parameter_cells`) sits on no edge
+    if hi - lo > (1e3 * result.model.sample_time if part == "delay" else 100.0):
+        return None
     t = result.settings.tolerances.for_channel(c["output"], c["input"])
     if part == "delay":
         edges = t.delay_edges(result.model.sample_time)

@@ -118,27 +118,34 @@ def _needs(result, c: dict) -> list[str]:
 
 #: Records longer than this many times the one at hand are not advice but extrapolation.
 _PRACTICAL = 100
-_ESTIMATE_KEYS = {"gain": ("ratio",), "dynamics": ("time_constant_ratio", "plant_pole"),
-                  "delay": ("difference",)}  # fmt: skip
+#: The estimate of each part a tolerance edge is set on (an integrating pole has none).
+_ESTIMATE_KEY = {"gain": "ratio", "dynamics": "time_constant_ratio", "delay": "difference"}
+
+
+def _edges(result, c: dict, part: str) -> tuple[float, float] | None:
+    """The channel's tolerance edges of ``part`` in the JSON's units (delays in the model's
+    time unit); None where they do not apply (no interval, or an
+    integrating channel's pole)."""
+    lo, hi = c[part]["ci"]
+    if lo is None or hi is None or (part == "dynamics" and c["integrating"]):
+        return None
+    t = result.settings.tolerances.for_channel(c["output"], c["input"])
+    if part == "delay":
+        return t.delay_edges(result.model.sample_time)
+    return t.gain_edges if part == "gain" else t.time_constant_edges
 
 
 def _at_edge(result, c: dict, part: str) -> str | None:
     """Why no record of practical length decides a parameter whose estimate sits next to
     a tolerance edge inside its own interval (the rule's 1/√T extrapolation gave "4,982
     years more" for a gain 1.051 ± 0.30 against the edge 1.05); None otherwise."""
-    d = c[part]
-    est = next((d[k] for k in _ESTIMATE_KEYS[part] if d.get(k) is not None), None)
-    lo, hi = d["ci"]
-    if est is None or lo is None or hi is None or (part == "dynamics" and c["integrating"]):
+    edges, est = _edges(result, c, part), c[part].get(_ESTIMATE_KEY[part])
+    if edges is None or est is None:
         return None
+    lo, hi = c[part]["ci"]
     # an interval the table calls "not estimable" (as `parameter_cells`) sits on no edge
     if hi - lo > (1e3 * result.model.sample_time if part == "delay" else 100.0):
         return None
-    t = result.settings.tolerances.for_channel(c["output"], c["input"])
-    if part == "delay":
-        edges = t.delay_edges(result.model.sample_time)
-    else:
-        edges = t.gain_edges if part == "gain" else t.time_constant_edges
     edge = min(edges, key=lambda e: abs(e - est))
     if not lo <= edge <= hi:
         return None
@@ -155,14 +162,11 @@ def _beyond(result, c: dict, part: str) -> bool:
     """Whether the printed interval of an undecided parameter lies wholly beyond its
     tolerance: a direction the 95 % interval shows and the direction level does not yet
     (a reader of the numbers alone would take it for decided)."""
-    t, d = result.settings.tolerances.for_channel(c["output"], c["input"]), c[part]
-    lo, hi = d["ci"]
-    if lo is None or hi is None or (part == "dynamics" and c["integrating"]):
+    edges = _edges(result, c, part)
+    if edges is None:
         return False
-    if part == "delay":
-        e_lo, e_hi = t.delay_edges(result.model.sample_time)
-    else:
-        e_lo, e_hi = t.gain_edges if part == "gain" else t.time_constant_edges
+    lo, hi = c[part]["ci"]
+    e_lo, e_hi = edges
     return lo > e_hi or hi < e_lo
 
 

@@ -172,10 +172,14 @@ class _Plants:
     """Plant estimates built from fitted channels: the point and the draws (a row's
     channels jointly where the fit gives the row's covariance, else one by one)."""
 
-    def __init__(self, lc: LinearController, fits, rng: np.random.Generator, draws: int, rows):
-        self.lc, self.model, self.fits = lc, lc.model, fits
+    def __init__(
+        self, lc: LinearController, fits, rng: np.random.Generator, draws: int, rows, shaping
+    ):
+        self.lc, self.model, self.fits, self.shaping = lc, lc.model, fits, shaping
         self.P0 = lc.plant_response(self.model.G)
         self.N = lc.nominal_gain(self.P0)
+        #: the model's own cost on the profile: the rises' reference
+        self.J0 = float(lc.cost(self.P0, *shaping))
         self.point: dict = {}
         self.samples: dict = {}
         self.params: dict = {}
@@ -204,18 +208,17 @@ class _Plants:
             P[:, i, j] = self.lc.channel_response(e)
         return P
 
-    def rises(self, sets: list[dict], shaping, J0: float) -> np.ndarray:
+    def rises(self, sets: list[dict]) -> np.ndarray:
         """The cost rise of each plant in ``sets`` (elements by channel), unstable: +∞."""
         P = np.stack([self.response(s) for s in sets])
         one = {ij for s in sets for ij in s}
         if len(one) == 1 and all(len(s) == 1 for s in sets):  # one channel: a rank-one update
             ((i, j),) = one
-            key = (i, j, id(shaping))
-            if key not in self._channel_costs:
-                self._channel_costs[key] = self.lc.channel_cost(self.P0, i, j, *shaping)
-            rise = self._channel_costs[key](P[:, :, i, j]) / J0 - 1.0
+            if (i, j) not in self._channel_costs:
+                self._channel_costs[i, j] = self.lc.channel_cost(self.P0, i, j, *self.shaping)
+            rise = self._channel_costs[i, j](P[:, :, i, j]) / self.J0 - 1.0
         else:
-            rise = self.lc.cost(P, *shaping) / J0 - 1.0
+            rise = self.lc.cost(P, *self.shaping) / self.J0 - 1.0
         for n, s in enumerate(sets):
             if not self.lc.stable_with(s, P[n], self.P0, self.N):
                 rise[n] = math.inf
@@ -341,18 +344,17 @@ def control_impact(
     ('matters', 'harmless')
     """
     rng = np.random.default_rng(seed)
-    plants = _Plants(lc, fits, rng, draws, rows)
-    J0 = float(lc.cost(plants.P0, *shaping))
-    point_all = plants.rises([plants.point], shaping, J0)[0]
+    plants = _Plants(lc, fits, rng, draws, rows, shaping)
+    point_all = plants.rises([plants.point])[0]
     joint = [{ij: s[n] for ij, s in plants.samples.items()} for n in range(draws)]
-    all_draws = plants.rises(joint, shaping, J0) if joint and plants.samples else np.zeros(1)
+    all_draws = plants.rises(joint) if joint and plants.samples else np.zeros(1)
     whole = relevance_verdict(*_interval(all_draws), threshold)
     if whole == MATTERS and not any(_decided(fits, ij) for ij in plants.point):
         whole = INCONCLUSIVE
     if whole == MATTERS:
         wide = {ij: plants.widened(ij, WIDEN) for ij in plants.samples}
         sets = [{ij: s[n] for ij, s in wide.items()} for n in range(draws)]
-        whole = _confirmed(plants.rises(sets, shaping, J0), threshold)
+        whole = _confirmed(plants.rises(sets), threshold)
     m = lc.model
     channels = []
     for i, j, e in m.G:
@@ -363,11 +365,11 @@ def control_impact(
             channels.append(ChannelImpact(*name, INCONCLUSIVE, math.nan, (math.nan, math.nan),
                                           reason="no usable estimate"))  # fmt: skip
             continue
-        alone = plants.rises([{(i, j): plants.point[i, j]}], shaping, J0)[0]
-        samples = plants.rises([{(i, j): s} for s in plants.samples[i, j]], shaping, J0)
+        alone = plants.rises([{(i, j): plants.point[i, j]}])[0]
+        samples = plants.rises([{(i, j): s} for s in plants.samples[i, j]])
         lo, hi = _interval(samples)
         rest = {ij: el for ij, el in plants.point.items() if ij != (i, j)}
-        without = plants.rises([rest], shaping, J0)[0]
+        without = plants.rises([rest])[0]
         # unstable with and without the correction: nothing to say (∞ − ∞); unstable only
         # with the mismatch: correcting it restores stability, an unbounded recovery
         recovery = (
@@ -378,14 +380,14 @@ def control_impact(
             word = INCONCLUSIVE
         if word == MATTERS:  # what the data establish must cost that much on its own
             sure = _established(e, fits[i][j])
-            if not plants.rises([{(i, j): sure}], shaping, J0)[0] > threshold:
+            if not plants.rises([{(i, j): sure}])[0] > threshold:
                 word = INCONCLUSIVE
         if word == MATTERS:
-            wide = plants.rises([{(i, j): s} for s in plants.widened((i, j), WIDEN)], shaping, J0)
+            wide = plants.rises([{(i, j): s} for s in plants.widened((i, j), WIDEN)])
             word = _confirmed(wide, threshold)
         channels.append(ChannelImpact(*name, word, alone, (lo, hi), recovery))
     return Impact(
-        threshold, float(point_all), _interval(all_draws), tuple(channels), J0, draws, seed,
+        threshold, float(point_all), _interval(all_draws), tuple(channels), plants.J0, draws, seed,
         whole,
     )  # fmt: skip
 

@@ -47,7 +47,9 @@ def test_a_gain_drop_raises_one_alarm_naming_channel_direction_and_start(fault):
     # physical margins of a 2-h-window monitor on a noisy week (not round-off):
     assert 48.0 < a.raised_at <= 48.0 + 12.0  # within 12 h of the change
     assert abs(a.start - 48.0) <= 3.0  # the start, within ±3 h
-    assert a.start_range[0] <= 48.0 <= a.start_range[1] + 1.0
+    # the range may begin at the change itself: block ends are sums of 10-s samples in
+    # hours, 1e-9 h covers their round-off
+    assert a.start_range[0] <= 48.0 + 1e-9 <= a.start_range[1] + 1.0
     # after the change has filled a window, the estimate is the truth within its interval
     last = mon.results[-1]
     jt_mfo = next(c for c in last.channels if (c["output"], c["input"]) == ("JT", "MFO"))

@@ -194,6 +194,8 @@ class AlarmRule:
         self._refused: dict[tuple, int] = {}
         #: per key, the end of the last update whose verdict was ``none``
         self.last_none: dict[tuple, float] = {}
+        #: per row, (start, end) of the data of its last look the full fit left undecided
+        self._looked: dict[str, tuple[float, float]] = {}
 
     def _count(self, key: tuple, word: str | None) -> int:
         last, n = self._streak.get(key, (None, 0))
@@ -248,6 +250,21 @@ class AlarmRule:
         k = self._refused.get(key, 0)
         self._refused[key] = k + 1
         self._streak[key] = (None, -self.persist * (2 ** min(k, 6) - 1))
+
+    def look(self, output: str, start: float | None, end: float) -> bool:
+        """Whether row ``output``'s candidates go to the full fit now (data from ``start``
+        to ``end``). Not after a look that left them undecided (`undecided`) and saw this
+        change begin (``start`` before that look's end), until the data since ``start``
+        are half as long again as that look's: nothing new would support them yet."""
+        last = self._looked.get(output)
+        if last is None or start is None or start >= last[1]:
+            return True
+        return end - start >= 1.5 * (last[1] - last[0])
+
+    def undecided(self, output: str, start: float, end: float) -> None:
+        """The full fit of row ``output``'s data from ``start`` to ``end`` confirmed none of
+        its candidates and contradicted none (``inconclusive``: too little data yet)."""
+        self._looked[output] = (start, end)
 
     def noise(self, row: dict) -> str | None:
         """``noisier`` / ``quieter`` when a row's noise change is raised now."""

@@ -49,7 +49,9 @@ from mpmkit.errors import DataError, MpmkitError
 from mpmkit.models import ProcessModel, convert_time
 from mpmkit.monitoring._alarms import DIRECTIONS, Alarm, AlarmRule, false_alarm_share
 from mpmkit.monitoring._costs import AlarmCosts
+from mpmkit.monitoring._change import change_time
 from mpmkit.monitoring._rows import _DELAY_STEP, _by_segment, _centred, _Fir, _Row, _solve
+from mpmkit.monitoring._shifts import best_shift, change_pieces
 from mpmkit.monitoring._window import (
     MonitorSettings,
     WindowResult,
@@ -111,6 +113,9 @@ class Monitor:
         w_low = 2 * math.pi / (self.n_window * model.sample_time)
         tol = self.settings.tolerances
         self.rows = [_Row(model, i, w_low, tol) for i in range(len(model.outputs))]
+        #: per row and channel, the bank's group of the delay shift its last reading is
+        #: nearest (a whole sample or more away), and whether the row was read at it
+        self._split: list[dict[int, tuple[int, bool]]] = [{} for _ in self.rows]
         self.n_seen = 0  # samples fed
         self._skip_until = self.n_warm  # samples before this feed the responses only
         self._next_time = 0.0
@@ -235,14 +240,14 @@ class Monitor:
         """Turn the filtered samples gathered into ``count`` blocks of `n_every`."""
         per_row = []
         for r, chunks in enumerate(self._block_rows):
-            width = self.rows[r].n_par + 1
+            width = self.rows[r].nz + self.rows[r].bank.width
             z = np.vstack([c for _, c in chunks]) if chunks else np.zeros((0, width))
             g = np.concatenate([np.full(len(c), s) for s, c in chunks]) if chunks else np.zeros(0)
             per_row.append((z, g))
         self._block_rows = [[] for _ in self.rows]
         for b in range(count):
             sums = []
-            for z, g in per_row:
+            for row, (z, g) in zip(self.rows, per_row, strict=True):
                 n_z = z.shape[0]
                 # the filter's dropped start is taken from the first block
                 lo = max(0, n_z - (count - b) * self.n_every)
@@ -250,7 +255,7 @@ class Monitor:
                 pieces = []
                 for seg in np.unique(g[lo:hi]):
                     part = z[lo:hi][g[lo:hi] == seg]
-                    pieces.append((int(seg), part.T @ part, part.sum(axis=0), part.shape[0]))
+                    pieces.append((int(seg), *row.sums(part)))
                 sums.append(pieces)
             self.blocks.append(sums)
             self.block_ends.append(self._marks[len(self._marks) - count + b])
@@ -282,9 +287,10 @@ class Monitor:
             z = np.vstack([c for _, c in parts])
             g = np.concatenate([np.full(len(c), k) for k, (_, c) in enumerate(parts)])
             # the regressors with one constant per segment (the constant column replaced)
-            X = np.column_stack([z[:, :-2], (g[:, None] == np.arange(len(parts))).astype(float)])
-            b, *_ = np.linalg.lstsq(X, z[:, -1], rcond=None)
-            e = z[:, -1] - X @ b
+            nz = row.nz
+            X = np.column_stack([z[:, : nz - 2], g[:, None] == np.arange(len(parts))])
+            b, *_ = np.linalg.lstsq(X, z[:, nz - 1], rcond=None)
+            e = z[:, nz - 1] - X @ b
             pieces = [e[g == k] for k in range(len(parts))]
             row.ar = ar_fit(pieces, 0, _MAX_AR)
             ew = np.concatenate(
@@ -303,8 +309,7 @@ class Monitor:
         ts = self._ts
         channels, rows = [], []
         for r, row in enumerate(self.rows):
-            S, raw, n, n_seg = _centred(self.blocks[b][r] for b in range(b0, b1))
-            est = _solve(S, row.n_par - 1, n, n_seg, raw)
+            est, fit = self._screen(r, b0, b1)
             out = m.outputs[row.i].name
             rows.append(
                 {
@@ -319,9 +324,51 @@ class Monitor:
                 }
             )
             for c, j in enumerate(row.cols):
-                channels.append(self._channel(row, c, j, est, tol, ts))
+                channels.append(self._channel(row, c, j, fit, tol, ts))
         start = self.block_ends[b0] - self.n_every * ts
         return WindowResult(start, self.block_ends[b1 - 1], channels, rows)
+
+    def _screen(self, r: int, b0: int, b1: int) -> tuple[dict, dict]:
+        """Row ``r``'s fit of blocks [b0, b1) at the model, and the fit its channels read:
+        the window's, or its last quarter's where only that one shows a direction at the
+        alarm level (a change the window straddles: seen four times sooner at twice the
+        σ); each at a channel's shifted delay where one fits better (`best_shift`)."""
+        row, q = self.rows[r], self._alarm_tol.z_direction**2
+        est = self._fit(r, b0, b1)
+        readings = []
+        for lo in dict.fromkeys((b0, max(b0, b1 - max(1, (b1 - b0) // 4)))):
+            base = est if lo == b0 else self._fit(r, lo, b1)
+            blocks = [self.blocks[b][r] for b in range(lo, b1)]
+            shift = best_shift(row.bank, blocks, row.nz, row.columns_of, base, q, _solve)
+            fit = base if shift is None else {**shift[3], "shift": shift[:2]}
+            if lo != b0:
+                fit = {**fit, "since": self.block_ends[lo] - self.n_every * self._ts}
+            readings.append((self._directions(row, fit), -len(readings), fit, shift))
+        _, _, fit, shift = max(readings, key=lambda x: x[:2])
+        self._split[r] = {}
+        groups = {(c, s): k for k, (c, s, _) in enumerate(row.bank.layout)}
+        for c in range(len(row.cols)):
+            k = row.columns_of(c)[-1]  # the delay's column
+            s = round(fit["b"][k] * _DELAY_STEP) if math.isfinite(fit["b"][k]) else 0
+            if (c, s) in groups:
+                self._split[r][c] = (groups[(c, s)], False)
+        if shift is not None:
+            self._split[r][shift[0]] = (shift[2], True)
+        return est, fit
+
+    def _directions(self, row: _Row, fit: dict) -> int:
+        """How many directions the alarm level sees in ``fit`` of ``row``."""
+        return sum(
+            self._parts(row, c, j, fit, self._alarm_tol, self._ts)[part].get("verdict")
+            in DIRECTIONS
+            for c, j in enumerate(row.cols)
+            for part in ("gain", "dynamics", "delay")
+        )
+
+    def _fit(self, r: int, b0: int, b1: int) -> dict:
+        """Row ``r``'s least squares at the model over blocks [b0, b1) (`_solve`)."""
+        S, raw, n, n_seg = _centred(self.blocks[b][r] for b in range(b0, b1))
+        return _solve(S, self.rows[r].n_par - 1, n, n_seg, raw)
 
     def _channel(self, row: _Row, c: int, j: int, est: dict, tol: Tolerances, ts: float) -> dict:
         out = self._parts(row, c, j, est, tol, ts)
@@ -334,6 +381,8 @@ class Monitor:
     def _parts(self, row: _Row, c: int, j: int, est: dict, tol: Tolerances, ts: float) -> dict:
         z = tol.z
         b, sd = est["b"], est["sd"]
+        shift = est.get("shift")
+        off = shift[1] if shift is not None and shift[0] == c else 0
         out: dict = {"output": self.model.outputs[row.i].name, "input": self.model.inputs[j].name}
         out["integrating"] = row.integrating[c]
         for k, p in enumerate(row.params):
@@ -354,7 +403,8 @@ class Monitor:
                 out["dynamics"] = _part(t, s, z, v, "time_constant_ratio")
             else:
                 # the column is φ(θ + δ) − φ with δ = _DELAY_STEP·ts: Δθ = b·δ
-                d, s = b[k] * _DELAY_STEP * ts, sd[k] * _DELAY_STEP * ts
+                # (from the delay shifted by ``off`` whole samples, `_shifts`)
+                d, s = (b[k] * _DELAY_STEP + off) * ts, sd[k] * _DELAY_STEP * ts
                 v = (
                     delay_verdict(d, d - z * s, d + z * s, ts, tol)
                     if math.isfinite(s)
@@ -363,6 +413,10 @@ class Monitor:
                 out["delay"] = _part(d, s, z, v, "difference")
                 out["delay"]["unit"] = self.model.time_unit
                 out["delay"]["difference_samples"] = d / ts if math.isfinite(d) else None
+                if off:
+                    out["delay"]["screen_shift_samples"] = off
+        if "since" in est:
+            out["screen_since"] = est["since"]
         words = [out["gain"]["verdict"], out["delay"]["verdict"]]
         if "dynamics" in out:
             words.append(out["dynamics"]["verdict"])
@@ -397,6 +451,8 @@ class Monitor:
             key = mine[0][:3]
             since = self._rule.last_none.get(key, self.reference[1])
             start, _ = self._change_time(*self._where[key], since)
+            if not self._rule.look(out, start, res.end):
+                continue  # the last look saw this change and left it undecided: they wait
             confirmed = self._confirm(start)
             if confirmed is None:
                 continue  # too little data since the change yet: the candidates wait
@@ -406,8 +462,11 @@ class Monitor:
             raised, res.below_loss = raised + new, res.below_loss + quiet
             for o, i, part, direction in mine:
                 if not self._rule.active((o, i, part)):
-                    self._rule.rewind((o, i, part))
                     res.unconfirmed.append(f"{o}/{i} {part} {direction}")
+                    if confirmed[(o, i)][part].get("verdict") == "inconclusive":
+                        self._rule.undecided(out, start, res.end)  # looked at again later
+                    else:  # the full fit contradicts the screen
+                        self._rule.rewind((o, i, part))
         for row in res.rows:
             word = self._rule.noise(row)
             if word is not None:
@@ -446,7 +505,13 @@ class Monitor:
                 where = "the record kept" if since is None else f"the data since {since:g} {unit}"
                 res.channels[k] = {**full[o][0][(o, i)], "source": f"full diagnosis of {where}"}
                 continue
-            ch["source"] = "screen (linearised at the model)"
+            off, since = ch["delay"].get("screen_shift_samples"), ch.get("screen_since")
+            ch["source"] = (
+                "screen (linearised at the model"
+                + (f", its delay {off:+d} samples" if off else "")
+                + (f", the data since {since:g} {unit}" if since is not None else "")
+                + ")"
+            )
             for part in ("gain", "dynamics", "delay"):
                 word, active = ch[part].get("verdict"), self._rule.direction((o, i, part))
                 if active is not None and (o, i, part) in alarms:
@@ -525,61 +590,23 @@ class Monitor:
     def _change_time(
         self, r: int, k: int, since: float
     ) -> tuple[float | None, tuple[float, float] | None]:
-        """When parameter ``k`` of row ``r`` most likely changed: the block boundary that
-        best splits the blocks since one window before ``since`` (the last update that
-        still saw it within the tolerance) into a before and an after value of it (least
-        squares from the blocks' sums), with the boundaries within the 95 % level of χ²₁."""
-        nb = len(self.blocks)
+        """When parameter ``k`` of row ``r`` most likely changed (`change_time`), from the
+        blocks since one window before ``since`` (the last update that still saw it within
+        the tolerance). A delay the screen reads a whole sample or more from the model's,
+        or any parameter of a channel read at a shifted delay, is split at the column of
+        that shift (`change_pieces`)."""
         first = since - self.n_window * self._ts
         b0 = next((b for b, end in enumerate(self.block_ends) if end > first), 0)
-        b0 = min(b0, max(nb - 2, 0))
-        p = self.rows[r].n_par
-        c = p - 1  # the constant's column; the last column is ỹ
-        segs = sorted({x[0] for b in range(b0, nb) for x in self.blocks[b][r]})
-        per = {g: sum(x[1] for b in range(b0, nb) for x in self.blocks[b][r] if x[0] == g)
-               for g in segs}  # fmt: skip
-        total = sum(per.values())
-        n = sum(x[3] for b in range(b0, nb) for x in self.blocks[b][r])
-        params = list(range(c))
-        # the regression: the parameters, one constant per segment (as the window fit has),
-        # and from the cut on the parameter's column and a level (an integrating
-        # channel's change from τ on is (ρ − 1)(φ(t) − φ(τ)): a split slope and level)
-        m = len(params) + len(segs)
-        base = np.zeros((m, m))
-        base[:c, :c] = total[np.ix_(params, params)]
-        rhs0 = np.zeros(m)
-        rhs0[:c] = total[params, p]
-        for q, g in enumerate(segs):
-            base[:c, c + q] = base[c + q, :c] = per[g][params, c]
-            base[c + q, c + q] = per[g][c, c]
-            rhs0[c + q] = per[g][c, p]
-        after = {g: np.zeros_like(total) for g in segs}
-        ssr = []
-        for cut in range(nb - 1, b0, -1):  # the change from the start of block `cut` on
-            for x in self.blocks[cut][r]:
-                after[x[0]] = after[x[0]] + x[1]
-            a = sum(after.values())
-            A = np.zeros((m + 2, m + 2))
-            A[:m, :m] = base
-            cross = np.zeros((m, 2))
-            cross[:c] = a[np.ix_(params, [k, c])]
-            for q, g in enumerate(segs):
-                cross[c + q] = after[g][c, [k, c]]
-            A[:m, m:], A[m:, :m] = cross, cross.T
-            A[m:, m:] = a[np.ix_([k, c], [k, c])]
-            rhs = np.r_[rhs0, a[[k, c], p]]
-            b = np.linalg.lstsq(A, rhs, rcond=1e-12)[0]
-            ssr.append((float(total[p, p] - b @ rhs), cut))
-        if not ssr:
-            return None, None
-        best, cut = min(ssr)
-        # a residual sum is >= 0, but noise-free data leave round-off below it: the best cut
-        # must stay within its own band
-        sigma2 = max(best, 0.0) / max(n - m - 2, 1)
-        near = [q for v, q in ssr if v - best <= 3.84 * sigma2]
-        start = lambda c: self.block_ends[c] - self.n_every * self._ts  # noqa: E731
-        # a boundary stands for its block: the start lies within [first, last + one block)
-        return start(cut), (start(min(near)), start(max(near)) + self.n_every * self._ts)
+        b0 = min(b0, max(len(self.blocks) - 2, 0))
+        row = self.rows[r]
+        blocks = [self.blocks[b][r] for b in range(b0, len(self.blocks))]
+        c = row.params[k].channel
+        group, shifted = self._split[r].get(c, (None, False))
+        if group is not None and (shifted or row.params[k].kind == "delay"):
+            blocks = change_pieces(blocks, row.bank, row.nz, row.columns_of(c)[0], group)
+            k = row.nz
+        ends = self.block_ends[b0:]
+        return change_time(blocks, ends, k, row.n_par, self.n_every * self._ts)
 
     # the record in one go -------------------------------------------------------------------
 

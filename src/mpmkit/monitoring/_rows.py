@@ -1,5 +1,6 @@
 """The monitor's regression per CV row: the model's responses and sensitivities fed in
-chunks, the AR noise filter, and the solve of a window's summed normal equations."""
+chunks (with their shifted copies, `mpmkit.monitoring._shifts`), the AR noise filter, and
+the solve of a window's summed normal equations."""
 
 from __future__ import annotations
 
@@ -7,57 +8,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
 from mpmkit.detection import Tolerances
-from mpmkit.models import Element, ProcessModel
+from mpmkit.models import ProcessModel
+from mpmkit.monitoring._shifts import ShiftBank, piece_sums
+from mpmkit.monitoring._streams import _DELAY_STEP, _TAU_STEP, _Fir, _Stream
 
-#: Relative step of the time-constant sensitivity (finite difference).
-_TAU_STEP = 1e-4
-
-
-#: Step of the delay sensitivity, share of a sample.
-_DELAY_STEP = 1e-2
-
-
-class _Stream:
-    """One discrete element's response to one input, fed in chunks (`Element.discretize`
-    and `DiscreteElement.filter` carried across chunk boundaries)."""
-
-    def __init__(self, element: Element, ts: float) -> None:
-        self.parts = [_Part(de) for de in element.discretize(ts).parts]
-
-    def push(self, u: np.ndarray) -> np.ndarray:
-        return sum(p.push(u) for p in self.parts)
-
-
-class _Part:
-    """One first-order part of a `_Stream` (a `SumElement` has several)."""
-
-    def __init__(self, de) -> None:
-        self.b, self.a = np.array([de.b0, de.b1]), np.array([1.0, -de.a])
-        self.zi = np.zeros(1)
-        self.tail = np.zeros(de.d + 1)
-
-    def push(self, u: np.ndarray) -> np.ndarray:
-        x, self.zi = signal.lfilter(self.b, self.a, u, zi=self.zi)
-        full = np.concatenate([self.tail, x])
-        self.tail = full[u.size :]
-        return full[: u.size]
-
-
-class _Fir:
-    """An FIR filter (the AR polynomial A(q)) fed in chunks."""
-
-    def __init__(self, taps: np.ndarray, width: int) -> None:
-        self.taps = taps
-        self.zi = np.zeros((taps.size - 1, width)) if taps.size > 1 else None
-
-    def push(self, x: np.ndarray) -> np.ndarray:
-        if self.zi is None:
-            return x
-        out, self.zi = signal.lfilter(self.taps, [1.0], x, axis=0, zi=self.zi)
-        return out
+__all__ = ["_DELAY_STEP", "_Fir", "_Row", "_by_segment", "_centred", "_solve"]
 
 
 @dataclass(frozen=True)
@@ -94,23 +51,45 @@ class _Row:
             self.params.append(_Param(c, "delay"))
         self.streams = [(j, kind, _Stream(e, ts)) for j, kind, e in self.specs]
         self.n_par = len(self.params) + 1  # and the constant
+        self.nz = self.n_par + 1  # the columns [X, 1, ỹ]; the bank's follow
+        self.bank = ShiftBank(
+            [
+                (j, [e for jj, _, e in self._of(c)], [kind for _, kind, _ in self._of(c)])
+                for c, j in enumerate(self.cols)
+            ],
+            ts,
+        )
         self.fir: _Fir | None = None
         self.skip = 0  # samples of the filter's start still to drop
         self.ar = np.array([1.0])
         self.sigma_ref = math.nan
 
+    def _of(self, c: int) -> list[tuple[int, str, object]]:
+        """The specs of channel ``c`` (φ, then its sensitivities), in column order."""
+        return [s for s, p in zip(self.specs, self.params, strict=True) if p.channel == c]
+
+    def columns_of(self, c: int) -> list[int]:
+        """Channel ``c``'s columns of X, its gain's first."""
+        return [k for k, p in enumerate(self.params) if p.channel == c]
+
     def restart(self) -> None:
         """After a gap: the responses start again from rest, the noise filter too."""
         self.streams = [(j, kind, _Stream(e, self.ts)) for j, kind, e in self.specs]
+        self.bank.restart()
         if self.fir is not None:
             self.restart_filter()
 
     def restart_filter(self) -> None:
-        self.fir = _Fir(self.ar, self.n_par + 1)
+        self.fir = _Fir(self.ar, self.nz + self.bank.width)
         self.skip = self.ar.size - 1
 
+    def sums(self, z: np.ndarray) -> tuple:
+        """A filtered chunk's sums (`mpmkit.monitoring._shifts.piece_sums`)."""
+        return piece_sums(z, self.nz, self.bank)
+
     def regress(self, du: np.ndarray, dy: np.ndarray) -> np.ndarray:
-        """[X, 1, ỹ] of a chunk of MV and CV deviations (unfiltered)."""
+        """[X, 1, ỹ, W] of a chunk of MV and CV deviations (unfiltered), W the shifted
+        columns (`ShiftBank.push`)."""
         cols, phi_sum = [], np.zeros(dy.size)
         phi = phi_sum
         for j, kind, st in self.streams:
@@ -123,7 +102,7 @@ class _Row:
                 cols.append((out - phi) / _TAU_STEP)
             else:  # per _DELAY_STEP of a sample; rescaled to time units in `_parts`
                 cols.append(out - phi)
-        return np.column_stack([*cols, np.ones(dy.size), dy - phi_sum])
+        return np.column_stack([*cols, np.ones(dy.size), dy - phi_sum, self.bank.push(du)])
 
     def whiten(self, z: np.ndarray) -> np.ndarray:
         """The chunk through A(q), the filter's first samples dropped."""
@@ -146,18 +125,13 @@ def _by_segment(chunks: list[tuple[int, np.ndarray]]) -> list[tuple[int, np.ndar
     return [(g, np.vstack(zs)) for g, zs in out]
 
 
-def _raw(pieces) -> np.ndarray:
-    """A block's Z'Z over all its segments."""
-    return sum(x[1] for x in pieces)
-
-
 def _centred(blocks) -> tuple[np.ndarray, np.ndarray, int, int]:
     """Z'Z of [X, ỹ] over the blocks with one constant per segment taken out (the constant
     column dropped), the raw diagonal (before centring), the samples and the segments:
     Σ Z'Z − Σ_segments (Z'1)(1'Z)/n."""
     S, sums, counts = None, {}, {}
     for pieces in blocks:
-        for seg, ztz, zsum, n in pieces:
+        for seg, ztz, zsum, n, *_ in pieces:
             S = ztz.copy() if S is None else S + ztz
             sums[seg] = sums.get(seg, 0.0) + zsum
             counts[seg] = counts.get(seg, 0) + n
@@ -209,4 +183,4 @@ def _solve(S: np.ndarray, p: int, n: int, n_const: int = 0, raw=None) -> dict:
     sdk = np.where(d > 0, np.sqrt(np.abs(d) * sigma2), math.nan) / scale
     b, sd = nan.copy(), nan.copy()
     b[idx], sd[idx] = bk, sdk
-    return {"b": b, "sd": sd, "sigma": math.sqrt(sigma2), "n": n}
+    return {"b": b, "sd": sd, "sigma": math.sqrt(sigma2), "n": n, "ssr": ssr}

@@ -43,6 +43,7 @@ __getattr__, __dir__, __all__ = _attach(
         ),
         "._plots": (
             "plot_timeline",
+            "timeline_data",
             "timeline_html",
         ),
     },

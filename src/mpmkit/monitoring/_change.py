@@ -1,9 +1,46 @@
 """When a watched parameter changed: the block boundary that best splits a row's blocks
-into a before and an after value of it (`change_time`)."""
+into a before and an after value of it (`change_time`); and the full diagnosis of the data
+kept since then (`diagnose_since`)."""
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
+
+from mpmkit.data import Record
+from mpmkit.errors import MpmkitError
+
+
+def diagnose_since(raw: list, model, start: float | None, n_warm: int, n_min: int, tolerances):
+    """`mpmkit.detection.estimate_pmr` of the kept chunks ``raw`` ((segment, time, u, y))
+    from ``n_warm`` samples before ``start`` on (those only run the model's responses
+    in); None when fewer than ``n_min`` (and 50) samples follow the warm-up, or the
+    diagnosis refuses the data."""
+    from mpmkit.detection import PMRSettings, estimate_pmr
+
+    if not raw:
+        return None
+    t = np.concatenate([c[1] for c in raw])
+    u = np.vstack([c[2] for c in raw])
+    y = np.vstack([c[3] for c in raw])
+    g = np.concatenate([np.full(len(c[1]), c[0]) for c in raw])
+    warm = n_warm * model.sample_time
+    # from a warm-up before the start on: the diagnosis drops the warm-up from each
+    # segment, so the record is cut there rather than told a longer warm-up
+    cut = t >= (start if start is not None else t[0]) - warm
+    t, u, y, g = t[cut], u[cut], y[cut], g[cut]
+    if t.size == 0 or np.sum(t >= t[0] + warm) < max(n_min, 50):
+        return None
+    starts = tuple(int(k) for k in np.flatnonzero(np.r_[True, np.diff(g) != 0]))
+    rec = Record(time=t, u=u, y=y, r=None, model=model, segments=starts)
+    settings = PMRSettings(tolerances=tolerances, warmup=warm)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return estimate_pmr(rec, settings)
+    except MpmkitError:
+        return None
 
 
 def change_time(

@@ -28,7 +28,6 @@ of the direct method of closed-loop identification).
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import replace
 
 import numpy as np
@@ -40,30 +39,39 @@ from mpmkit.data import Record
 from mpmkit.detection import (
     Tolerances,
     ar_fit,
-    delay_verdict,
-    gain_verdict,
     mismatch_of,
-    time_constant_verdict,
 )
-from mpmkit.errors import DataError, MpmkitError
+from mpmkit.errors import DataError
 from mpmkit.models import ProcessModel, convert_time
 from mpmkit.monitoring._alarms import DIRECTIONS, Alarm, AlarmRule, false_alarm_share
+from mpmkit.monitoring._change import change_time, diagnose_since
 from mpmkit.monitoring._costs import AlarmCosts
-from mpmkit.monitoring._change import change_time
-from mpmkit.monitoring._rows import _DELAY_STEP, _by_segment, _centred, _Fir, _Row, _solve
+from mpmkit.monitoring._rows import (
+    _DELAY_STEP,
+    _by_segment,
+    _centred,
+    _Fir,
+    _Row,
+    _solve,
+    read_channel,
+)
 from mpmkit.monitoring._shifts import best_shift, change_pieces
 from mpmkit.monitoring._window import (
     MonitorSettings,
     WindowResult,
     _compact,
     _estimate_key,
-    _part,
+    _settled,
 )
 
 __all__ = ["Monitor", "MonitorSettings", "WindowResult"]
 
 #: Highest order of the reference window's AR noise model.
 _MAX_AR = 10
+
+#: The keys of a full diagnosis's estimate of each parameter, in the order looked for.
+_ESTIMATES = {"gain": ("ratio",), "dynamics": ("time_constant_ratio", "plant_pole"),
+              "delay": ("difference",)}  # fmt: skip
 
 
 class Monitor:
@@ -109,6 +117,9 @@ class Monitor:
         self.tuning = tuning  # the alarms' costs' MPC (None: a record's in `run`, else defaults)
         self._costs = AlarmCosts(model, self.settings)
         self._pmr = None  # the last full diagnosis (`_confirm`): the fits an alarm costs
+        self._looks: dict[str, float] = {}  # per row, the end of its alarms' last refresh
+        #: per active alarm's key, its latest reading: (estimate, ci, at) (`_refresh`)
+        self._latest: dict[tuple[str, str, str], tuple] = {}
         self.n_window, self.n_every, self.n_warm = self.settings.samples(model)
         w_low = 2 * math.pi / (self.n_window * model.sample_time)
         tol = self.settings.tolerances
@@ -134,7 +145,7 @@ class Monitor:
         self.results: list[WindowResult] = []
         self.updates = 0
         #: every update's implied false-alarm rate, and its window end and ratios
-        #: (`_compact`): what the summary and the timeline need, 8 floats a channel
+        #: (`_compact`): what the summary and the timeline need (`FIELDS`)
         self.rates: list[float] = []
         self.series: list[np.ndarray] = []
         self.alarms: list[Alarm] = []
@@ -265,7 +276,7 @@ class Monitor:
         k = self.n_window // self.n_every
         if len(self.blocks) >= k:
             res = self._window(len(self.blocks) - k, len(self.blocks))
-            series = _compact(res)  # the screen's estimates, before `_judge` settles words
+            series = _compact(res, self._ts)  # the screen's, before `_judge` settles words
             res.alarms = self._judge(res)
             self.alarms += res.alarms
             raised = {(a.output, a.input, a.parameter) for a in self.alarms if a.kind == "model"}
@@ -274,7 +285,7 @@ class Monitor:
             self.results.append(res)
             self.updates += 1
             self.rates.append(res.false_alarms_per_30_days)
-            self.series.append(series)
+            self.series.append(_settled(series, res, self._ts))
             if self.settings.history is not None:
                 del self.results[: -self.settings.history]
             del self._marks[:-keep]
@@ -359,7 +370,7 @@ class Monitor:
     def _directions(self, row: _Row, fit: dict) -> int:
         """How many directions the alarm level sees in ``fit`` of ``row``."""
         return sum(
-            self._parts(row, c, j, fit, self._alarm_tol, self._ts)[part].get("verdict")
+            read_channel(self.model, row, (c, j), fit, self._alarm_tol)[part].get("verdict")
             in DIRECTIONS
             for c, j in enumerate(row.cols)
             for part in ("gain", "dynamics", "delay")
@@ -371,58 +382,11 @@ class Monitor:
         return _solve(S, self.rows[r].n_par - 1, n, n_seg, raw)
 
     def _channel(self, row: _Row, c: int, j: int, est: dict, tol: Tolerances, ts: float) -> dict:
-        out = self._parts(row, c, j, est, tol, ts)
-        alarm = self._parts(row, c, j, est, self._alarm_tol, ts)
+        out = read_channel(self.model, row, (c, j), est, tol)
+        alarm = read_channel(self.model, row, (c, j), est, self._alarm_tol)
         for part in ("gain", "dynamics", "delay"):
             if part in alarm:
                 out[part]["alarm"] = alarm[part]["verdict"]
-        return out
-
-    def _parts(self, row: _Row, c: int, j: int, est: dict, tol: Tolerances, ts: float) -> dict:
-        z = tol.z
-        b, sd = est["b"], est["sd"]
-        shift = est.get("shift")
-        off = shift[1] if shift is not None and shift[0] == c else 0
-        out: dict = {"output": self.model.outputs[row.i].name, "input": self.model.inputs[j].name}
-        out["integrating"] = row.integrating[c]
-        for k, p in enumerate(row.params):
-            if p.channel != c:
-                continue
-            if p.kind == "gain":
-                g, s = 1.0 + b[k], sd[k]
-                v = (
-                    gain_verdict(g, g - z * s, g + z * s, tol)
-                    if math.isfinite(s)
-                    else "inconclusive"
-                )
-                out["gain"] = _part(g, s, z, v, "ratio")
-            elif p.kind == "dynamics":
-                t, s = 1.0 + b[k], sd[k]
-                ok = math.isfinite(s) and t - z * s > 0
-                v = time_constant_verdict(t, t - z * s, t + z * s, tol) if ok else "inconclusive"
-                out["dynamics"] = _part(t, s, z, v, "time_constant_ratio")
-            else:
-                # the column is φ(θ + δ) − φ with δ = _DELAY_STEP·ts: Δθ = b·δ
-                # (from the delay shifted by ``off`` whole samples, `_shifts`)
-                d, s = (b[k] * _DELAY_STEP + off) * ts, sd[k] * _DELAY_STEP * ts
-                v = (
-                    delay_verdict(d, d - z * s, d + z * s, ts, tol)
-                    if math.isfinite(s)
-                    else "inconclusive"
-                )
-                out["delay"] = _part(d, s, z, v, "difference")
-                out["delay"]["unit"] = self.model.time_unit
-                out["delay"]["difference_samples"] = d / ts if math.isfinite(d) else None
-                if off:
-                    out["delay"]["screen_shift_samples"] = off
-        if "since" in est:
-            out["screen_since"] = est["since"]
-        words = [out["gain"]["verdict"], out["delay"]["verdict"]]
-        if "dynamics" in out:
-            words.append(out["dynamics"]["verdict"])
-        else:  # an integrating channel: its pole is not a direction of the linearised fit
-            out["dynamics"] = {"verdict": None, "note": "integrating channel: pole not watched"}
-        out["mismatch"] = mismatch_of(*words)
         return out
 
     # alarms ---------------------------------------------------------------------------
@@ -467,6 +431,7 @@ class Monitor:
                         self._rule.undecided(out, start, res.end)  # looked at again later
                     else:  # the full fit contradicts the screen
                         self._rule.rewind((o, i, part))
+        self._refresh(res, full)
         for row in res.rows:
             word = self._rule.noise(row)
             if word is not None:
@@ -516,11 +481,12 @@ class Monitor:
                 word, active = ch[part].get("verdict"), self._rule.direction((o, i, part))
                 if active is not None and (o, i, part) in alarms:
                     a, old = alarms[(o, i, part)], ch[part]
-                    ch[part] = {**old, "verdict": active, _estimate_key(part, ch): a.estimate,
-                                "ci": list(a.ci), "sd": None, "alarm": active,
+                    est, ci, _ = self._latest.get((o, i, part), (a.estimate, a.ci, None))
+                    ch[part] = {**old, "verdict": active, _estimate_key(part, ch): est,
+                                "ci": list(ci), "sd": None, "alarm": active,
                                 "note": "the active alarm's diagnosis", "screen": old}  # fmt: skip
-                    if part == "delay" and a.estimate is not None:
-                        ch[part]["difference_samples"] = a.estimate / self._ts
+                    if part == "delay" and est is not None:
+                        ch[part]["difference_samples"] = est / self._ts
                 elif word in DIRECTIONS:
                     ch[part] |= {"verdict": "inconclusive", "screen_verdict": word,
                                  "note": "the screen's direction alone (linearised at the "
@@ -532,45 +498,46 @@ class Monitor:
         """The full time-domain diagnosis of the data kept since ``start`` (the samples
         before it only run the model's responses in: its warm-up): its channels by
         (output, input); None when fewer than an eighth of a window lie after ``start``."""
-        from mpmkit.detection import PMRSettings, estimate_pmr
-
-        if not self._raw:
-            return None
-        t = np.concatenate([c[1] for c in self._raw])
-        u = np.vstack([c[2] for c in self._raw])
-        y = np.vstack([c[3] for c in self._raw])
-        g = np.concatenate([np.full(len(c[1]), c[0]) for c in self._raw])
-        warm = self.n_warm * self._ts
-        # from a warm-up before the start on: the diagnosis drops the warm-up from each
-        # segment, so the record is cut there rather than told a longer warm-up
-        cut = t >= (start if start is not None else t[0]) - warm
-        t, u, y, g = t[cut], u[cut], y[cut], g[cut]
-        if t.size == 0 or np.sum(t >= t[0] + warm) < max(self.n_window // 8, 50):
-            return None
-        starts = tuple(int(k) for k in np.flatnonzero(np.r_[True, np.diff(g) != 0]))
-        rec = Record(time=t, u=u, y=y, r=None, model=self.model, segments=starts)
-        settings = PMRSettings(tolerances=self.settings.tolerances, warmup=warm)
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                res = estimate_pmr(rec, settings)
-        except MpmkitError:
+        res = diagnose_since(self._raw, self.model, start, self.n_warm, self.n_window // 8,
+                             self.settings.tolerances)  # fmt: skip
+        if res is None:
             return None
         self._pmr = res
         return {(c["output"], c["input"]): c for c in res.channels()}
+
+    def _refresh(self, res: WindowResult, full: dict) -> None:
+        """A row with active model alarms and no candidate now is diagnosed again from the
+        alarms' earliest start once the data since it are half as long again as at its last
+        look, so that their readings follow the data (`_settle` shows them)."""
+        keyed = {(a.output, a.input, a.parameter): a for a in self.alarms if a.kind == "model"}
+        active = {k: a for k, a in keyed.items() if self._rule.active(k)}
+        for out in dict.fromkeys(k[0] for k in active):
+            mine = {k: a for k, a in active.items() if k[0] == out}
+            start = min(a.raised_at if a.start is None else a.start for a in mine.values())
+            last = self._looks.get(out, max(a.raised_at for a in mine.values()))
+            if out in full or res.end - start < 1.5 * (last - start):
+                continue
+            self._looks[out] = res.end
+            confirmed = self._confirm(start)
+            if confirmed is None:
+                continue
+            full[out] = (confirmed, start)
+            for o, i, part in mine:
+                c = confirmed[(o, i)][part]
+                est = next((c[n] for n in _ESTIMATES[part] if c.get(n) is not None), None)
+                if est is not None:
+                    self._latest[(o, i, part)] = (est, tuple(c["ci"]), res.end)
 
     def _confirmed_alarms(self, out: str, confirmed, res: WindowResult) -> list[Alarm]:
         """An alarm for each direction the full diagnosis finds in row ``out``."""
         if confirmed is None:
             return []
         unit = self.model.time_unit
-        keys = {"gain": ("ratio",), "dynamics": ("time_constant_ratio", "plant_pole"),
-                "delay": ("difference",)}  # fmt: skip
         alarms = []
         for (o, i), c in confirmed.items():
             if o != out:
                 continue
-            for part, names in keys.items():
+            for part, names in _ESTIMATES.items():
                 direction = c[part]["verdict"]
                 key = (o, i, part)
                 if direction not in DIRECTIONS or self._rule.active(key):

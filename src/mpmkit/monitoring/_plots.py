@@ -1,5 +1,7 @@
-"""The monitor's timeline: per channel the gain ratio (and time-constant ratio) with its
-95 % interval against time, the tolerance band and the alarms; and a self-contained page."""
+"""The monitor's timeline: per channel and parameter (gain ratio, time-constant ratio,
+delay difference) the screen's estimate with its 95 % interval against time, the readings
+the full diagnosis confirmed, the candidates it withheld, the tolerance band and the
+alarms; and a self-contained page."""
 
 from __future__ import annotations
 
@@ -7,37 +9,94 @@ import base64
 import html
 import io
 import json
+import math
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from mpmkit.monitoring._alarms import Alarm
 from mpmkit.monitoring._monitor import Monitor
-from mpmkit.monitoring._window import SERIES
+from mpmkit.monitoring._window import FIELDS, SERIES, STATUS
 
-__all__ = ["plot_timeline", "timeline_html"]
+__all__ = ["plot_timeline", "timeline_data", "timeline_html"]
+
+#: Past this many tolerances of 95 % half-width in the median update, a parameter
+#: "cannot be estimated from these data": its panel says so rather than draw noise.
+UNESTIMABLE = 10.0
+
+_LABELS = {"gain": "K ratio [–]", "dynamics": "τ ratio [–]", "delay": "Δθ [samples]"}
 
 
-def _series(monitor: Monitor, n: int, k: int):
-    """(window ends, estimate, ci low, ci high) of channel ``n`` (model order), the
-    ``k``-th of `SERIES`, from the monitor's compact record of every update."""
+def timeline_data(monitor: Monitor) -> dict[tuple[str, str, str], dict]:
+    """What the timeline draws, per (output, input, parameter): window ends ``t``, the
+    screen's ``screen``/``screen_low``/``screen_high``, the confirmed ``value``/``low``/
+    ``high`` (NaN where not confirmed), ``status`` (`mpmkit.monitoring._window.STATUS`),
+    the tolerance band ``band`` and ``estimable`` (False when the median 95 % half-width
+    is more than `UNESTIMABLE` tolerances; NaN-only parameters are left out).
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> from mpmkit.monitoring import MonitorSettings
+    >>> from mpmkit.simulation import simulate
+    >>> model = wood_berry()
+    >>> rec = simulate(model, "none", duration=400, seed=1, noise={"XD": 0.01, "XB": 0.005})
+    >>> monitor = Monitor(model, MonitorSettings(window=200, every=50, warmup=0))
+    >>> _ = monitor.run(rec)
+    >>> d = timeline_data(monitor)[("XD", "R", "delay")]
+    >>> d["band"], d["estimable"], d["t"].size
+    ((-0.3, 0.3), True, 5)
+    """
+    m = monitor.model
     if not monitor.series:
-        return (np.zeros(0),) * 4
+        return {}
     a = np.vstack(monitor.series)
-    col = 1 + 3 * (len(SERIES) * n + k)
-    return a[:, 0], a[:, col], a[:, col + 1], a[:, col + 2]
+    tol = monitor.settings.tolerances
+    bands = {"gain": (1 - tol.gain, 1 + tol.gain),
+             "dynamics": (1 - tol.time_constant, 1 + tol.time_constant),
+             "delay": (-tol.delay_samples, tol.delay_samples)}  # fmt: skip
+    widths = {"gain": tol.gain, "dynamics": tol.time_constant, "delay": tol.delay_samples}
+    out = {}
+    order = [(i, j) for i in range(len(m.outputs)) for j in range(len(m.inputs))
+             if m.G[i, j] is not None]  # fmt: skip
+    for n, (i, j) in enumerate(order):
+        for k, part in enumerate(SERIES):
+            at = 1 + len(FIELDS) * (len(SERIES) * n + k)
+            d = {f: a[:, at + q] for q, f in enumerate(FIELDS)}
+            if np.all(np.isnan(d["screen"])) and np.all(np.isnan(d["value"])):
+                continue
+            half = np.nanmedian((d["screen_high"] - d["screen_low"]) / 2)
+            ok = bool(math.isfinite(half) and half <= UNESTIMABLE * widths[part])
+            d |= {"t": a[:, 0], "band": bands[part], "estimable": ok}
+            out[(m.outputs[i].name, m.inputs[j].name, part)] = d
+    return out
+
+
+def _limits(d: dict) -> tuple[float, float]:
+    """A panel's y range: the band and the central estimates, within reason."""
+    lo, hi = d["band"]
+    x = np.concatenate([d["screen"], d["value"]])
+    x = x[np.isfinite(x)]
+    if x.size:
+        lo, hi = min(lo, np.percentile(x, 2)), max(hi, np.percentile(x, 98))
+    pad = 0.1 * (hi - lo)
+    return lo - pad, hi + pad
 
 
 def plot_timeline(monitor: Monitor) -> Figure:
-    """One panel per channel of the model grid: the gain ratio K_p/K_m (blue) and, where
-    the channel has a time constant, τ_p/τ_m (orange) with their 95 % intervals at each
-    update's window end; the tolerance band; model alarms (red lines, the estimated start
-    dashed) and noise changes of the row (grey lines). Not managed by pyplot.
+    """One row of panels per channel, one column per parameter (gain ratio K_p/K_m,
+    time-constant ratio τ_p/τ_m, delay difference θ_p − θ_m in samples): the screen's
+    estimate (blue) with its 95 % interval at each update's window end; orange crosses
+    where its direction was withheld (a candidate not confirmed by the full diagnosis);
+    black points with bars, the confirmed readings; the tolerance band (green); the
+    channel's model alarms of that parameter (red, the estimated start dashed) and the
+    row's noise changes (grey dotted). A parameter the data cannot estimate says so.
+    Not managed by pyplot.
 
     Returns
     -------
     matplotlib.figure.Figure
-        One axes per element of the model grid (those without an element switched off).
+        One axes per channel and parameter (an integrating channel's τ panel switched off).
 
     Examples
     --------
@@ -49,54 +108,72 @@ def plot_timeline(monitor: Monitor) -> Figure:
     >>> monitor = Monitor(model, MonitorSettings(window=200, every=50, warmup=0))
     >>> _ = monitor.run(rec)
     >>> len(plot_timeline(monitor).axes)
-    4
+    12
     """
     m = monitor.model
-    n_y, n_u = len(m.outputs), len(m.inputs)
-    fig = Figure(figsize=(3.8 * n_u, 2.4 * n_y), layout="constrained")
-    axes = fig.subplots(n_y, n_u, squeeze=False, sharex=True)
-    tol = monitor.settings.tolerances
+    data = timeline_data(monitor)
+    channels = [(yv.name, uv.name) for i, yv in enumerate(m.outputs)
+                for j, uv in enumerate(m.inputs) if m.G[i, j] is not None]  # fmt: skip
+    fig = Figure(figsize=(11.0, 1.55 * max(len(channels), 1) + 0.8), layout="constrained")
+    axes = fig.subplots(max(len(channels), 1), 3, squeeze=False, sharex=True)
     unit = m.time_unit
-    order = [(i, j) for i in range(n_y) for j in range(n_u) if m.G[i, j] is not None]
-    for i, yv in enumerate(m.outputs):
-        for j, uv in enumerate(m.inputs):
-            ax = axes[i][j]
-            if m.G[i, j] is None or not monitor.series:
+    for r, (yn, un) in enumerate(channels):
+        for k, part in enumerate(SERIES):
+            ax = axes[r][k]
+            d = data.get((yn, un, part))
+            if d is None:
                 ax.set_axis_off()
                 continue
-            n = order.index((i, j))
-            ax.axhspan(1 - tol.gain, 1 + tol.gain, color="C2", alpha=0.15, lw=0)
-            for k, (col, label) in enumerate((("C0", "K ratio"), ("C1", "τ ratio"))):
-                t, est, lo, hi = _series(monitor, n, k)
-                if np.all(np.isnan(est)):
-                    continue
-                ax.fill_between(t, lo, hi, color=col, alpha=0.2, lw=0)
-                ax.plot(t, est, color=col, lw=1.0, label=label)
-            for a in monitor.alarms:
-                if a.kind == "model" and (a.output, a.input) == (yv.name, uv.name):
-                    ax.axvline(a.raised_at, color="C3", lw=1.2)
-                    if a.start is not None:
-                        ax.axvline(a.start, color="C3", lw=0.8, ls="--")
-                elif a.kind == "noise" and a.output == yv.name:
-                    ax.axvline(a.raised_at, color="0.5", lw=1.0, ls=":")
-            ax.set_ylim(0.0, 2.0)
-            ax.set_title(f"{yv.name}/{uv.name}", fontsize=9)
-            ax.grid(True, alpha=0.3)
-            if j == 0:
-                ax.set_ylabel("plant / model [–]", fontsize=8)
-            if i == n_y - 1:
-                ax.set_xlabel(f"window end [{unit}]", fontsize=8)
-            ax.tick_params(labelsize=7)
-    first = next((ax for row in axes for ax in row if ax.lines), None)
-    if first is not None:
-        first.legend(fontsize=7, loc="lower left")
+            mine = [a for a in monitor.alarms
+                    if (a.kind == "model" and (a.output, a.input, a.parameter) == (yn, un, part))
+                    or (a.kind == "noise" and a.output == yn)]  # fmt: skip
+            _panel(ax, d, mine)
+            ax.set_title(f"{yn}/{un} {part}", fontsize=8)
+            if k == 0 or r == 0:
+                ax.set_ylabel(_LABELS[part], fontsize=7)
+            if r == len(channels) - 1:
+                ax.set_xlabel(f"window end [{unit}]", fontsize=7)
     fig.suptitle(
-        f"{m.name}: {monitor.settings.window} windows every {monitor.settings.every}\n"
-        "band: tolerance; red: model alarm (any parameter), dashed: its estimated start; "
-        "grey dotted: noise change",
-        fontsize=9,
+        f"{m.name}: {monitor.settings.window} windows every {monitor.settings.every}. "
+        "Blue: screen with 95 % interval; orange ×: direction withheld (not confirmed); "
+        "black: confirmed reading;\ngreen: tolerance band; red: model alarm, dashed: its "
+        "estimated start; grey dotted: noise change",
+        fontsize=8,
     )
     return fig
+
+
+def _panel(ax, d: dict, alarms: list[Alarm]) -> None:
+    t = d["t"]
+    ax.axhspan(*d["band"], color="C2", alpha=0.15, lw=0)
+    if not d["estimable"]:
+        half = np.nanmedian((d["screen_high"] - d["screen_low"]) / 2)
+        ax.text(0.5, 0.5, f"cannot be estimated from these data\n(median 95 % half-width "
+                f"{half:.3g})", transform=ax.transAxes, ha="center", va="center",
+                fontsize=7, color="0.35")  # fmt: skip
+        mid, w = sum(d["band"]) / 2, (d["band"][1] - d["band"][0]) / 2
+        ax.set_ylim(mid - 4 * w, mid + 4 * w)
+    else:
+        ax.fill_between(t, d["screen_low"], d["screen_high"], color="C0", alpha=0.2, lw=0)
+        ax.plot(t, d["screen"], color="C0", lw=0.9)
+        held = d["status"] == STATUS["withheld"]
+        ax.plot(t[held], d["screen"][held], "x", color="C1", ms=3.5, lw=0)
+        ax.set_ylim(*_limits(d))
+    ok = d["status"] == STATUS["confirmed"]
+    if ok.any():
+        v = d["value"][ok]
+        err = np.abs(np.vstack([v - d["low"][ok], d["high"][ok] - v]))
+        ax.errorbar(t[ok], v, yerr=np.where(np.isfinite(err), err, 0), fmt="o", ms=2.2,
+                    color="k", elinewidth=0.6, capsize=0)  # fmt: skip
+    for a in alarms:
+        if a.kind == "model":
+            ax.axvline(a.raised_at, color="C3", lw=1.1)
+            if a.start is not None:
+                ax.axvline(a.start, color="C3", lw=0.7, ls="--")
+        else:
+            ax.axvline(a.raised_at, color="0.5", lw=0.9, ls=":")
+    ax.grid(True, alpha=0.3)
+    ax.tick_params(labelsize=6)
 
 
 def timeline_html(monitor: Monitor, source: str, figure: Figure | None = None) -> str:

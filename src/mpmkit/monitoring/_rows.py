@@ -9,12 +9,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mpmkit.detection import Tolerances
-from mpmkit.models import ProcessModel
+from mpmkit.detection import (
+    Tolerances,
+    delay_verdict,
+    gain_verdict,
+    mismatch_of,
+    time_constant_verdict,
+)
+from mpmkit.models import Element, ProcessModel
 from mpmkit.monitoring._shifts import ShiftBank, piece_sums
 from mpmkit.monitoring._streams import _DELAY_STEP, _TAU_STEP, _Fir, _Stream
+from mpmkit.monitoring._window import _part
 
-__all__ = ["_DELAY_STEP", "_Fir", "_Row", "_by_segment", "_centred", "_solve"]
+__all__ = ["_DELAY_STEP", "_Fir", "_Row", "_by_segment", "_centred", "_solve", "read_channel"]
 
 
 @dataclass(frozen=True)
@@ -184,3 +191,53 @@ def _solve(S: np.ndarray, p: int, n: int, n_const: int = 0, raw=None) -> dict:
     b, sd = nan.copy(), nan.copy()
     b[idx], sd[idx] = bk, sdk
     return {"b": b, "sd": sd, "sigma": math.sqrt(sigma2), "n": n, "ssr": ssr}
+
+
+def read_channel(model: ProcessModel, row: _Row, where: tuple[int, int], est: dict, tol) -> dict:
+    """Channel ``where`` = (c, j) of ``row`` (its c-th, on MV j) read from the row's fit
+    ``est`` (`_solve`, and where the row was read at a shifted delay its ``shift`` and
+    ``since``): per parameter the estimate, its interval at ``tol``'s level and the Table 2
+    verdict; ``mismatch`` of the three."""
+    c, j = where
+    ts = model.sample_time
+    z = tol.z
+    b, sd = est["b"], est["sd"]
+    shift = est.get("shift")
+    off = shift[1] if shift is not None and shift[0] == c else 0
+    out: dict = {"output": model.outputs[row.i].name, "input": model.inputs[j].name}
+    out["integrating"] = row.integrating[c]
+    for k, p in enumerate(row.params):
+        if p.channel != c:
+            continue
+        if p.kind == "gain":
+            g, s = 1.0 + b[k], sd[k]
+            v = gain_verdict(g, g - z * s, g + z * s, tol) if math.isfinite(s) else "inconclusive"
+            out["gain"] = _part(g, s, z, v, "ratio")
+        elif p.kind == "dynamics":
+            t, s = 1.0 + b[k], sd[k]
+            ok = math.isfinite(s) and t - z * s > 0
+            v = time_constant_verdict(t, t - z * s, t + z * s, tol) if ok else "inconclusive"
+            out["dynamics"] = _part(t, s, z, v, "time_constant_ratio")
+        else:
+            # the column is φ(θ + δ) − φ with δ = _DELAY_STEP·ts: Δθ = b·δ
+            # (from the delay shifted by ``off`` whole samples, `_shifts`)
+            d, s = (b[k] * _DELAY_STEP + off) * ts, sd[k] * _DELAY_STEP * ts
+            v = (
+                delay_verdict(d, d - z * s, d + z * s, ts, tol)
+                if math.isfinite(s)
+                else "inconclusive"
+            )
+            out["delay"] = _part(d, s, z, v, "difference")
+            out["delay"]["unit"] = model.time_unit
+            out["delay"]["difference_samples"] = d / ts if math.isfinite(d) else None
+            if off:
+                out["delay"]["screen_shift_samples"] = off
+    if "since" in est:
+        out["screen_since"] = est["since"]
+    words = [out["gain"]["verdict"], out["delay"]["verdict"]]
+    if "dynamics" in out:
+        words.append(out["dynamics"]["verdict"])
+    else:  # an integrating channel: its pole is not a direction of the linearised fit
+        out["dynamics"] = {"verdict": None, "note": "integrating channel: pole not watched"}
+    out["mismatch"] = mismatch_of(*words)
+    return out

@@ -192,7 +192,8 @@ def change_pieces(blocks_r, bank: ShiftBank, nz: int, gain_col: int, k: int) -> 
         new = []
         for seg, ztz, zsum, n, wtz, ww in pieces:
             zd = wtz[sl.start] - ztz[gain_col]
-            dd = ww[wsl].reshape(g, g)[0, 0] - 2 * wtz[sl.start, gain_col] + ztz[gain_col, gain_col]
+            dd = ww[wsl].reshape(g, g)[0, 0] - 2 * wtz[sl.start, gain_col]
+            dd += ztz[gain_col, gain_col]
             m = np.empty((nz + 1, nz + 1))
             m[:nz, :nz], m[nz, :nz], m[:nz, nz], m[nz, nz] = ztz, zd, zd, dd
             new.append((seg, m, np.r_[zsum, wtz[sl.start, nz - 2] - zsum[gain_col]], n))

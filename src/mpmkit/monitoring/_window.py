@@ -190,9 +190,18 @@ class WindowResult:
         )
 
 
-#: The columns of a `Monitor.series` row after the window end: per channel, in the
-#: model's order, these values of the window's estimate.
-SERIES = (("gain", "ratio"), ("dynamics", "time_constant_ratio"))
+#: The parameters of a `Monitor.series` row, per channel in the model's order (a delay in
+#: samples), each with the values of `FIELDS`.
+SERIES = ("gain", "dynamics", "delay")
+
+#: Per parameter of a `Monitor.series` row: the screen's estimate and 95 % interval, the
+#: update's settled reading where it is confirmed (a full diagnosis of the data since a
+#: change, or an active alarm's), and the reading's `STATUS`.
+FIELDS = ("screen", "screen_low", "screen_high", "value", "low", "high", "status")
+
+#: 0: the screen's reading; 1: its direction withheld (a candidate the full diagnosis has
+#: not confirmed); 2: a confirmed reading (its numbers in ``value``, ``low``, ``high``).
+STATUS = {"screen": 0, "withheld": 1, "confirmed": 2}
 
 
 def _estimate_key(part: str, channel: dict) -> str:
@@ -204,15 +213,39 @@ def _estimate_key(part: str, channel: dict) -> str:
     return "plant_pole" if channel.get("integrating") else "time_constant_ratio"
 
 
-def _compact(res: WindowResult) -> np.ndarray:
-    """[end, then per channel: estimate, ci low, ci high for each of `SERIES`]."""
+def _numbers(channel: dict, part: str, ts: float) -> list[float]:
+    """Estimate and 95 % interval of a channel's part (a delay in samples of ``ts``)."""
+    v = channel[part]
+    if part == "dynamics" and channel.get("integrating"):
+        return [math.nan] * 3  # an integrator's pole: not a time-constant ratio
+    ci = v.get("ci") or [None, None]
+    x = [math.nan if x is None else float(x) for x in (v.get(_estimate_key(part, channel)), *ci)]
+    return [e / ts for e in x] if part == "delay" else x
+
+
+def _compact(res: WindowResult, ts: float) -> np.ndarray:
+    """[end, then per channel and `SERIES` part: the screen's three numbers]; called before
+    the update settles its words (`_settled` adds the rest of `FIELDS`)."""
     out = [res.end]
     for c in res.channels:
-        for part, key in SERIES:
-            v = c[part]
-            ci = v.get("ci") or [None, None]
-            out += [math.nan if x is None else x for x in (v.get(key), *ci)]
+        for part in SERIES:
+            out += _numbers(c, part, ts) + [math.nan] * 4
     return np.array(out, dtype=float)
+
+
+def _settled(row: np.ndarray, res: WindowResult, ts: float) -> np.ndarray:
+    """`_compact`'s ``row`` with the settled readings and their status filled in."""
+    w = len(FIELDS)
+    for n, c in enumerate(res.channels):
+        for k, part in enumerate(SERIES):
+            at = 1 + w * (len(SERIES) * n + k)
+            v = c[part]
+            if c.get("source", "").startswith("full") or "screen" in v:  # an active alarm's
+                row[at + 3 : at + 7] = [*_numbers(c, part, ts), STATUS["confirmed"]]
+            else:
+                withheld = "screen_verdict" in v
+                row[at + 6] = STATUS["withheld" if withheld else "screen"]
+    return row
 
 
 def _part(est: float, sd: float, z: float, verdict: str, name: str) -> dict:

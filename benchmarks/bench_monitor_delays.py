@@ -63,16 +63,18 @@ def main() -> None:
             cpu.append((time.process_time() - t0) / max(mon.updates, 1))
             model = [x for x in mon.alarms if x.kind == "model" and x.raised_at > CHANGE]
             first = model[0] if model else None
-            ok = first is not None and (first.output, first.input, first.parameter,
-                                        first.direction) == (out, inp, "delay", "longer")  # fmt: skip
+            named = None if first is None else (first.output, first.input, first.parameter)
+            ok = named == (out, inp, "delay") and first.direction == "longer"
             right += ok
             lag = first.raised_at - CHANGE if first is not None else float("inf")
             lags.append(lag)
             full_12 += _full_decides(rec, out, inp, 12.0) == "longer"
             start = f"{first.start:.1f}" if first is not None and first.start is not None else "-"
-            print(f"  {name} seed {seed}: alarm {lag:.0f} h after, "
-                  f"{first.text().split(':')[0] if first else 'none'}, start {start} h; "
-                  f"false before the change {sum(x.raised_at <= CHANGE for x in mon.alarms if x.kind == 'model')}")  # noqa: E501
+            print(
+                f"  {name} seed {seed}: alarm {lag:.0f} h after, "
+                f"{first.text().split(':')[0] if first else 'none'}, start {start} h; "
+                f"false before the change {sum(x.raised_at <= CHANGE for x in mon.alarms if x.kind == 'model')}"
+            )  # noqa: E501
         within = sum(x <= 12.0 for x in lags)
         print(f"{name}: right channel/parameter/direction {right}/{a.seeds}; alarm within 12 h "
               f"{within}/{a.seeds}; median {statistics.median(lags):.0f} h; the full diagnosis "

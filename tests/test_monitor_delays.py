@@ -28,7 +28,7 @@ def test_a_shifted_column_is_the_element_with_its_delay_moved():
     assert bank.advance[0] >= 1
     u = np.random.default_rng(3).standard_normal((500, 3))
     w = np.vstack([bank.push(u[:200]), bank.push(u[200:])])  # fed in two chunks
-    for c, s, sl in bank.layout:
+    for _, s, sl in bank.layout:
         moved = e.mismatched(dtheta=s * model.sample_time)
         truth = _Stream(moved, model.sample_time).push(u[:, 0])
         # the same recursion on the same samples: equal to round-off of a 500-step filter

@@ -70,11 +70,12 @@ def main() -> None:
             lags.append(lag)
             full_12 += _full_decides(rec, out, inp, 12.0) == "longer"
             start = f"{first.start:.1f}" if first is not None and first.start is not None else "-"
+            early = sum(x.raised_at <= CHANGE for x in mon.alarms if x.kind == "model")
             print(
                 f"  {name} seed {seed}: alarm {lag:.0f} h after, "
                 f"{first.text().split(':')[0] if first else 'none'}, start {start} h; "
-                f"false before the change {sum(x.raised_at <= CHANGE for x in mon.alarms if x.kind == 'model')}"
-            )  # noqa: E501
+                f"false before the change {early}"
+            )
         within = sum(x <= 12.0 for x in lags)
         print(f"{name}: right channel/parameter/direction {right}/{a.seeds}; alarm within 12 h "
               f"{within}/{a.seeds}; median {statistics.median(lags):.0f} h; the full diagnosis "

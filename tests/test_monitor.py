@@ -301,10 +301,16 @@ def test_a_delay_shift_is_named_a_delay_change_on_a_plant_with_dead_times():
                 if c[part]["verdict"] in ("higher", "lower", "inverted", "faster", "slower",
                                           "longer", "shorter"):  # fmt: skip
                     assert c[part]["note"] == "the active alarm's diagnosis", (r.end, c)
-                    # with the alarm's own estimate and interval, not the screen's
-                    assert c[part]["difference"] == a.estimate and c[part]["ci"] == list(a.ci)
+                    # the alarm's reading (its confirming fit, refreshed by the full
+                    # diagnosis of the data since its start), not the screen's: its
+                    # interval holds the true 3 min, the screen's (a gain) did not
+                    lo, hi = c[part]["ci"]
+                    assert lo < 3.0 < hi and c[part]["difference"] != c[part]["screen"].get(
+                        "difference"
+                    )
                     # the estimate over a 1-min sample: one division, round-off
-                    assert c[part]["difference_samples"] == pytest.approx(a.estimate / 1.0)
+                    d = c[part]["difference"]
+                    assert c[part]["difference_samples"] == pytest.approx(d / 1.0)
     for r in after:
         for c in r.channels:
             if c["output"] != "XD":

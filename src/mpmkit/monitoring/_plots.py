@@ -34,6 +34,12 @@ def timeline_data(monitor: Monitor) -> dict[tuple[str, str, str], dict]:
     the tolerance band ``band`` and ``estimable`` (False when the median 95 % half-width
     is more than `UNESTIMABLE` tolerances; NaN-only parameters are left out).
 
+    Returns
+    -------
+    dict
+        Per (output, input, parameter) a dict of arrays over the updates (a delay in
+        samples) and the band and ``estimable`` flag; empty before the first update.
+
     Examples
     --------
     >>> from mpmkit.models import wood_berry

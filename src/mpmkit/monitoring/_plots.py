@@ -120,8 +120,12 @@ def plot_timeline(monitor: Monitor) -> Figure:
     data = timeline_data(monitor)
     channels = [(yv.name, uv.name) for i, yv in enumerate(m.outputs)
                 for j, uv in enumerate(m.inputs) if m.G[i, j] is not None]  # fmt: skip
-    fig = Figure(figsize=(11.0, 1.55 * max(len(channels), 1) + 0.8), layout="constrained")
+    height = 1.55 * max(len(channels), 1) + 0.8
+    fig = Figure(figsize=(11.0, height))
     axes = fig.subplots(max(len(channels), 1), 3, squeeze=False, sharex=True)
+    # fixed margins: a constrained layout of 27 panels took half the time to draw
+    fig.subplots_adjust(left=0.07, right=0.99, top=1 - 0.75 / height, bottom=0.55 / height,
+                        hspace=0.55, wspace=0.22)  # fmt: skip
     unit = m.time_unit
     for r, (yn, un) in enumerate(channels):
         for k, part in enumerate(SERIES):
@@ -182,9 +186,12 @@ def _panel(ax, d: dict, alarms: list[Alarm]) -> None:
     ax.tick_params(labelsize=6)
 
 
-def timeline_html(monitor: Monitor, source: str, figure: Figure | None = None) -> str:
-    """The timeline as one self-contained HTML page: the figure (``figure``, else
-    `plot_timeline`'s: a caller writing both draws it once), the alarms, the settings.
+def timeline_html(
+    monitor: Monitor, source: str, figure: Figure | None = None, png: bytes | None = None
+) -> str:
+    """The timeline as one self-contained HTML page: the figure (``png``, its PNG already
+    rendered, else ``figure``, else `plot_timeline`'s: a caller writing both renders it
+    once), the alarms, the settings.
 
     Returns
     -------
@@ -204,9 +211,11 @@ def timeline_html(monitor: Monitor, source: str, figure: Figure | None = None) -
     >>> page.startswith("<!DOCTYPE html>"), "no alarm" in page
     (True, True)
     """
-    buf = io.BytesIO()
-    (figure or plot_timeline(monitor)).savefig(buf, format="png", dpi=90)
-    img = base64.b64encode(buf.getvalue()).decode("ascii")
+    if png is None:
+        buf = io.BytesIO()
+        (figure or plot_timeline(monitor)).savefig(buf, format="png", dpi=90)
+        png = buf.getvalue()
+    img = base64.b64encode(png).decode("ascii")
     rows = "".join(_alarm_row(a) for a in monitor.alarms) or (
         "<tr><td colspan=6>no alarm</td></tr>"
     )

@@ -8,6 +8,7 @@ started (`mpmkit.errors.NoDataYet`) while following.
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import signal
@@ -306,12 +307,19 @@ def timeline_files(
     from mpmkit.monitoring._plots import plot_timeline, timeline_html
 
     fig = plot_timeline(monitor)  # drawn once for both files
+    png = None
     if plot:
         fmt = Path(plot).suffix.lstrip(".").lower()
-        write_atomic(plot, lambda tmp: fig.savefig(tmp, dpi=100, format=fmt), force)
+        if fmt == "png":  # rendered once: the page embeds the same image
+            buf = io.BytesIO()
+            fig.savefig(buf, dpi=100, format="png")
+            png = buf.getvalue()
+            write_atomic(plot, lambda tmp: Path(tmp).write_bytes(png), force)
+        else:
+            write_atomic(plot, lambda tmp: fig.savefig(tmp, dpi=100, format=fmt), force)
         lines.append(f"figure: {plot}")
     if html:
-        page = write_text_atomic(html, timeline_html(monitor, data, fig), force=force)
+        page = write_text_atomic(html, timeline_html(monitor, data, fig, png), force=force)
         lines.append(f"report: {page}")
     return lines
 

@@ -893,3 +893,29 @@ def test_a_record_that_starts_away_from_rest_fits_the_free_response_at_the_plant
         wrong += (gain + z * sd < 0.95) or (gain - z * sd > 1.05)
     assert wrong == 0
     assert covered >= 25  # 95 % of 30: 28.5; the binomial 1st percentile is 25
+
+
+def test_a_mill_day_under_coloured_disturbances_is_diagnosed_without_overflow():
+    # truth: plant = model. On this record the fit's free response at a fast pole had a
+    # coefficient of -1.7e156; the tolerance-edge refit, started at the model's slower
+    # pole with it, overflowed and scipy's SVD raised ValueError out of estimate_pmr
+    import warnings
+
+    from mpmkit.data import Record
+    from mpmkit.detection import PMRSettings, estimate_pmr
+    from mpmkit.models import mill
+    from mpmkit.simulation import Disturbance, simulate
+
+    dist = (Disturbance.arma("PSE", 3e-4, 0.95, 0.5), Disturbance.arma("JT", 3e-4, 0.95, 0.5),
+            Disturbance.arma("SLEV", 0.03, 0.95, 0.5))  # fmt: skip
+    rec = simulate(mill(), "none", "dither", duration=48.0, seed=400,
+                   noise={"PSE": 5e-4, "JT": 5e-4, "SLEV": 0.05}, disturbances=dist)  # fmt: skip
+    cut = rec.time >= 36.00000000000001  # the monitor's cut that met it
+    day = Record(time=rec.time[cut], u=rec.u[cut], y=rec.y[cut], r=None, model=rec.model)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = estimate_pmr(day, PMRSettings(warmup=6.0))
+    directions = {"higher", "lower", "inverted", "faster", "slower", "longer", "shorter"}
+    said = [(c["output"], c["input"], p, c[p]["verdict"]) for c in res.channels()
+            for p in ("gain", "dynamics", "delay") if c[p]["verdict"] in directions]  # fmt: skip
+    assert not said  # the plant is the model: no direction is right

@@ -112,14 +112,24 @@ def _profile_ratios(
 
 def _model_start(model: RowModel, theta: np.ndarray) -> np.ndarray:
     """``theta`` with every channel at the model's own values (gain ratio ±1 with the
-    fitted sign, the model's pole and delay), the start of `edge_cost`'s refit."""
+    fitted sign, the model's pole and delay), the start of `edge_cost`'s refit; the
+    nuisance (constants, free responses) refitted there by linear least squares.
+
+    The optimum's nuisance does not carry over: a free response e^{−α t} at a fast fitted
+    pole is gone after the warm-up, so its coefficient can be huge (−1.7e156 on a mill day
+    under coloured disturbances) and, at the model's slower pole, overflow the residual."""
     null = theta.copy()
+    nc = len(model.el)
     for q, e in enumerate(model.el):
         null[3 * q : 3 * q + 3] = (
             math.copysign(1.0, theta[3 * q]) if theta[3 * q] else 1.0,
             (e.alpha if len(e.parts) > 1 else 0.0) if model.integrating[q] else math.log(e.alpha),
             0.0,
         )
+    if null.size > 3 * nc:
+        null[3 * nc :] = 0.0
+        N = model.nuisance(null[1 : 3 * nc : 3])
+        null[3 * nc :] = np.linalg.lstsq(N, model.residual_full(null), rcond=None)[0]
     return null
 
 
@@ -169,6 +179,8 @@ def edge_cost(model: RowModel, theta: np.ndarray, c: int, kind: str, value: floa
         return J[:, free]
 
     f_lo, f_hi = lo[free], hi[free]
+    if not np.all(np.isfinite(model.residual_full(full(np.clip(null[free], f_lo, f_hi))))):
+        return 0.0  # no refit from here: no rise shown, so no direction rests on this edge
     sol = optimize.least_squares(
         lambda p: model.residual_full(full(p)),
         np.clip(null[free], f_lo + 1e-12, f_hi - 1e-12),

@@ -140,11 +140,9 @@ def augmented(segs: dict, bank: ShiftBank, k: int) -> tuple[np.ndarray, np.ndarr
     return M, np.diag(raw).copy(), n_all, len(segs)
 
 
-def shifted_system(M: np.ndarray, raw: np.ndarray, nz: int, params: list[int]) -> tuple:
-    """[X', ỹ'] of a shift from [Z, W_k] (`augmented`): the channel's columns ``params``
-    (its gain column first) replaced by W_k, ỹ' = ỹ − W_k[φ] + φ; the constant dropped.
-    Returns Z'Z of [X', ỹ'] and its raw diagonal."""
-    g = M.shape[0] - nz
+def _transform(nz: int, g: int, params: list[int]) -> np.ndarray:
+    """T with [X', 1, ỹ'] = [Z, W_k] T: the channel's columns ``params`` (its gain column
+    first) replaced by W_k, ỹ' = ỹ − W_k[φ] + φ."""
     T = np.zeros((nz + g, nz))
     for i in range(nz):
         if i not in params:
@@ -154,32 +152,88 @@ def shifted_system(M: np.ndarray, raw: np.ndarray, nz: int, params: list[int]) -
     y = nz - 1
     T[nz, y] -= 1.0
     T[params[0], y] += 1.0
+    return T
+
+
+def shifted_system(M: np.ndarray, raw: np.ndarray, nz: int, params: list[int]) -> tuple:
+    """[X', ỹ'] of a shift from [Z, W_k] (`augmented`), the constant dropped (`_transform`).
+    Returns Z'Z of [X', ỹ'] and its raw diagonal."""
+    T = _transform(nz, M.shape[0] - nz, params)
     keep = [i for i in range(nz) if i != nz - 2]
     S = (T.T @ M @ T)[np.ix_(keep, keep)]
     raw_s = np.einsum("ij,i,ij->j", T, raw, T)[keep]  # diag(T' diag(raw) T): a screen only
     return S, raw_s
 
 
+def _channel_systems(segs: dict, bank: ShiftBank, c: int, nz: int, params: list[int]):
+    """Every shift of channel ``c`` at once: the groups' indices and the stacked centred
+    Z'Z of [X', ỹ'] (the constant dropped), as `augmented` and `shifted_system` build
+    one."""
+    ks = [k for k, (cc, _, _) in enumerate(bank.layout) if cc == c]
+    first, g = bank.layout[ks[0]][2].start, len(params)
+    at = _group(bank, ks[0])[3].start
+    K = len(ks)
+    M = np.zeros((K, nz + g, nz + g))
+    for ztz, zsum, n, wtz, ww in segs.values():
+        w = wtz[first : first + K * g].reshape(K, g, nz)
+        m = np.empty_like(M)
+        m[:, :nz, :nz], m[:, nz:, :nz] = ztz, w
+        m[:, :nz, nz:] = w.transpose(0, 2, 1)
+        m[:, nz:, nz:] = ww[at : at + K * g * g].reshape(K, g, g)
+        if n:
+            v = np.concatenate([np.broadcast_to(zsum, (K, nz)), w[:, :, nz - 2]], axis=1)
+            m -= v[:, :, None] * v[:, None, :] / n
+        M += m
+    T = _transform(nz, g, params)
+    keep = [i for i in range(nz) if i != nz - 2]
+    S = np.einsum("ji,kjl,lm->kim", T, M, T)[:, keep][:, :, keep]
+    return ks, S
+
+
+def _ssr(S: np.ndarray, moving: np.ndarray) -> np.ndarray:
+    """Residual sums of the stacked systems ``S`` over the columns ``moving`` (NaN where
+    one is singular)."""
+    p = S.shape[1] - 1
+    idx = np.flatnonzero(moving)
+    A = S[:, idx][:, :, idx]
+    rhs = S[:, idx, p]
+    scale = np.sqrt(np.abs(np.einsum("kii->ki", A)))
+    scale[scale == 0] = 1.0
+    As = A / (scale[:, :, None] * scale[:, None, :])
+    try:
+        b = np.linalg.solve(As, (rhs / scale)[:, :, None])[:, :, 0] / scale
+    except np.linalg.LinAlgError:
+        return np.full(S.shape[0], np.nan)
+    return S[:, p, p] - np.einsum("ki,ki->k", b, rhs)
+
+
 def best_shift(bank: ShiftBank, blocks, nz: int, params_of, base: dict, q: float, solve):
     """The (channel, shift, group, fit) whose residual sum lies most below the model's
     (``base``, the unshifted fit of the window's ``blocks``) by more than ``q`` × its σ²;
     None when no shift does. ``params_of(c)``: channel c's columns of X, gain first;
-    ``solve``: `mpmkit.monitoring._rows._solve`."""
+    ``solve``: `mpmkit.monitoring._rows._solve` (the chosen shift's fit, with its
+    standard deviations and the checks of a single fit)."""
     if not bank.layout or not math.isfinite(base.get("ssr", math.nan)):
         return None
     segs = _segment_sums(blocks)
-    if not segs:
+    moving = np.isfinite(base["b"])
+    if not segs or not moving.any():
         return None
-    best = None
     limit = base["ssr"] - q * base["sigma"] ** 2
-    for k, (c, s, _) in enumerate(bank.layout):
+    found = []
+    for c in range(len(bank.channels)):
+        ks, S = _channel_systems(segs, bank, c, nz, params_of(c))
+        ssr = _ssr(S, moving)
+        ok = np.flatnonzero(np.isfinite(ssr) & (ssr < limit))
+        found += [(float(ssr[i]), ks[i]) for i in ok]
+    for _, k in sorted(found):  # the best whose single fit stands
+        c, s, _ = bank.layout[k]
         M, raw, n, n_seg = augmented(segs, bank, k)
         S, raw_s = shifted_system(M, raw, nz, params_of(c))
         est = solve(S, nz - 2, n, n_seg, raw_s)
-        ssr = est.get("ssr", math.nan)
-        if math.isfinite(ssr) and ssr < limit and (best is None or ssr < best[3]["ssr"]):
-            best = (c, s, k, est)
-    return best
+        if math.isfinite(est.get("ssr", math.nan)) and est["ssr"] < limit:
+            return c, s, k, est
+    return None
 
 
 def change_pieces(blocks_r, bank: ShiftBank, nz: int, gain_col: int, k: int) -> list:

@@ -2,7 +2,9 @@
 the cost of an update against a fresh diagnosis.
 
     .venv/bin/python benchmarks/bench_monitor_disturbed.py [--seeds 2] [--first-seed 400]
-        [--days 14]
+        [--days 14] [--classes steps,drift,coloured]
+
+Run it on one BLAS thread (OPENBLAS_NUM_THREADS=1), as the `mpmkit` command runs.
 
 Plant = model, realistic noise (PSE = JT = 0.0005, SLEV = 0.05), the paper dither, 24-h
 windows every hour. Three classes of disturbance at the plant output:
@@ -42,10 +44,12 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=2)
     ap.add_argument("--first-seed", type=int, default=400)
     ap.add_argument("--days", type=float, default=14.0)
+    ap.add_argument("--classes", default=",".join(CLASSES), help="steps,drift,coloured")
     a = ap.parse_args()
     warnings.simplefilter("ignore")
     settings = MonitorSettings(window="24h", every="1h")
-    for name, dist in CLASSES.items():
+    for name in a.classes.split(","):
+        dist = CLASSES[name]
         false, days, ratios, looks = 0, 0.0, [], 0
         for seed in range(a.first_seed, a.first_seed + a.seeds):
             rec = simulate(mill(), "none", "dither", duration=24.0 * a.days, seed=seed,

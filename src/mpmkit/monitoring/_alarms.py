@@ -194,8 +194,9 @@ class AlarmRule:
         self._refused: dict[tuple, int] = {}
         #: per key, the end of the last update whose verdict was ``none``
         self.last_none: dict[tuple, float] = {}
-        #: per row, (start, end) of the data of its last look the full fit left undecided
-        self._looked: dict[str, tuple[float, float]] = {}
+        #: per row, (start, end) of the data of its last look the full fit refused, and
+        #: how many looks in a row it refused
+        self._looked: dict[str, tuple[float, float, int]] = {}
 
     def _count(self, key: tuple, word: str | None) -> int:
         last, n = self._streak.get(key, (None, 0))
@@ -251,20 +252,43 @@ class AlarmRule:
         self._refused[key] = k + 1
         self._streak[key] = (None, -self.persist * (2 ** min(k, 6) - 1))
 
-    def look(self, output: str, start: float | None, end: float) -> bool:
-        """Whether row ``output``'s candidates go to the full fit now (data from ``start``
-        to ``end``). Not after a look that left them undecided (`undecided`) and saw this
-        change begin (``start`` before that look's end), until the data since ``start``
-        are half as long again as that look's: nothing new would support them yet."""
-        last = self._looked.get(output)
-        if last is None or start is None or start >= last[1]:
-            return True
-        return end - start >= 1.5 * (last[1] - last[0])
+    def look(self, output: str, end: float, horizon: float) -> bool:
+        """Whether row ``output``'s candidates go to the full fit at ``end``. After a look
+        that refused them (`refused`), not until the data since it are half as long as its
+        data; past the third refusal in a row, doubled for each, but at most ``horizon``
+        (a window): nothing new would support them before. A screen that keeps seeing what
+        the full fit keeps refusing (coloured disturbances) then costs a few looks a
+        window.
 
-    def undecided(self, output: str, start: float, end: float) -> None:
-        """The full fit of row ``output``'s data from ``start`` to ``end`` confirmed none of
-        its candidates and contradicted none (``inconclusive``: too little data yet)."""
-        self._looked[output] = (start, end)
+        Examples
+        --------
+        >>> rule = AlarmRule(persist=3, noise_ratio=1.3)
+        >>> rule.refused("PSE", 48.0, 56.0)  # 8 h of data: the next look 4 h on
+        >>> rule.look("PSE", 59.0, 24.0), rule.look("PSE", 60.0, 24.0)
+        (False, True)
+        >>> for end in (60.0, 65.0, 70.0):  # refused again: the fourth look in a row
+        ...     rule.refused("PSE", 50.0, end)
+        >>> rule.look("PSE", 89.0, 24.0), rule.look("PSE", 90.0, 24.0)  # 20 h: 20 h on
+        (False, True)
+        """
+        last = self._looked.get(output)
+        if last is None:
+            return True
+        s0, e0, k = last
+        if k <= 3:
+            return end - e0 >= 0.5 * (e0 - s0)
+        return end - e0 >= min(0.5 * 2 ** min(k - 3, 6) * (e0 - s0), horizon)
+
+    def refused(self, output: str, start: float | None, end: float) -> None:
+        """The full fit of row ``output``'s data from ``start`` (None: all kept) to ``end``
+        confirmed none of its candidates (too little data yet, or a contradiction, which
+        also `rewind`s that candidate)."""
+        k = self._looked[output][2] + 1 if output in self._looked else 1
+        self._looked[output] = (end if start is None else min(start, end), end, k)
+
+    def confirmed(self, output: str) -> None:
+        """A look at row ``output`` raised an alarm: its refusals start again."""
+        self._looked.pop(output, None)
 
     def noise(self, row: dict) -> str | None:
         """``noisier`` / ``quieter`` when a row's noise change is raised now."""

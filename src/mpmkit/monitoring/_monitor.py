@@ -415,8 +415,8 @@ class Monitor:
             key = mine[0][:3]
             since = self._rule.last_none.get(key, self.reference[1])
             start, _ = self._change_time(*self._where[key], since)
-            if not self._rule.look(out, start, res.end):
-                continue  # the last look saw this change and left it undecided: they wait
+            if not self._rule.look(out, res.end, self.n_window * self._ts):
+                continue  # nothing new since the last look refused them: they wait
             confirmed = self._confirm(start)
             if confirmed is None:
                 continue  # too little data since the change yet: the candidates wait
@@ -427,10 +427,12 @@ class Monitor:
             for o, i, part, direction in mine:
                 if not self._rule.active((o, i, part)):
                     res.unconfirmed.append(f"{o}/{i} {part} {direction}")
-                    if confirmed[(o, i)][part].get("verdict") == "inconclusive":
-                        self._rule.undecided(out, start, res.end)  # looked at again later
-                    else:  # the full fit contradicts the screen
-                        self._rule.rewind((o, i, part))
+                    if confirmed[(o, i)][part].get("verdict") != "inconclusive":
+                        self._rule.rewind((o, i, part))  # the full fit contradicts it
+            if new:
+                self._rule.confirmed(out)
+            elif any(not self._rule.active(c[:3]) for c in mine):
+                self._rule.refused(out, start, res.end)  # looked at again later
         self._refresh(res, full)
         for row in res.rows:
             word = self._rule.noise(row)

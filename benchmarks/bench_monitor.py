@@ -1,7 +1,8 @@
 """Online monitoring on 14-day mill runs: time to alarm, start estimate, false alarms, cost.
 
-    .venv/bin/python benchmarks/bench_monitor.py [--seeds 5] [--days 14]
-        [--excitation dither|prbs] [--window 24h] [--every 1h]
+    .venv/bin/python benchmarks/bench_monitor.py [--seeds 5] [--first-seed 0] [--days 14]
+        [--excitation dither|prbs] [--window 24h] [--every 1h] [--kinds fault,null,noise]
+        [--no-cost]
 
 Realistic noise (PSE = JT = 0.0005, SLEV = 0.05). Per seed:
   fault: the JT/MFO gain falls 30 % at day 7: when the alarm fires after the change, what it
@@ -63,14 +64,17 @@ def main() -> None:
     ap.add_argument("--excitation", default="dither", choices=("dither", "prbs"))
     ap.add_argument("--window", default="24h")
     ap.add_argument("--every", default="1h")
+    ap.add_argument("--first-seed", type=int, default=0)
+    ap.add_argument("--kinds", default="fault,null,noise", help="which runs per seed")
+    ap.add_argument("--no-cost", action="store_true", help="skip the cost measurements")
     a = ap.parse_args()
     settings = MonitorSettings(window=a.window, every=a.every)
     change = 24.0 * a.days / 2
     warnings.simplefilter("ignore")
     delays, starts, wrong, implied = [], [], 0, []
     false_total = noise_model_alarms = noise_found = null_noise = 0
-    for seed in range(a.seeds):
-        for kind in ("fault", "null", "noise"):
+    for seed in range(a.first_seed, a.first_seed + a.seeds):
+        for kind in a.kinds.split(","):
             rec = _record(kind, seed, a.days, a.excitation)
             mon = Monitor(mill(), settings)
             mon.run(rec)
@@ -110,7 +114,8 @@ def main() -> None:
         f"  implied false model alarms per 30 days (the intervals' bound): median "
         f"{_median(implied):.3g}"
     )
-    _cost(settings, a)
+    if not a.no_cost:
+        _cost(settings, a)
 
 
 def _cost(settings: MonitorSettings, a) -> None:

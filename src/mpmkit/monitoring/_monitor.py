@@ -346,11 +346,14 @@ class Monitor:
         σ); each at a channel's shifted delay where one fits better (`best_shift`)."""
         row, q = self.rows[r], self._alarm_tol.z_direction**2
         est = self._fit(r, b0, b1)
+        # delays are searched where the window knows the gain (a silent channel: noise)
+        rel, gains = self.settings.tolerances.max_relative_error, row.gain_columns
+        known = {c for c, k in enumerate(gains) if est["sd"][k] <= rel * abs(1 + est["b"][k])}
         readings = []
         for lo in dict.fromkeys((b0, max(b0, b1 - max(1, (b1 - b0) // 4)))):
             base = est if lo == b0 else self._fit(r, lo, b1)
             blocks = [self.blocks[b][r] for b in range(lo, b1)]
-            shift = best_shift(row.bank, blocks, row.nz, row.columns_of, base, q, _solve)
+            shift = best_shift(row.bank, blocks, row.nz, row.columns_of, base, q, _solve, known)
             fit = base if shift is None else {**shift[3], "shift": shift[:2]}
             if lo != b0:
                 fit = {**fit, "since": self.block_ends[lo] - self.n_every * self._ts}

@@ -75,6 +75,11 @@ class _Row:
         """The specs of channel ``c`` (φ, then its sensitivities), in column order."""
         return [s for s, p in zip(self.specs, self.params, strict=True) if p.channel == c]
 
+    @property
+    def gain_columns(self) -> list[int]:
+        """Each channel's gain column of X."""
+        return [self.columns_of(c)[0] for c in range(len(self.cols))]
+
     def columns_of(self, c: int) -> list[int]:
         """Channel ``c``'s columns of X, its gain's first."""
         return [k for k, p in enumerate(self.params) if p.channel == c]

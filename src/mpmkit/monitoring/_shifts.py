@@ -207,12 +207,15 @@ def _ssr(S: np.ndarray, moving: np.ndarray) -> np.ndarray:
     return S[:, p, p] - np.einsum("ki,ki->k", b, rhs)
 
 
-def best_shift(bank: ShiftBank, blocks, nz: int, params_of, base: dict, q: float, solve):
+def best_shift(
+    bank: ShiftBank, blocks, nz: int, params_of, base: dict, q: float, solve, only: set[int]
+):
     """The (channel, shift, group, fit) whose residual sum lies most below the model's
     (``base``, the unshifted fit of the window's ``blocks``) by more than ``q`` × its σ²;
-    None when no shift does. ``params_of(c)``: channel c's columns of X, gain first;
-    ``solve``: `mpmkit.monitoring._rows._solve` (the chosen shift's fit, with its
-    standard deviations and the checks of a single fit)."""
+    None when no shift does. Only the channels ``only`` are shifted. ``params_of(c)``:
+    channel c's columns of X, gain first; ``solve``: `mpmkit.monitoring._rows._solve`
+    (the chosen shift's fit, with its standard deviations and the checks of a single
+    fit)."""
     if not bank.layout or not math.isfinite(base.get("ssr", math.nan)):
         return None
     segs = _segment_sums(blocks)
@@ -221,7 +224,7 @@ def best_shift(bank: ShiftBank, blocks, nz: int, params_of, base: dict, q: float
         return None
     limit = base["ssr"] - q * base["sigma"] ** 2
     found = []
-    for c in range(len(bank.channels)):
+    for c in sorted(only):
         ks, S = _channel_systems(segs, bank, c, nz, params_of(c))
         ssr = _ssr(S, moving)
         ok = np.flatnonzero(np.isfinite(ssr) & (ssr < limit))

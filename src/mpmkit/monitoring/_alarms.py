@@ -281,8 +281,8 @@ class AlarmRule:
 
     def refused(self, output: str, start: float | None, end: float) -> None:
         """The full fit of row ``output``'s data from ``start`` (None: all kept) to ``end``
-        confirmed none of its candidates (too little data yet, or a contradiction, which
-        also `rewind`s that candidate)."""
+        confirmed none of its candidates (too little data yet, or a contradiction: that
+        candidate also waits, `rewind`)."""
         k = self._looked[output][2] + 1 if output in self._looked else 1
         self._looked[output] = (end if start is None else min(start, end), end, k)
 

@@ -97,7 +97,7 @@ def piece_sums(z: np.ndarray, nz: int, bank: ShiftBank) -> tuple:
     every (channel, shift) group's own W'W, flattened in `layout` order."""
     Z, W = z[:, :nz], z[:, nz:]
     ww = [(W[:, sl].T @ W[:, sl]).ravel() for _, _, sl in bank.layout]
-    return Z.T @ Z, Z.sum(axis=0), Z.shape[0], W.T @ Z, np.concatenate(ww) if ww else ww
+    return Z.T @ Z, Z.sum(axis=0), Z.shape[0], W.T @ Z, np.concatenate(ww or [np.zeros(0)])
 
 
 def _segment_sums(blocks) -> dict:
@@ -120,26 +120,6 @@ def _group(bank: ShiftBank, k: int) -> tuple[int, int, slice, slice]:
     return c, s, sl, slice(at, at + g * g)
 
 
-def augmented(segs: dict, bank: ShiftBank, k: int) -> tuple[np.ndarray, np.ndarray, int, int]:
-    """The centred [Z, W_k] normal equations of group ``k`` over ``segs`` (from
-    `_segment_sums`), their raw diagonal, the samples and the segments."""
-    _, _, sl, wsl = _group(bank, k)
-    g = sl.stop - sl.start
-    M = raw = None
-    n_all = 0
-    for ztz, zsum, n, wtz, ww in segs.values():
-        nz = ztz.shape[0]
-        m = np.empty((nz + g, nz + g))
-        m[:nz, :nz], m[nz:, :nz], m[:nz, nz:] = ztz, wtz[sl], wtz[sl].T
-        m[nz:, nz:] = ww[wsl].reshape(g, g)
-        raw = m if raw is None else raw + m
-        v = np.r_[zsum, wtz[sl, nz - 2]]  # W'1: the constant column of Z
-        mc = m - np.outer(v, v) / n if n else m
-        M = mc if M is None else M + mc
-        n_all += n
-    return M, np.diag(raw).copy(), n_all, len(segs)
-
-
 def _transform(nz: int, g: int, params: list[int]) -> np.ndarray:
     """T with [X', 1, ỹ'] = [Z, W_k] T: the channel's columns ``params`` (its gain column
     first) replaced by W_k, ỹ' = ỹ − W_k[φ] + φ."""
@@ -155,31 +135,23 @@ def _transform(nz: int, g: int, params: list[int]) -> np.ndarray:
     return T
 
 
-def shifted_system(M: np.ndarray, raw: np.ndarray, nz: int, params: list[int]) -> tuple:
-    """[X', ỹ'] of a shift from [Z, W_k] (`augmented`), the constant dropped (`_transform`).
-    Returns Z'Z of [X', ỹ'] and its raw diagonal."""
-    T = _transform(nz, M.shape[0] - nz, params)
-    keep = [i for i in range(nz) if i != nz - 2]
-    S = (T.T @ M @ T)[np.ix_(keep, keep)]
-    raw_s = np.einsum("ij,i,ij->j", T, raw, T)[keep]  # diag(T' diag(raw) T): a screen only
-    return S, raw_s
-
-
 def _channel_systems(segs: dict, bank: ShiftBank, c: int, nz: int, params: list[int]):
-    """Every shift of channel ``c`` at once: the groups' indices and the stacked centred
-    Z'Z of [X', ỹ'] (the constant dropped), as `augmented` and `shifted_system` build
-    one."""
+    """Every shift of channel ``c`` at once: the groups' indices, the stacked centred Z'Z
+    of [X', ỹ'] (`_transform`, the constant dropped) and their raw diagonals (before
+    centring: what `_solve` screens still columns against)."""
     ks = [k for k, (cc, _, _) in enumerate(bank.layout) if cc == c]
     first, g = bank.layout[ks[0]][2].start, len(params)
     at = _group(bank, ks[0])[3].start
     K = len(ks)
     M = np.zeros((K, nz + g, nz + g))
+    raw = np.zeros((K, nz + g))
     for ztz, zsum, n, wtz, ww in segs.values():
         w = wtz[first : first + K * g].reshape(K, g, nz)
         m = np.empty_like(M)
         m[:, :nz, :nz], m[:, nz:, :nz] = ztz, w
         m[:, :nz, nz:] = w.transpose(0, 2, 1)
         m[:, nz:, nz:] = ww[at : at + K * g * g].reshape(K, g, g)
+        raw += np.einsum("kii->ki", m)
         if n:
             v = np.concatenate([np.broadcast_to(zsum, (K, nz)), w[:, :, nz - 2]], axis=1)
             m -= v[:, :, None] * v[:, None, :] / n
@@ -187,7 +159,8 @@ def _channel_systems(segs: dict, bank: ShiftBank, c: int, nz: int, params: list[
     T = _transform(nz, g, params)
     keep = [i for i in range(nz) if i != nz - 2]
     S = np.einsum("ji,kjl,lm->kim", T, M, T)[:, keep][:, :, keep]
-    return ks, S
+    raw_s = np.einsum("ij,ki,ij->kj", T, raw, T)[:, keep]  # diag(T' diag(raw) T): a screen
+    return ks, S, raw_s
 
 
 def _ssr(S: np.ndarray, moving: np.ndarray) -> np.ndarray:
@@ -223,16 +196,15 @@ def best_shift(
     if not segs or not moving.any():
         return None
     limit = base["ssr"] - q * base["sigma"] ** 2
+    n, n_seg = sum(v[2] for v in segs.values()), len(segs)
     found = []
     for c in sorted(only):
-        ks, S = _channel_systems(segs, bank, c, nz, params_of(c))
+        ks, S, raw_s = _channel_systems(segs, bank, c, nz, params_of(c))
         ssr = _ssr(S, moving)
         ok = np.flatnonzero(np.isfinite(ssr) & (ssr < limit))
-        found += [(float(ssr[i]), ks[i]) for i in ok]
-    for _, k in sorted(found):  # the best whose single fit stands
+        found += [(float(ssr[i]), ks[i], S[i], raw_s[i]) for i in ok]
+    for _, k, S, raw_s in sorted(found, key=lambda x: x[:2]):  # the best whose fit stands
         c, s, _ = bank.layout[k]
-        M, raw, n, n_seg = augmented(segs, bank, k)
-        S, raw_s = shifted_system(M, raw, nz, params_of(c))
         est = solve(S, nz - 2, n, n_seg, raw_s)
         if math.isfinite(est.get("ssr", math.nan)) and est["ssr"] < limit:
             return c, s, k, est

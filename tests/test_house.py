@@ -33,7 +33,7 @@ LAYERS: list[set[str]] = [
     {"campaign", "diagnosis"},
     {"cases"},
     {"report"},
-    {"_cli_relevance"},
+    {"_cli_relevance", "_cli_outputs"},
     {"_cli_args"},
     {"cli"},
     {"__main__", ""},  # "" is the facade, mpmkit/__init__.py: for users, not for modules

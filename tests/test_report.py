@@ -1,27 +1,15 @@
 """The case study end to end: report files, one source of truth, a real headless browser."""
 
 import json
-import shutil
 import subprocess
 
 import numpy as np
 import pytest
 
+from _browser import browser_command, dump_dom
 from mpmkit.cli import main
 from mpmkit.detection import plot_pmr
 from mpmkit.report import reproduce
-
-CHROMIUM_FLAGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--hide-scrollbars",
-]
 
 
 @pytest.fixture(scope="module")
@@ -181,36 +169,15 @@ def test_report_verdicts_equal_those_of_diagnose_on_the_same_files(case, tmp_pat
                 )
 
 
-def _chromium() -> str:
-    """The headless browser; `make test` runs ``tools/ensure-browser`` first, which installs
-    Debian's chromium where it can. This test installs nothing itself."""
-    found = shutil.which("chromium") or shutil.which("chromium-browser")
-    if not found:
-        pytest.fail(
-            "no headless browser: run tools/ensure-browser (as root it installs Debian's "
-            "chromium) or install Debian's package 'chromium'"
-        )
-    return found
-
-
 def test_report_renders_in_a_headless_browser(case, tmp_path):
     from PIL import Image
 
-    browser = _chromium()
-    url = case.report.resolve().as_uri()
-    profile = tmp_path / "profile"
-    shot = tmp_path / "shot.png"
-    common = [browser, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--enable-logging=stderr"]
-    dom = subprocess.run(
-        [*common, "--virtual-time-budget=5000", "--dump-dom", url],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert dom.returncode == 0, dom.stderr[-2000:]
-    assert 'data-images-loaded="7/7"' in dom.stdout  # every embedded figure decoded
-    console = [ln for ln in dom.stderr.splitlines() if ":CONSOLE" in ln]
+    dom, console = dump_dom(case.report, tmp_path / "profile")
+    assert 'data-images-loaded="7/7"' in dom  # every embedded figure decoded
     assert not console, console
+    shot = tmp_path / "shot.png"
+    common = browser_command(tmp_path / "profile")
+    url = case.report.resolve().as_uri()
     run = subprocess.run(
         [*common, "--window-size=1280,2400", f"--screenshot={shot}", url],
         capture_output=True,
@@ -268,17 +235,10 @@ def test_nonlinear_case_study_scores_against_physics_and_keeps_the_limits(nonlin
 
 
 def test_nonlinear_report_renders_in_a_headless_browser(nonlinear, tmp_path):
-    browser = _chromium()
-    profile = tmp_path / "profile"
-    dom = subprocess.run(
-        [browser, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--enable-logging=stderr",
-         "--virtual-time-budget=5000", "--dump-dom", (nonlinear / "report.html").as_uri()],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
-    assert dom.returncode == 0, dom.stderr[-2000:]
-    assert 'data-images-loaded="3/3"' in dom.stdout
-    assert not [ln for ln in dom.stderr.splitlines() if ":CONSOLE" in ln]
-    assert "harder-ore" in dom.stdout and "re-linearised truth" in dom.stdout
+    dom, console = dump_dom(nonlinear / "report.html", tmp_path / "profile")
+    assert 'data-images-loaded="3/3"' in dom
+    assert not console, console
+    assert "harder-ore" in dom and "re-linearised truth" in dom
 
 
 def test_reproduce_refuses_an_excitation_for_the_papers_case(capsys):
@@ -298,12 +258,7 @@ def test_monitor_timeline_page_renders_in_a_headless_browser(tmp_path):
     mon.run(rec)
     page = tmp_path / "timeline.html"
     page.write_text(timeline_html(mon, "simulated"), encoding="utf-8")
-    dom = subprocess.run(
-        [_chromium(), *CHROMIUM_FLAGS, f"--user-data-dir={tmp_path / 'p'}",
-         "--enable-logging=stderr", "--virtual-time-budget=5000", "--dump-dom", page.as_uri()],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
-    assert dom.returncode == 0, dom.stderr[-2000:]
-    assert 'data-images-loaded="1/1"' in dom.stdout
-    assert not [ln for ln in dom.stderr.splitlines() if ":CONSOLE" in ln]
-    assert "ALARM JT/MFO gain lower" in dom.stdout
+    dom, console = dump_dom(page, tmp_path / "p")
+    assert 'data-images-loaded="1/1"' in dom
+    assert not console, console
+    assert "ALARM JT/MFO gain lower" in dom

@@ -58,7 +58,7 @@ def _cmd_diagnose(args) -> int:
     from mpmkit._bands import bands_of
     from mpmkit.detection import PCCSettings, PMRSettings, Tolerances
     from mpmkit.diagnosis import Question
-    from mpmkit.report import diagnose_record
+    from mpmkit.report import diagnose_record, diagnosis_html
 
     opt.check_outputs(args)
     spec = None if args.model is None else cases.model_spec(args.model)
@@ -76,6 +76,10 @@ def _cmd_diagnose(args) -> int:
     files = dict(json=args.json, plot=args.plot, write_model=args.write_model, force=args.force)
     tuning = record.tuning and record.tuning.to_dict()
     wrote = cases.diagnosis_files(diag, str(args.data), files, spec, tuning)
+    if args.html:
+        asked = dict(method=args.method, tolerance=args.tolerance, bands=args.band)
+        page = diagnosis_html(diag, str(args.data), asked, args.command_line)
+        wrote.append(f"wrote {shown(write_text_atomic(args.html, page, args.force))}")
     in_tables = {w for r in (diag.pmr, diag.pcc) if r is not None for w in r.warnings}
     _warn([w for w in diag.all_warnings() if w not in in_tables])  # the tables print theirs
     for summary in diag.summaries():
@@ -261,6 +265,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; bad input prints one line naming the problem and returns 2."""
     _one_blas_thread()
     args = build_parser().parse_args(argv)
+    args.command_line = "mpmkit " + " ".join(sys.argv[1:] if argv is None else argv)
     _honour_ctrl_c()
     try:
         with warnings.catch_warnings():

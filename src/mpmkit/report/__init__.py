@@ -13,5 +13,7 @@ __getattr__, __dir__, __all__ = _attach(
         "mpmkit.diagnosis": ("Diagnosis", "diagnose_record"),
         "._nonlinear": ("NonlinearRun", "NonlinearStudy", "nonlinear_study"),
         "._trajectories": ("plot_trajectories",),
+        "._diagnosis_page": ("diagnosis_html",),
+        "._control": ("plot_cost",),
     },
 )

@@ -13,7 +13,7 @@ from mpmkit.diagnosis import Diagnosis, Question, diagnose_record
 from mpmkit.relevance import LinearController, replace_element, tolerance_summary
 from mpmkit.verdicts import HARMLESS, INCONCLUSIVE, MATTERS
 
-__all__ = ["ControlRun", "control_run", "plot_control", "relevance_score"]
+__all__ = ["ControlRun", "control_run", "plot_control", "plot_cost", "relevance_score"]
 
 
 @dataclass
@@ -81,22 +81,30 @@ def relevance_score(impact, truth: dict) -> dict[str, int]:
 def plot_control(run: ControlRun):
     """Each channel's cost rise alone, ranked, with its 95 % interval, the true rise and
     the threshold; the whole plant on top. Returns the Figure."""
+    return plot_cost(run.answer, run.truth, run.truth_whole)
+
+
+def plot_cost(answer, truth: dict | None = None, truth_whole: float = math.nan):
+    """Each channel's cost rise alone (``answer``: a `mpmkit.relevance.ControlAnswer`),
+    most costly first, with its 95 % interval and the threshold; the whole plant on top;
+    ``truth``, (output, input) → true rise, where known. Returns the Figure."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    imp = run.answer.impact
+    imp = answer.impact
     chans = sorted(imp.channels, key=lambda c: -_finite_or(c.cost_increase, -1.0))
     names = ["whole plant"] + [f"{c.output}/{c.input}" for c in chans]
     est = [imp.cost_increase] + [c.cost_increase for c in chans]
     ivs = [imp.interval] + [c.interval for c in chans]
-    truth = [run.truth_whole] + [run.truth[c.output, c.input] for c in chans]
+    known = truth or {}
+    truths = [truth_whole] + [known.get((c.output, c.input), math.nan) for c in chans]
     words = [imp.verdict] + [c.verdict for c in chans]
     top = max([0.3] + [100 * v for iv in ivs for v in iv if math.isfinite(v)]) * 1.15
     colours = {MATTERS: "C3", HARMLESS: "C2", INCONCLUSIVE: "C1"}
     fig, ax = plt.subplots(figsize=(8, 0.42 * len(names) + 1.4))
-    for k, (e, (lo, hi), t, w) in enumerate(zip(est, ivs, truth, words, strict=True)):
+    for k, (e, (lo, hi), t, w) in enumerate(zip(est, ivs, truths, words, strict=True)):
         y = len(names) - 1 - k
         hi_plot = 100 * hi if math.isfinite(hi) else top
         ax.plot([100 * lo, hi_plot], [y, y], color=colours.get(w, "k"), lw=3, alpha=0.6)
@@ -110,9 +118,10 @@ def plot_control(run: ControlRun):
     ax.set_yticks(range(len(names)), names[::-1])
     ax.set_xlim(min(-1.0, ax.get_xlim()[0]), top)
     ax.set_xlabel("rise of the MPC's cost on the operating profile [%]")
+    shown_truth = ", truth (x)" if truth else ""
     ax.set_title(
-        "What each fitted mismatch costs: estimate (dot), 95 % interval (bar: red matters, "
-        "green harmless, orange inconclusive), truth (x), threshold (dashed)",
+        "What each fitted mismatch costs: estimate (dot), 95 % interval\n(bar: red matters, "
+        f"green harmless, orange inconclusive){shown_truth}, threshold (dashed)",
         fontsize=8,
     )
     fig.tight_layout()

@@ -32,6 +32,7 @@ FLAGS.update(n_cases="--cases", out="--out", columns="--column", time_column="--
 FLAGS.update(prbs_hold="--prbs-hold", cv_budget="--cv-budget", move_budget="--move-budget")
 FLAGS.update(seed="--seed", null_share="--null-share", workers="--workers")
 FLAGS.update(scheduler="--scheduler", confidence="--confidence", disturbance="--disturbance")
+FLAGS.update(step_size="--step-size", hold="--duration")
 
 
 def _add_simulate(sub) -> None:
@@ -73,6 +74,7 @@ def _add_simulate(sub) -> None:
         "--hours", type=float, default=None, help="run length in hours (same as --duration Nh)"
     )
     sim.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    _add_open_loop(sim)
     _add_simulate_signals(sim)
     _add_simulate_outputs(sim)
     sim.add_argument(
@@ -82,6 +84,23 @@ def _add_simulate(sub) -> None:
         help="progress bar (default: when stderr is a terminal)",
     )
     sim.set_defaults(command="simulate")
+
+
+def _add_open_loop(sim) -> None:
+    """``simulate --open-loop-steps``: a step test instead of the closed loop."""
+    sim.add_argument(
+        "--open-loop-steps",
+        action="store_true",
+        help="no MPC: step each MV in turn by --step-size of its range, hold it until its "
+        "slowest channel settles (delay + 4 time constants; --duration: each hold) and step "
+        "it back: a step test for mpmkit identify",
+    )
+    sim.add_argument(
+        "--step-size",
+        type=float,
+        default=None,
+        help="--open-loop-steps: each step as a share of its MV's range (default: 0.05)",
+    )
 
 
 def _add_simulate_outputs(sim) -> None:
@@ -382,6 +401,18 @@ def _add_others(sub) -> None:
     show = mod_sub.add_parser("show", help="print a model as a model file (a template)")
     show.add_argument("name", help="built-in model (mill, wood-berry) or a model file")
     show.set_defaults(command="model show")
+    check = mod_sub.add_parser(
+        "check",
+        help="does the model's [mpc] tuning suit its dynamics? (exit 1 on a warning)",
+        description="Each channel's delay, time constant and settling in samples against the "
+        "prediction horizon; warns when a move's effect falls outside the horizon, advises "
+        "on a horizon shorter than the settling, a coarse sample time and channels without "
+        "delay, and suggests [mpc] values.",
+    )
+    check.add_argument("name", help="built-in model (mill, wood-berry) or a model file")
+    check.add_argument("--json", default=None, help="also write the findings as JSON here")
+    check.add_argument("--force", action="store_true", help="overwrite an existing --json")
+    check.set_defaults(command="model check")
 
     rep = sub.add_parser(
         "reproduce", help="run the grinding mill case study end to end and write the report"

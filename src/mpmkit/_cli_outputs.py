@@ -49,6 +49,7 @@ _OUTPUTS = {
     ),
     "campaign report": ([("html", "--html", _HTML)], ("file",)),
     "tolerances": ([("json", "--json", _JSON)], ("model",)),
+    "model check": ([("json", "--json", _JSON)], ("name",)),
 }
 
 

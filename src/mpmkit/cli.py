@@ -35,6 +35,10 @@ def _cmd_simulate(args) -> int:
 
     opt.check_outputs(args)
     sim.check_seed(args.seed)
+    if args.open_loop_steps:
+        return _open_loop_steps(args)
+    if args.step_size is not None:
+        raise SettingsError("--step-size is for --open-loop-steps")
     spec, scenario = cases.simulation_inputs(args.model, args.scenario, args.plant)
     noise = sim.parse_sigmas(args.noise, "--noise")
     typed = (args.excitation, args.dither, args.prbs_hold, args.step_cv, args.step_to)
@@ -48,6 +52,39 @@ def _cmd_simulate(args) -> int:
     _warn(sim.short_run_notes(args.duration, rec.n_samples, spec.model))
     path = rec.write(args.out, force=args.force)
     print("\n".join(sim.run_lines(rec, scenario.name, excitation)))
+    _warn(sim.limit_notes(rec))
+    print(f"wrote {path}")
+    return 0
+
+
+def _open_loop_steps(args) -> int:
+    from mpmkit import cases
+    from mpmkit import simulation as sim
+    from mpmkit.models import duration_text, parse_duration
+
+    given = [f for f, v in (("--plant", args.plant), ("--disturbance", args.disturbance),
+             ("--step-cv", args.step_cv), ("--step-to", args.step_to),
+             ("--prbs-hold", args.prbs_hold), ("--dither", args.dither)) if v]  # fmt: skip
+    if given:
+        raise SettingsError(f"{', '.join(given)}: for the closed loop, not --open-loop-steps")
+    spec, scenario = cases.simulation_inputs(args.model, args.scenario, None)
+    model, hold = spec.model, None
+    if args.duration is not None or args.hours is not None:
+        text = args.duration if args.duration is not None else f"{args.hours}h"
+        length = parse_duration(text, model.time_unit, "duration")
+        hold = max(1, round(length / model.sample_time))
+    noise = sim.parse_sigmas(args.noise, "--noise")
+    size = sim.DEFAULT_STEP_SIZE if args.step_size is None else args.step_size
+    rec = sim.open_loop_steps(model, scenario, size, hold, args.seed, noise)
+    rec.meta["command"] = args.command_line
+    path = rec.write(args.out, force=args.force)
+    for s in rec.meta["steps"]:
+        var = model.inputs[model.input_index(s["mv"])]
+        held = duration_text(s["hold_samples"] * model.sample_time, model.time_unit)
+        print(f"{s['mv']}: step {s['size']:+.4g} {var.unit} at sample {s['start_sample']}, "
+              f"held {s['hold_samples']} samples ({held}) and back"
+              + (f" (smaller: {s['limited_by']} keeps within half its room to a limit)"
+                 if s["limited_by"] else ""))  # fmt: skip
     _warn(sim.limit_notes(rec))
     print(f"wrote {path}")
     return 0
@@ -189,6 +226,22 @@ def _cmd_model_show(args) -> int:
     mpc = spec.mpc or {k: type(tuning)().to_dict()[k] for k in ("horizon", "control_horizon")}
     sys.stdout.write(model_to_toml(spec.model, mpc, spec.columns, spec.forms))
     return 0
+
+
+def _cmd_model_check(args) -> int:
+    from mpmkit._json import dumps
+    from mpmkit.cases import model_spec, model_tuning
+    from mpmkit.control import check_tuning
+
+    opt.check_outputs(args)
+    spec = model_spec(args.name)
+    check = check_tuning(spec.model, model_tuning(spec))
+    wrote = []  # the file first: a reader that stops reading the table loses nothing
+    if args.json:
+        path = write_text_atomic(args.json, dumps(check.to_dict(), indent=2) + "\n", args.force)
+        wrote.append(f"wrote {shown(path)}")
+    print(check.summary().as_text(), *wrote, sep="\n")
+    return 0 if check.ok else 1
 
 
 def _cmd_design(args) -> int:

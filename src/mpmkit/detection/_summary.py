@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 
 from mpmkit._summary import Summary
-from mpmkit.data import TIME_UNITS
 from mpmkit.detection._verdicts import pole_limit
+from mpmkit.models import duration_text
 
 __all__ = [
     "Summary",
@@ -36,39 +36,6 @@ def _cell(d: dict, key: str, scale: float = 1.0, fmt: str = ".3f", floor: float 
         return _num(None if x is None else x * scale, fmt, floor)
 
     return f"{d['verdict']} {s(v)} [{s(lo)}, {s(hi)}]"
-
-
-def duration_text(value: float, unit: str) -> str:
-    """A duration in a readable unit: 0.00278 h → ``10 s``, 140 h → ``5.83 d``, 9000 h →
-    ``1.03 years``; beyond 10,000 years, ``more than 10,000 years``.
-
-    Returns
-    -------
-    str
-        The value to 3 significant digits in the largest unit (s, min, h, d, years) it
-        reaches; a unit not in `TIME_UNITS` or a value not finite is left in ``unit``.
-
-    Examples
-    --------
-    >>> duration_text(10 / 3600, "h"), duration_text(140.0, "h"), duration_text(9000.0, "h")
-    ('10 s', '5.83 d', '1.03 years')
-    >>> duration_text(1e9, "h"), duration_text(90.0, "min")
-    ('more than 10,000 years', '1.5 h')
-    """
-    if unit not in TIME_UNITS or not math.isfinite(value):
-        return f"{value:.3g} {unit}"
-    sec = value * TIME_UNITS[unit]
-    year = 365.25 * TIME_UNITS["d"]
-    if abs(sec) >= 1e4 * year:
-        return "more than 10,000 years"
-    if abs(sec) >= 100 * year:
-        return f"{sec / year:,.0f} years"
-    if abs(sec) >= year:
-        return f"{sec / year:.3g} years"
-    for name in ("d", "h", "min", "s"):
-        if abs(sec) >= TIME_UNITS[name] or name == "s":
-            return f"{sec / TIME_UNITS[name]:.3g} {name}"
-    return f"{value:.3g} {unit}"  # pragma: no cover
 
 
 def _param_cell(

@@ -59,6 +59,7 @@ __getattr__, __dir__, __all__ = _attach(
         "._units": (
             "TIME_UNITS",
             "convert_time",
+            "duration_text",
             "parse_duration",
         ),
         "._wood_berry": (

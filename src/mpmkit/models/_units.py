@@ -7,7 +7,7 @@ import re
 
 from mpmkit.errors import SettingsError
 
-__all__ = ["TIME_UNITS", "convert_time", "parse_duration"]
+__all__ = ["TIME_UNITS", "convert_time", "duration_text", "parse_duration"]
 
 #: Seconds per time unit.
 TIME_UNITS = {"s": 1.0, "min": 60.0, "h": 3600.0, "d": 86400.0}
@@ -64,3 +64,36 @@ def parse_duration(text: str | float, unit: str, name: str = "duration") -> floa
     if not (math.isfinite(value) and value > 0):
         raise SettingsError(f"{name}={text!r} must be a positive duration", parameter=name)
     return convert_time(value, given, unit)
+
+
+def duration_text(value: float, unit: str) -> str:
+    """A duration in a readable unit: 0.00278 h → ``10 s``, 140 h → ``5.83 d``, 9000 h →
+    ``1.03 years``; beyond 10,000 years, ``more than 10,000 years``.
+
+    Returns
+    -------
+    str
+        The value to 3 significant digits in the largest unit (s, min, h, d, years) it
+        reaches; a unit not in `TIME_UNITS` or a value not finite is left in ``unit``.
+
+    Examples
+    --------
+    >>> duration_text(10 / 3600, "h"), duration_text(140.0, "h"), duration_text(9000.0, "h")
+    ('10 s', '5.83 d', '1.03 years')
+    >>> duration_text(1e9, "h"), duration_text(90.0, "min")
+    ('more than 10,000 years', '1.5 h')
+    """
+    if unit not in TIME_UNITS or not math.isfinite(value):
+        return f"{value:.3g} {unit}"
+    sec = value * TIME_UNITS[unit]
+    year = 365.25 * TIME_UNITS["d"]
+    if abs(sec) >= 1e4 * year:
+        return "more than 10,000 years"
+    if abs(sec) >= 100 * year:
+        return f"{sec / year:,.0f} years"
+    if abs(sec) >= year:
+        return f"{sec / year:.3g} years"
+    for name in ("d", "h", "min", "s"):
+        if abs(sec) >= TIME_UNITS[name] or name == "s":
+            return f"{sec / TIME_UNITS[name]:.3g} {name}"
+    return f"{value:.3g} {unit}"  # pragma: no cover

@@ -87,7 +87,26 @@ def plot_control(run: ControlRun):
 def plot_cost(answer, truth: dict | None = None, truth_whole: float = math.nan):
     """Each channel's cost rise alone (``answer``: a `mpmkit.relevance.ControlAnswer`),
     most costly first, with its 95 % interval and the threshold; the whole plant on top;
-    ``truth``, (output, input) → true rise, where known. Returns the Figure."""
+    ``truth``, (output, input) → true rise, where known.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One row per channel, the cost rise in % of the MPC's cost on the x axis.
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> from mpmkit.relevance import (ChannelImpact, ControlAnswer, Impact,
+    ...                               OperatingProfile, ToleranceTable)
+    >>> c = ChannelImpact("XB", "S", "matters", 0.45, (0.41, 0.49), recovery=0.44)
+    >>> imp = Impact(0.1, 0.45, (0.41, 0.49), (c,), 1.0, 100, 1, "matters")
+    >>> prof = OperatingProfile().resolve(wood_berry(), 40)
+    >>> table = ToleranceTable("wood-berry", 0.1, 1.0, {}, ())
+    >>> fig = plot_cost(ControlAnswer(table, imp, prof, "record"))
+    >>> [t.get_text() for t in fig.axes[0].get_yticklabels()]
+    ['XB/S', 'whole plant']
+    """
     import matplotlib
 
     matplotlib.use("Agg")

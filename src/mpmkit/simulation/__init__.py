@@ -38,11 +38,13 @@ from mpmkit.simulation._signals import (
     load_excitation,
     parse_frequency,
 )
+from mpmkit.simulation._steps import DEFAULT_STEP_SIZE, open_loop_steps, step_hold
 
 __all__ = [
     "BUILTIN_SCENARIOS",
     "BUILT_IN_EXCITATIONS",
     "DEFAULT_SAMPLES",
+    "DEFAULT_STEP_SIZE",
     "ChannelMismatch",
     "Disturbance",
     "Excitation",
@@ -63,6 +65,7 @@ __all__ = [
     "limit_notes",
     "load_excitation",
     "load_scenario",
+    "open_loop_steps",
     "parse_bands",
     "parse_frequency",
     "parse_sigmas",
@@ -71,4 +74,5 @@ __all__ = [
     "scenario_from_meta",
     "short_run_notes",
     "simulate",
+    "step_hold",
 ]

@@ -17,6 +17,7 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	tools/ensure-browser
+	tools/ensure-postgres
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
 	$(MAKE) docs-check

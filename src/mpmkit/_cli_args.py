@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from mpmkit._cli_outputs import check_outputs, read_options
+from mpmkit._cli_outputs import add_source, check_outputs, data_of, read_options
 from mpmkit._cli_relevance import add_alarm_cost, add_question, add_tolerances
 from mpmkit.detection import DEFAULT_ESTIMATOR
 from mpmkit.detection import ESTIMATORS as _ESTIMATORS
@@ -20,6 +20,7 @@ __all__ = [
     "FLAGS",
     "build_parser",
     "check_outputs",
+    "data_of",
     "read_options",
 ]
 
@@ -126,7 +127,10 @@ def _add_simulate_outputs(sim) -> None:
 
 def _add_diagnose(sub) -> None:
     dia = sub.add_parser("diagnose", help="diagnose model-plant mismatch from recorded data")
-    dia.add_argument("data", help="recorded data, .csv or .parquet (as written by simulate)")
+    dia.add_argument(
+        "data", nargs="?", help="recorded data, .csv or .parquet (or --source: a database)"
+    )
+    add_source(dia)
     dia.add_argument(
         "--model", default=None, help="controller model (default: the model stored in DATA)"
     )
@@ -305,7 +309,12 @@ def _add_monitor(sub) -> None:
         "Table 2 verdicts, as JSON lines and a running text line; alarms when a direction "
         "persists, with the start of the change estimated; noise changes told apart.",
     )
-    mon.add_argument("data", help="a .csv or .parquet file, or a folder of them (name order)")
+    mon.add_argument(
+        "data",
+        nargs="?",
+        help="a .csv or .parquet file, or a folder of them (name order); or --source",
+    )
+    add_source(mon)
     mon.add_argument(
         "--model", default=None, help="controller model (default: the model stored in DATA)"
     )

@@ -1,5 +1,6 @@
 """The output files each ``mpmkit`` command writes, checked before any work
-(`check_outputs`), and the data-reading keywords its options give (`read_options`)."""
+(`check_outputs`); where its data come from, a file or a database (`add_source`,
+`data_of`), and the data-reading keywords its options give (`read_options`)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,61 @@ from pathlib import Path
 
 from mpmkit.files import check_output
 
-__all__ = ["check_outputs", "read_options"]
+__all__ = ["add_source", "check_outputs", "data_of", "read_options"]
+
+
+def add_source(parser) -> None:
+    """``--source URL`` and the options that say where in the database the data are."""
+    db = parser.add_argument_group("database source (instead of DATA)")
+    db.add_argument(
+        "--source",
+        default=None,
+        metavar="URL",
+        help="read a database through SQLAlchemy: sqlite:///plant.db, "
+        "postgresql+psycopg://user@host/db (give --model and --table or --query)",
+    )
+    db.add_argument("--table", default=None, help="--source: the table or view to read")
+    db.add_argument("--query", default=None, help="--source: a SELECT whose rows are the data")
+    db.add_argument(
+        "--layout",
+        choices=("wide", "long"),
+        default="wide",
+        help="--source: wide, a column per tag (default); long, a row per (time, tag, value)",
+    )
+    db.add_argument("--tag-column", default="tag", help="--layout long: tag column (default: tag)")
+    db.add_argument(
+        "--value-column", default="value", help="--layout long: value column (default: value)"
+    )
+
+
+def data_of(args: argparse.Namespace):
+    """The data a command reads: a `mpmkit.data.SqlSource` for ``--source``, else the
+    DATA path; exactly one of them.
+
+    Returns
+    -------
+    SqlSource or str
+        Where the data are.
+
+    Examples
+    --------
+    >>> data_of(argparse.Namespace(data="d.csv", source=None, table=None, query=None))
+    'd.csv'
+    """
+    from mpmkit.data import SqlSource
+    from mpmkit.errors import SettingsError
+
+    if (args.data is None) == (args.source is None):
+        raise SettingsError("give DATA (a file) or --source URL (a database), one of them")
+    if args.source is None:
+        if args.table is not None or args.query is not None:
+            raise SettingsError("--table and --query are for --source (a database)")
+        return args.data
+    if getattr(args, "model", None) is None:
+        raise SettingsError("a database stores no model: give --model", parameter="model")
+    return SqlSource(args.source, args.table, args.query, args.layout, args.tag_column,
+                     args.value_column)  # fmt: skip
+
 
 _PLOTS = (".png", ".pdf", ".svg")
 _JSON, _HTML, _TOML = (".json",), (".html", ".htm"), (".toml",)

@@ -103,7 +103,9 @@ def _cmd_diagnose(args) -> int:
     tol = Tolerances(confidence=args.confidence, direction_confidence=level)
     pmr = PMRSettings(nperseg=args.nperseg, estimator=args.estimator, tolerances=tol)
     pcc = PCCSettings(mv_signal=args.mv_signal, confidence=args.confidence)
-    record, notes = cases.read_data(args.data, spec, opt.read_options(args, spec))
+    data = opt.data_of(args)
+    name = getattr(data, "where", data)
+    record, notes = cases.read_data(data, spec, opt.read_options(args, spec))
     question = Question(args.tolerance, args.performance_loss, profile_of(args))
     question = replace(question, bands=bands_of(spec, args.band))
     diag = diagnose_record(record, args.method, pmr, pcc, question)
@@ -112,10 +114,10 @@ def _cmd_diagnose(args) -> int:
     # the files first: a reader that stops reading the table (`| head`) loses none of them
     files = dict(json=args.json, plot=args.plot, write_model=args.write_model, force=args.force)
     tuning = record.tuning and record.tuning.to_dict()
-    wrote = cases.diagnosis_files(diag, str(args.data), files, spec, tuning)
+    wrote = cases.diagnosis_files(diag, str(name), files, spec, tuning)
     if args.html:
         asked = dict(method=args.method, tolerance=args.tolerance, bands=args.band)
-        page = diagnosis_html(diag, str(args.data), asked, args.command_line)
+        page = diagnosis_html(diag, str(name), asked, args.command_line)
         wrote.append(f"wrote {shown(write_text_atomic(args.html, page, args.force))}")
     in_tables = {w for r in (diag.pmr, diag.pcc) if r is not None for w in r.warnings}
     _warn([w for w in diag.all_warnings() if w not in in_tables])  # the tables print theirs
@@ -123,7 +125,7 @@ def _cmd_diagnose(args) -> int:
         print(summary.as_text(), file=text)
         print(file=text)
     if args.json == "-":
-        sys.stdout.write(diag.to_json(data=str(args.data)))
+        sys.stdout.write(diag.to_json(data=str(name)))
     for line in wrote:
         print(line, file=text)
     return 0
@@ -151,7 +153,7 @@ def _cmd_tolerances(args) -> int:
 def _cmd_monitor(args) -> int:
     from mpmkit import monitoring as mo
     from mpmkit.cases import model_spec
-    from mpmkit.data import read_record
+    from mpmkit.data import SqlSource, read_record, read_sql_since
 
     opt.check_outputs(args)
     mo.check_poll(args.poll)
@@ -162,8 +164,12 @@ def _cmd_monitor(args) -> int:
     window.update(performance_loss=args.performance_loss, profile=profile_of(args))
     how = (args.follow, args.poll, args.quiet, args.json, args.plot, args.html, args.force)
     text = sys.stderr if args.json == "-" else sys.stdout
+    data = opt.data_of(args)
+    if isinstance(data, SqlSource):
+        read = functools.partial(read_sql_since, data, options.pop("model"), **options)
+        return mo.run_monitor(data, read, window, mo.WatchSettings(*how), text)
     return mo.run_monitor(
-        Path(args.data), lambda p: read_record(p, **options), window, mo.WatchSettings(*how), text
+        Path(data), lambda p: read_record(p, **options), window, mo.WatchSettings(*how), text
     )
 
 

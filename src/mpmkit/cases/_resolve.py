@@ -229,9 +229,9 @@ def write_corrected_model(
 
 
 def read_data(path, spec, options: dict):
-    """Read recorded data as the model file (``spec``, or None) maps it, the data layer's
-    warnings kept as notes, and a historian export given the file's ``[mpc]``
-    (`mpmkit.diagnosis.add_model_tuning`).
+    """Read recorded data (a file, or a `mpmkit.data.SqlSource`) as the model file
+    (``spec``, or None) maps it, the data layer's warnings kept as notes, and a historian
+    export given the file's ``[mpc]`` (`mpmkit.diagnosis.add_model_tuning`).
 
     Returns
     -------
@@ -246,11 +246,14 @@ def read_data(path, spec, options: dict):
     """
     import warnings
 
-    from mpmkit.data import DataWarning, read_record
+    from mpmkit.data import DataWarning, SqlSource, read_record, read_sql
 
     with warnings.catch_warnings(record=True) as notes:
         warnings.simplefilter("always", DataWarning)
-        record = read_record(path, **options)
+        if isinstance(path, SqlSource):
+            record = read_sql(path, **options)
+        else:
+            record = read_record(path, **options)
     from mpmkit.diagnosis import add_model_tuning
 
     return add_model_tuning(record, spec), [str(w.message) for w in notes]

@@ -2,7 +2,8 @@
 
 `Monitor` updates a moving-window estimate of every channel's gain, time constant and
 delay ratio as data arrive, and raises alarms (`Alarm`) on persistent directions, with the
-start of the change estimated; `Follower` feeds it from a file or folder that grows.
+start of the change estimated; `Follower` feeds it from a file or folder that grows,
+`SqlFollower` from a database table.
 
 Names are imported on first use (`mpmkit._lazy`): Matplotlib only with `plot_timeline`.
 """
@@ -25,6 +26,7 @@ __getattr__, __dir__, __all__ = _attach(
             "Follower",
             "data_files",
         ),
+        "._sql_follow": ("SqlFollower",),
         "._monitor": (
             "Monitor",
             "MonitorSettings",

@@ -20,12 +20,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
-from mpmkit.data import Record
+from mpmkit.data import Record, SqlSource
 from mpmkit.detection import Tolerances
 from mpmkit.errors import DataError, MpmkitError, NoDataYet, SettingsError
 from mpmkit.limits import MAX_CONFIDENCE
 from mpmkit.monitoring._follow import Follower, data_files
 from mpmkit.monitoring._monitor import Monitor, MonitorSettings
+from mpmkit.monitoring._sql_follow import SqlFollower
 
 __all__ = [
     "WatchSettings",
@@ -324,14 +325,31 @@ def timeline_files(
     return lines
 
 
+def _first_rows(source: SqlSource, read: Callable, follow: bool, poll: float) -> Record:
+    """The database's rows now (waited for while the table has none, following)."""
+    while True:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                return read(None)[0]
+        except NoDataYet:
+            if not follow:
+                raise
+        try:
+            time.sleep(poll)
+        except KeyboardInterrupt:
+            raise SettingsError("stopped before any data arrived") from None
+
+
 def run_monitor(
-    data: Path, read: Callable[[Path], Record], window: dict, how: WatchSettings, text: TextIO
+    data: Path | SqlSource, read: Callable, window: dict, how: WatchSettings, text: TextIO
 ) -> int:
     """Monitor the record under ``data`` (read with ``read``): a `Monitor` of the first
     file's model with the ``window`` settings (``window``, ``every``, ``persist``,
     ``alarm_confidence``; optional ``alarm_on``, ``performance_loss``, ``profile``) and
     its MPC tuning, `watch`-ed as ``how`` says, then its summary and timeline files
-    printed to ``text``.
+    printed to ``text``. ``data`` a `SqlSource`: ``read(since)`` is
+    `mpmkit.data.read_sql_since`'s, and the table is followed by `SqlFollower`.
 
     Returns
     -------
@@ -344,7 +362,8 @@ def run_monitor(
     Traceback (most recent call last):
     mpmkit.errors.DataError: no-such-file.csv: no such file or folder
     """
-    first = first_record(data, read, how.follow, how.poll)
+    sql = isinstance(data, SqlSource)
+    first = (_first_rows if sql else first_record)(data, read, how.follow, how.poll)
     tol = Tolerances()
     level = check_alarm_confidence(window["alarm_confidence"], tol.direction_confidence)
     settings = MonitorSettings(
@@ -359,14 +378,16 @@ def run_monitor(
         profile=window.get("profile"),
     )
     mon = Monitor(first.model, settings, tuning=first.tuning)
-    stopped, failed = watch(Follower(data, mon, read), text, how)
+    name = data.where if sql else str(data)
+    follower = SqlFollower(name, mon, read) if sql else Follower(data, mon, read)
+    stopped, failed = watch(follower, text, how)
     if not mon.updates:
         msg = no_window_text(mon) + ("; no timeline written" if how.plot or how.html else "")
         if not how.follow and failed is None:
-            raise DataError(f"{data}: {msg}")
+            raise DataError(f"{name}: {msg}")
         print(msg, file=text)
     else:
-        lines = timeline_files(mon, str(data), how.plot, how.html, how.force)
+        lines = timeline_files(mon, name, how.plot, how.html, how.force)
         print("\n".join([summary_line(mon), *lines]), file=text)
     if stopped:
         print("stopped", file=text)

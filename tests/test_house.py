@@ -33,6 +33,7 @@ LAYERS: list[set[str]] = [
     {"campaign", "diagnosis"},
     {"cases"},
     {"report"},
+    {"audit"},
     {"_cli_relevance", "_cli_outputs"},
     {"_cli_args"},
     {"cli"},

@@ -404,6 +404,29 @@ def _add_identify(sub) -> None:
     idf.set_defaults(command="identify")
 
 
+def _add_audit(sub) -> None:
+    aud = sub.add_parser(
+        "audit",
+        help="diagnose every controller of a site file and rank them by what their mismatch costs",
+        description="Diagnose each [[controller]] of SITE (a model file and a data file or "
+        "database each) on the local pool or a Dask cluster, save each one's report as it "
+        "ends (a rerun redoes only what changed or failed), and write OUT/dashboard.html: "
+        "controllers and sub-models ranked by the cost of their mismatch to their MPC, each "
+        "linked to its diagnosis report.",
+    )
+    aud.add_argument("site", help="site file (.toml): [audit] and one [[controller]] per MPC")
+    aud.add_argument("--out", default="audit", help="output folder (default: audit)")
+    aud.add_argument(
+        "--workers", type=int, default=None, help="local processes (default: all cores)"
+    )
+    aud.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:port)")
+    aud.add_argument(
+        "--force", action="store_true", help="diagnose every controller again (none read back)"
+    )
+    aud.add_argument("--quiet", action="store_true", help="no line per finished controller")
+    aud.set_defaults(command="audit")
+
+
 def _add_others(sub) -> None:
     mod = sub.add_parser("model", help="model files")
     mod_sub = mod.add_subparsers(dest="model_command", required=True)
@@ -538,6 +561,6 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="subcommand", required=True)
     for add in (_add_simulate, _add_diagnose, add_tolerances, _add_monitor, _add_identify):
         add(sub)
-    for add in (_add_campaign, _add_design, _add_others):
+    for add in (_add_campaign, _add_audit, _add_design, _add_others):
         add(sub)
     return parser

@@ -223,6 +223,26 @@ def _cmd_campaign(args) -> int:
     return 1 if failed else 0
 
 
+def _cmd_audit(args) -> int:
+    from mpmkit import audit
+
+    if args.workers is not None and args.workers < 1:
+        raise SettingsError(f"--workers {args.workers}: at least 1")
+    progress = None if args.quiet else audit.main_progress
+    try:
+        how = dict(workers=args.workers, scheduler=args.scheduler, force=args.force)
+        result = audit.run_audit(args.site, args.out, progress=progress, **how)
+    except KeyboardInterrupt:
+        print(f"mpmkit: audit interrupted; the finished controllers are saved in {args.out}; "
+              "rerun the same command to resume", file=sys.stderr)  # fmt: skip
+        return 130
+    print(result.as_text(), f"wrote {shown(result.dashboard)}", sep="\n")
+    failed = sum(1 for r in result.rows if r.get("error"))
+    if failed:
+        print(f"{failed} controller(s) failed: their rows say why", file=sys.stderr)
+    return 1 if failed else 0
+
+
 def _cmd_model_show(args) -> int:
     from mpmkit.cases import model_spec, model_tuning
     from mpmkit.models import model_to_toml

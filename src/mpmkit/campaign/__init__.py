@@ -3,8 +3,10 @@
 from mpmkit.campaign._campaign import (
     CampaignIncomplete,
     CampaignInterrupted,
+    connect_scheduler,
     plan,
     run_campaign,
+    run_tasks,
 )
 from mpmkit.campaign._draw import UNCERTAINTY, CaseSpec, draw_case, truth_of
 from mpmkit.campaign._report import CampaignReport, campaign_report, report_file
@@ -22,12 +24,14 @@ __all__ = [
     "campaign_report",
     "campaign_summary",
     "check_campaign",
+    "connect_scheduler",
     "draw_case",
     "plan",
     "read_campaign",
     "report_file",
     "run_campaign",
     "run_case",
+    "run_tasks",
     "signature",
     "truth_of",
 ]

@@ -48,7 +48,14 @@ SCHEDULER_TIMEOUT = 10.0
 #: How often a case lost to a dead worker is tried again.
 _RETRIES = 2
 
-__all__ = ["CampaignIncomplete", "CampaignInterrupted", "plan", "run_campaign"]
+__all__ = [
+    "CampaignIncomplete",
+    "CampaignInterrupted",
+    "connect_scheduler",
+    "plan",
+    "run_campaign",
+    "run_tasks",
+]
 
 
 def plan(settings: CampaignSettings) -> list[CaseSpec]:
@@ -172,13 +179,54 @@ def _probe(address: str, seconds: float) -> None:
         raise said[0]
 
 
-def _run_on_dask(todo: list[CaseSpec], seed: int, client, finish, lost) -> None:
+def run_tasks(todo: list, task, finish, lost, workers: int | None = None, client=None,
+              key=None) -> None:  # fmt: skip
+    """Run ``task(item)`` for every item of ``todo`` on a local pool of ``workers``
+    spawned processes (default: all cores; 1: in this process) or on the Dask ``client``'s
+    cluster; ``finish(item, result)`` as each ends, ``lost(item, exc)`` for an item whose
+    worker died (retried first). ``task`` must never raise and be importable by name;
+    ``key(item)`` names a Dask task.
+
+    Returns
+    -------
+    None
+
+    Examples
+    --------
+    >>> done = []
+    >>> run_tasks([1, 2], abs, lambda i, r: done.append(r), print, workers=1)
+    >>> done
+    [1, 2]
+    """
+    if client is not None:
+        _run_on_dask(todo, 0, client, finish, lost, task, key or str)
+    else:
+        _run_locally(todo, workers or os.cpu_count() or 1, finish, lost, task)
+
+
+def connect_scheduler(scheduler):
+    """A Dask client for a scheduler address (or a Client used as it is) and whether the
+    caller owns it (and closes it); a refused or silent scheduler is a `SettingsError`.
+
+    Returns
+    -------
+    tuple
+        ``(client or None, owned)``.
+
+    Examples
+    --------
+    >>> connect_scheduler(None)
+    (None, False)
+    """
+    return _connect(scheduler)
+
+
+def _run_on_dask(todo: list, seed: int, client, finish, lost, task=None, key=None) -> None:
     from distributed import as_completed as dask_completed
 
+    task, key = task or run_case, key or case_key
     futures = {
-        client.submit(
-            run_case, s, pure=False, retries=_RETRIES, key=f"mpmkit-{seed}-{case_key(s)}"
-        ): s
+        client.submit(task, s, pure=False, retries=_RETRIES, key=f"mpmkit-{seed}-{key(s)}"): s
         for s in todo
     }
     for fut in dask_completed(futures):
@@ -191,10 +239,11 @@ def _run_on_dask(todo: list[CaseSpec], seed: int, client, finish, lost) -> None:
         finish(spec, rows)
 
 
-def _run_locally(todo: list[CaseSpec], n: int, finish, lost) -> None:
+def _run_locally(todo: list, n: int, finish, lost, task=None) -> None:
+    task = task or run_case
     if n == 1:
         for spec in todo:
-            finish(spec, run_case(spec))
+            finish(spec, task(spec))
         return
     for attempt in range(_RETRIES + 1):
         broken: list[CaseSpec] = []
@@ -208,7 +257,7 @@ def _run_locally(todo: list[CaseSpec], n: int, finish, lost) -> None:
             initargs=(os.getpid(),),
         )
         try:
-            futures = {pool.submit(run_case, s): s for s in todo}
+            futures = {pool.submit(task, s): s for s in todo}
             for fut in as_completed(futures):
                 spec = futures[fut]
                 try:
@@ -223,7 +272,7 @@ def _run_locally(todo: list[CaseSpec], n: int, finish, lost) -> None:
         pool.shutdown(wait=True)
         if not broken:
             return
-        todo = sorted(broken, key=lambda s: s.case)
+        todo = [s for s in todo if s in broken]  # in the order given
         if attempt == _RETRIES:
             for spec in todo:
                 lost(spec, RuntimeError(f"a worker process died {attempt + 1} times"))

@@ -22,6 +22,7 @@ from typing import Literal
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 
 from mpmkit.data._files import _merged_columns, _wanted
 from mpmkit.data._historian import to_record
@@ -187,6 +188,55 @@ def _chunks(result, size: int):
         yield pd.DataFrame.from_records(rows, columns=keys)
 
 
+def _adbc(source: SqlSource):
+    """An Arrow-native (ADBC) connection to the same database, for SQLite and PostgreSQL
+    when its driver is installed; else None. It reads a column at a time in C: a year of
+    10-s data in seconds, where a row-by-row driver takes a minute."""
+    from sqlalchemy.engine import make_url
+
+    url = make_url(source.url)
+    try:
+        if url.get_backend_name() == "sqlite":
+            import adbc_driver_sqlite.dbapi as adbc
+
+            return adbc.connect(url.database or ":memory:")
+        if url.get_backend_name() == "postgresql":
+            import adbc_driver_postgresql.dbapi as adbc
+
+            plain = url.set(drivername="postgresql").render_as_string(hide_password=False)
+            return adbc.connect(plain)
+    except ImportError:
+        return None
+    return None
+
+
+def _frames(source: SqlSource, sql: str, params: dict):
+    """The rows of ``sql`` as DataFrames of at most `SqlSource.chunk_rows` rows: Arrow
+    batches where an ADBC driver reads the database and no parameter is bound (the bulk
+    read), else SQLAlchemy's rows (the polls of a follow, a few rows each)."""
+    conn = None if params else _adbc(source)
+    if conn is None:
+        db, result = _run(source, sql, params)
+        with db:
+            yield from _chunks(result, source.chunk_rows)
+        return
+    try:
+        cur = conn.cursor()
+        if "sqlite" in type(conn).__module__:  # its batches: the chunk size (default 1024)
+            cur.adbc_statement.set_options(
+                **{"adbc.sqlite.query.batch_rows": str(source.chunk_rows)}
+            )
+        cur.execute(sql)
+        yield from cur.fetch_record_batch()  # Arrow batches: the caller converts them
+    except Exception as exc:  # the driver's own errors: said as the database said them
+        if not type(exc).__module__.startswith(("adbc", "pyarrow")):
+            raise
+        first = str(exc).strip().splitlines()[0]
+        raise DataError(f"{source.where}: {first}") from None
+    finally:
+        conn.close()
+
+
 def _time_column(parts: list) -> pd.Series:
     """One time column of the chunks' times (numbers, timestamps or texts, as read)."""
     if not parts:
@@ -203,13 +253,23 @@ def _wide(source: SqlSource, cols: list[str], time_column: str, since) -> pd.Dat
         where, params = f" WHERE {order} >= :since", {"since": since}
     sql = f"SELECT {', '.join(map(q, cols))} FROM {source.selectable()}{where}"
     sql += f" ORDER BY {order}"
-    conn, result = _run(source, sql, params)
-    times, values = [], {c: [] for c in cols if c != time_column}
-    with conn:
-        for chunk in _chunks(result, source.chunk_rows):
-            times.append(chunk[time_column])
-            for c in values:
-                values[c].append(chunk[c])
+    times, values, batches = [], {c: [] for c in cols if c != time_column}, []
+    for chunk in _frames(source, sql, params):
+        if isinstance(chunk, pa.RecordBatch):
+            batches.append(chunk)
+            continue
+        times.append(chunk[time_column])
+        for c in values:
+            values[c].append(chunk[c])
+    if batches:  # Arrow's columns, one at a time into pandas (as a Parquet file is read)
+        arrow = pa.Table.from_batches(batches)
+        del batches
+        table = {}
+        for c in cols:
+            table[c] = arrow.column(c).to_pandas()
+            arrow = arrow.drop_columns([c])
+            pa.default_memory_pool().release_unused()
+        return pd.DataFrame(table, copy=False)
     table = {time_column: _time_column(times)}
     for c, parts in values.items():  # numbers stay numbers; texts are checked by to_record
         table[c] = pd.concat(parts, ignore_index=True) if parts else pd.Series([], dtype=float)
@@ -221,31 +281,32 @@ def _long(source: SqlSource, tags: list[str], time_column: str, since) -> pd.Dat
     """The long layout pivoted: one row per distinct time (in order), one column per tag."""
     q = _quoter(source)
     t, k, v = q(time_column), q(source.tag_column), q(source.value_column)
-    marks = ", ".join(f":tag{n}" for n in range(len(tags)))
-    params = {f"tag{n}": tag for n, tag in enumerate(tags)}
+    # the tags as SQL string literals (quotes doubled): the bulk read binds no parameter
+    marks = ", ".join("'" + str(tag).replace("'", "''") + "'" for tag in tags)
+    params: dict = {}
     where = f"{k} IN ({marks})"
     if since is not None:
         where, params["since"] = f"{where} AND {t} >= :since", since
     sql = f"SELECT {t}, {k}, {v} FROM {source.selectable()} WHERE {where} ORDER BY {t}"
-    conn, result = _run(source, sql, params)
     code = {tag: n for n, tag in enumerate(tags)}
     stamps: list = []
     rows, cols, vals = [], [], []
     count, last = 0, None
-    with conn:
-        for chunk in _chunks(result, source.chunk_rows):
-            tt = chunk[time_column].to_numpy()
-            new = np.ones(len(tt), dtype=bool)
-            if len(tt) > 1:
-                new[1:] = tt[1:] != tt[:-1]
-            if last is not None and tt[0] == last:
-                new[0] = False
-            index = count - 1 + np.cumsum(new)
-            stamps.append(chunk[time_column][new])
-            count, last = int(index[-1]) + 1, tt[-1]
-            rows.append(index)
-            cols.append(chunk[source.tag_column].map(code).to_numpy(dtype=int))
-            vals.append(pd.to_numeric(chunk[source.value_column], errors="coerce").to_numpy(float))
+    for chunk in _frames(source, sql, params):
+        if isinstance(chunk, pa.RecordBatch):
+            chunk = chunk.to_pandas()
+        tt = chunk[time_column].to_numpy()
+        new = np.ones(len(tt), dtype=bool)
+        if len(tt) > 1:
+            new[1:] = tt[1:] != tt[:-1]
+        if last is not None and tt[0] == last:
+            new[0] = False
+        index = count - 1 + np.cumsum(new)
+        stamps.append(chunk[time_column][new])
+        count, last = int(index[-1]) + 1, tt[-1]
+        rows.append(index)
+        cols.append(chunk[source.tag_column].astype(str).map(code).to_numpy(dtype=int))
+        vals.append(pd.to_numeric(chunk[source.value_column], errors="coerce").to_numpy(float))
     grid = np.full((count, len(tags)), np.nan)
     if count:
         r, c = np.concatenate(rows), np.concatenate(cols)
@@ -276,6 +337,13 @@ def _long_header(source: SqlSource, time_column: str) -> list[str]:
                                 f"{source.selectable()}")  # fmt: skip
     with conn:
         return [time_column, *(str(r[0]) for r in result)]
+
+
+def _bindable(value: object) -> object:
+    """A value as a database driver binds it: numpy and pandas scalars as Python's."""
+    if isinstance(value, pd.Timestamp):
+        return value.to_pydatetime()
+    return value.item() if isinstance(value, np.generic) else value
 
 
 def read_sql(
@@ -357,7 +425,7 @@ def read_sql_since(
         df = _wide(source, cols, time_column, since)
     if len(df) == 0:
         raise NoDataYet(f"{source.where}: no rows" + ("" if since is None else " since then"))
-    last, rows = df[time_column].iloc[-1], len(df)
+    last, rows = _bindable(df[time_column].iloc[-1]), len(df)
     missing = tuple(options.get("missing") or ())
     settings = HistorianSettings(mapped, time_column, options.get("time_unit"), 0.01, missing)
     labels = TableSource(source.where, RowLabels(), header=header)

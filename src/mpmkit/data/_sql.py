@@ -252,7 +252,8 @@ def _wide(source: SqlSource, cols: list[str], time_column: str, since) -> pd.Dat
     if since is not None:
         where, params = f" WHERE {order} >= :since", {"since": since}
     sql = f"SELECT {', '.join(map(q, cols))} FROM {source.selectable()}{where}"
-    sql += f" ORDER BY {order}"
+    if since is not None:  # a poll: a few rows, in the database's order
+        sql += f" ORDER BY {order}"
     times, values, batches = [], {c: [] for c in cols if c != time_column}, []
     for chunk in _frames(source, sql, params):
         if isinstance(chunk, pa.RecordBatch):
@@ -269,12 +270,22 @@ def _wide(source: SqlSource, cols: list[str], time_column: str, since) -> pd.Dat
             table[c] = arrow.column(c).to_pandas()
             arrow = arrow.drop_columns([c])
             pa.default_memory_pool().release_unused()
-        return pd.DataFrame(table, copy=False)
+        return _in_time_order(pd.DataFrame(table, copy=False), time_column)
     table = {time_column: _time_column(times)}
     for c, parts in values.items():  # numbers stay numbers; texts are checked by to_record
         table[c] = pd.concat(parts, ignore_index=True) if parts else pd.Series([], dtype=float)
         parts.clear()
-    return pd.DataFrame(table, copy=False)
+    return _in_time_order(pd.DataFrame(table, copy=False), time_column)
+
+
+def _in_time_order(df: pd.DataFrame, time_column: str) -> pd.DataFrame:
+    """``df`` sorted by time as ORDER BY would sort it (stable; a table stored in time
+    order, as historians append, is left as it is: a scan without ORDER BY reads SQLite
+    in 2.7 s a year where its time index's order takes 4.0 s)."""
+    t = df[time_column].to_numpy()
+    if len(t) < 2 or bool(np.all(t[1:] >= t[:-1])):
+        return df
+    return df.sort_values(time_column, kind="stable", ignore_index=True)
 
 
 def _long(source: SqlSource, tags: list[str], time_column: str, since) -> pd.DataFrame:
@@ -430,4 +441,6 @@ def read_sql_since(
     settings = HistorianSettings(mapped, time_column, options.get("time_unit"), 0.01, missing)
     labels = TableSource(source.where, RowLabels(), header=header)
     record = to_record(df, model, {"source": source.where}, settings, labels, consume=True)
+    del df
+    pa.default_memory_pool().release_unused()  # Arrow's buffers back (as a Parquet read)
     return record, last, rows

@@ -353,6 +353,14 @@ def _add_monitor(sub) -> None:
         choices=list(TIME_UNITS),
         help="unit of a numeric time column (default: the model's)",
     )
+    mon.add_argument(
+        "--node",
+        action="append",
+        default=[],
+        metavar="NAME=NODEID",
+        help="--source opc.tcp://…: the OPC UA node of a model variable, e.g. "
+        "CFF='ns=2;i=1001' (repeatable: every MV and CV)",
+    )
     add_alarm_cost(mon)
     mon.add_argument("--quiet", action="store_true", help="no running line per update")
     mon.add_argument("--force", action="store_true", help="overwrite existing outputs")

@@ -152,7 +152,7 @@ def _cmd_tolerances(args) -> int:
 
 def _cmd_monitor(args) -> int:
     from mpmkit import monitoring as mo
-    from mpmkit.cases import model_spec
+    from mpmkit.cases import model_spec, model_tuning
     from mpmkit.data import SqlSource, read_record, read_sql_since
 
     opt.check_outputs(args)
@@ -164,6 +164,14 @@ def _cmd_monitor(args) -> int:
     window.update(performance_loss=args.performance_loss, profile=profile_of(args))
     how = (args.follow, args.poll, args.quiet, args.json, args.plot, args.html, args.force)
     text = sys.stderr if args.json == "-" else sys.stdout
+    if args.source is not None and args.source.lower().startswith("opc.tcp://"):
+        if spec is None or args.data is not None:
+            raise SettingsError("--source opc.tcp://…: give --model, and no DATA")
+        nodes = mo.parse_nodes(args.node, spec.model)
+        source = mo.OpcUaSource(args.source, nodes, spec.model, model_tuning(spec))
+        return mo.run_monitor(source, None, window, mo.WatchSettings(*how), text)
+    if args.node:
+        raise SettingsError("--node is for --source opc.tcp://… (an OPC UA server)")
     data = opt.data_of(args)
     if isinstance(data, SqlSource):
         read = functools.partial(read_sql_since, data, options.pop("model"), **options)

@@ -27,6 +27,7 @@ __getattr__, __dir__, __all__ = _attach(
             "data_files",
         ),
         "._sql_follow": ("SqlFollower",),
+        "._opcua": ("OpcUaFollower", "OpcUaSource", "parse_nodes"),
         "._monitor": (
             "Monitor",
             "MonitorSettings",

@@ -18,6 +18,7 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from types import SimpleNamespace
 from typing import TextIO
 
 from mpmkit.data import Record, SqlSource
@@ -26,6 +27,7 @@ from mpmkit.errors import DataError, MpmkitError, NoDataYet, SettingsError
 from mpmkit.limits import MAX_CONFIDENCE
 from mpmkit.monitoring._follow import Follower, data_files
 from mpmkit.monitoring._monitor import Monitor, MonitorSettings
+from mpmkit.monitoring._opcua import OpcUaFollower, OpcUaSource
 from mpmkit.monitoring._sql_follow import SqlFollower
 
 __all__ = [
@@ -362,8 +364,11 @@ def run_monitor(
     Traceback (most recent call last):
     mpmkit.errors.DataError: no-such-file.csv: no such file or folder
     """
-    sql = isinstance(data, SqlSource)
-    first = (_first_rows if sql else first_record)(data, read, how.follow, how.poll)
+    sql, opc = isinstance(data, SqlSource), isinstance(data, OpcUaSource)
+    if opc:  # a live server: the model and tuning are the model file's
+        first = SimpleNamespace(model=data.model, tuning=data.tuning)
+    else:
+        first = (_first_rows if sql else first_record)(data, read, how.follow, how.poll)
     tol = Tolerances()
     level = check_alarm_confidence(window["alarm_confidence"], tol.direction_confidence)
     settings = MonitorSettings(
@@ -378,8 +383,11 @@ def run_monitor(
         profile=window.get("profile"),
     )
     mon = Monitor(first.model, settings, tuning=first.tuning)
-    name = data.where if sql else str(data)
-    follower = SqlFollower(name, mon, read) if sql else Follower(data, mon, read)
+    name = data.where if sql or opc else str(data)
+    if opc:
+        follower = OpcUaFollower(data, mon)
+    else:
+        follower = SqlFollower(name, mon, read) if sql else Follower(data, mon, read)
     stopped, failed = watch(follower, text, how)
     if not mon.updates:
         msg = no_window_text(mon) + ("; no timeline written" if how.plot or how.html else "")

@@ -314,7 +314,7 @@ def _add_monitor(sub) -> None:
         nargs="?",
         help="a .csv or .parquet file, or a folder of them (name order); or --source",
     )
-    add_source(mon)
+    add_source(mon, live=True)
     mon.add_argument(
         "--model", default=None, help="controller model (default: the model stored in DATA)"
     )
@@ -352,14 +352,6 @@ def _add_monitor(sub) -> None:
         default=None,
         choices=list(TIME_UNITS),
         help="unit of a numeric time column (default: the model's)",
-    )
-    mon.add_argument(
-        "--node",
-        action="append",
-        default=[],
-        metavar="NAME=NODEID",
-        help="--source opc.tcp://…: the OPC UA node of a model variable, e.g. "
-        "CFF='ns=2;i=1001' (repeatable: every MV and CV)",
     )
     add_alarm_cost(mon)
     mon.add_argument("--quiet", action="store_true", help="no running line per update")

@@ -12,8 +12,9 @@ from mpmkit.files import check_output
 __all__ = ["add_source", "check_outputs", "data_of", "read_options"]
 
 
-def add_source(parser) -> None:
-    """``--source URL`` and the options that say where in the database the data are."""
+def add_source(parser, live: bool = False) -> None:
+    """``--source URL`` and the options that say where in the database the data are;
+    ``live``: ``--node`` too, for an OPC UA server (``monitor``)."""
     db = parser.add_argument_group("database source (instead of DATA)")
     db.add_argument(
         "--source",
@@ -34,6 +35,15 @@ def add_source(parser) -> None:
     db.add_argument(
         "--value-column", default="value", help="--layout long: value column (default: value)"
     )
+    if live:
+        db.add_argument(
+            "--node",
+            action="append",
+            default=[],
+            metavar="NAME=NODEID",
+            help="--source opc.tcp://…: the OPC UA node of a model variable, e.g. "
+            "CFF='ns=2;i=1001' (repeatable: every MV and CV)",
+        )
 
 
 def data_of(args: argparse.Namespace):

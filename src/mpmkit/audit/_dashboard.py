@@ -10,7 +10,7 @@ from datetime import UTC, datetime
 
 from mpmkit._summary import Summary
 from mpmkit.relevance import DEFAULT_PERFORMANCE_LOSS
-from mpmkit.report._html import _CSS
+from mpmkit.report import PAGE_CSS
 
 __all__ = ["audit_summary", "dashboard_html", "submodels"]
 
@@ -171,7 +171,7 @@ def dashboard_html(result) -> str:
              f"{100 * loss:g} % matters")  # fmt: skip
     parts = [
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
-        f"<title>Audit of {html.escape(site.name)}</title><style>{_CSS}{_MORE_CSS}</style>",
+        f"<title>Audit of {html.escape(site.name)}</title><style>{PAGE_CSS}{_MORE_CSS}</style>",
         "</head><body>",
         f"<h1>Model audit of {html.escape(site.name)}</h1>",
         f"<p class='note'>{len(result.rows)} controllers ({result.ran} diagnosed now, "

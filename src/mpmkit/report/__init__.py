@@ -15,5 +15,6 @@ __getattr__, __dir__, __all__ = _attach(
         "._trajectories": ("plot_trajectories",),
         "._diagnosis_page": ("diagnosis_html",),
         "._control": ("plot_cost",),
+        "._html": ("PAGE_CSS",),
     },
 )

@@ -14,7 +14,7 @@ import numpy as np
 from mpmkit.detection import duration_text, parameter_cells
 from mpmkit.report._paper import PAPER_TABLE3
 
-__all__ = ["render_report"]
+__all__ = ["PAGE_CSS", "render_report"]
 
 _CSS = """
 body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1150px; color: #222;
@@ -29,6 +29,9 @@ figure { margin: 1em 0; } figure img { max-width: 100%; border: 1px solid #ddd; 
 figcaption { font-size: .85em; color: #555; } .note { font-size: .85em; color: #444; }
 code, pre { background: #f6f6f6; padding: .1em .3em; } pre { padding: .6em; overflow-x: auto; }
 """
+
+#: The report pages' style sheet (the audit's dashboard shares it).
+PAGE_CSS = _CSS
 
 _CHECK_IMAGES = """
 window.addEventListener('load', function () {

@@ -176,7 +176,7 @@ def test_monitor_follows_a_growing_table_as_it_reads_the_whole(db, pg, table, tm
             rows.iloc[a : a + 45].to_sql("live", engine, index=False, if_exists="append")
         engine.dispose()
         follow = tmp_path / "follow.jsonl"
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + 60
         while time.monotonic() < deadline:  # every window of the table written
             if follow.exists() and len(follow.read_text(encoding="utf-8").splitlines()) >= 8:
                 break

@@ -134,14 +134,24 @@ def first_record(data: Path, read: Callable[[Path], Record], follow: bool, poll:
     """
     if not data.exists():
         raise DataError(f"{data}: no such file or folder")
-    while True:
+
+    def attempt() -> Record:
         files = data_files(data)
+        if not files:
+            raise NoDataYet(f"{data}: no .csv or .parquet file in the folder")
+        return read(files[0])
+
+    return _until_data(attempt, follow, poll)
+
+
+def _until_data(attempt: Callable[[], Record], follow: bool, poll: float) -> Record:
+    """``attempt()``'s record, its warnings left for the follow to say; with ``follow``,
+    tried again every ``poll`` seconds while it finds no data yet (`NoDataYet`)."""
+    while True:
         try:
-            if not files:
-                raise NoDataYet(f"{data}: no .csv or .parquet file in the folder")
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                return read(files[0])
+                return attempt()
         except NoDataYet:
             if not follow:
                 raise
@@ -329,18 +339,7 @@ def timeline_files(
 
 def _first_rows(source: SqlSource, read: Callable, follow: bool, poll: float) -> Record:
     """The database's rows now (waited for while the table has none, following)."""
-    while True:
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                return read(None)[0]
-        except NoDataYet:
-            if not follow:
-                raise
-        try:
-            time.sleep(poll)
-        except KeyboardInterrupt:
-            raise SettingsError("stopped before any data arrived") from None
+    return _until_data(lambda: read(None)[0], follow, poll)
 
 
 def run_monitor(

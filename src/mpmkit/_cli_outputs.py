@@ -15,13 +15,15 @@ __all__ = ["add_source", "check_outputs", "data_of", "read_options"]
 def add_source(parser, live: bool = False) -> None:
     """``--source URL`` and the options that say where in the database the data are;
     ``live``: ``--node`` too, for an OPC UA server (``monitor``)."""
-    db = parser.add_argument_group("database source (instead of DATA)")
+    title = "a database or an OPC UA server" if live else "a database"
+    db = parser.add_argument_group(f"data source instead of DATA: {title}")
+    live_help = "; or an OPC UA server: opc.tcp://host:4840/path with --node" if live else ""
     db.add_argument(
         "--source",
         default=None,
         metavar="URL",
         help="read a database through SQLAlchemy: sqlite:///plant.db, "
-        "postgresql+psycopg://user@host/db (give --model and --table or --query)",
+        f"postgresql+psycopg://user@host/db (give --model and --table or --query){live_help}",
     )
     db.add_argument("--table", default=None, help="--source: the table or view to read")
     db.add_argument("--query", default=None, help="--source: a SELECT whose rows are the data")

@@ -43,8 +43,10 @@ __all__ = [
 ]
 
 
-class _Stop(Exception):
-    """SIGTERM or SIGHUP, raised in the main thread where Ctrl-C would be."""
+class _Stop(BaseException):
+    """SIGTERM or SIGHUP, raised in the main thread where Ctrl-C would be: a
+    BaseException, as KeyboardInterrupt is, so no ``except Exception`` on the way (a live
+    source's retry on a network error) can swallow the stop."""
 
 
 def _raise_stop(signum, frame) -> None:

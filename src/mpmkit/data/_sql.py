@@ -175,7 +175,10 @@ def _header(source: SqlSource) -> list[str]:
             raise DataError(f"{source.where}: no such table; the database has: {have}")
     conn, result = _run(source, f"SELECT * FROM {source.selectable()} WHERE 1 = 0")
     with conn:
-        return [str(k) for k in result.keys()]
+        try:
+            return [str(k) for k in result.keys()]
+        finally:
+            result.close()  # a server-side cursor (PostgreSQL) is closed, not left to die
 
 
 def _chunks(result, size: int):
@@ -218,7 +221,10 @@ def _frames(source: SqlSource, sql: str, params: dict):
     if conn is None:
         db, result = _run(source, sql, params)
         with db:
-            yield from _chunks(result, source.chunk_rows)
+            try:
+                yield from _chunks(result, source.chunk_rows)
+            finally:
+                result.close()
         return
     try:
         cur = conn.cursor()
@@ -347,7 +353,10 @@ def _long_header(source: SqlSource, time_column: str) -> list[str]:
     conn, result = _run(source, f"SELECT DISTINCT {_quoter(source)(source.tag_column)} FROM "
                                 f"{source.selectable()}")  # fmt: skip
     with conn:
-        return [time_column, *(str(r[0]) for r in result)]
+        try:
+            return [time_column, *(str(r[0]) for r in result)]
+        finally:
+            result.close()
 
 
 def _bindable(value: object) -> object:

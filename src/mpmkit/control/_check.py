@@ -26,7 +26,7 @@ from mpmkit.control._mpc import MPCTuning
 from mpmkit.limits import MAX_HORIZON
 from mpmkit.models import ProcessModel, duration_text
 
-__all__ = ["ChannelTiming", "Finding", "TuningCheck", "check_tuning"]
+__all__ = ["ChannelTiming", "Finding", "TuningCheck", "channel_timings", "check_tuning"]
 
 #: Share of a first-order step response the horizon should cover: θ + 3τ is 95 %.
 SETTLING_TAUS = 3.0
@@ -149,17 +149,35 @@ class TuningCheck:
         }
 
 
-def _timings(model: ProcessModel) -> list[ChannelTiming]:
+def channel_timings(
+    model: ProcessModel, taus: float = SETTLING_TAUS, span: int = MAX_HORIZON
+) -> list[ChannelTiming]:
+    """Each channel's timing in samples: delay, slowest time constant and the samples
+    after a move until ``taus`` time constants have passed (θ + the one-sample hold +
+    ``taus`` τ; a sum: its slowest part and longest delay). A pole with α·ts·``span``
+    below `INTEGRATING` is an integrator over ``span`` samples: its settling is its delay.
+
+    Returns
+    -------
+    list of ChannelTiming
+        One per element, in the model's row order.
+
+    Examples
+    --------
+    >>> from mpmkit.models import wood_berry
+    >>> round(channel_timings(wood_berry())[1].settling, 1)  # XD/S: 3 + 1 + 3 × 21
+    67.0
+    """
     ts = model.sample_time
     out = []
     for i, j, e in model.G:
         if e is None:
             continue
         delay, tau, settle = 0.0, 0.0, 0.0
-        for p in e.parts:  # a sum: its slowest part and longest delay
-            slow = p.alpha * ts * MAX_HORIZON < INTEGRATING
+        for p in e.parts:
+            slow = p.alpha * ts * span < INTEGRATING
             t_p = math.inf if slow else 1.0 / (p.alpha * ts)
-            s_p = p.theta / ts + 1 + (0.0 if slow else SETTLING_TAUS * t_p)
+            s_p = p.theta / ts + 1 + (0.0 if slow else taus * t_p)
             delay, tau, settle = max(delay, p.theta / ts), max(tau, t_p), max(settle, s_p)
         out.append(ChannelTiming(model.outputs[i].name, model.inputs[j].name, delay, tau, settle))
     return out
@@ -261,7 +279,7 @@ def check_tuning(model: ProcessModel, tuning: MPCTuning) -> TuningCheck:
     >>> check_tuning(wood_berry(), MPCTuning(horizon=10)).ok
     False
     """
-    chans = _timings(model)
+    chans = channel_timings(model)
     found, horizon = _horizon_findings(chans, tuning, model) if chans else ([], tuning.horizon)
     found += _sample_findings(chans, model)
     found.sort(key=lambda f: f.level != "warning")

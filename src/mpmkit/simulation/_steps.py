@@ -15,6 +15,7 @@ from importlib.metadata import version
 
 import numpy as np
 
+from mpmkit.control import channel_timings
 from mpmkit.data import Record
 from mpmkit.errors import SettingsError
 from mpmkit.models import ProcessModel, convert_time
@@ -51,12 +52,9 @@ def step_hold(model: ProcessModel, j: int) -> int:
     >>> [step_hold(wood_berry(), j) for j in range(2)]  # XD/R, XD/S: θ + 4τ + 1
     [69, 88]
     """
-    ts, need = model.sample_time, 0.0
-    for i in range(len(model.outputs)):
-        e = model.G[i, j]
-        for p in () if e is None else e.parts:
-            slow = p.alpha * ts * MAX_HOLD < 1e-3  # integrating within any hold
-            need = max(need, p.theta / ts + 1 + (0.0 if slow else SETTLING_TAUS / (p.alpha * ts)))
+    name = model.inputs[j].name
+    column = [c for c in channel_timings(model, SETTLING_TAUS, MAX_HOLD) if c.input == name]
+    need = max((c.settling for c in column), default=0.0)
     return int(min(max(math.ceil(need), MIN_HOLD), MAX_HOLD))
 
 

@@ -71,8 +71,6 @@ def data_of(args: argparse.Namespace):
         if args.table is not None or args.query is not None:
             raise SettingsError("--table and --query are for --source (a database)")
         return args.data
-    if getattr(args, "model", None) is None:
-        raise SettingsError("a database stores no model: give --model", parameter="model")
     return SqlSource(args.source, args.table, args.query, args.layout, args.tag_column,
                      args.value_column)  # fmt: skip
 

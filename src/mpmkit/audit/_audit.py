@@ -23,6 +23,7 @@ from mpmkit.campaign import connect_scheduler, run_tasks
 from mpmkit.data import Record
 from mpmkit.errors import MpmkitError, SettingsError
 from mpmkit.files import write_text_atomic
+from mpmkit.models import convert_time
 
 __all__ = [
     "AuditResult",
@@ -54,8 +55,6 @@ def slice_last(record: Record, hours: float | None) -> Record:
     """
     if hours is None:
         return record
-    from mpmkit.models import convert_time
-
     span = convert_time(hours, "h", record.model.time_unit)
     k = int(np.searchsorted(record.time, record.time[-1] - span - 1e-9 * max(1.0, span)))
     if k == 0:
@@ -98,18 +97,16 @@ def _read(c: Controller, spec) -> tuple[Record, list[str]]:
 def _summary(c: Controller, diag, started: float, notes: int) -> dict:
     ctl = diag.control
     row: dict = {"controller": c.name, "model": diag.record.model.name, "error": None}
+    m = diag.record.model
     row["samples"] = diag.record.n_samples
-    row["hours"] = float(diag.record.n_samples * diag.record.model.sample_time)
-    from mpmkit.models import convert_time
-
-    row["hours"] = convert_time(row["hours"], diag.record.model.time_unit, "h")
+    row["hours"] = convert_time(diag.record.n_samples * m.sample_time, m.time_unit, "h")
     pmr = diag.pmr.to_dict()["channels"]
     row["decided"] = {w: sum(ch["mismatch"] == w for ch in pmr) for w in
                       ("yes", "no", "inconclusive")}  # fmt: skip
     row["warnings"] = notes
     row["seconds"] = round(time.perf_counter() - started, 3)
     if ctl is None:
-        row.update(cost_increase=None, interval=None, verdict=None, channels=[])
+        row.update(cost_increase=None, interval=None, verdict=None)
         row["channels"] = [{"channel": f"{ch['output']}/{ch['input']}", "mismatch":
                             ch["mismatch"]} for ch in pmr]  # fmt: skip
         return row
@@ -212,6 +209,20 @@ def _saved(out: Path, c: Controller, key: str) -> dict | None:
     return row if ok and (out / REPORTS / f"{c.name}.html").exists() else None
 
 
+def _read_back(tasks: list[_Task], out: Path, force: bool) -> tuple[dict, list[_Task]]:
+    """The saved rows of the controllers that need no new diagnosis (by name), and the
+    tasks of those that do (all of them with ``force``)."""
+    rows: dict[str, dict] = {}
+    todo = []
+    for t in tasks:
+        saved = None if force else _saved(out, t.controller, t.key)
+        if saved is not None:
+            rows[t.controller.name] = saved
+        else:
+            todo.append(t)
+    return rows, todo
+
+
 def ranked(rows: list[dict]) -> list[dict]:
     """Most costly first (an unstable fitted plant, cost +∞, on top); no cost next, by
     name; failures last."""
@@ -269,14 +280,7 @@ def run_audit(
         raise SettingsError(f"{out}: a file; the audit writes a folder", parameter="out")
     q = site.question()
     tasks = [_Task(c, q, str(out.resolve()), c.key(q)) for c in site.controllers]
-    rows: dict[str, dict] = {}
-    todo = []
-    for t in tasks:
-        saved = None if force else _saved(out, t.controller, t.key)
-        if saved is not None:
-            rows[t.controller.name] = saved
-        else:
-            todo.append(t)
+    rows, todo = _read_back(tasks, out, force)
     client, owned = connect_scheduler(scheduler)
     started = time.perf_counter()
     try:

@@ -8,7 +8,7 @@ Layering inside: `_record` (the `Record`) ← `_historian` (a table to a `Record
 from mpmkit.data._files import read_record
 from mpmkit.data._historian import DataWarning
 from mpmkit.data._record import Record
-from mpmkit.data._sql import SqlSource, is_sql_url, read_sql, read_sql_since
+from mpmkit.data._sql import SqlSource, read_sql, read_sql_since
 from mpmkit.models import TIME_UNITS
 
 __all__ = [
@@ -16,7 +16,6 @@ __all__ = [
     "DataWarning",
     "Record",
     "SqlSource",
-    "is_sql_url",
     "read_record",
     "read_sql",
     "read_sql_since",

@@ -31,29 +31,10 @@ from mpmkit.data._table import HistorianSettings, RowLabels, TableSource
 from mpmkit.errors import DataError, NoDataYet, SettingsError
 from mpmkit.models import ProcessModel
 
-__all__ = ["CHUNK_ROWS", "SqlSource", "is_sql_url", "read_sql", "read_sql_since"]
+__all__ = ["CHUNK_ROWS", "SqlSource", "read_sql", "read_sql_since"]
 
 #: Rows fetched at a time.
 CHUNK_ROWS = 100_000
-#: What makes a ``--source`` a database URL: ``dialect[+driver]://…``.
-_URL = re.compile(r"^[a-z][a-z0-9]*(\+[a-z0-9_]+)?://", re.IGNORECASE)
-
-
-def is_sql_url(text: object) -> bool:
-    """True for a database URL (``sqlite:///plant.db``, ``postgresql+psycopg://…``).
-
-    Returns
-    -------
-    bool
-        Whether ``text`` has a scheme other than ``file`` or ``opc.tcp``.
-
-    Examples
-    --------
-    >>> is_sql_url("sqlite:///plant.db"), is_sql_url("plant.csv"), is_sql_url("C:/x.csv")
-    (True, False, False)
-    """
-    s = str(text)
-    return bool(_URL.match(s)) and not s.lower().startswith(("file:", "opc.tcp:"))
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from __future__ import annotations
 import datetime as dt
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -82,7 +82,6 @@ class OpcUaSource:
     model: ProcessModel | None
     tuning: object = None
     timeout: float = 5.0
-    notes: list[str] = field(default_factory=list, compare=False)
 
     @property
     def where(self) -> str:
